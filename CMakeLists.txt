@@ -1,0 +1,46 @@
+cmake_minimum_required(VERSION 3.25)
+project(abcd VERSION 0.1.0 DESCRIPTION "Adaptive binary control daemon" LANGUAGES CXX)
+
+option(ABCD_WERROR "Treat compiler warnings as errors" ON)
+option(ABCD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(ABCD_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(ABCD_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+
+# Compile options shared by every target of the project, carried by an interface target.
+add_library(abcd_options INTERFACE)
+target_compile_options(abcd_options INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wnon-virtual-dtor
+  -Wold-style-cast -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion
+  $<$<BOOL:${ABCD_WERROR}>:-Werror>)
+if(ABCD_SANITIZE)
+  target_compile_options(abcd_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                                -fno-sanitize-recover=all)
+  target_link_options(abcd_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+add_subdirectory(src)
+
+if(ABCD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ABCD_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
+install(DIRECTORY config/scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/abcd)

@@ -1,0 +1,167 @@
+// The adaptive two-switch controller of the seed paper, as a reactive state machine.
+//
+// Phases (docs/algorithm.md has the math and every departure from the seed):
+//
+//   kInitializing    cycle 0: on-off with μ0 ± δ0 from wherever the level starts
+//   kMeanIteration   cycles 1..n: μ ← (4) until t⁺ ≈ t⁻ (or the iteration cap)
+//   kIdentifyFirst   cycle n+1: measure at δ1 with μ held (only with reuse_mean_cycle off)
+//   kIdentifySecond  cycle n+2 (and bounded extra cycles): δ2 = ρ·δ1, then T, δ*, μ*
+//   kSettling        μ* ∓ κδ* from the switching point until the model reaches y*
+//   kConstant        u = μ* (γ = 0); a switch leaving the band is a disturbance
+//   kCorrecting      causes 1 and 2: corrected μ*, waiting for the level to re-enter the band
+//   kReidentifying   after a disturbance with T known: one cycle at known inputs gives μ*, δ*
+//
+// Invariants: output() is always inside the actuator range; every phase that waits for a
+// switch has a finite deadline unless it applies the full actuator range (the on-off
+// controller, which reaches both switches by assumption); a deadline that passes falls back
+// to full-range learning.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+#include "abcd/control/controller.hpp"
+#include "abcd/control/identification.hpp"
+
+namespace abcd::control {
+
+enum class Phase : std::uint8_t {
+  kInitializing,
+  kMeanIteration,
+  kIdentifyFirst,
+  kIdentifySecond,
+  kSettling,
+  kConstant,
+  kCorrecting,
+  kReidentifying,
+};
+
+[[nodiscard]] std::string_view to_string(Phase phase);
+
+// How a disturbance in the constant phase is rejected (the seed's section 4.4).
+enum class Rejection : std::uint8_t {
+  kOffset,   // cause 1: z changed, μ* ± δ*
+  kGain,     // cause 2: k changed, δ* by (20) corrected, then μ* ± δ̃*
+  kRelearn,  // cause 3: learn again from the predicted μ and δ (default)
+};
+
+struct AdaptiveParams {
+  double kappa = 1.05;              // margin on δ*: (3.3)
+  double rho = 0.8;                 // δ2 = ρ·δ1: (15)
+  double symmetry_tolerance = 0.1;  // |t⁺ − t⁻| ≤ tolerance·t_m ends the iteration (4.1)
+  int max_mean_iterations = 8;      // cap on cycles 1..n
+  // The converged cycle n already measured the plant at known inputs, so it serves as the
+  // wide cycle of the δ identification; false runs the seed's separate cycle n+1.
+  bool reuse_mean_cycle = true;
+  double reset_factor = 2.0;                // a half-cycle longer than factor·t_m resets: (4.3)
+  int max_extra_identification_cycles = 2;  // further cycles at ρ·δ when (12) has no root
+  SettlingRule settling = SettlingRule::kModelExact;
+  Rejection rejection = Rejection::kRelearn;
+  // After a disturbance, re-identify μ* and δ* from one cycle with the learned T instead of
+  // running the whole learning again.
+  bool one_cycle_reidentification = true;
+  // Causes 1 and 2 wait this many time constants for the level to come back into the band.
+  double correction_timeout_factor = 3.0;
+  // A constant phase shorter than this many time constants after a one-cycle
+  // re-identification means T itself is in doubt: the next disturbance runs full learning.
+  double reidentification_trust_factor = 5.0;
+  std::optional<double> mu0;     // default: middle of the actuator range
+  std::optional<double> delta0;  // default: half the actuator range
+
+  // Throws std::invalid_argument naming the offending field.
+  void validate(const ActuatorRange& range) const;
+};
+
+class AdaptiveController final : public Controller {
+ public:
+  AdaptiveController(ActuatorRange range, AdaptiveParams params);
+
+  void start(Seconds t, SwitchState switches) override;
+  // Power-up with a model learned earlier (the state file): begins like the seed's cause-3
+  // restart from μ* and δ*, not from the full range.
+  void start_warm(Seconds t, SwitchState switches, const LearnedModel& model);
+  void on_switches(Seconds t, SwitchState switches) override;
+  void on_deadline(Seconds t) override;
+
+  [[nodiscard]] Seconds next_deadline() const override { return deadline_; }
+  [[nodiscard]] double output() const override { return output_; }
+  [[nodiscard]] std::string_view name() const override { return "adaptive"; }
+
+  [[nodiscard]] Phase phase() const { return phase_; }
+  // Index of the cycle within the current learning (0 = the initial cycle).
+  [[nodiscard]] int learning_cycle() const { return learning_cycle_; }
+  [[nodiscard]] std::uint64_t completed_cycles() const { return completed_cycles_; }
+  [[nodiscard]] double mu() const { return mu_; }
+  [[nodiscard]] double delta() const { return delta_; }
+  [[nodiscard]] const std::optional<LearnedModel>& model() const { return model_; }
+  // Disturbances seen in the settling and constant phases.
+  [[nodiscard]] std::uint64_t disturbances() const { return disturbances_; }
+  // Fallbacks to full-range learning after a wait ran out.
+  [[nodiscard]] std::uint64_t resets() const { return resets_; }
+  [[nodiscard]] bool sensor_fault() const { return sensor_fault_; }
+  [[nodiscard]] const ActuatorRange& range() const { return range_; }
+  [[nodiscard]] const AdaptiveParams& params() const { return params_; }
+
+ private:
+  enum class Direction : std::uint8_t { kFalling, kRising, kHolding };
+
+  struct HalfInProgress {
+    Seconds start = 0.0;
+    double input = 0.0;
+    bool valid = false;  // began at a switching point with the input it kept
+  };
+
+  void begin_learning(Phase phase, double mu, double delta);
+  void begin_half(Seconds t, Direction direction, bool starts_at_switch);
+  void finish_half(Seconds t);
+  void on_cycle_complete(Seconds t, const CycleMeasurement& cycle);
+  void on_reidentification_half(Seconds t, Edge reached);
+  void finish_identification(Seconds t, const CycleMeasurement& last);
+  void enter_settling(Seconds t, Edge from);
+  void enter_constant(Seconds t);
+  void handle_disturbance(Seconds t, Edge crossed);
+  void fall_back(Seconds t);
+  void set_output(double u);
+  [[nodiscard]] bool oscillating() const;
+  [[nodiscard]] bool full_range(double mu, double delta) const;
+  [[nodiscard]] double input_for(Direction direction) const;
+  [[nodiscard]] Seconds half_deadline(Seconds start, Direction direction) const;
+
+  ActuatorRange range_;
+  AdaptiveParams params_;
+  double mu0_;
+  double delta0_;
+
+  Phase phase_ = Phase::kInitializing;
+  Direction direction_ = Direction::kHolding;
+  SwitchState switches_;
+  double output_;
+  double mu_;
+  double delta_;
+  double rho_effective_;
+  Seconds deadline_ = kNever;
+  int learning_cycle_ = 0;
+  std::uint64_t completed_cycles_ = 0;
+  std::uint64_t disturbances_ = 0;
+  std::uint64_t resets_ = 0;
+  bool sensor_fault_ = false;
+
+  HalfInProgress half_;
+  std::optional<HalfCycle> last_falling_;
+  std::optional<HalfCycle> last_rising_;
+  Seconds previous_mean_duration_ = kNever;  // t_m of the previous cycle
+  int extra_identification_cycles_ = 0;
+  std::optional<CycleMeasurement> wide_cycle_;  // cycle n+1
+  double narrowest_delta_ = 0.0;                // smallest δ that completed a learning cycle
+
+  std::optional<LearnedModel> model_;
+  // A model predicted from a disturbance, used only to bound the waits of the cycles that
+  // check it.
+  std::optional<LearnedModel> provisional_model_;
+  Seconds constant_since_ = 0.0;
+  bool constant_from_reidentification_ = false;
+  Edge correcting_from_ = Edge::kLower;
+};
+
+}  // namespace abcd::control

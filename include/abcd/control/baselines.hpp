@@ -1,0 +1,65 @@
+// The two controllers the adaptive one is measured against.
+#pragma once
+
+#include "abcd/control/controller.hpp"
+
+namespace abcd::control {
+
+// The conventional two-switch controller: full output when both switches are dry, minimum
+// when both are wet, hold in between.
+class OnOffController final : public Controller {
+ public:
+  explicit OnOffController(ActuatorRange range);
+
+  void start(Seconds t, SwitchState switches) override;
+  void on_switches(Seconds t, SwitchState switches) override;
+  void on_deadline(Seconds /*t*/) override {}
+
+  [[nodiscard]] Seconds next_deadline() const override { return kNever; }
+  [[nodiscard]] double output() const override { return output_; }
+  [[nodiscard]] std::string_view name() const override { return "onoff"; }
+
+ private:
+  ActuatorRange range_;
+  double output_;
+};
+
+struct PiParams {
+  double setpoint = 0.0;
+  double gain = 1.0;            // Kc, actuator units per level unit
+  Seconds integral_time = 1.0;  // Ti
+  Seconds sample_time = 0.1;    // the sampled controller's period (zero-order hold)
+
+  // SIMC (Skogestad 2003) for a first-order plant without delay: Kc = T / (k·τc),
+  // Ti = min(T, 4·τc), with the closed-loop time constant τc = factor·T.
+  static PiParams simc(double plant_gain, Seconds plant_time_constant, double setpoint,
+                       double tau_c_factor, Seconds sample_time);
+};
+
+// A sampled PI controller on the continuous level (the seed's benchmark, which needs a
+// level sensor the binary controllers do without). Anti-windup by conditional integration:
+// the integrator does not move further into a saturated direction.
+class PiController final : public Controller {
+ public:
+  PiController(ActuatorRange range, PiParams params);
+
+  void start(Seconds t, SwitchState switches) override;
+  void on_switches(Seconds /*t*/, SwitchState /*switches*/) override {}
+  void on_deadline(Seconds t) override;
+  void observe_level(double level) override { level_ = level; }
+
+  [[nodiscard]] Seconds next_deadline() const override { return next_sample_; }
+  [[nodiscard]] double output() const override { return output_; }
+  [[nodiscard]] std::string_view name() const override { return "pi"; }
+  [[nodiscard]] const PiParams& params() const { return params_; }
+
+ private:
+  ActuatorRange range_;
+  PiParams params_;
+  double integral_;
+  double output_;
+  double level_ = 0.0;
+  Seconds next_sample_ = kNever;
+};
+
+}  // namespace abcd::control

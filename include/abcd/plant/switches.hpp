@@ -1,0 +1,75 @@
+// The two float switches of the seed's (2), with optional jitter and contact bounce.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <random>
+
+#include "abcd/control/types.hpp"
+
+namespace abcd::plant {
+
+struct SwitchPoint {
+  double setpoint = 0.0;    // w
+  double hysteresis = 0.0;  // h: turns on above w + h, off below w − h
+
+  [[nodiscard]] double on_level() const { return setpoint + hysteresis; }
+  [[nodiscard]] double off_level() const { return setpoint - hysteresis; }
+};
+
+struct SwitchNoise {
+  // The level at which a switch changes state jitters by N(0, σ) from one switching to the
+  // next: the event-driven form of measurement noise on the level.
+  double level_std = 0.0;
+  // After every change the contact chatters for up to this long (an even number of extra
+  // changes, so that it settles in the new state).
+  Seconds bounce = 0.0;
+  std::uint64_t seed = 1;
+};
+
+class FloatSwitches {
+ public:
+  static constexpr int kLower = 0;
+  static constexpr int kUpper = 1;
+
+  // Throws std::invalid_argument unless lower.w < upper.w and both h ≥ 0.
+  FloatSwitches(SwitchPoint lower, SwitchPoint upper, SwitchNoise noise = {});
+
+  // Puts both switches in the state a level would give them (inside a hysteresis zone: the
+  // state it has when the liquid came from below).
+  void reset(double level);
+  [[nodiscard]] SwitchState reported() const { return {reported_[0], reported_[1]}; }
+  [[nodiscard]] SwitchState settled() const { return {state_[0], state_[1]}; }
+  // The level at which switch i changes its settled state next.
+  [[nodiscard]] double next_toggle_level(int i) const { return threshold_[index(i)]; }
+  // The level reached switch i's toggle level at time t.
+  void toggle(int i, Seconds t);
+  [[nodiscard]] Seconds next_bounce() const;
+  void apply_bounce(Seconds t);
+
+  // ȳ, y̲, H and y* of the seed.
+  [[nodiscard]] double band_low() const { return points_[0].off_level(); }
+  [[nodiscard]] double band_high() const { return points_[1].on_level(); }
+  [[nodiscard]] double band_span() const { return band_high() - band_low(); }
+  [[nodiscard]] double band_centre() const { return 0.5 * (band_low() + band_high()); }
+  [[nodiscard]] const SwitchPoint& point(int i) const { return points_[index(i)]; }
+
+ private:
+  struct Chatter {
+    Seconds at;
+    int which;
+  };
+  static std::size_t index(int i) { return static_cast<std::size_t>(i); }
+  void arm(int i, double current_level);
+
+  std::array<SwitchPoint, 2> points_;
+  SwitchNoise noise_;
+  std::mt19937_64 random_;
+  std::array<bool, 2> state_{};
+  std::array<bool, 2> reported_{};
+  std::array<double, 2> threshold_{};
+  std::deque<Chatter> chatter_;
+};
+
+}  // namespace abcd::plant

@@ -1,0 +1,63 @@
+// A closed-loop experiment: plant, switches, actuator, disturbances, noise and power, as
+// read from a scenario YAML file (docs/configuration.md, "Scenarios"). abcd-sim and
+// abcd-plant read the same files.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "abcd/control/adaptive_controller.hpp"
+#include "abcd/plant/plant.hpp"
+#include "abcd/plant/power.hpp"
+#include "abcd/plant/switches.hpp"
+
+namespace abcd::sim {
+
+struct PlantSpec {
+  std::string model = "first-order";  // or "tank"
+  Seconds time_constant = 54.0;
+  double gain = 8.09;
+  double offset = 192.05;
+  plant::TankParams tank;
+  double initial_level = 0.0;
+
+  [[nodiscard]] std::unique_ptr<plant::Plant> make() const;
+};
+
+// At time t, set the named plant parameters.
+struct ScheduledChange {
+  Seconds t = 0.0;
+  std::vector<std::pair<std::string, double>> parameters;
+};
+
+struct PiSpec {
+  double tau_c_factor = 0.5;
+  Seconds sample_time = 0.1;
+};
+
+struct Scenario {
+  std::string name;
+  std::string source;
+  Seconds duration = 3000.0;
+  ActuatorRange actuator;
+  plant::SwitchPoint lower;
+  plant::SwitchPoint upper;
+  PlantSpec plant;
+  std::vector<ScheduledChange> events;  // sorted by time
+  plant::SwitchNoise noise;
+  plant::PowerModel power;
+  control::AdaptiveParams controller;
+  PiSpec pi;
+
+  [[nodiscard]] plant::FloatSwitches make_switches() const { return {lower, upper, noise}; }
+  [[nodiscard]] double band_low() const { return lower.off_level(); }
+  [[nodiscard]] double band_high() const { return upper.on_level(); }
+};
+
+// Throws config::ConfigError naming the source, the line and the key.
+[[nodiscard]] Scenario parse_scenario(const std::string& text, const std::string& source);
+[[nodiscard]] Scenario load_scenario(const std::string& path);
+
+}  // namespace abcd::sim

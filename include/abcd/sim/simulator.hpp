@@ -1,0 +1,89 @@
+// Exact event-driven closed-loop simulation: between events (a switch reached, a controller
+// deadline, a scheduled disturbance, a contact bounce) the input is constant and the plant
+// is advanced in closed form, so the run costs a few operations per event, not per step.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "abcd/control/identification.hpp"
+#include "abcd/sim/scenario.hpp"
+
+namespace abcd::sim {
+
+enum class ControllerKind { kAdaptive, kOnOff, kPi };
+
+[[nodiscard]] std::string to_string(ControllerKind kind);
+
+struct PhaseChange {
+  Seconds t = 0.0;
+  std::string phase;
+  double mu = 0.0;
+  double delta = 0.0;
+};
+
+struct TracePoint {
+  Seconds t = 0.0;
+  double level = 0.0;
+  double output = 0.0;
+  bool lower = false;
+  bool upper = false;
+  std::string phase;
+  double mu = 0.0;
+  double delta = 0.0;
+  double power_W = 0.0;
+  double energy_J = 0.0;
+};
+
+// One switch change seen by the controller, for comparing simulators.
+struct SwitchEvent {
+  Seconds t = 0.0;
+  double level = 0.0;
+  SwitchState state;
+};
+
+struct RunResult {
+  std::string controller;
+  Seconds duration = 0.0;
+  double energy_J = 0.0;
+  std::uint64_t output_changes = 0;
+  std::uint64_t output_changes_in_constant = 0;
+  std::uint64_t pump_starts = 0;
+  std::optional<Seconds> time_to_constant;
+  std::optional<std::uint64_t> cycles_to_constant;
+  Seconds constant_time = 0.0;
+  double constant_squared_error = 0.0;  // ∫ (y − y*)² over the constant phases
+  Seconds out_of_band = 0.0;
+  Seconds longest_out_of_band = 0.0;
+  Seconds longest_half_cycle = 0.0;  // longest time between reaching opposite band edges
+  std::uint64_t relearns = 0;
+  std::uint64_t resets = 0;
+  std::optional<control::LearnedModel> learned;
+  std::vector<PhaseChange> events;
+  std::vector<double> settle_errors;  // |y − y*| at the end of each settling move
+  std::vector<Seconds> constant_entries;
+  bool ended_constant = false;
+  std::vector<TracePoint> trace;
+  std::vector<SwitchEvent> switch_events;
+
+  [[nodiscard]] double constant_output_fraction() const { return constant_time / duration; }
+  [[nodiscard]] std::optional<double> level_rms_error_constant() const;
+};
+
+struct RunOptions {
+  bool trace = false;
+  Seconds trace_interval = 1.0;
+  bool record_switch_events = false;
+};
+
+[[nodiscard]] RunResult run(const Scenario& scenario, ControllerKind kind,
+                            const RunOptions& options = {});
+
+// The same closed loop integrated with a fixed step (classic Runge-Kutta), switches sampled
+// once per step: the reference the event-driven simulator is benchmarked against.
+[[nodiscard]] std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind kind,
+                                                      Seconds step);
+
+}  // namespace abcd::sim

@@ -1,0 +1,29 @@
+# The one library that the daemon, the tools and the tests link.
+add_library(abcd
+  config/controller_params.cpp
+  config/yaml_reader.cpp
+  control/adaptive_controller.cpp
+  control/baselines.cpp
+  control/identification.cpp
+  plant/plant.cpp
+  plant/power.cpp
+  plant/switches.cpp
+  sim/plot.cpp
+  sim/report.cpp
+  sim/scenario.cpp
+  sim/simulator.cpp
+  sim/sweep.cpp
+)
+add_library(abcd::abcd ALIAS abcd)
+target_include_directories(abcd PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(abcd
+  PUBLIC yaml-cpp nlohmann_json::nlohmann_json
+  PRIVATE Boost::boost abcd_options)
+target_compile_features(abcd PUBLIC cxx_std_20)
+
+add_executable(abcd-sim bin/abcd_sim.cpp)
+target_link_libraries(abcd-sim PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
+
+install(TARGETS abcd-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

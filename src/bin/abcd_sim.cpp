@@ -1,0 +1,101 @@
+// abcd-sim: the offline closed-loop simulator (docs/simulator.md).
+#include <CLI/CLI.hpp>
+#include <fstream>
+#include <iostream>
+
+#include "abcd/config/yaml_reader.hpp"
+#include "abcd/sim/plot.hpp"
+#include "abcd/sim/report.hpp"
+#include "abcd/sim/simulator.hpp"
+#include "abcd/sim/sweep.hpp"
+
+namespace {
+
+constexpr int kExitUsage = 64;
+constexpr int kExitConfig = 78;
+constexpr int kExitSoftware = 70;
+
+int simulate(const std::string& path, const std::string& which, bool json,
+             const std::string& trace_path, const std::string& plot_path) {
+  using abcd::sim::ControllerKind;
+  const abcd::sim::Scenario scenario = abcd::sim::load_scenario(path);
+  abcd::sim::RunOptions options;
+  options.trace = !trace_path.empty() || !plot_path.empty();
+  options.trace_interval = std::max(0.1, scenario.duration / 5000.0);
+
+  std::vector<ControllerKind> kinds;
+  if (which == "all" || which == "adaptive") kinds.push_back(ControllerKind::kAdaptive);
+  kinds.push_back(ControllerKind::kOnOff);  // always: the energy ratios refer to it
+  if (which == "all" || which == "pi") kinds.push_back(ControllerKind::kPi);
+
+  abcd::sim::Comparison comparison{&scenario, {}};
+  for (const auto kind : kinds) comparison.runs.push_back(abcd::sim::run(scenario, kind, options));
+  if (!trace_path.empty()) {
+    std::ofstream out(trace_path);
+    abcd::sim::write_trace_csv(out, comparison);
+    if (!out) throw std::runtime_error("cannot write trace file " + trace_path);
+  }
+  if (!plot_path.empty()) abcd::sim::plot_comparison(comparison, plot_path);
+  if (json) {
+    std::cout << abcd::sim::to_json(comparison).dump(2) << '\n';
+  } else {
+    abcd::sim::print_table(std::cout, comparison);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "abcd-sim: closed-loop simulation of the adaptive two-switch controller against "
+      "on-off and PI control"};
+  app.set_version_flag("--version", "abcd-sim 0.1.0");
+  std::string scenario;
+  std::string controller = "all";
+  bool json = false;
+  std::string trace;
+  std::string plot;
+  std::size_t sweep = 0;
+  std::uint64_t seed = 1;
+  app.add_option("scenario", scenario, "scenario YAML file")->check(CLI::ExistingFile);
+  app.add_option("--controller", controller, "which controller to run")
+      ->check(CLI::IsMember({"adaptive", "onoff", "pi", "all"}));
+  app.add_flag("--json", json, "print one JSON object instead of a table");
+  app.add_option("--trace", trace, "write y, u, s1, s2, phase, mu, delta over time as CSV");
+  app.add_option("--plot", plot, "draw the seed's figures 4 and 5 into a PNG (needs gnuplot)");
+  app.add_option("--sweep", sweep, "run N random first-order plants with disturbances");
+  app.add_option("--seed", seed, "random seed of --sweep");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitUsage;
+  }
+  try {
+    if (sweep > 0) {
+      const auto summary = abcd::sim::run_sweep(sweep, seed);
+      const auto report = abcd::sim::to_json(summary);
+      if (json) {
+        std::cout << report.dump(2) << '\n';
+      } else {
+        std::cout << "runs: " << report["runs"] << "\nreached constant within 10 cycles: "
+                  << report["reached_constant_within_10_cycles"]
+                  << "\ncycles to constant (median, max): " << report["cycles_to_constant"]
+                  << "\nlost control: " << report["lost_control"]
+                  << "\nlivelocks: " << report["livelocks"] << '\n';
+      }
+      return 0;
+    }
+    if (scenario.empty()) {
+      std::cerr << "abcd-sim: a scenario file or --sweep N is required (see --help)\n";
+      return kExitUsage;
+    }
+    return simulate(scenario, controller, json, trace, plot);
+  } catch (const abcd::config::ConfigError& e) {
+    std::cerr << "abcd-sim: " << e.what() << '\n';
+    return kExitConfig;
+  } catch (const std::exception& e) {
+    std::cerr << "abcd-sim: " << e.what() << '\n';
+    return kExitSoftware;
+  }
+}

@@ -1,0 +1,47 @@
+#include "abcd/config/controller_params.hpp"
+
+namespace abcd::config {
+
+control::AdaptiveParams read_adaptive_params(YamlMap& map, const ActuatorRange& range,
+                                             control::AdaptiveParams defaults) {
+  control::AdaptiveParams p = defaults;
+  p.kappa = map.number_or("kappa", p.kappa, {1.0, 10.0, true});
+  p.rho = map.number_or("rho", p.rho, {0.0, 0.999, true});
+  p.symmetry_tolerance =
+      map.number_or("symmetry_tolerance", p.symmetry_tolerance, {0.0, 0.999, true});
+  p.max_mean_iterations =
+      static_cast<int>(map.integer_or("max_mean_iterations", p.max_mean_iterations, 1, 100));
+  p.reuse_mean_cycle = map.boolean_or("reuse_mean_cycle", p.reuse_mean_cycle);
+  p.reset_factor = map.number_or("reset_factor", p.reset_factor, {1.0, 100.0, true});
+  p.max_extra_identification_cycles = static_cast<int>(
+      map.integer_or("max_extra_identification_cycles", p.max_extra_identification_cycles, 0, 10));
+  const std::string settling = map.choice_or(
+      "settling", p.settling == control::SettlingRule::kModelExact ? "model" : "half-predicted",
+      {"model", "half-predicted"});
+  p.settling = settling == "model" ? control::SettlingRule::kModelExact
+                                   : control::SettlingRule::kHalfPredicted;
+  const char* current = p.rejection == control::Rejection::kOffset ? "offset"
+                        : p.rejection == control::Rejection::kGain ? "gain"
+                                                                   : "relearn";
+  const std::string rejection = map.choice_or("rejection", current, {"offset", "gain", "relearn"});
+  p.rejection = rejection == "offset" ? control::Rejection::kOffset
+                : rejection == "gain" ? control::Rejection::kGain
+                                      : control::Rejection::kRelearn;
+  p.one_cycle_reidentification =
+      map.boolean_or("one_cycle_reidentification", p.one_cycle_reidentification);
+  p.correction_timeout_factor =
+      map.number_or("correction_timeout_factor", p.correction_timeout_factor, {0.0, 100.0, true});
+  p.reidentification_trust_factor = map.number_or("reidentification_trust_factor",
+                                                  p.reidentification_trust_factor, {0.0, 1000.0});
+  if (auto mu0 = map.optional_number("mu0", {range.min, range.max})) p.mu0 = mu0;
+  if (auto delta0 = map.optional_number("delta0", Range::positive())) p.delta0 = delta0;
+  map.finish();
+  try {
+    p.validate(range);
+  } catch (const std::invalid_argument& e) {
+    throw map.error_here(e.what());
+  }
+  return p;
+}
+
+}  // namespace abcd::config

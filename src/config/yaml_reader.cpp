@@ -1,0 +1,207 @@
+#include "abcd/config/yaml_reader.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+namespace abcd::config {
+namespace {
+
+std::string format_location(const std::string& source, int line, const std::string& key,
+                            const std::string& message) {
+  std::ostringstream out;
+  out << source;
+  if (line > 0) out << ':' << line;
+  out << ": ";
+  if (!key.empty()) out << key << ": ";
+  out << message;
+  return out.str();
+}
+
+std::string describe(const Range& range) {
+  std::ostringstream out;
+  out << (range.min_exclusive ? "(" : "[") << range.min << ", " << range.max << "]";
+  return out.str();
+}
+
+}  // namespace
+
+ConfigError::ConfigError(const std::string& source, int line, const std::string& key,
+                         const std::string& message)
+    : std::runtime_error(format_location(source, line, key, message)), line_(line), key_(key) {}
+
+YAML::Node parse_yaml(const std::string& text, const std::string& source) {
+  try {
+    return YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source, e.mark.line + 1, "", "invalid YAML: " + e.msg);
+  }
+}
+
+std::string read_text_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path, 0, "", "cannot open file");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw ConfigError(path, 0, "", "cannot read file");
+  return text.str();
+}
+
+YamlMap::YamlMap(YAML::Node node, std::string source, std::string path)
+    : node_(std::move(node)), source_(std::move(source)), path_(std::move(path)) {
+  if (!node_.IsDefined() || node_.IsNull()) {
+    node_ = YAML::Node(YAML::NodeType::Map);
+  } else if (!node_.IsMap()) {
+    throw error_here("must be a mapping of keys to values");
+  }
+}
+
+int YamlMap::line() const {
+  return node_.Mark().line >= 0 ? node_.Mark().line + 1 : 0;
+}
+
+std::string YamlMap::key_path(std::string_view key) const {
+  return path_.empty() ? std::string(key) : path_ + "." + std::string(key);
+}
+
+int YamlMap::line_of(std::string_view key) const {
+  for (const auto& entry : node_) {
+    if (entry.first.Scalar() == key) return entry.first.Mark().line + 1;
+  }
+  return line();
+}
+
+ConfigError YamlMap::error(std::string_view key, const std::string& message) const {
+  return {source_, line_of(key), key_path(key), message};
+}
+
+ConfigError YamlMap::error_here(const std::string& message) const {
+  return {source_, line(), path_, message};
+}
+
+bool YamlMap::has(std::string_view key) const {
+  for (const auto& entry : node_) {
+    if (entry.first.Scalar() == key) return true;
+  }
+  return false;
+}
+
+YAML::Node YamlMap::value(std::string_view key) {
+  used_.emplace(key);
+  for (const auto& entry : node_) {
+    if (entry.first.Scalar() == key) return entry.second;
+  }
+  return {};
+}
+
+double YamlMap::number(std::string_view key, Range range) {
+  if (!has(key)) throw error_here("missing required key '" + std::string(key) + "'");
+  const auto result = optional_number(key, range);
+  return *result;
+}
+
+std::optional<double> YamlMap::optional_number(std::string_view key, Range range) {
+  const YAML::Node node = value(key);
+  if (!node.IsDefined() || node.IsNull()) return std::nullopt;
+  double result = 0.0;
+  if (!node.IsScalar() || !YAML::convert<double>::decode(node, result) || !std::isfinite(result)) {
+    throw error(key,
+                "expected a number, got '" +
+                    (node.IsScalar() ? node.Scalar()
+                                     : "a " + std::string(node.IsMap() ? "mapping" : "sequence")) +
+                    "'");
+  }
+  const bool below = range.min_exclusive ? !(result > range.min) : !(result >= range.min);
+  if (below || !(result <= range.max)) {
+    std::ostringstream message;
+    message << result << " is out of range " << describe(range);
+    throw error(key, message.str());
+  }
+  return result;
+}
+
+double YamlMap::number_or(std::string_view key, double fallback, Range range) {
+  return optional_number(key, range).value_or(fallback);
+}
+
+long YamlMap::integer_or(std::string_view key, long fallback, long min, long max) {
+  const YAML::Node node = value(key);
+  if (!node.IsDefined() || node.IsNull()) return fallback;
+  long result = 0;
+  if (!node.IsScalar() || !YAML::convert<long>::decode(node, result)) {
+    throw error(key, "expected an integer, got '" + node.Scalar() + "'");
+  }
+  if (result < min || result > max) {
+    throw error(key, std::to_string(result) + " is out of range [" + std::to_string(min) + ", " +
+                         std::to_string(max) + "]");
+  }
+  return result;
+}
+
+bool YamlMap::boolean_or(std::string_view key, bool fallback) {
+  const YAML::Node node = value(key);
+  if (!node.IsDefined() || node.IsNull()) return fallback;
+  bool result = false;
+  if (!node.IsScalar() || !YAML::convert<bool>::decode(node, result)) {
+    throw error(key, "expected true or false, got '" + node.Scalar() + "'");
+  }
+  return result;
+}
+
+std::string YamlMap::string(std::string_view key) {
+  if (!has(key)) throw error_here("missing required key '" + std::string(key) + "'");
+  return string_or(key, "");
+}
+
+std::string YamlMap::string_or(std::string_view key, std::string fallback) {
+  const YAML::Node node = value(key);
+  if (!node.IsDefined() || node.IsNull()) return fallback;
+  if (!node.IsScalar()) throw error(key, "expected a string");
+  return node.Scalar();
+}
+
+std::string YamlMap::choice_or(std::string_view key, std::string fallback,
+                               std::initializer_list<std::string_view> allowed) {
+  std::string result = string_or(key, std::move(fallback));
+  for (const auto option : allowed) {
+    if (option == result) return result;
+  }
+  std::string options;
+  for (const auto option : allowed) options += (options.empty() ? "" : ", ") + std::string(option);
+  throw error(key, "'" + result + "' is not one of: " + options);
+}
+
+YamlMap YamlMap::map(std::string_view key) {
+  if (!has(key)) throw error_here("missing required key '" + std::string(key) + "'");
+  return map_or_empty(key);
+}
+
+YamlMap YamlMap::map_or_empty(std::string_view key) {
+  const YAML::Node node = value(key);
+  if (node.IsDefined() && !node.IsNull() && !node.IsMap()) {
+    throw error(key, "must be a mapping of keys to values");
+  }
+  return {node, source_, key_path(key)};
+}
+
+std::vector<YamlMap> YamlMap::sequence_of_maps(std::string_view key) {
+  const YAML::Node node = value(key);
+  std::vector<YamlMap> result;
+  if (!node.IsDefined() || node.IsNull()) return result;
+  if (!node.IsSequence()) throw error(key, "must be a list");
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    result.emplace_back(node[i], source_, key_path(key) + "[" + std::to_string(i) + "]");
+  }
+  return result;
+}
+
+void YamlMap::finish() const {
+  for (const auto& entry : node_) {
+    const std::string& key = entry.first.Scalar();
+    if (!used_.contains(key)) {
+      throw ConfigError(source_, entry.first.Mark().line + 1, key_path(key), "unknown key");
+    }
+  }
+}
+
+}  // namespace abcd::config

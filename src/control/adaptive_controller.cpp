@@ -1,0 +1,416 @@
+#include "abcd/control/adaptive_controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace abcd::control {
+namespace {
+
+void require(bool condition, const char* field, const char* rule) {
+  if (!condition) throw std::invalid_argument(std::string(field) + " " + rule);
+}
+
+}  // namespace
+
+std::string_view to_string(Phase phase) {
+  switch (phase) {
+    case Phase::kInitializing:
+      return "initializing";
+    case Phase::kMeanIteration:
+      return "mean-iteration";
+    case Phase::kIdentifyFirst:
+      return "identify-first";
+    case Phase::kIdentifySecond:
+      return "identify-second";
+    case Phase::kSettling:
+      return "settling";
+    case Phase::kConstant:
+      return "constant";
+    case Phase::kCorrecting:
+      return "correcting";
+    case Phase::kReidentifying:
+      return "reidentifying";
+  }
+  return "unknown";
+}
+
+void AdaptiveParams::validate(const ActuatorRange& range) const {
+  require(kappa > 1.0 && kappa < 10.0, "kappa", "must be in (1, 10)");
+  require(rho > 0.0 && rho < 1.0, "rho", "must be in (0, 1)");
+  require(symmetry_tolerance > 0.0 && symmetry_tolerance < 1.0, "symmetry_tolerance",
+          "must be in (0, 1)");
+  require(max_mean_iterations >= 1 && max_mean_iterations <= 100, "max_mean_iterations",
+          "must be in [1, 100]");
+  require(reset_factor > 1.0 && reset_factor <= 100.0, "reset_factor", "must be in (1, 100]");
+  require(max_extra_identification_cycles >= 0 && max_extra_identification_cycles <= 10,
+          "max_extra_identification_cycles", "must be in [0, 10]");
+  require(correction_timeout_factor > 0.0 && correction_timeout_factor <= 100.0,
+          "correction_timeout_factor", "must be in (0, 100]");
+  require(reidentification_trust_factor >= 0.0 && reidentification_trust_factor <= 1000.0,
+          "reidentification_trust_factor", "must be in [0, 1000]");
+  const double mu0_value = mu0.value_or(range.mid());
+  const double delta0_value = delta0.value_or(0.5 * range.span());
+  require(mu0_value >= range.min && mu0_value <= range.max, "mu0",
+          "must lie inside the actuator range");
+  require(mu0_value - delta0_value <= range.min && mu0_value + delta0_value >= range.max, "delta0",
+          "must make mu0 ± delta0 span the whole actuator range");
+}
+
+AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams params)
+    : range_(range),
+      params_(params),
+      mu0_(params.mu0.value_or(range.mid())),
+      delta0_(params.delta0.value_or(0.5 * range.span())),
+      output_(range.min),
+      mu_(mu0_),
+      delta_(delta0_),
+      rho_effective_(params.rho) {
+  range_.validate();
+  params_.validate(range_);
+}
+
+void AdaptiveController::start(Seconds t, SwitchState switches) {
+  model_.reset();
+  provisional_model_.reset();
+  narrowest_delta_ = kNever;
+  rho_effective_ = params_.rho;
+  switches_ = switches;
+  sensor_fault_ = switches.impossible();
+  begin_learning(Phase::kInitializing, mu0_, delta0_);
+  begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
+}
+
+void AdaptiveController::start_warm(Seconds t, SwitchState switches, const LearnedModel& model) {
+  if (model.integrating() || !(model.delta_star > 0.0)) {
+    start(t, switches);
+    return;
+  }
+  model_ = model;
+  provisional_model_ = model;
+  narrowest_delta_ = kNever;
+  rho_effective_ = params_.rho;
+  switches_ = switches;
+  sensor_fault_ = switches.impossible();
+  begin_learning(Phase::kReidentifying, model.mu_star, params_.kappa * model.delta_star);
+  begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
+}
+
+void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
+  phase_ = phase;
+  mu_ = mu;
+  delta_ = delta;
+  learning_cycle_ = 0;
+  last_falling_.reset();
+  last_rising_.reset();
+  previous_mean_duration_ = kNever;
+  extra_identification_cycles_ = 0;
+  wide_cycle_.reset();
+}
+
+bool AdaptiveController::oscillating() const {
+  return phase_ != Phase::kSettling && phase_ != Phase::kConstant && phase_ != Phase::kCorrecting;
+}
+
+bool AdaptiveController::full_range(double mu, double delta) const {
+  return range_.clamp(mu - delta) <= range_.min && range_.clamp(mu + delta) >= range_.max;
+}
+
+double AdaptiveController::input_for(Direction direction) const {
+  switch (direction) {
+    case Direction::kFalling:
+      return range_.clamp(mu_ - delta_);
+    case Direction::kRising:
+      return range_.clamp(mu_ + delta_);
+    case Direction::kHolding:
+      break;
+  }
+  return range_.clamp(mu_);
+}
+
+Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) const {
+  if (full_range(mu_, delta_)) return kNever;  // the on-off fallback itself: nothing to fall to
+  if (std::isfinite(previous_mean_duration_)) {
+    return start + params_.reset_factor * previous_mean_duration_;
+  }
+  const LearnedModel* reference = provisional_model_ ? &*provisional_model_
+                                  : model_           ? &*model_
+                                                     : nullptr;
+  if (reference == nullptr) return kNever;
+  const double u = input_for(direction);
+  const Seconds predicted =
+      direction == Direction::kRising ? reference->rise_time(u) : reference->fall_time(u);
+  Seconds limit = std::isfinite(predicted) ? params_.reset_factor * predicted : kNever;
+  if (!reference->integrating()) {
+    // Three time constants cover 95 % of any first-order step: a level that has not reached
+    // the switch by then settles inside the band and never will.
+    const Seconds settled = 3.0 * reference->time_constant;
+    limit = std::isfinite(limit) ? std::max(limit, settled) : settled;
+  }
+  return start + limit;
+}
+
+void AdaptiveController::set_output(double u) {
+  output_ = std::isfinite(u) ? range_.clamp(u) : range_.clamp(output_);
+}
+
+void AdaptiveController::begin_half(Seconds t, Direction direction, bool starts_at_switch) {
+  direction_ = direction;
+  half_ = HalfInProgress{t, input_for(direction), starts_at_switch};
+  set_output(half_.input);
+  deadline_ = half_deadline(t, direction);
+}
+
+void AdaptiveController::finish_half(Seconds t) {
+  std::optional<HalfCycle> measured;
+  if (half_.valid && t > half_.start) measured = HalfCycle{half_.input, t - half_.start};
+  if (direction_ == Direction::kFalling) last_falling_ = measured;
+  if (direction_ == Direction::kRising) last_rising_ = measured;
+}
+
+void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
+  switches_ = switches;
+  sensor_fault_ = switches.impossible();
+  if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault
+
+  if (!oscillating()) {
+    if (phase_ == Phase::kCorrecting && switches.lower && !switches.upper) {
+      phase_ = Phase::kConstant;  // the corrected μ* brought the level back into the band
+      deadline_ = kNever;
+      return;
+    }
+    if (switches.both_off()) handle_disturbance(t, Edge::kLower);
+    if (switches.both_on()) handle_disturbance(t, Edge::kUpper);
+    return;
+  }
+
+  if (switches.both_on() && direction_ != Direction::kFalling) {
+    const bool was_rising = direction_ == Direction::kRising;
+    if (was_rising) finish_half(t);
+    if (phase_ == Phase::kReidentifying) {
+      on_reidentification_half(t, Edge::kUpper);
+      return;
+    }
+    if (was_rising) {
+      ++completed_cycles_;
+      if (phase_ == Phase::kInitializing) {
+        phase_ = Phase::kMeanIteration;
+        learning_cycle_ = 1;
+      } else if (last_falling_ && last_rising_) {
+        on_cycle_complete(t, CycleMeasurement{*last_falling_, *last_rising_});
+        if (!oscillating()) return;
+      }
+    }
+    last_falling_.reset();
+    last_rising_.reset();
+    begin_half(t, Direction::kFalling, true);
+    return;
+  }
+  if (switches.both_off() && direction_ != Direction::kRising) {
+    if (direction_ == Direction::kFalling) finish_half(t);
+    if (phase_ == Phase::kReidentifying) {
+      on_reidentification_half(t, Edge::kLower);
+      return;
+    }
+    begin_half(t, Direction::kRising, true);
+  }
+}
+
+void AdaptiveController::on_cycle_complete(Seconds t, const CycleMeasurement& cycle) {
+  narrowest_delta_ = std::min(narrowest_delta_, cycle.amplitude());
+  switch (phase_) {
+    case Phase::kMeanIteration: {
+      // Unsaturated, |μ̃ − μ| = δ·|t⁺ − t⁻| / (t⁺ + t⁻): the seed's symmetry test. Written in
+      // μ it also ends the iteration when one input saturates and t⁺ = t⁻ is out of reach.
+      const double previous_mu = mu_;
+      mu_ = range_.clamp(mean_input(cycle));
+      const bool converged =
+          std::abs(mu_ - previous_mu) <= 0.5 * params_.symmetry_tolerance * cycle.amplitude();
+      if (converged || learning_cycle_ >= params_.max_mean_iterations) {
+        if (params_.reuse_mean_cycle) {
+          wide_cycle_ = cycle;
+          delta_ *= rho_effective_;
+          phase_ = Phase::kIdentifySecond;
+        } else {
+          phase_ = Phase::kIdentifyFirst;
+        }
+      }
+      break;
+    }
+    case Phase::kIdentifyFirst:
+      wide_cycle_ = cycle;
+      delta_ *= rho_effective_;
+      phase_ = Phase::kIdentifySecond;
+      break;
+    case Phase::kIdentifySecond: {
+      const auto time_constant = identify_time_constant(*wide_cycle_, cycle);
+      if (!time_constant &&
+          extra_identification_cycles_ < params_.max_extra_identification_cycles) {
+        ++extra_identification_cycles_;
+        delta_ *= rho_effective_;
+        break;
+      }
+      const auto model = estimate_from_cycle(cycle, time_constant.value_or(kNever));
+      if (!model) {
+        fall_back(t);
+        return;
+      }
+      model_ = model;
+      provisional_model_.reset();
+      constant_from_reidentification_ = false;
+      enter_settling(t, Edge::kUpper);
+      return;
+    }
+    case Phase::kInitializing:
+    case Phase::kSettling:
+    case Phase::kConstant:
+    case Phase::kCorrecting:
+    case Phase::kReidentifying:
+      break;
+  }
+  ++learning_cycle_;
+  previous_mean_duration_ = cycle.mean_duration();
+}
+
+void AdaptiveController::on_reidentification_half(Seconds t, Edge reached) {
+  if (last_falling_ && last_rising_) {
+    ++completed_cycles_;
+    const CycleMeasurement cycle{*last_falling_, *last_rising_};
+    const auto estimate = estimate_from_cycle(cycle, model_->time_constant);
+    const bool plausible = estimate && estimate->mu_star > range_.min &&
+                           estimate->mu_star < range_.max &&
+                           estimate->delta_star < 0.5 * range_.span();
+    if (!plausible) {
+      fall_back(t);
+      return;
+    }
+    narrowest_delta_ = std::min(narrowest_delta_, cycle.amplitude());
+    model_ = estimate;
+    provisional_model_.reset();
+    constant_from_reidentification_ = true;
+    enter_settling(t, reached);
+    return;
+  }
+  begin_half(t, reached == Edge::kUpper ? Direction::kFalling : Direction::kRising, true);
+}
+
+void AdaptiveController::enter_settling(Seconds t, Edge from) {
+  const LearnedModel& model = *model_;
+  // An integrating model has no δ*: settle with the amplitude that was last seen to move it.
+  const double amplitude = model.integrating() ? delta_ : params_.kappa * model.delta_star;
+  const double sign = from == Edge::kUpper ? -1.0 : 1.0;
+  const double settling_input = range_.clamp(model.mu_star + sign * amplitude);
+  const Seconds duration = model.settle_time(from, settling_input, params_.settling);
+  mu_ = model.mu_star;
+  delta_ = amplitude;
+  if (!std::isfinite(duration)) {
+    enter_constant(t);
+    return;
+  }
+  phase_ = Phase::kSettling;
+  direction_ = Direction::kHolding;
+  set_output(settling_input);
+  deadline_ = t + duration;
+}
+
+void AdaptiveController::enter_constant(Seconds t) {
+  phase_ = Phase::kConstant;
+  direction_ = Direction::kHolding;
+  mu_ = model_->mu_star;
+  set_output(mu_);
+  deadline_ = kNever;
+  constant_since_ = t;
+}
+
+void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
+  ++disturbances_;
+  LearnedModel& model = *model_;
+  const bool low = crossed == Edge::kLower;
+  const double sign = low ? 1.0 : -1.0;
+
+  if (model.integrating()) {
+    const double amplitude = std::isfinite(narrowest_delta_) ? narrowest_delta_ : delta0_;
+    provisional_model_.reset();
+    begin_learning(Phase::kInitializing, model.mu_star, amplitude);
+    begin_half(t, low ? Direction::kRising : Direction::kFalling, true);
+    return;
+  }
+
+  // The seed's (20) with its signs corrected: a level that fell out (gain dropped) needs a
+  // larger amplitude, 1/δ̃* = 1/δ* − 1/μ*.
+  std::optional<double> gain_corrected_delta;
+  if (model.mu_star > 0.0) {
+    const double inverse = 1.0 / model.delta_star - sign / model.mu_star;
+    if (inverse > 0.0) gain_corrected_delta = 1.0 / inverse;
+  }
+
+  if (params_.rejection == Rejection::kOffset ||
+      (params_.rejection == Rejection::kGain && gain_corrected_delta)) {
+    if (params_.rejection == Rejection::kGain) model.delta_star = *gain_corrected_delta;
+    model.mu_star = range_.clamp(model.mu_star + sign * model.delta_star);  // (17)
+    phase_ = Phase::kCorrecting;
+    direction_ = Direction::kHolding;
+    correcting_from_ = crossed;
+    mu_ = model.mu_star;
+    set_output(mu_);
+    deadline_ = t + params_.correction_timeout_factor * model.time_constant;
+    return;
+  }
+
+  // Cause 3: learn again from μ by (17) and δ by (20), never narrower than the amplitude the
+  // last learning used (the seed's rule), so that the switches stay reachable.
+  const double predicted_delta = gain_corrected_delta.value_or(model.delta_star);
+  LearnedModel predicted = model;
+  predicted.mu_star = range_.clamp(model.mu_star + sign * model.delta_star);
+  predicted.delta_star = predicted_delta;
+  double amplitude = params_.kappa * predicted_delta;
+  if (std::isfinite(narrowest_delta_)) amplitude = std::max(amplitude, narrowest_delta_);
+
+  const bool reidentification_trusted =
+      !constant_from_reidentification_ || phase_ != Phase::kConstant ||
+      t - constant_since_ >= params_.reidentification_trust_factor * model.time_constant;
+  const bool quick = params_.one_cycle_reidentification && reidentification_trusted;
+  provisional_model_ = predicted;
+  begin_learning(quick ? Phase::kReidentifying : Phase::kInitializing, predicted.mu_star,
+                 amplitude);
+  begin_half(t, low ? Direction::kRising : Direction::kFalling, true);
+}
+
+void AdaptiveController::fall_back(Seconds t) {
+  ++resets_;
+  Direction direction = direction_;
+  if (direction == Direction::kHolding) {
+    direction = correcting_from_ == Edge::kLower ? Direction::kRising : Direction::kFalling;
+  }
+  provisional_model_.reset();
+  narrowest_delta_ = kNever;
+  begin_learning(Phase::kInitializing, mu0_, delta0_);
+  begin_half(t, direction, false);
+}
+
+void AdaptiveController::on_deadline(Seconds t) {
+  if (t < deadline_) return;
+  switch (phase_) {
+    case Phase::kSettling:
+      enter_constant(t);
+      return;
+    case Phase::kConstant:
+      deadline_ = kNever;
+      return;
+    case Phase::kIdentifySecond:
+      // δ2 was below δ*: the next attempt narrows less.
+      rho_effective_ = 0.5 * (1.0 + rho_effective_);
+      fall_back(t);
+      return;
+    case Phase::kInitializing:
+    case Phase::kMeanIteration:
+    case Phase::kIdentifyFirst:
+    case Phase::kCorrecting:
+    case Phase::kReidentifying:
+      fall_back(t);
+      return;
+  }
+}
+
+}  // namespace abcd::control

@@ -1,0 +1,76 @@
+#include "abcd/plant/switches.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace abcd::plant {
+
+FloatSwitches::FloatSwitches(SwitchPoint lower, SwitchPoint upper, SwitchNoise noise)
+    : points_{lower, upper}, noise_(noise), random_(noise.seed) {
+  if (!(lower.setpoint < upper.setpoint)) {
+    throw std::invalid_argument("switches: lower.w must be below upper.w");
+  }
+  if (!(lower.hysteresis >= 0.0) || !(upper.hysteresis >= 0.0)) {
+    throw std::invalid_argument("switches: hysteresis h must be >= 0");
+  }
+  if (!(noise.level_std >= 0.0) || !(noise.bounce >= 0.0)) {
+    throw std::invalid_argument("noise: level_std and bounce_s must be >= 0");
+  }
+  reset(lower.setpoint - lower.hysteresis - 1.0);
+}
+
+void FloatSwitches::reset(double level) {
+  chatter_.clear();
+  for (int i = 0; i < 2; ++i) {
+    state_[index(i)] = level > points_[index(i)].setpoint;
+    reported_[index(i)] = state_[index(i)];
+    arm(i, level);
+  }
+}
+
+void FloatSwitches::arm(int i, double current_level) {
+  const SwitchPoint& point = points_[index(i)];
+  const bool on = state_[index(i)];
+  double level = on ? point.off_level() : point.on_level();
+  if (noise_.level_std > 0.0) {
+    level += std::normal_distribution<double>(0.0, noise_.level_std)(random_);
+    // The next change lies ahead of the level, never behind it.
+    const double margin = 1e-9 * std::max(1.0, std::abs(current_level));
+    level = on ? std::min(level, current_level - margin) : std::max(level, current_level + margin);
+  }
+  threshold_[index(i)] = level;
+}
+
+void FloatSwitches::toggle(int i, Seconds t) {
+  const double level = threshold_[index(i)];
+  state_[index(i)] = !state_[index(i)];
+  reported_[index(i)] = state_[index(i)];
+  arm(i, level);
+  std::erase_if(chatter_, [i](const Chatter& c) { return c.which == i; });
+  if (noise_.bounce > 0.0) {
+    std::uniform_int_distribution<int> pairs(1, 2);
+    std::uniform_real_distribution<double> when(0.0, noise_.bounce);
+    std::vector<Seconds> times(static_cast<std::size_t>(2 * pairs(random_)));
+    for (auto& at : times) at = t + when(random_);
+    std::sort(times.begin(), times.end());
+    for (const Seconds at : times) chatter_.push_back({at, i});
+    std::sort(chatter_.begin(), chatter_.end(),
+              [](const Chatter& a, const Chatter& b) { return a.at < b.at; });
+  }
+}
+
+Seconds FloatSwitches::next_bounce() const {
+  return chatter_.empty() ? kNever : chatter_.front().at;
+}
+
+void FloatSwitches::apply_bounce(Seconds t) {
+  while (!chatter_.empty() && chatter_.front().at <= t) {
+    const auto which = index(chatter_.front().which);
+    reported_[which] = !reported_[which];
+    chatter_.pop_front();
+  }
+}
+
+}  // namespace abcd::plant

@@ -1,0 +1,105 @@
+#include "abcd/sim/report.hpp"
+
+#include <cstdio>
+#include <string>
+
+namespace abcd::sim {
+namespace {
+
+nlohmann::json optional_number(const std::optional<double>& value) {
+  return value ? nlohmann::json(*value) : nlohmann::json(nullptr);
+}
+
+}  // namespace
+
+const RunResult* Comparison::find(const std::string& controller) const {
+  for (const auto& run : runs) {
+    if (run.controller == controller) return &run;
+  }
+  return nullptr;
+}
+
+nlohmann::json to_json(const Comparison& comparison) {
+  nlohmann::json out;
+  out["scenario"] = comparison.scenario->name;
+  out["duration_s"] = comparison.scenario->duration;
+  const RunResult* onoff = comparison.find("onoff");
+  nlohmann::json controllers = nlohmann::json::object();
+  for (const auto& run : comparison.runs) {
+    nlohmann::json c;
+    c["energy_J"] = run.energy_J;
+    c["energy_ratio_to_onoff"] = onoff != nullptr && onoff->energy_J > 0.0
+                                     ? nlohmann::json(run.energy_J / onoff->energy_J)
+                                     : nlohmann::json(nullptr);
+    c["output_changes"] = run.output_changes;
+    c["output_changes_in_constant"] = run.output_changes_in_constant;
+    c["pump_starts"] = run.pump_starts;
+    c["time_to_constant_s"] = optional_number(run.time_to_constant);
+    c["cycles_to_constant"] =
+        run.cycles_to_constant ? nlohmann::json(*run.cycles_to_constant) : nlohmann::json(nullptr);
+    c["constant_output_fraction"] = run.constant_output_fraction();
+    c["level_rms_error_constant"] = optional_number(run.level_rms_error_constant());
+    c["out_of_band_s"] = run.out_of_band;
+    c["longest_out_of_band_s"] = run.longest_out_of_band;
+    c["longest_half_cycle_s"] = run.longest_half_cycle;
+    c["relearns"] = run.relearns;
+    c["resets"] = run.resets;
+    c["settle_errors"] = run.settle_errors;
+    if (run.learned) {
+      c["learned"] = {
+          {"mu", run.learned->mu_star},
+          {"delta", run.learned->delta_star},
+          {"T", run.learned->integrating() ? nlohmann::json(nullptr)
+                                           : nlohmann::json(run.learned->time_constant)}};
+    } else {
+      c["learned"] = nullptr;
+    }
+    nlohmann::json events = nlohmann::json::array();
+    for (const auto& e : run.events) {
+      events.push_back({{"t", e.t}, {"phase", e.phase}, {"mu", e.mu}, {"delta", e.delta}});
+    }
+    c["events"] = std::move(events);
+    controllers[run.controller] = std::move(c);
+  }
+  out["controllers"] = std::move(controllers);
+  return out;
+}
+
+void print_table(std::ostream& out, const Comparison& comparison) {
+  const RunResult* onoff = comparison.find("onoff");
+  char line[256];
+  std::snprintf(line, sizeof line, "%-10s %12s %8s %9s %8s %12s %10s %10s\n", "controller",
+                "energy_kWh", "ratio", "changes", "starts", "constant_s", "const_%", "outband_s");
+  out << "scenario: " << comparison.scenario->name << " (" << comparison.scenario->duration
+      << " s)\n"
+      << line;
+  for (const auto& run : comparison.runs) {
+    const double ratio = onoff != nullptr ? run.energy_J / onoff->energy_J : 0.0;
+    const std::string constant =
+        run.time_to_constant ? std::to_string(static_cast<long>(*run.time_to_constant)) : "-";
+    std::snprintf(line, sizeof line, "%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f\n",
+                  run.controller.c_str(), run.energy_J / 3.6e6, ratio,
+                  static_cast<unsigned long long>(run.output_changes),
+                  static_cast<unsigned long long>(run.pump_starts), constant.c_str(),
+                  100.0 * run.constant_output_fraction(), run.out_of_band);
+    out << line;
+    if (run.learned) {
+      std::snprintf(line, sizeof line, "%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s\n", "",
+                    run.learned->mu_star, run.learned->delta_star, run.learned->time_constant);
+      out << line;
+    }
+  }
+}
+
+void write_trace_csv(std::ostream& out, const Comparison& comparison) {
+  out << "controller,t,y,u,s1,s2,phase,mu,delta,power_W,energy_J\n";
+  for (const auto& run : comparison.runs) {
+    for (const auto& p : run.trace) {
+      out << run.controller << ',' << p.t << ',' << p.level << ',' << p.output << ','
+          << (p.lower ? 1 : 0) << ',' << (p.upper ? 1 : 0) << ',' << p.phase << ',' << p.mu << ','
+          << p.delta << ',' << p.power_W << ',' << p.energy_J << '\n';
+    }
+  }
+}
+
+}  // namespace abcd::sim

@@ -1,0 +1,129 @@
+#include "abcd/sim/scenario.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "abcd/config/controller_params.hpp"
+#include "abcd/config/yaml_reader.hpp"
+
+namespace abcd::sim {
+namespace {
+
+using config::Range;
+using config::YamlMap;
+
+plant::SwitchPoint read_switch(YamlMap map) {
+  plant::SwitchPoint point;
+  point.setpoint = map.number("w", {});
+  point.hysteresis = map.number_or("h", 0.0, Range::non_negative());
+  map.finish();
+  return point;
+}
+
+PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator) {
+  PlantSpec spec;
+  spec.model = map.choice_or("model", "first-order", {"first-order", "tank"});
+  spec.initial_level = map.number("y0", {});
+  if (spec.model == "first-order") {
+    spec.time_constant = map.number("T", Range::positive());
+    spec.gain = map.number("k", Range::positive());
+    spec.offset = map.number_or("z", 0.0, {});
+  } else {
+    spec.tank.outlet_level = map.number_or("outlet_level", 0.0, {});
+    spec.tank.outflow_coefficient = map.number("outflow_coefficient", Range::positive());
+    spec.tank.max_inflow = map.number("max_inflow", Range::positive());
+    spec.tank.dead_input =
+        map.number_or("dead_input", actuator.min, {actuator.min, actuator.max, false});
+    spec.tank.max_input = actuator.max;
+    if (!(spec.tank.dead_input < actuator.max)) {
+      throw map.error("dead_input", "must be below actuator.max");
+    }
+  }
+  map.finish();
+  return spec;
+}
+
+}  // namespace
+
+std::unique_ptr<plant::Plant> PlantSpec::make() const {
+  if (model == "tank") return std::make_unique<plant::TankPlant>(tank, initial_level);
+  return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level);
+}
+
+Scenario parse_scenario(const std::string& text, const std::string& source) {
+  YamlMap root(config::parse_yaml(text, source), source, "");
+  Scenario s;
+  s.source = source;
+  s.name = root.string("name");
+  s.duration = root.number("duration", {0.0, 1e8, true});
+
+  YamlMap actuator = root.map("actuator");
+  s.actuator.min = actuator.number("min", Range::non_negative());
+  s.actuator.max = actuator.number("max", Range::positive());
+  if (!(s.actuator.max > s.actuator.min)) throw actuator.error("max", "must be above min");
+  actuator.finish();
+
+  YamlMap switches = root.map("switches");
+  s.lower = read_switch(switches.map("lower"));
+  s.upper = read_switch(switches.map("upper"));
+  if (!(s.lower.on_level() < s.upper.off_level())) {
+    throw switches.error("upper",
+                         "the hysteresis zones overlap: lower.w + lower.h must lie "
+                         "below upper.w - upper.h");
+  }
+  switches.finish();
+
+  s.plant = read_plant(root.map("plant"), s.actuator);
+  const auto probe = s.plant.make();
+
+  for (YamlMap event : root.sequence_of_maps("events")) {
+    ScheduledChange change;
+    change.t = event.number("t", {0.0, s.duration});
+    for (const auto name : probe->parameter_names()) {
+      if (const auto value = event.optional_number(name, {})) {
+        try {
+          probe->clone()->set_parameter(name, *value);
+        } catch (const std::invalid_argument& e) {
+          throw event.error(name, e.what());
+        }
+        change.parameters.emplace_back(std::string(name), *value);
+      }
+    }
+    event.finish();
+    if (change.parameters.empty()) {
+      throw event.error_here("an event must change at least one of the plant's parameters");
+    }
+    s.events.push_back(std::move(change));
+  }
+  std::stable_sort(s.events.begin(), s.events.end(),
+                   [](const ScheduledChange& a, const ScheduledChange& b) { return a.t < b.t; });
+
+  YamlMap noise = root.map_or_empty("noise");
+  s.noise.level_std = noise.number_or("level_std", 0.0, Range::non_negative());
+  s.noise.bounce = noise.number_or("bounce_s", 0.0, Range::between(0.0, 10.0));
+  s.noise.seed = static_cast<std::uint64_t>(noise.integer_or("seed", 1, 0, 1L << 62));
+  noise.finish();
+
+  YamlMap power = root.map_or_empty("power");
+  s.power.idle_W = power.number_or("idle_W", s.power.idle_W, Range::non_negative());
+  s.power.rated_W = power.number_or("rated_W", s.power.rated_W, Range::positive());
+  s.power.exponent = power.number_or("exponent", s.power.exponent, Range::between(1.0, 5.0));
+  s.power.max_input = s.actuator.max;
+  power.finish();
+
+  YamlMap pi = root.map_or_empty("pi");
+  s.pi.tau_c_factor = pi.number_or("tau_c_factor", s.pi.tau_c_factor, {0.01, 100.0, false});
+  s.pi.sample_time = pi.number_or("sample_time", s.pi.sample_time, {0.001, 60.0, false});
+  pi.finish();
+
+  YamlMap controller = root.map_or_empty("controller");
+  s.controller = config::read_adaptive_params(controller, s.actuator);
+  root.finish();
+  return s;
+}
+
+Scenario load_scenario(const std::string& path) {
+  return parse_scenario(config::read_text_file(path), path);
+}
+
+}  // namespace abcd::sim

@@ -1,0 +1,157 @@
+#include "abcd/sim/sweep.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "abcd/sim/simulator.hpp"
+
+namespace abcd::sim {
+namespace {
+
+constexpr double kCentre = 1000.0;
+constexpr std::uint64_t kCycleLimit = 10;
+
+double log_uniform(std::mt19937_64& random, double lo, double hi) {
+  return std::exp(std::uniform_real_distribution<double>(std::log(lo), std::log(hi))(random));
+}
+
+double uniform(std::mt19937_64& random, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(random);
+}
+
+// On-off controllable with a margin: μ* ± δ*/0.8 inside the actuator range.
+bool controllable(double mu_star, double delta_star, const ActuatorRange& range) {
+  return delta_star <= 0.8 * std::min(mu_star - range.min, range.max - mu_star);
+}
+
+Seconds onoff_cycle(Seconds T, double k, double z, double low, double high,
+                    const ActuatorRange& range) {
+  const double top = k * range.max + z;
+  const double bottom = k * range.min + z;
+  return T * (std::log((top - low) / (top - high)) + std::log((high - bottom) / (low - bottom)));
+}
+
+}  // namespace
+
+Scenario random_scenario(std::mt19937_64& random, std::size_t index) {
+  Scenario s;
+  s.name = "sweep-" + std::to_string(index);
+  s.actuator = {0.0, 10.0};
+  const Seconds T = log_uniform(random, 5.0, 500.0);
+  const double k = log_uniform(random, 0.5, 50.0);
+  const double mu_star = uniform(random, 1.5, 8.5);
+  const double delta_star =
+      uniform(random, 0.1, 0.7) * std::min(mu_star - s.actuator.min, s.actuator.max - mu_star);
+  const double span = 2.0 * k * delta_star;
+  const double z = kCentre - k * mu_star;
+  const double low = kCentre - 0.5 * span;
+  const double high = kCentre + 0.5 * span;
+  s.lower.hysteresis = uniform(random, 0.0, 0.1) * span;
+  s.upper.hysteresis = uniform(random, 0.0, 0.1) * span;
+  s.lower.setpoint = low + s.lower.hysteresis;
+  s.upper.setpoint = high - s.upper.hysteresis;
+  s.plant.model = "first-order";
+  s.plant.time_constant = T;
+  s.plant.gain = k;
+  s.plant.offset = z;
+  s.plant.initial_level = uniform(random, low - span, high + span);
+
+  // A disturbance that on-off control still rejects.
+  double k_after = k;
+  double z_after = z;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const int kind = std::uniform_int_distribution<int>(0, 2)(random);
+    k_after = kind == 0 ? k : k * log_uniform(random, 0.7, 1.4);
+    z_after = kind == 1 ? z : z + uniform(random, -1.5, 1.5) * span;
+    if (controllable((kCentre - z_after) / k_after, span / (2.0 * k_after), s.actuator)) break;
+    k_after = k;
+    z_after = z;
+  }
+  const Seconds before = onoff_cycle(T, k, z, low, high, s.actuator);
+  const Seconds after = onoff_cycle(T, k_after, z_after, low, high, s.actuator);
+  ScheduledChange change;
+  change.t = uniform(random, 25.0, 35.0) * before;
+  if (k_after != k) change.parameters.emplace_back("k", k_after);
+  if (z_after != z) change.parameters.emplace_back("z", z_after);
+  if (!change.parameters.empty()) s.events.push_back(change);
+  s.duration = change.t + 40.0 * std::max(before, after);
+  s.power.max_input = s.actuator.max;
+  return s;
+}
+
+SweepSummary run_sweep(std::size_t count, std::uint64_t seed) {
+  std::mt19937_64 random(seed);
+  SweepSummary summary;
+  for (std::size_t i = 0; i < count; ++i) {
+    const Scenario scenario = random_scenario(random, i);
+    const RunResult adaptive = run(scenario, ControllerKind::kAdaptive);
+    const RunResult onoff = run(scenario, ControllerKind::kOnOff);
+    SweepCase c;
+    c.index = i;
+    const Seconds disturbance = scenario.events.empty() ? kNever : scenario.events.front().t;
+    c.reached_constant = adaptive.cycles_to_constant &&
+                         *adaptive.cycles_to_constant <= kCycleLimit &&
+                         *adaptive.time_to_constant < disturbance;
+    c.cycles_to_constant = adaptive.cycles_to_constant.value_or(0);
+    c.time_to_constant = adaptive.time_to_constant.value_or(0.0);
+    c.longest_out_of_band = adaptive.longest_out_of_band;
+    c.onoff_longest_half_cycle = onoff.longest_half_cycle;
+    c.lost_control = adaptive.longest_out_of_band > 2.0 * onoff.longest_half_cycle;
+    c.livelock = !adaptive.ended_constant;
+    c.energy_ratio = adaptive.energy_J / onoff.energy_J;
+    ++summary.runs;
+    summary.reached_constant += c.reached_constant ? 1 : 0;
+    summary.lost_control += c.lost_control ? 1 : 0;
+    summary.livelocks += c.livelock ? 1 : 0;
+    summary.cases.push_back(c);
+  }
+  return summary;
+}
+
+nlohmann::json to_json(const SweepSummary& summary) {
+  std::vector<double> cycles;
+  std::vector<double> times;
+  std::vector<double> ratios;
+  nlohmann::json failures = nlohmann::json::array();
+  for (const auto& c : summary.cases) {
+    if (c.reached_constant) {
+      cycles.push_back(static_cast<double>(c.cycles_to_constant));
+      times.push_back(c.time_to_constant);
+    }
+    ratios.push_back(c.energy_ratio);
+    if (!c.reached_constant || c.lost_control || c.livelock) {
+      failures.push_back({{"index", c.index},
+                          {"reached_constant", c.reached_constant},
+                          {"cycles_to_constant", c.cycles_to_constant},
+                          {"lost_control", c.lost_control},
+                          {"livelock", c.livelock},
+                          {"longest_out_of_band_s", c.longest_out_of_band},
+                          {"onoff_longest_half_cycle_s", c.onoff_longest_half_cycle}});
+    }
+  }
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  const auto maximum = [](const std::vector<double>& v) {
+    return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end());
+  };
+  nlohmann::json out;
+  out["runs"] = summary.runs;
+  out["reached_constant_within_10_cycles"] = summary.reached_constant;
+  out["reached_constant_fraction"] =
+      summary.runs > 0
+          ? static_cast<double>(summary.reached_constant) / static_cast<double>(summary.runs)
+          : 0.0;
+  out["cycles_to_constant"] = {{"median", median(cycles)}, {"max", maximum(cycles)}};
+  out["time_to_constant_s"] = {{"median", median(times)}, {"max", maximum(times)}};
+  out["energy_ratio_to_onoff_median"] = median(ratios);
+  out["lost_control"] = summary.lost_control;
+  out["livelocks"] = summary.livelocks;
+  out["failures"] = std::move(failures);
+  return out;
+}
+
+}  // namespace abcd::sim
