@@ -33,6 +33,7 @@ control::AdaptiveParams read_adaptive_params(YamlMap& map, const ActuatorRange& 
       map.number_or("correction_timeout_factor", p.correction_timeout_factor, {0.0, 100.0, true});
   p.reidentification_trust_factor = map.number_or("reidentification_trust_factor",
                                                   p.reidentification_trust_factor, {0.0, 1000.0});
+  p.debounce_s = map.number_or("debounce_s", p.debounce_s, {0.0, 60.0});
   if (auto mu0 = map.optional_number("mu0", {range.min, range.max})) p.mu0 = mu0;
   if (auto delta0 = map.optional_number("delta0", Range::positive())) p.delta0 = delta0;
   map.finish();

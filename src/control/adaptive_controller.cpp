@@ -48,6 +48,7 @@ void AdaptiveParams::validate(const ActuatorRange& range) const {
           "max_extra_identification_cycles", "must be in [0, 10]");
   require(correction_timeout_factor > 0.0 && correction_timeout_factor <= 100.0,
           "correction_timeout_factor", "must be in (0, 100]");
+  require(debounce_s >= 0.0 && debounce_s <= 60.0, "debounce_s", "must be in [0, 60]");
   require(reidentification_trust_factor >= 0.0 && reidentification_trust_factor <= 1000.0,
           "reidentification_trust_factor", "must be in [0, 1000]");
   const double mu0_value = mu0.value_or(range.mid());
@@ -130,7 +131,13 @@ double AdaptiveController::input_for(Direction direction) const {
 }
 
 Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) const {
-  if (full_range(mu_, delta_)) return kNever;  // the on-off fallback itself: nothing to fall to
+  // A half driven by the range limit is what the on-off fallback would apply: nothing to
+  // fall back to, and the measurement stays valid.
+  const double u = input_for(direction);
+  if ((direction == Direction::kRising && u >= range_.max) ||
+      (direction == Direction::kFalling && u <= range_.min)) {
+    return kNever;
+  }
   if (std::isfinite(previous_mean_duration_)) {
     return start + params_.reset_factor * previous_mean_duration_;
   }
@@ -138,7 +145,6 @@ Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) co
                                   : model_           ? &*model_
                                                      : nullptr;
   if (reference == nullptr) return kNever;
-  const double u = input_for(direction);
   const Seconds predicted =
       direction == Direction::kRising ? reference->rise_time(u) : reference->fall_time(u);
   Seconds limit = std::isfinite(predicted) ? params_.reset_factor * predicted : kNever;
@@ -170,18 +176,34 @@ void AdaptiveController::finish_half(Seconds t) {
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
+  const SwitchState previous = switches_;
   switches_ = switches;
+  bool chatter = false;
+  for (const auto& [changed, index] : {std::pair{previous.lower != switches.lower, 0},
+                                       std::pair{previous.upper != switches.upper, 1}}) {
+    if (!changed) continue;
+    auto& last = last_change_[static_cast<std::size_t>(index)];
+    chatter = chatter || t - last < params_.debounce_s;
+    last = t;
+  }
   sensor_fault_ = switches.impossible();
   if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault
 
   if (!oscillating()) {
+    if (chatter) return;
     if (phase_ == Phase::kCorrecting && switches.lower && !switches.upper) {
       phase_ = Phase::kConstant;  // the corrected μ* brought the level back into the band
       deadline_ = kNever;
       return;
     }
-    if (switches.both_off()) handle_disturbance(t, Edge::kLower);
-    if (switches.both_on()) handle_disturbance(t, Edge::kUpper);
+    // The settling move starts at one switching point: only the far one is an overshoot.
+    const bool settling = phase_ == Phase::kSettling;
+    if (switches.both_off() && !(settling && settling_from_ == Edge::kLower)) {
+      handle_disturbance(t, Edge::kLower);
+    }
+    if (switches.both_on() && !(settling && settling_from_ == Edge::kUpper)) {
+      handle_disturbance(t, Edge::kUpper);
+    }
     return;
   }
 
@@ -309,6 +331,7 @@ void AdaptiveController::enter_settling(Seconds t, Edge from) {
     return;
   }
   phase_ = Phase::kSettling;
+  settling_from_ = from;
   direction_ = Direction::kHolding;
   set_output(settling_input);
   deadline_ = t + duration;

@@ -139,9 +139,11 @@ double TankPlant::level_after(Seconds dt, double u) const {
   }
   if (time_left(far) < 0.0) return params_.outlet_level + far * far;
   std::uintmax_t iterations = 100;
-  const auto [lo, hi] =
-      boost::math::tools::toms748_solve(time_left, root0, far, -remaining, time_left(far),
-                                        boost::math::tools::eps_tolerance<double>(50), iterations);
+  const bool filling = far > root0;
+  const auto [lo, hi] = boost::math::tools::toms748_solve(
+      time_left, filling ? root0 : far, filling ? far : root0,
+      filling ? -remaining : time_left(far), filling ? time_left(far) : -remaining,
+      boost::math::tools::eps_tolerance<double>(50), iterations);
   const double root = 0.5 * (lo + hi);
   return params_.outlet_level + root * root;
 }

@@ -1,1 +1,11 @@
-
+add_executable(abcd_unit_tests
+  adaptive_controller_test.cpp
+  baselines_test.cpp
+  identification_test.cpp
+  plant_test.cpp
+  scenario_test.cpp
+  switches_test.cpp
+)
+target_link_libraries(abcd_unit_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
+target_compile_definitions(abcd_unit_tests PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(abcd_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

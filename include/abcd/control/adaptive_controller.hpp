@@ -17,6 +17,7 @@
 // to full-range learning.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string_view>
@@ -66,6 +67,9 @@ struct AdaptiveParams {
   // A constant phase shorter than this many time constants after a one-cycle
   // re-identification means T itself is in doubt: the next disturbance runs full learning.
   double reidentification_trust_factor = 5.0;
+  // Outside the oscillating phases, a switch change this soon after that switch's previous
+  // change is contact chatter, not the level: it cannot cross a hysteresis zone that fast.
+  Seconds debounce_s = 0.5;
   std::optional<double> mu0;     // default: middle of the actuator range
   std::optional<double> delta0;  // default: half the actuator range
 
@@ -159,6 +163,8 @@ class AdaptiveController final : public Controller {
   // A model predicted from a disturbance, used only to bound the waits of the cycles that
   // check it.
   std::optional<LearnedModel> provisional_model_;
+  std::array<Seconds, 2> last_change_{-kNever, -kNever};  // lower, upper
+  Edge settling_from_ = Edge::kUpper;
   Seconds constant_since_ = 0.0;
   bool constant_from_reidentification_ = false;
   Edge correcting_from_ = Edge::kLower;

@@ -1,0 +1,249 @@
+#include "abcd/control/adaptive_controller.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "abcd/sim/simulator.hpp"
+#include "abcd/sim/sweep.hpp"
+
+namespace abcd::control {
+namespace {
+
+using sim::ControllerKind;
+using sim::RunResult;
+using sim::Scenario;
+
+Scenario paper_tank(double y0 = 200.0) {
+  Scenario s;
+  s.name = "paper-tank";
+  s.duration = 3000.0;
+  s.actuator = {0.0, 10.0};
+  s.lower = {217.5, 2.5};
+  s.upper = {247.5, 2.5};
+  s.plant.time_constant = 54.0;
+  s.plant.gain = 8.09;
+  s.plant.offset = 192.05;
+  s.plant.initial_level = y0;
+  s.events.push_back({800.0, {{"z", 172.05}}});
+  return s;
+}
+
+constexpr double kBand = 35.0;
+
+TEST(AdaptiveController, PaperTankReachesConstantOutputWithinFiveCycles) {
+  const RunResult r = sim::run(paper_tank(), ControllerKind::kAdaptive);
+  ASSERT_TRUE(r.cycles_to_constant.has_value());
+  EXPECT_LE(*r.cycles_to_constant, 5U);
+  ASSERT_TRUE(r.learned.has_value());
+  EXPECT_NEAR(r.learned->time_constant, 54.0, 1e-6);
+}
+
+TEST(AdaptiveController, RejectsTheOutflowDisturbanceAndReturnsToConstantOutput) {
+  const RunResult r = sim::run(paper_tank(), ControllerKind::kAdaptive);
+  EXPECT_EQ(r.relearns, 1U);
+  ASSERT_GE(r.constant_entries.size(), 2U);
+  EXPECT_GT(r.constant_entries.back(), 800.0);
+  EXPECT_TRUE(r.ended_constant);
+  // After the 20 mm drop of z the plant needs 7.47 V to hold y* = 232.5 mm.
+  EXPECT_NEAR(r.learned->mu_star, (232.5 - 172.05) / 8.09, 1e-6);
+}
+
+TEST(AdaptiveController, EverySettlingMoveEndsAtTheBandCentre) {
+  std::mt19937_64 random(11);
+  for (int i = 0; i < 50; ++i) {
+    Scenario s = sim::random_scenario(random, static_cast<std::size_t>(i));
+    const double band = s.band_high() - s.band_low();
+    const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+    ASSERT_FALSE(r.settle_errors.empty()) << s.name;
+    for (const double error : r.settle_errors) EXPECT_LE(error, 0.05 * band) << s.name;
+  }
+}
+
+TEST(AdaptiveController, OutputNeverChangesDuringAConstantPhase) {
+  std::mt19937_64 random(5);
+  for (int i = 0; i < 50; ++i) {
+    const RunResult r = sim::run(sim::random_scenario(random, static_cast<std::size_t>(i)),
+                                 ControllerKind::kAdaptive);
+    EXPECT_GT(r.constant_time, 0.0);
+    EXPECT_EQ(r.output_changes_in_constant, 0U);
+  }
+}
+
+TEST(AdaptiveController, StartsFromAboveInsideAndBelowTheBand) {
+  for (const double y0 : {150.0, 232.5, 218.0, 249.0, 300.0}) {
+    Scenario s = paper_tank(y0);
+    s.events.clear();
+    const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+    ASSERT_TRUE(r.cycles_to_constant.has_value()) << "y0 = " << y0;
+    EXPECT_LE(*r.cycles_to_constant, 5U) << "y0 = " << y0;
+  }
+}
+
+TEST(AdaptiveController, SeedSettlingRuleOvershootsTheCentre) {
+  Scenario s = paper_tank();
+  s.events.clear();
+  s.controller.settling = SettlingRule::kHalfPredicted;
+  const RunResult seed = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_FALSE(seed.settle_errors.empty());
+  // 0.5·t_p = 1.86·T instead of 0.67·T: the level ends well below y*.
+  EXPECT_GT(seed.settle_errors.front(), 0.2 * kBand);
+}
+
+TEST(AdaptiveController, GainDropIsCorrectedWithALargerAmplitude) {
+  // Cause 2 alone on y = k·u (z = 0): k drops just enough that the level leaves the band.
+  // The corrected (20) must raise δ*; the seed's sign would lower it.
+  Scenario s = paper_tank(1200.0);
+  s.plant.offset = 0.0;
+  s.plant.gain = 250.0;
+  s.lower = {1217.5, 2.5};
+  s.upper = {1247.5, 2.5};
+  const double mu_star = 1232.5 / 250.0;
+  const double k_after = (1232.5 - 18.0) / mu_star;  // steady state 0.5 mm below y̲
+  s.events = {{800.0, {{"k", k_after}}}};
+  s.controller.rejection = Rejection::kGain;
+  const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_TRUE(r.learned.has_value());
+  ASSERT_EQ(r.relearns, 1U);
+  const double delta_before = kBand / (2.0 * 250.0);
+  const double delta_after = kBand / (2.0 * k_after);
+  EXPECT_GT(r.learned->delta_star, delta_before);
+  EXPECT_NEAR(r.learned->delta_star, delta_after, 0.01 * delta_after);
+  EXPECT_NEAR(r.learned->mu_star, 1232.5 / k_after, 0.01);
+  EXPECT_EQ(r.resets, 0U);
+  EXPECT_TRUE(r.ended_constant);
+}
+
+TEST(AdaptiveController, OffsetCorrectionHandlesAPureZStep) {
+  Scenario s = paper_tank();
+  s.controller.rejection = Rejection::kOffset;
+  s.events = {{800.0, {{"z", 192.05 - 1.1 * kBand / 2.0}}}};
+  const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+  EXPECT_EQ(r.relearns, 1U);
+  EXPECT_EQ(r.resets, 0U);
+  EXPECT_TRUE(r.ended_constant);
+  EXPECT_NEAR(r.learned->mu_star, 5.0 + kBand / (2.0 * 8.09), 1e-3);
+}
+
+TEST(AdaptiveController, MuNearTheActuatorLimitDoesNotLivelock) {
+  // μ* = 9.2 V: (16) would shrink δ until a switch is out of reach.
+  Scenario s = paper_tank();
+  s.events.clear();
+  s.plant.offset = 232.5 - 8.09 * 9.2;
+  s.lower = {232.5 - 3.0 + 0.5, 0.5};
+  s.upper = {232.5 + 3.0 - 0.5, 0.5};
+  s.plant.initial_level = 232.5;
+  s.duration = 20000.0;
+  const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_TRUE(r.cycles_to_constant.has_value());
+  EXPECT_LE(*r.cycles_to_constant, 10U);
+  EXPECT_TRUE(r.ended_constant);
+  EXPECT_NEAR(r.learned->mu_star, 9.2, 1e-6);
+}
+
+TEST(AdaptiveController, LargestControllableDisturbanceNeverLosesControl) {
+  Scenario s = paper_tank();
+  s.events = {{800.0, {{"z", 192.05 - 22.0}}}};  // μ* + δ* ≈ 9.88 V: on-off barely copes
+  s.duration = 8000.0;
+  const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
+  const RunResult onoff = sim::run(s, ControllerKind::kOnOff);
+  EXPECT_LE(adaptive.longest_out_of_band, 2.0 * onoff.longest_half_cycle);
+  EXPECT_TRUE(adaptive.ended_constant);
+}
+
+TEST(AdaptiveController, EveryWaitForASwitchEndsInFullRangeOnOff) {
+  const ActuatorRange range{0.0, 10.0};
+  AdaptiveController controller(range, {});
+  controller.start_warm(0.0, {true, false}, {5.0, 2.163, 54.0, 0.0});
+  // The switch never comes: the wait is bounded, and its end applies the full range.
+  const Seconds deadline = controller.next_deadline();
+  ASSERT_TRUE(std::isfinite(deadline));
+  controller.on_deadline(deadline);
+  EXPECT_EQ(controller.phase(), Phase::kInitializing);
+  EXPECT_EQ(controller.output(), range.min);
+  EXPECT_EQ(controller.resets(), 1U);
+  EXPECT_EQ(controller.next_deadline(), kNever);  // full range: on-off needs no bound
+  controller.on_switches(deadline + 10.0, {false, false});
+  EXPECT_EQ(controller.output(), range.max);
+}
+
+TEST(AdaptiveController, OneCycleReidentificationIsFasterThanTheSeedsRelearn) {
+  Scenario s = paper_tank();
+  const RunResult quick = sim::run(s, ControllerKind::kAdaptive);
+  s.controller.one_cycle_reidentification = false;
+  const RunResult seed = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_GE(quick.constant_entries.size(), 2U);
+  ASSERT_GE(seed.constant_entries.size(), 2U);
+  EXPECT_LT(quick.constant_entries[1], seed.constant_entries[1]);
+  EXPECT_LT(quick.energy_J, seed.energy_J);
+}
+
+TEST(AdaptiveController, ToleratesContactBounceAndLevelJitter) {
+  Scenario s = paper_tank();
+  s.noise.bounce = 0.3;
+  s.noise.level_std = 0.2;
+  s.noise.seed = 3;
+  const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_TRUE(r.cycles_to_constant.has_value());
+  EXPECT_LE(*r.cycles_to_constant, 6U);
+  EXPECT_TRUE(r.ended_constant);
+}
+
+TEST(AdaptiveController, WarmStartSkipsTheFullRangeCycles) {
+  AdaptiveController controller({0.0, 10.0}, {});
+  const LearnedModel learned{5.0, 35.0 / (2.0 * 8.09), 54.0, 0.0};
+  controller.start_warm(0.0, {true, false}, learned);
+  EXPECT_EQ(controller.phase(), Phase::kReidentifying);
+  EXPECT_GT(controller.output(), 0.0);
+  EXPECT_LT(controller.output(), 5.0);
+  EXPECT_TRUE(std::isfinite(controller.next_deadline()));
+}
+
+TEST(AdaptiveController, ImpossibleSwitchCombinationIsASensorFaultAndHoldsTheOutput) {
+  AdaptiveController controller({0.0, 10.0}, {});
+  controller.start(0.0, {false, false});
+  const double before = controller.output();
+  controller.on_switches(1.0, {false, true});
+  EXPECT_TRUE(controller.sensor_fault());
+  EXPECT_EQ(controller.output(), before);
+  controller.on_switches(2.0, {false, false});
+  EXPECT_FALSE(controller.sensor_fault());
+}
+
+TEST(AdaptiveController, RandomEventSequencesKeepTheOutputInRangeAndDeadlinesAhead) {
+  std::mt19937_64 random(99);
+  std::uniform_int_distribution<int> state(0, 3);
+  std::exponential_distribution<double> gap(0.05);
+  const ActuatorRange range{1.0, 9.0};
+  for (int run = 0; run < 200; ++run) {
+    AdaptiveController controller(range, {});
+    Seconds t = 0.0;
+    controller.start(t, {false, false});
+    for (int step = 0; step < 300; ++step) {
+      const Seconds next = t + gap(random);
+      if (controller.next_deadline() <= next) {
+        t = controller.next_deadline();
+        controller.on_deadline(t);
+      } else {
+        t = next;
+        const int s = state(random);
+        controller.on_switches(t, {(s & 1) != 0, (s & 2) != 0});
+      }
+      ASSERT_GE(controller.output(), range.min);
+      ASSERT_LE(controller.output(), range.max);
+      ASSERT_GT(controller.next_deadline(), t);
+    }
+  }
+}
+
+TEST(AdaptiveController, RejectsInvalidParameters) {
+  AdaptiveParams p;
+  p.kappa = 1.0;
+  EXPECT_THROW(AdaptiveController({0.0, 10.0}, p), std::invalid_argument);
+  p = {};
+  p.delta0 = 1.0;  // μ0 ± δ0 must span the range
+  EXPECT_THROW(AdaptiveController({0.0, 10.0}, p), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace abcd::control

@@ -1,0 +1,96 @@
+#include "abcd/sim/scenario.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "abcd/config/yaml_reader.hpp"
+
+namespace abcd::sim {
+namespace {
+
+const std::string kValid = R"(name: t
+duration: 100
+actuator: {min: 0, max: 10}
+switches:
+  lower: {w: 217.5, h: 2.5}
+  upper: {w: 247.5, h: 2.5}
+plant: {model: first-order, T: 54, k: 8.09, z: 192.05, y0: 200}
+)";
+
+// The message of the ConfigError that parsing `text` throws.
+std::string error_of(const std::string& text) {
+  try {
+    (void)parse_scenario(text, "test.yaml");
+  } catch (const config::ConfigError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(Scenario, ShippedPaperTankLoads) {
+  const Scenario s =
+      load_scenario(std::string(ABCD_SOURCE_DIR) + "/config/scenarios/paper-tank.yaml");
+  EXPECT_EQ(s.name, "paper-tank");
+  EXPECT_DOUBLE_EQ(s.duration, 3000.0);
+  ASSERT_EQ(s.events.size(), 1U);
+  EXPECT_DOUBLE_EQ(s.events[0].t, 800.0);
+  EXPECT_DOUBLE_EQ(s.band_high() - s.band_low(), 35.0);
+}
+
+TEST(Scenario, UnknownKeyIsNamedWithItsLine) {
+  EXPECT_EQ(error_of(kValid + "colour: blue\n"), "test.yaml:8: colour: unknown key");
+  EXPECT_EQ(error_of(kValid + "controller:\n  kapa: 1.1\n"),
+            "test.yaml:9: controller.kapa: unknown key");
+}
+
+TEST(Scenario, OutOfRangeValueIsNamedWithItsLine) {
+  std::string text = kValid;
+  text.replace(text.find("T: 54"), 5, "T: -5");
+  EXPECT_EQ(error_of(text), "test.yaml:7: plant.T: -5 is out of range (0, inf]");
+  EXPECT_EQ(error_of(kValid + "controller: {rho: 1.5}\n"),
+            "test.yaml:8: controller.rho: 1.5 is out of range (0, 0.999]");
+}
+
+TEST(Scenario, WrongTypesAndMissingKeysAreErrors) {
+  std::string text = kValid;
+  text.replace(text.find("duration: 100"), 13, "duration: soon");
+  EXPECT_EQ(error_of(text), "test.yaml:2: duration: expected a number, got 'soon'");
+  EXPECT_EQ(error_of("name: x\n"), "test.yaml:1: missing required key 'duration'");
+  EXPECT_NE(error_of("name: [unclosed\n").find("invalid YAML"), std::string::npos);
+}
+
+TEST(Scenario, OverlappingSwitchesAreRejected) {
+  std::string text = kValid;
+  text.replace(text.find("w: 247.5, h: 2.5"), 16, "w: 221, h: 2.5");
+  EXPECT_NE(error_of(text).find("switches.upper: the hysteresis zones overlap"), std::string::npos);
+}
+
+TEST(Scenario, EventsMustNameAPlantParameter) {
+  EXPECT_EQ(error_of(kValid + "events:\n  - {t: 10, q: 3}\n"),
+            "test.yaml:9: events[0].q: unknown key");
+  EXPECT_EQ(error_of(kValid + "events:\n  - {t: 500, z: 3}\n"),
+            "test.yaml:9: events[0].t: 500 is out of range [0, 100]");
+  EXPECT_EQ(error_of(kValid + "events:\n  - {t: 10, k: -1}\n"),
+            "test.yaml:9: events[0].k: k must be a positive number");
+}
+
+TEST(Scenario, ControllerChoicesAreChecked) {
+  EXPECT_EQ(error_of(kValid + "controller: {rejection: pray}\n"),
+            "test.yaml:8: controller.rejection: 'pray' is not one of: offset, gain, relearn");
+  const Scenario s = parse_scenario(kValid + "controller: {rejection: gain, kappa: 1.2}\n", "t");
+  EXPECT_EQ(s.controller.rejection, control::Rejection::kGain);
+  EXPECT_DOUBLE_EQ(s.controller.kappa, 1.2);
+}
+
+TEST(Scenario, MissingFileIsAClearError) {
+  try {
+    (void)load_scenario("/nonexistent/x.yaml");
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_STREQ(e.what(), "/nonexistent/x.yaml: cannot open file");
+  }
+}
+
+}  // namespace
+}  // namespace abcd::sim
