@@ -1,1 +1,4 @@
-
+find_package(benchmark REQUIRED)
+add_executable(abcd_sim_bench sim_bench.cpp)
+target_link_libraries(abcd_sim_bench PRIVATE abcd::abcd benchmark::benchmark abcd_options)
+target_compile_definitions(abcd_sim_bench PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -6,10 +6,10 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdlib>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
+#include <system_error>
 #include <vector>
 
 namespace abcd::sim {
@@ -21,21 +21,23 @@ std::filesystem::path make_temporary_directory() {
   buffer.push_back('\0');
   if (mkdtemp(buffer.data()) == nullptr) {
     throw std::runtime_error(std::string("cannot create a temporary directory: ") +
-                             std::strerror(errno));
+                             std::generic_category().message(errno));
   }
   return {buffer.data()};
 }
 
 int run_gnuplot(const std::filesystem::path& script) {
   const pid_t child = fork();
-  if (child < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (child < 0)
+    throw std::runtime_error(std::string("fork: ") + std::generic_category().message(errno));
   if (child == 0) {
     execlp("gnuplot", "gnuplot", script.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
   int status = 0;
   while (waitpid(child, &status, 0) < 0) {
-    if (errno != EINTR) throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
+    if (errno != EINTR)
+      throw std::runtime_error(std::string("waitpid: ") + std::generic_category().message(errno));
   }
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
 }

@@ -1,10 +1,21 @@
 #include "abcd/sim/report.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cstdio>
 #include <string>
 
 namespace abcd::sim {
 namespace {
+
+// printf-style formatting into a string (libstdc++ 12 has no std::format).
+template <typename... Args>
+std::string formatted(const char* format, Args... args) {
+  std::array<char, 256> buffer{};
+  const int length = std::snprintf(buffer.data(), buffer.size(), format, args...);
+  if (length < 0) return {};
+  return {buffer.data(), std::min(static_cast<std::size_t>(length), buffer.size() - 1)};
+}
 
 nlohmann::json optional_number(const std::optional<double>& value) {
   return value ? nlohmann::json(*value) : nlohmann::json(nullptr);
@@ -67,26 +78,22 @@ nlohmann::json to_json(const Comparison& comparison) {
 
 void print_table(std::ostream& out, const Comparison& comparison) {
   const RunResult* onoff = comparison.find("onoff");
-  char line[256];
-  std::snprintf(line, sizeof line, "%-10s %12s %8s %9s %8s %12s %10s %10s\n", "controller",
-                "energy_kWh", "ratio", "changes", "starts", "constant_s", "const_%", "outband_s");
   out << "scenario: " << comparison.scenario->name << " (" << comparison.scenario->duration
       << " s)\n"
-      << line;
+      << formatted("%-10s %12s %8s %9s %8s %12s %10s %10s\n", "controller", "energy_kWh", "ratio",
+                   "changes", "starts", "constant_s", "const_%", "outband_s");
   for (const auto& run : comparison.runs) {
     const double ratio = onoff != nullptr ? run.energy_J / onoff->energy_J : 0.0;
     const std::string constant =
         run.time_to_constant ? std::to_string(static_cast<long>(*run.time_to_constant)) : "-";
-    std::snprintf(line, sizeof line, "%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f\n",
-                  run.controller.c_str(), run.energy_J / 3.6e6, ratio,
-                  static_cast<unsigned long long>(run.output_changes),
-                  static_cast<unsigned long long>(run.pump_starts), constant.c_str(),
-                  100.0 * run.constant_output_fraction(), run.out_of_band);
-    out << line;
+    out << formatted("%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f\n", run.controller.c_str(),
+                     run.energy_J / 3.6e6, ratio,
+                     static_cast<unsigned long long>(run.output_changes),
+                     static_cast<unsigned long long>(run.pump_starts), constant.c_str(),
+                     100.0 * run.constant_output_fraction(), run.out_of_band);
     if (run.learned) {
-      std::snprintf(line, sizeof line, "%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s\n", "",
-                    run.learned->mu_star, run.learned->delta_star, run.learned->time_constant);
-      out << line;
+      out << formatted("%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s\n", "",
+                       run.learned->mu_star, run.learned->delta_star, run.learned->time_constant);
     }
   }
 }

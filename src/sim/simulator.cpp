@@ -70,18 +70,21 @@ class Recorder {
   // The plant moves from t over dt under the current output.
   void interval(Seconds t, Seconds dt, const plant::Plant& plant) {
     if (!(dt > 0.0)) return;
+    if (options_.trace) {
+      const double energy_before = meter_.energy_J();
+      const double power = meter_.model().power(output_);
+      for (; next_trace_ < t + dt; next_trace_ += options_.trace_interval) {
+        if (next_trace_ <= t) continue;
+        trace_point(next_trace_, plant.level_after(next_trace_ - t, output_), {},
+                    energy_before + power * (next_trace_ - t));
+      }
+    }
     meter_.add(dt, output_);
     if (in_constant()) {
       result_.constant_time += dt;
       result_.constant_squared_error += plant.squared_error_integral(dt, output_, centre_);
     }
     account_band(dt, plant);
-    if (options_.trace) {
-      while (next_trace_ < t + dt) {
-        if (next_trace_ > t) trace_point(next_trace_, plant.level_after(next_trace_ - t, output_));
-        next_trace_ += options_.trace_interval;
-      }
-    }
   }
 
   void switched(Seconds t, double level, SwitchState switches) {
@@ -154,7 +157,8 @@ class Recorder {
     return change;
   }
 
-  void trace_point(Seconds t, double level, std::optional<SwitchState> switches = {}) {
+  void trace_point(Seconds t, double level, std::optional<SwitchState> switches = {},
+                   std::optional<double> energy_J = {}) {
     const SwitchState s = switches.value_or(switches_);
     TracePoint p;
     p.t = t;
@@ -168,7 +172,7 @@ class Recorder {
       p.delta = adaptive_->delta();
     }
     p.power_W = meter_.model().power(output_);
-    p.energy_J = meter_.energy_J();
+    p.energy_J = energy_J.value_or(meter_.energy_J());
     result_.trace.push_back(std::move(p));
   }
 

@@ -1,1 +1,7 @@
-
+add_executable(abcd_sim_cli_tests abcd_sim_cli_test.cpp)
+target_link_libraries(abcd_sim_cli_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json
+                                                 abcd_options)
+target_compile_definitions(abcd_sim_cli_tests PRIVATE
+  ABCD_SIM="$<TARGET_FILE:abcd-sim>" ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(abcd_sim_cli_tests abcd-sim)
+gtest_discover_tests(abcd_sim_cli_tests PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)

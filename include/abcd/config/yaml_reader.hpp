@@ -45,7 +45,7 @@ struct Range {
 class YamlMap {
  public:
   // `node` must be a mapping (or null, read as empty); `path` is the key path for messages.
-  YamlMap(YAML::Node node, std::string source, std::string path);
+  YamlMap(const YAML::Node& node, std::string source, std::string path);
 
   [[nodiscard]] bool has(std::string_view key) const;
   [[nodiscard]] double number(std::string_view key, Range range);

@@ -1,0 +1,129 @@
+// abcd-sim as a user runs it: a real process, its exit status, its output.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace {
+
+struct Outcome {
+  int status = -1;
+  std::string output;  // stdout and stderr together
+};
+
+Outcome run(const std::string& arguments) {
+  const std::string command = std::string(ABCD_SIM) + " " + arguments + " 2>&1";
+  Outcome outcome;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return outcome;
+  std::array<char, 4096> buffer{};
+  std::size_t n = 0;
+  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0)
+    outcome.output.append(buffer.data(), n);
+  const int status = pclose(pipe);
+  outcome.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return outcome;
+}
+
+nlohmann::json run_json(const std::string& arguments) {
+  const Outcome outcome = run(arguments + " --json");
+  EXPECT_EQ(outcome.status, 0) << outcome.output;
+  return nlohmann::json::parse(outcome.output);
+}
+
+const std::string kPaperTank = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/paper-tank.yaml";
+
+std::filesystem::path scratch(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() / "abcd-sim-cli-test";
+  std::filesystem::create_directories(dir);
+  return dir / name;
+}
+
+TEST(AbcdSim, PaperTankAdaptiveUsesAtMostSeventyPercentOfOnOffEnergy) {
+  const auto report = run_json(kPaperTank);
+  EXPECT_EQ(report["scenario"], "paper-tank");
+  EXPECT_EQ(report["duration_s"], 3000.0);
+  const auto& adaptive = report["controllers"]["adaptive"];
+  EXPECT_LE(adaptive["energy_ratio_to_onoff"].get<double>(), 0.70);
+  EXPECT_EQ(report["controllers"]["onoff"]["energy_ratio_to_onoff"].get<double>(), 1.0);
+  // The PI benchmark, with its level sensor, does better still (the seed: 0.60).
+  EXPECT_LT(report["controllers"]["pi"]["energy_ratio_to_onoff"].get<double>(),
+            adaptive["energy_ratio_to_onoff"].get<double>());
+}
+
+TEST(AbcdSim, PaperTankConstantAfterAtMostFiveCyclesAndAgainAfterTheDisturbance) {
+  const auto report = run_json(kPaperTank + " --controller adaptive");
+  const auto& adaptive = report["controllers"]["adaptive"];
+  EXPECT_LE(adaptive["cycles_to_constant"].get<int>(), 5);
+  EXPECT_LT(adaptive["time_to_constant_s"].get<double>(), 800.0);
+  EXPECT_EQ(adaptive["relearns"].get<int>(), 1);
+  EXPECT_EQ(adaptive["output_changes_in_constant"].get<int>(), 0);
+  bool constant_after_disturbance = false;
+  for (const auto& event : adaptive["events"]) {
+    if (event["phase"] == "constant" && event["t"].get<double>() > 800.0) {
+      constant_after_disturbance = true;
+    }
+  }
+  EXPECT_TRUE(constant_after_disturbance);
+  for (const auto& error : adaptive["settle_errors"]) EXPECT_LE(error.get<double>(), 0.05 * 35.0);
+  EXPECT_NEAR(adaptive["learned"]["T"].get<double>(), 54.0, 0.01);
+  // Only the requested controller and the on-off reference are run.
+  EXPECT_FALSE(report["controllers"].contains("pi"));
+}
+
+TEST(AbcdSim, SweepOfAThousandPlantsReachesConstantAndNeverLosesControl) {
+  const auto report = run_json("--sweep 1000 --seed 1");
+  EXPECT_EQ(report["runs"], 1000);
+  EXPECT_GE(report["reached_constant_fraction"].get<double>(), 0.99);
+  EXPECT_EQ(report["lost_control"], 0);
+  EXPECT_EQ(report["livelocks"], 0);
+}
+
+TEST(AbcdSim, TraceHasOneRowPerSampleWithTheDocumentedColumns) {
+  const auto trace = scratch("trace.csv");
+  const Outcome outcome = run(kPaperTank + " --controller adaptive --trace " + trace.string());
+  ASSERT_EQ(outcome.status, 0) << outcome.output;
+  std::ifstream in(trace);
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header, "controller,t,y,u,s1,s2,phase,mu,delta,power_W,energy_J");
+  int rows = 0;
+  for (std::string line; std::getline(in, line);) ++rows;
+  EXPECT_GT(rows, 3000);
+}
+
+TEST(AbcdSim, PlotWritesAPng) {
+  const auto png = scratch("plot.png");
+  std::filesystem::remove(png);
+  const Outcome outcome = run(kPaperTank + " --plot " + png.string());
+  ASSERT_EQ(outcome.status, 0) << outcome.output;
+  std::ifstream in(png, std::ios::binary);
+  std::array<char, 8> magic{};
+  in.read(magic.data(), magic.size());
+  EXPECT_EQ(std::string(magic.data() + 1, 3), "PNG");
+  EXPECT_GT(std::filesystem::file_size(png), 10000U);
+}
+
+TEST(AbcdSim, BadScenarioExitsWithConfigStatusNamingFileLineAndKey) {
+  const auto bad = scratch("bad.yaml");
+  std::ofstream(bad) << "name: x\nduration: 10\nactuator: {min: 0, max: 10}\n"
+                        "switches: {lower: {w: 1}, upper: {w: 2}}\n"
+                        "plant: {T: 1, k: 1, y0: 0, wobble: 3}\n";
+  const Outcome outcome = run(bad.string());
+  EXPECT_EQ(outcome.status, 78);
+  EXPECT_NE(outcome.output.find(bad.string() + ":5: plant.wobble: unknown key"), std::string::npos)
+      << outcome.output;
+}
+
+TEST(AbcdSim, UsageErrorsAreReported) {
+  EXPECT_EQ(run("").status, 64);
+  EXPECT_EQ(run(kPaperTank + " --controller fuzzy").status, 64);
+  EXPECT_EQ(run("--help").status, 0);
+}
+
+}  // namespace
