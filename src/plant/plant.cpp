@@ -132,18 +132,19 @@ double TankPlant::level_after(Seconds dt, double u) const {
   // the trajectory takes longer than dt to get there.
   double far = root0;
   double gap = equilibrium - root0;
-  for (int halvings = 0; halvings < 60; ++halvings) {
+  double at_far = -remaining;
+  for (int halvings = 0; halvings < 60 && at_far < 0.0; ++halvings) {
     gap *= 0.5;
     far = equilibrium - gap;
-    if (time_left(far) >= 0.0) break;
+    at_far = time_left(far);
   }
-  if (time_left(far) < 0.0) return params_.outlet_level + far * far;
+  // Not there even within rounding of the equilibrium: the level is the equilibrium.
+  if (!(at_far >= 0.0) || !std::isfinite(at_far)) return params_.outlet_level + far * far;
   std::uintmax_t iterations = 100;
   const bool filling = far > root0;
   const auto [lo, hi] = boost::math::tools::toms748_solve(
-      time_left, filling ? root0 : far, filling ? far : root0,
-      filling ? -remaining : time_left(far), filling ? time_left(far) : -remaining,
-      boost::math::tools::eps_tolerance<double>(50), iterations);
+      time_left, filling ? root0 : far, filling ? far : root0, filling ? -remaining : at_far,
+      filling ? at_far : -remaining, boost::math::tools::eps_tolerance<double>(50), iterations);
   const double root = 0.5 * (lo + hi);
   return params_.outlet_level + root * root;
 }

@@ -76,6 +76,20 @@ TEST(AbcdSim, PaperTankConstantAfterAtMostFiveCyclesAndAgainAfterTheDisturbance)
   EXPECT_FALSE(report["controllers"].contains("pi"));
 }
 
+TEST(AbcdSim, TankWithModelMismatchReachesConstantOutputBeforeAndAfterTheDisturbance) {
+  const auto report = run_json(std::string(ABCD_SOURCE_DIR) +
+                               "/config/scenarios/paper-tank-sqrt.yaml --controller adaptive");
+  const auto& adaptive = report["controllers"]["adaptive"];
+  EXPECT_LE(adaptive["cycles_to_constant"].get<int>(), 5);
+  EXPECT_LT(adaptive["energy_ratio_to_onoff"].get<double>(), 0.75);
+  EXPECT_GE(adaptive["relearns"].get<int>(), 1);
+  EXPECT_EQ(adaptive["output_changes_in_constant"].get<int>(), 0);
+  EXPECT_TRUE(adaptive["level_rms_error_constant"].is_number());
+  const auto& events = adaptive["events"];
+  EXPECT_EQ(events.back()["phase"], "constant");
+  EXPECT_GT(events.back()["t"].get<double>(), 800.0);
+}
+
 TEST(AbcdSim, SweepOfAThousandPlantsReachesConstantAndNeverLosesControl) {
   const auto report = run_json("--sweep 1000 --seed 1");
   EXPECT_EQ(report["runs"], 1000);

@@ -96,6 +96,14 @@ TEST(TankPlant, TimeToReachInvertsLevelAfter) {
   EXPECT_EQ(tank.time_to_reach(150.0, 0.0), kNever);  // nothing drains below the outlet
 }
 
+TEST(TankPlant, LongIntervalsEndAtTheEquilibrium) {
+  TankPlant tank(lab_tank(), 215.0);
+  const double end = tank.level_after(1e6, 5.0);
+  EXPECT_TRUE(std::isfinite(end));
+  EXPECT_NEAR(end, tank.steady_state(5.0), 1e-9);
+  EXPECT_TRUE(std::isfinite(tank.squared_error_integral(1e5, 5.0, 232.5)));
+}
+
 TEST(TankPlant, PumpBelowItsDeadInputMovesNothing) {
   TankPlant tank(lab_tank(), 150.0);  // below the outlet: no outflow either
   EXPECT_DOUBLE_EQ(tank.level_after(100.0, 0.9), 150.0);
