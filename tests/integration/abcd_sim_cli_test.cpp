@@ -80,7 +80,9 @@ TEST(AbcdSim, TankWithModelMismatchReachesConstantOutputBeforeAndAfterTheDisturb
   const auto report = run_json(std::string(ABCD_SOURCE_DIR) +
                                "/config/scenarios/paper-tank-sqrt.yaml --controller adaptive");
   const auto& adaptive = report["controllers"]["adaptive"];
-  EXPECT_LE(adaptive["cycles_to_constant"].get<int>(), 5);
+  // On the tank (12) has no root at first: the two bounded extra cycles run, then the
+  // integrating model takes over.
+  EXPECT_LE(adaptive["cycles_to_constant"].get<int>(), 6);
   EXPECT_LT(adaptive["energy_ratio_to_onoff"].get<double>(), 0.75);
   EXPECT_GE(adaptive["relearns"].get<int>(), 1);
   EXPECT_EQ(adaptive["output_changes_in_constant"].get<int>(), 0);
