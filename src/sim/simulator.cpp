@@ -39,8 +39,7 @@ class Recorder {
  public:
   Recorder(const Scenario& scenario, const control::Controller& controller,
            const AdaptiveController* adaptive, RunOptions options)
-      : scenario_(scenario),
-        controller_(controller),
+      : controller_(controller),
         adaptive_(adaptive),
         options_(options),
         meter_(scenario.power, scenario.actuator.min),
@@ -199,7 +198,6 @@ class Recorder {
     }
   }
 
-  const Scenario& scenario_;
   const control::Controller& controller_;
   const AdaptiveController* adaptive_;
   RunOptions options_;
