@@ -72,13 +72,17 @@ AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams param
   params_.validate(range_);
 }
 
-void AdaptiveController::start(Seconds t, SwitchState switches) {
-  model_.reset();
+void AdaptiveController::reset_for_start(SwitchState switches) {
   provisional_model_.reset();
   narrowest_delta_ = kNever;
   rho_effective_ = params_.rho;
   switches_ = switches;
   sensor_fault_ = switches.impossible();
+}
+
+void AdaptiveController::start(Seconds t, SwitchState switches) {
+  model_.reset();
+  reset_for_start(switches);
   begin_learning(Phase::kInitializing, mu0_, delta0_);
   begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
 }
@@ -88,12 +92,9 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
     start(t, switches);
     return;
   }
+  reset_for_start(switches);
   model_ = model;
   provisional_model_ = model;
-  narrowest_delta_ = kNever;
-  rho_effective_ = params_.rho;
-  switches_ = switches;
-  sensor_fault_ = switches.impossible();
   begin_learning(Phase::kReidentifying, model.mu_star, params_.kappa * model.delta_star);
   begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
 }

@@ -63,7 +63,7 @@ class Recorder {
     output_ = controller_.output();
     last_phase_ = phase();
     result_.events.push_back(phase_change(t));
-    sample(t, plant, switches);
+    if (options_.trace) trace_point(t, plant.level(), switches);
   }
 
   // The plant moves from t over dt under the current output.
@@ -141,9 +141,6 @@ class Recorder {
     return std::move(result_);
   }
 
-  void sample(Seconds t, const plant::Plant& plant, SwitchState switches) {
-    if (options_.trace) trace_point(t, plant.level(), switches);
-  }
   void set_switches(SwitchState switches) { switches_ = switches; }
 
  private:

@@ -18,6 +18,13 @@ switches:
 plant: {model: first-order, T: 54, k: 8.09, z: 192.05, y0: 200}
 )";
 
+// kValid with its first `from` replaced by `to`.
+std::string valid_with(const std::string& from, const std::string& to) {
+  std::string text = kValid;
+  text.replace(text.find(from), from.size(), to);
+  return text;
+}
+
 // The message of the ConfigError that parsing `text` throws.
 std::string error_of(const std::string& text) {
   try {
@@ -45,25 +52,23 @@ TEST(Scenario, UnknownKeyIsNamedWithItsLine) {
 }
 
 TEST(Scenario, OutOfRangeValueIsNamedWithItsLine) {
-  std::string text = kValid;
-  text.replace(text.find("T: 54"), 5, "T: -5");
-  EXPECT_EQ(error_of(text), "test.yaml:7: plant.T: -5 is out of range (0, inf]");
+  EXPECT_EQ(error_of(valid_with("T: 54", "T: -5")),
+            "test.yaml:7: plant.T: -5 is out of range (0, inf]");
   EXPECT_EQ(error_of(kValid + "controller: {rho: 1.5}\n"),
             "test.yaml:8: controller.rho: 1.5 is out of range (0, 0.999]");
 }
 
 TEST(Scenario, WrongTypesAndMissingKeysAreErrors) {
-  std::string text = kValid;
-  text.replace(text.find("duration: 100"), 13, "duration: soon");
-  EXPECT_EQ(error_of(text), "test.yaml:2: duration: expected a number, got 'soon'");
+  EXPECT_EQ(error_of(valid_with("duration: 100", "duration: soon")),
+            "test.yaml:2: duration: expected a number, got 'soon'");
   EXPECT_EQ(error_of("name: x\n"), "test.yaml:1: missing required key 'duration'");
   EXPECT_NE(error_of("name: [unclosed\n").find("invalid YAML"), std::string::npos);
 }
 
 TEST(Scenario, OverlappingSwitchesAreRejected) {
-  std::string text = kValid;
-  text.replace(text.find("w: 247.5, h: 2.5"), 16, "w: 221, h: 2.5");
-  EXPECT_NE(error_of(text).find("switches.upper: the hysteresis zones overlap"), std::string::npos);
+  EXPECT_NE(error_of(valid_with("w: 247.5, h: 2.5", "w: 221, h: 2.5"))
+                .find("switches.upper: the hysteresis zones overlap"),
+            std::string::npos);
 }
 
 TEST(Scenario, EventsMustNameAPlantParameter) {

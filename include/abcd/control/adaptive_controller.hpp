@@ -116,6 +116,8 @@ class AdaptiveController final : public Controller {
     bool valid = false;  // began at a switching point with the input it kept
   };
 
+  // What every power-up forgets, cold or warm.
+  void reset_for_start(SwitchState switches);
   void begin_learning(Phase phase, double mu, double delta);
   void begin_half(Seconds t, Direction direction, bool starts_at_switch);
   void finish_half(Seconds t);
