@@ -1,6 +1,8 @@
 # The one library that the daemon, the tools and the tests link.
 add_library(abcd
   config/controller_params.cpp
+  can/layout.cpp
+  can/signal.cpp
   config/yaml_reader.cpp
   control/adaptive_controller.cpp
   control/baselines.cpp

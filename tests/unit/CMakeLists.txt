@@ -4,6 +4,7 @@ add_executable(abcd_unit_tests
   identification_test.cpp
   plant_test.cpp
   scenario_test.cpp
+  signal_test.cpp
   switches_test.cpp
 )
 target_link_libraries(abcd_unit_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
