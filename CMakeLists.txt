@@ -20,6 +20,8 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SocketCan REQUIRED IMPORTED_TARGET libsocketcan)
 
 # Compile options shared by every target of the project, carried by an interface target.
 add_library(abcd_options INTERFACE)

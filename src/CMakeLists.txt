@@ -1,8 +1,10 @@
 # The one library that the daemon, the tools and the tests link.
 add_library(abcd
   config/controller_params.cpp
+  can/interface_control.cpp
   can/layout.cpp
   can/signal.cpp
+  can/socket.cpp
   config/yaml_reader.cpp
   control/adaptive_controller.cpp
   control/baselines.cpp
@@ -22,7 +24,7 @@ target_include_directories(abcd PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(abcd
   PUBLIC yaml-cpp nlohmann_json::nlohmann_json
-  PRIVATE Boost::boost abcd_options)
+  PRIVATE Boost::boost PkgConfig::SocketCan abcd_options)
 target_compile_features(abcd PUBLIC cxx_std_20)
 
 add_executable(abcd-sim bin/abcd_sim.cpp)

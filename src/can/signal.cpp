@@ -57,6 +57,7 @@ std::size_t Signal::bytes_needed() const {
 }
 
 std::optional<std::int64_t> decode_raw(const Signal& signal, std::span<const std::uint8_t> data) {
+  if (signal.length == 0 || signal.length > 64) return std::nullopt;
   if (data.size() < signal.bytes_needed()) return std::nullopt;
   std::uint64_t raw = 0;
   for_each_bit(signal, [&](unsigned bit, unsigned position) {
@@ -75,6 +76,9 @@ std::optional<double> decode(const Signal& signal, std::span<const std::uint8_t>
 }
 
 std::int64_t encode(const Signal& signal, double value, std::span<std::uint8_t> data) {
+  if (signal.length == 0 || signal.length > 64) {
+    throw std::invalid_argument(signal.name + ": length must be 1..64");
+  }
   if (data.size() < signal.bytes_needed()) {
     throw std::invalid_argument(signal.name + ": frame too short for the signal");
   }

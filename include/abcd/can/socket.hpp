@@ -1,0 +1,94 @@
+// A SocketCAN raw socket (RAII), the one place abcd talks to the kernel's CAN stack.
+//
+// Non-blocking throughout: "no frame yet" and "transmit queue full" are ordinary results,
+// not exceptions. An interface that goes down, disappears or is re-created is reported as
+// kInterfaceDown, and reopen() binds again by name (a re-created interface has a new index).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "abcd/can/frame.hpp"
+
+namespace abcd::can {
+
+class CanError : public std::runtime_error {
+ public:
+  CanError(const std::string& what, int error_number);
+  [[nodiscard]] int error_number() const { return error_number_; }
+
+ private:
+  int error_number_;
+};
+
+// Exact-identifier receive filter.
+struct Filter {
+  std::uint32_t id = 0;
+  bool extended = false;
+};
+
+struct SocketOptions {
+  bool fd = false;               // accept and send CAN FD frames
+  std::vector<Filter> filters;   // only these identifiers reach user space; empty: all
+  bool error_frames = true;      // bus-off, controller (error-passive/warning), restarted
+  int receive_buffer_bytes = 0;  // SO_RCVBUF; 0 keeps the kernel's default
+};
+
+// The controller problems an error frame reports (linux/can/error.h, decoded).
+struct BusError {
+  bool bus_off = false;
+  bool error_passive = false;
+  bool error_warning = false;
+  bool restarted = false;
+  std::uint32_t raw_class = 0;  // the CAN_ERR_* class bits
+};
+
+struct Received {
+  bool is_error = false;
+  Frame frame;                            // for data frames
+  BusError error;                         // for error frames
+  std::chrono::nanoseconds timestamp{0};  // kernel receive time, CLOCK_REALTIME
+  std::uint32_t drops = 0;  // the kernel's cumulative count of frames dropped for this socket
+};
+
+enum class ReceiveStatus : std::uint8_t { kReceived, kNoFrame, kInterfaceDown };
+enum class SendStatus : std::uint8_t { kSent, kQueueFull, kInterfaceDown };
+
+struct ReceiveResult {
+  ReceiveStatus status = ReceiveStatus::kNoFrame;
+  Received received;
+};
+
+class CanSocket {
+ public:
+  // Throws CanError naming the interface when it does not exist or cannot be bound.
+  CanSocket(std::string interface, SocketOptions options);
+  ~CanSocket();
+  CanSocket(const CanSocket&) = delete;
+  CanSocket& operator=(const CanSocket&) = delete;
+  CanSocket(CanSocket&& other) noexcept;
+  CanSocket& operator=(CanSocket&& other) noexcept;
+
+  [[nodiscard]] ReceiveResult receive();
+  [[nodiscard]] SendStatus send(const Frame& frame);
+  // Closes and binds again by name; false while the interface does not exist.
+  [[nodiscard]] bool reopen();
+
+  [[nodiscard]] int fd() const { return fd_; }
+  [[nodiscard]] const std::string& interface() const { return interface_; }
+  [[nodiscard]] std::uint32_t drops() const { return drops_; }
+
+ private:
+  void open_and_bind();
+  void close_socket();
+
+  std::string interface_;
+  SocketOptions options_;
+  int fd_ = -1;
+  std::uint32_t drops_ = 0;
+};
+
+}  // namespace abcd::can

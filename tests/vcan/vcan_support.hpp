@@ -1,0 +1,60 @@
+// Shared by the vcan suites: the interfaces tests/vm/abcd-vm brought up, and small helpers.
+#pragma once
+
+#include <gtest/gtest.h>
+#include <poll.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "abcd/can/socket.hpp"
+
+namespace abcd::testing {
+
+// The vcan interfaces, from ABCD_VCAN_INTERFACES. Without them the test fails, unless the
+// person running it asked to skip with ABCD_SKIP_VCAN=1.
+class VcanTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const char* names = std::getenv("ABCD_VCAN_INTERFACES");
+    if (names != nullptr) {
+      std::istringstream in(names);
+      for (std::string name; in >> name;) interfaces_.push_back(name);
+    }
+    if (interfaces_.size() < 2) {
+      const char* skip = std::getenv("ABCD_SKIP_VCAN");
+      if (skip != nullptr && std::string(skip) == "1") GTEST_SKIP() << "skipped: ABCD_SKIP_VCAN=1";
+      FAIL() << "no vcan interfaces: run through tests/vm/abcd-vm (ctest -L vcan does), or set "
+                "ABCD_SKIP_VCAN=1 to skip on purpose";
+    }
+  }
+  [[nodiscard]] const std::string& bus(std::size_t i = 0) const { return interfaces_.at(i); }
+
+  std::vector<std::string> interfaces_;
+};
+
+// Runs a shell command and expects it to succeed.
+inline void shell(const std::string& command) {
+  const int status = std::system(command.c_str());
+  ASSERT_EQ(status, 0) << command;
+}
+
+// Waits up to `timeout` for the next received frame or error (skips kNoFrame).
+inline can::ReceiveResult receive_within(can::CanSocket& socket,
+                                         std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    auto result = socket.receive();
+    if (result.status != can::ReceiveStatus::kNoFrame) return result;
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return result;
+    pollfd p{socket.fd(), POLLIN, 0};
+    (void)poll(&p, 1, static_cast<int>(left.count()));
+  }
+}
+
+}  // namespace abcd::testing
