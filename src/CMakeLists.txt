@@ -12,6 +12,7 @@ add_library(abcd
   plant/plant.cpp
   plant/power.cpp
   plant/switches.cpp
+  sim/emulator.cpp
   sim/plot.cpp
   sim/report.cpp
   sim/scenario.cpp

@@ -36,10 +36,11 @@ void FloatSwitches::arm(int i, double current_level) {
   double level = on ? point.off_level() : point.on_level();
   if (noise_.level_std > 0.0) {
     level += std::normal_distribution<double>(0.0, noise_.level_std)(random_);
-    // The next change lies ahead of the level, never behind it.
-    const double margin = 1e-9 * std::max(1.0, std::abs(current_level));
-    level = on ? std::min(level, current_level - margin) : std::max(level, current_level + margin);
   }
+  // The next change lies ahead of the level, never at or behind it: without hysteresis (or
+  // with jitter larger than it) the switch would otherwise change back at once.
+  const double margin = 1e-9 * std::max(1.0, std::abs(current_level));
+  level = on ? std::min(level, current_level - margin) : std::max(level, current_level + margin);
   threshold_[index(i)] = level;
 }
 

@@ -1,6 +1,7 @@
 add_executable(abcd_unit_tests
   adaptive_controller_test.cpp
   baselines_test.cpp
+  emulator_test.cpp
   identification_test.cpp
   plant_test.cpp
   scenario_test.cpp

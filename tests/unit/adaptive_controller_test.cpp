@@ -178,6 +178,16 @@ TEST(AdaptiveController, OneCycleReidentificationIsFasterThanTheSeedsRelearn) {
   EXPECT_LT(quick.energy_J, seed.energy_J);
 }
 
+TEST(AdaptiveController, SwitchesWithoutHysteresisWork) {
+  Scenario s = paper_tank();
+  s.lower = {215.0, 0.0};
+  s.upper = {250.0, 0.0};
+  const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_TRUE(r.cycles_to_constant.has_value());
+  EXPECT_LE(*r.cycles_to_constant, 5U);
+  EXPECT_TRUE(r.ended_constant);
+}
+
 TEST(AdaptiveController, ToleratesContactBounceAndLevelJitter) {
   Scenario s = paper_tank();
   s.noise.bounce = 0.3;
