@@ -24,10 +24,12 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(SocketCan REQUIRED IMPORTED_TARGET libsocketcan)
 
 # Compile options shared by every target of the project, carried by an interface target.
+# No -Wnull-dereference: GCC 12 reports it inside libstdc++'s vector relocation (reached
+# from CLI11); clang-tidy's path-sensitive analyzer checks null dereferences instead.
 add_library(abcd_options INTERFACE)
 target_compile_options(abcd_options INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wnon-virtual-dtor
-  -Wold-style-cast -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion
+  -Wold-style-cast -Woverloaded-virtual -Wdouble-promotion
   $<$<BOOL:${ABCD_WERROR}>:-Werror>)
 if(ABCD_SANITIZE)
   target_compile_options(abcd_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer

@@ -18,6 +18,7 @@ add_library(abcd
   sim/scenario.cpp
   sim/simulator.cpp
   sim/sweep.cpp
+  util/clock.cpp
 )
 add_library(abcd::abcd ALIAS abcd)
 target_include_directories(abcd PUBLIC
@@ -31,4 +32,7 @@ target_compile_features(abcd PUBLIC cxx_std_20)
 add_executable(abcd-sim bin/abcd_sim.cpp)
 target_link_libraries(abcd-sim PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 
-install(TARGETS abcd-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+add_executable(abcd-plant bin/abcd_plant.cpp)
+target_link_libraries(abcd-plant PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
+
+install(TARGETS abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -147,6 +147,7 @@ void PlantEmulator::on_timer(Seconds t) {
       emit_switches();
       if (options_.level_frame) emit_level();
     }
+    notify();  // one log row per cycle: each PlantLevel frame has its logged value
     // The next multiple of the cycle after now, so that a late wake-up does not burst. An
     // integer count: a computed multiple can round back onto now.
     while (next_cycle_ <= now_)

@@ -1,0 +1,186 @@
+// abcd-plant on a real vcan bus, driven by cansend pump frames.
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fcntl.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/can/signal.hpp"
+#include "abcd/plant/plant.hpp"
+#include "vcan_support.hpp"
+
+extern char** environ;
+
+namespace abcd {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::receive_within;
+using testing::shell;
+
+// A child process, killed with SIGINT and reaped on destruction.
+class Child {
+ public:
+  Child(std::vector<std::string> args, const std::string& stdout_path = {}) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    if (!stdout_path.empty()) {
+      posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
+                                       O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    }
+    if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) pid_ = -1;
+    posix_spawn_file_actions_destroy(&actions);
+  }
+  ~Child() { stop(); }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+  [[nodiscard]] bool running() const { return pid_ > 0; }
+  // Waits for the child to exit by itself; its exit status.
+  int wait() {
+    int status = 0;
+    if (pid_ > 0 && waitpid(pid_, &status, 0) == pid_) pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  void stop() {
+    if (pid_ > 0) {
+      kill(pid_, SIGINT);
+      (void)wait();
+    }
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+class PlantOnVcan : public testing::VcanTest {
+ protected:
+  void SetUp() override {
+    VcanTest::SetUp();
+    if (IsSkipped() || HasFailure()) return;
+    dir_ = std::filesystem::temp_directory_path() / "abcd-plant-vcan";
+    std::filesystem::create_directories(dir_);
+    scenario_ = dir_ / "fast.yaml";
+    // T = 2 s: the paper tank, 27 times faster. Starts at its u = 0 steady state.
+    std::ofstream(scenario_)
+        << "name: fast\nduration: 100\nactuator: {min: 0, max: 10}\n"
+           "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+           "plant: {model: first-order, T: 2, k: 8.09, z: 192.05, y0: 192.05}\n";
+  }
+  std::filesystem::path dir_;
+  std::filesystem::path scenario_;
+};
+
+double to_seconds(std::chrono::nanoseconds ns) {
+  return std::chrono::duration<double>(ns).count();
+}
+
+// The kernel time of the next LevelSwitches frame whose state differs from `from`.
+std::pair<double, std::uint8_t> next_change(can::CanSocket& socket, std::uint8_t from) {
+  for (;;) {
+    const auto r = receive_within(socket, 5s);
+    if (r.status != can::ReceiveStatus::kReceived) return {-1.0, from};
+    const auto& f = r.received.frame;
+    if (f.id == 0x181 && f.length >= 1 && f.data[0] != from) {
+      return {to_seconds(r.received.timestamp), f.data[0]};
+    }
+  }
+}
+
+TEST_F(PlantOnVcan, PumpFramesFillAndDrainTheTankAndSwitchFramesFollowTheModel) {
+  const auto log = dir_ / "plant.csv";
+  const auto dump = dir_ / "candump.log";
+  Child candump({"candump", "-L", bus()}, dump.string());
+  ASSERT_TRUE(candump.running());
+  Child plant({ABCD_PLANT, scenario_.string(), "-i", bus(), "--level-frame", "--log", log.string(),
+               "--duration", "12"});
+  ASSERT_TRUE(plant.running());
+
+  can::SocketOptions options;
+  options.filters = {{0x181, false}, {0x301, false}};
+  can::CanSocket socket(bus(), options);
+  ASSERT_EQ(next_change(socket, 0xFF).second, 0b00);  // the node is up, both switches dry
+  std::this_thread::sleep_for(300ms);
+
+  shell("cansend " + bus() + " 301#1027");  // 10.000 V
+  auto setpoint = receive_within(socket, 2s);
+  while (setpoint.status == can::ReceiveStatus::kReceived && setpoint.received.frame.id != 0x301) {
+    setpoint = receive_within(socket, 2s);
+  }
+  ASSERT_EQ(setpoint.status, can::ReceiveStatus::kReceived);
+  const double filling_from = to_seconds(setpoint.received.timestamp);
+  const auto [lower_on, state1] = next_change(socket, 0b00);
+  const auto [upper_on, state2] = next_change(socket, state1);
+  EXPECT_EQ(state1, 0b01);
+  EXPECT_EQ(state2, 0b11);
+
+  shell("cansend " + bus() + " 301#0000");
+  const auto stop = receive_within(socket, 2s);
+  double draining_from = -1.0;
+  for (auto r = stop; r.status == can::ReceiveStatus::kReceived; r = receive_within(socket, 2s)) {
+    if (r.received.frame.id == 0x301) {
+      draining_from = to_seconds(r.received.timestamp);
+      break;
+    }
+  }
+  ASSERT_GT(draining_from, 0.0);
+  const auto [upper_off, state3] = next_change(socket, 0b11);
+  const auto [lower_off, state4] = next_change(socket, state3);
+  EXPECT_EQ(state3, 0b01);
+  EXPECT_EQ(state4, 0b00);
+
+  // The model's times, from the kernel timestamps of the pump frames.
+  plant::FirstOrderPlant model(2.0, 8.09, 192.05, 192.05);
+  const double predicted_lower_on = model.time_to_reach(220.0, 10.0);
+  model.set_level(220.0);
+  const double predicted_upper_on = predicted_lower_on + model.time_to_reach(250.0, 10.0);
+  model.set_level(192.05);
+  model.advance(draining_from - filling_from, 10.0);
+  const double predicted_upper_off = model.time_to_reach(245.0, 0.0);
+  model.set_level(245.0);
+  const double predicted_lower_off = predicted_upper_off + model.time_to_reach(215.0, 0.0);
+  // Timer wake-up in a TCG guest: a few ms. 25 ms is 0.3 % of the level band's crossing.
+  constexpr double kTolerance = 0.025;
+  EXPECT_NEAR(lower_on - filling_from, predicted_lower_on, kTolerance);
+  EXPECT_NEAR(upper_on - filling_from, predicted_upper_on, kTolerance);
+  EXPECT_NEAR(upper_off - draining_from, predicted_upper_off, kTolerance);
+  EXPECT_NEAR(lower_off - draining_from, predicted_lower_off, kTolerance);
+  std::printf(
+      "switch frame times minus the model's (ms): lower on %+.2f, upper on %+.2f, "
+      "upper off %+.2f, lower off %+.2f\n",
+      1e3 * (lower_on - filling_from - predicted_lower_on),
+      1e3 * (upper_on - filling_from - predicted_upper_on),
+      1e3 * (upper_off - draining_from - predicted_upper_off),
+      1e3 * (lower_off - draining_from - predicted_lower_off));
+
+  EXPECT_EQ(plant.wait(), 0);
+  candump.stop();
+  // The bus log decodes through the DBC, with a decoder abcd did not write, to what the
+  // emulator logged.
+  shell("/usr/bin/python3 " ABCD_SOURCE_DIR "/tests/vcan/decode_candump.py " + dump.string() + " " +
+        log.string() + " " ABCD_SOURCE_DIR "/docs/abcd.dbc");
+}
+
+TEST_F(PlantOnVcan, MissingInterfaceExitsWithAClearMessage) {
+  const auto out = dir_ / "missing.txt";
+  const std::string command =
+      std::string(ABCD_PLANT) + " " + scenario_.string() + " -i abcdnone0 2>" + out.string();
+  const int status = std::system(command.c_str());
+  EXPECT_EQ(WEXITSTATUS(status), 69);
+  std::ifstream in(out);
+  std::string message;
+  std::getline(in, message);
+  EXPECT_EQ(message, "abcd-plant: CAN interface abcdnone0: No such device");
+}
+
+}  // namespace
+}  // namespace abcd
