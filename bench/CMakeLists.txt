@@ -1,4 +1,8 @@
 find_package(benchmark REQUIRED)
+find_package(Threads REQUIRED)
 add_executable(abcd_sim_bench sim_bench.cpp)
 target_link_libraries(abcd_sim_bench PRIVATE abcd::abcd benchmark::benchmark abcd_options)
 target_compile_definitions(abcd_sim_bench PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(abcd_can_roundtrip_bench can_roundtrip_bench.cpp)
+target_link_libraries(abcd_can_roundtrip_bench PRIVATE abcd::abcd Threads::Threads abcd_options)

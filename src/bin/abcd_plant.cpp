@@ -4,9 +4,11 @@
 #include <sys/timerfd.h>
 #include <unistd.h>
 
+#include <pthread.h>
 #include <CLI/CLI.hpp>
 #include <cerrno>
 #include <cmath>
+
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -96,7 +98,7 @@ int run(const Options& o) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
-  if (sigprocmask(SIG_BLOCK, &signals, nullptr) < 0) fail("sigprocmask");
+  if (pthread_sigmask(SIG_BLOCK, &signals, nullptr) != 0) fail("pthread_sigmask");
   Fd signal_fd(signalfd(-1, &signals, SFD_CLOEXEC | SFD_NONBLOCK), "signalfd");
   Fd timer_fd(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create");
   Fd epoll_fd(epoll_create1(EPOLL_CLOEXEC), "epoll_create1");
@@ -182,7 +184,7 @@ int run(const Options& o) {
                   s.lower ? 1 : 0, s.upper ? 1 : 0, emulator.energy_J() / 3.6e6,
                   interface_down ? "  [interface down]" : "",
                   queue_full > 0 ? "  [tx queue full]" : "");
-      std::fflush(stdout);
+      (void)std::fflush(stdout);  // a status line that does not show is no error
     }
   }
   if (terminal) std::cout << '\n';

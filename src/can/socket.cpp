@@ -5,6 +5,7 @@
 #include <linux/can/raw.h>
 #include <net/if.h>
 #include <sys/socket.h>
+#include <sys/time.h>
 #include <sys/uio.h>
 #include <unistd.h>
 
@@ -76,9 +77,12 @@ void CanSocket::open_and_bind() {
   const std::string where = "CAN interface " + interface_;
   const unsigned index = if_nametoindex(interface_.c_str());
   if (index == 0) fail(where, errno);
-  const int fd = socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW);
+  // Blocking at the descriptor; receive() and send() pass MSG_DONTWAIT, receive_wait()
+  // blocks with SO_RCVTIMEO.
+  const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
   if (fd < 0) fail(where + ": socket(PF_CAN)", errno);
   fd_ = fd;
+  receive_timeout_ = std::chrono::milliseconds(0);
   try {
     const int on = 1;
     if (options_.fd) {
@@ -129,6 +133,22 @@ bool CanSocket::reopen() {
 }
 
 ReceiveResult CanSocket::receive() {
+  return receive_with(MSG_DONTWAIT);
+}
+
+ReceiveResult CanSocket::receive_wait(std::chrono::milliseconds timeout) {
+  if (fd_ >= 0 && timeout != receive_timeout_) {
+    const auto us = std::chrono::duration_cast<std::chrono::microseconds>(timeout).count();
+    timeval tv{static_cast<time_t>(us / 1'000'000), static_cast<suseconds_t>(us % 1'000'000)};
+    if (tv.tv_sec == 0 && tv.tv_usec == 0) tv.tv_usec = 1;  // 0 would mean "forever"
+    set_option(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv,
+               "CAN interface " + interface_ + ": receive timeout");
+    receive_timeout_ = timeout;
+  }
+  return receive_with(0);
+}
+
+ReceiveResult CanSocket::receive_with(int flags) {
   ReceiveResult result;
   if (fd_ < 0) {
     result.status = ReceiveStatus::kInterfaceDown;
@@ -142,10 +162,12 @@ ReceiveResult CanSocket::receive() {
   message.msg_iovlen = 1;
   message.msg_control = control;
   message.msg_controllen = sizeof control;
-  const ssize_t n = recvmsg(fd_, &message, MSG_DONTWAIT);
+  const ssize_t n = recvmsg(fd_, &message, flags);
   if (n < 0) {
     const int error_number = errno;
-    if (error_number == EAGAIN || error_number == EINTR) return result;
+    if (error_number == EAGAIN || error_number == EWOULDBLOCK || error_number == EINTR) {
+      return result;
+    }
     if (interface_gone(error_number)) {
       result.status = ReceiveStatus::kInterfaceDown;
       return result;

@@ -73,6 +73,9 @@ class CanSocket {
   CanSocket& operator=(CanSocket&& other) noexcept;
 
   [[nodiscard]] ReceiveResult receive();
+  // Blocks up to `timeout` for one frame (kNoFrame when none came): for tools and tests that
+  // wait on one socket; event loops poll fd() and call receive().
+  [[nodiscard]] ReceiveResult receive_wait(std::chrono::milliseconds timeout);
   [[nodiscard]] SendStatus send(const Frame& frame);
   // Closes and binds again by name; false while the interface does not exist.
   [[nodiscard]] bool reopen();
@@ -84,11 +87,13 @@ class CanSocket {
  private:
   void open_and_bind();
   void close_socket();
+  [[nodiscard]] ReceiveResult receive_with(int flags);
 
   std::string interface_;
   SocketOptions options_;
   int fd_ = -1;
   std::uint32_t drops_ = 0;
+  std::chrono::milliseconds receive_timeout_{0};  // the SO_RCVTIMEO now set
 };
 
 }  // namespace abcd::can
