@@ -61,7 +61,9 @@ std::optional<std::int64_t> decode_raw(const Signal& signal, std::span<const std
   if (data.size() < signal.bytes_needed()) return std::nullopt;
   std::uint64_t raw = 0;
   for_each_bit(signal, [&](unsigned bit, unsigned position) {
-    if (((data[position / 8] >> (position % 8)) & 1U) != 0) raw |= std::uint64_t{1} << bit;
+    if (((static_cast<unsigned>(data[position / 8]) >> (position % 8)) & 1U) != 0) {
+      raw |= std::uint64_t{1} << bit;
+    }
   });
   if (signal.is_signed && signal.length < 64 && ((raw >> (signal.length - 1)) & 1U) != 0) {
     raw |= ~std::uint64_t{0} << signal.length;

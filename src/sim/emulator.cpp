@@ -18,19 +18,19 @@ can::Frame frame_for(const can::Signal& signal, std::uint8_t length) {
 
 }  // namespace
 
-PlantEmulator::PlantEmulator(const Scenario& scenario, EmulatorOptions options)
-    : scenario_(scenario),
+PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options)
+    : scenario_(std::move(scenario)),
       options_(options),
-      plant_(scenario.plant.make()),
-      switches_(scenario.make_switches()),
-      meter_(scenario.power, scenario.actuator.min),
+      plant_(scenario_.plant.make()),
+      switches_(scenario_.make_switches()),
+      meter_(scenario_.power, scenario_.actuator.min),
       lower_(can::layout::lower_switch(options.node_id)),
       upper_(can::layout::upper_switch(options.node_id)),
       setpoint_(can::layout::pump_setpoint(options.node_id)),
       level_signal_(can::layout::plant_level(options.node_id)),
       fault_signal_(can::layout::plant_fault(options.node_id)),
       fault_duration_(can::layout::plant_fault_duration(options.node_id)),
-      input_(scenario.actuator.min) {
+      input_(scenario_.actuator.min) {
   if (!(options_.cycle > 0.0)) throw std::invalid_argument("emulator cycle must be positive");
 }
 

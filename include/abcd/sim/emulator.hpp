@@ -35,7 +35,7 @@ struct EmulatorSample {
 
 class PlantEmulator {
  public:
-  PlantEmulator(const Scenario& scenario, EmulatorOptions options);
+  PlantEmulator(Scenario scenario, EmulatorOptions options);
 
   // Time origin: the plant starts at the scenario's y0 at time t.
   void start(Seconds t);
@@ -74,7 +74,7 @@ class PlantEmulator {
   void notify();
   [[nodiscard]] bool sending() const;
 
-  const Scenario& scenario_;
+  Scenario scenario_;
   EmulatorOptions options_;
   std::unique_ptr<plant::Plant> plant_;
   plant::FloatSwitches switches_;
