@@ -9,6 +9,8 @@ add_library(abcd
   control/adaptive_controller.cpp
   control/baselines.cpp
   control/identification.cpp
+  daemon/config.cpp
+  daemon/loop.cpp
   plant/plant.cpp
   plant/power.cpp
   plant/switches.cpp

@@ -413,6 +413,12 @@ void AdaptiveController::fall_back(Seconds t) {
   begin_half(t, direction, false);
 }
 
+void AdaptiveController::discard_measurement() {
+  half_.valid = false;
+  last_falling_.reset();
+  last_rising_.reset();
+}
+
 void AdaptiveController::on_deadline(Seconds t) {
   if (t < deadline_) return;
   switch (phase_) {

@@ -1,6 +1,8 @@
 add_executable(abcd_unit_tests
   adaptive_controller_test.cpp
   baselines_test.cpp
+  daemon_config_test.cpp
+  daemon_loop_test.cpp
   emulator_test.cpp
   identification_test.cpp
   plant_test.cpp

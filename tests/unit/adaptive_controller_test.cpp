@@ -246,6 +246,21 @@ TEST(AdaptiveController, RandomEventSequencesKeepTheOutputInRangeAndDeadlinesAhe
   }
 }
 
+TEST(AdaptiveController, ADiscardedMeasurementIsNotUsedForIdentification) {
+  AdaptiveController controller({0.0, 10.0}, {});
+  controller.start(0.0, {false, false});          // rising, full range
+  controller.on_switches(50.0, {true, true});     // cycle 0 ends at ȳ
+  controller.on_switches(100.0, {false, false});  // fall measured
+  controller.discard_measurement();               // a frame drop during the rise
+  controller.on_switches(150.0, {true, true});    // the cycle must not count
+  EXPECT_EQ(controller.phase(), Phase::kMeanIteration);
+  EXPECT_EQ(controller.learning_cycle(), 1);
+  EXPECT_EQ(controller.mu(), 5.0);
+  controller.on_switches(200.0, {false, false});
+  controller.on_switches(260.0, {true, true});  // a clean cycle: now (4) runs
+  EXPECT_NE(controller.mu(), 5.0);
+}
+
 TEST(AdaptiveController, RejectsInvalidParameters) {
   AdaptiveParams p;
   p.kappa = 1.0;

@@ -87,6 +87,9 @@ class AdaptiveController final : public Controller {
   void start_warm(Seconds t, SwitchState switches, const LearnedModel& model);
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
+  // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a
+  // kernel-reported frame drop, a bus-off or a restart. It is not used for identification.
+  void discard_measurement();
 
   [[nodiscard]] Seconds next_deadline() const override { return deadline_; }
   [[nodiscard]] double output() const override { return output_; }

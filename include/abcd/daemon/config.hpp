@@ -1,0 +1,50 @@
+// The daemon's configuration (/etc/abcd/abcd.yaml), validated before anything is sent on
+// the bus: unknown keys, wrong types, out-of-range and contradictory values are errors that
+// name the file, the line and the key (docs/configuration.md, "Daemon").
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "abcd/can/signal.hpp"
+#include "abcd/daemon/loop.hpp"
+
+namespace abcd::daemon {
+
+struct SwitchSignal {
+  can::Signal signal;
+  bool invert = false;  // a normally-closed float: 1 on the wire means dry
+};
+
+struct LoopConfig {
+  LoopParams params;
+  SwitchSignal lower;
+  SwitchSignal upper;
+  can::Signal pump;
+  unsigned index = 0;             // AbcdStatus/AbcdCommand identifier offset
+  Seconds setpoint_period = 0.1;  // PumpSetpoint repetition
+  Seconds status_period = 1.0;    // AbcdStatus repetition
+  Seconds switch_cycle = 0.1;     // how often the I/O node repeats LevelSwitches
+};
+
+struct RealTime {
+  int priority = 0;  // SCHED_FIFO priority 1..99; 0: normal scheduling
+  bool lock_memory = false;
+};
+
+struct DaemonConfig {
+  std::string source;
+  std::string interface = "can0";
+  std::string log_level = "info";
+  bool interface_control = false;  // restart a bus-off controller through libsocketcan
+  RealTime realtime;
+  std::vector<LoopConfig> loops;
+};
+
+// Throws config::ConfigError naming the source, the line and the key.
+[[nodiscard]] DaemonConfig parse_daemon_config(const std::string& text, const std::string& source);
+[[nodiscard]] DaemonConfig load_daemon_config(const std::string& path);
+// The effective configuration, every default filled in, as YAML (for --check-config).
+[[nodiscard]] std::string to_yaml(const DaemonConfig& config);
+
+}  // namespace abcd::daemon

@@ -1,0 +1,120 @@
+// One control loop of the daemon, as pure logic fed with times: the adaptive controller
+// plus what running it next to a real pump needs. Operating modes (auto, off, manual), the
+// fail-safe output when the switches cannot be trusted, a slew-rate limit, and pump
+// protection (starts per hour, minimum off time). The daemon's event loop only moves frames
+// and time in and out.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <string>
+
+#include "abcd/control/adaptive_controller.hpp"
+
+namespace abcd::daemon {
+
+enum class Mode : std::uint8_t { kAuto = 0, kOff = 1, kManual = 2 };
+
+enum class Command : std::uint8_t {
+  kAuto = 0,
+  kOff = 1,
+  kManual = 2,
+  kRelearn = 3,
+  kClearFault = 4,
+};
+
+// Fault bits, as in AbcdStatus.Faults (docs/can-protocol.md).
+namespace fault {
+inline constexpr std::uint8_t kSwitchTimeout = 1U << 0;
+inline constexpr std::uint8_t kSensor = 1U << 1;
+inline constexpr std::uint8_t kNoProgress = 1U << 2;
+inline constexpr std::uint8_t kBus = 1U << 3;
+inline constexpr std::uint8_t kPumpProtection = 1U << 4;
+}  // namespace fault
+
+struct LoopParams {
+  std::string name = "loop";
+  ActuatorRange actuator;
+  control::AdaptiveParams controller;
+  double safe_output = 0.0;      // applied while the switches cannot be trusted
+  Seconds switch_timeout = 0.5;  // no switch frame for this long: timeout
+  double slew_rate = 0.0;        // actuator units per second; 0: unlimited
+  int max_starts_per_hour = 0;   // 0: unlimited
+  Seconds min_off_time = 0.0;    // once stopped, the pump stays stopped this long
+  // A switch flipping back within this time is faster than the plant can move: sensor fault
+  // (0: off). Chatter inside the controller's debounce_s is not counted.
+  Seconds min_switch_interval = 0.0;
+  // No switch change for this many times the learned half-cycle while the output should
+  // move the level: a stuck float, a dry-running or blocked pump.
+  double no_progress_factor = 10.0;
+
+  void validate() const;  // std::invalid_argument naming the field
+};
+
+struct LoopStatus {
+  std::uint8_t phase = 0;  // AbcdStatus.Phase value names
+  std::uint8_t cycle = 0;
+  std::uint8_t faults = 0;
+  double mu = 0.0;
+  double delta = 0.0;
+  double output = 0.0;
+};
+
+class Loop {
+ public:
+  explicit Loop(LoopParams params);
+
+  void start(Seconds t);
+  // A decoded switch frame (inversion already applied) that arrived at time t.
+  void on_switches(Seconds t, SwitchState switches);
+  // A switching interval that contains this instant must not be used for identification
+  // (a kernel-reported frame drop, a bus-off, a restart).
+  void on_measurement_gap(Seconds t);
+  void on_bus_problem(Seconds t, bool present);
+  void on_command(Seconds t, Command command, double manual_output);
+  void on_tick(Seconds t);
+
+  [[nodiscard]] Seconds next_deadline() const;
+  // The output to put in the PumpSetpoint frame now: always inside the actuator range.
+  [[nodiscard]] double output() const { return applied_; }
+  [[nodiscard]] LoopStatus status() const;
+  [[nodiscard]] std::uint8_t faults() const { return faults_; }
+  [[nodiscard]] Mode mode() const { return mode_; }
+  [[nodiscard]] const control::AdaptiveController& controller() const { return controller_; }
+  [[nodiscard]] const LoopParams& params() const { return params_; }
+  [[nodiscard]] std::uint64_t pump_starts() const { return pump_starts_; }
+  [[nodiscard]] std::uint64_t starts_refused() const { return starts_refused_; }
+  // Human-readable fault causes that appeared since the last call (for the log, once each).
+  [[nodiscard]] std::deque<std::string> take_fault_messages();
+  // A one-line summary for systemd's STATUS=.
+  [[nodiscard]] std::string summary() const;
+
+ private:
+  void set_fault(std::uint8_t bit, bool present, const std::string& cause);
+  void update_output(Seconds t);
+  [[nodiscard]] double wanted_output() const;
+  [[nodiscard]] bool fail_safe() const;
+  [[nodiscard]] Seconds hold_limit() const;
+
+  LoopParams params_;
+  control::AdaptiveController controller_;
+  Mode mode_ = Mode::kAuto;
+  double manual_output_ = 0.0;
+  std::uint8_t faults_ = 0;
+  std::deque<std::string> fault_messages_;
+  std::optional<SwitchState> switches_;
+  Seconds last_switch_frame_ = -kNever;
+  Seconds last_switch_change_ = -kNever;
+  Seconds started_ = 0.0;
+  Seconds now_ = 0.0;
+  bool controller_started_ = false;
+  double applied_ = 0.0;
+  Seconds last_output_update_ = 0.0;
+  Seconds stopped_since_ = -kNever;
+  std::deque<Seconds> starts_;
+  std::uint64_t pump_starts_ = 0;
+  std::uint64_t starts_refused_ = 0;
+};
+
+}  // namespace abcd::daemon

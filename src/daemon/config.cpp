@@ -1,0 +1,266 @@
+#include "abcd/daemon/config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <array>
+#include <cmath>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <tuple>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/config/controller_params.hpp"
+#include "abcd/config/yaml_reader.hpp"
+
+namespace abcd::daemon {
+namespace {
+
+using config::Range;
+using config::YamlMap;
+
+can::Signal read_signal(YamlMap& map, const std::string& name, double default_factor) {
+  if (!map.has("id")) throw map.error_here("missing required key 'id'");
+  can::Signal s;
+  s.name = name;
+  s.id = static_cast<std::uint32_t>(map.integer_or("id", 0, 0, can::kMaxExtendedId));
+  s.extended = map.boolean_or("extended", s.id > can::kMaxStandardId);
+  s.start_bit = static_cast<unsigned>(map.integer_or("start_bit", 0, 0, 511));
+  s.length = static_cast<unsigned>(map.integer_or("length", 1, 1, 64));
+  s.order = map.choice_or("byte_order", "intel", {"intel", "motorola"}) == "intel"
+                ? can::ByteOrder::kIntel
+                : can::ByteOrder::kMotorola;
+  s.is_signed = map.boolean_or("signed", false);
+  s.factor = map.number_or("factor", default_factor, {});
+  s.offset = map.number_or("offset", 0.0, {});
+  s.min = map.number_or("min", -1e300, {});
+  s.max = map.number_or("max", 1e300, {});
+  try {
+    s.validate();
+  } catch (const std::invalid_argument& e) {
+    throw map.error_here(e.what());
+  }
+  return s;
+}
+
+SwitchSignal read_switch(YamlMap map, const std::string& name) {
+  SwitchSignal s;
+  s.invert = map.boolean_or("invert", false);
+  s.signal = read_signal(map, name, 1.0);
+  map.finish();
+  return s;
+}
+
+LoopConfig read_loop(YamlMap map, unsigned index) {
+  LoopConfig loop;
+  loop.index = index;
+  LoopParams& p = loop.params;
+  p.name = map.string_or("name", "loop" + std::to_string(index));
+
+  YamlMap actuator = map.map_or_empty("actuator");
+  p.actuator.min = actuator.number_or("min", 0.0, Range::non_negative());
+  p.actuator.max = actuator.number_or("max", 10.0, Range::positive());
+  if (!(p.actuator.max > p.actuator.min)) throw actuator.error("max", "must be above min");
+  actuator.finish();
+
+  const bool has_node = map.has("node_id");
+  const bool has_signals = map.has("signals");
+  if (has_node && has_signals) {
+    throw map.error("signals", "give either node_id (CiA 401 defaults) or signals, not both");
+  }
+  if (!has_node && !has_signals) {
+    throw map.error_here("needs node_id (CiA 401 defaults) or explicit signals");
+  }
+  if (has_node) {
+    const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
+    loop.lower.signal = can::layout::lower_switch(node);
+    loop.upper.signal = can::layout::upper_switch(node);
+    loop.pump = can::layout::pump_setpoint(node);
+    YamlMap invert = map.map_or_empty("invert");
+    loop.lower.invert = invert.boolean_or("lower", false);
+    loop.upper.invert = invert.boolean_or("upper", false);
+    invert.finish();
+  } else {
+    YamlMap signals = map.map("signals");
+    loop.lower = read_switch(signals.map("lower"), "LowerSwitch");
+    loop.upper = read_switch(signals.map("upper"), "UpperSwitch");
+    YamlMap pump = signals.map("pump");
+    loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
+    pump.finish();
+    signals.finish();
+  }
+
+  loop.setpoint_period = map.number_or("setpoint_period_s", 0.1, {0.01, 10.0});
+  loop.status_period = map.number_or("status_period_s", 1.0, {0.05, 60.0});
+  loop.switch_cycle = map.number_or("switch_cycle_s", 0.1, {0.001, 60.0});
+  p.switch_timeout = map.number_or("switch_timeout_s", 5.0 * loop.switch_cycle, {0.002, 600.0});
+  if (!(p.switch_timeout > loop.switch_cycle)) {
+    throw map.error("switch_timeout_s", "must be longer than switch_cycle_s (" +
+                                            std::to_string(loop.switch_cycle) + " s)");
+  }
+  p.safe_output =
+      map.number_or("safe_output", p.actuator.min, {p.actuator.min, p.actuator.max, false});
+  p.slew_rate = map.number_or("slew_rate", 0.0, Range::non_negative());
+  p.min_switch_interval = map.number_or("min_switch_interval_s", 0.0, {0.0, 3600.0});
+  p.no_progress_factor = map.number_or("no_progress_factor", 10.0, {1.0, 1000.0, true});
+  YamlMap protection = map.map_or_empty("pump_protection");
+  p.max_starts_per_hour =
+      static_cast<int>(protection.integer_or("max_starts_per_hour", 0, 0, 3600));
+  p.min_off_time = protection.number_or("min_off_time_s", 0.0, {0.0, 3600.0});
+  protection.finish();
+  YamlMap controller = map.map_or_empty("controller");
+  p.controller = config::read_adaptive_params(controller, p.actuator);
+  map.finish();
+  // The pump signal must be able to carry the whole actuator range.
+  const double lo = loop.pump.offset + 0.0;
+  const double raw_max = std::ldexp(1.0, static_cast<int>(std::min(loop.pump.length, 60U))) - 1.0;
+  const double hi = loop.pump.offset + raw_max * loop.pump.factor;
+  if (!loop.pump.is_signed && (p.actuator.min < lo - 1e-9 || p.actuator.max > hi + 1e-9)) {
+    throw actuator.error_here("the pump signal cannot carry this range (it holds " +
+                              std::to_string(lo) + " .. " + std::to_string(hi) + ")");
+  }
+  loop.pump.min = std::max(loop.pump.min, p.actuator.min);
+  loop.pump.max = std::min(loop.pump.max, p.actuator.max);
+  return loop;
+}
+
+// Two signals overlap when they share an identifier and at least one bit.
+bool overlap(const can::Signal& a, const can::Signal& b) {
+  if (a.id != b.id || a.extended != b.extended) return false;
+  std::array<std::uint8_t, 64> bits_a{};
+  std::array<std::uint8_t, 64> bits_b{};
+  can::encode(
+      {a.name, a.id, a.extended, a.start_bit, a.length, a.order, false, 1.0, 0.0, 0.0, 1e300},
+      std::ldexp(1.0, static_cast<int>(std::min(a.length, 52U))) - 1.0, bits_a);
+  can::encode(
+      {b.name, b.id, b.extended, b.start_bit, b.length, b.order, false, 1.0, 0.0, 0.0, 1e300},
+      std::ldexp(1.0, static_cast<int>(std::min(b.length, 52U))) - 1.0, bits_b);
+  for (std::size_t i = 0; i < bits_a.size(); ++i) {
+    if ((bits_a[i] & bits_b[i]) != 0) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+DaemonConfig parse_daemon_config(const std::string& text, const std::string& source) {
+  YamlMap root(config::parse_yaml(text, source), source, "");
+  DaemonConfig c;
+  c.source = source;
+  c.interface = root.string("interface");
+  if (c.interface.empty() || c.interface.size() > 15) {
+    throw root.error("interface", "must be a network interface name of 1 to 15 characters");
+  }
+  c.log_level = root.choice_or("log_level", "info",
+                               {"trace", "debug", "info", "warning", "error", "critical"});
+  c.interface_control = root.boolean_or("interface_control", false);
+  YamlMap realtime = root.map_or_empty("realtime");
+  c.realtime.priority = static_cast<int>(realtime.integer_or("priority", 0, 0, 99));
+  c.realtime.lock_memory = realtime.boolean_or("lock_memory", false);
+  realtime.finish();
+  auto loops = root.sequence_of_maps("loops");
+  if (loops.empty()) throw root.error_here("needs at least one entry in 'loops'");
+  if (loops.size() > 256) throw root.error("loops", "at most 256 loops");
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    const int line = loops[i].line();
+    const std::string path = loops[i].path();
+    LoopConfig loop = read_loop(std::move(loops[i]), static_cast<unsigned>(i));
+    if (!names.insert(loop.params.name).second) {
+      throw config::ConfigError(source, line, path + ".name",
+                                "another loop is already called '" + loop.params.name + "'");
+    }
+    for (const LoopConfig& other : c.loops) {
+      if (overlap(loop.pump, other.pump)) {
+        throw config::ConfigError(
+            source, line, path, "writes the same pump signal as loop '" + other.params.name + "'");
+      }
+    }
+    if (overlap(loop.lower.signal, loop.upper.signal)) {
+      throw config::ConfigError(source, line, path, "lower and upper switch share bits");
+    }
+    c.loops.push_back(std::move(loop));
+  }
+  root.finish();
+  return c;
+}
+
+DaemonConfig load_daemon_config(const std::string& path) {
+  return parse_daemon_config(config::read_text_file(path), path);
+}
+
+std::string to_yaml(const DaemonConfig& c) {
+  YAML::Emitter out;
+  const auto signal = [&out](const can::Signal& s, std::optional<bool> invert = {}) {
+    out << YAML::Flow << YAML::BeginMap;
+    if (invert) out << YAML::Key << "invert" << YAML::Value << *invert;
+    out << YAML::Key << "id" << YAML::Value << YAML::Hex << s.id << YAML::Dec << YAML::Key
+        << "extended" << YAML::Value << s.extended << YAML::Key << "start_bit" << YAML::Value
+        << s.start_bit << YAML::Key << "length" << YAML::Value << s.length << YAML::Key
+        << "byte_order" << YAML::Value << (s.order == can::ByteOrder::kIntel ? "intel" : "motorola")
+        << YAML::Key << "factor" << YAML::Value << s.factor << YAML::Key << "offset" << YAML::Value
+        << s.offset << YAML::EndMap;
+  };
+  out << YAML::BeginMap;
+  out << YAML::Key << "interface" << YAML::Value << c.interface;
+  out << YAML::Key << "log_level" << YAML::Value << c.log_level;
+  out << YAML::Key << "interface_control" << YAML::Value << c.interface_control;
+  out << YAML::Key << "realtime" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+      << "priority" << YAML::Value << c.realtime.priority << YAML::Key << "lock_memory"
+      << YAML::Value << c.realtime.lock_memory << YAML::EndMap;
+  out << YAML::Key << "loops" << YAML::Value << YAML::BeginSeq;
+  for (const LoopConfig& l : c.loops) {
+    const LoopParams& p = l.params;
+    const control::AdaptiveParams& a = p.controller;
+    out << YAML::BeginMap;
+    out << YAML::Key << "name" << YAML::Value << p.name;
+    out << YAML::Key << "signals" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "lower" << YAML::Value;
+    signal(l.lower.signal, l.lower.invert);
+    out << YAML::Key << "upper" << YAML::Value;
+    signal(l.upper.signal, l.upper.invert);
+    out << YAML::Key << "pump" << YAML::Value;
+    signal(l.pump);
+    out << YAML::EndMap;
+    out << YAML::Key << "actuator" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
+        << "min" << YAML::Value << p.actuator.min << YAML::Key << "max" << YAML::Value
+        << p.actuator.max << YAML::EndMap;
+    out << YAML::Key << "setpoint_period_s" << YAML::Value << l.setpoint_period;
+    out << YAML::Key << "status_period_s" << YAML::Value << l.status_period;
+    out << YAML::Key << "switch_cycle_s" << YAML::Value << l.switch_cycle;
+    out << YAML::Key << "switch_timeout_s" << YAML::Value << p.switch_timeout;
+    out << YAML::Key << "safe_output" << YAML::Value << p.safe_output;
+    out << YAML::Key << "slew_rate" << YAML::Value << p.slew_rate;
+    out << YAML::Key << "min_switch_interval_s" << YAML::Value << p.min_switch_interval;
+    out << YAML::Key << "no_progress_factor" << YAML::Value << p.no_progress_factor;
+    out << YAML::Key << "pump_protection" << YAML::Value << YAML::Flow << YAML::BeginMap
+        << YAML::Key << "max_starts_per_hour" << YAML::Value << p.max_starts_per_hour << YAML::Key
+        << "min_off_time_s" << YAML::Value << p.min_off_time << YAML::EndMap;
+    out << YAML::Key << "controller" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "kappa" << YAML::Value << a.kappa;
+    out << YAML::Key << "rho" << YAML::Value << a.rho;
+    out << YAML::Key << "symmetry_tolerance" << YAML::Value << a.symmetry_tolerance;
+    out << YAML::Key << "max_mean_iterations" << YAML::Value << a.max_mean_iterations;
+    out << YAML::Key << "reuse_mean_cycle" << YAML::Value << a.reuse_mean_cycle;
+    out << YAML::Key << "reset_factor" << YAML::Value << a.reset_factor;
+    out << YAML::Key << "max_extra_identification_cycles" << YAML::Value
+        << a.max_extra_identification_cycles;
+    out << YAML::Key << "settling" << YAML::Value
+        << (a.settling == control::SettlingRule::kModelExact ? "model" : "half-predicted");
+    out << YAML::Key << "rejection" << YAML::Value
+        << (a.rejection == control::Rejection::kOffset ? "offset"
+            : a.rejection == control::Rejection::kGain ? "gain"
+                                                       : "relearn");
+    out << YAML::Key << "one_cycle_reidentification" << YAML::Value << a.one_cycle_reidentification;
+    out << YAML::Key << "correction_timeout_factor" << YAML::Value << a.correction_timeout_factor;
+    out << YAML::Key << "reidentification_trust_factor" << YAML::Value
+        << a.reidentification_trust_factor;
+    out << YAML::Key << "debounce_s" << YAML::Value << a.debounce_s;
+    out << YAML::EndMap;
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+}  // namespace abcd::daemon

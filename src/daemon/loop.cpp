@@ -1,0 +1,285 @@
+#include "abcd/daemon/loop.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <utility>
+
+namespace abcd::daemon {
+namespace {
+
+constexpr Seconds kHour = 3600.0;
+constexpr Seconds kSlewTick = 0.02;
+constexpr std::uint8_t kPhaseOff = 8;
+constexpr std::uint8_t kPhaseManual = 9;
+constexpr std::uint8_t kPhaseFailSafe = 10;
+
+void require(bool condition, const std::string& field, const char* rule) {
+  if (!condition) throw std::invalid_argument(field + " " + rule);
+}
+
+}  // namespace
+
+void LoopParams::validate() const {
+  actuator.validate();
+  controller.validate(actuator);
+  require(safe_output >= actuator.min && safe_output <= actuator.max, "safe_output",
+          "must lie inside the actuator range");
+  require(switch_timeout > 0.0, "switch_timeout_s", "must be positive");
+  require(slew_rate >= 0.0, "slew_rate", "must be >= 0");
+  require(max_starts_per_hour >= 0, "max_starts_per_hour", "must be >= 0");
+  require(min_off_time >= 0.0, "min_off_time_s", "must be >= 0");
+  require(min_switch_interval >= 0.0, "min_switch_interval_s", "must be >= 0");
+  require(no_progress_factor > 1.0, "no_progress_factor", "must be above 1");
+}
+
+Loop::Loop(LoopParams params)
+    : params_(std::move(params)),
+      controller_(params_.actuator, params_.controller),
+      applied_(params_.safe_output) {
+  params_.validate();
+}
+
+void Loop::start(Seconds t) {
+  started_ = t;
+  now_ = t;
+  last_output_update_ = t;
+  applied_ = params_.safe_output;
+  if (applied_ <= params_.actuator.min) stopped_since_ = t;
+  // No switch frame yet: nothing is known about the level, so the safe output at once.
+  set_fault(fault::kSwitchTimeout, true, "no switch frame received since start");
+}
+
+void Loop::set_fault(std::uint8_t bit, bool present, const std::string& cause) {
+  const bool was = (faults_ & bit) != 0;
+  if (present == was) return;
+  faults_ = present ? static_cast<std::uint8_t>(faults_ | bit)
+                    : static_cast<std::uint8_t>(faults_ & ~bit);
+  fault_messages_.push_back(params_.name + ": " + (present ? "fault: " : "cleared: ") + cause);
+}
+
+std::deque<std::string> Loop::take_fault_messages() {
+  return std::exchange(fault_messages_, {});
+}
+
+void Loop::on_switches(Seconds t, SwitchState switches) {
+  now_ = std::max(now_, t);
+  last_switch_frame_ = t;
+  set_fault(fault::kSwitchTimeout, false, "switch frames arrive again");
+  const bool changed = !switches_ || *switches_ != switches;
+  if (changed && switches_) {
+    const Seconds since = t - last_switch_change_;
+    if (params_.min_switch_interval > 0.0 && since >= params_.controller.debounce_s &&
+        since < params_.min_switch_interval) {
+      set_fault(fault::kSensor, true,
+                "a switch flipped back after " + std::to_string(since) +
+                    " s, faster than the plant can move");
+    }
+  }
+  if (changed) {
+    last_switch_change_ = t;
+    set_fault(fault::kNoProgress, false, "the switches move again");
+  }
+  switches_ = switches;
+  if (!controller_started_) {
+    controller_.start(t, switches);
+    controller_started_ = true;
+  } else if (changed) {
+    controller_.on_switches(t, switches);
+  }
+  if (switches.impossible()) {
+    set_fault(fault::kSensor, true, "impossible switch combination: upper wet, lower dry");
+  } else if ((faults_ & fault::kSensor) != 0 && changed && params_.min_switch_interval <= 0.0) {
+    set_fault(fault::kSensor, false, "switch states are plausible again");
+  }
+  update_output(t);
+}
+
+void Loop::on_measurement_gap(Seconds /*t*/) {
+  if (controller_started_) controller_.discard_measurement();
+}
+
+void Loop::on_bus_problem(Seconds t, bool present) {
+  set_fault(fault::kBus, present,
+            present ? "CAN bus problem (bus-off, error-passive or "
+                      "interface down)"
+                    : "CAN bus is back");
+  if (present) on_measurement_gap(t);
+  update_output(t);
+}
+
+void Loop::on_command(Seconds t, Command command, double manual_output) {
+  now_ = std::max(now_, t);
+  switch (command) {
+    case Command::kAuto:
+      mode_ = Mode::kAuto;
+      break;
+    case Command::kOff:
+      mode_ = Mode::kOff;
+      break;
+    case Command::kManual:
+      mode_ = Mode::kManual;
+      manual_output_ = params_.actuator.clamp(manual_output);
+      break;
+    case Command::kRelearn:
+      if (switches_) {
+        controller_.start(t, *switches_);
+        controller_started_ = true;
+      }
+      break;
+    case Command::kClearFault:
+      // Faults clear when their cause goes; what is latched is the no-progress verdict and
+      // the pump-protection history.
+      set_fault(fault::kNoProgress, false, "cleared by command");
+      set_fault(fault::kPumpProtection, false, "cleared by command");
+      if (switches_ && !switches_->impossible()) {
+        set_fault(fault::kSensor, false, "cleared by command");
+      }
+      starts_.clear();
+      break;
+  }
+  update_output(t);
+}
+
+Seconds Loop::hold_limit() const {
+  // The learned model's worst known rate: the level moving as under the full actuator range,
+  // from the band centre to a switching point.
+  const auto& model = controller_.model();
+  if (!model || controller_.phase() != control::Phase::kConstant) return 0.0;
+  const Seconds up = model->rise_time(params_.actuator.max);
+  const Seconds down = model->fall_time(params_.actuator.min);
+  const Seconds fastest = std::min(up, down);
+  return std::isfinite(fastest) ? 0.5 * fastest : 0.0;
+}
+
+bool Loop::fail_safe() const {
+  if ((faults_ & fault::kSensor) != 0) return true;
+  if ((faults_ & fault::kSwitchTimeout) != 0) {
+    return now_ - last_switch_frame_ >= hold_limit();
+  }
+  return false;
+}
+
+double Loop::wanted_output() const {
+  switch (mode_) {
+    case Mode::kOff:
+      return params_.actuator.min;
+    case Mode::kManual:
+      return manual_output_;
+    case Mode::kAuto:
+      break;
+  }
+  if (!controller_started_ || fail_safe()) return params_.safe_output;
+  return controller_.output();
+}
+
+void Loop::on_tick(Seconds t) {
+  now_ = std::max(now_, t);
+  if (t - last_switch_frame_ > params_.switch_timeout) {
+    set_fault(fault::kSwitchTimeout, true,
+              last_switch_frame_ < started_ ? "no switch frame received since start"
+                                            : "switch frames stopped arriving");
+  }
+  if (controller_started_ && controller_.next_deadline() <= t) controller_.on_deadline(t);
+  // No switch change for many learned half-cycles while the output should move the level.
+  const auto& model = controller_.model();
+  if (controller_started_ && model && mode_ == Mode::kAuto && !fail_safe() &&
+      controller_.phase() != control::Phase::kConstant &&
+      controller_.phase() != control::Phase::kCorrecting) {
+    const double u = controller_.output();
+    const Seconds expected = std::min(model->rise_time(u), model->fall_time(u));
+    const Seconds reference = std::isfinite(expected) ? expected : 3.0 * model->time_constant;
+    if (std::isfinite(reference) &&
+        t - last_switch_change_ > params_.no_progress_factor * reference) {
+      set_fault(fault::kNoProgress, true,
+                "no switch change for " + std::to_string(t - last_switch_change_) +
+                    " s while the output should move the level (stuck float, dry-running or "
+                    "blocked pump?)");
+    }
+  }
+  update_output(t);
+}
+
+void Loop::update_output(Seconds t) {
+  double wanted = params_.actuator.clamp(wanted_output());
+  const double stopped = params_.actuator.min;
+  const bool starting = applied_ <= stopped && wanted > stopped;
+  if (starting) {
+    while (!starts_.empty() && t - starts_.front() >= kHour) starts_.pop_front();
+    const bool too_soon = t - stopped_since_ < params_.min_off_time;
+    const bool too_many = params_.max_starts_per_hour > 0 &&
+                          static_cast<int>(starts_.size()) >= params_.max_starts_per_hour;
+    if (too_soon || too_many) {
+      wanted = stopped;
+      ++starts_refused_;
+      if (too_many) {
+        set_fault(fault::kPumpProtection, true,
+                  "pump start refused: " + std::to_string(params_.max_starts_per_hour) +
+                      " starts in the last hour");
+      }
+    }
+  }
+  double next = wanted;
+  if (params_.slew_rate > 0.0) {
+    const double step = params_.slew_rate * std::max(0.0, t - last_output_update_);
+    next = std::clamp(wanted, applied_ - step, applied_ + step);
+  }
+  next = params_.actuator.clamp(next);
+  if (applied_ <= stopped && next > stopped) {
+    starts_.push_back(t);
+    ++pump_starts_;
+  }
+  if (applied_ > stopped && next <= stopped) stopped_since_ = t;
+  applied_ = next;
+  last_output_update_ = t;
+}
+
+Seconds Loop::next_deadline() const {
+  Seconds next = kNever;
+  if (controller_started_) next = std::min(next, controller_.next_deadline());
+  if ((faults_ & fault::kSwitchTimeout) == 0) {
+    next = std::min(next, last_switch_frame_ + params_.switch_timeout + 1e-3);
+  } else if (!fail_safe()) {
+    next = std::min(next, last_switch_frame_ + hold_limit());
+  }
+  if (applied_ != params_.actuator.clamp(wanted_output())) next = std::min(next, now_ + kSlewTick);
+  if (stopped_since_ > -kNever && params_.min_off_time > 0.0 &&
+      now_ - stopped_since_ < params_.min_off_time) {
+    next = std::min(next, stopped_since_ + params_.min_off_time);
+  }
+  return next;
+}
+
+LoopStatus Loop::status() const {
+  LoopStatus s;
+  if (mode_ == Mode::kOff) {
+    s.phase = kPhaseOff;
+  } else if (mode_ == Mode::kManual) {
+    s.phase = kPhaseManual;
+  } else if (!controller_started_ || fail_safe()) {
+    s.phase = kPhaseFailSafe;
+  } else {
+    s.phase = static_cast<std::uint8_t>(controller_.phase());
+  }
+  s.cycle = static_cast<std::uint8_t>(std::min(controller_.learning_cycle(), 15));
+  s.faults = faults_;
+  s.mu = controller_.mu();
+  s.delta = controller_.delta();
+  s.output = applied_;
+  return s;
+}
+
+std::string Loop::summary() const {
+  const LoopStatus s = status();
+  const char* phase = s.phase == kPhaseOff        ? "off"
+                      : s.phase == kPhaseManual   ? "manual"
+                      : s.phase == kPhaseFailSafe ? "fail-safe"
+                                                  : control::to_string(controller_.phase()).data();
+  char line[160];
+  const int n = std::snprintf(line, sizeof line, "%s: %s u=%.3f%s", params_.name.c_str(), phase,
+                              applied_, faults_ != 0 ? " FAULT" : "");
+  return n > 0 ? std::string(line) : params_.name;
+}
+
+}  // namespace abcd::daemon

@@ -1,0 +1,172 @@
+#include "abcd/daemon/loop.hpp"
+
+#include <gtest/gtest.h>
+
+#include "abcd/plant/plant.hpp"
+
+namespace abcd::daemon {
+namespace {
+
+LoopParams params() {
+  LoopParams p;
+  p.name = "tank";
+  p.actuator = {0.0, 10.0};
+  p.safe_output = 2.0;
+  p.switch_timeout = 0.5;
+  return p;
+}
+
+// Feeds the loop switch frames every 100 ms from an exact first-order plant driven by the
+// loop's own output, until `until`.
+void run_plant(Loop& loop, plant::FirstOrderPlant& tank, SwitchState& state, Seconds& t,
+               Seconds until) {
+  for (; t < until; t += 0.1) {
+    tank.advance(0.1, loop.output());
+    const double y = tank.level();
+    if (!state.lower && y > 220.0) state.lower = true;
+    if (state.lower && y < 215.0) state.lower = false;
+    if (!state.upper && y > 250.0) state.upper = true;
+    if (state.upper && y < 245.0) state.upper = false;
+    loop.on_tick(t);
+    loop.on_switches(t, state);
+    ASSERT_GE(loop.output(), 0.0);
+    ASSERT_LE(loop.output(), 10.0);
+  }
+}
+
+TEST(DaemonLoop, SafeOutputUntilTheFirstSwitchFrame) {
+  Loop loop(params());
+  loop.start(0.0);
+  EXPECT_EQ(loop.output(), 2.0);
+  EXPECT_NE(loop.faults() & fault::kSwitchTimeout, 0);
+  EXPECT_EQ(loop.status().phase, 10);  // fail-safe
+  loop.on_switches(0.1, {false, false});
+  EXPECT_EQ(loop.faults() & fault::kSwitchTimeout, 0);
+  EXPECT_EQ(loop.output(), 10.0);  // the controller's cycle 0 rises at full range
+}
+
+TEST(DaemonLoop, LearnsAndHoldsThePlantLikeTheControllerAlone) {
+  Loop loop(params());
+  loop.start(0.0);
+  plant::FirstOrderPlant tank(5.0, 8.09, 192.05, 200.0);
+  SwitchState state;
+  Seconds t = 0.1;
+  run_plant(loop, tank, state, t, 400.0);
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  EXPECT_NEAR(loop.output(), (232.5 - 192.05) / 8.09, 0.05);
+  EXPECT_EQ(loop.faults(), 0);
+}
+
+TEST(DaemonLoop, HoldsMuStarOnlyAsLongAsTheModelAllowsThenGoesSafe) {
+  Loop loop(params());
+  loop.start(0.0);
+  plant::FirstOrderPlant tank(5.0, 8.09, 192.05, 200.0);
+  SwitchState state;
+  Seconds t = 0.1;
+  run_plant(loop, tank, state, t, 400.0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  const double mu = loop.output();
+  const auto& model = *loop.controller().model();
+  const Seconds hold = 0.5 * std::min(model.rise_time(10.0), model.fall_time(0.0));
+  // The switch frames stop.
+  const Seconds last = t - 0.1;
+  for (Seconds s = t; s < last + hold - 0.05; s += 0.05) {
+    loop.on_tick(s);
+    EXPECT_EQ(loop.output(), mu);
+  }
+  EXPECT_NE(loop.faults() & fault::kSwitchTimeout, 0);
+  loop.on_tick(last + hold + 0.01);
+  EXPECT_EQ(loop.output(), 2.0);
+  const auto messages = loop.take_fault_messages();
+  ASSERT_FALSE(messages.empty());
+  EXPECT_EQ(messages.back(), "tank: fault: switch frames stopped arriving");
+}
+
+TEST(DaemonLoop, ImpossibleCombinationIsASensorFaultWithTheSafeOutput) {
+  Loop loop(params());
+  loop.start(0.0);
+  loop.on_switches(0.1, {true, false});
+  loop.on_switches(0.2, {false, true});
+  EXPECT_NE(loop.faults() & fault::kSensor, 0);
+  EXPECT_EQ(loop.output(), 2.0);
+  loop.on_switches(0.3, {true, false});
+  EXPECT_EQ(loop.faults() & fault::kSensor, 0);
+}
+
+TEST(DaemonLoop, CommandsOffManualAndAuto) {
+  Loop loop(params());
+  loop.start(0.0);
+  loop.on_switches(0.1, {false, false});
+  loop.on_command(0.2, Command::kManual, 4.5);
+  EXPECT_EQ(loop.output(), 4.5);
+  EXPECT_EQ(loop.status().phase, 9);
+  loop.on_command(0.3, Command::kManual, 99.0);
+  EXPECT_EQ(loop.output(), 10.0);  // clamped to the actuator
+  loop.on_command(0.4, Command::kOff, 0.0);
+  EXPECT_EQ(loop.output(), 0.0);
+  loop.on_command(0.5, Command::kAuto, 0.0);
+  EXPECT_EQ(loop.output(), 10.0);
+}
+
+TEST(DaemonLoop, SlewRateLimitsEveryChange) {
+  LoopParams p = params();
+  p.slew_rate = 2.0;  // units per second
+  Loop loop(p);
+  loop.start(0.0);
+  loop.on_switches(0.0, {false, false});  // wants 10 from the safe 2
+  EXPECT_EQ(loop.output(), 2.0);
+  for (Seconds t = 0.0; t <= 1.0 + 1e-9; t += 0.1) {
+    loop.on_switches(t, {false, false});  // the I/O node keeps reporting
+    loop.on_tick(t);
+  }
+  EXPECT_NEAR(loop.output(), 4.0, 1e-9);
+  EXPECT_LE(loop.next_deadline(), 1.1);
+}
+
+TEST(DaemonLoop, PumpProtectionRefusesStartsBeyondTheLimitAndCountsThem) {
+  LoopParams p = params();
+  p.safe_output = 0.0;
+  p.max_starts_per_hour = 2;
+  Loop loop(p);
+  loop.start(0.0);
+  for (int i = 0; i < 4; ++i) {
+    loop.on_command(10.0 * i, Command::kManual, 5.0);
+    loop.on_command(10.0 * i + 5.0, Command::kOff, 0.0);
+  }
+  EXPECT_EQ(loop.pump_starts(), 2U);
+  EXPECT_EQ(loop.starts_refused(), 2U);
+  EXPECT_NE(loop.faults() & fault::kPumpProtection, 0);
+  loop.on_command(50.0, Command::kClearFault, 0.0);
+  loop.on_command(51.0, Command::kManual, 5.0);
+  EXPECT_EQ(loop.output(), 5.0);
+}
+
+TEST(DaemonLoop, MinimumOffTimeDelaysTheNextStart) {
+  LoopParams p = params();
+  p.safe_output = 0.0;
+  p.min_off_time = 30.0;
+  Loop loop(p);
+  loop.start(0.0);
+  loop.on_command(40.0, Command::kManual, 5.0);
+  loop.on_command(50.0, Command::kOff, 0.0);
+  loop.on_command(60.0, Command::kManual, 5.0);
+  EXPECT_EQ(loop.output(), 0.0);
+  EXPECT_LE(loop.next_deadline(), 80.0);
+  loop.on_tick(80.0);
+  EXPECT_EQ(loop.output(), 5.0);
+}
+
+TEST(DaemonLoop, SwitchFlippingFasterThanThePlantIsASensorFault) {
+  LoopParams p = params();
+  p.min_switch_interval = 2.0;
+  Loop loop(p);
+  loop.start(0.0);
+  loop.on_switches(0.0, {false, false});
+  loop.on_switches(10.0, {true, false});
+  loop.on_switches(11.0, {false, false});  // 1 s later: no float moves 2·h that fast
+  EXPECT_NE(loop.faults() & fault::kSensor, 0);
+  EXPECT_EQ(loop.output(), 2.0);
+}
+
+}  // namespace
+}  // namespace abcd::daemon
