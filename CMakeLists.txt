@@ -22,6 +22,8 @@ find_package(CLI11 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SocketCan REQUIRED IMPORTED_TARGET libsocketcan)
+pkg_check_modules(Systemd REQUIRED IMPORTED_TARGET libsystemd)
+find_package(spdlog REQUIRED)
 
 # Compile options shared by every target of the project, carried by an interface target.
 # No -Wnull-dereference: GCC 12 reports it inside libstdc++'s vector relocation (reached

@@ -11,6 +11,7 @@ add_library(abcd
   control/identification.cpp
   daemon/config.cpp
   daemon/loop.cpp
+  daemon/service.cpp
   plant/plant.cpp
   plant/power.cpp
   plant/switches.cpp
@@ -34,7 +35,13 @@ target_compile_features(abcd PUBLIC cxx_std_20)
 add_executable(abcd-sim bin/abcd_sim.cpp)
 target_link_libraries(abcd-sim PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 
+# The daemon; the library owns the target name abcd.
+add_executable(abcd-daemon bin/abcd.cpp)
+set_target_properties(abcd-daemon PROPERTIES OUTPUT_NAME abcd)
+target_link_libraries(abcd-daemon PRIVATE abcd::abcd CLI11::CLI11 spdlog::spdlog
+                                          PkgConfig::Systemd abcd_options)
+
 add_executable(abcd-plant bin/abcd_plant.cpp)
 target_link_libraries(abcd-plant PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 
-install(TARGETS abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS abcd-daemon abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -51,6 +51,11 @@ void Loop::start(Seconds t) {
   set_fault(fault::kSwitchTimeout, true, "no switch frame received since start");
 }
 
+void Loop::start_warm(Seconds t, const control::LearnedModel& model) {
+  warm_model_ = model;
+  start(t);
+}
+
 void Loop::set_fault(std::uint8_t bit, bool present, const std::string& cause) {
   const bool was = (faults_ & bit) != 0;
   if (present == was) return;
@@ -83,7 +88,11 @@ void Loop::on_switches(Seconds t, SwitchState switches) {
   }
   switches_ = switches;
   if (!controller_started_) {
-    controller_.start(t, switches);
+    if (warm_model_) {
+      controller_.start_warm(t, switches, *warm_model_);
+    } else {
+      controller_.start(t, switches);
+    }
     controller_started_ = true;
   } else if (changed) {
     controller_.on_switches(t, switches);

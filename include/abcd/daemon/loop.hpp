@@ -66,6 +66,9 @@ class Loop {
   explicit Loop(LoopParams params);
 
   void start(Seconds t);
+  // Like start(), but the controller begins from a model learned earlier (a reload, the
+  // state file) instead of the full actuator range.
+  void start_warm(Seconds t, const control::LearnedModel& model);
   // A decoded switch frame (inversion already applied) that arrived at time t.
   void on_switches(Seconds t, SwitchState switches);
   // A switching interval that contains this instant must not be used for identification
@@ -109,6 +112,7 @@ class Loop {
   Seconds started_ = 0.0;
   Seconds now_ = 0.0;
   bool controller_started_ = false;
+  std::optional<control::LearnedModel> warm_model_;
   double applied_ = 0.0;
   Seconds last_output_update_ = 0.0;
   Seconds stopped_since_ = -kNever;

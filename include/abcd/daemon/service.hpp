@@ -1,0 +1,85 @@
+// Everything the daemon decides, fed with frames and times: which frames belong to which
+// loop, when each PumpSetpoint and AbcdStatus goes out, what goes into them, and what is
+// worth a log line. The binary (src/bin/abcd.cpp) moves frames, time and signals in and out.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "abcd/can/frame.hpp"
+#include "abcd/can/socket.hpp"
+#include "abcd/daemon/config.hpp"
+#include "abcd/daemon/loop.hpp"
+
+namespace abcd::daemon {
+
+struct LogEvent {
+  std::string loop;
+  std::string phase;
+  std::string message;
+  bool warning = false;
+};
+
+class Service {
+ public:
+  explicit Service(const DaemonConfig& config);
+
+  void start(Seconds t);
+  // Starts in place of `previous` after a reload: a loop whose configuration did not change
+  // continues as it was; one whose plant-shaping part (name, signals, actuator) did not
+  // change starts warm from what it learned; the others start cold.
+  void adopt(const Service& previous, Seconds t);
+  void on_frame(Seconds t, const can::Frame& frame);
+  void on_bus_error(Seconds t, const can::BusError& error);
+  // The kernel dropped frames for this socket: what was measured around now is not trusted.
+  void on_drops(Seconds t);
+  void on_interface(Seconds t, bool up);
+  void on_tick(Seconds t);
+
+  [[nodiscard]] Seconds next_wakeup() const;
+  [[nodiscard]] std::vector<can::Frame> take_outgoing();
+  [[nodiscard]] std::vector<LogEvent> take_log();
+  // The last frames before stopping: every pump at its safe output.
+  [[nodiscard]] std::vector<can::Frame> safe_frames() const;
+  // One line for systemd's STATUS=.
+  [[nodiscard]] std::string status_line() const;
+  [[nodiscard]] const std::vector<Loop>& loops() const { return loops_; }
+  [[nodiscard]] std::uint64_t rejected_frames() const { return rejected_; }
+  // The frame identifiers the daemon reads: the kernel filter.
+  [[nodiscard]] std::vector<can::Filter> filters() const;
+
+ private:
+  struct Outputs {
+    double sent = -1.0;
+    Seconds next_setpoint = 0.0;
+    Seconds next_status = 0.0;
+    std::uint8_t phase = 0xFF;
+    std::optional<bool> lower;
+    std::optional<bool> upper;
+  };
+  void collect(Seconds t);
+  [[nodiscard]] can::Frame setpoint_frame(std::size_t i, double value) const;
+  [[nodiscard]] can::Frame status_frame(std::size_t i) const;
+
+  std::vector<LoopConfig> configs_;
+  std::vector<Loop> loops_;
+  std::vector<Outputs> outputs_;
+  std::vector<can::Frame> outgoing_;
+  std::vector<LogEvent> log_;
+  std::uint64_t rejected_ = 0;
+  bool bus_problem_ = false;
+};
+
+// The AbcdStatus and AbcdCommand signals of loop `index` (docs/abcd.dbc).
+namespace frames {
+[[nodiscard]] can::Signal status_phase(unsigned index);
+[[nodiscard]] can::Signal status_cycle(unsigned index);
+[[nodiscard]] can::Signal status_faults(unsigned index);
+[[nodiscard]] can::Signal status_mu(unsigned index);
+[[nodiscard]] can::Signal status_delta(unsigned index);
+[[nodiscard]] can::Signal status_output(unsigned index);
+[[nodiscard]] can::Signal command(unsigned index);
+[[nodiscard]] can::Signal manual_speed(unsigned index);
+}  // namespace frames
+
+}  // namespace abcd::daemon

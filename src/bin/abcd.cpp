@@ -1,0 +1,321 @@
+// abcd: the adaptive binary control daemon (docs/daemon.md).
+#include <pthread.h>
+#include <sched.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+#include <sys/epoll.h>
+#include <sys/mman.h>
+#include <sys/signalfd.h>
+#include <sys/timerfd.h>
+#include <systemd/sd-daemon.h>
+#include <systemd/sd-journal.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <array>
+#include <cerrno>
+#include <csignal>
+#include <cstdlib>
+#include <iostream>
+#include <optional>
+#include <system_error>
+
+#include "abcd/can/interface_control.hpp"
+#include "abcd/can/socket.hpp"
+#include "abcd/config/yaml_reader.hpp"
+#include "abcd/daemon/config.hpp"
+#include "abcd/daemon/service.hpp"
+#include "abcd/util/clock.hpp"
+
+namespace {
+
+constexpr int kExitUsage = 64;
+constexpr int kExitUnavailable = 69;
+constexpr int kExitSoftware = 70;
+constexpr int kExitConfig = 78;
+constexpr const char* kDefaultConfig = "/etc/abcd/abcd.yaml";
+
+[[noreturn]] void fail(const char* what, int error = errno) {
+  throw std::system_error(error, std::generic_category(), what);
+}
+
+class Fd {
+ public:
+  Fd(int fd, const char* what) : fd_(fd) {
+    if (fd_ < 0) fail(what);
+  }
+  ~Fd() {
+    if (fd_ >= 0) (void)close(fd_);
+  }
+  Fd(const Fd&) = delete;
+  Fd& operator=(const Fd&) = delete;
+  [[nodiscard]] int get() const { return fd_; }
+
+ private:
+  int fd_;
+};
+
+// Under systemd the journal gets every line with the loop and phase as fields of their own.
+bool journal = false;
+
+void log_event(const abcd::daemon::LogEvent& e) {
+  const std::string text = e.loop.empty() ? e.message : e.loop + ": " + e.message;
+  if (journal) {
+    (void)sd_journal_send("MESSAGE=%s", text.c_str(), "PRIORITY=%d", e.warning ? 4 : 6,
+                          "ABCD_LOOP=%s", e.loop.c_str(), "ABCD_PHASE=%s", e.phase.c_str(),
+                          "SYSLOG_IDENTIFIER=abcd", nullptr);
+  } else if (e.warning) {
+    spdlog::warn("{}", text);
+  } else {
+    spdlog::info("{}", text);
+  }
+}
+
+void setup_logging(const std::string& level, int verbosity) {
+  journal = std::getenv("JOURNAL_STREAM") != nullptr;
+  auto logger = spdlog::stderr_color_mt("abcd");
+  if (journal) logger->set_pattern("%v");  // the journal adds time and identifier itself
+  spdlog::set_default_logger(logger);
+  auto parsed = spdlog::level::from_str(level == "warning" ? "warn" : level);
+  for (int i = 0; i < verbosity && parsed > spdlog::level::trace; ++i) {
+    parsed = static_cast<spdlog::level::level_enum>(static_cast<int>(parsed) - 1);
+  }
+  spdlog::set_level(parsed);
+}
+
+void apply_realtime(const abcd::daemon::RealTime& rt) {
+  if (rt.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+    spdlog::warn("realtime.lock_memory: mlockall not permitted ({}); memory may be paged",
+                 std::generic_category().message(errno));
+  }
+  if (rt.priority > 0) {
+    sched_param param{};
+    param.sched_priority = rt.priority;
+    if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param); e != 0) {
+      spdlog::warn("realtime.priority: SCHED_FIFO {} not permitted ({}); normal scheduling",
+                   rt.priority, std::generic_category().message(e));
+    }
+  }
+}
+
+int run(const std::string& path, int verbosity) {
+  abcd::daemon::DaemonConfig config = abcd::daemon::load_daemon_config(path);
+  setup_logging(config.log_level, verbosity);
+  apply_realtime(config.realtime);
+
+  auto service = std::make_unique<abcd::daemon::Service>(config);
+  abcd::can::SocketOptions options;
+  options.filters = service->filters();
+  options.error_frames = true;
+  abcd::can::CanSocket socket(config.interface, options);
+  abcd::can::InterfaceControl control(config.interface);
+  if (config.interface_control) {
+    (void)control.state();
+    if (auto notice = control.notice()) spdlog::info("{}", *notice);
+  }
+
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGHUP);
+  if (const int e = pthread_sigmask(SIG_BLOCK, &signals, nullptr); e != 0) {
+    fail("pthread_sigmask", e);
+  }
+  Fd signal_fd(signalfd(-1, &signals, SFD_CLOEXEC | SFD_NONBLOCK), "signalfd");
+  Fd timer_fd(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create");
+  Fd epoll_fd(epoll_create1(EPOLL_CLOEXEC), "epoll_create1");
+  const auto watch = [&](int fd) {
+    epoll_event event{};
+    event.events = EPOLLIN;
+    event.data.fd = fd;
+    if (epoll_ctl(epoll_fd.get(), EPOLL_CTL_ADD, fd, &event) < 0) fail("epoll_ctl");
+  };
+  watch(socket.fd());
+  watch(timer_fd.get());
+  watch(signal_fd.get());
+
+  // The daemon's time: seconds on CLOCK_MONOTONIC since start.
+  const auto origin = abcd::util::monotonic_now();
+  const auto now = [&] {
+    return std::chrono::duration<double>(abcd::util::monotonic_now() - origin).count();
+  };
+  const auto at = [&](std::chrono::nanoseconds monotonic) {
+    return std::chrono::duration<double>(monotonic - origin).count();
+  };
+
+  std::uint64_t watchdog_usec = 0;
+  const bool watchdog = sd_watchdog_enabled(0, &watchdog_usec) > 0;
+  const abcd::Seconds watchdog_period =
+      watchdog ? static_cast<double>(watchdog_usec) / 2e6 : abcd::kNever;
+  abcd::Seconds next_watchdog = 0.0;
+  abcd::Seconds next_status_line = 0.0;
+  abcd::Seconds retry_interface = abcd::kNever;
+  bool interface_down = false;
+  std::uint32_t drops = 0;
+  std::uint64_t queue_full = 0;
+
+  const auto flush = [&] {
+    for (const auto& frame : service->take_outgoing()) {
+      const auto status = socket.send(frame);
+      if (status == abcd::can::SendStatus::kQueueFull) ++queue_full;
+      if (status == abcd::can::SendStatus::kInterfaceDown && !interface_down) {
+        interface_down = true;
+        service->on_interface(now(), false);
+        retry_interface = now() + 1.0;
+      }
+    }
+    for (const auto& event : service->take_log()) log_event(event);
+  };
+
+  service->start(now());
+  flush();
+  (void)sd_notify(0, "READY=1");
+  spdlog::info("running {} loop(s) on {}", config.loops.size(), config.interface);
+
+  for (;;) {
+    abcd::Seconds next =
+        std::min({service->next_wakeup(), next_watchdog, next_status_line, retry_interface});
+    itimerspec spec{};
+    const auto wake = origin + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                   std::chrono::duration<double>(std::max(next, 0.0)));
+    spec.it_value.tv_sec = static_cast<time_t>(wake.count() / 1'000'000'000);
+    spec.it_value.tv_nsec = static_cast<long>(wake.count() % 1'000'000'000);
+    if (timerfd_settime(timer_fd.get(), TFD_TIMER_ABSTIME, &spec, nullptr) < 0) {
+      fail("timerfd_settime");
+    }
+    std::array<epoll_event, 4> events{};
+    const int n = epoll_wait(epoll_fd.get(), events.data(), static_cast<int>(events.size()), -1);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      fail("epoll_wait");
+    }
+    for (int i = 0; i < n; ++i) {
+      const int fd = events[static_cast<std::size_t>(i)].data.fd;
+      if (fd == signal_fd.get()) {
+        signalfd_siginfo info{};
+        if (read(signal_fd.get(), &info, sizeof info) != sizeof info) continue;
+        if (info.ssi_signo == SIGHUP) {
+          (void)sd_notify(0, "RELOADING=1");
+          try {
+            auto fresh = abcd::daemon::load_daemon_config(path);
+            spdlog::info("configuration re-read from {}; {} loop(s)", path, fresh.loops.size());
+            spdlog::set_level(
+                spdlog::level::from_str(fresh.log_level == "warning" ? "warn" : fresh.log_level));
+            // A loop whose configuration is unchanged keeps everything it learned.
+            auto next_service = std::make_unique<abcd::daemon::Service>(fresh);
+            next_service->adopt(*service, now());
+            service = std::move(next_service);
+            config = std::move(fresh);
+          } catch (const abcd::config::ConfigError& e) {
+            spdlog::error("configuration not reloaded, keeping the running one: {}", e.what());
+          }
+          (void)sd_notify(0, "READY=1");
+          continue;
+        }
+        (void)sd_notify(0, "STOPPING=1");
+        for (const auto& frame : service->safe_frames()) (void)socket.send(frame);
+        spdlog::info("stopping: pumps at their safe outputs");
+        return 0;
+      }
+      if (fd == timer_fd.get()) {
+        std::uint64_t expirations = 0;
+        (void)read(timer_fd.get(), &expirations, sizeof expirations);
+      }
+      if (fd == socket.fd()) {
+        for (int burst = 0; burst < 64; ++burst) {
+          const auto r = socket.receive();
+          if (r.status == abcd::can::ReceiveStatus::kNoFrame) break;
+          if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
+            if (!interface_down) {
+              interface_down = true;
+              service->on_interface(now(), false);
+              retry_interface = now() + 1.0;
+            }
+            break;
+          }
+          const abcd::Seconds t = at(abcd::util::realtime_to_monotonic(r.received.timestamp));
+          if (r.received.drops != drops) {
+            drops = r.received.drops;
+            service->on_drops(t);
+          }
+          if (r.received.is_error) {
+            service->on_bus_error(t, r.received.error);
+            if (r.received.error.bus_off && config.interface_control) {
+              if (control.restart()) spdlog::warn("bus-off: controller restarted");
+            }
+          } else {
+            service->on_frame(t, r.received.frame);
+          }
+        }
+      }
+    }
+    const abcd::Seconds t = now();
+    if (interface_down && t >= retry_interface) {
+      if (socket.reopen()) {
+        interface_down = false;
+        retry_interface = abcd::kNever;
+        watch(socket.fd());
+        service->on_interface(t, true);
+        spdlog::info("CAN interface {} is back", config.interface);
+      } else {
+        retry_interface = t + 1.0;
+      }
+    }
+    service->on_tick(t);
+    flush();
+    if (t >= next_status_line) {
+      (void)sd_notifyf(0, "STATUS=%s", service->status_line().c_str());
+      next_status_line = t + 1.0;
+    }
+    // Only a loop that got here is healthy: the watchdog ping comes from nowhere else.
+    if (watchdog && t >= next_watchdog) {
+      (void)sd_notify(0, "WATCHDOG=1");
+      next_watchdog = t + watchdog_period;
+    } else if (!watchdog) {
+      next_watchdog = abcd::kNever;
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "abcd: adaptive binary control daemon — holds a tank level between two float "
+      "switches with a constant pump speed"};
+  app.set_version_flag("--version", "abcd 0.1.0");
+  std::string config = kDefaultConfig;
+  std::optional<std::string> check;
+  int verbosity = 0;
+  app.add_option("-c,--config", config, "configuration file")->capture_default_str();
+  auto* check_option = app.add_option("--check-config", check,
+                                      "validate FILE (default: the --config file), print the "
+                                      "effective configuration and exit")
+                           ->expected(0, 1);
+  app.add_flag("-v,--verbose", verbosity, "more log output (repeat for more)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitUsage;
+  }
+  try {
+    if (*check_option) {
+      const std::string path = check && !check->empty() ? *check : config;
+      const auto parsed = abcd::daemon::load_daemon_config(path);
+      std::cout << abcd::daemon::to_yaml(parsed);
+      std::cerr << "abcd: configuration " << path << " is valid\n";
+      return 0;
+    }
+    return run(config, verbosity);
+  } catch (const abcd::config::ConfigError& e) {
+    std::cerr << "abcd: " << e.what() << '\n';
+    return kExitConfig;
+  } catch (const abcd::can::CanError& e) {
+    std::cerr << "abcd: " << e.what() << '\n';
+    return kExitUnavailable;
+  } catch (const std::exception& e) {
+    std::cerr << "abcd: " << e.what() << '\n';
+    return kExitSoftware;
+  }
+}
