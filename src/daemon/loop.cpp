@@ -61,7 +61,7 @@ void Loop::set_fault(std::uint8_t bit, bool present, const std::string& cause) {
   if (present == was) return;
   faults_ = present ? static_cast<std::uint8_t>(faults_ | bit)
                     : static_cast<std::uint8_t>(faults_ & ~bit);
-  fault_messages_.push_back(params_.name + ": " + (present ? "fault: " : "cleared: ") + cause);
+  fault_messages_.push_back((present ? "fault: " : "cleared: ") + cause);
 }
 
 std::deque<std::string> Loop::take_fault_messages() {

@@ -79,7 +79,7 @@ TEST(DaemonLoop, HoldsMuStarOnlyAsLongAsTheModelAllowsThenGoesSafe) {
   EXPECT_EQ(loop.output(), 2.0);
   const auto messages = loop.take_fault_messages();
   ASSERT_FALSE(messages.empty());
-  EXPECT_EQ(messages.back(), "tank: fault: switch frames stopped arriving");
+  EXPECT_EQ(messages.back(), "fault: switch frames stopped arriving");
 }
 
 TEST(DaemonLoop, ImpossibleCombinationIsASensorFaultWithTheSafeOutput) {

@@ -1,11 +1,14 @@
 # Suites that need a real Linux CAN stack. CTest runs them through tests/vm/abcd-vm, which
 # brings up vcan interfaces natively or boots a kernel with CAN under qemu: one test here,
 # every gtest case inside it. ABCD_SKIP_VCAN=1 skips them on purpose (shown as skipped).
-add_executable(abcd_vcan_tests can_socket_vcan_test.cpp plant_vcan_test.cpp)
-add_dependencies(abcd_vcan_tests abcd-plant)
-target_link_libraries(abcd_vcan_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
+add_executable(abcd_vcan_tests can_socket_vcan_test.cpp daemon_vcan_test.cpp plant_vcan_test.cpp)
+add_dependencies(abcd_vcan_tests abcd-plant abcd-daemon abcd-sim)
+target_link_libraries(abcd_vcan_tests PRIVATE abcd::abcd GTest::gtest_main
+                                              nlohmann_json::nlohmann_json abcd_options)
 target_compile_definitions(abcd_vcan_tests PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-                                                   ABCD_PLANT="$<TARGET_FILE:abcd-plant>")
+                                                   ABCD_PLANT="$<TARGET_FILE:abcd-plant>"
+                                                   ABCD_DAEMON="$<TARGET_FILE:abcd-daemon>"
+                                                   ABCD_SIM="$<TARGET_FILE:abcd-sim>")
 add_test(NAME vcan.suite
          COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/run-vcan-suite $<TARGET_FILE:abcd_vcan_tests>)
 set_tests_properties(vcan.suite PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 1500)

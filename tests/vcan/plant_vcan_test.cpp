@@ -16,51 +16,13 @@
 #include "abcd/plant/plant.hpp"
 #include "vcan_support.hpp"
 
-extern char** environ;
-
 namespace abcd {
 namespace {
 
 using namespace std::chrono_literals;
+using testing::Child;
 using testing::receive_within;
 using testing::shell;
-
-// A child process, killed with SIGINT and reaped on destruction.
-class Child {
- public:
-  Child(std::vector<std::string> args, const std::string& stdout_path = {}) {
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    if (!stdout_path.empty()) {
-      posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
-                                       O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    }
-    if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) pid_ = -1;
-    posix_spawn_file_actions_destroy(&actions);
-  }
-  ~Child() { stop(); }
-  Child(const Child&) = delete;
-  Child& operator=(const Child&) = delete;
-  [[nodiscard]] bool running() const { return pid_ > 0; }
-  // Waits for the child to exit by itself; its exit status.
-  int wait() {
-    int status = 0;
-    if (pid_ > 0 && waitpid(pid_, &status, 0) == pid_) pid_ = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-  void stop() {
-    if (pid_ > 0) {
-      kill(pid_, SIGINT);
-      (void)wait();
-    }
-  }
-
- private:
-  pid_t pid_ = -1;
-};
 
 class PlantOnVcan : public testing::VcanTest {
  protected:
@@ -102,7 +64,8 @@ TEST_F(PlantOnVcan, PumpFramesFillAndDrainTheTankAndSwitchFramesFollowTheModel) 
   Child candump({"candump", "-L", bus()}, dump.string());
   ASSERT_TRUE(candump.running());
   Child plant({ABCD_PLANT, scenario_.string(), "-i", bus(), "--level-frame", "--log", log.string(),
-               "--duration", "12"});
+               "--duration", "12"},
+              "/dev/null");
   ASSERT_TRUE(plant.running());
 
   can::SocketOptions options;

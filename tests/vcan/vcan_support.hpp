@@ -1,8 +1,13 @@
 // Shared by the vcan suites: the interfaces tests/vm/abcd-vm brought up, and small helpers.
 #pragma once
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cstdlib>
@@ -11,6 +16,8 @@
 #include <vector>
 
 #include "abcd/can/socket.hpp"
+
+extern char** environ;
 
 namespace abcd::testing {
 
@@ -56,5 +63,43 @@ inline can::ReceiveResult receive_within(can::CanSocket& socket,
     (void)poll(&p, 1, static_cast<int>(left.count()));
   }
 }
+
+// A child process, killed with SIGINT and reaped on destruction.
+class Child {
+ public:
+  Child(std::vector<std::string> args, const std::string& stdout_path = {}) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    if (!stdout_path.empty()) {
+      posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
+                                       O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    }
+    if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) pid_ = -1;
+    posix_spawn_file_actions_destroy(&actions);
+  }
+  ~Child() { (void)stop(); }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+  [[nodiscard]] bool running() const { return pid_ > 0; }
+  // Waits for the child to exit by itself; its exit status.
+  int wait() {
+    int status = 0;
+    if (pid_ <= 0 || waitpid(pid_, &status, 0) != pid_) return -1;
+    pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  // Sends `signal` and reaps the child: its exit status (-1 when it did not exit normally).
+  int stop(int signal = SIGINT) {
+    if (pid_ <= 0) return -1;
+    kill(pid_, signal);
+    return wait();
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
 
 }  // namespace abcd::testing

@@ -1,0 +1,246 @@
+// abcd, the daemon, against abcd-plant on a real vcan bus.
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/can/signal.hpp"
+#include "abcd/daemon/service.hpp"
+#include "vcan_support.hpp"
+
+namespace abcd {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::Child;
+using testing::receive_within;
+using testing::shell;
+
+const std::string kFastTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml";
+
+// What the bus showed of one loop.
+struct Observed {
+  std::vector<int> phases;  // AbcdStatus.Phase, consecutive duplicates removed
+  std::vector<std::pair<double, double>> setpoints;  // (time, value)
+  std::vector<std::pair<double, int>> faults;        // (time, AbcdStatus.Faults)
+  double first_constant = -1.0;
+};
+
+double seconds(std::chrono::nanoseconds ns) {
+  return std::chrono::duration<double>(ns).count();
+}
+
+// Records status and pump frames of loop `index` / node `node` for `duration`; `act` is
+// called with the elapsed time after every frame.
+Observed observe(can::CanSocket& socket, std::chrono::seconds duration, unsigned index,
+                 unsigned node, const std::function<void(double, const Observed&)>& act = {}) {
+  Observed o;
+  const auto status = daemon::frames::status_phase(index);
+  const auto faults = daemon::frames::status_faults(index);
+  const auto pump = can::layout::pump_setpoint(node);
+  const auto start = std::chrono::steady_clock::now();
+  double origin = -1.0;
+  while (std::chrono::steady_clock::now() - start < duration) {
+    const auto r = receive_within(socket, 200ms);
+    if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
+    const auto& f = r.received.frame;
+    const double t = seconds(r.received.timestamp);
+    if (origin < 0) origin = t;
+    if (status.matches(f)) {
+      const int phase = static_cast<int>(*can::decode(status, f.payload()));
+      if (o.phases.empty() || o.phases.back() != phase) o.phases.push_back(phase);
+      if (phase == 5 && o.first_constant < 0) o.first_constant = t - origin;
+      o.faults.emplace_back(t - origin, static_cast<int>(*can::decode(faults, f.payload())));
+    } else if (pump.matches(f)) {
+      o.setpoints.emplace_back(t - origin, *can::decode(pump, f.payload()));
+    }
+    if (act) act(t - origin, o);
+  }
+  return o;
+}
+
+// The pump frame is never out of range and never missing longer than its period + 50 ms.
+void expect_setpoints_sane(const Observed& o, double min, double max) {
+  ASSERT_GT(o.setpoints.size(), 10U);
+  double worst_gap = 0.0;
+  for (std::size_t i = 0; i < o.setpoints.size(); ++i) {
+    EXPECT_GE(o.setpoints[i].second, min);
+    EXPECT_LE(o.setpoints[i].second, max);
+    if (i > 0) worst_gap = std::max(worst_gap, o.setpoints[i].first - o.setpoints[i - 1].first);
+  }
+  EXPECT_LE(worst_gap, 0.1 + 0.05);
+  std::printf("pump frames: %zu, longest gap %.1f ms\n", o.setpoints.size(), 1e3 * worst_gap);
+}
+
+class DaemonOnVcan : public testing::VcanTest {
+ protected:
+  void SetUp() override {
+    VcanTest::SetUp();
+    if (IsSkipped() || HasFailure()) return;
+    dir_ = std::filesystem::temp_directory_path() / "abcd-daemon-vcan";
+    std::filesystem::create_directories(dir_);
+  }
+  std::string write(const std::string& name, const std::string& text) {
+    const auto path = dir_ / name;
+    std::ofstream(path) << text;
+    return path.string();
+  }
+  std::filesystem::path dir_;
+};
+
+// The phase codes abcd-sim's adaptive run passes through on the same scenario.
+std::vector<int> simulated_phases(const std::string& scenario, double until, double* constant) {
+  FILE* pipe = popen(
+      (std::string(ABCD_SIM) + " " + scenario + " --controller adaptive --json").c_str(), "r");
+  std::string text;
+  std::array<char, 4096> buffer{};
+  for (std::size_t n; (n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0;) {
+    text.append(buffer.data(), n);
+  }
+  pclose(pipe);
+  const auto report = nlohmann::json::parse(text);
+  const std::vector<std::string> names{"initializing",    "mean-iteration", "identify-first",
+                                       "identify-second", "settling",       "constant",
+                                       "correcting",      "reidentifying"};
+  std::vector<int> phases;
+  for (const auto& e : report["controllers"]["adaptive"]["events"]) {
+    if (e["t"].get<double>() > until) break;
+    const auto it = std::find(names.begin(), names.end(), e["phase"].get<std::string>());
+    phases.push_back(static_cast<int>(it - names.begin()));
+    if (phases.back() == 5 && *constant < 0) *constant = e["t"].get<double>();
+  }
+  return phases;
+}
+
+TEST_F(DaemonOnVcan, LearnsThePlantLikeAbcdSimRejectsTheDisturbanceAndStopsSafely) {
+  double simulated_constant = -1.0;
+  const auto expected = simulated_phases(kFastTank, 65.0, &simulated_constant);
+  const auto config =
+      write("one.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
+  can::SocketOptions options;
+  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
+  can::CanSocket socket(bus(), options);
+  Child plant({ABCD_PLANT, kFastTank, "-i", bus(), "--duration", "80"}, "/dev/null");
+  Child daemon({ABCD_DAEMON, "-c", config});
+  ASSERT_TRUE(plant.running() && daemon.running());
+  Observed o = observe(socket, 66s, 0, 1);
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  // The last PumpSetpoint after SIGTERM is the safe output.
+  double last = -1.0;
+  for (auto r = receive_within(socket, 500ms); r.status == can::ReceiveStatus::kReceived;
+       r = receive_within(socket, 300ms)) {
+    if (r.received.frame.id == 0x301) {
+      last = *can::decode(can::layout::pump_setpoint(1), r.received.frame.payload());
+    }
+  }
+  EXPECT_EQ(last, 0.0);
+  ASSERT_FALSE(o.phases.empty());
+  EXPECT_EQ(o.phases.front(), 10);  // fail-safe until the first switch frame
+  o.phases.erase(o.phases.begin());
+  EXPECT_EQ(o.phases, expected);
+  EXPECT_NEAR(o.first_constant, simulated_constant, 0.5);
+  expect_setpoints_sane(o, 0.0, 10.0);
+  std::printf("first constant output at %.2f s (abcd-sim: %.2f s)\n", o.first_constant,
+              simulated_constant);
+}
+
+TEST_F(DaemonOnVcan, FaultsFromTheEmulatorAndCommandsFromCansend) {
+  const auto scenario = write("steady.yaml",
+                              "name: steady\nduration: 100\nactuator: {min: 0, max: 10}\n"
+                              "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+                              "plant: {model: first-order, T: 2.7, k: 8.09, z: 192.05, y0: 200}\n");
+  const auto config =
+      write("faults.yaml",
+            "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1, safe_output: 1.5}\n");
+  can::SocketOptions options;
+  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
+  can::CanSocket socket(bus(), options);
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child daemon({ABCD_DAEMON, "-c", config});
+  ASSERT_TRUE(plant.running() && daemon.running());
+  // Script, relative to the first frame: once constant, stop the switch frames, resume,
+  // report the impossible combination, resume, send garbage, then drive by command.
+  std::vector<std::pair<double, std::string>> script;
+  double constant_at = -1.0;
+  const auto act = [&](double t, const Observed& o) {
+    if (constant_at < 0 && o.first_constant > 0) {
+      constant_at = t;
+      const std::string f = "cansend " + bus() + " 18ABCF81#";
+      script = {{t + 1, f + "01"},
+                {t + 6, f + "00"},
+                {t + 9, f + "02"},
+                {t + 11, f + "00"},
+                {t + 14, f + "03"},
+                {t + 16, "cansend " + bus() + " 18ABCE00#024C1D"},  // manual 7.500 V
+                {t + 18, "cansend " + bus() + " 18ABCE00#01"},      // off
+                {t + 20, "cansend " + bus() + " 18ABCE00#00"},      // auto
+                {t + 21, "cansend " + bus() + " 18ABCE00#FF"}};     // unknown: rejected
+    }
+    while (!script.empty() && t >= script.front().first) {
+      shell(script.front().second);
+      script.erase(script.begin());
+    }
+  };
+  const Observed o = observe(socket, 55s, 0, 1, act);
+  ASSERT_GT(constant_at, 0.0) << "never reached constant output";
+  const auto value_at = [&](double t) {
+    double v = -1.0;
+    for (const auto& [at, u] : o.setpoints) {
+      if (at <= t) v = u;
+    }
+    return v;
+  };
+  const auto faults_at = [&](double t) {
+    int f = -1;
+    for (const auto& [at, bits] : o.faults) {
+      if (at <= t) f = bits;
+    }
+    return f;
+  };
+  const double mu = value_at(constant_at + 0.9);
+  EXPECT_GT(mu, 1.5);
+  // Switch frames stopped at +1 s: μ* held for a moment (0.5 s timeout, then the learned
+  // model's hold time of about 1.3 s), then the safe output; the timeout bit is set.
+  EXPECT_EQ(value_at(constant_at + 1.6), mu);
+  EXPECT_EQ(value_at(constant_at + 5.5), 1.5);
+  EXPECT_EQ(faults_at(constant_at + 5.5) & 1, 1);
+  EXPECT_EQ(faults_at(constant_at + 8.5) & 1, 0);  // frames again: cleared
+  // The impossible combination: safe output at once, sensor bit.
+  EXPECT_EQ(value_at(constant_at + 10.5), 1.5);
+  EXPECT_EQ(faults_at(constant_at + 10.5) & 2, 2);
+  EXPECT_EQ(faults_at(constant_at + 13.5) & 2, 0);
+  // Commands.
+  EXPECT_EQ(value_at(constant_at + 17.5), 7.5);
+  EXPECT_EQ(value_at(constant_at + 19.5), 0.0);
+  EXPECT_NE(value_at(constant_at + 23.0), 0.0);
+  expect_setpoints_sane(o, 0.0, 10.0);
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);  // survived all of it, and stops cleanly
+}
+
+TEST_F(DaemonOnVcan, TwoLoopsOnOneBusDoNotDisturbEachOther) {
+  const auto second = write("second.yaml",
+                            "name: second\nduration: 100\nactuator: {min: 0, max: 10}\n"
+                            "switches: {lower: {w: 517.5, h: 2.5}, upper: {w: 547.5, h: 2.5}}\n"
+                            "plant: {model: first-order, T: 1.5, k: 40, z: 300, y0: 600}\n");
+  const auto config = write("two.yaml", "interface: " + bus() +
+                                            "\nloops:\n  - {name: first, node_id: 1}\n"
+                                            "  - {name: second, node_id: 2}\n");
+  can::SocketOptions options;
+  options.filters = {{can::layout::kStatusBase + 1, true}, {0x302, false}};
+  can::CanSocket socket(bus(), options);
+  Child plant1({ABCD_PLANT, kFastTank, "-i", bus(), "--node-id", "1"}, "/dev/null");
+  Child plant2({ABCD_PLANT, second, "-i", bus(), "--node-id", "2"}, "/dev/null");
+  Child daemon({ABCD_DAEMON, "-c", config});
+  const Observed o = observe(socket, 25s, 1, 2);
+  ASSERT_GT(o.first_constant, 0.0);
+  // The second plant needs (532.5 - 300) / 40 = 5.81 V to hold its band centre.
+  ASSERT_FALSE(o.setpoints.empty());
+  EXPECT_NEAR(o.setpoints.back().second, (532.5 - 300.0) / 40.0, 0.05);
+  expect_setpoints_sane(o, 0.0, 10.0);
+}
+
+}  // namespace
+}  // namespace abcd
