@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <utility>
 
 #include "abcd/can/layout.hpp"
@@ -245,8 +246,16 @@ void Service::collect(Seconds t) {
     const LoopStatus s = loop.status();
     if (s.phase != o.phase || t >= o.next_status) {
       if (s.phase != o.phase) {
-        log_.push_back({c.params.name, phase_name(s.phase),
-                        std::string("phase ") + phase_name(s.phase), false});
+        std::string message = std::string("phase ") + phase_name(s.phase);
+        const auto& model = loop.controller().model();
+        if (s.phase == static_cast<std::uint8_t>(control::Phase::kConstant) && model) {
+          char learned[128];
+          const int n = std::snprintf(learned, sizeof learned,
+                                      ": u = mu* = %.3f, learned delta* = %.3f, T = %.2f s",
+                                      model->mu_star, model->delta_star, model->time_constant);
+          if (n > 0) message += learned;
+        }
+        log_.push_back({c.params.name, phase_name(s.phase), std::move(message), false});
       }
       outgoing_.push_back(status_frame(i));
       o.phase = s.phase;
