@@ -72,7 +72,8 @@ void log_event(const abcd::daemon::LogEvent& e) {
 }
 
 void setup_logging(const std::string& level, int verbosity) {
-  journal = std::getenv("JOURNAL_STREAM") != nullptr;
+  // Read once at start-up, before any other thread could exist.
+  journal = std::getenv("JOURNAL_STREAM") != nullptr;  // NOLINT(concurrency-mt-unsafe)
   auto logger = spdlog::stderr_color_mt("abcd");
   if (journal) logger->set_pattern("%v");  // the journal adds time and identifier itself
   spdlog::set_default_logger(logger);
