@@ -1,0 +1,186 @@
+// The daemon under hostile input on a real bus: random and malformed frames, error frames.
+#include <linux/can.h>
+#include <linux/can/error.h>
+#include <net/if.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/can/signal.hpp"
+#include "abcd/daemon/service.hpp"
+#include "vcan_support.hpp"
+
+namespace abcd {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::Child;
+using testing::receive_within;
+
+// A raw socket that may write anything, error frames included.
+class RawWriter {
+ public:
+  explicit RawWriter(const std::string& bus) : fd_(socket(PF_CAN, SOCK_RAW, CAN_RAW)) {
+    sockaddr_can address{};
+    address.can_family = AF_CAN;
+    address.can_ifindex = static_cast<int>(if_nametoindex(bus.c_str()));
+    ok_ = fd_ >= 0 && bind(fd_, reinterpret_cast<sockaddr*>(&address), sizeof address) == 0;
+  }
+  ~RawWriter() {
+    if (fd_ >= 0) close(fd_);
+  }
+  RawWriter(const RawWriter&) = delete;
+  RawWriter& operator=(const RawWriter&) = delete;
+  [[nodiscard]] bool ok() const { return ok_; }
+  void write(const can_frame& frame) const { (void)::write(fd_, &frame, sizeof frame); }
+
+ private:
+  int fd_;
+  bool ok_ = false;
+};
+
+class DaemonRobustnessOnVcan : public testing::VcanTest {
+ protected:
+  void SetUp() override {
+    VcanTest::SetUp();
+    if (IsSkipped() || HasFailure()) return;
+    const auto dir = std::filesystem::temp_directory_path() / "abcd-robustness";
+    std::filesystem::create_directories(dir);
+    scenario_ = (dir / "steady.yaml").string();
+    config_ = (dir / "abcd.yaml").string();
+    std::ofstream(scenario_)
+        << "name: steady\nduration: 100\nactuator: {min: 0, max: 10}\n"
+           "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+           "plant: {model: first-order, T: 2.7, k: 8.09, z: 192.05, y0: 230}\n";
+    std::ofstream(config_)
+        << "interface: " << bus()
+        << "\nloops:\n  - {name: tank, node_id: 1, actuator: {min: 1, max: 9}}\n";
+  }
+  std::string scenario_;
+  std::string config_;
+};
+
+// Every PumpSetpoint seen within `duration`: in [1, 9], never more than 150 ms apart.
+void watch_pump(can::CanSocket& socket, std::chrono::milliseconds duration, int* frames,
+                double* worst_gap, bool* out_of_range) {
+  const auto pump = can::layout::pump_setpoint(1);
+  const auto end = std::chrono::steady_clock::now() + duration;
+  double last = -1.0;
+  while (std::chrono::steady_clock::now() < end) {
+    const auto r = receive_within(socket, 200ms);
+    if (r.status != can::ReceiveStatus::kReceived || !pump.matches(r.received.frame)) continue;
+    const double t = std::chrono::duration<double>(r.received.timestamp).count();
+    const auto value = can::decode(pump, r.received.frame.payload());
+    if (!value || *value < 1.0 || *value > 9.0) *out_of_range = true;
+    if (last > 0) *worst_gap = std::max(*worst_gap, t - last);
+    last = t;
+    ++*frames;
+  }
+}
+
+TEST_F(DaemonRobustnessOnVcan, RandomAndMalformedFramesNeitherCrashItNorPushTheOutputOut) {
+  can::SocketOptions options;
+  options.filters = {{0x301, false}};
+  can::CanSocket pump(bus(), options);
+  Child plant({ABCD_PLANT, scenario_, "-i", bus()}, "/dev/null");
+  Child daemon({ABCD_DAEMON, "-c", config_}, "/dev/null");
+  ASSERT_TRUE(plant.running() && daemon.running());
+  std::this_thread::sleep_for(2s);
+
+  RawWriter writer(bus());
+  ASSERT_TRUE(writer.ok());
+  std::atomic<bool> stop{false};
+  std::atomic<long> sent{0};
+  std::thread fuzz([&] {
+    std::mt19937_64 random(42);
+    // The daemon's inputs and the emulator's; never 0x301, the daemon's own output, which
+    // the watcher below must see from the daemon alone.
+    const std::array<canid_t, 3> targets{0x181, CAN_EFF_FLAG | 0x18ABCE00U,
+                                         CAN_EFF_FLAG | 0x18ABCF81U};
+    while (!stop) {
+      can_frame f{};
+      const auto kind = random() % 10;
+      if (kind < 4) {
+        f.can_id = targets[random() % targets.size()];  // the daemon's own identifiers
+      } else if (kind < 9) {
+        f.can_id = (random() % 2 == 0)
+                       ? static_cast<canid_t>(random() % 0x800)
+                       : CAN_EFF_FLAG | static_cast<canid_t>(random() & CAN_EFF_MASK);
+      } else {
+        f.can_id = CAN_ERR_FLAG | static_cast<canid_t>(random() & CAN_ERR_MASK);
+      }
+      if (f.can_id == 0x301) f.can_id = 0x300;
+      if (random() % 20 == 0) f.can_id |= CAN_RTR_FLAG;
+      f.len = static_cast<std::uint8_t>(random() % 9);
+      for (auto& b : f.data) b = static_cast<std::uint8_t>(random());
+      writer.write(f);
+      ++sent;
+      std::this_thread::sleep_for(1ms);
+    }
+  });
+  int frames = 0;
+  double worst_gap = 0.0;
+  bool out_of_range = false;
+  watch_pump(pump, 12s, &frames, &worst_gap, &out_of_range);
+  stop = true;
+  fuzz.join();
+  EXPECT_FALSE(out_of_range);
+  EXPECT_GT(frames, 80);
+  EXPECT_LE(worst_gap, 0.15);
+  // Still alive, still cycling, and it stops cleanly.
+  frames = 0;
+  watch_pump(pump, 1s, &frames, &worst_gap, &out_of_range);
+  EXPECT_GE(frames, 8);
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  std::printf("fuzz: %ld random frames in 12 s; pump frames in range, longest gap %.1f ms\n",
+              sent.load(), 1e3 * worst_gap);
+}
+
+TEST_F(DaemonRobustnessOnVcan, BusOffSetsTheBusFaultAndARestartClearsIt) {
+  can::SocketOptions options;
+  options.filters = {{can::layout::kStatusBase, true}};
+  can::CanSocket status(bus(), options);
+  Child plant({ABCD_PLANT, scenario_, "-i", bus()}, "/dev/null");
+  Child daemon({ABCD_DAEMON, "-c", config_}, "/dev/null");
+  ASSERT_TRUE(plant.running() && daemon.running());
+  // The Faults field of the first status frame sent from now on.
+  const auto faults_now = [&] {
+    while (status.receive().status == can::ReceiveStatus::kReceived) {
+    }
+    int bits = -1;
+    const auto end = std::chrono::steady_clock::now() + 3s;
+    while (std::chrono::steady_clock::now() < end) {
+      const auto r = receive_within(status, 500ms);
+      if (r.status == can::ReceiveStatus::kReceived && !r.received.is_error) {
+        bits = static_cast<int>(
+            *can::decode(daemon::frames::status_faults(0), r.received.frame.payload()));
+        break;
+      }
+    }
+    return bits;
+  };
+  std::this_thread::sleep_for(2s);
+  EXPECT_EQ(faults_now() & 8, 0);
+  RawWriter writer(bus());
+  can_frame bus_off{};
+  bus_off.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
+  bus_off.len = CAN_ERR_DLC;
+  writer.write(bus_off);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_EQ(faults_now() & 8, 8);
+  can_frame restarted{};
+  restarted.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;
+  restarted.len = CAN_ERR_DLC;
+  writer.write(restarted);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_EQ(faults_now() & 8, 0);
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+}
+
+}  // namespace
+}  // namespace abcd
