@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <csignal>
@@ -205,10 +206,29 @@ int run(const std::string& path, int verbosity) {
                 spdlog::level::from_str(fresh.log_level == "warning" ? "warn" : fresh.log_level));
             // A loop whose configuration is unchanged keeps everything it learned.
             auto next_service = std::make_unique<abcd::daemon::Service>(fresh);
+            const auto filters = next_service->filters();
+            const bool rebind = fresh.interface != config.interface ||
+                                filters.size() != options.filters.size() ||
+                                !std::equal(filters.begin(), filters.end(), options.filters.begin(),
+                                            [](const auto& a, const auto& b) {
+                                              return a.id == b.id && a.extended == b.extended;
+                                            });
+            if (rebind) {
+              // New loops or identifiers need the kernel filter (or interface) of the new
+              // configuration; the old descriptor leaves epoll when it is closed.
+              abcd::can::SocketOptions next_options = options;
+              next_options.filters = filters;
+              abcd::can::CanSocket next_socket(fresh.interface, next_options);
+              socket = std::move(next_socket);
+              options = next_options;
+              watch(socket.fd());
+            }
             next_service->adopt(*service, now());
             service = std::move(next_service);
             config = std::move(fresh);
           } catch (const abcd::config::ConfigError& e) {
+            spdlog::error("configuration not reloaded, keeping the running one: {}", e.what());
+          } catch (const abcd::can::CanError& e) {
             spdlog::error("configuration not reloaded, keeping the running one: {}", e.what());
           }
           (void)sd_notify(0, "READY=1");
