@@ -22,6 +22,7 @@ add_library(abcd
   sim/simulator.cpp
   sim/sweep.cpp
   util/clock.cpp
+  util/posix.cpp
 )
 add_library(abcd::abcd ALIAS abcd)
 target_include_directories(abcd PUBLIC

@@ -27,34 +27,17 @@
 #include "abcd/daemon/config.hpp"
 #include "abcd/daemon/service.hpp"
 #include "abcd/util/clock.hpp"
+#include "abcd/util/posix.hpp"
 
 namespace {
+
+using abcd::util::Fd;
 
 constexpr int kExitUsage = 64;
 constexpr int kExitUnavailable = 69;
 constexpr int kExitSoftware = 70;
 constexpr int kExitConfig = 78;
 constexpr const char* kDefaultConfig = "/etc/abcd/abcd.yaml";
-
-[[noreturn]] void fail(const char* what, int error = errno) {
-  throw std::system_error(error, std::generic_category(), what);
-}
-
-class Fd {
- public:
-  Fd(int fd, const char* what) : fd_(fd) {
-    if (fd_ < 0) fail(what);
-  }
-  ~Fd() {
-    if (fd_ >= 0) (void)close(fd_);
-  }
-  Fd(const Fd&) = delete;
-  Fd& operator=(const Fd&) = delete;
-  [[nodiscard]] int get() const { return fd_; }
-
- private:
-  int fd_;
-};
 
 // Under systemd the journal gets every line with the loop and phase as fields of their own.
 bool journal = false;
@@ -116,22 +99,15 @@ int run(const std::string& path, int verbosity) {
     if (auto notice = control.notice()) spdlog::info("{}", *notice);
   }
 
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGHUP);
-  if (const int e = pthread_sigmask(SIG_BLOCK, &signals, nullptr); e != 0) {
-    fail("pthread_sigmask", e);
-  }
-  Fd signal_fd(signalfd(-1, &signals, SFD_CLOEXEC | SFD_NONBLOCK), "signalfd");
+  Fd signal_fd = abcd::util::blocked_signals({SIGINT, SIGTERM, SIGHUP});
   Fd timer_fd(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create");
   Fd epoll_fd(epoll_create1(EPOLL_CLOEXEC), "epoll_create1");
   const auto watch = [&](int fd) {
     epoll_event event{};
     event.events = EPOLLIN;
     event.data.fd = fd;
-    if (epoll_ctl(epoll_fd.get(), EPOLL_CTL_ADD, fd, &event) < 0) fail("epoll_ctl");
+    if (epoll_ctl(epoll_fd.get(), EPOLL_CTL_ADD, fd, &event) < 0)
+      abcd::util::throw_system_error("epoll_ctl");
   };
   watch(socket.fd());
   watch(timer_fd.get());
@@ -178,19 +154,14 @@ int run(const std::string& path, int verbosity) {
   for (;;) {
     abcd::Seconds next =
         std::min({service->next_wakeup(), next_watchdog, next_status_line, retry_interface});
-    itimerspec spec{};
-    const auto wake = origin + std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                   std::chrono::duration<double>(std::max(next, 0.0)));
-    spec.it_value.tv_sec = static_cast<time_t>(wake.count() / 1'000'000'000);
-    spec.it_value.tv_nsec = static_cast<long>(wake.count() % 1'000'000'000);
-    if (timerfd_settime(timer_fd.get(), TFD_TIMER_ABSTIME, &spec, nullptr) < 0) {
-      fail("timerfd_settime");
-    }
+    abcd::util::arm_timer(timer_fd,
+                          origin + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                       std::chrono::duration<double>(std::max(next, 0.0))));
     std::array<epoll_event, 4> events{};
     const int n = epoll_wait(epoll_fd.get(), events.data(), static_cast<int>(events.size()), -1);
     if (n < 0) {
       if (errno == EINTR) continue;
-      fail("epoll_wait");
+      abcd::util::throw_system_error("epoll_wait");
     }
     for (int i = 0; i < n; ++i) {
       const int fd = events[static_cast<std::size_t>(i)].data.fd;

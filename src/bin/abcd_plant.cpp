@@ -19,33 +19,16 @@
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/sim/emulator.hpp"
 #include "abcd/util/clock.hpp"
+#include "abcd/util/posix.hpp"
 
 namespace {
+
+using abcd::util::Fd;
 
 constexpr int kExitUsage = 64;
 constexpr int kExitConfig = 78;
 constexpr int kExitUnavailable = 69;
 constexpr int kExitSoftware = 70;
-
-[[noreturn]] void fail(const char* what) {
-  throw std::system_error(errno, std::generic_category(), what);
-}
-
-class Fd {
- public:
-  explicit Fd(int fd, const char* what) : fd_(fd) {
-    if (fd_ < 0) fail(what);
-  }
-  ~Fd() {
-    if (fd_ >= 0) (void)close(fd_);
-  }
-  Fd(const Fd&) = delete;
-  Fd& operator=(const Fd&) = delete;
-  [[nodiscard]] int get() const { return fd_; }
-
- private:
-  int fd_;
-};
 
 struct Options {
   std::string scenario;
@@ -94,22 +77,15 @@ int run(const Options& o) {
                         std::chrono::duration<double>(t / o.speed));
   };
 
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  if (const int error = pthread_sigmask(SIG_BLOCK, &signals, nullptr); error != 0) {
-    errno = error;
-    fail("pthread_sigmask");
-  }
-  Fd signal_fd(signalfd(-1, &signals, SFD_CLOEXEC | SFD_NONBLOCK), "signalfd");
+  Fd signal_fd = abcd::util::blocked_signals({SIGINT, SIGTERM});
   Fd timer_fd(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create");
   Fd epoll_fd(epoll_create1(EPOLL_CLOEXEC), "epoll_create1");
   const auto watch = [&](int fd) {
     epoll_event event{};
     event.events = EPOLLIN;
     event.data.fd = fd;
-    if (epoll_ctl(epoll_fd.get(), EPOLL_CTL_ADD, fd, &event) < 0) fail("epoll_ctl");
+    if (epoll_ctl(epoll_fd.get(), EPOLL_CTL_ADD, fd, &event) < 0)
+      abcd::util::throw_system_error("epoll_ctl");
   };
   watch(socket.fd());
   watch(timer_fd.get());
@@ -131,14 +107,7 @@ int run(const Options& o) {
     abcd::Seconds next = emulator.next_wakeup();
     if (interface_down) next = std::min(next, emulator.now() + o.speed);  // retry each second
     if (o.duration > 0.0) next = std::min(next, o.duration);
-    itimerspec spec{};
-    const auto at = monotonic_at(next);
-    spec.it_value.tv_sec = static_cast<time_t>(at.count() / 1'000'000'000);
-    spec.it_value.tv_nsec = static_cast<long>(at.count() % 1'000'000'000);
-    if (spec.it_value.tv_sec == 0 && spec.it_value.tv_nsec == 0) spec.it_value.tv_nsec = 1;
-    if (timerfd_settime(timer_fd.get(), TFD_TIMER_ABSTIME, &spec, nullptr) < 0) {
-      fail("timerfd_settime");
-    }
+    abcd::util::arm_timer(timer_fd, monotonic_at(next));
   };
 
   emulator.start(0.0);
@@ -149,7 +118,7 @@ int run(const Options& o) {
     const int n = epoll_wait(epoll_fd.get(), events.data(), static_cast<int>(events.size()), -1);
     if (n < 0) {
       if (errno == EINTR) continue;
-      fail("epoll_wait");
+      abcd::util::throw_system_error("epoll_wait");
     }
     for (int i = 0; i < n; ++i) {
       const int fd = events[static_cast<std::size_t>(i)].data.fd;
