@@ -6,3 +6,6 @@ target_compile_definitions(abcd_sim_bench PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOU
 
 add_executable(abcd_can_roundtrip_bench can_roundtrip_bench.cpp)
 target_link_libraries(abcd_can_roundtrip_bench PRIVATE abcd::abcd Threads::Threads abcd_options)
+
+add_executable(abcd_daemon_bench daemon_bench.cpp)
+target_link_libraries(abcd_daemon_bench PRIVATE abcd::abcd Threads::Threads abcd_options)

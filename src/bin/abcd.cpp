@@ -239,6 +239,9 @@ int run(const std::string& path, int verbosity) {
           } else {
             service->on_frame(t, r.received.frame);
           }
+          // The answer to a switch change goes out before the next receive: the reaction
+          // costs one wake-up, one receive and one send.
+          flush();
         }
       }
     }

@@ -1,0 +1,477 @@
+// The daemon on a CAN bus, against baselines running on the same bus at the same time:
+//
+//   latency  a scripted plant that reaches a switch whenever abcd moves the level, so abcd
+//            keeps answering: switch change in -> pump frame out, against a plain-C echo answering
+//            requests sent in between, under the same load. Both are timed by one passive observer
+//            from kernel timestamps.
+//   hold     abcd holding a constant output at the default frame rates: its CPU time
+//            against candump's listening to the same bus, and abcd's peak RSS.
+//   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
+//            longer than its period plus 50 ms.
+//
+//   abcd_daemon_bench INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS [PARTS]]
+#include <fcntl.h>
+#include <linux/can.h>
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <poll.h>
+#include <sched.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/mman.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/can/signal.hpp"
+#include "abcd/can/socket.hpp"
+#include "abcd/daemon/service.hpp"
+
+extern char** environ;
+
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+constexpr canid_t kRequestId = 0x7EF;
+constexpr canid_t kEchoId = 0x7F0;
+constexpr double kApart = 0.01;  // a daemon answer and an echo this close are not counted
+constexpr std::uint8_t kPhaseConstant = 5;
+
+class Process {
+ public:
+  Process(std::vector<std::string> args, const std::string& output) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, output.c_str(),
+                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) {
+      std::fprintf(stderr, "cannot start %s\n", argv[0]);
+      std::exit(2);
+    }
+    posix_spawn_file_actions_destroy(&actions);
+  }
+  ~Process() {
+    kill(pid_, SIGTERM);
+    waitpid(pid_, nullptr, 0);
+  }
+  Process(const Process&) = delete;
+  Process& operator=(const Process&) = delete;
+  [[nodiscard]] pid_t pid() const { return pid_; }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+// utime + stime of a process, in seconds.
+double cpu_seconds(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::istringstream fields(text.substr(text.rfind(')') + 2));
+  std::string field;
+  double ticks = 0.0;
+  for (int i = 3; i <= 15 && fields >> field; ++i) {
+    if (i == 14 || i == 15) ticks += std::stod(field);
+  }
+  return ticks / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+// A /proc/PID/status value in KiB (VmHWM: peak resident set).
+long status_kib(pid_t pid, const std::string& key) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(key + ":", 0) == 0) return std::stol(line.substr(key.size() + 1));
+  }
+  return -1;
+}
+
+std::string write_file(const std::string& path, const std::string& text) {
+  std::ofstream(path) << text;
+  return path;
+}
+
+bool file_contains(const std::string& path, const std::string& text) {
+  std::ifstream in(path);
+  const std::string all((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return all.find(text) != std::string::npos;
+}
+
+int plain_socket(const char* interface, canid_t accept) {
+  const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+  can_filter filter{accept, CAN_SFF_MASK};
+  setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, &filter, sizeof filter);
+  timeval timeout{0, 100000};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
+  sockaddr_can address{};
+  address.can_family = AF_CAN;
+  address.can_ifindex = static_cast<int>(if_nametoindex(interface));
+  if (bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) < 0) std::exit(2);
+  return fd;
+}
+
+// The baseline: a plain-C echo answering kRequestId with kEchoId, and a requester sending
+// kRequestId every 60 to 140 ms, so that requests seldom coincide with the plant's switch
+// changes and the echo works under the same load as the daemon, not at the same instant.
+void plain_echo(const char* interface, std::atomic<bool>& stop) {
+  const int fd = plain_socket(interface, kRequestId);
+  can_frame frame{};
+  while (!stop) {
+    if (read(fd, &frame, sizeof frame) != sizeof frame) continue;
+    frame.can_id = kEchoId;
+    (void)write(fd, &frame, sizeof frame);
+  }
+  close(fd);
+}
+
+void requester(const char* interface, std::atomic<bool>& stop) {
+  const int fd = plain_socket(interface, kEchoId);
+  std::minstd_rand random(1);
+  std::uniform_int_distribution<int> pause_ms(60, 140);
+  can_frame frame{};
+  frame.can_id = kRequestId;
+  frame.len = 8;
+  while (!stop) {
+    (void)write(fd, &frame, sizeof frame);
+    std::this_thread::sleep_for(std::chrono::milliseconds(pause_ms(random)));
+  }
+  close(fd);
+}
+
+// A scripted plant for the latency part, faster than any tank: after each new setpoint it
+// lets the level reach the switch in the direction that setpoint moves it (80 to 200 ms
+// later), then back into the band 30 ms after that. A constant output is pushed out of the
+// band after 500 ms, and an arrival the controller ignores is tried the other way. Every arrival is
+// a switch change the adaptive controller answers with a new setpoint in each of its phases, so the
+// benchmark gets a sample several times a second.
+void scripted_plant(const char* interface, std::atomic<bool>& stop) {
+  const int fd = plain_socket(interface, abcd::can::layout::kRpdo2Base + 1);
+  const auto pump = abcd::can::layout::pump_setpoint(1);
+  std::minstd_rand random(2);
+  std::uniform_int_distribution<int> travel_ms(80, 200);
+  using Time = Clock::time_point;
+  const Time never = Time::max();
+  std::uint8_t state = 0x01;  // lower switch wet, upper dry: in the band
+  std::optional<double> output;
+  bool rising = true;
+  bool answered = true;
+  Time arrive = Clock::now() + 500ms;
+  Time back_in_band = never;
+  Time next_cyclic = Clock::now();
+  const auto send = [&] {
+    can_frame frame{};
+    frame.can_id = abcd::can::layout::kTpdo1Base + 1;
+    frame.len = 1;
+    frame.data[0] = state;
+    (void)write(fd, &frame, sizeof frame);
+    next_cyclic = Clock::now() + 100ms;
+  };
+  while (!stop) {
+    const Time next = std::min({arrive, back_in_band, next_cyclic});
+    const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next - Clock::now());
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, static_cast<int>(std::max<std::int64_t>(wait.count(), 0))) > 0) {
+      can_frame frame{};
+      if (read(fd, &frame, sizeof frame) != sizeof frame) continue;
+      abcd::can::Frame decoded;
+      decoded.id = frame.can_id & CAN_SFF_MASK;
+      decoded.length = frame.len;
+      std::copy_n(frame.data, 8, decoded.data.begin());
+      const double value = abcd::can::decode(pump, decoded.payload()).value_or(0.0);
+      if (output && value != *output) {
+        rising = value > *output;
+        answered = true;
+        arrive = Clock::now() + std::chrono::milliseconds(travel_ms(random));
+        if (state != 0x01) back_in_band = Clock::now() + 30ms;
+      }
+      output = value;
+      continue;
+    }
+    const Time now = Clock::now();
+    if (now >= back_in_band) {
+      back_in_band = never;
+      state = 0x01;
+      send();
+      if (!answered) rising = !rising;  // the controller was moving the level the other way
+      if (arrive == never) arrive = now + 500ms;
+    } else if (now >= arrive) {
+      arrive = never;
+      state = rising ? 0x03 : 0x00;
+      answered = false;
+      send();
+      back_in_band = now + 500ms;  // unanswered: back into the band and try again
+    } else if (now >= next_cyclic) {
+      send();
+    }
+  }
+  close(fd);
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
+}
+
+double seconds_of(std::chrono::nanoseconds t) {
+  return std::chrono::duration<double>(t).count();
+}
+
+// Everything the observer saw in `duration`, passed to `on_frame(t, frame)`.
+template <typename OnFrame>
+std::uint32_t observe(abcd::can::CanSocket& observer, std::chrono::seconds duration,
+                      OnFrame on_frame) {
+  const auto end = Clock::now() + duration;
+  while (Clock::now() < end) {
+    const auto r = observer.receive_wait(100ms);
+    if (r.status != abcd::can::ReceiveStatus::kReceived || r.received.is_error) continue;
+    on_frame(seconds_of(r.received.timestamp), r.received.frame);
+  }
+  return observer.drops();
+}
+
+// The plant runs faster than real time, so the daemon's chatter filter is shortened to match.
+// `priority`: SCHED_FIFO, as an integrator would run a latency-sensitive daemon.
+std::string daemon_config(const std::string& interface, int loops, double debounce_s = 0.5,
+                          int priority = 0) {
+  std::string text = "interface: " + interface +
+                     "\nlog_level: warning\nrealtime: {priority: " + std::to_string(priority) +
+                     ", lock_memory: " + (priority > 0 ? "true" : "false") + "}\nloops:\n";
+  for (int i = 1; i <= loops; ++i) {
+    text += "  - {name: tank" + std::to_string(i) + ", node_id: " + std::to_string(i) +
+            ", controller: {debounce_s: " + std::to_string(debounce_s) + "}}\n";
+  }
+  return text;
+}
+
+bool latency(const std::string& interface, const std::string& abcd, int seconds, int priority) {
+  const std::string config =
+      write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
+  abcd::can::SocketOptions options;
+  options.error_frames = false;
+  abcd::can::CanSocket observer(interface, options);
+  std::atomic<bool> stop{false};
+  std::thread plant_thread(scripted_plant, interface.c_str(), std::ref(stop));
+  Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
+  // The echo is a process of its own, like the daemon (a switch between processes costs more
+  // than one between threads, and the baseline must pay it too), at the same priority.
+  const pid_t echo = fork();
+  if (echo == 0) {
+    if (priority > 0) {
+      sched_param param{};
+      param.sched_priority = priority;
+      (void)sched_setscheduler(0, SCHED_FIFO, &param);
+      (void)mlockall(MCL_CURRENT | MCL_FUTURE);
+    }
+    std::atomic<bool> forever{false};
+    plain_echo(interface.c_str(), forever);
+    _exit(0);
+  }
+  std::thread requests(requester, interface.c_str(), std::ref(stop));
+
+  const auto lower = abcd::can::layout::lower_switch(1);
+  const auto upper = abcd::can::layout::upper_switch(1);
+  const auto pump = abcd::can::layout::pump_setpoint(1);
+  std::optional<double> last_state;
+  double last_switch_change = -1.0;
+  double last_request = -1.0;
+  std::optional<double> last_output;
+  std::vector<double> daemon_us;
+  std::vector<double> echo_us;
+  int output_changes = 0;
+  const std::uint32_t drops =
+      observe(observer, std::chrono::seconds(seconds), [&](double t, const auto& f) {
+        if (lower.matches(f)) {
+          const double state = abcd::can::decode(lower, f.payload()).value_or(0) +
+                               2 * abcd::can::decode(upper, f.payload()).value_or(0);
+          if (last_state != state) last_switch_change = t;
+          last_state = state;
+        } else if (pump.matches(f)) {
+          const double value = abcd::can::decode(pump, f.payload()).value_or(-1);
+          // A setpoint that changed right after a switch change is the daemon's answer to it;
+          // cyclic repetitions and deadline-driven changes are not.
+          if (last_output && value != *last_output) ++output_changes;
+          if (last_output && value != *last_output && last_switch_change >= 0 &&
+              t - last_switch_change < kApart &&
+              std::abs(last_request - last_switch_change) > kApart) {
+            daemon_us.push_back((t - last_switch_change) * 1e6);
+          }
+          last_output = value;
+        } else if (!f.extended && f.id == kRequestId) {
+          last_request = t;
+        } else if (!f.extended && f.id == kEchoId && last_request >= 0 &&
+                   std::abs(last_request - last_switch_change) > kApart) {
+          echo_us.push_back((t - last_request) * 1e6);
+        }
+      });
+  stop = true;
+  kill(echo, SIGKILL);
+  waitpid(echo, nullptr, 0);
+  requests.join();
+  plant_thread.join();
+  const double ratio50 = percentile(daemon_us, 0.5) / percentile(echo_us, 0.5);
+  const double ratio99 = percentile(daemon_us, 0.99) / percentile(echo_us, 0.99);
+  std::printf("latency, %d s against a scripted fast plant, %s: switch change in -> frame out\n",
+              seconds, priority > 0 ? "abcd and echo at SCHED_FIFO 50" : "normal scheduling");
+  std::printf("  plain-C echo:  %5zu answers, p50 %7.1f us, p99 %7.1f us\n", echo_us.size(),
+              percentile(echo_us, 0.5), percentile(echo_us, 0.99));
+  std::printf("  abcd:          %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
+              daemon_us.size(), percentile(daemon_us, 0.5), percentile(daemon_us, 0.99),
+              output_changes);
+  std::printf("  ratio abcd / echo: p50 %.2f, p99 %.2f (target: at most 1.5)\n", ratio50, ratio99);
+  if (drops != 0) std::printf("  the observer lost %u frames: figures not trusted\n", drops);
+  return drops == 0 && daemon_us.size() >= 20 && ratio50 <= 1.5 && ratio99 <= 1.5;
+}
+
+bool hold(const std::string& interface, const std::string& abcd, const std::string& plant,
+          const std::string& source, int seconds) {
+  const std::string scenario = write_file("/tmp/abcd-bench-steady.yaml", [&] {
+    std::ifstream in(source + "/config/scenarios/fast-tank.yaml");
+    std::string text;
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("events:", 0) == 0 || line.rfind("  - {t:", 0) == 0) continue;
+      if (line.rfind("duration:", 0) == 0) line = "duration: 100000";
+      text += line + "\n";
+    }
+    return text;
+  }());
+  const std::string config = write_file("/tmp/abcd-bench-hold.yaml", daemon_config(interface, 1));
+  abcd::can::SocketOptions options;
+  options.error_frames = false;
+  abcd::can::CanSocket observer(interface, options);
+  Process plant_process({plant, scenario, "-i", interface}, "/tmp/abcd-bench-plant.log");
+  Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
+  Process candump({"candump", interface}, "/dev/null");
+
+  const auto phase = abcd::daemon::frames::status_phase(0);
+  bool constant = false;
+  const auto until_constant = Clock::now() + 120s;
+  while (!constant && Clock::now() < until_constant) {
+    (void)observe(observer, 1s, [&](double, const auto& f) {
+      if (phase.matches(f)) constant = abcd::can::decode(phase, f.payload()) == kPhaseConstant;
+    });
+  }
+  if (!constant) {
+    std::printf("hold: abcd did not reach constant output within 120 s\n");
+    return false;
+  }
+  const double abcd_start = cpu_seconds(daemon.pid());
+  const double candump_start = cpu_seconds(candump.pid());
+  bool left_constant = false;
+  (void)observe(observer, std::chrono::seconds(seconds), [&](double, const auto& f) {
+    if (phase.matches(f)) {
+      left_constant = left_constant || abcd::can::decode(phase, f.payload()) != kPhaseConstant;
+    }
+  });
+  const double abcd_cpu = cpu_seconds(daemon.pid()) - abcd_start;
+  const double candump_cpu = cpu_seconds(candump.pid()) - candump_start;
+  const long peak_kib = status_kib(daemon.pid(), "VmHWM");
+  std::printf(
+      "hold, %d s at constant output (10 Hz switches in, 10 Hz setpoint + 1 Hz status out)\n",
+      seconds);
+  std::printf("  CPU: abcd %.3f s, candump %.3f s, ratio %.2f%s\n", abcd_cpu, candump_cpu,
+              candump_cpu > 0 ? abcd_cpu / candump_cpu : std::nan(""),
+              left_constant ? " (abcd left constant output: not a hold)" : "");
+  std::printf("  peak RSS of abcd: %.2f MiB (target: under 8 MiB)\n",
+              static_cast<double>(peak_kib) / 1024.0);
+  return !left_constant && peak_kib > 0 && peak_kib < 8 * 1024;
+}
+
+bool many(const std::string& interface, const std::string& abcd, const std::string& plant,
+          const std::string& source, int loops, int seconds) {
+  const std::string config =
+      write_file("/tmp/abcd-bench-many.yaml", daemon_config(interface, loops));
+  abcd::can::SocketOptions options;
+  options.error_frames = false;
+  abcd::can::CanSocket observer(interface, options);
+  // Root in the guest: a buffer past rmem_max, so that the observer keeps up with 64 loops.
+  const int buffer = 8 << 20;
+  (void)setsockopt(observer.fd(), SOL_SOCKET, SO_RCVBUFFORCE, &buffer, sizeof buffer);
+  std::vector<std::unique_ptr<Process>> plants;
+  for (int i = 1; i <= loops; ++i) {
+    plants.push_back(std::make_unique<Process>(
+        std::vector<std::string>{plant, source + "/config/scenarios/fast-tank.yaml", "-i",
+                                 interface, "--node-id", std::to_string(i), "--duration", "0"},
+        "/tmp/abcd-bench-plant" + std::to_string(i) + ".log"));
+  }
+  const std::string log = "/tmp/abcd-bench-many-daemon.log";
+  Process daemon({abcd, "-c", config}, log);
+  std::this_thread::sleep_for(2s);  // every process bound and sending
+
+  std::map<std::uint32_t, double> last_setpoint;
+  std::map<std::uint32_t, std::uint64_t> setpoints;
+  std::uint64_t statuses = 0;
+  double worst_gap = 0.0;
+  const std::uint32_t drops =
+      observe(observer, std::chrono::seconds(seconds), [&](double t, const auto& f) {
+        if (!f.extended && f.id > abcd::can::layout::kRpdo2Base &&
+            f.id <= abcd::can::layout::kRpdo2Base + static_cast<unsigned>(loops)) {
+          if (auto it = last_setpoint.find(f.id); it != last_setpoint.end()) {
+            worst_gap = std::max(worst_gap, t - it->second);
+          }
+          last_setpoint[f.id] = t;
+          ++setpoints[f.id];
+        } else if (f.extended && (f.id & ~0xFFU) == abcd::can::layout::kStatusBase) {
+          ++statuses;
+        }
+      });
+  const bool daemon_dropped = file_contains(log, "dropped");
+  const bool all_loops = static_cast<int>(setpoints.size()) == loops;
+  std::printf("many, %d loops on one bus for %d s\n", loops, seconds);
+  std::printf("  setpoint frames: %zu loops sending, longest gap %.1f ms (limit: 150 ms)\n",
+              setpoints.size(), worst_gap * 1e3);
+  std::printf("  status frames: %llu; frames lost: abcd %s, observer %u\n",
+              static_cast<unsigned long long>(statuses), daemon_dropped ? "some" : "none", drops);
+  return all_loops && !daemon_dropped && drops == 0 && worst_gap <= 0.150;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 5) {
+    std::fprintf(stderr, "usage: %s INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS]\n", argv[0]);
+    return 64;
+  }
+  const std::string interface = argv[1];
+  const std::string abcd = argv[2];
+  const std::string plant = argv[3];
+  const std::string source = argv[4];
+  const int seconds = argc > 5 ? std::atoi(argv[5]) : 60;
+  signal(SIGPIPE, SIG_IGN);
+  const std::string parts = argc > 6 ? argv[6] : "latency,hold,many";
+  const auto wanted = [&parts](const char* part) { return parts.find(part) != std::string::npos; };
+  bool ok = true;
+  if (wanted("latency")) {
+    // The target is judged as deployed for latency (docs/configuration.md, realtime); the
+    // figure at normal scheduling is reported beside it.
+    (void)latency(interface, abcd, seconds, 0);
+    ok = latency(interface, abcd, seconds, 50) && ok;
+  }
+  if (wanted("hold")) ok = hold(interface, abcd, plant, source, seconds) && ok;
+  if (wanted("many")) ok = many(interface, abcd, plant, source, 64, seconds) && ok;
+  if (!ok && std::getenv("ABCD_BENCH_LOGS") != nullptr) {
+    (void)std::system("tail -n 30 /tmp/abcd-bench-*daemon.log");
+  }
+  std::printf("%s\n", ok ? "all targets met" : "some target missed");
+  return ok ? 0 : 1;
+}
