@@ -12,6 +12,7 @@ add_library(abcd
   daemon/config.cpp
   daemon/loop.cpp
   daemon/service.cpp
+  daemon/state_file.cpp
   plant/plant.cpp
   plant/power.cpp
   plant/switches.cpp

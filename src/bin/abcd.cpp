@@ -18,6 +18,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <system_error>
 
@@ -26,6 +27,7 @@
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/config.hpp"
 #include "abcd/daemon/service.hpp"
+#include "abcd/daemon/state_file.hpp"
 #include "abcd/util/clock.hpp"
 #include "abcd/util/posix.hpp"
 
@@ -34,6 +36,7 @@ namespace {
 using abcd::util::Fd;
 
 constexpr int kExitUsage = 64;
+constexpr int kExitData = 65;
 constexpr int kExitUnavailable = 69;
 constexpr int kExitSoftware = 70;
 constexpr int kExitConfig = 78;
@@ -83,12 +86,115 @@ void apply_realtime(const abcd::daemon::RealTime& rt) {
   }
 }
 
+std::int64_t unix_now() {
+  return std::chrono::duration_cast<std::chrono::seconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string state_path(const abcd::daemon::DaemonConfig& config) {
+  // Read at start-up and by the one-shot commands, single-threaded.
+  return config.state.path(std::getenv("STATE_DIRECTORY"));  // NOLINT(concurrency-mt-unsafe)
+}
+
+// The entries of the state file that apply to the configured loops. Whatever is not used is
+// said once; a file with any entry or part not used is kept aside for diagnosis.
+std::map<std::string, abcd::daemon::LoopState> load_state(const abcd::daemon::DaemonConfig& config,
+                                                          const std::string& path) {
+  std::map<std::string, abcd::daemon::LoopState> warm;
+  if (!config.state.enabled) return warm;
+  const auto read = abcd::daemon::read_state_file(path);
+  if (read.missing) {
+    spdlog::info("state file {}: none yet; every loop starts by learning", path);
+    return warm;
+  }
+  bool rejected = false;
+  if (!read.state) {
+    spdlog::warn("state file {}: {}; every loop starts cold", path, read.problem);
+    rejected = true;
+  } else {
+    const std::int64_t now = unix_now();
+    for (const auto& loop : config.loops) {
+      const auto entry = read.state->loops.find(loop.params.name);
+      if (entry == read.state->loops.end()) continue;
+      const std::string problem =
+          abcd::daemon::entry_problem(entry->second, loop, now, config.state.max_age_s);
+      if (!problem.empty()) {
+        spdlog::warn("{}: stored state not used ({}): starting cold", loop.params.name, problem);
+        rejected = true;
+        continue;
+      }
+      const auto& m = entry->second.model;
+      spdlog::info(
+          "{}: warm start from the state file: mu* = {:.3f}, delta* = {:.3f}, learned "
+          "{} s ago from {} cycle(s)",
+          loop.params.name, m.mu_star, m.delta_star, now - entry->second.learned_at,
+          entry->second.learned_from_cycles);
+      warm.emplace(entry->first, entry->second);
+    }
+  }
+  if (rejected) {
+    const std::string aside = abcd::daemon::set_aside(path, unix_now());
+    if (aside.empty()) {
+      spdlog::warn("state file {}: could not be kept aside ({})", path,
+                   std::generic_category().message(errno));
+    } else {
+      spdlog::warn("state file {}: kept aside as {}", path, aside);
+    }
+  }
+  return warm;
+}
+
+// Writes what the loops learned when it changed, at most every state.min_interval_s, and on
+// a clean stop. A directory that is missing, read-only or full is said once per kind of
+// failure; the controller goes on without persistence and tries again later.
+class StateWriter {
+ public:
+  StateWriter(const abcd::daemon::StateConfig& config, std::string path)
+      : enabled_(config.enabled), interval_(config.min_interval), path_(std::move(path)) {}
+
+  [[nodiscard]] abcd::Seconds next_due(const abcd::daemon::Service& service) const {
+    if (!enabled_ || !service.learned_changed()) return abcd::kNever;
+    return last_ + interval_;
+  }
+  void maybe_write(abcd::daemon::Service& service, abcd::Seconds t) {
+    if (enabled_ && service.learned_changed() && t >= last_ + interval_) write(service, t);
+  }
+  void write(abcd::daemon::Service& service, abcd::Seconds t) {
+    if (!enabled_) return;
+    last_ = t;
+    const auto state = service.snapshot(t, unix_now());
+    try {
+      abcd::daemon::write_state_file(path_, abcd::daemon::serialize_state(state));
+      if (!failure_.empty()) spdlog::info("state file {}: written again", path_);
+      failure_.clear();
+    } catch (const std::system_error& e) {
+      if (failure_ != e.what()) {
+        spdlog::warn("state file {}: {}; running on without persistence, retrying every {} s",
+                     path_, e.what(), interval_);
+      }
+      failure_ = e.what();
+      service.mark_unsaved();  // try again at the next interval
+    }
+  }
+
+ private:
+  bool enabled_;
+  abcd::Seconds interval_;
+  std::string path_;
+  abcd::Seconds last_ = -abcd::kNever;
+  std::string failure_;
+};
+
 int run(const std::string& path, int verbosity) {
   abcd::daemon::DaemonConfig config = abcd::daemon::load_daemon_config(path);
   setup_logging(config.log_level, verbosity);
   apply_realtime(config.realtime);
 
   auto service = std::make_unique<abcd::daemon::Service>(config);
+  const std::string state_file = state_path(config);
+  const auto warm = load_state(config, state_file);
+  StateWriter state_writer(config.state, state_file);
   abcd::can::SocketOptions options;
   options.filters = service->filters();
   options.error_frames = true;
@@ -146,14 +252,14 @@ int run(const std::string& path, int verbosity) {
     for (const auto& event : service->take_log()) log_event(event);
   };
 
-  service->start(now());
+  service->start(now(), warm);
   flush();
   (void)sd_notify(0, "READY=1");
   spdlog::info("running {} loop(s) on {}", config.loops.size(), config.interface);
 
   for (;;) {
-    abcd::Seconds next =
-        std::min({service->next_wakeup(), next_watchdog, next_status_line, retry_interface});
+    abcd::Seconds next = std::min({service->next_wakeup(), next_watchdog, next_status_line,
+                                   retry_interface, state_writer.next_due(*service)});
     abcd::util::arm_timer(timer_fd,
                           origin + std::chrono::duration_cast<std::chrono::nanoseconds>(
                                        std::chrono::duration<double>(std::max(next, 0.0))));
@@ -208,6 +314,7 @@ int run(const std::string& path, int verbosity) {
         (void)sd_notify(0, "STOPPING=1");
         for (const auto& frame : service->safe_frames()) (void)socket.send(frame);
         spdlog::info("stopping: pumps at their safe outputs");
+        state_writer.write(*service, now());
         return 0;
       }
       if (fd == timer_fd.get()) {
@@ -259,6 +366,8 @@ int run(const std::string& path, int verbosity) {
     }
     service->on_tick(t);
     flush();
+    // After this wake-up's frames are out: a write waits on the disk.
+    state_writer.maybe_write(*service, t);
     if (t >= next_status_line) {
       (void)sd_notifyf(0, "STATUS=%s", service->status_line().c_str());
       next_status_line = t + 1.0;
@@ -289,6 +398,17 @@ int main(int argc, char** argv) {
                                       "effective configuration and exit")
                            ->expected(0, 1);
   app.add_flag("-v,--verbose", verbosity, "more log output (repeat for more)");
+  std::optional<std::string> show_state;
+  auto* show_option = app.add_option("--show-state", show_state,
+                                     "print what the state file (default: the configured one) "
+                                     "holds and exit")
+                          ->expected(0, 1);
+  std::optional<std::string> forget;
+  auto* forget_option =
+      app.add_option("--forget", forget,
+                     "remove LOOP's entry (default: every entry) from the state file and exit; "
+                     "stop the daemon first, or send it the relearn command instead")
+          ->expected(0, 1);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -300,6 +420,45 @@ int main(int argc, char** argv) {
       const auto parsed = abcd::daemon::load_daemon_config(path);
       std::cout << abcd::daemon::to_yaml(parsed);
       std::cerr << "abcd: configuration " << path << " is valid\n";
+      return 0;
+    }
+    if (*show_option) {
+      const std::string path = show_state && !show_state->empty()
+                                   ? *show_state
+                                   : state_path(abcd::daemon::load_daemon_config(config));
+      const auto read = abcd::daemon::read_state_file(path);
+      if (!read.state) {
+        std::cerr << "abcd: state file " << path << ": "
+                  << (read.missing ? "does not exist" : read.problem) << '\n';
+        return kExitData;
+      }
+      std::cout << path << ": " << abcd::daemon::describe_state(*read.state);
+      return 0;
+    }
+    if (*forget_option) {
+      const std::string path = state_path(abcd::daemon::load_daemon_config(config));
+      auto read = abcd::daemon::read_state_file(path);
+      if (!read.state) {
+        std::cerr << "abcd: state file " << path << ": "
+                  << (read.missing ? "does not exist" : read.problem) << '\n';
+        return read.missing ? 0 : kExitData;
+      }
+      auto& loops = read.state->loops;
+      std::size_t removed = loops.size();
+      if (forget && !forget->empty()) {
+        removed = loops.erase(*forget);
+        if (removed == 0) {
+          std::cerr << "abcd: state file " << path << " has no entry for loop '" << *forget
+                    << "'\n";
+          return kExitData;
+        }
+      } else {
+        loops.clear();
+      }
+      read.state->written_at = unix_now();
+      abcd::daemon::write_state_file(path, abcd::daemon::serialize_state(*read.state));
+      std::cerr << "abcd: " << removed << " entr" << (removed == 1 ? "y" : "ies")
+                << " removed from " << path << '\n';
       return 0;
     }
     return run(config, verbosity);

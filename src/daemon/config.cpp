@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -158,6 +159,15 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
   c.realtime.priority = static_cast<int>(realtime.integer_or("priority", 0, 0, 99));
   c.realtime.lock_memory = realtime.boolean_or("lock_memory", false);
   realtime.finish();
+  YamlMap state = root.map_or_empty("state");
+  c.state.enabled = state.boolean_or("enabled", true);
+  c.state.file = state.string_or("file", "");
+  if (!c.state.file.empty() && c.state.file.front() != '/') {
+    throw state.error("file", "must be an absolute path");
+  }
+  c.state.max_age_s = state.number_or("max_age_days", 30.0, {0.0, 36500.0}) * 86400.0;
+  c.state.min_interval = state.number_or("min_interval_s", 60.0, {0.0, 86400.0});
+  state.finish();
   auto loops = root.sequence_of_maps("loops");
   if (loops.empty()) throw root.error_here("needs at least one entry in 'loops'");
   if (loops.size() > 256) throw root.error("loops", "at most 256 loops");
@@ -208,6 +218,12 @@ std::string to_yaml(const DaemonConfig& c) {
   out << YAML::Key << "realtime" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
       << "priority" << YAML::Value << c.realtime.priority << YAML::Key << "lock_memory"
       << YAML::Value << c.realtime.lock_memory << YAML::EndMap;
+  out << YAML::Key << "state" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "enabled" << YAML::Value << c.state.enabled;
+  if (!c.state.file.empty()) out << YAML::Key << "file" << YAML::Value << c.state.file;
+  out << YAML::Key << "max_age_days" << YAML::Value << c.state.max_age_s / 86400.0;
+  out << YAML::Key << "min_interval_s" << YAML::Value << c.state.min_interval;
+  out << YAML::EndMap;
   out << YAML::Key << "loops" << YAML::Value << YAML::BeginSeq;
   for (const LoopConfig& l : c.loops) {
     const LoopParams& p = l.params;
@@ -261,6 +277,16 @@ std::string to_yaml(const DaemonConfig& c) {
   }
   out << YAML::EndSeq << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
+}
+
+std::string StateConfig::path(const char* state_directory) const {
+  if (!file.empty()) return file;
+  if (state_directory != nullptr && *state_directory != '\0') {
+    // systemd may list several directories separated by colons: the first is ours.
+    const std::string first(state_directory, std::strcspn(state_directory, ":"));
+    return first + "/state.yaml";
+  }
+  return "/var/lib/abcd/state.yaml";
 }
 
 }  // namespace abcd::daemon

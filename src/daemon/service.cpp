@@ -90,28 +90,79 @@ std::vector<can::Filter> Service::filters() const {
 }
 
 void Service::start(Seconds t) {
+  start(t, {});
+}
+
+void Service::start(Seconds t, const std::map<std::string, LoopState>& warm) {
   for (std::size_t i = 0; i < loops_.size(); ++i) {
-    loops_[i].start(t);
-    outputs_[i].next_setpoint = t;
-    outputs_[i].next_status = t;
+    Outputs& o = outputs_[i];
+    const auto entry = warm.find(configs_[i].params.name);
+    if (entry == warm.end()) {
+      loops_[i].start(t);
+    } else {
+      loops_[i].start_warm(t, entry->second.model);
+      o.kept = entry->second.model;
+      o.learned_unix = entry->second.learned_at;
+      o.learned_from_cycles = entry->second.learned_from_cycles;
+    }
+    o.next_setpoint = t;
+    o.next_status = t;
   }
   collect(t);
 }
 
 namespace {
 
-bool same_signal(const can::Signal& a, const can::Signal& b) {
-  return a.id == b.id && a.extended == b.extended && a.start_bit == b.start_bit &&
-         a.length == b.length && a.order == b.order && a.is_signed == b.is_signed &&
-         a.factor == b.factor && a.offset == b.offset;
+bool same_model(const std::optional<control::LearnedModel>& a,
+                const std::optional<control::LearnedModel>& b) {
+  if (a.has_value() != b.has_value()) return false;
+  return !a || (a->mu_star == b->mu_star && a->delta_star == b->delta_star &&
+                a->time_constant == b->time_constant && a->crossing_effort == b->crossing_effort);
 }
 
+}  // namespace
+
+bool Service::learned_changed() const {
+  if (unsaved_) return true;
+  for (std::size_t i = 0; i < loops_.size(); ++i) {
+    if (!same_model(loops_[i].learned_model(), outputs_[i].kept)) return true;
+  }
+  return false;
+}
+
+StateFile Service::snapshot(Seconds t, std::int64_t now_unix) {
+  StateFile state;
+  state.written_at = now_unix;
+  unsaved_ = false;
+  for (std::size_t i = 0; i < loops_.size(); ++i) {
+    const Loop& loop = loops_[i];
+    Outputs& o = outputs_[i];
+    const auto& model = loop.learned_model();
+    if (!same_model(model, o.kept)) {
+      o.kept = model;
+      o.learned_t = t;
+      o.learned_unix.reset();
+      o.learned_from_cycles = loop.controller().completed_cycles();
+    }
+    if (!model) continue;
+    LoopState e;
+    e.fingerprint = plant_fingerprint(configs_[i]);
+    e.model = *model;
+    e.learned_from_cycles = o.learned_from_cycles;
+    e.learned_at = o.learned_unix.value_or(now_unix - static_cast<std::int64_t>(t - o.learned_t));
+    e.phase = phase_name(loop.status().phase);
+    e.faults = loop.faults();
+    e.pump_starts = loop.pump_starts();
+    e.starts_refused = loop.starts_refused();
+    state.loops.emplace(configs_[i].params.name, e);
+  }
+  return state;
+}
+
+namespace {
+
 bool same_plant(const LoopConfig& a, const LoopConfig& b) {
-  return a.params.name == b.params.name && same_signal(a.lower.signal, b.lower.signal) &&
-         same_signal(a.upper.signal, b.upper.signal) && same_signal(a.pump, b.pump) &&
-         a.lower.invert == b.lower.invert && a.upper.invert == b.upper.invert &&
-         a.params.actuator.min == b.params.actuator.min &&
-         a.params.actuator.max == b.params.actuator.max;
+  return plant_fingerprint(a) == plant_fingerprint(b);
 }
 
 std::string describe(const LoopConfig& loop) {
@@ -143,6 +194,10 @@ void Service::adopt(const Service& previous, Seconds t) {
     const auto& model = previous.loops_[j].controller().model();
     if (model) {
       loops_[i].start_warm(t, *model);
+      outputs_[i].kept = previous.outputs_[j].kept;
+      outputs_[i].learned_t = previous.outputs_[j].learned_t;
+      outputs_[i].learned_unix = previous.outputs_[j].learned_unix;
+      outputs_[i].learned_from_cycles = previous.outputs_[j].learned_from_cycles;
       log_.push_back(
           {c.params.name, "", "settings changed: starting from what was learned", false});
     } else {

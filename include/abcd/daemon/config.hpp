@@ -32,12 +32,23 @@ struct RealTime {
   bool lock_memory = false;
 };
 
+// The state file (docs/operations.md, "State file").
+struct StateConfig {
+  bool enabled = true;
+  std::string file;  // empty: $STATE_DIRECTORY/state.yaml, else /var/lib/abcd/state.yaml
+  double max_age_s = 30 * 86400.0;  // an older entry is not applied; 0: any age
+  Seconds min_interval = 60.0;      // between two writes, so a flapping plant cannot wear a card
+  // The file to use, `state_directory` being systemd's $STATE_DIRECTORY (or null).
+  [[nodiscard]] std::string path(const char* state_directory) const;
+};
+
 struct DaemonConfig {
   std::string source;
   std::string interface = "can0";
   std::string log_level = "info";
   bool interface_control = false;  // restart a bus-off controller through libsocketcan
   RealTime realtime;
+  StateConfig state;
   std::vector<LoopConfig> loops;
 };
 

@@ -85,6 +85,11 @@ class Loop {
   [[nodiscard]] std::uint8_t faults() const { return faults_; }
   [[nodiscard]] Mode mode() const { return mode_; }
   [[nodiscard]] const control::AdaptiveController& controller() const { return controller_; }
+  // What the loop knows of its plant: the controller's model, or, until the first switch
+  // frame starts the controller, the one it will start warm from.
+  [[nodiscard]] const std::optional<control::LearnedModel>& learned_model() const {
+    return controller_started_ ? controller_.model() : warm_model_;
+  }
   [[nodiscard]] const LoopParams& params() const { return params_; }
   [[nodiscard]] std::uint64_t pump_starts() const { return pump_starts_; }
   [[nodiscard]] std::uint64_t starts_refused() const { return starts_refused_; }

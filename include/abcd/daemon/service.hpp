@@ -10,6 +10,7 @@
 #include "abcd/can/socket.hpp"
 #include "abcd/daemon/config.hpp"
 #include "abcd/daemon/loop.hpp"
+#include "abcd/daemon/state_file.hpp"
 
 namespace abcd::daemon {
 
@@ -25,6 +26,9 @@ class Service {
   explicit Service(const DaemonConfig& config);
 
   void start(Seconds t);
+  // Like start(), each loop that has an entry in `warm` (by name; checked with
+  // entry_problem() beforehand) beginning from what it learned before the restart.
+  void start(Seconds t, const std::map<std::string, LoopState>& warm);
   // Starts in place of `previous` after a reload: a loop whose configuration did not change
   // continues as it was; one whose plant-shaping part (name, signals, actuator) did not
   // change starts warm from what it learned; the others start cold.
@@ -41,6 +45,14 @@ class Service {
   [[nodiscard]] std::vector<LogEvent> take_log();
   // The last frames before stopping: every pump at its safe output.
   [[nodiscard]] std::vector<can::Frame> safe_frames() const;
+  // Whether what the loops learned changed since the last snapshot: a new or corrected
+  // model, or one forgotten by a relearn.
+  [[nodiscard]] bool learned_changed() const;
+  // Everything worth keeping, `t` being now on the daemon's clock and `now_unix` the same
+  // instant in Unix time; clears learned_changed().
+  [[nodiscard]] StateFile snapshot(Seconds t, std::int64_t now_unix);
+  // The last snapshot did not reach the disk: learned_changed() until the next one.
+  void mark_unsaved() { unsaved_ = true; }
   // One line for systemd's STATUS=.
   [[nodiscard]] std::string status_line() const;
   [[nodiscard]] const std::vector<Loop>& loops() const { return loops_; }
@@ -56,6 +68,12 @@ class Service {
     std::uint8_t phase = 0xFF;
     std::optional<bool> lower;
     std::optional<bool> upper;
+    // What the state file holds for this loop, and since when (daemon clock, or Unix time
+    // for an entry loaded at start).
+    std::optional<control::LearnedModel> kept;
+    Seconds learned_t = 0.0;
+    std::optional<std::int64_t> learned_unix;
+    std::uint64_t learned_from_cycles = 0;
   };
   void collect(Seconds t);
   [[nodiscard]] can::Frame setpoint_frame(std::size_t i, double value) const;
@@ -68,6 +86,7 @@ class Service {
   std::vector<LogEvent> log_;
   std::uint64_t rejected_ = 0;
   bool bus_problem_ = false;
+  bool unsaved_ = false;
 };
 
 // The AbcdStatus and AbcdCommand signals of loop `index` (docs/abcd.dbc).

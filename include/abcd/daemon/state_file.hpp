@@ -1,0 +1,66 @@
+// What each loop learned, kept across restarts and power loss (docs/operations.md, "State
+// file"). The text carries a schema version and a CRC-32 of everything above its last line;
+// each loop's entry is bound to the fingerprint of the configuration that shapes its plant.
+// Writing is crash-safe: a temporary file in the same directory, fsync, rename over the old
+// file, fsync of the directory. Reading never throws: what is wrong is said in words.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+
+#include "abcd/control/identification.hpp"
+#include "abcd/daemon/config.hpp"
+
+namespace abcd::daemon {
+
+inline constexpr int kStateSchema = 1;
+
+struct LoopState {
+  std::string fingerprint;
+  control::LearnedModel model;
+  std::uint64_t learned_from_cycles = 0;  // switching cycles the controller completed
+  std::int64_t learned_at = 0;            // Unix time, seconds
+  std::string phase;
+  std::uint8_t faults = 0;
+  std::uint64_t pump_starts = 0;
+  std::uint64_t starts_refused = 0;
+};
+
+struct StateFile {
+  std::int64_t written_at = 0;             // Unix time, seconds
+  std::map<std::string, LoopState> loops;  // by loop name
+};
+
+// The configuration that shapes a loop's plant (name, switch and pump signals, inversion,
+// actuator range), as 16 hex digits: change any of it and an old entry no longer applies.
+[[nodiscard]] std::string plant_fingerprint(const LoopConfig& loop);
+
+[[nodiscard]] std::string serialize_state(const StateFile& state);
+// `body` followed by its checksum line: what serialize_state() ends with.
+[[nodiscard]] std::string seal_state(const std::string& body);
+
+struct StateRead {
+  std::optional<StateFile> state;  // empty when there is no usable file
+  bool missing = false;            // no file: a first start, not a problem
+  std::string problem;             // why the file is not usable (empty when it is)
+};
+[[nodiscard]] StateRead parse_state(const std::string& text);
+[[nodiscard]] StateRead read_state_file(const std::string& path);
+
+// Crash-safe replacement of `path` by `text`; throws std::system_error naming the step.
+void write_state_file(const std::string& path, const std::string& text);
+
+// Renames a file that could not be used to PATH.bad-YYYYMMDDTHHMMSSZ for diagnosis; the
+// name it got, or empty when renaming failed too.
+[[nodiscard]] std::string set_aside(const std::string& path, std::int64_t now_unix);
+
+// Whether an entry applies to `loop` now: empty when it does, else the reason it does not.
+[[nodiscard]] std::string entry_problem(const LoopState& entry, const LoopConfig& loop,
+                                        std::int64_t now_unix, double max_age_s);
+
+// A human-readable account of the file (abcd --show-state).
+[[nodiscard]] std::string describe_state(const StateFile& state);
+
+}  // namespace abcd::daemon

@@ -1,0 +1,284 @@
+#include "abcd/daemon/state_file.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+#include <yaml-cpp/yaml.h>
+
+#include <boost/crc.hpp>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include "abcd/config/yaml_reader.hpp"
+#include "abcd/util/posix.hpp"
+
+namespace abcd::daemon {
+
+namespace {
+
+constexpr const char* kChecksumKey = "checksum: crc32:";
+
+std::uint32_t crc32(const std::string& text) {
+  boost::crc_32_type crc;
+  crc.process_bytes(text.data(), text.size());
+  return crc.checksum();
+}
+
+std::string hex(std::uint64_t value, int digits) {
+  char buffer[17];
+  (void)std::snprintf(buffer, sizeof buffer, "%0*llx", digits,
+                      static_cast<unsigned long long>(value));
+  return buffer;
+}
+
+std::string utc(std::int64_t unix_seconds, const char* format) {
+  const auto time = static_cast<std::time_t>(unix_seconds);
+  std::tm parts{};
+  (void)gmtime_r(&time, &parts);
+  char buffer[32];
+  return std::strftime(buffer, sizeof buffer, format, &parts) > 0 ? buffer : "?";
+}
+
+void describe_signal(std::ostringstream& out, const can::Signal& s) {
+  out << s.id << ',' << s.extended << ',' << s.start_bit << ',' << s.length << ','
+      << static_cast<int>(s.order) << ',' << s.is_signed << ',' << s.factor << ',' << s.offset
+      << ';';
+}
+
+StateRead bad(std::string problem) {
+  StateRead r;
+  r.problem = std::move(problem);
+  return r;
+}
+
+}  // namespace
+
+std::string plant_fingerprint(const LoopConfig& loop) {
+  std::ostringstream out;
+  out.precision(17);
+  out << loop.params.name << ';';
+  describe_signal(out, loop.lower.signal);
+  describe_signal(out, loop.upper.signal);
+  describe_signal(out, loop.pump);
+  out << loop.lower.invert << loop.upper.invert << ';' << loop.params.actuator.min << ','
+      << loop.params.actuator.max;
+  const std::string text = out.str();
+  boost::crc_optimal<64, 0x42F0E1EBA9EA3693ULL, ~0ULL, ~0ULL, true, true> crc;  // CRC-64/XZ
+  crc.process_bytes(text.data(), text.size());
+  return hex(crc.checksum(), 16);
+}
+
+std::string serialize_state(const StateFile& state) {
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::BeginMap;
+  out << YAML::Key << "schema" << YAML::Value << kStateSchema;
+  out << YAML::Key << "written_at" << YAML::Value << state.written_at;
+  out << YAML::Key << "written_utc" << YAML::Value << utc(state.written_at, "%Y-%m-%dT%H:%M:%SZ");
+  out << YAML::Key << "loops" << YAML::Value << YAML::BeginMap;
+  for (const auto& [name, entry] : state.loops) {
+    out << YAML::Key << name << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "fingerprint" << YAML::Value << entry.fingerprint;
+    out << YAML::Key << "mu_star" << YAML::Value << entry.model.mu_star;
+    out << YAML::Key << "delta_star" << YAML::Value << entry.model.delta_star;
+    if (entry.model.integrating()) {
+      out << YAML::Key << "integrating" << YAML::Value << true;
+      out << YAML::Key << "crossing_effort" << YAML::Value << entry.model.crossing_effort;
+    } else {
+      out << YAML::Key << "time_constant_s" << YAML::Value << entry.model.time_constant;
+    }
+    out << YAML::Key << "gain_ratio" << YAML::Value << entry.model.gain_ratio();
+    out << YAML::Key << "learned_from_cycles" << YAML::Value << entry.learned_from_cycles;
+    out << YAML::Key << "learned_at" << YAML::Value << entry.learned_at;
+    out << YAML::Key << "phase" << YAML::Value << entry.phase;
+    out << YAML::Key << "faults" << YAML::Value << static_cast<unsigned>(entry.faults);
+    out << YAML::Key << "pump_starts" << YAML::Value << entry.pump_starts;
+    out << YAML::Key << "starts_refused" << YAML::Value << entry.starts_refused;
+    out << YAML::EndMap;
+  }
+  out << YAML::EndMap << YAML::EndMap;
+  std::string body =
+      "# abcd state file: what each loop learned (abcd --show-state reads it).\n"
+      "# Written by abcd; an edited file fails its checksum and is set aside.\n";
+  body += out.c_str();
+  body += '\n';
+  return seal_state(body);
+}
+
+std::string seal_state(const std::string& body) {
+  return body + kChecksumKey + hex(crc32(body), 8) + '\n';
+}
+
+StateRead parse_state(const std::string& text) {
+  if (text.empty()) return bad("the file is empty");
+  const std::size_t at = text.rfind(kChecksumKey);
+  if (at == std::string::npos || (at != 0 && text[at - 1] != '\n')) {
+    return bad("no checksum line: the file is truncated or not a state file");
+  }
+  const std::string body = text.substr(0, at);
+  std::string stated = text.substr(at + std::char_traits<char>::length(kChecksumKey));
+  if (!stated.empty() && stated.back() == '\n') stated.pop_back();
+  if (stated.size() != 8 || stated != hex(crc32(body), 8)) {
+    return bad("checksum mismatch: the file is damaged or was edited");
+  }
+  try {
+    const std::string source = "state file";
+    const YAML::Node root_node = config::parse_yaml(body, source);
+    config::YamlMap root(root_node, source, "");
+    const long schema = root.integer_or("schema", 0, 0, 1L << 30);
+    if (schema != kStateSchema) {
+      return bad("schema " + std::to_string(schema) + ", this abcd reads schema " +
+                 std::to_string(kStateSchema));
+    }
+    StateFile state;
+    state.written_at = root.integer_or("written_at", 0, 0, 1L << 40);
+    (void)root.string_or("written_utc", "");
+    config::YamlMap loops_map = root.map_or_empty("loops");
+    const YAML::Node loops = root_node["loops"];
+    if (loops) {
+      for (const auto& item : loops) {
+        const auto name = item.first.as<std::string>();
+        config::YamlMap m = loops_map.map(name);
+        LoopState e;
+        e.fingerprint = m.string("fingerprint");
+        e.model.mu_star = m.number("mu_star", {});
+        e.model.delta_star = m.number("delta_star", config::Range::non_negative());
+        if (m.boolean_or("integrating", false)) {
+          e.model.crossing_effort = m.number("crossing_effort", config::Range::positive());
+        } else {
+          e.model.time_constant = m.number("time_constant_s", config::Range::positive());
+        }
+        (void)m.number_or("gain_ratio", 0.0, {});  // derived, kept for people reading it
+        e.learned_from_cycles =
+            static_cast<std::uint64_t>(m.integer_or("learned_from_cycles", 0, 0, 1L << 40));
+        e.learned_at = m.integer_or("learned_at", 0, 0, 1L << 40);
+        e.phase = m.string_or("phase", "");
+        e.faults = static_cast<std::uint8_t>(m.integer_or("faults", 0, 0, 255));
+        e.pump_starts = static_cast<std::uint64_t>(m.integer_or("pump_starts", 0, 0, 1L << 50));
+        e.starts_refused =
+            static_cast<std::uint64_t>(m.integer_or("starts_refused", 0, 0, 1L << 50));
+        m.finish();
+        state.loops.emplace(name, e);
+      }
+    }
+    loops_map.finish();
+    root.finish();
+    StateRead r;
+    r.state = std::move(state);
+    return r;
+  } catch (const config::ConfigError& e) {
+    return bad(e.what());
+  } catch (const YAML::Exception& e) {
+    return bad(std::string("not a state file: ") + e.what());
+  }
+}
+
+StateRead read_state_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) {
+      StateRead r;
+      r.missing = true;
+      return r;
+    }
+    return bad("cannot be read");
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  return parse_state(text.str());
+}
+
+void write_state_file(const std::string& path, const std::string& text) {
+  const std::filesystem::path target(path);
+  const std::filesystem::path directory =
+      target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
+  const std::string temporary = (directory / ("." + target.filename().string() + ".tmp")).string();
+  {
+    const util::Fd file(open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644),
+                        "state file: open temporary file");
+    std::size_t written = 0;
+    while (written < text.size()) {
+      const ssize_t n = write(file.get(), text.data() + written, text.size() - written);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        const int error = n < 0 ? errno : ENOSPC;
+        (void)unlink(temporary.c_str());
+        util::throw_system_error("state file: write", error);
+      }
+      written += static_cast<std::size_t>(n);
+    }
+    if (fsync(file.get()) != 0) {
+      const int error = errno;
+      (void)unlink(temporary.c_str());
+      util::throw_system_error("state file: fsync", error);
+    }
+  }
+  if (rename(temporary.c_str(), path.c_str()) != 0) {
+    const int error = errno;
+    (void)unlink(temporary.c_str());
+    util::throw_system_error("state file: rename", error);
+  }
+  // The rename itself reaches the disk only with the directory.
+  const util::Fd dir(open(directory.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC),
+                     "state file: open directory");
+  if (fsync(dir.get()) != 0) util::throw_system_error("state file: fsync directory");
+}
+
+std::string set_aside(const std::string& path, std::int64_t now_unix) {
+  const std::string aside = path + ".bad-" + utc(now_unix, "%Y%m%dT%H%M%SZ");
+  return rename(path.c_str(), aside.c_str()) == 0 ? aside : std::string();
+}
+
+std::string entry_problem(const LoopState& entry, const LoopConfig& loop, std::int64_t now_unix,
+                          double max_age_s) {
+  if (entry.fingerprint != plant_fingerprint(loop)) {
+    return "learned for another plant configuration (signals, inversion or actuator range "
+           "changed)";
+  }
+  const double age = static_cast<double>(now_unix - entry.learned_at);
+  if (max_age_s > 0.0 && age > max_age_s) {
+    return "stale: learned " + std::to_string(static_cast<long long>(age / 86400.0)) +
+           " days ago (state.max_age_days)";
+  }
+  const ActuatorRange& range = loop.params.actuator;
+  const control::LearnedModel& m = entry.model;
+  if (!(m.mu_star >= range.min && m.mu_star <= range.max && m.delta_star > 0.0 &&
+        std::isfinite(m.mu_star) && std::isfinite(m.delta_star))) {
+    return "learned values outside the actuator range";
+  }
+  return {};
+}
+
+std::string describe_state(const StateFile& state) {
+  std::ostringstream out;
+  out << "state written " << utc(state.written_at, "%Y-%m-%d %H:%M:%S UTC") << ", "
+      << state.loops.size() << " loop(s)\n";
+  char line[256];
+  for (const auto& [name, e] : state.loops) {
+    out << "\nloop " << name << " (plant fingerprint " << e.fingerprint << ")\n";
+    (void)std::snprintf(line, sizeof line, "  mu*    %.3f   (constant output)\n", e.model.mu_star);
+    out << line;
+    (void)std::snprintf(line, sizeof line, "  delta* %.3f   (gain ratio k/(H/2) = %.4f)\n",
+                        e.model.delta_star, e.model.gain_ratio());
+    out << line;
+    if (e.model.integrating()) {
+      (void)std::snprintf(line, sizeof line, "  T      integrating (crossing effort %.3f)\n",
+                          e.model.crossing_effort);
+    } else {
+      (void)std::snprintf(line, sizeof line, "  T      %.3f s\n", e.model.time_constant);
+    }
+    out << line;
+    out << "  learned " << utc(e.learned_at, "%Y-%m-%d %H:%M:%S UTC") << " from "
+        << e.learned_from_cycles << " switching cycle(s); phase then: " << e.phase << '\n';
+    out << "  pump starts " << e.pump_starts << ", refused " << e.starts_refused
+        << ", fault bits 0x" << hex(e.faults, 2) << '\n';
+  }
+  return out.str();
+}
+
+}  // namespace abcd::daemon

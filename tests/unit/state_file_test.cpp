@@ -1,0 +1,275 @@
+#include "abcd/daemon/state_file.hpp"
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include "abcd/daemon/service.hpp"
+
+namespace abcd::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr std::int64_t kNow = 1'800'000'000;
+
+DaemonConfig two_loops() {
+  return parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n",
+      "abcd.yaml");
+}
+
+StateFile learned(const DaemonConfig& config) {
+  StateFile s;
+  s.written_at = kNow;
+  LoopState e;
+  e.fingerprint = plant_fingerprint(config.loops[0]);
+  e.model.mu_star = 7.472;
+  e.model.delta_star = 2.163;
+  e.model.time_constant = 54.0;
+  e.learned_from_cycles = 3;
+  e.learned_at = kNow - 3600;
+  e.phase = "constant";
+  e.pump_starts = 12;
+  s.loops.emplace("tank", e);
+  return s;
+}
+
+class StateDirectory : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("abcd-state-test-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::permissions(dir_, fs::perms::owner_all, ec);
+    fs::remove_all(dir_, ec);
+  }
+  [[nodiscard]] std::string path() const { return (dir_ / "state.yaml").string(); }
+  [[nodiscard]] std::size_t files() const {
+    return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir_), {}));
+  }
+  fs::path dir_;
+};
+
+std::string read_all(const std::string& path) {
+  std::ifstream in(path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(StateFile, RoundTripKeepsEveryValueExactly) {
+  const auto config = two_loops();
+  StateFile s = learned(config);
+  LoopState integrating;
+  integrating.fingerprint = plant_fingerprint(config.loops[1]);
+  integrating.model.mu_star = 3.0;
+  integrating.model.delta_star = 1.0 / 3.0;
+  integrating.model.crossing_effort = 123.456;
+  s.loops.emplace("sump", integrating);
+
+  const auto read = parse_state(serialize_state(s));
+  ASSERT_TRUE(read.state.has_value()) << read.problem;
+  ASSERT_EQ(read.state->loops.size(), 2U);
+  const LoopState& tank = read.state->loops.at("tank");
+  EXPECT_EQ(tank.model.mu_star, 7.472);
+  EXPECT_EQ(tank.model.delta_star, 2.163);
+  EXPECT_EQ(tank.model.time_constant, 54.0);
+  EXPECT_EQ(tank.learned_from_cycles, 3U);
+  EXPECT_EQ(tank.learned_at, kNow - 3600);
+  EXPECT_EQ(tank.pump_starts, 12U);
+  EXPECT_EQ(tank.fingerprint, plant_fingerprint(config.loops[0]));
+  const LoopState& sump = read.state->loops.at("sump");
+  EXPECT_TRUE(sump.model.integrating());
+  EXPECT_EQ(sump.model.delta_star, 1.0 / 3.0);
+  EXPECT_EQ(sump.model.crossing_effort, 123.456);
+}
+
+TEST(StateFile, FingerprintFollowsThePlantShapingConfigurationOnly) {
+  const auto base = two_loops().loops[0];
+  auto tuned = base;
+  tuned.params.controller.kappa = 1.2;  // a controller setting: same plant
+  tuned.params.safe_output = 3.0;
+  EXPECT_EQ(plant_fingerprint(base), plant_fingerprint(tuned));
+  auto rewired = base;
+  rewired.lower.invert = true;
+  EXPECT_NE(plant_fingerprint(base), plant_fingerprint(rewired));
+  auto bigger = base;
+  bigger.params.actuator.max = 50.0;
+  EXPECT_NE(plant_fingerprint(base), plant_fingerprint(bigger));
+  auto renamed = base;
+  renamed.params.name = "other";
+  EXPECT_NE(plant_fingerprint(base), plant_fingerprint(renamed));
+  EXPECT_EQ(plant_fingerprint(base).size(), 16U);
+}
+
+// Each bad file of issue 5's list: not used, with a reason that names what is wrong.
+TEST(StateFile, EmptyFile) {
+  const auto r = parse_state("");
+  EXPECT_FALSE(r.state);
+  EXPECT_EQ(r.problem, "the file is empty");
+}
+
+TEST(StateFile, TruncatedFile) {
+  const std::string text = serialize_state(learned(two_loops()));
+  for (std::size_t keep : {std::size_t{1}, text.size() / 2, text.size() - 12}) {
+    const auto r = parse_state(text.substr(0, keep));
+    EXPECT_FALSE(r.state) << keep;
+    EXPECT_FALSE(r.problem.empty()) << keep;
+  }
+  EXPECT_NE(parse_state(text.substr(0, text.size() / 2)).problem.find("truncated"),
+            std::string::npos);
+}
+
+TEST(StateFile, GarbageFile) {
+  const auto r =
+      parse_state(std::string("\x7f"
+                              "ELF\x02\x01\x01\0\0garbage",
+                              16));
+  EXPECT_FALSE(r.state);
+  EXPECT_NE(r.problem.find("no checksum line"), std::string::npos);
+}
+
+TEST(StateFile, ChecksumMismatch) {
+  std::string text = serialize_state(learned(two_loops()));
+  text.replace(text.find("7.472"), 5, "9.472");
+  const auto r = parse_state(text);
+  EXPECT_FALSE(r.state);
+  EXPECT_NE(r.problem.find("checksum mismatch"), std::string::npos);
+}
+
+TEST(StateFile, AnotherSchemaVersion) {
+  // A file a later abcd wrote: its checksum is right, its schema is not ours.
+  std::string text = serialize_state(learned(two_loops()));
+  std::string body = text.substr(0, text.rfind("checksum: "));
+  body.replace(body.find("schema: 1"), 9, "schema: 2");
+  const auto r = parse_state(seal_state(body));
+  EXPECT_FALSE(r.state);
+  EXPECT_EQ(r.problem, "schema 2, this abcd reads schema 1");
+}
+
+TEST(StateFile, EntryForAnotherFingerprintOrTooOldOrOutOfRangeIsNotApplied) {
+  const auto config = two_loops();
+  const LoopState entry = learned(config).loops.at("tank");
+  EXPECT_EQ(entry_problem(entry, config.loops[0], kNow, 30 * 86400.0), "");
+  EXPECT_NE(entry_problem(entry, config.loops[1], kNow, 30 * 86400.0).find("another plant"),
+            std::string::npos);
+  EXPECT_NE(entry_problem(entry, config.loops[0], kNow + 40 * 86400, 30 * 86400.0).find("stale"),
+            std::string::npos);
+  EXPECT_EQ(entry_problem(entry, config.loops[0], kNow + 40 * 86400, 0.0), "");  // any age
+  LoopState wild = entry;
+  wild.model.mu_star = 11.0;  // the actuator ends at 10
+  EXPECT_NE(entry_problem(wild, config.loops[0], kNow, 0.0).find("outside the actuator"),
+            std::string::npos);
+}
+
+TEST_F(StateDirectory, WriteReplacesTheFileAndLeavesNoTemporaryBehind) {
+  const auto config = two_loops();
+  StateFile first = learned(config);
+  write_state_file(path(), serialize_state(first));
+  first.loops.at("tank").model.mu_star = 6.0;
+  write_state_file(path(), serialize_state(first));
+  EXPECT_EQ(files(), 1U);
+  const auto r = read_state_file(path());
+  ASSERT_TRUE(r.state) << r.problem;
+  EXPECT_EQ(r.state->loops.at("tank").model.mu_star, 6.0);
+}
+
+TEST_F(StateDirectory, MissingFileIsAFirstStartNotAProblem) {
+  const auto r = read_state_file(path());
+  EXPECT_TRUE(r.missing);
+  EXPECT_TRUE(r.problem.empty());
+  EXPECT_FALSE(r.state);
+}
+
+TEST_F(StateDirectory, BadFileIsKeptAsideWithATimestamp) {
+  std::ofstream(path()) << "garbage";
+  const std::string aside = set_aside(path(), kNow);
+  EXPECT_EQ(aside, path() + ".bad-20270115T080000Z");
+  EXPECT_FALSE(fs::exists(path()));
+  EXPECT_EQ(read_all(aside), "garbage");
+}
+
+TEST_F(StateDirectory, ReadOnlyOrMissingDirectoryIsAnErrorNamingTheStep) {
+  if (geteuid() == 0) {
+    // root writes into a read-only directory anyway; the missing directory still fails.
+    EXPECT_THROW(write_state_file((dir_ / "missing" / "state.yaml").string(), "x"),
+                 std::system_error);
+    return;
+  }
+  fs::permissions(dir_, fs::perms::owner_read | fs::perms::owner_exec);
+  try {
+    write_state_file(path(), "x");
+    FAIL() << "wrote into a read-only directory";
+  } catch (const std::system_error& e) {
+    EXPECT_NE(std::string(e.what()).find("state file: open temporary file"), std::string::npos);
+  }
+  EXPECT_THROW(write_state_file((dir_ / "missing" / "state.yaml").string(), "x"),
+               std::system_error);
+}
+
+TEST(StateFile, DescriptionNamesEveryLearnedValue) {
+  const std::string text = describe_state(learned(two_loops()));
+  for (const char* part : {"loop tank", "mu*    7.472", "delta* 2.163", "T      54.000 s",
+                           "from 3 switching cycle(s)", "pump starts 12"}) {
+    EXPECT_NE(text.find(part), std::string::npos) << part << " in\n" << text;
+  }
+}
+
+// The service: a warm start begins from the stored μ*, δ*, never from the full range, and
+// what it learned is what it snapshots.
+TEST(ServiceState, WarmStartBeginsFromTheStoredModelAndSnapshotsIt) {
+  const auto config = two_loops();
+  const StateFile stored = learned(config);
+  Service service(config);
+  service.start(0.0, stored.loops);
+  EXPECT_FALSE(service.learned_changed());  // the stored entry is what it knows
+
+  can::Frame in_band;
+  in_band.id = 0x181;
+  in_band.length = 1;
+  in_band.data[0] = 0x01;
+  service.on_frame(0.05, in_band);
+  const Loop& tank = service.loops()[0];
+  EXPECT_EQ(tank.controller().phase(), control::Phase::kReidentifying);
+  const double kappa = tank.params().controller.kappa;
+  EXPECT_NEAR(tank.output(), 7.472 - kappa * 2.163, 1e-9);  // in the band: falling first
+  EXPECT_GT(tank.output(), 0.0);                            // not the full range
+
+  const StateFile snap = service.snapshot(1.0, kNow);
+  ASSERT_EQ(snap.loops.size(), 1U);  // the sump has learned nothing yet
+  EXPECT_EQ(snap.loops.at("tank").model.mu_star, 7.472);
+  EXPECT_EQ(snap.loops.at("tank").learned_at, kNow - 3600);  // still the old learning
+}
+
+TEST(ServiceState, RelearnForgetsTheEntry) {
+  const auto config = two_loops();
+  Service service(config);
+  service.start(0.0, learned(config).loops);
+  can::Frame in_band;
+  in_band.id = 0x181;
+  in_band.length = 1;
+  in_band.data[0] = 0x01;
+  service.on_frame(0.05, in_band);
+  can::Frame relearn;
+  relearn.id = frames::command(0).id;
+  relearn.extended = true;
+  relearn.length = 3;
+  relearn.data[0] = 3;
+  service.on_frame(0.1, relearn);
+  EXPECT_TRUE(service.learned_changed());
+  EXPECT_TRUE(service.snapshot(0.2, kNow).loops.empty());
+  EXPECT_FALSE(service.learned_changed());
+}
+
+}  // namespace
+}  // namespace abcd::daemon
