@@ -99,6 +99,18 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
   begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
 }
 
+void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedModel& model) {
+  const bool in_band = switches.lower && !switches.upper;
+  if (!in_band || model.integrating() || !(model.delta_star > 0.0)) {
+    start_warm(t, switches, model);
+    return;
+  }
+  reset_for_start(switches);
+  model_ = model;
+  provisional_model_ = model;
+  enter_constant(t);
+}
+
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   phase_ = phase;
   mu_ = mu;

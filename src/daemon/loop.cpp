@@ -89,7 +89,7 @@ void Loop::on_switches(Seconds t, SwitchState switches) {
   switches_ = switches;
   if (!controller_started_) {
     if (warm_model_) {
-      controller_.start_warm(t, switches, *warm_model_);
+      controller_.resume(t, switches, *warm_model_);
     } else {
       controller_.start(t, switches);
     }

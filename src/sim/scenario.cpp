@@ -89,9 +89,16 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
         change.parameters.emplace_back(std::string(name), *value);
       }
     }
+    if (event.has("restart")) {
+      change.restart = event.choice_or("restart", "warm", {"warm", "cold"}) == "warm"
+                           ? Restart::kWarm
+                           : Restart::kCold;
+    }
     event.finish();
-    if (change.parameters.empty()) {
-      throw event.error_here("an event must change at least one of the plant's parameters");
+    if (change.parameters.empty() && !change.restart) {
+      throw event.error_here(
+          "an event must change at least one of the plant's parameters or restart the "
+          "controller");
     }
     s.events.push_back(std::move(change));
   }

@@ -231,6 +231,17 @@ std::optional<double> RunResult::level_rms_error_constant() const {
   return std::sqrt(constant_squared_error / constant_time);
 }
 
+// A controller without learned state starts over either way.
+void restart(control::Controller& controller, Restart how, Seconds t, SwitchState switches) {
+  auto* adaptive = dynamic_cast<AdaptiveController*>(&controller);
+  if (adaptive != nullptr && how == Restart::kWarm && adaptive->model()) {
+    const control::LearnedModel kept = *adaptive->model();
+    adaptive->resume(t, switches, kept);
+  } else {
+    controller.start(t, switches);
+  }
+}
+
 RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& options) {
   auto plant = scenario.plant.make();
   auto switches = scenario.make_switches();
@@ -279,8 +290,12 @@ RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& o
     }
     if (switches.next_bounce() <= t) switches.apply_bounce(t);
     while (next_event < scenario.events.size() && scenario.events[next_event].t <= t) {
-      for (const auto& [name, value] : scenario.events[next_event].parameters) {
-        plant->set_parameter(name, value);
+      const ScheduledChange& change = scenario.events[next_event];
+      for (const auto& [name, value] : change.parameters) plant->set_parameter(name, value);
+      if (change.restart) {
+        const bool was_constant = recorder.in_constant();
+        restart(*controller, *change.restart, t, switches.reported());
+        recorder.called(t, *plant, switches.reported(), was_constant);
       }
       ++next_event;
     }

@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <random>
 
+#include "abcd/sim/scenario.hpp"
 #include "abcd/sim/simulator.hpp"
 #include "abcd/sim/sweep.hpp"
 
@@ -268,6 +271,64 @@ TEST(AdaptiveController, RejectsInvalidParameters) {
   p = {};
   p.delta0 = 1.0;  // μ0 ± δ0 must span the range
   EXPECT_THROW(AdaptiveController({0.0, 10.0}, p), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace abcd::control
+
+namespace abcd::control {
+namespace {
+
+// paper-tank restarted in its constant phase, as after a reboot: over the next 30 minutes,
+// what the warm start (from the state file's model) spends against a cold start.
+struct Window {
+  double energy_J = 0.0;
+  double excess_J = 0.0;  // above holding the learned μ* the whole window
+  double lowest_output = 0.0;
+  double highest_output = 0.0;
+};
+
+Window after_restart(sim::Restart how) {
+  constexpr Seconds kRestart = 600.0;
+  constexpr Seconds kWindow = 1800.0;
+  Scenario s = sim::load_scenario(ABCD_SOURCE_DIR "/config/scenarios/paper-tank.yaml");
+  s.events = {{kRestart, {}, how}};  // the plant stays as it is: only the restart differs
+  Scenario before = s;
+  before.duration = kRestart;
+  s.duration = kRestart + kWindow;
+  sim::RunOptions options;
+  options.trace = true;
+  const RunResult whole = sim::run(s, ControllerKind::kAdaptive, options);
+  const RunResult until = sim::run(before, ControllerKind::kAdaptive);
+  Window w;
+  w.energy_J = whole.energy_J - until.energy_J;
+  w.excess_J = w.energy_J - s.power.power(until.learned->mu_star) * kWindow;
+  w.lowest_output = s.actuator.max;
+  w.highest_output = s.actuator.min;
+  for (const auto& p : whole.trace) {
+    if (p.t < kRestart) continue;
+    w.lowest_output = std::min(w.lowest_output, p.output);
+    w.highest_output = std::max(w.highest_output, p.output);
+  }
+  return w;
+}
+
+TEST(AdaptiveControllerRestart, WarmStartSavesTheLearningCyclesOfAColdStart) {
+  const Window warm = after_restart(sim::Restart::kWarm);
+  const Window cold = after_restart(sim::Restart::kCold);
+  std::printf(
+      "30 min after a restart in the constant phase: warm %.4f kWh, cold %.4f kWh "
+      "(ratio %.3f); above holding mu*: warm %.1f kJ, cold %.1f kJ (ratio %.3f); warm "
+      "outputs in [%.3f, %.3f]\n",
+      warm.energy_J / 3.6e6, cold.energy_J / 3.6e6, warm.energy_J / cold.energy_J,
+      warm.excess_J / 1e3, cold.excess_J / 1e3, warm.excess_J / cold.excess_J, warm.lowest_output,
+      warm.highest_output);
+  EXPECT_LT(warm.energy_J, cold.energy_J);
+  EXPECT_LT(warm.excess_J, 0.2 * cold.excess_J);
+  // A warm start applies no full-range output; a cold one does.
+  EXPECT_GT(warm.lowest_output, 0.0);
+  EXPECT_LT(warm.highest_output, 10.0);
+  EXPECT_EQ(cold.highest_output, 10.0);
 }
 
 }  // namespace

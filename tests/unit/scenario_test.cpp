@@ -99,3 +99,29 @@ TEST(Scenario, MissingFileIsAClearError) {
 
 }  // namespace
 }  // namespace abcd::sim
+
+namespace abcd::sim {
+namespace {
+
+TEST(ScenarioRestart, RestartEventsAreReadAndCheckedLikeEveryOtherKey) {
+  const std::string base =
+      "name: r\nduration: 100\nactuator: {min: 0, max: 10}\n"
+      "switches:\n  lower: {w: 217.5, h: 2.5}\n  upper: {w: 247.5, h: 2.5}\n"
+      "plant: {model: first-order, T: 54, k: 8.09, z: 192.05, y0: 200}\n";
+  const Scenario s = parse_scenario(
+      base + "events:\n  - {t: 50, restart: cold}\n  - {t: 20, restart: warm, z: 180}\n", "r.yaml");
+  ASSERT_EQ(s.events.size(), 2U);
+  EXPECT_EQ(s.events[0].restart, Restart::kWarm);  // sorted by time
+  EXPECT_EQ(s.events[0].parameters.size(), 1U);
+  EXPECT_EQ(s.events[1].restart, Restart::kCold);
+  EXPECT_TRUE(s.events[1].parameters.empty());
+  try {
+    (void)parse_scenario(base + "events:\n  - {t: 5, restart: lukewarm}\n", "r.yaml");
+    FAIL() << "accepted restart: lukewarm";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("restart"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace abcd::sim

@@ -240,15 +240,29 @@ TEST(ServiceState, WarmStartBeginsFromTheStoredModelAndSnapshotsIt) {
   in_band.data[0] = 0x01;
   service.on_frame(0.05, in_band);
   const Loop& tank = service.loops()[0];
-  EXPECT_EQ(tank.controller().phase(), control::Phase::kReidentifying);
-  const double kappa = tank.params().controller.kappa;
-  EXPECT_NEAR(tank.output(), 7.472 - kappa * 2.163, 1e-9);  // in the band: falling first
-  EXPECT_GT(tank.output(), 0.0);                            // not the full range
+  // In the band: μ* held at once, no learning cycle at all.
+  EXPECT_EQ(tank.controller().phase(), control::Phase::kConstant);
+  EXPECT_EQ(tank.output(), 7.472);
 
   const StateFile snap = service.snapshot(1.0, kNow);
   ASSERT_EQ(snap.loops.size(), 1U);  // the sump has learned nothing yet
   EXPECT_EQ(snap.loops.at("tank").model.mu_star, 7.472);
   EXPECT_EQ(snap.loops.at("tank").learned_at, kNow - 3600);  // still the old learning
+}
+
+TEST(ServiceState, WarmStartAtASwitchConfirmsWithTheStoredAmplitudeNotTheFullRange) {
+  const auto config = two_loops();
+  Service service(config);
+  service.start(0.0, learned(config).loops);
+  can::Frame dry;
+  dry.id = 0x181;
+  dry.length = 1;
+  dry.data[0] = 0x00;  // below the lower switch
+  service.on_frame(0.05, dry);
+  const Loop& tank = service.loops()[0];
+  EXPECT_EQ(tank.controller().phase(), control::Phase::kReidentifying);
+  EXPECT_NEAR(tank.output(), 7.472 + tank.params().controller.kappa * 2.163, 1e-9);
+  EXPECT_LT(tank.output(), 10.0);
 }
 
 TEST(ServiceState, RelearnForgetsTheEntry) {

@@ -85,6 +85,11 @@ class AdaptiveController final : public Controller {
   // Power-up with a model learned earlier (the state file): begins like the seed's cause-3
   // restart from μ* and δ*, not from the full range.
   void start_warm(Seconds t, SwitchState switches, const LearnedModel& model);
+  // A restart with a stored model (the state file, a reload): with the level inside the band
+  // the learned μ* is held at once, since under it the modelled level settles at y* from
+  // anywhere in the band; a switch reached later is handled like any disturbance in the
+  // constant phase. At a switch, or with a model that cannot be held, as start_warm().
+  void resume(Seconds t, SwitchState switches, const LearnedModel& model);
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
   // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -26,10 +27,15 @@ struct PlantSpec {
   [[nodiscard]] std::unique_ptr<plant::Plant> make() const;
 };
 
-// At time t, set the named plant parameters.
+// The controller restarting, as the daemon does after a crash or a reboot: warm from what
+// its state file holds (the model learned so far), or cold, from nothing.
+enum class Restart : std::uint8_t { kWarm, kCold };
+
+// At time t, set the named plant parameters and/or restart the controller.
 struct ScheduledChange {
   Seconds t = 0.0;
   std::vector<std::pair<std::string, double>> parameters;
+  std::optional<Restart> restart = std::nullopt;
 };
 
 struct PiSpec {
