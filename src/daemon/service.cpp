@@ -191,9 +191,17 @@ void Service::adopt(const Service& previous, Seconds t) {
       outputs_[i] = previous.outputs_[j];
       continue;
     }
-    const auto& model = previous.loops_[j].controller().model();
+    const auto& model = previous.loops_[j].learned_model();
     if (model) {
       loops_[i].start_warm(t, *model);
+      // The switches are where they were a moment ago: without them the loop would sit at
+      // its safe output until the next switch frame.
+      const Outputs& before = previous.outputs_[j];
+      if (before.lower && before.upper) {
+        outputs_[i].lower = before.lower;
+        outputs_[i].upper = before.upper;
+        loops_[i].on_switches(t, {*before.lower, *before.upper});
+      }
       outputs_[i].kept = previous.outputs_[j].kept;
       outputs_[i].learned_t = previous.outputs_[j].learned_t;
       outputs_[i].learned_unix = previous.outputs_[j].learned_unix;

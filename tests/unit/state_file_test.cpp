@@ -1,13 +1,17 @@
 #include "abcd/daemon/state_file.hpp"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <system_error>
+#include <thread>
 
 #include "abcd/daemon/service.hpp"
 
@@ -215,6 +219,54 @@ TEST_F(StateDirectory, ReadOnlyOrMissingDirectoryIsAnErrorNamingTheStep) {
   }
   EXPECT_THROW(write_state_file((dir_ / "missing" / "state.yaml").string(), "x"),
                std::system_error);
+}
+
+// A writer rewriting the file as fast as it can, killed with SIGKILL 1000 times at random
+// moments (most of them inside a write): the file is always complete, and always either the
+// version seen after the previous kill or a newer one.
+TEST_F(StateDirectory, SigkillDuringWritesLeavesThePreviousOrTheNewFileNeverAMix) {
+  const auto config = two_loops();
+  std::minstd_rand random(7);
+  std::uniform_int_distribution<int> alive_us(200, 20000);
+  const auto temporary = dir_ / ".state.yaml.tmp";
+  std::int64_t last_seen = -1;
+  int failures = 0;
+  int during_write = 0;
+  int advanced = 0;  // kills after which a newer version was there
+  constexpr int kKills = 1000;
+  for (int kill_number = 0; kill_number < kKills; ++kill_number) {
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      StateFile s = learned(config);
+      for (std::int64_t version = std::max<std::int64_t>(last_seen, 0) + 1;; ++version) {
+        s.written_at = version;
+        s.loops.at("tank").model.mu_star = 5.0 + static_cast<double>(version % 1000) / 1000.0;
+        write_state_file(path(), serialize_state(s));
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(alive_us(random)));
+    kill(child, SIGKILL);
+    waitpid(child, nullptr, 0);
+    if (fs::exists(temporary)) ++during_write;
+    if (!fs::exists(path())) continue;  // killed before its first rename
+    const auto read = read_state_file(path());
+    if (!read.state || read.state->written_at < last_seen) {
+      ++failures;
+      ADD_FAILURE() << "after kill " << kill_number << ": "
+                    << (read.state ? "an older version came back" : read.problem);
+      continue;
+    }
+    if (read.state->written_at > last_seen) ++advanced;
+    last_seen = read.state->written_at;
+  }
+  std::printf(
+      "%d SIGKILLs of a writer: %d inside a write, %d after a newer version, %d "
+      "failures\n",
+      kKills, during_write, advanced, failures);
+  EXPECT_EQ(failures, 0);
+  EXPECT_GT(during_write, kKills / 4) << "too few kills landed inside a write";
+  EXPECT_GT(advanced, 50) << "too few writes completed between kills";
 }
 
 TEST(StateFile, DescriptionNamesEveryLearnedValue) {

@@ -2,7 +2,8 @@
 # brings up vcan interfaces natively or boots a kernel with CAN under qemu: one test here,
 # every gtest case inside it. ABCD_SKIP_VCAN=1 skips them on purpose (shown as skipped).
 add_executable(abcd_vcan_tests can_socket_vcan_test.cpp daemon_robustness_vcan_test.cpp
-                               daemon_vcan_test.cpp plant_vcan_test.cpp)
+                               daemon_state_vcan_test.cpp daemon_vcan_test.cpp
+                               plant_vcan_test.cpp)
 add_dependencies(abcd_vcan_tests abcd-plant abcd-daemon abcd-sim)
 target_link_libraries(abcd_vcan_tests PRIVATE abcd::abcd GTest::gtest_main
                                               nlohmann_json::nlohmann_json abcd_options)

@@ -84,6 +84,7 @@ class Child {
   Child(const Child&) = delete;
   Child& operator=(const Child&) = delete;
   [[nodiscard]] bool running() const { return pid_ > 0; }
+  [[nodiscard]] pid_t pid() const { return pid_; }
   // Waits for the child to exit by itself; its exit status.
   int wait() {
     int status = 0;

@@ -1,0 +1,288 @@
+// abcd's state across restarts, reloads and a vanishing interface, against abcd-plant on
+// vcan: a warm start holds what was learned, SIGKILL at random moments never leaves a state
+// file that is neither the previous nor a new complete one, SIGHUP keeps the learned model,
+// and a deleted and re-created interface is re-bound.
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/can/signal.hpp"
+#include "abcd/daemon/service.hpp"
+#include "abcd/daemon/state_file.hpp"
+#include "vcan_support.hpp"
+
+namespace abcd {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::Child;
+using testing::receive_within;
+using testing::shell;
+
+constexpr int kConstant = 5;
+
+// fast-tank without its disturbance, running for as long as a test needs.
+std::string steady_tank() {
+  std::ifstream in(ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml");
+  std::string text;
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("events:", 0) == 0 || line.rfind("  - {t:", 0) == 0) continue;
+    if (line.rfind("duration:", 0) == 0) line = "duration: 100000";
+    text += line + "\n";
+  }
+  return text;
+}
+
+// fast-tank with its outflow stepping every 6 s, so that the controller keeps learning.
+std::string busy_tank() {
+  std::string text = steady_tank() + "events:\n";
+  for (int i = 0; i < 2000; ++i) {
+    text += "  - {t: " + std::to_string(10 + 6 * i) + ", z: " + (i % 2 == 0 ? "172.05" : "192.05") +
+            "}\n";
+  }
+  return text;
+}
+
+struct Seen {
+  std::vector<int> phases;
+  std::vector<double> setpoints;
+  std::vector<int> faults;
+  std::optional<double> mu;
+};
+
+// Status and pump frames of loop 0 / node 1 until `done` says so or `limit` passes.
+Seen watch(can::CanSocket& socket, std::chrono::milliseconds limit,
+           const std::function<bool(const Seen&)>& done = {}) {
+  Seen s;
+  const auto phase = daemon::frames::status_phase(0);
+  const auto faults = daemon::frames::status_faults(0);
+  const auto mu = daemon::frames::status_mu(0);
+  const auto pump = can::layout::pump_setpoint(1);
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    const auto r = receive_within(socket, 100ms);
+    if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
+    const auto& f = r.received.frame;
+    if (phase.matches(f)) {
+      const int p = static_cast<int>(*can::decode(phase, f.payload()));
+      if (s.phases.empty() || s.phases.back() != p) s.phases.push_back(p);
+      s.faults.push_back(static_cast<int>(*can::decode(faults, f.payload())));
+      s.mu = can::decode(mu, f.payload());
+    } else if (pump.matches(f)) {
+      s.setpoints.push_back(*can::decode(pump, f.payload()));
+    }
+    if (done && done(s)) break;
+  }
+  return s;
+}
+
+bool reached_constant(const Seen& s) {
+  return !s.phases.empty() && s.phases.back() == kConstant;
+}
+
+std::string slurp(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class DaemonStateOnVcan : public testing::VcanTest {
+ protected:
+  void SetUp() override {
+    VcanTest::SetUp();
+    if (IsSkipped() || HasFailure()) return;
+    dir_ = std::filesystem::temp_directory_path() /
+           ("abcd-state-vcan-" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  std::string write(const std::string& name, const std::string& text) {
+    const auto path = dir_ / name;
+    std::ofstream(path) << text;
+    return path.string();
+  }
+  [[nodiscard]] std::string state() const { return (dir_ / "state.yaml").string(); }
+  [[nodiscard]] std::string config(const std::string& bus_name, const std::string& extra = {},
+                                   double min_interval_s = 0.0) const {
+    return "interface: " + bus_name + "\nstate: {file: " + state() +
+           ", min_interval_s: " + std::to_string(min_interval_s) + "}\nloops:\n" +
+           "  - {name: tank, node_id: 1" + extra + "}\n";
+  }
+  std::filesystem::path dir_;
+};
+
+TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputWithoutALearningCycle) {
+  const auto scenario = write("steady.yaml", steady_tank());
+  const auto cfg = write("abcd.yaml", config(bus()));
+  can::CanSocket socket(bus(), {});
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+
+  double learned_mu = 0.0;
+  {
+    Child daemon({ABCD_DAEMON, "-c", cfg});
+    const Seen cold = watch(socket, 90s, reached_constant);
+    ASSERT_TRUE(reached_constant(cold)) << "the cold start did not reach constant output";
+    EXPECT_EQ(cold.phases.front() == 10 ? cold.phases.at(1) : cold.phases.front(), 0)
+        << "a cold start begins by initializing";
+    EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  }
+  const auto stored = daemon::read_state_file(state());
+  ASSERT_TRUE(stored.state) << stored.problem;
+  ASSERT_EQ(stored.state->loops.count("tank"), 1U);
+  learned_mu = stored.state->loops.at("tank").model.mu_star;
+  EXPECT_NEAR(learned_mu, (232.5 - 192.05) / 8.09, 0.5);  // fast-tank's y* needs μ* ≈ 5.0
+
+  const std::string log = (dir_ / "warm.log").string();
+  Child daemon({"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
+  const Seen warm = watch(socket, 20s);
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  ASSERT_FALSE(warm.phases.empty());
+  for (int p : warm.phases) {
+    EXPECT_TRUE(p == kConstant || p == 4 || p == 6 || p == 7 || p == 10)
+        << "phase " << p << " after a warm start: learning from scratch";
+  }
+  EXPECT_EQ(warm.phases.back(), kConstant);
+  // Past the safe output before the first switch frame, never the full range.
+  bool past_safe = false;
+  for (double u : warm.setpoints) {
+    past_safe = past_safe || u != 0.0;
+    if (past_safe) {
+      EXPECT_GT(u, 0.0);
+      EXPECT_LT(u, 10.0);
+    }
+  }
+  EXPECT_TRUE(past_safe);
+  EXPECT_NE(slurp(log).find("warm start from the state file"), std::string::npos) << slurp(log);
+}
+
+TEST_F(DaemonStateOnVcan, BadStateFileGivesAColdStartAndIsKeptAside) {
+  const auto scenario = write("steady.yaml", steady_tank());
+  const auto cfg = write("abcd.yaml", config(bus()));
+  write("state.yaml", "schema: 1\nloops: {tank: {mu_star: 5");  // truncated
+  can::CanSocket socket(bus(), {});
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  const std::string log = (dir_ / "cold.log").string();
+  Child daemon({"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
+  const Seen seen = watch(socket, 5s);
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  ASSERT_FALSE(seen.phases.empty());
+  EXPECT_NE(std::find(seen.phases.begin(), seen.phases.end(), 0), seen.phases.end())
+      << "no cold start";
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find("no checksum line"), std::string::npos) << text;
+  EXPECT_NE(text.find("kept aside as " + state() + ".bad-"), std::string::npos) << text;
+  int aside = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir_)) {
+    if (entry.path().filename().string().rfind("state.yaml.bad-", 0) == 0) {
+      ++aside;
+      EXPECT_EQ(slurp(entry.path()), "schema: 1\nloops: {tank: {mu_star: 5");
+    }
+  }
+  EXPECT_EQ(aside, 1);
+}
+
+// SIGKILL at random moments while the plant keeps the controller learning and the state
+// file being rewritten after every change: after each kill the file is a complete one.
+TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteFile) {
+  const auto scenario = write("busy.yaml", busy_tank());
+  const auto cfg = write("abcd.yaml", config(bus(), ", controller: {debounce_s: 0.02}"));
+  const char* env_kills = std::getenv("ABCD_CRASH_KILLS");
+  const int kills = env_kills != nullptr ? std::atoi(env_kills) : 120;
+  Child plant({ABCD_PLANT, scenario, "-i", bus(), "--speed", "10"}, "/dev/null");
+  {
+    // A first run learns, so that every start after it is warm and rewrites the file soon.
+    Child first({ABCD_DAEMON, "-c", cfg}, "/dev/null");
+    for (int i = 0; i < 600 && !std::filesystem::exists(state()); ++i) {
+      std::this_thread::sleep_for(100ms);
+    }
+    ASSERT_TRUE(std::filesystem::exists(state())) << "nothing learned in 60 s";
+  }
+  std::minstd_rand random(5);
+  std::uniform_int_distribution<int> alive_ms(20, 2000);
+  int failures = 0;
+  int during_write = 0;
+  std::set<std::string> versions;
+  const auto temporary = dir_ / ".state.yaml.tmp";
+  for (int i = 0; i < kills; ++i) {
+    pid_t pid = -1;
+    {
+      std::vector<std::string> args{ABCD_DAEMON, "-c", cfg};
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      posix_spawn_file_actions_t actions;
+      posix_spawn_file_actions_init(&actions);
+      posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+      ASSERT_EQ(posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ), 0);
+      posix_spawn_file_actions_destroy(&actions);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(alive_ms(random)));
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+    if (std::filesystem::exists(temporary)) ++during_write;
+    if (!std::filesystem::exists(state())) continue;  // nothing written yet
+    const std::string text = slurp(state());
+    const auto read = daemon::parse_state(text);
+    if (!read.state) {
+      ++failures;
+      ADD_FAILURE() << "after kill " << i << ": " << read.problem;
+      std::filesystem::remove(state());
+      continue;
+    }
+    versions.insert(text);
+  }
+  std::printf(
+      "%d SIGKILLs: %d left an unusable file, %d hit a write in progress, %zu "
+      "distinct complete versions seen\n",
+      kills, failures, during_write, versions.size());
+  EXPECT_EQ(failures, 0);
+  EXPECT_GE(versions.size(), 2U) << "the daemon did not write: the test proves nothing";
+}
+
+TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboundByName) {
+  const std::string name = bus(1);
+  const auto scenario = write("steady.yaml", steady_tank());
+  const auto cfg = write("abcd.yaml", config(name));
+  auto socket = std::make_unique<can::CanSocket>(name, can::SocketOptions{});
+  Child plant({ABCD_PLANT, scenario, "-i", name}, "/dev/null");
+  const std::string log = (dir_ / "daemon.log").string();
+  Child daemon({"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
+  const Seen learned = watch(*socket, 90s, reached_constant);
+  ASSERT_TRUE(reached_constant(learned));
+  const double mu = learned.mu.value_or(-1.0);
+
+  // A setting that does not shape the plant: the loop keeps running as it was.
+  write("abcd.yaml", config(name, ", status_period_s: 0.5"));
+  ASSERT_EQ(kill(daemon.pid(), SIGHUP), 0);
+  const Seen reloaded = watch(*socket, 4s);
+  ASSERT_FALSE(reloaded.phases.empty());
+  EXPECT_EQ(reloaded.phases, std::vector<int>{kConstant}) << "the reload disturbed the loop";
+  EXPECT_NEAR(reloaded.mu.value_or(-1.0), mu, 1e-3);
+
+  // The interface disappears for two seconds and comes back under the same name.
+  socket.reset();
+  shell("ip link delete dev " + name);
+  std::this_thread::sleep_for(2s);
+  shell("ip link add dev " + name + " type vcan && ip link set " + name + " up");
+  socket = std::make_unique<can::CanSocket>(name, can::SocketOptions{});
+  const Seen back = watch(*socket, 8s);
+  EXPECT_GT(back.setpoints.size(), 30U) << "pump frames did not resume";
+  ASSERT_FALSE(back.faults.empty());
+  EXPECT_EQ(back.faults.back() & 0x08, 0) << "the bus fault did not clear";
+  for (double u : back.setpoints) {
+    EXPECT_GE(u, 0.0);
+    EXPECT_LE(u, 10.0);
+  }
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find("CAN interface " + name + " is back"), std::string::npos) << text;
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+}
+
+}  // namespace
+}  // namespace abcd
