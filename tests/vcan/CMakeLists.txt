@@ -14,3 +14,8 @@ target_compile_definitions(abcd_vcan_tests PRIVATE ABCD_SOURCE_DIR="${PROJECT_SO
 add_test(NAME vcan.suite
          COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/run-vcan-suite $<TARGET_FILE:abcd_vcan_tests>)
 set_tests_properties(vcan.suite PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 1500)
+
+# The state file on ext4 on a virtual disk, the guest cut off hard while abcd writes.
+add_test(NAME vcan.power_cut
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/power-cut-test ${PROJECT_BINARY_DIR} 6)
+set_tests_properties(vcan.power_cut PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
