@@ -140,7 +140,7 @@ StateFile Service::snapshot(Seconds t, std::int64_t now_unix) {
     const auto& model = loop.learned_model();
     if (!same_model(model, o.kept)) {
       o.kept = model;
-      o.learned_t = t;
+      o.learned_t = same_model(model, o.current) ? o.current_since : t;
       o.learned_unix.reset();
       o.learned_from_cycles = loop.controller().completed_cycles();
     }
@@ -300,6 +300,10 @@ void Service::collect(Seconds t) {
     Loop& loop = loops_[i];
     Outputs& o = outputs_[i];
     const LoopConfig& c = configs_[i];
+    if (!same_model(loop.learned_model(), o.current)) {
+      o.current = loop.learned_model();
+      o.current_since = t;
+    }
     const double u = loop.output();
     if (u != o.sent || t >= o.next_setpoint) {
       outgoing_.push_back(setpoint_frame(i, u));

@@ -72,6 +72,9 @@ class Service {
     // for an entry loaded at start).
     std::optional<control::LearnedModel> kept;
     Seconds learned_t = 0.0;
+    // The model as collect() last saw it, and when it became that.
+    std::optional<control::LearnedModel> current;
+    Seconds current_since = 0.0;
     std::optional<std::int64_t> learned_unix;
     std::uint64_t learned_from_cycles = 0;
   };
