@@ -54,3 +54,14 @@ if(ABCD_FUZZ)
 endif()
 
 install(DIRECTORY config/scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/abcd)
+install(FILES config/abcd.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/abcd)
+install(FILES docs/abcd.dbc DESTINATION ${CMAKE_INSTALL_DATADIR}/abcd)
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md")
+
+# The units go where this system's systemd looks for them (pkg-config systemd).
+pkg_get_variable(ABCD_SYSTEMD_UNIT_DIR systemd systemdsystemunitdir)
+if(NOT ABCD_SYSTEMD_UNIT_DIR)
+  set(ABCD_SYSTEMD_UNIT_DIR lib/systemd/system)
+endif()
+install(FILES systemd/abcd.service systemd/abcd@.service DESTINATION ${ABCD_SYSTEMD_UNIT_DIR})
+install(FILES systemd/80-can0.network DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)

@@ -5,3 +5,8 @@ target_compile_definitions(abcd_sim_cli_tests PRIVATE
   ABCD_SIM="$<TARGET_FILE:abcd-sim>" ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(abcd_sim_cli_tests abcd-sim)
 gtest_discover_tests(abcd_sim_cli_tests PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)
+
+# The systemd units, checked offline by this machine's systemd-analyze.
+add_test(NAME systemd.verify
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/systemd/verify-units ${PROJECT_BINARY_DIR})
+set_tests_properties(systemd.verify PROPERTIES LABELS integration)
