@@ -10,3 +10,8 @@ gtest_discover_tests(abcd_sim_cli_tests PROPERTIES LABELS integration DISCOVERY_
 add_test(NAME systemd.verify
          COMMAND ${PROJECT_SOURCE_DIR}/tests/systemd/verify-units ${PROJECT_BINARY_DIR})
 set_tests_properties(systemd.verify PROPERTIES LABELS integration)
+
+# The Debian package, built from this tree and checked in a fresh root.
+add_test(NAME package.deb
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/packaging/check-deb ${PROJECT_BINARY_DIR})
+set_tests_properties(package.deb PROPERTIES LABELS integration RUN_SERIAL TRUE)
