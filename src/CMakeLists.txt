@@ -47,3 +47,27 @@ add_executable(abcd-plant bin/abcd_plant.cpp)
 target_link_libraries(abcd-plant PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 
 install(TARGETS abcd-daemon abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# Man pages from each program's own --help (help2man) and the sections in man/*.h2m.
+find_program(ABCD_HELP2MAN help2man REQUIRED)
+set(ABCD_MAN_abcd "adaptive binary control daemon")
+set(ABCD_MAN_abcd-plant "tank and float-switch emulator on a CAN bus, for abcd")
+set(ABCD_MAN_abcd-sim "closed-loop simulator of abcd's controller, on-off and PI control")
+foreach(program IN ITEMS abcd-daemon:abcd:8 abcd-plant:abcd-plant:1 abcd-sim:abcd-sim:1)
+  string(REPLACE ":" ";" parts ${program})
+  list(GET parts 0 target)
+  list(GET parts 1 name)
+  list(GET parts 2 section)
+  set(summary ${ABCD_MAN_${name}})
+  set(page ${PROJECT_BINARY_DIR}/man/${name}.${section})
+  add_custom_command(
+    OUTPUT ${page}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/man
+    COMMAND ${ABCD_HELP2MAN} --no-info --section=${section} --name=${summary}
+            --include=${PROJECT_SOURCE_DIR}/man/${name}.h2m --output=${page} $<TARGET_FILE:${target}>
+    DEPENDS ${target} ${PROJECT_SOURCE_DIR}/man/${name}.h2m
+    VERBATIM)
+  list(APPEND ABCD_MAN_PAGES ${page})
+  install(FILES ${page} DESTINATION ${CMAKE_INSTALL_MANDIR}/man${section})
+endforeach()
+add_custom_target(abcd-man ALL DEPENDS ${ABCD_MAN_PAGES})

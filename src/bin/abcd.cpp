@@ -386,7 +386,7 @@ int run(const std::string& path, int verbosity) {
 
 int main(int argc, char** argv) {
   CLI::App app{
-      "abcd: adaptive binary control daemon — holds a tank level between two float "
+      "abcd: adaptive binary control daemon. Holds a tank level between two float "
       "switches with a constant pump speed"};
   app.set_version_flag("--version", "abcd 0.1.0");
   std::string config = kDefaultConfig;
