@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "abcd/can/socket.hpp"
+#include "plain_can.hpp"
 
 namespace {
 
@@ -29,22 +30,10 @@ using Clock = std::chrono::steady_clock;
 constexpr canid_t kRequest = 0x100;
 constexpr canid_t kAnswer = 0x101;
 
-int plain_socket(const char* interface, canid_t accept) {
-  const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  if (fd < 0) std::exit(2);
-  can_filter filter{accept, CAN_SFF_MASK};
-  setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, &filter, sizeof filter);
-  sockaddr_can address{};
-  address.can_family = AF_CAN;
-  address.can_ifindex = static_cast<int>(if_nametoindex(interface));
-  if (bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) < 0) std::exit(2);
-  return fd;
-}
+using abcd::bench::plain_socket;
 
 void plain_echo(const char* interface, std::atomic<bool>& stop) {
   const int fd = plain_socket(interface, kRequest);
-  timeval timeout{0, 100000};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
   can_frame frame{};
   while (!stop) {
     if (read(fd, &frame, sizeof frame) != sizeof frame) continue;

@@ -43,6 +43,7 @@
 #include "abcd/can/signal.hpp"
 #include "abcd/can/socket.hpp"
 #include "abcd/daemon/service.hpp"
+#include "plain_can.hpp"
 
 extern char** environ;
 
@@ -117,18 +118,7 @@ bool file_contains(const std::string& path, const std::string& text) {
   return all.find(text) != std::string::npos;
 }
 
-int plain_socket(const char* interface, canid_t accept) {
-  const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  can_filter filter{accept, CAN_SFF_MASK};
-  setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, &filter, sizeof filter);
-  timeval timeout{0, 100000};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &timeout, sizeof timeout);
-  sockaddr_can address{};
-  address.can_family = AF_CAN;
-  address.can_ifindex = static_cast<int>(if_nametoindex(interface));
-  if (bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) < 0) std::exit(2);
-  return fd;
-}
+using abcd::bench::plain_socket;
 
 // The baseline: a plain-C echo answering kRequestId with kEchoId, and a requester sending
 // kRequestId every 60 to 140 ms, so that requests seldom coincide with the plant's switch
