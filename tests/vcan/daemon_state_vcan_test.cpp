@@ -202,6 +202,9 @@ TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteF
   std::set<std::string> versions;
   const auto temporary = dir_ / ".state.yaml.tmp";
   for (int i = 0; i < kills; ++i) {
+    // Frames of the previous run must not pass for this one's first status frame.
+    while (socket.receive().status == can::ReceiveStatus::kReceived) {
+    }
     pid_t pid = -1;
     {
       std::vector<std::string> args{ABCD_DAEMON, "-c", cfg};
@@ -238,8 +241,10 @@ TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteF
       "distinct complete versions seen\n",
       kills, failures, during_write, versions.size());
   EXPECT_EQ(failures, 0);
-  // Kills inside a write itself are the unit test's part (1000 of them); here the versions
-  // seen are reported, not required: few runs get as far as their stop's write in the guest.
+  // The text changes with each write's second: many versions mean many stops' writes were
+  // reached. Kills inside a write itself are the unit test's part (1000 of them).
+  EXPECT_GE(versions.size(), static_cast<std::size_t>(kills / 10))
+      << "the daemon hardly wrote: the test proves little";
 }
 
 TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboundByName) {
