@@ -97,6 +97,16 @@ std::string state_path(const abcd::daemon::DaemonConfig& config) {
   return config.state.path(std::getenv("STATE_DIRECTORY"));  // NOLINT(concurrency-mt-unsafe)
 }
 
+// The state file for --show-state and --forget; what makes it unusable goes to stderr.
+abcd::daemon::StateRead read_state_or_say_why(const std::string& path) {
+  auto read = abcd::daemon::read_state_file(path);
+  if (!read.state) {
+    std::cerr << "abcd: state file " << path << ": "
+              << (read.missing ? "does not exist" : read.problem) << '\n';
+  }
+  return read;
+}
+
 // The entries of the state file that apply to the configured loops. Whatever is not used is
 // said once; a file with any entry or part not used is kept aside for diagnosis.
 std::map<std::string, abcd::daemon::LoopState> load_state(const abcd::daemon::DaemonConfig& config,
@@ -426,23 +436,15 @@ int main(int argc, char** argv) {
       const std::string path = show_state && !show_state->empty()
                                    ? *show_state
                                    : state_path(abcd::daemon::load_daemon_config(config));
-      const auto read = abcd::daemon::read_state_file(path);
-      if (!read.state) {
-        std::cerr << "abcd: state file " << path << ": "
-                  << (read.missing ? "does not exist" : read.problem) << '\n';
-        return kExitData;
-      }
+      const auto read = read_state_or_say_why(path);
+      if (!read.state) return kExitData;
       std::cout << path << ": " << abcd::daemon::describe_state(*read.state);
       return 0;
     }
     if (*forget_option) {
       const std::string path = state_path(abcd::daemon::load_daemon_config(config));
-      auto read = abcd::daemon::read_state_file(path);
-      if (!read.state) {
-        std::cerr << "abcd: state file " << path << ": "
-                  << (read.missing ? "does not exist" : read.problem) << '\n';
-        return read.missing ? 0 : kExitData;
-      }
+      auto read = read_state_or_say_why(path);
+      if (!read.state) return read.missing ? 0 : kExitData;
       auto& loops = read.state->loops;
       std::size_t removed = loops.size();
       if (forget && !forget->empty()) {

@@ -140,7 +140,6 @@ StateFile Service::snapshot(Seconds t, std::int64_t now_unix) {
     const auto& model = loop.learned_model();
     if (!same_model(model, o.kept)) {
       o.kept = model;
-      o.learned_t = same_model(model, o.current) ? o.current_since : t;
       o.learned_unix.reset();
       o.learned_from_cycles = loop.controller().completed_cycles();
     }
@@ -149,7 +148,8 @@ StateFile Service::snapshot(Seconds t, std::int64_t now_unix) {
     e.fingerprint = plant_fingerprint(configs_[i]);
     e.model = *model;
     e.learned_from_cycles = o.learned_from_cycles;
-    e.learned_at = o.learned_unix.value_or(now_unix - static_cast<std::int64_t>(t - o.learned_t));
+    e.learned_at =
+        o.learned_unix.value_or(now_unix - static_cast<std::int64_t>(t - o.current_since));
     e.phase = phase_name(loop.status().phase);
     e.faults = loop.faults();
     e.pump_starts = loop.pump_starts();
@@ -203,7 +203,8 @@ void Service::adopt(const Service& previous, Seconds t) {
         loops_[i].on_switches(t, {*before.lower, *before.upper});
       }
       outputs_[i].kept = previous.outputs_[j].kept;
-      outputs_[i].learned_t = previous.outputs_[j].learned_t;
+      outputs_[i].current = previous.outputs_[j].current;
+      outputs_[i].current_since = previous.outputs_[j].current_since;
       outputs_[i].learned_unix = previous.outputs_[j].learned_unix;
       outputs_[i].learned_from_cycles = previous.outputs_[j].learned_from_cycles;
       log_.push_back(

@@ -68,13 +68,12 @@ class Service {
     std::uint8_t phase = 0xFF;
     std::optional<bool> lower;
     std::optional<bool> upper;
-    // What the state file holds for this loop, and since when (daemon clock, or Unix time
-    // for an entry loaded at start).
-    std::optional<control::LearnedModel> kept;
-    Seconds learned_t = 0.0;
-    // The model as collect() last saw it, and when it became that.
+    // The model as collect() last saw it, and since when (daemon clock).
     std::optional<control::LearnedModel> current;
     Seconds current_since = 0.0;
+    // What the state file holds for this loop; for an entry loaded at start, when it was
+    // learned (Unix time).
+    std::optional<control::LearnedModel> kept;
     std::optional<std::int64_t> learned_unix;
     std::uint64_t learned_from_cycles = 0;
   };
