@@ -335,16 +335,7 @@ bool latency(const std::string& interface, const std::string& abcd, int seconds,
 
 bool hold(const std::string& interface, const std::string& abcd, const std::string& plant,
           const std::string& source, int seconds) {
-  const std::string scenario = write_file("/tmp/abcd-bench-steady.yaml", [&] {
-    std::ifstream in(source + "/config/scenarios/fast-tank.yaml");
-    std::string text;
-    for (std::string line; std::getline(in, line);) {
-      if (line.rfind("events:", 0) == 0 || line.rfind("  - {t:", 0) == 0) continue;
-      if (line.rfind("duration:", 0) == 0) line = "duration: 100000";
-      text += line + "\n";
-    }
-    return text;
-  }());
+  const std::string scenario = source + "/config/scenarios/fast-tank-steady.yaml";
   const std::string config = write_file("/tmp/abcd-bench-hold.yaml", daemon_config(interface, 1));
   abcd::can::SocketOptions options;
   options.error_frames = false;

@@ -25,17 +25,7 @@ using testing::shell;
 
 constexpr int kConstant = 5;
 
-// fast-tank without its disturbance, running for as long as a test needs.
-std::string steady_tank() {
-  std::ifstream in(ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml");
-  std::string text;
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("events:", 0) == 0 || line.rfind("  - {t:", 0) == 0) continue;
-    if (line.rfind("duration:", 0) == 0) line = "duration: 100000";
-    text += line + "\n";
-  }
-  return text;
-}
+const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-steady.yaml";
 
 struct Seen {
   std::vector<int> phases;
@@ -108,10 +98,9 @@ class DaemonStateOnVcan : public testing::VcanTest {
 };
 
 TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputWithoutALearningCycle) {
-  const auto scenario = write("steady.yaml", steady_tank());
   const auto cfg = write("abcd.yaml", config(bus()));
   can::CanSocket socket(bus(), {});
-  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
 
   double learned_mu = 0.0;
   {
@@ -152,11 +141,10 @@ TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputWithoutALearningCycle)
 }
 
 TEST_F(DaemonStateOnVcan, BadStateFileGivesAColdStartAndIsKeptAside) {
-  const auto scenario = write("steady.yaml", steady_tank());
   const auto cfg = write("abcd.yaml", config(bus()));
   write("state.yaml", "schema: 1\nloops: {tank: {mu_star: 5");  // truncated
   can::CanSocket socket(bus(), {});
-  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
   const std::string log = (dir_ / "cold.log").string();
   Child daemon({"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
   const Seen seen = watch(socket, 5s);
@@ -182,12 +170,11 @@ TEST_F(DaemonStateOnVcan, BadStateFileGivesAColdStartAndIsKeptAside) {
 // as systemd escalates a stop that takes too long: many kills land inside that write.
 // After each kill the file must be complete: the previous version or the new one.
 TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteFile) {
-  const auto scenario = write("steady.yaml", steady_tank());
   const auto cfg = write("abcd.yaml", config(bus()));
   const char* env_kills = std::getenv("ABCD_CRASH_KILLS");
   const int kills = env_kills != nullptr ? std::atoi(env_kills) : 120;
   can::CanSocket socket(bus(), {});
-  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
   {
     Child first({ABCD_DAEMON, "-c", cfg}, "/dev/null");
     ASSERT_TRUE(reached_constant(watch(socket, 90s, reached_constant)));
@@ -249,10 +236,9 @@ TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteF
 
 TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboundByName) {
   const std::string name = bus(1);
-  const auto scenario = write("steady.yaml", steady_tank());
   const auto cfg = write("abcd.yaml", config(name));
   auto socket = std::make_unique<can::CanSocket>(name, can::SocketOptions{});
-  Child plant({ABCD_PLANT, scenario, "-i", name}, "/dev/null");
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", name}, "/dev/null");
   const std::string log = (dir_ / "daemon.log").string();
   Child daemon({"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
   const Seen learned = watch(*socket, 90s, reached_constant);
