@@ -63,7 +63,11 @@ pkg_get_variable(ABCD_SYSTEMD_UNIT_DIR systemd systemdsystemunitdir)
 if(NOT ABCD_SYSTEMD_UNIT_DIR)
   set(ABCD_SYSTEMD_UNIT_DIR lib/systemd/system)
 endif()
-install(FILES systemd/abcd.service systemd/abcd@.service DESTINATION ${ABCD_SYSTEMD_UNIT_DIR})
+# The units name the daemon and its configuration where this tree installs them.
+foreach(unit abcd.service abcd@.service)
+  configure_file(systemd/${unit}.in systemd/${unit} @ONLY)
+  install(FILES ${PROJECT_BINARY_DIR}/systemd/${unit} DESTINATION ${ABCD_SYSTEMD_UNIT_DIR})
+endforeach()
 install(FILES systemd/80-can0.network DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
 
 # A Debian package: cpack -G DEB in the build tree (docs/development.md, "Packaging").

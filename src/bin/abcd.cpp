@@ -2,6 +2,7 @@
 #include <pthread.h>
 #include <sched.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/sinks/systemd_sink.h>
 #include <spdlog/spdlog.h>
 #include <sys/epoll.h>
 #include <sys/mman.h>
@@ -61,8 +62,10 @@ void log_event(const abcd::daemon::LogEvent& e) {
 void setup_logging(const std::string& level, int verbosity) {
   // Read once at start-up, before any other thread could exist.
   journal = std::getenv("JOURNAL_STREAM") != nullptr;  // NOLINT(concurrency-mt-unsafe)
-  auto logger = spdlog::stderr_color_mt("abcd");
-  if (journal) logger->set_pattern("%v");  // the journal adds time and identifier itself
+  // In the journal each line keeps its priority (warnings show as such in journalctl -p).
+  auto logger = journal ? std::make_shared<spdlog::logger>(
+                              "abcd", std::make_shared<spdlog::sinks::systemd_sink_st>("abcd"))
+                        : spdlog::stderr_color_mt("abcd");
   spdlog::set_default_logger(logger);
   auto parsed = spdlog::level::from_str(level == "warning" ? "warn" : level);
   for (int i = 0; i < verbosity && parsed > spdlog::level::trace; ++i) {

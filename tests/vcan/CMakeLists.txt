@@ -19,3 +19,9 @@ set_tests_properties(vcan.suite PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEO
 add_test(NAME vcan.power_cut
          COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/power-cut-test ${PROJECT_BINARY_DIR} 6)
 set_tests_properties(vcan.power_cut PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
+
+# The units under real systemd as PID 1 in the guest: start, READY, STATUS, watchdog, crash
+# restarts, reload, stop (tests/systemd/under-systemd).
+add_test(NAME vcan.systemd COMMAND ${PROJECT_SOURCE_DIR}/tests/systemd/systemd-test
+                                   ${PROJECT_BINARY_DIR})
+set_tests_properties(vcan.systemd PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
