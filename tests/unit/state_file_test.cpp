@@ -6,6 +6,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -227,13 +229,29 @@ TEST_F(StateDirectory, ReadOnlyOrMissingDirectoryIsAnErrorNamingTheStep) {
 TEST_F(StateDirectory, SigkillDuringWritesLeavesThePreviousOrTheNewFileNeverAMix) {
   const auto config = two_loops();
   std::minstd_rand random(7);
-  std::uniform_int_distribution<int> alive_us(200, 20000);
   const auto temporary = dir_ / ".state.yaml.tmp";
   std::int64_t last_seen = -1;
   int failures = 0;
   int during_write = 0;
   int advanced = 0;  // kills after which a newer version was there
   constexpr int kKills = 1000;
+  // Writes here first: under an emulator (qemu-user runs the arm64 build) the children
+  // inherit the translated code of the write path instead of each translating it anew, and
+  // the children live long enough for several writes however slow a write is here.
+  const auto before = std::chrono::steady_clock::now();
+  constexpr int kWarmWrites = 5;
+  for (int version = 0; version < kWarmWrites; ++version) {
+    StateFile s = learned(config);
+    s.written_at = version;
+    write_state_file(path(), serialize_state(s));
+  }
+  last_seen = kWarmWrites - 1;
+  const auto write_us = std::chrono::duration_cast<std::chrono::microseconds>(
+                            std::chrono::steady_clock::now() - before)
+                            .count() /
+                        kWarmWrites;
+  std::uniform_int_distribution<int> alive_us(
+      200, std::max(20000, static_cast<int>(std::min<std::int64_t>(10 * write_us, 1000000))));
   for (int kill_number = 0; kill_number < kKills; ++kill_number) {
     const pid_t child = fork();
     ASSERT_GE(child, 0);
