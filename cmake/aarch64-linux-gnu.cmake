@@ -6,6 +6,9 @@ set(CMAKE_SYSTEM_NAME Linux)
 set(CMAKE_SYSTEM_PROCESSOR aarch64)
 set(CMAKE_C_COMPILER aarch64-linux-gnu-gcc)
 set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
+# GCC's notes that the arm64 ABI of some pair arguments changed in GCC 10 concern code
+# compiled by older compilers; nothing here is.
+set(CMAKE_CXX_FLAGS_INIT -Wno-psabi)
 # try_compile projects read this file again: they get the sysroot passed on.
 list(APPEND CMAKE_TRY_COMPILE_PLATFORM_VARIABLES ABCD_SYSROOT)
 if(NOT ABCD_SYSROOT)

@@ -60,11 +60,23 @@ foreach(program IN ITEMS abcd-daemon:abcd:8 abcd-plant:abcd-plant:1 abcd-sim:abc
   list(GET parts 2 section)
   set(summary ${ABCD_MAN_${name}})
   set(page ${PROJECT_BINARY_DIR}/man/${name}.${section})
+  set(program_file $<TARGET_FILE:${target}>)
+  if(CMAKE_CROSSCOMPILING_EMULATOR)
+    # help2man runs the program itself: a cross-built one through the emulator.
+    list(JOIN CMAKE_CROSSCOMPILING_EMULATOR " " emulator)
+    set(program_file ${PROJECT_BINARY_DIR}/man/run/${name})
+    file(
+      GENERATE
+      OUTPUT ${program_file}
+      CONTENT "#!/bin/sh\nexec ${emulator} $<TARGET_FILE:${target}> \"$@\"\n"
+      FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ
+                       WORLD_EXECUTE)
+  endif()
   add_custom_command(
     OUTPUT ${page}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${PROJECT_BINARY_DIR}/man
     COMMAND ${ABCD_HELP2MAN} --no-info --section=${section} --name=${summary}
-            --include=${PROJECT_SOURCE_DIR}/man/${name}.h2m --output=${page} $<TARGET_FILE:${target}>
+            --include=${PROJECT_SOURCE_DIR}/man/${name}.h2m --output=${page} ${program_file}
     DEPENDS ${target} ${PROJECT_SOURCE_DIR}/man/${name}.h2m
     VERBATIM)
   list(APPEND ABCD_MAN_PAGES ${page})
