@@ -2,6 +2,9 @@
 // vcan: a warm start holds what was learned, SIGKILL at random moments never leaves a state
 // file that is neither the previous nor a new complete one, SIGHUP keeps the learned model,
 // and a deleted and re-created interface is re-bound.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -13,6 +16,7 @@
 #include "abcd/can/signal.hpp"
 #include "abcd/daemon/service.hpp"
 #include "abcd/daemon/state_file.hpp"
+#include "abcd/plant/power.hpp"
 #include "vcan_support.hpp"
 
 namespace abcd {
@@ -30,6 +34,7 @@ const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-ste
 struct Seen {
   std::vector<int> phases;
   std::vector<double> setpoints;
+  std::vector<double> setpoint_times;  // s since the watch began
   std::vector<int> faults;
   std::optional<double> mu;
 };
@@ -42,7 +47,8 @@ Seen watch(can::CanSocket& socket, std::chrono::milliseconds limit,
   const auto faults = daemon::frames::status_faults(0);
   const auto mu = daemon::frames::status_mu(0);
   const auto pump = can::layout::pump_setpoint(1);
-  const auto end = std::chrono::steady_clock::now() + limit;
+  const auto begin = std::chrono::steady_clock::now();
+  const auto end = begin + limit;
   while (std::chrono::steady_clock::now() < end) {
     const auto r = receive_within(socket, 100ms);
     if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
@@ -54,10 +60,30 @@ Seen watch(can::CanSocket& socket, std::chrono::milliseconds limit,
       s.mu = can::decode(mu, f.payload());
     } else if (pump.matches(f)) {
       s.setpoints.push_back(*can::decode(pump, f.payload()));
+      s.setpoint_times.push_back(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count());
     }
     if (done && done(s)) break;
   }
   return s;
+}
+
+// The pump's energy over the setpoints seen until `window` (fast-tank's power model), and
+// what holding `mu` over the same time would have cost.
+struct Energy {
+  double total_J = 0.0;
+  double above_holding_J = 0.0;
+};
+Energy pump_energy(const Seen& s, double window, double mu) {
+  const plant::PowerModel power{70.0, 180.0, 3.0, 10.0};
+  Energy e;
+  for (std::size_t i = 0; i < s.setpoints.size(); ++i) {
+    const double until = i + 1 < s.setpoints.size() ? s.setpoint_times[i + 1] : window;
+    const double dt = std::max(0.0, until - s.setpoint_times[i]);
+    e.total_J += power.power(s.setpoints[i]) * dt;
+    e.above_holding_J += (power.power(s.setpoints[i]) - power.power(mu)) * dt;
+  }
+  return e;
 }
 
 bool reached_constant(const Seen& s) {
@@ -97,7 +123,7 @@ class DaemonStateOnVcan : public testing::VcanTest {
   std::filesystem::path dir_;
 };
 
-TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputWithoutALearningCycle) {
+TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputAndSavesTheColdStartsLearning) {
   const auto cfg = write("abcd.yaml", config(bus()));
   can::CanSocket socket(bus(), {});
   Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
@@ -118,9 +144,15 @@ TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputWithoutALearningCycle)
   EXPECT_NEAR(learned_mu, (232.5 - 192.05) / 8.09, 0.5);  // fast-tank's y* needs μ* ≈ 5.0
 
   const std::string log = (dir_ / "warm.log").string();
-  Child daemon({"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
-  const Seen warm = watch(socket, 20s);
-  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  constexpr auto kWindow = 30s;  // 600 s of the paper's tank, which runs 20 times slower
+  const double window = std::chrono::duration<double>(kWindow).count();
+  Seen warm;
+  {
+    Child daemon(
+        {"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
+    warm = watch(socket, kWindow);
+    EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  }
   ASSERT_FALSE(warm.phases.empty());
   for (int p : warm.phases) {
     EXPECT_TRUE(p == kConstant || p == 4 || p == 6 || p == 7 || p == 10)
@@ -138,6 +170,31 @@ TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputWithoutALearningCycle)
   }
   EXPECT_TRUE(past_safe);
   EXPECT_NE(slurp(log).find("warm start from the state file"), std::string::npos) << slurp(log);
+
+  // The same restart in the constant phase without the state file: a cold start learns
+  // again, with the full range. What the warm start saves is that learning.
+  std::filesystem::remove(state());
+  Seen cold;
+  {
+    Child daemon({ABCD_DAEMON, "-c", cfg});
+    cold = watch(socket, kWindow);
+    EXPECT_EQ(daemon.stop(SIGTERM), 0);
+  }
+  ASSERT_FALSE(cold.phases.empty());
+  EXPECT_NE(std::find(cold.phases.begin(), cold.phases.end(), 0), cold.phases.end())
+      << "the restart without a state file did not start cold";
+  EXPECT_NE(std::find(cold.setpoints.begin(), cold.setpoints.end(), 10.0), cold.setpoints.end())
+      << "the cold start did not use the full range";
+  const Energy warm_energy = pump_energy(warm, window, learned_mu);
+  const Energy cold_energy = pump_energy(cold, window, learned_mu);
+  std::printf(
+      "restart in the constant phase, %.0f s after: warm %.0f J, cold %.0f J (warm/cold %.3f); "
+      "above holding mu*: warm %.0f J, cold %.0f J\n",
+      window, warm_energy.total_J, cold_energy.total_J, warm_energy.total_J / cold_energy.total_J,
+      warm_energy.above_holding_J, cold_energy.above_holding_J);
+  EXPECT_LT(warm_energy.total_J, cold_energy.total_J);
+  EXPECT_LT(warm_energy.above_holding_J, 0.2 * cold_energy.above_holding_J)
+      << "the warm start spent more than a fifth of what the cold start's learning did";
 }
 
 TEST_F(DaemonStateOnVcan, BadStateFileGivesAColdStartAndIsKeptAside) {
