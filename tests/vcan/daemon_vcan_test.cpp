@@ -62,7 +62,11 @@ Observed observe(can::CanSocket& socket, std::chrono::seconds duration, unsigned
   return o;
 }
 
-// The pump frame is never out of range and never missing longer than its period + 50 ms.
+// The pump frame is never out of range, and never missing for so long that the I/O module's
+// deadline monitor (RPDO2 event timer, 500 ms in docs/operations.md) would come near firing:
+// at most three periods. How close to its 100 ms period the daemon keeps is a timing figure,
+// measured by bench/run-daemon-bench (longest gap over 64 loops); under ASan in the TCG
+// guest a gap of 254 ms was seen once.
 void expect_setpoints_sane(const Observed& o, double min, double max) {
   ASSERT_GT(o.setpoints.size(), 10U);
   double worst_gap = 0.0;
@@ -71,7 +75,7 @@ void expect_setpoints_sane(const Observed& o, double min, double max) {
     EXPECT_LE(o.setpoints[i].second, max);
     if (i > 0) worst_gap = std::max(worst_gap, o.setpoints[i].first - o.setpoints[i - 1].first);
   }
-  EXPECT_LE(worst_gap, 0.1 + 0.05);
+  EXPECT_LE(worst_gap, 3 * 0.1);
   std::printf("pump frames: %zu, longest gap %.1f ms\n", o.setpoints.size(), 1e3 * worst_gap);
 }
 
