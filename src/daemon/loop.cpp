@@ -183,8 +183,20 @@ double Loop::wanted_output() const {
   return controller_.output();
 }
 
+void Loop::on_second_controller(Seconds t, const std::string& what) {
+  now_ = std::max(now_, t);
+  last_second_controller_ = t;
+  set_fault(fault::kSecondController, true,
+            "another node sends " + what +
+                ": two controllers are driving one pump (abcd.service and abcd@ on one bus, "
+                "or two gateways with the same loop and node_id?)");
+}
+
 void Loop::on_tick(Seconds t) {
   now_ = std::max(now_, t);
+  if (t - last_second_controller_ > kSecondControllerQuiet) {
+    set_fault(fault::kSecondController, false, "the other controller's frames have stopped");
+  }
   if (t - last_switch_frame_ > params_.switch_timeout) {
     set_fault(fault::kSwitchTimeout, true,
               last_switch_frame_ < started_ ? "no switch frame received since start"

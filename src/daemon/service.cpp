@@ -85,6 +85,10 @@ std::vector<can::Filter> Service::filters() const {
     add(configs_[i].lower.signal);
     add(configs_[i].upper.signal);
     add(frames::command(configs_[i].index));
+    // The loop's own output frames: the kernel does not deliver a socket its own frames, so
+    // one that arrives comes from a second controller.
+    add(configs_[i].pump);
+    add(frames::status_phase(configs_[i].index));
   }
   return filters;
 }
@@ -247,6 +251,15 @@ void Service::on_frame(Seconds t, const can::Frame& frame) {
         ++rejected_;
       } else if (o.lower && o.upper) {
         loops_[i].on_switches(t, {*o.lower, *o.upper});
+      }
+    }
+    for (const auto& [own, name] : {std::pair{c.pump, "PumpSetpoint"},
+                                    std::pair{frames::status_phase(c.index), "AbcdStatus"}}) {
+      if (own.matches(frame)) {
+        matched = true;
+        char what[64];
+        const int n = std::snprintf(what, sizeof what, "this loop's %s (0x%X)", name, own.id);
+        loops_[i].on_second_controller(t, n > 0 ? what : name);
       }
     }
     const can::Signal command = frames::command(c.index);

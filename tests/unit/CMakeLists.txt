@@ -3,6 +3,7 @@ add_executable(abcd_unit_tests
   baselines_test.cpp
   daemon_config_test.cpp
   daemon_loop_test.cpp
+  daemon_service_test.cpp
   state_file_test.cpp
   emulator_test.cpp
   identification_test.cpp

@@ -26,6 +26,7 @@ using namespace std::chrono_literals;
 using testing::Child;
 using testing::receive_within;
 using testing::shell;
+using testing::slurp;
 
 constexpr int kConstant = 5;
 
@@ -88,13 +89,6 @@ Energy pump_energy(const Seen& s, double window, double mu) {
 
 bool reached_constant(const Seen& s) {
   return !s.phases.empty() && s.phases.back() == kConstant;
-}
-
-std::string slurp(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 class DaemonStateOnVcan : public testing::VcanTest {

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -18,8 +19,10 @@ using namespace std::chrono_literals;
 using testing::Child;
 using testing::receive_within;
 using testing::shell;
+using testing::slurp;
 
 const std::string kFastTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml";
+const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-steady.yaml";
 
 // What the bus showed of one loop.
 struct Observed {
@@ -244,6 +247,52 @@ TEST_F(DaemonOnVcan, TwoLoopsOnOneBusDoNotDisturbEachOther) {
   ASSERT_FALSE(o.setpoints.empty());
   EXPECT_NEAR(o.setpoints.back().second, (532.5 - 300.0) / 40.0, 0.05);
   expect_setpoints_sane(o, 0.0, 10.0);
+}
+
+// abcd.service and abcd@can0 both enabled, or two gateways with the same configuration: two
+// controllers write one pump's setpoint. Each notices the other's frames on the bus.
+TEST_F(DaemonOnVcan, TwoDaemonsDrivingOnePumpBothReportTheSecondControllerUntilOneStops) {
+  const auto config =
+      write("same.yaml", "interface: " + bus() +
+                             "\nstate: {enabled: false}\nloops:\n  - {name: tank, node_id: 1}\n");
+  const auto first_log = dir_ / "first.log";
+  can::SocketOptions options;
+  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
+  can::CanSocket socket(bus(), options);
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
+  Child first({"sh", "-c",
+               "exec " + std::string(ABCD_DAEMON) + " -c " + config + " 2>" + first_log.string()});
+  const auto bit_in = [](const Observed& o, double from) {
+    int with = 0;
+    int without = 0;
+    for (const auto& [t, bits] : o.faults) {
+      if (t < from) continue;
+      ((bits & daemon::fault::kSecondController) != 0 ? with : without) += 1;
+    }
+    return std::pair{with, without};
+  };
+  const Observed alone = observe(socket, 4s, 0, 1);
+  EXPECT_EQ(bit_in(alone, 0.0).first, 0);
+
+  auto second = std::make_unique<Child>(std::vector<std::string>{ABCD_DAEMON, "-c", config});
+  const Observed both = observe(socket, 5s, 0, 1);
+  // After a second, every status frame on the bus, from either daemon, has the bit.
+  const auto [with, without] = bit_in(both, 1.5);
+  EXPECT_GE(with, 4);
+  EXPECT_EQ(without, 0);
+  expect_setpoints_sane(both, 0.0, 10.0);
+
+  EXPECT_EQ(second->stop(SIGTERM), 0);
+  second.reset();
+  const Observed after = observe(socket, 7s, 0, 1);
+  // Quiet for kSecondControllerQuiet, then the next status frame says it is gone.
+  const auto [late_with, late_without] = bit_in(after, daemon::kSecondControllerQuiet + 2.0);
+  EXPECT_EQ(late_with, 0);
+  EXPECT_GE(late_without, 1);
+  EXPECT_EQ(first.stop(SIGTERM), 0);
+  const std::string log = slurp(first_log);
+  EXPECT_NE(log.find("two controllers are driving one pump"), std::string::npos) << log;
+  EXPECT_NE(log.find("the other controller's frames have stopped"), std::string::npos) << log;
 }
 
 }  // namespace

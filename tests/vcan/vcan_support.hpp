@@ -11,6 +11,8 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -44,6 +46,13 @@ class VcanTest : public ::testing::Test {
 };
 
 // Runs a shell command and expects it to succeed.
+inline std::string slurp(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
 inline void shell(const std::string& command) {
   const int status = std::system(command.c_str());
   ASSERT_EQ(status, 0) << command;

@@ -31,7 +31,12 @@ inline constexpr std::uint8_t kSensor = 1U << 1;
 inline constexpr std::uint8_t kNoProgress = 1U << 2;
 inline constexpr std::uint8_t kBus = 1U << 3;
 inline constexpr std::uint8_t kPumpProtection = 1U << 4;
+inline constexpr std::uint8_t kSecondController = 1U << 5;
 }  // namespace fault
+
+// A second controller's frames are seen at least this often while it runs (its AbcdStatus
+// every second); this long without one, it has gone.
+inline constexpr Seconds kSecondControllerQuiet = 3.0;
 
 struct LoopParams {
   std::string name = "loop";
@@ -76,6 +81,10 @@ class Loop {
   void on_measurement_gap(Seconds t);
   void on_bus_problem(Seconds t, bool present);
   void on_command(Seconds t, Command command, double manual_output);
+  // Another node sent a frame only this loop should send (`what` names it): two controllers
+  // are driving one pump. The output is left as it is: which one should yield is the
+  // integrator's decision, and both report the fault.
+  void on_second_controller(Seconds t, const std::string& what);
   void on_tick(Seconds t);
 
   [[nodiscard]] Seconds next_deadline() const;
@@ -114,6 +123,7 @@ class Loop {
   std::optional<SwitchState> switches_;
   Seconds last_switch_frame_ = -kNever;
   Seconds last_switch_change_ = -kNever;
+  Seconds last_second_controller_ = -kNever;
   Seconds started_ = 0.0;
   Seconds now_ = 0.0;
   bool controller_started_ = false;

@@ -1,0 +1,116 @@
+// The service's routing of frames to loops: what it does with frames that only it should
+// be sending.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/daemon/service.hpp"
+
+namespace abcd::daemon {
+namespace {
+
+DaemonConfig two_loops() {
+  return parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n",
+      "abcd.yaml");
+}
+
+can::Frame in_band(unsigned node) {
+  can::Frame f;
+  f.id = can::layout::kTpdo1Base + node;
+  f.length = 1;
+  f.data[0] = 0x01;
+  return f;
+}
+
+can::Frame pump_frame(unsigned node, std::uint16_t millivolts) {
+  can::Frame f;
+  f.id = can::layout::kRpdo2Base + node;
+  f.length = 2;
+  f.data[0] = static_cast<std::uint8_t>(millivolts & 0xFFU);
+  f.data[1] = static_cast<std::uint8_t>(millivolts >> 8U);
+  return f;
+}
+
+bool has_warning_containing(const std::vector<LogEvent>& log, const std::string& text) {
+  return std::any_of(log.begin(), log.end(), [&](const LogEvent& e) {
+    return e.warning && e.message.find(text) != std::string::npos;
+  });
+}
+
+TEST(Service, ReadsItsOwnOutputIdentifiersToNoticeASecondController) {
+  Service service(two_loops());
+  const auto filters = service.filters();
+  const auto reads = [&filters](std::uint32_t id, bool extended) {
+    return std::any_of(filters.begin(), filters.end(),
+                       [&](const can::Filter& f) { return f.id == id && f.extended == extended; });
+  };
+  EXPECT_TRUE(reads(can::layout::kRpdo2Base + 1, false));
+  EXPECT_TRUE(reads(can::layout::kRpdo2Base + 2, false));
+  EXPECT_TRUE(reads(can::layout::kStatusBase + 0, true));
+  EXPECT_TRUE(reads(can::layout::kStatusBase + 1, true));
+}
+
+TEST(Service, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoopOnly) {
+  Service service(two_loops());
+  service.start(0.0);
+  for (unsigned node : {1U, 2U}) service.on_frame(0.05, in_band(node));
+  (void)service.take_log();
+  const double before = service.loops()[0].output();
+
+  service.on_frame(0.1, pump_frame(1, 10000));
+  const Loop& tank = service.loops()[0];
+  const Loop& sump = service.loops()[1];
+  EXPECT_NE(tank.faults() & fault::kSecondController, 0);
+  EXPECT_EQ(sump.faults() & fault::kSecondController, 0);
+  EXPECT_EQ(tank.output(), before);  // the other controller's value is not taken up
+  EXPECT_EQ(service.rejected_frames(), 0U);
+  const auto log = service.take_log();
+  EXPECT_TRUE(has_warning_containing(log, "this loop's PumpSetpoint (0x301)"));
+  EXPECT_NE(service.status_line().find("FAULT"), std::string::npos);
+
+  // The fault shows in the loop's own AbcdStatus frame.
+  (void)service.take_outgoing();
+  service.on_tick(1.2);
+  const auto out = service.take_outgoing();
+  const auto status = std::find_if(out.begin(), out.end(), [](const can::Frame& f) {
+    return f.extended && f.id == can::layout::kStatusBase + 0;
+  });
+  ASSERT_NE(status, out.end());
+  const auto faults = can::decode(frames::status_faults(0), status->payload());
+  ASSERT_TRUE(faults.has_value());
+  EXPECT_NE(static_cast<unsigned>(*faults) & fault::kSecondController, 0U);
+}
+
+TEST(Service, AnotherNodeSendingALoopsStatusFrameIsASecondControllerToo) {
+  Service service(two_loops());
+  service.start(0.0);
+  can::Frame status;
+  status.id = can::layout::kStatusBase + 1;
+  status.extended = true;
+  status.length = 8;
+  service.on_frame(0.1, status);
+  EXPECT_EQ(service.loops()[0].faults() & fault::kSecondController, 0);
+  EXPECT_NE(service.loops()[1].faults() & fault::kSecondController, 0);
+  EXPECT_TRUE(has_warning_containing(service.take_log(), "AbcdStatus"));
+}
+
+TEST(Service, SecondControllerFaultClearsOnceItsFramesStop) {
+  Service service(two_loops());
+  service.start(0.0);
+  service.on_frame(0.1, pump_frame(1, 5000));
+  service.on_frame(1.0, pump_frame(1, 5000));
+  service.on_tick(1.0 + kSecondControllerQuiet - 0.1);
+  EXPECT_NE(service.loops()[0].faults() & fault::kSecondController, 0);
+  (void)service.take_log();
+  service.on_tick(1.0 + kSecondControllerQuiet + 0.1);
+  EXPECT_EQ(service.loops()[0].faults() & fault::kSecondController, 0);
+  const auto log = service.take_log();
+  EXPECT_TRUE(std::any_of(log.begin(), log.end(), [](const LogEvent& e) {
+    return e.message.find("cleared: the other controller") != std::string::npos;
+  }));
+}
+
+}  // namespace
+}  // namespace abcd::daemon
