@@ -40,6 +40,7 @@ constexpr int kExitUsage = 64;
 constexpr int kExitData = 65;
 constexpr int kExitUnavailable = 69;
 constexpr int kExitSoftware = 70;
+constexpr int kExitTempFail = 75;
 constexpr int kExitConfig = 78;
 constexpr const char* kDefaultConfig = "/etc/abcd/abcd.yaml";
 
@@ -206,6 +207,15 @@ int run(const std::string& path, int verbosity) {
 
   auto service = std::make_unique<abcd::daemon::Service>(config);
   const std::string state_file = state_path(config);
+  std::optional<abcd::daemon::StateLock> state_lock;
+  if (config.state.enabled) state_lock.emplace(state_file);
+  if (state_lock && state_lock->other_holder()) {
+    spdlog::warn(
+        "state file {}: in use by another abcd (pid {}); this one neither reads nor writes "
+        "it (two daemons with one configuration?)",
+        state_file, *state_lock->other_holder());
+    config.state.enabled = false;  // for this process only: the other one owns the file
+  }
   const auto warm = load_state(config, state_file);
   StateWriter state_writer(config.state, state_file);
   abcd::can::SocketOptions options;
@@ -446,6 +456,13 @@ int main(int argc, char** argv) {
     }
     if (*forget_option) {
       const std::string path = state_path(abcd::daemon::load_daemon_config(config));
+      const abcd::daemon::StateLock lock(path);
+      if (const auto pid = lock.other_holder()) {
+        // Its next write would put the entry back.
+        std::cerr << "abcd: state file " << path << " is in use by a running abcd (pid " << *pid
+                  << "): stop it first, or send it the relearn command (docs/can-protocol.md)\n";
+        return kExitTempFail;
+      }
       auto read = read_state_or_say_why(path);
       if (!read.state) return read.missing ? 0 : kExitData;
       auto& loops = read.state->loops;

@@ -15,3 +15,9 @@ set_tests_properties(systemd.verify PROPERTIES LABELS integration)
 add_test(NAME package.deb
          COMMAND ${PROJECT_SOURCE_DIR}/tests/packaging/check-deb ${PROJECT_BINARY_DIR})
 set_tests_properties(package.deb PROPERTIES LABELS integration RUN_SERIAL TRUE)
+
+add_executable(abcd_cli_tests abcd_cli_test.cpp)
+target_link_libraries(abcd_cli_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
+target_compile_definitions(abcd_cli_tests PRIVATE ABCD_DAEMON="$<TARGET_FILE:abcd-daemon>")
+add_dependencies(abcd_cli_tests abcd-daemon)
+gtest_discover_tests(abcd_cli_tests PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <system_error>
@@ -221,6 +222,29 @@ TEST_F(StateDirectory, ReadOnlyOrMissingDirectoryIsAnErrorNamingTheStep) {
   }
   EXPECT_THROW(write_state_file((dir_ / "missing" / "state.yaml").string(), "x"),
                std::system_error);
+}
+
+TEST_F(StateDirectory, OneLockHolderAtATimeAndTheOthersLearnWhoHoldsIt) {
+  std::optional<StateLock> first(std::in_place, path());
+  EXPECT_TRUE(first->held());
+  EXPECT_EQ(first->path(), (dir_ / ".state.yaml.lock").string());
+  // flock locks belong to the open file, so a second open in this process is refused too.
+  const StateLock second(path());
+  EXPECT_FALSE(second.held());
+  ASSERT_TRUE(second.other_holder().has_value());
+  EXPECT_EQ(*second.other_holder(), static_cast<long>(getpid()));
+  EXPECT_TRUE(second.problem().empty());
+  first.reset();
+  const StateLock third(path());
+  EXPECT_TRUE(third.held());
+  EXPECT_FALSE(third.other_holder());
+}
+
+TEST_F(StateDirectory, LockInAMissingDirectoryIsAProblemNotAHolder) {
+  const StateLock lock((dir_ / "missing" / "state.yaml").string());
+  EXPECT_FALSE(lock.held());
+  EXPECT_FALSE(lock.other_holder());
+  EXPECT_NE(lock.problem().find("No such file"), std::string::npos) << lock.problem();
 }
 
 // A writer rewriting the file as fast as it can, killed with SIGKILL 1000 times at random

@@ -10,6 +10,7 @@
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/daemon/service.hpp"
+#include "abcd/daemon/state_file.hpp"
 #include "vcan_support.hpp"
 
 namespace abcd {
@@ -250,18 +251,26 @@ TEST_F(DaemonOnVcan, TwoLoopsOnOneBusDoNotDisturbEachOther) {
 }
 
 // abcd.service and abcd@can0 both enabled, or two gateways with the same configuration: two
-// controllers write one pump's setpoint. Each notices the other's frames on the bus.
+// controllers write one pump's setpoint. Each notices the other's frames on the bus, and
+// the one that started second leaves the state file to the first.
 TEST_F(DaemonOnVcan, TwoDaemonsDrivingOnePumpBothReportTheSecondControllerUntilOneStops) {
+  const auto state = dir_ / "two-daemons-state.yaml";
+  std::filesystem::remove(state);
   const auto config =
-      write("same.yaml", "interface: " + bus() +
-                             "\nstate: {enabled: false}\nloops:\n  - {name: tank, node_id: 1}\n");
+      write("same.yaml", "interface: " + bus() + "\nstate: {file: " + state.string() +
+                             ", min_interval_s: 0}\n" + "loops:\n  - {name: tank, node_id: 1}\n");
+  const auto daemon_logging_to = [&config](const std::filesystem::path& log) {
+    return std::vector<std::string>{
+        "sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + config + " 2>" + log.string()};
+  };
   const auto first_log = dir_ / "first.log";
+  const auto second_log = dir_ / "second.log";
   can::SocketOptions options;
   options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
   can::CanSocket socket(bus(), options);
   Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
-  Child first({"sh", "-c",
-               "exec " + std::string(ABCD_DAEMON) + " -c " + config + " 2>" + first_log.string()});
+  Child first(daemon_logging_to(first_log));
+  const pid_t first_pid = first.pid();
   const auto bit_in = [](const Observed& o, double from) {
     int with = 0;
     int without = 0;
@@ -274,7 +283,7 @@ TEST_F(DaemonOnVcan, TwoDaemonsDrivingOnePumpBothReportTheSecondControllerUntilO
   const Observed alone = observe(socket, 4s, 0, 1);
   EXPECT_EQ(bit_in(alone, 0.0).first, 0);
 
-  auto second = std::make_unique<Child>(std::vector<std::string>{ABCD_DAEMON, "-c", config});
+  auto second = std::make_unique<Child>(daemon_logging_to(second_log));
   const Observed both = observe(socket, 5s, 0, 1);
   // After a second, every status frame on the bus, from either daemon, has the bit.
   const auto [with, without] = bit_in(both, 1.5);
@@ -293,6 +302,12 @@ TEST_F(DaemonOnVcan, TwoDaemonsDrivingOnePumpBothReportTheSecondControllerUntilO
   const std::string log = slurp(first_log);
   EXPECT_NE(log.find("two controllers are driving one pump"), std::string::npos) << log;
   EXPECT_NE(log.find("the other controller's frames have stopped"), std::string::npos) << log;
+  const std::string second_said = slurp(second_log);
+  EXPECT_NE(second_said.find("in use by another abcd (pid " + std::to_string(first_pid) + ")"),
+            std::string::npos)
+      << second_said;
+  const auto stored = daemon::read_state_file(state.string());  // the first one's, on its stop
+  EXPECT_TRUE(stored.state) << stored.problem;
 }
 
 }  // namespace

@@ -52,6 +52,33 @@ struct StateRead {
 // Crash-safe replacement of `path` by `text`; throws std::system_error naming the step.
 void write_state_file(const std::string& path, const std::string& text);
 
+// One writer per state file: an flock on .NAME.lock beside it, held for the owner's lifetime
+// and released by the kernel however the process ends. Two daemons sharing a file would
+// overwrite each other's learning (and their temporary files), and `abcd --forget` under a
+// running daemon would be undone by its next write.
+class StateLock {
+ public:
+  // Never throws: what went wrong is in problem() or other_holder().
+  explicit StateLock(const std::string& state_path);
+  ~StateLock();
+  StateLock(const StateLock&) = delete;
+  StateLock& operator=(const StateLock&) = delete;
+
+  [[nodiscard]] bool held() const { return fd_ >= 0; }
+  // Another process holds the lock: its process ID as it wrote it (0 when unreadable).
+  [[nodiscard]] std::optional<long> other_holder() const { return other_holder_; }
+  // Why the lock file could not be opened (a missing or read-only directory): nobody can
+  // write the state file then, so there is nothing to protect.
+  [[nodiscard]] const std::string& problem() const { return problem_; }
+  [[nodiscard]] const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::optional<long> other_holder_;
+  std::string problem_;
+};
+
 // Renames a file that could not be used to PATH.bad-YYYYMMDDTHHMMSSZ for diagnosis; the
 // name it got, or empty when renaming failed too.
 [[nodiscard]] std::string set_aside(const std::string& path, std::int64_t now_unix);
