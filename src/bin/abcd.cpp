@@ -114,9 +114,10 @@ abcd::daemon::StateRead read_state_or_say_why(const std::string& path) {
 // The entries of the state file that apply to the configured loops. Whatever is not used is
 // said once; a file with any entry or part not used is kept aside for diagnosis.
 std::map<std::string, abcd::daemon::LoopState> load_state(const abcd::daemon::DaemonConfig& config,
+                                                          const abcd::daemon::StateConfig& state,
                                                           const std::string& path) {
   std::map<std::string, abcd::daemon::LoopState> warm;
-  if (!config.state.enabled) return warm;
+  if (!state.enabled) return warm;
   const auto read = abcd::daemon::read_state_file(path);
   if (read.missing) {
     spdlog::info("state file {}: none yet; every loop starts by learning", path);
@@ -132,7 +133,7 @@ std::map<std::string, abcd::daemon::LoopState> load_state(const abcd::daemon::Da
       const auto entry = read.state->loops.find(loop.params.name);
       if (entry == read.state->loops.end()) continue;
       const std::string problem =
-          abcd::daemon::entry_problem(entry->second, loop, now, config.state.max_age_s);
+          abcd::daemon::entry_problem(entry->second, loop, now, state.max_age_s);
       if (!problem.empty()) {
         spdlog::warn("{}: stored state not used ({}): starting cold", loop.params.name, problem);
         rejected = true;
@@ -207,17 +208,18 @@ int run(const std::string& path, int verbosity) {
 
   auto service = std::make_unique<abcd::daemon::Service>(config);
   const std::string state_file = state_path(config);
+  abcd::daemon::StateConfig persistence = config.state;
   std::optional<abcd::daemon::StateLock> state_lock;
-  if (config.state.enabled) state_lock.emplace(state_file);
+  if (persistence.enabled) state_lock.emplace(state_file);
   if (state_lock && state_lock->other_holder()) {
     spdlog::warn(
         "state file {}: in use by another abcd (pid {}); this one neither reads nor writes "
         "it (two daemons with one configuration?)",
         state_file, *state_lock->other_holder());
-    config.state.enabled = false;  // for this process only: the other one owns the file
+    persistence.enabled = false;
   }
-  const auto warm = load_state(config, state_file);
-  StateWriter state_writer(config.state, state_file);
+  const auto warm = load_state(config, persistence, state_file);
+  StateWriter state_writer(persistence, state_file);
   abcd::can::SocketOptions options;
   options.filters = service->filters();
   options.error_frames = true;
@@ -322,6 +324,14 @@ int run(const std::string& path, int verbosity) {
               socket = std::move(next_socket);
               options = next_options;
               watch(socket.fd());
+            }
+            if (fresh.interface != control.interface()) {
+              control = abcd::can::InterfaceControl(fresh.interface);
+              if (fresh.interface_control) (void)control.state();
+              if (auto notice = control.notice()) spdlog::info("{}", *notice);
+            }
+            for (const auto& key : abcd::daemon::changes_for_next_start(config, fresh)) {
+              spdlog::warn("{} changed: takes effect at the next start, not by a reload", key);
             }
             next_service->adopt(*service, now());
             service = std::move(next_service);

@@ -289,4 +289,19 @@ std::string StateConfig::path(const char* state_directory) const {
   return "/var/lib/abcd/state.yaml";
 }
 
+std::vector<std::string> changes_for_next_start(const DaemonConfig& running,
+                                                const DaemonConfig& reread) {
+  std::vector<std::string> keys;
+  const auto note = [&keys](bool changed, const char* key) {
+    if (changed) keys.emplace_back(key);
+  };
+  note(running.state.enabled != reread.state.enabled, "state.enabled");
+  note(running.state.file != reread.state.file, "state.file");
+  note(running.state.max_age_s != reread.state.max_age_s, "state.max_age_days");
+  note(running.state.min_interval != reread.state.min_interval, "state.min_interval_s");
+  note(running.realtime.priority != reread.realtime.priority, "realtime.priority");
+  note(running.realtime.lock_memory != reread.realtime.lock_memory, "realtime.lock_memory");
+  return keys;
+}
+
 }  // namespace abcd::daemon

@@ -89,5 +89,22 @@ TEST(DaemonConfig, EffectiveConfigurationRoundTrips) {
   EXPECT_DOUBLE_EQ(again.loops[0].params.switch_timeout, c.loops[0].params.switch_timeout);
 }
 
+TEST(DaemonConfig, ReloadNamesTheChangesThatWaitForTheNextStart) {
+  const std::string loops = "loops:\n  - {name: sump, node_id: 1}\n";
+  const auto running = parse_daemon_config("interface: can0\n" + loops, "abcd.yaml");
+  // Loops and the interface are a reload's business: nothing to say.
+  const auto retuned = parse_daemon_config(
+      "interface: can1\nloops:\n  - {name: sump, node_id: 1, controller: {kappa: 1.1}}\n",
+      "abcd.yaml");
+  EXPECT_TRUE(changes_for_next_start(running, retuned).empty());
+  const auto moved = parse_daemon_config(
+      "interface: can0\nstate: {file: /srv/abcd.yaml, min_interval_s: 5}\n"
+      "realtime: {priority: 50}\n" +
+          loops,
+      "abcd.yaml");
+  EXPECT_EQ(changes_for_next_start(running, moved),
+            (std::vector<std::string>{"state.file", "state.min_interval_s", "realtime.priority"}));
+}
+
 }  // namespace
 }  // namespace abcd::daemon

@@ -296,8 +296,9 @@ TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboun
   ASSERT_TRUE(reached_constant(learned));
   const double mu = learned.mu.value_or(-1.0);
 
-  // A setting that does not shape the plant: the loop keeps running as it was.
-  write("abcd.yaml", config(name, ", status_period_s: 0.5"));
+  // A setting that does not shape the plant: the loop keeps running as it was. The state
+  // file's write interval is set up once at start: the log says it waits for a restart.
+  write("abcd.yaml", config(name, ", status_period_s: 0.5", 5.0));
   ASSERT_EQ(kill(daemon.pid(), SIGHUP), 0);
   const Seen reloaded = watch(*socket, 4s);
   ASSERT_FALSE(reloaded.phases.empty());
@@ -318,8 +319,23 @@ TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboun
     EXPECT_GE(u, 0.0);
     EXPECT_LE(u, 10.0);
   }
+
+  // Moved to another interface by a reload, with interface control: the controller queried
+  // is the new interface's.
+  const std::string other = bus(0);
+  write("abcd.yaml", "interface_control: true\n" + config(other, ", status_period_s: 0.5", 5.0));
+  can::CanSocket other_socket(other, can::SocketOptions{});
+  ASSERT_EQ(kill(daemon.pid(), SIGHUP), 0);
+  const Seen moved = watch(other_socket, 3s);
+  EXPECT_GT(moved.setpoints.size(), 10U) << "no pump frames on " << other;
+
   const std::string text = slurp(log);
   EXPECT_NE(text.find("CAN interface " + name + " is back"), std::string::npos) << text;
+  EXPECT_NE(text.find("state.min_interval_s changed: takes effect at the next start"),
+            std::string::npos)
+      << text;
+  EXPECT_NE(text.find("CAN interface " + other + " reports no controller state"), std::string::npos)
+      << text;
   EXPECT_EQ(daemon.stop(SIGTERM), 0);
 }
 

@@ -57,5 +57,9 @@ struct DaemonConfig {
 [[nodiscard]] DaemonConfig load_daemon_config(const std::string& path);
 // The effective configuration, every default filled in, as YAML (for --check-config).
 [[nodiscard]] std::string to_yaml(const DaemonConfig& config);
+// The keys whose change a reload cannot apply to a running daemon (the state file, real-time
+// scheduling, both set up once at start): what the reload's log says waits for a restart.
+[[nodiscard]] std::vector<std::string> changes_for_next_start(const DaemonConfig& running,
+                                                              const DaemonConfig& reread);
 
 }  // namespace abcd::daemon
