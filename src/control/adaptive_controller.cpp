@@ -101,7 +101,10 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
 
 void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedModel& model) {
   const bool in_band = switches.lower && !switches.upper;
-  if (!in_band || model.integrating() || !(model.delta_star > 0.0)) {
+  // μ* holds the level where it is in either model (an integrating one balances exactly at
+  // μ*), so inside the band no amplitude is needed, and an integrating model, whose entry
+  // has none, can resume too.
+  if (!in_band || !(model.integrating() || model.delta_star > 0.0)) {
     start_warm(t, switches, model);
     return;
   }

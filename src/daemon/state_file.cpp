@@ -281,8 +281,12 @@ std::string entry_problem(const LoopState& entry, const LoopConfig& loop, std::i
   }
   const ActuatorRange& range = loop.params.actuator;
   const control::LearnedModel& m = entry.model;
-  if (!(m.mu_star >= range.min && m.mu_star <= range.max && m.delta_star > 0.0 &&
-        std::isfinite(m.mu_star) && std::isfinite(m.delta_star))) {
+  // The integrating limit has no δ*; what it has instead is the effort to cross the band.
+  const bool amplitude_known = m.integrating()
+                                   ? m.crossing_effort > 0.0 && std::isfinite(m.crossing_effort)
+                                   : m.delta_star > 0.0 && std::isfinite(m.delta_star);
+  if (!(m.mu_star >= range.min && m.mu_star <= range.max && std::isfinite(m.mu_star) &&
+        amplitude_known)) {
     return "learned values outside the actuator range";
   }
   return {};

@@ -212,6 +212,24 @@ TEST(AdaptiveController, WarmStartSkipsTheFullRangeCycles) {
   EXPECT_TRUE(std::isfinite(controller.next_deadline()));
 }
 
+// A sump whose outflow does not depend on the level: its model is the integrating limit.
+TEST(AdaptiveController, IntegratingModelResumesInTheBandAndStartsColdAtASwitch) {
+  const ActuatorRange range{0.0, 10.0};
+  LearnedModel sump;
+  sump.mu_star = 6.2;
+  sump.crossing_effort = 90.0;
+  ASSERT_TRUE(sump.integrating());
+  AdaptiveController in_band(range, {});
+  in_band.resume(0.0, {true, false}, sump);
+  EXPECT_EQ(in_band.phase(), Phase::kConstant);
+  EXPECT_EQ(in_band.output(), 6.2);
+  // No δ* to confirm it with at a switch: learning from the full range, as from nothing.
+  AdaptiveController at_switch(range, {});
+  at_switch.resume(0.0, {false, false}, sump);
+  EXPECT_EQ(at_switch.phase(), Phase::kInitializing);
+  EXPECT_FALSE(at_switch.model().has_value());
+}
+
 TEST(AdaptiveController, ImpossibleSwitchCombinationIsASensorFaultAndHoldsTheOutput) {
   AdaptiveController controller({0.0, 10.0}, {});
   controller.start(0.0, {false, false});

@@ -179,6 +179,35 @@ TEST(StateFile, EntryForAnotherFingerprintOrTooOldOrOutOfRangeIsNotApplied) {
             std::string::npos);
 }
 
+// What the identification learns of a sump whose outflow does not depend on the level.
+TEST(StateFile, IntegratingEntryWithoutDeltaIsAppliedAndResumesInTheBand) {
+  const auto config = two_loops();
+  StateFile stored;
+  stored.written_at = kNow;
+  LoopState sump;
+  sump.fingerprint = plant_fingerprint(config.loops[1]);
+  sump.model.mu_star = 6.2;
+  sump.model.crossing_effort = 90.0;  // delta_star stays 0, time_constant infinite
+  sump.learned_at = kNow - 60;
+  EXPECT_EQ(entry_problem(sump, config.loops[1], kNow, 0.0), "");
+  LoopState broken = sump;
+  broken.model.crossing_effort = 0.0;
+  EXPECT_NE(entry_problem(broken, config.loops[1], kNow, 0.0), "");
+  stored.loops.emplace("sump", sump);
+  const auto read = parse_state(serialize_state(stored));
+  ASSERT_TRUE(read.state) << read.problem;
+
+  Service service(config);
+  service.start(0.0, read.state->loops);
+  can::Frame in_band;
+  in_band.id = 0x182;
+  in_band.length = 1;
+  in_band.data[0] = 0x01;
+  service.on_frame(0.05, in_band);
+  EXPECT_EQ(service.loops()[1].controller().phase(), control::Phase::kConstant);
+  EXPECT_EQ(service.loops()[1].output(), 6.2);
+}
+
 TEST_F(StateDirectory, WriteReplacesTheFileAndLeavesNoTemporaryBehind) {
   const auto config = two_loops();
   StateFile first = learned(config);
