@@ -88,7 +88,7 @@ void CanSocket::open_and_bind() {
     if (options_.fd) {
       set_option(fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on, where + ": CAN FD");
     }
-    if (!options_.filters.empty()) {
+    if (!options_.filters.empty() && options_.filters.size() <= kMaxKernelFilters) {
       std::vector<can_filter> filters;
       for (const Filter& f : options_.filters) {
         can_filter k{};

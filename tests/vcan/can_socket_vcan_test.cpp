@@ -81,6 +81,21 @@ TEST_F(CanSocketOnVcan, ReceiveFiltersKeepOtherIdentifiersOut) {
   EXPECT_EQ(receive_within(socket, 200ms).status, ReceiveStatus::kNoFrame);
 }
 
+// The kernel refuses a CAN_RAW_FILTER longer than 512 entries (EINVAL): a daemon with that
+// many identifiers still opens its socket and receives its frames, unfiltered.
+TEST_F(CanSocketOnVcan, MoreFiltersThanTheKernelTakesStillReceiveEverythingWanted) {
+  SocketOptions options;
+  for (std::uint32_t i = 0; i <= kMaxKernelFilters; ++i) options.filters.push_back({0x100 + i});
+  CanSocket socket(bus(), options);
+  shell("cansend " + bus() + " 100#01 && cansend " + bus() + " 300#02");
+  const auto first = receive_within(socket, 2s);
+  ASSERT_EQ(first.status, ReceiveStatus::kReceived);
+  EXPECT_EQ(first.received.frame.id, 0x100U);
+  const auto second = receive_within(socket, 2s);
+  ASSERT_EQ(second.status, ReceiveStatus::kReceived);
+  EXPECT_EQ(second.received.frame.id, 0x300U);
+}
+
 TEST_F(CanSocketOnVcan, NoFrameYetIsAnOrdinaryResult) {
   CanSocket socket(bus(), {});
   EXPECT_EQ(socket.receive().status, ReceiveStatus::kNoFrame);

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -30,9 +31,14 @@ struct Filter {
   bool extended = false;
 };
 
+// CAN_RAW_FILTER_MAX of linux/can/raw.h (not in every version of the header).
+inline constexpr std::size_t kMaxKernelFilters = 512;
+
 struct SocketOptions {
-  bool fd = false;               // accept and send CAN FD frames
-  std::vector<Filter> filters;   // only these identifiers reach user space; empty: all
+  bool fd = false;  // accept and send CAN FD frames
+  // Only these identifiers reach user space; empty: all. More than the kernel takes in one
+  // CAN_RAW_FILTER (kMaxKernelFilters): all as well, and the caller sorts.
+  std::vector<Filter> filters;
   bool error_frames = true;      // bus-off, controller (error-passive/warning), restarted
   int receive_buffer_bytes = 0;  // SO_RCVBUF; 0 keeps the kernel's default
 };
