@@ -4,9 +4,9 @@
 
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
 
+#include "../files.hpp"
 #include "abcd/daemon/state_file.hpp"
 #include "run_command.hpp"
 
@@ -19,11 +19,7 @@ using abcd::testing::Outcome;
 class AbcdCli : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("abcd-cli-test-" + std::to_string(getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = abcd::testing::fresh_test_directory("abcd-cli-test");
     config_ = (dir_ / "abcd.yaml").string();
     std::ofstream(config_) << "interface: can0\nstate: {file: " << state_path()
                            << "}\nloops:\n  - {name: tank, node_id: 1}\n"
@@ -54,12 +50,7 @@ class AbcdCli : public ::testing::Test {
     }
     write_state_file(state_path(), serialize_state(state));
   }
-  [[nodiscard]] std::string state_text() const {
-    std::ifstream in(state_path());
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
+  [[nodiscard]] std::string state_text() const { return abcd::testing::slurp(state_path()); }
 
   fs::path dir_;
   std::string config_;

@@ -12,10 +12,10 @@
 #include <fstream>
 #include <optional>
 #include <random>
-#include <sstream>
 #include <system_error>
 #include <thread>
 
+#include "../files.hpp"
 #include "abcd/daemon/service.hpp"
 
 namespace abcd::daemon {
@@ -48,13 +48,7 @@ StateFile learned(const DaemonConfig& config) {
 
 class StateDirectory : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("abcd-state-test-" + std::to_string(getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = abcd::testing::fresh_test_directory("abcd-state-test"); }
   void TearDown() override {
     std::error_code ec;
     fs::permissions(dir_, fs::perms::owner_all, ec);
@@ -66,13 +60,6 @@ class StateDirectory : public ::testing::Test {
   }
   fs::path dir_;
 };
-
-std::string read_all(const std::string& path) {
-  std::ifstream in(path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 TEST(StateFile, RoundTripKeepsEveryValueExactly) {
   const auto config = two_loops();
@@ -232,7 +219,7 @@ TEST_F(StateDirectory, BadFileIsKeptAsideWithATimestamp) {
   const std::string aside = set_aside(path(), kNow);
   EXPECT_EQ(aside, path() + ".bad-20270115T080000Z");
   EXPECT_FALSE(fs::exists(path()));
-  EXPECT_EQ(read_all(aside), "garbage");
+  EXPECT_EQ(abcd::testing::slurp(aside), "garbage");
 }
 
 TEST_F(StateDirectory, ReadOnlyOrMissingDirectoryIsAnErrorNamingTheStep) {

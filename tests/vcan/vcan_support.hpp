@@ -11,12 +11,11 @@
 
 #include <chrono>
 #include <cstdlib>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <string>
 #include <vector>
 
+#include "../files.hpp"
 #include "abcd/can/socket.hpp"
 
 extern char** environ;
@@ -46,13 +45,6 @@ class VcanTest : public ::testing::Test {
 };
 
 // Runs a shell command and expects it to succeed.
-inline std::string slurp(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 inline void shell(const std::string& command) {
   const int status = std::system(command.c_str());
   ASSERT_EQ(status, 0) << command;
