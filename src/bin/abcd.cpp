@@ -207,6 +207,8 @@ int run(const std::string& path, int verbosity) {
   apply_realtime(config.realtime);
 
   auto service = std::make_unique<abcd::daemon::Service>(config);
+  // What only a start sets up; a reload compares with this, not with the last reload.
+  const abcd::daemon::DaemonConfig started_with = config;
   const std::string state_file = state_path(config);
   abcd::daemon::StateConfig persistence = config.state;
   std::optional<abcd::daemon::StateLock> state_lock;
@@ -330,7 +332,7 @@ int run(const std::string& path, int verbosity) {
               if (fresh.interface_control) (void)control.state();
               if (auto notice = control.notice()) spdlog::info("{}", *notice);
             }
-            for (const auto& key : abcd::daemon::changes_for_next_start(config, fresh)) {
+            for (const auto& key : abcd::daemon::changes_for_next_start(started_with, fresh)) {
               spdlog::warn("{} changed: takes effect at the next start, not by a reload", key);
             }
             next_service->adopt(*service, now());

@@ -253,15 +253,15 @@ void Service::on_frame(Seconds t, const can::Frame& frame) {
         loops_[i].on_switches(t, {*o.lower, *o.upper});
       }
     }
-    for (const auto& [own, name] : {std::pair{c.pump, "PumpSetpoint"},
-                                    std::pair{frames::status_phase(c.index), "AbcdStatus"}}) {
-      if (own.matches(frame)) {
-        matched = true;
-        char what[64];
-        const int n = std::snprintf(what, sizeof what, "this loop's %s (0x%X)", name, own.id);
-        loops_[i].on_second_controller(t, n > 0 ? what : name);
-      }
-    }
+    const auto second_controller_if = [&](const can::Signal& own, const char* name) {
+      if (!own.matches(frame)) return;
+      matched = true;
+      char what[64];
+      const int n = std::snprintf(what, sizeof what, "this loop's %s (0x%X)", name, own.id);
+      loops_[i].on_second_controller(t, n > 0 ? what : name);
+    };
+    second_controller_if(c.pump, "PumpSetpoint");
+    second_controller_if(frames::status_phase(c.index), "AbcdStatus");
     const can::Signal command = frames::command(c.index);
     if (command.matches(frame)) {
       matched = true;
