@@ -41,94 +41,60 @@ CanSocket::CanSocket(std::string interface, SocketOptions options)
   if (interface_.empty() || interface_.size() >= IFNAMSIZ) {
     throw CanError("CAN interface name '" + interface_ + "' is empty or too long", EINVAL);
   }
-  open_and_bind();
+  fd_ = open_and_bind();
 }
 
-CanSocket::~CanSocket() {
-  close_socket();
-}
-
-CanSocket::CanSocket(CanSocket&& other) noexcept
-    : interface_(std::move(other.interface_)),
-      options_(std::move(other.options_)),
-      fd_(std::exchange(other.fd_, -1)),
-      drops_(other.drops_) {}
-
-CanSocket& CanSocket::operator=(CanSocket&& other) noexcept {
-  if (this != &other) {
-    close_socket();
-    interface_ = std::move(other.interface_);
-    options_ = std::move(other.options_);
-    fd_ = std::exchange(other.fd_, -1);
-    drops_ = other.drops_;
-  }
-  return *this;
-}
-
-void CanSocket::close_socket() {
-  if (fd_ >= 0) {
-    // Nothing useful can be done about a failing close of a datagram socket.
-    (void)::close(fd_);
-    fd_ = -1;
-  }
-}
-
-void CanSocket::open_and_bind() {
+util::Fd CanSocket::open_and_bind() {
   const std::string where = "CAN interface " + interface_;
   const unsigned index = if_nametoindex(interface_.c_str());
   if (index == 0) fail(where, errno);
   // Blocking at the descriptor; receive() and send() pass MSG_DONTWAIT, receive_wait()
   // blocks with SO_RCVTIMEO.
-  const int fd = socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
-  if (fd < 0) fail(where + ": socket(PF_CAN)", errno);
-  fd_ = fd;
-  receive_timeout_ = std::chrono::milliseconds(0);
-  try {
-    const int on = 1;
-    if (options_.fd) {
-      set_option(fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on, where + ": CAN FD");
-    }
-    if (!options_.filters.empty() && options_.filters.size() <= kMaxKernelFilters) {
-      std::vector<can_filter> filters;
-      for (const Filter& f : options_.filters) {
-        can_filter k{};
-        k.can_id = f.extended ? (f.id & CAN_EFF_MASK) | CAN_EFF_FLAG : f.id & CAN_SFF_MASK;
-        k.can_mask = (f.extended ? CAN_EFF_MASK : CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG;
-        filters.push_back(k);
-      }
-      set_option(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters.data(),
-                 static_cast<socklen_t>(filters.size() * sizeof(can_filter)), where + ": filters");
-    }
-    const can_err_mask_t errors =
-        options_.error_frames ? (CAN_ERR_BUSOFF | CAN_ERR_CRTL | CAN_ERR_RESTARTED) : 0;
-    set_option(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &errors, sizeof errors,
-               where + ": error filter");
-    set_option(fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on, where + ": timestamps");
-    set_option(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on, where + ": drop counter");
-    if (options_.receive_buffer_bytes > 0) {
-      set_option(fd, SOL_SOCKET, SO_RCVBUF, &options_.receive_buffer_bytes,
-                 sizeof options_.receive_buffer_bytes, where + ": receive buffer");
-    }
-    sockaddr_can address{};
-    address.can_family = AF_CAN;
-    address.can_ifindex = static_cast<int>(index);
-    if (bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) < 0) {
-      fail(where + ": bind", errno);
-    }
-  } catch (...) {
-    close_socket();
-    throw;
+  util::Fd socket_fd(socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW));
+  if (!socket_fd.valid()) fail(where + ": socket(PF_CAN)", errno);
+  const int fd = socket_fd.get();
+  const int on = 1;
+  if (options_.fd) {
+    set_option(fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on, where + ": CAN FD");
   }
+  if (!options_.filters.empty() && options_.filters.size() <= kMaxKernelFilters) {
+    std::vector<can_filter> filters;
+    for (const Filter& f : options_.filters) {
+      can_filter k{};
+      k.can_id = f.extended ? (f.id & CAN_EFF_MASK) | CAN_EFF_FLAG : f.id & CAN_SFF_MASK;
+      k.can_mask = (f.extended ? CAN_EFF_MASK : CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG;
+      filters.push_back(k);
+    }
+    set_option(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters.data(),
+               static_cast<socklen_t>(filters.size() * sizeof(can_filter)), where + ": filters");
+  }
+  const can_err_mask_t errors =
+      options_.error_frames ? (CAN_ERR_BUSOFF | CAN_ERR_CRTL | CAN_ERR_RESTARTED) : 0;
+  set_option(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &errors, sizeof errors, where + ": error filter");
+  set_option(fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on, where + ": timestamps");
+  set_option(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on, where + ": drop counter");
+  if (options_.receive_buffer_bytes > 0) {
+    set_option(fd, SOL_SOCKET, SO_RCVBUF, &options_.receive_buffer_bytes,
+               sizeof options_.receive_buffer_bytes, where + ": receive buffer");
+  }
+  sockaddr_can address{};
+  address.can_family = AF_CAN;
+  address.can_ifindex = static_cast<int>(index);
+  if (bind(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) < 0) {
+    fail(where + ": bind", errno);
+  }
+  receive_timeout_ = std::chrono::milliseconds(0);
+  return socket_fd;
 }
 
 bool CanSocket::reopen() {
-  close_socket();
   try {
-    open_and_bind();
+    fd_ = open_and_bind();
     return true;
   } catch (const CanError& e) {
-    if (e.error_number() == ENODEV || e.error_number() == ENXIO) return false;
-    throw;
+    if (e.error_number() != ENODEV && e.error_number() != ENXIO) throw;
+    fd_.reset();
+    return false;
   }
 }
 
@@ -137,11 +103,11 @@ ReceiveResult CanSocket::receive() {
 }
 
 ReceiveResult CanSocket::receive_wait(std::chrono::milliseconds timeout) {
-  if (fd_ >= 0 && timeout != receive_timeout_) {
+  if (fd_.valid() && timeout != receive_timeout_) {
     const auto us = std::chrono::duration_cast<std::chrono::microseconds>(timeout).count();
     timeval tv{static_cast<time_t>(us / 1'000'000), static_cast<suseconds_t>(us % 1'000'000)};
     if (tv.tv_sec == 0 && tv.tv_usec == 0) tv.tv_usec = 1;  // 0 would mean "forever"
-    set_option(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv,
+    set_option(fd_.get(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv,
                "CAN interface " + interface_ + ": receive timeout");
     receive_timeout_ = timeout;
   }
@@ -150,7 +116,7 @@ ReceiveResult CanSocket::receive_wait(std::chrono::milliseconds timeout) {
 
 ReceiveResult CanSocket::receive_with(int flags) {
   ReceiveResult result;
-  if (fd_ < 0) {
+  if (!fd_.valid()) {
     result.status = ReceiveStatus::kInterfaceDown;
     return result;
   }
@@ -162,7 +128,7 @@ ReceiveResult CanSocket::receive_with(int flags) {
   message.msg_iovlen = 1;
   message.msg_control = control;
   message.msg_controllen = sizeof control;
-  const ssize_t n = recvmsg(fd_, &message, flags);
+  const ssize_t n = recvmsg(fd_.get(), &message, flags);
   if (n < 0) {
     const int error_number = errno;
     if (error_number == EAGAIN || error_number == EWOULDBLOCK || error_number == EINTR) {
@@ -214,7 +180,7 @@ ReceiveResult CanSocket::receive_with(int flags) {
 }
 
 SendStatus CanSocket::send(const Frame& frame) {
-  if (fd_ < 0) return SendStatus::kInterfaceDown;
+  if (!fd_.valid()) return SendStatus::kInterfaceDown;
   if (frame.fd && !options_.fd) {
     throw CanError("CAN interface " + interface_ + ": CAN FD frame on a classic socket", EINVAL);
   }
@@ -230,7 +196,7 @@ SendStatus CanSocket::send(const Frame& frame) {
   raw.len = frame.length;
   std::copy_n(frame.data.begin(), frame.length, raw.data);
   const std::size_t size = frame.fd ? CANFD_MTU : CAN_MTU;
-  const ssize_t n = ::send(fd_, &raw, size, MSG_DONTWAIT);
+  const ssize_t n = ::send(fd_.get(), &raw, size, MSG_DONTWAIT);
   if (n == static_cast<ssize_t>(size)) return SendStatus::kSent;
   const int error_number = n < 0 ? errno : EIO;
   if (error_number == ENOBUFS || error_number == EAGAIN || error_number == EINTR) {

@@ -14,6 +14,7 @@
 #include <fstream>
 #include <sstream>
 #include <system_error>
+#include <utility>
 
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/util/posix.hpp"
@@ -234,33 +235,28 @@ void write_state_file(const std::string& path, const std::string& text) {
 StateLock::StateLock(const std::string& state_path) {
   const std::filesystem::path target(state_path);
   path_ = (target.parent_path() / ("." + target.filename().string() + ".lock")).string();
-  int fd = open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  util::Fd file(open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644));
   // Left by another user (root's --forget): flock needs no write access.
-  if (fd < 0 && errno == EACCES) fd = open(path_.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) {
+  if (!file.valid() && errno == EACCES) file.reset(open(path_.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!file.valid()) {
     problem_ = std::error_code(errno, std::generic_category()).message();
     return;
   }
-  if (flock(fd, LOCK_EX | LOCK_NB) != 0) {
+  if (flock(file.get(), LOCK_EX | LOCK_NB) != 0) {
     const int error = errno;
     if (error == EWOULDBLOCK) {
       char text[32] = {};
-      const ssize_t n = pread(fd, text, sizeof text - 1, 0);
+      const ssize_t n = pread(file.get(), text, sizeof text - 1, 0);
       other_holder_ = n > 0 ? std::strtol(text, nullptr, 10) : 0;
     } else {
       problem_ = std::error_code(error, std::generic_category()).message();
     }
-    (void)close(fd);
     return;
   }
-  fd_ = fd;
+  fd_ = std::move(file);
   const std::string pid = std::to_string(getpid()) + "\n";
   // Failing to write it loses only the holder's name in other processes' messages.
-  if (ftruncate(fd_, 0) == 0) (void)pwrite(fd_, pid.data(), pid.size(), 0);
-}
-
-StateLock::~StateLock() {
-  if (fd_ >= 0) (void)close(fd_);
+  if (ftruncate(fd_.get(), 0) == 0) (void)pwrite(fd_.get(), pid.data(), pid.size(), 0);
 }
 
 std::string set_aside(const std::string& path, std::int64_t now_unix) {

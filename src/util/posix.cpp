@@ -20,7 +20,24 @@ Fd::Fd(int fd, const char* what) : fd_(fd) {
 }
 
 Fd::~Fd() {
-  if (fd_ >= 0) (void)close(fd_);  // nothing useful to do about a failing close
+  reset();
+}
+
+Fd& Fd::operator=(Fd&& other) noexcept {
+  if (this != &other) reset(other.release());
+  return *this;
+}
+
+int Fd::release() noexcept {
+  const int fd = fd_;
+  fd_ = -1;
+  return fd;
+}
+
+void Fd::reset(int fd) noexcept {
+  const int old = fd_;
+  fd_ = fd < 0 ? -1 : fd;
+  if (old >= 0 && old != fd_) (void)close(old);  // nothing useful to do about a failing close
 }
 
 Fd blocked_signals(std::initializer_list<int> signals) {

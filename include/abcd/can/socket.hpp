@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "abcd/can/frame.hpp"
+#include "abcd/util/posix.hpp"
 
 namespace abcd::can {
 
@@ -72,32 +73,33 @@ class CanSocket {
  public:
   // Throws CanError naming the interface when it does not exist or cannot be bound.
   CanSocket(std::string interface, SocketOptions options);
-  ~CanSocket();
+  ~CanSocket() = default;
   CanSocket(const CanSocket&) = delete;
   CanSocket& operator=(const CanSocket&) = delete;
-  CanSocket(CanSocket&& other) noexcept;
-  CanSocket& operator=(CanSocket&& other) noexcept;
+  CanSocket(CanSocket&& other) noexcept = default;
+  CanSocket& operator=(CanSocket&& other) noexcept = default;
 
   [[nodiscard]] ReceiveResult receive();
   // Blocks up to `timeout` for one frame (kNoFrame when none came): for tools and tests that
   // wait on one socket; event loops poll fd() and call receive().
   [[nodiscard]] ReceiveResult receive_wait(std::chrono::milliseconds timeout);
   [[nodiscard]] SendStatus send(const Frame& frame);
-  // Closes and binds again by name; false while the interface does not exist.
+  // Binds again by name; false while the interface does not exist (no descriptor then).
+  // The new descriptor is opened before the old one is closed, so its number differs.
   [[nodiscard]] bool reopen();
 
-  [[nodiscard]] int fd() const { return fd_; }
+  // -1 while reopen() found no interface.
+  [[nodiscard]] int fd() const { return fd_.get(); }
   [[nodiscard]] const std::string& interface() const { return interface_; }
   [[nodiscard]] std::uint32_t drops() const { return drops_; }
 
  private:
-  void open_and_bind();
-  void close_socket();
+  [[nodiscard]] util::Fd open_and_bind();
   [[nodiscard]] ReceiveResult receive_with(int flags);
 
   std::string interface_;
   SocketOptions options_;
-  int fd_ = -1;
+  util::Fd fd_;
   std::uint32_t drops_ = 0;
   std::chrono::milliseconds receive_timeout_{0};  // the SO_RCVTIMEO now set
 };

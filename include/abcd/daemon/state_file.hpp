@@ -12,6 +12,7 @@
 
 #include "abcd/control/identification.hpp"
 #include "abcd/daemon/config.hpp"
+#include "abcd/util/posix.hpp"
 
 namespace abcd::daemon {
 
@@ -60,11 +61,8 @@ class StateLock {
  public:
   // Never throws: what went wrong is in problem() or other_holder().
   explicit StateLock(const std::string& state_path);
-  ~StateLock();
-  StateLock(const StateLock&) = delete;
-  StateLock& operator=(const StateLock&) = delete;
 
-  [[nodiscard]] bool held() const { return fd_ >= 0; }
+  [[nodiscard]] bool held() const { return fd_.valid(); }
   // Another process holds the lock: its process ID as it wrote it (0 when unreadable).
   [[nodiscard]] std::optional<long> other_holder() const { return other_holder_; }
   // Why the lock file could not be opened (a missing or read-only directory): nobody can
@@ -74,7 +72,7 @@ class StateLock {
 
  private:
   std::string path_;
-  int fd_ = -1;
+  util::Fd fd_;  // closing it releases the lock
   std::optional<long> other_holder_;
   std::string problem_;
 };

@@ -1,4 +1,5 @@
-// The few POSIX pieces both event-loop programs (abcd, abcd-plant) need.
+// The few POSIX pieces abcd's programs need: an owned descriptor and the signalfd and
+// timerfd set-up under abcd::util::Reactor.
 #pragma once
 
 #include <cerrno>
@@ -10,17 +11,31 @@ namespace abcd::util {
 // Throws std::system_error for `what` with the error number.
 [[noreturn]] void throw_system_error(const char* what, int error = errno);
 
-// An owned file descriptor; a negative one is a failed system call, thrown at once.
+// An owned file descriptor, or none (-1). Moving hands it over; the owner closes it.
+// Replacing one (move assignment, reset) closes the old one only after the new one is
+// open, so a watcher that compares numbers (Reactor::watch) sees that it changed.
 class Fd {
  public:
+  Fd() = default;
+  // Takes `fd`; a negative one is a failed system call, thrown at once naming `what`.
   Fd(int fd, const char* what);
+  // Takes `fd`; a negative one leaves none.
+  explicit Fd(int fd) noexcept : fd_(fd < 0 ? -1 : fd) {}
   ~Fd();
   Fd(const Fd&) = delete;
   Fd& operator=(const Fd&) = delete;
+  Fd(Fd&& other) noexcept : fd_(other.release()) {}
+  Fd& operator=(Fd&& other) noexcept;
+
   [[nodiscard]] int get() const { return fd_; }
+  [[nodiscard]] bool valid() const { return fd_ >= 0; }
+  // Gives the descriptor up without closing it; none is left.
+  [[nodiscard]] int release() noexcept;
+  // Closes the one held (if any) and takes `fd` (none when negative).
+  void reset(int fd = -1) noexcept;
 
  private:
-  int fd_;
+  int fd_ = -1;
 };
 
 // Blocks `signals` for this thread and returns a non-blocking signalfd that reads them.
