@@ -24,6 +24,7 @@ add_library(abcd
   sim/sweep.cpp
   util/clock.cpp
   util/posix.cpp
+  util/reactor.cpp
 )
 add_library(abcd::abcd ALIAS abcd)
 target_include_directories(abcd PUBLIC

@@ -8,6 +8,8 @@ add_executable(abcd_unit_tests
   emulator_test.cpp
   identification_test.cpp
   plant_test.cpp
+  posix_test.cpp
+  reactor_test.cpp
   scenario_test.cpp
   signal_test.cpp
   switches_test.cpp

@@ -1,0 +1,76 @@
+// The one event loop of abcd's programs: epoll over the descriptors they watch, one
+// CLOCK_MONOTONIC timerfd and one signalfd. Single-threaded: every call, and stop(), is
+// made from the thread that runs it (from its callbacks, or before run()).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <initializer_list>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "abcd/util/posix.hpp"
+
+namespace abcd::util {
+
+class Reactor {
+ public:
+  Reactor();  // throws std::system_error naming the call that failed
+
+  // Calls on_readable() when the descriptor is readable. `descriptor` is asked again before
+  // every wait: when it returns another number than before (a socket re-opened or re-bound
+  // by its owner), the old one leaves epoll and the new one is registered; -1 means
+  // "none now" (nothing is watched for this source until it is >= 0 again). An owner that
+  // replaces its descriptor opens the new one before it closes the old one (util::Fd's
+  // move assignment, CanSocket::reopen() do), else both may have the same number and the
+  // new one is never registered.
+  void watch(std::function<int()> descriptor, std::function<void()> on_readable);
+  // Blocks these signals for the calling thread and calls on_signal(signo) for each one
+  // that arrives (through a signalfd). A later call adds signals with their own callback.
+  void on_signals(std::initializer_list<int> signals, std::function<void(int)> on_signal);
+  // Before every wait, next_wakeup() gives the absolute CLOCK_MONOTONIC instant (as
+  // std::chrono::nanoseconds, the value of abcd::util::monotonic_now()) at which
+  // on_timer() is to be called; std::chrono::nanoseconds::max() means none. An instant at
+  // or before now fires at once.
+  void on_timer(std::function<std::chrono::nanoseconds()> next_wakeup,
+                std::function<void()> on_timer);
+  // Called once after every wake-up's callbacks (whatever woke it, including EINTR and the
+  // timer), before the next wait. Several are called in the order they were given.
+  void after_each(std::function<void()> after);
+  // Runs until stop(); returns stop()'s code. epoll_wait's EINTR is retried. run() returns
+  // as soon as the callback that called stop() returns: the rest of that wake-up's
+  // callbacks and after_each are not called (nothing is sent after a stop's last frames).
+  // An exception from a callback leaves run() as it is.
+  int run();
+  void stop(int exit_code);
+
+ private:
+  struct Source {
+    std::function<int()> descriptor;
+    std::function<void()> on_readable;
+    int registered = -1;  // the number in epoll now
+    int wanted = -1;      // what descriptor() said before this wait
+  };
+
+  void register_sources();
+  void arm_timer_for_next_wakeup();
+  void dispatch(std::uint64_t tag);
+  void read_signals();
+
+  Fd epoll_;
+  Fd timer_;
+  Fd signal_fd_;
+  // A deque: watch() from a callback must not move the source being called.
+  std::deque<Source> sources_;
+  std::vector<std::pair<int, std::function<void(int)>>> signal_handlers_;
+  std::function<std::chrono::nanoseconds()> next_wakeup_;
+  std::function<void()> on_timer_;
+  std::vector<std::function<void()>> after_each_;
+  std::chrono::nanoseconds armed_for_ = std::chrono::nanoseconds::max();  // max: disarmed
+  std::optional<int> exit_code_;
+};
+
+}  // namespace abcd::util

@@ -1,0 +1,88 @@
+#include "abcd/util/posix.hpp"
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <string>
+#include <system_error>
+#include <utility>
+
+namespace abcd::util {
+namespace {
+
+bool is_open(int fd) {
+  return fcntl(fd, F_GETFD) != -1;
+}
+
+int open_null() {
+  return open("/dev/null", O_RDONLY | O_CLOEXEC);
+}
+
+TEST(Fd, DefaultHoldsNone) {
+  const Fd none;
+  EXPECT_FALSE(none.valid());
+  EXPECT_EQ(none.get(), -1);
+}
+
+TEST(Fd, FailedCallThrowsNamingIt) {
+  try {
+    const Fd fd(open("/nonexistent/abcd", O_RDONLY), "open");
+    FAIL() << "no exception";
+  } catch (const std::system_error& e) {
+    EXPECT_EQ(e.code().value(), ENOENT);
+    EXPECT_NE(std::string(e.what()).find("open"), std::string::npos);
+  }
+}
+
+TEST(Fd, MoveHandsTheDescriptorOver) {
+  Fd a(open_null(), "open");
+  const int number = a.get();
+  Fd b(std::move(a));
+  EXPECT_FALSE(a.valid());  // NOLINT(bugprone-use-after-move): the moved-from state is the point
+  EXPECT_EQ(b.get(), number);
+  EXPECT_TRUE(is_open(number));
+}
+
+TEST(Fd, MoveAssignmentClosesTheOldOne) {
+  Fd a(open_null(), "open");
+  Fd b(open_null(), "open");
+  const int old = a.get();
+  const int kept = b.get();
+  a = std::move(b);
+  EXPECT_EQ(a.get(), kept);
+  EXPECT_FALSE(is_open(old));
+  EXPECT_TRUE(is_open(kept));
+}
+
+TEST(Fd, ReleaseGivesUpWithoutClosing) {
+  Fd a(open_null(), "open");
+  const int number = a.release();
+  EXPECT_FALSE(a.valid());
+  EXPECT_TRUE(is_open(number));
+  (void)close(number);
+}
+
+TEST(Fd, ResetClosesAndTakesTheNewOne) {
+  Fd a(open_null(), "open");
+  const int old = a.get();
+  const int fresh = open_null();
+  a.reset(fresh);
+  EXPECT_EQ(a.get(), fresh);
+  EXPECT_FALSE(is_open(old));
+  a.reset();
+  EXPECT_FALSE(a.valid());
+  EXPECT_FALSE(is_open(fresh));
+}
+
+TEST(Fd, DestructorCloses) {
+  int number = -1;
+  {
+    const Fd a(open_null(), "open");
+    number = a.get();
+  }
+  EXPECT_FALSE(is_open(number));
+}
+
+}  // namespace
+}  // namespace abcd::util

@@ -1,0 +1,273 @@
+#include "abcd/util/reactor.hpp"
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <pthread.h>
+#include <unistd.h>
+
+#include <array>
+#include <atomic>
+#include <csignal>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "abcd/util/clock.hpp"
+
+namespace abcd::util {
+namespace {
+
+using namespace std::chrono_literals;
+constexpr auto kNone = std::chrono::nanoseconds::max();
+
+// A non-blocking pipe: readable after put(), not after drain().
+struct Pipe {
+  Pipe() {
+    std::array<int, 2> ends{};
+    if (pipe2(ends.data(), O_NONBLOCK | O_CLOEXEC) != 0) throw_system_error("pipe2");
+    read_end.reset(ends[0]);
+    write_end.reset(ends[1]);
+  }
+  void put() const { ASSERT_EQ(write(write_end.get(), "x", 1), 1); }
+  void drain() const {
+    char buffer[16];
+    while (read(read_end.get(), buffer, sizeof buffer) > 0) {
+    }
+  }
+  Fd read_end;
+  Fd write_end;
+};
+
+TEST(Reactor, ReadableSourceCallsBack) {
+  Reactor reactor;
+  const Pipe pipe;
+  int calls = 0;
+  reactor.watch([&] { return pipe.read_end.get(); },
+                [&] {
+                  ++calls;
+                  pipe.drain();
+                  reactor.stop(7);
+                });
+  pipe.put();
+  EXPECT_EQ(reactor.run(), 7);
+  EXPECT_EQ(calls, 1);
+}
+
+TEST(Reactor, ChangedDescriptorIsRegisteredAndTheOldOneIsNoLongerServed) {
+  Reactor reactor;
+  const Pipe first;
+  const Pipe second;
+  int watched = first.read_end.get();
+  int from_first = 0;
+  int from_second = 0;
+  auto timer_at = kNone;
+  reactor.watch([&] { return watched; },
+                [&] {
+                  if (watched == first.read_end.get()) {
+                    ++from_first;
+                    first.drain();
+                    watched = second.read_end.get();  // the owner re-bound
+                    first.put();                      // readable, but no longer ours
+                    timer_at = 0ns;                   // one wake-up to show it is not served
+                  } else {
+                    ++from_second;
+                    second.drain();
+                    reactor.stop(2);
+                  }
+                });
+  reactor.on_timer([&] { return timer_at; },
+                   [&] {
+                     timer_at = kNone;
+                     reactor.stop(1);
+                   });
+  first.put();
+  EXPECT_EQ(reactor.run(), 1);
+  EXPECT_EQ(from_first, 1);
+  EXPECT_EQ(from_second, 0);
+
+  second.put();
+  EXPECT_EQ(reactor.run(), 2);
+  EXPECT_EQ(from_first, 1);
+  EXPECT_EQ(from_second, 1);
+}
+
+TEST(Reactor, ReplacedDescriptorIsServedThroughItsNewNumber) {
+  // As CanSocket::reopen() does it: the new descriptor opened, then moved over the old one.
+  Reactor reactor;
+  auto current = std::make_unique<Pipe>();
+  int calls = 0;
+  reactor.watch([&] { return current->read_end.get(); },
+                [&] {
+                  current->drain();
+                  if (++calls == 2) {
+                    reactor.stop(0);
+                    return;
+                  }
+                  auto fresh = std::make_unique<Pipe>();
+                  fresh->put();
+                  current = std::move(fresh);
+                });
+  current->put();
+  EXPECT_EQ(reactor.run(), 0);
+  EXPECT_EQ(calls, 2);
+}
+
+TEST(Reactor, MinusOnePausesASourceUntilItHasADescriptorAgain) {
+  Reactor reactor;
+  const Pipe pipe;
+  int watched = pipe.read_end.get();
+  int calls = 0;
+  auto timer_at = kNone;
+  reactor.watch([&] { return watched; },
+                [&] {
+                  ++calls;
+                  pipe.drain();
+                  if (calls == 2) {
+                    reactor.stop(2);
+                    return;
+                  }
+                  watched = -1;  // interface gone
+                  pipe.put();
+                  timer_at = 0ns;
+                });
+  reactor.on_timer([&] { return timer_at; },
+                   [&] {
+                     timer_at = kNone;
+                     reactor.stop(1);
+                   });
+  pipe.put();
+  EXPECT_EQ(reactor.run(), 1);
+  EXPECT_EQ(calls, 1);  // paused: the byte put meanwhile was not served
+
+  watched = pipe.read_end.get();
+  EXPECT_EQ(reactor.run(), 2);
+  EXPECT_EQ(calls, 2);
+}
+
+TEST(Reactor, TimerFiresAtOrAfterItsInstant) {
+  Reactor reactor;
+  const auto instant = monotonic_now() + 20ms;
+  std::chrono::nanoseconds fired_at{0};
+  reactor.on_timer([&] { return instant; },
+                   [&] {
+                     fired_at = monotonic_now();
+                     reactor.stop(0);
+                   });
+  EXPECT_EQ(reactor.run(), 0);
+  EXPECT_GE(fired_at, instant);
+}
+
+TEST(Reactor, TimerDoesNotFireBeforeItsInstant) {
+  Reactor reactor;
+  const Pipe pipe;
+  bool fired = false;
+  reactor.on_timer([&] { return monotonic_now() + 1h; }, [&] { fired = true; });
+  reactor.watch([&] { return pipe.read_end.get(); },
+                [&] {
+                  pipe.drain();
+                  reactor.stop(0);
+                });
+  pipe.put();
+  EXPECT_EQ(reactor.run(), 0);
+  EXPECT_FALSE(fired);
+}
+
+TEST(Reactor, InstantAlreadyPastFiresAtOnce) {
+  Reactor reactor;
+  reactor.on_timer([] { return monotonic_now() - 1s; }, [&] { reactor.stop(3); });
+  EXPECT_EQ(reactor.run(), 3);
+}
+
+TEST(Reactor, AfterEachRunsAfterEveryWakeUp) {
+  Reactor reactor;
+  const Pipe pipe;
+  std::vector<std::string> seen;
+  auto timer_at = kNone;
+  reactor.watch([&] { return pipe.read_end.get(); },
+                [&] {
+                  seen.emplace_back("readable");
+                  pipe.drain();
+                  timer_at = 0ns;
+                });
+  reactor.on_timer([&] { return timer_at; }, [&] { seen.emplace_back("timer"); });
+  reactor.after_each([&] {
+    seen.emplace_back("after");
+    if (seen.size() == 6) reactor.stop(0);
+  });
+  pipe.put();
+  EXPECT_EQ(reactor.run(), 0);
+  EXPECT_EQ(seen,
+            (std::vector<std::string>{"readable", "after", "timer", "after", "timer", "after"}));
+}
+
+volatile std::sig_atomic_t interrupted = 0;
+
+TEST(Reactor, InterruptedWaitIsAWakeUpToo) {
+  struct sigaction action {};
+  action.sa_handler = [](int) { interrupted = 1; };
+  struct sigaction previous {};
+  ASSERT_EQ(sigaction(SIGUSR1, &action, &previous), 0);  // no SA_RESTART: epoll_wait ends
+  sigset_t usr1;
+  sigemptyset(&usr1);
+  sigaddset(&usr1, SIGUSR1);
+  ASSERT_EQ(pthread_sigmask(SIG_UNBLOCK, &usr1, nullptr), 0);
+
+  Reactor reactor;  // nothing to watch: only the signal can wake it
+  int after = 0;
+  reactor.after_each([&] {
+    ++after;
+    if (interrupted != 0) reactor.stop(5);
+  });
+  std::atomic<bool> done = false;
+  const pthread_t waiting = pthread_self();
+  std::thread interrupter([&] {
+    while (!done) {
+      (void)pthread_kill(waiting, SIGUSR1);
+      std::this_thread::sleep_for(1ms);
+    }
+  });
+  const int code = reactor.run();
+  done = true;
+  interrupter.join();
+  ASSERT_EQ(sigaction(SIGUSR1, &previous, nullptr), 0);
+  EXPECT_EQ(code, 5);
+  EXPECT_GE(after, 1);
+}
+
+TEST(Reactor, StopEndsTheWakeUpAtOnce) {
+  Reactor reactor;
+  const Pipe first;
+  const Pipe second;
+  int calls = 0;
+  bool after = false;
+  for (const Pipe* pipe : {&first, &second}) {
+    reactor.watch([pipe] { return pipe->read_end.get(); },
+                  [&, pipe] {
+                    ++calls;
+                    pipe->drain();
+                    reactor.stop(40 + calls);
+                  });
+  }
+  reactor.after_each([&] { after = true; });
+  first.put();
+  second.put();
+  EXPECT_EQ(reactor.run(), 41);
+  EXPECT_EQ(calls, 1);  // the other readable source waits for the next run()
+  EXPECT_FALSE(after);
+}
+
+TEST(Reactor, SignalIsDeliveredToItsCallback) {
+  Reactor reactor;
+  int got = 0;
+  reactor.on_signals({SIGUSR2, SIGWINCH}, [&](int signo) {
+    got = signo;
+    reactor.stop(signo);
+  });
+  ASSERT_EQ(raise(SIGUSR2), 0);  // blocked now: pending until the signalfd reads it
+  EXPECT_EQ(reactor.run(), SIGUSR2);
+  EXPECT_EQ(got, SIGUSR2);
+}
+
+}  // namespace
+}  // namespace abcd::util
