@@ -23,6 +23,7 @@ add_library(abcd
   sim/simulator.cpp
   sim/sweep.cpp
   util/clock.cpp
+  util/exit_codes.cpp
   util/posix.cpp
   util/reactor.cpp
 )

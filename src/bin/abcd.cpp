@@ -30,18 +30,16 @@
 #include "abcd/daemon/service.hpp"
 #include "abcd/daemon/state_file.hpp"
 #include "abcd/util/clock.hpp"
+#include "abcd/util/exit_codes.hpp"
 #include "abcd/util/posix.hpp"
 
 namespace {
 
 using abcd::util::Fd;
 
-constexpr int kExitUsage = 64;
-constexpr int kExitData = 65;
-constexpr int kExitUnavailable = 69;
-constexpr int kExitSoftware = 70;
-constexpr int kExitTempFail = 75;
-constexpr int kExitConfig = 78;
+using abcd::util::kExitData;
+using abcd::util::kExitTempFail;
+using abcd::util::kExitUsage;
 constexpr const char* kDefaultConfig = "/etc/abcd/abcd.yaml";
 
 // Under systemd the journal gets every line with the loop and phase as fields of their own.
@@ -496,14 +494,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     return run(config, verbosity);
-  } catch (const abcd::config::ConfigError& e) {
-    std::cerr << "abcd: " << e.what() << '\n';
-    return kExitConfig;
-  } catch (const abcd::can::CanError& e) {
-    std::cerr << "abcd: " << e.what() << '\n';
-    return kExitUnavailable;
-  } catch (const std::exception& e) {
-    std::cerr << "abcd: " << e.what() << '\n';
-    return kExitSoftware;
+  } catch (...) {
+    return abcd::util::report_exception("abcd");
   }
 }

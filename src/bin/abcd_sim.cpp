@@ -3,17 +3,15 @@
 #include <fstream>
 #include <iostream>
 
-#include "abcd/config/yaml_reader.hpp"
 #include "abcd/sim/plot.hpp"
 #include "abcd/sim/report.hpp"
 #include "abcd/sim/simulator.hpp"
 #include "abcd/sim/sweep.hpp"
+#include "abcd/util/exit_codes.hpp"
 
 namespace {
 
-constexpr int kExitUsage = 64;
-constexpr int kExitConfig = 78;
-constexpr int kExitSoftware = 70;
+using abcd::util::kExitUsage;
 
 int simulate(const std::string& path, const std::string& which, bool json,
              const std::string& trace_path, const std::string& plot_path) {
@@ -91,11 +89,7 @@ int main(int argc, char** argv) {
       return kExitUsage;
     }
     return simulate(scenario, controller, json, trace, plot);
-  } catch (const abcd::config::ConfigError& e) {
-    std::cerr << "abcd-sim: " << e.what() << '\n';
-    return kExitConfig;
-  } catch (const std::exception& e) {
-    std::cerr << "abcd-sim: " << e.what() << '\n';
-    return kExitSoftware;
+  } catch (...) {
+    return abcd::util::report_exception("abcd-sim");
   }
 }

@@ -6,6 +6,7 @@ add_executable(abcd_unit_tests
   daemon_service_test.cpp
   state_file_test.cpp
   emulator_test.cpp
+  exit_codes_test.cpp
   identification_test.cpp
   plant_test.cpp
   posix_test.cpp
