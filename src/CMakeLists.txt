@@ -34,6 +34,32 @@ target_link_libraries(abcd
   PRIVATE Boost::boost PkgConfig::SocketCan abcd_options)
 target_compile_features(abcd PUBLIC cxx_std_20)
 
+# No clock reads earlier than this source's date (docs/daemon.md, "State file"): a state
+# stamped before it was stamped by an unset clock. SOURCE_DATE_EPOCH when set (reproducible
+# builds), else the last commit's date, else the time of configuring.
+if(DEFINED ENV{SOURCE_DATE_EPOCH})
+  set(ABCD_SOURCE_DATE $ENV{SOURCE_DATE_EPOCH})
+else()
+  find_package(Git QUIET)
+  if(GIT_FOUND)
+    execute_process(COMMAND ${GIT_EXECUTABLE} log -1 --format=%ct
+                    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                    OUTPUT_VARIABLE ABCD_SOURCE_DATE OUTPUT_STRIP_TRAILING_WHITESPACE
+                    RESULT_VARIABLE git_status ERROR_QUIET)
+    if(NOT git_status EQUAL 0)
+      unset(ABCD_SOURCE_DATE)
+    endif()
+  endif()
+  if(NOT ABCD_SOURCE_DATE MATCHES "^[0-9]+$")
+    string(TIMESTAMP ABCD_SOURCE_DATE "%s" UTC)
+  endif()
+endif()
+if(NOT ABCD_SOURCE_DATE MATCHES "^[0-9]+$")
+  message(FATAL_ERROR "SOURCE_DATE_EPOCH is not a Unix time: ${ABCD_SOURCE_DATE}")
+endif()
+set_source_files_properties(daemon/state_file.cpp PROPERTIES
+                            COMPILE_DEFINITIONS ABCD_SOURCE_DATE=${ABCD_SOURCE_DATE})
+
 add_executable(abcd-sim bin/abcd_sim.cpp)
 target_link_libraries(abcd-sim PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 

@@ -268,15 +268,36 @@ std::string set_aside(const std::string& path, std::int64_t now_unix) {
   return rename(path.c_str(), aside.c_str()) == 0 ? aside : std::string();
 }
 
+std::int64_t earliest_plausible_unix_time() {
+  return ABCD_SOURCE_DATE;
+}
+
+EntryAge entry_age(std::int64_t learned_at, std::int64_t now_unix, std::int64_t plausible_from) {
+  EntryAge age;
+  if (learned_at < plausible_from) {
+    age.unknown_because = "learned at " + utc(learned_at, "%Y-%m-%d %H:%M:%S UTC") +
+                          ", before this abcd's source date: the clock was not set yet";
+  } else if (now_unix < plausible_from) {
+    age.unknown_because = "the clock reads " + utc(now_unix, "%Y-%m-%d %H:%M:%S UTC") +
+                          ", before this abcd's source date: it is not set yet";
+  } else if (learned_at > now_unix) {
+    age.unknown_because = "learned at " + utc(learned_at, "%Y-%m-%d %H:%M:%S UTC") +
+                          ", after the clock's now: it was stepped back since";
+  } else {
+    age.seconds = now_unix - learned_at;
+  }
+  return age;
+}
+
 std::string entry_problem(const LoopState& entry, const LoopConfig& loop, std::int64_t now_unix,
                           double max_age_s) {
   if (entry.fingerprint != plant_fingerprint(loop)) {
     return "learned for another plant configuration (signals, inversion or actuator range "
            "changed)";
   }
-  const double age = static_cast<double>(now_unix - entry.learned_at);
-  if (max_age_s > 0.0 && age > max_age_s) {
-    return "stale: learned " + std::to_string(static_cast<long long>(age / 86400.0)) +
+  const EntryAge age = entry_age(entry.learned_at, now_unix);
+  if (max_age_s > 0.0 && age.seconds && static_cast<double>(*age.seconds) > max_age_s) {
+    return "stale: learned " + std::to_string(*age.seconds / 86400) +
            " days ago (state.max_age_days)";
   }
   const ActuatorRange& range = loop.params.actuator;

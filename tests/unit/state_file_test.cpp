@@ -22,7 +22,8 @@ namespace abcd::daemon {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr std::int64_t kNow = 1'800'000'000;
+// A day after the source's date: a time a correct clock can read (entry_age()).
+const std::int64_t kNow = earliest_plausible_unix_time() + 86400;
 
 DaemonConfig two_loops() {
   return parse_daemon_config(
@@ -166,6 +167,65 @@ TEST(StateFile, EntryForAnotherFingerprintOrTooOldOrOutOfRangeIsNotApplied) {
             std::string::npos);
 }
 
+// A gateway without an RTC: what it learns before time synchronisation is stamped 1970.
+TEST(StateFileClock, LearnedWhileTheClockWasUnsetIsUsedOnceItIsSet) {
+  const auto config = two_loops();
+  LoopState entry = learned(config).loops.at("tank");
+  entry.learned_at = 600;  // ten minutes after boot, clock unset
+  const std::int64_t set_at = earliest_plausible_unix_time() + 400 * 86400;
+  const EntryAge age = entry_age(entry.learned_at, set_at);
+  EXPECT_FALSE(age.seconds);
+  EXPECT_NE(age.unknown_because.find("1970-01-01 00:10:00 UTC"), std::string::npos)
+      << age.unknown_because;
+  EXPECT_NE(age.unknown_because.find("not set"), std::string::npos) << age.unknown_because;
+  EXPECT_EQ(entry_problem(entry, config.loops[0], set_at, 30 * 86400.0), "");
+}
+
+TEST(StateFileClock, AGoodEntryIsUsedWhileTheClockIsNotSetYet) {
+  const auto config = two_loops();
+  const LoopState entry = learned(config).loops.at("tank");
+  const std::int64_t unset_now = 900;  // the next boot, before time synchronisation
+  const EntryAge age = entry_age(entry.learned_at, unset_now);
+  EXPECT_FALSE(age.seconds);
+  EXPECT_NE(age.unknown_because.find("the clock reads 1970-01-01 00:15:00 UTC"), std::string::npos)
+      << age.unknown_because;
+  EXPECT_EQ(entry_problem(entry, config.loops[0], unset_now, 30 * 86400.0), "");
+}
+
+TEST(StateFileClock, LearnedInTheFutureOfAClockSteppedBackIsUsed) {
+  const auto config = two_loops();
+  LoopState entry = learned(config).loops.at("tank");
+  entry.learned_at = kNow + 90 * 86400;  // a clock that ran 90 days ahead, corrected since
+  const EntryAge age = entry_age(entry.learned_at, kNow);
+  EXPECT_FALSE(age.seconds);
+  EXPECT_NE(age.unknown_because.find("stepped back"), std::string::npos) << age.unknown_because;
+  EXPECT_EQ(entry_problem(entry, config.loops[0], kNow, 30 * 86400.0), "");
+}
+
+TEST(StateFileClock, WithBothInstantsPlausibleAStaleEntryIsStillRejected) {
+  const auto config = two_loops();
+  LoopState entry = learned(config).loops.at("tank");
+  entry.learned_at = kNow;
+  const std::int64_t later = kNow + 40 * 86400;
+  EXPECT_EQ(entry_age(entry.learned_at, later).seconds, std::optional<std::int64_t>(40 * 86400));
+  EXPECT_EQ(entry_problem(entry, config.loops[0], later, 30 * 86400.0),
+            "stale: learned 40 days ago (state.max_age_days)");
+}
+
+TEST(StateFileClock, WithBothInstantsPlausibleAFreshEntryIsUsed) {
+  const auto config = two_loops();
+  LoopState entry = learned(config).loops.at("tank");
+  entry.learned_at = kNow;
+  const EntryAge age = entry_age(entry.learned_at, kNow + 3600);
+  EXPECT_EQ(age.seconds, std::optional<std::int64_t>(3600));
+  EXPECT_EQ(age.unknown_because, "");
+  EXPECT_EQ(entry_problem(entry, config.loops[0], kNow + 3600, 30 * 86400.0), "");
+  // The source's date itself is a time a correct clock can read.
+  const std::int64_t built = earliest_plausible_unix_time();
+  EXPECT_EQ(entry_age(built, built).seconds, std::optional<std::int64_t>(0));
+  EXPECT_FALSE(entry_age(built - 1, built).seconds);
+}
+
 // What the identification learns of a sump whose outflow does not depend on the level.
 TEST(StateFile, IntegratingEntryWithoutDeltaIsAppliedAndResumesInTheBand) {
   const auto config = two_loops();
@@ -216,7 +276,7 @@ TEST_F(StateDirectory, MissingFileIsAFirstStartNotAProblem) {
 
 TEST_F(StateDirectory, BadFileIsKeptAsideWithATimestamp) {
   std::ofstream(path()) << "garbage";
-  const std::string aside = set_aside(path(), kNow);
+  const std::string aside = set_aside(path(), 1'800'000'000);
   EXPECT_EQ(aside, path() + ".bad-20270115T080000Z");
   EXPECT_FALSE(fs::exists(path()));
   EXPECT_EQ(abcd::testing::slurp(aside), "garbage");

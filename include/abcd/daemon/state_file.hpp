@@ -83,7 +83,24 @@ class StateLock {
 // name it got, or empty when renaming failed too.
 [[nodiscard]] std::string set_aside(const std::string& path, std::int64_t now_unix);
 
+// No correct clock reads earlier than this (the date of abcd's source, fixed at build time):
+// an instant before it comes from a clock not yet set, like a gateway's without an RTC
+// before time synchronisation, which reads 1970 or the date its systemd was built.
+[[nodiscard]] std::int64_t earliest_plausible_unix_time();
+
+// How old an entry learned at `learned_at` is at `now_unix`. Known only when both instants
+// are plausible (at or after `plausible_from`) and in order; otherwise the clock was unset at
+// one of them or has been stepped back since, and `unknown_because` says which.
+struct EntryAge {
+  std::optional<std::int64_t> seconds;
+  std::string unknown_because;
+};
+[[nodiscard]] EntryAge entry_age(std::int64_t learned_at, std::int64_t now_unix,
+                                 std::int64_t plausible_from = earliest_plausible_unix_time());
+
 // Whether an entry applies to `loop` now: empty when it does, else the reason it does not.
+// An entry of unknown age (entry_age()) is never stale: a clock that was wrong must not
+// throw away what was learned.
 [[nodiscard]] std::string entry_problem(const LoopState& entry, const LoopConfig& loop,
                                         std::int64_t now_unix, double max_age_s);
 
