@@ -13,6 +13,7 @@ add_library(abcd
   daemon/loop.cpp
   daemon/service.cpp
   daemon/state_file.cpp
+  daemon/state_store.cpp
   plant/plant.cpp
   plant/power.cpp
   plant/switches.cpp
@@ -33,6 +34,8 @@ target_link_libraries(abcd
   PUBLIC yaml-cpp nlohmann_json::nlohmann_json
   PRIVATE Boost::boost PkgConfig::SocketCan abcd_options)
 target_compile_features(abcd PUBLIC cxx_std_20)
+find_package(Threads REQUIRED)
+target_link_libraries(abcd PUBLIC Threads::Threads)  # the state store's writer thread
 
 # No clock reads earlier than this source's date (docs/daemon.md, "State file"): a state
 # stamped before it was stamped by an unset clock. SOURCE_DATE_EPOCH when set (reproducible

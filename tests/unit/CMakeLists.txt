@@ -5,6 +5,7 @@ add_executable(abcd_unit_tests
   daemon_loop_test.cpp
   daemon_service_test.cpp
   state_file_test.cpp
+  state_store_test.cpp
   emulator_test.cpp
   identification_test.cpp
   plant_test.cpp
