@@ -22,8 +22,9 @@ namespace abcd::daemon {
 namespace {
 
 namespace fs = std::filesystem;
+constexpr std::int64_t kDay = 86400;
 // A day after the source's date: a time a correct clock can read (entry_age()).
-const std::int64_t kNow = earliest_plausible_unix_time() + 86400;
+const std::int64_t kNow = earliest_plausible_unix_time() + kDay;
 
 DaemonConfig two_loops() {
   return parse_daemon_config(
@@ -158,9 +159,9 @@ TEST(StateFile, EntryForAnotherFingerprintOrTooOldOrOutOfRangeIsNotApplied) {
   EXPECT_EQ(entry_problem(entry, config.loops[0], kNow, 30 * 86400.0), "");
   EXPECT_NE(entry_problem(entry, config.loops[1], kNow, 30 * 86400.0).find("another plant"),
             std::string::npos);
-  EXPECT_NE(entry_problem(entry, config.loops[0], kNow + 40 * 86400, 30 * 86400.0).find("stale"),
+  EXPECT_NE(entry_problem(entry, config.loops[0], kNow + 40 * kDay, 30 * 86400.0).find("stale"),
             std::string::npos);
-  EXPECT_EQ(entry_problem(entry, config.loops[0], kNow + 40 * 86400, 0.0), "");  // any age
+  EXPECT_EQ(entry_problem(entry, config.loops[0], kNow + 40 * kDay, 0.0), "");  // any age
   LoopState wild = entry;
   wild.model.mu_star = 11.0;  // the actuator ends at 10
   EXPECT_NE(entry_problem(wild, config.loops[0], kNow, 0.0).find("outside the actuator"),
@@ -172,7 +173,7 @@ TEST(StateFileClock, LearnedWhileTheClockWasUnsetIsUsedOnceItIsSet) {
   const auto config = two_loops();
   LoopState entry = learned(config).loops.at("tank");
   entry.learned_at = 600;  // ten minutes after boot, clock unset
-  const std::int64_t set_at = earliest_plausible_unix_time() + 400 * 86400;
+  const std::int64_t set_at = earliest_plausible_unix_time() + 400 * kDay;
   const EntryAge age = entry_age(entry.learned_at, set_at);
   EXPECT_FALSE(age.seconds);
   EXPECT_NE(age.unknown_because.find("1970-01-01 00:10:00 UTC"), std::string::npos)
@@ -195,7 +196,7 @@ TEST(StateFileClock, AGoodEntryIsUsedWhileTheClockIsNotSetYet) {
 TEST(StateFileClock, LearnedInTheFutureOfAClockSteppedBackIsUsed) {
   const auto config = two_loops();
   LoopState entry = learned(config).loops.at("tank");
-  entry.learned_at = kNow + 90 * 86400;  // a clock that ran 90 days ahead, corrected since
+  entry.learned_at = kNow + 90 * kDay;  // a clock that ran 90 days ahead, corrected since
   const EntryAge age = entry_age(entry.learned_at, kNow);
   EXPECT_FALSE(age.seconds);
   EXPECT_NE(age.unknown_because.find("stepped back"), std::string::npos) << age.unknown_because;
@@ -206,8 +207,8 @@ TEST(StateFileClock, WithBothInstantsPlausibleAStaleEntryIsStillRejected) {
   const auto config = two_loops();
   LoopState entry = learned(config).loops.at("tank");
   entry.learned_at = kNow;
-  const std::int64_t later = kNow + 40 * 86400;
-  EXPECT_EQ(entry_age(entry.learned_at, later).seconds, std::optional<std::int64_t>(40 * 86400));
+  const std::int64_t later = kNow + 40 * kDay;
+  EXPECT_EQ(entry_age(entry.learned_at, later).seconds, std::optional<std::int64_t>(40 * kDay));
   EXPECT_EQ(entry_problem(entry, config.loops[0], later, 30 * 86400.0),
             "stale: learned 40 days ago (state.max_age_days)");
 }
