@@ -42,7 +42,7 @@
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/can/socket.hpp"
-#include "abcd/daemon/service.hpp"
+#include "abcd/daemon/loop_set.hpp"
 #include "plain_can.hpp"
 
 extern char** environ;

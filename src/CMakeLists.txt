@@ -10,8 +10,11 @@ add_library(abcd
   control/baselines.cpp
   control/identification.cpp
   daemon/config.cpp
+  daemon/frames.cpp
   daemon/loop.cpp
-  daemon/service.cpp
+  daemon/loop_set.cpp
+  daemon/runner.cpp
+  daemon/socket_bus.cpp
   daemon/state_file.cpp
   daemon/state_store.cpp
   plant/plant.cpp
@@ -34,7 +37,7 @@ target_include_directories(abcd PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(abcd
   PUBLIC yaml-cpp nlohmann_json::nlohmann_json
-  PRIVATE Boost::boost PkgConfig::SocketCan abcd_options)
+  PRIVATE Boost::boost PkgConfig::SocketCan spdlog::spdlog abcd_options)
 target_compile_features(abcd PUBLIC cxx_std_20)
 find_package(Threads REQUIRED)
 target_link_libraries(abcd PUBLIC Threads::Threads)  # the state store's writer thread

@@ -1,6 +1,7 @@
 #include "abcd/daemon/loop.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -11,9 +12,6 @@ namespace {
 
 constexpr Seconds kHour = 3600.0;
 constexpr Seconds kSlewTick = 0.02;
-constexpr std::uint8_t kPhaseOff = 8;
-constexpr std::uint8_t kPhaseManual = 9;
-constexpr std::uint8_t kPhaseFailSafe = 10;
 
 void require(bool condition, const std::string& field, const char* rule) {
   if (!condition) throw std::invalid_argument(field + " " + rule);
@@ -56,15 +54,15 @@ void Loop::start_warm(Seconds t, const control::LearnedModel& model) {
   start(t);
 }
 
-void Loop::set_fault(std::uint8_t bit, bool present, const std::string& cause) {
+void Loop::set_fault(std::uint8_t bit, bool present, std::string_view cause) {
   const bool was = (faults_ & bit) != 0;
   if (present == was) return;
   faults_ = present ? static_cast<std::uint8_t>(faults_ | bit)
                     : static_cast<std::uint8_t>(faults_ & ~bit);
-  fault_messages_.push_back((present ? "fault: " : "cleared: ") + cause);
+  fault_messages_.push_back(std::string(present ? "fault: " : "cleared: ").append(cause));
 }
 
-std::deque<std::string> Loop::take_fault_messages() {
+std::vector<std::string> Loop::take_fault_messages() {
   return std::exchange(fault_messages_, {});
 }
 
@@ -275,13 +273,13 @@ Seconds Loop::next_deadline() const {
 LoopStatus Loop::status() const {
   LoopStatus s;
   if (mode_ == Mode::kOff) {
-    s.phase = kPhaseOff;
+    s.phase = StatusPhase::kOff;
   } else if (mode_ == Mode::kManual) {
-    s.phase = kPhaseManual;
+    s.phase = StatusPhase::kManual;
   } else if (!controller_started_ || fail_safe()) {
-    s.phase = kPhaseFailSafe;
+    s.phase = StatusPhase::kFailSafe;
   } else {
-    s.phase = static_cast<std::uint8_t>(controller_.phase());
+    s.phase = status_phase(controller_.phase());
   }
   s.cycle = static_cast<std::uint8_t>(std::min(controller_.learning_cycle(), 15));
   s.faults = faults_;
@@ -291,16 +289,15 @@ LoopStatus Loop::status() const {
   return s;
 }
 
-std::string Loop::summary() const {
+void Loop::append_summary(std::string& line) const {
   const LoopStatus s = status();
-  const char* phase = s.phase == kPhaseOff        ? "off"
-                      : s.phase == kPhaseManual   ? "manual"
-                      : s.phase == kPhaseFailSafe ? "fail-safe"
-                                                  : control::to_string(controller_.phase()).data();
-  char line[160];
-  const int n = std::snprintf(line, sizeof line, "%s: %s u=%.3f%s", params_.name.c_str(), phase,
+  const std::string_view phase = to_string(s.phase);
+  // Into a buffer on the stack, so that a line that keeps its capacity costs no allocation.
+  std::array<char, 160> text{};
+  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s",
+                              params_.name.c_str(), static_cast<int>(phase.size()), phase.data(),
                               applied_, faults_ != 0 ? " FAULT" : "");
-  return n > 0 ? std::string(line) : params_.name;
+  if (n > 0) line.append(text.data(), std::min(static_cast<std::size_t>(n), text.size() - 1));
 }
 
 }  // namespace abcd::daemon

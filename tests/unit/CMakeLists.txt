@@ -3,7 +3,8 @@ add_executable(abcd_unit_tests
   baselines_test.cpp
   daemon_config_test.cpp
   daemon_loop_test.cpp
-  daemon_service_test.cpp
+  loop_set_test.cpp
+  runner_test.cpp
   state_file_test.cpp
   state_store_test.cpp
   emulator_test.cpp
@@ -16,6 +17,12 @@ add_executable(abcd_unit_tests
   signal_test.cpp
   switches_test.cpp
 )
-target_link_libraries(abcd_unit_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
+target_link_libraries(abcd_unit_tests PRIVATE abcd::abcd GTest::gtest_main spdlog::spdlog abcd_options)
 target_compile_definitions(abcd_unit_tests PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(abcd_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# Its own program: it replaces the global operator new to count every allocation.
+add_executable(abcd_allocation_tests steady_allocation_test.cpp)
+target_link_libraries(abcd_allocation_tests PRIVATE abcd::abcd GTest::gtest_main spdlog::spdlog
+                                                    abcd_options)
+gtest_discover_tests(abcd_allocation_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

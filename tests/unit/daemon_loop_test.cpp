@@ -39,7 +39,7 @@ TEST(DaemonLoop, SafeOutputUntilTheFirstSwitchFrame) {
   loop.start(0.0);
   EXPECT_EQ(loop.output(), 2.0);
   EXPECT_NE(loop.faults() & fault::kSwitchTimeout, 0);
-  EXPECT_EQ(loop.status().phase, 10);  // fail-safe
+  EXPECT_EQ(loop.status().phase, StatusPhase::kFailSafe);
   loop.on_switches(0.1, {false, false});
   EXPECT_EQ(loop.faults() & fault::kSwitchTimeout, 0);
   EXPECT_EQ(loop.output(), 10.0);  // the controller's cycle 0 rises at full range
@@ -99,7 +99,7 @@ TEST(DaemonLoop, CommandsOffManualAndAuto) {
   loop.on_switches(0.1, {false, false});
   loop.on_command(0.2, Command::kManual, 4.5);
   EXPECT_EQ(loop.output(), 4.5);
-  EXPECT_EQ(loop.status().phase, 9);
+  EXPECT_EQ(loop.status().phase, StatusPhase::kManual);
   loop.on_command(0.3, Command::kManual, 99.0);
   EXPECT_EQ(loop.output(), 10.0);  // clamped to the actuator
   loop.on_command(0.4, Command::kOff, 0.0);

@@ -16,7 +16,7 @@
 #include <thread>
 
 #include "../files.hpp"
-#include "abcd/daemon/service.hpp"
+#include "abcd/daemon/loop_set.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -245,15 +245,15 @@ TEST(StateFile, IntegratingEntryWithoutDeltaIsAppliedAndResumesInTheBand) {
   const auto read = parse_state(serialize_state(stored));
   ASSERT_TRUE(read.state) << read.problem;
 
-  Service service(config);
+  LoopSet service(config);
   service.start(0.0, read.state->loops);
   can::Frame in_band;
   in_band.id = 0x182;
   in_band.length = 1;
   in_band.data[0] = 0x01;
   service.on_frame(0.05, in_band);
-  EXPECT_EQ(service.loops()[1].controller().phase(), control::Phase::kConstant);
-  EXPECT_EQ(service.loops()[1].output(), 6.2);
+  EXPECT_EQ(service.loop(1).controller().phase(), control::Phase::kConstant);
+  EXPECT_EQ(service.loop(1).output(), 6.2);
 }
 
 TEST_F(StateDirectory, WriteReplacesTheFileAndLeavesNoTemporaryBehind) {
@@ -401,7 +401,7 @@ TEST(StateFile, DescriptionNamesEveryLearnedValue) {
 TEST(ServiceState, WarmStartBeginsFromTheStoredModelAndSnapshotsIt) {
   const auto config = two_loops();
   const StateFile stored = learned(config);
-  Service service(config);
+  LoopSet service(config);
   service.start(0.0, stored.loops);
   EXPECT_FALSE(service.learned_changed());  // the stored entry is what it knows
 
@@ -410,7 +410,7 @@ TEST(ServiceState, WarmStartBeginsFromTheStoredModelAndSnapshotsIt) {
   in_band.length = 1;
   in_band.data[0] = 0x01;
   service.on_frame(0.05, in_band);
-  const Loop& tank = service.loops()[0];
+  const Loop& tank = service.loop(0);
   // In the band: μ* held at once, no learning cycle at all.
   EXPECT_EQ(tank.controller().phase(), control::Phase::kConstant);
   EXPECT_EQ(tank.output(), 7.472);
@@ -423,14 +423,14 @@ TEST(ServiceState, WarmStartBeginsFromTheStoredModelAndSnapshotsIt) {
 
 TEST(ServiceState, WarmStartAtASwitchConfirmsWithTheStoredAmplitudeNotTheFullRange) {
   const auto config = two_loops();
-  Service service(config);
+  LoopSet service(config);
   service.start(0.0, learned(config).loops);
   can::Frame dry;
   dry.id = 0x181;
   dry.length = 1;
   dry.data[0] = 0x00;  // below the lower switch
   service.on_frame(0.05, dry);
-  const Loop& tank = service.loops()[0];
+  const Loop& tank = service.loop(0);
   EXPECT_EQ(tank.controller().phase(), control::Phase::kReidentifying);
   EXPECT_NEAR(tank.output(), 7.472 + tank.params().controller.kappa * 2.163, 1e-9);
   EXPECT_LT(tank.output(), 10.0);
@@ -438,7 +438,7 @@ TEST(ServiceState, WarmStartAtASwitchConfirmsWithTheStoredAmplitudeNotTheFullRan
 
 TEST(ServiceState, RelearnForgetsTheEntry) {
   const auto config = two_loops();
-  Service service(config);
+  LoopSet service(config);
   service.start(0.0, learned(config).loops);
   can::Frame in_band;
   in_band.id = 0x181;

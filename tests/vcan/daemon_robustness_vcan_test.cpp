@@ -12,7 +12,7 @@
 
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
-#include "abcd/daemon/service.hpp"
+#include "abcd/daemon/loop_set.hpp"
 #include "vcan_support.hpp"
 
 namespace abcd {

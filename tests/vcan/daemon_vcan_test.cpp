@@ -9,7 +9,7 @@
 
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
-#include "abcd/daemon/service.hpp"
+#include "abcd/daemon/loop_set.hpp"
 #include "abcd/daemon/state_file.hpp"
 #include "vcan_support.hpp"
 

@@ -9,20 +9,15 @@
 #include <deque>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
+#include "abcd/daemon/frames.hpp"
 
 namespace abcd::daemon {
 
 enum class Mode : std::uint8_t { kAuto = 0, kOff = 1, kManual = 2 };
-
-enum class Command : std::uint8_t {
-  kAuto = 0,
-  kOff = 1,
-  kManual = 2,
-  kRelearn = 3,
-  kClearFault = 4,
-};
 
 // Fault bits, as in AbcdStatus.Faults (docs/can-protocol.md).
 namespace fault {
@@ -58,7 +53,7 @@ struct LoopParams {
 };
 
 struct LoopStatus {
-  std::uint8_t phase = 0;  // AbcdStatus.Phase value names
+  StatusPhase phase = StatusPhase::kInitializing;
   std::uint8_t cycle = 0;
   std::uint8_t faults = 0;
   double mu = 0.0;
@@ -103,12 +98,13 @@ class Loop {
   [[nodiscard]] std::uint64_t pump_starts() const { return pump_starts_; }
   [[nodiscard]] std::uint64_t starts_refused() const { return starts_refused_; }
   // Human-readable fault causes that appeared since the last call (for the log, once each).
-  [[nodiscard]] std::deque<std::string> take_fault_messages();
-  // A one-line summary for systemd's STATUS=.
-  [[nodiscard]] std::string summary() const;
+  [[nodiscard]] std::vector<std::string> take_fault_messages();
+  // Appends a one-line summary for systemd's STATUS= to `line`.
+  void append_summary(std::string& line) const;
 
  private:
-  void set_fault(std::uint8_t bit, bool present, const std::string& cause);
+  // A view, so that the messages of faults that did not change cost nothing.
+  void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
   [[nodiscard]] double wanted_output() const;
   [[nodiscard]] bool fail_safe() const;
@@ -119,7 +115,7 @@ class Loop {
   Mode mode_ = Mode::kAuto;
   double manual_output_ = 0.0;
   std::uint8_t faults_ = 0;
-  std::deque<std::string> fault_messages_;
+  std::vector<std::string> fault_messages_;
   std::optional<SwitchState> switches_;
   Seconds last_switch_frame_ = -kNever;
   Seconds last_switch_change_ = -kNever;

@@ -5,7 +5,7 @@
 #include <algorithm>
 
 #include "abcd/can/layout.hpp"
-#include "abcd/daemon/service.hpp"
+#include "abcd/daemon/loop_set.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -39,8 +39,8 @@ bool has_warning_containing(const std::vector<LogEvent>& log, const std::string&
   });
 }
 
-TEST(Service, ReadsItsOwnOutputIdentifiersToNoticeASecondController) {
-  Service service(two_loops());
+TEST(LoopSet, ReadsItsOwnOutputIdentifiersToNoticeASecondController) {
+  LoopSet service(two_loops());
   const auto filters = service.filters();
   const auto reads = [&filters](std::uint32_t id, bool extended) {
     return std::any_of(filters.begin(), filters.end(),
@@ -52,16 +52,16 @@ TEST(Service, ReadsItsOwnOutputIdentifiersToNoticeASecondController) {
   EXPECT_TRUE(reads(can::layout::kStatusBase + 1, true));
 }
 
-TEST(Service, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoopOnly) {
-  Service service(two_loops());
+TEST(LoopSet, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoopOnly) {
+  LoopSet service(two_loops());
   service.start(0.0);
   for (unsigned node : {1U, 2U}) service.on_frame(0.05, in_band(node));
   (void)service.take_log();
-  const double before = service.loops()[0].output();
+  const double before = service.loop(0).output();
 
   service.on_frame(0.1, pump_frame(1, 10000));
-  const Loop& tank = service.loops()[0];
-  const Loop& sump = service.loops()[1];
+  const Loop& tank = service.loop(0);
+  const Loop& sump = service.loop(1);
   EXPECT_NE(tank.faults() & fault::kSecondController, 0);
   EXPECT_EQ(sump.faults() & fault::kSecondController, 0);
   EXPECT_EQ(tank.output(), before);  // the other controller's value is not taken up
@@ -71,9 +71,9 @@ TEST(Service, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoo
   EXPECT_NE(service.status_line().find("FAULT"), std::string::npos);
 
   // The fault shows in the loop's own AbcdStatus frame.
-  (void)service.take_outgoing();
+  service.clear_outgoing();
   service.on_tick(1.2);
-  const auto out = service.take_outgoing();
+  const auto out = service.outgoing();
   const auto status = std::find_if(out.begin(), out.end(), [](const can::Frame& f) {
     return f.extended && f.id == can::layout::kStatusBase + 0;
   });
@@ -83,29 +83,29 @@ TEST(Service, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoo
   EXPECT_NE(static_cast<unsigned>(*faults) & fault::kSecondController, 0U);
 }
 
-TEST(Service, AnotherNodeSendingALoopsStatusFrameIsASecondControllerToo) {
-  Service service(two_loops());
+TEST(LoopSet, AnotherNodeSendingALoopsStatusFrameIsASecondControllerToo) {
+  LoopSet service(two_loops());
   service.start(0.0);
   can::Frame status;
   status.id = can::layout::kStatusBase + 1;
   status.extended = true;
   status.length = 8;
   service.on_frame(0.1, status);
-  EXPECT_EQ(service.loops()[0].faults() & fault::kSecondController, 0);
-  EXPECT_NE(service.loops()[1].faults() & fault::kSecondController, 0);
+  EXPECT_EQ(service.loop(0).faults() & fault::kSecondController, 0);
+  EXPECT_NE(service.loop(1).faults() & fault::kSecondController, 0);
   EXPECT_TRUE(has_warning_containing(service.take_log(), "AbcdStatus"));
 }
 
-TEST(Service, SecondControllerFaultClearsOnceItsFramesStop) {
-  Service service(two_loops());
+TEST(LoopSet, SecondControllerFaultClearsOnceItsFramesStop) {
+  LoopSet service(two_loops());
   service.start(0.0);
   service.on_frame(0.1, pump_frame(1, 5000));
   service.on_frame(1.0, pump_frame(1, 5000));
   service.on_tick(1.0 + kSecondControllerQuiet - 0.1);
-  EXPECT_NE(service.loops()[0].faults() & fault::kSecondController, 0);
+  EXPECT_NE(service.loop(0).faults() & fault::kSecondController, 0);
   (void)service.take_log();
   service.on_tick(1.0 + kSecondControllerQuiet + 0.1);
-  EXPECT_EQ(service.loops()[0].faults() & fault::kSecondController, 0);
+  EXPECT_EQ(service.loop(0).faults() & fault::kSecondController, 0);
   const auto log = service.take_log();
   EXPECT_TRUE(std::any_of(log.begin(), log.end(), [](const LogEvent& e) {
     return e.message.find("cleared: the other controller") != std::string::npos;

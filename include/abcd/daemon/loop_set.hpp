@@ -1,0 +1,129 @@
+// The daemon's loops on one bus, fed with frames and times.
+#pragma once
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "abcd/can/frame.hpp"
+#include "abcd/can/socket.hpp"
+#include "abcd/daemon/config.hpp"
+#include "abcd/daemon/frames.hpp"
+#include "abcd/daemon/loop.hpp"
+#include "abcd/daemon/state_file.hpp"
+
+namespace abcd::daemon {
+
+struct LogEvent {
+  std::string loop;
+  std::string phase;
+  std::string message;
+  bool warning = false;
+};
+
+// The daemon's loops on one bus, everything decided at the frame level: which frame
+// belongs to which loop (its own output identifiers arriving mean a second controller), when
+// each PumpSetpoint and AbcdStatus goes out and what it holds, what is worth a log line, and
+// what of the learned state is worth writing. The runner (runner.hpp) moves frames, time and
+// signals in and out.
+class LoopSet {
+ public:
+  explicit LoopSet(const DaemonConfig& config);
+
+  // Starts every loop; one that has an entry in `warm` (by name; checked with
+  // entry_problem() beforehand) begins from what it learned before the restart.
+  void start(Seconds t, const std::map<std::string, LoopState>& warm = {});
+  // Starts in place of `previous` after a reload: a loop whose configuration did not change
+  // continues as it was; one whose plant-shaping part (name, signals, actuator) did not
+  // change starts warm from what it learned; the others start cold.
+  void take_over(const LoopSet& previous, Seconds t);
+  void on_frame(Seconds t, const can::Frame& frame);
+  void on_bus_error(Seconds t, const can::BusError& error);
+  // The kernel dropped frames for this socket: what was measured around now is not trusted.
+  void on_drops(Seconds t);
+  void on_interface(Seconds t, bool up);
+  void on_tick(Seconds t);
+
+  [[nodiscard]] Seconds next_wakeup() const;
+  // The frames due now, in order; clear_outgoing() once they are sent. The storage is kept,
+  // so that steady traffic costs no allocation.
+  [[nodiscard]] const std::vector<can::Frame>& outgoing() const { return outgoing_; }
+  void clear_outgoing() { outgoing_.clear(); }
+  [[nodiscard]] std::vector<LogEvent> take_log();
+  // The last frames before stopping: every pump at its safe output.
+  [[nodiscard]] std::vector<can::Frame> safe_frames() const;
+  // Whether what the loops learned changed since the last snapshot: a new or corrected
+  // model, or one forgotten by a relearn.
+  [[nodiscard]] bool learned_changed() const;
+  // Everything worth keeping, `t` being now on the daemon's clock and `now_unix` the same
+  // instant in Unix time; clears learned_changed().
+  [[nodiscard]] StateFile snapshot(Seconds t, std::int64_t now_unix);
+  // The last snapshot did not reach the disk: learned_changed() until the next one.
+  void mark_unsaved() { unsaved_ = true; }
+  // systemd's STATUS= line, written into `line` (whose capacity is reused).
+  void write_status_line(std::string& line) const;
+  [[nodiscard]] std::string status_line() const {
+    std::string line;
+    write_status_line(line);
+    return line;
+  }
+  [[nodiscard]] std::size_t size() const { return loops_.size(); }
+  [[nodiscard]] const Loop& loop(std::size_t i) const { return loops_[i].logic; }
+  [[nodiscard]] std::uint64_t rejected_frames() const { return rejected_; }
+  // The frame identifiers the daemon reads: the kernel filter.
+  [[nodiscard]] std::vector<can::Filter> filters() const;
+
+ private:
+  // The last value each switch signal carried: one frame may carry only one of them.
+  struct SwitchMemory {
+    std::optional<bool> lower;
+    std::optional<bool> upper;
+  };
+  // When this loop's frames go out next, and what the last ones said.
+  struct SendSchedule {
+    double setpoint_sent = -1.0;
+    Seconds next_setpoint = 0.0;
+    Seconds next_status = 0.0;
+    std::optional<StatusPhase> phase_sent;
+  };
+  // What the loop learned, as the state file sees it.
+  struct LearnedRecord {
+    // The model as publish() last saw it, and since when (daemon clock).
+    std::optional<control::LearnedModel> current;
+    Seconds current_since = 0.0;
+    // What the state file holds for this loop; for an entry loaded at start, when it was
+    // learned (Unix time).
+    std::optional<control::LearnedModel> kept;
+    std::optional<std::int64_t> learned_unix;
+    std::uint64_t learned_from_cycles = 0;
+  };
+  struct RunningLoop {
+    LoopConfig config;
+    Loop logic;
+    SwitchMemory switches;
+    SendSchedule schedule;
+    LearnedRecord learned;
+  };
+
+  // Queues the frames that are due or whose content changed, and the log lines of what
+  // changed; records model changes.
+  void publish(Seconds t);
+  void publish(RunningLoop& loop, Seconds t);
+  // Each returns whether the frame was one of the loop's.
+  bool take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
+  bool take_command_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
+  bool take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
+  static void restart_schedule(RunningLoop& loop, Seconds t);
+  [[nodiscard]] static can::Frame setpoint_frame(const RunningLoop& loop, double value);
+  [[nodiscard]] static can::Frame status_frame(const RunningLoop& loop);
+
+  std::vector<RunningLoop> loops_;
+  std::vector<can::Frame> outgoing_;
+  std::vector<LogEvent> log_;
+  std::uint64_t rejected_ = 0;
+  bool bus_problem_ = false;
+  bool unsaved_ = false;
+};
+
+}  // namespace abcd::daemon
