@@ -1,34 +1,21 @@
 // abcd-plant: the plant emulator on a CAN interface (docs/emulator.md).
-#include <sys/epoll.h>
-#include <sys/signalfd.h>
-#include <sys/timerfd.h>
 #include <unistd.h>
 
-#include <pthread.h>
 #include <CLI/CLI.hpp>
-#include <cerrno>
+#include <algorithm>
 #include <cmath>
-
 #include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
-#include <system_error>
 
 #include "abcd/can/socket.hpp"
-#include "abcd/config/yaml_reader.hpp"
 #include "abcd/sim/emulator.hpp"
 #include "abcd/util/clock.hpp"
-#include "abcd/util/posix.hpp"
+#include "abcd/util/exit_codes.hpp"
+#include "abcd/util/reactor.hpp"
 
 namespace {
-
-using abcd::util::Fd;
-
-constexpr int kExitUsage = 64;
-constexpr int kExitConfig = 78;
-constexpr int kExitUnavailable = 69;
-constexpr int kExitSoftware = 70;
 
 struct Options {
   std::string scenario;
@@ -40,6 +27,28 @@ struct Options {
   double speed = 1.0;
   double duration = 0.0;
 };
+
+// Writes the emulator's samples to `path` as CSV (--log).
+void log_samples(abcd::sim::PlantEmulator& emulator, std::ofstream& log, const std::string& path) {
+  log.open(path);
+  if (!log) throw std::runtime_error("cannot write log file " + path);
+  log << "t,u,y,s1,s2,energy_J\n";
+  log.precision(10);
+  emulator.set_observer([&log](const abcd::sim::EmulatorSample& s) {
+    log << s.t << ',' << s.input << ',' << s.level << ',' << (s.reported.lower ? 1 : 0) << ','
+        << (s.reported.upper ? 1 : 0) << ',' << s.energy_J << '\n';
+  });
+}
+
+void print_status(const Options& o, const abcd::sim::PlantEmulator& emulator, bool interface_down,
+                  bool queue_full) {
+  const auto s = emulator.reported();
+  std::printf("\r%s t=%9.1f s  y=%8.2f  u=%6.3f  s1=%d s2=%d  E=%.4f kWh%s%s   ",
+              o.interface.c_str(), emulator.now(), emulator.level(), emulator.input(),
+              s.lower ? 1 : 0, s.upper ? 1 : 0, emulator.energy_J() / 3.6e6,
+              interface_down ? "  [interface down]" : "", queue_full ? "  [tx queue full]" : "");
+  (void)std::fflush(stdout);  // a status line that does not show is no error
+}
 
 int run(const Options& o) {
   const abcd::sim::Scenario scenario = abcd::sim::load_scenario(o.scenario);
@@ -54,18 +63,8 @@ int run(const Options& o) {
                             {abcd::can::layout::plant_fault(o.node_id).id, true}};
   socket_options.error_frames = false;
   abcd::can::CanSocket socket(o.interface, socket_options);
-
   std::ofstream log;
-  if (!o.log.empty()) {
-    log.open(o.log);
-    if (!log) throw std::runtime_error("cannot write log file " + o.log);
-    log << "t,u,y,s1,s2,energy_J\n";
-    log.precision(10);
-    emulator.set_observer([&log](const abcd::sim::EmulatorSample& s) {
-      log << s.t << ',' << s.input << ',' << s.level << ',' << (s.reported.lower ? 1 : 0) << ','
-          << (s.reported.upper ? 1 : 0) << ',' << s.energy_J << '\n';
-    });
-  }
+  if (!o.log.empty()) log_samples(emulator, log, o.log);
 
   // Plant time runs `speed` times faster than the monotonic clock, from 0 at start-up.
   const auto origin = abcd::util::monotonic_now();
@@ -73,29 +72,15 @@ int run(const Options& o) {
     return std::chrono::duration<double>(monotonic - origin).count() * o.speed;
   };
   const auto monotonic_at = [&](abcd::Seconds t) {
+    if (!std::isfinite(t)) return std::chrono::nanoseconds::max();
     return origin + std::chrono::duration_cast<std::chrono::nanoseconds>(
                         std::chrono::duration<double>(t / o.speed));
   };
-
-  Fd signal_fd = abcd::util::blocked_signals({SIGINT, SIGTERM});
-  Fd timer_fd(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create");
-  Fd epoll_fd(epoll_create1(EPOLL_CLOEXEC), "epoll_create1");
-  const auto watch = [&](int fd) {
-    epoll_event event{};
-    event.events = EPOLLIN;
-    event.data.fd = fd;
-    if (epoll_ctl(epoll_fd.get(), EPOLL_CTL_ADD, fd, &event) < 0)
-      abcd::util::throw_system_error("epoll_ctl");
-  };
-  watch(socket.fd());
-  watch(timer_fd.get());
-  watch(signal_fd.get());
 
   const bool terminal = isatty(STDOUT_FILENO) == 1;
   std::uint64_t queue_full = 0;
   bool interface_down = false;
   abcd::Seconds last_status = -1.0;
-
   const auto flush = [&] {
     for (const auto& frame : emulator.take_outgoing()) {
       const auto status = socket.send(frame);
@@ -103,64 +88,49 @@ int run(const Options& o) {
       if (status == abcd::can::SendStatus::kInterfaceDown) interface_down = true;
     }
   };
-  const auto arm = [&] {
-    abcd::Seconds next = emulator.next_wakeup();
-    if (interface_down) next = std::min(next, emulator.now() + o.speed);  // retry each second
-    if (o.duration > 0.0) next = std::min(next, o.duration);
-    abcd::util::arm_timer(timer_fd, monotonic_at(next));
-  };
+
+  abcd::util::Reactor reactor;
+  reactor.on_signals({SIGINT, SIGTERM}, [&](int) { reactor.stop(0); });
+  // A re-opened socket has a new descriptor: the reactor asks for it before every wait.
+  reactor.watch([&] { return socket.fd(); },
+                [&] {
+                  for (;;) {
+                    const auto r = socket.receive();
+                    if (r.status == abcd::can::ReceiveStatus::kNoFrame) return;
+                    if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
+                      interface_down = true;
+                      return;
+                    }
+                    const auto at = abcd::util::realtime_to_monotonic(r.received.timestamp);
+                    emulator.on_frame(plant_time(at), r.received.frame);
+                  }
+                });
+  reactor.on_timer(
+      [&] {
+        abcd::Seconds next = emulator.next_wakeup();
+        if (interface_down) next = std::min(next, emulator.now() + o.speed);  // retry each second
+        if (o.duration > 0.0) next = std::min(next, o.duration);
+        return monotonic_at(next);
+      },
+      [&] {
+        if (interface_down && socket.reopen()) interface_down = false;
+        emulator.on_timer(plant_time(abcd::util::monotonic_now()));
+      });
+  reactor.after_each([&] {
+    flush();
+    if (o.duration > 0.0 && emulator.now() >= o.duration) {
+      reactor.stop(0);
+    } else if (terminal && emulator.now() - last_status >= o.speed * 0.5) {
+      last_status = emulator.now();
+      print_status(o, emulator, interface_down, queue_full > 0);
+    }
+  });
 
   emulator.start(0.0);
   flush();
-  arm();
-  for (;;) {
-    std::array<epoll_event, 4> events{};
-    const int n = epoll_wait(epoll_fd.get(), events.data(), static_cast<int>(events.size()), -1);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      abcd::util::throw_system_error("epoll_wait");
-    }
-    for (int i = 0; i < n; ++i) {
-      const int fd = events[static_cast<std::size_t>(i)].data.fd;
-      if (fd == signal_fd.get()) {
-        if (terminal) std::cout << '\n';
-        return 0;
-      }
-      if (fd == timer_fd.get()) {
-        std::uint64_t expirations = 0;
-        (void)read(timer_fd.get(), &expirations, sizeof expirations);
-        if (interface_down && socket.reopen()) interface_down = false;
-        emulator.on_timer(plant_time(abcd::util::monotonic_now()));
-      }
-      if (fd == socket.fd()) {
-        for (;;) {
-          const auto r = socket.receive();
-          if (r.status == abcd::can::ReceiveStatus::kNoFrame) break;
-          if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
-            interface_down = true;
-            break;
-          }
-          const auto at = abcd::util::realtime_to_monotonic(r.received.timestamp);
-          emulator.on_frame(plant_time(at), r.received.frame);
-        }
-      }
-    }
-    flush();
-    if (o.duration > 0.0 && emulator.now() >= o.duration) break;
-    arm();
-    if (terminal && emulator.now() - last_status >= o.speed * 0.5) {
-      last_status = emulator.now();
-      const auto s = emulator.reported();
-      std::printf("\r%s t=%9.1f s  y=%8.2f  u=%6.3f  s1=%d s2=%d  E=%.4f kWh%s%s   ",
-                  o.interface.c_str(), emulator.now(), emulator.level(), emulator.input(),
-                  s.lower ? 1 : 0, s.upper ? 1 : 0, emulator.energy_J() / 3.6e6,
-                  interface_down ? "  [interface down]" : "",
-                  queue_full > 0 ? "  [tx queue full]" : "");
-      (void)std::fflush(stdout);  // a status line that does not show is no error
-    }
-  }
+  const int code = reactor.run();
   if (terminal) std::cout << '\n';
-  return 0;
+  return code;
 }
 
 }  // namespace
@@ -186,18 +156,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : kExitUsage;
+    return app.exit(e) == 0 ? 0 : abcd::util::kExitUsage;
   }
-  try {
-    return run(o);
-  } catch (const abcd::config::ConfigError& e) {
-    std::cerr << "abcd-plant: " << e.what() << '\n';
-    return kExitConfig;
-  } catch (const abcd::can::CanError& e) {
-    std::cerr << "abcd-plant: " << e.what() << '\n';
-    return kExitUnavailable;
-  } catch (const std::exception& e) {
-    std::cerr << "abcd-plant: " << e.what() << '\n';
-    return kExitSoftware;
-  }
+  return abcd::util::exit_code_of("abcd-plant", [&] { return run(o); });
 }

@@ -47,11 +47,12 @@ void Reactor::watch(std::function<int()> descriptor, std::function<void()> on_re
 void Reactor::on_signals(std::initializer_list<int> signals, std::function<void(int)> on_signal) {
   sigset_t set;
   sigemptyset(&set);
-  for (const auto& handler : signal_handlers_) sigaddset(&set, handler.first);
+  for (const auto& watched : signal_callback_of_) sigaddset(&set, watched.first);
   for (const int s : signals) {
     sigaddset(&set, s);
-    signal_handlers_.emplace_back(s, on_signal);
+    signal_callback_of_.emplace_back(s, signal_callbacks_.size());
   }
+  signal_callbacks_.push_back(std::move(on_signal));
   if (const int error = pthread_sigmask(SIG_BLOCK, &set, nullptr); error != 0) {
     throw_system_error("pthread_sigmask", error);
   }
@@ -118,9 +119,9 @@ void Reactor::read_signals() {
     const auto count = static_cast<std::size_t>(n) / sizeof(signalfd_siginfo);
     for (std::size_t i = 0; i < count; ++i) {
       const int signo = static_cast<int>(infos[i].ssi_signo);
-      for (const auto& [s, handler] : signal_handlers_) {
+      for (const auto& [s, callback] : signal_callback_of_) {
         if (s != signo) continue;
-        handler(signo);
+        signal_callbacks_[callback](signo);
         if (exit_code_) return;
         break;
       }

@@ -39,7 +39,8 @@ TEST(Fd, MoveHandsTheDescriptorOver) {
   Fd a(open_null(), "open");
   const int number = a.get();
   Fd b(std::move(a));
-  EXPECT_FALSE(a.valid());  // NOLINT(bugprone-use-after-move): the moved-from state is the point
+  // NOLINTNEXTLINE(bugprone-use-after-move,clang-analyzer-cplusplus.Move): the point
+  EXPECT_FALSE(a.valid());
   EXPECT_EQ(b.get(), number);
   EXPECT_TRUE(is_open(number));
 }

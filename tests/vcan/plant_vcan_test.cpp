@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <string>
 #include <thread>
 
 #include "abcd/can/layout.hpp"
@@ -131,6 +132,51 @@ TEST_F(PlantOnVcan, PumpFramesFillAndDrainTheTankAndSwitchFramesFollowTheModel) 
   // emulator logged.
   shell("/usr/bin/python3 " ABCD_SOURCE_DIR "/tests/vcan/decode_candump.py " + dump.string() + " " +
         log.string() + " " ABCD_SOURCE_DIR "/docs/abcd.dbc");
+}
+
+// Whether a LevelSwitches frame reporting `state` arrives within `timeout`.
+bool switches_reach(can::CanSocket& socket, std::uint8_t state, std::chrono::seconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const auto r = receive_within(socket, 1s);
+    if (r.status != can::ReceiveStatus::kReceived) continue;
+    const auto& f = r.received.frame;
+    if (f.id == 0x181 && f.length >= 1 && f.data[0] == state) return true;
+  }
+  return false;
+}
+
+TEST_F(PlantOnVcan, RecreatedInterfaceStillDeliversSetpointsToThePlant) {
+  const std::string name = bus(1);
+  const auto log = dir_ / "recreated.csv";
+  Child plant({ABCD_PLANT, scenario_.string(), "-i", name, "--log", log.string()}, "/dev/null");
+  ASSERT_TRUE(plant.running());
+  {
+    can::CanSocket socket(name, {});
+    ASSERT_TRUE(switches_reach(socket, 0b00, 5s)) << "the plant did not start";
+  }
+
+  shell("ip link delete dev " + name);
+  std::this_thread::sleep_for(2s);  // the plant finds it gone and retries every second
+  shell("ip link add dev " + name + " type vcan && ip link set " + name + " up");
+  can::CanSocket socket(name, {});
+  // Its switch frames on the new interface: it has re-opened its socket.
+  ASSERT_TRUE(switches_reach(socket, 0b00, 5s)) << "the plant did not re-open the interface";
+
+  // Full speed fills the tank past the lower switch within a second of plant time.
+  shell("cansend " + name + " 301#1027");  // 10.000 V
+  EXPECT_TRUE(switches_reach(socket, 0b01, 10s))
+      << "the plant did not follow a PumpSetpoint sent after the re-creation";
+  EXPECT_EQ(plant.stop(), 0);
+
+  // And its log shows the input it received.
+  std::ifstream in(log);
+  std::string line;
+  std::string last;
+  while (std::getline(in, line)) last = line;
+  ASSERT_FALSE(last.empty());
+  const auto u = std::stod(last.substr(last.find(',') + 1));
+  EXPECT_NEAR(u, 10.0, 1e-6);
 }
 
 TEST_F(PlantOnVcan, MissingInterfaceExitsWithAClearMessage) {

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <deque>
 #include <functional>
@@ -65,7 +66,8 @@ class Reactor {
   Fd signal_fd_;
   // A deque: watch() from a callback must not move the source being called.
   std::deque<Source> sources_;
-  std::vector<std::pair<int, std::function<void(int)>>> signal_handlers_;
+  std::vector<std::function<void(int)>> signal_callbacks_;
+  std::vector<std::pair<int, std::size_t>> signal_callback_of_;  // signal, its callback
   std::function<std::chrono::nanoseconds()> next_wakeup_;
   std::function<void()> on_timer_;
   std::vector<std::function<void()>> after_each_;
