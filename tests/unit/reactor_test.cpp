@@ -39,6 +39,15 @@ struct Pipe {
   Fd write_end;
 };
 
+// The timer ends run() with 1 once `timer_at` (kNone: never) is reached, and is disarmed.
+void stop_with_1_when_due(Reactor& reactor, std::chrono::nanoseconds& timer_at) {
+  reactor.on_timer([&timer_at] { return timer_at; },
+                   [&reactor, &timer_at] {
+                     timer_at = kNone;
+                     reactor.stop(1);
+                   });
+}
+
 TEST(Reactor, ReadableSourceCallsBack) {
   Reactor reactor;
   const Pipe pipe;
@@ -76,11 +85,7 @@ TEST(Reactor, ChangedDescriptorIsRegisteredAndTheOldOneIsNoLongerServed) {
                     reactor.stop(2);
                   }
                 });
-  reactor.on_timer([&] { return timer_at; },
-                   [&] {
-                     timer_at = kNone;
-                     reactor.stop(1);
-                   });
+  stop_with_1_when_due(reactor, timer_at);
   first.put();
   EXPECT_EQ(reactor.run(), 1);
   EXPECT_EQ(from_first, 1);
@@ -131,11 +136,7 @@ TEST(Reactor, MinusOnePausesASourceUntilItHasADescriptorAgain) {
                   pipe.put();
                   timer_at = 0ns;
                 });
-  reactor.on_timer([&] { return timer_at; },
-                   [&] {
-                     timer_at = kNone;
-                     reactor.stop(1);
-                   });
+  stop_with_1_when_due(reactor, timer_at);
   pipe.put();
   EXPECT_EQ(reactor.run(), 1);
   EXPECT_EQ(calls, 1);  // paused: the byte put meanwhile was not served
