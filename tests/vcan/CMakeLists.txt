@@ -25,3 +25,9 @@ set_tests_properties(vcan.power_cut PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 T
 add_test(NAME vcan.systemd COMMAND ${PROJECT_SOURCE_DIR}/tests/systemd/systemd-test
                                    ${PROJECT_BINARY_DIR})
 set_tests_properties(vcan.systemd PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
+
+# The state directory on a disk that qemu throttles (one fsync takes seconds): while abcd
+# rewrites its state file, no PumpSetpoint gap may exceed the I/O module's RPDO deadline.
+add_test(NAME vcan.slow_disk
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/slow-disk-test ${PROJECT_BINARY_DIR})
+set_tests_properties(vcan.slow_disk PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
