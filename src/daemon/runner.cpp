@@ -87,10 +87,13 @@ void Runner::read_state() {
         continue;
       }
       const auto& m = entry->second.model;
+      const EntryAge age = entry_age(entry->second.learned_at, now);
       spdlog::info(
-          "{}: warm start from the state file: mu* = {:.3f}, delta* = {:.3f}, learned "
-          "{} s ago from {} cycle(s)",
-          loop.params.name, m.mu_star, m.delta_star, now - entry->second.learned_at,
+          "{}: warm start from the state file: mu* = {:.3f}, delta* = {:.3f}, learned {} from "
+          "{} cycle(s)",
+          loop.params.name, m.mu_star, m.delta_star,
+          age.seconds ? std::to_string(*age.seconds) + " s ago"
+                      : "at an unknown time (" + age.unknown_because + ")",
           entry->second.learned_from_cycles);
       warm.emplace(entry->first, entry->second);
     }
