@@ -2,6 +2,7 @@
 add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
+  canopen/protocol.cpp
   can/layout.cpp
   can/signal.cpp
   can/socket.cpp
