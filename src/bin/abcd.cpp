@@ -24,6 +24,7 @@
 #include "abcd/daemon/state_file.hpp"
 #include "abcd/daemon/state_store.hpp"
 #include "abcd/util/exit_codes.hpp"
+#include "abcd/util/posix.hpp"
 #include "abcd/util/reactor.hpp"
 
 namespace {
@@ -32,6 +33,7 @@ using abcd::util::kExitData;
 using abcd::util::kExitTempFail;
 using abcd::util::kExitUsage;
 constexpr const char* kDefaultConfig = "/etc/abcd/abcd.yaml";
+constexpr std::initializer_list<int> kHandledSignals = {SIGINT, SIGTERM, SIGHUP};
 
 // Under systemd the journal gets every line with the loop and phase as fields of their own.
 bool journal = false;
@@ -127,6 +129,15 @@ class ConfigFile final : public abcd::daemon::ConfigSource {
 };
 
 int run(const std::string& path, int verbosity) {
+  // Blocked before any thread exists (the state writer's), so that every thread inherits
+  // the mask and these signals reach the reactor's signalfd only: one delivered to a thread
+  // that has them unblocked would end the process without its safe frames.
+  sigset_t handled;
+  sigemptyset(&handled);
+  for (const int signal : kHandledSignals) sigaddset(&handled, signal);
+  if (const int error = pthread_sigmask(SIG_BLOCK, &handled, nullptr); error != 0) {
+    abcd::util::throw_system_error("pthread_sigmask", error);
+  }
   ConfigFile source(path);
   abcd::daemon::DaemonConfig config = source.load();
   setup_logging();
@@ -142,7 +153,7 @@ int run(const std::string& path, int verbosity) {
                               verbosity);
 
   abcd::util::Reactor reactor;
-  reactor.on_signals({SIGINT, SIGTERM, SIGHUP}, [&](int signal) {
+  reactor.on_signals(kHandledSignals, [&](int signal) {
     if (signal == SIGHUP) {
       runner.reload();
       return;
