@@ -40,6 +40,7 @@ struct Signal {
   [[nodiscard]] bool matches(const Frame& frame) const {
     return frame.id == id && frame.extended == extended && !frame.remote;
   }
+  friend bool operator==(const Signal&, const Signal&) = default;
 };
 
 // The raw bits, sign-extended when the signal is signed.

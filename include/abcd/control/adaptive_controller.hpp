@@ -75,6 +75,7 @@ struct AdaptiveParams {
 
   // Throws std::invalid_argument naming the offending field.
   void validate(const ActuatorRange& range) const;
+  friend bool operator==(const AdaptiveParams&, const AdaptiveParams&) = default;
 };
 
 class AdaptiveController final : public Controller {

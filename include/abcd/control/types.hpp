@@ -41,6 +41,7 @@ struct ActuatorRange {
       throw std::invalid_argument("actuator range needs 0 <= min < max");
     }
   }
+  friend bool operator==(const ActuatorRange&, const ActuatorRange&) = default;
 };
 
 }  // namespace abcd

@@ -14,6 +14,7 @@ namespace abcd::daemon {
 struct SwitchSignal {
   can::Signal signal;
   bool invert = false;  // a normally-closed float: 1 on the wire means dry
+  friend bool operator==(const SwitchSignal&, const SwitchSignal&) = default;
 };
 
 struct LoopConfig {
@@ -25,11 +26,13 @@ struct LoopConfig {
   Seconds setpoint_period = 0.1;  // PumpSetpoint repetition
   Seconds status_period = 1.0;    // AbcdStatus repetition
   Seconds switch_cycle = 0.1;     // how often the I/O node repeats LevelSwitches
+  friend bool operator==(const LoopConfig&, const LoopConfig&) = default;
 };
 
 struct RealTime {
   int priority = 0;  // SCHED_FIFO priority 1..99; 0: normal scheduling
   bool lock_memory = false;
+  friend bool operator==(const RealTime&, const RealTime&) = default;
 };
 
 // The state file (docs/operations.md, "State file").
@@ -40,6 +43,7 @@ struct StateConfig {
   Seconds min_interval = 60.0;      // between two writes, so a flapping plant cannot wear a card
   // The file to use, `state_directory` being systemd's $STATE_DIRECTORY (or null).
   [[nodiscard]] std::string path(const char* state_directory) const;
+  friend bool operator==(const StateConfig&, const StateConfig&) = default;
 };
 
 struct DaemonConfig {
@@ -50,6 +54,7 @@ struct DaemonConfig {
   RealTime realtime;
   StateConfig state;
   std::vector<LoopConfig> loops;
+  friend bool operator==(const DaemonConfig&, const DaemonConfig&) = default;
 };
 
 // Throws config::ConfigError naming the source, the line and the key.

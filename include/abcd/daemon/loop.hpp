@@ -55,6 +55,7 @@ struct LoopParams {
   double no_progress_factor = 10.0;
 
   void validate() const;  // std::invalid_argument naming the field
+  friend bool operator==(const LoopParams&, const LoopParams&) = default;
 };
 
 struct LoopStatus {

@@ -87,6 +87,7 @@ struct TankParams {
   double max_inflow = 3.0;           // mm/s of level rise at u = max_input
   double dead_input = 1.0;           // the pump moves nothing at or below this input
   double max_input = 10.0;
+  friend bool operator==(const TankParams&, const TankParams&) = default;
 };
 
 // A tank that drains through an outlet by Torricelli's law and is filled by a pump that

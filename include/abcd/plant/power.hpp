@@ -17,6 +17,7 @@ struct PowerModel {
 
   [[nodiscard]] double power(double u) const;
   void validate() const;
+  friend bool operator==(const PowerModel&, const PowerModel&) = default;
 };
 
 // Accumulates energy exactly for piecewise-constant inputs and counts pump starts (the

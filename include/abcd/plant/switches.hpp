@@ -16,6 +16,7 @@ struct SwitchPoint {
 
   [[nodiscard]] double on_level() const { return setpoint + hysteresis; }
   [[nodiscard]] double off_level() const { return setpoint - hysteresis; }
+  friend bool operator==(const SwitchPoint&, const SwitchPoint&) = default;
 };
 
 struct SwitchNoise {
@@ -26,6 +27,7 @@ struct SwitchNoise {
   // changes, so that it settles in the new state).
   Seconds bounce = 0.0;
   std::uint64_t seed = 1;
+  friend bool operator==(const SwitchNoise&, const SwitchNoise&) = default;
 };
 
 class FloatSwitches {

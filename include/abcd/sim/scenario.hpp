@@ -25,6 +25,7 @@ struct PlantSpec {
   double initial_level = 0.0;
 
   [[nodiscard]] std::unique_ptr<plant::Plant> make() const;
+  friend bool operator==(const PlantSpec&, const PlantSpec&) = default;
 };
 
 // The controller restarting, as the daemon does after a crash or a reboot: warm from what
@@ -36,11 +37,13 @@ struct ScheduledChange {
   Seconds t = 0.0;
   std::vector<std::pair<std::string, double>> parameters;
   std::optional<Restart> restart = std::nullopt;
+  friend bool operator==(const ScheduledChange&, const ScheduledChange&) = default;
 };
 
 struct PiSpec {
   double tau_c_factor = 0.5;
   Seconds sample_time = 0.1;
+  friend bool operator==(const PiSpec&, const PiSpec&) = default;
 };
 
 struct Scenario {
@@ -60,6 +63,7 @@ struct Scenario {
   [[nodiscard]] plant::FloatSwitches make_switches() const { return {lower, upper, noise}; }
   [[nodiscard]] double band_low() const { return lower.off_level(); }
   [[nodiscard]] double band_high() const { return upper.on_level(); }
+  friend bool operator==(const Scenario&, const Scenario&) = default;
 };
 
 // Throws config::ConfigError naming the source, the line and the key.
