@@ -15,6 +15,13 @@ constexpr int kExitUsage = 64;
 constexpr int kExitConfig = 78;
 constexpr int kExitSoftware = 70;
 
+std::vector<std::string> controller_choices() {
+  std::vector<std::string> choices;
+  for (const auto& entry : abcd::sim::kControllerKindNames) choices.emplace_back(entry.name);
+  choices.emplace_back("all");
+  return choices;
+}
+
 int simulate(const std::string& path, const std::string& which, bool json,
              const std::string& trace_path, const std::string& plot_path) {
   using abcd::sim::ControllerKind;
@@ -23,10 +30,11 @@ int simulate(const std::string& path, const std::string& which, bool json,
   options.trace = !trace_path.empty() || !plot_path.empty();
   options.trace_interval = std::max(0.1, scenario.duration / 5000.0);
 
+  const auto chosen = abcd::enum_from_name<ControllerKind>(which);  // empty: all
   std::vector<ControllerKind> kinds;
-  if (which == "all" || which == "adaptive") kinds.push_back(ControllerKind::kAdaptive);
+  if (!chosen || chosen == ControllerKind::kAdaptive) kinds.push_back(ControllerKind::kAdaptive);
   kinds.push_back(ControllerKind::kOnOff);  // always: the energy ratios refer to it
-  if (which == "all" || which == "pi") kinds.push_back(ControllerKind::kPi);
+  if (!chosen || chosen == ControllerKind::kPi) kinds.push_back(ControllerKind::kPi);
 
   abcd::sim::Comparison comparison{&scenario, {}};
   for (const auto kind : kinds) comparison.runs.push_back(abcd::sim::run(scenario, kind, options));
@@ -60,7 +68,7 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   app.add_option("scenario", scenario, "scenario YAML file")->check(CLI::ExistingFile);
   app.add_option("--controller", controller, "which controller to run")
-      ->check(CLI::IsMember({"adaptive", "onoff", "pi", "all"}));
+      ->check(CLI::IsMember(controller_choices()));
   app.add_flag("--json", json, "print one JSON object instead of a table");
   app.add_option("--trace", trace, "write y, u, s1, s2, phase, mu, delta over time as CSV");
   app.add_option("--plot", plot, "draw the seed's figures 4 and 5 into a PNG (needs gnuplot)");

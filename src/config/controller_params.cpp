@@ -15,18 +15,8 @@ control::AdaptiveParams read_adaptive_params(YamlMap& map, const ActuatorRange& 
   p.reset_factor = map.number_or("reset_factor", p.reset_factor, {1.0, 100.0, true});
   p.max_extra_identification_cycles = static_cast<int>(
       map.integer_or("max_extra_identification_cycles", p.max_extra_identification_cycles, 0, 10));
-  const std::string settling = map.choice_or(
-      "settling", p.settling == control::SettlingRule::kModelExact ? "model" : "half-predicted",
-      {"model", "half-predicted"});
-  p.settling = settling == "model" ? control::SettlingRule::kModelExact
-                                   : control::SettlingRule::kHalfPredicted;
-  const char* current = p.rejection == control::Rejection::kOffset ? "offset"
-                        : p.rejection == control::Rejection::kGain ? "gain"
-                                                                   : "relearn";
-  const std::string rejection = map.choice_or("rejection", current, {"offset", "gain", "relearn"});
-  p.rejection = rejection == "offset" ? control::Rejection::kOffset
-                : rejection == "gain" ? control::Rejection::kGain
-                                      : control::Rejection::kRelearn;
+  p.settling = map.enum_or("settling", p.settling);
+  p.rejection = map.enum_or("rejection", p.rejection);
   p.one_cycle_reidentification =
       map.boolean_or("one_cycle_reidentification", p.one_cycle_reidentification);
   p.correction_timeout_factor =

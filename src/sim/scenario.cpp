@@ -22,9 +22,9 @@ plant::SwitchPoint read_switch(YamlMap map) {
 
 PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator) {
   PlantSpec spec;
-  spec.model = map.choice_or("model", "first-order", {"first-order", "tank"});
+  spec.model = map.enum_or("model", PlantModel::kFirstOrder);
   spec.initial_level = map.number("y0", {});
-  if (spec.model == "first-order") {
+  if (spec.model == PlantModel::kFirstOrder) {
     spec.time_constant = map.number("T", Range::positive());
     spec.gain = map.number("k", Range::positive());
     spec.offset = map.number_or("z", 0.0, {});
@@ -46,7 +46,7 @@ PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator) {
 }  // namespace
 
 std::unique_ptr<plant::Plant> PlantSpec::make() const {
-  if (model == "tank") return std::make_unique<plant::TankPlant>(tank, initial_level);
+  if (model == PlantModel::kTank) return std::make_unique<plant::TankPlant>(tank, initial_level);
   return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level);
 }
 
@@ -90,9 +90,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
       }
     }
     if (event.has("restart")) {
-      change.restart = event.choice_or("restart", "warm", {"warm", "cold"}) == "warm"
-                           ? Restart::kWarm
-                           : Restart::kCold;
+      change.restart = event.enum_or("restart", Restart::kWarm);
     }
     event.finish();
     if (change.parameters.empty() && !change.restart) {

@@ -37,7 +37,7 @@ std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, C
 // Bookkeeping of one run, fed with every interval and every controller call.
 class Recorder {
  public:
-  Recorder(const Scenario& scenario, const control::Controller& controller,
+  Recorder(const Scenario& scenario, ControllerKind kind, const control::Controller& controller,
            const AdaptiveController* adaptive, RunOptions options)
       : controller_(controller),
         adaptive_(adaptive),
@@ -46,13 +46,13 @@ class Recorder {
         low_(scenario.band_low()),
         high_(scenario.band_high()),
         centre_(0.5 * (low_ + high_)) {
-    result_.controller = std::string(controller.name());
+    result_.controller = std::string(enum_name(kind));
     result_.duration = scenario.duration;
   }
 
   [[nodiscard]] std::string phase() const {
     return adaptive_ != nullptr ? std::string(control::to_string(adaptive_->phase()))
-                                : std::string(controller_.name());
+                                : result_.controller;
   }
   [[nodiscard]] bool in_constant() const {
     return adaptive_ != nullptr &&
@@ -214,18 +214,6 @@ class Recorder {
 
 }  // namespace
 
-std::string to_string(ControllerKind kind) {
-  switch (kind) {
-    case ControllerKind::kAdaptive:
-      return "adaptive";
-    case ControllerKind::kOnOff:
-      return "onoff";
-    case ControllerKind::kPi:
-      return "pi";
-  }
-  return "unknown";
-}
-
 std::optional<double> RunResult::level_rms_error_constant() const {
   if (!(constant_time > 0.0)) return std::nullopt;
   return std::sqrt(constant_squared_error / constant_time);
@@ -248,7 +236,7 @@ RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& o
   switches.reset(plant->level());
   const auto controller = make_controller(scenario, kind, *plant);
   const auto* adaptive = dynamic_cast<const AdaptiveController*>(controller.get());
-  Recorder recorder(scenario, *controller, adaptive, options);
+  Recorder recorder(scenario, kind, *controller, adaptive, options);
 
   Seconds t = 0.0;
   SwitchState seen = switches.reported();
@@ -320,7 +308,7 @@ RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& o
 
 std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind kind,
                                         Seconds step) {
-  if (scenario.plant.model != "first-order") {
+  if (scenario.plant.model != PlantModel::kFirstOrder) {
     throw std::invalid_argument("the fixed-step reference integrates the first-order plant only");
   }
   auto plant = scenario.plant.make();

@@ -51,7 +51,7 @@ Scenario random_scenario(std::mt19937_64& random, std::size_t index) {
   s.upper.hysteresis = uniform(random, 0.0, 0.1) * span;
   s.lower.setpoint = low + s.lower.hysteresis;
   s.upper.setpoint = high - s.upper.hysteresis;
-  s.plant.model = "first-order";
+  s.plant.model = PlantModel::kFirstOrder;
   s.plant.time_constant = T;
   s.plant.gain = k;
   s.plant.offset = z;

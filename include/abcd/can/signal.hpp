@@ -8,16 +8,26 @@
 // same byte, then bit 7 of the next byte ("sawtooth" numbering).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
 
 #include "abcd/can/frame.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::can {
 
 enum class ByteOrder : std::uint8_t { kIntel, kMotorola };
+
+inline constexpr std::array<EnumName<ByteOrder>, 2> kByteOrderNames{{
+    {ByteOrder::kIntel, "intel"},
+    {ByteOrder::kMotorola, "motorola"},
+}};
+constexpr const auto& enum_names(ByteOrder /*tag*/) {
+  return kByteOrderNames;
+}
 
 struct Signal {
   std::string name;

@@ -14,6 +14,8 @@
 #include <string_view>
 #include <vector>
 
+#include "abcd/util/enum_names.hpp"
+
 namespace abcd::config {
 
 class ConfigError : public std::runtime_error {
@@ -57,6 +59,13 @@ class YamlMap {
   [[nodiscard]] std::string string_or(std::string_view key, std::string fallback);
   [[nodiscard]] std::string choice_or(std::string_view key, std::string fallback,
                                       std::initializer_list<std::string_view> allowed);
+  // One of the names in the enum's table (abcd/util/enum_names.hpp).
+  template <NamedEnum Enum>
+  [[nodiscard]] Enum enum_or(std::string_view key, Enum fallback) {
+    const std::string name = string_or(key, std::string(enum_name(fallback)));
+    if (const auto value = enum_from_name<Enum>(name)) return *value;
+    throw error(key, "'" + name + "' is not one of: " + enum_choices<Enum>());
+  }
   [[nodiscard]] YamlMap map(std::string_view key);
   [[nodiscard]] YamlMap map_or_empty(std::string_view key);
   // Each element of a sequence, which must be a mapping.

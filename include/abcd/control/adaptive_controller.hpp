@@ -24,6 +24,7 @@
 
 #include "abcd/control/controller.hpp"
 #include "abcd/control/identification.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::control {
 
@@ -46,6 +47,15 @@ enum class Rejection : std::uint8_t {
   kGain,     // cause 2: k changed, δ* by (20) corrected, then μ* ± δ̃*
   kRelearn,  // cause 3: learn again from the predicted μ and δ (default)
 };
+
+inline constexpr std::array<EnumName<Rejection>, 3> kRejectionNames{{
+    {Rejection::kOffset, "offset"},
+    {Rejection::kGain, "gain"},
+    {Rejection::kRelearn, "relearn"},
+}};
+constexpr const auto& enum_names(Rejection /*tag*/) {
+  return kRejectionNames;
+}
 
 struct AdaptiveParams {
   double kappa = 1.05;              // margin on δ*: (3.3)
@@ -99,7 +109,6 @@ class AdaptiveController final : public Controller {
 
   [[nodiscard]] Seconds next_deadline() const override { return deadline_; }
   [[nodiscard]] double output() const override { return output_; }
-  [[nodiscard]] std::string_view name() const override { return "adaptive"; }
 
   [[nodiscard]] Phase phase() const { return phase_; }
   // Index of the cycle within the current learning (0 = the initial cycle).

@@ -17,7 +17,6 @@ class OnOffController final : public Controller {
 
   [[nodiscard]] Seconds next_deadline() const override { return kNever; }
   [[nodiscard]] double output() const override { return output_; }
-  [[nodiscard]] std::string_view name() const override { return "onoff"; }
 
  private:
   ActuatorRange range_;
@@ -50,7 +49,6 @@ class PiController final : public Controller {
 
   [[nodiscard]] Seconds next_deadline() const override { return next_sample_; }
   [[nodiscard]] double output() const override { return output_; }
-  [[nodiscard]] std::string_view name() const override { return "pi"; }
   [[nodiscard]] const PiParams& params() const { return params_; }
 
  private:

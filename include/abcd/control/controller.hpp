@@ -5,8 +5,6 @@
 // wants applied, and wakes it again no later than next_deadline().
 #pragma once
 
-#include <string_view>
-
 #include "abcd/control/types.hpp"
 
 namespace abcd::control {
@@ -32,7 +30,6 @@ class Controller {
 
   [[nodiscard]] virtual Seconds next_deadline() const = 0;
   [[nodiscard]] virtual double output() const = 0;
-  [[nodiscard]] virtual std::string_view name() const = 0;
 };
 
 }  // namespace abcd::control

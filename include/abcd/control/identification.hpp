@@ -12,9 +12,12 @@
 // which is the seed's (11)-(12) written for any μ, not only μ = μ*.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <optional>
 
 #include "abcd/control/types.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::control {
 
@@ -39,10 +42,18 @@ struct CycleMeasurement {
 // of a cycle, which holds the cycle's mean level in steady state.
 [[nodiscard]] double mean_input(const CycleMeasurement& cycle);
 
-enum class SettlingRule {
+enum class SettlingRule : std::uint8_t {
   kModelExact,     // apply μ* ∓ κδ* until the model reaches y* (default)
   kHalfPredicted,  // the seed's 0.5·t_p
 };
+
+inline constexpr std::array<EnumName<SettlingRule>, 2> kSettlingRuleNames{{
+    {SettlingRule::kModelExact, "model"},
+    {SettlingRule::kHalfPredicted, "half-predicted"},
+}};
+constexpr const auto& enum_names(SettlingRule /*tag*/) {
+  return kSettlingRuleNames;
+}
 
 enum class Edge { kLower, kUpper };
 

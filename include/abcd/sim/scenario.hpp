@@ -3,6 +3,8 @@
 // abcd-plant read the same files.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
@@ -13,11 +15,22 @@
 #include "abcd/plant/plant.hpp"
 #include "abcd/plant/power.hpp"
 #include "abcd/plant/switches.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::sim {
 
+enum class PlantModel : std::uint8_t { kFirstOrder, kTank };
+
+inline constexpr std::array<EnumName<PlantModel>, 2> kPlantModelNames{{
+    {PlantModel::kFirstOrder, "first-order"},
+    {PlantModel::kTank, "tank"},
+}};
+constexpr const auto& enum_names(PlantModel /*tag*/) {
+  return kPlantModelNames;
+}
+
 struct PlantSpec {
-  std::string model = "first-order";  // or "tank"
+  PlantModel model = PlantModel::kFirstOrder;
   Seconds time_constant = 54.0;
   double gain = 8.09;
   double offset = 192.05;
@@ -31,6 +44,14 @@ struct PlantSpec {
 // The controller restarting, as the daemon does after a crash or a reboot: warm from what
 // its state file holds (the model learned so far), or cold, from nothing.
 enum class Restart : std::uint8_t { kWarm, kCold };
+
+inline constexpr std::array<EnumName<Restart>, 2> kRestartNames{{
+    {Restart::kWarm, "warm"},
+    {Restart::kCold, "cold"},
+}};
+constexpr const auto& enum_names(Restart /*tag*/) {
+  return kRestartNames;
+}
 
 // At time t, set the named plant parameters and/or restart the controller.
 struct ScheduledChange {

@@ -3,6 +3,7 @@
 // is advanced in closed form, so the run costs a few operations per event, not per step.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -10,12 +11,21 @@
 
 #include "abcd/control/identification.hpp"
 #include "abcd/sim/scenario.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::sim {
 
-enum class ControllerKind { kAdaptive, kOnOff, kPi };
+enum class ControllerKind : std::uint8_t { kAdaptive, kOnOff, kPi };
 
-[[nodiscard]] std::string to_string(ControllerKind kind);
+// The names of the reports, the traces and abcd-sim's --controller.
+inline constexpr std::array<EnumName<ControllerKind>, 3> kControllerKindNames{{
+    {ControllerKind::kAdaptive, "adaptive"},
+    {ControllerKind::kOnOff, "onoff"},
+    {ControllerKind::kPi, "pi"},
+}};
+constexpr const auto& enum_names(ControllerKind /*tag*/) {
+  return kControllerKindNames;
+}
 
 struct PhaseChange {
   Seconds t = 0.0;
