@@ -60,7 +60,16 @@ void log_event(const abcd::daemon::LogEvent& e) {
   }
 }
 
-void setup_logging(const std::string& level, int verbosity) {
+// abcd::daemon::LogLevel lists spdlog's levels in spdlog's order.
+spdlog::level::level_enum spdlog_level(abcd::daemon::LogLevel level) {
+  using abcd::daemon::LogLevel;
+  static_assert(static_cast<int>(LogLevel::kTrace) == spdlog::level::trace &&
+                static_cast<int>(LogLevel::kWarning) == spdlog::level::warn &&
+                static_cast<int>(LogLevel::kCritical) == spdlog::level::critical);
+  return static_cast<spdlog::level::level_enum>(level);
+}
+
+void setup_logging(abcd::daemon::LogLevel level, int verbosity) {
   // Read once at start-up, before any other thread could exist.
   journal = std::getenv("JOURNAL_STREAM") != nullptr;  // NOLINT(concurrency-mt-unsafe)
   // In the journal each line keeps its priority (warnings show as such in journalctl -p).
@@ -68,7 +77,7 @@ void setup_logging(const std::string& level, int verbosity) {
                               "abcd", std::make_shared<spdlog::sinks::systemd_sink_st>("abcd"))
                         : spdlog::stderr_color_mt("abcd");
   spdlog::set_default_logger(logger);
-  auto parsed = spdlog::level::from_str(level == "warning" ? "warn" : level);
+  auto parsed = spdlog_level(level);
   for (int i = 0; i < verbosity && parsed > spdlog::level::trace; ++i) {
     parsed = static_cast<spdlog::level::level_enum>(static_cast<int>(parsed) - 1);
   }
@@ -133,7 +142,7 @@ std::map<std::string, abcd::daemon::LoopState> load_state(const abcd::daemon::Da
       const auto entry = read.state->loops.find(loop.params.name);
       if (entry == read.state->loops.end()) continue;
       const std::string problem =
-          abcd::daemon::entry_problem(entry->second, loop, now, state.max_age_s);
+          abcd::daemon::entry_problem(entry->second, loop, now, state.max_age_s());
       if (!problem.empty()) {
         spdlog::warn("{}: stored state not used ({}): starting cold", loop.params.name, problem);
         rejected = true;
@@ -306,8 +315,7 @@ int run(const std::string& path, int verbosity) {
           try {
             auto fresh = abcd::daemon::load_daemon_config(path);
             spdlog::info("configuration re-read from {}; {} loop(s)", path, fresh.loops.size());
-            spdlog::set_level(
-                spdlog::level::from_str(fresh.log_level == "warning" ? "warn" : fresh.log_level));
+            spdlog::set_level(spdlog_level(fresh.log_level));
             // A loop whose configuration is unchanged keeps everything it learned.
             auto next_service = std::make_unique<abcd::daemon::Service>(fresh);
             const auto filters = next_service->filters();

@@ -160,17 +160,6 @@ std::string YamlMap::string_or(std::string_view key, std::string fallback) {
   return node.Scalar();
 }
 
-std::string YamlMap::choice_or(std::string_view key, std::string fallback,
-                               std::initializer_list<std::string_view> allowed) {
-  std::string result = string_or(key, std::move(fallback));
-  for (const auto option : allowed) {
-    if (option == result) return result;
-  }
-  std::string options;
-  for (const auto option : allowed) options += (options.empty() ? "" : ", ") + std::string(option);
-  throw error(key, "'" + result + "' is not one of: " + options);
-}
-
 YamlMap YamlMap::map(std::string_view key) {
   if (!has(key)) throw error_here("missing required key '" + std::string(key) + "'");
   return map_or_empty(key);

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <array>
+#include <charconv>
 #include <cmath>
 #include <cstring>
 #include <optional>
@@ -28,9 +29,7 @@ can::Signal read_signal(YamlMap& map, const std::string& name, double default_fa
   s.extended = map.boolean_or("extended", s.id > can::kMaxStandardId);
   s.start_bit = static_cast<unsigned>(map.integer_or("start_bit", 0, 0, 511));
   s.length = static_cast<unsigned>(map.integer_or("length", 1, 1, 64));
-  s.order = map.choice_or("byte_order", "intel", {"intel", "motorola"}) == "intel"
-                ? can::ByteOrder::kIntel
-                : can::ByteOrder::kMotorola;
+  s.order = map.enum_or("byte_order", can::ByteOrder::kIntel);
   s.is_signed = map.boolean_or("signed", false);
   s.factor = map.number_or("factor", default_factor, {});
   s.offset = map.number_or("offset", 0.0, {});
@@ -142,6 +141,91 @@ bool overlap(const can::Signal& a, const can::Signal& b) {
   return false;
 }
 
+// The shortest text that reads back as the same number (the reader accepts finite numbers
+// only, so there is no infinity to spell).
+std::string exact(double value) {
+  std::array<char, 32> text{};
+  const auto result = std::to_chars(text.data(), text.data() + text.size(), value);
+  return {text.data(), result.ptr};
+}
+
+std::string name(NamedEnum auto value) {
+  return std::string(enum_name(value));
+}
+
+void emit_signal(YAML::Emitter& out, const can::Signal& s, std::optional<bool> invert = {}) {
+  out << YAML::Flow << YAML::BeginMap;
+  if (invert) out << YAML::Key << "invert" << YAML::Value << *invert;
+  out << YAML::Key << "id" << YAML::Value << YAML::Hex << s.id << YAML::Dec;
+  out << YAML::Key << "extended" << YAML::Value << s.extended;
+  out << YAML::Key << "start_bit" << YAML::Value << s.start_bit;
+  out << YAML::Key << "length" << YAML::Value << s.length;
+  out << YAML::Key << "byte_order" << YAML::Value << name(s.order);
+  out << YAML::Key << "signed" << YAML::Value << s.is_signed;
+  out << YAML::Key << "factor" << YAML::Value << exact(s.factor);
+  out << YAML::Key << "offset" << YAML::Value << exact(s.offset);
+  out << YAML::Key << "min" << YAML::Value << exact(s.min);
+  out << YAML::Key << "max" << YAML::Value << exact(s.max);
+  out << YAML::EndMap;
+}
+
+void emit_controller(YAML::Emitter& out, const control::AdaptiveParams& a) {
+  out << YAML::BeginMap;
+  out << YAML::Key << "kappa" << YAML::Value << exact(a.kappa);
+  out << YAML::Key << "rho" << YAML::Value << exact(a.rho);
+  out << YAML::Key << "symmetry_tolerance" << YAML::Value << exact(a.symmetry_tolerance);
+  out << YAML::Key << "max_mean_iterations" << YAML::Value << a.max_mean_iterations;
+  out << YAML::Key << "reuse_mean_cycle" << YAML::Value << a.reuse_mean_cycle;
+  out << YAML::Key << "reset_factor" << YAML::Value << exact(a.reset_factor);
+  out << YAML::Key << "max_extra_identification_cycles" << YAML::Value
+      << a.max_extra_identification_cycles;
+  out << YAML::Key << "settling" << YAML::Value << name(a.settling);
+  out << YAML::Key << "rejection" << YAML::Value << name(a.rejection);
+  out << YAML::Key << "one_cycle_reidentification" << YAML::Value << a.one_cycle_reidentification;
+  out << YAML::Key << "correction_timeout_factor" << YAML::Value
+      << exact(a.correction_timeout_factor);
+  out << YAML::Key << "reidentification_trust_factor" << YAML::Value
+      << exact(a.reidentification_trust_factor);
+  out << YAML::Key << "debounce_s" << YAML::Value << exact(a.debounce_s);
+  if (a.mu0) out << YAML::Key << "mu0" << YAML::Value << exact(*a.mu0);
+  if (a.delta0) out << YAML::Key << "delta0" << YAML::Value << exact(*a.delta0);
+  out << YAML::EndMap;
+}
+
+// Always as explicit signals: a node_id's CiA 401 defaults written out.
+void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
+  const LoopParams& p = l.params;
+  out << YAML::BeginMap;
+  out << YAML::Key << "name" << YAML::Value << p.name;
+  out << YAML::Key << "signals" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "lower" << YAML::Value;
+  emit_signal(out, l.lower.signal, l.lower.invert);
+  out << YAML::Key << "upper" << YAML::Value;
+  emit_signal(out, l.upper.signal, l.upper.invert);
+  out << YAML::Key << "pump" << YAML::Value;
+  emit_signal(out, l.pump);
+  out << YAML::EndMap;
+  out << YAML::Key << "actuator" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "min" << YAML::Value << exact(p.actuator.min);
+  out << YAML::Key << "max" << YAML::Value << exact(p.actuator.max);
+  out << YAML::EndMap;
+  out << YAML::Key << "setpoint_period_s" << YAML::Value << exact(l.setpoint_period);
+  out << YAML::Key << "status_period_s" << YAML::Value << exact(l.status_period);
+  out << YAML::Key << "switch_cycle_s" << YAML::Value << exact(l.switch_cycle);
+  out << YAML::Key << "switch_timeout_s" << YAML::Value << exact(p.switch_timeout);
+  out << YAML::Key << "safe_output" << YAML::Value << exact(p.safe_output);
+  out << YAML::Key << "slew_rate" << YAML::Value << exact(p.slew_rate);
+  out << YAML::Key << "min_switch_interval_s" << YAML::Value << exact(p.min_switch_interval);
+  out << YAML::Key << "no_progress_factor" << YAML::Value << exact(p.no_progress_factor);
+  out << YAML::Key << "pump_protection" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "max_starts_per_hour" << YAML::Value << p.max_starts_per_hour;
+  out << YAML::Key << "min_off_time_s" << YAML::Value << exact(p.min_off_time);
+  out << YAML::EndMap;
+  out << YAML::Key << "controller" << YAML::Value;
+  emit_controller(out, p.controller);
+  out << YAML::EndMap;
+}
+
 }  // namespace
 
 DaemonConfig parse_daemon_config(const std::string& text, const std::string& source) {
@@ -152,8 +236,7 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
   if (c.interface.empty() || c.interface.size() > 15) {
     throw root.error("interface", "must be a network interface name of 1 to 15 characters");
   }
-  c.log_level = root.choice_or("log_level", "info",
-                               {"trace", "debug", "info", "warning", "error", "critical"});
+  c.log_level = root.enum_or("log_level", LogLevel::kInfo);
   c.interface_control = root.boolean_or("interface_control", false);
   YamlMap realtime = root.map_or_empty("realtime");
   c.realtime.priority = static_cast<int>(realtime.integer_or("priority", 0, 0, 99));
@@ -165,7 +248,7 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
   if (!c.state.file.empty() && c.state.file.front() != '/') {
     throw state.error("file", "must be an absolute path");
   }
-  c.state.max_age_s = state.number_or("max_age_days", 30.0, {0.0, 36500.0}) * 86400.0;
+  c.state.max_age_days = state.number_or("max_age_days", 30.0, {0.0, 36500.0});
   c.state.min_interval = state.number_or("min_interval_s", 60.0, {0.0, 86400.0});
   state.finish();
   auto loops = root.sequence_of_maps("loops");
@@ -201,80 +284,22 @@ DaemonConfig load_daemon_config(const std::string& path) {
 
 std::string to_yaml(const DaemonConfig& c) {
   YAML::Emitter out;
-  const auto signal = [&out](const can::Signal& s, std::optional<bool> invert = {}) {
-    out << YAML::Flow << YAML::BeginMap;
-    if (invert) out << YAML::Key << "invert" << YAML::Value << *invert;
-    out << YAML::Key << "id" << YAML::Value << YAML::Hex << s.id << YAML::Dec << YAML::Key
-        << "extended" << YAML::Value << s.extended << YAML::Key << "start_bit" << YAML::Value
-        << s.start_bit << YAML::Key << "length" << YAML::Value << s.length << YAML::Key
-        << "byte_order" << YAML::Value << (s.order == can::ByteOrder::kIntel ? "intel" : "motorola")
-        << YAML::Key << "factor" << YAML::Value << s.factor << YAML::Key << "offset" << YAML::Value
-        << s.offset << YAML::EndMap;
-  };
   out << YAML::BeginMap;
   out << YAML::Key << "interface" << YAML::Value << c.interface;
-  out << YAML::Key << "log_level" << YAML::Value << c.log_level;
+  out << YAML::Key << "log_level" << YAML::Value << name(c.log_level);
   out << YAML::Key << "interface_control" << YAML::Value << c.interface_control;
-  out << YAML::Key << "realtime" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
-      << "priority" << YAML::Value << c.realtime.priority << YAML::Key << "lock_memory"
-      << YAML::Value << c.realtime.lock_memory << YAML::EndMap;
+  out << YAML::Key << "realtime" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "priority" << YAML::Value << c.realtime.priority;
+  out << YAML::Key << "lock_memory" << YAML::Value << c.realtime.lock_memory;
+  out << YAML::EndMap;
   out << YAML::Key << "state" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "enabled" << YAML::Value << c.state.enabled;
   if (!c.state.file.empty()) out << YAML::Key << "file" << YAML::Value << c.state.file;
-  out << YAML::Key << "max_age_days" << YAML::Value << c.state.max_age_s / 86400.0;
-  out << YAML::Key << "min_interval_s" << YAML::Value << c.state.min_interval;
+  out << YAML::Key << "max_age_days" << YAML::Value << exact(c.state.max_age_days);
+  out << YAML::Key << "min_interval_s" << YAML::Value << exact(c.state.min_interval);
   out << YAML::EndMap;
   out << YAML::Key << "loops" << YAML::Value << YAML::BeginSeq;
-  for (const LoopConfig& l : c.loops) {
-    const LoopParams& p = l.params;
-    const control::AdaptiveParams& a = p.controller;
-    out << YAML::BeginMap;
-    out << YAML::Key << "name" << YAML::Value << p.name;
-    out << YAML::Key << "signals" << YAML::Value << YAML::BeginMap;
-    out << YAML::Key << "lower" << YAML::Value;
-    signal(l.lower.signal, l.lower.invert);
-    out << YAML::Key << "upper" << YAML::Value;
-    signal(l.upper.signal, l.upper.invert);
-    out << YAML::Key << "pump" << YAML::Value;
-    signal(l.pump);
-    out << YAML::EndMap;
-    out << YAML::Key << "actuator" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key
-        << "min" << YAML::Value << p.actuator.min << YAML::Key << "max" << YAML::Value
-        << p.actuator.max << YAML::EndMap;
-    out << YAML::Key << "setpoint_period_s" << YAML::Value << l.setpoint_period;
-    out << YAML::Key << "status_period_s" << YAML::Value << l.status_period;
-    out << YAML::Key << "switch_cycle_s" << YAML::Value << l.switch_cycle;
-    out << YAML::Key << "switch_timeout_s" << YAML::Value << p.switch_timeout;
-    out << YAML::Key << "safe_output" << YAML::Value << p.safe_output;
-    out << YAML::Key << "slew_rate" << YAML::Value << p.slew_rate;
-    out << YAML::Key << "min_switch_interval_s" << YAML::Value << p.min_switch_interval;
-    out << YAML::Key << "no_progress_factor" << YAML::Value << p.no_progress_factor;
-    out << YAML::Key << "pump_protection" << YAML::Value << YAML::Flow << YAML::BeginMap
-        << YAML::Key << "max_starts_per_hour" << YAML::Value << p.max_starts_per_hour << YAML::Key
-        << "min_off_time_s" << YAML::Value << p.min_off_time << YAML::EndMap;
-    out << YAML::Key << "controller" << YAML::Value << YAML::BeginMap;
-    out << YAML::Key << "kappa" << YAML::Value << a.kappa;
-    out << YAML::Key << "rho" << YAML::Value << a.rho;
-    out << YAML::Key << "symmetry_tolerance" << YAML::Value << a.symmetry_tolerance;
-    out << YAML::Key << "max_mean_iterations" << YAML::Value << a.max_mean_iterations;
-    out << YAML::Key << "reuse_mean_cycle" << YAML::Value << a.reuse_mean_cycle;
-    out << YAML::Key << "reset_factor" << YAML::Value << a.reset_factor;
-    out << YAML::Key << "max_extra_identification_cycles" << YAML::Value
-        << a.max_extra_identification_cycles;
-    out << YAML::Key << "settling" << YAML::Value
-        << (a.settling == control::SettlingRule::kModelExact ? "model" : "half-predicted");
-    out << YAML::Key << "rejection" << YAML::Value
-        << (a.rejection == control::Rejection::kOffset ? "offset"
-            : a.rejection == control::Rejection::kGain ? "gain"
-                                                       : "relearn");
-    out << YAML::Key << "one_cycle_reidentification" << YAML::Value << a.one_cycle_reidentification;
-    out << YAML::Key << "correction_timeout_factor" << YAML::Value << a.correction_timeout_factor;
-    out << YAML::Key << "reidentification_trust_factor" << YAML::Value
-        << a.reidentification_trust_factor;
-    out << YAML::Key << "debounce_s" << YAML::Value << a.debounce_s;
-    out << YAML::EndMap;
-    out << YAML::EndMap;
-  }
+  for (const LoopConfig& loop : c.loops) emit_loop(out, loop);
   out << YAML::EndSeq << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
 }
@@ -297,7 +322,7 @@ std::vector<std::string> changes_for_next_start(const DaemonConfig& running,
   };
   note(running.state.enabled != reread.state.enabled, "state.enabled");
   note(running.state.file != reread.state.file, "state.file");
-  note(running.state.max_age_s != reread.state.max_age_s, "state.max_age_days");
+  note(running.state.max_age_days != reread.state.max_age_days, "state.max_age_days");
   note(running.state.min_interval != reread.state.min_interval, "state.min_interval_s");
   note(running.realtime.priority != reread.realtime.priority, "realtime.priority");
   note(running.realtime.lock_memory != reread.realtime.lock_memory, "realtime.lock_memory");

@@ -1,7 +1,13 @@
 #include "abcd/daemon/config.hpp"
 
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
+#include <functional>
+#include <regex>
+#include <set>
+
+#include "../files.hpp"
 #include "abcd/config/yaml_reader.hpp"
 
 namespace abcd::daemon {
@@ -76,17 +82,180 @@ TEST(DaemonConfig, TwoLoopsWritingTheSamePumpSignalAreRejected) {
             "no error" + std::string("x"));
 }
 
-TEST(DaemonConfig, EffectiveConfigurationRoundTrips) {
-  const auto c = parse_daemon_config(
-      "interface: can0\nloops:\n  - {name: sump, node_id: 1, controller: {kappa: 1.1}}\n",
-      "abcd.yaml");
+// Every key of docs/configuration.md's "Daemon" section, each set to a value that is not its
+// default, with numbers that 15 or 16 significant digits would not give back exactly.
+constexpr const char* kEveryKey = R"(interface: vcan7
+log_level: debug
+interface_control: true
+realtime: {priority: 40, lock_memory: true}
+state:
+  enabled: false
+  file: /srv/abcd/state.yaml
+  max_age_days: 7.3
+  min_interval_s: 5.000000000000001
+loops:
+  - name: sump
+    node_id: 5
+    invert: {lower: true, upper: true}
+    actuator: {min: 1, max: 20}
+    safe_output: 2.5
+    setpoint_period_s: 0.30000000000000004
+    status_period_s: 2
+    switch_cycle_s: 0.2
+    switch_timeout_s: 0.7
+    slew_rate: 1.5
+    min_switch_interval_s: 0.4
+    no_progress_factor: 12
+    pump_protection: {max_starts_per_hour: 6, min_off_time_s: 30}
+    controller:
+      kappa: 1.2
+      rho: 0.7
+      symmetry_tolerance: 0.2
+      max_mean_iterations: 5
+      reuse_mean_cycle: false
+      reset_factor: 3
+      max_extra_identification_cycles: 4
+      settling: half-predicted
+      rejection: gain
+      one_cycle_reidentification: false
+      correction_timeout_factor: 2.5
+      reidentification_trust_factor: 7
+      debounce_s: 0.25
+      mu0: 10.1
+      delta0: 12.000000000000002
+  - name: cistern
+    signals:
+      lower: {id: 0x200, extended: true, start_bit: 7, byte_order: motorola, signed: true,
+              factor: 2, offset: -1, min: -3, max: 3, invert: true}
+      upper: {id: 0x1ABC0002, start_bit: 9, length: 2, factor: 0.5, offset: 0.1, min: 0.1,
+              max: 1.6}
+      pump: {id: 0x301, start_bit: 3, length: 20, byte_order: motorola, signed: true,
+             factor: 0.002, offset: 0.7, min: 1.5, max: 15.25}
+    actuator: {min: 1, max: 20}
+)";
+
+// The keys docs/configuration.md names for the daemon: those of its YAML example (commented
+// out ones too), its list of signal keys and its table of controller keys.
+std::set<std::string> documented_daemon_keys() {
+  const std::string doc = testing::slurp(ABCD_SOURCE_DIR "/docs/configuration.md");
+  std::set<std::string> keys;
+  const auto daemon = doc.find("## Daemon");
+  const auto example = doc.find("```yaml", daemon);
+  const auto example_end = doc.find("```", example + 7);
+  std::istringstream lines(doc.substr(example + 7, example_end - example - 7));
+  const std::regex key(R"(([a-z_0-9]+):)");
+  const std::regex commented_yaml(R"(^\s*# ?(\s*[a-z_]+:))");
+  for (std::string line; std::getline(lines, line);) {
+    line = std::regex_replace(line, commented_yaml, "$1");
+    line = line.substr(0, line.find(" #"));
+    for (std::sregex_iterator i(line.begin(), line.end(), key), end; i != end; ++i) {
+      keys.insert((*i)[1]);
+    }
+  }
+  const auto signal_keys = doc.find("Signal keys:");
+  const std::string signal_text =
+      doc.substr(signal_keys, doc.find("\n\n", signal_keys) - signal_keys);
+  const std::regex quoted("`([a-z_0-9]+)`");
+  for (std::sregex_iterator i(signal_text.begin(), signal_text.end(), quoted), end; i != end; ++i) {
+    if (!enum_from_name<can::ByteOrder>((*i)[1].str())) keys.insert((*i)[1]);  // not a value
+  }
+  const auto table = doc.find("## Controller keys");
+  std::istringstream rows(doc.substr(table));
+  const std::regex row_key(R"(^\| `([a-z_0-9]+)`(, `([a-z_0-9]+)`)?)");
+  for (std::string row; std::getline(rows, row);) {
+    std::smatch m;
+    if (!std::regex_search(row, m, row_key)) continue;
+    keys.insert(m[1]);
+    if (m[3].matched) keys.insert(m[3]);
+  }
+  return keys;
+}
+
+// Every key of a YAML document, at any depth.
+std::set<std::string> keys_of(const YAML::Node& node) {
+  std::set<std::string> keys;
+  if (node.IsMap()) {
+    for (const auto& entry : node) {
+      keys.insert(entry.first.Scalar());
+      keys.merge(keys_of(entry.second));
+    }
+  } else if (node.IsSequence()) {
+    for (const auto& element : node) keys.merge(keys_of(element));
+  }
+  return keys;
+}
+
+// Calls `visit` with a copy of `root` from which one key was removed, once for each key.
+void for_each_key_removed(const YAML::Node& root,
+                          const std::function<void(const std::string&, const YAML::Node&)>& visit) {
+  std::function<void(const YAML::Node&, const std::string&)> walk;
+  walk = [&](const YAML::Node& at, const std::string& path) {
+    if (at.IsMap()) {
+      for (const auto& entry : at) {
+        const std::string key = entry.first.Scalar();
+        const std::string key_path = path.empty() ? key : path + "/" + key;
+        YAML::Node copy = YAML::Clone(root);
+        YAML::Node parent = copy;
+        // Re-find `at` in the copy through the path's parts.
+        std::istringstream parts(path);
+        for (std::string part; std::getline(parts, part, '/');) {
+          parent.reset(parent.IsSequence() ? parent[std::stoul(part)] : parent[part]);
+        }
+        parent.remove(key);
+        visit(key_path, copy);
+        walk(entry.second, key_path);
+      }
+    } else if (at.IsSequence()) {
+      for (std::size_t i = 0; i < at.size(); ++i) {
+        walk(at[i], path.empty() ? std::to_string(i) : path + "/" + std::to_string(i));
+      }
+    }
+  };
+  walk(root, "");
+}
+
+void expect_round_trip(const DaemonConfig& c) {
   const std::string yaml = to_yaml(c);
-  EXPECT_NE(yaml.find("kappa: 1.1"), std::string::npos);
-  // The effective configuration is itself a valid configuration with the same result.
-  const auto again = parse_daemon_config(yaml, "effective.yaml");
-  EXPECT_EQ(again.loops[0].pump.id, c.loops[0].pump.id);
-  EXPECT_DOUBLE_EQ(again.loops[0].params.controller.kappa, 1.1);
-  EXPECT_DOUBLE_EQ(again.loops[0].params.switch_timeout, c.loops[0].params.switch_timeout);
+  EXPECT_EQ(parse_daemon_config(yaml, c.source), c) << yaml;
+  EXPECT_EQ(to_yaml(parse_daemon_config(yaml, c.source)), yaml);
+}
+
+TEST(DaemonConfig, TheAllKeysExampleSetsEveryDocumentedKey) {
+  const auto documented = documented_daemon_keys();
+  ASSERT_GT(documented.size(), 50U);  // the doc's layout was understood
+  const auto used = keys_of(YAML::Load(kEveryKey));
+  for (const auto& key : documented) EXPECT_EQ(used.count(key), 1U) << key;
+  for (const auto& key : used) EXPECT_EQ(documented.count(key), 1U) << key << " is not documented";
+}
+
+TEST(DaemonConfig, EveryKeyOfTheAllKeysExampleMatters) {
+  const auto every = parse_daemon_config(kEveryKey, "abcd.yaml");
+  // Without any one key the configuration is another (or none): each is away from its
+  // default, so a key that to_yaml left out would show in the round trip.
+  for_each_key_removed(YAML::Load(kEveryKey), [&](const std::string& path, const YAML::Node& n) {
+    YAML::Emitter out;
+    out << n;
+    try {
+      EXPECT_NE(parse_daemon_config(out.c_str(), "abcd.yaml"), every) << "without " << path;
+    } catch (const config::ConfigError&) {
+      // required, or only valid with it: it matters too
+    }
+  });
+}
+
+TEST(DaemonConfig, EffectiveConfigurationParsesToAnEqualOne) {
+  expect_round_trip(parse_daemon_config(kEveryKey, "abcd.yaml"));
+  expect_round_trip(load_daemon_config(ABCD_SOURCE_DIR "/config/abcd.yaml"));
+  expect_round_trip(parse_daemon_config("interface: can0\nloops:\n  - {node_id: 1}\n", "d.yaml"));
+}
+
+TEST(DaemonConfig, EffectiveConfigurationShowsTheControllersStart) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {node_id: 1, controller: {mu0: 4, delta0: 6}}\n", "abcd.yaml");
+  const std::string yaml = to_yaml(c);
+  EXPECT_NE(yaml.find("mu0: 4\n"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("delta0: 6\n"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("kappa: 1.05\n"), std::string::npos) << yaml;
 }
 
 TEST(DaemonConfig, ReloadNamesTheChangesThatWaitForTheNextStart) {

@@ -5,7 +5,6 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include <initializer_list>
 #include <limits>
 #include <optional>
 #include <set>
@@ -57,8 +56,6 @@ class YamlMap {
   [[nodiscard]] bool boolean_or(std::string_view key, bool fallback);
   [[nodiscard]] std::string string(std::string_view key);
   [[nodiscard]] std::string string_or(std::string_view key, std::string fallback);
-  [[nodiscard]] std::string choice_or(std::string_view key, std::string fallback,
-                                      std::initializer_list<std::string_view> allowed);
   // One of the names in the enum's table (abcd/util/enum_names.hpp).
   template <NamedEnum Enum>
   [[nodiscard]] Enum enum_or(std::string_view key, Enum fallback) {
