@@ -17,6 +17,7 @@ constexpr int kExitSoftware = 70;
 
 std::vector<std::string> controller_choices() {
   std::vector<std::string> choices;
+  choices.reserve(abcd::sim::kControllerKindNames.size() + 1);
   for (const auto& entry : abcd::sim::kControllerKindNames) choices.emplace_back(entry.name);
   choices.emplace_back("all");
   return choices;
