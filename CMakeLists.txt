@@ -39,6 +39,10 @@ if(ABCD_SANITIZE)
                                                 -fno-sanitize-recover=all)
   target_link_options(abcd_options INTERFACE -fsanitize=address,undefined)
 endif()
+# The fuzzers are guided by the coverage of the code they test, the library's included.
+if(ABCD_FUZZ)
+  target_compile_options(abcd_options INTERFACE -fsanitize=fuzzer-no-link)
+endif()
 
 add_subdirectory(src)
 

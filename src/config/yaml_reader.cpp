@@ -3,6 +3,7 @@
 #include <cmath>
 #include <fstream>
 #include <sstream>
+#include <string_view>
 
 namespace abcd::config {
 namespace {
@@ -22,6 +23,30 @@ std::string describe(const Range& range) {
   std::ostringstream out;
   out << (range.min_exclusive ? "(" : "[") << range.min << ", " << range.max << "]";
   return out.str();
+}
+
+// RFC 3629: no overlong forms, no surrogates, nothing above U+10FFFF.
+bool valid_utf8(std::string_view text) {
+  std::size_t i = 0;
+  while (i < text.size()) {
+    const auto lead = static_cast<unsigned char>(text[i]);
+    const std::size_t length = lead < 0x80                    ? 1
+                               : lead >= 0xC2 && lead <= 0xDF ? 2
+                               : lead >= 0xE0 && lead <= 0xEF ? 3
+                               : lead >= 0xF0 && lead <= 0xF4 ? 4
+                                                              : 0;
+    if (length == 0 || i + length > text.size()) return false;
+    unsigned code = length == 1 ? lead : lead & (0x7FU >> length);
+    for (std::size_t k = 1; k < length; ++k) {
+      const auto next = static_cast<unsigned char>(text[i + k]);
+      if ((next & 0xC0U) != 0x80U) return false;
+      code = (code << 6U) | (next & 0x3FU);
+    }
+    const bool overlong = (length == 3 && code < 0x800) || (length == 4 && code < 0x10000);
+    if (overlong || (code >= 0xD800 && code <= 0xDFFF) || code > 0x10FFFF) return false;
+    i += length;
+  }
+  return true;
 }
 
 }  // namespace
@@ -157,6 +182,9 @@ std::string YamlMap::string_or(std::string_view key, std::string fallback) {
   const YAML::Node node = value(key);
   if (!node.IsDefined() || node.IsNull()) return fallback;
   if (!node.IsScalar()) throw error(key, "expected a string");
+  // yaml-cpp reads any bytes but writes only Unicode: a name it would print differently
+  // from how it was read is refused.
+  if (!valid_utf8(node.Scalar())) throw error(key, "is not valid UTF-8");
   return node.Scalar();
 }
 

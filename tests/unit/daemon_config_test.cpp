@@ -70,6 +70,21 @@ TEST(DaemonConfig, ErrorsNameFileLineAndKey) {
             "abcd.yaml:3: loops[0].controller.rho: 2 is out of range (0, 0.999]");
 }
 
+TEST(DaemonConfig, AStringThatIsNotUtf8IsRejected) {
+  // yaml-cpp would print the byte as U+FFFD: the effective configuration would name another
+  // loop than the one read.
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {name: \xf5"
+                     "tank, node_id: 1}\n"),
+            "abcd.yaml:3: loops[0].name: is not valid UTF-8");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {name: \xc0\xaf, node_id: 1}\n"),
+            "abcd.yaml:3: loops[0].name: is not valid UTF-8");  // an overlong '/'
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {name: \xed\xa0\x80, node_id: 1}\n"),
+            "abcd.yaml:3: loops[0].name: is not valid UTF-8");  // a surrogate
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {name: Zisterne-S\xc3\xbc"
+                     "d, node_id: 1}\n"),
+            "no error");
+}
+
 TEST(DaemonConfig, TwoLoopsWritingTheSamePumpSignalAreRejected) {
   EXPECT_EQ(error_of("interface: can0\nloops:\n  - {name: a, node_id: 1}\n"
                      "  - {name: b, node_id: 1}\n"),
@@ -193,7 +208,9 @@ void for_each_key_removed(const YAML::Node& root,
     if (at.IsMap()) {
       for (const auto& entry : at) {
         const std::string key = entry.first.Scalar();
-        const std::string key_path = path.empty() ? key : path + "/" + key;
+        std::string key_path = path;
+        if (!key_path.empty()) key_path += '/';
+        key_path += key;
         YAML::Node copy = YAML::Clone(root);
         YAML::Node parent = copy;
         // Re-find `at` in the copy through the path's parts.
