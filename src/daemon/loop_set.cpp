@@ -19,13 +19,6 @@ bool same_plant(const LoopConfig& a, const LoopConfig& b) {
   return plant_fingerprint(a) == plant_fingerprint(b);
 }
 
-bool same_config(const LoopConfig& a, const LoopConfig& b) {
-  DaemonConfig one;
-  DaemonConfig other;
-  one.loops = {a};
-  other.loops = {b};
-  return to_yaml(one) == to_yaml(other);
-}
 
 std::optional<bool> read_switch(const SwitchSignal& s, const can::Frame& frame) {
   const auto raw = can::decode_raw(s.signal, frame.payload());
@@ -139,7 +132,7 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
       log_.push_back({c.params.name, "", "new or changed plant: learning from scratch", false});
       continue;
     }
-    if (same_config(old->config, c)) {
+    if (old->config == c) {
       loop = *old;
       continue;
     }

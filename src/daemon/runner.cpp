@@ -20,8 +20,12 @@ bool same_filters(const std::vector<can::Filter>& a, const std::vector<can::Filt
 
 }  // namespace
 
-int log_level_for(const std::string& configured, int verbosity) {
-  auto level = spdlog::level::from_str(configured == "warning" ? "warn" : configured);
+int log_level_for(LogLevel configured, int verbosity) {
+  // LogLevel lists spdlog's levels in spdlog's order.
+  static_assert(static_cast<int>(LogLevel::kTrace) == spdlog::level::trace &&
+                static_cast<int>(LogLevel::kWarning) == spdlog::level::warn &&
+                static_cast<int>(LogLevel::kCritical) == spdlog::level::critical);
+  auto level = static_cast<spdlog::level::level_enum>(configured);
   for (int i = 0; i < verbosity && level > spdlog::level::trace; ++i) {
     level = static_cast<spdlog::level::level_enum>(static_cast<int>(level) - 1);
   }
@@ -80,7 +84,7 @@ void Runner::read_state() {
       const auto entry = read.state->loops.find(loop.params.name);
       if (entry == read.state->loops.end()) continue;
       const std::string problem =
-          entry_problem(entry->second, loop, now, config_.state.max_age_s);
+          entry_problem(entry->second, loop, now, config_.state.max_age_s());
       if (!problem.empty()) {
         spdlog::warn("{}: stored state not used ({}): starting cold", loop.params.name, problem);
         rejected = true;

@@ -83,7 +83,7 @@ struct Seams {
 };
 
 // spdlog's level for the configured name lowered by -v given `verbosity` times.
-[[nodiscard]] int log_level_for(const std::string& configured, int verbosity);
+[[nodiscard]] int log_level_for(LogLevel configured, int verbosity);
 
 class Runner {
  public:

@@ -3,6 +3,8 @@
 // abcd-plant read the same files.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
@@ -13,11 +15,22 @@
 #include "abcd/plant/plant.hpp"
 #include "abcd/plant/power.hpp"
 #include "abcd/plant/switches.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::sim {
 
+enum class PlantModel : std::uint8_t { kFirstOrder, kTank };
+
+inline constexpr std::array<EnumName<PlantModel>, 2> kPlantModelNames{{
+    {PlantModel::kFirstOrder, "first-order"},
+    {PlantModel::kTank, "tank"},
+}};
+constexpr const auto& enum_names(PlantModel /*tag*/) {
+  return kPlantModelNames;
+}
+
 struct PlantSpec {
-  std::string model = "first-order";  // or "tank"
+  PlantModel model = PlantModel::kFirstOrder;
   Seconds time_constant = 54.0;
   double gain = 8.09;
   double offset = 192.05;
@@ -25,22 +38,33 @@ struct PlantSpec {
   double initial_level = 0.0;
 
   [[nodiscard]] std::unique_ptr<plant::Plant> make() const;
+  friend bool operator==(const PlantSpec&, const PlantSpec&) = default;
 };
 
 // The controller restarting, as the daemon does after a crash or a reboot: warm from what
 // its state file holds (the model learned so far), or cold, from nothing.
 enum class Restart : std::uint8_t { kWarm, kCold };
 
+inline constexpr std::array<EnumName<Restart>, 2> kRestartNames{{
+    {Restart::kWarm, "warm"},
+    {Restart::kCold, "cold"},
+}};
+constexpr const auto& enum_names(Restart /*tag*/) {
+  return kRestartNames;
+}
+
 // At time t, set the named plant parameters and/or restart the controller.
 struct ScheduledChange {
   Seconds t = 0.0;
   std::vector<std::pair<std::string, double>> parameters;
   std::optional<Restart> restart = std::nullopt;
+  friend bool operator==(const ScheduledChange&, const ScheduledChange&) = default;
 };
 
 struct PiSpec {
   double tau_c_factor = 0.5;
   Seconds sample_time = 0.1;
+  friend bool operator==(const PiSpec&, const PiSpec&) = default;
 };
 
 struct Scenario {
@@ -60,6 +84,7 @@ struct Scenario {
   [[nodiscard]] plant::FloatSwitches make_switches() const { return {lower, upper, noise}; }
   [[nodiscard]] double band_low() const { return lower.off_level(); }
   [[nodiscard]] double band_high() const { return upper.on_level(); }
+  friend bool operator==(const Scenario&, const Scenario&) = default;
 };
 
 // Throws config::ConfigError naming the source, the line and the key.
