@@ -1,7 +1,9 @@
 cmake_minimum_required(VERSION 3.25)
 project(abcd VERSION 0.1.0 DESCRIPTION "Adaptive binary control daemon" LANGUAGES CXX)
 
-option(ABCD_WERROR "Treat compiler warnings as errors" ON)
+# Off for users' and distributions' builds, which must not break on a new compiler's new
+# warning; scripts/build (developers, CI) turns it on.
+option(ABCD_WERROR "Treat compiler warnings as errors" OFF)
 option(ABCD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(ABCD_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(ABCD_BUILD_BENCH "Build the Google Benchmark programs" ON)

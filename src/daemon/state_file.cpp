@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <string_view>
 #include <system_error>
 
 #include "abcd/config/yaml_reader.hpp"
@@ -49,6 +50,15 @@ void describe_signal(std::ostringstream& out, const can::Signal& s) {
   out << s.id << ',' << s.extended << ',' << s.start_bit << ',' << s.length << ','
       << static_cast<int>(s.order) << ',' << s.is_signed << ',' << s.factor << ',' << s.offset
       << ';';
+}
+
+// ".NAME.SUFFIX" for the file NAME. Appended, not `"." + name`: GCC 12 at -O3 reports a
+// false -Wrestrict inside libstdc++ for a literal prepended to a temporary string (GCC PR 105329).
+std::string hidden_name(const std::filesystem::path& file, std::string_view suffix) {
+  std::string name = ".";
+  name += file.filename().string();
+  name += suffix;
+  return name;
 }
 
 StateRead bad(std::string problem) {
@@ -199,7 +209,7 @@ void write_state_file(const std::string& path, const std::string& text) {
   const std::filesystem::path target(path);
   const std::filesystem::path directory =
       target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
-  const std::string temporary = (directory / ("." + target.filename().string() + ".tmp")).string();
+  const std::string temporary = (directory / hidden_name(target, ".tmp")).string();
   {
     const util::Fd file(open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644),
                         "state file: open temporary file");
@@ -233,7 +243,7 @@ void write_state_file(const std::string& path, const std::string& text) {
 
 StateLock::StateLock(const std::string& state_path) {
   const std::filesystem::path target(state_path);
-  path_ = (target.parent_path() / ("." + target.filename().string() + ".lock")).string();
+  path_ = (target.parent_path() / hidden_name(target, ".lock")).string();
   int fd = open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   // Left by another user (root's --forget): flock needs no write access.
   if (fd < 0 && errno == EACCES) fd = open(path_.c_str(), O_RDONLY | O_CLOEXEC);
