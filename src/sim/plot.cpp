@@ -42,8 +42,13 @@ int run_gnuplot(const std::filesystem::path& script) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
 }
 
+// Appended, not `"'" + path.string()`: GCC 12 at -O3 reports a false -Wrestrict inside
+// libstdc++ for a literal prepended to a temporary string (GCC PR 105329).
 std::string quoted(const std::filesystem::path& path) {
-  return "'" + path.string() + "'";
+  std::string text = "'";
+  text += path.string();
+  text += '\'';
+  return text;
 }
 
 }  // namespace
