@@ -56,24 +56,41 @@ if(ABCD_FUZZ)
 endif()
 
 install(DIRECTORY config/scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/abcd)
-install(FILES config/abcd.yaml DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/abcd)
 install(FILES docs/abcd.dbc DESTINATION ${CMAKE_INSTALL_DATADIR}/abcd)
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} FILES_MATCHING PATTERN "*.md")
 
-# The units go where this system's systemd looks for them (pkg-config systemd).
-pkg_get_variable(ABCD_SYSTEMD_UNIT_DIR systemd systemdsystemunitdir)
-if(NOT ABCD_SYSTEMD_UNIT_DIR)
-  set(ABCD_SYSTEMD_UNIT_DIR lib/systemd/system)
-endif()
-# The units name the daemon and its configuration where this tree installs them.
+# The units for this tree's own checks (tests/systemd/verify-units), naming the configured
+# prefix.
 foreach(unit abcd.service abcd@.service)
   configure_file(systemd/${unit}.in systemd/${unit} @ONLY)
-  install(FILES ${PROJECT_BINARY_DIR}/systemd/${unit} DESTINATION ${ABCD_SYSTEMD_UNIT_DIR})
 endforeach()
+# The configuration and the installed units, whose ExecStart= names the daemon and the
+# configuration, follow the prefix of the install itself (cmake --install --prefix, CPack's
+# /usr), not the configured one: cmake/install-config-and-units.cmake works them out then.
+# The units go where systemd looks: for prefix /usr where pkg-config systemd says, otherwise
+# PREFIX/lib/systemd/system, unless ABCD_SYSTEMD_UNIT_DIR names a directory.
+pkg_get_variable(ABCD_SYSTEMD_SYSTEM_UNIT_DIR systemd systemdsystemunitdir)
+set(ABCD_SYSTEMD_UNIT_DIR "" CACHE PATH
+    "Where to install the units (empty: from the install's prefix and pkg-config systemd)")
+install(CODE "
+  set(ABCD_SOURCE_DIR [[${PROJECT_SOURCE_DIR}]])
+  set(ABCD_STAGING_DIR [[${PROJECT_BINARY_DIR}/systemd/install]])
+  set(ABCD_BINDIR [[${CMAKE_INSTALL_BINDIR}]])
+  set(ABCD_SYSCONFDIR [[${CMAKE_INSTALL_SYSCONFDIR}]])
+  set(ABCD_LIBDIR [[${CMAKE_INSTALL_LIBDIR}]])
+  set(ABCD_SYSTEMD_SYSTEM_UNIT_DIR [[${ABCD_SYSTEMD_SYSTEM_UNIT_DIR}]])
+  set(ABCD_SYSTEMD_UNIT_DIR [[${ABCD_SYSTEMD_UNIT_DIR}]])
+  include([[${PROJECT_SOURCE_DIR}/cmake/install-config-and-units.cmake]])")
 install(FILES systemd/80-can0.network DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
 
-# A Debian package: cpack -G DEB in the build tree (docs/development.md, "Packaging").
+# A Debian package: cpack -G DEB in the build tree (docs/development.md, "Packaging"). It
+# installs with prefix /usr into a staging DESTDIR whatever this tree's prefix is, so that
+# the install-time paths above (the conffile in /etc, ExecStart= in /usr/bin) are the
+# package's.
 set(CPACK_GENERATOR DEB)
+set(CPACK_SET_DESTDIR ON)
+set(CPACK_INSTALL_PREFIX /usr)
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_PACKAGE_NAME abcd)
 set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
 set(CPACK_PACKAGE_CONTACT "abcd developers <abcd@example.invalid>")

@@ -11,10 +11,14 @@ add_test(NAME systemd.verify
          COMMAND ${PROJECT_SOURCE_DIR}/tests/systemd/verify-units ${PROJECT_BINARY_DIR})
 set_tests_properties(systemd.verify PROPERTIES LABELS integration)
 
-# The Debian package, built from this tree and checked in a fresh root.
+# The Debian package, built from this tree as configured and checked in a fresh root, and
+# cmake --install into other prefixes. Serial: both install through the tree's
+# systemd/install (cmake/install-config-and-units.cmake).
 add_test(NAME package.deb
          COMMAND ${PROJECT_SOURCE_DIR}/tests/packaging/check-deb ${PROJECT_BINARY_DIR})
-set_tests_properties(package.deb PROPERTIES LABELS integration RUN_SERIAL TRUE)
+add_test(NAME install.prefix
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/packaging/check-install ${PROJECT_BINARY_DIR})
+set_tests_properties(package.deb install.prefix PROPERTIES LABELS integration RUN_SERIAL TRUE)
 
 add_executable(abcd_cli_tests abcd_cli_test.cpp)
 target_link_libraries(abcd_cli_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
