@@ -65,7 +65,11 @@ class DaemonRobustnessOnVcan : public testing::VcanTest {
   std::string config_;
 };
 
-// Every PumpSetpoint seen within `duration`: in [1, 9], never more than 150 ms apart.
+// The I/O module's deadline monitor (RPDO2 event timer, docs/operations.md): a setpoint
+// missing this long puts the pump at its fault value.
+constexpr double kRpdoDeadline = 0.5;
+
+// Every PumpSetpoint seen within `duration`: whether all are in [1, 9], and the longest gap.
 void watch_pump(can::CanSocket& socket, std::chrono::milliseconds duration, int* frames,
                 double* worst_gap, bool* out_of_range) {
   const auto pump = can::layout::pump_setpoint(1);
@@ -130,12 +134,16 @@ TEST_F(DaemonRobustnessOnVcan, RandomAndMalformedFramesNeitherCrashItNorPushTheO
   stop = true;
   fuzz.join();
   EXPECT_FALSE(out_of_range);
-  EXPECT_GT(frames, 80);
-  EXPECT_LE(worst_gap, 0.15);
-  // Still alive, still cycling, and it stops cleanly.
+  // The flood must not put the pump at its fault value: no setpoint gap as long as the I/O
+  // module's deadline, and so at least one setpoint per deadline over the 12 s. How close
+  // to its 100 ms period the daemon stays under load is bench/run-daemon-bench's figure.
+  EXPECT_GE(frames, 12 / kRpdoDeadline);
+  EXPECT_LT(worst_gap, kRpdoDeadline);
+  // Still alive, still cycling within the deadline, and it stops cleanly.
   frames = 0;
   watch_pump(pump, 1s, &frames, &worst_gap, &out_of_range);
-  EXPECT_GE(frames, 8);
+  EXPECT_GE(frames, 1 / kRpdoDeadline);
+  EXPECT_LT(worst_gap, kRpdoDeadline);
   EXPECT_EQ(daemon.stop(SIGTERM), 0);
   std::printf("fuzz: %ld random frames in 12 s; pump frames in range, longest gap %.1f ms\n",
               sent.load(), 1e3 * worst_gap);
@@ -148,37 +156,32 @@ TEST_F(DaemonRobustnessOnVcan, BusOffSetsTheBusFaultAndARestartClearsIt) {
   Child plant({ABCD_PLANT, scenario_, "-i", bus()}, "/dev/null");
   Child daemon({ABCD_DAEMON, "-c", config_}, "/dev/null");
   ASSERT_TRUE(plant.running() && daemon.running());
-  // The Faults field of the first status frame sent from now on.
-  const auto faults_now = [&] {
-    while (status.receive().status == can::ReceiveStatus::kReceived) {
-    }
-    int bits = -1;
-    const auto end = std::chrono::steady_clock::now() + 3s;
+  // Whether a status frame says bus fault (`on`) or not within 5 s. The daemon reports in
+  // its next status frame (period 1 s) after it reads the error frame; the rest of the bound
+  // is room for a daemon stalled on a busy machine (380 ms seen under ASan), not a figure.
+  const auto reports_bus_fault = [&](bool on) {
+    const auto end = std::chrono::steady_clock::now() + 5s;
     while (std::chrono::steady_clock::now() < end) {
       const auto r = receive_within(status, 500ms);
-      if (r.status == can::ReceiveStatus::kReceived && !r.received.is_error) {
-        bits = static_cast<int>(
-            *can::decode(daemon::frames::status_faults(0), r.received.frame.payload()));
-        break;
-      }
+      if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
+      const auto bits = *can::decode(daemon::frames::status_faults(0), r.received.frame.payload());
+      if (((static_cast<int>(bits) & 8) != 0) == on) return true;
     }
-    return bits;
+    return false;
   };
-  std::this_thread::sleep_for(2s);
-  EXPECT_EQ(faults_now() & 8, 0);
+  // A status frame without the fault also shows that the daemon is up and reading the bus.
+  EXPECT_TRUE(reports_bus_fault(false));
   RawWriter writer(bus());
   can_frame bus_off{};
   bus_off.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
   bus_off.len = CAN_ERR_DLC;
   writer.write(bus_off);
-  std::this_thread::sleep_for(300ms);
-  EXPECT_EQ(faults_now() & 8, 8);
+  EXPECT_TRUE(reports_bus_fault(true));
   can_frame restarted{};
   restarted.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;
   restarted.len = CAN_ERR_DLC;
   writer.write(restarted);
-  std::this_thread::sleep_for(300ms);
-  EXPECT_EQ(faults_now() & 8, 0);
+  EXPECT_TRUE(reports_bus_fault(false));
   EXPECT_EQ(daemon.stop(SIGTERM), 0);
 }
 

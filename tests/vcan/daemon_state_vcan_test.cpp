@@ -87,6 +87,21 @@ Energy pump_energy(const Seen& s, double window, double mu) {
   return e;
 }
 
+// The I/O module's deadline monitor (RPDO2 event timer, docs/operations.md): a setpoint
+// missing this long puts the pump at its fault value.
+constexpr double kRpdoDeadline = 0.5;
+
+// Pump frames came back within `resume_s` of the watch's start and from then on at least
+// once per I/O module deadline until the watch ended at `window_s`: counted, not timed by
+// this process's receive times, which a busy machine bunches.
+void expect_pump_resumed(const Seen& s, double resume_s, double window_s) {
+  ASSERT_FALSE(s.setpoints.empty()) << "pump frames did not resume";
+  const double first = s.setpoint_times.front();
+  EXPECT_LT(first, resume_s) << "pump frames resumed late";
+  EXPECT_GE(static_cast<double>(s.setpoints.size()), (window_s - first) / kRpdoDeadline)
+      << "pump frames resumed but not every deadline";
+}
+
 bool reached_constant(const Seen& s) {
   return !s.phases.empty() && s.phases.back() == kConstant;
 }
@@ -312,7 +327,9 @@ TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboun
   shell("ip link add dev " + name + " type vcan && ip link set " + name + " up");
   socket = std::make_unique<can::CanSocket>(name, can::SocketOptions{});
   const Seen back = watch(*socket, 8s);
-  EXPECT_GT(back.setpoints.size(), 30U) << "pump frames did not resume";
+  // The daemon retries a missing interface each second; 2 s more is room for a daemon
+  // stalled on a busy machine.
+  expect_pump_resumed(back, 3.0, 8.0);
   ASSERT_FALSE(back.faults.empty());
   EXPECT_EQ(back.faults.back() & 0x08, 0) << "the bus fault did not clear";
   for (double u : back.setpoints) {
@@ -327,7 +344,8 @@ TEST_F(DaemonStateOnVcan, ReloadKeepsTheLearnedModelAndADeletedInterfaceIsReboun
   can::CanSocket other_socket(other, can::SocketOptions{});
   ASSERT_EQ(kill(daemon.pid(), SIGHUP), 0);
   const Seen moved = watch(other_socket, 3s);
-  EXPECT_GT(moved.setpoints.size(), 10U) << "no pump frames on " << other;
+  // A reload re-binds at once; 2 s is room for a daemon stalled on a busy machine.
+  expect_pump_resumed(moved, 2.0, 3.0);
 
   const std::string text = slurp(log);
   EXPECT_NE(text.find("CAN interface " + name + " is back"), std::string::npos) << text;

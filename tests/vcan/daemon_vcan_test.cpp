@@ -66,11 +66,15 @@ Observed observe(can::CanSocket& socket, std::chrono::seconds duration, unsigned
   return o;
 }
 
-// The pump frame is never out of range, and never missing for so long that the I/O module's
-// deadline monitor (RPDO2 event timer, 500 ms in docs/operations.md) would come near firing:
-// at most three periods. How close to its 100 ms period the daemon keeps is a timing figure,
-// measured by bench/run-daemon-bench (longest gap over 64 loops); under ASan in the TCG
-// guest a gap of 254 ms was seen once.
+// The I/O module's deadline monitor (RPDO2 event timer, docs/operations.md): a setpoint
+// missing this long puts the pump at its fault value.
+constexpr double kRpdoDeadline = 0.5;
+
+// The pump frame is never out of range, and never missing for so long that the I/O module
+// would put the pump at its fault value: the bound is that deadline, what the pump needs.
+// How close to its 100 ms period the daemon keeps is a timing figure, measured by
+// bench/run-daemon-bench (longest gap over 64 loops); under ASan in the TCG guest the gap
+// was 254 ms, and 380 ms with a second guest beside it on two cores.
 void expect_setpoints_sane(const Observed& o, double min, double max) {
   ASSERT_GT(o.setpoints.size(), 10U);
   double worst_gap = 0.0;
@@ -79,7 +83,7 @@ void expect_setpoints_sane(const Observed& o, double min, double max) {
     EXPECT_LE(o.setpoints[i].second, max);
     if (i > 0) worst_gap = std::max(worst_gap, o.setpoints[i].first - o.setpoints[i - 1].first);
   }
-  EXPECT_LE(worst_gap, 3 * 0.1);
+  EXPECT_LT(worst_gap, kRpdoDeadline);
   std::printf("pump frames: %zu, longest gap %.1f ms\n", o.setpoints.size(), 1e3 * worst_gap);
 }
 
@@ -149,7 +153,11 @@ TEST_F(DaemonOnVcan, LearnsThePlantLikeAbcdSimRejectsTheDisturbanceAndStopsSafel
   EXPECT_EQ(o.phases.front(), 10);  // fail-safe until the first switch frame
   o.phases.erase(o.phases.begin());
   EXPECT_EQ(o.phases, expected);
-  EXPECT_NEAR(o.first_constant, simulated_constant, 0.5);
+  // The same phases, so the same learning; the time to constant output is off by the delays
+  // of the switch changes that drove it (0.85 s, 5 %, under ASan in a loaded TCG guest). A
+  // tenth of abcd-sim's time (1.6 s) keeps twice that margin and still fails for a daemon
+  // that spends one more switching half-cycle (1.8 s or more on this tank) before it.
+  EXPECT_NEAR(o.first_constant, simulated_constant, 0.1 * simulated_constant);
   expect_setpoints_sane(o, 0.0, 10.0);
   std::printf("first constant output at %.2f s (abcd-sim: %.2f s)\n", o.first_constant,
               simulated_constant);
@@ -208,6 +216,8 @@ TEST_F(DaemonOnVcan, FaultsFromTheEmulatorAndCommandsFromCansend) {
     }
     return f;
   };
+  // Each check is 1.5 s or more after the step it checks and before the next one: a busy
+  // machine delays a cansend and the daemon's answer to it, it brings none forward.
   const double mu = value_at(constant_at + 0.9);
   EXPECT_GT(mu, 1.5);
   // Switch frames stopped at +1 s: μ* held for a moment (0.5 s timeout, then the learned

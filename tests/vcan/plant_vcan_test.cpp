@@ -111,12 +111,22 @@ TEST_F(PlantOnVcan, PumpFramesFillAndDrainTheTankAndSwitchFramesFollowTheModel) 
   const double predicted_upper_off = model.time_to_reach(245.0, 0.0);
   model.set_level(245.0);
   const double predicted_lower_off = predicted_upper_off + model.time_to_reach(215.0, 0.0);
-  // Timer wake-up in a TCG guest: a few ms. 25 ms is 0.3 % of the level band's crossing.
-  constexpr double kTolerance = 0.025;
-  EXPECT_NEAR(lower_on - filling_from, predicted_lower_on, kTolerance);
-  EXPECT_NEAR(upper_on - filling_from, predicted_upper_on, kTolerance);
-  EXPECT_NEAR(upper_off - draining_from, predicted_upper_off, kTolerance);
-  EXPECT_NEAR(lower_off - draining_from, predicted_lower_off, kTolerance);
+  // abcd-plant takes a pump frame's kernel timestamp as the moment its input changed, so a
+  // switch edge early against the model means the model is wrong (half the hysteresis,
+  // 2.5 units, moves an edge by 90 ms or more here): 25 ms bounds that. A late edge is also
+  // the wake-up of a process, a few ms in an idle TCG guest, but 380 ms was seen for a
+  // process stalled under ASan on a busy machine; 0.5 s is room for that and fails an edge
+  // that is lost or far off the model. How late edges come is the figure printed below.
+  constexpr double kEarly = 0.025;
+  constexpr double kLate = 0.5;
+  const auto expect_on_time = [](double seen, double predicted) {
+    EXPECT_GE(seen, predicted - kEarly) << "a switch edge before the model's";
+    EXPECT_LE(seen, predicted + kLate) << "a switch edge long after the model's";
+  };
+  expect_on_time(lower_on - filling_from, predicted_lower_on);
+  expect_on_time(upper_on - filling_from, predicted_upper_on);
+  expect_on_time(upper_off - draining_from, predicted_upper_off);
+  expect_on_time(lower_off - draining_from, predicted_lower_off);
   std::printf(
       "switch frame times minus the model's (ms): lower on %+.2f, upper on %+.2f, "
       "upper off %+.2f, lower off %+.2f\n",
