@@ -9,6 +9,9 @@
 //   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
 //            longer than its period plus 50 ms.
 //
+// Each target is named with its figure and said met or missed, and the run ends with the
+// lists of both; it exits 1 when any target is missed.
+//
 //   abcd_daemon_bench INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS [PARTS]]
 #include <fcntl.h>
 #include <linux/can.h>
@@ -55,6 +58,36 @@ constexpr canid_t kRequestId = 0x7EF;
 constexpr canid_t kEchoId = 0x7F0;
 constexpr double kApart = 0.01;  // a daemon answer and an echo this close are not counted
 constexpr std::uint8_t kPhaseConstant = 5;
+
+// The targets judged in a run, in the order they were judged.
+class Targets {
+ public:
+  // Records and prints one target: `figure` is what was measured, in the target's terms.
+  void judge(const std::string& target, const std::string& figure, bool met) {
+    std::printf("  target %s: %s, %s\n", target.c_str(), figure.c_str(), met ? "met" : "MISSED");
+    (met ? met_ : missed_).push_back(target + " (" + figure + ")");
+  }
+  [[nodiscard]] bool all_met() const { return missed_.empty(); }
+  void summarize() const {
+    std::printf("\ntargets met: %zu\n", met_.size());
+    for (const auto& t : met_) std::printf("  %s\n", t.c_str());
+    std::printf("targets missed: %zu\n", missed_.size());
+    for (const auto& t : missed_) std::printf("  %s\n", t.c_str());
+    std::printf("%s\n", all_met() ? "all targets met" : "some target missed");
+  }
+
+ private:
+  std::vector<std::string> met_;
+  std::vector<std::string> missed_;
+};
+
+std::string decimal(double value, int digits) {
+  std::ostringstream text;
+  text.setf(std::ios::fixed);
+  text.precision(digits);
+  text << value;
+  return text.str();
+}
 
 class Process {
  public:
@@ -254,7 +287,10 @@ std::string daemon_config(const std::string& interface, int loops, double deboun
   return text;
 }
 
-bool latency(const std::string& interface, const std::string& abcd, int seconds, int priority) {
+// `judge_p99`: the tail is judged only where both run at SCHED_FIFO; at normal scheduling it
+// is the kernel scheduler's, for the echo as much as for abcd, and only reported.
+void latency(const std::string& interface, const std::string& abcd, int seconds, int priority,
+             bool judge_p99, Targets& targets) {
   const std::string config =
       write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
   abcd::can::SocketOptions options;
@@ -321,20 +357,33 @@ bool latency(const std::string& interface, const std::string& abcd, int seconds,
   plant_thread.join();
   const double ratio50 = percentile(daemon_us, 0.5) / percentile(echo_us, 0.5);
   const double ratio99 = percentile(daemon_us, 0.99) / percentile(echo_us, 0.99);
+  const std::string scheduling =
+      priority > 0 ? "abcd and echo at SCHED_FIFO 50" : "normal scheduling, abcd's default";
   std::printf("latency, %d s against a scripted fast plant, %s: switch change in -> frame out\n",
-              seconds, priority > 0 ? "abcd and echo at SCHED_FIFO 50" : "normal scheduling");
+              seconds, scheduling.c_str());
   std::printf("  plain-C echo:  %5zu answers, p50 %7.1f us, p99 %7.1f us\n", echo_us.size(),
               percentile(echo_us, 0.5), percentile(echo_us, 0.99));
   std::printf("  abcd:          %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
               daemon_us.size(), percentile(daemon_us, 0.5), percentile(daemon_us, 0.99),
               output_changes);
-  std::printf("  ratio abcd / echo: p50 %.2f, p99 %.2f (target: at most 1.5)\n", ratio50, ratio99);
-  if (drops != 0) std::printf("  the observer lost %u frames: figures not trusted\n", drops);
-  return drops == 0 && daemon_us.size() >= 20 && ratio50 <= 1.5 && ratio99 <= 1.5;
+  std::printf("  ratio abcd / echo: p50 %.2f, p99 %.2f\n", ratio50, ratio99);
+  // Figures from too few answers, or with frames missing, judge nothing.
+  const bool trusted = drops == 0 && daemon_us.size() >= 20;
+  if (!trusted) {
+    std::printf("  the observer lost %u frames, abcd answered %zu times: figures not trusted\n",
+                drops, daemon_us.size());
+  }
+  targets.judge("latency p50 abcd/echo at most 1.5, " + scheduling,
+                decimal(ratio50, 2) + (trusted ? "" : ", not trusted"), trusted && ratio50 <= 1.5);
+  if (judge_p99) {
+    targets.judge("latency p99 abcd/echo at most 1.5, " + scheduling,
+                  decimal(ratio99, 2) + (trusted ? "" : ", not trusted"),
+                  trusted && ratio99 <= 1.5);
+  }
 }
 
-bool hold(const std::string& interface, const std::string& abcd, const std::string& plant,
-          const std::string& source, int seconds) {
+void hold(const std::string& interface, const std::string& abcd, const std::string& plant,
+          const std::string& source, int seconds, Targets& targets) {
   const std::string scenario = source + "/config/scenarios/fast-tank-steady.yaml";
   const std::string config = write_file("/tmp/abcd-bench-hold.yaml", daemon_config(interface, 1));
   abcd::can::SocketOptions options;
@@ -354,7 +403,8 @@ bool hold(const std::string& interface, const std::string& abcd, const std::stri
   }
   if (!constant) {
     std::printf("hold: abcd did not reach constant output within 120 s\n");
-    return false;
+    targets.judge("hold: constant output within 120 s", "not reached", false);
+    return;
   }
   const double abcd_start = cpu_seconds(daemon.pid());
   const double candump_start = cpu_seconds(candump.pid());
@@ -373,13 +423,14 @@ bool hold(const std::string& interface, const std::string& abcd, const std::stri
   std::printf("  CPU: abcd %.3f s, candump %.3f s, ratio %.2f%s\n", abcd_cpu, candump_cpu,
               candump_cpu > 0 ? abcd_cpu / candump_cpu : std::nan(""),
               left_constant ? " (abcd left constant output: not a hold)" : "");
-  std::printf("  peak RSS of abcd: %.2f MiB (target: under 8 MiB)\n",
-              static_cast<double>(peak_kib) / 1024.0);
-  return !left_constant && peak_kib > 0 && peak_kib < 8 * 1024;
+  targets.judge("hold: constant output kept", left_constant ? "left" : "kept", !left_constant);
+  targets.judge("peak RSS of abcd under 8 MiB",
+                decimal(static_cast<double>(peak_kib) / 1024.0, 2) + " MiB",
+                peak_kib > 0 && peak_kib < 8L * 1024);
 }
 
-bool many(const std::string& interface, const std::string& abcd, const std::string& plant,
-          const std::string& source, int loops, int seconds) {
+void many(const std::string& interface, const std::string& abcd, const std::string& plant,
+          const std::string& source, int loops, int seconds, Targets& targets) {
   const std::string config =
       write_file("/tmp/abcd-bench-many.yaml", daemon_config(interface, loops));
   abcd::can::SocketOptions options;
@@ -419,11 +470,17 @@ bool many(const std::string& interface, const std::string& abcd, const std::stri
   const bool daemon_dropped = file_contains(log, "dropped");
   const bool all_loops = static_cast<int>(setpoints.size()) == loops;
   std::printf("many, %d loops on one bus for %d s\n", loops, seconds);
-  std::printf("  setpoint frames: %zu loops sending, longest gap %.1f ms (limit: 150 ms)\n",
-              setpoints.size(), worst_gap * 1e3);
+  std::printf("  setpoint frames: %zu loops sending, longest gap %.1f ms\n", setpoints.size(),
+              worst_gap * 1e3);
   std::printf("  status frames: %llu; frames lost: abcd %s, observer %u\n",
               static_cast<unsigned long long>(statuses), daemon_dropped ? "some" : "none", drops);
-  return all_loops && !daemon_dropped && drops == 0 && worst_gap <= 0.150;
+  targets.judge("many: every loop sending",
+                std::to_string(setpoints.size()) + " of " + std::to_string(loops) + " loops",
+                all_loops);
+  targets.judge("many: longest setpoint gap at most 150 ms", decimal(worst_gap * 1e3, 1) + " ms",
+                worst_gap <= 0.150);
+  targets.judge("many: no frame lost", daemon_dropped || drops != 0 ? "some lost" : "none lost",
+                !daemon_dropped && drops == 0);
 }
 
 }  // namespace
@@ -441,18 +498,18 @@ int main(int argc, char** argv) {
   signal(SIGPIPE, SIG_IGN);
   const std::string parts = argc > 6 ? argv[6] : "latency,hold,many";
   const auto wanted = [&parts](const char* part) { return parts.find(part) != std::string::npos; };
-  bool ok = true;
+  Targets targets;
   if (wanted("latency")) {
-    // The target is judged as deployed for latency (docs/configuration.md, realtime); the
-    // figure at normal scheduling is reported beside it.
-    (void)latency(interface, abcd, seconds, 0);
-    ok = latency(interface, abcd, seconds, 50) && ok;
+    // Normal scheduling is abcd's default, so its p50 is judged; SCHED_FIFO is how an
+    // integrator deploys for latency (docs/configuration.md, realtime).
+    latency(interface, abcd, seconds, 0, false, targets);
+    latency(interface, abcd, seconds, 50, true, targets);
   }
-  if (wanted("hold")) ok = hold(interface, abcd, plant, source, seconds) && ok;
-  if (wanted("many")) ok = many(interface, abcd, plant, source, 64, seconds) && ok;
-  if (!ok && std::getenv("ABCD_BENCH_LOGS") != nullptr) {
+  if (wanted("hold")) hold(interface, abcd, plant, source, seconds, targets);
+  if (wanted("many")) many(interface, abcd, plant, source, 64, seconds, targets);
+  if (!targets.all_met() && std::getenv("ABCD_BENCH_LOGS") != nullptr) {
     (void)std::system("tail -n 30 /tmp/abcd-bench-*daemon.log");
   }
-  std::printf("%s\n", ok ? "all targets met" : "some target missed");
-  return ok ? 0 : 1;
+  targets.summarize();
+  return targets.all_met() ? 0 : 1;
 }
