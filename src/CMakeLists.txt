@@ -2,7 +2,9 @@
 add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
+  canopen/object_dictionary.cpp
   canopen/protocol.cpp
+  canopen/sdo_server.cpp
   can/layout.cpp
   can/signal.cpp
   can/socket.cpp
