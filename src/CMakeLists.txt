@@ -2,6 +2,7 @@
 add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
+  canopen/cia401_device.cpp
   canopen/object_dictionary.cpp
   canopen/protocol.cpp
   canopen/sdo_server.cpp

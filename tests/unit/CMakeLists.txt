@@ -2,6 +2,7 @@ add_executable(abcd_unit_tests
   adaptive_controller_test.cpp
   baselines_test.cpp
   daemon_config_test.cpp
+  cia401_device_test.cpp
   daemon_loop_test.cpp
   loop_set_test.cpp
   runner_test.cpp

@@ -1,0 +1,137 @@
+// A CiA 401 I/O module as it comes out of its box, from CiA 301 and CiA 401: eight digital
+// inputs sent in TPDO1, four 16-bit analog outputs received in RPDO2, NMT states with the
+// boot-up message, an SDO server over its object dictionary, heartbeat, EMCY, RPDO deadline
+// monitoring with the outputs' error values and 0x1029's error behaviour, and 0x1010/0x1011.
+// Like the controller it owns no socket and no clock: it is handed frames and times and
+// answers with frames to send and the time it next wants to be woken. It does not know the
+// tank: its caller hands it the digital-input byte and reads the outputs it has applied.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "abcd/can/frame.hpp"
+#include "abcd/canopen/object_dictionary.hpp"
+#include "abcd/canopen/protocol.hpp"
+#include "abcd/canopen/sdo_server.hpp"
+#include "abcd/control/types.hpp"
+
+namespace abcd::canopen {
+
+// CiA 401 (0x0191) with digital inputs (bit 16) and analog outputs (bit 19).
+inline constexpr std::uint32_t kCia401DeviceType = 0x00090191;
+inline constexpr std::size_t kAnalogOutputs = 4;
+
+// The digital inputs as abcd-plant wires them (0x6000 sub 1).
+namespace cia401_input {
+inline constexpr std::uint8_t kLowerSwitch = 0x01;
+inline constexpr std::uint8_t kUpperSwitch = 0x02;
+inline constexpr std::uint8_t kHighAlarm = 0x04;
+inline constexpr std::uint8_t kLowAlarm = 0x08;
+}  // namespace cia401_input
+
+struct Cia401Options {
+  NodeId node_id = 1;
+  // 0x1018; vendor 0 is no CiA-assigned vendor, as befits an emulator.
+  std::uint32_t vendor_id = 0x00000000;
+  std::uint32_t product_code = 0x00000191;
+  std::uint32_t revision = 0x00010000;
+  std::uint32_t serial = 1;
+  std::string device_name = "abcd-plant CiA 401 I/O module";  // 0x1008
+  Seconds sdo_timeout = SdoServer::kDefaultTimeout;
+};
+
+class Cia401Device {
+ public:
+  explicit Cia401Device(Cia401Options options);
+
+  // Power on, or a reboot (a power blip): every object back to its out-of-the-box value
+  // except what 0x1010 stored, the boot-up message, pre-operational. Until the first call
+  // the device is unpowered and silent.
+  void power_on(Seconds t);
+  // Any frame on the bus; the device takes what is addressed to it.
+  void on_frame(Seconds t, const can::Frame& frame);
+  void on_timer(Seconds t);
+  // The physical inputs (0x6000 sub 1), e.g. cia401_input::kLowerSwitch.
+  void set_digital_inputs(Seconds t, std::uint8_t inputs);
+  [[nodiscard]] Seconds next_wakeup() const;
+  // Frames to transmit, in order, since the last call.
+  [[nodiscard]] std::vector<can::Frame> take_outgoing();
+
+  [[nodiscard]] bool powered() const { return powered_; }
+  [[nodiscard]] NmtState state() const { return state_; }
+  // The raw i16 an output stage applies (0x6411 sub channel+1), as RPDO2 carried it or as
+  // the error value replaced it.
+  [[nodiscard]] std::int16_t analog_output(std::size_t channel) const;
+  [[nodiscard]] std::array<std::int16_t, kAnalogOutputs> analog_outputs() const;
+  [[nodiscard]] std::uint8_t digital_inputs() const { return inputs_; }
+  [[nodiscard]] std::uint8_t error_register() const;
+  // Accepted writes of the "save" signature to 0x1010: each one a write to flash.
+  [[nodiscard]] std::uint64_t saves() const { return saves_; }
+  [[nodiscard]] const ObjectDictionary& dictionary() const { return od_; }
+  [[nodiscard]] NodeId node_id() const { return options_.node_id; }
+
+ private:
+  static constexpr std::size_t kRpdos = 2;
+  struct Rpdo {
+    Seconds deadline = kNever;  // armed by the first RPDO (CiA 301, 7.5.2.35)
+    bool timed_out = false;
+    bool length_error = false;
+    bool length_exceeded = false;
+  };
+  struct Tpdo {
+    std::vector<std::uint8_t> last_sent;
+    bool pending = false;
+    Seconds inhibit_until = -kNever;
+    Seconds next_event = kNever;
+  };
+
+  void build_communication_objects();
+  void build_pdo_objects();
+  void build_application_objects();
+  void restore_stored(std::uint16_t first, std::uint16_t last);
+  void reset_communication();
+  void boot(Seconds t);
+  void enter(NmtState state);
+  void on_nmt(const can::Frame& frame);
+  void on_rpdo(std::size_t rpdo, const can::Frame& frame);
+  void advance(Seconds t);
+  void request_tpdo();
+  void send_tpdo();
+  void send_heartbeat(NmtState state);
+  void raise(bool& active, std::uint16_t code, std::array<std::uint8_t, 5> manufacturer);
+  void clear(bool& active);
+  void send_emcy(std::uint16_t code, std::array<std::uint8_t, 5> manufacturer);
+  void rpdo_deadline_elapsed(std::size_t rpdo);
+  void communication_error();
+  void schedule_heartbeat();
+  void schedule_event_timer();
+  [[nodiscard]] SdoResult check_write(const Entry& entry, std::int64_t value) const;
+  [[nodiscard]] SdoResult check_mapping(const Entry& entry, std::int64_t value) const;
+  void written(const Entry& entry);
+  [[nodiscard]] std::uint32_t cob_id(std::uint16_t communication_index) const;
+  [[nodiscard]] bool pdo_valid(std::uint16_t communication_index) const;
+  [[nodiscard]] std::size_t mapped_bytes(std::uint16_t mapping_index) const;
+  [[nodiscard]] bool any_error() const;
+  [[nodiscard]] bool sends_pdos() const { return state_ == NmtState::kOperational; }
+
+  Cia401Options options_;
+  ObjectDictionary od_;
+  SdoServer sdo_;
+  bool powered_ = false;
+  NmtState state_ = NmtState::kBootUp;
+  Seconds now_ = 0.0;
+  std::uint8_t inputs_ = 0;
+  std::array<Rpdo, kRpdos> rpdos_{};
+  Tpdo tpdo_;
+  Seconds next_heartbeat_ = kNever;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, Entry> stored_;
+  std::uint64_t saves_ = 0;
+  std::vector<can::Frame> outgoing_;
+};
+
+}  // namespace abcd::canopen

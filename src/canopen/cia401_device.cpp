@@ -1,0 +1,605 @@
+#include "abcd/canopen/cia401_device.hpp"
+
+#include <algorithm>
+#include <limits>
+
+namespace abcd::canopen {
+
+namespace {
+
+using enum DataType;
+using enum Access;
+
+constexpr std::uint16_t kDeviceTypeIndex = 0x1000;
+constexpr std::uint16_t kErrorRegisterIndex = 0x1001;
+constexpr std::uint16_t kDeviceNameIndex = 0x1008;
+constexpr std::uint16_t kStoreIndex = 0x1010;
+constexpr std::uint16_t kRestoreIndex = 0x1011;
+constexpr std::uint16_t kEmcyCobIdIndex = 0x1014;
+constexpr std::uint16_t kHeartbeatIndex = 0x1017;
+constexpr std::uint16_t kIdentityIndex = 0x1018;
+constexpr std::uint16_t kErrorBehaviourIndex = 0x1029;
+constexpr std::uint16_t kRpdoCommunication = 0x1400;
+constexpr std::uint16_t kRpdoMapping = 0x1600;
+constexpr std::uint16_t kTpdo1Communication = 0x1800;
+constexpr std::uint16_t kTpdo1Mapping = 0x1A00;
+constexpr std::uint16_t kMappingToCommunication = 0x0200;
+constexpr std::uint16_t kDigitalInputs = 0x6000;
+constexpr std::uint16_t kAnalogOutput = 0x6411;
+constexpr std::uint16_t kAnalogErrorMode = 0x6443;
+constexpr std::uint16_t kAnalogErrorValue = 0x6444;
+
+// PDO communication parameter subindices and COB-ID bits (CiA 301, 7.5.2.35/37).
+constexpr std::uint8_t kCobIdSub = 1;
+constexpr std::uint8_t kTransmissionTypeSub = 2;
+constexpr std::uint8_t kInhibitTimeSub = 3;
+constexpr std::uint8_t kEventTimerSub = 5;
+constexpr std::uint32_t kCobIdInvalid = 0x80000000;
+constexpr std::uint32_t kCobIdNoRtr = 0x40000000;
+constexpr std::uint32_t kCobIdExtended = 0x20000000;
+constexpr std::uint32_t kCobIdMask = 0x7FF;
+constexpr std::int64_t kEventDrivenManufacturer = 254;
+constexpr std::int64_t kEventDrivenProfile = 255;
+constexpr std::int64_t kMaxMappedObjects = 8;
+constexpr std::size_t kMaxPdoBits = 64;
+constexpr Seconds kInhibitUnit = 100e-6;  // 0x1800 sub 3 counts 100 µs
+constexpr Seconds kMillisecond = 1e-3;
+
+// 0x1010/0x1011's signatures, "save" and "load" in ASCII, little-endian (CiA 301, 7.5.2.13).
+constexpr std::int64_t kSaveSignature = 0x65766173;
+constexpr std::int64_t kLoadSignature = 0x64616F6C;
+constexpr std::int64_t kSavesOnCommand = 0x00000001;
+constexpr std::uint8_t kStoreAll = 1;
+constexpr std::uint8_t kStoreCommunication = 2;
+constexpr std::uint8_t kStoreApplication = 3;
+
+// Error register bits (CiA 301, 7.5.2.2): generic and communication.
+constexpr std::uint8_t kGenericError = 0x01;
+constexpr std::uint8_t kCommunicationError = 0x10;
+
+// 0x1029 sub 1 (CiA 301, 7.5.2.32).
+constexpr std::int64_t kErrorToPreOperational = 0;
+constexpr std::int64_t kErrorToStopped = 2;
+constexpr std::int64_t kApplyErrorValue = 1;  // 0x6443 (CiA 401)
+
+struct Range {
+  std::uint16_t first;
+  std::uint16_t last;
+};
+constexpr Range kCommunicationArea{0x1000, 0x1FFF};
+constexpr Range kApplicationArea{0x6000, 0x9FFF};
+
+constexpr std::uint32_t mapping(std::uint16_t index, std::uint8_t subindex, std::uint8_t bits) {
+  return (static_cast<std::uint32_t>(index) << 16U) | (static_cast<std::uint32_t>(subindex) << 8U) |
+         bits;
+}
+
+bool is_pdo_communication(std::uint16_t index) {
+  return (index >= kRpdoCommunication && index < kRpdoCommunication + 2) ||
+         index == kTpdo1Communication;
+}
+bool is_pdo_mapping(std::uint16_t index) {
+  return (index >= kRpdoMapping && index < kRpdoMapping + 2) || index == kTpdo1Mapping;
+}
+
+Range store_range(std::uint8_t subindex) {
+  switch (subindex) {
+    case kStoreCommunication:
+      return kCommunicationArea;
+    case kStoreApplication:
+      return kApplicationArea;
+    default:
+      return {kCommunicationArea.first, kApplicationArea.last};
+  }
+}
+
+}  // namespace
+
+Cia401Device::Cia401Device(Cia401Options options)
+    : options_(std::move(options)), sdo_(options_.node_id, od_, options_.sdo_timeout) {}
+
+void Cia401Device::build_communication_objects() {
+  const NodeId n = options_.node_id;
+  od_.add_numeric(kDeviceTypeIndex, 0, kUnsigned32, kConst, kCia401DeviceType);
+  od_.add_numeric(kErrorRegisterIndex, 0, kUnsigned8, kReadOnly, 0);
+  od_.add_string(kDeviceNameIndex, 0, kConst, options_.device_name);
+  for (std::uint16_t index : {kStoreIndex, kRestoreIndex}) {
+    od_.add_numeric(index, 0, kUnsigned8, kReadOnly, kStoreApplication);
+    for (std::uint8_t sub = kStoreAll; sub <= kStoreApplication; ++sub) {
+      od_.add_numeric(index, sub, kUnsigned32, kReadWrite, kSavesOnCommand);
+    }
+  }
+  od_.add_numeric(kEmcyCobIdIndex, 0, kUnsigned32, kReadOnly, emcy_id(n));
+  od_.add_numeric(kHeartbeatIndex, 0, kUnsigned16, kReadWrite, 0);
+  od_.add_numeric(kIdentityIndex, 0, kUnsigned8, kReadOnly, 4);
+  od_.add_numeric(kIdentityIndex, 1, kUnsigned32, kReadOnly, options_.vendor_id);
+  od_.add_numeric(kIdentityIndex, 2, kUnsigned32, kReadOnly, options_.product_code);
+  od_.add_numeric(kIdentityIndex, 3, kUnsigned32, kReadOnly, options_.revision);
+  od_.add_numeric(kIdentityIndex, 4, kUnsigned32, kReadOnly, options_.serial);
+  od_.add_numeric(kErrorBehaviourIndex, 0, kUnsigned8, kReadOnly, 1);
+  od_.add_numeric(kErrorBehaviourIndex, 1, kUnsigned8, kReadWrite, kErrorToPreOperational, false, 0,
+                  kErrorToStopped);
+}
+
+void Cia401Device::build_pdo_objects() {
+  const NodeId n = options_.node_id;
+  // RPDO1 would carry CiA 401's digital outputs, which this module lacks: it exists,
+  // invalid and unmapped, for a master that maps something of its own into it.
+  const std::array<std::uint32_t, kRpdos> rpdo_ids{kCobIdInvalid | (kRpdo1Base + n),
+                                                   kRpdo2Base + n};
+  for (std::uint16_t i = 0; i < kRpdos; ++i) {
+    const auto comm = static_cast<std::uint16_t>(kRpdoCommunication + i);
+    od_.add_numeric(comm, 0, kUnsigned8, kReadOnly, kEventTimerSub);
+    od_.add_numeric(comm, kCobIdSub, kUnsigned32, kReadWrite, rpdo_ids.at(i));
+    od_.add_numeric(comm, kTransmissionTypeSub, kUnsigned8, kReadWrite, kEventDrivenProfile);
+    od_.add_numeric(comm, kEventTimerSub, kUnsigned16, kReadWrite, 0);
+    const auto map = static_cast<std::uint16_t>(kRpdoMapping + i);
+    od_.add_numeric(map, 0, kUnsigned8, kReadWrite, 0, false, 0, kMaxMappedObjects);
+    for (std::uint8_t sub = 1; sub <= kMaxMappedObjects; ++sub) {
+      od_.add_numeric(map, sub, kUnsigned32, kReadWrite, 0);
+    }
+  }
+  // RPDO2: CiA 401's default mapping, the four 16-bit analog outputs.
+  const auto rpdo2_map = static_cast<std::uint16_t>(kRpdoMapping + 1);
+  od_.set_value(rpdo2_map, 0, kAnalogOutputs);
+  for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
+    od_.set_value(rpdo2_map, ch, mapping(kAnalogOutput, ch, 16));
+  }
+
+  od_.add_numeric(kTpdo1Communication, 0, kUnsigned8, kReadOnly, kEventTimerSub);
+  od_.add_numeric(kTpdo1Communication, kCobIdSub, kUnsigned32, kReadWrite, kTpdo1Base + n);
+  od_.add_numeric(kTpdo1Communication, kTransmissionTypeSub, kUnsigned8, kReadWrite,
+                  kEventDrivenProfile);
+  od_.add_numeric(kTpdo1Communication, kInhibitTimeSub, kUnsigned16, kReadWrite, 0);
+  od_.add_numeric(kTpdo1Communication, kEventTimerSub, kUnsigned16, kReadWrite, 0);
+  od_.add_numeric(kTpdo1Mapping, 0, kUnsigned8, kReadWrite, 1, false, 0, kMaxMappedObjects);
+  od_.add_numeric(kTpdo1Mapping, 1, kUnsigned32, kReadWrite, mapping(kDigitalInputs, 1, 8));
+  for (std::uint8_t sub = 2; sub <= kMaxMappedObjects; ++sub) {
+    od_.add_numeric(kTpdo1Mapping, sub, kUnsigned32, kReadWrite, 0);
+  }
+}
+
+void Cia401Device::build_application_objects() {
+  od_.add_numeric(kDigitalInputs, 0, kUnsigned8, kReadOnly, 1);
+  od_.add_numeric(kDigitalInputs, 1, kUnsigned8, kReadOnly, inputs_, true);
+  for (std::uint16_t index : {kAnalogOutput, kAnalogErrorMode, kAnalogErrorValue}) {
+    od_.add_numeric(index, 0, kUnsigned8, kReadOnly, kAnalogOutputs);
+  }
+  for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
+    od_.add_numeric(kAnalogOutput, ch, kInteger16, kReadWrite, 0, true);
+    od_.add_numeric(kAnalogErrorMode, ch, kUnsigned8, kReadWrite, kApplyErrorValue, false, 0,
+                    kApplyErrorValue);
+    od_.add_numeric(kAnalogErrorValue, ch, kInteger32, kReadWrite, 0);
+  }
+}
+
+void Cia401Device::restore_stored(std::uint16_t first, std::uint16_t last) {
+  for (const auto& [key, entry] : stored_) {
+    if (key.first >= first && key.first <= last) od_.add(entry);
+  }
+}
+
+void Cia401Device::power_on(Seconds t) {
+  if (powered_) advance(t);  // what was due before the blip went out
+  powered_ = true;
+  now_ = t;
+  od_ = ObjectDictionary{};
+  od_.set_write_check(
+      [this](const Entry& entry, std::int64_t value) { return check_write(entry, value); });
+  od_.set_write_observer([this](const Entry& entry) { written(entry); });
+  build_application_objects();
+  restore_stored(kApplicationArea.first, kApplicationArea.last);
+  reset_communication();
+  boot(t);
+}
+
+void Cia401Device::reset_communication() {
+  build_communication_objects();
+  build_pdo_objects();
+  restore_stored(kCommunicationArea.first, kCommunicationArea.last);
+  sdo_.reset();
+  rpdos_ = {};
+  tpdo_ = {};
+}
+
+void Cia401Device::boot(Seconds t) {
+  now_ = t;
+  state_ = NmtState::kPreOperational;
+  send_heartbeat(NmtState::kBootUp);
+  schedule_heartbeat();
+}
+
+void Cia401Device::enter(NmtState state) {
+  if (state == state_) return;
+  const bool was_operational = state_ == NmtState::kOperational;
+  state_ = state;
+  if (state == NmtState::kStopped) sdo_.reset();
+  if (state == NmtState::kOperational) {
+    request_tpdo();  // the first TPDO right after entering operational
+    if (tpdo_.next_event == kNever) schedule_event_timer();
+  } else if (was_operational) {
+    tpdo_.pending = false;
+    tpdo_.next_event = kNever;
+    for (auto& r : rpdos_) r.deadline = kNever;
+  }
+}
+
+void Cia401Device::on_nmt(const can::Frame& frame) {
+  if (frame.length != 2) return;
+  const std::uint8_t target = frame.data[1];
+  if (target != 0 && target != options_.node_id) return;
+  switch (static_cast<NmtCommand>(frame.data[0])) {
+    case NmtCommand::kStart:
+      enter(NmtState::kOperational);
+      break;
+    case NmtCommand::kStop:
+      enter(NmtState::kStopped);
+      break;
+    case NmtCommand::kEnterPreOperational:
+      enter(NmtState::kPreOperational);
+      break;
+    case NmtCommand::kResetNode:
+      power_on(now_);
+      break;
+    case NmtCommand::kResetCommunication:
+      reset_communication();
+      boot(now_);
+      break;
+  }
+}
+
+void Cia401Device::on_frame(Seconds t, const can::Frame& frame) {
+  if (!powered_) return;
+  advance(t);
+  if (frame.extended || frame.fd) return;  // a CAN 2.0A device
+  const NodeId n = options_.node_id;
+  if (frame.id == kNmtId) {
+    if (!frame.remote) on_nmt(frame);
+    return;
+  }
+  if (frame.id == sdo_request_id(n)) {
+    if (state_ == NmtState::kStopped) return;
+    if (auto answer = sdo_.on_request(t, frame)) outgoing_.push_back(*answer);
+    return;
+  }
+  for (std::size_t i = 0; i < kRpdos; ++i) {
+    const auto comm = static_cast<std::uint16_t>(kRpdoCommunication + i);
+    if (pdo_valid(comm) && !frame.remote && (cob_id(comm) & kCobIdMask) == frame.id) {
+      on_rpdo(i, frame);
+      return;
+    }
+  }
+  const std::uint32_t tpdo_id = cob_id(kTpdo1Communication);
+  if (frame.remote && pdo_valid(kTpdo1Communication) && (tpdo_id & kCobIdNoRtr) == 0 &&
+      (tpdo_id & kCobIdMask) == frame.id && sends_pdos()) {
+    send_tpdo();
+  }
+}
+
+void Cia401Device::on_rpdo(std::size_t rpdo, const can::Frame& frame) {
+  if (!sends_pdos()) return;  // PDOs only in operational
+  const auto map = static_cast<std::uint16_t>(kRpdoMapping + rpdo);
+  const std::size_t size = mapped_bytes(map);
+  if (size == 0) return;
+  Rpdo& r = rpdos_.at(rpdo);
+  const std::array<std::uint8_t, 5> detail{static_cast<std::uint8_t>(rpdo + 1), frame.length,
+                                           static_cast<std::uint8_t>(size), 0, 0};
+  if (frame.length < size) {
+    raise(r.length_error, emcy::kPdoLength, detail);  // not processed (CiA 301, 7.2.2.2)
+    return;
+  }
+  clear(r.length_error);
+  // Longer than mapped: the first bytes are used, and the excess is reported.
+  if (frame.length > size) {
+    raise(r.length_exceeded, emcy::kPdoLengthExceeded, detail);
+  } else {
+    clear(r.length_exceeded);
+  }
+  std::size_t offset = 0;
+  const auto objects = static_cast<std::uint8_t>(od_.value(map, 0));
+  for (std::uint8_t sub = 1; sub <= objects; ++sub) {
+    const auto target = static_cast<std::uint32_t>(od_.value(map, sub));
+    const std::size_t bytes = (target & 0xFFU) / 8;
+    const auto index = static_cast<std::uint16_t>(target >> 16U);
+    const auto subindex = static_cast<std::uint8_t>((target >> 8U) & 0xFFU);
+    (void)od_.write(index, subindex, {&frame.data.at(offset), bytes});
+    offset += bytes;
+  }
+  const auto comm = static_cast<std::uint16_t>(kRpdoCommunication + rpdo);
+  const std::int64_t deadline_ms = od_.value(comm, kEventTimerSub);
+  r.deadline = deadline_ms > 0 ? now_ + static_cast<Seconds>(deadline_ms) * kMillisecond : kNever;
+  clear(r.timed_out);
+}
+
+void Cia401Device::rpdo_deadline_elapsed(std::size_t rpdo) {
+  Rpdo& r = rpdos_.at(rpdo);
+  r.deadline = kNever;  // armed again by the next RPDO
+  raise(r.timed_out, emcy::kRpdoTimeout, {static_cast<std::uint8_t>(rpdo + 1), 0, 0, 0, 0});
+  for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
+    if (od_.value(kAnalogErrorMode, ch) != kApplyErrorValue) continue;
+    const std::int64_t fallback = std::clamp<std::int64_t>(
+        od_.value(kAnalogErrorValue, ch), std::numeric_limits<std::int16_t>::min(),
+        std::numeric_limits<std::int16_t>::max());
+    od_.set_value(kAnalogOutput, ch, fallback);
+  }
+  communication_error();
+}
+
+void Cia401Device::communication_error() {
+  switch (od_.value(kErrorBehaviourIndex, 1)) {
+    case kErrorToPreOperational:
+      if (state_ == NmtState::kOperational) enter(NmtState::kPreOperational);
+      break;
+    case kErrorToStopped:
+      enter(NmtState::kStopped);
+      break;
+    default:  // 1: no change of state
+      break;
+  }
+}
+
+void Cia401Device::set_digital_inputs(Seconds t, std::uint8_t inputs) {
+  if (!powered_) {
+    inputs_ = inputs;
+    return;
+  }
+  advance(t);
+  if (inputs == inputs_) return;
+  inputs_ = inputs;
+  od_.set_value(kDigitalInputs, 1, inputs);
+  request_tpdo();
+}
+
+void Cia401Device::on_timer(Seconds t) {
+  if (!powered_) return;
+  advance(t);
+}
+
+void Cia401Device::advance(Seconds t) {
+  while (next_wakeup() <= t) {
+    const Seconds at = next_wakeup();
+    now_ = at;
+    if (sdo_.next_wakeup() <= at) {
+      if (auto abort = sdo_.on_timer(at)) outgoing_.push_back(*abort);
+    }
+    if (next_heartbeat_ <= at) {
+      send_heartbeat(state_);
+      const Seconds period = static_cast<Seconds>(od_.value(kHeartbeatIndex, 0)) * kMillisecond;
+      next_heartbeat_ += period;  // on the original grid, unless a long gap lost it
+      if (next_heartbeat_ <= at) next_heartbeat_ = period > 0 ? at + period : kNever;
+    }
+    if (tpdo_.next_event <= at) {
+      tpdo_.next_event = kNever;  // armed again by the transmission
+      request_tpdo();
+    }
+    if (tpdo_.pending && tpdo_.inhibit_until <= at) {
+      tpdo_.pending = false;
+      request_tpdo();  // unless the PDO was made invalid meanwhile
+    }
+    for (std::size_t i = 0; i < kRpdos; ++i) {
+      if (rpdos_.at(i).deadline <= at) rpdo_deadline_elapsed(i);
+    }
+  }
+  now_ = std::max(now_, t);
+}
+
+Seconds Cia401Device::next_wakeup() const {
+  if (!powered_) return kNever;
+  Seconds next = std::min({sdo_.next_wakeup(), next_heartbeat_, tpdo_.next_event});
+  if (tpdo_.pending) next = std::min(next, tpdo_.inhibit_until);
+  for (const auto& r : rpdos_) next = std::min(next, r.deadline);
+  return next;
+}
+
+std::vector<can::Frame> Cia401Device::take_outgoing() {
+  return std::exchange(outgoing_, {});
+}
+
+void Cia401Device::request_tpdo() {
+  if (!sends_pdos() || !pdo_valid(kTpdo1Communication)) return;
+  if (now_ >= tpdo_.inhibit_until) {
+    send_tpdo();
+  } else {
+    tpdo_.pending = true;
+  }
+}
+
+void Cia401Device::send_tpdo() {
+  can::Frame f;
+  f.id = cob_id(kTpdo1Communication) & kCobIdMask;
+  const auto objects = static_cast<std::uint8_t>(od_.value(kTpdo1Mapping, 0));
+  for (std::uint8_t sub = 1; sub <= objects; ++sub) {
+    const auto target = static_cast<std::uint32_t>(od_.value(kTpdo1Mapping, sub));
+    const Entry* e = od_.find(static_cast<std::uint16_t>(target >> 16U),
+                              static_cast<std::uint8_t>((target >> 8U) & 0xFFU));
+    if (e == nullptr) continue;  // refused when mapped; kept for safety
+    for (std::uint8_t byte : e->bytes()) f.data.at(f.length++) = byte;
+  }
+  outgoing_.push_back(f);
+  tpdo_.last_sent.assign(f.data.begin(), f.data.begin() + f.length);
+  tpdo_.pending = false;
+  tpdo_.inhibit_until =
+      now_ + static_cast<Seconds>(od_.value(kTpdo1Communication, kInhibitTimeSub)) * kInhibitUnit;
+  schedule_event_timer();
+}
+
+void Cia401Device::schedule_event_timer() {
+  const std::int64_t ms = od_.value(kTpdo1Communication, kEventTimerSub);
+  tpdo_.next_event =
+      sends_pdos() && ms > 0 ? now_ + static_cast<Seconds>(ms) * kMillisecond : kNever;
+}
+
+void Cia401Device::schedule_heartbeat() {
+  const std::int64_t ms = od_.value(kHeartbeatIndex, 0);
+  next_heartbeat_ = ms > 0 ? now_ + static_cast<Seconds>(ms) * kMillisecond : kNever;
+}
+
+void Cia401Device::send_heartbeat(NmtState state) {
+  can::Frame f;
+  f.id = heartbeat_id(options_.node_id);
+  f.length = 1;
+  f.data[0] = static_cast<std::uint8_t>(state);
+  outgoing_.push_back(f);
+}
+
+bool Cia401Device::any_error() const {
+  return std::any_of(rpdos_.begin(), rpdos_.end(), [](const Rpdo& r) {
+    return r.timed_out || r.length_error || r.length_exceeded;
+  });
+}
+
+std::uint8_t Cia401Device::error_register() const {
+  return static_cast<std::uint8_t>(od_.value(kErrorRegisterIndex, 0));
+}
+
+void Cia401Device::raise(bool& active, std::uint16_t code,
+                         std::array<std::uint8_t, 5> manufacturer) {
+  if (active) return;  // an EMCY tells of an error's arrival, not of its persistence
+  active = true;
+  send_emcy(code, manufacturer);
+}
+
+void Cia401Device::clear(bool& active) {
+  if (!active) return;
+  active = false;
+  send_emcy(emcy::kErrorReset, {});
+}
+
+void Cia401Device::send_emcy(std::uint16_t code, std::array<std::uint8_t, 5> manufacturer) {
+  const std::uint8_t reg = any_error() ? (kGenericError | kCommunicationError) : 0;
+  od_.set_value(kErrorRegisterIndex, 0, reg);
+  if (state_ == NmtState::kStopped) return;  // EMCY is not produced in stopped
+  can::Frame f;
+  f.id = static_cast<std::uint32_t>(od_.value(kEmcyCobIdIndex, 0)) & kCobIdMask;
+  f.length = 8;
+  f.data[0] = static_cast<std::uint8_t>(code & 0xFFU);
+  f.data[1] = static_cast<std::uint8_t>(code >> 8U);
+  f.data[2] = reg;
+  std::copy(manufacturer.begin(), manufacturer.end(), &f.data[3]);
+  outgoing_.push_back(f);
+}
+
+std::uint32_t Cia401Device::cob_id(std::uint16_t communication_index) const {
+  return static_cast<std::uint32_t>(od_.value(communication_index, kCobIdSub));
+}
+
+bool Cia401Device::pdo_valid(std::uint16_t communication_index) const {
+  return (cob_id(communication_index) & kCobIdInvalid) == 0;
+}
+
+std::size_t Cia401Device::mapped_bytes(std::uint16_t mapping_index) const {
+  std::size_t bits = 0;
+  const std::int64_t objects = od_.value(mapping_index, 0);
+  for (std::int64_t sub = 1; sub <= objects; ++sub) {
+    bits += static_cast<std::uint32_t>(od_.value(mapping_index, static_cast<std::uint8_t>(sub))) &
+            0xFFU;
+  }
+  return bits / 8;
+}
+
+SdoResult Cia401Device::check_write(const Entry& entry, std::int64_t value) const {
+  const std::uint16_t index = entry.index;
+  const std::uint8_t sub = entry.subindex;
+  if (index == kStoreIndex) {
+    return value == kSaveSignature ? SdoResult{} : sdo::Abort::kCannotStore;
+  }
+  if (index == kRestoreIndex) {
+    return value == kLoadSignature ? SdoResult{} : sdo::Abort::kCannotStore;
+  }
+  if (is_pdo_mapping(index)) return check_mapping(entry, value);
+  if (!is_pdo_communication(index)) return std::nullopt;
+  const auto v = static_cast<std::uint32_t>(value);
+  switch (sub) {
+    case kCobIdSub: {
+      // 11-bit identifiers only; the identifier of a valid PDO stays as it is.
+      if ((v & kCobIdExtended) != 0 || (v & ~(kCobIdInvalid | kCobIdNoRtr | kCobIdMask)) != 0) {
+        return sdo::Abort::kInvalidValue;
+      }
+      const bool stays_valid = pdo_valid(index) && (v & kCobIdInvalid) == 0;
+      if (stays_valid && (v & kCobIdMask) != (cob_id(index) & kCobIdMask)) {
+        return sdo::Abort::kInvalidValue;
+      }
+      return std::nullopt;
+    }
+    case kTransmissionTypeSub:  // no SYNC, no RTR-only: the event-driven types
+      return value == kEventDrivenManufacturer || value == kEventDrivenProfile
+                 ? SdoResult{}
+                 : sdo::Abort::kInvalidValue;
+    case kInhibitTimeSub:  // CiA 301: not while the PDO exists
+      return pdo_valid(index) ? sdo::Abort::kInvalidValue : SdoResult{};
+    default:
+      return std::nullopt;
+  }
+}
+
+// CiA 301, 7.5.2.36: a mapping changes only while its PDO is invalid and its subindex 0 is 0;
+// each entry names a mappable object by its whole length, and the PDO fits 8 bytes.
+SdoResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value) const {
+  const std::uint16_t map = entry.index;
+  const bool receive = map != kTpdo1Mapping;
+  if (pdo_valid(static_cast<std::uint16_t>(map - kMappingToCommunication))) {
+    return sdo::Abort::kUnsupportedAccess;
+  }
+  if (entry.subindex == 0) {
+    std::size_t bits = 0;
+    for (std::int64_t sub = 1; sub <= value; ++sub) {
+      const auto target =
+          static_cast<std::uint32_t>(od_.value(map, static_cast<std::uint8_t>(sub)));
+      if (target == 0) return sdo::Abort::kCannotMap;
+      bits += target & 0xFFU;
+    }
+    return bits > kMaxPdoBits ? sdo::Abort::kPdoTooLong : SdoResult{};
+  }
+  if (od_.value(map, 0) != 0) return sdo::Abort::kUnsupportedAccess;
+  const auto target = static_cast<std::uint32_t>(value);
+  if (target == 0) return std::nullopt;
+  const Entry* object = od_.find(static_cast<std::uint16_t>(target >> 16U),
+                                 static_cast<std::uint8_t>((target >> 8U) & 0xFFU));
+  const bool usable = object != nullptr && object->pdo_mappable &&
+                      object->bit_length() == (target & 0xFFU) &&
+                      (receive ? object->access == kReadWrite || object->access == kWriteOnly
+                               : object->access != kWriteOnly);
+  return usable ? SdoResult{} : sdo::Abort::kCannotMap;
+}
+
+void Cia401Device::written(const Entry& entry) {
+  const std::uint16_t index = entry.index;
+  const std::uint8_t sub = entry.subindex;
+  if (index == kHeartbeatIndex) {
+    schedule_heartbeat();
+  } else if (index == kTpdo1Communication && sub == kEventTimerSub) {
+    schedule_event_timer();
+  } else if (index >= kRpdoCommunication && index < kRpdoCommunication + kRpdos) {
+    rpdos_.at(index - kRpdoCommunication).deadline = kNever;  // armed by the next RPDO
+  } else if (index == kStoreIndex) {
+    ++saves_;
+    const Range range = store_range(sub);
+    for (const auto& [key, e] : od_.entries()) {
+      const bool in_range = key.first >= range.first && key.first <= range.last;
+      if (in_range && e.access == kReadWrite && key.first != kStoreIndex &&
+          key.first != kRestoreIndex) {
+        stored_.insert_or_assign(key, e);
+      }
+    }
+    od_.set_value(kStoreIndex, sub, kSavesOnCommand);
+  } else if (index == kRestoreIndex) {
+    const Range range = store_range(sub);
+    std::erase_if(stored_, [&](const auto& kv) {
+      return kv.first.first >= range.first && kv.first.first <= range.last;
+    });
+    od_.set_value(kRestoreIndex, sub, kSavesOnCommand);
+  }
+}
+
+std::int16_t Cia401Device::analog_output(std::size_t channel) const {
+  return static_cast<std::int16_t>(
+      od_.value(kAnalogOutput, static_cast<std::uint8_t>(channel + 1)));
+}
+
+std::array<std::int16_t, kAnalogOutputs> Cia401Device::analog_outputs() const {
+  std::array<std::int16_t, kAnalogOutputs> out{};
+  for (std::size_t ch = 0; ch < kAnalogOutputs; ++ch) out.at(ch) = analog_output(ch);
+  return out;
+}
+
+}  // namespace abcd::canopen
