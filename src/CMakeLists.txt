@@ -2,7 +2,10 @@
 add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
+  canopen/cia401_device.cpp
+  canopen/object_dictionary.cpp
   canopen/protocol.cpp
+  canopen/sdo_server.cpp
   can/layout.cpp
   can/signal.cpp
   can/socket.cpp
