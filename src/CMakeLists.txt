@@ -3,6 +3,7 @@ add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
   canopen/protocol.cpp
+  canopen/sdo_client.cpp
   can/layout.cpp
   can/signal.cpp
   can/socket.cpp
