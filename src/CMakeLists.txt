@@ -2,6 +2,7 @@
 add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
+  canopen/configuration.cpp
   canopen/emcy.cpp
   canopen/protocol.cpp
   canopen/sdo_client.cpp

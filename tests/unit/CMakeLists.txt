@@ -1,6 +1,7 @@
 add_executable(abcd_unit_tests
   adaptive_controller_test.cpp
   baselines_test.cpp
+  canopen_configuration_test.cpp
   canopen_emcy_test.cpp
   canopen_sdo_client_test.cpp
   daemon_config_test.cpp

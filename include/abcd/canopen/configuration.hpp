@@ -1,0 +1,91 @@
+// What the NMT master writes into a node at every boot: a list of SDO downloads, and the
+// list that one of abcd's loops implies for a CiA 401 I/O module (TPDO1 repeating the
+// switches, the deadline of the RPDO with the pump's output, the reaction to a
+// communication error, the analog output's fault value, the heartbeat).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "abcd/control/types.hpp"
+
+namespace abcd::canopen {
+
+enum class ObjectType : std::uint8_t { kUnsigned8, kUnsigned16, kUnsigned32, kInteger32, kBytes };
+
+// One SDO download of the configuration: the value as it goes on the wire (little endian).
+struct ObjectWrite {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  ObjectType type = ObjectType::kBytes;
+  std::vector<std::uint8_t> value;
+  std::string name;  // what the object is, for --check-config and for a refusal
+
+  [[nodiscard]] static ObjectWrite u8(std::uint16_t index, std::uint8_t subindex,
+                                      std::uint8_t value, std::string name);
+  [[nodiscard]] static ObjectWrite u16(std::uint16_t index, std::uint8_t subindex,
+                                       std::uint16_t value, std::string name);
+  [[nodiscard]] static ObjectWrite u32(std::uint16_t index, std::uint8_t subindex,
+                                       std::uint32_t value, std::string name);
+  [[nodiscard]] static ObjectWrite i32(std::uint16_t index, std::uint8_t subindex,
+                                       std::int32_t value, std::string name);
+  // The value read back as its type, for a number (nullopt for kBytes or a wrong length).
+  [[nodiscard]] std::optional<std::int64_t> number() const;
+  // "0x1800 sub 5 = 100 (u16): TPDO1 event timer, ms"
+  [[nodiscard]] std::string describe() const;
+  friend bool operator==(const ObjectWrite&, const ObjectWrite&) = default;
+};
+
+// One analog output's behaviour when the node detects an error (CiA 401 0x6443/0x6444).
+struct AnalogOutputFault {
+  std::uint8_t channel = 1;  // 1-based: the sub-index of 0x6411, 0x6443 and 0x6444
+  std::int32_t value = 0;    // in the output's raw units (0x6411's integer16 scale)
+};
+
+// The few numbers a loop's configuration gives; a zero or negative time is rejected
+// (std::invalid_argument) except where a member says otherwise.
+struct Cia401Setup {
+  unsigned tpdo = 1;  // the TPDO with the switches: 0x1800 + tpdo - 1
+  unsigned rpdo = 2;  // the RPDO with the analog outputs: 0x1400 + rpdo - 1
+  // TPDO event timer: the switches repeat at this interval as well as on change.
+  Seconds switch_cycle = 0.1;
+  // RPDO deadline monitoring: the node raises EMCY 0x8250 when no RPDO came for this long.
+  // 0 turns the monitoring off.
+  Seconds rpdo_deadline = 0.5;
+  // 0x1029 sub 1, the NMT state the node falls to on a communication error: 0 = pre-
+  // operational, 1 = no change, 2 = stopped; nullopt leaves it as it is.
+  std::optional<std::uint8_t> communication_error = 0x00;
+  std::vector<AnalogOutputFault> analog_faults;
+  // The producer heartbeat time (0x1017); nullopt leaves it as it is, 0 turns it off.
+  std::optional<Seconds> heartbeat;
+  std::vector<ObjectWrite> extra;  // the loop configuration's own writes, after the above
+  // Sends "save" to 0x1010 sub 1 last. Off by default: every save wears the node's flash.
+  bool store = false;
+};
+
+[[nodiscard]] std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup);
+
+// The CiA 301 objects the configuration manager knows by name.
+namespace object {
+inline constexpr std::uint16_t kDeviceType = 0x1000;
+inline constexpr std::uint16_t kDeviceName = 0x1008;
+inline constexpr std::uint16_t kStoreParameters = 0x1010;
+inline constexpr std::uint16_t kProducerHeartbeat = 0x1017;
+inline constexpr std::uint16_t kIdentity = 0x1018;  // sub 1 vendor-ID, sub 2 product code
+inline constexpr std::uint16_t kErrorBehaviour = 0x1029;
+inline constexpr std::uint16_t kRpdoCommunication = 0x1400;
+inline constexpr std::uint16_t kTpdoCommunication = 0x1800;
+inline constexpr std::uint8_t kPdoTransmissionType = 2;
+inline constexpr std::uint8_t kPdoEventTimer = 5;
+inline constexpr std::uint8_t kTransmissionEventDriven = 0xFF;  // device profile specific
+inline constexpr std::uint32_t kSaveSignature = 0x65766173;     // "save", little endian
+// CiA 401
+inline constexpr std::uint16_t kDigitalInputs8 = 0x6000;  // sub n: input byte n
+inline constexpr std::uint16_t kAnalogOutputs16 = 0x6411;
+inline constexpr std::uint16_t kAnalogOutputErrorMode = 0x6443;
+inline constexpr std::uint16_t kAnalogOutputErrorValue = 0x6444;  // integer32
+}  // namespace object
+
+}  // namespace abcd::canopen

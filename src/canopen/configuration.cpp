@@ -1,0 +1,156 @@
+#include "abcd/canopen/configuration.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <utility>
+
+#include "text.hpp"
+
+namespace abcd::canopen {
+namespace {
+
+std::vector<std::uint8_t> little_endian(std::uint32_t value, std::size_t bytes) {
+  std::vector<std::uint8_t> out(bytes);
+  for (std::size_t i = 0; i < bytes; ++i) out[i] = static_cast<std::uint8_t>(value >> (8U * i));
+  return out;
+}
+
+// A time as the u16 milliseconds of a PDO timer or of 0x1017.
+std::uint16_t milliseconds(Seconds value, const char* what, bool zero_allowed) {
+  const double ms = std::round(value * 1000.0);
+  if (!(ms >= (zero_allowed ? 0.0 : 1.0) && ms <= 65535.0)) {
+    throw std::invalid_argument(std::string(what) + " must be " + (zero_allowed ? "0" : "0.001") +
+                                " to 65.535 s");
+  }
+  return static_cast<std::uint16_t>(ms);
+}
+
+std::uint16_t pdo_parameter(std::uint16_t base, unsigned number, const char* what) {
+  if (number < 1 || number > 512) throw std::invalid_argument(std::string(what) + " not in 1..512");
+  return static_cast<std::uint16_t>(base + number - 1);
+}
+
+std::string_view type_name(ObjectType type) {
+  switch (type) {
+    case ObjectType::kUnsigned8:
+      return "u8";
+    case ObjectType::kUnsigned16:
+      return "u16";
+    case ObjectType::kUnsigned32:
+      return "u32";
+    case ObjectType::kInteger32:
+      return "i32";
+    case ObjectType::kBytes:
+      break;
+  }
+  return "bytes";
+}
+
+}  // namespace
+
+ObjectWrite ObjectWrite::u8(std::uint16_t index, std::uint8_t subindex, std::uint8_t value,
+                            std::string name) {
+  return {index, subindex, ObjectType::kUnsigned8, little_endian(value, 1), std::move(name)};
+}
+
+ObjectWrite ObjectWrite::u16(std::uint16_t index, std::uint8_t subindex, std::uint16_t value,
+                             std::string name) {
+  return {index, subindex, ObjectType::kUnsigned16, little_endian(value, 2), std::move(name)};
+}
+
+ObjectWrite ObjectWrite::u32(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
+                             std::string name) {
+  return {index, subindex, ObjectType::kUnsigned32, little_endian(value, 4), std::move(name)};
+}
+
+ObjectWrite ObjectWrite::i32(std::uint16_t index, std::uint8_t subindex, std::int32_t value,
+                             std::string name) {
+  return {index, subindex, ObjectType::kInteger32,
+          little_endian(static_cast<std::uint32_t>(value), 4), std::move(name)};
+}
+
+std::optional<std::int64_t> ObjectWrite::number() const {
+  std::size_t expected = 0;
+  switch (type) {
+    case ObjectType::kUnsigned8:
+      expected = 1;
+      break;
+    case ObjectType::kUnsigned16:
+      expected = 2;
+      break;
+    case ObjectType::kUnsigned32:
+    case ObjectType::kInteger32:
+      expected = 4;
+      break;
+    case ObjectType::kBytes:
+      return std::nullopt;
+  }
+  if (value.size() != expected) return std::nullopt;
+  std::uint32_t raw = 0;
+  for (std::size_t i = 0; i < expected; ++i)
+    raw |= static_cast<std::uint32_t>(value[i]) << (8U * i);
+  if (type == ObjectType::kInteger32) return static_cast<std::int32_t>(raw);
+  return raw;
+}
+
+std::string ObjectWrite::describe() const {
+  std::string out = text::object(index, subindex) + " = ";
+  if (const std::optional<std::int64_t> n = number()) {
+    out += std::to_string(*n);
+  } else {
+    out += text::bytes(value);
+  }
+  out += " (";
+  out += type_name(type);
+  out += ")";
+  if (!name.empty()) out += ": " + name;
+  return out;
+}
+
+std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
+  std::vector<ObjectWrite> list;
+  const std::uint16_t tpdo = pdo_parameter(object::kTpdoCommunication, setup.tpdo, "TPDO number");
+  const std::uint16_t rpdo = pdo_parameter(object::kRpdoCommunication, setup.rpdo, "RPDO number");
+  const std::string tpdo_name = "TPDO" + std::to_string(setup.tpdo);
+  const std::string rpdo_name = "RPDO" + std::to_string(setup.rpdo);
+  list.push_back(ObjectWrite::u8(tpdo, object::kPdoTransmissionType,
+                                 object::kTransmissionEventDriven,
+                                 tpdo_name + " transmission type: on change and event timer"));
+  list.push_back(ObjectWrite::u16(tpdo, object::kPdoEventTimer,
+                                  milliseconds(setup.switch_cycle, "switch cycle", false),
+                                  tpdo_name + " event timer, ms"));
+  list.push_back(ObjectWrite::u16(rpdo, object::kPdoEventTimer,
+                                  milliseconds(setup.rpdo_deadline, "RPDO deadline", true),
+                                  rpdo_name + " deadline (event timer), ms"));
+  if (setup.communication_error) {
+    if (*setup.communication_error > 2) {
+      throw std::invalid_argument("0x1029 communication error behaviour not in 0..2");
+    }
+    list.push_back(ObjectWrite::u8(object::kErrorBehaviour, 1, *setup.communication_error,
+                                   "NMT state on a communication error (0 pre-operational, "
+                                   "1 no change, 2 stopped)"));
+  }
+  for (const AnalogOutputFault& fault : setup.analog_faults) {
+    if (fault.channel < 1 || fault.channel > 254) {
+      throw std::invalid_argument("analog output channel not in 1..254");
+    }
+    const std::string channel = "analog output " + std::to_string(fault.channel);
+    list.push_back(ObjectWrite::u8(object::kAnalogOutputErrorMode, fault.channel, 1,
+                                   channel + " error mode: take the error value"));
+    list.push_back(ObjectWrite::i32(object::kAnalogOutputErrorValue, fault.channel, fault.value,
+                                    channel + " error value"));
+  }
+  if (setup.heartbeat) {
+    list.push_back(ObjectWrite::u16(object::kProducerHeartbeat, 0,
+                                    milliseconds(*setup.heartbeat, "heartbeat", true),
+                                    "producer heartbeat time, ms"));
+  }
+  list.insert(list.end(), setup.extra.begin(), setup.extra.end());
+  if (setup.store) {
+    list.push_back(ObjectWrite::u32(object::kStoreParameters, 1, object::kSaveSignature,
+                                    "store all parameters (\"save\")"));
+  }
+  return list;
+}
+
+}  // namespace abcd::canopen
