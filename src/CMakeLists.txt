@@ -4,6 +4,7 @@ add_library(abcd
   can/interface_control.cpp
   canopen/configuration.cpp
   canopen/emcy.cpp
+  canopen/node_manager.cpp
   canopen/protocol.cpp
   canopen/sdo_client.cpp
   can/layout.cpp

@@ -3,6 +3,7 @@ add_executable(abcd_unit_tests
   baselines_test.cpp
   canopen_configuration_test.cpp
   canopen_emcy_test.cpp
+  canopen_node_manager_test.cpp
   canopen_sdo_client_test.cpp
   daemon_config_test.cpp
   daemon_loop_test.cpp

@@ -1,0 +1,172 @@
+// The NMT master and configuration manager (CiA 302 style) for one node, as pure logic: fed
+// with the node's boot-up, heartbeats, EMCYs and SDO answers and with the time, it answers
+// with the frames to send (SDO requests, NMT commands) and its next wake-up, and reports
+// what happened as events.
+//
+// A boot of the node runs at start(), at a boot-up message, at a heartbeat reporting a state
+// other than operational after the node was configured, and when a lost node's heartbeat
+// returns: the identity checks (0x1000, 0x1018 sub 1 and 2, as configured), the
+// configuration's writes (a refused one is reported and the boot goes on), the upload of the
+// digital inputs, then NMT start. A node that does not answer an SDO is tried again after
+// 1 s, 2 s, 4 s ... up to 10 s, for ever. With NMT commands off ("watch only": another
+// master owns the network) it sends nothing at all, not even an SDO read, which would
+// collide with that master's transfers on the same SDO channel; it only tracks the node.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "abcd/can/frame.hpp"
+#include "abcd/canopen/configuration.hpp"
+#include "abcd/canopen/emcy.hpp"
+#include "abcd/canopen/protocol.hpp"
+#include "abcd/canopen/sdo_client.hpp"
+#include "abcd/control/types.hpp"
+
+namespace abcd::canopen {
+
+enum class NodeState : std::uint8_t {
+  kUnknown,  // nothing heard yet, or the node went silent
+  kBootUp,
+  kPreOperational,
+  kOperational,  // reported by its heartbeat, or commanded by this master's NMT start
+  kStopped,
+  kConfiguring,  // this master is booting it
+};
+[[nodiscard]] std::string_view to_string(NodeState state);
+
+struct NodeManagerConfig {
+  NodeId node = 1;
+  // false: watch only; no NMT command and no SDO transfer is sent.
+  bool nmt_commands = true;
+  // The checks of the boot: 0x1000's low 16 bits (the device profile, 401 for a CiA 401
+  // module) and 0x1018 sub 1 and 2. A node that fails one is not configured nor started.
+  std::optional<std::uint16_t> device_profile;
+  std::optional<std::uint32_t> vendor_id;
+  std::optional<std::uint32_t> product_code;
+  std::vector<ObjectWrite> configuration;
+  // The sub-index of 0x6000 read after the writes; nullopt reads nothing.
+  std::optional<std::uint8_t> inputs_subindex = 1;
+  // The heartbeat consumer time. 0 derives it: heartbeat_multiplier times the producer
+  // time that `configuration` writes to 0x1017 (none when it writes none or 0, or when the
+  // node refuses it).
+  Seconds heartbeat_timeout = 0.0;
+  double heartbeat_multiplier = 3.0;
+  Seconds sdo_timeout = 0.5;
+  Seconds retry_first = 1.0;
+  Seconds retry_max = 10.0;
+  // A heartbeat sent before the node took the NMT start still says pre-operational; one
+  // this soon after the start is not taken for a fall back.
+  Seconds start_grace = 0.1;
+};
+
+struct NodeEvent {
+  enum class Kind : std::uint8_t {
+    kStateChanged,
+    kIdentityMismatch,  // a check of the boot failed: the node is left alone
+    kObjectRefused,     // a configuration write was aborted (abort_code)
+    kInputsRead,        // inputs holds 0x6000's byte
+    kInputsUnread,      // the upload of 0x6000 was aborted (abort_code)
+    kBootDone,          // configured, and started unless watching only
+    kNotAnswering,      // an SDO timed out: the boot is tried again later
+    kHeartbeatLost,
+    kHeartbeatBack,
+    kEmcy,       // emcy holds it
+    kMalformed,  // a frame of the node that CiA 301 does not allow
+  };
+  Kind kind = Kind::kStateChanged;
+  Seconds t = 0.0;
+  std::string message;  // "node 5: ..." for the journal
+  bool warning = false;
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint32_t abort_code = 0;
+  std::optional<Emcy> emcy;
+  std::optional<std::uint8_t> inputs;
+};
+
+class NodeManager {
+ public:
+  explicit NodeManager(NodeManagerConfig config);
+
+  // The master starts: boots the node, or only watches it.
+  void start(Seconds t);
+  // Takes the node's frames (0x700+n, 0x080+n, 0x580+n); false for any other frame.
+  bool on_frame(Seconds t, const can::Frame& frame);
+  void on_tick(Seconds t);
+  [[nodiscard]] Seconds next_wakeup() const;
+  [[nodiscard]] std::vector<can::Frame> take_outgoing();
+  [[nodiscard]] std::vector<NodeEvent> take_events();
+
+  [[nodiscard]] NodeState state() const { return state_; }
+  // What the last heartbeat or boot-up said, whatever this master is doing.
+  [[nodiscard]] std::optional<NmtState> reported_state() const { return reported_; }
+  // A frame came from the node since it was last found silent.
+  [[nodiscard]] bool alive() const { return alive_; }
+  [[nodiscard]] Seconds last_sign_of_life() const { return last_sign_of_life_; }
+  // The last value read from 0x6000 at a boot.
+  [[nodiscard]] std::optional<std::uint8_t> inputs() const { return inputs_; }
+  // The heartbeat consumer time in force; kNever when the node's heartbeat is not watched.
+  [[nodiscard]] Seconds heartbeat_timeout() const { return consumer_timeout_; }
+  [[nodiscard]] const NodeManagerConfig& config() const { return config_; }
+
+ private:
+  enum class Phase : std::uint8_t { kIdle, kWatching, kBooting, kRetryWait, kRunning, kRejected };
+  enum class StepKind : std::uint8_t { kDeviceType, kVendor, kProduct, kWrite, kInputs };
+  struct Step {
+    StepKind kind = StepKind::kWrite;
+    std::size_t write = 0;  // into config_.configuration
+  };
+
+  void on_heartbeat(Seconds t, const can::Frame& frame);
+  void on_boot_up(Seconds t);
+  void on_reported_state(Seconds t, NmtState reported);
+  void on_emcy(Seconds t, const can::Frame& frame);
+  void boot(Seconds t, std::string_view reason);
+  void run_step(Seconds t);
+  void handle(Seconds t, const SdoResult& result);
+  void check_identity(Seconds t, const Step& step, const SdoResult& result);
+  void finish_boot(Seconds t);
+  void give_up_for_now(Seconds t, const SdoResult& result);
+  // Moves the SDO client's frames and results on, in order, until it has nothing new.
+  void pump(Seconds t);
+  void send_nmt(NmtCommand command);
+  void set_state(Seconds t, NodeState state, std::string_view why = {});
+  void event(Seconds t, NodeEvent::Kind kind, std::string message, bool warning = false);
+  void sign_of_life(Seconds t);
+  [[nodiscard]] Seconds derived_heartbeat_timeout(bool refused) const;
+  [[nodiscard]] bool heartbeat_watched() const;
+  [[nodiscard]] std::string prefix() const;
+
+  NodeManagerConfig config_;
+  SdoClient sdo_;
+  Phase phase_ = Phase::kIdle;
+  NodeState state_ = NodeState::kUnknown;
+  std::optional<NmtState> reported_;
+  bool alive_ = false;
+  Seconds last_sign_of_life_ = -kNever;
+  std::optional<std::uint8_t> inputs_;
+
+  std::vector<Step> plan_;
+  std::size_t step_ = 0;
+  std::size_t refused_ = 0;
+  bool heartbeat_refused_ = false;
+  Seconds started_at_ = -kNever;  // when NMT start went out
+  Seconds retry_delay_ = 0.0;
+  Seconds retry_at_ = kNever;
+
+  Seconds consumer_timeout_ = kNever;
+  Seconds last_heartbeat_ = -kNever;
+  bool lost_ = false;
+
+  std::vector<can::Frame> outgoing_;
+  std::vector<NodeEvent> events_;
+};
+
+// The NMT node control frame (CiA 301, 7.2.8.3.1): 0x000 {command, node} (node 0: all).
+[[nodiscard]] can::Frame nmt_frame(NmtCommand command, NodeId node);
+
+}  // namespace abcd::canopen
