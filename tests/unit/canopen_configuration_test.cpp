@@ -17,7 +17,7 @@ TEST(Cia401Configuration, ALoopsNumbersBecomeTheWritesOfCia301And401) {
   setup.heartbeat = 0.2;
   const std::vector<ObjectWrite> list = cia401_configuration(setup);
   ASSERT_EQ(list.size(), 9U);
-  auto expect = [&](std::size_t i, std::uint16_t index, std::uint8_t sub, Bytes value) {
+  auto expect = [&](std::size_t i, std::uint16_t index, std::uint8_t sub, const Bytes& value) {
     SCOPED_TRACE(list[i].describe());
     EXPECT_EQ(list[i].index, index);
     EXPECT_EQ(list[i].subindex, sub);

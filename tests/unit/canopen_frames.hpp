@@ -35,6 +35,7 @@ struct Wire {
 
 inline std::vector<Wire> wire(const std::vector<can::Frame>& frames) {
   std::vector<Wire> out;
+  out.reserve(frames.size());
   for (const can::Frame& f : frames) out.push_back({f.id, bytes(f)});
   return out;
 }

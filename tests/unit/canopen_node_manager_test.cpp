@@ -71,6 +71,7 @@ can::Frame heartbeat(NmtState state) {
 
 std::vector<NodeEvent::Kind> kinds(const std::vector<NodeEvent>& events) {
   std::vector<NodeEvent::Kind> out;
+  out.reserve(events.size());
   for (const NodeEvent& e : events) out.push_back(e.kind);
   return out;
 }

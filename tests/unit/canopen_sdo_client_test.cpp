@@ -10,7 +10,6 @@ namespace abcd::canopen {
 namespace {
 
 using testing::Bytes;
-using testing::bytes;
 using testing::frame;
 using testing::Wire;
 using testing::wire;
