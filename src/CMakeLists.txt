@@ -3,8 +3,12 @@ add_library(abcd
   config/controller_params.cpp
   can/interface_control.cpp
   canopen/cia401_device.cpp
+  canopen/configuration.cpp
+  canopen/emcy.cpp
+  canopen/node_manager.cpp
   canopen/object_dictionary.cpp
   canopen/protocol.cpp
+  canopen/sdo_client.cpp
   canopen/sdo_server.cpp
   can/layout.cpp
   can/signal.cpp
