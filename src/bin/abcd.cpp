@@ -105,9 +105,7 @@ class SystemdNotifier final : public abcd::daemon::Notifier {
   void ready() override { (void)sd_notify(0, "READY=1"); }
   void reloading() override { (void)sd_notify(0, "RELOADING=1"); }
   void stopping() override { (void)sd_notify(0, "STOPPING=1"); }
-  void status(const std::string& line) override {
-    (void)sd_notifyf(0, "STATUS=%s", line.c_str());
-  }
+  void status(const std::string& line) override { (void)sd_notifyf(0, "STATUS=%s", line.c_str()); }
   void watchdog() override { (void)sd_notify(0, "WATCHDOG=1"); }
   [[nodiscard]] abcd::Seconds watchdog_interval() const override { return interval_; }
   void event(const abcd::daemon::LogEvent& e) override { log_event(e); }
@@ -149,8 +147,7 @@ int run(const std::string& path, int verbosity) {
   abcd::daemon::SystemClock clock;
   SystemdNotifier notifier;
   abcd::daemon::Runner runner(std::move(config),
-                              {bus, clock, notifier, source, store ? &*store : nullptr},
-                              verbosity);
+                              {bus, clock, notifier, source, store ? &*store : nullptr}, verbosity);
 
   abcd::util::Reactor reactor;
   reactor.on_signals(kHandledSignals, [&](int signal) {
@@ -249,8 +246,7 @@ int main(int argc, char** argv) {
   return abcd::util::exit_code_of("abcd", [&] {
     if (*check_option) return check_config(given(check) ? *check : config);
     if (*show_option) {
-      return show_state(given(show) ? *show
-                                    : state_path(abcd::daemon::load_daemon_config(config)));
+      return show_state(given(show) ? *show : state_path(abcd::daemon::load_daemon_config(config)));
     }
     if (*forget_option) {
       return forget(state_path(abcd::daemon::load_daemon_config(config)), loop.value_or(""));

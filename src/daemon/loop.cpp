@@ -294,9 +294,9 @@ void Loop::append_summary(std::string& line) const {
   const std::string_view phase = to_string(s.phase);
   // Into a buffer on the stack, so that a line that keeps its capacity costs no allocation.
   std::array<char, 160> text{};
-  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s",
-                              params_.name.c_str(), static_cast<int>(phase.size()), phase.data(),
-                              applied_, faults_ != 0 ? " FAULT" : "");
+  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s", params_.name.c_str(),
+                              static_cast<int>(phase.size()), phase.data(), applied_,
+                              faults_ != 0 ? " FAULT" : "");
   if (n > 0) line.append(text.data(), std::min(static_cast<std::size_t>(n), text.size() - 1));
 }
 

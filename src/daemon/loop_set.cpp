@@ -19,7 +19,6 @@ bool same_plant(const LoopConfig& a, const LoopConfig& b) {
   return plant_fingerprint(a) == plant_fingerprint(b);
 }
 
-
 std::optional<bool> read_switch(const SwitchSignal& s, const can::Frame& frame) {
   const auto raw = can::decode_raw(s.signal, frame.payload());
   if (!raw) return std::nullopt;
@@ -204,8 +203,8 @@ bool LoopSet::take_command_frame(RunningLoop& loop, Seconds t, const can::Frame&
       can::decode(frames::manual_speed(loop.config.index), frame.payload()).value_or(0.0);
   const auto which = static_cast<Command>(static_cast<std::uint8_t>(*code));
   loop.logic.on_command(t, which, speed);
-  log_.push_back({name, "", "command " + std::to_string(static_cast<int>(*code)) + " received",
-                  false});
+  log_.push_back(
+      {name, "", "command " + std::to_string(static_cast<int>(*code)) + " received", false});
   return true;
 }
 
@@ -270,9 +269,8 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
     if (s.phase != schedule.phase_sent) {
       const auto& model = loop.logic.controller().model();
       log_.push_back({c.params.name, std::string(phase),
-                      s.phase == StatusPhase::kConstant && model
-                          ? constant_phase_message(*model)
-                          : "phase " + std::string(phase),
+                      s.phase == StatusPhase::kConstant && model ? constant_phase_message(*model)
+                                                                 : "phase " + std::string(phase),
                       false});
     }
     outgoing_.push_back(status_frame(loop));
@@ -287,8 +285,8 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
 Seconds LoopSet::next_wakeup() const {
   Seconds next = kNever;
   for (const RunningLoop& loop : loops_) {
-    next = std::min({next, loop.logic.next_deadline(), loop.schedule.next_setpoint,
-                     loop.schedule.next_status});
+    next = std::min(
+        {next, loop.logic.next_deadline(), loop.schedule.next_setpoint, loop.schedule.next_status});
   }
   return next;
 }

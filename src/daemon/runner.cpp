@@ -39,7 +39,8 @@ Runner::Runner(DaemonConfig config, Seams seams, int verbosity)
       verbosity_(verbosity),
       loops_(std::make_unique<LoopSet>(config_)),
       filters_(loops_->filters()) {
-  spdlog::set_level(static_cast<spdlog::level::level_enum>(log_level_for(config_.log_level, verbosity_)));
+  spdlog::set_level(
+      static_cast<spdlog::level::level_enum>(log_level_for(config_.log_level, verbosity_)));
   seams_.bus.open(config_.interface, socket_options(*loops_));
   if (config_.interface_control) {
     if (auto notice = seams_.bus.control_notice()) spdlog::info("{}", *notice);
@@ -226,8 +227,8 @@ void Runner::stop() {
   if (seams_.state == nullptr) return;
   write_state(seams_.clock.now());
   if (!seams_.state->drain(kFinalWriteTimeout)) {
-    spdlog::warn("state file {}: the last write did not finish within {} ms",
-                 seams_.state->path(), kFinalWriteTimeout.count());
+    spdlog::warn("state file {}: the last write did not finish within {} ms", seams_.state->path(),
+                 kFinalWriteTimeout.count());
   }
   collect_write_outcomes();
 }
@@ -246,7 +247,8 @@ void Runner::collect_write_outcomes() {
   if (seams_.state == nullptr) return;
   for (const WriteOutcome& outcome : seams_.state->take_outcomes()) {
     if (outcome.error.empty()) {
-      if (!last_write_error_.empty()) spdlog::info("state file {}: written again", seams_.state->path());
+      if (!last_write_error_.empty())
+        spdlog::info("state file {}: written again", seams_.state->path());
       last_write_error_.clear();
       continue;
     }
@@ -300,8 +302,8 @@ void Runner::after_wakeup() {
 }
 
 Seconds Runner::next_wakeup() const {
-  return std::min({loops_->next_wakeup(), next_watchdog_, next_status_line_,
-                   next_interface_retry_, next_state_write(), next_counter_report_});
+  return std::min({loops_->next_wakeup(), next_watchdog_, next_status_line_, next_interface_retry_,
+                   next_state_write(), next_counter_report_});
 }
 
 }  // namespace abcd::daemon

@@ -87,8 +87,8 @@ class FakeBus final : public Bus {
   void arrive(Seconds t, const can::Frame& frame) {
     can::Received r;
     r.frame = frame;
-    r.timestamp = std::chrono::duration_cast<std::chrono::nanoseconds>(
-        std::chrono::duration<double>(t));
+    r.timestamp =
+        std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(t));
     incoming.push_back(r);
   }
   // The kernel dropped frames for the socket in use.

@@ -198,8 +198,9 @@ TEST_F(RunnerTest, ARebindStartsTheDropCounterAgainWithoutAFalseDropEvent) {
   bus_.arrive(0.1, switches(1, true, false));
   runner_->on_bus_readable();
   const auto drop_events = [this] {
-    return std::count_if(notifier_.events.begin(), notifier_.events.end(),
-                         [](const LogEvent& e) { return e.message.find("dropped") != std::string::npos; });
+    return std::count_if(notifier_.events.begin(), notifier_.events.end(), [](const LogEvent& e) {
+      return e.message.find("dropped") != std::string::npos;
+    });
   };
   EXPECT_EQ(drop_events(), 1);
   config_.text = kTwoLoops;
@@ -211,7 +212,8 @@ TEST_F(RunnerTest, ARebindStartsTheDropCounterAgainWithoutAFalseDropEvent) {
 
 TEST_F(RunnerTest, AFloodedBusIsReadAtMostABurstPerWakeUp) {
   make().start();
-  for (int i = 0; i < 3 * Runner::kFramesPerWakeup; ++i) bus_.arrive(0.01, switches(1, true, false));
+  for (int i = 0; i < 3 * Runner::kFramesPerWakeup; ++i)
+    bus_.arrive(0.01, switches(1, true, false));
   runner_->on_bus_readable();
   EXPECT_EQ(bus_.received, Runner::kFramesPerWakeup);
 }

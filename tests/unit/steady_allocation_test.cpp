@@ -50,7 +50,8 @@ TEST(SteadyState, AConstantPhaseAllocatesNothingPerFrame) {
   FakeBus bus(journal, clock);
   FakeNotifier notifier(journal);
   FakeConfig config;
-  config.text = "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n";
+  config.text =
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n";
   FakeStore store(journal);
   const DaemonConfig parsed = config.load();
   StateFile file;

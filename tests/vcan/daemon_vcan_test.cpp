@@ -9,6 +9,7 @@
 
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
+#include "abcd/daemon/frames.hpp"
 #include "abcd/daemon/loop_set.hpp"
 #include "abcd/daemon/state_file.hpp"
 #include "vcan_support.hpp"
@@ -114,15 +115,22 @@ std::vector<int> simulated_phases(const std::string& scenario, double until, dou
   }
   pclose(pipe);
   const auto report = nlohmann::json::parse(text);
-  const std::vector<std::string> names{"initializing",    "mean-iteration", "identify-first",
-                                       "identify-second", "settling",       "constant",
-                                       "correcting",      "reidentifying"};
+  // The AbcdStatus.Phase value of a phase name, as abcd-sim's report spells it.
+  const auto phase_code = [](const std::string& name) {
+    int code = 0;
+    while (const auto phase = daemon::status_phase_from_raw(code)) {
+      if (daemon::to_string(*phase) == name) break;
+      ++code;
+    }
+    return code;
+  };
   std::vector<int> phases;
   for (const auto& e : report["controllers"]["adaptive"]["events"]) {
     if (e["t"].get<double>() > until) break;
-    const auto it = std::find(names.begin(), names.end(), e["phase"].get<std::string>());
-    phases.push_back(static_cast<int>(it - names.begin()));
-    if (phases.back() == 5 && *constant < 0) *constant = e["t"].get<double>();
+    phases.push_back(phase_code(e["phase"].get<std::string>()));
+    if (phases.back() == static_cast<int>(daemon::StatusPhase::kConstant) && *constant < 0) {
+      *constant = e["t"].get<double>();
+    }
   }
   return phases;
 }

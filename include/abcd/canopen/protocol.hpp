@@ -19,14 +19,22 @@ inline constexpr std::uint32_t kTpdo1Base = 0x180;
 inline constexpr std::uint32_t kRpdo1Base = 0x200;
 inline constexpr std::uint32_t kTpdo2Base = 0x280;
 inline constexpr std::uint32_t kRpdo2Base = 0x300;
-inline constexpr std::uint32_t kSdoTxBase = 0x580;  // server to client (the device answers)
-inline constexpr std::uint32_t kSdoRxBase = 0x600;  // client to server (the master asks)
+inline constexpr std::uint32_t kSdoTxBase = 0x580;      // server to client (the device answers)
+inline constexpr std::uint32_t kSdoRxBase = 0x600;      // client to server (the master asks)
 inline constexpr std::uint32_t kHeartbeatBase = 0x700;  // also the boot-up message
 
-[[nodiscard]] constexpr std::uint32_t emcy_id(NodeId n) { return kEmcyBase + n; }
-[[nodiscard]] constexpr std::uint32_t sdo_request_id(NodeId n) { return kSdoRxBase + n; }
-[[nodiscard]] constexpr std::uint32_t sdo_response_id(NodeId n) { return kSdoTxBase + n; }
-[[nodiscard]] constexpr std::uint32_t heartbeat_id(NodeId n) { return kHeartbeatBase + n; }
+[[nodiscard]] constexpr std::uint32_t emcy_id(NodeId n) {
+  return kEmcyBase + n;
+}
+[[nodiscard]] constexpr std::uint32_t sdo_request_id(NodeId n) {
+  return kSdoRxBase + n;
+}
+[[nodiscard]] constexpr std::uint32_t sdo_response_id(NodeId n) {
+  return kSdoTxBase + n;
+}
+[[nodiscard]] constexpr std::uint32_t heartbeat_id(NodeId n) {
+  return kHeartbeatBase + n;
+}
 
 // NMT node control (CiA 301, 7.2.8.3.1): frame 0x000, data {command, node-ID or 0 for all}.
 enum class NmtCommand : std::uint8_t {
@@ -59,7 +67,9 @@ inline constexpr std::uint8_t kServerDownloadSegment = 1;   // scs 1
 inline constexpr std::uint8_t kServerInitiateUpload = 2;    // scs 2
 inline constexpr std::uint8_t kServerInitiateDownload = 3;  // scs 3
 
-[[nodiscard]] constexpr std::uint8_t specifier(std::uint8_t byte0) { return byte0 >> 5U; }
+[[nodiscard]] constexpr std::uint8_t specifier(std::uint8_t byte0) {
+  return byte0 >> 5U;
+}
 
 // SDO abort codes (CiA 301, 7.2.4.3.17), the ones abcd and its emulator use or report.
 enum class Abort : std::uint32_t {
@@ -92,12 +102,12 @@ enum class Abort : std::uint32_t {
 
 // EMCY error codes (CiA 301, 7.2.7.1 table 21; CiA 401) that the device raises.
 namespace emcy {
-inline constexpr std::uint16_t kErrorReset = 0x0000;       // error reset or no error
+inline constexpr std::uint16_t kErrorReset = 0x0000;  // error reset or no error
 inline constexpr std::uint16_t kGeneric = 0x1000;
-inline constexpr std::uint16_t kPdoLength = 0x8210;        // PDO not processed: length error
+inline constexpr std::uint16_t kPdoLength = 0x8210;  // PDO not processed: length error
 inline constexpr std::uint16_t kPdoLengthExceeded = 0x8220;
-inline constexpr std::uint16_t kRpdoTimeout = 0x8250;      // RPDO deadline elapsed
-inline constexpr std::uint16_t kHeartbeatLoss = 0x8130;    // life guard or heartbeat error
+inline constexpr std::uint16_t kRpdoTimeout = 0x8250;    // RPDO deadline elapsed
+inline constexpr std::uint16_t kHeartbeatLoss = 0x8130;  // life guard or heartbeat error
 inline constexpr std::uint16_t kCanOverrun = 0x8110;
 inline constexpr std::uint16_t kCanPassive = 0x8120;
 inline constexpr std::uint16_t kBusOffRecovered = 0x8140;
