@@ -231,6 +231,8 @@ std::optional<double> RunResult::level_rms_error_constant() const {
   return std::sqrt(constant_squared_error / constant_time);
 }
 
+namespace {
+
 // A controller without learned state starts over either way.
 void restart(control::Controller& controller, Restart how, Seconds t, SwitchState switches) {
   auto* adaptive = dynamic_cast<AdaptiveController*>(&controller);
@@ -242,80 +244,163 @@ void restart(control::Controller& controller, Restart how, Seconds t, SwitchStat
   }
 }
 
-RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& options) {
-  auto plant = scenario.plant.make();
-  auto switches = scenario.make_switches();
-  switches.reset(plant->level());
-  const auto controller = make_controller(scenario, kind, *plant);
-  const auto* adaptive = dynamic_cast<const AdaptiveController*>(controller.get());
-  Recorder recorder(scenario, *controller, adaptive, options);
+// One event-driven run: the plant moves in closed form from one event to the next (a switch
+// crossing, a bounce, a controller deadline, a scheduled change or the end of the run), and
+// the controller is called at the events that concern it.
+class EventDrivenRun {
+ public:
+  EventDrivenRun(const Scenario& scenario, ControllerKind kind, const RunOptions& options)
+      : scenario_(scenario),
+        plant_(scenario.plant.make()),
+        switches_(scenario.make_switches()),
+        controller_(make_controller(scenario, kind, *plant_)),
+        recorder_(scenario, *controller_,
+                  dynamic_cast<const AdaptiveController*>(controller_.get()), options) {
+    switches_.reset(plant_->level());
+  }
 
-  Seconds t = 0.0;
-  SwitchState seen = switches.reported();
-  recorder.set_switches(seen);
-  controller->observe_level(plant->level());
-  controller->start(t, seen);
-  recorder.started(t, *plant, seen);
+  RunResult run() {
+    start();
+    while (t_ < scenario_.duration) step();
+    return recorder_.finish();
+  }
 
-  std::size_t next_event = 0;
-  int calls_without_progress = 0;
-  while (t < scenario.duration) {
-    const double u = controller->output();
-    int crossing = -1;
-    Seconds t_crossing = kNever;
+ private:
+  struct Crossing {
+    Seconds at = kNever;
+    int index = -1;
+  };
+
+  void start() {
+    seen_ = switches_.reported();
+    recorder_.set_switches(seen_);
+    controller_->observe_level(plant_->level());
+    controller_->start(t_, seen_);
+    recorder_.started(t_, *plant_, seen_);
+  }
+
+  void step() {
+    const double u = controller_->output();
+    const Crossing crossing = next_crossing(u);
+    advance_to(
+        std::max(t_, std::min({crossing.at, controller_->next_deadline(), switches_.next_bounce(),
+                               next_change_time(), scenario_.duration})),
+        u);
+    if (crossing.at <= t_) {
+      plant_->set_level(switches_.next_toggle_level(crossing.index));
+      switches_.toggle(crossing.index, t_);
+    }
+    if (switches_.next_bounce() <= t_) switches_.apply_bounce(t_);
+    apply_due_changes();
+    if (switches_.reported() != seen_) report_switches();
+    if (controller_->next_deadline() <= t_) report_deadline();
+  }
+
+  // The first switch the level reaches under the output u, if any.
+  [[nodiscard]] Crossing next_crossing(double u) const {
+    Crossing first;
     for (int i = 0; i < 2; ++i) {
-      const Seconds at = t + plant->time_to_reach(switches.next_toggle_level(i), u);
-      if (at < t_crossing) {
-        t_crossing = at;
-        crossing = i;
-      }
+      const Seconds at = t_ + plant_->time_to_reach(switches_.next_toggle_level(i), u);
+      if (at < first.at) first = {at, i};
     }
-    const Seconds t_event =
-        next_event < scenario.events.size() ? scenario.events[next_event].t : kNever;
-    const Seconds t_next =
-        std::max(t, std::min({t_crossing, controller->next_deadline(), switches.next_bounce(),
-                              t_event, scenario.duration}));
-    if (t_next > t) {
-      calls_without_progress = 0;
-    } else if (++calls_without_progress > 1000) {
-      throw std::logic_error("simulation made no progress at t = " + std::to_string(t));
-    }
-    recorder.interval(t, t_next - t, *plant);
-    plant->advance(t_next - t, u);
-    t = t_next;
+    return first;
+  }
 
-    if (t_crossing <= t) {
-      plant->set_level(switches.next_toggle_level(crossing));
-      switches.toggle(crossing, t);
+  [[nodiscard]] Seconds next_change_time() const {
+    return next_change_ < scenario_.events.size() ? scenario_.events[next_change_].t : kNever;
+  }
+
+  void advance_to(Seconds t_next, double u) {
+    if (t_next > t_) {
+      calls_without_progress_ = 0;
+    } else if (++calls_without_progress_ > 1000) {
+      throw std::logic_error("simulation made no progress at t = " + std::to_string(t_));
     }
-    if (switches.next_bounce() <= t) switches.apply_bounce(t);
-    while (next_event < scenario.events.size() && scenario.events[next_event].t <= t) {
-      const ScheduledChange& change = scenario.events[next_event];
-      for (const auto& [name, value] : change.parameters) plant->set_parameter(name, value);
+    recorder_.interval(t_, t_next - t_, *plant_);
+    plant_->advance(t_next - t_, u);
+    t_ = t_next;
+  }
+
+  void apply_due_changes() {
+    for (; next_change_ < scenario_.events.size() && scenario_.events[next_change_].t <= t_;
+         ++next_change_) {
+      const ScheduledChange& change = scenario_.events[next_change_];
+      for (const auto& [name, value] : change.parameters) plant_->set_parameter(name, value);
       if (change.restart) {
-        const bool was_constant = recorder.in_constant();
-        restart(*controller, *change.restart, t, switches.reported());
-        recorder.called(t, *plant, switches.reported(), was_constant);
+        const bool was_constant = recorder_.in_constant();
+        restart(*controller_, *change.restart, t_, switches_.reported());
+        recorder_.called(t_, *plant_, switches_.reported(), was_constant);
       }
-      ++next_event;
-    }
-    if (switches.reported() != seen) {
-      seen = switches.reported();
-      recorder.set_switches(seen);
-      recorder.switched(t, plant->level(), seen);
-      const bool was_constant = recorder.in_constant();
-      controller->observe_level(plant->level());
-      controller->on_switches(t, seen);
-      recorder.called(t, *plant, seen, was_constant);
-    }
-    if (controller->next_deadline() <= t) {
-      const bool was_constant = recorder.in_constant();
-      controller->observe_level(plant->level());
-      controller->on_deadline(t);
-      recorder.called(t, *plant, seen, was_constant);
     }
   }
-  return recorder.finish();
+
+  void report_switches() {
+    seen_ = switches_.reported();
+    recorder_.set_switches(seen_);
+    recorder_.switched(t_, plant_->level(), seen_);
+    const bool was_constant = recorder_.in_constant();
+    controller_->observe_level(plant_->level());
+    controller_->on_switches(t_, seen_);
+    recorder_.called(t_, *plant_, seen_, was_constant);
+  }
+
+  void report_deadline() {
+    const bool was_constant = recorder_.in_constant();
+    controller_->observe_level(plant_->level());
+    controller_->on_deadline(t_);
+    recorder_.called(t_, *plant_, seen_, was_constant);
+  }
+
+  const Scenario& scenario_;
+  std::unique_ptr<plant::Plant> plant_;
+  plant::FloatSwitches switches_;
+  std::unique_ptr<control::Controller> controller_;
+  Recorder recorder_;
+  Seconds t_ = 0.0;
+  SwitchState seen_;
+  std::size_t next_change_ = 0;
+  int calls_without_progress_ = 0;
+};
+
+// The first-order plant T·y' = −y + k·u + z, for the fixed-step reference.
+struct FirstOrderRk4 {
+  double time_constant;
+  double gain;
+  double offset;
+
+  [[nodiscard]] double slope(double level, double u) const {
+    return (-level + gain * u + offset) / time_constant;
+  }
+
+  // The level one classic Runge-Kutta step of length h after y, under the output u.
+  [[nodiscard]] double step(double y, double u, Seconds h) const {
+    const double k1 = slope(y, u);
+    const double k2 = slope(y + 0.5 * h * k1, u);
+    const double k3 = slope(y + 0.5 * h * k2, u);
+    const double k4 = slope(y + h * k3, u);
+    return y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  }
+
+  void set_parameter(const std::string& name, double value) {
+    if (name == "k") gain = value;
+    if (name == "z") offset = value;
+    if (name == "T") time_constant = value;
+  }
+};
+
+// A switch changes its settled state once the sampled level is past its threshold.
+void toggle_passed_switches(plant::FloatSwitches& switches, double level, Seconds t) {
+  for (int s = 0; s < 2; ++s) {
+    const double threshold = switches.next_toggle_level(s);
+    const bool on = s == 0 ? switches.settled().lower : switches.settled().upper;
+    if ((!on && level > threshold) || (on && level < threshold)) switches.toggle(s, t);
+  }
+}
+
+}  // namespace
+
+RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& options) {
+  return EventDrivenRun(scenario, kind, options).run();
 }
 
 std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind kind,
@@ -326,9 +411,7 @@ std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind
   auto plant = scenario.plant.make();
   auto switches = scenario.make_switches();
   const auto controller = make_controller(scenario, kind, *plant);
-  double T = scenario.plant.time_constant;
-  double k = scenario.plant.gain;
-  double z = scenario.plant.offset;
+  FirstOrderRk4 model{scenario.plant.time_constant, scenario.plant.gain, scenario.plant.offset};
   double y = scenario.plant.initial_level;
   switches.reset(y);
   SwitchState seen = switches.reported();
@@ -339,26 +422,14 @@ std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind
   const auto steps = static_cast<std::uint64_t>(std::ceil(scenario.duration / step));
   for (std::uint64_t i = 1; i <= steps; ++i) {
     const Seconds t = static_cast<double>(i) * step;
-    const double u = controller->output();
-    const auto slope = [&](double level) { return (-level + k * u + z) / T; };
-    const double k1 = slope(y);
-    const double k2 = slope(y + 0.5 * step * k1);
-    const double k3 = slope(y + 0.5 * step * k2);
-    const double k4 = slope(y + step * k3);
-    y += step / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-    while (next_event < scenario.events.size() && scenario.events[next_event].t <= t) {
+    y = model.step(y, controller->output(), step);
+    for (; next_event < scenario.events.size() && scenario.events[next_event].t <= t;
+         ++next_event) {
       for (const auto& [name, value] : scenario.events[next_event].parameters) {
-        if (name == "k") k = value;
-        if (name == "z") z = value;
-        if (name == "T") T = value;
+        model.set_parameter(name, value);
       }
-      ++next_event;
     }
-    for (int s = 0; s < 2; ++s) {
-      const double threshold = switches.next_toggle_level(s);
-      const bool on = s == 0 ? switches.settled().lower : switches.settled().upper;
-      if ((!on && y > threshold) || (on && y < threshold)) switches.toggle(s, t);
-    }
+    toggle_passed_switches(switches, y, t);
     if (switches.reported() != seen) {
       seen = switches.reported();
       events.push_back({t, y, seen});
