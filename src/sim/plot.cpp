@@ -46,23 +46,64 @@ std::string quoted(const std::filesystem::path& path) {
   return "'" + path.string() + "'";
 }
 
+// One run's trace as CSV, in the column order the plot script reads.
+std::filesystem::path write_trace(const std::filesystem::path& dir, const RunResult& run) {
+  if (run.trace.empty()) throw std::runtime_error("plot needs traced runs");
+  auto file = dir / (run.controller + ".csv");
+  std::ofstream out(file);
+  for (const auto& p : run.trace) {
+    out << p.t << ',' << p.level << ',' << p.output << ',' << (p.lower ? 1 : 0) << ','
+        << (p.upper ? 1 : 0) << ',' << (p.phase == "constant" ? 1 : 0) << ',' << p.mu << ','
+        << p.delta << ',' << p.power_W << ',' << p.energy_J / 3.6e6 << '\n';
+  }
+  if (!out) throw std::runtime_error("cannot write " + file.string());
+  return file;
+}
+
+// The seed's figure 4 from the adaptive run: level, switch states, output with μ and δ.
+void plot_adaptive_run(std::ostream& gp, const Scenario& s, const std::filesystem::path& trace) {
+  const auto data = quoted(trace);
+  gp << "set title 'Fig. 4: level y(t) and switching points (grey: constant output phase)'\n"
+     << "set ylabel 'level'\n"
+     << "plot " << data << " using 1:($6 > 0 ? " << s.upper.on_level() + s.upper.hysteresis
+     << " : 1/0) with filledcurves y1=" << s.lower.off_level() - s.lower.hysteresis
+     << " lc rgb '#dddddd' title 'constant', " << data << " using 1:2 with lines lw 2 title 'y', "
+     << s.lower.on_level() << " dt 2 lc 'blue' title 'w1+h1', " << s.lower.off_level()
+     << " dt 2 lc 'blue' title 'w1-h1', " << s.upper.on_level() << " dt 2 lc 'red' title "
+     << "'w2+h2', " << s.upper.off_level() << " dt 2 lc 'red' title 'w2-h2'\n"
+     << "set title 'switch states'\nset ylabel 's'\nset yrange [-0.2:2.4]\n"
+     << "plot " << data << " using 1:4 with steps lw 2 title 's1', " << data
+     << " using 1:($5 + 1.1) with steps lw 2 title 's2 (+1.1)'\nunset yrange\n"
+     << "set title 'output u(t), mu and delta'\nset ylabel 'u'\nset xlabel 't / s'\n"
+     << "plot " << data << " using 1:3 with steps lw 2 title 'u', " << data
+     << " using 1:7 with steps title 'mu', " << data << " using 1:8 with steps title 'delta'\n"
+     << "unset xlabel\n";
+}
+
+using Traces = std::vector<std::pair<std::string, std::filesystem::path>>;
+
+// The seed's figure 5 over every run: power demand and accumulated energy.
+void plot_energy(std::ostream& gp, const Traces& traces) {
+  gp << "set title 'Fig. 5: power demand'\nset ylabel 'P / W'\nplot ";
+  for (std::size_t i = 0; i < traces.size(); ++i) {
+    gp << (i > 0 ? ", " : "") << quoted(traces[i].second) << " using 1:9 with steps title '"
+       << traces[i].first << "'";
+  }
+  gp << "\nset title 'accumulated energy'\nset ylabel 'E / kWh'\nset xlabel 't / s'\nplot ";
+  for (std::size_t i = 0; i < traces.size(); ++i) {
+    gp << (i > 0 ? ", " : "") << quoted(traces[i].second) << " using 1:10 with lines lw 2 title '"
+       << traces[i].first << "'";
+  }
+  gp << "\nunset multiplot\n";
+}
+
 }  // namespace
 
 void plot_comparison(const Comparison& comparison, const std::string& png_path) {
   const auto dir = make_temporary_directory();
-  std::vector<std::pair<std::string, std::filesystem::path>> files;
-  for (const auto& run : comparison.runs) {
-    if (run.trace.empty()) throw std::runtime_error("plot needs traced runs");
-    const auto file = dir / (run.controller + ".csv");
-    std::ofstream out(file);
-    for (const auto& p : run.trace) {
-      out << p.t << ',' << p.level << ',' << p.output << ',' << (p.lower ? 1 : 0) << ','
-          << (p.upper ? 1 : 0) << ',' << (p.phase == "constant" ? 1 : 0) << ',' << p.mu << ','
-          << p.delta << ',' << p.power_W << ',' << p.energy_J / 3.6e6 << '\n';
-    }
-    if (!out) throw std::runtime_error("cannot write " + file.string());
-    files.emplace_back(run.controller, file);
-  }
+  Traces traces;
+  for (const auto& run : comparison.runs)
+    traces.emplace_back(run.controller, write_trace(dir, run));
   const Scenario& s = *comparison.scenario;
   const auto script = dir / "plot.gp";
   std::ofstream gp(script);
@@ -71,37 +112,10 @@ void plot_comparison(const Comparison& comparison, const std::string& png_path) 
      << "set datafile separator ','\n"
      << "set multiplot layout 3,2 columnsfirst title '" << s.name << "'\n"
      << "set grid\nset key outside right top\nset xrange [0:" << s.duration << "]\n";
-  const auto adaptive =
-      std::find_if(files.begin(), files.end(), [](const auto& f) { return f.first == "adaptive"; });
-  if (adaptive != files.end()) {
-    const auto data = quoted(adaptive->second);
-    gp << "set title 'Fig. 4: level y(t) and switching points (grey: constant output phase)'\n"
-       << "set ylabel 'level'\n"
-       << "plot " << data << " using 1:($6 > 0 ? " << s.upper.on_level() + s.upper.hysteresis
-       << " : 1/0) with filledcurves y1=" << s.lower.off_level() - s.lower.hysteresis
-       << " lc rgb '#dddddd' title 'constant', " << data << " using 1:2 with lines lw 2 title 'y', "
-       << s.lower.on_level() << " dt 2 lc 'blue' title 'w1+h1', " << s.lower.off_level()
-       << " dt 2 lc 'blue' title 'w1-h1', " << s.upper.on_level() << " dt 2 lc 'red' title "
-       << "'w2+h2', " << s.upper.off_level() << " dt 2 lc 'red' title 'w2-h2'\n"
-       << "set title 'switch states'\nset ylabel 's'\nset yrange [-0.2:2.4]\n"
-       << "plot " << data << " using 1:4 with steps lw 2 title 's1', " << data
-       << " using 1:($5 + 1.1) with steps lw 2 title 's2 (+1.1)'\nunset yrange\n"
-       << "set title 'output u(t), mu and delta'\nset ylabel 'u'\nset xlabel 't / s'\n"
-       << "plot " << data << " using 1:3 with steps lw 2 title 'u', " << data
-       << " using 1:7 with steps title 'mu', " << data << " using 1:8 with steps title 'delta'\n"
-       << "unset xlabel\n";
-  }
-  gp << "set title 'Fig. 5: power demand'\nset ylabel 'P / W'\nplot ";
-  for (std::size_t i = 0; i < files.size(); ++i) {
-    gp << (i > 0 ? ", " : "") << quoted(files[i].second) << " using 1:9 with steps title '"
-       << files[i].first << "'";
-  }
-  gp << "\nset title 'accumulated energy'\nset ylabel 'E / kWh'\nset xlabel 't / s'\nplot ";
-  for (std::size_t i = 0; i < files.size(); ++i) {
-    gp << (i > 0 ? ", " : "") << quoted(files[i].second) << " using 1:10 with lines lw 2 title '"
-       << files[i].first << "'";
-  }
-  gp << "\nunset multiplot\n";
+  const auto adaptive = std::find_if(traces.begin(), traces.end(),
+                                     [](const auto& f) { return f.first == "adaptive"; });
+  if (adaptive != traces.end()) plot_adaptive_run(gp, s, adaptive->second);
+  plot_energy(gp, traces);
   gp.close();
   if (!gp) throw std::runtime_error("cannot write " + script.string());
   const int status = run_gnuplot(script);
