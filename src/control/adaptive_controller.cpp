@@ -192,6 +192,20 @@ void AdaptiveController::finish_half(Seconds t) {
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
+  const bool chatter = record_switch_changes(t, switches);
+  sensor_fault_ = switches.impossible();
+  if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault
+
+  if (!oscillating()) {
+    if (!chatter) on_switches_while_holding(t, switches);
+  } else if (switches.both_on() && direction_ != Direction::kFalling) {
+    on_upper_point_reached(t);
+  } else if (switches.both_off() && direction_ != Direction::kRising) {
+    on_lower_point_reached(t);
+  }
+}
+
+bool AdaptiveController::record_switch_changes(Seconds t, SwitchState switches) {
   const SwitchState previous = switches_;
   switches_ = switches;
   bool chatter = false;
@@ -202,57 +216,54 @@ void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
     chatter = chatter || t - last < params_.debounce_s;
     last = t;
   }
-  sensor_fault_ = switches.impossible();
-  if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault
+  return chatter;
+}
 
-  if (!oscillating()) {
-    if (chatter) return;
-    if (phase_ == Phase::kCorrecting && switches.lower && !switches.upper) {
-      phase_ = Phase::kConstant;  // the corrected μ* brought the level back into the band
-      deadline_ = kNever;
-      return;
-    }
-    // The settling move starts at one switching point: only the far one is an overshoot.
-    const bool settling = phase_ == Phase::kSettling;
-    if (switches.both_off() && !(settling && settling_from_ == Edge::kLower)) {
-      handle_disturbance(t, Edge::kLower);
-    }
-    if (switches.both_on() && !(settling && settling_from_ == Edge::kUpper)) {
-      handle_disturbance(t, Edge::kUpper);
-    }
+void AdaptiveController::on_switches_while_holding(Seconds t, SwitchState switches) {
+  if (phase_ == Phase::kCorrecting && switches.lower && !switches.upper) {
+    phase_ = Phase::kConstant;  // the corrected μ* brought the level back into the band
+    deadline_ = kNever;
     return;
   }
+  // The settling move starts at one switching point: only the far one is an overshoot.
+  const bool settling = phase_ == Phase::kSettling;
+  if (switches.both_off() && !(settling && settling_from_ == Edge::kLower)) {
+    handle_disturbance(t, Edge::kLower);
+  }
+  if (switches.both_on() && !(settling && settling_from_ == Edge::kUpper)) {
+    handle_disturbance(t, Edge::kUpper);
+  }
+}
 
-  if (switches.both_on() && direction_ != Direction::kFalling) {
-    const bool was_rising = direction_ == Direction::kRising;
-    if (was_rising) finish_half(t);
-    if (phase_ == Phase::kReidentifying) {
-      on_reidentification_half(t, Edge::kUpper);
-      return;
-    }
-    if (was_rising) {
-      ++completed_cycles_;
-      if (phase_ == Phase::kInitializing) {
-        phase_ = Phase::kMeanIteration;
-        learning_cycle_ = 1;
-      } else if (last_falling_ && last_rising_) {
-        on_cycle_complete(t, CycleMeasurement{*last_falling_, *last_rising_});
-        if (!oscillating()) return;
-      }
-    }
-    last_falling_.reset();
-    last_rising_.reset();
-    begin_half(t, Direction::kFalling, true);
+void AdaptiveController::on_upper_point_reached(Seconds t) {
+  const bool was_rising = direction_ == Direction::kRising;
+  if (was_rising) finish_half(t);
+  if (phase_ == Phase::kReidentifying) {
+    on_reidentification_half(t, Edge::kUpper);
     return;
   }
-  if (switches.both_off() && direction_ != Direction::kRising) {
-    if (direction_ == Direction::kFalling) finish_half(t);
-    if (phase_ == Phase::kReidentifying) {
-      on_reidentification_half(t, Edge::kLower);
-      return;
+  if (was_rising) {
+    ++completed_cycles_;
+    if (phase_ == Phase::kInitializing) {
+      phase_ = Phase::kMeanIteration;
+      learning_cycle_ = 1;
+    } else if (last_falling_ && last_rising_) {
+      on_cycle_complete(t, CycleMeasurement{*last_falling_, *last_rising_});
+      if (!oscillating()) return;
     }
-    begin_half(t, Direction::kRising, true);
   }
+  last_falling_.reset();
+  last_rising_.reset();
+  begin_half(t, Direction::kFalling, true);
+}
+
+void AdaptiveController::on_lower_point_reached(Seconds t) {
+  if (direction_ == Direction::kFalling) finish_half(t);
+  if (phase_ == Phase::kReidentifying) {
+    on_reidentification_half(t, Edge::kLower);
+    return;
+  }
+  begin_half(t, Direction::kRising, true);
 }
 
 void AdaptiveController::on_cycle_complete(Seconds t, const CycleMeasurement& cycle) {

@@ -129,9 +129,15 @@ class AdaptiveController final : public Controller {
   void begin_learning(Phase phase, double mu, double delta);
   void begin_half(Seconds t, Direction direction, bool starts_at_switch);
   void finish_half(Seconds t);
+  // Notes when each switch changed; true when one changed within debounce_s of its last change.
+  bool record_switch_changes(Seconds t, SwitchState switches);
+  // Settling, constant or correcting: a switch that leaves the band is a disturbance.
+  void on_switches_while_holding(Seconds t, SwitchState switches);
+  // Learning: the level reached ȳ (both on) or y̲ (both off), one half ends, the other begins.
+  void on_upper_point_reached(Seconds t);
+  void on_lower_point_reached(Seconds t);
   void on_cycle_complete(Seconds t, const CycleMeasurement& cycle);
   void on_reidentification_half(Seconds t, Edge reached);
-  void finish_identification(Seconds t, const CycleMeasurement& last);
   void enter_settling(Seconds t, Edge from);
   void enter_constant(Seconds t);
   void handle_disturbance(Seconds t, Edge crossed);
