@@ -30,6 +30,7 @@ using Clock = std::chrono::steady_clock;
 constexpr canid_t kRequest = 0x100;
 constexpr canid_t kAnswer = 0x101;
 
+using abcd::bench::give_up;
 using abcd::bench::plain_socket;
 
 void plain_echo(const char* interface, std::atomic<bool>& stop) {
@@ -51,9 +52,9 @@ std::vector<double> plain_round_trips(const char* interface, int count) {
   frame.len = 8;
   for (int i = 0; i < count; ++i) {
     const auto start = Clock::now();
-    if (write(fd, &frame, sizeof frame) != sizeof frame) std::exit(3);
+    if (write(fd, &frame, sizeof frame) != sizeof frame) give_up(3);
     can_frame answer{};
-    if (read(fd, &answer, sizeof answer) != sizeof answer) std::exit(3);
+    if (read(fd, &answer, sizeof answer) != sizeof answer) give_up(3);
     times.push_back(std::chrono::duration<double, std::micro>(Clock::now() - start).count());
   }
   close(fd);
@@ -72,7 +73,7 @@ std::vector<double> layer_round_trips(const char* interface, int count, bool eve
   std::vector<double> times;
   for (int i = 0; i < count; ++i) {
     const auto start = Clock::now();
-    if (socket.send(frame) != abcd::can::SendStatus::kSent) std::exit(3);
+    if (socket.send(frame) != abcd::can::SendStatus::kSent) give_up(3);
     for (;;) {
       if (event_loop) {
         pollfd p{socket.fd(), POLLIN, 0};
@@ -97,7 +98,7 @@ double percentile(std::vector<double> v, double q) {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s INTERFACE [ROUND_TRIPS]\n", argv[0]);
+    (void)std::fprintf(stderr, "usage: %s INTERFACE [ROUND_TRIPS]\n", argv[0]);
     return 64;
   }
   const char* interface = argv[1];

@@ -45,8 +45,6 @@
 #include "abcd/daemon/loop_set.hpp"
 #include "plain_can.hpp"
 
-extern char** environ;
-
 namespace {
 
 using namespace std::chrono_literals;
@@ -60,6 +58,7 @@ class Process {
  public:
   Process(std::vector<std::string> args, const std::string& output) {
     std::vector<char*> argv;
+    argv.reserve(args.size() + 1);
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
     posix_spawn_file_actions_t actions;
@@ -68,8 +67,8 @@ class Process {
     posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, output.c_str(),
                                      O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) {
-      std::fprintf(stderr, "cannot start %s\n", argv[0]);
-      std::exit(2);
+      (void)std::fprintf(stderr, "cannot start %s\n", argv[0]);
+      abcd::bench::give_up(2);
     }
     posix_spawn_file_actions_destroy(&actions);
   }
@@ -154,66 +153,92 @@ void requester(const char* interface, std::atomic<bool>& stop) {
 // band after 500 ms, and an arrival the controller ignores is tried the other way. Every arrival is
 // a switch change the adaptive controller answers with a new setpoint in each of its phases, so the
 // benchmark gets a sample several times a second.
-void scripted_plant(const char* interface, std::atomic<bool>& stop) {
-  const int fd = plain_socket(interface, abcd::can::layout::kRpdo2Base + 1);
-  const auto pump = abcd::can::layout::pump_setpoint(1);
-  std::minstd_rand random(2);
-  std::uniform_int_distribution<int> travel_ms(80, 200);
-  using Time = Clock::time_point;
-  const Time never = Time::max();
-  std::uint8_t state = 0x01;  // lower switch wet, upper dry: in the band
-  std::optional<double> output;
-  bool rising = true;
-  bool answered = true;
-  Time arrive = Clock::now() + 500ms;
-  Time back_in_band = never;
-  Time next_cyclic = Clock::now();
-  const auto send = [&] {
-    can_frame frame{};
-    frame.can_id = abcd::can::layout::kTpdo1Base + 1;
-    frame.len = 1;
-    frame.data[0] = state;
-    (void)write(fd, &frame, sizeof frame);
-    next_cyclic = Clock::now() + 100ms;
-  };
-  while (!stop) {
-    const Time next = std::min({arrive, back_in_band, next_cyclic});
-    const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next - Clock::now());
-    pollfd p{fd, POLLIN, 0};
-    if (poll(&p, 1, static_cast<int>(std::max<std::int64_t>(wait.count(), 0))) > 0) {
-      can_frame frame{};
-      if (read(fd, &frame, sizeof frame) != sizeof frame) continue;
-      abcd::can::Frame decoded;
-      decoded.id = frame.can_id & CAN_SFF_MASK;
-      decoded.length = frame.len;
-      std::copy_n(frame.data, 8, decoded.data.begin());
-      const double value = abcd::can::decode(pump, decoded.payload()).value_or(0.0);
-      if (output && value != *output) {
-        rising = value > *output;
-        answered = true;
-        arrive = Clock::now() + std::chrono::milliseconds(travel_ms(random));
-        if (state != 0x01) back_in_band = Clock::now() + 30ms;
+class ScriptedPlant {
+ public:
+  explicit ScriptedPlant(int fd) : fd_(fd) {}
+
+  void run(const std::atomic<bool>& stop) {
+    while (!stop) {
+      const Time next = std::min({arrive_, back_in_band_, next_cyclic_});
+      const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(next - Clock::now());
+      pollfd p{fd_, POLLIN, 0};
+      if (poll(&p, 1, static_cast<int>(std::max<std::int64_t>(wait.count(), 0))) > 0) {
+        if (const auto setpoint = read_setpoint()) on_setpoint(*setpoint);
+        continue;
       }
-      output = value;
-      continue;
+      on_time(Clock::now());
     }
-    const Time now = Clock::now();
-    if (now >= back_in_band) {
-      back_in_band = never;
-      state = 0x01;
+  }
+
+ private:
+  using Time = Clock::time_point;
+  static constexpr Time kNever = Time::max();
+  static constexpr std::uint8_t kInBand = 0x01;  // lower switch wet, upper dry
+
+  // The setpoint in the next frame, if a whole frame came.
+  std::optional<double> read_setpoint() {
+    can_frame frame{};
+    if (read(fd_, &frame, sizeof frame) != sizeof frame) return std::nullopt;
+    abcd::can::Frame decoded;
+    decoded.id = frame.can_id & CAN_SFF_MASK;
+    decoded.length = frame.len;
+    std::copy_n(frame.data, 8, decoded.data.begin());
+    return abcd::can::decode(pump_, decoded.payload()).value_or(0.0);
+  }
+
+  void on_setpoint(double value) {
+    if (output_ && value != *output_) {
+      rising_ = value > *output_;
+      answered_ = true;
+      arrive_ = Clock::now() + std::chrono::milliseconds(travel_ms_(random_));
+      if (state_ != kInBand) back_in_band_ = Clock::now() + 30ms;
+    }
+    output_ = value;
+  }
+
+  void on_time(Time now) {
+    if (now >= back_in_band_) {
+      back_in_band_ = kNever;
+      state_ = kInBand;
       send();
-      if (!answered) rising = !rising;  // the controller was moving the level the other way
-      if (arrive == never) arrive = now + 500ms;
-    } else if (now >= arrive) {
-      arrive = never;
-      state = rising ? 0x03 : 0x00;
-      answered = false;
+      if (!answered_) rising_ = !rising_;  // the controller was moving the level the other way
+      if (arrive_ == kNever) arrive_ = now + 500ms;
+    } else if (now >= arrive_) {
+      arrive_ = kNever;
+      state_ = rising_ ? 0x03 : 0x00;
+      answered_ = false;
       send();
-      back_in_band = now + 500ms;  // unanswered: back into the band and try again
-    } else if (now >= next_cyclic) {
+      back_in_band_ = now + 500ms;  // unanswered: back into the band and try again
+    } else if (now >= next_cyclic_) {
       send();
     }
   }
+
+  void send() {
+    can_frame frame{};
+    frame.can_id = abcd::can::layout::kTpdo1Base + 1;
+    frame.len = 1;
+    frame.data[0] = state_;
+    (void)write(fd_, &frame, sizeof frame);
+    next_cyclic_ = Clock::now() + 100ms;
+  }
+
+  int fd_;
+  abcd::can::Signal pump_ = abcd::can::layout::pump_setpoint(1);
+  std::minstd_rand random_{2};
+  std::uniform_int_distribution<int> travel_ms_{80, 200};
+  std::uint8_t state_ = kInBand;
+  std::optional<double> output_;
+  bool rising_ = true;
+  bool answered_ = true;
+  Time arrive_ = Clock::now() + 500ms;
+  Time back_in_band_ = kNever;
+  Time next_cyclic_ = Clock::now();
+};
+
+void scripted_plant(const char* interface, std::atomic<bool>& stop) {
+  const int fd = plain_socket(interface, abcd::can::layout::kRpdo2Base + 1);
+  ScriptedPlant(fd).run(stop);
   close(fd);
 }
 
@@ -375,7 +400,7 @@ bool hold(const std::string& interface, const std::string& abcd, const std::stri
               left_constant ? " (abcd left constant output: not a hold)" : "");
   std::printf("  peak RSS of abcd: %.2f MiB (target: under 8 MiB)\n",
               static_cast<double>(peak_kib) / 1024.0);
-  return !left_constant && peak_kib > 0 && peak_kib < 8 * 1024;
+  return !left_constant && peak_kib > 0 && peak_kib < 8L * 1024;
 }
 
 bool many(const std::string& interface, const std::string& abcd, const std::string& plant,
@@ -430,7 +455,8 @@ bool many(const std::string& interface, const std::string& abcd, const std::stri
 
 int main(int argc, char** argv) {
   if (argc < 5) {
-    std::fprintf(stderr, "usage: %s INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS]\n", argv[0]);
+    (void)std::fprintf(stderr, "usage: %s INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS]\n",
+                       argv[0]);
     return 64;
   }
   const std::string interface = argv[1];
@@ -438,7 +464,7 @@ int main(int argc, char** argv) {
   const std::string plant = argv[3];
   const std::string source = argv[4];
   const int seconds = argc > 5 ? std::atoi(argv[5]) : 60;
-  signal(SIGPIPE, SIG_IGN);
+  (void)signal(SIGPIPE, SIG_IGN);
   const std::string parts = argc > 6 ? argv[6] : "latency,hold,many";
   const auto wanted = [&parts](const char* part) { return parts.find(part) != std::string::npos; };
   bool ok = true;
@@ -450,8 +476,9 @@ int main(int argc, char** argv) {
   }
   if (wanted("hold")) ok = hold(interface, abcd, plant, source, seconds) && ok;
   if (wanted("many")) ok = many(interface, abcd, plant, source, 64, seconds) && ok;
-  if (!ok && std::getenv("ABCD_BENCH_LOGS") != nullptr) {
-    (void)std::system("tail -n 30 /tmp/abcd-bench-*daemon.log");
+  // Every thread has ended here, and nothing sets the environment.
+  if (!ok && std::getenv("ABCD_BENCH_LOGS") != nullptr) {         // NOLINT(concurrency-mt-unsafe)
+    (void)std::system("tail -n 30 /tmp/abcd-bench-*daemon.log");  // NOLINT(concurrency-mt-unsafe)
   }
   std::printf("%s\n", ok ? "all targets met" : "some target missed");
   return ok ? 0 : 1;

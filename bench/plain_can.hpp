@@ -12,11 +12,17 @@
 
 namespace abcd::bench {
 
+// Ends a benchmark that cannot go on. Other threads may still run, but none of them touches
+// the static state that exit() tears down.
+[[noreturn]] inline void give_up(int code) {
+  std::exit(code);  // NOLINT(concurrency-mt-unsafe): see above
+}
+
 // A blocking socket on `interface` that receives only `accept` (11-bit), with a 100 ms
 // receive timeout so that a loop around read() can notice when to stop. Exits on failure.
 inline int plain_socket(const char* interface, canid_t accept) {
   const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  if (fd < 0) std::exit(2);
+  if (fd < 0) give_up(2);
   can_filter filter{accept, CAN_SFF_MASK};
   setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, &filter, sizeof filter);
   timeval timeout{0, 100000};
@@ -24,7 +30,7 @@ inline int plain_socket(const char* interface, canid_t accept) {
   sockaddr_can address{};
   address.can_family = AF_CAN;
   address.can_ifindex = static_cast<int>(if_nametoindex(interface));
-  if (bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) < 0) std::exit(2);
+  if (bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof address) < 0) give_up(2);
   return fd;
 }
 

@@ -22,14 +22,14 @@ const abcd::sim::Scenario& paper_tank() {
 }
 
 void BM_EventDriven(benchmark::State& state) {
-  for (auto _ : state) {
+  for ([[maybe_unused]] auto _ : state) {
     benchmark::DoNotOptimize(abcd::sim::run(paper_tank(), ControllerKind::kAdaptive));
   }
 }
 BENCHMARK(BM_EventDriven)->Unit(benchmark::kMicrosecond);
 
 void BM_FixedStep1ms(benchmark::State& state) {
-  for (auto _ : state) {
+  for ([[maybe_unused]] auto _ : state) {
     benchmark::DoNotOptimize(
         abcd::sim::run_fixed_step(paper_tank(), ControllerKind::kAdaptive, 1e-3));
   }
