@@ -20,6 +20,7 @@ LoopParams params() {
 // loop's own output, until `until`.
 void run_plant(Loop& loop, plant::FirstOrderPlant& tank, SwitchState& state, Seconds& t,
                Seconds until) {
+  // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
   for (; t < until; t += 0.1) {
     tank.advance(0.1, loop.output());
     const double y = tank.level();
@@ -70,6 +71,7 @@ TEST(DaemonLoop, HoldsMuStarOnlyAsLongAsTheModelAllowsThenGoesSafe) {
   const Seconds hold = 0.5 * std::min(model.rise_time(10.0), model.fall_time(0.0));
   // The switch frames stop.
   const Seconds last = t - 0.1;
+  // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
   for (Seconds s = t; s < last + hold - 0.05; s += 0.05) {
     loop.on_tick(s);
     EXPECT_EQ(loop.output(), mu);
@@ -115,7 +117,8 @@ TEST(DaemonLoop, SlewRateLimitsEveryChange) {
   loop.start(0.0);
   loop.on_switches(0.0, {false, false});  // wants 10 from the safe 2
   EXPECT_EQ(loop.output(), 2.0);
-  for (Seconds t = 0.0; t <= 1.0 + 1e-9; t += 0.1) {
+  for (int tick = 0; tick <= 10; ++tick) {
+    const Seconds t = 0.1 * tick;
     loop.on_switches(t, {false, false});  // the I/O node keeps reporting
     loop.on_tick(t);
   }

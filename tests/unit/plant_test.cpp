@@ -13,7 +13,8 @@ namespace {
 // Classic Runge-Kutta with a tiny step, as an independent reference.
 double integrate(const std::function<double(double)>& slope, double y, Seconds duration,
                  Seconds step = 1e-3) {
-  for (Seconds t = 0.0; t < duration - 0.5 * step; t += step) {
+  const long steps = std::lround(duration / step);
+  for (long i = 0; i < steps; ++i) {
     const double k1 = slope(y);
     const double k2 = slope(y + 0.5 * step * k1);
     const double k3 = slope(y + 0.5 * step * k2);

@@ -89,7 +89,7 @@ TEST(Signal, ValidationNamesTheProblem) {
   s.start_bit = 0;
   s.id = 0x800;
   EXPECT_THROW(s.validate(), std::invalid_argument);
-  EXPECT_THROW(layout::pump_setpoint(128), std::invalid_argument);
+  EXPECT_THROW((void)layout::pump_setpoint(128), std::invalid_argument);
 }
 
 // Property: any signal that fits round-trips any raw value it can hold, in both byte orders,

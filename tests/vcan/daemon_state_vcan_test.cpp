@@ -222,7 +222,8 @@ TEST_F(DaemonStateOnVcan, BadStateFileGivesAColdStartAndIsKeptAside) {
 // After each kill the file must be complete: the previous version or the new one.
 TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteFile) {
   const auto cfg = write("abcd.yaml", config(bus()));
-  const char* env_kills = std::getenv("ABCD_CRASH_KILLS");
+  // The tests run in one thread and set no environment variable.
+  const char* env_kills = std::getenv("ABCD_CRASH_KILLS");  // NOLINT(concurrency-mt-unsafe)
   const int kills = env_kills != nullptr ? std::atoi(env_kills) : 120;
   can::CanSocket socket(bus(), {});
   Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
@@ -247,6 +248,7 @@ TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteF
     {
       std::vector<std::string> args{ABCD_DAEMON, "-c", cfg};
       std::vector<char*> argv;
+      argv.reserve(args.size() + 1);
       for (auto& a : args) argv.push_back(a.data());
       argv.push_back(nullptr);
       posix_spawn_file_actions_t actions;

@@ -105,7 +105,7 @@ std::vector<int> simulated_phases(const std::string& scenario, double until, dou
       (std::string(ABCD_SIM) + " " + scenario + " --controller adaptive --json").c_str(), "r");
   std::string text;
   std::array<char, 4096> buffer{};
-  for (std::size_t n; (n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0;) {
+  for (std::size_t n = 0; (n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0;) {
     text.append(buffer.data(), n);
   }
   pclose(pipe);

@@ -183,7 +183,7 @@ TEST_F(PlantOnVcan, MissingInterfaceExitsWithAClearMessage) {
   const auto out = dir_ / "missing.txt";
   const std::string command =
       std::string(ABCD_PLANT) + " " + scenario_.string() + " -i abcdnone0 2>" + out.string();
-  const int status = std::system(command.c_str());
+  const int status = std::system(command.c_str());  // NOLINT(concurrency-mt-unsafe): one thread
   EXPECT_EQ(WEXITSTATUS(status), 69);
   std::ifstream in(out);
   std::string message;
