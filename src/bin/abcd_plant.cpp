@@ -50,87 +50,115 @@ void print_status(const Options& o, const abcd::sim::PlantEmulator& emulator, bo
   (void)std::fflush(stdout);  // a status line that does not show is no error
 }
 
+abcd::sim::EmulatorOptions emulator_options(const Options& o) {
+  abcd::sim::EmulatorOptions options;
+  options.node_id = o.node_id;
+  options.cycle = o.cycle_ms / 1000.0 * o.speed;
+  options.level_frame = o.level_frame;
+  return options;
+}
+
+abcd::can::SocketOptions socket_options(const Options& o) {
+  abcd::can::SocketOptions options;
+  options.filters = {{abcd::can::layout::pump_setpoint(o.node_id).id, false},
+                     {abcd::can::layout::plant_fault(o.node_id).id, true}};
+  options.error_frames = false;
+  return options;
+}
+
+// The emulator on its CAN interface, driven by one reactor. Plant time runs `speed` times
+// faster than the monotonic clock, from 0 at start-up.
+class PlantOnBus {
+ public:
+  PlantOnBus(const Options& o, const abcd::sim::Scenario& scenario)
+      : o_(o), emulator_(scenario, emulator_options(o)), socket_(o.interface, socket_options(o)) {
+    if (!o.log.empty()) log_samples(emulator_, log_, o.log);
+    origin_ = abcd::util::monotonic_now();
+  }
+  PlantOnBus(const PlantOnBus&) = delete;
+  PlantOnBus& operator=(const PlantOnBus&) = delete;
+
+  int run() {
+    abcd::util::Reactor reactor;
+    reactor.on_signals({SIGINT, SIGTERM}, [&](int) { reactor.stop(0); });
+    // A re-opened socket has a new descriptor: the reactor asks for it before every wait.
+    reactor.watch([this] { return socket_.fd(); }, [this] { receive_all(); });
+    reactor.on_timer([this] { return next_wakeup(); }, [this] { on_timer(); });
+    reactor.after_each([&] {
+      flush();
+      if (o_.duration > 0.0 && emulator_.now() >= o_.duration) {
+        reactor.stop(0);
+      } else if (terminal_ && emulator_.now() - last_status_ >= o_.speed * 0.5) {
+        last_status_ = emulator_.now();
+        print_status(o_, emulator_, interface_down_, queue_full_ > 0);
+      }
+    });
+
+    emulator_.start(0.0);
+    flush();
+    const int code = reactor.run();
+    if (terminal_) std::cout << '\n';
+    return code;
+  }
+
+ private:
+  [[nodiscard]] abcd::Seconds plant_time(std::chrono::nanoseconds monotonic) const {
+    return std::chrono::duration<double>(monotonic - origin_).count() * o_.speed;
+  }
+
+  [[nodiscard]] std::chrono::nanoseconds monotonic_at(abcd::Seconds t) const {
+    if (!std::isfinite(t)) return std::chrono::nanoseconds::max();
+    return origin_ + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                         std::chrono::duration<double>(t / o_.speed));
+  }
+
+  void receive_all() {
+    for (;;) {
+      const auto r = socket_.receive();
+      if (r.status == abcd::can::ReceiveStatus::kNoFrame) return;
+      if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
+        interface_down_ = true;
+        return;
+      }
+      const auto at = abcd::util::realtime_to_monotonic(r.received.timestamp);
+      emulator_.on_frame(plant_time(at), r.received.frame);
+    }
+  }
+
+  [[nodiscard]] std::chrono::nanoseconds next_wakeup() const {
+    abcd::Seconds next = emulator_.next_wakeup();
+    if (interface_down_) next = std::min(next, emulator_.now() + o_.speed);  // retry each second
+    if (o_.duration > 0.0) next = std::min(next, o_.duration);
+    return monotonic_at(next);
+  }
+
+  void on_timer() {
+    if (interface_down_ && socket_.reopen()) interface_down_ = false;
+    emulator_.on_timer(plant_time(abcd::util::monotonic_now()));
+  }
+
+  void flush() {
+    for (const auto& frame : emulator_.take_outgoing()) {
+      const auto status = socket_.send(frame);
+      if (status == abcd::can::SendStatus::kQueueFull) ++queue_full_;
+      if (status == abcd::can::SendStatus::kInterfaceDown) interface_down_ = true;
+    }
+  }
+
+  const Options& o_;
+  abcd::sim::PlantEmulator emulator_;
+  abcd::can::CanSocket socket_;
+  std::ofstream log_;
+  std::chrono::nanoseconds origin_{};
+  bool terminal_ = isatty(STDOUT_FILENO) == 1;
+  std::uint64_t queue_full_ = 0;
+  bool interface_down_ = false;
+  abcd::Seconds last_status_ = -1.0;
+};
+
 int run(const Options& o) {
   const abcd::sim::Scenario scenario = abcd::sim::load_scenario(o.scenario);
-  abcd::sim::EmulatorOptions emulator_options;
-  emulator_options.node_id = o.node_id;
-  emulator_options.cycle = o.cycle_ms / 1000.0 * o.speed;
-  emulator_options.level_frame = o.level_frame;
-  abcd::sim::PlantEmulator emulator(scenario, emulator_options);
-
-  abcd::can::SocketOptions socket_options;
-  socket_options.filters = {{abcd::can::layout::pump_setpoint(o.node_id).id, false},
-                            {abcd::can::layout::plant_fault(o.node_id).id, true}};
-  socket_options.error_frames = false;
-  abcd::can::CanSocket socket(o.interface, socket_options);
-  std::ofstream log;
-  if (!o.log.empty()) log_samples(emulator, log, o.log);
-
-  // Plant time runs `speed` times faster than the monotonic clock, from 0 at start-up.
-  const auto origin = abcd::util::monotonic_now();
-  const auto plant_time = [&](std::chrono::nanoseconds monotonic) {
-    return std::chrono::duration<double>(monotonic - origin).count() * o.speed;
-  };
-  const auto monotonic_at = [&](abcd::Seconds t) {
-    if (!std::isfinite(t)) return std::chrono::nanoseconds::max();
-    return origin + std::chrono::duration_cast<std::chrono::nanoseconds>(
-                        std::chrono::duration<double>(t / o.speed));
-  };
-
-  const bool terminal = isatty(STDOUT_FILENO) == 1;
-  std::uint64_t queue_full = 0;
-  bool interface_down = false;
-  abcd::Seconds last_status = -1.0;
-  const auto flush = [&] {
-    for (const auto& frame : emulator.take_outgoing()) {
-      const auto status = socket.send(frame);
-      if (status == abcd::can::SendStatus::kQueueFull) ++queue_full;
-      if (status == abcd::can::SendStatus::kInterfaceDown) interface_down = true;
-    }
-  };
-
-  abcd::util::Reactor reactor;
-  reactor.on_signals({SIGINT, SIGTERM}, [&](int) { reactor.stop(0); });
-  // A re-opened socket has a new descriptor: the reactor asks for it before every wait.
-  reactor.watch([&] { return socket.fd(); },
-                [&] {
-                  for (;;) {
-                    const auto r = socket.receive();
-                    if (r.status == abcd::can::ReceiveStatus::kNoFrame) return;
-                    if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
-                      interface_down = true;
-                      return;
-                    }
-                    const auto at = abcd::util::realtime_to_monotonic(r.received.timestamp);
-                    emulator.on_frame(plant_time(at), r.received.frame);
-                  }
-                });
-  reactor.on_timer(
-      [&] {
-        abcd::Seconds next = emulator.next_wakeup();
-        if (interface_down) next = std::min(next, emulator.now() + o.speed);  // retry each second
-        if (o.duration > 0.0) next = std::min(next, o.duration);
-        return monotonic_at(next);
-      },
-      [&] {
-        if (interface_down && socket.reopen()) interface_down = false;
-        emulator.on_timer(plant_time(abcd::util::monotonic_now()));
-      });
-  reactor.after_each([&] {
-    flush();
-    if (o.duration > 0.0 && emulator.now() >= o.duration) {
-      reactor.stop(0);
-    } else if (terminal && emulator.now() - last_status >= o.speed * 0.5) {
-      last_status = emulator.now();
-      print_status(o, emulator, interface_down, queue_full > 0);
-    }
-  });
-
-  emulator.start(0.0);
-  flush();
-  const int code = reactor.run();
-  if (terminal) std::cout << '\n';
-  return code;
+  return PlantOnBus(o, scenario).run();
 }
 
 }  // namespace
