@@ -25,25 +25,38 @@ std::string describe(const Range& range) {
   return out.str();
 }
 
+// The length of the UTF-8 sequence that `lead` starts (RFC 3629); 0 when no sequence starts
+// with it (a continuation byte, an overlong two-byte lead, beyond U+10FFFF).
+std::size_t utf8_sequence_length(unsigned char lead) {
+  if (lead < 0x80) return 1;
+  if (lead >= 0xC2 && lead <= 0xDF) return 2;
+  if (lead >= 0xE0 && lead <= 0xEF) return 3;
+  if (lead >= 0xF0 && lead <= 0xF4) return 4;
+  return 0;
+}
+
+// Whether `sequence` (of its lead byte's length) encodes a code point the shortest way, and
+// not a surrogate or one beyond U+10FFFF.
+bool valid_utf8_sequence(std::string_view sequence) {
+  const std::size_t length = sequence.size();
+  const auto lead = static_cast<unsigned char>(sequence[0]);
+  unsigned code = length == 1 ? lead : lead & (0x7FU >> length);
+  for (std::size_t k = 1; k < length; ++k) {
+    const auto next = static_cast<unsigned char>(sequence[k]);
+    if ((next & 0xC0U) != 0x80U) return false;
+    code = (code << 6U) | (next & 0x3FU);
+  }
+  const bool overlong = (length == 3 && code < 0x800) || (length == 4 && code < 0x10000);
+  return !overlong && !(code >= 0xD800 && code <= 0xDFFF) && code <= 0x10FFFF;
+}
+
 // RFC 3629: no overlong forms, no surrogates, nothing above U+10FFFF.
 bool valid_utf8(std::string_view text) {
   std::size_t i = 0;
   while (i < text.size()) {
-    const auto lead = static_cast<unsigned char>(text[i]);
-    const std::size_t length = lead < 0x80                    ? 1
-                               : lead >= 0xC2 && lead <= 0xDF ? 2
-                               : lead >= 0xE0 && lead <= 0xEF ? 3
-                               : lead >= 0xF0 && lead <= 0xF4 ? 4
-                                                              : 0;
+    const std::size_t length = utf8_sequence_length(static_cast<unsigned char>(text[i]));
     if (length == 0 || i + length > text.size()) return false;
-    unsigned code = length == 1 ? lead : lead & (0x7FU >> length);
-    for (std::size_t k = 1; k < length; ++k) {
-      const auto next = static_cast<unsigned char>(text[i + k]);
-      if ((next & 0xC0U) != 0x80U) return false;
-      code = (code << 6U) | (next & 0x3FU);
-    }
-    const bool overlong = (length == 3 && code < 0x800) || (length == 4 && code < 0x10000);
-    if (overlong || (code >= 0xD800 && code <= 0xDFFF) || code > 0x10FFFF) return false;
+    if (!valid_utf8_sequence(text.substr(i, length))) return false;
     i += length;
   }
   return true;
