@@ -312,20 +312,9 @@ std::string daemon_config(const std::string& interface, int loops, double deboun
   return text;
 }
 
-// `judge_p99`: the tail is judged only where both run at SCHED_FIFO; at normal scheduling it
-// is the kernel scheduler's, for the echo as much as for abcd, and only reported.
-void latency(const std::string& interface, const std::string& abcd, int seconds, int priority,
-             bool judge_p99, Targets& targets) {
-  const std::string config =
-      write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
-  abcd::can::SocketOptions options;
-  options.error_frames = false;
-  abcd::can::CanSocket observer(interface, options);
-  std::atomic<bool> stop{false};
-  std::thread plant_thread(scripted_plant, interface.c_str(), std::ref(stop));
-  Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
-  // The echo is a process of its own, like the daemon (a switch between processes costs more
-  // than one between threads, and the baseline must pay it too), at the same priority.
+// The echo is a process of its own, like the daemon (a switch between processes costs more
+// than one between threads, and the baseline must pay it too), at the same priority.
+pid_t start_echo(const std::string& interface, int priority) {
   const pid_t echo = fork();
   if (echo == 0) {
     if (priority > 0) {
@@ -338,48 +327,62 @@ void latency(const std::string& interface, const std::string& abcd, int seconds,
     plain_echo(interface.c_str(), forever);
     _exit(0);
   }
-  std::thread requests(requester, interface.c_str(), std::ref(stop));
+  return echo;
+}
 
-  const auto lower = abcd::can::layout::lower_switch(1);
-  const auto upper = abcd::can::layout::upper_switch(1);
-  const auto pump = abcd::can::layout::pump_setpoint(1);
-  std::optional<double> last_state;
-  double last_switch_change = -1.0;
-  double last_request = -1.0;
-  std::optional<double> last_output;
+// The answers seen on the bus: abcd's to a switch change, the echo's to a request.
+class LatencySamples {
+ public:
+  void on_frame(double t, const abcd::can::Frame& f) {
+    if (lower_.matches(f)) {
+      const double state = abcd::can::decode(lower_, f.payload()).value_or(0) +
+                           2 * abcd::can::decode(upper_, f.payload()).value_or(0);
+      if (last_state_ != state) last_switch_change_ = t;
+      last_state_ = state;
+    } else if (pump_.matches(f)) {
+      on_setpoint(t, abcd::can::decode(pump_, f.payload()).value_or(-1));
+    } else if (!f.extended && f.id == kRequestId) {
+      last_request_ = t;
+    } else if (!f.extended && f.id == kEchoId && last_request_ >= 0 && apart()) {
+      echo_us.push_back((t - last_request_) * 1e6);
+    }
+  }
+
   std::vector<double> daemon_us;
   std::vector<double> echo_us;
   int output_changes = 0;
-  const std::uint32_t drops =
-      observe(observer, std::chrono::seconds(seconds), [&](double t, const auto& f) {
-        if (lower.matches(f)) {
-          const double state = abcd::can::decode(lower, f.payload()).value_or(0) +
-                               2 * abcd::can::decode(upper, f.payload()).value_or(0);
-          if (last_state != state) last_switch_change = t;
-          last_state = state;
-        } else if (pump.matches(f)) {
-          const double value = abcd::can::decode(pump, f.payload()).value_or(-1);
-          // A setpoint that changed right after a switch change is the daemon's answer to it;
-          // cyclic repetitions and deadline-driven changes are not.
-          if (last_output && value != *last_output) ++output_changes;
-          if (last_output && value != *last_output && last_switch_change >= 0 &&
-              t - last_switch_change < kApart &&
-              std::abs(last_request - last_switch_change) > kApart) {
-            daemon_us.push_back((t - last_switch_change) * 1e6);
-          }
-          last_output = value;
-        } else if (!f.extended && f.id == kRequestId) {
-          last_request = t;
-        } else if (!f.extended && f.id == kEchoId && last_request >= 0 &&
-                   std::abs(last_request - last_switch_change) > kApart) {
-          echo_us.push_back((t - last_request) * 1e6);
-        }
-      });
-  stop = true;
-  kill(echo, SIGKILL);
-  waitpid(echo, nullptr, 0);
-  requests.join();
-  plant_thread.join();
+
+ private:
+  // A setpoint that changed right after a switch change is the daemon's answer to it; cyclic
+  // repetitions and deadline-driven changes are not.
+  void on_setpoint(double t, double value) {
+    const bool changed = last_output_ && value != *last_output_;
+    if (changed) ++output_changes;
+    if (changed && last_switch_change_ >= 0 && t - last_switch_change_ < kApart && apart()) {
+      daemon_us.push_back((t - last_switch_change_) * 1e6);
+    }
+    last_output_ = value;
+  }
+  // A request and a switch change close together would wait for each other.
+  [[nodiscard]] bool apart() const {
+    return std::abs(last_request_ - last_switch_change_) > kApart;
+  }
+
+  abcd::can::Signal lower_ = abcd::can::layout::lower_switch(1);
+  abcd::can::Signal upper_ = abcd::can::layout::upper_switch(1);
+  abcd::can::Signal pump_ = abcd::can::layout::pump_setpoint(1);
+  std::optional<double> last_state_;
+  double last_switch_change_ = -1.0;
+  double last_request_ = -1.0;
+  std::optional<double> last_output_;
+};
+
+// `judge_p99`: the tail is judged only where both run at SCHED_FIFO; at normal scheduling it
+// is the kernel scheduler's, for the echo as much as for abcd, and only reported.
+void report_latency(const LatencySamples& samples, std::uint32_t drops, int seconds, int priority,
+                    bool judge_p99, Targets& targets) {
+  const auto& daemon_us = samples.daemon_us;
+  const auto& echo_us = samples.echo_us;
   const double ratio50 = percentile(daemon_us, 0.5) / percentile(echo_us, 0.5);
   const double ratio99 = percentile(daemon_us, 0.99) / percentile(echo_us, 0.99);
   const std::string scheduling =
@@ -390,7 +393,7 @@ void latency(const std::string& interface, const std::string& abcd, int seconds,
               percentile(echo_us, 0.5), percentile(echo_us, 0.99));
   std::printf("  abcd:          %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
               daemon_us.size(), percentile(daemon_us, 0.5), percentile(daemon_us, 0.99),
-              output_changes);
+              samples.output_changes);
   std::printf("  ratio abcd / echo: p50 %.2f, p99 %.2f\n", ratio50, ratio99);
   // Figures from too few answers, or with frames missing, judge nothing.
   const bool trusted = drops == 0 && daemon_us.size() >= 20;
@@ -405,6 +408,30 @@ void latency(const std::string& interface, const std::string& abcd, int seconds,
                   decimal(ratio99, 2) + (trusted ? "" : ", not trusted"),
                   trusted && ratio99 <= 1.5);
   }
+}
+
+void latency(const std::string& interface, const std::string& abcd, int seconds, int priority,
+             bool judge_p99, Targets& targets) {
+  const std::string config =
+      write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
+  abcd::can::SocketOptions options;
+  options.error_frames = false;
+  abcd::can::CanSocket observer(interface, options);
+  std::atomic<bool> stop{false};
+  std::thread plant_thread(scripted_plant, interface.c_str(), std::ref(stop));
+  Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
+  const pid_t echo = start_echo(interface, priority);
+  std::thread requests(requester, interface.c_str(), std::ref(stop));
+  LatencySamples samples;
+  const std::uint32_t drops =
+      observe(observer, std::chrono::seconds(seconds),
+              [&samples](double t, const auto& f) { samples.on_frame(t, f); });
+  stop = true;
+  kill(echo, SIGKILL);
+  waitpid(echo, nullptr, 0);
+  requests.join();
+  plant_thread.join();
+  report_latency(samples, drops, seconds, priority, judge_p99, targets);
 }
 
 void hold(const std::string& interface, const std::string& abcd, const std::string& plant,
