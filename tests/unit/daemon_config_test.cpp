@@ -200,6 +200,23 @@ std::set<std::string> keys_of(const YAML::Node& node) {
   return keys;
 }
 
+// A copy of `root` without `key` of the map at `path` (parts separated by '/', sequence
+// elements by their index).
+YAML::Node without_key(const YAML::Node& root, const std::string& path, const std::string& key) {
+  YAML::Node copy = YAML::Clone(root);
+  YAML::Node parent = copy;
+  std::istringstream parts(path);
+  for (std::string part; std::getline(parts, part, '/');) {
+    parent.reset(parent.IsSequence() ? parent[std::stoul(part)] : parent[part]);
+  }
+  parent.remove(key);
+  return copy;
+}
+
+std::string child_path(const std::string& path, const std::string& child) {
+  return path.empty() ? child : path + "/" + child;
+}
+
 // Calls `visit` with a copy of `root` from which one key was removed, once for each key.
 void for_each_key_removed(const YAML::Node& root,
                           const std::function<void(const std::string&, const YAML::Node&)>& visit) {
@@ -208,24 +225,11 @@ void for_each_key_removed(const YAML::Node& root,
     if (at.IsMap()) {
       for (const auto& entry : at) {
         const std::string key = entry.first.Scalar();
-        std::string key_path = path;
-        if (!key_path.empty()) key_path += '/';
-        key_path += key;
-        YAML::Node copy = YAML::Clone(root);
-        YAML::Node parent = copy;
-        // Re-find `at` in the copy through the path's parts.
-        std::istringstream parts(path);
-        for (std::string part; std::getline(parts, part, '/');) {
-          parent.reset(parent.IsSequence() ? parent[std::stoul(part)] : parent[part]);
-        }
-        parent.remove(key);
-        visit(key_path, copy);
-        walk(entry.second, key_path);
+        visit(child_path(path, key), without_key(root, path, key));
+        walk(entry.second, child_path(path, key));
       }
     } else if (at.IsSequence()) {
-      for (std::size_t i = 0; i < at.size(); ++i) {
-        walk(at[i], path.empty() ? std::to_string(i) : path + "/" + std::to_string(i));
-      }
+      for (std::size_t i = 0; i < at.size(); ++i) walk(at[i], child_path(path, std::to_string(i)));
     }
   };
   walk(root, "");
