@@ -90,6 +90,9 @@ util::Fd CanSocket::open_and_bind() {
 bool CanSocket::reopen() {
   try {
     fd_ = open_and_bind();
+    // The kernel reports a socket's count only once it is non-zero: the old one must not
+    // stand for the new socket's.
+    drops_ = 0;
     return true;
   } catch (const CanError& e) {
     if (e.error_number() != ENODEV && e.error_number() != ENXIO) throw;

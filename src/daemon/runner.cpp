@@ -122,12 +122,13 @@ void Runner::start() {
 }
 
 void Runner::send_pending() {
-  for (const can::Frame& frame : loops_->outgoing()) {
+  loops_->take_outgoing(sending_);
+  for (const can::Frame& frame : sending_) {
     const can::SendStatus status = seams_.bus.send(frame);
     if (status == can::SendStatus::kQueueFull) ++queue_full_;
     if (status == can::SendStatus::kInterfaceDown) interface_lost(seams_.clock.now());
   }
-  loops_->clear_outgoing();
+  sending_.clear();
   for (const LogEvent& event : loops_->take_log()) seams_.notifier.event(event);
 }
 
@@ -189,12 +190,14 @@ void Runner::reload() {
                  fresh.loops.size());
     auto next = std::make_unique<LoopSet>(fresh);
     const auto filters = next->filters();
+    bool rebound_while_down = false;
     if (fresh.interface != config_.interface || !same_filters(filters, filters_)) {
       // New loops or identifiers need the kernel filter (or interface) of the new
       // configuration. A socket that cannot be bound leaves the running one in place.
       seams_.bus.open(fresh.interface, socket_options(*next));
       filters_ = filters;
       drops_seen_ = 0;
+      rebound_while_down = interface_down_;
       interface_down_ = false;
       next_interface_retry_ = kNever;
       if (fresh.interface_control && fresh.interface != config_.interface) {
@@ -207,9 +210,13 @@ void Runner::reload() {
       spdlog::warn("{} changed: takes effect at the next start, not by a reload", key);
     }
     const Seconds t = seams_.clock.now();
+    const bool was_down = interface_down_ || rebound_while_down;
     next->take_over(*loops_, t);
     loops_ = std::move(next);
     config_ = std::move(fresh);
+    // A loop carried over whole keeps what it knew of the bus, a new one knows nothing: each
+    // learns the bus as it is now (up again after a re-bind, or still lost).
+    if (was_down) loops_->on_interface(t, !interface_down_);
     send_pending();
   } catch (const config::ConfigError& e) {
     spdlog::error("configuration not reloaded, keeping the running one: {}", e.what());
@@ -235,7 +242,8 @@ void Runner::stop() {
 
 Seconds Runner::next_state_write() const {
   if (seams_.state == nullptr || !loops_->learned_changed()) return kNever;
-  return last_state_write_ + config_.state.min_interval;
+  // state.* is set up at start: a reload warns that it waits for the next one.
+  return last_state_write_ + started_with_.state.min_interval;
 }
 
 void Runner::write_state(Seconds t) {
@@ -254,7 +262,7 @@ void Runner::collect_write_outcomes() {
     }
     if (outcome.error != last_write_error_) {
       spdlog::warn("state file {}: {}; running on without persistence, retrying every {} s",
-                   seams_.state->path(), outcome.error, config_.state.min_interval);
+                   seams_.state->path(), outcome.error, started_with_.state.min_interval);
     }
     last_write_error_ = outcome.error;
     loops_->mark_unsaved();  // tried again at the next interval

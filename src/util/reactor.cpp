@@ -26,8 +26,10 @@ void add(int epoll, int fd, std::uint64_t tag) {
 }
 
 void remove(int epoll, int fd) {
-  // A closed descriptor has left epoll by itself (EBADF, or ENOENT once its number is reused).
-  if (epoll_ctl(epoll, EPOLL_CTL_DEL, fd, nullptr) < 0 && errno != EBADF && errno != ENOENT) {
+  // A closed descriptor has left epoll by itself (EBADF, or ENOENT once its number is reused,
+  // EPERM once a regular file, which epoll never takes, has it: the state writer's).
+  if (epoll_ctl(epoll, EPOLL_CTL_DEL, fd, nullptr) < 0 && errno != EBADF && errno != ENOENT &&
+      errno != EPERM) {
     throw_system_error("epoll_ctl(DEL)");
   }
 }

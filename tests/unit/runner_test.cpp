@@ -192,6 +192,60 @@ TEST_F(RunnerTest, ALostInterfaceIsLookedForEverySecondUntilItIsBack) {
   EXPECT_EQ(notifier_.last_status.find("[bus problem]"), std::string::npos);
 }
 
+TEST_F(RunnerTest, AReloadThatRebindsAfterTheInterfaceWasLostLeavesNoLoopAtItsSafeOutput) {
+  make().start();
+  in_band_until(1.0);
+  bus_.up = false;
+  bus_.arrive(1.0, switches(1, true, false));
+  runner_->on_bus_readable();
+  ASSERT_NE(runner_->loops().loop(0).faults() & fault::kBus, 0);
+  // Back within the retry interval, and a reload with a new loop binds a new socket.
+  bus_.up = true;
+  config_.text = kTwoLoops;
+  runner_->reload();
+  ASSERT_EQ(bus_.opens, 2);
+  in_band_until(2.0);
+  EXPECT_EQ(runner_->loops().loop(0).faults() & fault::kBus, 0);
+  EXPECT_EQ(notifier_.last_status.find("[bus problem]"), std::string::npos);
+}
+
+TEST_F(RunnerTest, AReloadWhileTheInterfaceIsLostTellsEveryLoopIncludingNewOnes) {
+  make().start();
+  in_band_until(1.0);
+  bus_.up = false;
+  bus_.refuse_open = true;  // the new socket cannot be bound either
+  bus_.arrive(1.0, switches(1, true, false));
+  runner_->on_bus_readable();
+  config_.text = std::string(kOneLoop) + "# the same loop\n";
+  runner_->reload();
+  EXPECT_NE(runner_->loops().loop(0).faults() & fault::kBus, 0);
+  bus_.up = true;
+  run_until(3.0);
+  EXPECT_EQ(runner_->loops().loop(0).faults() & fault::kBus, 0);
+}
+
+TEST_F(RunnerTest, LosingTheInterfaceWhileManyFramesAreDueSendsNothingStale) {
+  config_.text =
+      "interface: can0\nloops:\n  - {name: a, node_id: 1}\n  - {name: b, node_id: 2}\n"
+      "  - {name: c, node_id: 3}\n  - {name: d, node_id: 4}\n";
+  make().start();
+  for (unsigned node = 1; node <= 4; ++node) bus_.arrive(0.05, switches(node, true, false));
+  runner_->on_bus_readable();
+  run_until(0.95);
+  const std::size_t before = bus_.sent.size();
+  // Every setpoint and status is due at 1.0 s; the first send finds the interface gone, and
+  // putting every pump at its safe output queues as many frames again while they are sent.
+  bus_.up = false;
+  run_until(1.0);
+  EXPECT_EQ(bus_.sent.size(), before);
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_NE(runner_->loops().loop(i).faults() & fault::kBus, 0);
+  }
+  bus_.up = true;
+  run_until(2.5);
+  EXPECT_GT(bus_.sent.size(), before);
+}
+
 TEST_F(RunnerTest, ARebindStartsTheDropCounterAgainWithoutAFalseDropEvent) {
   make().start();
   bus_.drop(5);

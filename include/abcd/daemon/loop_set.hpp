@@ -50,6 +50,13 @@ class LoopSet {
   // so that steady traffic costs no allocation.
   [[nodiscard]] const std::vector<can::Frame>& outgoing() const { return outgoing_; }
   void clear_outgoing() { outgoing_.clear(); }
+  // Moves the frames due now into `into` (cleared first), whose storage the set keeps for the
+  // next ones: sending them may queue more (a lost interface puts the pumps at their safe
+  // outputs) without touching the frames being sent.
+  void take_outgoing(std::vector<can::Frame>& into) {
+    into.clear();
+    into.swap(outgoing_);
+  }
   [[nodiscard]] std::vector<LogEvent> take_log();
   // The last frames before stopping: every pump at its safe output.
   [[nodiscard]] std::vector<can::Frame> safe_frames() const;

@@ -139,6 +139,7 @@ class Runner {
   int verbosity_;
   std::unique_ptr<LoopSet> loops_;
   std::vector<can::Filter> filters_;
+  std::vector<can::Frame> sending_;  // the frames being sent, storage reused
 
   bool stopped_ = false;
   bool interface_down_ = false;
