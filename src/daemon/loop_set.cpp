@@ -121,6 +121,8 @@ StateFile LoopSet::snapshot(Seconds t, std::int64_t now_unix) {
 }
 
 void LoopSet::take_over(const LoopSet& previous, Seconds t) {
+  // A write that failed before the reload is still owed.
+  unsaved_ = previous.unsaved_;
   for (RunningLoop& loop : loops_) {
     const LoopConfig& c = loop.config;
     const auto old = std::find_if(previous.loops_.begin(), previous.loops_.end(),

@@ -112,5 +112,15 @@ TEST(LoopSet, SecondControllerFaultClearsOnceItsFramesStop) {
   }));
 }
 
+TEST(LoopSet, AWriteThatFailedBeforeAReloadIsStillOwedAfterIt) {
+  LoopSet before(two_loops());
+  before.start(0.0);
+  ASSERT_FALSE(before.learned_changed());
+  before.mark_unsaved();
+  LoopSet after(two_loops());
+  after.take_over(before, 1.0);
+  EXPECT_TRUE(after.learned_changed());
+}
+
 }  // namespace
 }  // namespace abcd::daemon
