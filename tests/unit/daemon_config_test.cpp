@@ -3,9 +3,11 @@
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <functional>
-#include <regex>
 #include <set>
+#include <string_view>
+#include <vector>
 
 #include "../files.hpp"
 #include "abcd/config/yaml_reader.hpp"
@@ -149,8 +151,54 @@ loops:
     actuator: {min: 1, max: 20}
 )";
 
+bool is_key_char(char c) {
+  return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
+}
+
+// The words of `text` written as `word:`, the way YAML keys are.
+std::vector<std::string> yaml_keys_in(std::string_view text) {
+  std::vector<std::string> keys;
+  for (std::size_t i = 0; i < text.size();) {
+    if (!is_key_char(text[i])) {
+      ++i;
+      continue;
+    }
+    const std::size_t begin = i;
+    while (i < text.size() && is_key_char(text[i])) ++i;
+    if (i < text.size() && text[i] == ':') keys.emplace_back(text.substr(begin, i - begin));
+  }
+  return keys;
+}
+
+// The words of `text` written as `word` between backticks.
+std::vector<std::string> quoted_words_in(std::string_view text) {
+  std::vector<std::string> words;
+  for (auto open = text.find('`'); open != std::string_view::npos; open = text.find('`', open)) {
+    const auto close = text.find('`', open + 1);
+    if (close == std::string_view::npos) break;
+    const auto word = text.substr(open + 1, close - open - 1);
+    if (!word.empty() && std::all_of(word.begin(), word.end(), is_key_char))
+      words.emplace_back(word);
+    open = close + 1;
+  }
+  return words;
+}
+
+// A line of the YAML example with a commented-out key turned back into that key, and with any
+// trailing comment removed. A comment line that holds no key becomes empty.
+std::string uncommented(std::string line) {
+  const auto first = line.find_first_not_of(" \t");
+  if (first != std::string::npos && line[first] == '#') {
+    line.erase(0, first + 1);
+    const auto keys = yaml_keys_in(line.substr(0, line.find(':') + 1));
+    if (keys.empty()) return {};
+  }
+  return line.substr(0, line.find(" #"));
+}
+
 // The keys docs/configuration.md names for the daemon: those of its YAML example (commented
-// out ones too), its list of signal keys and its table of controller keys.
+// out ones too), its list of signal keys and its table of controller keys. Plain string
+// scanning: GCC 12's std::regex trips -Wmaybe-uninitialized in the sanitized build.
 std::set<std::string> documented_daemon_keys() {
   const std::string doc = testing::slurp(ABCD_SOURCE_DIR "/docs/configuration.md");
   std::set<std::string> keys;
@@ -158,30 +206,21 @@ std::set<std::string> documented_daemon_keys() {
   const auto example = doc.find("```yaml", daemon);
   const auto example_end = doc.find("```", example + 7);
   std::istringstream lines(doc.substr(example + 7, example_end - example - 7));
-  const std::regex key(R"(([a-z_0-9]+):)");
-  const std::regex commented_yaml(R"(^\s*# ?(\s*[a-z_]+:))");
   for (std::string line; std::getline(lines, line);) {
-    line = std::regex_replace(line, commented_yaml, "$1");
-    line = line.substr(0, line.find(" #"));
-    for (std::sregex_iterator i(line.begin(), line.end(), key), end; i != end; ++i) {
-      keys.insert((*i)[1]);
-    }
+    for (auto& key : yaml_keys_in(uncommented(line))) keys.insert(std::move(key));
   }
   const auto signal_keys = doc.find("Signal keys:");
   const std::string signal_text =
       doc.substr(signal_keys, doc.find("\n\n", signal_keys) - signal_keys);
-  const std::regex quoted("`([a-z_0-9]+)`");
-  for (std::sregex_iterator i(signal_text.begin(), signal_text.end(), quoted), end; i != end; ++i) {
-    if (!enum_from_name<can::ByteOrder>((*i)[1].str())) keys.insert((*i)[1]);  // not a value
+  for (auto& word : quoted_words_in(signal_text)) {
+    if (!enum_from_name<can::ByteOrder>(word)) keys.insert(std::move(word));  // not a value
   }
   const auto table = doc.find("## Controller keys");
   std::istringstream rows(doc.substr(table));
-  const std::regex row_key(R"(^\| `([a-z_0-9]+)`(, `([a-z_0-9]+)`)?)");
   for (std::string row; std::getline(rows, row);) {
-    std::smatch m;
-    if (!std::regex_search(row, m, row_key)) continue;
-    keys.insert(m[1]);
-    if (m[3].matched) keys.insert(m[3]);
+    if (!row.starts_with("| `")) continue;
+    const auto words = quoted_words_in(row.substr(0, row.find('|', 1)));
+    keys.insert(words.begin(), words.end());
   }
   return keys;
 }
