@@ -21,6 +21,7 @@ add_library(abcd
   daemon/frames.cpp
   daemon/loop.cpp
   daemon/loop_set.cpp
+  daemon/nodes.cpp
   daemon/runner.cpp
   daemon/socket_bus.cpp
   daemon/state_file.cpp

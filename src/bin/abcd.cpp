@@ -19,6 +19,7 @@
 #include "abcd/can/socket.hpp"
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/config.hpp"
+#include "abcd/daemon/nodes.hpp"
 #include "abcd/daemon/runner.hpp"
 #include "abcd/daemon/socket_bus.hpp"
 #include "abcd/daemon/state_file.hpp"
@@ -169,7 +170,8 @@ int run(const std::string& path, int verbosity) {
 
 int check_config(const std::string& path) {
   const auto parsed = abcd::daemon::load_daemon_config(path);
-  std::cout << abcd::daemon::to_yaml(parsed);
+  std::cout << abcd::daemon::to_yaml(parsed)
+            << abcd::daemon::describe_node_plans(abcd::daemon::node_plans(parsed), parsed);
   std::cerr << "abcd: configuration " << path << " is valid\n";
   return 0;
 }

@@ -497,14 +497,14 @@ std::size_t Cia401Device::mapped_bytes(std::uint16_t mapping_index) const {
   return bits / 8;
 }
 
-SdoResult Cia401Device::check_write(const Entry& entry, std::int64_t value) const {
+AccessResult Cia401Device::check_write(const Entry& entry, std::int64_t value) const {
   const std::uint16_t index = entry.index;
   const std::uint8_t sub = entry.subindex;
   if (index == kStoreIndex) {
-    return value == kSaveSignature ? SdoResult{} : sdo::Abort::kCannotStore;
+    return value == kSaveSignature ? AccessResult{} : sdo::Abort::kCannotStore;
   }
   if (index == kRestoreIndex) {
-    return value == kLoadSignature ? SdoResult{} : sdo::Abort::kCannotStore;
+    return value == kLoadSignature ? AccessResult{} : sdo::Abort::kCannotStore;
   }
   if (is_pdo_mapping(index)) return check_mapping(entry, value);
   if (!is_pdo_communication(index)) return std::nullopt;
@@ -523,10 +523,10 @@ SdoResult Cia401Device::check_write(const Entry& entry, std::int64_t value) cons
     }
     case kTransmissionTypeSub:  // no SYNC, no RTR-only: the event-driven types
       return value == kEventDrivenManufacturer || value == kEventDrivenProfile
-                 ? SdoResult{}
+                 ? AccessResult{}
                  : sdo::Abort::kInvalidValue;
     case kInhibitTimeSub:  // CiA 301: not while the PDO exists
-      return pdo_valid(index) ? sdo::Abort::kInvalidValue : SdoResult{};
+      return pdo_valid(index) ? sdo::Abort::kInvalidValue : AccessResult{};
     default:
       return std::nullopt;
   }
@@ -534,7 +534,7 @@ SdoResult Cia401Device::check_write(const Entry& entry, std::int64_t value) cons
 
 // CiA 301, 7.5.2.36: a mapping changes only while its PDO is invalid and its subindex 0 is 0;
 // each entry names a mappable object by its whole length, and the PDO fits 8 bytes.
-SdoResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value) const {
+AccessResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value) const {
   const std::uint16_t map = entry.index;
   const bool receive = map != kTpdo1Mapping;
   if (pdo_valid(static_cast<std::uint16_t>(map - kMappingToCommunication))) {
@@ -548,7 +548,7 @@ SdoResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value) co
       if (target == 0) return sdo::Abort::kCannotMap;
       bits += target & 0xFFU;
     }
-    return bits > kMaxPdoBits ? sdo::Abort::kPdoTooLong : SdoResult{};
+    return bits > kMaxPdoBits ? sdo::Abort::kPdoTooLong : AccessResult{};
   }
   if (od_.value(map, 0) != 0) return sdo::Abort::kUnsupportedAccess;
   const auto target = static_cast<std::uint32_t>(value);
@@ -559,7 +559,7 @@ SdoResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value) co
                       object->bit_length() == (target & 0xFFU) &&
                       (receive ? object->access == kReadWrite || object->access == kWriteOnly
                                : object->access != kWriteOnly);
-  return usable ? SdoResult{} : sdo::Abort::kCannotMap;
+  return usable ? AccessResult{} : sdo::Abort::kCannotMap;
 }
 
 void Cia401Device::written(const Entry& entry) {

@@ -30,22 +30,6 @@ std::uint16_t pdo_parameter(std::uint16_t base, unsigned number, const char* wha
   return static_cast<std::uint16_t>(base + number - 1);
 }
 
-std::string_view type_name(ObjectType type) {
-  switch (type) {
-    case ObjectType::kUnsigned8:
-      return "u8";
-    case ObjectType::kUnsigned16:
-      return "u16";
-    case ObjectType::kUnsigned32:
-      return "u32";
-    case ObjectType::kInteger32:
-      return "i32";
-    case ObjectType::kBytes:
-      break;
-  }
-  return "bytes";
-}
-
 }  // namespace
 
 ObjectWrite ObjectWrite::u8(std::uint16_t index, std::uint8_t subindex, std::uint8_t value,
@@ -101,7 +85,7 @@ std::string ObjectWrite::describe() const {
     out += text::bytes(value);
   }
   out += " (";
-  out += type_name(type);
+  out += enum_name(type);
   out += ")";
   if (!name.empty()) out += ": " + name;
   return out;

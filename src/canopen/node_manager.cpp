@@ -224,6 +224,11 @@ void NodeManager::on_emcy(Seconds t, const can::Frame& frame) {
   sign_of_life(t);
   event(t, NodeEvent::Kind::kEmcy, prefix() + emcy->describe(), !emcy->is_reset());
   events_.back().emcy = emcy;
+  // The node's RPDO deadline ran out, so its 0x1029 may have taken it out of operational.
+  // Without a heartbeat nothing else would tell: boot it again to be sure.
+  if (emcy->error_code == emcy::kRpdoTimeout && phase_ == Phase::kRunning && !heartbeat_watched()) {
+    boot(t, "its RPDO deadline ran out and no heartbeat tells its state");
+  }
 }
 
 void NodeManager::boot(Seconds t, std::string_view reason) {

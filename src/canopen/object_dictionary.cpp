@@ -105,15 +105,15 @@ Entry* ObjectDictionary::find_mutable(std::uint16_t index, std::uint8_t subindex
   return it == entries_.end() ? nullptr : &it->second;
 }
 
-SdoResult ObjectDictionary::locate(std::uint16_t index, std::uint8_t subindex) const {
+AccessResult ObjectDictionary::locate(std::uint16_t index, std::uint8_t subindex) const {
   if (find(index, subindex) != nullptr) return std::nullopt;
   const auto first = entries_.lower_bound({index, 0});
   const bool index_exists = first != entries_.end() && first->first.first == index;
   return index_exists ? sdo::Abort::kNoSubindex : sdo::Abort::kNoObject;
 }
 
-SdoResult ObjectDictionary::read(std::uint16_t index, std::uint8_t subindex,
-                                 std::vector<std::uint8_t>& out) const {
+AccessResult ObjectDictionary::read(std::uint16_t index, std::uint8_t subindex,
+                                    std::vector<std::uint8_t>& out) const {
   if (auto missing = locate(index, subindex)) return missing;
   const Entry& e = *find(index, subindex);
   if (!readable(e.access)) return sdo::Abort::kWriteOnly;
@@ -121,8 +121,8 @@ SdoResult ObjectDictionary::read(std::uint16_t index, std::uint8_t subindex,
   return std::nullopt;
 }
 
-SdoResult ObjectDictionary::check_download(std::uint16_t index, std::uint8_t subindex,
-                                           std::size_t size) const {
+AccessResult ObjectDictionary::check_download(std::uint16_t index, std::uint8_t subindex,
+                                              std::size_t size) const {
   if (auto missing = locate(index, subindex)) return missing;
   const Entry& e = *find(index, subindex);
   if (!writable(e.access)) return sdo::Abort::kReadOnly;
@@ -133,8 +133,8 @@ SdoResult ObjectDictionary::check_download(std::uint16_t index, std::uint8_t sub
   return std::nullopt;
 }
 
-SdoResult ObjectDictionary::write(std::uint16_t index, std::uint8_t subindex,
-                                  std::span<const std::uint8_t> data) {
+AccessResult ObjectDictionary::write(std::uint16_t index, std::uint8_t subindex,
+                                     std::span<const std::uint8_t> data) {
   if (data.empty()) return sdo::Abort::kTooShort;
   if (auto refused = check_download(index, subindex, data.size())) return refused;
   Entry& e = *find_mutable(index, subindex);

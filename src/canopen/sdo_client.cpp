@@ -192,6 +192,12 @@ bool SdoClient::on_frame(Seconds t, const can::Frame& frame) {
   // same), and an answer when nothing runs is a late one for a transfer already ended.
   if (frame.length != 8 || !active_) return true;
   const std::uint8_t specifier = sdo::specifier(frame.data[0]);
+  // An answer that names another object is a late one, for a transfer this client gave up
+  // (a node that rebooted mid-boot answers both the request before and the one after its
+  // boot-up message): it says nothing about the transfer running now.
+  const bool names_object = specifier == sdo::kAbort || specifier == sdo::kServerInitiateDownload ||
+                            specifier == sdo::kServerInitiateUpload;
+  if (names_object && !addresses_transfer(frame)) return true;
   if (specifier == sdo::kAbort) {
     finish(t, SdoStatus::kAbortedByServer, le32(frame, 4));
     return true;

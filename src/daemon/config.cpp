@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -51,6 +52,77 @@ SwitchSignal read_switch(YamlMap map, const std::string& name) {
   return s;
 }
 
+canopen::ObjectWrite read_object_write(YamlMap map) {
+  if (!map.has("index")) throw map.error_here("missing required key 'index'");
+  const auto index = static_cast<std::uint16_t>(map.integer_or("index", 0, 0x1000, 0xFFFF));
+  const auto subindex = static_cast<std::uint8_t>(map.integer_or("subindex", 0, 0, 0xFE));
+  if (!map.has("type")) throw map.error_here("missing required key 'type' (u8, u16, u32, i32)");
+  const auto type = map.enum_or("type", canopen::ObjectType::kUnsigned8);
+  if (!map.has("value")) throw map.error_here("missing required key 'value'");
+  std::string name = map.string_or("name", "");
+  canopen::ObjectWrite write;
+  switch (type) {
+    case canopen::ObjectType::kUnsigned8:
+      write = canopen::ObjectWrite::u8(
+          index, subindex, static_cast<std::uint8_t>(map.integer_or("value", 0, 0, 0xFF)), name);
+      break;
+    case canopen::ObjectType::kUnsigned16:
+      write = canopen::ObjectWrite::u16(
+          index, subindex, static_cast<std::uint16_t>(map.integer_or("value", 0, 0, 0xFFFF)), name);
+      break;
+    case canopen::ObjectType::kUnsigned32:
+      write = canopen::ObjectWrite::u32(
+          index, subindex, static_cast<std::uint32_t>(map.integer_or("value", 0, 0, 0xFFFFFFFF)),
+          name);
+      break;
+    case canopen::ObjectType::kInteger32:
+      write = canopen::ObjectWrite::i32(index, subindex,
+                                        static_cast<std::int32_t>(map.integer_or(
+                                            "value", 0, std::numeric_limits<std::int32_t>::min(),
+                                            std::numeric_limits<std::int32_t>::max())),
+                                        name);
+      break;
+    case canopen::ObjectType::kBytes:
+      throw map.error("type",
+                      "'bytes' cannot be written from the configuration: u8, u16, u32, i32");
+  }
+  map.finish();
+  return write;
+}
+
+std::optional<std::uint32_t> optional_u32(YamlMap& map, std::string_view key) {
+  if (!map.has(key)) return std::nullopt;
+  return static_cast<std::uint32_t>(map.integer_or(key, 0, 0, 0xFFFFFFFF));
+}
+
+// The loop's `canopen` map; `node_id` is the loop's, when it gave one.
+CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
+  CanopenConfig c;
+  if (node_id) {
+    c.node = static_cast<unsigned>(map.integer_or("node", *node_id, 1, 127));
+    if (c.node != *node_id) throw map.error("node", "differs from the loop's node_id");
+  } else {
+    if (!map.has("node")) throw map.error_here("missing required key 'node' (1..127)");
+    c.node = static_cast<unsigned>(map.integer_or("node", 1, 1, 127));
+  }
+  c.analog_output = static_cast<unsigned>(map.integer_or("analog_output", 1, 1, 4));
+  c.nmt_master = map.boolean_or("nmt_master", true);
+  c.heartbeat = map.number_or("heartbeat_s", 0.1, {0.0, 65.535});
+  c.rpdo_deadline = map.number_or("rpdo_deadline_s", 0.5, {0.0, 65.535});
+  c.communication_error =
+      map.enum_or("communication_error", CommunicationErrorBehaviour::kPreOperational);
+  c.device_profile = static_cast<unsigned>(map.integer_or("device_profile", 401, 0, 0xFFFF));
+  c.vendor_id = optional_u32(map, "vendor_id");
+  c.product_code = optional_u32(map, "product_code");
+  c.store = map.boolean_or("store", false);
+  c.sdo_timeout = map.number_or("sdo_timeout_s", 0.5, {0.01, 60.0});
+  for (YamlMap& write : map.sequence_of_maps("writes")) {
+    c.writes.push_back(read_object_write(std::move(write)));
+  }
+  map.finish();
+  return c;
+}
+
 LoopConfig read_loop(YamlMap map, unsigned index) {
   LoopConfig loop;
   loop.index = index;
@@ -73,9 +145,11 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   }
   if (has_node) {
     const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
+    loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
     loop.lower.signal = can::layout::lower_switch(node);
     loop.upper.signal = can::layout::upper_switch(node);
     loop.pump = can::layout::pump_setpoint(node);
+    loop.pump.start_bit = 16 * (loop.canopen->analog_output - 1);
     YamlMap invert = map.map_or_empty("invert");
     loop.lower.invert = invert.boolean_or("lower", false);
     loop.upper.invert = invert.boolean_or("upper", false);
@@ -88,6 +162,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
     loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
     pump.finish();
     signals.finish();
+    if (map.has("canopen")) loop.canopen = read_canopen(map.map("canopen"), std::nullopt);
   }
 
   loop.setpoint_period = map.number_or("setpoint_period_s", 0.1, {0.01, 10.0});
@@ -192,6 +267,39 @@ void emit_controller(YAML::Emitter& out, const control::AdaptiveParams& a) {
   out << YAML::EndMap;
 }
 
+void emit_canopen(YAML::Emitter& out, const CanopenConfig& c) {
+  out << YAML::BeginMap;
+  out << YAML::Key << "node" << YAML::Value << c.node;
+  out << YAML::Key << "analog_output" << YAML::Value << c.analog_output;
+  out << YAML::Key << "nmt_master" << YAML::Value << c.nmt_master;
+  out << YAML::Key << "heartbeat_s" << YAML::Value << exact(c.heartbeat);
+  out << YAML::Key << "rpdo_deadline_s" << YAML::Value << exact(c.rpdo_deadline);
+  out << YAML::Key << "communication_error" << YAML::Value << name(c.communication_error);
+  out << YAML::Key << "device_profile" << YAML::Value << c.device_profile;
+  if (c.vendor_id) {
+    out << YAML::Key << "vendor_id" << YAML::Value << YAML::Hex << *c.vendor_id << YAML::Dec;
+  }
+  if (c.product_code) {
+    out << YAML::Key << "product_code" << YAML::Value << YAML::Hex << *c.product_code << YAML::Dec;
+  }
+  out << YAML::Key << "store" << YAML::Value << c.store;
+  out << YAML::Key << "sdo_timeout_s" << YAML::Value << exact(c.sdo_timeout);
+  if (!c.writes.empty()) {
+    out << YAML::Key << "writes" << YAML::Value << YAML::BeginSeq;
+    for (const canopen::ObjectWrite& w : c.writes) {
+      out << YAML::Flow << YAML::BeginMap;
+      out << YAML::Key << "index" << YAML::Value << YAML::Hex << w.index << YAML::Dec;
+      out << YAML::Key << "subindex" << YAML::Value << static_cast<unsigned>(w.subindex);
+      out << YAML::Key << "type" << YAML::Value << name(w.type);
+      out << YAML::Key << "value" << YAML::Value << w.number().value_or(0);
+      if (!w.name.empty()) out << YAML::Key << "name" << YAML::Value << w.name;
+      out << YAML::EndMap;
+    }
+    out << YAML::EndSeq;
+  }
+  out << YAML::EndMap;
+}
+
 // Always as explicit signals: a node_id's CiA 401 defaults written out.
 void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   const LoopParams& p = l.params;
@@ -223,7 +331,35 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::EndMap;
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
+  if (l.canopen) {
+    out << YAML::Key << "canopen" << YAML::Value;
+    emit_canopen(out, *l.canopen);
+  }
   out << YAML::EndMap;
+}
+
+// Loops on one node share its configuration: all but the analog output must agree, and so
+// must the switch cycle, which the node's one TPDO carries.
+template <typename MakeError>
+void check_shared_node(const LoopConfig& loop, const std::vector<LoopConfig>& before,
+                       const MakeError& make_error) {
+  if (!loop.canopen) return;
+  for (const LoopConfig& other : before) {
+    if (!other.canopen || other.canopen->node != loop.canopen->node) continue;
+    CanopenConfig mine = *loop.canopen;
+    mine.analog_output = other.canopen->analog_output;
+    if (mine != *other.canopen || loop.switch_cycle != other.switch_cycle) {
+      throw make_error("uses node " + std::to_string(loop.canopen->node) + " like loop '" +
+                       other.params.name +
+                       "' but with other settings: loops on one node may differ only in "
+                       "canopen.analog_output");
+    }
+    if (loop.canopen->analog_output == other.canopen->analog_output) {
+      throw make_error("uses analog output " + std::to_string(loop.canopen->analog_output) +
+                       " of node " + std::to_string(loop.canopen->node) + " like loop '" +
+                       other.params.name + "'");
+    }
+  }
 }
 
 }  // namespace
@@ -269,6 +405,9 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
             source, line, path, "writes the same pump signal as loop '" + other.params.name + "'");
       }
     }
+    check_shared_node(loop, c.loops, [&](const std::string& message) {
+      return config::ConfigError(source, line, path + ".canopen", message);
+    });
     if (overlap(loop.lower.signal, loop.upper.signal)) {
       throw config::ConfigError(source, line, path, "lower and upper switch share bits");
     }

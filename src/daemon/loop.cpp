@@ -116,6 +116,18 @@ void Loop::on_bus_problem(Seconds t, bool present) {
   update_output(t);
 }
 
+void Loop::on_node(Seconds t, bool operational, std::string_view cause) {
+  now_ = std::max(now_, t);
+  if (!operational && (faults_ & fault::kNode) == 0) on_measurement_gap(t);
+  set_fault(fault::kNode, !operational, cause);
+  update_output(t);
+}
+
+void Loop::on_node_error(Seconds t, bool present, std::string_view cause) {
+  now_ = std::max(now_, t);
+  set_fault(fault::kNodeError, present, cause);
+}
+
 void Loop::on_command(Seconds t, Command command, double manual_output) {
   now_ = std::max(now_, t);
   switch (command) {

@@ -37,9 +37,43 @@ std::string constant_phase_message(const control::LearnedModel& model) {
 
 LoopSet::LoopSet(const DaemonConfig& config) {
   loops_.reserve(config.loops.size());
-  for (const LoopConfig& c : config.loops) loops_.push_back({c, Loop(c.params), {}, {}, {}});
-  // Every loop queues at most a setpoint and a status frame per wake-up.
-  outgoing_.reserve(2 * loops_.size() + 2);
+  for (const LoopConfig& c : config.loops)
+    loops_.push_back({c, Loop(c.params), {}, {}, {}, 0, std::nullopt});
+  for (NodePlan& plan : node_plans(config)) {
+    for (const std::size_t i : plan.loops) loops_[i].node = nodes_.size();
+    nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
+  }
+  build_pump_frames();
+  // Every loop queues at most a setpoint and a status frame per wake-up, a node an SDO
+  // request or an NMT command.
+  outgoing_.reserve(2 * loops_.size() + nodes_.size() + 2);
+}
+
+void LoopSet::build_pump_frames() {
+  for (std::size_t i = 0; i < loops_.size(); ++i) {
+    RunningLoop& loop = loops_[i];
+    const can::Signal& pump = loop.config.pump;
+    const auto shared =
+        std::find_if(pump_frames_.begin(), pump_frames_.end(), [&](const PumpFrame& f) {
+          return f.frame.id == pump.id && f.frame.extended == pump.extended;
+        });
+    const auto length = static_cast<std::uint8_t>(
+        loop.config.canopen ? kCia401OutputFrameLength
+                            : std::max<std::size_t>(pump.bytes_needed(), 1));
+    if (shared == pump_frames_.end()) {
+      PumpFrame frame;
+      frame.frame.id = pump.id;
+      frame.frame.extended = pump.extended;
+      frame.frame.length = length;
+      frame.loops.push_back(i);
+      loop.pump_frame = pump_frames_.size();
+      pump_frames_.push_back(std::move(frame));
+    } else {
+      shared->frame.length = std::max(shared->frame.length, length);
+      shared->loops.push_back(i);
+      loop.pump_frame = static_cast<std::size_t>(shared - pump_frames_.begin());
+    }
+  }
 }
 
 std::vector<can::Filter> LoopSet::filters() const {
@@ -60,6 +94,13 @@ std::vector<can::Filter> LoopSet::filters() const {
     // one that arrives comes from a second controller.
     add(loop.config.pump);
     add(frames::status_phase(loop.config.index));
+  }
+  for (const ManagedNode& node : nodes_) {
+    const canopen::NodeId n = node.manager.config().node;
+    for (const std::uint32_t id :
+         {canopen::heartbeat_id(n), canopen::emcy_id(n), canopen::sdo_response_id(n)}) {
+      add(can::Signal{"", id, false});
+    }
   }
   return filters;
 }
@@ -82,7 +123,17 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm) {
     }
     restart_schedule(loop, t);
   }
+  for (ManagedNode& node : nodes_) start_node(node, t);
   publish(t);
+}
+
+void LoopSet::start_node(ManagedNode& node, Seconds t) {
+  for (const std::size_t i : node.loops) {
+    loops_[i].logic.on_node(
+        t, false, "node " + std::to_string(node.manager.config().node) + " not brought up yet");
+  }
+  node.manager.start(t);
+  drain(node, t);
 }
 
 bool LoopSet::learned_changed() const {
@@ -134,7 +185,11 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
       continue;
     }
     if (old->config == c) {
+      const std::size_t pump_frame = loop.pump_frame;
+      const std::optional<std::size_t> node = loop.node;
       loop = *old;
+      loop.pump_frame = pump_frame;
+      loop.node = node;
       continue;
     }
     const auto& model = old->logic.learned_model();
@@ -153,6 +208,23 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
       loop.logic.start(t);
     }
     restart_schedule(loop, t);
+  }
+  for (ManagedNode& node : nodes_) {
+    const auto old = std::find_if(
+        previous.nodes_.begin(), previous.nodes_.end(),
+        [&node](const ManagedNode& o) { return o.manager.config() == node.manager.config(); });
+    if (old == previous.nodes_.end()) {
+      start_node(node, t);
+      continue;
+    }
+    node.manager = old->manager;
+    node.inputs_on_change_only = old->inputs_on_change_only;
+    const bool operational = node.manager.state() == canopen::NodeState::kOperational;
+    for (const std::size_t i : node.loops) {
+      loops_[i].logic.on_node(t, operational,
+                              "node " + std::to_string(node.manager.config().node) + " " +
+                                  std::string(to_string(node.manager.state())));
+    }
   }
   publish(t);
 }
@@ -210,8 +282,89 @@ bool LoopSet::take_command_frame(RunningLoop& loop, Seconds t, const can::Frame&
   return true;
 }
 
+bool LoopSet::take_node_frame(ManagedNode& node, Seconds t, const can::Frame& frame) {
+  if (!node.manager.on_frame(t, frame)) return false;
+  const canopen::NodeId n = node.manager.config().node;
+  // A node whose inputs come on change only says by its heartbeat that they have not
+  // changed: the switches it sent last still hold.
+  if (node.inputs_on_change_only && frame.id == canopen::heartbeat_id(n) && frame.length >= 1 &&
+      (frame.data[0] & 0x7FU) == static_cast<std::uint8_t>(canopen::NmtState::kOperational)) {
+    for (const std::size_t i : node.loops) {
+      RunningLoop& loop = loops_[i];
+      if (loop.switches.lower && loop.switches.upper) {
+        loop.logic.on_switches(t, {*loop.switches.lower, *loop.switches.upper});
+      }
+    }
+  }
+  drain(node, t);
+  return true;
+}
+
+void LoopSet::drain(ManagedNode& node, Seconds t) {
+  for (const can::Frame& frame : node.manager.take_outgoing()) outgoing_.push_back(frame);
+  for (const canopen::NodeEvent& event : node.manager.take_events()) apply(node, t, event);
+}
+
+void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
+  using Kind = canopen::NodeEvent::Kind;
+  log_.push_back({"", "", event.message, event.warning});
+  const auto each_loop = [&](const auto& action) {
+    for (const std::size_t i : node.loops) action(loops_[i]);
+  };
+  switch (event.kind) {
+    case Kind::kStateChanged:
+    case Kind::kNotAnswering:
+    case Kind::kHeartbeatLost:
+    case Kind::kIdentityMismatch: {
+      const bool operational = node.manager.state() == canopen::NodeState::kOperational;
+      each_loop([&](RunningLoop& loop) { loop.logic.on_node(t, operational, event.message); });
+      break;
+    }
+    case Kind::kObjectRefused:
+      if (event.index >= canopen::object::kTpdoCommunication && event.index < 0x1A00 &&
+          event.subindex == canopen::object::kPdoEventTimer) {
+        node.inputs_on_change_only = true;
+        log_.push_back({"", "",
+                        event.message.substr(0, event.message.find(':')) +
+                            ": its inputs come on change only; its heartbeat is taken as the "
+                            "sign that they have not changed",
+                        true});
+      }
+      break;
+    case Kind::kInputsRead: {
+      // As if the node had sent them in its TPDO1: its first one may have gone out before
+      // abcd listened.
+      can::Frame inputs;
+      inputs.id = canopen::kTpdo1Base + node.manager.config().node;
+      inputs.length = 1;
+      inputs.data[0] = event.inputs.value_or(0);
+      each_loop([&](RunningLoop& loop) { (void)take_switch_frame(loop, t, inputs); });
+      break;
+    }
+    case Kind::kEmcy:
+      if (event.emcy) {
+        const bool reset = event.emcy->is_reset();
+        std::string cause = event.message;
+        if (event.emcy->error_code == canopen::emcy::kRpdoTimeout) {
+          cause += ": abcd's pump frames reached the node later than its RPDO deadline";
+          log_.push_back({"", "", cause, true});
+        }
+        each_loop([&](RunningLoop& loop) { loop.logic.on_node_error(t, !reset, cause); });
+      }
+      break;
+    case Kind::kMalformed:
+      ++rejected_;
+      break;
+    case Kind::kInputsUnread:
+    case Kind::kBootDone:
+    case Kind::kHeartbeatBack:
+      break;
+  }
+}
+
 void LoopSet::on_frame(Seconds t, const can::Frame& frame) {
   bool matched = false;
+  for (ManagedNode& node : nodes_) matched = take_node_frame(node, t, frame) || matched;
   for (RunningLoop& loop : loops_) {
     // Every loop is asked: two loops may share a node's switch frame.
     matched = take_switch_frame(loop, t, frame) || matched;
@@ -245,11 +398,43 @@ void LoopSet::on_interface(Seconds t, bool up) {
 void LoopSet::on_tick(Seconds t) {
   // Every loop, whether or not it asked: switch timeouts are checked at every tick.
   for (RunningLoop& loop : loops_) loop.logic.on_tick(t);
+  for (ManagedNode& node : nodes_) {
+    if (node.manager.next_wakeup() <= t) {
+      node.manager.on_tick(t);
+      drain(node, t);
+    }
+  }
   publish(t);
 }
 
 void LoopSet::publish(Seconds t) {
   for (RunningLoop& loop : loops_) publish(loop, t);
+  queue_pump_frames(t);
+}
+
+void LoopSet::queue_pump_frames(Seconds t) {
+  for (PumpFrame& pump : pump_frames_) {
+    if (!pump.due) continue;
+    outgoing_.push_back(pump_frame(pump, false));
+    pump.due = false;
+    // The frame carries every loop's value: each loop's repetition starts again with it.
+    for (const std::size_t i : pump.loops) {
+      RunningLoop& loop = loops_[i];
+      loop.schedule.next_setpoint = t + loop.config.setpoint_period;
+    }
+  }
+}
+
+can::Frame LoopSet::pump_frame(const PumpFrame& pump, bool safe) const {
+  can::Frame f = pump.frame;
+  f.data.fill(0);
+  for (const std::size_t i : pump.loops) {
+    const RunningLoop& loop = loops_[i];
+    // The signal's range is the actuator's: encode clamps again, whatever the loop said.
+    can::encode(loop.config.pump,
+                safe ? loop.config.params.safe_output : loop.schedule.setpoint_sent, f.payload());
+  }
+  return f;
 }
 
 void LoopSet::publish(RunningLoop& loop, Seconds t) {
@@ -261,7 +446,7 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
   }
   const double u = loop.logic.output();
   if (u != schedule.setpoint_sent || t >= schedule.next_setpoint) {
-    outgoing_.push_back(setpoint_frame(loop, u));
+    pump_frames_[loop.pump_frame].due = true;
     schedule.setpoint_sent = u;
     schedule.next_setpoint = t + c.setpoint_period;
   }
@@ -290,22 +475,12 @@ Seconds LoopSet::next_wakeup() const {
     next = std::min(
         {next, loop.logic.next_deadline(), loop.schedule.next_setpoint, loop.schedule.next_status});
   }
+  for (const ManagedNode& node : nodes_) next = std::min(next, node.manager.next_wakeup());
   return next;
 }
 
 std::vector<LogEvent> LoopSet::take_log() {
   return std::exchange(log_, {});
-}
-
-can::Frame LoopSet::setpoint_frame(const RunningLoop& loop, double value) {
-  const can::Signal& pump = loop.config.pump;
-  can::Frame f;
-  f.id = pump.id;
-  f.extended = pump.extended;
-  f.length = static_cast<std::uint8_t>(std::max<std::size_t>(pump.bytes_needed(), 1));
-  // The signal's range is the actuator's: encode clamps again, whatever the loop said.
-  can::encode(pump, value, f.payload());
-  return f;
 }
 
 can::Frame LoopSet::status_frame(const RunningLoop& loop) {
@@ -326,10 +501,8 @@ can::Frame LoopSet::status_frame(const RunningLoop& loop) {
 
 std::vector<can::Frame> LoopSet::safe_frames() const {
   std::vector<can::Frame> out;
-  out.reserve(loops_.size());
-  for (const RunningLoop& loop : loops_) {
-    out.push_back(setpoint_frame(loop, loop.config.params.safe_output));
-  }
+  out.reserve(pump_frames_.size());
+  for (const PumpFrame& pump : pump_frames_) out.push_back(pump_frame(pump, true));
   return out;
 }
 
@@ -338,6 +511,16 @@ void LoopSet::write_status_line(std::string& line) const {
   for (const RunningLoop& loop : loops_) {
     if (!line.empty()) line += "; ";
     loop.logic.append_summary(line);
+    if (loop.node) {
+      const canopen::NodeManager& node = nodes_[*loop.node].manager;
+      line += " [node ";
+      std::array<char, 4> number{};
+      const int n = std::snprintf(number.data(), number.size(), "%u", node.config().node);
+      if (n > 0) line.append(number.data(), static_cast<std::size_t>(n));
+      line += ' ';
+      line += to_string(node.state());
+      line += ']';
+    }
   }
   if (bus_problem_) line += " [bus problem]";
 }

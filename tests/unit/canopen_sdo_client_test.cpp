@@ -199,12 +199,20 @@ TEST(SdoClient, AnAnswerWithAnotherSpecifierAbortsWith05040001) {
   EXPECT_EQ(only_result(client).abort_code, 0x05040001U);
 }
 
-TEST(SdoClient, AnAnswerForAnotherObjectAbortsWith06040043) {
+// A node that rebooted while it was being configured answers the request from before its
+// boot-up message as well as the one after: the late answer names another object.
+TEST(SdoClient, AnAnswerOrAbortForAnotherObjectIsALateOneAndIgnored) {
   SdoClient client(kNode);
   client.upload(0.0, 0x1000, 0);
   (void)client.take_outgoing();
-  EXPECT_EQ(answer(client, 0.0, {0x43, 0x01, 0x10, 0x00, 0, 0, 0, 0}),
-            (std::vector<Wire>{{kRequest, {0x80, 0x00, 0x10, 0x00, 0x43, 0x00, 0x04, 0x06}}}));
+  EXPECT_TRUE(answer(client, 0.0, {0x43, 0x01, 0x10, 0x00, 0, 0, 0, 0}).empty());
+  EXPECT_TRUE(answer(client, 0.0, {0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x02, 0x06}).empty());
+  EXPECT_TRUE(client.take_results().empty());
+  (void)answer(client, 0.1, {0x43, 0x00, 0x10, 0x00, 0x91, 0x01, 0x09, 0x00});
+  const std::vector<SdoResult> results = client.take_results();
+  ASSERT_EQ(results.size(), 1U);
+  EXPECT_TRUE(results[0].ok());
+  EXPECT_EQ(results[0].data, (std::vector<std::uint8_t>{0x91, 0x01, 0x09, 0x00}));
 }
 
 TEST(SdoClient, SegmentsShorterOrLongerThanIndicatedAbort) {

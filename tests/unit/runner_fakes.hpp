@@ -2,6 +2,7 @@
 #pragma once
 
 #include <algorithm>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -68,6 +69,7 @@ class FakeBus final : public Bus {
     if (!up) return can::SendStatus::kInterfaceDown;
     if (queue_full) return can::SendStatus::kQueueFull;
     ++frames_sent;
+    if (on_send) on_send(frame);
     if (!record) return can::SendStatus::kSent;
     sent.push_back({clock_.now(), frame});
     journal_.lines.push_back("send " + std::to_string(frame.id));
@@ -105,6 +107,8 @@ class FakeBus final : public Bus {
   bool up = true;
   // Off: sends are counted, not kept (for the allocation count).
   bool record = true;
+  // Called with every frame sent: the other nodes on the bus.
+  std::function<void(const can::Frame&)> on_send;
   std::uint64_t frames_sent = 0;
   bool queue_full = false;
   bool refuse_open = false;

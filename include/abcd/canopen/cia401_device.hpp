@@ -48,6 +48,12 @@ struct Cia401Options {
 class Cia401Device {
  public:
   explicit Cia401Device(Cia401Options options);
+  // Its SDO server refers to its dictionary: a copy or a move would leave it the old one.
+  Cia401Device(const Cia401Device&) = delete;
+  Cia401Device& operator=(const Cia401Device&) = delete;
+  Cia401Device(Cia401Device&&) = delete;
+  Cia401Device& operator=(Cia401Device&&) = delete;
+  ~Cia401Device() = default;
 
   // Power on, or a reboot (a power blip): every object back to its out-of-the-box value
   // except what 0x1010 stored, the boot-up message, pre-operational. Until the first call
@@ -110,8 +116,8 @@ class Cia401Device {
   void communication_error();
   void schedule_heartbeat();
   void schedule_event_timer();
-  [[nodiscard]] SdoResult check_write(const Entry& entry, std::int64_t value) const;
-  [[nodiscard]] SdoResult check_mapping(const Entry& entry, std::int64_t value) const;
+  [[nodiscard]] AccessResult check_write(const Entry& entry, std::int64_t value) const;
+  [[nodiscard]] AccessResult check_mapping(const Entry& entry, std::int64_t value) const;
   void written(const Entry& entry);
   [[nodiscard]] std::uint32_t cob_id(std::uint16_t communication_index) const;
   [[nodiscard]] bool pdo_valid(std::uint16_t communication_index) const;

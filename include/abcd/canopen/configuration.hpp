@@ -4,16 +4,29 @@
 // communication error, the analog output's fault value, the heartbeat).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "abcd/control/types.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::canopen {
 
 enum class ObjectType : std::uint8_t { kUnsigned8, kUnsigned16, kUnsigned32, kInteger32, kBytes };
+
+inline constexpr std::array<EnumName<ObjectType>, 5> kObjectTypeNames{{
+    {ObjectType::kUnsigned8, "u8"},
+    {ObjectType::kUnsigned16, "u16"},
+    {ObjectType::kUnsigned32, "u32"},
+    {ObjectType::kInteger32, "i32"},
+    {ObjectType::kBytes, "bytes"},
+}};
+constexpr const auto& enum_names(ObjectType /*tag*/) {
+  return kObjectTypeNames;
+}
 
 // One SDO download of the configuration: the value as it goes on the wire (little endian).
 struct ObjectWrite {

@@ -61,6 +61,7 @@ struct NodeManagerConfig {
   // A heartbeat sent before the node took the NMT start still says pre-operational; one
   // this soon after the start is not taken for a fall back.
   Seconds start_grace = 0.1;
+  friend bool operator==(const NodeManagerConfig&, const NodeManagerConfig&) = default;
 };
 
 struct NodeEvent {

@@ -47,13 +47,13 @@ struct Entry {
 };
 
 // The result of a read or write: nullopt when it succeeded.
-using SdoResult = std::optional<sdo::Abort>;
+using AccessResult = std::optional<sdo::Abort>;
 
 class ObjectDictionary {
  public:
   // Asked after the type, access, length and range checks pass and before the value is
   // stored: the device's own rules (a PDO's COB-ID, a signature). Returns the refusal.
-  using WriteCheck = std::function<SdoResult(const Entry& entry, std::int64_t value)>;
+  using WriteCheck = std::function<AccessResult(const Entry& entry, std::int64_t value)>;
   // Told after a write through write() stored its value.
   using WriteObserver = std::function<void(const Entry& entry)>;
 
@@ -71,17 +71,18 @@ class ObjectDictionary {
   }
   [[nodiscard]] const Entry* find(std::uint16_t index, std::uint8_t subindex) const;
   // kNoObject when no entry has the index, kNoSubindex when the index has others.
-  [[nodiscard]] SdoResult locate(std::uint16_t index, std::uint8_t subindex) const;
+  [[nodiscard]] AccessResult locate(std::uint16_t index, std::uint8_t subindex) const;
 
   // An SDO upload: the entry's bytes, or why they cannot be read.
-  [[nodiscard]] SdoResult read(std::uint16_t index, std::uint8_t subindex,
-                               std::vector<std::uint8_t>& out) const;
+  [[nodiscard]] AccessResult read(std::uint16_t index, std::uint8_t subindex,
+                                  std::vector<std::uint8_t>& out) const;
   // Whether an SDO download of `size` bytes could go ahead (before the data arrives);
   // size 0 means not indicated.
-  [[nodiscard]] SdoResult check_download(std::uint16_t index, std::uint8_t subindex,
-                                         std::size_t size) const;
+  [[nodiscard]] AccessResult check_download(std::uint16_t index, std::uint8_t subindex,
+                                            std::size_t size) const;
   // An SDO download: every check of CiA 301, then the device's, then stored and observed.
-  SdoResult write(std::uint16_t index, std::uint8_t subindex, std::span<const std::uint8_t> data);
+  AccessResult write(std::uint16_t index, std::uint8_t subindex,
+                     std::span<const std::uint8_t> data);
 
   // The device's own access to its values, past the SDO rules (inputs, outputs, errors).
   [[nodiscard]] std::int64_t value(std::uint16_t index, std::uint8_t subindex) const;

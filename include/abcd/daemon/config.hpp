@@ -5,10 +5,12 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "abcd/can/signal.hpp"
+#include "abcd/canopen/configuration.hpp"
 #include "abcd/daemon/loop.hpp"
 #include "abcd/util/enum_names.hpp"
 
@@ -35,15 +37,55 @@ struct SwitchSignal {
   friend bool operator==(const SwitchSignal&, const SwitchSignal&) = default;
 };
 
+// 0x1029 sub 1: the NMT state the node falls to on a communication error (an RPDO deadline
+// missed, a heartbeat it consumes lost); kLeave writes nothing.
+enum class CommunicationErrorBehaviour : std::uint8_t {
+  kPreOperational = 0,
+  kNoChange = 1,
+  kStopped = 2,
+  kLeave = 3,
+};
+
+inline constexpr std::array<EnumName<CommunicationErrorBehaviour>, 4>
+    kCommunicationErrorBehaviourNames{{
+        {CommunicationErrorBehaviour::kPreOperational, "pre-operational"},
+        {CommunicationErrorBehaviour::kNoChange, "no-change"},
+        {CommunicationErrorBehaviour::kStopped, "stopped"},
+        {CommunicationErrorBehaviour::kLeave, "leave"},
+    }};
+constexpr const auto& enum_names(CommunicationErrorBehaviour /*tag*/) {
+  return kCommunicationErrorBehaviourNames;
+}
+
+// The CiA 401 I/O module a loop's switches and pump are wired to, which abcd brings up and
+// watches as its NMT master (docs/configuration.md, "CANopen"). Loops on one node share
+// every setting but analog_output.
+struct CanopenConfig {
+  unsigned node = 1;
+  unsigned analog_output = 1;   // the pump's channel: 0x6411 sub 1..4, 16 bits each in RPDO2
+  bool nmt_master = true;       // false: another master owns the network; abcd only watches
+  Seconds heartbeat = 0.1;      // written to 0x1017; 0 turns the node's heartbeat off
+  Seconds rpdo_deadline = 0.5;  // 0x1401 sub 5; 0 turns the monitoring off
+  CommunicationErrorBehaviour communication_error = CommunicationErrorBehaviour::kPreOperational;
+  unsigned device_profile = 401;              // checked in 0x1000's low 16 bits; 0: not checked
+  std::optional<std::uint32_t> vendor_id;     // checked in 0x1018 sub 1 when given
+  std::optional<std::uint32_t> product_code;  // checked in 0x1018 sub 2 when given
+  bool store = false;  // "save" to 0x1010 after configuring: wears the node's flash
+  Seconds sdo_timeout = 0.5;
+  std::vector<canopen::ObjectWrite> writes;  // the integrator's own, after abcd's
+  friend bool operator==(const CanopenConfig&, const CanopenConfig&) = default;
+};
+
 struct LoopConfig {
   LoopParams params;
   SwitchSignal lower;
   SwitchSignal upper;
   can::Signal pump;
-  unsigned index = 0;             // AbcdStatus/AbcdCommand identifier offset
-  Seconds setpoint_period = 0.1;  // PumpSetpoint repetition
-  Seconds status_period = 1.0;    // AbcdStatus repetition
-  Seconds switch_cycle = 0.1;     // how often the I/O node repeats LevelSwitches
+  unsigned index = 0;                    // AbcdStatus/AbcdCommand identifier offset
+  Seconds setpoint_period = 0.1;         // PumpSetpoint repetition
+  Seconds status_period = 1.0;           // AbcdStatus repetition
+  Seconds switch_cycle = 0.1;            // how often the I/O node repeats LevelSwitches
+  std::optional<CanopenConfig> canopen;  // none: the node is left to someone else
   friend bool operator==(const LoopConfig&, const LoopConfig&) = default;
 };
 

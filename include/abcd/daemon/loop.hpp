@@ -27,6 +27,10 @@ inline constexpr std::uint8_t kNoProgress = 1U << 2;
 inline constexpr std::uint8_t kBus = 1U << 3;
 inline constexpr std::uint8_t kPumpProtection = 1U << 4;
 inline constexpr std::uint8_t kSecondController = 1U << 5;
+// The loop's CANopen node is not operational, not configured or not heard from.
+inline constexpr std::uint8_t kNode = 1U << 6;
+// The node reported an error (EMCY) that it has not reset since.
+inline constexpr std::uint8_t kNodeError = 1U << 7;
 }  // namespace fault
 
 // A second controller's frames are seen at least this often while it runs (its AbcdStatus
@@ -77,6 +81,11 @@ class Loop {
   void on_measurement_gap(Seconds t);
   void on_bus_problem(Seconds t, bool present);
   void on_command(Seconds t, Command command, double manual_output);
+  // The loop's I/O node left operational (or was never brought there), or came back. What it
+  // measured across the absence is not used; the switch timeout decides the output.
+  void on_node(Seconds t, bool operational, std::string_view cause);
+  // The node reported an error (EMCY), or that its errors are gone.
+  void on_node_error(Seconds t, bool present, std::string_view cause);
   // Another node sent a frame only this loop should send (`what` names it): two controllers
   // are driving one pump. The output is left as it is: which one should yield is the
   // integrator's decision, and both report the fault.

@@ -8,9 +8,11 @@
 
 #include "abcd/can/frame.hpp"
 #include "abcd/can/socket.hpp"
+#include "abcd/canopen/node_manager.hpp"
 #include "abcd/daemon/config.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/daemon/loop.hpp"
+#include "abcd/daemon/nodes.hpp"
 #include "abcd/daemon/state_file.hpp"
 
 namespace abcd::daemon {
@@ -25,8 +27,9 @@ struct LogEvent {
 // The daemon's loops on one bus, everything decided at the frame level: which frame
 // belongs to which loop (its own output identifiers arriving mean a second controller), when
 // each PumpSetpoint and AbcdStatus goes out and what it holds, what is worth a log line, and
-// what of the learned state is worth writing. The runner (runner.hpp) moves frames, time and
-// signals in and out.
+// what of the learned state is worth writing. It is also the NMT master of the loops'
+// CANopen nodes (one canopen::NodeManager each), and tells each loop what its node does.
+// The runner (runner.hpp) moves frames, time and signals in and out.
 class LoopSet {
  public:
   explicit LoopSet(const DaemonConfig& config);
@@ -77,6 +80,8 @@ class LoopSet {
   }
   [[nodiscard]] std::size_t size() const { return loops_.size(); }
   [[nodiscard]] const Loop& loop(std::size_t i) const { return loops_[i].logic; }
+  [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
+  [[nodiscard]] const canopen::NodeManager& node(std::size_t i) const { return nodes_[i].manager; }
   [[nodiscard]] std::uint64_t rejected_frames() const { return rejected_; }
   // The frame identifiers the daemon reads: the kernel filter.
   [[nodiscard]] std::vector<can::Filter> filters() const;
@@ -111,6 +116,21 @@ class LoopSet {
     SwitchMemory switches;
     SendSchedule schedule;
     LearnedRecord learned;
+    std::size_t pump_frame = 0;       // into pump_frames_
+    std::optional<std::size_t> node;  // into nodes_
+  };
+  // One frame per pump identifier: loops on one node's analog outputs share it.
+  struct PumpFrame {
+    can::Frame frame;
+    std::vector<std::size_t> loops;
+    bool due = false;
+  };
+  struct ManagedNode {
+    canopen::NodeManager manager;
+    std::vector<std::size_t> loops;
+    // The node refused the TPDO event timer: its inputs come on change only, and its
+    // heartbeat is what says that silence means "no change".
+    bool inputs_on_change_only = false;
   };
 
   // Queues the frames that are due or whose content changed, and the log lines of what
@@ -122,10 +142,20 @@ class LoopSet {
   bool take_command_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
   bool take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
   static void restart_schedule(RunningLoop& loop, Seconds t);
-  [[nodiscard]] static can::Frame setpoint_frame(const RunningLoop& loop, double value);
+  void build_pump_frames();
+  void queue_pump_frames(Seconds t);
+  [[nodiscard]] can::Frame pump_frame(const PumpFrame& pump, bool safe) const;
+  // Feeds a node's frame to its manager; whether it was the node's.
+  bool take_node_frame(ManagedNode& node, Seconds t, const can::Frame& frame);
+  // Moves a manager's frames out and applies what it reports to the node's loops.
+  void drain(ManagedNode& node, Seconds t);
+  void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
+  void start_node(ManagedNode& node, Seconds t);
   [[nodiscard]] static can::Frame status_frame(const RunningLoop& loop);
 
   std::vector<RunningLoop> loops_;
+  std::vector<PumpFrame> pump_frames_;
+  std::vector<ManagedNode> nodes_;
   std::vector<can::Frame> outgoing_;
   std::vector<LogEvent> log_;
   std::uint64_t rejected_ = 0;

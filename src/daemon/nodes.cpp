@@ -1,0 +1,97 @@
+#include "abcd/daemon/nodes.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace abcd::daemon {
+namespace {
+
+// `value` in `pump`'s raw units, as the node's 0x6444 error value holds it.
+std::int32_t raw_output(const can::Signal& pump, double value) {
+  const double raw = std::round((value - pump.offset) / pump.factor);
+  return static_cast<std::int32_t>(std::clamp(raw, -32768.0, 32767.0));
+}
+
+std::optional<std::uint8_t> communication_error(CommunicationErrorBehaviour behaviour) {
+  if (behaviour == CommunicationErrorBehaviour::kLeave) return std::nullopt;
+  return static_cast<std::uint8_t>(behaviour);
+}
+
+canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
+                                          const std::vector<std::size_t>& loops) {
+  const LoopConfig& first = config.loops[loops.front()];
+  const CanopenConfig& c = *first.canopen;
+  canopen::Cia401Setup setup;
+  setup.switch_cycle = first.switch_cycle;
+  setup.rpdo_deadline = c.rpdo_deadline;
+  setup.communication_error = communication_error(c.communication_error);
+  for (const std::size_t i : loops) {
+    const LoopConfig& loop = config.loops[i];
+    setup.analog_faults.push_back({static_cast<std::uint8_t>(loop.canopen->analog_output),
+                                   raw_output(loop.pump, loop.params.safe_output)});
+  }
+  setup.heartbeat = c.heartbeat;
+  setup.extra = c.writes;
+  setup.store = c.store;
+
+  canopen::NodeManagerConfig m;
+  m.node = static_cast<canopen::NodeId>(c.node);
+  m.nmt_commands = c.nmt_master;
+  if (c.device_profile != 0) m.device_profile = static_cast<std::uint16_t>(c.device_profile);
+  m.vendor_id = c.vendor_id;
+  m.product_code = c.product_code;
+  m.configuration = canopen::cia401_configuration(setup);
+  m.sdo_timeout = c.sdo_timeout;
+  return m;
+}
+
+}  // namespace
+
+std::vector<NodePlan> node_plans(const DaemonConfig& config) {
+  std::vector<NodePlan> plans;
+  std::vector<std::vector<std::size_t>> loops_of;
+  std::vector<unsigned> nodes;
+  for (std::size_t i = 0; i < config.loops.size(); ++i) {
+    const auto& canopen = config.loops[i].canopen;
+    if (!canopen) continue;
+    const auto known = std::find(nodes.begin(), nodes.end(), canopen->node);
+    if (known == nodes.end()) {
+      nodes.push_back(canopen->node);
+      loops_of.push_back({i});
+    } else {
+      loops_of[static_cast<std::size_t>(known - nodes.begin())].push_back(i);
+    }
+  }
+  plans.reserve(loops_of.size());
+  for (auto& loops : loops_of) plans.push_back({manager_config(config, loops), std::move(loops)});
+  return plans;
+}
+
+std::string describe_node_plans(const std::vector<NodePlan>& plans, const DaemonConfig& config) {
+  std::string text;
+  for (const NodePlan& plan : plans) {
+    const canopen::NodeManagerConfig& m = plan.manager;
+    text += "# node " + std::to_string(m.node) + " (loops";
+    for (const std::size_t i : plan.loops) text += " " + config.loops[i].params.name;
+    text += m.nmt_commands ? "): abcd is its NMT master; at every boot it\n"
+                           : "): watched only; another NMT master configures and starts it\n";
+    if (!m.nmt_commands) continue;
+    if (m.device_profile) {
+      text += "#   checks 0x1000 (device profile " + std::to_string(*m.device_profile) + ")\n";
+    }
+    if (m.vendor_id)
+      text += "#   checks 0x1018 sub 1 (vendor-ID " + std::to_string(*m.vendor_id) + ")\n";
+    if (m.product_code) {
+      text += "#   checks 0x1018 sub 2 (product code " + std::to_string(*m.product_code) + ")\n";
+    }
+    for (const canopen::ObjectWrite& w : m.configuration)
+      text += "#   writes " + w.describe() + "\n";
+    if (m.inputs_subindex) {
+      text += "#   reads 0x6000 sub " + std::to_string(*m.inputs_subindex) + " (digital inputs)\n";
+    }
+    text += "#   sends NMT start\n";
+  }
+  return text;
+}
+
+}  // namespace abcd::daemon
