@@ -9,6 +9,7 @@ add_executable(abcd_unit_tests
   cia401_device_test.cpp
   daemon_loop_test.cpp
   loop_set_test.cpp
+  loop_set_canopen_test.cpp
   runner_test.cpp
   state_file_test.cpp
   state_store_test.cpp

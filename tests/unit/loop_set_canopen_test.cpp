@@ -1,0 +1,281 @@
+// LoopSet as the NMT master of its loops' CiA 401 modules, in simulated time against
+// canopen::Cia401Device peers that start as they come out of their box: pre-operational,
+// TPDO1 on change only, no heartbeat, no deadline.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <functional>
+#include <map>
+
+#include "abcd/canopen/cia401_device.hpp"
+#include "abcd/canopen/protocol.hpp"
+#include "abcd/daemon/loop_set.hpp"
+
+namespace abcd::daemon {
+namespace {
+
+using canopen::Cia401Device;
+using canopen::NmtState;
+using canopen::NodeState;
+
+// A bus of one LoopSet and its modules; every frame sent reaches every other party at once.
+class Bus {
+ public:
+  explicit Bus(const std::string& yaml, std::initializer_list<canopen::NodeId> nodes)
+      : set_(parse_daemon_config(yaml, "abcd.yaml")) {
+    for (const canopen::NodeId node : nodes) {
+      devices_.emplace_back(canopen::Cia401Options{node});
+      devices_.back().power_on(0.0);
+    }
+  }
+
+  // The daemon starts, with the level between the switches.
+  void start(std::uint8_t inputs = canopen::cia401_input::kLowerSwitch,
+             const std::map<std::string, LoopState>& warm = {}) {
+    for (auto& device : devices_) device.set_digital_inputs(0.0, inputs);
+    set_.start(0.0, warm);
+    settle();
+  }
+
+  // Runs to `end` in steps of 10 ms.
+  void run_until(Seconds end) {
+    while (t_ + 0.01 <= end + 1e-9) {
+      t_ += 0.01;
+      for (auto& device : devices_) {
+        if (device.next_wakeup() <= t_) device.on_timer(t_);
+      }
+      if (set_.next_wakeup() <= t_) set_.on_tick(t_);
+      settle();
+    }
+  }
+
+  // Moves frames between the parties until none is left.
+  void settle() {
+    for (int round = 0; round < 100; ++round) {
+      std::vector<can::Frame> from_set;
+      set_.take_outgoing(from_set);
+      std::vector<can::Frame> from_devices;
+      for (auto& device : devices_) {
+        for (const can::Frame& f : device.take_outgoing()) from_devices.push_back(f);
+      }
+      for (auto& e : set_.take_log()) log_.push_back(std::move(e));
+      if (from_set.empty() && from_devices.empty()) return;
+      for (const can::Frame& f : from_set) {
+        sent_.push_back({t_, f});
+        if (cut_ || (intercept && intercept(f))) continue;
+        for (auto& device : devices_) device.on_frame(t_, f);
+      }
+      for (const can::Frame& f : from_devices) {
+        from_devices_.push_back({t_, f});
+        set_.on_frame(t_, f);
+      }
+    }
+    FAIL() << "frames kept moving";
+  }
+
+  // The daemon's frames stop reaching the modules (a slow write, a cable) while true.
+  void cut(bool cut) { cut_ = cut; }
+  // Takes a frame of the daemon before the modules see it; true: the modules do not.
+  std::function<bool(const can::Frame&)> intercept;
+  // Puts a frame on the bus as a module would.
+  void inject(const can::Frame& f) {
+    from_devices_.push_back({t_, f});
+    set_.on_frame(t_, f);
+    settle();
+  }
+
+  [[nodiscard]] bool logged(const std::string& text) const {
+    return std::any_of(log_.begin(), log_.end(), [&](const LogEvent& e) {
+      return e.message.find(text) != std::string::npos;
+    });
+  }
+  struct Timed {
+    Seconds t;
+    can::Frame frame;
+  };
+  [[nodiscard]] std::vector<Timed> sent_with_id(std::uint32_t id, Seconds from = 0.0) const {
+    std::vector<Timed> out;
+    for (const Timed& s : sent_) {
+      if (s.frame.id == id && !s.frame.extended && s.t >= from) out.push_back(s);
+    }
+    return out;
+  }
+
+  LoopSet& set() { return set_; }
+  Cia401Device& device(std::size_t i = 0) { return devices_[i]; }
+  [[nodiscard]] Seconds now() const { return t_; }
+  [[nodiscard]] const std::vector<LogEvent>& log() const { return log_; }
+  [[nodiscard]] const std::vector<Timed>& from_devices() const { return from_devices_; }
+
+ private:
+  LoopSet set_;
+  std::deque<Cia401Device> devices_;
+  Seconds t_ = 0.0;
+  bool cut_ = false;
+  std::vector<LogEvent> log_;
+  std::vector<Timed> sent_;
+  std::vector<Timed> from_devices_;
+};
+
+const std::string kOneTank = "interface: can0\nloops:\n  - name: tank\n    node_id: 1\n";
+
+std::int64_t object(const Cia401Device& device, std::uint16_t index, std::uint8_t subindex) {
+  const auto* entry = device.dictionary().find(index, subindex);
+  return entry != nullptr ? entry->value : -1;
+}
+
+TEST(LoopSetCanopen, BringsUpAModuleFreshFromItsBoxAndReadsItsInputsFirst) {
+  Bus bus(kOneTank, {1});
+  bus.start();  // the inputs were set before abcd asked: no TPDO tells them
+  bus.run_until(1.0);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_EQ(bus.set().node(0).state(), NodeState::kOperational);
+  EXPECT_EQ(object(bus.device(), 0x1800, 5), 100);  // the switches repeat every 100 ms
+  EXPECT_EQ(object(bus.device(), 0x1800, 2), 0xFF);
+  EXPECT_EQ(object(bus.device(), 0x1401, 5), 500);  // the pump frame's deadline
+  EXPECT_EQ(object(bus.device(), 0x1029, 1), 0);
+  EXPECT_EQ(object(bus.device(), 0x6443, 1), 1);
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), 0);  // safe_output 0
+  EXPECT_EQ(object(bus.device(), 0x1017, 0), 100);
+  EXPECT_EQ(bus.device().saves(), 0U);  // nothing stored: no flash worn
+  EXPECT_TRUE(bus.logged("inputs 0x6000 sub 1 = 0x01"));
+  const LoopStatus s = bus.set().loop(0).status();
+  EXPECT_EQ(s.faults & (fault::kSwitchTimeout | fault::kNode), 0) << int(s.faults);
+  EXPECT_NE(s.phase, StatusPhase::kFailSafe);
+  // The pump frame carries the module's whole RPDO2 mapping, and the module applies it.
+  const auto pumps = bus.sent_with_id(0x301, 0.5);
+  ASSERT_FALSE(pumps.empty());
+  for (const auto& p : pumps) EXPECT_EQ(p.frame.length, 8);
+  EXPECT_EQ(bus.device().analog_output(0),
+            static_cast<std::int16_t>(std::lround(bus.set().loop(0).output() * 1000.0)));
+  EXPECT_EQ(bus.device().error_register(), 0);  // no PDO length error, no deadline missed
+}
+
+TEST(LoopSetCanopen, AModuleThatRebootsIsOperationalAgainWithinASecondAndTheLoopKeepsItsPhase) {
+  Bus bus(kOneTank, {1});
+  LoopState learned;
+  learned.model.mu_star = 5.0;
+  learned.model.delta_star = 2.0;
+  learned.model.time_constant = 30.0;
+  bus.start(canopen::cia401_input::kLowerSwitch, {{"tank", learned}});
+  bus.run_until(1.0);
+  ASSERT_EQ(bus.device().state(), NmtState::kOperational);
+  ASSERT_EQ(bus.set().loop(0).status().phase, StatusPhase::kConstant);
+  const std::uint64_t cycles = bus.set().loop(0).controller().completed_cycles();
+  const StatusPhase phase = bus.set().loop(0).status().phase;
+
+  bus.device().power_on(bus.now());  // a power blip
+  const Seconds blip = bus.now();
+  EXPECT_EQ(bus.device().state(), NmtState::kPreOperational);
+  while (bus.now() < blip + 2.0 && bus.device().state() != NmtState::kOperational) {
+    bus.run_until(bus.now() + 0.01);
+  }
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_LT(bus.now() - blip, 0.5);
+  EXPECT_EQ(object(bus.device(), 0x1800, 5), 100);  // configured again
+  bus.run_until(bus.now() + 1.0);
+  EXPECT_EQ(bus.set().loop(0).status().phase, phase);
+  EXPECT_EQ(bus.set().loop(0).controller().completed_cycles(), cycles);
+  EXPECT_EQ(bus.set().loop(0).faults() & fault::kNode, 0);
+  EXPECT_TRUE(bus.logged("boot-up"));
+}
+
+TEST(LoopSetCanopen, AMissedDeadlineIsAnEmcyInTheLogAndTheNodeIsBroughtBack) {
+  Bus bus(kOneTank, {1});
+  bus.start();
+  bus.run_until(1.0);
+  ASSERT_EQ(bus.device().state(), NmtState::kOperational);
+  bus.cut(true);
+  bus.run_until(1.7);  // past the 500 ms deadline: EMCY, fault value, pre-operational
+  EXPECT_EQ(bus.device().state(), NmtState::kPreOperational);
+  EXPECT_TRUE(bus.logged("EMCY 0x8250"));
+  EXPECT_TRUE(bus.logged("later than its RPDO deadline"));
+  EXPECT_NE(bus.set().loop(0).faults() & fault::kNodeError, 0);
+  bus.cut(false);
+  // Its boot ran into the cut: the SDO timed out, and the retry comes after 1 s.
+  bus.run_until(4.5);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_EQ(bus.set().node(0).state(), NodeState::kOperational);
+  // The next RPDO after the error resets it (EMCY 0000), which clears the fault.
+  EXPECT_EQ(bus.set().loop(0).faults() & (fault::kNodeError | fault::kNode), 0);
+}
+
+TEST(LoopSetCanopen, ObjectsTheModuleRefusesAreReportedWithTheirAbortCodeAndTheLoopGoesOn) {
+  Bus bus(kOneTank +
+              "    canopen:\n      writes:\n"
+              "        - {index: 0x1000, subindex: 0, type: u32, value: 1}\n"
+              "        - {index: 0x2000, subindex: 1, type: u8, value: 1, name: vendor}\n",
+          {1});
+  bus.start();
+  bus.run_until(1.0);
+  EXPECT_TRUE(bus.logged("0x06010002"));  // read only
+  EXPECT_TRUE(bus.logged("0x06020000"));  // no such object
+  EXPECT_TRUE(bus.logged("2 objects refused"));
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_EQ(bus.set().loop(0).faults() & (fault::kSwitchTimeout | fault::kNode), 0);
+}
+
+TEST(LoopSetCanopen, TwoLoopsOnOneModulesTwoOutputsShareOneEightByteFrame) {
+  Bus bus(
+      "interface: can0\nloops:\n"
+      "  - {name: a, node_id: 1, safe_output: 1}\n"
+      "  - name: b\n    node_id: 1\n    safe_output: 2\n    canopen: {analog_output: 2}\n",
+      {1});
+  bus.start();
+  bus.run_until(1.0);
+  EXPECT_EQ(bus.set().node_count(), 1U);
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), 1000);  // each channel's own error value
+  EXPECT_EQ(object(bus.device(), 0x6444, 2), 2000);
+  const auto pumps = bus.sent_with_id(0x301, 0.5);
+  ASSERT_GT(pumps.size(), 3U);
+  // One frame per period for both loops, not one each.
+  EXPECT_LT(pumps.size(), 8U);
+  for (const auto& p : pumps) EXPECT_EQ(p.frame.length, 8);
+  const auto raw = [](double v) { return static_cast<std::int16_t>(std::lround(v * 1000.0)); };
+  EXPECT_EQ(bus.device().analog_output(0), raw(bus.set().loop(0).output()));
+  EXPECT_EQ(bus.device().analog_output(1), raw(bus.set().loop(1).output()));
+  EXPECT_EQ(bus.device().error_register(), 0);
+  const auto safe = bus.set().safe_frames();
+  ASSERT_EQ(safe.size(), 1U);
+  EXPECT_EQ(safe[0].length, 8);
+  EXPECT_EQ(safe[0].data[0] | (safe[0].data[1] << 8U), 1000);
+  EXPECT_EQ(safe[0].data[2] | (safe[0].data[3] << 8U), 2000);
+}
+
+TEST(LoopSetCanopen, WatchingOnlySendsTheNodeNothingAndFollowsItsHeartbeat) {
+  Bus bus(kOneTank + "    canopen: {nmt_master: false}\n", {1});
+  bus.start();
+  bus.run_until(1.0);
+  EXPECT_TRUE(bus.sent_with_id(0x000).empty());
+  EXPECT_TRUE(bus.sent_with_id(0x601).empty());
+  EXPECT_EQ(bus.device().state(), NmtState::kPreOperational);
+  EXPECT_NE(bus.set().loop(0).faults() & fault::kNode, 0);
+}
+
+TEST(LoopSetCanopen, AModuleWithoutEventTimerIsJudgedAliveByItsHeartbeat) {
+  Bus bus(kOneTank, {1});
+  // This module refuses the event timer: its inputs come on change only.
+  bus.intercept = [&bus](const can::Frame& f) {
+    if (f.id != 0x601 || f.data[0] != 0x2B || f.data[1] != 0x00 || f.data[2] != 0x18 ||
+        f.data[3] != 0x05) {
+      return false;
+    }
+    bus.inject(can::Frame{
+        0x581, false, false, false, 8, {0x80, 0x00, 0x18, 0x05, 0x30, 0x00, 0x09, 0x06}});
+    return true;
+  };
+  bus.start();
+  bus.run_until(5.0);
+  EXPECT_TRUE(bus.logged("0x06090030"));
+  EXPECT_TRUE(bus.logged("on change only"));
+  EXPECT_EQ(object(bus.device(), 0x1800, 5), 0);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  // Seconds without a switch frame, and no switch timeout: the heartbeat said it is alive.
+  EXPECT_EQ(bus.set().loop(0).faults() & (fault::kSwitchTimeout | fault::kNode), 0);
+  EXPECT_NE(bus.set().loop(0).status().phase, StatusPhase::kFailSafe);
+}
+
+}  // namespace
+}  // namespace abcd::daemon
