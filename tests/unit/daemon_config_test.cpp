@@ -11,6 +11,7 @@
 
 #include "../files.hpp"
 #include "abcd/config/yaml_reader.hpp"
+#include "abcd/daemon/nodes.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -149,6 +150,20 @@ loops:
       pump: {id: 0x301, start_bit: 3, length: 20, byte_order: motorola, signed: true,
              factor: 0.002, offset: 0.7, min: 1.5, max: 15.25}
     actuator: {min: 1, max: 20}
+    canopen:
+      node: 6
+      analog_output: 3
+      nmt_master: false
+      heartbeat_s: 0.25
+      rpdo_deadline_s: 0.75
+      communication_error: stopped
+      device_profile: 0
+      vendor_id: 0x12E
+      product_code: 0x191
+      store: true
+      sdo_timeout_s: 0.2
+      writes:
+        - {index: 0x2000, subindex: 1, type: u16, value: 3, name: input filter}
 )";
 
 bool is_key_char(char c) {
@@ -333,6 +348,60 @@ TEST(DaemonConfig, ReloadNamesTheChangesThatWaitForTheNextStart) {
       "abcd.yaml");
   EXPECT_EQ(changes_for_next_start(running, moved),
             (std::vector<std::string>{"state.file", "state.min_interval_s", "realtime.priority"}));
+}
+
+}  // namespace
+}  // namespace abcd::daemon
+
+namespace abcd::daemon {
+namespace {
+
+TEST(DaemonConfig, CanopenMistakesNameTheKey) {
+  const std::string head = "interface: can0\nloops:\n";
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {node: 2}}\n")
+                .find("loops[0].canopen.node: differs from the loop's node_id"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {analog_output: 5}}\n")
+                .find("canopen.analog_output: 5 is out of range [1, 4]"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1}\n  - {name: b, node_id: 1}\n")
+                .find("writes the same pump signal as loop 'a'"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1}\n"
+                            "  - {name: b, node_id: 1, canopen: {analog_output: 2, "
+                            "heartbeat_s: 1}}\n")
+                .find("loops[1].canopen: uses node 1 like loop 'a' but with other settings"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {writes: [{index: 0x2000, "
+                            "value: 1}]}}\n")
+                .find("canopen.writes[0]: missing required key 'type'"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {writes: [{index: 0x2000, "
+                            "type: u8, value: 256}]}}\n")
+                .find("canopen.writes[0].value: 256 is out of range [0, 255]"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {communication_error: off}}\n")
+                .find("is not one of: pre-operational, no-change, stopped, leave"),
+            std::string::npos);
+}
+
+TEST(DaemonConfig, NodePlansListEveryStepOfTheBootOnceForLoopsSharingANode) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: a, node_id: 3, safe_output: 1.5}\n"
+      "  - {name: b, node_id: 3, canopen: {analog_output: 2}}\n"
+      "  - {name: c, node_id: 4, canopen: {nmt_master: false}}\n",
+      "abcd.yaml");
+  const auto plans = node_plans(c);
+  ASSERT_EQ(plans.size(), 2U);
+  EXPECT_EQ(plans[0].loops, (std::vector<std::size_t>{0, 1}));
+  EXPECT_FALSE(plans[1].manager.nmt_commands);
+  const std::string text = describe_node_plans(plans, c);
+  EXPECT_NE(text.find("# node 3 (loops a b): abcd is its NMT master"), std::string::npos) << text;
+  EXPECT_NE(text.find("writes 0x1800 sub 5 = 100 (u16): TPDO1 event timer, ms"), std::string::npos);
+  EXPECT_NE(text.find("writes 0x6444 sub 1 = 1500 (i32)"), std::string::npos) << text;
+  EXPECT_NE(text.find("writes 0x6444 sub 2 = 0 (i32)"), std::string::npos) << text;
+  EXPECT_NE(text.find("# node 4 (loops c): watched only"), std::string::npos) << text;
+  EXPECT_EQ(text.find("0x1010"), std::string::npos);  // nothing stored unless asked
 }
 
 }  // namespace
