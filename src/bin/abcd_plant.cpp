@@ -53,7 +53,8 @@ void print_status(const Options& o, const abcd::sim::PlantEmulator& emulator, bo
 abcd::sim::EmulatorOptions emulator_options(const Options& o) {
   abcd::sim::EmulatorOptions options;
   options.node_id = o.node_id;
-  options.cycle = o.cycle_ms / 1000.0 * o.speed;
+  options.speed = o.speed;
+  options.level_period = o.cycle_ms / 1000.0 * o.speed;
   options.level_frame = o.level_frame;
   return options;
 }

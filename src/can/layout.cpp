@@ -50,7 +50,8 @@ Signal plant_level(unsigned node_id) {
 
 Signal plant_fault(unsigned node_id) {
   validate_node_id(node_id);
-  return make("Fault", kPlantCommandBase + node_id, true, 0, 8, 1.0, 0.0, 4.0);
+  return make("Fault", kPlantCommandBase + node_id, true, 0, 8, 1.0, 0.0,
+              static_cast<double>(PlantFault::kReboot));
 }
 
 Signal plant_fault_duration(unsigned node_id) {

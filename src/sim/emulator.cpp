@@ -2,11 +2,20 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace abcd::sim {
 namespace {
 
 using can::layout::PlantFault;
+
+// An analog output's raw steps per actuator unit (0.001 V per step, as PumpSetpoint): a
+// division, so that whole millivolts give exact values.
+constexpr double kStepsPerUnit = 1000.0;
+constexpr std::uint16_t kTpdo1Communication = 0x1800;
+constexpr std::uint8_t kCobIdSub = 1;
+constexpr std::uint32_t kCobIdMask = 0x7FF;
 
 can::Frame frame_for(const can::Signal& signal, std::uint8_t length) {
   can::Frame frame;
@@ -16,41 +25,58 @@ can::Frame frame_for(const can::Signal& signal, std::uint8_t length) {
   return frame;
 }
 
+EmulatorOptions validated(EmulatorOptions options) {
+  can::layout::validate_node_id(options.node_id);
+  if (options.analog_output < 1 || options.analog_output > canopen::kAnalogOutputs) {
+    throw std::invalid_argument("analog output " + std::to_string(options.analog_output) +
+                                " is not in 1.." + std::to_string(canopen::kAnalogOutputs));
+  }
+  if (!(options.speed > 0.0)) throw std::invalid_argument("emulator speed must be positive");
+  if (options.level_frame && !(options.level_period > 0.0)) {
+    throw std::invalid_argument("emulator level period must be positive");
+  }
+  return options;
+}
+
+canopen::Cia401Options device_options(const EmulatorOptions& options) {
+  canopen::Cia401Options device;
+  device.node_id = static_cast<canopen::NodeId>(options.node_id);
+  return device;
+}
+
 }  // namespace
 
 PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options)
     : scenario_(std::move(scenario)),
-      options_(options),
+      options_(validated(options)),
       plant_(scenario_.plant.make()),
       switches_(scenario_.make_switches()),
       meter_(scenario_.power, scenario_.actuator.min),
-      lower_(can::layout::lower_switch(options.node_id)),
-      upper_(can::layout::upper_switch(options.node_id)),
-      setpoint_(can::layout::pump_setpoint(options.node_id)),
-      level_signal_(can::layout::plant_level(options.node_id)),
-      fault_signal_(can::layout::plant_fault(options.node_id)),
-      fault_duration_(can::layout::plant_fault_duration(options.node_id)),
-      input_(scenario_.actuator.min) {
-  if (!(options_.cycle > 0.0)) throw std::invalid_argument("emulator cycle must be positive");
-}
+      device_(device_options(options_)),
+      lower_(can::layout::lower_switch(options_.node_id)),
+      level_signal_(can::layout::plant_level(options_.node_id)),
+      fault_signal_(can::layout::plant_fault(options_.node_id)),
+      fault_duration_(can::layout::plant_fault_duration(options_.node_id)),
+      input_(scenario_.actuator.min) {}
 
 void PlantEmulator::start(Seconds t) {
   start_ = t;
   now_ = t;
   plant_->set_level(scenario_.plant.initial_level);
   switches_.reset(plant_->level());
-  next_cycle_ = t;
-  cycles_ = 0;
+  // The inputs are wired before the power comes: the module boots with them.
+  sync_inputs();
+  device_.power_on(bus_time(t));
+  collect_device_frames();
+  sync_output();
+  next_level_ = options_.level_frame ? t : kNever;
+  level_frames_ = 0;
   on_timer(t);
 }
 
 SwitchState PlantEmulator::reported() const {
   if (fault_ == PlantFault::kImpossibleSwitches) return {false, true};
   return switches_.reported();
-}
-
-bool PlantEmulator::sending() const {
-  return fault_ != PlantFault::kStopSending && now_ >= silent_until_;
 }
 
 PlantEmulator::Due PlantEmulator::next_due() const {
@@ -65,13 +91,14 @@ PlantEmulator::Due PlantEmulator::next_due() const {
   due.bounce_at = switches_.next_bounce();
   due.event_at =
       next_event_ < scenario_.events.size() ? start_ + scenario_.events[next_event_].t : kNever;
+  due.device_at = plant_time(device_.next_wakeup());
   return due;
 }
 
 void PlantEmulator::advance_to(Seconds t) {
   for (;;) {
     const Due due = next_due();
-    const Seconds next = std::min({due.crossing_at, due.bounce_at, due.event_at});
+    const Seconds next = std::min({due.crossing_at, due.bounce_at, due.event_at, due.device_at});
     // Absolute times round: what is due within a few ulps of t is due at t.
     const Seconds slack = 1e-12 * std::max(1.0, std::abs(t));
     if (next > t + slack) {
@@ -97,8 +124,14 @@ void PlantEmulator::advance_to(Seconds t) {
       }
       ++next_event_;
     }
+    if (due.device_at <= next) {
+      // The module's own instant, not its image in plant time: that may round below it.
+      device_.on_timer(device_.next_wakeup());
+      collect_device_frames();
+      sync_output();
+    }
     if (reported() != before) {
-      if (sending()) emit_switches();
+      sync_inputs();
       notify();
     }
   }
@@ -106,72 +139,98 @@ void PlantEmulator::advance_to(Seconds t) {
 
 void PlantEmulator::on_frame(Seconds t, const can::Frame& frame) {
   advance_to(std::max(t, now_));
-  if (setpoint_.matches(frame)) {
-    const auto value = can::decode(setpoint_, frame.payload());
-    if (!value) {
-      ++rejected_;
-      return;
-    }
-    const double u = scenario_.actuator.clamp(*value);
-    if (u != input_) {
-      meter_.on_output(input_, u);
-      input_ = u;
-      notify();
-    }
+  if (fault_signal_.matches(frame)) {
+    on_command(frame);
     return;
   }
-  if (fault_signal_.matches(frame)) {
-    const auto code = can::decode(fault_signal_, frame.payload());
-    if (!code || *code > 4.0) {
-      ++rejected_;
-      return;
-    }
-    fault_ = static_cast<PlantFault>(static_cast<int>(*code));
-    if (fault_ == PlantFault::kGarbage) {
+  device_.on_frame(bus_time(now_), frame);
+  collect_device_frames();
+  sync_output();
+}
+
+void PlantEmulator::on_command(const can::Frame& frame) {
+  const auto code = can::decode(fault_signal_, frame.payload());
+  if (!code || *code > fault_signal_.max) {
+    ++rejected_;
+    return;
+  }
+  fault_ = static_cast<PlantFault>(static_cast<int>(*code));
+  switch (fault_) {
+    case PlantFault::kGarbage:
       emit_garbage();
       fault_ = PlantFault::kNone;
-    } else if (fault_ == PlantFault::kSilentFor) {
-      const auto seconds = can::decode(fault_duration_, frame.payload());
-      silent_until_ = now_ + seconds.value_or(0.0);
+      break;
+    case PlantFault::kSilentFor:
+      silent_until_ = now_ + can::decode(fault_duration_, frame.payload()).value_or(0.0);
       fault_ = PlantFault::kNone;
-    }
-    if (sending()) emit_switches();  // an impossible combination shows at once
-    notify();
+      break;
+    case PlantFault::kReboot:
+      fault_ = PlantFault::kNone;
+      power_blip(now_);
+      break;
+    default:
+      break;
   }
+  sync_inputs();  // an impossible combination shows at once, and so does its end
+  notify();
+}
+
+void PlantEmulator::power_blip(Seconds t) {
+  advance_to(std::max(t, now_));
+  device_.power_on(bus_time(now_));
+  collect_device_frames();
+  sync_output();
 }
 
 void PlantEmulator::on_timer(Seconds t) {
   advance_to(std::max(t, now_));
-  if (now_ >= next_cycle_) {
-    if (sending()) {
-      emit_switches();
-      if (options_.level_frame) emit_level();
-    }
-    notify();  // one log row per cycle: each PlantLevel frame has its logged value
-    // The next multiple of the cycle after now, so that a late wake-up does not burst. An
+  if (now_ >= next_level_) {
+    if (!silent() && fault_ != PlantFault::kStopSending) emit_level();
+    notify();  // one log row per PlantLevel: each frame has its logged value
+    // The next multiple of the period after now, so that a late wake-up does not burst. An
     // integer count: a computed multiple can round back onto now.
-    while (next_cycle_ <= now_)
-      next_cycle_ = start_ + static_cast<double>(++cycles_) * options_.cycle;
+    while (next_level_ <= now_) {
+      next_level_ = start_ + static_cast<double>(++level_frames_) * options_.level_period;
+    }
   }
 }
 
 Seconds PlantEmulator::next_wakeup() const {
   const Due due = next_due();
-  Seconds next = std::min({next_cycle_, due.crossing_at, due.bounce_at, due.event_at});
-  if (silent_until_ > now_) next = std::min(next, silent_until_);
-  return next;
+  return std::min({next_level_, due.crossing_at, due.bounce_at, due.event_at, due.device_at});
 }
 
 std::vector<can::Frame> PlantEmulator::take_outgoing() {
   return std::exchange(outgoing_, {});
 }
 
-void PlantEmulator::emit_switches() {
-  can::Frame frame = frame_for(lower_, 1);
+void PlantEmulator::sync_inputs() {
   const SwitchState s = reported();
-  can::encode(lower_, s.lower ? 1.0 : 0.0, frame.payload());
-  can::encode(upper_, s.upper ? 1.0 : 0.0, frame.payload());
-  outgoing_.push_back(frame);
+  std::uint8_t inputs = 0;
+  if (s.lower) inputs |= canopen::cia401_input::kLowerSwitch;
+  if (s.upper) inputs |= canopen::cia401_input::kUpperSwitch;
+  device_.set_digital_inputs(bus_time(now_), inputs);
+  collect_device_frames();
+}
+
+void PlantEmulator::sync_output() {
+  const double raw = device_.analog_output(options_.analog_output - 1);
+  const double u = scenario_.actuator.clamp(raw / kStepsPerUnit);
+  if (u == input_) return;
+  meter_.on_output(input_, u);
+  input_ = u;
+  notify();
+}
+
+void PlantEmulator::collect_device_frames() {
+  if (!device_.powered()) return;  // silent, and without a dictionary yet
+  const auto tpdo1 = static_cast<std::uint32_t>(
+      device_.dictionary().value(kTpdo1Communication, kCobIdSub) & kCobIdMask);
+  for (const auto& frame : device_.take_outgoing()) {
+    if (silent()) continue;
+    if (fault_ == PlantFault::kStopSending && !frame.extended && frame.id == tpdo1) continue;
+    outgoing_.push_back(frame);
+  }
 }
 
 void PlantEmulator::emit_level() {

@@ -3,14 +3,19 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
 
 #include "abcd/plant/plant.hpp"
 
 namespace abcd::sim {
 namespace {
 
+using Bytes = std::vector<std::uint8_t>;
 using can::Frame;
 using can::layout::PlantFault;
+using canopen::NmtState;
 
 Scenario fast_tank() {
   Scenario s;
@@ -26,15 +31,54 @@ Scenario fast_tank() {
   return s;
 }
 
-Frame setpoint(double volts) {
+Frame frame(std::uint32_t id, const Bytes& data) {
   Frame f;
-  f.id = 0x301;
-  f.length = 2;
-  can::encode(can::layout::pump_setpoint(1), volts, f.payload());
+  f.id = id;
+  f.length = static_cast<std::uint8_t>(data.size());
+  std::copy(data.begin(), data.end(), f.data.begin());
   return f;
 }
 
-Frame fault(PlantFault code, double seconds = 0.0) {
+Bytes bytes(const Frame& f) {
+  return {f.data.begin(), f.data.begin() + f.length};
+}
+
+Frame nmt_start() {
+  return frame(0x000, {0x01, 0x01});
+}
+
+// An expedited SDO download of `size` bytes (CiA 301: 0x23 | (4 - size) << 2).
+Frame sdo_download(std::uint16_t index, std::uint8_t sub, std::uint32_t value, int size) {
+  const auto command = static_cast<std::uint8_t>(0x23U | static_cast<unsigned>(4 - size) << 2U);
+  return frame(
+      0x601,
+      {command, static_cast<std::uint8_t>(index & 0xFFU), static_cast<std::uint8_t>(index >> 8U),
+       sub, static_cast<std::uint8_t>(value & 0xFFU),
+       static_cast<std::uint8_t>((value >> 8U) & 0xFFU),
+       static_cast<std::uint8_t>((value >> 16U) & 0xFFU), static_cast<std::uint8_t>(value >> 24U)});
+}
+
+Frame event_timer_ms(std::uint16_t ms) {
+  return sdo_download(0x1800, 5, ms, 2);
+}
+
+// RPDO2: the four analog outputs, raw (0.001 V), little-endian; `length` cuts it short.
+Frame rpdo2(std::array<std::int16_t, 4> outputs, std::uint8_t length = 8) {
+  Bytes data;
+  for (const std::int16_t out : outputs) {
+    const auto raw = static_cast<std::uint16_t>(out);
+    data.push_back(static_cast<std::uint8_t>(raw & 0xFFU));
+    data.push_back(static_cast<std::uint8_t>(raw >> 8U));
+  }
+  data.resize(length);
+  return frame(0x301, data);
+}
+
+Frame pump(double volts) {
+  return rpdo2({static_cast<std::int16_t>(std::lround(volts * 1000.0)), 0, 0, 0});
+}
+
+Frame command(PlantFault code, double seconds = 0.0) {
   Frame f;
   f.id = can::layout::kPlantCommandBase + 1;
   f.extended = true;
@@ -49,6 +93,12 @@ struct Sent {
   Frame frame;
 };
 
+// Hands a frame at t and returns what the emulator sends right then.
+std::vector<Frame> send(PlantEmulator& e, Seconds t, const Frame& f) {
+  e.on_frame(t, f);
+  return e.take_outgoing();
+}
+
 // Runs the emulator's own wake-ups until `until`, collecting what it sends.
 std::vector<Sent> run_until(PlantEmulator& e, Seconds until) {
   std::vector<Sent> sent;
@@ -62,105 +112,226 @@ std::vector<Sent> run_until(PlantEmulator& e, Seconds until) {
   return sent;
 }
 
-std::uint8_t switch_bits(const Frame& f) {
-  return f.length > 0 ? f.data[0] : 0xFF;
+std::vector<Sent> with_id(const std::vector<Sent>& sent, std::uint32_t id) {
+  std::vector<Sent> out;
+  std::copy_if(sent.begin(), sent.end(), std::back_inserter(out),
+               [id](const Sent& s) { return s.frame.id == id; });
+  return out;
 }
 
-TEST(PlantEmulator, SwitchFramesChangeAtTheLevelsTheModelPredicts) {
-  const Scenario s = fast_tank();
+// Started and operational, the boot-up and the first TPDO1 taken.
+void start_operational(PlantEmulator& e, Seconds t) {
+  e.start(t);
+  const auto boot = e.take_outgoing();
+  ASSERT_EQ(boot.size(), 1U);
+  const auto first = send(e, t, nmt_start());
+  ASSERT_EQ(first.size(), 1U);
+  ASSERT_EQ(first.front().id, 0x181U);
+}
+
+TEST(PlantEmulator, BootsPreOperationalAndSendsOnlyTheBootUpUntilStarted) {
+  Scenario s = fast_tank();
+  s.plant.initial_level = 260.0;  // drains across both switches with the pump off
   PlantEmulator e(s, {});
   e.start(0.0);
-  e.on_frame(0.0, setpoint(10.0));
+  const auto boot = e.take_outgoing();
+  ASSERT_EQ(boot.size(), 1U);
+  EXPECT_EQ(boot[0].id, 0x701U);
+  EXPECT_EQ(bytes(boot[0]), Bytes{0x00});
+  EXPECT_TRUE(send(e, 1.0, pump(10.0)).empty());
+  EXPECT_TRUE(run_until(e, 30.0).empty());
+  EXPECT_EQ(e.device().state(), NmtState::kPreOperational);
+  EXPECT_EQ(e.input(), 0.0) << "RPDO2 is taken only in operational";
+  EXPECT_LT(e.level(), 215.0);
+  EXPECT_EQ(e.device().digital_inputs(), 0x00) << "the inputs follow the switches all the same";
+}
+
+TEST(PlantEmulator, AfterStartAndAnEventTimerTheSwitchesRepeat) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 1.0);
+  const auto answer = send(e, 1.0, event_timer_ms(100));
+  ASSERT_EQ(answer.size(), 1U);
+  EXPECT_EQ(bytes(answer[0]), (Bytes{0x60, 0x00, 0x18, 0x05, 0, 0, 0, 0}));
+  const auto sent = run_until(e, 2.05);
+  ASSERT_EQ(sent.size(), 10U);  // 1.1, 1.2, ..., 2.0
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    EXPECT_EQ(sent[i].frame.id, 0x181U);
+    EXPECT_EQ(bytes(sent[i].frame), Bytes{0x00});
+    EXPECT_NEAR(sent[i].t, 1.1 + 0.1 * static_cast<double>(i), 1e-9);
+  }
+}
+
+TEST(PlantEmulator, PumpRpdoMovesThePlantAndTheSwitchesChangeWhereTheModelSays) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  EXPECT_TRUE(send(e, 0.0, pump(10.0)).empty());
+  EXPECT_EQ(e.input(), 10.0);
   const auto sent = run_until(e, 10.0);
   plant::FirstOrderPlant model(2.0, 8.09, 192.05, 200.0);
   const Seconds lower_on = model.time_to_reach(220.0, 10.0);
   model.set_level(220.0);
   const Seconds upper_on = lower_on + model.time_to_reach(250.0, 10.0);
-  Seconds first_lower = -1.0;
-  Seconds first_upper = -1.0;
-  for (const auto& [t, f] : sent) {
-    ASSERT_EQ(f.id, 0x181U);
-    if (first_lower < 0 && (switch_bits(f) & 1) != 0) first_lower = t;
-    if (first_upper < 0 && (switch_bits(f) & 2) != 0) first_upper = t;
-  }
-  EXPECT_NEAR(first_lower, lower_on, 1e-9);
-  EXPECT_NEAR(first_upper, upper_on, 1e-9);
+  ASSERT_EQ(sent.size(), 2U) << "event-driven: one TPDO1 per change";
+  EXPECT_EQ(sent[0].frame.id, 0x181U);
+  EXPECT_EQ(bytes(sent[0].frame), Bytes{0x01});
+  EXPECT_NEAR(sent[0].t, lower_on, 1e-9);
+  EXPECT_EQ(bytes(sent[1].frame), Bytes{0x03});
+  EXPECT_NEAR(sent[1].t, upper_on, 1e-9);
   EXPECT_NEAR(e.level(), 8.09 * 10 + 192.05 + (250.0 - 272.95) * std::exp(-(10.0 - upper_on) / 2.0),
               1e-6);
 }
 
-TEST(PlantEmulator, SendsLevelSwitchesEveryCycleAndTheLevelWhenAsked) {
+TEST(PlantEmulator, AShortPumpRpdoIsRejectedWithEmcyAndThePumpKeepsItsInput) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  EXPECT_TRUE(send(e, 0.0, pump(7.0)).empty());
+  EXPECT_EQ(e.input(), 7.0);
+  // The old two-byte PumpSetpoint: RPDO2 maps 8 bytes.
+  const auto emcy = send(e, 0.5, rpdo2({3000, 0, 0, 0}, 2));
+  ASSERT_EQ(emcy.size(), 1U);
+  EXPECT_EQ(emcy[0].id, 0x081U);
+  EXPECT_EQ(bytes(emcy[0]), (Bytes{0x10, 0x82, 0x11, 0x02, 0x02, 0x08, 0x00, 0x00}));
+  EXPECT_EQ(e.input(), 7.0);
+  // Beyond the actuator: clamped like a real output stage; below it too.
+  const auto reset = send(e, 0.6, pump(20.0));
+  ASSERT_EQ(reset.size(), 1U);
+  EXPECT_EQ(bytes(reset[0]), (Bytes{0, 0, 0, 0, 0, 0, 0, 0})) << "the error reset";
+  EXPECT_EQ(e.input(), 10.0);
+  (void)send(e, 0.7, pump(-1.0));
+  EXPECT_EQ(e.input(), 0.0);
+}
+
+TEST(PlantEmulator, ThePumpRunsAtTheChosenAnalogOutput) {
+  EmulatorOptions options;
+  options.analog_output = 3;
+  PlantEmulator e(fast_tank(), options);
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, rpdo2({10000, 2000, 5000, 1000}));
+  EXPECT_EQ(e.input(), 5.0);
+  options.analog_output = 5;
+  EXPECT_THROW(PlantEmulator(fast_tank(), options), std::invalid_argument);
+}
+
+TEST(PlantEmulator, AnRpdoDeadlinePutsThePumpAtTheErrorValue) {
+  PlantEmulator e(fast_tank(), {});
+  e.start(0.0);
+  (void)e.take_outgoing();
+  ASSERT_EQ(send(e, 0.0, sdo_download(0x1401, 5, 500, 2)).size(), 1U);   // deadline 500 ms
+  ASSERT_EQ(send(e, 0.0, sdo_download(0x6444, 1, 2500, 4)).size(), 1U);  // error value 2.5 V
+  (void)send(e, 0.0, nmt_start());
+  std::vector<EmulatorSample> samples;
+  e.set_observer([&](const EmulatorSample& s) { samples.push_back(s); });
+  (void)send(e, 1.0, pump(8.0));
+  EXPECT_EQ(e.input(), 8.0);
+  const auto sent = run_until(e, 3.0);
+  const auto emcy = with_id(sent, 0x081);
+  ASSERT_EQ(emcy.size(), 1U);
+  EXPECT_DOUBLE_EQ(emcy[0].t, 1.5);
+  EXPECT_EQ(bytes(emcy[0].frame), (Bytes{0x50, 0x82, 0x11, 0x02, 0, 0, 0, 0}));
+  EXPECT_EQ(e.input(), 2.5);
+  EXPECT_EQ(e.device().state(), NmtState::kPreOperational);
+  const auto first_fallback = std::find_if(samples.begin(), samples.end(),
+                                           [](const EmulatorSample& s) { return s.input == 2.5; });
+  ASSERT_NE(first_fallback, samples.end());
+  EXPECT_DOUBLE_EQ(first_fallback->t, 1.5) << "the pump changes when the deadline elapses";
+}
+
+TEST(PlantEmulator, TheModuleTimersRunOnTheBusClock) {
+  EmulatorOptions options;
+  options.speed = 10.0;  // plant time 10 times faster than the bus
+  PlantEmulator e(fast_tank(), options);
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, event_timer_ms(100));
+  const auto sent = run_until(e, 3.5);
+  ASSERT_EQ(sent.size(), 3U);  // every 100 ms of the bus: every second of plant time
+  EXPECT_NEAR(sent[0].t, 1.0, 1e-9);
+  EXPECT_NEAR(sent[2].t, 3.0, 1e-9);
+}
+
+TEST(PlantEmulator, SendsTheLevelEveryPeriodWhenAsked) {
   EmulatorOptions options;
   options.level_frame = true;
+  options.level_period = 0.1;
   PlantEmulator e(fast_tank(), options);
   e.start(0.0);
   const auto sent = run_until(e, 1.0);
   const plant::FirstOrderPlant model(2.0, 8.09, 192.05, 200.0);  // the pump stands at 0 V
-  int switches = 0;
   int levels = 0;
   for (const auto& [t, f] : sent) {
-    if (f.id == 0x181) ++switches;
-    if (f.id == can::layout::kPlantLevelBase + 1) {
-      ++levels;
-      EXPECT_NEAR(*can::decode(can::layout::plant_level(1), f.payload()), model.level_after(t, 0.0),
-                  0.0005);
-    }
+    if (f.id != can::layout::kPlantLevelBase + 1) continue;
+    ++levels;
+    EXPECT_TRUE(f.extended);
+    EXPECT_NEAR(*can::decode(can::layout::plant_level(1), f.payload()), model.level_after(t, 0.0),
+                0.0005);
   }
-  EXPECT_EQ(switches, 11);  // t = 0, 0.1, …, 1.0
-  EXPECT_EQ(levels, 11);
-}
-
-TEST(PlantEmulator, DrainsWhenThePumpStops) {
-  Scenario s = fast_tank();
-  s.plant.initial_level = 260.0;
-  PlantEmulator e(s, {});
-  e.start(0.0);
-  const auto sent = run_until(e, 20.0);
-  EXPECT_EQ(switch_bits(sent.front().frame), 0b11);
-  EXPECT_EQ(switch_bits(sent.back().frame), 0b00);
-  EXPECT_LT(e.level(), 215.0);
-}
-
-TEST(PlantEmulator, ShortSetpointFramesAreRejectedAndTheInputKept) {
-  PlantEmulator e(fast_tank(), {});
-  e.start(0.0);
-  e.on_frame(0.0, setpoint(7.0));
-  Frame bad = setpoint(3.0);
-  bad.length = 1;
-  e.on_frame(0.5, bad);
-  EXPECT_EQ(e.input(), 7.0);
-  EXPECT_EQ(e.rejected_frames(), 1U);
-  e.on_frame(0.6, setpoint(50.0));  // beyond the actuator: clamped like a real output stage
-  EXPECT_EQ(e.input(), 10.0);
+  EXPECT_EQ(levels, 11);  // t = 0, 0.1, ..., 1.0
+  EXPECT_EQ(sent.size(), 12U) << "and the boot-up";
 }
 
 TEST(PlantEmulator, FaultsOnCommand) {
   PlantEmulator e(fast_tank(), {});
-  e.start(0.0);
-  (void)e.take_outgoing();
-  e.on_frame(0.05, fault(PlantFault::kStopSending));
-  EXPECT_TRUE(run_until(e, 1.0).empty());
-  e.on_frame(1.0, fault(PlantFault::kImpossibleSwitches));
-  const auto impossible = run_until(e, 1.5);
-  ASSERT_FALSE(impossible.empty());
-  for (const auto& [t, f] : impossible) EXPECT_EQ(switch_bits(f), 0b10);
-  e.on_frame(1.5, fault(PlantFault::kNone));
-  (void)e.take_outgoing();
-  e.on_frame(1.5, fault(PlantFault::kGarbage));
-  const auto garbage = e.take_outgoing();
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, event_timer_ms(100));
+  (void)send(e, 0.0, sdo_download(0x1017, 0, 250, 2));  // heartbeat 250 ms
+
+  EXPECT_TRUE(send(e, 0.05, command(PlantFault::kStopSending)).empty());
+  const auto stopped = run_until(e, 1.0);
+  EXPECT_TRUE(with_id(stopped, 0x181).empty()) << "no TPDO1";
+  EXPECT_EQ(with_id(stopped, 0x701).size(), 4U) << "the heartbeat goes on";
+
+  const auto impossible_at_once = send(e, 1.0, command(PlantFault::kImpossibleSwitches));
+  ASSERT_EQ(impossible_at_once.size(), 1U);
+  EXPECT_EQ(bytes(impossible_at_once[0]), Bytes{0x02});
+  for (const auto& [t, f] : with_id(run_until(e, 1.5), 0x181)) EXPECT_EQ(bytes(f), Bytes{0x02});
+  const auto normal = send(e, 1.5, command(PlantFault::kNone));
+  ASSERT_EQ(normal.size(), 1U);
+  EXPECT_EQ(bytes(normal[0]), Bytes{0x00});
+
+  const auto garbage = send(e, 1.5, command(PlantFault::kGarbage));
   EXPECT_GE(garbage.size(), 5U);
   const auto count = [&](auto predicate) {
     return std::count_if(garbage.begin(), garbage.end(), predicate);
   };
+  EXPECT_EQ(count([](const Frame& f) { return f.id == 0x181; }),
+            static_cast<std::ptrdiff_t>(garbage.size()));
   EXPECT_GE(count([](const Frame& f) { return f.length == 0; }), 1);
   EXPECT_GE(count([](const Frame& f) { return f.remote; }), 1);
   EXPECT_GE(count([](const Frame& f) { return f.length == 8; }), 1);
-  e.on_frame(2.0, fault(PlantFault::kSilentFor, 2.0));
-  const auto silent = run_until(e, 3.9);
-  EXPECT_TRUE(silent.empty());
-  const auto resumed = run_until(e, 4.2);
+
+  (void)send(e, 2.0, command(PlantFault::kSilentFor, 2.0));
+  EXPECT_TRUE(run_until(e, 3.99).empty()) << "nothing at all";
+  const auto resumed = run_until(e, 4.3);
   ASSERT_FALSE(resumed.empty());
   EXPECT_GE(resumed.front().t, 4.0);
+  EXPECT_FALSE(with_id(resumed, 0x181).empty());
+  EXPECT_FALSE(with_id(resumed, 0x701).empty());
+
+  Frame unknown = command(PlantFault::kNone);
+  unknown.data[0] = 6;
+  e.on_frame(4.5, unknown);
+  EXPECT_EQ(e.rejected_commands(), 1U);
+  EXPECT_EQ(e.device().state(), NmtState::kOperational) << "not taken for a reboot";
+}
+
+TEST(PlantEmulator, RebootCommandIsAPowerBlipOfTheModule) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, event_timer_ms(100));
+  (void)send(e, 0.0, pump(2.0));  // towards 208.2: no switch changes
+  (void)run_until(e, 1.0);
+  const double level = e.level();
+  const auto boot = send(e, 1.0, command(PlantFault::kReboot));
+  ASSERT_EQ(boot.size(), 1U);
+  EXPECT_EQ(boot[0].id, 0x701U);
+  EXPECT_EQ(bytes(boot[0]), Bytes{0x00});
+  EXPECT_EQ(e.device().state(), NmtState::kPreOperational);
+  EXPECT_EQ(e.input(), 0.0) << "the outputs back at 0";
+  EXPECT_EQ(e.level(), level) << "the tank goes on";
+  EXPECT_EQ(e.fault(), PlantFault::kNone);
+  // Out of the box: started again, no event timer.
+  const auto first = send(e, 1.5, nmt_start());
+  ASSERT_EQ(first.size(), 1U);
+  EXPECT_TRUE(with_id(run_until(e, 1.8), 0x181).empty());
 }
 
 TEST(PlantEmulator, ScheduledDisturbancesApplyAtTheirTime) {
@@ -168,10 +339,10 @@ TEST(PlantEmulator, ScheduledDisturbancesApplyAtTheirTime) {
   s.plant.initial_level = 232.5;
   s.events = {{1.0, {{"z", 150.0}}}};
   PlantEmulator e(s, {});
-  e.start(10.0);
-  e.on_frame(10.0, setpoint((232.5 - 192.05) / 8.09));
+  start_operational(e, 10.0);
+  (void)send(e, 10.0, pump((232.5 - 192.05) / 8.09));
   (void)run_until(e, 10.9);
-  EXPECT_NEAR(e.level(), 232.5, 1e-9);
+  EXPECT_NEAR(e.level(), 232.5, 1e-6);
   (void)run_until(e, 30.0);
   EXPECT_LT(e.level(), 215.0);
 }

@@ -30,10 +30,11 @@ inline constexpr std::uint32_t kPlantCommandBase = 0x18ABCF80;  // + node-ID (em
 // PlantCommand: fault injection into abcd-plant, for tests and commissioning drills.
 enum class PlantFault : std::uint8_t {
   kNone = 0,                // normal operation
-  kStopSending = 1,         // send no LevelSwitches until kNone
+  kStopSending = 1,         // send no LevelSwitches (TPDO1) nor PlantLevel until kNone
   kImpossibleSwitches = 2,  // report upper wet, lower dry until kNone
   kGarbage = 3,             // send one burst of malformed frames on the switch ID
-  kSilentFor = 4,           // send nothing for `duration_s`, then resume
+  kSilentFor = 4,           // send nothing at all for `duration_s`, then resume
+  kReboot = 5,              // a power blip: the I/O module boots again, out of its box
 };
 [[nodiscard]] Signal plant_fault(unsigned node_id);
 [[nodiscard]] Signal plant_fault_duration(unsigned node_id);

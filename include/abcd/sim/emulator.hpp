@@ -1,8 +1,9 @@
-// The plant emulator's logic, fed with times like the controllers: the pump input arrives
-// in PumpSetpoint frames, the plant moves exactly between events, and the emulator answers
-// with the frames a CANopen I/O node would send (LevelSwitches on change and cyclically,
-// optionally the continuous level) and the time it next wants to be woken. abcd-plant
-// wraps it in sockets and timers.
+// The plant emulator's logic, fed with times like the controllers: a tank with its pump and
+// float switches, wired to a CiA 401 I/O module (canopen::Cia401Device) as abcd-plant plays
+// it. The switches are the module's digital inputs, the pump runs at one of its analog
+// outputs, and every frame of the bus goes to the module; the emulator answers with the
+// module's frames (filtered by the injected faults), optionally the continuous level, and
+// the time it next wants to be woken. abcd-plant wraps it in sockets and timers.
 #pragma once
 
 #include <cstdint>
@@ -12,6 +13,7 @@
 
 #include "abcd/can/frame.hpp"
 #include "abcd/can/layout.hpp"
+#include "abcd/canopen/cia401_device.hpp"
 #include "abcd/plant/power.hpp"
 #include "abcd/plant/switches.hpp"
 #include "abcd/sim/scenario.hpp"
@@ -20,8 +22,12 @@ namespace abcd::sim {
 
 struct EmulatorOptions {
   unsigned node_id = 1;
-  Seconds cycle = 0.1;       // LevelSwitches repetition, like a CiA 401 event timer
-  bool level_frame = false;  // also send PlantLevel every cycle
+  unsigned analog_output = 1;  // the module's output (1..4, 0x6411 sub) that drives the pump
+  // Plant seconds per second of the bus: the module's timers (event timer, deadline,
+  // heartbeat, SDO timeout) run on the bus's clock, as the master that set them expects.
+  double speed = 1.0;
+  bool level_frame = false;    // also send PlantLevel every level_period
+  Seconds level_period = 0.1;  // plant time
 };
 
 // One row of the emulator's log: the state right after an event.
@@ -35,24 +41,32 @@ struct EmulatorSample {
 
 class PlantEmulator {
  public:
+  // Throws std::invalid_argument naming an option out of its range.
   PlantEmulator(Scenario scenario, EmulatorOptions options);
 
-  // Time origin: the plant starts at the scenario's y0 at time t.
+  // Time origin: the plant starts at the scenario's y0 and the module is powered on (its
+  // boot-up message, pre-operational) at time t.
   void start(Seconds t);
-  // Any frame that reached the emulator; others than PumpSetpoint and PlantCommand are
-  // ignored, and a PumpSetpoint too short to decode is rejected (counted, input kept).
+  // Any frame that reached the emulator: PlantCommand is the emulator's, the rest goes to
+  // the module.
   void on_frame(Seconds t, const can::Frame& frame);
   void on_timer(Seconds t);
+  // A blip of the module's power supply: it boots again with its out-of-the-box objects.
+  // The tank goes on as it is.
+  void power_blip(Seconds t);
   [[nodiscard]] Seconds next_wakeup() const;
   // Frames to transmit, in order, since the last call.
   [[nodiscard]] std::vector<can::Frame> take_outgoing();
 
   [[nodiscard]] double level() const { return plant_->level(); }
+  // The pump's input: the module's analog output × 0.001, within the actuator's range.
   [[nodiscard]] double input() const { return input_; }
   [[nodiscard]] SwitchState reported() const;
   [[nodiscard]] double energy_J() const { return meter_.energy_J(); }
-  [[nodiscard]] std::uint64_t rejected_frames() const { return rejected_; }
+  // PlantCommand frames with no valid fault code.
+  [[nodiscard]] std::uint64_t rejected_commands() const { return rejected_; }
   [[nodiscard]] can::layout::PlantFault fault() const { return fault_; }
+  [[nodiscard]] const canopen::Cia401Device& device() const { return device_; }
   [[nodiscard]] Seconds now() const { return now_; }
   // Called with a sample after every event that changed something.
   void set_observer(std::function<void(const EmulatorSample&)> observer) {
@@ -65,30 +79,37 @@ class PlantEmulator {
     int crossing = -1;
     Seconds bounce_at = kNever;
     Seconds event_at = kNever;
+    Seconds device_at = kNever;
   };
   [[nodiscard]] Due next_due() const;
+  [[nodiscard]] Seconds bus_time(Seconds t) const { return t / options_.speed; }
+  [[nodiscard]] Seconds plant_time(Seconds bus) const { return bus * options_.speed; }
   void advance_to(Seconds t);
-  void emit_switches();
+  void on_command(const can::Frame& frame);
+  // After every call into the module: its inputs from the switches, the pump from its
+  // output, its frames to the outgoing ones.
+  void sync_inputs();
+  void sync_output();
+  void collect_device_frames();
   void emit_level();
   void emit_garbage();
   void notify();
-  [[nodiscard]] bool sending() const;
+  [[nodiscard]] bool silent() const { return now_ < silent_until_; }
 
   Scenario scenario_;
   EmulatorOptions options_;
   std::unique_ptr<plant::Plant> plant_;
   plant::FloatSwitches switches_;
   plant::EnergyMeter meter_;
+  canopen::Cia401Device device_;
   can::Signal lower_;
-  can::Signal upper_;
-  can::Signal setpoint_;
   can::Signal level_signal_;
   can::Signal fault_signal_;
   can::Signal fault_duration_;
   Seconds start_ = 0.0;
   Seconds now_ = 0.0;
-  Seconds next_cycle_ = kNever;
-  std::uint64_t cycles_ = 0;
+  Seconds next_level_ = kNever;
+  std::uint64_t level_frames_ = 0;
   std::size_t next_event_ = 0;
   double input_ = 0.0;
   can::layout::PlantFault fault_ = can::layout::PlantFault::kNone;
