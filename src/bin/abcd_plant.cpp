@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <string>
+#include <string_view>
 
 #include "abcd/can/socket.hpp"
 #include "abcd/sim/emulator.hpp"
@@ -21,8 +23,9 @@ struct Options {
   std::string scenario;
   std::string interface;
   unsigned node_id = 1;
-  unsigned cycle_ms = 100;
+  unsigned analog_output = 1;
   bool level_frame = false;
+  unsigned level_period_ms = 100;
   std::string log;
   double speed = 1.0;
   double duration = 0.0;
@@ -43,26 +46,35 @@ void log_samples(abcd::sim::PlantEmulator& emulator, std::ofstream& log, const s
 void print_status(const Options& o, const abcd::sim::PlantEmulator& emulator, bool interface_down,
                   bool queue_full) {
   const auto s = emulator.reported();
-  std::printf("\r%s t=%9.1f s  y=%8.2f  u=%6.3f  s1=%d s2=%d  E=%.4f kWh%s%s   ",
-              o.interface.c_str(), emulator.now(), emulator.level(), emulator.input(),
-              s.lower ? 1 : 0, s.upper ? 1 : 0, emulator.energy_J() / 3.6e6,
-              interface_down ? "  [interface down]" : "", queue_full ? "  [tx queue full]" : "");
+  const std::string_view state = abcd::canopen::to_string(emulator.device().state());
+  std::printf("\r%s %.*s t=%9.1f s  y=%8.2f  u=%6.3f  s1=%d s2=%d  E=%.4f kWh%s%s   ",
+              o.interface.c_str(), static_cast<int>(state.size()), state.data(), emulator.now(),
+              emulator.level(), emulator.input(), s.lower ? 1 : 0, s.upper ? 1 : 0,
+              emulator.energy_J() / 3.6e6, interface_down ? "  [interface down]" : "",
+              queue_full ? "  [tx queue full]" : "");
   (void)std::fflush(stdout);  // a status line that does not show is no error
 }
 
 abcd::sim::EmulatorOptions emulator_options(const Options& o) {
   abcd::sim::EmulatorOptions options;
   options.node_id = o.node_id;
+  options.analog_output = o.analog_output;
   options.speed = o.speed;
-  options.level_period = o.cycle_ms / 1000.0 * o.speed;
   options.level_frame = o.level_frame;
+  options.level_period = o.level_period_ms / 1000.0 * o.speed;
   return options;
 }
 
 abcd::can::SocketOptions socket_options(const Options& o) {
+  namespace canopen = abcd::canopen;
+  const auto n = static_cast<canopen::NodeId>(o.node_id);
+  // What the CiA 401 module takes: NMT, its SDO requests, its RPDOs, remote requests of its
+  // TPDO1; and the emulator's PlantCommand.
   abcd::can::SocketOptions options;
-  options.filters = {{abcd::can::layout::pump_setpoint(o.node_id).id, false},
-                     {abcd::can::layout::plant_fault(o.node_id).id, true}};
+  options.filters = {
+      {canopen::kNmtId, false},         {canopen::sdo_request_id(n), false},
+      {canopen::kRpdo1Base + n, false}, {canopen::kRpdo2Base + n, false},
+      {canopen::kTpdo1Base + n, false}, {abcd::can::layout::plant_fault(o.node_id).id, true}};
   options.error_frames = false;
   return options;
 }
@@ -82,6 +94,8 @@ class PlantOnBus {
   int run() {
     abcd::util::Reactor reactor;
     reactor.on_signals({SIGINT, SIGTERM}, [&](int) { reactor.stop(0); });
+    reactor.on_signals(
+        {SIGUSR1}, [this](int) { emulator_.power_blip(plant_time(abcd::util::monotonic_now())); });
     // A re-opened socket has a new descriptor: the reactor asks for it before every wait.
     reactor.watch([this] { return socket_.fd(); }, [this] { receive_all(); });
     reactor.on_timer([this] { return next_wakeup(); }, [this] { on_timer(); });
@@ -165,7 +179,9 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"abcd-plant: emulates a tank with two float switches and a pump on a CAN bus"};
+  CLI::App app{
+      "abcd-plant: emulates a tank with two float switches and a pump behind a CiA 401 I/O "
+      "module on a CAN bus"};
   app.set_version_flag("--version", "abcd-plant 0.1.0");
   Options o;
   app.add_option("scenario", o.scenario, "scenario YAML file (as for abcd-sim)")
@@ -174,9 +190,12 @@ int main(int argc, char** argv) {
   app.add_option("-i,--interface", o.interface, "CAN interface, e.g. can0 or vcan0")->required();
   app.add_option("--node-id", o.node_id, "CANopen node-ID of the emulated I/O node")
       ->check(CLI::Range(1, 127));
-  app.add_option("--cycle-ms", o.cycle_ms, "LevelSwitches repetition in ms")
-      ->check(CLI::Range(1, 60000));
+  app.add_option("--analog-output", o.analog_output,
+                 "the module's analog output (0x6411 sub) that drives the pump")
+      ->check(CLI::Range(1, 4));
   app.add_flag("--level-frame", o.level_frame, "also send the continuous level (PlantLevel)");
+  app.add_option("--level-period-ms", o.level_period_ms, "PlantLevel repetition in ms")
+      ->check(CLI::Range(1, 60000));
   app.add_option("--log", o.log, "write t, u, y, s1, s2, energy as CSV");
   app.add_option("--speed", o.speed, "plant time per second of real time")
       ->check(CLI::Range(0.01, 1000.0));
