@@ -1,4 +1,5 @@
-// abcd-plant on a real vcan bus, driven by cansend pump frames.
+// abcd-plant on a real vcan bus, driven with raw frames as a CANopen master would: NMT
+// start, SDO downloads, 8-byte RPDO2.
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -9,8 +10,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
@@ -47,56 +50,103 @@ double to_seconds(std::chrono::nanoseconds ns) {
   return std::chrono::duration<double>(ns).count();
 }
 
-// The kernel time of the next LevelSwitches frame whose state differs from `from`.
+using Bytes = std::vector<std::uint8_t>;
+
+Bytes bytes(const can::Frame& f) {
+  return {f.data.begin(), f.data.begin() + f.length};
+}
+
+// The next frame with identifier `id` within `timeout`, others skipped.
+std::optional<can::Received> next_with_id(can::CanSocket& socket, std::uint32_t id,
+                                          std::chrono::milliseconds timeout = 5s) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const auto r = receive_within(socket, std::chrono::duration_cast<std::chrono::milliseconds>(
+                                              deadline - std::chrono::steady_clock::now()));
+    if (r.status == can::ReceiveStatus::kReceived && r.received.frame.id == id) return r.received;
+  }
+  return std::nullopt;
+}
+
+// The kernel time of the next TPDO1 whose inputs differ from `from`.
 std::pair<double, std::uint8_t> next_change(can::CanSocket& socket, std::uint8_t from) {
   for (;;) {
-    const auto r = receive_within(socket, 5s);
-    if (r.status != can::ReceiveStatus::kReceived) return {-1.0, from};
-    const auto& f = r.received.frame;
-    if (f.id == 0x181 && f.length >= 1 && f.data[0] != from) {
-      return {to_seconds(r.received.timestamp), f.data[0]};
+    const auto r = next_with_id(socket, 0x181);
+    if (!r) return {-1.0, from};
+    if (r->frame.length >= 1 && r->frame.data[0] != from) {
+      return {to_seconds(r->timestamp), r->frame.data[0]};
     }
   }
 }
 
-TEST_F(PlantOnVcan, PumpFramesFillAndDrainTheTankAndSwitchFramesFollowTheModel) {
+void expect_boot_up(can::CanSocket& socket) {
+  const auto boot = next_with_id(socket, 0x701);
+  ASSERT_TRUE(boot) << "no boot-up message";
+  EXPECT_EQ(bytes(boot->frame), Bytes{0x00});
+}
+
+// What a CANopen master does with the module once it has booted: NMT start (the first
+// TPDO1 at once) and the TPDO1 event timer over SDO, answered.
+void start_node(can::CanSocket& socket, const std::string& bus) {
+  shell("cansend " + bus + " 000#0101");
+  const auto first = next_with_id(socket, 0x181, 2s);
+  ASSERT_TRUE(first) << "no TPDO1 after NMT start";
+  shell("cansend " + bus + " 601#2B00180564000000");  // 0x1800 sub 5 = 100 ms
+  const auto answer = next_with_id(socket, 0x581, 2s);
+  ASSERT_TRUE(answer) << "no SDO answer";
+  EXPECT_EQ(bytes(answer->frame), (Bytes{0x60, 0x00, 0x18, 0x05, 0, 0, 0, 0}));
+}
+
+can::SocketOptions node_frames() {
+  can::SocketOptions options;
+  options.filters = {
+      {0x081, false}, {0x181, false}, {0x301, false}, {0x581, false}, {0x701, false}};
+  return options;
+}
+
+TEST_F(PlantOnVcan, BootsPreOperationalTakesNmtSdoAndRpdo2AndSwitchFramesFollowTheModel) {
   const auto log = dir_ / "plant.csv";
   const auto dump = dir_ / "candump.log";
   Child candump({"candump", "-L", bus()}, dump.string());
   ASSERT_TRUE(candump.running());
+  can::CanSocket socket(bus(), node_frames());  // before the plant: its boot-up is seen
   Child plant({ABCD_PLANT, scenario_.string(), "-i", bus(), "--level-frame", "--log", log.string(),
-               "--duration", "12"},
+               "--duration", "14"},
               "/dev/null");
   ASSERT_TRUE(plant.running());
+  expect_boot_up(socket);
+  if (HasFatalFailure()) return;
+  EXPECT_FALSE(next_with_id(socket, 0x181, 500ms)) << "a TPDO1 in pre-operational";
 
-  can::SocketOptions options;
-  options.filters = {{0x181, false}, {0x301, false}};
-  can::CanSocket socket(bus(), options);
-  ASSERT_EQ(next_change(socket, 0xFF).second, 0b00);  // the node is up, both switches dry
-  std::this_thread::sleep_for(300ms);
+  shell("cansend " + bus() + " 000#0101");
+  const auto first = next_with_id(socket, 0x181, 2s);
+  ASSERT_TRUE(first) << "no TPDO1 after NMT start";
+  EXPECT_EQ(bytes(first->frame), Bytes{0x00});  // both switches dry
+  EXPECT_FALSE(next_with_id(socket, 0x181, 500ms)) << "event-driven: no repetition yet";
+  shell("cansend " + bus() + " 601#2B00180564000000");  // 0x1800 sub 5 = 100 ms
+  const auto answer = next_with_id(socket, 0x581, 2s);
+  ASSERT_TRUE(answer) << "no SDO answer";
+  EXPECT_EQ(bytes(answer->frame), (Bytes{0x60, 0x00, 0x18, 0x05, 0, 0, 0, 0}));
+  const auto repeat1 = next_with_id(socket, 0x181, 1s);
+  const auto repeat2 = next_with_id(socket, 0x181, 1s);
+  ASSERT_TRUE(repeat1 && repeat2) << "the event timer does not repeat TPDO1";
+  const double period = to_seconds(repeat2->timestamp - repeat1->timestamp);
+  EXPECT_GT(period, 0.09);
+  EXPECT_LT(period, 0.3);
 
-  shell("cansend " + bus() + " 301#1027");  // 10.000 V
-  auto setpoint = receive_within(socket, 2s);
-  while (setpoint.status == can::ReceiveStatus::kReceived && setpoint.received.frame.id != 0x301) {
-    setpoint = receive_within(socket, 2s);
-  }
-  ASSERT_EQ(setpoint.status, can::ReceiveStatus::kReceived);
-  const double filling_from = to_seconds(setpoint.received.timestamp);
+  shell("cansend " + bus() + " 301#1027000000000000");  // output 1 at 10.000 V
+  const auto filling = next_with_id(socket, 0x301, 2s);
+  ASSERT_TRUE(filling);
+  const double filling_from = to_seconds(filling->timestamp);
   const auto [lower_on, state1] = next_change(socket, 0b00);
   const auto [upper_on, state2] = next_change(socket, state1);
   EXPECT_EQ(state1, 0b01);
   EXPECT_EQ(state2, 0b11);
 
-  shell("cansend " + bus() + " 301#0000");
-  const auto stop = receive_within(socket, 2s);
-  double draining_from = -1.0;
-  for (auto r = stop; r.status == can::ReceiveStatus::kReceived; r = receive_within(socket, 2s)) {
-    if (r.received.frame.id == 0x301) {
-      draining_from = to_seconds(r.received.timestamp);
-      break;
-    }
-  }
-  ASSERT_GT(draining_from, 0.0);
+  shell("cansend " + bus() + " 301#0000000000000000");
+  const auto draining = next_with_id(socket, 0x301, 2s);
+  ASSERT_TRUE(draining);
+  const double draining_from = to_seconds(draining->timestamp);
   const auto [upper_off, state3] = next_change(socket, 0b11);
   const auto [lower_off, state4] = next_change(socket, state3);
   EXPECT_EQ(state3, 0b01);
@@ -144,39 +194,71 @@ TEST_F(PlantOnVcan, PumpFramesFillAndDrainTheTankAndSwitchFramesFollowTheModel) 
         log.string() + " " ABCD_SOURCE_DIR "/docs/abcd.dbc");
 }
 
-// Whether a LevelSwitches frame reporting `state` arrives within `timeout`.
-bool switches_reach(can::CanSocket& socket, std::uint8_t state, std::chrono::seconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    const auto r = receive_within(socket, 1s);
-    if (r.status != can::ReceiveStatus::kReceived) continue;
-    const auto& f = r.received.frame;
-    if (f.id == 0x181 && f.length >= 1 && f.data[0] == state) return true;
-  }
-  return false;
+TEST_F(PlantOnVcan, AShortRpdoIsRefusedWithEmcyAndAPowerBlipBootsTheModuleAgain) {
+  const auto log = dir_ / "blip.csv";
+  can::CanSocket socket(bus(), node_frames());
+  Child plant({ABCD_PLANT, scenario_.string(), "-i", bus(), "--log", log.string()}, "/dev/null");
+  ASSERT_TRUE(plant.running());
+  expect_boot_up(socket);
+  start_node(socket, bus());
+  if (HasFatalFailure()) return;
+  shell("cansend " + bus() + " 301#1027000000000000");
+  EXPECT_EQ(next_change(socket, 0b00).second, 0b01) << "the pump RPDO did not fill the tank";
+
+  shell("cansend " + bus() + " 301#0000");  // the old two-byte PumpSetpoint
+  const auto emcy = next_with_id(socket, 0x081, 2s);
+  ASSERT_TRUE(emcy) << "no EMCY for a short RPDO2";
+  EXPECT_EQ(bytes(emcy->frame), (Bytes{0x10, 0x82, 0x11, 0x02, 0x02, 0x08, 0x00, 0x00}));
+  EXPECT_EQ(next_change(socket, 0b01).second, 0b11) << "the pump did not keep its input";
+
+  ASSERT_EQ(kill(plant.pid(), SIGUSR1), 0);
+  const auto blip = next_with_id(socket, 0x701, 2s);
+  ASSERT_TRUE(blip) << "no boot-up after SIGUSR1";
+  EXPECT_EQ(bytes(blip->frame), Bytes{0x00});
+  EXPECT_FALSE(next_with_id(socket, 0x181, 500ms)) << "pre-operational again: no TPDO1";
+
+  start_node(socket, bus());
+  if (HasFatalFailure()) return;
+  shell("cansend " + bus() + " 18ABCF81#05");  // PlantCommand reboot
+  const auto reboot = next_with_id(socket, 0x701, 2s);
+  ASSERT_TRUE(reboot) << "no boot-up after PlantCommand reboot";
+  EXPECT_EQ(bytes(reboot->frame), Bytes{0x00});
+  EXPECT_EQ(plant.stop(), 0);
+
+  // The blip put the pump's output back at 0: the log's last input.
+  std::ifstream in(log);
+  std::string line;
+  std::string last;
+  while (std::getline(in, line)) last = line;
+  ASSERT_FALSE(last.empty());
+  EXPECT_EQ(std::stod(last.substr(last.find(',') + 1)), 0.0);
 }
 
 TEST_F(PlantOnVcan, RecreatedInterfaceStillDeliversSetpointsToThePlant) {
   const std::string name = bus(1);
   const auto log = dir_ / "recreated.csv";
+  std::optional<can::CanSocket> before(std::in_place, name, node_frames());
   Child plant({ABCD_PLANT, scenario_.string(), "-i", name, "--log", log.string()}, "/dev/null");
   ASSERT_TRUE(plant.running());
-  {
-    can::CanSocket socket(name, {});
-    ASSERT_TRUE(switches_reach(socket, 0b00, 5s)) << "the plant did not start";
-  }
+  expect_boot_up(*before);
+  start_node(*before, name);
+  if (HasFatalFailure()) return;
+  before.reset();
 
   shell("ip link delete dev " + name);
   std::this_thread::sleep_for(2s);  // the plant finds it gone and retries every second
   shell("ip link add dev " + name + " type vcan && ip link set " + name + " up");
-  can::CanSocket socket(name, {});
-  // Its switch frames on the new interface: it has re-opened its socket.
-  ASSERT_TRUE(switches_reach(socket, 0b00, 5s)) << "the plant did not re-open the interface";
+  can::CanSocket socket(name, node_frames());
+  // Its event-timer TPDO1 on the new interface: it has re-opened its socket, and the module
+  // stayed operational.
+  const auto again = next_with_id(socket, 0x181, 5s);
+  ASSERT_TRUE(again) << "the plant did not re-open the interface";
+  EXPECT_EQ(bytes(again->frame), Bytes{0x00});
 
   // Full speed fills the tank past the lower switch within a second of plant time.
-  shell("cansend " + name + " 301#1027");  // 10.000 V
-  EXPECT_TRUE(switches_reach(socket, 0b01, 10s))
-      << "the plant did not follow a PumpSetpoint sent after the re-creation";
+  shell("cansend " + name + " 301#1027000000000000");  // 10.000 V
+  EXPECT_EQ(next_change(socket, 0b00).second, 0b01)
+      << "the plant did not follow an RPDO2 sent after the re-creation";
   EXPECT_EQ(plant.stop(), 0);
 
   // And its log shows the input it received.
