@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -21,6 +22,7 @@ namespace {
 
 struct Options {
   std::string scenario;
+  std::string second_scenario;
   std::string interface;
   unsigned node_id = 1;
   unsigned analog_output = 1;
@@ -35,11 +37,16 @@ struct Options {
 void log_samples(abcd::sim::PlantEmulator& emulator, std::ofstream& log, const std::string& path) {
   log.open(path);
   if (!log) throw std::runtime_error("cannot write log file " + path);
-  log << "t,u,y,s1,s2,energy_J\n";
+  log << "t,u,y,s1,s2,energy_J" << (emulator.tanks() > 1 ? ",u2,y2,s3,s4,energy2_J" : "") << '\n';
   log.precision(10);
   emulator.set_observer([&log](const abcd::sim::EmulatorSample& s) {
     log << s.t << ',' << s.input << ',' << s.level << ',' << (s.reported.lower ? 1 : 0) << ','
-        << (s.reported.upper ? 1 : 0) << ',' << s.energy_J << '\n';
+        << (s.reported.upper ? 1 : 0) << ',' << s.energy_J;
+    if (const auto& t = s.second_tank) {
+      log << ',' << t->input << ',' << t->level << ',' << (t->reported.lower ? 1 : 0) << ','
+          << (t->reported.upper ? 1 : 0) << ',' << t->energy_J;
+    }
+    log << '\n';
   });
 }
 
@@ -52,6 +59,11 @@ void print_status(const Options& o, const abcd::sim::PlantEmulator& emulator, bo
               emulator.level(), emulator.input(), s.lower ? 1 : 0, s.upper ? 1 : 0,
               emulator.energy_J() / 3.6e6, interface_down ? "  [interface down]" : "",
               queue_full ? "  [tx queue full]" : "");
+  if (emulator.tanks() > 1) {
+    const auto s2 = emulator.reported(1);
+    std::printf("| y2=%8.2f  u2=%6.3f  s3=%d s4=%d   ", emulator.level(1), emulator.input(1),
+                s2.lower ? 1 : 0, s2.upper ? 1 : 0);
+  }
   (void)std::fflush(stdout);  // a status line that does not show is no error
 }
 
@@ -83,8 +95,11 @@ abcd::can::SocketOptions socket_options(const Options& o) {
 // faster than the monotonic clock, from 0 at start-up.
 class PlantOnBus {
  public:
-  PlantOnBus(const Options& o, const abcd::sim::Scenario& scenario)
-      : o_(o), emulator_(scenario, emulator_options(o)), socket_(o.interface, socket_options(o)) {
+  PlantOnBus(const Options& o, const abcd::sim::Scenario& scenario,
+             std::optional<abcd::sim::Scenario> second_tank)
+      : o_(o),
+        emulator_(scenario, emulator_options(o), std::move(second_tank)),
+        socket_(o.interface, socket_options(o)) {
     if (!o.log.empty()) log_samples(emulator_, log_, o.log);
     origin_ = abcd::util::monotonic_now();
   }
@@ -173,7 +188,9 @@ class PlantOnBus {
 
 int run(const Options& o) {
   const abcd::sim::Scenario scenario = abcd::sim::load_scenario(o.scenario);
-  return PlantOnBus(o, scenario).run();
+  std::optional<abcd::sim::Scenario> second_tank;
+  if (!o.second_scenario.empty()) second_tank = abcd::sim::load_scenario(o.second_scenario);
+  return PlantOnBus(o, scenario, std::move(second_tank)).run();
 }
 
 }  // namespace
@@ -190,6 +207,10 @@ int main(int argc, char** argv) {
   app.add_option("-i,--interface", o.interface, "CAN interface, e.g. can0 or vcan0")->required();
   app.add_option("--node-id", o.node_id, "CANopen node-ID of the emulated I/O node")
       ->check(CLI::Range(1, 127));
+  app.add_option("--second-scenario", o.second_scenario,
+                 "a second tank on the same module: its pump at the next analog output, its "
+                 "switches digital inputs 4 and 5")
+      ->check(CLI::ExistingFile);
   app.add_option("--analog-output", o.analog_output,
                  "the module's analog output (0x6411 sub) that drives the pump")
       ->check(CLI::Range(1, 4));

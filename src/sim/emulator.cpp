@@ -1,6 +1,7 @@
 #include "abcd/sim/emulator.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -46,24 +47,43 @@ canopen::Cia401Options device_options(const EmulatorOptions& options) {
 
 }  // namespace
 
-PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options)
-    : scenario_(std::move(scenario)),
-      options_(validated(options)),
-      plant_(scenario_.plant.make()),
-      switches_(scenario_.make_switches()),
-      meter_(scenario_.power, scenario_.actuator.min),
+PlantEmulator::Tank::Tank(Scenario s, std::size_t output_channel, std::uint8_t lower,
+                          std::uint8_t upper)
+    : scenario(std::move(s)),
+      plant(scenario.plant.make()),
+      switches(scenario.make_switches()),
+      meter(scenario.power, scenario.actuator.min),
+      output(output_channel),
+      lower_bit(lower),
+      upper_bit(upper),
+      input(scenario.actuator.min) {}
+
+PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
+                             std::optional<Scenario> second_tank)
+    : options_(validated(options)),
       device_(device_options(options_)),
       lower_(can::layout::lower_switch(options_.node_id)),
       level_signal_(can::layout::plant_level(options_.node_id)),
       fault_signal_(can::layout::plant_fault(options_.node_id)),
-      fault_duration_(can::layout::plant_fault_duration(options_.node_id)),
-      input_(scenario_.actuator.min) {}
+      fault_duration_(can::layout::plant_fault_duration(options_.node_id)) {
+  tanks_.reserve(kMaxTanks);
+  const std::size_t first = options_.analog_output - 1;
+  tanks_.emplace_back(std::move(scenario), first, canopen::cia401_input::kLowerSwitch,
+                      canopen::cia401_input::kUpperSwitch);
+  if (second_tank) {
+    tanks_.emplace_back(std::move(*second_tank), (first + 1) % canopen::kAnalogOutputs,
+                        canopen::cia401_input::kSecondLowerSwitch,
+                        canopen::cia401_input::kSecondUpperSwitch);
+  }
+}
 
 void PlantEmulator::start(Seconds t) {
   start_ = t;
   now_ = t;
-  plant_->set_level(scenario_.plant.initial_level);
-  switches_.reset(plant_->level());
+  for (auto& tank : tanks_) {
+    tank.plant->set_level(tank.scenario.plant.initial_level);
+    tank.switches.reset(tank.plant->level());
+  }
   // The inputs are wired before the power comes: the module boots with them.
   sync_inputs();
   device_.power_on(bus_time(t));
@@ -74,63 +94,92 @@ void PlantEmulator::start(Seconds t) {
   on_timer(t);
 }
 
-SwitchState PlantEmulator::reported() const {
-  if (fault_ == PlantFault::kImpossibleSwitches) return {false, true};
-  return switches_.reported();
+SwitchState PlantEmulator::reported(std::size_t tank) const {
+  if (tank == 0 && fault_ == PlantFault::kImpossibleSwitches) return {false, true};
+  return tanks_.at(tank).switches.reported();
 }
 
-PlantEmulator::Due PlantEmulator::next_due() const {
+std::uint8_t PlantEmulator::inputs() const {
+  std::uint8_t bits = 0;
+  for (std::size_t i = 0; i < tanks_.size(); ++i) {
+    const SwitchState s = reported(i);
+    if (s.lower) bits |= tanks_[i].lower_bit;
+    if (s.upper) bits |= tanks_[i].upper_bit;
+  }
+  return bits;
+}
+
+Seconds PlantEmulator::Due::next() const {
+  return std::min({crossing_at, bounce_at, event_at});
+}
+
+PlantEmulator::Due PlantEmulator::next_due(const Tank& tank) const {
   Due due;
   for (int i = 0; i < 2; ++i) {
-    const Seconds at = now_ + plant_->time_to_reach(switches_.next_toggle_level(i), input_);
+    const Seconds at =
+        now_ + tank.plant->time_to_reach(tank.switches.next_toggle_level(i), tank.input);
     if (at < due.crossing_at) {
       due.crossing_at = at;
       due.crossing = i;
     }
   }
-  due.bounce_at = switches_.next_bounce();
-  due.event_at =
-      next_event_ < scenario_.events.size() ? start_ + scenario_.events[next_event_].t : kNever;
-  due.device_at = plant_time(device_.next_wakeup());
+  due.bounce_at = tank.switches.next_bounce();
+  const auto& events = tank.scenario.events;
+  due.event_at = tank.next_event < events.size() ? start_ + events[tank.next_event].t : kNever;
   return due;
+}
+
+void PlantEmulator::step(Seconds dt) {
+  for (auto& tank : tanks_) {
+    tank.meter.add(dt, tank.input);
+    tank.plant->advance(dt, tank.input);
+  }
+}
+
+void PlantEmulator::apply_due(Tank& tank, const Due& due) {
+  if (due.crossing >= 0 && due.crossing_at <= now_) {
+    tank.plant->set_level(tank.switches.next_toggle_level(due.crossing));
+    tank.switches.toggle(due.crossing, now_);
+  }
+  if (tank.switches.next_bounce() <= now_) tank.switches.apply_bounce(now_);
+  const auto& events = tank.scenario.events;
+  while (tank.next_event < events.size() && start_ + events[tank.next_event].t <= now_) {
+    for (const auto& [name, value] : events[tank.next_event].parameters) {
+      tank.plant->set_parameter(name, value);
+    }
+    ++tank.next_event;
+  }
 }
 
 void PlantEmulator::advance_to(Seconds t) {
   for (;;) {
-    const Due due = next_due();
-    const Seconds next = std::min({due.crossing_at, due.bounce_at, due.event_at, due.device_at});
+    std::array<Due, kMaxTanks> dues{};
+    const Seconds device_at = plant_time(device_.next_wakeup());
+    Seconds next = device_at;
+    for (std::size_t i = 0; i < tanks_.size(); ++i) {
+      dues.at(i) = next_due(tanks_[i]);
+      next = std::min(next, dues.at(i).next());
+    }
     // Absolute times round: what is due within a few ulps of t is due at t.
     const Seconds slack = 1e-12 * std::max(1.0, std::abs(t));
     if (next > t + slack) {
-      meter_.add(std::max(0.0, t - now_), input_);
-      plant_->advance(std::max(0.0, t - now_), input_);
+      step(std::max(0.0, t - now_));
       now_ = std::max(now_, t);
       return;
     }
-    const Seconds step = std::max(0.0, next - now_);
-    meter_.add(step, input_);
-    plant_->advance(step, input_);
+    step(std::max(0.0, next - now_));
     now_ = std::max(now_, next);
-    const SwitchState before = reported();
-    if (due.crossing >= 0 && due.crossing_at <= next) {
-      plant_->set_level(switches_.next_toggle_level(due.crossing));
-      switches_.toggle(due.crossing, now_);
+    const std::uint8_t before = inputs();
+    for (std::size_t i = 0; i < tanks_.size(); ++i) {
+      if (dues.at(i).next() <= next) apply_due(tanks_[i], dues.at(i));
     }
-    if (switches_.next_bounce() <= now_) switches_.apply_bounce(now_);
-    while (next_event_ < scenario_.events.size() &&
-           start_ + scenario_.events[next_event_].t <= now_) {
-      for (const auto& [name, value] : scenario_.events[next_event_].parameters) {
-        plant_->set_parameter(name, value);
-      }
-      ++next_event_;
-    }
-    if (due.device_at <= next) {
+    if (device_at <= next) {
       // The module's own instant, not its image in plant time: that may round below it.
       device_.on_timer(device_.next_wakeup());
       collect_device_frames();
       sync_output();
     }
-    if (reported() != before) {
+    if (inputs() != before) {
       sync_inputs();
       notify();
     }
@@ -196,8 +245,9 @@ void PlantEmulator::on_timer(Seconds t) {
 }
 
 Seconds PlantEmulator::next_wakeup() const {
-  const Due due = next_due();
-  return std::min({next_level_, due.crossing_at, due.bounce_at, due.event_at, due.device_at});
+  Seconds next = std::min(next_level_, plant_time(device_.next_wakeup()));
+  for (const auto& tank : tanks_) next = std::min(next, next_due(tank).next());
+  return next;
 }
 
 std::vector<can::Frame> PlantEmulator::take_outgoing() {
@@ -205,21 +255,21 @@ std::vector<can::Frame> PlantEmulator::take_outgoing() {
 }
 
 void PlantEmulator::sync_inputs() {
-  const SwitchState s = reported();
-  std::uint8_t inputs = 0;
-  if (s.lower) inputs |= canopen::cia401_input::kLowerSwitch;
-  if (s.upper) inputs |= canopen::cia401_input::kUpperSwitch;
-  device_.set_digital_inputs(bus_time(now_), inputs);
+  device_.set_digital_inputs(bus_time(now_), inputs());
   collect_device_frames();
 }
 
 void PlantEmulator::sync_output() {
-  const double raw = device_.analog_output(options_.analog_output - 1);
-  const double u = scenario_.actuator.clamp(raw / kStepsPerUnit);
-  if (u == input_) return;
-  meter_.on_output(input_, u);
-  input_ = u;
-  notify();
+  bool changed = false;
+  for (auto& tank : tanks_) {
+    const double raw = device_.analog_output(tank.output);
+    const double u = tank.scenario.actuator.clamp(raw / kStepsPerUnit);
+    if (u == tank.input) continue;
+    tank.meter.on_output(tank.input, u);
+    tank.input = u;
+    changed = true;
+  }
+  if (changed) notify();
 }
 
 void PlantEmulator::collect_device_frames() {
@@ -235,7 +285,7 @@ void PlantEmulator::collect_device_frames() {
 
 void PlantEmulator::emit_level() {
   can::Frame frame = frame_for(level_signal_, 4);
-  can::encode(level_signal_, plant_->level(), frame.payload());
+  can::encode(level_signal_, level(), frame.payload());
   outgoing_.push_back(frame);
 }
 
@@ -263,8 +313,16 @@ void PlantEmulator::emit_garbage() {
   }
 }
 
+TankSample PlantEmulator::sample(std::size_t tank) const {
+  return {level(tank), input(tank), reported(tank), energy_J(tank)};
+}
+
 void PlantEmulator::notify() {
-  if (observer_) observer_({now_, plant_->level(), input_, reported(), meter_.energy_J()});
+  if (!observer_) return;
+  const TankSample first = sample(0);
+  EmulatorSample s{now_, first.level, first.input, first.reported, first.energy_J, std::nullopt};
+  if (tanks_.size() > 1) s.second_tank = sample(1);
+  observer_(s);
 }
 
 }  // namespace abcd::sim

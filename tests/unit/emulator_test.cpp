@@ -334,6 +334,34 @@ TEST(PlantEmulator, RebootCommandIsAPowerBlipOfTheModule) {
   EXPECT_TRUE(with_id(run_until(e, 1.8), 0x181).empty());
 }
 
+TEST(PlantEmulator, ASecondTankRunsAtTheNextOutputAndOnInputBitsFourAndFive) {
+  Scenario second = fast_tank();
+  second.plant.initial_level = 192.05;
+  PlantEmulator e(fast_tank(), {}, second);
+  ASSERT_EQ(e.tanks(), 2U);
+  EXPECT_EQ(e.analog_output(1), 2U);
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, rpdo2({0, 10000, 0, 0}));
+  EXPECT_EQ(e.input(0), 0.0);
+  EXPECT_EQ(e.input(1), 10.0);
+  const auto sent = run_until(e, 10.0);
+  plant::FirstOrderPlant model(2.0, 8.09, 192.05, 192.05);
+  const Seconds lower_on = model.time_to_reach(220.0, 10.0);
+  model.set_level(220.0);
+  const Seconds upper_on = lower_on + model.time_to_reach(250.0, 10.0);
+  ASSERT_EQ(sent.size(), 2U);
+  EXPECT_EQ(bytes(sent[0].frame), Bytes{0x10});
+  EXPECT_NEAR(sent[0].t, lower_on, 1e-9);
+  EXPECT_EQ(bytes(sent[1].frame), Bytes{0x30});
+  EXPECT_NEAR(sent[1].t, upper_on, 1e-9);
+  EXPECT_LT(e.level(0), 200.0) << "the first tank drains on its own";
+  EXPECT_GT(e.level(1), 250.0);
+
+  EmulatorOptions last;
+  last.analog_output = 4;
+  EXPECT_EQ(PlantEmulator(fast_tank(), last, second).analog_output(1), 1U) << "4 wraps to 1";
+}
+
 TEST(PlantEmulator, ScheduledDisturbancesApplyAtTheirTime) {
   Scenario s = fast_tank();
   s.plant.initial_level = 232.5;

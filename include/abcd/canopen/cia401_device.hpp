@@ -32,6 +32,9 @@ inline constexpr std::uint8_t kLowerSwitch = 0x01;
 inline constexpr std::uint8_t kUpperSwitch = 0x02;
 inline constexpr std::uint8_t kHighAlarm = 0x04;
 inline constexpr std::uint8_t kLowAlarm = 0x08;
+// A second tank's switches (abcd-plant --second-scenario).
+inline constexpr std::uint8_t kSecondLowerSwitch = 0x10;
+inline constexpr std::uint8_t kSecondUpperSwitch = 0x20;
 }  // namespace cia401_input
 
 struct Cia401Options {

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "abcd/can/frame.hpp"
@@ -30,6 +31,13 @@ struct EmulatorOptions {
   Seconds level_period = 0.1;  // plant time
 };
 
+struct TankSample {
+  double level = 0.0;
+  double input = 0.0;
+  SwitchState reported;
+  double energy_J = 0.0;
+};
+
 // One row of the emulator's log: the state right after an event.
 struct EmulatorSample {
   Seconds t = 0.0;
@@ -37,12 +45,17 @@ struct EmulatorSample {
   double input = 0.0;
   SwitchState reported;
   double energy_J = 0.0;
+  std::optional<TankSample> second_tank;
 };
 
 class PlantEmulator {
  public:
-  // Throws std::invalid_argument naming an option out of its range.
-  PlantEmulator(Scenario scenario, EmulatorOptions options);
+  // Throws std::invalid_argument naming an option out of its range. A second scenario is a
+  // second, independent tank on the same module: its pump at the analog output after
+  // options.analog_output (4 wraps to 1), its switches digital inputs bit 4 (lower) and
+  // bit 5 (upper).
+  PlantEmulator(Scenario scenario, EmulatorOptions options,
+                std::optional<Scenario> second_tank = std::nullopt);
 
   // Time origin: the plant starts at the scenario's y0 and the module is powered on (its
   // boot-up message, pre-operational) at time t.
@@ -58,11 +71,20 @@ class PlantEmulator {
   // Frames to transmit, in order, since the last call.
   [[nodiscard]] std::vector<can::Frame> take_outgoing();
 
-  [[nodiscard]] double level() const { return plant_->level(); }
+  // Tank 0 is the scenario's, tank 1 the second scenario's.
+  [[nodiscard]] std::size_t tanks() const { return tanks_.size(); }
+  [[nodiscard]] double level(std::size_t tank = 0) const { return tanks_.at(tank).plant->level(); }
   // The pump's input: the module's analog output × 0.001, within the actuator's range.
-  [[nodiscard]] double input() const { return input_; }
-  [[nodiscard]] SwitchState reported() const;
-  [[nodiscard]] double energy_J() const { return meter_.energy_J(); }
+  [[nodiscard]] double input(std::size_t tank = 0) const { return tanks_.at(tank).input; }
+  // The switches as the module's inputs say (PlantCommand 2 lies about tank 0's).
+  [[nodiscard]] SwitchState reported(std::size_t tank = 0) const;
+  [[nodiscard]] double energy_J(std::size_t tank = 0) const {
+    return tanks_.at(tank).meter.energy_J();
+  }
+  // The analog output (1..4) that drives a tank's pump.
+  [[nodiscard]] unsigned analog_output(std::size_t tank = 0) const {
+    return static_cast<unsigned>(tanks_.at(tank).output + 1);
+  }
   // PlantCommand frames with no valid fault code.
   [[nodiscard]] std::uint64_t rejected_commands() const { return rejected_; }
   [[nodiscard]] can::layout::PlantFault fault() const { return fault_; }
@@ -74,14 +96,31 @@ class PlantEmulator {
   }
 
  private:
+  struct Tank {
+    Tank(Scenario scenario, std::size_t output, std::uint8_t lower_bit, std::uint8_t upper_bit);
+    Scenario scenario;
+    std::unique_ptr<plant::Plant> plant;
+    plant::FloatSwitches switches;
+    plant::EnergyMeter meter;
+    std::size_t output;  // 0x6411 sub output + 1
+    std::uint8_t lower_bit;
+    std::uint8_t upper_bit;
+    std::size_t next_event = 0;
+    double input = 0.0;
+  };
   struct Due {
     Seconds crossing_at = kNever;
     int crossing = -1;
     Seconds bounce_at = kNever;
     Seconds event_at = kNever;
-    Seconds device_at = kNever;
+    [[nodiscard]] Seconds next() const;
   };
-  [[nodiscard]] Due next_due() const;
+  static constexpr std::size_t kMaxTanks = 2;
+  [[nodiscard]] Due next_due(const Tank& tank) const;
+  void step(Seconds dt);
+  void apply_due(Tank& tank, const Due& due);
+  [[nodiscard]] std::uint8_t inputs() const;
+  [[nodiscard]] TankSample sample(std::size_t tank) const;
   [[nodiscard]] Seconds bus_time(Seconds t) const { return t / options_.speed; }
   [[nodiscard]] Seconds plant_time(Seconds bus) const { return bus * options_.speed; }
   void advance_to(Seconds t);
@@ -96,11 +135,8 @@ class PlantEmulator {
   void notify();
   [[nodiscard]] bool silent() const { return now_ < silent_until_; }
 
-  Scenario scenario_;
   EmulatorOptions options_;
-  std::unique_ptr<plant::Plant> plant_;
-  plant::FloatSwitches switches_;
-  plant::EnergyMeter meter_;
+  std::vector<Tank> tanks_;
   canopen::Cia401Device device_;
   can::Signal lower_;
   can::Signal level_signal_;
@@ -110,8 +146,6 @@ class PlantEmulator {
   Seconds now_ = 0.0;
   Seconds next_level_ = kNever;
   std::uint64_t level_frames_ = 0;
-  std::size_t next_event_ = 0;
-  double input_ = 0.0;
   can::layout::PlantFault fault_ = can::layout::PlantFault::kNone;
   Seconds silent_until_ = -kNever;
   std::uint64_t rejected_ = 0;
