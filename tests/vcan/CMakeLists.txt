@@ -1,7 +1,8 @@
 # Suites that need a real Linux CAN stack. CTest runs them through tests/vm/abcd-vm, which
 # brings up vcan interfaces natively or boots a kernel with CAN under qemu: one test here,
 # every gtest case inside it. ABCD_SKIP_VCAN=1 skips them on purpose (shown as skipped).
-add_executable(abcd_vcan_tests can_socket_vcan_test.cpp daemon_robustness_vcan_test.cpp
+add_executable(abcd_vcan_tests can_socket_vcan_test.cpp daemon_canopen_vcan_test.cpp
+                               daemon_robustness_vcan_test.cpp
                                daemon_state_vcan_test.cpp daemon_vcan_test.cpp
                                plant_vcan_test.cpp)
 add_dependencies(abcd_vcan_tests abcd-plant abcd-daemon abcd-sim)

@@ -145,6 +145,7 @@ TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputAndSavesTheColdStartsL
     EXPECT_EQ(cold.phases.front() == 10 ? cold.phases.at(1) : cold.phases.front(), 0)
         << "a cold start begins by initializing";
     EXPECT_EQ(daemon.stop(SIGTERM), 0);
+    testing::drain(socket);  // its last setpoints and its safe frame
   }
   const auto stored = daemon::read_state_file(state());
   ASSERT_TRUE(stored.state) << stored.problem;
@@ -161,6 +162,7 @@ TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputAndSavesTheColdStartsL
         {"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + cfg + " 2>" + log});
     warm = watch(socket, kWindow);
     EXPECT_EQ(daemon.stop(SIGTERM), 0);
+    testing::drain(socket);
   }
   ASSERT_FALSE(warm.phases.empty());
   for (int p : warm.phases) {

@@ -65,6 +65,12 @@ inline can::ReceiveResult receive_within(can::CanSocket& socket,
   }
 }
 
+// Discards what the socket has queued: the frames of a daemon already stopped.
+inline void drain(can::CanSocket& socket) {
+  while (socket.receive().status == can::ReceiveStatus::kReceived) {
+  }
+}
+
 // A child process, killed with SIGINT and reaped on destruction.
 class Child {
  public:

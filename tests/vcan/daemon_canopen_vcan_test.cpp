@@ -1,0 +1,440 @@
+// abcd as the NMT master of abcd-plant, a CiA 401 module that starts as it comes out of its
+// box, on a real vcan bus. Every frame of each test is kept in a pcap file and decoded by
+// Wireshark's CANopen dissector (tshark): the independent check of what abcd sends.
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <thread>
+
+#include "abcd/can/layout.hpp"
+#include "abcd/canopen/protocol.hpp"
+#include "abcd/daemon/frames.hpp"
+#include "vcan_support.hpp"
+
+namespace abcd {
+namespace {
+
+using namespace std::chrono_literals;
+using testing::Child;
+using testing::receive_within;
+using testing::slurp;
+
+const std::string kFastTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml";
+const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-steady.yaml";
+constexpr int kConstant = 5;
+
+// A frame as the bus showed it, at its kernel receive time.
+struct Seen {
+  double t = 0.0;  // s, CLOCK_REALTIME
+  can::Frame frame;
+};
+
+// Every frame on the bus, written to a pcap file (LINKTYPE_CAN_SOCKETCAN) as it arrives.
+class Recorder {
+ public:
+  Recorder(const std::string& interface, const std::string& pcap)
+      : socket_(interface, {}), out_(pcap, std::ios::binary), path_(pcap) {
+    put32(0xA1B2C3D4);
+    put16(2);
+    put16(4);
+    put32(0);
+    put32(0);
+    put32(65535);
+    put32(227);  // LINKTYPE_CAN_SOCKETCAN
+  }
+
+  // Reads frames for `duration`, or until `done` says so; returns what `done` last said.
+  bool run(std::chrono::milliseconds duration, const std::function<bool(const Seen&)>& done = {}) {
+    const auto end = std::chrono::steady_clock::now() + duration;
+    while (std::chrono::steady_clock::now() < end) {
+      const auto r = receive_within(socket_, 100ms);
+      if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
+      const Seen seen{std::chrono::duration<double>(r.received.timestamp).count(),
+                      r.received.frame};
+      record(seen);
+      if (done && done(seen)) return true;
+    }
+    return false;
+  }
+
+  [[nodiscard]] const std::vector<Seen>& frames() const { return frames_; }
+  [[nodiscard]] const std::string& path() const { return path_; }
+  void flush() { out_.flush(); }
+
+  // The last AbcdStatus phase of loop `index` among the frames from the `from`th on.
+  [[nodiscard]] std::optional<int> phase(unsigned index, std::size_t from = 0) const {
+    const auto signal = daemon::frames::status_phase(index);
+    for (std::size_t i = frames_.size(); i > from; --i) {
+      const can::Frame& f = frames_[i - 1].frame;
+      if (signal.matches(f)) return static_cast<int>(*can::decode(signal, f.payload()));
+    }
+    return std::nullopt;
+  }
+
+ private:
+  void record(const Seen& seen) {
+    frames_.push_back(seen);
+    const auto& f = seen.frame;
+    std::uint32_t id = f.id | (f.extended ? 0x80000000U : 0U) | (f.remote ? 0x40000000U : 0U);
+    const auto sec = static_cast<std::uint32_t>(seen.t);
+    const auto usec = static_cast<std::uint32_t>(std::lround((seen.t - sec) * 1e6)) % 1000000U;
+    put32(sec);
+    put32(usec);
+    put32(16);
+    put32(16);
+    // The SocketCAN header in network byte order, then eight data bytes.
+    for (int shift = 24; shift >= 0; shift -= 8) out_.put(static_cast<char>((id >> shift) & 0xFFU));
+    out_.put(static_cast<char>(f.length));
+    for (int i = 0; i < 3; ++i) out_.put(0);
+    for (int i = 0; i < 8; ++i) out_.put(static_cast<char>(f.data[static_cast<std::size_t>(i)]));
+  }
+  void put32(std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) out_.put(static_cast<char>((v >> (8 * i)) & 0xFFU));
+  }
+  void put16(std::uint16_t v) {
+    out_.put(static_cast<char>(v & 0xFFU));
+    out_.put(static_cast<char>(v >> 8U));
+  }
+
+  can::CanSocket socket_;
+  std::ofstream out_;
+  std::string path_;
+  std::vector<Seen> frames_;
+};
+
+std::string run_command(const std::string& command) {
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return {};
+  std::string text;
+  std::array<char, 4096> buffer{};
+  for (std::size_t n = 0; (n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0;) {
+    text.append(buffer.data(), n);
+  }
+  pclose(pipe);
+  return text;
+}
+
+// Wireshark's CANopen dissector over the recording: no malformed frame, every NMT command
+// and SDO request abcd sent named as CiA 301 names it, and every RPDO2 of the loop's node
+// eight bytes long (but the `injected` short ones a test sent itself). Returns the
+// dissector's one-line summaries of abcd's NMT commands and SDO requests.
+std::string expect_valid_canopen(Recorder& recorder, unsigned node, int injected = 0) {
+  recorder.flush();
+  const std::string fields =
+      run_command("tshark -r " + recorder.path() +
+                  " -d can.subdissector=canopen -T fields -E separator='|' -e can.id -e "
+                  "can.len -e _ws.col.Info -e canopen.sdo.main_idx -e canopen.sdo.sub_idx "
+                  "-e _ws.expert.message 2>&1");
+  EXPECT_FALSE(fields.empty()) << "tshark gave nothing: is it installed?";
+  EXPECT_EQ(fields.find("Malformed"), std::string::npos) << fields;
+  EXPECT_EQ(fields.find("tshark:"), std::string::npos) << fields;
+  std::istringstream lines(fields);
+  std::string summary;
+  int nmt_starts = 0;
+  int sdo_requests = 0;
+  int short_rpdos = 0;
+  for (std::string line; std::getline(lines, line);) {
+    std::vector<std::string> f;
+    std::istringstream cells(line);
+    for (std::string cell; std::getline(cells, cell, '|');) f.push_back(cell);
+    if (f.size() < 3) continue;
+    const unsigned id = static_cast<unsigned>(std::stoul(f[0]));
+    if (id == canopen::kNmtId) {
+      EXPECT_NE(f[2].find("NMT: Start remote node"), std::string::npos) << line;
+      ++nmt_starts;
+      summary += f[2] + "\n";
+    } else if (id == canopen::sdo_request_id(static_cast<canopen::NodeId>(node))) {
+      EXPECT_NE(f[2].find("Default-SDO (rx)"), std::string::npos) << line;
+      EXPECT_GE(f.size(), 5U) << "no OD index in " << line;
+      ++sdo_requests;
+      summary += f[2] + " " + (f.size() > 4 ? f[3] + " sub " + f[4] : "") + "\n";
+    } else if (id == canopen::kRpdo2Base + node && f[1] != "8") {
+      ++short_rpdos;
+      if (short_rpdos > injected) ADD_FAILURE() << "RPDO2 of " << f[1] << " bytes: " << line;
+    }
+  }
+  EXPECT_EQ(short_rpdos, injected);
+  EXPECT_GE(nmt_starts, 1);
+  EXPECT_GE(sdo_requests, 8);
+  return summary;
+}
+
+class DaemonCanopenOnVcan : public testing::VcanTest {
+ protected:
+  void SetUp() override {
+    VcanTest::SetUp();
+    if (IsSkipped() || HasFailure()) return;
+    dir_ = std::filesystem::temp_directory_path() /
+           ("abcd-canopen-vcan-" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  std::string write(const std::string& name, const std::string& text) {
+    const auto path = dir_ / name;
+    std::ofstream(path) << text;
+    return path.string();
+  }
+  [[nodiscard]] std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  // The daemon with its journal in `log`.
+  [[nodiscard]] std::vector<std::string> daemon(const std::string& config,
+                                                const std::string& log) const {
+    return {"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + config + " 2>>" + log};
+  }
+  std::filesystem::path dir_;
+};
+
+bool is(const can::Frame& f, std::uint32_t id, std::initializer_list<std::uint8_t> data) {
+  if (f.id != id || f.extended || f.length != data.size()) return false;
+  return std::equal(data.begin(), data.end(), f.data.begin());
+}
+
+TEST_F(DaemonCanopenOnVcan, AModuleFreshFromItsBoxIsBroughtUpAndTheLoopReachesConstantOutput) {
+  const auto config = write("abcd.yaml", "interface: " + bus() +
+                                             "\nstate: {enabled: false}\nloops:\n"
+                                             "  - {name: tank, node_id: 1}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("fresh.pcap"));
+  Child plant({ABCD_PLANT, kFastTank, "-i", bus()}, "/dev/null");
+  std::this_thread::sleep_for(300ms);  // the module has booted and sent its boot-up: unheard
+  Child abcd(daemon(config, log));
+  const double start =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  std::optional<double> operational;
+  std::optional<double> constant;
+  (void)bus_frames.run(60s, [&](const Seen& s) {
+    if (!operational && is(s.frame, 0x000, {0x01, 0x01})) operational = s.t;
+    if (!constant && daemon::frames::status_phase(0).matches(s.frame) &&
+        *can::decode(daemon::frames::status_phase(0), s.frame.payload()) == kConstant) {
+      constant = s.t;
+    }
+    return constant.has_value();
+  });
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  ASSERT_TRUE(operational) << slurp(log);
+  ASSERT_TRUE(constant) << slurp(log);
+  std::printf("fresh module: NMT start %.3f s after abcd started, constant output after %.1f s\n",
+              *operational - start, *constant - start);
+  // fast-tank with a cyclic module reached constant output after about 18 s.
+  EXPECT_LT(*constant - start, 40.0);
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("node 1: inputs 0x6000 sub 1 = 0x00"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("node 1: configured, started; heartbeat watched"), std::string::npos)
+      << journal;
+  std::printf("%s", expect_valid_canopen(bus_frames, 1).c_str());
+}
+
+TEST_F(DaemonCanopenOnVcan, AModuleRebootIsOperationalAgainWithinTwoSecondsWithoutRelearning) {
+  const auto config = write("abcd.yaml", "interface: " + bus() +
+                                             "\nstate: {enabled: false}\nloops:\n"
+                                             "  - {name: tank, node_id: 1}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("reboot.pcap"));
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
+  Child abcd(daemon(config, log));
+  ASSERT_TRUE(bus_frames.run(90s, [&](const Seen&) { return bus_frames.phase(0) == kConstant; }))
+      << slurp(log);
+  const std::size_t before = bus_frames.frames().size();
+  ASSERT_EQ(kill(plant.pid(), SIGUSR1), 0);  // a power blip
+  (void)bus_frames.run(5s);
+  std::optional<double> boot_up;
+  std::optional<double> started;
+  std::optional<double> inputs_again;
+  std::vector<int> phases;
+  const auto status = daemon::frames::status_phase(0);
+  for (std::size_t i = before; i < bus_frames.frames().size(); ++i) {
+    const Seen& s = bus_frames.frames()[i];
+    if (!boot_up && is(s.frame, 0x701, {0x00})) boot_up = s.t;
+    if (boot_up && !started && is(s.frame, 0x000, {0x01, 0x01})) started = s.t;
+    if (started && !inputs_again && s.frame.id == 0x181 && !s.frame.extended) inputs_again = s.t;
+    if (status.matches(s.frame))
+      phases.push_back(static_cast<int>(*can::decode(status, s.frame.payload())));
+  }
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  ASSERT_TRUE(boot_up) << "no boot-up message after SIGUSR1";
+  ASSERT_TRUE(started) << slurp(log);
+  ASSERT_TRUE(inputs_again) << slurp(log);
+  std::printf(
+      "module reboot: NMT start %.0f ms after the boot-up message, TPDO1 again after "
+      "%.0f ms\n",
+      1e3 * (*started - *boot_up), 1e3 * (*inputs_again - *boot_up));
+  EXPECT_LT(*started - *boot_up, 2.0);
+  for (const int p : phases) {
+    EXPECT_TRUE(p == kConstant || p == 10 || p == 6) << "phase " << p << " after the reboot";
+  }
+  ASSERT_FALSE(phases.empty());
+  EXPECT_EQ(phases.back(), kConstant);
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("node 1: configuring (boot-up message)"), std::string::npos) << journal;
+  (void)expect_valid_canopen(bus_frames, 1);
+}
+
+TEST_F(DaemonCanopenOnVcan, AbcdStoppedForTenSecondsComesBackToConstantOutputByItself) {
+  const auto config =
+      write("abcd.yaml", "interface: " + bus() + "\nstate: {file: " + path("state.yaml") +
+                             ", min_interval_s: 0}\n" + "loops:\n  - {name: tank, node_id: 1}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("restart.pcap"));
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
+  {
+    Child abcd(daemon(config, log));
+    ASSERT_TRUE(bus_frames.run(90s, [&](const Seen&) { return bus_frames.phase(0) == kConstant; }))
+        << slurp(log);
+    EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  }
+  // The module times out abcd's RPDO, raises its EMCY and drops to pre-operational.
+  bool went_pre_operational = false;
+  (void)bus_frames.run(10s, [&](const Seen& s) {
+    went_pre_operational = went_pre_operational || is(s.frame, 0x701, {0x7F});
+    return false;
+  });
+  EXPECT_TRUE(went_pre_operational);
+  const std::size_t before = bus_frames.frames().size();
+  Child abcd(daemon(config, log));
+  const bool constant =
+      bus_frames.run(30s, [&](const Seen&) { return bus_frames.phase(0, before) == kConstant; });
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  EXPECT_TRUE(constant) << slurp(log);
+  const auto status = daemon::frames::status_phase(0);
+  for (std::size_t i = before; i < bus_frames.frames().size(); ++i) {
+    const Seen& s = bus_frames.frames()[i];
+    if (!status.matches(s.frame)) continue;
+    const int p = static_cast<int>(*can::decode(status, s.frame.payload()));
+    EXPECT_TRUE(p == kConstant || p == 10 || p == 4 || p == 6 || p == 7)
+        << "phase " << p << ": learning from scratch after the restart";
+  }
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("warm start from the state file"), std::string::npos) << journal;
+  (void)expect_valid_canopen(bus_frames, 1);
+}
+
+TEST_F(DaemonCanopenOnVcan, EveryEmcyTheModuleRaisesIsDecodedInTheJournal) {
+  const auto config = write("abcd.yaml", "interface: " + bus() +
+                                             "\nstate: {enabled: false}\nloops:\n"
+                                             "  - {name: tank, node_id: 1}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("emcy.pcap"));
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
+  {
+    Child abcd(daemon(config, log));
+    ASSERT_TRUE(bus_frames.run(20s, [](const Seen& s) {
+      return is(s.frame, 0x000, {1, 1});
+    })) << slurp(log);
+    (void)bus_frames.run(1s);
+    // A pump frame of two bytes, as an old configuration would send: not processed.
+    can::CanSocket injector(bus(), {});
+    can::Frame shorter;
+    shorter.id = 0x301;
+    shorter.length = 2;
+    ASSERT_EQ(injector.send(shorter), can::SendStatus::kSent);
+    (void)bus_frames.run(1s);
+    // abcd stopped hard: its output stops, the deadline runs out.
+    EXPECT_EQ(abcd.stop(SIGKILL), -1);
+    (void)bus_frames.run(1500ms);
+  }
+  {
+    Child abcd(daemon(config, log));  // the error is reset by its first pump frame
+    (void)bus_frames.run(3s);
+    EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  }
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("EMCY 0x8210"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("EMCY 0x0000"), std::string::npos) << journal;
+  // The deadline's EMCY went out while no abcd listened; the restarted one hears the reset.
+  bool deadline_emcy = false;
+  for (const Seen& s : bus_frames.frames()) {
+    deadline_emcy = deadline_emcy ||
+                    (s.frame.id == 0x081 && s.frame.data[0] == 0x50 && s.frame.data[1] == 0x82);
+  }
+  EXPECT_TRUE(deadline_emcy);
+  (void)expect_valid_canopen(bus_frames, 1, 1);
+}
+
+TEST_F(DaemonCanopenOnVcan, ObjectsTheModuleRefusesAreReportedAndTheLoopGoesOn) {
+  const auto config = write(
+      "abcd.yaml", "interface: " + bus() +
+                       "\nstate: {enabled: false}\nloops:\n  - name: tank\n    node_id: 1\n"
+                       "    canopen:\n      writes:\n"
+                       "        - {index: 0x1000, subindex: 0, type: u32, value: 1, name: ro}\n"
+                       "        - {index: 0x2000, subindex: 1, type: u8, value: 1, name: none}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("refused.pcap"));
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
+  Child abcd(daemon(config, log));
+  const bool learning = bus_frames.run(20s, [&](const Seen&) {
+    const auto p = bus_frames.phase(0);
+    return p && *p != 10;
+  });
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  EXPECT_TRUE(learning) << "the loop did not go on: " << slurp(log);
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("0x06010002"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("0x06020000"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("configured (2 objects refused), started"), std::string::npos) << journal;
+  (void)expect_valid_canopen(bus_frames, 1);
+}
+
+TEST_F(DaemonCanopenOnVcan, TwoLoopsOnOneModuleShareOneEightByteRpdo) {
+  const auto config =
+      write("abcd.yaml", "interface: " + bus() +
+                             "\nstate: {enabled: false}\nloops:\n"
+                             "  - {name: a, node_id: 1}\n"
+                             "  - name: b\n    signals:\n"
+                             "      lower: {id: 0x181, start_bit: 4}\n"
+                             "      upper: {id: 0x181, start_bit: 5}\n"
+                             "      pump: {id: 0x301, start_bit: 16, length: 16, factor: 0.001}\n"
+                             "    canopen: {node: 1, analog_output: 2}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("two.pcap"));
+  Child plant({ABCD_PLANT, kSteadyTank, "-i", bus(), "--second-scenario", kFastTank}, "/dev/null");
+  Child abcd(daemon(config, log));
+  (void)bus_frames.run(25s);
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  // Each AbcdStatus says what its loop's output is; the pump frame next to it (the one
+  // before, or one right after when the output just changed) carries it in its channel.
+  const auto& frames = bus_frames.frames();
+  const auto channel = [](const can::Frame& f, std::size_t c) {
+    return (f.data[2 * c] | (f.data[2 * c + 1] << 8U)) / 1000.0;
+  };
+  int pump_frames = 0;
+  int statuses = 0;
+  int matching = 0;
+  std::optional<std::size_t> last_pump;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const can::Frame& f = frames[i].frame;
+    if (f.id == 0x301 && !f.extended) {
+      ++pump_frames;
+      EXPECT_EQ(f.length, 8);
+      last_pump = i;
+      continue;
+    }
+    for (const unsigned loop : {0U, 1U}) {
+      const auto output = daemon::frames::status_output(loop);
+      if (!output.matches(f) || !last_pump) continue;
+      const double said = *can::decode(output, f.payload());
+      bool match = std::abs(channel(frames[*last_pump].frame, loop) - said) < 1e-3;
+      for (std::size_t j = i + 1; j < frames.size() && frames[j].t - frames[i].t < 0.05; ++j) {
+        const can::Frame& next = frames[j].frame;
+        if (next.id == 0x301 && !next.extended)
+          match = match || std::abs(channel(next, loop) - said) < 1e-3;
+      }
+      ++statuses;
+      matching += match ? 1 : 0;
+    }
+  }
+  std::printf("two loops on node 1: %d pump frames; %d of %d statuses match their channel\n",
+              pump_frames, matching, statuses);
+  EXPECT_GT(pump_frames, 150);
+  EXPECT_LT(pump_frames, 2 * 25 * 10);  // one frame per period for both loops, not one each
+  EXPECT_GT(statuses, 40);
+  EXPECT_GE(matching, statuses * 9 / 10);
+  const std::string journal = slurp(log);
+  EXPECT_EQ(journal.find("EMCY 0x82"), std::string::npos) << journal;  // no PDO length error
+  (void)expect_valid_canopen(bus_frames, 1);
+}
+
+}  // namespace
+}  // namespace abcd
