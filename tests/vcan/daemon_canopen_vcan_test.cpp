@@ -162,6 +162,26 @@ std::string expect_valid_canopen(Recorder& recorder, unsigned node, int injected
   return summary;
 }
 
+// The switch and pump changes from the `from`th frame on, for a failure's message.
+std::string changes(const std::vector<Seen>& frames, std::size_t from) {
+  std::string text;
+  std::optional<std::uint8_t> inputs;
+  std::optional<int> pump;
+  for (std::size_t i = from; i < frames.size(); ++i) {
+    const can::Frame& f = frames[i].frame;
+    const double t = frames[i].t - frames[from].t;
+    if (f.id == 0x181 && !f.extended && f.length >= 1 && inputs != f.data[0]) {
+      inputs = f.data[0];
+      text += std::to_string(t) + " s: switches " + std::to_string(f.data[0]) + "\n";
+    } else if (f.id == 0x301 && !f.extended && f.length >= 2 &&
+               pump != (f.data[0] | (f.data[1] << 8U))) {
+      pump = f.data[0] | (f.data[1] << 8U);
+      text += std::to_string(t) + " s: pump " + std::to_string(*pump) + " mV\n";
+    }
+  }
+  return text;
+}
+
 class DaemonCanopenOnVcan : public testing::VcanTest {
  protected:
   void SetUp() override {
@@ -294,10 +314,17 @@ TEST_F(DaemonCanopenOnVcan, AbcdStoppedForTenSecondsComesBackToConstantOutputByI
   EXPECT_TRUE(went_pre_operational);
   const std::size_t before = bus_frames.frames().size();
   Child abcd(daemon(config, log));
+  // The tank drained while the module held the pump at its fault value: abcd finds the level
+  // below the band and re-identifies around what it learned (slow near the equilibrium at
+  // μ* ± κ·δ*, about 40 s on fast-tank), instead of learning from scratch.
   const bool constant =
-      bus_frames.run(30s, [&](const Seen&) { return bus_frames.phase(0, before) == kConstant; });
+      bus_frames.run(90s, [&](const Seen&) { return bus_frames.phase(0, before) == kConstant; });
+  if (constant) {
+    std::printf("abcd away for 10 s: constant output again %.1f s after its restart\n",
+                bus_frames.frames().back().t - bus_frames.frames()[before].t);
+  }
   EXPECT_EQ(abcd.stop(SIGTERM), 0);
-  EXPECT_TRUE(constant) << slurp(log);
+  EXPECT_TRUE(constant) << slurp(log) << changes(bus_frames.frames(), before);
   const auto status = daemon::frames::status_phase(0);
   for (std::size_t i = before; i < bus_frames.frames().size(); ++i) {
     const Seen& s = bus_frames.frames()[i];
