@@ -123,6 +123,34 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   return c;
 }
 
+// A CiA 401 module takes the pump in RPDO2's four INTEGER16 outputs: the pump signal must be
+// the channel `analog_output` names, and the actuator range must fit an INTEGER16; its
+// deadline must allow for a late setpoint.
+void check_canopen_pump(const LoopConfig& loop, const YamlMap& map, const YamlMap& actuator) {
+  const CanopenConfig& c = *loop.canopen;
+  const can::Signal& pump = loop.pump;
+  const unsigned first_bit = 16 * (c.analog_output - 1);
+  if (pump.order != can::ByteOrder::kIntel || pump.start_bit != first_bit || pump.length > 16) {
+    throw map.error("canopen", "analog_output " + std::to_string(c.analog_output) + " is bits " +
+                                   std::to_string(first_bit) + ".." +
+                                   std::to_string(first_bit + 15) +
+                                   " of RPDO2 (intel, at most 16 bits), which signals.pump is not");
+  }
+  const double raw_min = (loop.params.actuator.min - pump.offset) / pump.factor;
+  const double raw_max = (loop.params.actuator.max - pump.offset) / pump.factor;
+  if (std::max(raw_min, raw_max) > 32767.0 + 1e-6 || std::min(raw_min, raw_max) < -32768.0 - 1e-6) {
+    throw actuator.error_here(
+        "the module's analog output is an INTEGER16: the range must lie within " +
+        std::to_string(pump.offset - 32768.0 * pump.factor) + " .. " +
+        std::to_string(pump.offset + 32767.0 * pump.factor));
+  }
+  if (c.rpdo_deadline > 0.0 && !(c.rpdo_deadline >= 2.0 * loop.setpoint_period)) {
+    throw map.error("canopen", "rpdo_deadline_s must be at least twice setpoint_period_s (" +
+                                   std::to_string(loop.setpoint_period) +
+                                   " s), or one late setpoint puts the pump at its fault value");
+  }
+}
+
 LoopConfig read_loop(YamlMap map, unsigned index) {
   LoopConfig loop;
   loop.index = index;
@@ -196,6 +224,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   }
   loop.pump.min = std::max(loop.pump.min, p.actuator.min);
   loop.pump.max = std::min(loop.pump.max, p.actuator.max);
+  if (loop.canopen) check_canopen_pump(loop, map, actuator);
   return loop;
 }
 

@@ -219,7 +219,8 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     }
     node.manager = old->manager;
     node.inputs_on_change_only = old->inputs_on_change_only;
-    const bool operational = node.manager.state() == canopen::NodeState::kOperational;
+    const bool operational =
+        node.manager.state() == canopen::NodeState::kOperational && !node.manager.rejected();
     for (const std::size_t i : node.loops) {
       loops_[i].logic.on_node(t, operational,
                               "node " + std::to_string(node.manager.config().node) + " " +
@@ -316,10 +317,23 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
     case Kind::kNotAnswering:
     case Kind::kHeartbeatLost:
     case Kind::kIdentityMismatch: {
-      const bool operational = node.manager.state() == canopen::NodeState::kOperational;
+      // A boot starts from the node's defaults: whether its event timer is refused is found
+      // out again.
+      if (node.manager.state() == canopen::NodeState::kConfiguring) {
+        node.inputs_on_change_only = false;
+      }
+      const bool operational =
+          node.manager.state() == canopen::NodeState::kOperational && !node.manager.rejected();
       each_loop([&](RunningLoop& loop) { loop.logic.on_node(t, operational, event.message); });
       break;
     }
+    case Kind::kBootDone:
+      // Configured after a boot-up or a reset: the errors it reported before are gone.
+      each_loop([&](RunningLoop& loop) {
+        loop.logic.on_node_error(
+            t, false, event.message.substr(0, event.message.find(':')) + ": configured again");
+      });
+      break;
     case Kind::kObjectRefused:
       if (event.index >= canopen::object::kTpdoCommunication && event.index < 0x1A00 &&
           event.subindex == canopen::object::kPdoEventTimer) {
@@ -343,7 +357,8 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
     }
     case Kind::kEmcy:
       if (event.emcy) {
-        const bool reset = event.emcy->is_reset();
+        // An error reset with a non-zero error register: other errors remain.
+        const bool reset = event.emcy->is_reset() && event.emcy->error_register == 0;
         std::string cause = event.message;
         if (event.emcy->error_code == canopen::emcy::kRpdoTimeout) {
           cause += ": abcd's pump frames reached the node later than its RPDO deadline";
@@ -356,7 +371,6 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       ++rejected_;
       break;
     case Kind::kInputsUnread:
-    case Kind::kBootDone:
     case Kind::kHeartbeatBack:
       break;
   }

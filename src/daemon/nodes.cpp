@@ -30,7 +30,9 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
     setup.analog_faults.push_back({static_cast<std::uint8_t>(loop.canopen->analog_output),
                                    raw_output(loop.pump, loop.params.safe_output)});
   }
-  setup.heartbeat = c.heartbeat;
+  // Watching only, abcd writes nothing: the heartbeat time is the other master's choice, and
+  // one derived from abcd's setting would take every heartbeat for a late one.
+  if (c.nmt_master) setup.heartbeat = c.heartbeat;
   setup.extra = c.writes;
   setup.store = c.store;
 

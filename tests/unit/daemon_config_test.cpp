@@ -117,7 +117,7 @@ loops:
     invert: {lower: true, upper: true}
     actuator: {min: 1, max: 20}
     safe_output: 2.5
-    setpoint_period_s: 0.30000000000000004
+    setpoint_period_s: 0.20000000000000004
     status_period_s: 2
     switch_cycle_s: 0.2
     switch_timeout_s: 0.7
@@ -150,6 +150,11 @@ loops:
       pump: {id: 0x301, start_bit: 3, length: 20, byte_order: motorola, signed: true,
              factor: 0.002, offset: 0.7, min: 1.5, max: 15.25}
     actuator: {min: 1, max: 20}
+  - name: pit
+    signals:
+      lower: {id: 0x186}
+      upper: {id: 0x186, start_bit: 1}
+      pump: {id: 0x306, start_bit: 32, length: 16}
     canopen:
       node: 6
       analog_output: 3
@@ -379,6 +384,18 @@ TEST(DaemonConfig, CanopenMistakesNameTheKey) {
   EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {writes: [{index: 0x2000, "
                             "type: u8, value: 256}]}}\n")
                 .find("canopen.writes[0].value: 256 is out of range [0, 255]"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, actuator: {max: 50}}\n")
+                .find("loops[0].actuator: the module's analog output is an INTEGER16"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, setpoint_period_s: 1}\n")
+                .find("rpdo_deadline_s must be at least twice setpoint_period_s"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "  - name: a\n    signals:\n      lower: {id: 0x181}\n"
+                            "      upper: {id: 0x181, start_bit: 1}\n"
+                            "      pump: {id: 0x301, start_bit: 64, length: 16}\n"
+                            "    canopen: {node: 1}\n")
+                .find("loops[0].canopen: analog_output 1 is bits 0..15 of RPDO2"),
             std::string::npos);
   EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {communication_error: off}}\n")
                 .find("is not one of: pre-operational, no-change, stopped, leave"),

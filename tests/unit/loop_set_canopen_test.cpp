@@ -62,23 +62,34 @@ class Bus {
       }
       for (auto& e : set_.take_log()) log_.push_back(std::move(e));
       if (from_set.empty() && from_devices.empty()) return;
-      for (const can::Frame& f : from_set) {
-        sent_.push_back({t_, f});
-        if (cut_ || (intercept && intercept(f))) continue;
-        for (auto& device : devices_) device.on_frame(t_, f);
-      }
-      for (const can::Frame& f : from_devices) {
-        from_devices_.push_back({t_, f});
-        set_.on_frame(t_, f);
-      }
+      to_devices(from_set);
+      to_set(from_devices);
     }
     FAIL() << "frames kept moving";
+  }
+
+  void to_devices(const std::vector<can::Frame>& frames) {
+    for (const can::Frame& f : frames) {
+      sent_.push_back({t_, f});
+      if (cut_ || (intercept && intercept(f))) continue;
+      for (auto& device : devices_) device.on_frame(t_, f);
+    }
+  }
+
+  void to_set(const std::vector<can::Frame>& frames) {
+    for (const can::Frame& f : frames) {
+      from_devices_.push_back({t_, f});
+      if (lost_on_the_way && lost_on_the_way(f)) continue;
+      set_.on_frame(t_, f);
+    }
   }
 
   // The daemon's frames stop reaching the modules (a slow write, a cable) while true.
   void cut(bool cut) { cut_ = cut; }
   // Takes a frame of the daemon before the modules see it; true: the modules do not.
   std::function<bool(const can::Frame&)> intercept;
+  // True for a module's frame that does not reach the daemon.
+  std::function<bool(const can::Frame&)> lost_on_the_way;
   // Puts a frame on the bus as a module would.
   void inject(const can::Frame& f) {
     from_devices_.push_back({t_, f});
@@ -215,6 +226,53 @@ TEST(LoopSetCanopen, ObjectsTheModuleRefusesAreReportedWithTheirAbortCodeAndTheL
   EXPECT_TRUE(bus.logged("2 objects refused"));
   EXPECT_EQ(bus.device().state(), NmtState::kOperational);
   EXPECT_EQ(bus.set().loop(0).faults() & (fault::kSwitchTimeout | fault::kNode), 0);
+}
+
+TEST(LoopSetCanopen, AModuleOfAnotherVendorIsLeftAloneAndStaysAFault) {
+  Bus bus(kOneTank + "    canopen: {vendor_id: 0x12E}\n", {1});
+  bus.start();
+  bus.run_until(1.0);
+  EXPECT_TRUE(bus.set().node(0).rejected());
+  EXPECT_EQ(bus.device().state(), NmtState::kPreOperational);
+  EXPECT_TRUE(bus.sent_with_id(0x000).empty());  // never started
+  // Started by someone else, it reports operational: still not the module configured.
+  bus.inject(can::Frame{0x000, false, false, false, 2, {0x01, 0x01}});
+  bus.device().on_frame(bus.now(), can::Frame{0x000, false, false, false, 2, {0x01, 0x01}});
+  bus.run_until(2.0);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_NE(bus.set().loop(0).faults() & fault::kNode, 0);
+}
+
+TEST(LoopSetCanopen, AnErrorClearsWithTheNodesRebootAndAnEventTimerRefusedOnceIsAskedAgain) {
+  Bus bus(kOneTank, {1});
+  bool refuse = true;
+  bus.intercept = [&](const can::Frame& f) {
+    if (!refuse || f.id != 0x601 || f.data[0] != 0x2B || f.data[1] != 0x00 || f.data[2] != 0x18 ||
+        f.data[3] != 0x05) {
+      return false;
+    }
+    bus.inject(can::Frame{
+        0x581, false, false, false, 8, {0x80, 0x00, 0x18, 0x05, 0x30, 0x00, 0x09, 0x06}});
+    return true;
+  };
+  bus.start();
+  bus.run_until(1.0);
+  bus.cut(true);
+  bus.run_until(1.7);  // the deadline: EMCY 0x8250, an error the node holds
+  EXPECT_NE(bus.set().loop(0).faults() & fault::kNodeError, 0);
+  bus.cut(false);
+  refuse = false;
+  bus.device().power_on(bus.now());  // a new module, or the old one after a power blip
+  bus.run_until(bus.now() + 1.0);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_EQ(object(bus.device(), 0x1800, 5), 100);
+  EXPECT_EQ(bus.set().loop(0).faults() & fault::kNodeError, 0);
+  // Its TPDO1 stops reaching abcd while it beats: now that the event timer is in force, that
+  // is a switch timeout, not "nothing changed".
+  bus.lost_on_the_way = [](const can::Frame& f) { return f.id == 0x181; };
+  bus.run_until(bus.now() + 1.0);
+  EXPECT_EQ(bus.set().node(0).state(), NodeState::kOperational);
+  EXPECT_NE(bus.set().loop(0).faults() & fault::kSwitchTimeout, 0);
 }
 
 TEST(LoopSetCanopen, TwoLoopsOnOneModulesTwoOutputsShareOneEightByteFrame) {

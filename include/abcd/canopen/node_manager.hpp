@@ -103,6 +103,9 @@ class NodeManager {
   [[nodiscard]] std::vector<NodeEvent> take_events();
 
   [[nodiscard]] NodeState state() const { return state_; }
+  // A check of the boot failed: the node is left alone, whatever it reports, until its next
+  // boot-up.
+  [[nodiscard]] bool rejected() const { return phase_ == Phase::kRejected; }
   // What the last heartbeat or boot-up said, whatever this master is doing.
   [[nodiscard]] std::optional<NmtState> reported_state() const { return reported_; }
   // A frame came from the node since it was last found silent.
