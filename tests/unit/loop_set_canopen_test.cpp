@@ -130,6 +130,19 @@ class Bus {
   std::vector<Timed> from_devices_;
 };
 
+// The module answers a write of TPDO1's event timer (0x1800 sub 5) with abort 0x06090030
+// (value out of range), as a module without one does.
+void refuse_event_timer(Bus& bus) {
+  bus.intercept = [&bus](const can::Frame& f) {
+    const bool event_timer_write = f.id == 0x601 && f.data[0] == 0x2B && f.data[1] == 0x00 &&
+                                   f.data[2] == 0x18 && f.data[3] == 0x05;
+    if (!event_timer_write) return false;
+    bus.inject(can::Frame{
+        0x581, false, false, false, 8, {0x80, 0x00, 0x18, 0x05, 0x30, 0x00, 0x09, 0x06}});
+    return true;
+  };
+}
+
 const std::string kOneTank = "interface: can0\nloops:\n  - name: tank\n    node_id: 1\n";
 
 std::int64_t object(const Cia401Device& device, std::uint16_t index, std::uint8_t subindex) {
@@ -245,23 +258,14 @@ TEST(LoopSetCanopen, AModuleOfAnotherVendorIsLeftAloneAndStaysAFault) {
 
 TEST(LoopSetCanopen, AnErrorClearsWithTheNodesRebootAndAnEventTimerRefusedOnceIsAskedAgain) {
   Bus bus(kOneTank, {1});
-  bool refuse = true;
-  bus.intercept = [&](const can::Frame& f) {
-    if (!refuse || f.id != 0x601 || f.data[0] != 0x2B || f.data[1] != 0x00 || f.data[2] != 0x18 ||
-        f.data[3] != 0x05) {
-      return false;
-    }
-    bus.inject(can::Frame{
-        0x581, false, false, false, 8, {0x80, 0x00, 0x18, 0x05, 0x30, 0x00, 0x09, 0x06}});
-    return true;
-  };
+  refuse_event_timer(bus);
   bus.start();
   bus.run_until(1.0);
   bus.cut(true);
   bus.run_until(1.7);  // the deadline: EMCY 0x8250, an error the node holds
   EXPECT_NE(bus.set().loop(0).faults() & fault::kNodeError, 0);
   bus.cut(false);
-  refuse = false;
+  bus.intercept = {};
   bus.device().power_on(bus.now());  // a new module, or the old one after a power blip
   bus.run_until(bus.now() + 1.0);
   EXPECT_EQ(bus.device().state(), NmtState::kOperational);
@@ -315,15 +319,7 @@ TEST(LoopSetCanopen, WatchingOnlySendsTheNodeNothingAndFollowsItsHeartbeat) {
 TEST(LoopSetCanopen, AModuleWithoutEventTimerIsJudgedAliveByItsHeartbeat) {
   Bus bus(kOneTank, {1});
   // This module refuses the event timer: its inputs come on change only.
-  bus.intercept = [&bus](const can::Frame& f) {
-    if (f.id != 0x601 || f.data[0] != 0x2B || f.data[1] != 0x00 || f.data[2] != 0x18 ||
-        f.data[3] != 0x05) {
-      return false;
-    }
-    bus.inject(can::Frame{
-        0x581, false, false, false, 8, {0x80, 0x00, 0x18, 0x05, 0x30, 0x00, 0x09, 0x06}});
-    return true;
-  };
+  refuse_event_timer(bus);
   bus.start();
   bus.run_until(5.0);
   EXPECT_TRUE(bus.logged("0x06090030"));

@@ -182,29 +182,13 @@ std::string changes(const std::vector<Seen>& frames, std::size_t from) {
   return text;
 }
 
-class DaemonCanopenOnVcan : public testing::VcanTest {
+class DaemonCanopenOnVcan : public testing::VcanDirTest {
  protected:
-  void SetUp() override {
-    VcanTest::SetUp();
-    if (IsSkipped() || HasFailure()) return;
-    dir_ = std::filesystem::temp_directory_path() /
-           ("abcd-canopen-vcan-" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  std::string write(const std::string& name, const std::string& text) {
-    const auto path = dir_ / name;
-    std::ofstream(path) << text;
-    return path.string();
-  }
-  [[nodiscard]] std::string path(const std::string& name) const { return (dir_ / name).string(); }
   // The daemon with its journal in `log`.
   [[nodiscard]] std::vector<std::string> daemon(const std::string& config,
                                                 const std::string& log) const {
     return {"/bin/sh", "-c", "exec " + std::string(ABCD_DAEMON) + " -c " + config + " 2>>" + log};
   }
-  std::filesystem::path dir_;
 };
 
 bool is(const can::Frame& f, std::uint32_t id, std::initializer_list<std::uint8_t> data) {

@@ -106,22 +106,8 @@ bool reached_constant(const Seen& s) {
   return !s.phases.empty() && s.phases.back() == kConstant;
 }
 
-class DaemonStateOnVcan : public testing::VcanTest {
+class DaemonStateOnVcan : public testing::VcanDirTest {
  protected:
-  void SetUp() override {
-    VcanTest::SetUp();
-    if (IsSkipped() || HasFailure()) return;
-    dir_ = std::filesystem::temp_directory_path() /
-           ("abcd-state-vcan-" +
-            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  std::string write(const std::string& name, const std::string& text) {
-    const auto path = dir_ / name;
-    std::ofstream(path) << text;
-    return path.string();
-  }
   [[nodiscard]] std::string state() const { return (dir_ / "state.yaml").string(); }
   [[nodiscard]] std::string config(const std::string& bus_name, const std::string& extra = {},
                                    double min_interval_s = 0.0) const {
@@ -129,7 +115,6 @@ class DaemonStateOnVcan : public testing::VcanTest {
            ", min_interval_s: " + std::to_string(min_interval_s) + "}\nloops:\n" +
            "  - {name: tank, node_id: 1" + extra + "}\n";
   }
-  std::filesystem::path dir_;
 };
 
 TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputAndSavesTheColdStartsLearning) {

@@ -11,6 +11,8 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -42,6 +44,29 @@ class VcanTest : public ::testing::Test {
   [[nodiscard]] const std::string& bus(std::size_t i = 0) const { return interfaces_.at(i); }
 
   std::vector<std::string> interfaces_;
+};
+
+// A vcan test with a directory of its own, empty at the start, under the system's temp dir.
+class VcanDirTest : public VcanTest {
+ protected:
+  void SetUp() override {
+    VcanTest::SetUp();
+    if (IsSkipped() || HasFailure()) return;
+    const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = std::filesystem::temp_directory_path() /
+           ("abcd-vcan-" + std::string(test->test_suite_name()) + "-" + test->name());
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  // Writes `text` to `name` in the directory; its path.
+  std::string write(const std::string& name, const std::string& text) {
+    const auto path = dir_ / name;
+    std::ofstream(path) << text;
+    return path.string();
+  }
+  [[nodiscard]] std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+  std::filesystem::path dir_;
 };
 
 // Runs a shell command and expects it to succeed.
