@@ -88,21 +88,7 @@ void expect_setpoints_sane(const Observed& o, double min, double max) {
   std::printf("pump frames: %zu, longest gap %.1f ms\n", o.setpoints.size(), 1e3 * worst_gap);
 }
 
-class DaemonOnVcan : public testing::VcanTest {
- protected:
-  void SetUp() override {
-    VcanTest::SetUp();
-    if (IsSkipped() || HasFailure()) return;
-    dir_ = std::filesystem::temp_directory_path() / "abcd-daemon-vcan";
-    std::filesystem::create_directories(dir_);
-  }
-  std::string write(const std::string& name, const std::string& text) {
-    const auto path = dir_ / name;
-    std::ofstream(path) << text;
-    return path.string();
-  }
-  std::filesystem::path dir_;
-};
+class DaemonOnVcan : public testing::VcanDirTest {};
 
 // The phase codes abcd-sim's adaptive run passes through on the same scenario.
 std::vector<int> simulated_phases(const std::string& scenario, double until, double* constant) {

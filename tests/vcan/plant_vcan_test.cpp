@@ -28,21 +28,17 @@ using testing::Child;
 using testing::receive_within;
 using testing::shell;
 
-class PlantOnVcan : public testing::VcanTest {
+class PlantOnVcan : public testing::VcanDirTest {
  protected:
   void SetUp() override {
-    VcanTest::SetUp();
+    VcanDirTest::SetUp();
     if (IsSkipped() || HasFailure()) return;
-    dir_ = std::filesystem::temp_directory_path() / "abcd-plant-vcan";
-    std::filesystem::create_directories(dir_);
-    scenario_ = dir_ / "fast.yaml";
     // T = 2 s: the paper tank, 27 times faster. Starts at its u = 0 steady state.
-    std::ofstream(scenario_)
-        << "name: fast\nduration: 100\nactuator: {min: 0, max: 10}\n"
-           "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
-           "plant: {model: first-order, T: 2, k: 8.09, z: 192.05, y0: 192.05}\n";
+    scenario_ = write("fast.yaml",
+                      "name: fast\nduration: 100\nactuator: {min: 0, max: 10}\n"
+                      "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+                      "plant: {model: first-order, T: 2, k: 8.09, z: 192.05, y0: 192.05}\n");
   }
-  std::filesystem::path dir_;
   std::filesystem::path scenario_;
 };
 
@@ -102,6 +98,15 @@ can::SocketOptions node_frames() {
   options.filters = {
       {0x081, false}, {0x181, false}, {0x301, false}, {0x581, false}, {0x701, false}};
   return options;
+}
+
+// The input u (second column) of the last row of abcd-plant's --log; none for an empty log.
+std::optional<double> last_logged_input(const std::filesystem::path& log) {
+  std::ifstream in(log);
+  std::string last;
+  for (std::string line; std::getline(in, line);) last = line;
+  if (last.empty()) return std::nullopt;
+  return std::stod(last.substr(last.find(',') + 1));
 }
 
 TEST_F(PlantOnVcan, BootsPreOperationalTakesNmtSdoAndRpdo2AndSwitchFramesFollowTheModel) {
@@ -226,12 +231,9 @@ TEST_F(PlantOnVcan, AShortRpdoIsRefusedWithEmcyAndAPowerBlipBootsTheModuleAgain)
   EXPECT_EQ(plant.stop(), 0);
 
   // The blip put the pump's output back at 0: the log's last input.
-  std::ifstream in(log);
-  std::string line;
-  std::string last;
-  while (std::getline(in, line)) last = line;
-  ASSERT_FALSE(last.empty());
-  EXPECT_EQ(std::stod(last.substr(last.find(',') + 1)), 0.0);
+  const auto u = last_logged_input(log);
+  ASSERT_TRUE(u);
+  EXPECT_EQ(*u, 0.0);
 }
 
 TEST_F(PlantOnVcan, RecreatedInterfaceStillDeliversSetpointsToThePlant) {
@@ -262,13 +264,9 @@ TEST_F(PlantOnVcan, RecreatedInterfaceStillDeliversSetpointsToThePlant) {
   EXPECT_EQ(plant.stop(), 0);
 
   // And its log shows the input it received.
-  std::ifstream in(log);
-  std::string line;
-  std::string last;
-  while (std::getline(in, line)) last = line;
-  ASSERT_FALSE(last.empty());
-  const auto u = std::stod(last.substr(last.find(',') + 1));
-  EXPECT_NEAR(u, 10.0, 1e-6);
+  const auto u = last_logged_input(log);
+  ASSERT_TRUE(u);
+  EXPECT_NEAR(*u, 10.0, 1e-6);
 }
 
 TEST_F(PlantOnVcan, MissingInterfaceExitsWithAClearMessage) {
