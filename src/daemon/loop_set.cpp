@@ -127,10 +127,17 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm) {
   publish(t);
 }
 
+bool LoopSet::usable(const ManagedNode& node) {
+  return node.manager.state() == canopen::NodeState::kOperational && !node.manager.rejected();
+}
+
+std::string LoopSet::label(const ManagedNode& node) {
+  return "node " + std::to_string(node.manager.config().node);
+}
+
 void LoopSet::start_node(ManagedNode& node, Seconds t) {
   for (const std::size_t i : node.loops) {
-    loops_[i].logic.on_node(
-        t, false, "node " + std::to_string(node.manager.config().node) + " not brought up yet");
+    loops_[i].logic.on_node(t, false, label(node) + " not brought up yet");
   }
   node.manager.start(t);
   drain(node, t);
@@ -219,12 +226,10 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     }
     node.manager = old->manager;
     node.inputs_on_change_only = old->inputs_on_change_only;
-    const bool operational =
-        node.manager.state() == canopen::NodeState::kOperational && !node.manager.rejected();
+    const bool operational = usable(node);
     for (const std::size_t i : node.loops) {
       loops_[i].logic.on_node(t, operational,
-                              "node " + std::to_string(node.manager.config().node) + " " +
-                                  std::string(to_string(node.manager.state())));
+                              label(node) + " " + std::string(to_string(node.manager.state())));
     }
   }
   publish(t);
@@ -322,16 +327,14 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       if (node.manager.state() == canopen::NodeState::kConfiguring) {
         node.inputs_on_change_only = false;
       }
-      const bool operational =
-          node.manager.state() == canopen::NodeState::kOperational && !node.manager.rejected();
+      const bool operational = usable(node);
       each_loop([&](RunningLoop& loop) { loop.logic.on_node(t, operational, event.message); });
       break;
     }
     case Kind::kBootDone:
       // Configured after a boot-up or a reset: the errors it reported before are gone.
       each_loop([&](RunningLoop& loop) {
-        loop.logic.on_node_error(
-            t, false, event.message.substr(0, event.message.find(':')) + ": configured again");
+        loop.logic.on_node_error(t, false, label(node) + ": configured again");
       });
       break;
     case Kind::kObjectRefused:
@@ -339,7 +342,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
           event.subindex == canopen::object::kPdoEventTimer) {
         node.inputs_on_change_only = true;
         log_.push_back({"", "",
-                        event.message.substr(0, event.message.find(':')) +
+                        label(node) +
                             ": its inputs come on change only; its heartbeat is taken as the "
                             "sign that they have not changed",
                         true});
@@ -462,7 +465,6 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
   if (u != schedule.setpoint_sent || t >= schedule.next_setpoint) {
     pump_frames_[loop.pump_frame].due = true;
     schedule.setpoint_sent = u;
-    schedule.next_setpoint = t + c.setpoint_period;
   }
   const LoopStatus s = loop.logic.status();
   const std::string_view phase = to_string(s.phase);

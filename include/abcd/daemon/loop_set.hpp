@@ -151,6 +151,10 @@ class LoopSet {
   void drain(ManagedNode& node, Seconds t);
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
+  // Configured and running: a node whose identity check failed is not, whatever it reports.
+  [[nodiscard]] static bool usable(const ManagedNode& node);
+  // "node 5", as the node manager's journal lines begin.
+  [[nodiscard]] static std::string label(const ManagedNode& node);
   [[nodiscard]] static can::Frame status_frame(const RunningLoop& loop);
 
   std::vector<RunningLoop> loops_;
