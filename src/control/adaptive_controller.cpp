@@ -124,6 +124,7 @@ void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   previous_mean_duration_ = kNever;
   extra_identification_cycles_ = 0;
   wide_cycle_.reset();
+  reidentification_widened_ = false;
 }
 
 bool AdaptiveController::oscillating() const {
@@ -459,14 +460,32 @@ void AdaptiveController::on_deadline(Seconds t) {
       rho_effective_ = 0.5 * (1.0 + rho_effective_);
       fall_back(t);
       return;
+    case Phase::kReidentifying:
+      if (!reidentification_widened_) {
+        widen_reidentification(t);
+        return;
+      }
+      fall_back(t);
+      return;
     case Phase::kInitializing:
     case Phase::kMeanIteration:
     case Phase::kIdentifyFirst:
     case Phase::kCorrecting:
-    case Phase::kReidentifying:
       fall_back(t);
       return;
   }
+}
+
+// The far switch was not reached under μ ± κδ*: the stored δ* (or the one predicted from a
+// disturbance) is a little small, and the level settled inside the band short of the switch.
+// Twice the amplitude gets there without the full range; the half in progress is no
+// measurement any more, and the cycle after it is measured at the wider amplitude.
+void AdaptiveController::widen_reidentification(Seconds t) {
+  reidentification_widened_ = true;
+  delta_ *= 2.0;
+  last_falling_.reset();
+  last_rising_.reset();
+  begin_half(t, direction_, false);
 }
 
 }  // namespace abcd::control

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <random>
 
+#include "abcd/plant/plant.hpp"
 #include "abcd/sim/scenario.hpp"
 #include "abcd/sim/simulator.hpp"
 #include "abcd/sim/sweep.hpp"
@@ -158,7 +159,15 @@ TEST(AdaptiveController, EveryWaitForASwitchEndsInFullRangeOnOff) {
   const ActuatorRange range{0.0, 10.0};
   AdaptiveController controller(range, {});
   controller.start_warm(0.0, {true, false}, {5.0, 2.163, 54.0, 0.0});
-  // The switch never comes: the wait is bounded, and its end applies the full range.
+  // The switch never comes: the first wait ends in twice the amplitude, still bounded...
+  const double first_output = controller.output();
+  const Seconds first_deadline = controller.next_deadline();
+  ASSERT_TRUE(std::isfinite(first_deadline));
+  controller.on_deadline(first_deadline);
+  EXPECT_EQ(controller.phase(), Phase::kReidentifying);
+  EXPECT_LT(controller.output(), first_output);
+  EXPECT_EQ(controller.resets(), 0U);
+  // ...and the second in the full range.
   const Seconds deadline = controller.next_deadline();
   ASSERT_TRUE(std::isfinite(deadline));
   controller.on_deadline(deadline);
@@ -168,6 +177,38 @@ TEST(AdaptiveController, EveryWaitForASwitchEndsInFullRangeOnOff) {
   EXPECT_EQ(controller.next_deadline(), kNever);  // full range: on-off needs no bound
   controller.on_switches(deadline + 10.0, {false, false});
   EXPECT_EQ(controller.output(), range.max);
+}
+
+// The daemon's warm start after the level drained below the band while it was stopped,
+// with a stored δ* 10 % smaller than the plant's: μ* + κδ* settles the level short of the
+// upper switch. The widened amplitude reaches it, and the learning is kept.
+TEST(AdaptiveController, AWarmStartWithATooSmallAmplitudeWidensItInsteadOfLearningAgain) {
+  const ActuatorRange range{0.0, 10.0};
+  plant::FirstOrderPlant tank(54.0, 8.09, 192.05, 200.0);
+  const double lower_switch = 215.0;
+  const double upper_switch = 250.0;
+  const double true_delta = (upper_switch - lower_switch) / (2.0 * 8.09);
+  auto switches = [&] {
+    return SwitchState{tank.level() >= lower_switch, tank.level() >= upper_switch};
+  };
+  AdaptiveController controller(range, {});
+  controller.start_warm(0.0, switches(), {5.0, 0.9 * true_delta, 54.0, 0.0});
+  SwitchState seen = switches();
+  constexpr Seconds kStep = 0.05;
+  for (Seconds t = kStep; t < 3000.0 && controller.phase() != Phase::kConstant; t += kStep) {
+    tank.advance(kStep, controller.output());
+    if (switches() != seen) {
+      seen = switches();
+      controller.on_switches(t, seen);
+    }
+    if (t >= controller.next_deadline()) controller.on_deadline(t);
+    EXPECT_GT(controller.output(), range.min) << "full range at " << t << " s";
+    EXPECT_LT(controller.output(), range.max) << "full range at " << t << " s";
+  }
+  EXPECT_EQ(controller.phase(), Phase::kConstant);
+  EXPECT_EQ(controller.resets(), 0U);
+  ASSERT_TRUE(controller.model().has_value());
+  EXPECT_NEAR(controller.model()->delta_star, true_delta, 0.05 * true_delta);
 }
 
 TEST(AdaptiveController, OneCycleReidentificationIsFasterThanTheSeedsRelearn) {

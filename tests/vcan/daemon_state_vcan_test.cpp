@@ -154,7 +154,7 @@ TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputAndSavesTheColdStartsL
     EXPECT_TRUE(p == kConstant || p == 4 || p == 6 || p == 7 || p == 10)
         << "phase " << p << " after a warm start: learning from scratch";
   }
-  EXPECT_EQ(warm.phases.back(), kConstant);
+  EXPECT_EQ(warm.phases.back(), kConstant) << slurp(log);
   // Past the safe output before the first switch frame, never the full range.
   bool past_safe = false;
   for (double u : warm.setpoints) {

@@ -152,6 +152,7 @@ class AdaptiveController final : public Controller {
   void enter_constant(Seconds t);
   void handle_disturbance(Seconds t, Edge crossed);
   void fall_back(Seconds t);
+  void widen_reidentification(Seconds t);
   void set_output(double u);
   [[nodiscard]] bool oscillating() const;
   [[nodiscard]] bool full_range(double mu, double delta) const;
@@ -182,6 +183,7 @@ class AdaptiveController final : public Controller {
   std::optional<HalfCycle> last_rising_;
   Seconds previous_mean_duration_ = kNever;  // t_m of the previous cycle
   int extra_identification_cycles_ = 0;
+  bool reidentification_widened_ = false;
   std::optional<CycleMeasurement> wide_cycle_;  // cycle n+1
   double narrowest_delta_ = 0.0;                // smallest δ that completed a learning cycle
 
