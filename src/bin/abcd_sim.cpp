@@ -71,7 +71,8 @@ int main(int argc, char** argv) {
   app.add_flag("--json", json, "print one JSON object instead of a table");
   app.add_option("--trace", trace, "write y, u, s1, s2, phase, mu, delta over time as CSV");
   app.add_option("--plot", plot, "draw the seed's figures 4 and 5 into a PNG (needs gnuplot)");
-  app.add_option("--sweep", sweep, "run N random first-order plants with disturbances");
+  app.add_option("--sweep", sweep,
+                 "run N random first-order plants of each duty with disturbances");
   app.add_option("--seed", seed, "random seed of --sweep");
   try {
     app.parse(argc, argv);
@@ -80,16 +81,18 @@ int main(int argc, char** argv) {
   }
   try {
     if (sweep > 0) {
-      const auto summary = abcd::sim::run_sweep(sweep, seed);
-      const auto report = abcd::sim::to_json(summary);
+      const auto report = abcd::sim::to_json(abcd::sim::run_sweeps(sweep, seed));
       if (json) {
         std::cout << report.dump(2) << '\n';
       } else {
-        std::cout << "runs: " << report["runs"] << "\nreached constant within 10 cycles: "
-                  << report["reached_constant_within_10_cycles"]
-                  << "\ncycles to constant (median, max): " << report["cycles_to_constant"]
-                  << "\nlost control: " << report["lost_control"]
-                  << "\nlivelocks: " << report["livelocks"] << '\n';
+        for (const auto& [duty, r] : report["duties"].items()) {
+          std::cout << duty << ": " << r["runs"] << " runs, "
+                    << r["reached_constant_within_10_cycles"]
+                    << " at constant output within 10 cycles, cycles to constant (median, max) "
+                    << r["cycles_to_constant"]["median"] << ", " << r["cycles_to_constant"]["max"]
+                    << ", lost control " << r["lost_control"] << ", livelocks " << r["livelocks"]
+                    << '\n';
+        }
       }
       return 0;
     }

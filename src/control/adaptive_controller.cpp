@@ -59,9 +59,10 @@ void AdaptiveParams::validate(const ActuatorRange& range) const {
           "must make mu0 ± delta0 span the whole actuator range");
 }
 
-AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams params)
+AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams params, Duty duty)
     : range_(range),
       params_(params),
+      duty_(duty),
       mu0_(params.mu0.value_or(range.mid())),
       delta0_(params.delta0.value_or(0.5 * range.span())),
       output_(range.min),
@@ -81,6 +82,7 @@ void AdaptiveController::reset_for_start(SwitchState switches) {
 }
 
 void AdaptiveController::start(Seconds t, SwitchState switches) {
+  switches = as_filling(switches, duty_);
   model_.reset();
   reset_for_start(switches);
   begin_learning(Phase::kInitializing, mu0_, delta0_);
@@ -92,6 +94,7 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
     start(t, switches);
     return;
   }
+  switches = as_filling(switches, duty_);
   reset_for_start(switches);
   model_ = model;
   provisional_model_ = model;
@@ -100,7 +103,7 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
 }
 
 void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedModel& model) {
-  const bool in_band = switches.lower && !switches.upper;
+  const bool in_band = switches.lower && !switches.upper;  // the same in either orientation
   // μ* holds the level where it is in either model (an integrating one balances exactly at
   // μ*), so inside the band no amplitude is needed, and an integrating model, whose entry
   // has none, can resume too.
@@ -108,7 +111,7 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
     start_warm(t, switches, model);
     return;
   }
-  reset_for_start(switches);
+  reset_for_start(as_filling(switches, duty_));
   model_ = model;
   provisional_model_ = model;
   enter_constant(t);
@@ -193,6 +196,7 @@ void AdaptiveController::finish_half(Seconds t) {
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
+  switches = as_filling(switches, duty_);
   const bool chatter = record_switch_changes(t, switches);
   sensor_fault_ = switches.impossible();
   if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault

@@ -6,7 +6,8 @@
 
 namespace abcd::control {
 
-OnOffController::OnOffController(ActuatorRange range) : range_(range), output_(range.min) {
+OnOffController::OnOffController(ActuatorRange range, Duty duty)
+    : range_(range), duty_(duty), output_(range.min) {
   range_.validate();
 }
 
@@ -16,16 +17,17 @@ void OnOffController::start(Seconds t, SwitchState switches) {
 }
 
 void OnOffController::on_switches(Seconds /*t*/, SwitchState switches) {
+  switches = as_filling(switches, duty_);
   if (switches.both_off()) output_ = range_.max;
   if (switches.both_on()) output_ = range_.min;
 }
 
 PiParams PiParams::simc(double plant_gain, Seconds plant_time_constant, double setpoint,
                         double tau_c_factor, Seconds sample_time) {
-  if (!(plant_gain > 0.0) || !(plant_time_constant > 0.0) || !(tau_c_factor > 0.0) ||
-      !(sample_time > 0.0)) {
+  if (!(plant_gain != 0.0) || !std::isfinite(plant_gain) || !(plant_time_constant > 0.0) ||
+      !(tau_c_factor > 0.0) || !(sample_time > 0.0)) {
     throw std::invalid_argument(
-        "SIMC tuning needs a positive gain, time constant, factor and "
+        "SIMC tuning needs a non-zero gain and a positive time constant, factor and "
         "sample time");
   }
   const Seconds tau_c = tau_c_factor * plant_time_constant;
@@ -37,11 +39,28 @@ PiParams PiParams::simc(double plant_gain, Seconds plant_time_constant, double s
   return params;
 }
 
+PiParams PiParams::simc_integrating(double rate_gain, Seconds tau_c, double setpoint,
+                                    Seconds sample_time) {
+  if (!(rate_gain != 0.0) || !std::isfinite(rate_gain) || !(tau_c > 0.0) || !std::isfinite(tau_c) ||
+      !(sample_time > 0.0)) {
+    throw std::invalid_argument(
+        "SIMC tuning of an integrating plant needs a non-zero gain and a positive τc and "
+        "sample time");
+  }
+  PiParams params;
+  params.setpoint = setpoint;
+  params.gain = 1.0 / (rate_gain * tau_c);
+  params.integral_time = 4.0 * tau_c;
+  params.sample_time = sample_time;
+  return params;
+}
+
 PiController::PiController(ActuatorRange range, PiParams params)
     : range_(range), params_(params), integral_(range.min), output_(range.min) {
   range_.validate();
-  if (!(params_.gain > 0.0) || !(params_.integral_time > 0.0) || !(params_.sample_time > 0.0)) {
-    throw std::invalid_argument("PI gain, integral_time and sample_time must be positive");
+  if (!(params_.gain != 0.0) || !std::isfinite(params_.gain) || !(params_.integral_time > 0.0) ||
+      !(params_.sample_time > 0.0)) {
+    throw std::invalid_argument("PI gain must be non-zero, integral_time and sample_time positive");
   }
 }
 

@@ -1,10 +1,12 @@
 #include "abcd/plant/plant.hpp"
 
+#include <algorithm>
 #include <array>
 #include <boost/math/quadrature/gauss_kronrod.hpp>
 #include <boost/math/tools/roots.hpp>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -34,8 +36,9 @@ double Plant::squared_error_integral(Seconds dt, double u, double reference) con
 
 // ---------------------------------------------------------------------------- first order
 
-FirstOrderPlant::FirstOrderPlant(Seconds time_constant, double gain, double offset, double level)
-    : time_constant_(time_constant), gain_(gain), offset_(offset), level_(level) {
+FirstOrderPlant::FirstOrderPlant(Seconds time_constant, double gain, double offset, double level,
+                                 Duty duty)
+    : time_constant_(time_constant), gain_(gain), offset_(offset), level_(level), duty_(duty) {
   require_positive(time_constant, "T");
   require_positive(gain, "k");
   require_finite(offset, "z");
@@ -204,6 +207,69 @@ void TankPlant::set_parameter(std::string_view name, double value) {
     params_.max_inflow = value;
   } else {
     throw std::invalid_argument("tank plant has no parameter '" + std::string(name) + "'");
+  }
+}
+
+// ---------------------------------------------------------------------------- sump
+
+SumpPlant::SumpPlant(SumpParams params, double level) : params_(params), level_(level) {
+  if (!(params.inflow >= 0.0) || !std::isfinite(params.inflow)) {
+    throw std::invalid_argument("inflow must be a non-negative number");
+  }
+  require_positive(params.max_outflow, "max_outflow");
+  require_positive(params.max_input - params.dead_input, "max_input - dead_input");
+  require_finite(params.floor_level, "floor_level");
+  require_finite(level, "y0");
+  level_ = std::max(level, params.floor_level);
+}
+
+double SumpPlant::outflow(double u) const {
+  if (u <= params_.dead_input) return 0.0;
+  return params_.max_outflow * (std::min(u, params_.max_input) - params_.dead_input) /
+         (params_.max_input - params_.dead_input);
+}
+
+double SumpPlant::level_after(Seconds dt, double u) const {
+  return std::max(params_.floor_level, level_ + rate(u) * dt);
+}
+
+Seconds SumpPlant::time_to_reach(double target, double u) const {
+  if (target == level_) return 0.0;
+  if (target < params_.floor_level) return kNever;
+  const Seconds t = (target - level_) / rate(u);
+  return t > 0.0 && std::isfinite(t) ? t : kNever;
+}
+
+double SumpPlant::steady_state(double u) const {
+  const double r = rate(u);
+  if (r > 0.0) return std::numeric_limits<double>::infinity();
+  return r < 0.0 ? params_.floor_level : level_;
+}
+
+FirstOrderApproximation SumpPlant::linearized_at(double level) const {
+  FirstOrderApproximation approximation;
+  approximation.time_constant = kNever;
+  approximation.gain = -params_.max_outflow / (params_.max_input - params_.dead_input);
+  approximation.offset = level;
+  return approximation;
+}
+
+std::span<const std::string_view> SumpPlant::parameter_names() const {
+  static constexpr std::array<std::string_view, 2> kNames{"inflow", "max_outflow"};
+  return kNames;
+}
+
+void SumpPlant::set_parameter(std::string_view name, double value) {
+  if (name == "inflow") {
+    if (!(value >= 0.0) || !std::isfinite(value)) {
+      throw std::invalid_argument("inflow must be a non-negative number");
+    }
+    params_.inflow = value;
+  } else if (name == "max_outflow") {
+    require_positive(value, name);
+    params_.max_outflow = value;
+  } else {
+    throw std::invalid_argument("sump plant has no parameter '" + std::string(name) + "'");
   }
 }
 

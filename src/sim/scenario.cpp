@@ -20,24 +20,34 @@ plant::SwitchPoint read_switch(YamlMap map) {
   return point;
 }
 
-PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator) {
+double read_dead_input(YamlMap& map, const ActuatorRange& actuator) {
+  const double dead_input =
+      map.number_or("dead_input", actuator.min, {actuator.min, actuator.max, false});
+  if (!(dead_input < actuator.max)) throw map.error("dead_input", "must be below actuator.max");
+  return dead_input;
+}
+
+PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator, Duty duty) {
   PlantSpec spec;
   spec.model = map.enum_or("model", PlantModel::kFirstOrder);
+  spec.duty = duty;
   spec.initial_level = map.number("y0", {});
   if (spec.model == PlantModel::kFirstOrder) {
     spec.time_constant = map.number("T", Range::positive());
     spec.gain = map.number("k", Range::positive());
     spec.offset = map.number_or("z", 0.0, {});
+  } else if (duty == Duty::kEmpty) {
+    spec.sump.inflow = map.number("inflow", Range::non_negative());
+    spec.sump.max_outflow = map.number("max_outflow", Range::positive());
+    spec.sump.dead_input = read_dead_input(map, actuator);
+    spec.sump.max_input = actuator.max;
+    spec.sump.floor_level = map.number_or("floor_level", 0.0, {});
   } else {
     spec.tank.outlet_level = map.number_or("outlet_level", 0.0, {});
     spec.tank.outflow_coefficient = map.number("outflow_coefficient", Range::positive());
     spec.tank.max_inflow = map.number("max_inflow", Range::positive());
-    spec.tank.dead_input =
-        map.number_or("dead_input", actuator.min, {actuator.min, actuator.max, false});
+    spec.tank.dead_input = read_dead_input(map, actuator);
     spec.tank.max_input = actuator.max;
-    if (!(spec.tank.dead_input < actuator.max)) {
-      throw map.error("dead_input", "must be below actuator.max");
-    }
   }
   map.finish();
   return spec;
@@ -46,8 +56,11 @@ PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator) {
 }  // namespace
 
 std::unique_ptr<plant::Plant> PlantSpec::make() const {
+  if (model == PlantModel::kTank && duty == Duty::kEmpty) {
+    return std::make_unique<plant::SumpPlant>(sump, initial_level);
+  }
   if (model == PlantModel::kTank) return std::make_unique<plant::TankPlant>(tank, initial_level);
-  return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level);
+  return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level, duty);
 }
 
 Scenario parse_scenario(const std::string& text, const std::string& source) {
@@ -56,6 +69,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   s.source = source;
   s.name = root.string("name");
   s.duration = root.number("duration", {0.0, 1e8, true});
+  s.duty = root.enum_or("duty", Duty::kFill);
 
   YamlMap actuator = root.map("actuator");
   s.actuator.min = actuator.number("min", Range::non_negative());
@@ -73,7 +87,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   }
   switches.finish();
 
-  s.plant = read_plant(root.map("plant"), s.actuator);
+  s.plant = read_plant(root.map("plant"), s.actuator, s.duty);
   const auto probe = s.plant.make();
 
   for (YamlMap event : root.sequence_of_maps("events")) {

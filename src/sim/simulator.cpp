@@ -19,16 +19,27 @@ std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, C
                                                      const plant::Plant& plant) {
   switch (kind) {
     case ControllerKind::kAdaptive:
-      return std::make_unique<AdaptiveController>(scenario.actuator, scenario.controller);
+      return std::make_unique<AdaptiveController>(scenario.actuator, scenario.controller,
+                                                  scenario.duty);
     case ControllerKind::kOnOff:
-      return std::make_unique<control::OnOffController>(scenario.actuator);
+      return std::make_unique<control::OnOffController>(scenario.actuator, scenario.duty);
     case ControllerKind::kPi: {
       const double centre = 0.5 * (scenario.band_low() + scenario.band_high());
       const auto local = plant.linearized_at(centre);
+      if (std::isfinite(local.time_constant)) {
+        return std::make_unique<control::PiController>(
+            scenario.actuator,
+            control::PiParams::simc(local.gain, local.time_constant, centre,
+                                    scenario.pi.tau_c_factor, scenario.pi.sample_time));
+      }
+      // An integrating plant has no time constant to scale τc by: the time the whole actuator
+      // span takes to move the level across the band stands in for it.
+      const double band = scenario.band_high() - scenario.band_low();
+      const Seconds crossing = band / std::abs(local.gain * scenario.actuator.span());
       return std::make_unique<control::PiController>(
           scenario.actuator,
-          control::PiParams::simc(local.gain, local.time_constant, centre, scenario.pi.tau_c_factor,
-                                  scenario.pi.sample_time));
+          control::PiParams::simc_integrating(local.gain, scenario.pi.tau_c_factor * crossing,
+                                              centre, scenario.pi.sample_time));
     }
   }
   throw std::logic_error("unknown controller kind");
@@ -370,7 +381,7 @@ struct FirstOrderRk4 {
   }
 
   void set_parameter(const std::string& name, double value) {
-    if (name == "k") gain = value;
+    if (name == "k") gain = std::copysign(value, gain);  // the duty keeps its sign
     if (name == "z") offset = value;
     if (name == "T") time_constant = value;
   }
@@ -399,7 +410,9 @@ std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind
   auto plant = scenario.plant.make();
   auto switches = scenario.make_switches();
   const auto controller = make_controller(scenario, kind, *plant);
-  FirstOrderRk4 model{scenario.plant.time_constant, scenario.plant.gain, scenario.plant.offset};
+  const double gain =
+      scenario.plant.duty == Duty::kEmpty ? -scenario.plant.gain : scenario.plant.gain;
+  FirstOrderRk4 model{scenario.plant.time_constant, gain, scenario.plant.offset};
   double y = scenario.plant.initial_level;
   switches.reset(y);
   SwitchState seen = switches.reported();

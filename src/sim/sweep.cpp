@@ -32,11 +32,30 @@ Seconds onoff_cycle(Seconds T, double k, double z, double low, double high,
   return T * (std::log((top - low) / (top - high)) + std::log((high - bottom) / (low - bottom)));
 }
 
+// The emptying plant whose level is the filling one's mirrored about the band centre: the
+// same switching points, the same disturbance, seen from the other side of the pump.
+Scenario as_emptying(Scenario s) {
+  const auto mirror = [](double level) { return 2.0 * kCentre - level; };
+  s.duty = Duty::kEmpty;
+  s.plant.duty = Duty::kEmpty;
+  const plant::SwitchPoint lower = s.lower;
+  s.lower = {mirror(s.upper.setpoint), s.upper.hysteresis};
+  s.upper = {mirror(lower.setpoint), lower.hysteresis};
+  s.plant.offset = mirror(s.plant.offset);
+  s.plant.initial_level = mirror(s.plant.initial_level);
+  for (auto& change : s.events) {
+    for (auto& [name, value] : change.parameters) {
+      if (name == "z") value = mirror(value);
+    }
+  }
+  return s;
+}
+
 }  // namespace
 
-Scenario random_scenario(std::mt19937_64& random, std::size_t index) {
+Scenario random_scenario(std::mt19937_64& random, std::size_t index, Duty duty) {
   Scenario s;
-  s.name = "sweep-" + std::to_string(index);
+  s.name = "sweep-" + std::string(enum_name(duty)) + "-" + std::to_string(index);
   s.actuator = {0.0, 10.0};
   const Seconds T = log_uniform(random, 5.0, 500.0);
   const double k = log_uniform(random, 0.5, 50.0);
@@ -77,14 +96,15 @@ Scenario random_scenario(std::mt19937_64& random, std::size_t index) {
   if (!change.parameters.empty()) s.events.push_back(change);
   s.duration = change.t + 40.0 * std::max(before, after);
   s.power.max_input = s.actuator.max;
-  return s;
+  return duty == Duty::kEmpty ? as_emptying(std::move(s)) : s;
 }
 
-SweepSummary run_sweep(std::size_t count, std::uint64_t seed) {
+SweepSummary run_sweep(std::size_t count, std::uint64_t seed, Duty duty) {
   std::mt19937_64 random(seed);
   SweepSummary summary;
+  summary.duty = duty;
   for (std::size_t i = 0; i < count; ++i) {
-    const Scenario scenario = random_scenario(random, i);
+    const Scenario scenario = random_scenario(random, i, duty);
     const RunResult adaptive = run(scenario, ControllerKind::kAdaptive);
     const RunResult onoff = run(scenario, ControllerKind::kOnOff);
     SweepCase c;
@@ -139,6 +159,7 @@ nlohmann::json to_json(const SweepSummary& summary) {
     return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end());
   };
   nlohmann::json out;
+  out["duty"] = enum_name(summary.duty);
   out["runs"] = summary.runs;
   out["reached_constant_within_10_cycles"] = summary.reached_constant;
   out["reached_constant_fraction"] =
@@ -151,6 +172,34 @@ nlohmann::json to_json(const SweepSummary& summary) {
   out["lost_control"] = summary.lost_control;
   out["livelocks"] = summary.livelocks;
   out["failures"] = std::move(failures);
+  return out;
+}
+
+std::vector<SweepSummary> run_sweeps(std::size_t count, std::uint64_t seed) {
+  return {run_sweep(count, seed, Duty::kFill), run_sweep(count, seed, Duty::kEmpty)};
+}
+
+nlohmann::json to_json(const std::vector<SweepSummary>& summaries) {
+  nlohmann::json out;
+  std::size_t runs = 0;
+  std::size_t reached = 0;
+  std::size_t lost = 0;
+  std::size_t livelocks = 0;
+  nlohmann::json duties = nlohmann::json::object();
+  for (const auto& summary : summaries) {
+    runs += summary.runs;
+    reached += summary.reached_constant;
+    lost += summary.lost_control;
+    livelocks += summary.livelocks;
+    duties[std::string(enum_name(summary.duty))] = to_json(summary);
+  }
+  out["runs"] = runs;
+  out["reached_constant_within_10_cycles"] = reached;
+  out["reached_constant_fraction"] =
+      runs > 0 ? static_cast<double>(reached) / static_cast<double>(runs) : 0.0;
+  out["lost_control"] = lost;
+  out["livelocks"] = livelocks;
+  out["duties"] = std::move(duties);
   return out;
 }
 

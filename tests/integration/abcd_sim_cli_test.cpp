@@ -79,12 +79,19 @@ TEST(AbcdSim, TankWithModelMismatchReachesConstantOutputBeforeAndAfterTheDisturb
   EXPECT_GT(events.back()["t"].get<double>(), 800.0);
 }
 
-TEST(AbcdSim, SweepOfAThousandPlantsReachesConstantAndNeverLosesControl) {
+TEST(AbcdSim, SweepOfAThousandPlantsOfEachDutyReachesConstantAndNeverLosesControl) {
   const auto report = run_json("--sweep 1000 --seed 1");
-  EXPECT_EQ(report["runs"], 1000);
+  EXPECT_EQ(report["runs"], 2000);
   EXPECT_GE(report["reached_constant_fraction"].get<double>(), 0.99);
   EXPECT_EQ(report["lost_control"], 0);
   EXPECT_EQ(report["livelocks"], 0);
+  for (const char* duty : {"fill", "empty"}) {
+    const auto& r = report["duties"][duty];
+    EXPECT_EQ(r["runs"], 1000) << duty;
+    EXPECT_GE(r["reached_constant_fraction"].get<double>(), 0.99) << duty;
+    EXPECT_EQ(r["lost_control"], 0) << duty;
+    EXPECT_EQ(r["livelocks"], 0) << duty;
+  }
 }
 
 TEST(AbcdSim, TraceHasOneRowPerSampleWithTheDocumentedColumns) {

@@ -90,7 +90,9 @@ struct AdaptiveParams {
 
 class AdaptiveController final : public Controller {
  public:
-  AdaptiveController(ActuatorRange range, AdaptiveParams params);
+  // With Duty::kEmpty the controller works on the mirrored level (as_filling): every phase,
+  // model and figure below is that of the mirrored, filling plant.
+  AdaptiveController(ActuatorRange range, AdaptiveParams params, Duty duty = Duty::kFill);
 
   void start(Seconds t, SwitchState switches) override;
   // Power-up with a model learned earlier (the state file): begins like the seed's cause-3
@@ -124,6 +126,7 @@ class AdaptiveController final : public Controller {
   [[nodiscard]] bool sensor_fault() const { return sensor_fault_; }
   [[nodiscard]] const ActuatorRange& range() const { return range_; }
   [[nodiscard]] const AdaptiveParams& params() const { return params_; }
+  [[nodiscard]] Duty duty() const { return duty_; }
 
  private:
   enum class Direction : std::uint8_t { kFalling, kRising, kHolding };
@@ -161,6 +164,7 @@ class AdaptiveController final : public Controller {
 
   ActuatorRange range_;
   AdaptiveParams params_;
+  Duty duty_;
   double mu0_;
   double delta0_;
 

@@ -5,11 +5,11 @@
 
 namespace abcd::control {
 
-// The conventional two-switch controller: full output when both switches are dry, minimum
-// when both are wet, hold in between.
+// The conventional two-switch controller: for filling, full output when both switches are
+// dry, minimum when both are wet, hold in between; for emptying the other way round.
 class OnOffController final : public Controller {
  public:
-  explicit OnOffController(ActuatorRange range);
+  explicit OnOffController(ActuatorRange range, Duty duty = Duty::kFill);
 
   void start(Seconds t, SwitchState switches) override;
   void on_switches(Seconds t, SwitchState switches) override;
@@ -20,6 +20,7 @@ class OnOffController final : public Controller {
 
  private:
   ActuatorRange range_;
+  Duty duty_;
   double output_;
 };
 
@@ -31,8 +32,12 @@ struct PiParams {
 
   // SIMC (Skogestad 2003) for a first-order plant without delay: Kc = T / (k·τc),
   // Ti = min(T, 4·τc), with the closed-loop time constant τc = factor·T.
+  // A negative plant gain (a pump that empties) gives a negative Kc: reverse action.
   static PiParams simc(double plant_gain, Seconds plant_time_constant, double setpoint,
                        double tau_c_factor, Seconds sample_time);
+  // SIMC for an integrating plant y' = k'·u + d: Kc = 1/(k'·τc), Ti = 4·τc.
+  static PiParams simc_integrating(double rate_gain, Seconds tau_c, double setpoint,
+                                   Seconds sample_time);
 };
 
 // A sampled PI controller on the continuous level (the seed's benchmark, which needs a

@@ -5,9 +5,13 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
 #include <string>
+
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd {
 
@@ -27,6 +31,27 @@ struct SwitchState {
   [[nodiscard]] bool impossible() const { return upper && !lower; }
   friend bool operator==(const SwitchState&, const SwitchState&) = default;
 };
+
+// What the pump does to the level: `fill` raises it (a cistern, a header tank), `empty`
+// lowers it (a sump, a lift station, a cellar pit).
+enum class Duty : std::uint8_t { kFill, kEmpty };
+
+inline constexpr std::array<EnumName<Duty>, 2> kDutyNames{{
+    {Duty::kFill, "fill"},
+    {Duty::kEmpty, "empty"},
+}};
+constexpr const auto& enum_names(Duty /*tag*/) {
+  return kDutyNames;
+}
+
+// The switches as a filling controller needs them. An emptying plant,
+// T·y' = −y − k·u + z, is a filling one in the mirrored level −y: T·(−y)' = −(−y) + k·u − z.
+// Mirroring swaps the switches and inverts them: the mirrored lower switch is wet when the
+// real upper one is dry. An impossible combination stays impossible.
+[[nodiscard]] constexpr SwitchState as_filling(SwitchState switches, Duty duty) {
+  if (duty == Duty::kFill) return switches;
+  return {!switches.upper, !switches.lower};
+}
 
 // The actuator's range [min, max] with 0 <= min < max (the seed's [u_, u^]).
 struct ActuatorRange {

@@ -53,18 +53,21 @@ class Plant {
 };
 
 // The seed's (1): T·y' = -y + k·u + z.
+// T·y' = −y + k·u + z when filling; T·y' = −y − k·u + z when emptying (k > 0 either way, z
+// the level the pit would reach with the pump off).
 class FirstOrderPlant final : public Plant {
  public:
-  FirstOrderPlant(Seconds time_constant, double gain, double offset, double level);
+  FirstOrderPlant(Seconds time_constant, double gain, double offset, double level,
+                  Duty duty = Duty::kFill);
 
   [[nodiscard]] double level() const override { return level_; }
   void set_level(double level) override { level_ = level; }
   void advance(Seconds dt, double u) override { level_ = level_after(dt, u); }
   [[nodiscard]] double level_after(Seconds dt, double u) const override;
   [[nodiscard]] Seconds time_to_reach(double target, double u) const override;
-  [[nodiscard]] double steady_state(double u) const override { return gain_ * u + offset_; }
+  [[nodiscard]] double steady_state(double u) const override { return signed_gain() * u + offset_; }
   [[nodiscard]] FirstOrderApproximation linearized_at(double /*level*/) const override {
-    return {time_constant_, gain_, offset_};
+    return {time_constant_, signed_gain(), offset_};
   }
   [[nodiscard]] double squared_error_integral(Seconds dt, double u,
                                               double reference) const override;
@@ -75,10 +78,13 @@ class FirstOrderPlant final : public Plant {
   }
 
  private:
+  [[nodiscard]] double signed_gain() const { return duty_ == Duty::kEmpty ? -gain_ : gain_; }
+
   Seconds time_constant_;
   double gain_;
   double offset_;
   double level_;
+  Duty duty_;
 };
 
 struct TankParams {
@@ -117,6 +123,47 @@ class TankPlant final : public Plant {
   [[nodiscard]] Seconds draining_time(double root0, double root1, double inflow_rate) const;
 
   TankParams params_;
+  double level_;
+};
+
+// A sump, a lift station or a cellar pit emptied by a pump: the level rises with the inflow
+// and falls with the pump's outflow, which does not depend on the level,
+//     y' = q_in − q_out(u),   q_out(u) = max_outflow·(u − dead_input)/(max_input − dead_input)
+// above the dead input and 0 at or below it. An integrating plant: no level holds itself.
+// At the floor the pump runs dry and the level stays there.
+struct SumpParams {
+  double inflow = 0.5;       // level units per second flowing in
+  double max_outflow = 1.0;  // level units per second the pump removes at max_input
+  double dead_input = 0.0;   // the pump moves nothing at or below this input
+  double max_input = 10.0;
+  double floor_level = 0.0;  // the pit's bottom, where the pump runs dry
+  friend bool operator==(const SumpParams&, const SumpParams&) = default;
+};
+
+class SumpPlant final : public Plant {
+ public:
+  SumpPlant(SumpParams params, double level);
+
+  [[nodiscard]] double level() const override { return level_; }
+  void set_level(double level) override { level_ = level; }
+  void advance(Seconds dt, double u) override { level_ = level_after(dt, u); }
+  [[nodiscard]] double level_after(Seconds dt, double u) const override;
+  [[nodiscard]] Seconds time_to_reach(double target, double u) const override;
+  // Where the level ends under u: the floor if the pump wins, without bound if the inflow does.
+  [[nodiscard]] double steady_state(double u) const override;
+  // The integrating limit: an infinite time constant, and as gain the level's rate per input.
+  [[nodiscard]] FirstOrderApproximation linearized_at(double level) const override;
+  [[nodiscard]] std::span<const std::string_view> parameter_names() const override;
+  void set_parameter(std::string_view name, double value) override;
+  [[nodiscard]] std::unique_ptr<Plant> clone() const override {
+    return std::make_unique<SumpPlant>(*this);
+  }
+  [[nodiscard]] double outflow(double u) const;
+
+ private:
+  [[nodiscard]] double rate(double u) const { return params_.inflow - outflow(u); }
+
+  SumpParams params_;
   double level_;
 };
 

@@ -29,12 +29,16 @@ constexpr const auto& enum_names(PlantModel /*tag*/) {
   return kPlantModelNames;
 }
 
+// With Duty::kEmpty the first-order plant is the emptying one and the tank is a sump
+// (plant::SumpPlant): an inflow, and a pump that takes the liquid out.
 struct PlantSpec {
   PlantModel model = PlantModel::kFirstOrder;
+  Duty duty = Duty::kFill;
   Seconds time_constant = 54.0;
   double gain = 8.09;
   double offset = 192.05;
   plant::TankParams tank;
+  plant::SumpParams sump;
   double initial_level = 0.0;
 
   [[nodiscard]] std::unique_ptr<plant::Plant> make() const;
@@ -71,6 +75,7 @@ struct Scenario {
   std::string name;
   std::string source;
   Seconds duration = 3000.0;
+  Duty duty = Duty::kFill;
   ActuatorRange actuator;
   plant::SwitchPoint lower;
   plant::SwitchPoint upper;

@@ -12,8 +12,10 @@
 namespace abcd::sim {
 
 // A random plant that an on-off controller keeps between its switches before and after a
-// random disturbance of k, z or both; the run is long enough for a relearn.
-[[nodiscard]] Scenario random_scenario(std::mt19937_64& random, std::size_t index);
+// random disturbance of k, z or both; the run is long enough for a relearn. An emptying one
+// is the filling plant the same draw gives, mirrored about the band centre.
+[[nodiscard]] Scenario random_scenario(std::mt19937_64& random, std::size_t index,
+                                       Duty duty = Duty::kFill);
 
 struct SweepCase {
   std::size_t index = 0;
@@ -28,6 +30,7 @@ struct SweepCase {
 };
 
 struct SweepSummary {
+  Duty duty = Duty::kFill;
   std::size_t runs = 0;
   std::size_t reached_constant = 0;
   std::size_t lost_control = 0;
@@ -35,7 +38,12 @@ struct SweepSummary {
   std::vector<SweepCase> cases;
 };
 
-[[nodiscard]] SweepSummary run_sweep(std::size_t count, std::uint64_t seed);
+[[nodiscard]] SweepSummary run_sweep(std::size_t count, std::uint64_t seed,
+                                     Duty duty = Duty::kFill);
 [[nodiscard]] nlohmann::json to_json(const SweepSummary& summary);
+// `count` plants of each duty, from the same seed.
+[[nodiscard]] std::vector<SweepSummary> run_sweeps(std::size_t count, std::uint64_t seed);
+// The totals over every duty, and each duty's summary under "duties".
+[[nodiscard]] nlohmann::json to_json(const std::vector<SweepSummary>& summaries);
 
 }  // namespace abcd::sim
