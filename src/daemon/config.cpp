@@ -201,6 +201,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
     throw map.error("switch_timeout_s", "must be longer than switch_cycle_s (" +
                                             std::to_string(loop.switch_cycle) + " s)");
   }
+  p.duty = map.enum_or("duty", Duty::kFill);
   p.safe_output =
       map.number_or("safe_output", p.actuator.min, {p.actuator.min, p.actuator.max, false});
   p.slew_rate = map.number_or("slew_rate", 0.0, Range::non_negative());
@@ -350,6 +351,7 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "status_period_s" << YAML::Value << exact(l.status_period);
   out << YAML::Key << "switch_cycle_s" << YAML::Value << exact(l.switch_cycle);
   out << YAML::Key << "switch_timeout_s" << YAML::Value << exact(p.switch_timeout);
+  out << YAML::Key << "duty" << YAML::Value << name(p.duty);
   out << YAML::Key << "safe_output" << YAML::Value << exact(p.safe_output);
   out << YAML::Key << "slew_rate" << YAML::Value << exact(p.slew_rate);
   out << YAML::Key << "min_switch_interval_s" << YAML::Value << exact(p.min_switch_interval);

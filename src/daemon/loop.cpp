@@ -34,7 +34,7 @@ void LoopParams::validate() const {
 
 Loop::Loop(LoopParams params)
     : params_(std::move(params)),
-      controller_(params_.actuator, params_.controller),
+      controller_(params_.actuator, params_.controller, params_.duty),
       applied_(params_.safe_output) {
   params_.validate();
 }

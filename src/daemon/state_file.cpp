@@ -79,6 +79,9 @@ std::string plant_fingerprint(const LoopConfig& loop) {
   describe_signal(out, loop.pump);
   out << loop.lower.invert << loop.upper.invert << ';' << loop.params.actuator.min << ','
       << loop.params.actuator.max;
+  // Only an emptying loop adds its duty: the fingerprints of filling loops stay what they
+  // were before duties existed, and so do their state files.
+  if (loop.params.duty == Duty::kEmpty) out << ";empty";
   const std::string text = out.str();
   boost::crc_optimal<64, 0x42F0E1EBA9EA3693ULL, ~0ULL, ~0ULL, true, true> crc;  // CRC-64/XZ
   crc.process_bytes(text.data(), text.size());

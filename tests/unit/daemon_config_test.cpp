@@ -155,6 +155,7 @@ loops:
       lower: {id: 0x186}
       upper: {id: 0x186, start_bit: 1}
       pump: {id: 0x306, start_bit: 32, length: 16}
+    duty: empty
     canopen:
       node: 6
       analog_output: 3

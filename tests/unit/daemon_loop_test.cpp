@@ -58,6 +58,20 @@ TEST(DaemonLoop, LearnsAndHoldsThePlantLikeTheControllerAlone) {
   EXPECT_EQ(loop.faults(), 0);
 }
 
+TEST(DaemonLoop, AnEmptyingLoopLearnsAndHoldsASump) {
+  LoopParams p = params();
+  p.duty = Duty::kEmpty;
+  Loop loop(p);
+  loop.start(0.0);
+  plant::FirstOrderPlant pit(5.0, 8.09, 265.0, 255.0, Duty::kEmpty);
+  SwitchState state;
+  Seconds t = 0.1;
+  run_plant(loop, pit, state, t, 400.0);
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  EXPECT_NEAR(loop.output(), (265.0 - 232.5) / 8.09, 0.05);
+  EXPECT_EQ(loop.faults(), 0);
+}
+
 TEST(DaemonLoop, HoldsMuStarOnlyAsLongAsTheModelAllowsThenGoesSafe) {
   Loop loop(params());
   loop.start(0.0);

@@ -181,6 +181,22 @@ TEST(PlantEmulator, PumpRpdoMovesThePlantAndTheSwitchesChangeWhereTheModelSays) 
               1e-6);
 }
 
+TEST(PlantEmulator, ASumpsPumpLowersTheLevelAndTheSwitchesDryInTurn) {
+  Scenario s = fast_tank();
+  s.duty = Duty::kEmpty;
+  s.plant.duty = Duty::kEmpty;
+  s.plant.offset = 265.0;
+  s.plant.initial_level = 255.0;  // the pit is full: both switches wet
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  EXPECT_TRUE(send(e, 0.0, pump(10.0)).empty());
+  const auto sent = run_until(e, 10.0);
+  ASSERT_EQ(sent.size(), 2U);
+  EXPECT_EQ(bytes(sent[0].frame), Bytes{0x01});  // upper dry first
+  EXPECT_EQ(bytes(sent[1].frame), Bytes{0x00});  // then the lower one
+  EXPECT_LT(e.level(), 215.0);
+}
+
 TEST(PlantEmulator, AShortPumpRpdoIsRejectedWithEmcyAndThePumpKeepsItsInput) {
   PlantEmulator e(fast_tank(), {});
   start_operational(e, 0.0);

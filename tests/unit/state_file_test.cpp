@@ -105,6 +105,9 @@ TEST(StateFile, FingerprintFollowsThePlantShapingConfigurationOnly) {
   auto renamed = base;
   renamed.params.name = "other";
   EXPECT_NE(plant_fingerprint(base), plant_fingerprint(renamed));
+  auto emptying = base;  // what was learned filling is the mirror of what emptying needs
+  emptying.params.duty = Duty::kEmpty;
+  EXPECT_NE(plant_fingerprint(base), plant_fingerprint(emptying));
   EXPECT_EQ(plant_fingerprint(base).size(), 16U);
 }
 

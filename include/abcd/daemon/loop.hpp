@@ -39,6 +39,7 @@ inline constexpr Seconds kSecondControllerQuiet = 3.0;
 
 struct LoopParams {
   std::string name = "loop";
+  Duty duty = Duty::kFill;  // empty: the pump lowers the level (a sump)
   ActuatorRange actuator;
   control::AdaptiveParams controller;
   double safe_output = 0.0;      // applied while the switches cannot be trusted
