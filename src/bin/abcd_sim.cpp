@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
                     << " at constant output within 10 cycles, cycles to constant (median, max) "
                     << r["cycles_to_constant"]["median"] << ", " << r["cycles_to_constant"]["max"]
                     << ", lost control " << r["lost_control"] << ", livelocks " << r["livelocks"]
-                    << '\n';
+                    << ", blind " << r["blind_s"] << " s" << '\n';
         }
       }
       return 0;

@@ -232,6 +232,10 @@ void AdaptiveController::on_switches_while_holding(Seconds t, SwitchState switch
   }
   // The settling move starts at one switching point: only the far one is an overshoot.
   const bool settling = phase_ == Phase::kSettling;
+  if (settling && settling_extended_ && switches.lower && !switches.upper) {
+    enter_constant(t);  // the switch that held out has confirmed the band
+    return;
+  }
   if (switches.both_off() && !(settling && settling_from_ == Edge::kLower)) {
     handle_disturbance(t, Edge::kLower);
   }
@@ -364,9 +368,30 @@ void AdaptiveController::enter_settling(Seconds t, Edge from) {
   }
   phase_ = Phase::kSettling;
   settling_from_ = from;
+  settling_since_ = t;
+  settling_extended_ = false;
   direction_ = Direction::kHolding;
   set_output(settling_input);
   deadline_ = t + duration;
+}
+
+// Constant output is held only while the switches say the level is in the band. A settling
+// move that ends with a switch still reporting "out of band" (the level stopped inside that
+// switch's hysteresis zone, or the model is wrong) is continued once for as long again,
+// until that switch confirms; if it still does not, the model is wrong, and the level is
+// treated as having left the band there.
+void AdaptiveController::end_settling(Seconds t) {
+  const bool out_of_band = switches_.both_on() || switches_.both_off();
+  if (!out_of_band) {
+    enter_constant(t);
+    return;
+  }
+  if (!settling_extended_) {
+    settling_extended_ = true;
+    deadline_ = t + (t - settling_since_);
+    return;
+  }
+  handle_disturbance(t, switches_.both_off() ? Edge::kLower : Edge::kUpper);
 }
 
 void AdaptiveController::enter_constant(Seconds t) {
@@ -454,7 +479,7 @@ void AdaptiveController::on_deadline(Seconds t) {
   if (t < deadline_) return;
   switch (phase_) {
     case Phase::kSettling:
-      enter_constant(t);
+      end_settling(t);
       return;
     case Phase::kConstant:
       deadline_ = kNever;

@@ -53,6 +53,7 @@ nlohmann::json to_json(const Comparison& comparison) {
     c["out_of_band_s"] = run.out_of_band;
     c["longest_out_of_band_s"] = run.longest_out_of_band;
     c["longest_half_cycle_s"] = run.longest_half_cycle;
+    c["blind_constant_s"] = run.blind_constant;
     c["relearns"] = run.relearns;
     c["resets"] = run.resets;
     c["settle_errors"] = run.settle_errors;
@@ -80,17 +81,17 @@ void print_table(std::ostream& out, const Comparison& comparison) {
   const RunResult* onoff = comparison.find("onoff");
   out << "scenario: " << comparison.scenario->name << " (" << comparison.scenario->duration
       << " s)\n"
-      << formatted("%-10s %12s %8s %9s %8s %12s %10s %10s\n", "controller", "energy_kWh", "ratio",
-                   "changes", "starts", "constant_s", "const_%", "outband_s");
+      << formatted("%-10s %12s %8s %9s %8s %12s %10s %10s %8s\n", "controller", "energy_kWh",
+                   "ratio", "changes", "starts", "constant_s", "const_%", "outband_s", "blind_s");
   for (const auto& run : comparison.runs) {
     const double ratio = onoff != nullptr ? run.energy_J / onoff->energy_J : 0.0;
     const std::string constant =
         run.time_to_constant ? std::to_string(static_cast<long>(*run.time_to_constant)) : "-";
-    out << formatted("%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f\n", run.controller.c_str(),
-                     run.energy_J / 3.6e6, ratio,
+    out << formatted("%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f %8.1f\n",
+                     run.controller.c_str(), run.energy_J / 3.6e6, ratio,
                      static_cast<unsigned long long>(run.output_changes),
                      static_cast<unsigned long long>(run.pump_starts), constant.c_str(),
-                     100.0 * run.constant_output_fraction(), run.out_of_band);
+                     100.0 * run.constant_output_fraction(), run.out_of_band, run.blind_constant);
     if (run.learned) {
       out << formatted("%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s\n", "",
                        run.learned->mu_star, run.learned->delta_star, run.learned->time_constant);

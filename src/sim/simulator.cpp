@@ -95,6 +95,10 @@ class Recorder {
       result_.constant_squared_error += plant.squared_error_integral(dt, output_, centre_);
     }
     account_band(dt, plant);
+    if (adaptive_ != nullptr && adaptive_->phase() == Phase::kConstant &&
+        (switches_.both_on() || switches_.both_off())) {
+      result_.blind_constant += dt;
+    }
   }
 
   void switched(Seconds t, double level, SwitchState switches) {

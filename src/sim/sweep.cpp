@@ -120,10 +120,12 @@ SweepSummary run_sweep(std::size_t count, std::uint64_t seed, Duty duty) {
     c.lost_control = adaptive.longest_out_of_band > 2.0 * onoff.longest_half_cycle;
     c.livelock = !adaptive.ended_constant;
     c.energy_ratio = adaptive.energy_J / onoff.energy_J;
+    c.blind = adaptive.blind_constant;
     ++summary.runs;
     summary.reached_constant += c.reached_constant ? 1 : 0;
     summary.lost_control += c.lost_control ? 1 : 0;
     summary.livelocks += c.livelock ? 1 : 0;
+    summary.blind_runs += c.blind > 0.0 ? 1 : 0;
     summary.cases.push_back(c);
   }
   return summary;
@@ -140,12 +142,13 @@ nlohmann::json to_json(const SweepSummary& summary) {
       times.push_back(c.time_to_constant);
     }
     ratios.push_back(c.energy_ratio);
-    if (!c.reached_constant || c.lost_control || c.livelock) {
+    if (!c.reached_constant || c.lost_control || c.livelock || c.blind > 0.0) {
       failures.push_back({{"index", c.index},
                           {"reached_constant", c.reached_constant},
                           {"cycles_to_constant", c.cycles_to_constant},
                           {"lost_control", c.lost_control},
                           {"livelock", c.livelock},
+                          {"blind_s", c.blind},
                           {"longest_out_of_band_s", c.longest_out_of_band},
                           {"onoff_longest_half_cycle_s", c.onoff_longest_half_cycle}});
     }
@@ -171,6 +174,10 @@ nlohmann::json to_json(const SweepSummary& summary) {
   out["energy_ratio_to_onoff_median"] = median(ratios);
   out["lost_control"] = summary.lost_control;
   out["livelocks"] = summary.livelocks;
+  out["blind_runs"] = summary.blind_runs;
+  double blind = 0.0;
+  for (const auto& c : summary.cases) blind += c.blind;
+  out["blind_s"] = blind;
   out["failures"] = std::move(failures);
   return out;
 }
@@ -185,12 +192,14 @@ nlohmann::json to_json(const std::vector<SweepSummary>& summaries) {
   std::size_t reached = 0;
   std::size_t lost = 0;
   std::size_t livelocks = 0;
+  std::size_t blind_runs = 0;
   nlohmann::json duties = nlohmann::json::object();
   for (const auto& summary : summaries) {
     runs += summary.runs;
     reached += summary.reached_constant;
     lost += summary.lost_control;
     livelocks += summary.livelocks;
+    blind_runs += summary.blind_runs;
     duties[std::string(enum_name(summary.duty))] = to_json(summary);
   }
   out["runs"] = runs;
@@ -199,6 +208,7 @@ nlohmann::json to_json(const std::vector<SweepSummary>& summaries) {
       runs > 0 ? static_cast<double>(reached) / static_cast<double>(runs) : 0.0;
   out["lost_control"] = lost;
   out["livelocks"] = livelocks;
+  out["blind_runs"] = blind_runs;
   out["duties"] = std::move(duties);
   return out;
 }

@@ -91,6 +91,7 @@ TEST(AbcdSim, SweepOfAThousandPlantsOfEachDutyReachesConstantAndNeverLosesContro
     EXPECT_GE(r["reached_constant_fraction"].get<double>(), 0.99) << duty;
     EXPECT_EQ(r["lost_control"], 0) << duty;
     EXPECT_EQ(r["livelocks"], 0) << duty;
+    EXPECT_EQ(r["blind_runs"], 0) << duty;
   }
 }
 

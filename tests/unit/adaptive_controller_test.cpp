@@ -211,6 +211,22 @@ TEST(AdaptiveController, AWarmStartWithATooSmallAmplitudeWidensItInsteadOfLearni
   EXPECT_NEAR(controller.model()->delta_star, true_delta, 0.05 * true_delta);
 }
 
+// The lower switch's hysteresis zone reaches past y* (it turns on at 235 mm, y* = 232.5 mm):
+// the settling move from the lower point ends with that switch still dry. Held there, a
+// falling level would never be seen. The settling goes on until the switch confirms the band.
+TEST(AdaptiveController, ConstantOutputIsHeldOnlyWhileTheSwitchesConfirmTheBand) {
+  Scenario s = paper_tank();
+  s.lower = {225.0, 10.0};
+  s.upper = {245.0, 5.0};
+  const RunResult r = sim::run(s, ControllerKind::kAdaptive);
+  EXPECT_EQ(r.blind_constant, 0.0);
+  ASSERT_TRUE(r.cycles_to_constant.has_value());
+  EXPECT_LE(*r.cycles_to_constant, 5U);
+  EXPECT_TRUE(r.ended_constant);
+  ASSERT_TRUE(r.learned.has_value());
+  EXPECT_NEAR(r.learned->mu_star, (232.5 - 172.05) / 8.09, 1e-6);
+}
+
 TEST(AdaptiveController, OneCycleReidentificationIsFasterThanTheSeedsRelearn) {
   Scenario s = paper_tank();
   const RunResult quick = sim::run(s, ControllerKind::kAdaptive);

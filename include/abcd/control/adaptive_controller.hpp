@@ -6,7 +6,8 @@
 //   kMeanIteration   cycles 1..n: μ ← (4) until t⁺ ≈ t⁻ (or the iteration cap)
 //   kIdentifyFirst   cycle n+1: measure at δ1 with μ held (only with reuse_mean_cycle off)
 //   kIdentifySecond  cycle n+2 (and bounded extra cycles): δ2 = ρ·δ1, then T, δ*, μ*
-//   kSettling        μ* ∓ κδ* from the switching point until the model reaches y*
+//   kSettling        μ* ∓ κδ* from the switching point until the model reaches y*, and on
+//                    until the switches confirm the band (bounded)
 //   kConstant        u = μ* (γ = 0); a switch leaving the band is a disturbance
 //   kCorrecting      causes 1 and 2: corrected μ*, waiting for the level to re-enter the band
 //   kReidentifying   after a disturbance with T known: one cycle at known inputs gives μ*, δ*
@@ -152,6 +153,7 @@ class AdaptiveController final : public Controller {
   void on_cycle_complete(Seconds t, const CycleMeasurement& cycle);
   void on_reidentification_half(Seconds t, Edge reached);
   void enter_settling(Seconds t, Edge from);
+  void end_settling(Seconds t);
   void enter_constant(Seconds t);
   void handle_disturbance(Seconds t, Edge crossed);
   void fall_back(Seconds t);
@@ -197,6 +199,8 @@ class AdaptiveController final : public Controller {
   std::optional<LearnedModel> provisional_model_;
   std::array<Seconds, 2> last_change_{-kNever, -kNever};  // lower, upper
   Edge settling_from_ = Edge::kUpper;
+  Seconds settling_since_ = 0.0;
+  bool settling_extended_ = false;  // the settling ended out of band and was continued once
   Seconds constant_since_ = 0.0;
   bool constant_from_reidentification_ = false;
   Edge correcting_from_ = Edge::kLower;

@@ -68,6 +68,9 @@ struct RunResult {
   Seconds out_of_band = 0.0;
   Seconds longest_out_of_band = 0.0;
   Seconds longest_half_cycle = 0.0;  // longest time between reaching opposite band edges
+  // Time in the constant phase while a switch said the level was outside the band (both
+  // switches wet or both dry): output held with nothing watching. 0 is the requirement.
+  Seconds blind_constant = 0.0;
   std::uint64_t relearns = 0;
   std::uint64_t resets = 0;
   std::optional<control::LearnedModel> learned;

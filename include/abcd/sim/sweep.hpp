@@ -26,6 +26,7 @@ struct SweepCase {
   Seconds onoff_longest_half_cycle = 0.0;
   bool lost_control = false;  // out of band longer than twice the on-off's longest half-cycle
   bool livelock = false;      // did not end in the constant phase
+  Seconds blind = 0.0;        // constant output while a switch said "out of band"
   double energy_ratio = 0.0;
 };
 
@@ -35,6 +36,7 @@ struct SweepSummary {
   std::size_t reached_constant = 0;
   std::size_t lost_control = 0;
   std::size_t livelocks = 0;
+  std::size_t blind_runs = 0;  // runs with any blind time
   std::vector<SweepCase> cases;
 };
 
