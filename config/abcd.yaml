@@ -6,4 +6,5 @@ loops:
   - name: tank
     node_id: 1
     actuator: {min: 0, max: 10}
-    safe_output: 0
+    duty: fill         # empty: the pump lowers the level (a sump); then set safe_output
+    safe_output: 0     # with care: pump off floods a sump (docs/operations.md)
