@@ -387,7 +387,9 @@ TEST_F(StateDirectory, SigkillDuringWritesLeavesThePreviousOrTheNewFileNeverAMix
       "failures\n",
       kKills, during_write, advanced, failures);
   EXPECT_EQ(failures, 0);
-  EXPECT_GT(during_write, kKills / 4) << "too few kills landed inside a write";
+  // At least a tenth inside a write: under qemu-user (the arm64 run) serializing is slowed
+  // tenfold and the disk's fsync is not, so fewer kills land inside one (166 of 1000 seen).
+  EXPECT_GT(during_write, kKills / 10) << "too few kills landed inside a write";
   EXPECT_GT(advanced, 50) << "too few writes completed between kills";
 }
 
