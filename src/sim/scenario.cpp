@@ -69,7 +69,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   s.source = source;
   s.name = root.string("name");
   s.duration = root.number("duration", {0.0, 1e8, true});
-  s.duty = root.enum_or("duty", Duty::kFill);
+  const Duty duty = root.enum_or("duty", Duty::kFill);
 
   YamlMap actuator = root.map("actuator");
   s.actuator.min = actuator.number("min", Range::non_negative());
@@ -87,7 +87,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   }
   switches.finish();
 
-  s.plant = read_plant(root.map("plant"), s.actuator, s.duty);
+  s.plant = read_plant(root.map("plant"), s.actuator, duty);
   const auto probe = s.plant.make();
 
   for (YamlMap event : root.sequence_of_maps("events")) {

@@ -20,9 +20,9 @@ std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, C
   switch (kind) {
     case ControllerKind::kAdaptive:
       return std::make_unique<AdaptiveController>(scenario.actuator, scenario.controller,
-                                                  scenario.duty);
+                                                  scenario.duty());
     case ControllerKind::kOnOff:
-      return std::make_unique<control::OnOffController>(scenario.actuator, scenario.duty);
+      return std::make_unique<control::OnOffController>(scenario.actuator, scenario.duty());
     case ControllerKind::kPi: {
       const double centre = 0.5 * (scenario.band_low() + scenario.band_high());
       const auto local = plant.linearized_at(centre);
@@ -414,8 +414,8 @@ std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind
   auto plant = scenario.plant.make();
   auto switches = scenario.make_switches();
   const auto controller = make_controller(scenario, kind, *plant);
-  const double gain =
-      scenario.plant.duty == Duty::kEmpty ? -scenario.plant.gain : scenario.plant.gain;
+  // The plant's own gain, with the sign its duty gives it.
+  const double gain = plant->linearized_at(scenario.plant.initial_level).gain;
   FirstOrderRk4 model{scenario.plant.time_constant, gain, scenario.plant.offset};
   double y = scenario.plant.initial_level;
   switches.reset(y);

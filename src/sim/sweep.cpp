@@ -36,7 +36,6 @@ Seconds onoff_cycle(Seconds T, double k, double z, double low, double high,
 // same switching points, the same disturbance, seen from the other side of the pump.
 Scenario as_emptying(Scenario s) {
   const auto mirror = [](double level) { return 2.0 * kCentre - level; };
-  s.duty = Duty::kEmpty;
   s.plant.duty = Duty::kEmpty;
   const plant::SwitchPoint lower = s.lower;
   s.lower = {mirror(s.upper.setpoint), s.upper.hysteresis};

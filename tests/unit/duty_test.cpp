@@ -84,7 +84,7 @@ Scenario shipped(const std::string& name) {
 // relearned.
 TEST(Duty, PaperSumpLearnsHoldsAndRejectsTheInflowStep) {
   const Scenario s = shipped("paper-sump.yaml");
-  ASSERT_EQ(s.duty, Duty::kEmpty);
+  ASSERT_EQ(s.duty(), Duty::kEmpty);
   const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
   const RunResult onoff = sim::run(s, ControllerKind::kOnOff);
   ASSERT_TRUE(adaptive.cycles_to_constant.has_value());

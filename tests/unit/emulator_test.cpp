@@ -183,7 +183,6 @@ TEST(PlantEmulator, PumpRpdoMovesThePlantAndTheSwitchesChangeWhereTheModelSays) 
 
 TEST(PlantEmulator, ASumpsPumpLowersTheLevelAndTheSwitchesDryInTurn) {
   Scenario s = fast_tank();
-  s.duty = Duty::kEmpty;
   s.plant.duty = Duty::kEmpty;
   s.plant.offset = 265.0;
   s.plant.initial_level = 255.0;  // the pit is full: both switches wet

@@ -75,7 +75,6 @@ struct Scenario {
   std::string name;
   std::string source;
   Seconds duration = 3000.0;
-  Duty duty = Duty::kFill;
   ActuatorRange actuator;
   plant::SwitchPoint lower;
   plant::SwitchPoint upper;
@@ -87,6 +86,7 @@ struct Scenario {
   PiSpec pi;
 
   [[nodiscard]] plant::FloatSwitches make_switches() const { return {lower, upper, noise}; }
+  [[nodiscard]] Duty duty() const { return plant.duty; }
   [[nodiscard]] double band_low() const { return lower.off_level(); }
   [[nodiscard]] double band_high() const { return upper.on_level(); }
   friend bool operator==(const Scenario&, const Scenario&) = default;
