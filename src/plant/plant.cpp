@@ -19,6 +19,12 @@ void require_positive(double value, std::string_view name) {
   }
 }
 
+void require_non_negative(double value, std::string_view name) {
+  if (!(value >= 0.0) || !std::isfinite(value)) {
+    throw std::invalid_argument(std::string(name) + " must be a non-negative number");
+  }
+}
+
 void require_finite(double value, std::string_view name) {
   if (!std::isfinite(value)) throw std::invalid_argument(std::string(name) + " must be finite");
 }
@@ -213,9 +219,7 @@ void TankPlant::set_parameter(std::string_view name, double value) {
 // ---------------------------------------------------------------------------- sump
 
 SumpPlant::SumpPlant(SumpParams params, double level) : params_(params), level_(level) {
-  if (!(params.inflow >= 0.0) || !std::isfinite(params.inflow)) {
-    throw std::invalid_argument("inflow must be a non-negative number");
-  }
+  require_non_negative(params.inflow, "inflow");
   require_positive(params.max_outflow, "max_outflow");
   require_positive(params.max_input - params.dead_input, "max_input - dead_input");
   require_finite(params.floor_level, "floor_level");
@@ -261,9 +265,7 @@ std::span<const std::string_view> SumpPlant::parameter_names() const {
 
 void SumpPlant::set_parameter(std::string_view name, double value) {
   if (name == "inflow") {
-    if (!(value >= 0.0) || !std::isfinite(value)) {
-      throw std::invalid_argument("inflow must be a non-negative number");
-    }
+    require_non_negative(value, name);
     params_.inflow = value;
   } else if (name == "max_outflow") {
     require_positive(value, name);
