@@ -103,7 +103,7 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
 }
 
 void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedModel& model) {
-  const bool in_band = switches.lower && !switches.upper;  // the same in either orientation
+  const bool in_band = switches.in_band();  // the same in either orientation
   // μ* holds the level where it is in either model (an integrating one balances exactly at
   // μ*), so inside the band no amplitude is needed, and an integrating model, whose entry
   // has none, can resume too.
@@ -225,14 +225,14 @@ bool AdaptiveController::record_switch_changes(Seconds t, SwitchState switches) 
 }
 
 void AdaptiveController::on_switches_while_holding(Seconds t, SwitchState switches) {
-  if (phase_ == Phase::kCorrecting && switches.lower && !switches.upper) {
+  if (phase_ == Phase::kCorrecting && switches.in_band()) {
     phase_ = Phase::kConstant;  // the corrected μ* brought the level back into the band
     deadline_ = kNever;
     return;
   }
   // The settling move starts at one switching point: only the far one is an overshoot.
   const bool settling = phase_ == Phase::kSettling;
-  if (settling && settling_extended_ && switches.lower && !switches.upper) {
+  if (settling && settling_extended_ && switches.in_band()) {
     enter_constant(t);  // the switch that held out has confirmed the band
     return;
   }

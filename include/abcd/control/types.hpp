@@ -27,6 +27,8 @@ struct SwitchState {
 
   [[nodiscard]] bool both_on() const { return lower && upper; }
   [[nodiscard]] bool both_off() const { return !lower && !upper; }
+  // The level between the switches: the one state in which constant output may be held.
+  [[nodiscard]] bool in_band() const { return lower && !upper; }
   // Upper switch wet while the lower one is dry cannot happen with liquid between them.
   [[nodiscard]] bool impossible() const { return upper && !lower; }
   friend bool operator==(const SwitchState&, const SwitchState&) = default;
