@@ -6,7 +6,6 @@
 #include <random>
 #include <string>
 
-#include "abcd/config/yaml_reader.hpp"
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/baselines.hpp"
 #include "abcd/plant/plant.hpp"
@@ -128,35 +127,6 @@ TEST(Duty, AMirroredPlantIsControlledExactlyLikeTheFillingOne) {
     EXPECT_NEAR(a.energy_J, b.energy_J, 1e-6 * a.energy_J) << i;
     EXPECT_EQ(a.ended_constant, b.ended_constant) << i;
   }
-}
-
-TEST(Duty, AScenarioNamesAnUnknownDutyAndTheSumpsKeys) {
-  const std::string base = R"(name: t
-duration: 100
-actuator: {min: 0, max: 10}
-switches:
-  lower: {w: 217.5, h: 2.5}
-  upper: {w: 247.5, h: 2.5}
-)";
-  const auto error_of = [&](const std::string& text) -> std::string {
-    try {
-      (void)sim::parse_scenario(base + text, "s.yaml");
-    } catch (const config::ConfigError& e) {
-      return e.what();
-    }
-    return "no error";
-  };
-  EXPECT_NE(error_of("duty: drain\nplant: {T: 54, k: 8, y0: 0}\n").find("s.yaml:7: duty"),
-            std::string::npos);
-  EXPECT_NE(error_of("duty: empty\nplant: {model: tank, inflow: 0.4, y0: 0}\n")
-                .find("plant: missing required key 'max_outflow'"),
-            std::string::npos);
-  // A filling tank is the Torricelli one: the sump's keys are not its keys.
-  EXPECT_NE(error_of("duty: fill\nplant: {model: tank, inflow: 0.4, max_outflow: 1, y0: 0}\n")
-                .find("missing required key 'outflow_coefficient'"),
-            std::string::npos);
-  EXPECT_EQ(error_of("duty: empty\nplant: {model: tank, inflow: 0.4, max_outflow: 1, y0: 0}\n"),
-            "no error");
 }
 
 }  // namespace

@@ -88,6 +88,22 @@ TEST(Scenario, ControllerChoicesAreChecked) {
   EXPECT_DOUBLE_EQ(s.controller.kappa, 1.2);
 }
 
+TEST(Scenario, AnUnknownDutyAndTheSumpsMissingKeysAreNamed) {
+  const std::string plant = "plant: {model: first-order, T: 54, k: 8.09, z: 192.05, y0: 200}\n";
+  EXPECT_EQ(error_of(valid_with(plant, "duty: drain\n" + plant)).rfind("test.yaml:7: duty", 0), 0U);
+  const auto sump = [&](const std::string& duty, const std::string& keys) {
+    return valid_with(plant, "duty: " + duty + "\nplant: {model: tank, " + keys + "y0: 0}\n");
+  };
+  EXPECT_NE(
+      error_of(sump("empty", "inflow: 0.4, ")).find("plant: missing required key 'max_outflow'"),
+      std::string::npos);
+  // A filling tank is the Torricelli one: the sump's keys are not its keys.
+  EXPECT_NE(error_of(sump("fill", "inflow: 0.4, max_outflow: 1, "))
+                .find("missing required key 'outflow_coefficient'"),
+            std::string::npos);
+  EXPECT_EQ(error_of(sump("empty", "inflow: 0.4, max_outflow: 1, ")), "no error");
+}
+
 TEST(Scenario, MissingFileIsAClearError) {
   try {
     (void)load_scenario("/nonexistent/x.yaml");
