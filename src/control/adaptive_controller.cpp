@@ -12,6 +12,26 @@ void require(bool condition, const char* field, const char* rule) {
   if (!condition) throw std::invalid_argument(std::string(field) + " " + rule);
 }
 
+// A falling half at a higher input that is no longer than one at a lower input (within
+// this fraction) did not feel the pump: a rising pump speed always slows the fall.
+constexpr double kDeadFallTolerance = 0.05;
+// A dead input found below the known floor plus this fraction of the range is noise.
+constexpr double kDeadBandMargin = 0.03;
+// Inputs closer than this fraction of the range are one input to the identification.
+constexpr double kInputResolution = 0.002;
+
+std::size_t distinct_inputs(std::span<const HalfCycle> halves, double resolution) {
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < halves.size(); ++i) {
+    const bool seen = std::any_of(halves.begin(), halves.begin() + static_cast<std::ptrdiff_t>(i),
+                                  [&](const HalfCycle& earlier) {
+                                    return std::abs(earlier.input - halves[i].input) <= resolution;
+                                  });
+    count += seen ? 0 : 1;
+  }
+  return count;
+}
+
 }  // namespace
 
 std::string_view to_string(Phase phase) {
@@ -65,6 +85,7 @@ AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams param
       duty_(duty),
       mu0_(params.mu0.value_or(range.mid())),
       delta0_(params.delta0.value_or(0.5 * range.span())),
+      floor_(range.effective_floor()),
       output_(range.min),
       mu_(mu0_),
       delta_(delta0_),
@@ -74,6 +95,7 @@ AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams param
 }
 
 void AdaptiveController::reset_for_start(SwitchState switches) {
+  floor_ = range_.effective_floor();
   provisional_model_.reset();
   narrowest_delta_ = kNever;
   rho_effective_ = params_.rho;
@@ -96,8 +118,8 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
   }
   switches = as_filling(switches, duty_);
   reset_for_start(switches);
-  model_ = model;
-  provisional_model_ = model;
+  adopt(model);
+  provisional_model_ = model_;
   begin_learning(Phase::kReidentifying, model.mu_star, params_.kappa * model.delta_star);
   begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
 }
@@ -112,8 +134,8 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
     return;
   }
   reset_for_start(as_filling(switches, duty_));
-  model_ = model;
-  provisional_model_ = model;
+  adopt(model);
+  provisional_model_ = model_;
   enter_constant(t);
 }
 
@@ -128,26 +150,34 @@ void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   extra_identification_cycles_ = 0;
   wide_cycle_.reset();
   reidentification_widened_ = false;
+  rising_count_ = 0;
+}
+
+void AdaptiveController::adopt(const LearnedModel& model) {
+  floor_ = std::max(floor_, model.dead_input);
+  model_ = model;
+  model_->dead_input = floor_;
+  provisional_model_.reset();
+}
+
+double AdaptiveController::clamp_working(double u) const {
+  return std::clamp(u, floor_, range_.max);
 }
 
 bool AdaptiveController::oscillating() const {
   return phase_ != Phase::kSettling && phase_ != Phase::kConstant && phase_ != Phase::kCorrecting;
 }
 
-bool AdaptiveController::full_range(double mu, double delta) const {
-  return range_.clamp(mu - delta) <= range_.min && range_.clamp(mu + delta) >= range_.max;
-}
-
 double AdaptiveController::input_for(Direction direction) const {
   switch (direction) {
     case Direction::kFalling:
-      return range_.clamp(mu_ - delta_);
+      return clamp_working(mu_ - delta_);
     case Direction::kRising:
-      return range_.clamp(mu_ + delta_);
+      return clamp_working(mu_ + delta_);
     case Direction::kHolding:
       break;
   }
-  return range_.clamp(mu_);
+  return clamp_working(mu_);
 }
 
 Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) const {
@@ -155,7 +185,7 @@ Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) co
   // fall back to, and the measurement stays valid.
   const double u = input_for(direction);
   if ((direction == Direction::kRising && u >= range_.max) ||
-      (direction == Direction::kFalling && u <= range_.min)) {
+      (direction == Direction::kFalling && u <= floor_)) {
     return kNever;
   }
   if (std::isfinite(previous_mean_duration_)) {
@@ -178,7 +208,12 @@ Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) co
 }
 
 void AdaptiveController::set_output(double u) {
-  output_ = std::isfinite(u) ? range_.clamp(u) : range_.clamp(output_);
+  if (!std::isfinite(u)) {
+    output_ = range_.clamp(output_);
+    return;
+  }
+  // Below the floor the pump moves nothing: it may as well be stopped.
+  output_ = u <= floor_ ? range_.min : range_.clamp(u);
 }
 
 void AdaptiveController::begin_half(Seconds t, Direction direction, bool starts_at_switch) {
@@ -193,6 +228,13 @@ void AdaptiveController::finish_half(Seconds t) {
   if (half_.valid && t > half_.start) measured = HalfCycle{half_.input, t - half_.start};
   if (direction_ == Direction::kFalling) last_falling_ = measured;
   if (direction_ == Direction::kRising) last_rising_ = measured;
+  if (direction_ == Direction::kRising && measured) {
+    if (rising_count_ == rising_halves_.size()) {
+      std::shift_left(rising_halves_.begin(), rising_halves_.end(), 1);
+      --rising_count_;
+    }
+    rising_halves_.at(rising_count_++) = *measured;
+  }
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
@@ -282,7 +324,7 @@ void AdaptiveController::on_cycle_complete(Seconds t, const CycleMeasurement& cy
       // Unsaturated, |μ̃ − μ| = δ·|t⁺ − t⁻| / (t⁺ + t⁻): the seed's symmetry test. Written in
       // μ it also ends the iteration when one input saturates and t⁺ = t⁻ is out of reach.
       const double previous_mu = mu_;
-      mu_ = range_.clamp(mean_input(cycle));
+      mu_ = clamp_working(mean_input(cycle));
       const bool converged =
           std::abs(mu_ - previous_mu) <= 0.5 * params_.symmetry_tolerance * cycle.amplitude();
       if (converged || learning_cycle_ >= params_.max_mean_iterations) {
@@ -302,6 +344,22 @@ void AdaptiveController::on_cycle_complete(Seconds t, const CycleMeasurement& cy
       phase_ = Phase::kIdentifySecond;
       break;
     case Phase::kIdentifySecond: {
+      if (const auto dead_band = find_dead_band(*wide_cycle_, cycle)) {
+        adopt(*dead_band);
+        constant_from_reidentification_ = false;
+        enter_settling(t, Edge::kUpper);
+        return;
+      }
+      // With the pump off in every falling half, a dead band can only be told from the
+      // rising halves, and they need a third input: one more, narrower cycle gives it.
+      if (falling_at_floor(*wide_cycle_, cycle) &&
+          distinct_inputs(std::span<const HalfCycle>(rising_halves_.data(), rising_count_),
+                          kInputResolution * range_.span()) < 3 &&
+          extra_identification_cycles_ < params_.max_extra_identification_cycles) {
+        ++extra_identification_cycles_;
+        delta_ *= rho_effective_;
+        break;
+      }
       const auto time_constant = identify_time_constant(*wide_cycle_, cycle);
       if (!time_constant &&
           extra_identification_cycles_ < params_.max_extra_identification_cycles) {
@@ -314,8 +372,7 @@ void AdaptiveController::on_cycle_complete(Seconds t, const CycleMeasurement& cy
         fall_back(t);
         return;
       }
-      model_ = model;
-      provisional_model_.reset();
+      adopt(*model);
       constant_from_reidentification_ = false;
       enter_settling(t, Edge::kUpper);
       return;
@@ -336,7 +393,7 @@ void AdaptiveController::on_reidentification_half(Seconds t, Edge reached) {
     ++completed_cycles_;
     const CycleMeasurement cycle{*last_falling_, *last_rising_};
     const auto estimate = estimate_from_cycle(cycle, model_->time_constant);
-    const bool plausible = estimate && estimate->mu_star > range_.min &&
+    const bool plausible = estimate && estimate->mu_star > floor_ &&
                            estimate->mu_star < range_.max &&
                            estimate->delta_star < 0.5 * range_.span();
     if (!plausible) {
@@ -344,8 +401,7 @@ void AdaptiveController::on_reidentification_half(Seconds t, Edge reached) {
       return;
     }
     narrowest_delta_ = std::min(narrowest_delta_, cycle.amplitude());
-    model_ = estimate;
-    provisional_model_.reset();
+    adopt(*estimate);
     constant_from_reidentification_ = true;
     enter_settling(t, reached);
     return;
@@ -358,7 +414,7 @@ void AdaptiveController::enter_settling(Seconds t, Edge from) {
   // An integrating model has no δ*: settle with the amplitude that was last seen to move it.
   const double amplitude = model.integrating() ? delta_ : params_.kappa * model.delta_star;
   const double sign = from == Edge::kUpper ? -1.0 : 1.0;
-  const double settling_input = range_.clamp(model.mu_star + sign * amplitude);
+  const double settling_input = clamp_working(model.mu_star + sign * amplitude);
   const Seconds duration = model.settle_time(from, settling_input, params_.settling);
   mu_ = model.mu_star;
   delta_ = amplitude;
@@ -395,6 +451,10 @@ void AdaptiveController::end_settling(Seconds t) {
 }
 
 void AdaptiveController::enter_constant(Seconds t) {
+  if (!(model_->mu_star > floor_)) {
+    fall_back(t);  // μ* would hold a pump that moves nothing: the model is wrong
+    return;
+  }
   phase_ = Phase::kConstant;
   direction_ = Direction::kHolding;
   mu_ = model_->mu_star;
@@ -428,7 +488,7 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
   if (params_.rejection == Rejection::kOffset ||
       (params_.rejection == Rejection::kGain && gain_corrected_delta)) {
     if (params_.rejection == Rejection::kGain) model.delta_star = *gain_corrected_delta;
-    model.mu_star = range_.clamp(model.mu_star + sign * model.delta_star);  // (17)
+    model.mu_star = clamp_working(model.mu_star + sign * model.delta_star);  // (17)
     phase_ = Phase::kCorrecting;
     direction_ = Direction::kHolding;
     correcting_from_ = crossed;
@@ -442,14 +502,17 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
   // last learning used (the seed's rule), so that the switches stay reachable.
   const double predicted_delta = gain_corrected_delta.value_or(model.delta_star);
   LearnedModel predicted = model;
-  predicted.mu_star = range_.clamp(model.mu_star + sign * model.delta_star);
+  predicted.mu_star = clamp_working(model.mu_star + sign * model.delta_star);
   predicted.delta_star = predicted_delta;
   double amplitude = params_.kappa * predicted_delta;
   if (std::isfinite(narrowest_delta_)) amplitude = std::max(amplitude, narrowest_delta_);
 
+  // A re-identified model that did not even reach the constant phase, or held it only
+  // briefly, puts T itself in doubt.
   const bool reidentification_trusted =
-      !constant_from_reidentification_ || phase_ != Phase::kConstant ||
-      t - constant_since_ >= params_.reidentification_trust_factor * model.time_constant;
+      !constant_from_reidentification_ ||
+      (phase_ == Phase::kConstant &&
+       t - constant_since_ >= params_.reidentification_trust_factor * model.time_constant);
   const bool quick = params_.one_cycle_reidentification && reidentification_trusted;
   provisional_model_ = predicted;
   begin_learning(quick ? Phase::kReidentifying : Phase::kInitializing, predicted.mu_star,
@@ -484,11 +547,17 @@ void AdaptiveController::on_deadline(Seconds t) {
     case Phase::kConstant:
       deadline_ = kNever;
       return;
-    case Phase::kIdentifySecond:
-      // δ2 was below δ*: the next attempt narrows less.
+    case Phase::kIdentifySecond: {
+      // δ2 was below δ*: the next attempt narrows less. The plant has not changed, so the
+      // rising halves measured so far still describe it.
       rho_effective_ = 0.5 * (1.0 + rho_effective_);
+      const auto rising = rising_halves_;
+      const std::size_t rising_count = rising_count_;
       fall_back(t);
+      rising_halves_ = rising;
+      rising_count_ = rising_count;
       return;
+    }
     case Phase::kReidentifying:
       if (!reidentification_widened_) {
         widen_reidentification(t);
@@ -515,6 +584,65 @@ void AdaptiveController::widen_reidentification(Seconds t) {
   last_falling_.reset();
   last_rising_.reset();
   begin_half(t, direction_, false);
+}
+
+bool AdaptiveController::falling_at_floor(const CycleMeasurement& wide,
+                                          const CycleMeasurement& narrow) const {
+  const HalfCycle& first = wide.falling;
+  const HalfCycle& second = narrow.falling;
+  const bool both_at_floor = first.input <= floor_ && second.input <= floor_;
+  const bool higher_no_slower =
+      second.input > first.input && second.duration <= (1.0 + kDeadFallTolerance) * first.duration;
+  return both_at_floor || higher_no_slower;
+}
+
+// Both falling halves of the identification ran with the pump moving nothing: both at the
+// floor, or the narrow one at a higher input and no slower. Then their inputs are not what
+// the plant got, and the rising halves of this learning say what the pump's dead input is.
+std::optional<LearnedModel> AdaptiveController::find_dead_band(
+    const CycleMeasurement& wide, const CycleMeasurement& narrow) const {
+  const std::span<const HalfCycle> rising(rising_halves_.data(), rising_count_);
+  if (!falling_at_floor(wide, narrow)) {
+    // Only the wide fall ran at the floor: the pump may have moved nothing there either.
+    if (!(wide.falling.input <= floor_) || rising.size() < 3) return std::nullopt;
+    auto model = identify_with_dead_wide_fall(wide, narrow);
+    if (model && !(model->dead_input < narrow.falling.input)) return std::nullopt;
+    return better_with_dead_band(model, wide, narrow);
+  }
+  const HalfCycle& first = wide.falling;
+  const HalfCycle& second = narrow.falling;
+  // Pump off twice must fall alike, or the plant changed between them.
+  const Seconds pump_off_fall = 0.5 * (first.duration + second.duration);
+  if (std::abs(first.duration - second.duration) > kDeadFallTolerance * pump_off_fall) {
+    return std::nullopt;
+  }
+  // Three halves at three inputs fit three unknowns whatever they are: only a fourth can
+  // contradict the model.
+  if (rising.size() < 4 || distinct_inputs(rising, kInputResolution * range_.span()) < 3) {
+    return std::nullopt;
+  }
+  return better_with_dead_band(identify_with_dead_input(rising, pump_off_fall), wide, narrow);
+}
+
+// A dead band is an extra unknown, taken only when the data ask for it: the model without
+// one, identified as usual, must explain the rising halves clearly worse.
+std::optional<LearnedModel> AdaptiveController::better_with_dead_band(
+    std::optional<LearnedModel> model, const CycleMeasurement& wide,
+    const CycleMeasurement& narrow) const {
+  const std::span<const HalfCycle> rising(rising_halves_.data(), rising_count_);
+  if (!model || !(model->dead_input > floor_ + kDeadBandMargin * range_.span()) ||
+      !(model->mu_star < range_.max)) {
+    return std::nullopt;
+  }
+  double plain_error = kNever;
+  if (const auto T = identify_time_constant(wide, narrow)) {
+    if (const auto plain = estimate_from_cycle(narrow, *T)) {
+      plain_error = rising_prediction_error(*plain, rising);
+    }
+  }
+  const double dead_error = rising_prediction_error(*model, rising);
+  if (!(dead_error < 0.5 * plain_error)) return std::nullopt;
+  return model;
 }
 
 }  // namespace abcd::control

@@ -1,9 +1,11 @@
 #include "abcd/control/identification.hpp"
 
 #include <algorithm>
+#include <boost/math/tools/minima.hpp>
 #include <boost/math/tools/roots.hpp>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 namespace abcd::control {
 namespace {
@@ -32,6 +34,49 @@ Seconds exponential_time(Seconds T, double distance_start, double distance_end) 
   return T * std::log(distance_start / distance_end);
 }
 
+// For a given T, each rising half gives δ* = a·(u − μ*) with a = tanh(t⁺/2T), a line in
+// (μ*, δ*). Their least-squares point, judged by how well it predicts the measured
+// durations (relative RMS error): the lines alone nearly coincide as T → 0, where any
+// point fits them.
+struct RisingFit {
+  double mu_star = 0.0;
+  double delta_star = 0.0;
+  double disagreement = kNever;
+};
+
+RisingFit fit_rising(std::span<const HalfCycle> rising, Seconds T) {
+  double n = 0.0;
+  double sum_a = 0.0;
+  double sum_aa = 0.0;
+  double sum_b = 0.0;
+  double sum_ab = 0.0;
+  for (const HalfCycle& half : rising) {
+    const double a = std::tanh(half.duration / (2.0 * T));
+    const double b = a * half.input;  // a·μ* + δ* = a·u
+    n += 1.0;
+    sum_a += a;
+    sum_aa += a * a;
+    sum_b += b;
+    sum_ab += a * b;
+  }
+  const double det = sum_aa * n - sum_a * sum_a;
+  RisingFit fit;
+  if (!(det > 0.0)) return fit;
+  fit.mu_star = (sum_ab * n - sum_a * sum_b) / det;
+  fit.delta_star = (sum_aa * sum_b - sum_a * sum_ab) / det;
+  if (!(fit.delta_star > 0.0)) return fit;
+  double squares = 0.0;
+  for (const HalfCycle& half : rising) {
+    const double drive = half.input - fit.mu_star;
+    if (!(drive > fit.delta_star)) return fit;
+    const Seconds predicted = 2.0 * T * std::atanh(fit.delta_star / drive);
+    const double miss = (predicted - half.duration) / half.duration;
+    squares += miss * miss;
+  }
+  fit.disagreement = std::sqrt(squares / n);
+  return fit;
+}
+
 }  // namespace
 
 double mean_input(const CycleMeasurement& cycle) {
@@ -42,14 +87,14 @@ double mean_input(const CycleMeasurement& cycle) {
 }
 
 Seconds LearnedModel::rise_time(double u) const {
-  const double drive = u - mu_star;
+  const double drive = effective(u) - mu_star;
   if (integrating()) return drive > 0.0 ? crossing_effort / drive : kNever;
   if (drive <= delta_star) return kNever;
   return 2.0 * time_constant * std::atanh(delta_star / drive);
 }
 
 Seconds LearnedModel::fall_time(double u) const {
-  const double drive = mu_star - u;
+  const double drive = mu_star - effective(u);
   if (integrating()) return drive > 0.0 ? crossing_effort / drive : kNever;
   if (drive <= delta_star) return kNever;
   return 2.0 * time_constant * std::atanh(delta_star / drive);
@@ -57,6 +102,7 @@ Seconds LearnedModel::fall_time(double u) const {
 
 Seconds LearnedModel::settle_time(Edge from, double u, SettlingRule rule) const {
   const bool downwards = from == Edge::kUpper;
+  u = effective(u);
   const double drive = downwards ? mu_star - u : u - mu_star;
   if (drive <= 0.0) return kNever;
   if (integrating()) return 0.5 * crossing_effort / drive;
@@ -69,7 +115,7 @@ Seconds LearnedModel::settle_time(Edge from, double u, SettlingRule rule) const 
 }
 
 Seconds LearnedModel::time_to_leave_band(double u) const {
-  const double drive = std::abs(u - mu_star);
+  const double drive = std::abs(effective(u) - mu_star);
   if (integrating()) return drive > 0.0 ? 0.5 * crossing_effort / drive : kNever;
   if (drive <= delta_star) return kNever;
   return exponential_time(time_constant, drive, drive - delta_star);
@@ -117,6 +163,110 @@ std::optional<Seconds> identify_time_constant(const CycleMeasurement& wide,
   const auto [a, b] = boost::math::tools::toms748_solve(
       mismatch, lower, upper, boost::math::tools::eps_tolerance<double>(48), iterations);
   return 0.5 * (a + b);
+}
+
+std::optional<LearnedModel> identify_with_dead_wide_fall(const CycleMeasurement& wide,
+                                                         const CycleMeasurement& narrow) {
+  if (!plausible(wide) || !plausible(narrow)) return std::nullopt;
+  const auto mismatch = [&](Seconds T) {
+    const auto model = estimate_from_cycle(narrow, T);
+    if (!model) return std::numeric_limits<double>::quiet_NaN();
+    return model->rise_time(wide.rising.input) - wide.rising.duration;
+  };
+  const Seconds shortest =
+      std::min({wide.rising.duration, narrow.rising.duration, narrow.falling.duration});
+  const Seconds longest =
+      std::max({wide.rising.duration, narrow.rising.duration, narrow.falling.duration});
+  const double lower = shortest / 20.0;
+  const double upper = 100.0 * longest;
+  constexpr int kScanPoints = 64;
+  const double step = std::pow(upper / lower, 1.0 / (kScanPoints - 1));
+  double previous_T = lower;
+  double previous = mismatch(lower);
+  for (int i = 1; i < kScanPoints; ++i) {
+    const double T = lower * std::pow(step, i);
+    const double current = mismatch(T);
+    if (std::isfinite(previous) && std::isfinite(current) && previous * current <= 0.0) {
+      std::uintmax_t iterations = 100;
+      const auto [a, b] = boost::math::tools::toms748_solve(
+          mismatch, previous_T, T, previous, current, boost::math::tools::eps_tolerance<double>(48),
+          iterations);
+      auto model = estimate_from_cycle(narrow, 0.5 * (a + b));
+      if (!model) return std::nullopt;
+      model->dead_input = model->mu_star - model->delta_star * coth(wide.falling.duration /
+                                                                    (2.0 * model->time_constant));
+      if (!std::isfinite(model->dead_input)) return std::nullopt;
+      return model;
+    }
+    previous_T = T;
+    previous = current;
+  }
+  return std::nullopt;
+}
+
+double rising_prediction_error(const LearnedModel& model, std::span<const HalfCycle> rising) {
+  if (rising.empty()) return kNever;
+  double squares = 0.0;
+  for (const HalfCycle& half : rising) {
+    const double miss = (model.rise_time(half.input) - half.duration) / half.duration;
+    if (!std::isfinite(miss)) return kNever;
+    squares += miss * miss;
+  }
+  return std::sqrt(squares / static_cast<double>(rising.size()));
+}
+
+std::optional<LearnedModel> identify_with_dead_input(std::span<const HalfCycle> rising,
+                                                     Seconds pump_off_fall) {
+  if (rising.size() < 3 || !(pump_off_fall > 0.0) || !std::isfinite(pump_off_fall)) {
+    return std::nullopt;
+  }
+  const auto [lowest, highest] = std::ranges::minmax(rising, {}, &HalfCycle::input);
+  // Three unknowns need three inputs that differ; two halves at one input add only noise.
+  if (!(highest.input - lowest.input > 0.0)) return std::nullopt;
+  Seconds shortest = kNever;
+  Seconds longest = 0.0;
+  for (const HalfCycle& half : rising) {
+    if (!(half.duration > 0.0) || !std::isfinite(half.duration)) return std::nullopt;
+    shortest = std::min(shortest, half.duration);
+    longest = std::max(longest, half.duration);
+  }
+  // A coarse scan over T first (the disagreement can have more than one dip), then a
+  // refinement around the best point. Beyond 100 times the longest half the plant is an
+  // integrator, whose rising halves cannot tell a dead band from a gain.
+  const double lower = shortest / 20.0;
+  const double upper = 100.0 * longest;
+  constexpr int kScanPoints = 64;
+  const double step = std::pow(upper / lower, 1.0 / (kScanPoints - 1));
+  int best = 0;
+  double best_disagreement = kNever;
+  for (int i = 0; i < kScanPoints; ++i) {
+    const double d = fit_rising(rising, lower * std::pow(step, i)).disagreement;
+    if (d < best_disagreement) {
+      best_disagreement = d;
+      best = i;
+    }
+  }
+  if (best == 0 || best == kScanPoints - 1) return std::nullopt;
+  std::uintmax_t iterations = 100;
+  const auto [log_T, disagreement] = boost::math::tools::brent_find_minima(
+      [&](double x) { return fit_rising(rising, std::exp(x)).disagreement; },
+      std::log(lower * std::pow(step, best - 1)), std::log(lower * std::pow(step, best + 1)), 40,
+      iterations);
+  // The model must predict every rising half to a few percent, as clean switching times do.
+  constexpr double kAgreement = 0.05;
+  if (!(disagreement <= kAgreement)) return std::nullopt;
+  const Seconds T = std::exp(log_T);
+  const RisingFit fit = fit_rising(rising, T);
+  for (const HalfCycle& half : rising) {
+    if (!(half.input - fit.mu_star > fit.delta_star)) return std::nullopt;
+  }
+  LearnedModel model;
+  model.time_constant = T;
+  model.mu_star = fit.mu_star;
+  model.delta_star = fit.delta_star;
+  model.dead_input = fit.mu_star - fit.delta_star * coth(pump_off_fall / (2.0 * T));
+  if (!std::isfinite(model.dead_input)) return std::nullopt;
+  return model;
 }
 
 }  // namespace abcd::control

@@ -161,6 +161,10 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   p.actuator.min = actuator.number_or("min", 0.0, Range::non_negative());
   p.actuator.max = actuator.number_or("max", 10.0, Range::positive());
   if (!(p.actuator.max > p.actuator.min)) throw actuator.error("max", "must be above min");
+  p.actuator.min_effective = actuator.number_or("min_effective", 0.0, {0.0, p.actuator.max, false});
+  if (!(p.actuator.min_effective < p.actuator.max)) {
+    throw actuator.error("min_effective", "must be below max");
+  }
   actuator.finish();
 
   const bool has_node = map.has("node_id");
@@ -346,6 +350,7 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "actuator" << YAML::Value << YAML::Flow << YAML::BeginMap;
   out << YAML::Key << "min" << YAML::Value << exact(p.actuator.min);
   out << YAML::Key << "max" << YAML::Value << exact(p.actuator.max);
+  out << YAML::Key << "min_effective" << YAML::Value << exact(p.actuator.min_effective);
   out << YAML::EndMap;
   out << YAML::Key << "setpoint_period_s" << YAML::Value << exact(l.setpoint_period);
   out << YAML::Key << "status_period_s" << YAML::Value << exact(l.status_period);

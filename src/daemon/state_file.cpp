@@ -107,6 +107,9 @@ std::string serialize_state(const StateFile& state) {
     } else {
       out << YAML::Key << "time_constant_s" << YAML::Value << entry.model.time_constant;
     }
+    if (entry.model.dead_input > 0.0) {
+      out << YAML::Key << "dead_input" << YAML::Value << entry.model.dead_input;
+    }
     out << YAML::Key << "gain_ratio" << YAML::Value << entry.model.gain_ratio();
     out << YAML::Key << "learned_from_cycles" << YAML::Value << entry.learned_from_cycles;
     out << YAML::Key << "learned_at" << YAML::Value << entry.learned_at;
@@ -168,6 +171,7 @@ StateRead parse_state(const std::string& text) {
         } else {
           e.model.time_constant = m.number("time_constant_s", config::Range::positive());
         }
+        e.model.dead_input = m.number_or("dead_input", 0.0, config::Range::non_negative());
         (void)m.number_or("gain_ratio", 0.0, {});  // derived, kept for people reading it
         e.learned_from_cycles =
             static_cast<std::uint64_t>(m.integer_or("learned_from_cycles", 0, 0, 1L << 40));
@@ -315,8 +319,9 @@ std::string entry_problem(const LoopState& entry, const LoopConfig& loop, std::i
   const bool amplitude_known = m.integrating()
                                    ? m.crossing_effort > 0.0 && std::isfinite(m.crossing_effort)
                                    : m.delta_star > 0.0 && std::isfinite(m.delta_star);
+  const bool dead_input_below_mu = m.dead_input >= 0.0 && m.dead_input <= m.mu_star;
   if (!(m.mu_star >= range.min && m.mu_star <= range.max && std::isfinite(m.mu_star) &&
-        amplitude_known)) {
+        amplitude_known && dead_input_below_mu)) {
     return "learned values outside the actuator range";
   }
   return {};
@@ -341,6 +346,12 @@ std::string describe_state(const StateFile& state) {
       (void)std::snprintf(line, sizeof line, "  T      %.3f s\n", e.model.time_constant);
     }
     out << line;
+    if (e.model.dead_input > 0.0) {
+      (void)std::snprintf(line, sizeof line,
+                          "  dead   %.3f   (the pump moves nothing at or below)\n",
+                          e.model.dead_input);
+      out << line;
+    }
     out << "  learned " << utc(e.learned_at, "%Y-%m-%d %H:%M:%S UTC") << " from "
         << e.learned_from_cycles << " switching cycle(s); phase then: " << e.phase << '\n';
     out << "  pump starts " << e.pump_starts << ", refused " << e.starts_refused

@@ -43,9 +43,15 @@ double Plant::squared_error_integral(Seconds dt, double u, double reference) con
 // ---------------------------------------------------------------------------- first order
 
 FirstOrderPlant::FirstOrderPlant(Seconds time_constant, double gain, double offset, double level,
-                                 Duty duty)
-    : time_constant_(time_constant), gain_(gain), offset_(offset), level_(level), duty_(duty) {
+                                 Duty duty, double dead_input)
+    : time_constant_(time_constant),
+      gain_(gain),
+      offset_(offset),
+      level_(level),
+      duty_(duty),
+      dead_input_(dead_input) {
   require_positive(time_constant, "T");
+  require_non_negative(dead_input, "dead_input");
   require_positive(gain, "k");
   require_finite(offset, "z");
   require_finite(level, "y0");

@@ -62,7 +62,8 @@ nlohmann::json to_json(const Comparison& comparison) {
           {"mu", run.learned->mu_star},
           {"delta", run.learned->delta_star},
           {"T", run.learned->integrating() ? nlohmann::json(nullptr)
-                                           : nlohmann::json(run.learned->time_constant)}};
+                                           : nlohmann::json(run.learned->time_constant)},
+          {"dead_input", run.learned->dead_input}};
     } else {
       c["learned"] = nullptr;
     }
@@ -93,8 +94,12 @@ void print_table(std::ostream& out, const Comparison& comparison) {
                      static_cast<unsigned long long>(run.pump_starts), constant.c_str(),
                      100.0 * run.constant_output_fraction(), run.out_of_band, run.blind_constant);
     if (run.learned) {
-      out << formatted("%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s\n", "",
+      out << formatted("%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s", "",
                        run.learned->mu_star, run.learned->delta_star, run.learned->time_constant);
+      if (run.learned->dead_input > 0.0) {
+        out << formatted(", dead input = %.3f", run.learned->dead_input);
+      }
+      out << '\n';
     }
   }
 }

@@ -36,6 +36,7 @@ PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator, Duty duty) {
     spec.time_constant = map.number("T", Range::positive());
     spec.gain = map.number("k", Range::positive());
     spec.offset = map.number_or("z", 0.0, {});
+    spec.dead_input = map.number_or("dead_input", 0.0, {0.0, actuator.max, false});
   } else if (duty == Duty::kEmpty) {
     spec.sump.inflow = map.number("inflow", Range::non_negative());
     spec.sump.max_outflow = map.number("max_outflow", Range::positive());
@@ -60,7 +61,8 @@ std::unique_ptr<plant::Plant> PlantSpec::make() const {
     return std::make_unique<plant::SumpPlant>(sump, initial_level);
   }
   if (model == PlantModel::kTank) return std::make_unique<plant::TankPlant>(tank, initial_level);
-  return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level, duty);
+  return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level, duty,
+                                                  dead_input);
 }
 
 Scenario parse_scenario(const std::string& text, const std::string& source) {
@@ -75,6 +77,10 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   s.actuator.min = actuator.number("min", Range::non_negative());
   s.actuator.max = actuator.number("max", Range::positive());
   if (!(s.actuator.max > s.actuator.min)) throw actuator.error("max", "must be above min");
+  s.actuator.min_effective = actuator.number_or("min_effective", 0.0, {0.0, s.actuator.max, false});
+  if (!(s.actuator.min_effective < s.actuator.max)) {
+    throw actuator.error("min_effective", "must be below max");
+  }
   actuator.finish();
 
   YamlMap switches = root.map("switches");

@@ -365,14 +365,15 @@ class EventDrivenRun {
   int calls_without_progress_ = 0;
 };
 
-// The first-order plant T·y' = −y + k·u + z, for the fixed-step reference.
+// The first-order plant T·y' = −y + k·max(u − d, 0) + z, for the fixed-step reference.
 struct FirstOrderRk4 {
   double time_constant;
   double gain;
   double offset;
+  double dead_input;
 
   [[nodiscard]] double slope(double level, double u) const {
-    return (-level + gain * u + offset) / time_constant;
+    return (-level + gain * std::max(u - dead_input, 0.0) + offset) / time_constant;
   }
 
   // The level one classic Runge-Kutta step of length h after y, under the output u.
@@ -416,7 +417,8 @@ std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind
   const auto controller = make_controller(scenario, kind, *plant);
   // The plant's own gain, with the sign its duty gives it.
   const double gain = plant->linearized_at(scenario.plant.initial_level).gain;
-  FirstOrderRk4 model{scenario.plant.time_constant, gain, scenario.plant.offset};
+  FirstOrderRk4 model{scenario.plant.time_constant, gain, scenario.plant.offset,
+                      scenario.plant.dead_input};
   double y = scenario.plant.initial_level;
   switches.reset(y);
   SwitchState seen = switches.reported();

@@ -20,15 +20,18 @@ double uniform(std::mt19937_64& random, double lo, double hi) {
   return std::uniform_real_distribution<double>(lo, hi)(random);
 }
 
-// On-off controllable with a margin: μ* ± δ*/0.8 inside the actuator range.
-bool controllable(double mu_star, double delta_star, const ActuatorRange& range) {
-  return delta_star <= 0.8 * std::min(mu_star - range.min, range.max - mu_star);
+// On-off controllable with a margin: μ* ± δ*/0.8 inside the actuator range, and above the
+// pump's dead input.
+bool controllable(double mu_star, double delta_star, const ActuatorRange& range,
+                  double dead_input) {
+  return delta_star <=
+         0.8 * std::min(mu_star - std::max(range.min, dead_input), range.max - mu_star);
 }
 
 Seconds onoff_cycle(Seconds T, double k, double z, double low, double high,
-                    const ActuatorRange& range) {
+                    const ActuatorRange& range, double dead_input) {
   const double top = k * range.max + z;
-  const double bottom = k * range.min + z;
+  const double bottom = k * std::max(range.min, dead_input) + z;
   return T * (std::log((top - low) / (top - high)) + std::log((high - bottom) / (low - bottom)));
 }
 
@@ -59,8 +62,11 @@ Scenario random_scenario(std::mt19937_64& random, std::size_t index, Duty duty) 
   const Seconds T = log_uniform(random, 5.0, 500.0);
   const double k = log_uniform(random, 0.5, 50.0);
   const double mu_star = uniform(random, 1.5, 8.5);
+  // A third of the pumps move nothing below a dead input that nobody configured.
+  const bool dead_band = std::uniform_int_distribution<int>(0, 2)(random) == 0;
+  const double dead_input = dead_band ? uniform(random, 0.2, 0.6) * mu_star : 0.0;
   const double delta_star =
-      uniform(random, 0.1, 0.7) * std::min(mu_star - s.actuator.min, s.actuator.max - mu_star);
+      uniform(random, 0.1, 0.7) * std::min(mu_star - dead_input, s.actuator.max - mu_star);
   const double span = 2.0 * k * delta_star;
   const double z = kCentre - k * mu_star;
   const double low = kCentre - 0.5 * span;
@@ -72,7 +78,10 @@ Scenario random_scenario(std::mt19937_64& random, std::size_t index, Duty duty) 
   s.plant.model = PlantModel::kFirstOrder;
   s.plant.time_constant = T;
   s.plant.gain = k;
-  s.plant.offset = z;
+  // z is the level the linear part would give at u = 0; the plant's own offset is the level
+  // with the pump stopped, k·d higher.
+  s.plant.dead_input = dead_input;
+  s.plant.offset = z + k * dead_input;
   s.plant.initial_level = uniform(random, low - span, high + span);
 
   // A disturbance that on-off control still rejects.
@@ -82,16 +91,21 @@ Scenario random_scenario(std::mt19937_64& random, std::size_t index, Duty duty) 
     const int kind = std::uniform_int_distribution<int>(0, 2)(random);
     k_after = kind == 0 ? k : k * log_uniform(random, 0.7, 1.4);
     z_after = kind == 1 ? z : z + uniform(random, -1.5, 1.5) * span;
-    if (controllable((kCentre - z_after) / k_after, span / (2.0 * k_after), s.actuator)) break;
+    if (controllable((kCentre - z_after) / k_after, span / (2.0 * k_after), s.actuator,
+                     dead_input)) {
+      break;
+    }
     k_after = k;
     z_after = z;
   }
-  const Seconds before = onoff_cycle(T, k, z, low, high, s.actuator);
-  const Seconds after = onoff_cycle(T, k_after, z_after, low, high, s.actuator);
+  const Seconds before = onoff_cycle(T, k, z, low, high, s.actuator, dead_input);
+  const Seconds after = onoff_cycle(T, k_after, z_after, low, high, s.actuator, dead_input);
   ScheduledChange change;
   change.t = uniform(random, 25.0, 35.0) * before;
   if (k_after != k) change.parameters.emplace_back("k", k_after);
-  if (z_after != z) change.parameters.emplace_back("z", z_after);
+  if (z_after != z || (k_after != k && dead_band)) {
+    change.parameters.emplace_back("z", z_after + k_after * dead_input);
+  }
   if (!change.parameters.empty()) s.events.push_back(change);
   s.duration = change.t + 40.0 * std::max(before, after);
   s.power.max_input = s.actuator.max;

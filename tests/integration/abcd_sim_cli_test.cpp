@@ -67,9 +67,11 @@ TEST(AbcdSim, TankWithModelMismatchReachesConstantOutputBeforeAndAfterTheDisturb
   const auto report = run_json(std::string(ABCD_SOURCE_DIR) +
                                "/config/scenarios/paper-tank-sqrt.yaml --controller adaptive");
   const auto& adaptive = report["controllers"]["adaptive"];
-  // On the tank (12) has no root at first: the two bounded extra cycles run, then the
-  // integrating model takes over.
+  // The tank's pump moves nothing below 1 V, which the controller finds from the switching
+  // times; T is the tank's local time constant at y*.
   EXPECT_LE(adaptive["cycles_to_constant"].get<int>(), 6);
+  EXPECT_NEAR(adaptive["learned"]["dead_input"].get<double>(), 1.0, 0.05);
+  EXPECT_NEAR(adaptive["learned"]["T"].get<double>(), 54.0, 1.0);
   EXPECT_LT(adaptive["energy_ratio_to_onoff"].get<double>(), 0.75);
   EXPECT_GE(adaptive["relearns"].get<int>(), 1);
   EXPECT_EQ(adaptive["output_changes_in_constant"].get<int>(), 0);

@@ -14,6 +14,7 @@ add_executable(abcd_unit_tests
   state_file_test.cpp
   state_store_test.cpp
   emulator_test.cpp
+  dead_band_test.cpp
   duty_test.cpp
   exit_codes_test.cpp
   identification_test.cpp

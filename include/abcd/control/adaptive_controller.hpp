@@ -128,6 +128,8 @@ class AdaptiveController final : public Controller {
   [[nodiscard]] const ActuatorRange& range() const { return range_; }
   [[nodiscard]] const AdaptiveParams& params() const { return params_; }
   [[nodiscard]] Duty duty() const { return duty_; }
+  // The highest output known to move nothing (see ActuatorRange::min_effective).
+  [[nodiscard]] double dead_input() const { return floor_; }
 
  private:
   enum class Direction : std::uint8_t { kFalling, kRising, kHolding };
@@ -160,7 +162,16 @@ class AdaptiveController final : public Controller {
   void widen_reidentification(Seconds t);
   void set_output(double u);
   [[nodiscard]] bool oscillating() const;
-  [[nodiscard]] bool full_range(double mu, double delta) const;
+  // A learned model becomes the controller's, with the dead input it knows.
+  void adopt(const LearnedModel& model);
+  [[nodiscard]] double clamp_working(double u) const;
+  [[nodiscard]] bool falling_at_floor(const CycleMeasurement& wide,
+                                      const CycleMeasurement& narrow) const;
+  [[nodiscard]] std::optional<LearnedModel> find_dead_band(const CycleMeasurement& wide,
+                                                           const CycleMeasurement& narrow) const;
+  [[nodiscard]] std::optional<LearnedModel> better_with_dead_band(
+      std::optional<LearnedModel> model, const CycleMeasurement& wide,
+      const CycleMeasurement& narrow) const;
   [[nodiscard]] double input_for(Direction direction) const;
   [[nodiscard]] Seconds half_deadline(Seconds start, Direction direction) const;
 
@@ -169,6 +180,9 @@ class AdaptiveController final : public Controller {
   Duty duty_;
   double mu0_;
   double delta0_;
+  // The highest input known to move nothing: configured (min_effective) or identified.
+  // Inputs are applied, and measured, as at least this; wanting it or less stops the pump.
+  double floor_;
 
   Phase phase_ = Phase::kInitializing;
   Direction direction_ = Direction::kHolding;
@@ -191,7 +205,10 @@ class AdaptiveController final : public Controller {
   int extra_identification_cycles_ = 0;
   bool reidentification_widened_ = false;
   std::optional<CycleMeasurement> wide_cycle_;  // cycle n+1
-  double narrowest_delta_ = 0.0;                // smallest δ that completed a learning cycle
+  // The valid rising halves of the current learning, the latest last (for find_dead_band).
+  std::array<HalfCycle, 8> rising_halves_{};
+  std::size_t rising_count_ = 0;
+  double narrowest_delta_ = 0.0;  // smallest δ that completed a learning cycle
 
   std::optional<LearnedModel> model_;
   // A model predicted from a disturbance, used only to bound the waits of the cycles that

@@ -15,6 +15,7 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <span>
 
 #include "abcd/control/types.hpp"
 #include "abcd/util/enum_names.hpp"
@@ -66,6 +67,9 @@ struct LearnedModel {
   Seconds time_constant = kNever;
   // Integrating limit only: input·seconds needed to cross the whole band (2δ*T as T → ∞).
   double crossing_effort = 0.0;
+  // The pump moves nothing at or below this input (0: no dead band found). Above it the
+  // plant is linear in u, so every formula here holds with u replaced by max(u, dead_input).
+  double dead_input = 0.0;
 
   [[nodiscard]] bool integrating() const { return time_constant == kNever; }
   // k / (0.5·H), the seed's gain ratio.
@@ -79,6 +83,8 @@ struct LearnedModel {
   [[nodiscard]] Seconds settle_time(Edge from, double u, SettlingRule rule) const;
   // Worst case time for the level to leave the band from y* when the input stays at u.
   [[nodiscard]] Seconds time_to_leave_band(double u) const;
+  // What the plant responds to when u is applied.
+  [[nodiscard]] double effective(double u) const { return u > dead_input ? u : dead_input; }
 };
 
 // μ* and δ* from one complete cycle when the time constant is known: the two half-cycle
@@ -92,5 +98,27 @@ struct LearnedModel {
 // which happens when the plant is (near) integrating or noise hides the difference.
 [[nodiscard]] std::optional<Seconds> identify_time_constant(const CycleMeasurement& wide,
                                                             const CycleMeasurement& narrow);
+
+// A pump with a dead band, seen through falling halves that all ran with the pump moving
+// nothing: their inputs say nothing of what the plant got, so (12) would be solved with the
+// wrong inputs. The rising halves alone, at three or more different inputs, fix T, μ* and
+// δ* (each gives δ* = (u − μ*)·tanh(t⁺/2T)); the falling duration `pump_off_fall` then
+// gives the input that acted, which is the dead input: d = μ* − δ*·coth(t⁻/2T). Empty when
+// the rising halves are too few or do not fit one first-order model.
+[[nodiscard]] std::optional<LearnedModel> identify_with_dead_input(
+    std::span<const HalfCycle> rising, Seconds pump_off_fall);
+
+// A dead band under the wide cycle's fall only: that fall ran with the pump moving nothing
+// at an input that is not what was applied, the narrow cycle's fall (at a higher input) felt
+// the pump. The narrow cycle gives μ* and δ* for any T (estimate_from_cycle); T is where
+// that model also predicts the wide cycle's rise, and the wide fall then gives the dead
+// input. Empty when no T fits.
+[[nodiscard]] std::optional<LearnedModel> identify_with_dead_wide_fall(
+    const CycleMeasurement& wide, const CycleMeasurement& narrow);
+
+// How well a model predicts measured rising halves: the RMS of (predicted − measured) /
+// measured duration; kNever when it says one of them could not have happened.
+[[nodiscard]] double rising_prediction_error(const LearnedModel& model,
+                                             std::span<const HalfCycle> rising);
 
 }  // namespace abcd::control

@@ -59,13 +59,22 @@ constexpr const auto& enum_names(Duty /*tag*/) {
 struct ActuatorRange {
   double min = 0.0;
   double max = 10.0;
+  // A pump against a static head, or a drive with a minimum frequency, moves nothing at or
+  // below this output. At or below min it says nothing: the controller finds a dead band
+  // that nobody configured from the switching times.
+  double min_effective = 0.0;
 
   [[nodiscard]] double clamp(double u) const { return std::clamp(u, min, max); }
   [[nodiscard]] double span() const { return max - min; }
   [[nodiscard]] double mid() const { return 0.5 * (min + max); }
+  // The lowest output known to act: every output at or below it does what min does.
+  [[nodiscard]] double effective_floor() const { return std::max(min, min_effective); }
   void validate() const {
     if (!(min >= 0.0) || !(max > min)) {
       throw std::invalid_argument("actuator range needs 0 <= min < max");
+    }
+    if (!(min_effective >= 0.0) || !(min_effective < max)) {
+      throw std::invalid_argument("actuator min_effective needs 0 <= min_effective < max");
     }
   }
   friend bool operator==(const ActuatorRange&, const ActuatorRange&) = default;

@@ -7,6 +7,7 @@
 // tests.
 #pragma once
 
+#include <algorithm>
 #include <memory>
 #include <span>
 #include <string>
@@ -54,18 +55,21 @@ class Plant {
 
 // The seed's (1): T·y' = -y + k·u + z.
 // T·y' = −y + k·u + z when filling; T·y' = −y − k·u + z when emptying (k > 0 either way, z
-// the level the pit would reach with the pump off).
+// the level the pit would reach with the pump off). A pump with a dead input d moves nothing
+// at or below it: u is then max(u − d, 0).
 class FirstOrderPlant final : public Plant {
  public:
   FirstOrderPlant(Seconds time_constant, double gain, double offset, double level,
-                  Duty duty = Duty::kFill);
+                  Duty duty = Duty::kFill, double dead_input = 0.0);
 
   [[nodiscard]] double level() const override { return level_; }
   void set_level(double level) override { level_ = level; }
   void advance(Seconds dt, double u) override { level_ = level_after(dt, u); }
   [[nodiscard]] double level_after(Seconds dt, double u) const override;
   [[nodiscard]] Seconds time_to_reach(double target, double u) const override;
-  [[nodiscard]] double steady_state(double u) const override { return signed_gain() * u + offset_; }
+  [[nodiscard]] double steady_state(double u) const override {
+    return signed_gain() * std::max(u - dead_input_, 0.0) + offset_;
+  }
   [[nodiscard]] FirstOrderApproximation linearized_at(double /*level*/) const override {
     return {time_constant_, signed_gain(), offset_};
   }
@@ -85,6 +89,7 @@ class FirstOrderPlant final : public Plant {
   double offset_;
   double level_;
   Duty duty_;
+  double dead_input_;
 };
 
 struct TankParams {

@@ -37,6 +37,7 @@ struct PlantSpec {
   Seconds time_constant = 54.0;
   double gain = 8.09;
   double offset = 192.05;
+  double dead_input = 0.0;  // first order: the pump moves nothing at or below it
   plant::TankParams tank;
   plant::SumpParams sump;
   double initial_level = 0.0;
