@@ -38,6 +38,16 @@ Signal upper_switch(unsigned node_id) {
   return make("UpperSwitch", kTpdo1Base + node_id, false, 1, 1, 1.0, 0.0, 1.0);
 }
 
+Signal high_alarm(unsigned node_id) {
+  validate_node_id(node_id);
+  return make("HighAlarm", kTpdo1Base + node_id, false, 2, 1, 1.0, 0.0, 1.0);
+}
+
+Signal low_alarm(unsigned node_id) {
+  validate_node_id(node_id);
+  return make("LowAlarm", kTpdo1Base + node_id, false, 3, 1, 1.0, 0.0, 1.0);
+}
+
 Signal pump_setpoint(unsigned node_id) {
   validate_node_id(node_id);
   return make("PumpSetpoint", kRpdo2Base + node_id, false, 0, 16, 0.001, 0.0, 65.535);

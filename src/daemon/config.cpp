@@ -151,6 +151,80 @@ void check_canopen_pump(const LoopConfig& loop, const YamlMap& map, const YamlMa
   }
 }
 
+// Where the alarm floats are wired: a node's CiA 401 inputs 3 and 4, or explicit signals.
+struct FloatWiring {
+  std::optional<SwitchSignal> high;
+  std::optional<SwitchSignal> low;
+  bool explicit_signals = false;  // written under signals, not a node's defaults
+};
+
+// `alarms: {high: {output}, low: {output}}`. A float is fitted when its key is given. By
+// default the high float drives the level down at full speed and the low float stops a pump
+// that would drain further (for a fill duty: the other way round).
+void read_alarm_floats(YamlMap alarms, LoopConfig& loop, FloatWiring wiring) {
+  LoopParams& p = loop.params;
+  const bool empty = p.duty == Duty::kEmpty;
+  const auto read = [&](const char* key, AlarmFloat& alarm, std::optional<SwitchSignal>& signal,
+                        const std::optional<SwitchSignal>& wired, double lowering) {
+    if (!alarms.has(key)) {
+      if (wired && wiring.explicit_signals) {
+        throw alarms.error(key, "has a signal but no alarms entry: give one to fit the float");
+      }
+      return;
+    }
+    if (!wired) throw alarms.error(key, "needs its signal under signals (high or low)");
+    YamlMap entry = alarms.map(key);
+    alarm.fitted = true;
+    alarm.output = entry.number_or("output", lowering, {p.actuator.min, p.actuator.max, false});
+    entry.finish();
+    signal = wired;
+  };
+  read("high", p.high_alarm, loop.high_alarm, wiring.high, empty ? p.actuator.max : p.actuator.min);
+  read("low", p.low_alarm, loop.low_alarm, wiring.low, empty ? p.actuator.min : p.actuator.max);
+  alarms.finish();
+}
+
+// The switches, the pump and the alarm floats' wiring: a node's CiA 401 defaults, or
+// explicit signals.
+FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
+  const bool has_node = map.has("node_id");
+  const bool has_signals = map.has("signals");
+  if (has_node && has_signals) {
+    throw map.error("signals", "give either node_id (CiA 401 defaults) or signals, not both");
+  }
+  if (!has_node && !has_signals) {
+    throw map.error_here("needs node_id (CiA 401 defaults) or explicit signals");
+  }
+  FloatWiring floats;
+  if (has_node) {
+    const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
+    loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
+    loop.lower.signal = can::layout::lower_switch(node);
+    loop.upper.signal = can::layout::upper_switch(node);
+    loop.pump = can::layout::pump_setpoint(node);
+    loop.pump.start_bit = 16 * (loop.canopen->analog_output - 1);
+    YamlMap invert = map.map_or_empty("invert");
+    loop.lower.invert = invert.boolean_or("lower", false);
+    loop.upper.invert = invert.boolean_or("upper", false);
+    floats.high = SwitchSignal{can::layout::high_alarm(node), invert.boolean_or("high", false)};
+    floats.low = SwitchSignal{can::layout::low_alarm(node), invert.boolean_or("low", false)};
+    invert.finish();
+  } else {
+    YamlMap signals = map.map("signals");
+    loop.lower = read_switch(signals.map("lower"), "LowerSwitch");
+    loop.upper = read_switch(signals.map("upper"), "UpperSwitch");
+    floats.explicit_signals = true;
+    if (signals.has("high")) floats.high = read_switch(signals.map("high"), "HighAlarm");
+    if (signals.has("low")) floats.low = read_switch(signals.map("low"), "LowAlarm");
+    YamlMap pump = signals.map("pump");
+    loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
+    pump.finish();
+    signals.finish();
+    if (map.has("canopen")) loop.canopen = read_canopen(map.map("canopen"), std::nullopt);
+  }
+  return floats;
+}
+
 LoopConfig read_loop(YamlMap map, unsigned index) {
   LoopConfig loop;
   loop.index = index;
@@ -167,35 +241,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   }
   actuator.finish();
 
-  const bool has_node = map.has("node_id");
-  const bool has_signals = map.has("signals");
-  if (has_node && has_signals) {
-    throw map.error("signals", "give either node_id (CiA 401 defaults) or signals, not both");
-  }
-  if (!has_node && !has_signals) {
-    throw map.error_here("needs node_id (CiA 401 defaults) or explicit signals");
-  }
-  if (has_node) {
-    const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
-    loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
-    loop.lower.signal = can::layout::lower_switch(node);
-    loop.upper.signal = can::layout::upper_switch(node);
-    loop.pump = can::layout::pump_setpoint(node);
-    loop.pump.start_bit = 16 * (loop.canopen->analog_output - 1);
-    YamlMap invert = map.map_or_empty("invert");
-    loop.lower.invert = invert.boolean_or("lower", false);
-    loop.upper.invert = invert.boolean_or("upper", false);
-    invert.finish();
-  } else {
-    YamlMap signals = map.map("signals");
-    loop.lower = read_switch(signals.map("lower"), "LowerSwitch");
-    loop.upper = read_switch(signals.map("upper"), "UpperSwitch");
-    YamlMap pump = signals.map("pump");
-    loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
-    pump.finish();
-    signals.finish();
-    if (map.has("canopen")) loop.canopen = read_canopen(map.map("canopen"), std::nullopt);
-  }
+  const FloatWiring floats = read_wiring(map, loop);
 
   loop.setpoint_period = map.number_or("setpoint_period_s", 0.1, {0.01, 10.0});
   loop.status_period = map.number_or("status_period_s", 1.0, {0.05, 60.0});
@@ -206,6 +252,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
                                             std::to_string(loop.switch_cycle) + " s)");
   }
   p.duty = map.enum_or("duty", Duty::kFill);
+  read_alarm_floats(map.map_or_empty("alarms"), loop, floats);
   p.safe_output =
       map.number_or("safe_output", p.actuator.min, {p.actuator.min, p.actuator.max, false});
   p.slew_rate = map.number_or("slew_rate", 0.0, Range::non_negative());
@@ -344,6 +391,12 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   emit_signal(out, l.lower.signal, l.lower.invert);
   out << YAML::Key << "upper" << YAML::Value;
   emit_signal(out, l.upper.signal, l.upper.invert);
+  for (const auto& [key, wired] :
+       {std::pair{"high", &l.high_alarm}, std::pair{"low", &l.low_alarm}}) {
+    if (!*wired) continue;
+    out << YAML::Key << key << YAML::Value;
+    emit_signal(out, (*wired)->signal, (*wired)->invert);
+  }
   out << YAML::Key << "pump" << YAML::Value;
   emit_signal(out, l.pump);
   out << YAML::EndMap;
@@ -357,6 +410,17 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "switch_cycle_s" << YAML::Value << exact(l.switch_cycle);
   out << YAML::Key << "switch_timeout_s" << YAML::Value << exact(p.switch_timeout);
   out << YAML::Key << "duty" << YAML::Value << name(p.duty);
+  if (p.high_alarm.fitted || p.low_alarm.fitted) {
+    out << YAML::Key << "alarms" << YAML::Value << YAML::BeginMap;
+    for (const auto& [key, alarm] :
+         {std::pair{"high", &p.high_alarm}, std::pair{"low", &p.low_alarm}}) {
+      if (!alarm->fitted) continue;
+      out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap;
+      out << YAML::Key << "output" << YAML::Value << exact(alarm->output);
+      out << YAML::EndMap;
+    }
+    out << YAML::EndMap;
+  }
   out << YAML::Key << "safe_output" << YAML::Value << exact(p.safe_output);
   out << YAML::Key << "slew_rate" << YAML::Value << exact(p.slew_rate);
   out << YAML::Key << "min_switch_interval_s" << YAML::Value << exact(p.min_switch_interval);
@@ -446,6 +510,15 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
     });
     if (overlap(loop.lower.signal, loop.upper.signal)) {
       throw config::ConfigError(source, line, path, "lower and upper switch share bits");
+    }
+    for (const auto& [name, wired] :
+         {std::pair{"high", &loop.high_alarm}, std::pair{"low", &loop.low_alarm}}) {
+      if (*wired && (overlap((*wired)->signal, loop.lower.signal) ||
+                     overlap((*wired)->signal, loop.upper.signal))) {
+        throw config::ConfigError(
+            source, line, path,
+            std::string("the ") + name + " alarm float shares bits with a control switch");
+      }
     }
     c.loops.push_back(std::move(loop));
   }

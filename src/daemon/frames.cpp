@@ -7,10 +7,10 @@ namespace abcd::daemon {
 namespace {
 
 // AbcdStatus.Phase's value table (docs/abcd.dbc), indexed by value.
-constexpr std::array<std::string_view, 11> kPhaseNames = {
+constexpr std::array<std::string_view, 12> kPhaseNames = {
     "initializing", "mean-iteration", "identify-first", "identify-second",
     "settling",     "constant",       "correcting",     "reidentifying",
-    "off",          "manual",         "fail-safe"};
+    "off",          "manual",         "fail-safe",      "alarm"};
 
 can::Signal field(const char* name, std::uint32_t base, unsigned index, unsigned start,
                   unsigned length, double factor) {
@@ -65,6 +65,9 @@ can::Signal command(unsigned i) {
 }
 can::Signal manual_speed(unsigned i) {
   return field("ManualSpeed", kCommandBase, i, 8, 16, 0.001);
+}
+can::Signal alarms(unsigned i) {
+  return field("Alarms", kAlarmBase, i, 0, 8, 1);
 }
 
 }  // namespace frames

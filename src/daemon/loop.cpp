@@ -30,6 +30,11 @@ void LoopParams::validate() const {
   require(min_off_time >= 0.0, "min_off_time_s", "must be >= 0");
   require(min_switch_interval >= 0.0, "min_switch_interval_s", "must be >= 0");
   require(no_progress_factor > 1.0, "no_progress_factor", "must be above 1");
+  for (const auto& [alarm, field] :
+       {std::pair{&high_alarm, "alarms.high.output"}, std::pair{&low_alarm, "alarms.low.output"}}) {
+    require(!alarm->fitted || (alarm->output >= actuator.min && alarm->output <= actuator.max),
+            field, "must lie inside the actuator range");
+  }
 }
 
 Loop::Loop(LoopParams params)
@@ -66,8 +71,9 @@ std::vector<std::string> Loop::take_fault_messages() {
   return std::exchange(fault_messages_, {});
 }
 
-void Loop::on_switches(Seconds t, SwitchState switches) {
+void Loop::on_switches(Seconds t, SwitchState switches, AlarmFloats floats) {
   now_ = std::max(now_, t);
+  const bool floats_changed = floats != floats_;
   last_switch_frame_ = t;
   set_fault(fault::kSwitchTimeout, false, "switch frames arrive again");
   const bool changed = !switches_ || *switches_ != switches;
@@ -85,6 +91,7 @@ void Loop::on_switches(Seconds t, SwitchState switches) {
     set_fault(fault::kNoProgress, false, "the switches move again");
   }
   switches_ = switches;
+  update_alarms(t, floats);
   if (!controller_started_) {
     if (warm_model_) {
       controller_.resume(t, switches, *warm_model_);
@@ -95,12 +102,65 @@ void Loop::on_switches(Seconds t, SwitchState switches) {
   } else if (changed) {
     controller_.on_switches(t, switches);
   }
+  const std::string_view contradiction = float_contradiction();
   if (switches.impossible()) {
     set_fault(fault::kSensor, true, "impossible switch combination: upper wet, lower dry");
-  } else if ((faults_ & fault::kSensor) != 0 && changed && params_.min_switch_interval <= 0.0) {
+  } else if (!contradiction.empty()) {
+    set_fault(fault::kSensor, true, contradiction);
+  } else if ((faults_ & fault::kSensor) != 0 && (changed || floats_changed) &&
+             params_.min_switch_interval <= 0.0) {
     set_fault(fault::kSensor, false, "switch states are plausible again");
   }
   update_output(t);
+}
+
+void Loop::update_alarms(Seconds t, AlarmFloats floats) {
+  const bool was_overriding = alarm_override().has_value();
+  floats_ = floats;
+  std::uint8_t active = 0;
+  if (params_.high_alarm.fitted && floats.high_wet.value_or(false)) active |= alarm::kHigh;
+  if (params_.low_alarm.fitted && !floats.low_wet.value_or(true)) active |= alarm::kLow;
+  const auto said = [&](std::uint8_t bit, const char* raised, const char* gone, double output) {
+    if ((active & bit) == (alarms_ & bit)) return;
+    std::array<char, 160> text{};
+    const bool on = (active & bit) != 0;
+    const int n =
+        on ? std::snprintf(text.data(), text.size(), "alarm: %s: output %.3f", raised, output)
+           : std::snprintf(text.data(), text.size(), "alarm over: %s (latched until clear-fault)",
+                           gone);
+    if (n > 0) fault_messages_.emplace_back(text.data());
+  };
+  said(alarm::kHigh, "the high-level float is wet", "the high-level float is dry again",
+       params_.high_alarm.output);
+  said(alarm::kLow, "the low-level float is dry (dry run)", "the low-level float is wet again",
+       params_.low_alarm.output);
+  std::uint8_t latched = alarms_ & (alarm::kHighLatched | alarm::kLowLatched);
+  if ((active & alarm::kHigh) != 0) latched |= alarm::kHighLatched;
+  if ((active & alarm::kLow) != 0) latched |= alarm::kLowLatched;
+  alarms_ = static_cast<std::uint8_t>(active | latched);
+  // The level moved under an output the controller did not choose.
+  if (was_overriding != alarm_override().has_value()) on_measurement_gap(t);
+}
+
+std::string_view Loop::float_contradiction() const {
+  if (!switches_) return {};
+  if ((alarms_ & alarm::kHigh) != 0 && !switches_->upper) {
+    return "the high alarm float is wet while the upper switch is dry";
+  }
+  if ((alarms_ & alarm::kLow) != 0 && switches_->lower) {
+    return "the low alarm float is dry while the lower switch is wet";
+  }
+  return {};
+}
+
+std::optional<double> Loop::alarm_override() const {
+  // Stale or contradicted floats are no ground to override anything: the fail-safe rules.
+  if (mode_ == Mode::kOff || (faults_ & (fault::kSensor | fault::kSwitchTimeout)) != 0) {
+    return std::nullopt;
+  }
+  if ((alarms_ & alarm::kHigh) != 0) return params_.high_alarm.output;
+  if ((alarms_ & alarm::kLow) != 0) return params_.low_alarm.output;
+  return std::nullopt;
 }
 
 void Loop::on_measurement_gap(Seconds /*t*/) {
@@ -156,6 +216,12 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
         set_fault(fault::kSensor, false, "cleared by command");
       }
       starts_.clear();
+      if ((alarms_ & (alarm::kHighLatched | alarm::kLowLatched)) != 0) {
+        fault_messages_.emplace_back("cleared: alarms acknowledged by command");
+      }
+      alarms_ &= alarm::kHigh | alarm::kLow;
+      if ((alarms_ & alarm::kHigh) != 0) alarms_ |= alarm::kHighLatched;
+      if ((alarms_ & alarm::kLow) != 0) alarms_ |= alarm::kLowLatched;
       break;
   }
   update_output(t);
@@ -181,6 +247,7 @@ bool Loop::fail_safe() const {
 }
 
 double Loop::wanted_output() const {
+  if (const auto forced = alarm_override()) return *forced;
   switch (mode_) {
     case Mode::kOff:
       return params_.actuator.min;
@@ -235,7 +302,8 @@ void Loop::on_tick(Seconds t) {
 void Loop::update_output(Seconds t) {
   double wanted = params_.actuator.clamp(wanted_output());
   const double stopped = params_.actuator.min;
-  const bool starting = applied_ <= stopped && wanted > stopped;
+  // An alarm float's output is what pump protection exists for: it is not refused.
+  const bool starting = applied_ <= stopped && wanted > stopped && !alarm_override();
   if (starting) {
     while (!starts_.empty() && t - starts_.front() >= kHour) starts_.pop_front();
     const bool too_soon = t - stopped_since_ < params_.min_off_time;
@@ -286,6 +354,8 @@ LoopStatus Loop::status() const {
   LoopStatus s;
   if (mode_ == Mode::kOff) {
     s.phase = StatusPhase::kOff;
+  } else if (alarm_override()) {
+    s.phase = StatusPhase::kAlarm;
   } else if (mode_ == Mode::kManual) {
     s.phase = StatusPhase::kManual;
   } else if (!controller_started_ || fail_safe()) {
@@ -298,6 +368,7 @@ LoopStatus Loop::status() const {
   s.mu = controller_.mu();
   s.delta = controller_.delta();
   s.output = applied_;
+  s.alarms = alarms_;
   return s;
 }
 
@@ -306,9 +377,11 @@ void Loop::append_summary(std::string& line) const {
   const std::string_view phase = to_string(s.phase);
   // Into a buffer on the stack, so that a line that keeps its capacity costs no allocation.
   std::array<char, 160> text{};
-  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s", params_.name.c_str(),
-                              static_cast<int>(phase.size()), phase.data(), applied_,
-                              faults_ != 0 ? " FAULT" : "");
+  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s%s%s",
+                              params_.name.c_str(), static_cast<int>(phase.size()), phase.data(),
+                              applied_, faults_ != 0 ? " FAULT" : "",
+                              (alarms_ & alarm::kHighLatched) != 0 ? " HIGH-LEVEL" : "",
+                              (alarms_ & alarm::kLowLatched) != 0 ? " LOW-LEVEL" : "");
   if (n > 0) line.append(text.data(), std::min(static_cast<std::size_t>(n), text.size() - 1));
 }
 

@@ -89,6 +89,8 @@ std::vector<can::Filter> LoopSet::filters() const {
   for (const RunningLoop& loop : loops_) {
     add(loop.config.lower.signal);
     add(loop.config.upper.signal);
+    if (loop.config.high_alarm) add(loop.config.high_alarm->signal);
+    if (loop.config.low_alarm) add(loop.config.low_alarm->signal);
     add(frames::command(loop.config.index));
     // The loop's own output frames: the kernel does not deliver a socket its own frames, so
     // one that arrives comes from a second controller.
@@ -204,10 +206,8 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
       loop.logic.start_warm(t, *model);
       // The switches are where they were a moment ago: without them the loop would sit at
       // its safe output until the next switch frame.
-      if (old->switches.lower && old->switches.upper) {
-        loop.switches = old->switches;
-        loop.logic.on_switches(t, {*old->switches.lower, *old->switches.upper});
-      }
+      loop.switches = old->switches;
+      feed_switches(loop, t);
       loop.learned = old->learned;
       log_.push_back(
           {c.params.name, "", "settings changed: starting from what was learned", false});
@@ -235,11 +235,21 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
   publish(t);
 }
 
+void LoopSet::feed_switches(RunningLoop& loop, Seconds t) {
+  const SwitchMemory& m = loop.switches;
+  if (m.lower && m.upper) loop.logic.on_switches(t, {*m.lower, *m.upper}, m.floats);
+}
+
 bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& frame) {
   const LoopConfig& c = loop.config;
+  const auto carries = [&](const std::optional<SwitchSignal>& s) {
+    return s && s->signal.matches(frame);
+  };
   const bool lower = c.lower.signal.matches(frame);
   const bool upper = c.upper.signal.matches(frame);
-  if (!lower && !upper) return false;
+  const bool high = carries(c.high_alarm);
+  const bool low = carries(c.low_alarm);
+  if (!lower && !upper && !high && !low) return false;
   bool valid = true;
   const auto take = [&](const SwitchSignal& signal, std::optional<bool>& memory) {
     const auto value = read_switch(signal, frame);
@@ -248,10 +258,12 @@ bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& 
   };
   if (lower) take(c.lower, loop.switches.lower);
   if (upper) take(c.upper, loop.switches.upper);
+  if (high) take(*c.high_alarm, loop.switches.floats.high_wet);
+  if (low) take(*c.low_alarm, loop.switches.floats.low_wet);
   if (!valid) {
     ++rejected_;
-  } else if (loop.switches.lower && loop.switches.upper) {
-    loop.logic.on_switches(t, {*loop.switches.lower, *loop.switches.upper});
+  } else {
+    feed_switches(loop, t);
   }
   return true;
 }
@@ -296,10 +308,7 @@ bool LoopSet::take_node_frame(ManagedNode& node, Seconds t, const can::Frame& fr
   if (node.inputs_on_change_only && frame.id == canopen::heartbeat_id(n) && frame.length >= 1 &&
       (frame.data[0] & 0x7FU) == static_cast<std::uint8_t>(canopen::NmtState::kOperational)) {
     for (const std::size_t i : node.loops) {
-      RunningLoop& loop = loops_[i];
-      if (loop.switches.lower && loop.switches.upper) {
-        loop.logic.on_switches(t, {*loop.switches.lower, *loop.switches.upper});
-      }
+      feed_switches(loops_[i], t);
     }
   }
   drain(node, t);
@@ -479,6 +488,16 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
     outgoing_.push_back(status_frame(loop));
     schedule.phase_sent = s.phase;
     schedule.next_status = t + c.status_period;
+    schedule.alarms_sent.reset();  // AbcdAlarm goes with every AbcdStatus
+  }
+  if ((c.high_alarm || c.low_alarm) && schedule.alarms_sent != s.alarms) {
+    can::Frame f;
+    f.id = frames::kAlarmBase + c.index;
+    f.extended = true;
+    f.length = 1;
+    can::encode(frames::alarms(c.index), s.alarms, f.payload());
+    outgoing_.push_back(f);
+    schedule.alarms_sent = s.alarms;
   }
   for (auto& message : loop.logic.take_fault_messages()) {
     log_.push_back({c.params.name, std::string(phase), std::move(message), true});

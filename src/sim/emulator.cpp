@@ -52,6 +52,7 @@ PlantEmulator::Tank::Tank(Scenario s, std::size_t output_channel, std::uint8_t l
     : scenario(std::move(s)),
       plant(scenario.plant.make()),
       switches(scenario.make_switches()),
+      alarm_floats(scenario.make_alarm_floats()),
       meter(scenario.power, scenario.actuator.min),
       output(output_channel),
       lower_bit(lower),
@@ -83,6 +84,7 @@ void PlantEmulator::start(Seconds t) {
   for (auto& tank : tanks_) {
     tank.plant->set_level(tank.scenario.plant.initial_level);
     tank.switches.reset(tank.plant->level());
+    if (tank.alarm_floats) tank.alarm_floats->reset(tank.plant->level());
   }
   // The inputs are wired before the power comes: the module boots with them.
   sync_inputs();
@@ -106,6 +108,12 @@ std::uint8_t PlantEmulator::inputs() const {
     if (s.lower) bits |= tanks_[i].lower_bit;
     if (s.upper) bits |= tanks_[i].upper_bit;
   }
+  // The first tank's alarm floats, on inputs 3 and 4: 1 = liquid at or above the float.
+  if (const auto& floats = tanks_.front().alarm_floats) {
+    const SwitchState a = floats->reported();
+    if (a.lower) bits |= canopen::cia401_input::kLowAlarm;
+    if (a.upper) bits |= canopen::cia401_input::kHighAlarm;
+  }
   return bits;
 }
 
@@ -115,9 +123,12 @@ Seconds PlantEmulator::Due::next() const {
 
 PlantEmulator::Due PlantEmulator::next_due(const Tank& tank) const {
   Due due;
-  for (int i = 0; i < 2; ++i) {
-    const Seconds at =
-        now_ + tank.plant->time_to_reach(tank.switches.next_toggle_level(i), tank.input);
+  // Crossings 0 and 1 are the control switches', 2 and 3 the alarm floats'.
+  for (int i = 0; i < 4; ++i) {
+    if (i >= 2 && !tank.alarm_floats) break;
+    const double level =
+        i < 2 ? tank.switches.next_toggle_level(i) : tank.alarm_floats->next_toggle_level(i - 2);
+    const Seconds at = now_ + tank.plant->time_to_reach(level, tank.input);
     if (at < due.crossing_at) {
       due.crossing_at = at;
       due.crossing = i;
@@ -137,9 +148,13 @@ void PlantEmulator::step(Seconds dt) {
 }
 
 void PlantEmulator::apply_due(Tank& tank, const Due& due) {
-  if (due.crossing >= 0 && due.crossing_at <= now_) {
+  if (due.crossing >= 0 && due.crossing < 2 && due.crossing_at <= now_) {
     tank.plant->set_level(tank.switches.next_toggle_level(due.crossing));
     tank.switches.toggle(due.crossing, now_);
+  }
+  if (due.crossing >= 2 && due.crossing_at <= now_) {
+    tank.plant->set_level(tank.alarm_floats->next_toggle_level(due.crossing - 2));
+    tank.alarm_floats->toggle(due.crossing - 2, now_);
   }
   if (tank.switches.next_bounce() <= now_) tank.switches.apply_bounce(now_);
   const auto& events = tank.scenario.events;

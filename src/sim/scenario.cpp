@@ -54,6 +54,32 @@ PlantSpec read_plant(YamlMap map, const ActuatorRange& actuator, Duty duty) {
   return spec;
 }
 
+// The control switches and, in pairs, the alarm floats outside them.
+void read_switches(YamlMap switches, Scenario& s) {
+  s.lower = read_switch(switches.map("lower"));
+  s.upper = read_switch(switches.map("upper"));
+  if (!(s.lower.on_level() < s.upper.off_level())) {
+    throw switches.error("upper",
+                         "the hysteresis zones overlap: lower.w + lower.h must lie "
+                         "below upper.w - upper.h");
+  }
+  if (switches.has("high") != switches.has("low")) {
+    throw switches.error(switches.has("high") ? "high" : "low",
+                         "alarm floats come in pairs: give both high and low, or neither");
+  }
+  if (switches.has("high")) {
+    s.high_alarm = read_switch(switches.map("high"));
+    s.low_alarm = read_switch(switches.map("low"));
+    if (!(s.upper.on_level() < s.high_alarm->off_level())) {
+      throw switches.error("high", "must lie above the upper switch, zones apart");
+    }
+    if (!(s.low_alarm->on_level() < s.lower.off_level())) {
+      throw switches.error("low", "must lie below the lower switch, zones apart");
+    }
+  }
+  switches.finish();
+}
+
 }  // namespace
 
 std::unique_ptr<plant::Plant> PlantSpec::make() const {
@@ -63,6 +89,11 @@ std::unique_ptr<plant::Plant> PlantSpec::make() const {
   if (model == PlantModel::kTank) return std::make_unique<plant::TankPlant>(tank, initial_level);
   return std::make_unique<plant::FirstOrderPlant>(time_constant, gain, offset, initial_level, duty,
                                                   dead_input);
+}
+
+std::optional<plant::FloatSwitches> Scenario::make_alarm_floats() const {
+  if (!low_alarm || !high_alarm) return std::nullopt;
+  return plant::FloatSwitches(*low_alarm, *high_alarm);
 }
 
 Scenario parse_scenario(const std::string& text, const std::string& source) {
@@ -83,15 +114,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   }
   actuator.finish();
 
-  YamlMap switches = root.map("switches");
-  s.lower = read_switch(switches.map("lower"));
-  s.upper = read_switch(switches.map("upper"));
-  if (!(s.lower.on_level() < s.upper.off_level())) {
-    throw switches.error("upper",
-                         "the hysteresis zones overlap: lower.w + lower.h must lie "
-                         "below upper.w - upper.h");
-  }
-  switches.finish();
+  read_switches(root.map("switches"), s);
 
   s.plant = read_plant(root.map("plant"), s.actuator, duty);
   const auto probe = s.plant.make();

@@ -1,5 +1,6 @@
 add_executable(abcd_unit_tests
   adaptive_controller_test.cpp
+  alarm_float_test.cpp
   baselines_test.cpp
   canopen_configuration_test.cpp
   canopen_emcy_test.cpp

@@ -16,6 +16,8 @@
 namespace abcd::daemon {
 namespace {
 
+void expect_round_trip(const DaemonConfig& c);
+
 std::string error_of(const std::string& text) {
   try {
     (void)parse_daemon_config(text, "abcd.yaml");
@@ -55,6 +57,41 @@ loops:
   EXPECT_EQ(l.lower.signal.order, can::ByteOrder::kMotorola);
   EXPECT_TRUE(l.pump.extended);
   EXPECT_DOUBLE_EQ(l.pump.factor, 0.01);
+}
+
+TEST(DaemonConfig, AlarmFloatsOnTheNodesInputsThreeAndFourWithOutputsByDuty) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: sump, node_id: 2, duty: empty, alarms: {high: {}, "
+      "low: {}}}\n  - {name: tank, node_id: 3, alarms: {high: {output: 4}}}\n",
+      "abcd.yaml");
+  const LoopConfig& sump = c.loops[0];
+  ASSERT_TRUE(sump.high_alarm && sump.low_alarm);
+  EXPECT_EQ(sump.high_alarm->signal.id, 0x182U);
+  EXPECT_EQ(sump.high_alarm->signal.start_bit, 2U);
+  EXPECT_EQ(sump.low_alarm->signal.start_bit, 3U);
+  EXPECT_EQ(sump.params.high_alarm, (AlarmFloat{true, 10.0}));  // flooding: full speed
+  EXPECT_EQ(sump.params.low_alarm, (AlarmFloat{true, 0.0}));    // dry run: stop
+  const LoopConfig& tank = c.loops[1];
+  EXPECT_EQ(tank.params.high_alarm, (AlarmFloat{true, 4.0}));
+  EXPECT_FALSE(tank.low_alarm.has_value());
+  EXPECT_FALSE(tank.params.low_alarm.fitted);
+  expect_round_trip(c);
+}
+
+TEST(DaemonConfig, AnAlarmFloatNeedsItsSignalAndASignalItsAlarm) {
+  const std::string signals =
+      "interface: can0\nloops:\n  - signals: {lower: {id: 0x181}, upper: {id: 0x181, "
+      "start_bit: 1}, pump: {id: 0x301, length: 16}";
+  EXPECT_NE(error_of(signals + "}\n    alarms: {high: {}}\n").find("needs its signal"),
+            std::string::npos);
+  EXPECT_NE(error_of(signals + ", high: {id: 0x181, start_bit: 2}}\n").find("no alarms entry"),
+            std::string::npos);
+  EXPECT_NE(error_of(signals + ", high: {id: 0x181, start_bit: 1}}\n    alarms: {high: {}}\n")
+                .find("shares bits"),
+            std::string::npos);
+  EXPECT_NE(error_of("interface: can0\nloops:\n  - {node_id: 1, alarms: {high: {output: 11}}}\n")
+                .find("output"),
+            std::string::npos);
 }
 
 TEST(DaemonConfig, ErrorsNameFileLineAndKey) {
@@ -114,8 +151,9 @@ state:
 loops:
   - name: sump
     node_id: 5
-    invert: {lower: true, upper: true}
-    actuator: {min: 1, max: 20}
+    invert: {lower: true, upper: true, high: true, low: true}
+    actuator: {min: 1, max: 20, min_effective: 2}
+    alarms: {high: {output: 3}, low: {output: 4}}
     safe_output: 2.5
     setpoint_period_s: 0.20000000000000004
     status_period_s: 2

@@ -196,6 +196,28 @@ TEST(PlantEmulator, ASumpsPumpLowersTheLevelAndTheSwitchesDryInTurn) {
   EXPECT_LT(e.level(), 215.0);
 }
 
+// The alarm floats on inputs 3 (high) and 4 (low), each 1 with liquid at or above it: the
+// full pit has every input wet, and the pump dries them from the top down.
+TEST(PlantEmulator, TheAlarmFloatsAreInputsThreeAndFourAndDryInTurnWithTheSwitches) {
+  Scenario s = fast_tank();
+  s.plant.duty = Duty::kEmpty;
+  s.plant.offset = 265.0;
+  s.plant.initial_level = 262.0;
+  s.high_alarm = plant::SwitchPoint{255.0, 1.0};
+  s.low_alarm = plant::SwitchPoint{200.0, 1.0};
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  EXPECT_EQ(e.device().digital_inputs(), 0x0F);
+  EXPECT_TRUE(send(e, 0.0, pump(10.0)).empty());
+  const auto sent = run_until(e, 20.0);
+  ASSERT_EQ(sent.size(), 4U);
+  EXPECT_EQ(bytes(sent[0].frame), Bytes{0x0B});  // the high float dry first
+  EXPECT_EQ(bytes(sent[1].frame), Bytes{0x09});  // then the upper switch
+  EXPECT_EQ(bytes(sent[2].frame), Bytes{0x08});  // the lower one
+  EXPECT_EQ(bytes(sent[3].frame), Bytes{0x00});  // and the low float: running dry
+  EXPECT_LT(e.level(), 199.0);
+}
+
 TEST(PlantEmulator, AShortPumpRpdoIsRejectedWithEmcyAndThePumpKeepsItsInput) {
   PlantEmulator e(fast_tank(), {});
   start_operational(e, 0.0);

@@ -45,6 +45,25 @@ TEST(Scenario, ShippedPaperTankLoads) {
   EXPECT_DOUBLE_EQ(s.band_high() - s.band_low(), 35.0);
 }
 
+TEST(Scenario, AlarmFloatsComeInPairsOutsideTheBand) {
+  const Scenario s = parse_scenario(
+      valid_with("  upper: {w: 247.5, h: 2.5}\n",
+                 "  upper: {w: 247.5, h: 2.5}\n  high: {w: 255, h: 1}\n  low: {w: 205}\n"),
+      "test.yaml");
+  ASSERT_TRUE(s.high_alarm && s.low_alarm);
+  EXPECT_DOUBLE_EQ(s.high_alarm->setpoint, 255.0);
+  EXPECT_TRUE(s.make_alarm_floats().has_value());
+  EXPECT_FALSE(parse_scenario(kValid, "test.yaml").make_alarm_floats().has_value());
+  EXPECT_NE(error_of(valid_with("  upper: {w: 247.5, h: 2.5}\n",
+                                "  upper: {w: 247.5, h: 2.5}\n  high: {w: 255}\n"))
+                .find("pairs"),
+            std::string::npos);
+  EXPECT_NE(error_of(valid_with("  upper: {w: 247.5, h: 2.5}\n",
+                                "  upper: {w: 247.5, h: 2.5}\n  high: {w: 249}\n  low: {w: 205}\n"))
+                .find("above the upper switch"),
+            std::string::npos);
+}
+
 TEST(Scenario, UnknownKeyIsNamedWithItsLine) {
   EXPECT_EQ(error_of(kValid + "colour: blue\n"), "test.yaml:8: colour: unknown key");
   EXPECT_EQ(error_of(kValid + "controller:\n  kapa: 1.1\n"),

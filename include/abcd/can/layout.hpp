@@ -16,12 +16,16 @@ inline constexpr std::uint32_t kTpdo1Base = 0x180;
 inline constexpr std::uint32_t kRpdo2Base = 0x300;
 inline constexpr std::uint32_t kStatusBase = 0x18ABCD00;        // + loop index
 inline constexpr std::uint32_t kCommandBase = 0x18ABCE00;       // + loop index
+inline constexpr std::uint32_t kAlarmBase = 0x18ABD000;         // + loop index
 inline constexpr std::uint32_t kPlantLevelBase = 0x18ABCF00;    // + node-ID (emulator)
 inline constexpr std::uint32_t kPlantCommandBase = 0x18ABCF80;  // + node-ID (emulator)
 
 // LevelSwitches (TPDO1): byte 0 bit 0 = lower switch, bit 1 = upper; 1 = liquid at or above.
 [[nodiscard]] Signal lower_switch(unsigned node_id);
 [[nodiscard]] Signal upper_switch(unsigned node_id);
+// The alarm floats: CiA 401 digital inputs 3 (high) and 4 (low) in the same TPDO1.
+[[nodiscard]] Signal high_alarm(unsigned node_id);
+[[nodiscard]] Signal low_alarm(unsigned node_id);
 // PumpSetpoint (RPDO2, analog output 1): unsigned 16-bit little-endian, 0.001 units per bit.
 [[nodiscard]] Signal pump_setpoint(unsigned node_id);
 // PlantLevel: the emulator's continuous level, for the PI baseline and diagnosis (mm).

@@ -80,6 +80,8 @@ struct LoopConfig {
   LoopParams params;
   SwitchSignal lower;
   SwitchSignal upper;
+  std::optional<SwitchSignal> high_alarm;  // fitted when given (params.high_alarm.fitted)
+  std::optional<SwitchSignal> low_alarm;
   can::Signal pump;
   unsigned index = 0;                    // AbcdStatus/AbcdCommand identifier offset
   Seconds setpoint_period = 0.1;         // PumpSetpoint repetition

@@ -25,6 +25,7 @@ enum class StatusPhase : std::uint8_t {
   kOff = 8,
   kManual = 9,
   kFailSafe = 10,
+  kAlarm = 11,  // an alarm float's output holds (AbcdAlarm says which)
 };
 
 [[nodiscard]] constexpr StatusPhase status_phase(control::Phase phase) {
@@ -57,6 +58,9 @@ inline constexpr std::uint32_t kCommandBase = can::layout::kCommandBase;
 [[nodiscard]] can::Signal status_output(unsigned index);
 [[nodiscard]] can::Signal command(unsigned index);
 [[nodiscard]] can::Signal manual_speed(unsigned index);
+inline constexpr std::uint32_t kAlarmBase = can::layout::kAlarmBase;
+// AbcdAlarm.Alarms: the alarm bits (abcd::daemon::alarm), for loops with an alarm float.
+[[nodiscard]] can::Signal alarms(unsigned index);
 }  // namespace frames
 
 }  // namespace abcd::daemon

@@ -33,6 +33,31 @@ inline constexpr std::uint8_t kNode = 1U << 6;
 inline constexpr std::uint8_t kNodeError = 1U << 7;
 }  // namespace fault
 
+// Alarm bits, as in AbcdAlarm.Alarms (docs/can-protocol.md).
+namespace alarm {
+inline constexpr std::uint8_t kHigh = 1U << 0;  // the high alarm float is wet now
+inline constexpr std::uint8_t kLow = 1U << 1;   // the low alarm float is dry now
+// Either was, since the last clear-fault command: what an operator must acknowledge.
+inline constexpr std::uint8_t kHighLatched = 1U << 2;
+inline constexpr std::uint8_t kLowLatched = 1U << 3;
+}  // namespace alarm
+
+// An alarm float: high above the upper control switch, low below the lower one. While it
+// says the level is past it (high wet, low dry) its output is applied, whatever the model
+// says and whatever the mode, except off.
+struct AlarmFloat {
+  bool fitted = false;
+  double output = 0.0;
+  friend bool operator==(const AlarmFloat&, const AlarmFloat&) = default;
+};
+
+// What the alarm floats say; empty: not fitted, or not heard from yet.
+struct AlarmFloats {
+  std::optional<bool> high_wet;
+  std::optional<bool> low_wet;
+  friend bool operator==(const AlarmFloats&, const AlarmFloats&) = default;
+};
+
 // A second controller's frames are seen at least this often while it runs (its AbcdStatus
 // every second); this long without one, it has gone.
 inline constexpr Seconds kSecondControllerQuiet = 3.0;
@@ -53,6 +78,8 @@ struct LoopParams {
   // No switch change for this many times the learned half-cycle while the output should
   // move the level: a stuck float, a dry-running or blocked pump.
   double no_progress_factor = 10.0;
+  AlarmFloat high_alarm;
+  AlarmFloat low_alarm;
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const LoopParams&, const LoopParams&) = default;
@@ -65,6 +92,7 @@ struct LoopStatus {
   double mu = 0.0;
   double delta = 0.0;
   double output = 0.0;
+  std::uint8_t alarms = 0;
 };
 
 class Loop {
@@ -75,8 +103,9 @@ class Loop {
   // Like start(), but the controller begins from a model learned earlier (a reload, the
   // state file) instead of the full actuator range.
   void start_warm(Seconds t, const control::LearnedModel& model);
-  // A decoded switch frame (inversion already applied) that arrived at time t.
-  void on_switches(Seconds t, SwitchState switches);
+  // A decoded switch frame (inversion already applied) that arrived at time t, with what
+  // the alarm floats said in it (or last said, when their frames are others).
+  void on_switches(Seconds t, SwitchState switches, AlarmFloats floats = {});
   // A switching interval that contains this instant must not be used for identification
   // (a kernel-reported frame drop, a bus-off, a restart).
   void on_measurement_gap(Seconds t);
@@ -98,6 +127,7 @@ class Loop {
   [[nodiscard]] double output() const { return applied_; }
   [[nodiscard]] LoopStatus status() const;
   [[nodiscard]] std::uint8_t faults() const { return faults_; }
+  [[nodiscard]] std::uint8_t alarms() const { return alarms_; }
   [[nodiscard]] Mode mode() const { return mode_; }
   [[nodiscard]] const control::AdaptiveController& controller() const { return controller_; }
   // What the loop knows of its plant: the controller's model, or, until the first switch
@@ -118,6 +148,11 @@ class Loop {
   void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
   [[nodiscard]] double wanted_output() const;
+  // The output an alarm float imposes now, if one does.
+  [[nodiscard]] std::optional<double> alarm_override() const;
+  void update_alarms(Seconds t, AlarmFloats floats);
+  // An alarm float that contradicts the control switches: the cause, else empty.
+  [[nodiscard]] std::string_view float_contradiction() const;
   [[nodiscard]] bool fail_safe() const;
   [[nodiscard]] Seconds hold_limit() const;
 
@@ -126,6 +161,8 @@ class Loop {
   Mode mode_ = Mode::kAuto;
   double manual_output_ = 0.0;
   std::uint8_t faults_ = 0;
+  std::uint8_t alarms_ = 0;
+  AlarmFloats floats_;
   std::vector<std::string> fault_messages_;
   std::optional<SwitchState> switches_;
   Seconds last_switch_frame_ = -kNever;

@@ -91,6 +91,7 @@ class LoopSet {
   struct SwitchMemory {
     std::optional<bool> lower;
     std::optional<bool> upper;
+    AlarmFloats floats;
   };
   // When this loop's frames go out next, and what the last ones said.
   struct SendSchedule {
@@ -98,6 +99,7 @@ class LoopSet {
     Seconds next_setpoint = 0.0;
     Seconds next_status = 0.0;
     std::optional<StatusPhase> phase_sent;
+    std::optional<std::uint8_t> alarms_sent;
   };
   // What the loop learned, as the state file sees it.
   struct LearnedRecord {
@@ -133,6 +135,8 @@ class LoopSet {
     bool inputs_on_change_only = false;
   };
 
+  // The switches as last heard, to the loop, once both control switches have been.
+  static void feed_switches(RunningLoop& loop, Seconds t);
   // Queues the frames that are due or whose content changed, and the log lines of what
   // changed; records model changes.
   void publish(Seconds t);

@@ -101,6 +101,7 @@ class PlantEmulator {
     Scenario scenario;
     std::unique_ptr<plant::Plant> plant;
     plant::FloatSwitches switches;
+    std::optional<plant::FloatSwitches> alarm_floats;  // (low, high); the first tank only
     plant::EnergyMeter meter;
     std::size_t output;  // 0x6411 sub output + 1
     std::uint8_t lower_bit;

@@ -79,6 +79,10 @@ struct Scenario {
   ActuatorRange actuator;
   plant::SwitchPoint lower;
   plant::SwitchPoint upper;
+  // The alarm floats, below the lower and above the upper switch: both or neither. Only
+  // abcd-plant reports them (CiA 401 inputs 3 and 4); abcd-sim runs the controller alone.
+  std::optional<plant::SwitchPoint> low_alarm;
+  std::optional<plant::SwitchPoint> high_alarm;
   PlantSpec plant;
   std::vector<ScheduledChange> events;  // sorted by time
   plant::SwitchNoise noise;
@@ -87,6 +91,8 @@ struct Scenario {
   PiSpec pi;
 
   [[nodiscard]] plant::FloatSwitches make_switches() const { return {lower, upper, noise}; }
+  // The alarm floats as a pair of switches (low, high), if the scenario has them.
+  [[nodiscard]] std::optional<plant::FloatSwitches> make_alarm_floats() const;
   [[nodiscard]] Duty duty() const { return plant.duty; }
   [[nodiscard]] double band_low() const { return lower.off_level(); }
   [[nodiscard]] double band_high() const { return upper.on_level(); }
