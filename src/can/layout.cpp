@@ -61,7 +61,7 @@ Signal plant_level(unsigned node_id) {
 Signal plant_fault(unsigned node_id) {
   validate_node_id(node_id);
   return make("Fault", kPlantCommandBase + node_id, true, 0, 8, 1.0, 0.0,
-              static_cast<double>(PlantFault::kReboot));
+              static_cast<double>(PlantFault::kPumpDry));
 }
 
 Signal plant_fault_duration(unsigned node_id) {

@@ -151,6 +151,24 @@ void check_canopen_pump(const LoopConfig& loop, const YamlMap& map, const YamlMa
   }
 }
 
+// The pump's own protection: starts, run times, what a no-progress verdict does, and how
+// long manual mode lasts.
+void read_pump_protection(YamlMap& map, LoopParams& p) {
+  YamlMap protection = map.map_or_empty("pump_protection");
+  p.max_starts_per_hour =
+      static_cast<int>(protection.integer_or("max_starts_per_hour", 0, 0, 3600));
+  p.min_off_time = protection.number_or("min_off_time_s", 0.0, {0.0, 3600.0});
+  p.min_run_time = protection.number_or("min_run_time_s", 0.0, {0.0, 3600.0});
+  p.max_run_time = protection.number_or("max_run_time_s", 0.0, {0.0, 7.0 * 86400.0});
+  protection.finish();
+  YamlMap no_progress = map.map_or_empty("no_progress");
+  p.no_progress.action = no_progress.enum_or("action", NoProgressAction::kLog);
+  p.no_progress.retry_after = no_progress.number_or("retry_after_s", 1800.0, {0.0, 7.0 * 86400.0});
+  p.no_progress.max_tries = static_cast<int>(no_progress.integer_or("max_tries", 3, 0, 1000));
+  no_progress.finish();
+  p.manual_timeout = map.number_or("manual_timeout_s", 0.0, {0.0, 7.0 * 86400.0});
+}
+
 // Where the alarm floats are wired: a node's CiA 401 inputs 3 and 4, or explicit signals.
 struct FloatWiring {
   std::optional<SwitchSignal> high;
@@ -258,11 +276,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   p.slew_rate = map.number_or("slew_rate", 0.0, Range::non_negative());
   p.min_switch_interval = map.number_or("min_switch_interval_s", 0.0, {0.0, 3600.0});
   p.no_progress_factor = map.number_or("no_progress_factor", 10.0, {1.0, 1000.0, true});
-  YamlMap protection = map.map_or_empty("pump_protection");
-  p.max_starts_per_hour =
-      static_cast<int>(protection.integer_or("max_starts_per_hour", 0, 0, 3600));
-  p.min_off_time = protection.number_or("min_off_time_s", 0.0, {0.0, 3600.0});
-  protection.finish();
+  read_pump_protection(map, p);
   YamlMap controller = map.map_or_empty("controller");
   p.controller = config::read_adaptive_params(controller, p.actuator);
   map.finish();
@@ -428,7 +442,15 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "pump_protection" << YAML::Value << YAML::Flow << YAML::BeginMap;
   out << YAML::Key << "max_starts_per_hour" << YAML::Value << p.max_starts_per_hour;
   out << YAML::Key << "min_off_time_s" << YAML::Value << exact(p.min_off_time);
+  out << YAML::Key << "min_run_time_s" << YAML::Value << exact(p.min_run_time);
+  out << YAML::Key << "max_run_time_s" << YAML::Value << exact(p.max_run_time);
   out << YAML::EndMap;
+  out << YAML::Key << "no_progress" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "action" << YAML::Value << name(p.no_progress.action);
+  out << YAML::Key << "retry_after_s" << YAML::Value << exact(p.no_progress.retry_after);
+  out << YAML::Key << "max_tries" << YAML::Value << p.no_progress.max_tries;
+  out << YAML::EndMap;
+  out << YAML::Key << "manual_timeout_s" << YAML::Value << exact(p.manual_timeout);
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
   if (l.canopen) {

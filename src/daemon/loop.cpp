@@ -30,6 +30,11 @@ void LoopParams::validate() const {
   require(min_off_time >= 0.0, "min_off_time_s", "must be >= 0");
   require(min_switch_interval >= 0.0, "min_switch_interval_s", "must be >= 0");
   require(no_progress_factor > 1.0, "no_progress_factor", "must be above 1");
+  require(no_progress.retry_after >= 0.0, "no_progress.retry_after_s", "must be >= 0");
+  require(no_progress.max_tries >= 0, "no_progress.max_tries", "must be >= 0");
+  require(max_run_time >= 0.0, "max_run_time_s", "must be >= 0");
+  require(min_run_time >= 0.0, "min_run_time_s", "must be >= 0");
+  require(manual_timeout >= 0.0, "manual_timeout_s", "must be >= 0");
   for (const auto& [alarm, field] :
        {std::pair{&high_alarm, "alarms.high.output"}, std::pair{&low_alarm, "alarms.low.output"}}) {
     require(!alarm->fitted || (alarm->output >= actuator.min && alarm->output <= actuator.max),
@@ -88,7 +93,11 @@ void Loop::on_switches(Seconds t, SwitchState switches, AlarmFloats floats) {
   }
   if (changed) {
     last_switch_change_ = t;
-    set_fault(fault::kNoProgress, false, "the switches move again");
+    // What moves the switches while the pump is stopped is not the pump: the stop holds.
+    if (!dry_stopped_) {
+      set_fault(fault::kNoProgress, false, "the switches move again");
+      dry_tries_ = 0;
+    }
   }
   switches_ = switches;
   update_alarms(t, floats);
@@ -200,6 +209,7 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
     case Command::kManual:
       mode_ = Mode::kManual;
       manual_output_ = params_.actuator.clamp(manual_output);
+      manual_since_ = t;
       break;
     case Command::kRelearn:
       if (switches_) {
@@ -212,6 +222,11 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
       // the pump-protection history.
       set_fault(fault::kNoProgress, false, "cleared by command");
       set_fault(fault::kPumpProtection, false, "cleared by command");
+      if (dry_stopped_) on_measurement_gap(t);
+      dry_stopped_ = false;
+      locked_out_ = false;
+      dry_tries_ = 0;
+      last_switch_change_ = t;  // the pump gets a whole detection period again
       if (switches_ && !switches_->impossible()) {
         set_fault(fault::kSensor, false, "cleared by command");
       }
@@ -248,6 +263,7 @@ bool Loop::fail_safe() const {
 
 double Loop::wanted_output() const {
   if (const auto forced = alarm_override()) return *forced;
+  if (dry_stopped_) return params_.actuator.min;
   switch (mode_) {
     case Mode::kOff:
       return params_.actuator.min;
@@ -290,20 +306,78 @@ void Loop::on_tick(Seconds t) {
     const Seconds reference = std::isfinite(expected) ? expected : 3.0 * model->time_constant;
     if (std::isfinite(reference) &&
         t - last_switch_change_ > params_.no_progress_factor * reference) {
-      set_fault(fault::kNoProgress, true,
-                "no switch change for " + std::to_string(t - last_switch_change_) +
-                    " s while the output should move the level (stuck float, dry-running or "
-                    "blocked pump?)");
+      declare_no_progress(t, "no switch change for " + std::to_string(t - last_switch_change_) +
+                                 " s while the output should move the level (stuck float, "
+                                 "dry-running or blocked pump?)");
     }
   }
+  check_run_times(t);
   update_output(t);
+}
+
+void Loop::declare_no_progress(Seconds t, const std::string& cause) {
+  if (dry_stopped_) return;
+  set_fault(fault::kNoProgress, true, cause);
+  if (params_.no_progress.action != NoProgressAction::kStop) return;
+  dry_stopped_ = true;
+  dry_stop_since_ = t;
+  on_measurement_gap(t);
+  const NoProgressPolicy& policy = params_.no_progress;
+  locked_out_ = policy.retry_after <= 0.0 || dry_tries_ >= policy.max_tries;
+  std::array<char, 128> text{};
+  const int n =
+      locked_out_ ? std::snprintf(text.data(), text.size(),
+                                  "pump locked out after %d tries: clear-fault to run "
+                                  "it again",
+                                  dry_tries_)
+                  : std::snprintf(text.data(), text.size(), "pump stopped: try %d of %d in %.0f s",
+                                  dry_tries_ + 1, policy.max_tries, policy.retry_after);
+  if (n > 0) fault_messages_.emplace_back(text.data());
+}
+
+void Loop::check_run_times(Seconds t) {
+  if (dry_stopped_ && !locked_out_ && t - dry_stop_since_ >= params_.no_progress.retry_after) {
+    dry_stopped_ = false;
+    ++dry_tries_;
+    last_switch_change_ = t;  // a whole detection period for the retry
+    full_since_ = kNever;
+    on_measurement_gap(t);
+    set_fault(fault::kNoProgress, false,
+              "retry " + std::to_string(dry_tries_) + " of " +
+                  std::to_string(params_.no_progress.max_tries) + " after the no-progress stop");
+  }
+  if (mode_ == Mode::kManual && params_.manual_timeout > 0.0 &&
+      t - manual_since_ >= params_.manual_timeout) {
+    mode_ = Mode::kAuto;
+    fault_messages_.emplace_back("manual mode timed out after " +
+                                 std::to_string(static_cast<long>(params_.manual_timeout)) +
+                                 " s (manual_timeout_s): back to auto");
+  }
+  if (params_.max_run_time > 0.0 && t - full_since_ >= params_.max_run_time && !alarm_override()) {
+    declare_no_progress(t, "at full output for " + std::to_string(t - full_since_) +
+                               " s without a break (max_run_time_s)");
+  }
+}
+
+std::uint8_t Loop::stop_bits() const {
+  std::uint8_t bits = 0;
+  if (dry_stopped_) bits |= alarm::kDryRunStop;
+  if (locked_out_) bits |= alarm::kLockedOut;
+  return bits;
 }
 
 void Loop::update_output(Seconds t) {
   double wanted = params_.actuator.clamp(wanted_output());
   const double stopped = params_.actuator.min;
   // An alarm float's output is what pump protection exists for: it is not refused.
-  const bool starting = applied_ <= stopped && wanted > stopped && !alarm_override();
+  const bool forced = alarm_override().has_value();
+  const bool starting = applied_ <= stopped && wanted > stopped && !forced;
+  // Once started, the pump runs its minimum time, unless an operator, a float or the
+  // no-progress stop says otherwise.
+  if (applied_ > stopped && wanted <= stopped && t - started_at_ < params_.min_run_time &&
+      mode_ != Mode::kOff && !forced && !dry_stopped_) {
+    wanted = applied_;
+  }
   if (starting) {
     while (!starts_.empty() && t - starts_.front() >= kHour) starts_.pop_front();
     const bool too_soon = t - stopped_since_ < params_.min_off_time;
@@ -328,6 +402,12 @@ void Loop::update_output(Seconds t) {
   if (applied_ <= stopped && next > stopped) {
     starts_.push_back(t);
     ++pump_starts_;
+    started_at_ = t;
+  }
+  if (next < params_.actuator.max) {
+    full_since_ = kNever;
+  } else if (!std::isfinite(full_since_)) {
+    full_since_ = t;
   }
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
@@ -346,6 +426,18 @@ Seconds Loop::next_deadline() const {
   if (stopped_since_ > -kNever && params_.min_off_time > 0.0 &&
       now_ - stopped_since_ < params_.min_off_time) {
     next = std::min(next, stopped_since_ + params_.min_off_time);
+  }
+  if (applied_ > params_.actuator.min && now_ - started_at_ < params_.min_run_time) {
+    next = std::min(next, started_at_ + params_.min_run_time);
+  }
+  if (dry_stopped_ && !locked_out_) {
+    next = std::min(next, dry_stop_since_ + params_.no_progress.retry_after);
+  }
+  if (mode_ == Mode::kManual && params_.manual_timeout > 0.0) {
+    next = std::min(next, manual_since_ + params_.manual_timeout);
+  }
+  if (params_.max_run_time > 0.0 && std::isfinite(full_since_)) {
+    next = std::min(next, full_since_ + params_.max_run_time);
   }
   return next;
 }
@@ -368,7 +460,7 @@ LoopStatus Loop::status() const {
   s.mu = controller_.mu();
   s.delta = controller_.delta();
   s.output = applied_;
-  s.alarms = alarms_;
+  s.alarms = static_cast<std::uint8_t>(alarms_ | stop_bits());
   return s;
 }
 
@@ -377,11 +469,12 @@ void Loop::append_summary(std::string& line) const {
   const std::string_view phase = to_string(s.phase);
   // Into a buffer on the stack, so that a line that keeps its capacity costs no allocation.
   std::array<char, 160> text{};
-  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s%s%s",
+  const char* stop = locked_out_ ? " LOCKED-OUT" : dry_stopped_ ? " DRY-RUN-STOP" : "";
+  const int n = std::snprintf(text.data(), text.size(), "%s: %.*s u=%.3f%s%s%s%s",
                               params_.name.c_str(), static_cast<int>(phase.size()), phase.data(),
                               applied_, faults_ != 0 ? " FAULT" : "",
                               (alarms_ & alarm::kHighLatched) != 0 ? " HIGH-LEVEL" : "",
-                              (alarms_ & alarm::kLowLatched) != 0 ? " LOW-LEVEL" : "");
+                              (alarms_ & alarm::kLowLatched) != 0 ? " LOW-LEVEL" : "", stop);
   if (n > 0) line.append(text.data(), std::min(static_cast<std::size_t>(n), text.size() - 1));
 }
 

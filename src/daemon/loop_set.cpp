@@ -490,7 +490,9 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
     schedule.next_status = t + c.status_period;
     schedule.alarms_sent.reset();  // AbcdAlarm goes with every AbcdStatus
   }
-  if ((c.high_alarm || c.low_alarm) && schedule.alarms_sent != s.alarms) {
+  const bool has_alarms =
+      c.high_alarm || c.low_alarm || c.params.no_progress.action == NoProgressAction::kStop;
+  if (has_alarms && schedule.alarms_sent != s.alarms) {
     can::Frame f;
     f.id = frames::kAlarmBase + c.index;
     f.extended = true;

@@ -128,7 +128,7 @@ PlantEmulator::Due PlantEmulator::next_due(const Tank& tank) const {
     if (i >= 2 && !tank.alarm_floats) break;
     const double level =
         i < 2 ? tank.switches.next_toggle_level(i) : tank.alarm_floats->next_toggle_level(i - 2);
-    const Seconds at = now_ + tank.plant->time_to_reach(level, tank.input);
+    const Seconds at = now_ + tank.plant->time_to_reach(level, moving_input(tank));
     if (at < due.crossing_at) {
       due.crossing_at = at;
       due.crossing = i;
@@ -140,10 +140,15 @@ PlantEmulator::Due PlantEmulator::next_due(const Tank& tank) const {
   return due;
 }
 
+double PlantEmulator::moving_input(const Tank& tank) const {
+  const bool dry = fault_ == PlantFault::kPumpDry && &tank == &tanks_.front();
+  return dry ? tank.scenario.actuator.min : tank.input;
+}
+
 void PlantEmulator::step(Seconds dt) {
   for (auto& tank : tanks_) {
-    tank.meter.add(dt, tank.input);
-    tank.plant->advance(dt, tank.input);
+    tank.meter.add(dt, tank.input);  // a dry pump draws its power all the same
+    tank.plant->advance(dt, moving_input(tank));
   }
 }
 

@@ -21,6 +21,7 @@ add_executable(abcd_unit_tests
   identification_test.cpp
   plant_test.cpp
   posix_test.cpp
+  pump_policy_test.cpp
   reactor_test.cpp
   scenario_test.cpp
   signal_test.cpp

@@ -162,7 +162,10 @@ loops:
     slew_rate: 1.5
     min_switch_interval_s: 0.4
     no_progress_factor: 12
-    pump_protection: {max_starts_per_hour: 6, min_off_time_s: 30}
+    pump_protection: {max_starts_per_hour: 6, min_off_time_s: 30, min_run_time_s: 20,
+                      max_run_time_s: 600}
+    no_progress: {action: stop, retry_after_s: 900, max_tries: 2}
+    manual_timeout_s: 3600
     controller:
       kappa: 1.2
       rho: 0.7

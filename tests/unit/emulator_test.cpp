@@ -196,6 +196,20 @@ TEST(PlantEmulator, ASumpsPumpLowersTheLevelAndTheSwitchesDryInTurn) {
   EXPECT_LT(e.level(), 215.0);
 }
 
+// PlantCommand 6: the pump runs and draws its power, but the level falls as with it off.
+TEST(PlantEmulator, ADryPumpMovesNothingUntilTheFaultEnds) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, command(PlantFault::kPumpDry));
+  (void)send(e, 0.0, pump(10.0));
+  (void)run_until(e, 5.0);
+  EXPECT_LT(e.level(), 200.0);  // it only falls, towards z
+  EXPECT_EQ(e.input(), 10.0);
+  (void)send(e, 5.0, command(PlantFault::kNone));
+  (void)run_until(e, 10.0);
+  EXPECT_GT(e.level(), 250.0);
+}
+
 // The alarm floats on inputs 3 (high) and 4 (low), each 1 with liquid at or above it: the
 // full pit has every input wet, and the pump dries them from the top down.
 TEST(PlantEmulator, TheAlarmFloatsAreInputsThreeAndFourAndDryInTurnWithTheSwitches) {
@@ -344,7 +358,7 @@ TEST(PlantEmulator, FaultsOnCommand) {
   EXPECT_FALSE(with_id(resumed, 0x701).empty());
 
   Frame unknown = command(PlantFault::kNone);
-  unknown.data[0] = 6;
+  unknown.data[0] = 7;
   e.on_frame(4.5, unknown);
   EXPECT_EQ(e.rejected_commands(), 1U);
   EXPECT_EQ(e.device().state(), NmtState::kOperational) << "not taken for a reboot";

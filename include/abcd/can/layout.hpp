@@ -39,6 +39,7 @@ enum class PlantFault : std::uint8_t {
   kGarbage = 3,             // send one burst of malformed frames on the switch ID
   kSilentFor = 4,           // send nothing at all for `duration_s`, then resume
   kReboot = 5,              // a power blip: the I/O module boots again, out of its box
+  kPumpDry = 6,             // the pump runs but moves nothing (dry, blocked) until kNone
 };
 [[nodiscard]] Signal plant_fault(unsigned node_id);
 [[nodiscard]] Signal plant_fault_duration(unsigned node_id);

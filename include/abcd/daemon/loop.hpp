@@ -5,6 +5,7 @@
 // and time in and out.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <deque>
 #include <optional>
@@ -14,6 +15,7 @@
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::daemon {
 
@@ -40,7 +42,32 @@ inline constexpr std::uint8_t kLow = 1U << 1;   // the low alarm float is dry no
 // Either was, since the last clear-fault command: what an operator must acknowledge.
 inline constexpr std::uint8_t kHighLatched = 1U << 2;
 inline constexpr std::uint8_t kLowLatched = 1U << 3;
+// No progress with the stop action: the pump is stopped until the retry, or locked out
+// until clear-fault after its last try.
+inline constexpr std::uint8_t kDryRunStop = 1U << 4;
+inline constexpr std::uint8_t kLockedOut = 1U << 5;
 }  // namespace alarm
+
+// What a "no progress" verdict (a dry-running or blocked pump, a stuck float) does.
+enum class NoProgressAction : std::uint8_t { kLog, kStop };
+
+inline constexpr std::array<EnumName<NoProgressAction>, 2> kNoProgressActionNames{{
+    {NoProgressAction::kLog, "log"},
+    {NoProgressAction::kStop, "stop"},
+}};
+constexpr const auto& enum_names(NoProgressAction /*tag*/) {
+  return kNoProgressActionNames;
+}
+
+// The stop action as pump controllers for sumps do it (Grundfos MQ: stop, retry every
+// 30 min): stopped for retry_after, then tried again; after max_tries retries that made no
+// progress either, locked out until the clear-fault command.
+struct NoProgressPolicy {
+  NoProgressAction action = NoProgressAction::kLog;
+  Seconds retry_after = 1800.0;  // 0: locked out at the first verdict
+  int max_tries = 3;
+  friend bool operator==(const NoProgressPolicy&, const NoProgressPolicy&) = default;
+};
 
 // An alarm float: high above the upper control switch, low below the lower one. While it
 // says the level is past it (high wet, low dry) its output is applied, whatever the model
@@ -78,6 +105,12 @@ struct LoopParams {
   // No switch change for this many times the learned half-cycle while the output should
   // move the level: a stuck float, a dry-running or blocked pump.
   double no_progress_factor = 10.0;
+  NoProgressPolicy no_progress;
+  // At the actuator's maximum without a break for this long is a no-progress verdict too,
+  // model or not (0: no limit).
+  Seconds max_run_time = 0.0;
+  Seconds min_run_time = 0.0;    // once started, the pump runs at least this long
+  Seconds manual_timeout = 0.0;  // manual mode returns to auto after this long (0: never)
   AlarmFloat high_alarm;
   AlarmFloat low_alarm;
 
@@ -153,6 +186,10 @@ class Loop {
   void update_alarms(Seconds t, AlarmFloats floats);
   // An alarm float that contradicts the control switches: the cause, else empty.
   [[nodiscard]] std::string_view float_contradiction() const;
+  void declare_no_progress(Seconds t, const std::string& cause);
+  void check_run_times(Seconds t);
+  // The state of the no-progress stop, as alarm bits.
+  [[nodiscard]] std::uint8_t stop_bits() const;
   [[nodiscard]] bool fail_safe() const;
   [[nodiscard]] Seconds hold_limit() const;
 
@@ -163,6 +200,13 @@ class Loop {
   std::uint8_t faults_ = 0;
   std::uint8_t alarms_ = 0;
   AlarmFloats floats_;
+  Seconds manual_since_ = 0.0;
+  Seconds started_at_ = -kNever;  // the pump's last start
+  Seconds full_since_ = kNever;   // at the actuator's maximum without a break since
+  bool dry_stopped_ = false;      // the no-progress stop holds
+  bool locked_out_ = false;
+  Seconds dry_stop_since_ = 0.0;
+  int dry_tries_ = 0;  // retries since the last progress
   std::vector<std::string> fault_messages_;
   std::optional<SwitchState> switches_;
   Seconds last_switch_frame_ = -kNever;

@@ -118,6 +118,8 @@ class PlantEmulator {
   };
   static constexpr std::size_t kMaxTanks = 2;
   [[nodiscard]] Due next_due(const Tank& tank) const;
+  // What moves the tank's level: its pump's input, or nothing while PlantFault 6 holds.
+  [[nodiscard]] double moving_input(const Tank& tank) const;
   void step(Seconds dt);
   void apply_due(Tank& tank, const Due& due);
   [[nodiscard]] std::uint8_t inputs() const;
