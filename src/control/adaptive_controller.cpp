@@ -640,8 +640,11 @@ std::optional<LearnedModel> AdaptiveController::better_with_dead_band(
       plain_error = rising_prediction_error(*plain, rising);
     }
   }
+  // Clean switching times fit to a few percent; and the plain model, where it exists, must
+  // do clearly worse.
+  constexpr double kAgreement = 0.05;
   const double dead_error = rising_prediction_error(*model, rising);
-  if (!(dead_error < 0.5 * plain_error)) return std::nullopt;
+  if (!(dead_error <= kAgreement) || !(dead_error < 0.5 * plain_error)) return std::nullopt;
   return model;
 }
 

@@ -148,7 +148,10 @@ void Loop::update_alarms(Seconds t, AlarmFloats floats) {
   if ((active & alarm::kLow) != 0) latched |= alarm::kLowLatched;
   alarms_ = static_cast<std::uint8_t>(active | latched);
   // The level moved under an output the controller did not choose.
-  if (was_overriding != alarm_override().has_value()) on_measurement_gap(t);
+  if (was_overriding != alarm_override().has_value()) {
+    on_measurement_gap(t);
+    full_since_ = kNever;  // a float's full output is not the pump's run without a break
+  }
 }
 
 std::string_view Loop::float_contradiction() const {
@@ -227,7 +230,7 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
       locked_out_ = false;
       dry_tries_ = 0;
       last_switch_change_ = t;  // the pump gets a whole detection period again
-      if (switches_ && !switches_->impossible()) {
+      if (switches_ && !switches_->impossible() && float_contradiction().empty()) {
         set_fault(fault::kSensor, false, "cleared by command");
       }
       starts_.clear();
@@ -356,6 +359,7 @@ void Loop::check_run_times(Seconds t) {
   if (params_.max_run_time > 0.0 && t - full_since_ >= params_.max_run_time && !alarm_override()) {
     declare_no_progress(t, "at full output for " + std::to_string(t - full_since_) +
                                " s without a break (max_run_time_s)");
+    full_since_ = t;  // with the log action the next verdict is a whole period away
   }
 }
 
@@ -375,7 +379,8 @@ void Loop::update_output(Seconds t) {
   // Once started, the pump runs its minimum time, unless an operator, a float or the
   // no-progress stop says otherwise.
   if (applied_ > stopped && wanted <= stopped && t - started_at_ < params_.min_run_time &&
-      mode_ != Mode::kOff && !forced && !dry_stopped_) {
+      mode_ != Mode::kOff && !forced && !dry_stopped_ &&
+      !(mode_ == Mode::kAuto && (!controller_started_ || fail_safe()))) {
     wanted = applied_;
   }
   if (starting) {
@@ -436,7 +441,7 @@ Seconds Loop::next_deadline() const {
   if (mode_ == Mode::kManual && params_.manual_timeout > 0.0) {
     next = std::min(next, manual_since_ + params_.manual_timeout);
   }
-  if (params_.max_run_time > 0.0 && std::isfinite(full_since_)) {
+  if (params_.max_run_time > 0.0 && std::isfinite(full_since_) && !alarm_override()) {
     next = std::min(next, full_since_ + params_.max_run_time);
   }
   return next;

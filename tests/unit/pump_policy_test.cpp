@@ -80,9 +80,30 @@ TEST(PumpPolicy, ProgressDuringARetryResetsTheTries) {
   ASSERT_EQ(loop.output(), 0.0);
   frames(loop, 62.0, 370.0, kEmpty);  // retried at 360
   ASSERT_EQ(loop.output(), 10.0);
+  (void)loop.take_fault_messages();
   frames(loop, 371.0, 372.0, kInBand);  // the level rises: the pump works again
-  EXPECT_EQ(loop.faults() & fault::kNoProgress, 0);
-  EXPECT_EQ(loop.status().alarms, 0);
+  frames(loop, 373.0, 374.0, kEmpty);   // and falls: the controller rises at full output
+  ASSERT_EQ(loop.output(), 10.0);
+  // The next verdict is the first try again, not the lock-out.
+  frames(loop, 375.0, 440.0, kEmpty);
+  EXPECT_EQ(loop.output(), 0.0);
+  EXPECT_EQ(loop.status().alarms, alarm::kDryRunStop);
+  EXPECT_TRUE(said(loop, "pump stopped: try 1 of 2"));
+}
+
+TEST(PumpPolicy, TheMaximumRunTimeNeverLeavesADeadlineInThePast) {
+  LoopParams p = tank();
+  p.no_progress.action = NoProgressAction::kLog;
+  p.high_alarm = {true, 0.0};  // a fill loop: the high float stops the pump
+  p.low_alarm = {true, 10.0};  // and the low one runs it at full speed
+  Loop loop(p);
+  loop.start(0.0);
+  for (Seconds t = 0.0; t <= 200.0; t += 1.0) {
+    loop.on_tick(t);
+    loop.on_switches(t, kEmpty, {false, t < 100.0});
+    EXPECT_GT(loop.next_deadline(), t) << "at " << t << " s";
+  }
+  EXPECT_EQ(loop.output(), 10.0);
 }
 
 TEST(PumpPolicy, SwitchesMovedByTheInflowWhileStoppedDoNotEndTheStop) {
