@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace abcd::can::layout {
 namespace {
@@ -28,24 +29,30 @@ void validate_node_id(unsigned node_id) {
   }
 }
 
-Signal lower_switch(unsigned node_id) {
+namespace {
+
+// Digital input `bit` + 1 of the node's TPDO1, one bit.
+Signal digital_input(std::string name, unsigned node_id, unsigned bit) {
   validate_node_id(node_id);
-  return make("LowerSwitch", kTpdo1Base + node_id, false, 0, 1, 1.0, 0.0, 1.0);
+  return make(std::move(name), kTpdo1Base + node_id, false, bit, 1, 1.0, 0.0, 1.0);
+}
+
+}  // namespace
+
+Signal lower_switch(unsigned node_id) {
+  return digital_input("LowerSwitch", node_id, 0);
 }
 
 Signal upper_switch(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("UpperSwitch", kTpdo1Base + node_id, false, 1, 1, 1.0, 0.0, 1.0);
+  return digital_input("UpperSwitch", node_id, 1);
 }
 
 Signal high_alarm(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("HighAlarm", kTpdo1Base + node_id, false, 2, 1, 1.0, 0.0, 1.0);
+  return digital_input("HighAlarm", node_id, 2);
 }
 
 Signal low_alarm(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("LowAlarm", kTpdo1Base + node_id, false, 3, 1, 1.0, 0.0, 1.0);
+  return digital_input("LowAlarm", node_id, 3);
 }
 
 Signal pump_setpoint(unsigned node_id) {

@@ -35,4 +35,16 @@ control::AdaptiveParams read_adaptive_params(YamlMap& map, const ActuatorRange& 
   return p;
 }
 
+ActuatorRange read_actuator_range(YamlMap& map, const std::optional<ActuatorRange>& defaults) {
+  ActuatorRange range;
+  range.min = defaults ? map.number_or("min", defaults->min, Range::non_negative())
+                       : map.number("min", Range::non_negative());
+  range.max = defaults ? map.number_or("max", defaults->max, Range::positive())
+                       : map.number("max", Range::positive());
+  if (!(range.max > range.min)) throw map.error("max", "must be above min");
+  range.min_effective = map.number_or("min_effective", 0.0, {0.0, range.max, false});
+  if (!(range.min_effective < range.max)) throw map.error("min_effective", "must be below max");
+  return range;
+}
+
 }  // namespace abcd::config

@@ -250,13 +250,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   p.name = map.string_or("name", "loop" + std::to_string(index));
 
   YamlMap actuator = map.map_or_empty("actuator");
-  p.actuator.min = actuator.number_or("min", 0.0, Range::non_negative());
-  p.actuator.max = actuator.number_or("max", 10.0, Range::positive());
-  if (!(p.actuator.max > p.actuator.min)) throw actuator.error("max", "must be above min");
-  p.actuator.min_effective = actuator.number_or("min_effective", 0.0, {0.0, p.actuator.max, false});
-  if (!(p.actuator.min_effective < p.actuator.max)) {
-    throw actuator.error("min_effective", "must be below max");
-  }
+  p.actuator = config::read_actuator_range(actuator, ActuatorRange{0.0, 10.0});
   actuator.finish();
 
   const FloatWiring floats = read_wiring(map, loop);

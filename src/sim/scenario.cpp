@@ -105,13 +105,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
   const Duty duty = root.enum_or("duty", Duty::kFill);
 
   YamlMap actuator = root.map("actuator");
-  s.actuator.min = actuator.number("min", Range::non_negative());
-  s.actuator.max = actuator.number("max", Range::positive());
-  if (!(s.actuator.max > s.actuator.min)) throw actuator.error("max", "must be above min");
-  s.actuator.min_effective = actuator.number_or("min_effective", 0.0, {0.0, s.actuator.max, false});
-  if (!(s.actuator.min_effective < s.actuator.max)) {
-    throw actuator.error("min_effective", "must be below max");
-  }
+  s.actuator = config::read_actuator_range(actuator, std::nullopt);
   actuator.finish();
 
   read_switches(root.map("switches"), s);
