@@ -140,6 +140,10 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
 }
 
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
+  if (phase == Phase::kInitializing) {
+    last_exit_.reset();  // a learning of many cycles supersedes what constant phases showed
+    mu_bracket_.reset();
+  }
   phase_ = phase;
   mu_ = mu;
   delta_ = delta;
@@ -401,7 +405,14 @@ void AdaptiveController::on_reidentification_half(Seconds t, Edge reached) {
       return;
     }
     narrowest_delta_ = std::min(narrowest_delta_, cycle.amplitude());
-    adopt(*estimate);
+    LearnedModel learned = *estimate;
+    // One cycle of short, noisy halves can put μ* where the last two constant phases showed
+    // it is not; the middle of what they showed is then the better guess.
+    if (mu_bracket_ &&
+        !(learned.mu_star > mu_bracket_->first && learned.mu_star < mu_bracket_->second)) {
+      learned.mu_star = 0.5 * (mu_bracket_->first + mu_bracket_->second);
+    }
+    adopt(learned);
     constant_from_reidentification_ = true;
     enter_settling(t, reached);
     return;
@@ -463,8 +474,23 @@ void AdaptiveController::enter_constant(Seconds t) {
   constant_since_ = t;
 }
 
+void AdaptiveController::record_constant_exit(Edge crossed) {
+  mu_bracket_.reset();
+  if (phase_ != Phase::kConstant) {
+    last_exit_.reset();
+    return;
+  }
+  if (last_exit_ && last_exit_->edge != crossed) {
+    const double too_low = crossed == Edge::kLower ? mu_ : last_exit_->mu;
+    const double too_high = crossed == Edge::kUpper ? mu_ : last_exit_->mu;
+    if (too_low < too_high) mu_bracket_ = std::pair{too_low, too_high};
+  }
+  last_exit_ = ConstantExit{mu_, crossed};
+}
+
 void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
   ++disturbances_;
+  record_constant_exit(crossed);
   LearnedModel& model = *model_;
   const bool low = crossed == Edge::kLower;
   const double sign = low ? 1.0 : -1.0;

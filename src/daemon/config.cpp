@@ -176,14 +176,12 @@ struct FloatWiring {
   bool explicit_signals = false;  // written under signals, not a node's defaults
 };
 
-// `alarms: {high: {output}, low: {output}}`. A float is fitted when its key is given. By
-// default the high float drives the level down at full speed and the low float stops a pump
-// that would drain further (for a fill duty: the other way round).
+// `alarms: {high: {output}, low: {output}}`. A float is fitted when its key is given; its
+// output is default_alarm_output unless given.
 void read_alarm_floats(YamlMap alarms, LoopConfig& loop, FloatWiring wiring) {
   LoopParams& p = loop.params;
-  const bool empty = p.duty == Duty::kEmpty;
   const auto read = [&](const char* key, AlarmFloat& alarm, std::optional<SwitchSignal>& signal,
-                        const std::optional<SwitchSignal>& wired, double lowering) {
+                        const std::optional<SwitchSignal>& wired, bool high) {
     if (!alarms.has(key)) {
       if (wired && wiring.explicit_signals) {
         throw alarms.error(key, "has a signal but no alarms entry: give one to fit the float");
@@ -193,12 +191,13 @@ void read_alarm_floats(YamlMap alarms, LoopConfig& loop, FloatWiring wiring) {
     if (!wired) throw alarms.error(key, "needs its signal under signals (high or low)");
     YamlMap entry = alarms.map(key);
     alarm.fitted = true;
-    alarm.output = entry.number_or("output", lowering, {p.actuator.min, p.actuator.max, false});
+    alarm.output = entry.number_or("output", default_alarm_output(p.duty, high, p.actuator),
+                                   {p.actuator.min, p.actuator.max, false});
     entry.finish();
     signal = wired;
   };
-  read("high", p.high_alarm, loop.high_alarm, wiring.high, empty ? p.actuator.max : p.actuator.min);
-  read("low", p.low_alarm, loop.low_alarm, wiring.low, empty ? p.actuator.min : p.actuator.max);
+  read("high", p.high_alarm, loop.high_alarm, wiring.high, true);
+  read("low", p.low_alarm, loop.low_alarm, wiring.low, false);
   alarms.finish();
 }
 

@@ -19,6 +19,10 @@ void require(bool condition, const std::string& field, const char* rule) {
 
 }  // namespace
 
+double default_alarm_output(Duty duty, bool high, const ActuatorRange& actuator) {
+  return (duty == Duty::kEmpty) == high ? actuator.max : actuator.min;
+}
+
 void LoopParams::validate() const {
   actuator.validate();
   controller.validate(actuator);

@@ -54,6 +54,7 @@ nlohmann::json to_json(const Comparison& comparison) {
     c["longest_out_of_band_s"] = run.longest_out_of_band;
     c["longest_half_cycle_s"] = run.longest_half_cycle;
     c["blind_constant_s"] = run.blind_constant;
+    c["alarm_s"] = run.alarm_time;
     c["relearns"] = run.relearns;
     c["resets"] = run.resets;
     c["settle_errors"] = run.settle_errors;
@@ -100,6 +101,9 @@ void print_table(std::ostream& out, const Comparison& comparison) {
         out << formatted(", dead input = %.3f", run.learned->dead_input);
       }
       out << '\n';
+    }
+    if (run.alarm_time > 0.0) {
+      out << formatted("%-10s an alarm float held the output for %.1f s\n", "", run.alarm_time);
     }
   }
 }

@@ -8,6 +8,7 @@
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/baselines.hpp"
+#include "abcd/daemon/loop.hpp"
 
 namespace abcd::sim {
 namespace {
@@ -15,10 +16,74 @@ namespace {
 using control::AdaptiveController;
 using control::Phase;
 
+// The adaptive controller inside the daemon's loop, for a site with alarm floats: the floats
+// override it exactly as they do in abcd. The simulation has no bus, so no switch frame is
+// ever late.
+class LoopController final : public control::Controller {
+ public:
+  explicit LoopController(const Scenario& scenario) : loop_(params_for(scenario)) {}
+
+  void start(Seconds t, SwitchState switches) override {
+    loop_.start(t);
+    on_switches(t, switches);
+  }
+  void resume(Seconds t, SwitchState switches, const control::LearnedModel& model) {
+    loop_.start_warm(t, model);
+    on_switches(t, switches);
+  }
+  void on_switches(Seconds t, SwitchState switches) override {
+    switches_ = switches;
+    loop_.on_switches(t, switches, floats_);
+    drop_messages();
+  }
+  // What the alarm floats report (lower: the low float, upper: the high one), at the start
+  // and at every change.
+  void set_floats(SwitchState floats) { floats_ = daemon::AlarmFloats{floats.upper, floats.lower}; }
+  void on_floats(Seconds t, SwitchState floats) {
+    set_floats(floats);
+    on_switches(t, switches_);
+  }
+  void on_deadline(Seconds t) override {
+    loop_.on_tick(t);
+    drop_messages();
+  }
+  [[nodiscard]] Seconds next_deadline() const override { return loop_.next_deadline(); }
+  [[nodiscard]] double output() const override { return loop_.output(); }
+  [[nodiscard]] const daemon::Loop& loop() const { return loop_; }
+
+ private:
+  static daemon::LoopParams params_for(const Scenario& scenario) {
+    daemon::LoopParams p;
+    p.name = scenario.name;
+    p.duty = scenario.duty();
+    p.actuator = scenario.actuator;
+    p.controller = scenario.controller;
+    p.safe_output = scenario.actuator.min;
+    p.switch_timeout = 2.0 * scenario.duration + 1.0;
+    p.high_alarm = {true, daemon::default_alarm_output(p.duty, true, p.actuator)};
+    p.low_alarm = {true, daemon::default_alarm_output(p.duty, false, p.actuator)};
+    return p;
+  }
+  // The journal's lines have no reader here.
+  void drop_messages() { static_cast<void>(loop_.take_fault_messages()); }
+
+  daemon::Loop loop_;
+  SwitchState switches_;
+  daemon::AlarmFloats floats_;
+};
+
+const AdaptiveController* adaptive_of(const control::Controller& controller) {
+  if (const auto* loop = dynamic_cast<const LoopController*>(&controller)) {
+    return &loop->loop().controller();
+  }
+  return dynamic_cast<const AdaptiveController*>(&controller);
+}
+
 std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, ControllerKind kind,
                                                      const plant::Plant& plant) {
   switch (kind) {
     case ControllerKind::kAdaptive:
+      if (scenario.high_alarm) return std::make_unique<LoopController>(scenario);
       return std::make_unique<AdaptiveController>(scenario.actuator, scenario.controller,
                                                   scenario.duty());
     case ControllerKind::kOnOff:
@@ -49,9 +114,10 @@ std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, C
 class Recorder {
  public:
   Recorder(const Scenario& scenario, ControllerKind kind, const control::Controller& controller,
-           const AdaptiveController* adaptive, RunOptions options)
+           RunOptions options)
       : controller_(controller),
-        adaptive_(adaptive),
+        adaptive_(adaptive_of(controller)),
+        loop_(loop_of(controller)),
         options_(options),
         meter_(scenario.power, scenario.actuator.min),
         low_(scenario.band_low()),
@@ -62,6 +128,7 @@ class Recorder {
   }
 
   [[nodiscard]] std::string phase() const {
+    if (loop_ != nullptr && loop_->status().phase == daemon::StatusPhase::kAlarm) return "alarm";
     return adaptive_ != nullptr ? std::string(control::to_string(adaptive_->phase()))
                                 : result_.controller;
   }
@@ -95,6 +162,9 @@ class Recorder {
       result_.constant_squared_error += plant.squared_error_integral(dt, output_, centre_);
     }
     account_band(dt, plant);
+    if (loop_ != nullptr && (loop_->alarms() & (daemon::alarm::kHigh | daemon::alarm::kLow)) != 0) {
+      result_.alarm_time += dt;
+    }
     if (adaptive_ != nullptr && adaptive_->phase() == Phase::kConstant &&
         (switches_.both_on() || switches_.both_off())) {
       result_.blind_constant += dt;
@@ -210,8 +280,14 @@ class Recorder {
     }
   }
 
+  static const daemon::Loop* loop_of(const control::Controller& controller) {
+    const auto* loop = dynamic_cast<const LoopController*>(&controller);
+    return loop != nullptr ? &loop->loop() : nullptr;
+  }
+
   const control::Controller& controller_;
   const AdaptiveController* adaptive_;
+  const daemon::Loop* loop_;
   RunOptions options_;
   plant::EnergyMeter meter_;
   double low_;
@@ -238,10 +314,14 @@ namespace {
 
 // A controller without learned state starts over either way.
 void restart(control::Controller& controller, Restart how, Seconds t, SwitchState switches) {
-  auto* adaptive = dynamic_cast<AdaptiveController*>(&controller);
+  const AdaptiveController* adaptive = adaptive_of(controller);
   if (adaptive != nullptr && how == Restart::kWarm && adaptive->model()) {
     const control::LearnedModel kept = *adaptive->model();
-    adaptive->resume(t, switches, kept);
+    if (auto* loop = dynamic_cast<LoopController*>(&controller)) {
+      loop->resume(t, switches, kept);
+    } else {
+      dynamic_cast<AdaptiveController&>(controller).resume(t, switches, kept);
+    }
   } else {
     controller.start(t, switches);
   }
@@ -256,10 +336,12 @@ class EventDrivenRun {
       : scenario_(scenario),
         plant_(scenario.plant.make()),
         switches_(scenario.make_switches()),
+        alarm_floats_(scenario.make_alarm_floats()),
         controller_(make_controller(scenario, kind, *plant_)),
-        recorder_(scenario, kind, *controller_,
-                  dynamic_cast<const AdaptiveController*>(controller_.get()), options) {
+        loop_(dynamic_cast<LoopController*>(controller_.get())),
+        recorder_(scenario, kind, *controller_, options) {
     switches_.reset(plant_->level());
+    if (alarm_floats_) alarm_floats_->reset(plant_->level());
   }
 
   RunResult run() {
@@ -276,6 +358,7 @@ class EventDrivenRun {
 
   void start() {
     seen_ = switches_.reported();
+    if (loop_ != nullptr) loop_->set_floats(alarm_floats_->reported());
     recorder_.set_switches(seen_);
     controller_->observe_level(plant_->level());
     controller_->start(t_, seen_);
@@ -289,24 +372,38 @@ class EventDrivenRun {
         std::max(t_, std::min({crossing.at, controller_->next_deadline(), switches_.next_bounce(),
                                next_change_time(), scenario_.duration})),
         u);
-    if (crossing.at <= t_) {
-      plant_->set_level(switches_.next_toggle_level(crossing.index));
-      switches_.toggle(crossing.index, t_);
-    }
+    if (crossing.at <= t_) toggle(crossing.index);
     if (switches_.next_bounce() <= t_) switches_.apply_bounce(t_);
     apply_due_changes();
     if (switches_.reported() != seen_) report_switches();
     if (controller_->next_deadline() <= t_) report_deadline();
   }
 
-  // The first switch the level reaches under the output u, if any.
+  // The first switch the level reaches under the output u, if any: 0 and 1 are the control
+  // switches, 2 and 3 the alarm floats.
   [[nodiscard]] Crossing next_crossing(double u) const {
     Crossing first;
-    for (int i = 0; i < 2; ++i) {
-      const Seconds at = t_ + plant_->time_to_reach(switches_.next_toggle_level(i), u);
+    for (int i = 0; i < (alarm_floats_ ? 4 : 2); ++i) {
+      const Seconds at = t_ + plant_->time_to_reach(toggle_level(i), u);
       if (at < first.at) first = {at, i};
     }
     return first;
+  }
+  [[nodiscard]] double toggle_level(int i) const {
+    return i < 2 ? switches_.next_toggle_level(i) : alarm_floats_->next_toggle_level(i - 2);
+  }
+
+  void toggle(int i) {
+    plant_->set_level(toggle_level(i));
+    if (i < 2) {
+      switches_.toggle(i, t_);
+      return;
+    }
+    alarm_floats_->toggle(i - 2, t_);
+    if (loop_ == nullptr) return;
+    const bool was_constant = recorder_.in_constant();
+    loop_->on_floats(t_, alarm_floats_->reported());
+    recorder_.called(t_, *plant_, seen_, was_constant);
   }
 
   [[nodiscard]] Seconds next_change_time() const {
@@ -357,7 +454,9 @@ class EventDrivenRun {
   const Scenario& scenario_;
   std::unique_ptr<plant::Plant> plant_;
   plant::FloatSwitches switches_;
+  std::optional<plant::FloatSwitches> alarm_floats_;
   std::unique_ptr<control::Controller> controller_;
+  LoopController* loop_;  // when the adaptive controller runs in the daemon's loop
   Recorder recorder_;
   Seconds t_ = 0.0;
   SwitchState seen_;

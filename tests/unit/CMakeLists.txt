@@ -25,6 +25,7 @@ add_executable(abcd_unit_tests
   reactor_test.cpp
   scenario_test.cpp
   signal_test.cpp
+  site_scenarios_test.cpp
   switches_test.cpp
 )
 target_link_libraries(abcd_unit_tests PRIVATE abcd::abcd GTest::gtest_main spdlog::spdlog abcd_options)

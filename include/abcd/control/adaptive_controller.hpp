@@ -22,6 +22,7 @@
 #include <cstdint>
 #include <optional>
 #include <string_view>
+#include <utility>
 
 #include "abcd/control/controller.hpp"
 #include "abcd/control/identification.hpp"
@@ -158,6 +159,7 @@ class AdaptiveController final : public Controller {
   void end_settling(Seconds t);
   void enter_constant(Seconds t);
   void handle_disturbance(Seconds t, Edge crossed);
+  void record_constant_exit(Edge crossed);
   void fall_back(Seconds t);
   void widen_reidentification(Seconds t);
   void set_output(double u);
@@ -220,6 +222,15 @@ class AdaptiveController final : public Controller {
   bool settling_extended_ = false;  // the settling ended out of band and was continued once
   Seconds constant_since_ = 0.0;
   bool constant_from_reidentification_ = false;
+  // The μ* the last constant phase held and the edge by which the level left it. Two phases
+  // in a row that the level left by opposite edges bracket the μ* that holds it: above the
+  // one it fell out of, below the one it rose out of.
+  struct ConstantExit {
+    double mu = 0.0;
+    Edge edge = Edge::kLower;
+  };
+  std::optional<ConstantExit> last_exit_;
+  std::optional<std::pair<double, double>> mu_bracket_;
   Edge correcting_from_ = Edge::kLower;
 };
 

@@ -78,6 +78,11 @@ struct AlarmFloat {
   friend bool operator==(const AlarmFloat&, const AlarmFloat&) = default;
 };
 
+// An alarm float's output unless configured: against the level past it with all the pump has
+// (a sump's high float: full speed; a tank's: off), and nothing more where the pump would
+// make it worse (a sump's low float: off, the dry-run stop; a tank's: full).
+[[nodiscard]] double default_alarm_output(Duty duty, bool high, const ActuatorRange& actuator);
+
 // What the alarm floats say; empty: not fitted, or not heard from yet.
 struct AlarmFloats {
   std::optional<bool> high_wet;

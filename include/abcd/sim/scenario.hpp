@@ -79,8 +79,9 @@ struct Scenario {
   ActuatorRange actuator;
   plant::SwitchPoint lower;
   plant::SwitchPoint upper;
-  // The alarm floats, below the lower and above the upper switch: both or neither. Only
-  // abcd-plant reports them (CiA 401 inputs 3 and 4); abcd-sim runs the controller alone.
+  // The alarm floats, below the lower and above the upper switch: both or neither. abcd-plant
+  // reports them (CiA 401 inputs 3 and 4); abcd-sim runs the adaptive controller inside the
+  // daemon's loop when they are given, with each float's default output.
   std::optional<plant::SwitchPoint> low_alarm;
   std::optional<plant::SwitchPoint> high_alarm;
   PlantSpec plant;

@@ -71,6 +71,8 @@ struct RunResult {
   // Time in the constant phase while a switch said the level was outside the band (both
   // switches wet or both dry): output held with nothing watching. 0 is the requirement.
   Seconds blind_constant = 0.0;
+  // Time an alarm float held the output (adaptive, in a scenario with alarm floats).
+  Seconds alarm_time = 0.0;
   std::uint64_t relearns = 0;
   std::uint64_t resets = 0;
   std::optional<control::LearnedModel> learned;

@@ -1,0 +1,94 @@
+// The sites of the sump issue as test scenarios: a storm that brings more than the pump can
+// take out, on a pit with alarm floats (abcd-sim runs the controller inside the daemon's
+// loop there), and a narrow band watched by noisy switches.
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <string>
+
+#include "abcd/daemon/loop.hpp"
+#include "abcd/sim/scenario.hpp"
+#include "abcd/sim/simulator.hpp"
+
+namespace abcd {
+namespace {
+
+using sim::ControllerKind;
+using sim::RunResult;
+using sim::Scenario;
+
+Scenario shipped(const std::string& name) {
+  return sim::load_scenario(std::string(ABCD_SOURCE_DIR) + "/config/scenarios/" + name + ".yaml");
+}
+
+TEST(AlarmFloatDefaults, PushTheLevelBackWithAllThePumpHasAndNeverFurtherPastTheOtherFloat) {
+  const ActuatorRange range{1.0, 9.0};
+  EXPECT_EQ(daemon::default_alarm_output(Duty::kEmpty, true, range), 9.0);
+  EXPECT_EQ(daemon::default_alarm_output(Duty::kEmpty, false, range), 1.0);
+  EXPECT_EQ(daemon::default_alarm_output(Duty::kFill, true, range), 1.0);
+  EXPECT_EQ(daemon::default_alarm_output(Duty::kFill, false, range), 9.0);
+}
+
+// For an hour the inflow is 1.2 times what the pump takes out at full speed: the level rises
+// above the band whatever anyone does. From the high float on the pump runs at full speed;
+// after the storm the loop learns again and holds a constant output.
+TEST(SumpStorm, TheHighFloatRunsThePumpAtFullSpeedAndTheLoopHoldsAgainAfterTheStorm) {
+  const Scenario s = shipped("sump-storm");
+  ASSERT_TRUE(s.high_alarm.has_value());
+  sim::RunOptions options;
+  options.trace = true;
+  const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive, options);
+  const RunResult onoff = sim::run(s, ControllerKind::kOnOff);
+
+  const double float_wet = s.high_alarm->on_level();
+  std::uint64_t points_above_the_float = 0;
+  for (const auto& point : adaptive.trace) {
+    if (point.level <= float_wet + 0.1) continue;
+    ++points_above_the_float;
+    EXPECT_EQ(point.output, s.actuator.max) << "at t = " << point.t << " s, level " << point.level;
+    EXPECT_EQ(point.phase, "alarm") << "at t = " << point.t << " s";
+  }
+  EXPECT_GT(points_above_the_float, 3000U);
+  EXPECT_GT(adaptive.alarm_time, 3000.0);
+  EXPECT_LT(adaptive.alarm_time, 5600.0 - 2000.0 + 1500.0);
+
+  EXPECT_EQ(adaptive.blind_constant, 0.0);
+  EXPECT_TRUE(adaptive.ended_constant);
+  ASSERT_FALSE(adaptive.constant_entries.empty());
+  EXPECT_GT(adaptive.constant_entries.back(), 5600.0);
+  EXPECT_LE(adaptive.relearns, 2U);
+  EXPECT_LE(adaptive.resets, 1U);  // the wait for the band ran out during the storm
+  // Held at the band's centre when the storm began, the level starts higher than on-off's,
+  // which was mid-cycle: the float's 18 mm above the band cost a few minutes, no more.
+  EXPECT_LE(adaptive.out_of_band, 1.1 * onoff.out_of_band);
+  EXPECT_LT(adaptive.energy_J, onoff.energy_J);
+}
+
+// The issue's narrow band: 1.4 mm, 0.2 mm hysteresis, 0.05 mm switching noise, on the
+// seed's tank. The half-cycles are too short for the noise to let the time constant be told
+// apart reliably, but the controller holds the level in the band longer than on-off does,
+// and a single noisy re-identification does not send it from one edge to the other.
+class NarrowNoisyBand : public ::testing::TestWithParam<std::uint64_t> {};
+
+TEST_P(NarrowNoisyBand, IsOutOfTheBandLessThanOnOffAndNeverBlind) {
+  Scenario s = shipped("narrow-noisy-band");
+  s.noise.seed = GetParam();
+  const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
+  const RunResult onoff = sim::run(s, ControllerKind::kOnOff);
+  EXPECT_LE(adaptive.out_of_band, onoff.out_of_band);
+  EXPECT_EQ(adaptive.blind_constant, 0.0);
+  ASSERT_TRUE(adaptive.cycles_to_constant.has_value());
+  EXPECT_LE(*adaptive.cycles_to_constant, 10U);
+  EXPECT_EQ(adaptive.resets, 0U);
+  // The outflow step, and at most two more from noise.
+  EXPECT_LE(adaptive.relearns, 3U);
+  EXPECT_GT(adaptive.constant_output_fraction(), 0.9);
+  EXPECT_TRUE(adaptive.ended_constant);
+  ASSERT_TRUE(adaptive.learned.has_value());
+  EXPECT_NEAR(adaptive.learned->mu_star, (232.5 - 182.05) / 8.09, 0.1);
+}
+
+INSTANTIATE_TEST_SUITE_P(TenNoiseSeeds, NarrowNoisyBand, ::testing::Range<std::uint64_t>(1, 11));
+
+}  // namespace
+}  // namespace abcd
