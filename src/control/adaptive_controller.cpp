@@ -99,6 +99,8 @@ void AdaptiveController::reset_for_start(SwitchState switches) {
   provisional_model_.reset();
   narrowest_delta_ = kNever;
   rho_effective_ = params_.rho;
+  longest_half_ = kNever;
+  settling_failed_ = false;
   switches_ = switches;
   sensor_fault_ = switches.impossible();
 }
@@ -152,6 +154,7 @@ void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   last_rising_.reset();
   previous_mean_duration_ = kNever;
   extra_identification_cycles_ = 0;
+  identification_retried_ = false;
   wide_cycle_.reset();
   reidentification_widened_ = false;
   rising_count_ = 0;
@@ -204,8 +207,12 @@ Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) co
   Seconds limit = std::isfinite(predicted) ? params_.reset_factor * predicted : kNever;
   if (!reference->integrating()) {
     // Three time constants cover 95 % of any first-order step: a level that has not reached
-    // the switch by then settles inside the band and never will.
-    const Seconds settled = 3.0 * reference->time_constant;
+    // the switch by then settles inside the band and never will. A T far beyond every half
+    // measured is no ground to wait that long (noise or a hidden dead band made it up): a
+    // few of the longest halves seen then decide.
+    Seconds settled = 3.0 * reference->time_constant;
+    if (std::isfinite(longest_half_))
+      settled = std::min(settled, params_.reset_factor * longest_half_);
     limit = std::isfinite(limit) ? std::max(limit, settled) : settled;
   }
   return start + limit;
@@ -229,7 +236,11 @@ void AdaptiveController::begin_half(Seconds t, Direction direction, bool starts_
 
 void AdaptiveController::finish_half(Seconds t) {
   std::optional<HalfCycle> measured;
-  if (half_.valid && t > half_.start) measured = HalfCycle{half_.input, t - half_.start};
+  if (half_.valid && t > half_.start) {
+    measured = HalfCycle{half_.input, t - half_.start};
+    longest_half_ = std::isfinite(longest_half_) ? std::max(longest_half_, measured->duration)
+                                                 : measured->duration;
+  }
   if (direction_ == Direction::kFalling) last_falling_ = measured;
   if (direction_ == Direction::kRising) last_rising_ = measured;
   if (direction_ == Direction::kRising && measured) {
@@ -406,12 +417,7 @@ void AdaptiveController::on_reidentification_half(Seconds t, Edge reached) {
     }
     narrowest_delta_ = std::min(narrowest_delta_, cycle.amplitude());
     LearnedModel learned = *estimate;
-    // One cycle of short, noisy halves can put μ* where the last two constant phases showed
-    // it is not; the middle of what they showed is then the better guess.
-    if (mu_bracket_ &&
-        !(learned.mu_star > mu_bracket_->first && learned.mu_star < mu_bracket_->second)) {
-      learned.mu_star = 0.5 * (mu_bracket_->first + mu_bracket_->second);
-    }
+    learned.mu_star = consistent_mu(learned.mu_star);
     adopt(learned);
     constant_from_reidentification_ = true;
     enter_settling(t, reached);
@@ -439,7 +445,16 @@ void AdaptiveController::enter_settling(Seconds t, Edge from) {
   settling_extended_ = false;
   direction_ = Direction::kHolding;
   set_output(settling_input);
-  deadline_ = t + duration;
+  // A model in doubt (its last settling already ended out of band: a hidden dead band, a T
+  // that noise made up) can predict a move far longer than anything measured, with the level
+  // stuck outside the band all along. Its move to the centre is given no longer than the
+  // slowest half just measured took to cross the whole band; ended early inside the band,
+  // the constant μ* takes the level on.
+  Seconds believable = kNever;
+  if (settling_failed_ && last_falling_ && last_rising_) {
+    believable = std::max(last_falling_->duration, last_rising_->duration);
+  }
+  deadline_ = t + std::min(duration, believable);
 }
 
 // Constant output is held only while the switches say the level is in the band. A settling
@@ -472,6 +487,7 @@ void AdaptiveController::enter_constant(Seconds t) {
   set_output(mu_);
   deadline_ = kNever;
   constant_since_ = t;
+  settling_failed_ = false;
 }
 
 void AdaptiveController::record_constant_exit(Edge crossed) {
@@ -488,8 +504,24 @@ void AdaptiveController::record_constant_exit(Edge crossed) {
   last_exit_ = ConstantExit{mu_, crossed};
 }
 
+// One cycle of short, noisy halves, or of halves that hide a dead band, can put μ* where the
+// constant phases just showed it is not. The level that fell out under μ says μ* is higher,
+// and one that rose out says it is lower; the (17) prediction is then the better guess, and
+// with the previous phase left by the other edge, the middle of the two.
+double AdaptiveController::consistent_mu(double estimate) const {
+  if (mu_bracket_) {
+    const auto [low, high] = *mu_bracket_;
+    return estimate > low && estimate < high ? estimate : 0.5 * (low + high);
+  }
+  if (!last_exit_ || !provisional_model_) return estimate;
+  const bool contradicted = last_exit_->edge == Edge::kLower ? !(estimate > last_exit_->mu)
+                                                             : !(estimate < last_exit_->mu);
+  return contradicted ? provisional_model_->mu_star : estimate;
+}
+
 void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
   ++disturbances_;
+  if (phase_ == Phase::kSettling) settling_failed_ = true;
   record_constant_exit(crossed);
   LearnedModel& model = *model_;
   const bool low = crossed == Edge::kLower;
@@ -577,6 +609,17 @@ void AdaptiveController::on_deadline(Seconds t) {
       // δ2 was below δ*: the next attempt narrows less. The plant has not changed, so the
       // rising halves measured so far still describe it.
       rho_effective_ = 0.5 * (1.0 + rho_effective_);
+      if (wide_cycle_ && !identification_retried_) {
+        // The wide cycle still describes the plant: only the narrow one needs doing again,
+        // wider, from where the level is now.
+        identification_retried_ = true;
+        delta_ = wide_cycle_->amplitude() * rho_effective_;
+        extra_identification_cycles_ = 0;
+        last_falling_.reset();
+        last_rising_.reset();
+        begin_half(t, direction_, false);
+        return;
+      }
       const auto rising = rising_halves_;
       const std::size_t rising_count = rising_count_;
       fall_back(t);

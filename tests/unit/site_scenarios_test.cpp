@@ -9,6 +9,7 @@
 #include "abcd/daemon/loop.hpp"
 #include "abcd/sim/scenario.hpp"
 #include "abcd/sim/simulator.hpp"
+#include "abcd/sim/sweep.hpp"
 
 namespace abcd {
 namespace {
@@ -89,6 +90,24 @@ TEST_P(NarrowNoisyBand, IsOutOfTheBandLessThanOnOffAndNeverBlind) {
 }
 
 INSTANTIATE_TEST_SUITE_P(TenNoiseSeeds, NarrowNoisyBand, ::testing::Range<std::uint64_t>(1, 11));
+
+// abcd-sim --sweep's promise: random first-order plants of both duties, a third with a dead
+// band nobody configured, each with a disturbance. At least 99.9 % at constant output within
+// 10 cycles, and none out of control, livelocked or blind.
+class Sweep : public ::testing::TestWithParam<std::uint64_t> {};
+
+TEST_P(Sweep, TwoThousandPlantsOfEachDutyReachConstantOutputAndNoneIsLost) {
+  for (const auto& summary : sim::run_sweeps(2000, GetParam())) {
+    const std::string duty(enum_name(summary.duty));
+    EXPECT_EQ(summary.runs, 2000U) << duty;
+    EXPECT_GE(summary.reached_constant, 1998U) << duty;
+    EXPECT_EQ(summary.lost_control, 0U) << duty;
+    EXPECT_EQ(summary.livelocks, 0U) << duty;
+    EXPECT_EQ(summary.blind_runs, 0U) << duty;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(ThreeSeeds, Sweep, ::testing::Values(1, 2, 3));
 
 }  // namespace
 }  // namespace abcd

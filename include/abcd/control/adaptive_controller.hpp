@@ -160,6 +160,7 @@ class AdaptiveController final : public Controller {
   void enter_constant(Seconds t);
   void handle_disturbance(Seconds t, Edge crossed);
   void record_constant_exit(Edge crossed);
+  [[nodiscard]] double consistent_mu(double estimate) const;
   void fall_back(Seconds t);
   void widen_reidentification(Seconds t);
   void set_output(double u);
@@ -204,7 +205,9 @@ class AdaptiveController final : public Controller {
   std::optional<HalfCycle> last_falling_;
   std::optional<HalfCycle> last_rising_;
   Seconds previous_mean_duration_ = kNever;  // t_m of the previous cycle
+  Seconds longest_half_ = kNever;            // the longest half measured since the start
   int extra_identification_cycles_ = 0;
+  bool identification_retried_ = false;  // the narrow cycle ran out of time once already
   bool reidentification_widened_ = false;
   std::optional<CycleMeasurement> wide_cycle_;  // cycle n+1
   // The valid rising halves of the current learning, the latest last (for find_dead_band).
@@ -220,6 +223,7 @@ class AdaptiveController final : public Controller {
   Edge settling_from_ = Edge::kUpper;
   Seconds settling_since_ = 0.0;
   bool settling_extended_ = false;  // the settling ended out of band and was continued once
+  bool settling_failed_ = false;    // since the last constant phase, a settling ended out of band
   Seconds constant_since_ = 0.0;
   bool constant_from_reidentification_ = false;
   // The μ* the last constant phase held and the edge by which the level left it. Two phases
