@@ -142,10 +142,8 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
 }
 
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
-  if (phase == Phase::kInitializing) {
-    last_exit_.reset();  // a learning of many cycles supersedes what constant phases showed
-    mu_bracket_.reset();
-  }
+  // A learning of many cycles supersedes what constant phases showed.
+  if (phase == Phase::kInitializing) forget_constant_exits();
   phase_ = phase;
   mu_ = mu;
   delta_ = delta;
@@ -588,6 +586,11 @@ void AdaptiveController::fall_back(Seconds t) {
   narrowest_delta_ = kNever;
   begin_learning(Phase::kInitializing, mu0_, delta0_);
   begin_half(t, direction, false);
+}
+
+void AdaptiveController::forget_constant_exits() {
+  last_exit_.reset();
+  mu_bracket_.reset();
 }
 
 void AdaptiveController::discard_measurement() {

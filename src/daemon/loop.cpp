@@ -154,6 +154,7 @@ void Loop::update_alarms(Seconds t, AlarmFloats floats) {
   // The level moved under an output the controller did not choose.
   if (was_overriding != alarm_override().has_value()) {
     on_measurement_gap(t);
+    if (controller_started_) controller_.forget_constant_exits();
     full_since_ = kNever;  // a float's full output is not the pump's run without a break
   }
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <filesystem>
 #include <string>
 
 #include "abcd/daemon/loop.hpp"
@@ -28,6 +29,35 @@ TEST(AlarmFloatDefaults, PushTheLevelBackWithAllThePumpHasAndNeverFurtherPastThe
   EXPECT_EQ(daemon::default_alarm_output(Duty::kEmpty, false, range), 1.0);
   EXPECT_EQ(daemon::default_alarm_output(Duty::kFill, true, range), 1.0);
   EXPECT_EQ(daemon::default_alarm_output(Duty::kFill, false, range), 9.0);
+}
+
+// Whatever a shipped scenario shows, the adaptive controller ends it holding a constant
+// output, was never blind, and beat on-off's energy.
+TEST(ShippedScenarios, EveryOneEndsAtConstantOutputNeverBlindAndBelowOnOffsEnergy) {
+  int scenarios = 0;
+  for (const auto& entry :
+       std::filesystem::directory_iterator(std::string(ABCD_SOURCE_DIR) + "/config/scenarios")) {
+    const Scenario s = sim::load_scenario(entry.path().string());
+    const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
+    const RunResult onoff = sim::run(s, ControllerKind::kOnOff);
+    EXPECT_TRUE(adaptive.ended_constant) << s.name;
+    EXPECT_EQ(adaptive.blind_constant, 0.0) << s.name;
+    EXPECT_LT(adaptive.energy_J, onoff.energy_J) << s.name;
+    ++scenarios;
+  }
+  EXPECT_GE(scenarios, 10);
+}
+
+// The demo's sump: the storm from 70 s to 85 s lifts the level over the high float, which
+// runs the pump at full speed, and the loop holds a constant output again before the end.
+TEST(FastSump, TheStormIsMetByTheHighFloatAndTheLoopHoldsAgainAfterIt) {
+  const RunResult adaptive = sim::run(shipped("fast-sump"), ControllerKind::kAdaptive);
+  EXPECT_GT(adaptive.alarm_time, 5.0);
+  EXPECT_LT(adaptive.alarm_time, 30.0);
+  ASSERT_FALSE(adaptive.constant_entries.empty());
+  EXPECT_GT(adaptive.constant_entries.back(), 85.0);
+  ASSERT_TRUE(adaptive.learned.has_value());
+  EXPECT_NEAR(adaptive.learned->mu_star, (290.0 - 232.5) / 8.09, 0.01);
 }
 
 // For an hour the inflow is 1.2 times what the pump takes out at full speed: the level rises

@@ -110,6 +110,9 @@ class AdaptiveController final : public Controller {
   // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a
   // kernel-reported frame drop, a bus-off or a restart. It is not used for identification.
   void discard_measurement();
+  // The level moved for a while under an output the controller did not choose (an alarm
+  // float's): what its constant phases showed of μ* may not hold any more.
+  void forget_constant_exits();
 
   [[nodiscard]] Seconds next_deadline() const override { return deadline_; }
   [[nodiscard]] double output() const override { return output_; }
