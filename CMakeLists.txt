@@ -26,6 +26,8 @@ find_package(Boost 1.74 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SocketCan REQUIRED IMPORTED_TARGET libsocketcan)
 pkg_check_modules(Systemd REQUIRED IMPORTED_TARGET libsystemd)
+# abcd-bridge only (MQTT): without libmosquitto the rest builds and the bridge is left out.
+pkg_check_modules(Mosquitto IMPORTED_TARGET libmosquitto)
 find_package(spdlog REQUIRED)
 
 # Compile options shared by every target of the project, carried by an interface target.
@@ -84,6 +86,7 @@ install(CODE "
   set(ABCD_LIBDIR [[${CMAKE_INSTALL_LIBDIR}]])
   set(ABCD_SYSTEMD_SYSTEM_UNIT_DIR [[${ABCD_SYSTEMD_SYSTEM_UNIT_DIR}]])
   set(ABCD_SYSTEMD_UNIT_DIR [[${ABCD_SYSTEMD_UNIT_DIR}]])
+  set(ABCD_WITH_BRIDGE $<TARGET_EXISTS:abcd-bridge>)
   include([[${PROJECT_SOURCE_DIR}/cmake/install-config-and-units.cmake]])")
 install(FILES systemd/80-can0.network DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
 
@@ -105,6 +108,12 @@ set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 set(CPACK_STRIP_FILES ON)
 set(CPACK_DEBIAN_PACKAGE_SUGGESTS "can-utils")
-set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA "${PROJECT_SOURCE_DIR}/packaging/postinst;${PROJECT_SOURCE_DIR}/packaging/conffiles")
+# The conffiles: abcd's configuration, and abcd-bridge's where the bridge is built.
+set(ABCD_CONFFILES "/etc/abcd/abcd.yaml\n")
+if(TARGET abcd-bridge)
+  string(APPEND ABCD_CONFFILES "/etc/abcd/abcd-bridge.yaml\n")
+endif()
+file(WRITE ${PROJECT_BINARY_DIR}/packaging/conffiles "${ABCD_CONFFILES}")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA "${PROJECT_SOURCE_DIR}/packaging/postinst;${PROJECT_BINARY_DIR}/packaging/conffiles")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
 include(CPack)

@@ -12,6 +12,12 @@ function(abcd_install_config_and_units)
 
   file(INSTALL DESTINATION "${CMAKE_INSTALL_FULL_SYSCONFDIR}/abcd" TYPE FILE
        FILES "${ABCD_SOURCE_DIR}/config/abcd.yaml")
+  set(units abcd.service abcd@.service)
+  if(ABCD_WITH_BRIDGE)
+    file(INSTALL DESTINATION "${CMAKE_INSTALL_FULL_SYSCONFDIR}/abcd" TYPE FILE
+         FILES "${ABCD_SOURCE_DIR}/config/abcd-bridge.yaml")
+    list(APPEND units abcd-bridge.service)
+  endif()
 
   if(ABCD_SYSTEMD_UNIT_DIR)
     set(unit_dir "${ABCD_SYSTEMD_UNIT_DIR}")
@@ -22,7 +28,7 @@ function(abcd_install_config_and_units)
     # with the rest of that install, for `systemctl link` or a package to place.
     set(unit_dir "${CMAKE_INSTALL_PREFIX}/lib/systemd/system")
   endif()
-  foreach(unit abcd.service abcd@.service)
+  foreach(unit IN LISTS units)
     configure_file("${ABCD_SOURCE_DIR}/systemd/${unit}.in" "${ABCD_STAGING_DIR}/${unit}" @ONLY)
     file(INSTALL DESTINATION "${unit_dir}" TYPE FILE FILES "${ABCD_STAGING_DIR}/${unit}")
   endforeach()

@@ -17,6 +17,7 @@ add_library(abcd
   control/adaptive_controller.cpp
   control/baselines.cpp
   control/identification.cpp
+  bridge/bridge.cpp
   daemon/config.cpp
   daemon/frames.cpp
   daemon/loop.cpp
@@ -91,12 +92,26 @@ target_link_libraries(abcd-plant PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 
 install(TARGETS abcd-daemon abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
+if(Mosquitto_FOUND)
+  add_executable(abcd-bridge bin/abcd_bridge.cpp)
+  target_link_libraries(abcd-bridge PRIVATE abcd::abcd CLI11::CLI11 spdlog::spdlog
+                                            PkgConfig::Mosquitto abcd_options)
+  install(TARGETS abcd-bridge RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+else()
+  message(STATUS "libmosquitto not found: abcd-bridge is not built (apt-get install libmosquitto-dev)")
+endif()
+
 # Man pages from each program's own --help (help2man) and the sections in man/*.h2m.
 find_program(ABCD_HELP2MAN help2man REQUIRED)
 set(ABCD_MAN_abcd "adaptive binary control daemon")
 set(ABCD_MAN_abcd-plant "tank and float-switch emulator on a CAN bus, for abcd")
 set(ABCD_MAN_abcd-sim "closed-loop simulator of abcd's controller, on-off and PI control")
-foreach(program IN ITEMS abcd-daemon:abcd:8 abcd-plant:abcd-plant:1 abcd-sim:abcd-sim:1)
+set(ABCD_MAN_abcd-bridge "abcd's state and commands over MQTT, with Home Assistant discovery")
+set(ABCD_MAN_PROGRAMS abcd-daemon:abcd:8 abcd-plant:abcd-plant:1 abcd-sim:abcd-sim:1)
+if(TARGET abcd-bridge)
+  list(APPEND ABCD_MAN_PROGRAMS abcd-bridge:abcd-bridge:1)
+endif()
+foreach(program IN LISTS ABCD_MAN_PROGRAMS)
   string(REPLACE ":" ";" parts ${program})
   list(GET parts 0 target)
   list(GET parts 1 name)

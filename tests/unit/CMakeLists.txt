@@ -2,6 +2,7 @@ add_executable(abcd_unit_tests
   adaptive_controller_test.cpp
   alarm_float_test.cpp
   baselines_test.cpp
+  bridge_test.cpp
   canopen_configuration_test.cpp
   canopen_emcy_test.cpp
   canopen_node_manager_test.cpp

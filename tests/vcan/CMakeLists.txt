@@ -14,6 +14,12 @@ target_compile_definitions(abcd_vcan_tests PRIVATE ABCD_SOURCE_DIR="${PROJECT_SO
                                                    ABCD_PLANT="$<TARGET_FILE:abcd-plant>"
                                                    ABCD_DAEMON="$<TARGET_FILE:abcd-daemon>"
                                                    ABCD_SIM="$<TARGET_FILE:abcd-sim>")
+# abcd-bridge against mosquitto, where libmosquitto was found and the bridge is built.
+if(TARGET abcd-bridge)
+  target_sources(abcd_vcan_tests PRIVATE bridge_vcan_test.cpp)
+  add_dependencies(abcd_vcan_tests abcd-bridge)
+  target_compile_definitions(abcd_vcan_tests PRIVATE ABCD_BRIDGE="$<TARGET_FILE:abcd-bridge>")
+endif()
 add_test(NAME vcan.suite
          COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/run-vcan-suite $<TARGET_FILE:abcd_vcan_tests>)
 set_tests_properties(vcan.suite PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 1500)

@@ -1,0 +1,113 @@
+// abcd-bridge's decisions, as pure code fed with frames and times: what abcd says on the bus
+// (AbcdStatus, AbcdAlarm) becomes retained MQTT state with Home Assistant discovery, and an
+// MQTT command becomes an AbcdCommand frame, only where the configuration allows commands.
+// abcd-bridge itself (src/bin/abcd_bridge.cpp) moves frames and MQTT messages in and out.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+#include "abcd/can/frame.hpp"
+#include "abcd/control/types.hpp"
+
+namespace abcd::bridge {
+
+struct BridgeLoop {
+  std::string name;          // in topics and Home Assistant: letters, digits, '-' and '_'
+  double max_output = 10.0;  // the manual output's upper limit offered to Home Assistant
+  friend bool operator==(const BridgeLoop&, const BridgeLoop&) = default;
+};
+
+struct MqttSettings {
+  std::string host = "localhost";
+  int port = 1883;
+  std::string client_id = "abcd-bridge";
+  std::string username;  // empty: none
+  std::string password;
+  std::string ca_file;  // non-empty: TLS, the broker's certificate checked against it
+  int keepalive_s = 30;
+  std::string base_topic = "abcd";
+  std::string discovery_prefix = "homeassistant";  // empty: no discovery
+  bool commands = false;                           // MQTT may change the mode, relearn, clear
+  friend bool operator==(const MqttSettings&, const MqttSettings&) = default;
+};
+
+struct BridgeConfig {
+  std::string interface = "can0";
+  std::vector<BridgeLoop> loops;  // by loop index, as in abcd's configuration
+  MqttSettings mqtt;
+  // A loop whose AbcdStatus has not been seen for this long is published unavailable.
+  Seconds status_timeout = 3.0;
+  friend bool operator==(const BridgeConfig&, const BridgeConfig&) = default;
+};
+
+// Throws config::ConfigError naming the source, the line and the key.
+[[nodiscard]] BridgeConfig parse_bridge_config(const std::string& text, const std::string& source);
+[[nodiscard]] BridgeConfig load_bridge_config(const std::string& path);
+
+struct MqttMessage {
+  std::string topic;
+  std::string payload;
+  bool retain = true;
+  friend bool operator==(const MqttMessage&, const MqttMessage&) = default;
+};
+
+// What the bus last said of one loop.
+struct LoopReport {
+  std::optional<std::uint8_t> phase;  // AbcdStatus.Phase, raw
+  std::uint8_t cycle = 0;
+  std::uint8_t faults = 0;
+  double mu = 0.0;
+  double delta = 0.0;
+  double output = 0.0;
+  std::optional<std::uint8_t> alarms;  // AbcdAlarm, for loops that send it
+  Seconds last_status = -kNever;
+  std::uint64_t status_frames = 0;
+  friend bool operator==(const LoopReport&, const LoopReport&) = default;
+};
+
+class Bridge {
+ public:
+  explicit Bridge(BridgeConfig config);
+
+  // A frame from the bus at time t; true when it changed what a loop's state topic says.
+  bool on_frame(Seconds t, const can::Frame& frame);
+  // The messages that changed since the last call: state topics of loops whose report
+  // changed, and availability topics of loops that went quiet or came back.
+  [[nodiscard]] std::vector<MqttMessage> take_changes(Seconds t);
+  // Everything, for a (re)connection: the bridge online, discovery, every loop's
+  // availability and state. Retained, so the broker keeps the latest for new subscribers.
+  [[nodiscard]] std::vector<MqttMessage> everything(Seconds t) const;
+
+  [[nodiscard]] std::string bridge_availability_topic() const;
+  [[nodiscard]] static constexpr std::string_view online() { return "online"; }
+  [[nodiscard]] static constexpr std::string_view offline() { return "offline"; }
+  // The topic filter the bridge subscribes to when commands are allowed.
+  [[nodiscard]] std::string command_filter() const;
+  // An MQTT message on a command topic: the AbcdCommand frame it asks for, or why it is
+  // refused (commands off, unknown loop or command, a payload that is not a valid value).
+  [[nodiscard]] std::variant<can::Frame, std::string> command(std::string_view topic,
+                                                              std::string_view payload);
+
+  [[nodiscard]] const BridgeConfig& config() const { return config_; }
+  [[nodiscard]] const LoopReport& report(std::size_t loop) const { return reports_.at(loop); }
+  [[nodiscard]] MqttMessage state_message(std::size_t loop) const;
+
+ private:
+  [[nodiscard]] std::vector<MqttMessage> discovery() const;
+  [[nodiscard]] MqttMessage loop_availability(std::size_t loop, Seconds t) const;
+  [[nodiscard]] bool available(std::size_t loop, Seconds t) const;
+  [[nodiscard]] std::string loop_topic(std::size_t loop) const;
+
+  BridgeConfig config_;
+  std::vector<LoopReport> reports_;
+  std::vector<bool> state_dirty_;
+  std::vector<bool> published_available_;
+  std::vector<double> manual_output_;  // what manual mode will apply when it is selected
+};
+
+}  // namespace abcd::bridge

@@ -1,0 +1,266 @@
+// abcd-bridge: abcd's state to MQTT (with Home Assistant discovery) and MQTT commands to the
+// bus, in a process of its own so that the control daemon stays off the network
+// (docs/bridge.md). The decisions are in abcd::bridge::Bridge; this is the I/O around it.
+#include <mosquitto.h>
+
+#include <spdlog/spdlog.h>
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <mutex>
+#include <string>
+#include <variant>
+
+#include "abcd/bridge/bridge.hpp"
+#include "abcd/can/socket.hpp"
+#include "abcd/config/yaml_reader.hpp"
+#include "abcd/daemon/frames.hpp"
+#include "abcd/util/clock.hpp"
+#include "abcd/util/exit_codes.hpp"
+#include "abcd/util/reactor.hpp"
+
+namespace {
+
+using abcd::Seconds;
+using abcd::bridge::Bridge;
+using abcd::bridge::MqttMessage;
+
+Seconds now_s() {
+  return std::chrono::duration<double>(abcd::util::monotonic_now()).count();
+}
+
+abcd::can::SocketOptions status_frames(const abcd::bridge::BridgeConfig& config) {
+  abcd::can::SocketOptions options;
+  options.error_frames = false;
+  for (unsigned i = 0; i < config.loops.size(); ++i) {
+    options.filters.push_back({abcd::daemon::frames::status_phase(i).id, true});
+    options.filters.push_back({abcd::daemon::frames::alarms(i).id, true});
+  }
+  return options;
+}
+
+// libmosquitto runs its network loop (connect, reconnect with back-off, keep-alive) in a
+// thread of its own; the bus and the timer are this thread's. One mutex serialises the two
+// over the bridge's state and the CAN socket.
+class MqttBridge {
+ public:
+  MqttBridge(Bridge bridge, abcd::can::CanSocket socket)
+      : bridge_(std::move(bridge)), socket_(std::move(socket)) {
+    const auto& m = bridge_.config().mqtt;
+    client_ = mosquitto_new(m.client_id.c_str(), true, this);
+    if (client_ == nullptr) throw std::runtime_error("mosquitto_new failed");
+    mosquitto_connect_callback_set(client_, &MqttBridge::on_connect);
+    mosquitto_disconnect_callback_set(client_, &MqttBridge::on_disconnect);
+    mosquitto_message_callback_set(client_, &MqttBridge::on_message);
+    mosquitto_reconnect_delay_set(client_, 1, 30, true);
+    const std::string will_topic = bridge_.bridge_availability_topic();
+    const std::string_view offline = Bridge::offline();
+    check(mosquitto_will_set(client_, will_topic.c_str(), static_cast<int>(offline.size()),
+                             offline.data(), 1, true),
+          "setting the last will");
+    if (!m.username.empty()) {
+      check(mosquitto_username_pw_set(client_, m.username.c_str(),
+                                      m.password.empty() ? nullptr : m.password.c_str()),
+            "setting the user name");
+    }
+    if (!m.ca_file.empty()) {
+      check(mosquitto_tls_set(client_, m.ca_file.c_str(), nullptr, nullptr, nullptr, nullptr),
+            "setting up TLS with " + m.ca_file);
+    }
+  }
+  ~MqttBridge() {
+    mosquitto_disconnect(client_);
+    mosquitto_loop_stop(client_, false);
+    mosquitto_destroy(client_);
+  }
+  MqttBridge(const MqttBridge&) = delete;
+  MqttBridge& operator=(const MqttBridge&) = delete;
+  MqttBridge(MqttBridge&&) = delete;
+  MqttBridge& operator=(MqttBridge&&) = delete;
+
+  void start() {
+    const auto& m = bridge_.config().mqtt;
+    spdlog::info("connecting to the MQTT broker {}:{}{}", m.host, m.port,
+                 m.ca_file.empty() ? "" : " (TLS)");
+    // Asynchronous: a broker that is not there yet is retried by the network thread.
+    const int rc = mosquitto_connect_async(client_, m.host.c_str(), m.port, m.keepalive_s);
+    if (rc != MOSQ_ERR_SUCCESS) {
+      spdlog::warn("MQTT broker {}:{}: {}; retrying", m.host, m.port, mosquitto_strerror(rc));
+    }
+    check(mosquitto_loop_start(client_), "starting the MQTT network thread");
+  }
+
+  int fd() const { return socket_.fd(); }
+
+  void on_readable() {
+    const std::lock_guard lock(mutex_);
+    for (int burst = 0; burst < 64; ++burst) {
+      const auto result = socket_.receive();
+      if (result.status != abcd::can::ReceiveStatus::kReceived) {
+        if (result.status == abcd::can::ReceiveStatus::kInterfaceDown) interface_down_ = true;
+        break;
+      }
+      if (!result.received.is_error) bridge_.on_frame(now_s(), result.received.frame);
+    }
+    publish_changes();
+  }
+
+  void on_timer() {
+    const std::lock_guard lock(mutex_);
+    if (interface_down_ && socket_.reopen()) {
+      interface_down_ = false;
+      spdlog::info("{} is back", socket_.interface());
+    }
+    publish_changes();
+  }
+
+  void stop() {
+    const std::lock_guard lock(mutex_);
+    const std::string topic = bridge_.bridge_availability_topic();
+    const std::string_view offline = Bridge::offline();
+    mosquitto_publish(client_, nullptr, topic.c_str(), static_cast<int>(offline.size()),
+                      offline.data(), 1, true);
+  }
+
+ private:
+  static void check(int rc, const std::string& what) {
+    if (rc != MOSQ_ERR_SUCCESS) throw std::runtime_error(what + ": " + mosquitto_strerror(rc));
+  }
+
+  void publish(const MqttMessage& m) {
+    const int rc =
+        mosquitto_publish(client_, nullptr, m.topic.c_str(), static_cast<int>(m.payload.size()),
+                          m.payload.data(), 1, m.retain);
+    // Not connected: nothing is lost, the bridge keeps the latest and sends all of it on
+    // the next connection.
+    if (rc != MOSQ_ERR_SUCCESS && rc != MOSQ_ERR_NO_CONN) {
+      spdlog::warn("publishing {}: {}", m.topic, mosquitto_strerror(rc));
+    }
+  }
+
+  void publish_changes() {
+    for (const auto& message : bridge_.take_changes(now_s())) publish(message);
+  }
+
+  static void on_connect(mosquitto* /*client*/, void* self, int rc) {
+    static_cast<MqttBridge*>(self)->connected(rc);
+  }
+  static void on_disconnect(mosquitto* /*client*/, void* self, int rc) {
+    if (rc != 0) {
+      auto* bridge = static_cast<MqttBridge*>(self);
+      const auto& m = bridge->bridge_.config().mqtt;
+      spdlog::warn("MQTT broker {}:{} lost ({}); reconnecting", m.host, m.port,
+                   mosquitto_strerror(rc));
+    }
+  }
+  static void on_message(mosquitto* /*client*/, void* self, const mosquitto_message* message) {
+    static_cast<MqttBridge*>(self)->command(message);
+  }
+
+  void connected(int rc) {
+    const auto& m = bridge_.config().mqtt;
+    if (rc != 0) {
+      spdlog::error("MQTT broker {}:{} refused the connection: {}; retrying", m.host, m.port,
+                    mosquitto_connack_string(rc));
+      return;
+    }
+    spdlog::info("connected to the MQTT broker {}:{}", m.host, m.port);
+    const std::lock_guard lock(mutex_);
+    if (m.commands) {
+      const std::string filter = bridge_.command_filter();
+      mosquitto_subscribe(client_, nullptr, filter.c_str(), 1);
+    }
+    for (const auto& message : bridge_.everything(now_s())) publish(message);
+  }
+
+  void command(const mosquitto_message* message) {
+    const std::lock_guard lock(mutex_);
+    const std::string_view topic = message->topic != nullptr ? message->topic : "";
+    const std::string_view payload(static_cast<const char*>(message->payload),
+                                   static_cast<std::size_t>(std::max(message->payloadlen, 0)));
+    auto result = bridge_.command(topic, payload);
+    if (const auto* refused = std::get_if<std::string>(&result)) {
+      spdlog::warn("MQTT command on {} ignored: {}", topic, *refused);
+      return;
+    }
+    const auto status = socket_.send(std::get<abcd::can::Frame>(result));
+    if (status == abcd::can::SendStatus::kSent) {
+      spdlog::info("MQTT command on {}: sent", topic);
+    } else {
+      spdlog::warn("MQTT command on {}: not sent, {}", topic,
+                   status == abcd::can::SendStatus::kQueueFull ? "the bus queue is full"
+                                                               : "the interface is down");
+    }
+  }
+
+  std::mutex mutex_;
+  Bridge bridge_;
+  abcd::can::CanSocket socket_;
+  mosquitto* client_ = nullptr;
+  bool interface_down_ = false;
+};
+
+int run(const abcd::bridge::BridgeConfig& config) {
+  abcd::can::CanSocket socket(config.interface, status_frames(config));
+  MqttBridge mqtt(Bridge(config), std::move(socket));
+  abcd::util::Reactor reactor;
+  reactor.on_signals({SIGINT, SIGTERM}, [&](int signo) {
+    spdlog::info("stopping on signal {}", signo);
+    mqtt.stop();
+    reactor.stop(0);
+  });
+  reactor.watch([&] { return mqtt.fd(); }, [&] { mqtt.on_readable(); });
+  auto next = abcd::util::monotonic_now();
+  reactor.on_timer([&] { return next; },
+                   [&] {
+                     next = abcd::util::monotonic_now() + std::chrono::milliseconds(500);
+                     mqtt.on_timer();
+                   });
+  mqtt.start();
+  spdlog::info("bridging {} loop(s) on {}", config.loops.size(), config.interface);
+  return reactor.run();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"abcd-bridge: abcd's state and commands over MQTT, with Home Assistant discovery"};
+  std::string path = "/etc/abcd/abcd-bridge.yaml";
+  bool check_only = false;
+  bool verbose = false;
+  app.set_version_flag("--version", "abcd-bridge 0.1.0");
+  app.add_option("-c,--config", path, "configuration file")->capture_default_str();
+  app.add_flag("--check-config", check_only, "check the configuration and exit");
+  app.add_flag("-v,--verbose", verbose, "log at debug level");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : abcd::util::kExitUsage;
+  }
+  if (verbose) spdlog::set_level(spdlog::level::debug);
+  // The journal (or a file) sees each line when it happens, not when a buffer fills.
+  spdlog::flush_on(spdlog::level::debug);
+  mosquitto_lib_init();
+  int code = 0;
+  try {
+    const auto config = abcd::bridge::load_bridge_config(path);
+    if (check_only) {
+      std::cout << path << ": ok, " << config.loops.size() << " loop(s)\n";
+    } else {
+      code = run(config);
+    }
+  } catch (const abcd::config::ConfigError& e) {
+    std::cerr << "abcd-bridge: " << e.what() << '\n';
+    code = abcd::util::kExitConfig;
+  } catch (const abcd::can::CanError& e) {
+    std::cerr << "abcd-bridge: " << e.what() << '\n';
+    code = abcd::util::kExitUnavailable;
+  } catch (const std::exception& e) {
+    std::cerr << "abcd-bridge: " << e.what() << '\n';
+    code = abcd::util::kExitSoftware;
+  }
+  mosquitto_lib_cleanup();
+  return code;
+}

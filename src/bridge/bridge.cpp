@@ -1,0 +1,371 @@
+#include "abcd/bridge/bridge.hpp"
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <initializer_list>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <utility>
+
+#include "abcd/can/signal.hpp"
+#include "abcd/config/yaml_reader.hpp"
+#include "abcd/daemon/frames.hpp"
+
+namespace abcd::bridge {
+namespace {
+
+using nlohmann::json;
+namespace frames = daemon::frames;
+
+// AbcdStatus.Faults and AbcdAlarm.Alarms, bit by bit (docs/can-protocol.md), under the names
+// the state topic and Home Assistant use.
+constexpr std::array<std::string_view, 8> kFaultNames = {
+    "switch_timeout",    "sensor", "no_progress", "bus", "pump_protection",
+    "second_controller", "node",   "node_error"};
+constexpr std::array<std::string_view, 6> kAlarmNames = {
+    "high_level", "low_level", "high_latched", "low_latched", "dry_run_stop", "locked_out"};
+
+// Payloads larger than any valid command are refused before they are looked at.
+constexpr std::size_t kMaxCommandPayload = 32;
+
+bool valid_name(std::string_view name) {
+  return !name.empty() && name.size() <= 64 && std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '-' ||
+           c == '_';
+  });
+}
+
+std::string on_off(bool on) {
+  return on ? "ON" : "OFF";
+}
+
+std::string_view mode_of(std::optional<std::uint8_t> phase) {
+  if (!phase) return "unknown";
+  if (*phase == static_cast<std::uint8_t>(daemon::StatusPhase::kOff)) return "off";
+  if (*phase == static_cast<std::uint8_t>(daemon::StatusPhase::kManual)) return "manual";
+  return "auto";
+}
+
+std::string joined(std::initializer_list<std::string_view> parts) {
+  std::string out;
+  for (const std::string_view part : parts) out.append(part);
+  return out;
+}
+
+// Rounded as the frames carry them (0.001 units), so that an unchanged report is the same text.
+double milli(double value) {
+  return std::round(value * 1000.0) / 1000.0;
+}
+
+}  // namespace
+
+BridgeConfig parse_bridge_config(const std::string& text, const std::string& source) {
+  config::YamlMap root(config::parse_yaml(text, source), source, "");
+  BridgeConfig c;
+  c.interface = root.string_or("interface", c.interface);
+  c.status_timeout = root.number_or("status_timeout_s", c.status_timeout, {0.1, 3600.0, false});
+  for (config::YamlMap loop : root.sequence_of_maps("loops")) {
+    BridgeLoop l;
+    l.name = loop.string("name");
+    if (!valid_name(l.name)) {
+      throw loop.error("name", "'" + l.name +
+                                   "' must be 1-64 letters, digits, '-' or '_' (it is part of "
+                                   "MQTT topics)");
+    }
+    for (const auto& other : c.loops) {
+      if (other.name == l.name) throw loop.error("name", "'" + l.name + "' is given twice");
+    }
+    l.max_output = loop.number_or("max_output", l.max_output, {0.0, 65.535, true});
+    loop.finish();
+    c.loops.push_back(std::move(l));
+  }
+  if (c.loops.empty()) throw root.error("loops", "give at least one loop, as in abcd's order");
+  config::YamlMap mqtt = root.map_or_empty("mqtt");
+  MqttSettings& m = c.mqtt;
+  m.host = mqtt.string_or("host", m.host);
+  m.port = static_cast<int>(mqtt.integer_or("port", m.port, 1, 65535));
+  m.client_id = mqtt.string_or("client_id", m.client_id);
+  m.username = mqtt.string_or("username", m.username);
+  m.password = mqtt.string_or("password", m.password);
+  m.ca_file = mqtt.string_or("ca_file", m.ca_file);
+  m.keepalive_s = static_cast<int>(mqtt.integer_or("keepalive_s", m.keepalive_s, 5, 3600));
+  m.base_topic = mqtt.string_or("base_topic", m.base_topic);
+  m.discovery_prefix = mqtt.string_or("discovery_prefix", m.discovery_prefix);
+  m.commands = mqtt.boolean_or("commands", m.commands);
+  for (const auto& [key, topic] : {std::pair{"base_topic", &m.base_topic},
+                                   std::pair{"discovery_prefix", &m.discovery_prefix}}) {
+    if (topic->find_first_of("+#") != std::string::npos ||
+        (!topic->empty() && (topic->front() == '/' || topic->back() == '/'))) {
+      throw mqtt.error(key, "'" + *topic + "' must not hold '+' or '#' nor begin or end with '/'");
+    }
+  }
+  if (m.base_topic.empty()) throw mqtt.error("base_topic", "must not be empty");
+  if (!m.password.empty() && m.username.empty()) {
+    throw mqtt.error("password", "needs a username");
+  }
+  mqtt.finish();
+  root.finish();
+  return c;
+}
+
+BridgeConfig load_bridge_config(const std::string& path) {
+  return parse_bridge_config(config::read_text_file(path), path);
+}
+
+Bridge::Bridge(BridgeConfig config)
+    : config_(std::move(config)),
+      reports_(config_.loops.size()),
+      state_dirty_(config_.loops.size(), false),
+      published_available_(config_.loops.size(), false),
+      manual_output_(config_.loops.size(), 0.0) {}
+
+bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
+  if (!frame.extended || frame.remote) return false;
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    const auto index = static_cast<unsigned>(i);
+    LoopReport& report = reports_[i];
+    const LoopReport before = report;
+    if (frames::status_phase(index).matches(frame)) {
+      const auto phase = can::decode(frames::status_phase(index), frame.payload());
+      const auto output = can::decode(frames::status_output(index), frame.payload());
+      if (!phase || !output || !daemon::status_phase_from_raw(*phase)) return false;  // garbage
+      report.phase = static_cast<std::uint8_t>(*phase);
+      report.cycle = static_cast<std::uint8_t>(
+          can::decode(frames::status_cycle(index), frame.payload()).value_or(0.0));
+      report.faults = static_cast<std::uint8_t>(
+          can::decode(frames::status_faults(index), frame.payload()).value_or(0.0));
+      report.mu = milli(can::decode(frames::status_mu(index), frame.payload()).value_or(0.0));
+      report.delta = milli(can::decode(frames::status_delta(index), frame.payload()).value_or(0.0));
+      report.output = milli(*output);
+      report.last_status = t;
+      ++report.status_frames;
+    } else if (frames::alarms(index).matches(frame)) {
+      const auto alarms = can::decode(frames::alarms(index), frame.payload());
+      if (!alarms) return false;
+      report.alarms = static_cast<std::uint8_t>(*alarms);
+    } else {
+      continue;
+    }
+    LoopReport compared = report;
+    compared.last_status = before.last_status;
+    compared.status_frames = before.status_frames;
+    const bool changed = compared != before;
+    if (changed) state_dirty_[i] = true;
+    return changed;
+  }
+  return false;
+}
+
+std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
+  std::vector<MqttMessage> out;
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    const bool now = available(i, t);
+    if (now != published_available_[i]) {
+      published_available_[i] = now;
+      out.push_back(loop_availability(i, t));
+    }
+    if (state_dirty_[i]) {
+      state_dirty_[i] = false;
+      out.push_back(state_message(i));
+    }
+  }
+  return out;
+}
+
+std::vector<MqttMessage> Bridge::everything(Seconds t) const {
+  std::vector<MqttMessage> out{{bridge_availability_topic(), std::string(online()), true}};
+  for (auto& message : discovery()) out.push_back(std::move(message));
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    out.push_back(loop_availability(i, t));
+    if (reports_[i].phase) out.push_back(state_message(i));
+  }
+  return out;
+}
+
+std::string Bridge::bridge_availability_topic() const {
+  return config_.mqtt.base_topic + "/bridge/availability";
+}
+
+std::string Bridge::loop_topic(std::size_t loop) const {
+  return config_.mqtt.base_topic + "/" + config_.loops.at(loop).name;
+}
+
+std::string Bridge::command_filter() const {
+  return config_.mqtt.base_topic + "/+/+/set";
+}
+
+bool Bridge::available(std::size_t loop, Seconds t) const {
+  const LoopReport& report = reports_.at(loop);
+  return report.phase.has_value() && t - report.last_status <= config_.status_timeout;
+}
+
+MqttMessage Bridge::loop_availability(std::size_t loop, Seconds t) const {
+  return {loop_topic(loop) + "/availability",
+          std::string(available(loop, t) ? online() : offline()), true};
+}
+
+MqttMessage Bridge::state_message(std::size_t loop) const {
+  const LoopReport& r = reports_.at(loop);
+  json state;
+  state["phase"] = r.phase
+                       ? std::string(daemon::to_string(static_cast<daemon::StatusPhase>(*r.phase)))
+                       : "unknown";
+  state["mode"] = std::string(mode_of(r.phase));
+  state["cycle"] = r.cycle;
+  state["output"] = r.output;
+  state["mu"] = r.mu;
+  state["delta"] = r.delta;
+  state["faults"] = r.faults;
+  json faults = json::object();
+  for (std::size_t bit = 0; bit < kFaultNames.size(); ++bit) {
+    faults[std::string(kFaultNames[bit])] = on_off(((r.faults >> bit) & 1U) != 0);
+  }
+  state["fault"] = std::move(faults);
+  if (r.alarms) {
+    json alarms = json::object();
+    for (std::size_t bit = 0; bit < kAlarmNames.size(); ++bit) {
+      alarms[std::string(kAlarmNames[bit])] = on_off(((*r.alarms >> bit) & 1U) != 0);
+    }
+    state["alarm"] = std::move(alarms);
+  }
+  return {loop_topic(loop) + "/state", state.dump(), true};
+}
+
+// Home Assistant MQTT discovery: one device per loop, its entities reading the loop's state
+// topic, available while both the bridge and the loop's AbcdStatus are.
+std::vector<MqttMessage> Bridge::discovery() const {
+  std::vector<MqttMessage> out;
+  const std::string& prefix = config_.mqtt.discovery_prefix;
+  if (prefix.empty()) return out;
+  for (std::size_t i = 0; i < config_.loops.size(); ++i) {
+    const BridgeLoop& loop = config_.loops[i];
+    const std::string id = "abcd_" + loop.name;
+    const std::string base = loop_topic(i);
+    const json device = {{"identifiers", json::array({id})},
+                         {"name", "abcd " + loop.name},
+                         {"manufacturer", "abcd"},
+                         {"model", "adaptive binary control daemon"}};
+    const json availability = json::array(
+        {{{"topic", bridge_availability_topic()}}, {{"topic", base + "/availability"}}});
+    const auto entity = [&](const std::string& component, const std::string& key,
+                            const std::string& name, json extra) {
+      const std::string unique = joined({id, "_", key});
+      json c = {{"name", name},     {"unique_id", unique},          {"object_id", unique},
+                {"device", device}, {"availability", availability}, {"availability_mode", "all"}};
+      for (auto& [k, v] : extra.items()) c[k] = v;
+      out.push_back(
+          {joined({prefix, "/", component, "/", id, "/", key, "/config"}), c.dump(), true});
+    };
+    const std::string state = base + "/state";
+    const auto reading = [&](const std::string& field) {
+      return json{{"state_topic", state}, {"value_template", "{{ value_json." + field + " }}"}};
+    };
+    entity("sensor", "phase", "Phase", reading("phase"));
+    entity("sensor", "cycle", "Learning cycle", reading("cycle"));
+    for (const auto& [key, name] :
+         {std::pair{"output", "Pump output"}, std::pair{"mu", "Learned mu*"},
+          std::pair{"delta", "Learned delta*"}}) {
+      json extra = reading(key);
+      extra["state_class"] = "measurement";
+      entity("sensor", key, name, extra);
+    }
+    for (const std::string_view fault : kFaultNames) {
+      json extra = reading("fault." + std::string(fault));
+      extra["device_class"] = "problem";
+      entity("binary_sensor", "fault_" + std::string(fault), "Fault " + std::string(fault), extra);
+    }
+    for (const std::string_view alarm : kAlarmNames) {
+      json extra = {
+          {"state_topic", state},
+          {"value_template", "{{ value_json.alarm." + std::string(alarm) + " | default('OFF') }}"},
+          {"device_class", "problem"}};
+      entity("binary_sensor", "alarm_" + std::string(alarm), "Alarm " + std::string(alarm), extra);
+    }
+    if (!config_.mqtt.commands) continue;
+    entity("select", "mode", "Mode",
+           {{"state_topic", state},
+            {"value_template", "{{ value_json.mode }}"},
+            {"command_topic", base + "/mode/set"},
+            {"options", json::array({"auto", "off", "manual"})}});
+    entity("number", "manual_output", "Manual output",
+           {{"command_topic", base + "/manual_output/set"},
+            {"min", 0.0},
+            {"max", loop.max_output},
+            {"step", 0.001},
+            {"mode", "box"}});
+    entity("button", "relearn", "Relearn", {{"command_topic", base + "/relearn/set"}});
+    entity("button", "clear_fault", "Clear fault", {{"command_topic", base + "/clear_fault/set"}});
+  }
+  return out;
+}
+
+std::variant<can::Frame, std::string> Bridge::command(std::string_view topic,
+                                                      std::string_view payload) {
+  if (!config_.mqtt.commands) return std::string("commands are off (mqtt.commands: false)");
+  if (payload.size() > kMaxCommandPayload) {
+    return "payload of " + std::to_string(payload.size()) + " bytes: no command is longer than " +
+           std::to_string(kMaxCommandPayload);
+  }
+  if (!std::all_of(payload.begin(), payload.end(), [](char c) { return c >= 0x20 && c < 0x7f; })) {
+    return std::string("payload is not printable text");
+  }
+  const std::string prefix = config_.mqtt.base_topic + "/";
+  if (topic.substr(0, prefix.size()) != prefix || topic.size() < prefix.size() + 5 ||
+      topic.substr(topic.size() - 4) != "/set") {
+    return "not a command topic: " + std::string(topic);
+  }
+  const std::string_view rest = topic.substr(prefix.size(), topic.size() - prefix.size() - 4);
+  const auto slash = rest.find('/');
+  if (slash == std::string_view::npos) return "not a command topic: " + std::string(topic);
+  const std::string_view loop_name = rest.substr(0, slash);
+  const std::string_view what = rest.substr(slash + 1);
+  const auto loop = std::find_if(config_.loops.begin(), config_.loops.end(),
+                                 [&](const BridgeLoop& l) { return l.name == loop_name; });
+  if (loop == config_.loops.end()) return "no loop named '" + std::string(loop_name) + "'";
+  const auto index = static_cast<std::size_t>(loop - config_.loops.begin());
+
+  daemon::Command code = daemon::Command::kAuto;
+  double speed = 0.0;
+  if (what == "mode") {
+    if (payload == "auto") {
+      code = daemon::Command::kAuto;
+    } else if (payload == "off") {
+      code = daemon::Command::kOff;
+    } else if (payload == "manual") {
+      code = daemon::Command::kManual;
+      speed = manual_output_[index];
+    } else {
+      return "mode '" + std::string(payload) + "' is not auto, off or manual";
+    }
+  } else if (what == "manual_output") {
+    double value = 0.0;
+    const auto [end, error] =
+        std::from_chars(payload.data(), payload.data() + payload.size(), value);
+    if (error != std::errc{} || end != payload.data() + payload.size() || !std::isfinite(value) ||
+        value < 0.0 || value > loop->max_output) {
+      return "manual output '" + std::string(payload) + "' is not a number in [0, " +
+             std::to_string(loop->max_output) + "]";
+    }
+    manual_output_[index] = value;
+    code = daemon::Command::kManual;
+    speed = value;
+  } else if (what == "relearn") {
+    code = daemon::Command::kRelearn;
+  } else if (what == "clear_fault") {
+    code = daemon::Command::kClearFault;
+  } else {
+    return "no command '" + std::string(what) + "' (mode, manual_output, relearn, clear_fault)";
+  }
+  const auto i = static_cast<unsigned>(index);
+  can::Frame frame;
+  frame.id = frames::command(i).id;
+  frame.extended = true;
+  frame.length = static_cast<std::uint8_t>(frames::manual_speed(i).bytes_needed());
+  can::encode(frames::command(i), static_cast<double>(code), frame.data);
+  can::encode(frames::manual_speed(i), speed, frame.data);
+  return frame;
+}
+
+}  // namespace abcd::bridge

@@ -1,0 +1,253 @@
+// abcd-bridge's logic: AbcdStatus and AbcdAlarm frames become retained MQTT state and Home
+// Assistant discovery; MQTT commands become AbcdCommand frames, only when allowed, and
+// whatever else arrives on a command topic is refused with a reason.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <variant>
+
+#include "abcd/bridge/bridge.hpp"
+#include "abcd/can/signal.hpp"
+#include "abcd/config/yaml_reader.hpp"
+#include "abcd/daemon/frames.hpp"
+
+namespace abcd::bridge {
+namespace {
+
+namespace frames = daemon::frames;
+using nlohmann::json;
+
+BridgeConfig two_loops(bool commands) {
+  return parse_bridge_config(
+      "interface: vcan0\nloops: [{name: tank}, {name: sump, max_output: 8}]\n"
+      "mqtt: {host: broker, port: 1884, commands: " +
+          std::string(commands ? "true" : "false") + "}\n",
+      "test.yaml");
+}
+
+can::Frame status(unsigned loop, daemon::StatusPhase phase, double mu, double output,
+                  std::uint8_t faults = 0) {
+  can::Frame f;
+  f.id = frames::status_phase(loop).id;
+  f.extended = true;
+  f.length = 8;
+  can::encode(frames::status_phase(loop), static_cast<double>(phase), f.data);
+  can::encode(frames::status_cycle(loop), 3, f.data);
+  can::encode(frames::status_faults(loop), faults, f.data);
+  can::encode(frames::status_mu(loop), mu, f.data);
+  can::encode(frames::status_delta(loop), 2.163, f.data);
+  can::encode(frames::status_output(loop), output, f.data);
+  return f;
+}
+
+can::Frame alarm(unsigned loop, std::uint8_t bits) {
+  can::Frame f;
+  f.id = frames::alarms(loop).id;
+  f.extended = true;
+  f.length = 1;
+  f.data[0] = bits;
+  return f;
+}
+
+json state_of(const Bridge& bridge, std::size_t loop) {
+  return json::parse(bridge.state_message(loop).payload);
+}
+
+TEST(BridgeConfig, ReadsTheLoopsAndTheBrokerAndNamesWhatIsWrong) {
+  const BridgeConfig c = two_loops(true);
+  ASSERT_EQ(c.loops.size(), 2U);
+  EXPECT_EQ(c.loops[1].name, "sump");
+  EXPECT_EQ(c.loops[1].max_output, 8.0);
+  EXPECT_EQ(c.mqtt.host, "broker");
+  EXPECT_EQ(c.mqtt.port, 1884);
+  EXPECT_TRUE(c.mqtt.commands);
+  const auto error = [](const std::string& text) {
+    try {
+      (void)parse_bridge_config(text, "bad.yaml");
+    } catch (const config::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(error("loops: [{name: 'a/b'}]").find("loops[0].name"), std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}, {name: a}]").find("given twice"), std::string::npos);
+  EXPECT_NE(error("loops: []").find("at least one loop"), std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}]\nmqtt: {base_topic: 'x/#'}").find("mqtt.base_topic"),
+            std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}]\nmqtt: {port: 0}").find("mqtt.port"), std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}]\nmqtt: {password: x}").find("needs a username"),
+            std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}]\nmqtt: {colour: red}").find("colour"), std::string::npos);
+}
+
+TEST(Bridge, AStatusFrameBecomesTheLoopsRetainedStateAndOnlyChangesArePublished) {
+  Bridge bridge(two_loops(false));
+  EXPECT_TRUE(bridge.on_frame(1.0, status(1, daemon::StatusPhase::kConstant, 7.117, 7.117, 0x05)));
+  auto changes = bridge.take_changes(1.0);
+  ASSERT_EQ(changes.size(), 2U);  // sump online, and its state
+  EXPECT_EQ(changes[0].topic, "abcd/sump/availability");
+  EXPECT_EQ(changes[0].payload, "online");
+  EXPECT_EQ(changes[1].topic, "abcd/sump/state");
+  EXPECT_TRUE(changes[1].retain);
+  const json state = state_of(bridge, 1);
+  EXPECT_EQ(state["phase"], "constant");
+  EXPECT_EQ(state["mode"], "auto");
+  EXPECT_EQ(state["mu"], 7.117);
+  EXPECT_EQ(state["output"], 7.117);
+  EXPECT_EQ(state["cycle"], 3);
+  EXPECT_EQ(state["fault"]["switch_timeout"], "ON");
+  EXPECT_EQ(state["fault"]["sensor"], "OFF");
+  EXPECT_EQ(state["fault"]["no_progress"], "ON");
+  EXPECT_FALSE(state.contains("alarm"));
+
+  // The same status once a second changes nothing.
+  EXPECT_FALSE(bridge.on_frame(2.0, status(1, daemon::StatusPhase::kConstant, 7.117, 7.117, 0x05)));
+  EXPECT_TRUE(bridge.take_changes(2.0).empty());
+  EXPECT_TRUE(bridge.on_frame(2.5, alarm(1, 0x05)));
+  changes = bridge.take_changes(2.5);
+  ASSERT_EQ(changes.size(), 1U);
+  EXPECT_EQ(state_of(bridge, 1)["alarm"]["high_level"], "ON");
+  EXPECT_EQ(state_of(bridge, 1)["alarm"]["high_latched"], "ON");
+  EXPECT_EQ(state_of(bridge, 1)["alarm"]["low_level"], "OFF");
+}
+
+TEST(Bridge, ALoopWhoseStatusStopsGoesUnavailableAndComesBack) {
+  Bridge bridge(two_loops(false));
+  (void)bridge.on_frame(1.0, status(0, daemon::StatusPhase::kSettling, 5.0, 3.9));
+  (void)bridge.take_changes(1.0);
+  EXPECT_TRUE(bridge.take_changes(3.9).empty());
+  const auto gone = bridge.take_changes(4.1);
+  ASSERT_EQ(gone.size(), 1U);
+  EXPECT_EQ(gone[0].topic, "abcd/tank/availability");
+  EXPECT_EQ(gone[0].payload, "offline");
+  (void)bridge.on_frame(9.0, status(0, daemon::StatusPhase::kSettling, 5.0, 3.9));
+  const auto back = bridge.take_changes(9.0);
+  ASSERT_EQ(back.size(), 1U);
+  EXPECT_EQ(back[0].payload, "online");
+}
+
+TEST(Bridge, GarbageAndForeignFramesChangeNothing) {
+  Bridge bridge(two_loops(false));
+  can::Frame short_status = status(0, daemon::StatusPhase::kConstant, 5.0, 5.0);
+  short_status.length = 2;
+  EXPECT_FALSE(bridge.on_frame(1.0, short_status));
+  can::Frame bad_phase = status(0, daemon::StatusPhase::kConstant, 5.0, 5.0);
+  bad_phase.data[0] = 0x0F;  // phase 15: no such phase
+  EXPECT_FALSE(bridge.on_frame(1.0, bad_phase));
+  can::Frame standard = status(0, daemon::StatusPhase::kConstant, 5.0, 5.0);
+  standard.extended = false;
+  EXPECT_FALSE(bridge.on_frame(1.0, standard));
+  can::Frame other = status(5, daemon::StatusPhase::kConstant, 5.0, 5.0);  // loop 5: not ours
+  EXPECT_FALSE(bridge.on_frame(1.0, other));
+  EXPECT_TRUE(bridge.take_changes(1.0).empty());
+  EXPECT_FALSE(bridge.report(0).phase.has_value());
+}
+
+TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
+  Bridge bridge(two_loops(true));
+  int selects = 0;
+  int buttons = 0;
+  int numbers = 0;
+  int binary_sensors = 0;
+  for (const auto& m : bridge.everything(0.0)) {
+    if (m.topic.rfind("homeassistant/", 0) != 0) continue;
+    EXPECT_TRUE(m.retain);
+    const json c = json::parse(m.payload);
+    const std::string component = m.topic.substr(14, m.topic.find('/', 14) - 14);
+    for (const char* key : {"name", "unique_id", "device", "availability"}) {
+      EXPECT_TRUE(c.contains(key)) << m.topic << " lacks " << key;
+    }
+    EXPECT_EQ(c["availability_mode"], "all");
+    EXPECT_EQ(c["availability"][0]["topic"], "abcd/bridge/availability");
+    if (component == "sensor" || component == "binary_sensor") {
+      EXPECT_TRUE(c.contains("state_topic")) << m.topic;
+      EXPECT_TRUE(c.contains("value_template")) << m.topic;
+    }
+    if (component == "select") {
+      ++selects;
+      EXPECT_EQ(c["options"], json::array({"auto", "off", "manual"}));
+      EXPECT_TRUE(c.contains("command_topic"));
+    }
+    if (component == "number") {
+      ++numbers;
+      EXPECT_TRUE(c.contains("command_topic"));
+      EXPECT_EQ(c["min"], 0.0);
+    }
+    if (component == "button") {
+      ++buttons;
+      EXPECT_TRUE(c.contains("command_topic"));
+    }
+    if (component == "binary_sensor") {
+      ++binary_sensors;
+      EXPECT_EQ(c["device_class"], "problem");
+    }
+  }
+  EXPECT_EQ(selects, 2);
+  EXPECT_EQ(numbers, 2);
+  EXPECT_EQ(buttons, 4);
+  EXPECT_EQ(binary_sensors, 2 * (8 + 6));
+
+  Bridge watching_only(two_loops(false));
+  for (const auto& m : watching_only.everything(0.0)) {
+    EXPECT_EQ(m.topic.find("/select/"), std::string::npos) << m.topic;
+    EXPECT_EQ(m.topic.find("/button/"), std::string::npos) << m.topic;
+  }
+}
+
+TEST(Bridge, CommandsBecomeAbcdCommandFramesForTheRightLoop) {
+  Bridge bridge(two_loops(true));
+  const auto frame_of = [&](const std::string& topic, const std::string& payload) {
+    auto result = bridge.command(topic, payload);
+    EXPECT_TRUE(std::holds_alternative<can::Frame>(result))
+        << topic << " " << payload << ": " << std::get<std::string>(result);
+    return std::get<can::Frame>(result);
+  };
+  const can::Frame off = frame_of("abcd/sump/mode/set", "off");
+  EXPECT_EQ(off.id, frames::command(1).id);
+  EXPECT_TRUE(off.extended);
+  EXPECT_EQ(can::decode(frames::command(1), off.payload()), 1.0);
+  const can::Frame manual = frame_of("abcd/sump/manual_output/set", "6.5");
+  EXPECT_EQ(can::decode(frames::command(1), manual.payload()), 2.0);
+  EXPECT_EQ(can::decode(frames::manual_speed(1), manual.payload()), 6.5);
+  // Selecting manual again applies the output last set.
+  const can::Frame again = frame_of("abcd/sump/mode/set", "manual");
+  EXPECT_EQ(can::decode(frames::manual_speed(1), again.payload()), 6.5);
+  EXPECT_EQ(can::decode(frames::command(0), frame_of("abcd/tank/relearn/set", "PRESS").payload()),
+            3.0);
+  EXPECT_EQ(
+      can::decode(frames::command(0), frame_of("abcd/tank/clear_fault/set", "PRESS").payload()),
+      4.0);
+  EXPECT_EQ(can::decode(frames::command(0), frame_of("abcd/tank/mode/set", "auto").payload()), 0.0);
+}
+
+TEST(Bridge, WhatIsNotAValidCommandIsRefusedWithAReason) {
+  Bridge bridge(two_loops(true));
+  const auto refusal = [&](const std::string& topic, const std::string& payload) {
+    auto result = bridge.command(topic, payload);
+    return std::holds_alternative<std::string>(result) ? std::get<std::string>(result)
+                                                       : std::string("sent");
+  };
+  EXPECT_NE(refusal("abcd/sump/mode/set", "turbo").find("not auto, off or manual"),
+            std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/manual_output/set", "9").find("[0, 8"), std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/manual_output/set", "-1").find("not a number"), std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/manual_output/set", "nan").find("not a number"), std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/manual_output/set", "5V").find("not a number"), std::string::npos);
+  EXPECT_NE(refusal("abcd/pit/mode/set", "off").find("no loop named 'pit'"), std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/speed/set", "1").find("no command 'speed'"), std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/mode/set", std::string(4096, 'a')).find("4096 bytes"),
+            std::string::npos);
+  EXPECT_NE(refusal("abcd/sump/mode/set", std::string("o\0f", 3)).find("not printable"),
+            std::string::npos);
+  EXPECT_NE(refusal("elsewhere/sump/mode/set", "off").find("not a command topic"),
+            std::string::npos);
+
+  Bridge watching_only(two_loops(false));
+  const auto result = watching_only.command("abcd/sump/mode/set", "off");
+  ASSERT_TRUE(std::holds_alternative<std::string>(result));
+  EXPECT_NE(std::get<std::string>(result).find("commands are off"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace abcd::bridge

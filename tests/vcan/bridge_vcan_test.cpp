@@ -1,0 +1,242 @@
+// abcd-bridge against a real mosquitto broker, with abcd and abcd-plant on a real vcan bus,
+// and mosquitto's own clients as the other end: the state follows the daemon, discovery is
+// published, a command changes the mode on the bus (and a bad one is ignored), a restarted
+// broker gets everything again, and a killed bridge leaves its last will.
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <chrono>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "abcd/can/signal.hpp"
+#include "abcd/daemon/frames.hpp"
+#include "bus_record.hpp"
+#include "vcan_support.hpp"
+
+namespace abcd {
+namespace {
+
+using namespace std::chrono_literals;
+using nlohmann::json;
+using testing::Child;
+
+class BridgeOnVcan : public testing::VcanDirTest {
+ protected:
+  // A port of this test run's own, so that a broker the machine runs is not disturbed.
+  [[nodiscard]] static int port() { return 20000 + static_cast<int>(getpid() % 20000); }
+
+  std::string broker_config(const std::string& extra = "") {
+    return write("mosquitto.conf", "listener " + std::to_string(port()) +
+                                       " 127.0.0.1\npersistence false\nlog_dest file " +
+                                       path("mosquitto.log") + "\n" + extra);
+  }
+
+  // Waits until the broker accepts connections.
+  [[nodiscard]] static bool broker_up() {
+    for (int i = 0; i < 100; ++i) {
+      const int fd = socket(AF_INET, SOCK_STREAM, 0);
+      sockaddr_in address{};
+      address.sin_family = AF_INET;
+      address.sin_port = htons(static_cast<std::uint16_t>(port()));
+      address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      const bool connected =
+          connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+      close(fd);
+      if (connected) return true;
+      std::this_thread::sleep_for(50ms);
+    }
+    return false;
+  }
+
+  [[nodiscard]] std::unique_ptr<Child> subscriber(const std::string& file) const {
+    return std::make_unique<Child>(
+        std::vector<std::string>{"mosquitto_sub", "-h", "127.0.0.1", "-p", std::to_string(port()),
+                                 "-t", "abcd/#", "-t", "homeassistant/#", "-F", "%U %t %p"},
+        path(file));
+  }
+
+  [[nodiscard]] std::string bridge_config(bool commands, const std::string& credentials = "") {
+    return write(
+        "bridge.yaml",
+        "interface: " + bus() + "\nloops: [{name: tank}]\nmqtt: {port: " + std::to_string(port()) +
+            ", host: 127.0.0.1, commands: " + (commands ? "true" : "false") + credentials + "}\n");
+  }
+
+  void publish(const std::string& topic, const std::string& payload) const {
+    Child pub({"mosquitto_pub", "-h", "127.0.0.1", "-p", std::to_string(port()), "-t", topic, "-m",
+               payload});
+    EXPECT_EQ(pub.wait(), 0) << topic;
+  }
+
+  struct Received {
+    double t = 0.0;  // CLOCK_REALTIME, seconds
+    std::string topic;
+    std::string payload;
+  };
+  [[nodiscard]] std::vector<Received> received(const std::string& file) const {
+    std::vector<Received> out;
+    std::ifstream in(path(file));
+    for (std::string line; std::getline(in, line);) {
+      const auto first = line.find(' ');
+      const auto second = line.find(' ', first + 1);
+      if (first == std::string::npos || second == std::string::npos) continue;
+      out.push_back({std::stod(line.substr(0, first)), line.substr(first + 1, second - first - 1),
+                     line.substr(second + 1)});
+    }
+    return out;
+  }
+  [[nodiscard]] std::optional<Received> first(
+      const std::string& file, const std::string& topic,
+      const std::function<bool(const std::string&)>& what = [](const std::string&) {
+        return true;
+      }) const {
+    for (const auto& r : received(file)) {
+      if (r.topic == topic && what(r.payload)) return r;
+    }
+    return std::nullopt;
+  }
+  [[nodiscard]] static bool phase_is(const std::string& payload, const std::string& phase) {
+    const json state = json::parse(payload, nullptr, false);
+    return state.is_object() && state.value("phase", "") == phase;
+  }
+};
+
+double realtime_s(std::chrono::nanoseconds t) {
+  return std::chrono::duration<double>(t).count();
+}
+
+// The first AbcdStatus of loop 0 in `phase` within `limit`: its kernel receive time.
+std::optional<double> wait_for_phase(can::CanSocket& socket, daemon::StatusPhase phase,
+                                     std::chrono::seconds limit) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    const auto r = socket.receive_wait(100ms);
+    if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
+    const auto& frame = r.received.frame;
+    if (!daemon::frames::status_phase(0).matches(frame)) continue;
+    if (can::decode(daemon::frames::status_phase(0), frame.payload()) ==
+        static_cast<double>(phase)) {
+      return realtime_s(r.received.timestamp);
+    }
+  }
+  return std::nullopt;
+}
+
+TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanComeAndGo) {
+  const std::string broker_conf = broker_config("allow_anonymous true\n");
+  auto broker = std::make_unique<Child>(std::vector<std::string>{"mosquitto", "-c", broker_conf},
+                                        path("broker.log"));
+  ASSERT_TRUE(broker_up()) << "mosquitto did not start on port " << port();
+  const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
+  const auto daemon_conf =
+      write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
+  can::CanSocket socket(bus(), testing::loop_frames());
+  auto sub = subscriber("sub.txt");
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child abcd({ABCD_DAEMON, "-c", daemon_conf}, path("abcd.log"));
+  auto bridge = std::make_unique<Child>(
+      std::vector<std::string>{ABCD_BRIDGE, "-c", bridge_config(true)}, path("bridge.log"));
+  ASSERT_TRUE(plant.running() && abcd.running() && bridge->running());
+
+  // The state follows the daemon: the first constant phase on the bus, then in MQTT.
+  const auto on_bus = wait_for_phase(socket, daemon::StatusPhase::kConstant, 60s);
+  ASSERT_TRUE(on_bus.has_value()) << "abcd never reached the constant phase";
+  std::this_thread::sleep_for(3s);
+  const auto in_mqtt = first("sub.txt", "abcd/tank/state",
+                             [](const std::string& p) { return phase_is(p, "constant"); });
+  ASSERT_TRUE(in_mqtt.has_value()) << "no constant phase in abcd/tank/state";
+  const double lag = in_mqtt->t - *on_bus;
+  std::cout << "[ figure ] MQTT state " << lag * 1e3 << " ms after the AbcdStatus frame\n";
+  EXPECT_LT(lag, 2.5);
+  EXPECT_GT(lag, -0.05);
+  const auto online = first("sub.txt", "abcd/bridge/availability");
+  ASSERT_TRUE(online.has_value());
+  EXPECT_EQ(online->payload, "online");
+
+  // Discovery: every entity, with what Home Assistant reads.
+  int entities = 0;
+  for (const auto& r : received("sub.txt")) {
+    if (r.topic.rfind("homeassistant/", 0) != 0) continue;
+    const json c = json::parse(r.payload, nullptr, false);
+    ASSERT_TRUE(c.is_object()) << r.topic;
+    EXPECT_TRUE(c.contains("unique_id") && c.contains("device") && c.contains("availability"))
+        << r.topic;
+    ++entities;
+  }
+  EXPECT_EQ(entities, 5 + 14 + 4);  // sensors, binary sensors, select + number + 2 buttons
+
+  // A command over MQTT changes the mode on the bus; a bad one is ignored.
+  publish("abcd/tank/mode/set", "off");
+  EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kOff, 5s).has_value())
+      << "the off command did not reach abcd";
+  publish("abcd/tank/mode/set", "turbo");
+  publish("abcd/tank/manual_output/set", std::string(200, '9'));
+  publish("abcd/tank/mode/set", "auto");
+  EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kReidentifying, 10s).has_value() ||
+              wait_for_phase(socket, daemon::StatusPhase::kConstant, 10s).has_value())
+      << "the auto command did not reach abcd";
+
+  // The broker restarts with nothing retained (no persistence): the bridge republishes.
+  sub.reset();
+  broker->stop(SIGTERM);
+  broker = std::make_unique<Child>(std::vector<std::string>{"mosquitto", "-c", broker_conf},
+                                   path("broker2.log"));
+  ASSERT_TRUE(broker_up());
+  std::this_thread::sleep_for(12s);  // the bridge's back-off is at most 8 s by now
+  auto sub2 = subscriber("sub2.txt");
+  std::this_thread::sleep_for(2s);
+  EXPECT_TRUE(first("sub2.txt", "abcd/tank/state").has_value()) << "state not republished";
+  const auto again = first("sub2.txt", "abcd/bridge/availability");
+  ASSERT_TRUE(again.has_value());
+  EXPECT_EQ(again->payload, "online");
+
+  // Killed, the bridge leaves its last will; abcd goes on sending its frames.
+  bridge->stop(SIGKILL);
+  std::this_thread::sleep_for(2s);
+  const auto all = received("sub2.txt");
+  ASSERT_FALSE(all.empty());
+  std::string last_availability;
+  for (const auto& r : all) {
+    if (r.topic == "abcd/bridge/availability") last_availability = r.payload;
+  }
+  EXPECT_EQ(last_availability, "offline");
+  EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kConstant, 20s).has_value() ||
+              wait_for_phase(socket, daemon::StatusPhase::kReidentifying, 5s).has_value())
+      << "abcd stopped controlling when the bridge died";
+
+  const std::string log = testing::slurp(path("bridge.log"));
+  EXPECT_NE(log.find("ignored: mode 'turbo'"), std::string::npos) << log;
+  EXPECT_NE(log.find("ignored: payload of 200 bytes"), std::string::npos) << log;
+  EXPECT_NE(log.find("reconnecting"), std::string::npos) << log;
+}
+
+TEST_F(BridgeOnVcan, AWrongPasswordIsSaidClearlyAndRetried) {
+  const auto passwords = path("passwords");
+  Child make({"mosquitto_passwd", "-b", "-c", passwords, "abcd", "right"});
+  ASSERT_EQ(make.wait(), 0);
+  Child broker({"mosquitto", "-c",
+                broker_config("allow_anonymous false\npassword_file " + passwords + "\n")},
+               path("broker.log"));
+  ASSERT_TRUE(broker_up());
+  Child bridge({ABCD_BRIDGE, "-c", bridge_config(false, ", username: abcd, password: wrong")},
+               path("bridge.log"));
+  std::this_thread::sleep_for(6s);
+  EXPECT_TRUE(bridge.running());
+  const std::string log = testing::slurp(path("bridge.log"));
+  const auto said = log.find("refused the connection");
+  ASSERT_NE(said, std::string::npos) << log;
+  EXPECT_NE(log.find("not authori", said), std::string::npos) << log;
+  EXPECT_NE(log.find("refused the connection", said + 1), std::string::npos)
+      << "no second attempt: " << log;
+}
+
+}  // namespace
+}  // namespace abcd
