@@ -26,8 +26,9 @@ find_package(Boost 1.74 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SocketCan REQUIRED IMPORTED_TARGET libsocketcan)
 pkg_check_modules(Systemd REQUIRED IMPORTED_TARGET libsystemd)
-# abcd-bridge only (MQTT): without libmosquitto the rest builds and the bridge is left out.
+# abcd-bridge only (MQTT, Modbus TCP): without them the rest builds and the bridge is left out.
 pkg_check_modules(Mosquitto IMPORTED_TARGET libmosquitto)
+pkg_check_modules(Modbus IMPORTED_TARGET libmodbus)
 find_package(spdlog REQUIRED)
 
 # Compile options shared by every target of the project, carried by an interface target.

@@ -92,13 +92,14 @@ target_link_libraries(abcd-plant PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 
 install(TARGETS abcd-daemon abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
-if(Mosquitto_FOUND)
+if(Mosquitto_FOUND AND Modbus_FOUND)
   add_executable(abcd-bridge bin/abcd_bridge.cpp)
   target_link_libraries(abcd-bridge PRIVATE abcd::abcd CLI11::CLI11 spdlog::spdlog
-                                            PkgConfig::Mosquitto abcd_options)
+                                            PkgConfig::Mosquitto PkgConfig::Modbus abcd_options)
   install(TARGETS abcd-bridge RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 else()
-  message(STATUS "libmosquitto not found: abcd-bridge is not built (apt-get install libmosquitto-dev)")
+  message(STATUS "libmosquitto or libmodbus not found: abcd-bridge is not built "
+                 "(apt-get install libmosquitto-dev libmodbus-dev)")
 endif()
 
 # Man pages from each program's own --help (help2man) and the sections in man/*.h2m.

@@ -1,17 +1,22 @@
 // abcd-bridge: abcd's state to MQTT (with Home Assistant discovery) and MQTT commands to the
 // bus, in a process of its own so that the control daemon stays off the network
 // (docs/bridge.md). The decisions are in abcd::bridge::Bridge; this is the I/O around it.
+#include <modbus/modbus.h>
 #include <mosquitto.h>
+#include <unistd.h>
 
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
+#include <array>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "abcd/bridge/bridge.hpp"
 #include "abcd/can/socket.hpp"
@@ -116,6 +121,13 @@ class MqttBridge {
     publish_changes();
   }
 
+  // Runs `what` on the bridge and the bus with the network thread kept out.
+  template <typename F>
+  auto with_bridge(F&& what) {
+    const std::lock_guard lock(mutex_);
+    return what(bridge_, socket_);
+  }
+
   void stop() {
     const std::lock_guard lock(mutex_);
     const std::string topic = bridge_.bridge_availability_topic();
@@ -202,6 +214,128 @@ class MqttBridge {
   bool interface_down_ = false;
 };
 
+// Modbus TCP for SCADA, on the reactor's thread: libmodbus parses and answers each request
+// from a register mapping refreshed from the bridge just before; a write to a loop's command
+// register becomes an AbcdCommand frame. A few clients at a time; a malformed request or a
+// closed connection drops that client only.
+class ModbusServer {
+ public:
+  ModbusServer(const abcd::bridge::ModbusSettings& settings, MqttBridge& mqtt,
+               std::size_t registers)
+      : mqtt_(mqtt) {
+    context_ = modbus_new_tcp(settings.address.c_str(), settings.port);
+    if (context_ == nullptr) throw std::runtime_error("modbus_new_tcp failed");
+    mapping_ = modbus_mapping_new(0, 0, static_cast<int>(registers), static_cast<int>(registers));
+    if (mapping_ == nullptr) throw std::runtime_error("modbus_mapping_new failed");
+    listener_ = modbus_tcp_listen(context_, static_cast<int>(clients_.size()));
+    if (listener_ < 0) {
+      throw std::runtime_error("Modbus TCP on " + settings.address + ":" +
+                               std::to_string(settings.port) + ": " + modbus_strerror(errno));
+    }
+    spdlog::info("Modbus TCP on {}:{}{}", settings.address, settings.port,
+                 settings.commands ? ", commands allowed" : "");
+  }
+  ~ModbusServer() {
+    for (int& fd : clients_) {
+      if (fd >= 0) close(fd);
+    }
+    if (listener_ >= 0) close(listener_);
+    modbus_mapping_free(mapping_);
+    modbus_free(context_);
+  }
+  ModbusServer(const ModbusServer&) = delete;
+  ModbusServer& operator=(const ModbusServer&) = delete;
+  ModbusServer(ModbusServer&&) = delete;
+  ModbusServer& operator=(ModbusServer&&) = delete;
+
+  void watch(abcd::util::Reactor& reactor) {
+    reactor.watch([this] { return listener_; }, [this] { accept(); });
+    for (std::size_t i = 0; i < clients_.size(); ++i) {
+      reactor.watch([this, i] { return clients_[i]; }, [this, i] { serve(i); });
+    }
+  }
+
+ private:
+  void accept() {
+    int listening = listener_;
+    const int fd = modbus_tcp_accept(context_, &listening);  // the new connection
+    if (fd < 0) return;
+    for (int& slot : clients_) {
+      if (slot < 0) {
+        slot = fd;
+        return;
+      }
+    }
+    spdlog::warn("Modbus TCP: {} clients already, one more refused", clients_.size());
+    close(fd);
+  }
+
+  void serve(std::size_t i) {
+    std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> request{};
+    modbus_set_socket(context_, clients_[i]);
+    const int length = modbus_receive(context_, request.data());
+    if (length <= 0) {  // closed, or a request libmodbus could not parse: drop the client
+      close(clients_[i]);
+      clients_[i] = -1;
+      return;
+    }
+    mqtt_.with_bridge([&](Bridge& bridge, abcd::can::CanSocket& socket) {
+      const auto values =
+          bridge.input_registers(now_s(), static_cast<std::size_t>(mapping_->nb_input_registers));
+      std::copy(values.begin(), values.end(), mapping_->tab_input_registers);
+      modbus_reply(context_, request.data(), length, mapping_);
+      // The manual outputs first: a request that writes both means the command at that output.
+      for (const bool commands : {false, true}) {
+        for (int a = 0; a < mapping_->nb_registers; ++a) {
+          const auto address = static_cast<std::size_t>(a);
+          const bool command =
+              address % abcd::bridge::registers::kPerLoop == abcd::bridge::registers::kCommand;
+          if (command != commands || !written(request, length, a)) continue;
+          write(bridge, socket, static_cast<std::uint16_t>(a), mapping_->tab_registers[address]);
+        }
+      }
+    });
+  }
+
+  // Whether the request (function 6 or 16) wrote holding register `address`, even with the
+  // value it had: writing the same command twice sends it twice.
+  bool written(const std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH>& request, int length,
+               int address) const {
+    const int offset = modbus_get_header_length(context_);
+    if (length < offset + 5) return false;
+    const int function = request[static_cast<std::size_t>(offset)];
+    const int start = (request[static_cast<std::size_t>(offset) + 1] << 8) |
+                      request[static_cast<std::size_t>(offset) + 2];
+    if (function == MODBUS_FC_WRITE_SINGLE_REGISTER) return start == address;
+    if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
+      const int count = (request[static_cast<std::size_t>(offset) + 3] << 8) |
+                        request[static_cast<std::size_t>(offset) + 4];
+      return address >= start && address < start + count;
+    }
+    return false;
+  }
+
+  static void write(Bridge& bridge, abcd::can::CanSocket& socket, std::uint16_t address,
+                    std::uint16_t value) {
+    auto result = bridge.holding_write(address, value);
+    if (const auto* refused = std::get_if<std::string>(&result)) {
+      spdlog::warn("Modbus write of {} to register {} ignored: {}", value, address, *refused);
+      return;
+    }
+    if (const auto* frame = std::get_if<abcd::can::Frame>(&result)) {
+      const bool sent = socket.send(*frame) == abcd::can::SendStatus::kSent;
+      spdlog::info("Modbus command {} to register {}: {}", value, address,
+                   sent ? "sent" : "not sent, the bus refused it");
+    }
+  }
+
+  MqttBridge& mqtt_;
+  modbus_t* context_ = nullptr;
+  modbus_mapping_t* mapping_ = nullptr;
+  int listener_ = -1;
+  std::array<int, 4> clients_{-1, -1, -1, -1};
+};
+
 int run(const abcd::bridge::BridgeConfig& config) {
   abcd::can::CanSocket socket(config.interface, status_frames(config));
   MqttBridge mqtt(Bridge(config), std::move(socket));
@@ -218,6 +352,12 @@ int run(const abcd::bridge::BridgeConfig& config) {
                      next = abcd::util::monotonic_now() + std::chrono::milliseconds(500);
                      mqtt.on_timer();
                    });
+  std::unique_ptr<ModbusServer> modbus;
+  if (config.modbus.enabled) {
+    modbus = std::make_unique<ModbusServer>(
+        config.modbus, mqtt, mqtt.with_bridge([](Bridge& b, auto&) { return b.register_count(); }));
+    modbus->watch(reactor);
+  }
   mqtt.start();
   spdlog::info("bridging {} loop(s) on {}", config.loops.size(), config.interface);
   return reactor.run();

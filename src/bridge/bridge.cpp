@@ -94,6 +94,14 @@ BridgeConfig parse_bridge_config(const std::string& text, const std::string& sou
   m.base_topic = mqtt.string_or("base_topic", m.base_topic);
   m.discovery_prefix = mqtt.string_or("discovery_prefix", m.discovery_prefix);
   m.commands = mqtt.boolean_or("commands", m.commands);
+  if (root.has("modbus")) {
+    config::YamlMap modbus = root.map("modbus");
+    c.modbus.enabled = true;
+    c.modbus.address = modbus.string_or("address", c.modbus.address);
+    c.modbus.port = static_cast<int>(modbus.integer_or("port", c.modbus.port, 1, 65535));
+    c.modbus.commands = modbus.boolean_or("commands", c.modbus.commands);
+    modbus.finish();
+  }
   for (const auto& [key, topic] : {std::pair{"base_topic", &m.base_topic},
                                    std::pair{"discovery_prefix", &m.discovery_prefix}}) {
     if (topic->find_first_of("+#") != std::string::npos ||
@@ -122,6 +130,7 @@ Bridge::Bridge(BridgeConfig config)
       manual_output_(config_.loops.size(), 0.0) {}
 
 bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
+  if (!std::isfinite(started_)) started_ = t;
   if (!frame.extended || frame.remote) return false;
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     const auto index = static_cast<unsigned>(i);
@@ -159,6 +168,7 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
 }
 
 std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
+  if (!std::isfinite(started_)) started_ = t;
   std::vector<MqttMessage> out;
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     const bool now = available(i, t);
@@ -358,7 +368,11 @@ std::variant<can::Frame, std::string> Bridge::command(std::string_view topic,
   } else {
     return "no command '" + std::string(what) + "' (mode, manual_output, relearn, clear_fault)";
   }
-  const auto i = static_cast<unsigned>(index);
+  return command_frame(index, static_cast<std::uint8_t>(code), speed);
+}
+
+can::Frame Bridge::command_frame(std::size_t loop, std::uint8_t code, double speed) const {
+  const auto i = static_cast<unsigned>(loop);
   can::Frame frame;
   frame.id = frames::command(i).id;
   frame.extended = true;
@@ -366,6 +380,59 @@ std::variant<can::Frame, std::string> Bridge::command(std::string_view topic,
   can::encode(frames::command(i), static_cast<double>(code), frame.data);
   can::encode(frames::manual_speed(i), speed, frame.data);
   return frame;
+}
+
+std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count) const {
+  std::vector<std::uint16_t> out(count, 0);
+  const auto put = [&](std::size_t address, double value) {
+    if (address < out.size()) {
+      out[address] = static_cast<std::uint16_t>(std::clamp(std::round(value), 0.0, 65535.0));
+    }
+  };
+  const Seconds since = std::isfinite(started_) ? std::max(t - started_, 0.0) : 0.0;
+  put(registers::kWatchdog, std::fmod(std::floor(since), 65536.0));
+  put(registers::kLoops, static_cast<double>(reports_.size()));
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    const LoopReport& r = reports_[i];
+    const std::size_t b = registers::base(i);
+    put(b + registers::kAvailable, available(i, t) ? 1.0 : 0.0);
+    if (!r.phase) continue;
+    put(b + registers::kPhase, *r.phase);
+    put(b + registers::kCycle, r.cycle);
+    put(b + registers::kFaults, r.faults);
+    put(b + registers::kAlarms, r.alarms.value_or(0));
+    put(b + registers::kMu, 1000.0 * r.mu);
+    put(b + registers::kDelta, 1000.0 * r.delta);
+    put(b + registers::kOutput, 1000.0 * r.output);
+    const std::string_view mode = mode_of(r.phase);
+    put(b + registers::kMode, mode == "off" ? 1.0 : mode == "manual" ? 2.0 : 0.0);
+  }
+  return out;
+}
+
+std::variant<std::monostate, can::Frame, std::string> Bridge::holding_write(std::uint16_t address,
+                                                                            std::uint16_t value) {
+  if (!config_.modbus.commands) return std::string("commands are off (modbus.commands: false)");
+  if (address < registers::kPerLoop || address >= register_count()) {
+    return "holding register " + std::to_string(address) + " is no loop's";
+  }
+  const std::size_t loop = address / registers::kPerLoop - 1;
+  const auto offset = static_cast<std::uint16_t>(address % registers::kPerLoop);
+  if (offset == registers::kManualOutput) {
+    const double output = value / 1000.0;
+    if (output > config_.loops[loop].max_output) {
+      return "manual output " + std::to_string(output) + " is above the loop's max_output";
+    }
+    manual_output_[loop] = output;
+    return std::monostate{};
+  }
+  if (offset != registers::kCommand) {
+    return "holding register " + std::to_string(address) + " is not a command register";
+  }
+  if (value > static_cast<std::uint16_t>(daemon::kLastCommand)) {
+    return "command " + std::to_string(value) + " is not 0-4";
+  }
+  return command_frame(loop, static_cast<std::uint8_t>(value), manual_output_[loop]);
 }
 
 }  // namespace abcd::bridge

@@ -249,5 +249,63 @@ TEST(Bridge, WhatIsNotAValidCommandIsRefusedWithAReason) {
   EXPECT_NE(std::get<std::string>(result).find("commands are off"), std::string::npos);
 }
 
+BridgeConfig with_modbus(bool commands) {
+  return parse_bridge_config(
+      "loops: [{name: tank}, {name: sump, max_output: 8}]\nmodbus: {port: "
+      "1502, commands: " +
+          std::string(commands ? "true" : "false") + "}\n",
+      "modbus.yaml");
+}
+
+TEST(BridgeModbus, TheInputRegistersHoldEachLoopsStateAndAWatchdogThatCounts) {
+  const BridgeConfig config = with_modbus(false);
+  EXPECT_TRUE(config.modbus.enabled);
+  EXPECT_EQ(config.modbus.address, "127.0.0.1");  // localhost unless configured
+  Bridge bridge(config);
+  (void)bridge.take_changes(100.0);
+  (void)bridge.on_frame(101.0, status(1, daemon::StatusPhase::kManual, 7.117, 6.5, 0x04));
+  (void)bridge.on_frame(101.0, alarm(1, 0x30));
+  const auto r = bridge.input_registers(103.4, bridge.register_count());
+  ASSERT_EQ(r.size(), 48U);
+  EXPECT_EQ(r[registers::kWatchdog], 3);
+  EXPECT_EQ(r[registers::kLoops], 2);
+  EXPECT_EQ(r[registers::base(0) + registers::kAvailable], 0);  // the tank said nothing
+  const std::size_t sump = registers::base(1);
+  EXPECT_EQ(r[sump + registers::kAvailable], 1);
+  EXPECT_EQ(r[sump + registers::kPhase], static_cast<std::uint16_t>(daemon::StatusPhase::kManual));
+  EXPECT_EQ(r[sump + registers::kFaults], 0x04);
+  EXPECT_EQ(r[sump + registers::kAlarms], 0x30);
+  EXPECT_EQ(r[sump + registers::kMu], 7117);
+  EXPECT_EQ(r[sump + registers::kOutput], 6500);
+  EXPECT_EQ(r[sump + registers::kMode], 2);
+  EXPECT_EQ(bridge.input_registers(104.4, 1)[0], 4);
+}
+
+TEST(BridgeModbus, AWriteToACommandRegisterIsAFrameAndEverythingElseIsRefused) {
+  Bridge bridge(with_modbus(true));
+  const std::uint16_t sump = registers::base(1);
+  EXPECT_TRUE(std::holds_alternative<std::monostate>(
+      bridge.holding_write(sump + registers::kManualOutput, 5250)));
+  const auto manual = bridge.holding_write(sump + registers::kCommand, 2);
+  ASSERT_TRUE(std::holds_alternative<can::Frame>(manual));
+  const can::Frame& frame = std::get<can::Frame>(manual);
+  EXPECT_EQ(frame.id, frames::command(1).id);
+  EXPECT_EQ(can::decode(frames::command(1), frame.payload()), 2.0);
+  EXPECT_EQ(can::decode(frames::manual_speed(1), frame.payload()), 5.25);
+  const auto refused = [&](std::uint16_t address, std::uint16_t value) {
+    auto result = bridge.holding_write(address, value);
+    return std::holds_alternative<std::string>(result) ? std::get<std::string>(result) : "";
+  };
+  EXPECT_NE(refused(sump + registers::kCommand, 9).find("not 0-4"), std::string::npos);
+  EXPECT_NE(refused(sump + registers::kManualOutput, 9000).find("max_output"), std::string::npos);
+  EXPECT_NE(refused(3, 1).find("no loop's"), std::string::npos);
+  EXPECT_NE(refused(registers::base(2), 1).find("no loop's"), std::string::npos);
+  EXPECT_NE(refused(sump + 5, 1).find("not a command register"), std::string::npos);
+  Bridge read_only(with_modbus(false));
+  auto off = read_only.holding_write(sump + registers::kCommand, 1);
+  ASSERT_TRUE(std::holds_alternative<std::string>(off));
+  EXPECT_NE(std::get<std::string>(off).find("commands are off"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace abcd::bridge

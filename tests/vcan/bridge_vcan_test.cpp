@@ -9,9 +9,11 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -216,6 +218,84 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
   EXPECT_NE(log.find("ignored: mode 'turbo'"), std::string::npos) << log;
   EXPECT_NE(log.find("ignored: payload of 200 bytes"), std::string::npos) << log;
   EXPECT_NE(log.find("reconnecting"), std::string::npos) << log;
+}
+
+// mbpoll's registers from its output lines "[address]: value".
+std::map<int, long> polled(const std::string& text) {
+  std::map<int, long> out;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] != '[') continue;
+    const auto close = line.find("]:");
+    if (close == std::string::npos) continue;
+    out[std::stoi(line.substr(1, close - 1))] = std::stol(line.substr(close + 2));
+  }
+  return out;
+}
+
+TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbageIsSurvived) {
+  const int modbus_port = port() + 1;
+  const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
+  const auto daemon_conf =
+      write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
+  // No broker: the bridge keeps trying it, and Modbus works all the same.
+  const auto bridge_conf = write(
+      "bridge.yaml",
+      "interface: " + bus() + "\nloops: [{name: tank}]\nmqtt: {port: " + std::to_string(port()) +
+          "}\nmodbus: {port: " + std::to_string(modbus_port) + ", commands: true}\n");
+  can::CanSocket socket(bus(), testing::loop_frames());
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child abcd({ABCD_DAEMON, "-c", daemon_conf}, path("abcd.log"));
+  Child bridge({ABCD_BRIDGE, "-c", bridge_conf}, path("bridge.log"));
+  ASSERT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kConstant, 60s).has_value());
+  std::this_thread::sleep_for(1s);
+  const auto poll = [&](const std::string& out, std::vector<std::string> args) {
+    std::vector<std::string> all{"mbpoll", "-m", "tcp", "-p", std::to_string(modbus_port),
+                                 "-a",     "1",  "-0",  "-1"};
+    all.insert(all.end(), args.begin(), args.end());
+    all.emplace_back("127.0.0.1");
+    Child mbpoll(all, path(out));
+    EXPECT_EQ(mbpoll.wait(), 0) << testing::slurp(path(out));
+    return polled(testing::slurp(path(out)));
+  };
+  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "25"});
+  ASSERT_EQ(first.size(), 25U) << testing::slurp(path("poll1.txt"));
+  EXPECT_EQ(first.at(1), 1);   // one loop
+  EXPECT_EQ(first.at(16), 1);  // available
+  EXPECT_EQ(first.at(17), static_cast<long>(daemon::StatusPhase::kConstant));
+  EXPECT_NEAR(static_cast<double>(first.at(23)), static_cast<double>(first.at(21)), 1.0);
+  EXPECT_GT(first.at(21), 4000);  // mu* of fast-tank before its step: 5.0 V
+  std::this_thread::sleep_for(2s);
+  const auto second = poll("poll2.txt", {"-t", "3", "-r", "0", "-c", "1"});
+  EXPECT_GE(second.at(0), first.at(0) + 1) << "the watchdog register does not count";
+
+  // A raw request that is not Modbus: that client is dropped, the server goes on.
+  {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_port = htons(static_cast<std::uint16_t>(modbus_port));
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ASSERT_EQ(connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address), 0);
+    using namespace std::string_literals;
+    const std::string garbage = "\x00\x01\x00\x00\xff\xff"s + "GARBAGE-not-modbus\x00\x00"s;
+    EXPECT_GT(::write(fd, garbage.data(), garbage.size()), 0);
+    std::this_thread::sleep_for(300ms);
+    close(fd);
+  }
+  EXPECT_TRUE(bridge.running());
+
+  // A write of 1 (off) to the loop's command register reaches abcd.
+  Child write_off({"mbpoll", "-m", "tcp", "-p", std::to_string(modbus_port), "-a", "1", "-0", "-1",
+                   "-t", "4", "-r", "16", "127.0.0.1", "1"},
+                  path("write.txt"));
+  EXPECT_EQ(write_off.wait(), 0) << testing::slurp(path("write.txt"));
+  EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kOff, 5s).has_value())
+      << "the Modbus off command did not reach abcd";
+  const auto after = poll("poll3.txt", {"-t", "3", "-r", "16", "-c", "9"});
+  EXPECT_EQ(after.at(24), 1);  // mode: off
+  EXPECT_NE(testing::slurp(path("bridge.log")).find("Modbus command 1 to register 16: sent"),
+            std::string::npos);
 }
 
 TEST_F(BridgeOnVcan, AWrongPasswordIsSaidClearlyAndRetried) {

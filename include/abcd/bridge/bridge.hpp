@@ -36,10 +36,47 @@ struct MqttSettings {
   friend bool operator==(const MqttSettings&, const MqttSettings&) = default;
 };
 
+// A Modbus TCP server for SCADA (docs/bridge.md, "Modbus TCP"): bound to `address`,
+// localhost unless configured.
+struct ModbusSettings {
+  bool enabled = false;
+  std::string address = "127.0.0.1";
+  int port = 1502;
+  bool commands = false;  // the holding registers may set the mode, relearn and clear faults
+  friend bool operator==(const ModbusSettings&, const ModbusSettings&) = default;
+};
+
+// The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
+// 1 the loops; loop i's registers start at 16·(i + 1), offsets below. Values in thousandths
+// are the frames' own resolution.
+namespace registers {
+inline constexpr std::uint16_t kWatchdog = 0;
+inline constexpr std::uint16_t kLoops = 1;
+inline constexpr std::uint16_t kPerLoop = 16;
+inline constexpr std::uint16_t kAvailable = 0;  // 1 while its AbcdStatus arrives
+inline constexpr std::uint16_t kPhase = 1;      // AbcdStatus.Phase
+inline constexpr std::uint16_t kCycle = 2;
+inline constexpr std::uint16_t kFaults = 3;  // AbcdStatus.Faults bits
+inline constexpr std::uint16_t kAlarms = 4;  // AbcdAlarm bits
+inline constexpr std::uint16_t kMu = 5;      // ·1000
+inline constexpr std::uint16_t kDelta = 6;   // ·1000
+inline constexpr std::uint16_t kOutput = 7;  // ·1000
+inline constexpr std::uint16_t kMode = 8;    // 0 auto, 1 off, 2 manual
+// Holding registers of loop i, at the same base: writing the command register sends
+// AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
+// 4 clear fault); the manual output register (·1000) is written first.
+inline constexpr std::uint16_t kCommand = 0;
+inline constexpr std::uint16_t kManualOutput = 1;
+[[nodiscard]] constexpr std::uint16_t base(std::size_t loop) {
+  return static_cast<std::uint16_t>(kPerLoop * (loop + 1));
+}
+}  // namespace registers
+
 struct BridgeConfig {
   std::string interface = "can0";
   std::vector<BridgeLoop> loops;  // by loop index, as in abcd's configuration
   MqttSettings mqtt;
+  ModbusSettings modbus;
   // A loop whose AbcdStatus has not been seen for this long is published unavailable.
   Seconds status_timeout = 3.0;
   friend bool operator==(const BridgeConfig&, const BridgeConfig&) = default;
@@ -93,6 +130,14 @@ class Bridge {
   [[nodiscard]] std::variant<can::Frame, std::string> command(std::string_view topic,
                                                               std::string_view payload);
 
+  // The input registers as they are at time t (registers::*), `count` of them from 0.
+  [[nodiscard]] std::vector<std::uint16_t> input_registers(Seconds t, std::size_t count) const;
+  [[nodiscard]] std::size_t register_count() const { return registers::base(reports_.size()); }
+  // A write of `value` to holding register `address`: the frame to send when it is a loop's
+  // command register, nothing for its manual output register, or why it is refused.
+  [[nodiscard]] std::variant<std::monostate, can::Frame, std::string> holding_write(
+      std::uint16_t address, std::uint16_t value);
+
   [[nodiscard]] const BridgeConfig& config() const { return config_; }
   [[nodiscard]] const LoopReport& report(std::size_t loop) const { return reports_.at(loop); }
   [[nodiscard]] MqttMessage state_message(std::size_t loop) const;
@@ -102,12 +147,14 @@ class Bridge {
   [[nodiscard]] MqttMessage loop_availability(std::size_t loop, Seconds t) const;
   [[nodiscard]] bool available(std::size_t loop, Seconds t) const;
   [[nodiscard]] std::string loop_topic(std::size_t loop) const;
+  [[nodiscard]] can::Frame command_frame(std::size_t loop, std::uint8_t code, double speed) const;
 
   BridgeConfig config_;
   std::vector<LoopReport> reports_;
   std::vector<bool> state_dirty_;
   std::vector<bool> published_available_;
   std::vector<double> manual_output_;  // what manual mode will apply when it is selected
+  Seconds started_ = kNever;           // the first call that knew the time: the watchdog's zero
 };
 
 }  // namespace abcd::bridge
