@@ -1,5 +1,9 @@
 # libFuzzer targets (clang only): scripts/test runs each for a bounded time.
-foreach(target signal_fuzz config_fuzz)
+set(ABCD_FUZZ_TARGETS signal_fuzz config_fuzz)
+if(TARGET abcd-bridge)
+  list(APPEND ABCD_FUZZ_TARGETS bridge_fuzz)
+endif()
+foreach(target IN LISTS ABCD_FUZZ_TARGETS)
   add_executable(${target} ${target}.cpp)
   target_link_libraries(${target} PRIVATE abcd::abcd)
   target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
