@@ -3,6 +3,8 @@
 // (docs/bridge.md). The decisions are in abcd::bridge::Bridge; this is the I/O around it.
 #include <modbus/modbus.h>
 #include <mosquitto.h>
+#include <sys/socket.h>
+#include <sys/time.h>
 #include <unistd.h>
 
 #include <spdlog/spdlog.h>
@@ -142,11 +144,12 @@ class MqttBridge {
   }
 
   void publish(const MqttMessage& m) {
+    // Not connected: nothing is queued (libmosquitto would keep every QoS 1 message of the
+    // outage); the bridge keeps the latest and sends all of it on the next connection.
+    if (!connected_) return;
     const int rc =
         mosquitto_publish(client_, nullptr, m.topic.c_str(), static_cast<int>(m.payload.size()),
                           m.payload.data(), 1, m.retain);
-    // Not connected: nothing is lost, the bridge keeps the latest and sends all of it on
-    // the next connection.
     if (rc != MOSQ_ERR_SUCCESS && rc != MOSQ_ERR_NO_CONN) {
       spdlog::warn("publishing {}: {}", m.topic, mosquitto_strerror(rc));
     }
@@ -160,8 +163,12 @@ class MqttBridge {
     static_cast<MqttBridge*>(self)->connected(rc);
   }
   static void on_disconnect(mosquitto* /*client*/, void* self, int rc) {
+    auto* bridge = static_cast<MqttBridge*>(self);
+    {
+      const std::lock_guard lock(bridge->mutex_);
+      bridge->connected_ = false;
+    }
     if (rc != 0) {
-      auto* bridge = static_cast<MqttBridge*>(self);
       const auto& m = bridge->bridge_.config().mqtt;
       spdlog::warn("MQTT broker {}:{} lost ({}); reconnecting", m.host, m.port,
                    mosquitto_strerror(rc));
@@ -180,6 +187,7 @@ class MqttBridge {
     }
     spdlog::info("connected to the MQTT broker {}:{}", m.host, m.port);
     const std::lock_guard lock(mutex_);
+    connected_ = true;
     if (m.commands) {
       const std::string filter = bridge_.command_filter();
       mosquitto_subscribe(client_, nullptr, filter.c_str(), 1);
@@ -190,6 +198,12 @@ class MqttBridge {
   void command(const mosquitto_message* message) {
     const std::lock_guard lock(mutex_);
     const std::string_view topic = message->topic != nullptr ? message->topic : "";
+    // A retained command would run again at every connection: commands are events.
+    if (message->retain) {
+      spdlog::warn("MQTT command on {} ignored: it is retained (publish commands without -r)",
+                   topic);
+      return;
+    }
     const std::string_view payload(static_cast<const char*>(message->payload),
                                    static_cast<std::size_t>(std::max(message->payloadlen, 0)));
     auto result = bridge_.command(topic, payload);
@@ -212,6 +226,7 @@ class MqttBridge {
   abcd::can::CanSocket socket_;
   mosquitto* client_ = nullptr;
   bool interface_down_ = false;
+  bool connected_ = false;
 };
 
 // Modbus TCP for SCADA, on the reactor's thread: libmodbus parses and answers each request
@@ -227,6 +242,10 @@ class ModbusServer {
     if (context_ == nullptr) throw std::runtime_error("modbus_new_tcp failed");
     mapping_ = modbus_mapping_new(0, 0, static_cast<int>(registers), static_cast<int>(registers));
     if (mapping_ == nullptr) throw std::runtime_error("modbus_mapping_new failed");
+    // A client that sends a request byte by byte, or not at all, holds this thread (and the
+    // bus) for no more than these.
+    modbus_set_indication_timeout(context_, 0, 200000);
+    modbus_set_byte_timeout(context_, 0, 100000);
     listener_ = modbus_tcp_listen(context_, static_cast<int>(clients_.size()));
     if (listener_ < 0) {
       throw std::runtime_error("Modbus TCP on " + settings.address + ":" +
@@ -250,6 +269,12 @@ class ModbusServer {
 
   void watch(abcd::util::Reactor& reactor) {
     reactor.watch([this] { return listener_; }, [this] { accept(); });
+    // Closed only after the wake-up: a connection accepted in the same one must not get the
+    // number of the one just dropped, or the reactor would take it for the same descriptor.
+    reactor.after_each([this] {
+      for (const int fd : dropped_) close(fd);
+      dropped_.clear();
+    });
     for (std::size_t i = 0; i < clients_.size(); ++i) {
       reactor.watch([this, i] { return clients_[i]; }, [this, i] { serve(i); });
     }
@@ -260,6 +285,9 @@ class ModbusServer {
     int listening = listener_;
     const int fd = modbus_tcp_accept(context_, &listening);  // the new connection
     if (fd < 0) return;
+    // A client that stops reading must not block the reply.
+    const timeval send_timeout{0, 200000};
+    setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &send_timeout, sizeof send_timeout);
     for (int& slot : clients_) {
       if (slot < 0) {
         slot = fd;
@@ -275,15 +303,18 @@ class ModbusServer {
     modbus_set_socket(context_, clients_[i]);
     const int length = modbus_receive(context_, request.data());
     if (length <= 0) {  // closed, or a request libmodbus could not parse: drop the client
-      close(clients_[i]);
+      dropped_.push_back(clients_[i]);
       clients_[i] = -1;
       return;
     }
+    const auto values = mqtt_.with_bridge([&](Bridge& bridge, abcd::can::CanSocket& /*bus*/) {
+      return bridge.input_registers(now_s(),
+                                    static_cast<std::size_t>(mapping_->nb_input_registers));
+    });
+    std::copy(values.begin(), values.end(), mapping_->tab_input_registers);
+    // Outside the lock: the reply is network I/O, and the MQTT thread must not wait for it.
+    if (modbus_reply(context_, request.data(), length, mapping_) < 0) return;
     mqtt_.with_bridge([&](Bridge& bridge, abcd::can::CanSocket& socket) {
-      const auto values =
-          bridge.input_registers(now_s(), static_cast<std::size_t>(mapping_->nb_input_registers));
-      std::copy(values.begin(), values.end(), mapping_->tab_input_registers);
-      modbus_reply(context_, request.data(), length, mapping_);
       // The manual outputs first: a request that writes both means the command at that output.
       for (const bool commands : {false, true}) {
         for (int a = 0; a < mapping_->nb_registers; ++a) {
@@ -298,21 +329,26 @@ class ModbusServer {
   }
 
   // Whether the request (function 6 or 16) wrote holding register `address`, even with the
-  // value it had: writing the same command twice sends it twice.
+  // value it had: writing the same command twice sends it twice. Only a request that libmodbus
+  // carried out: a count, byte count or range it refused wrote nothing.
   bool written(const std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH>& request, int length,
                int address) const {
     const int offset = modbus_get_header_length(context_);
+    const auto at = [&](int i) {
+      const int index = offset + i;
+      return static_cast<int>(request.at(static_cast<std::size_t>(index)));
+    };
     if (length < offset + 5) return false;
-    const int function = request[static_cast<std::size_t>(offset)];
-    const int start = (request[static_cast<std::size_t>(offset) + 1] << 8) |
-                      request[static_cast<std::size_t>(offset) + 2];
-    if (function == MODBUS_FC_WRITE_SINGLE_REGISTER) return start == address;
-    if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
-      const int count = (request[static_cast<std::size_t>(offset) + 3] << 8) |
-                        request[static_cast<std::size_t>(offset) + 4];
-      return address >= start && address < start + count;
+    const int function = at(0);
+    const int start = (at(1) << 8) | at(2);
+    if (function == MODBUS_FC_WRITE_SINGLE_REGISTER) {
+      return start == address && start < mapping_->nb_registers;
     }
-    return false;
+    if (function != MODBUS_FC_WRITE_MULTIPLE_REGISTERS || length < offset + 6) return false;
+    const int count = (at(3) << 8) | at(4);
+    const bool carried_out = count >= 1 && count <= MODBUS_MAX_WRITE_REGISTERS &&
+                             at(5) == 2 * count && start + count <= mapping_->nb_registers;
+    return carried_out && address >= start && address < start + count;
   }
 
   static void write(Bridge& bridge, abcd::can::CanSocket& socket, std::uint16_t address,
@@ -334,6 +370,7 @@ class ModbusServer {
   modbus_mapping_t* mapping_ = nullptr;
   int listener_ = -1;
   std::array<int, 4> clients_{-1, -1, -1, -1};
+  std::vector<int> dropped_;
 };
 
 int run(const abcd::bridge::BridgeConfig& config) {

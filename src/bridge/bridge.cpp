@@ -1,5 +1,7 @@
 #include "abcd/bridge/bridge.hpp"
 
+#include <arpa/inet.h>
+
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -77,16 +79,22 @@ BridgeConfig parse_bridge_config(const std::string& text, const std::string& sou
     for (const auto& other : c.loops) {
       if (other.name == l.name) throw loop.error("name", "'" + l.name + "' is given twice");
     }
+    if (l.name == "bridge") {
+      throw loop.error("name", "'bridge' is the bridge's own topic (abcd/bridge/availability)");
+    }
     l.max_output = loop.number_or("max_output", l.max_output, {0.0, 65.535, true});
     loop.finish();
     c.loops.push_back(std::move(l));
   }
   if (c.loops.empty()) throw root.error("loops", "give at least one loop, as in abcd's order");
+  // Loop 256's AbcdStatus identifier would be loop 0's AbcdCommand.
+  if (c.loops.size() > 255) throw root.error("loops", "at most 255 loops share one bus");
   config::YamlMap mqtt = root.map_or_empty("mqtt");
   MqttSettings& m = c.mqtt;
   m.host = mqtt.string_or("host", m.host);
   m.port = static_cast<int>(mqtt.integer_or("port", m.port, 1, 65535));
   m.client_id = mqtt.string_or("client_id", m.client_id);
+  if (m.client_id.empty()) throw mqtt.error("client_id", "must not be empty");
   m.username = mqtt.string_or("username", m.username);
   m.password = mqtt.string_or("password", m.password);
   m.ca_file = mqtt.string_or("ca_file", m.ca_file);
@@ -98,6 +106,10 @@ BridgeConfig parse_bridge_config(const std::string& text, const std::string& sou
     config::YamlMap modbus = root.map("modbus");
     c.modbus.enabled = true;
     c.modbus.address = modbus.string_or("address", c.modbus.address);
+    in_addr parsed{};
+    if (inet_pton(AF_INET, c.modbus.address.c_str(), &parsed) != 1) {
+      throw modbus.error("address", "'" + c.modbus.address + "' is not an IPv4 address");
+    }
     c.modbus.port = static_cast<int>(modbus.integer_or("port", c.modbus.port, 1, 65535));
     c.modbus.commands = modbus.boolean_or("commands", c.modbus.commands);
     modbus.finish();
@@ -233,13 +245,13 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
     faults[std::string(kFaultNames[bit])] = on_off(((r.faults >> bit) & 1U) != 0);
   }
   state["fault"] = std::move(faults);
-  if (r.alarms) {
-    json alarms = json::object();
-    for (std::size_t bit = 0; bit < kAlarmNames.size(); ++bit) {
-      alarms[std::string(kAlarmNames[bit])] = on_off(((*r.alarms >> bit) & 1U) != 0);
-    }
-    state["alarm"] = std::move(alarms);
+  // Always there, all off for a loop that sends no AbcdAlarm: Home Assistant's templates
+  // cannot read a key of a missing object.
+  json alarms = json::object();
+  for (std::size_t bit = 0; bit < kAlarmNames.size(); ++bit) {
+    alarms[std::string(kAlarmNames[bit])] = on_off(((r.alarms.value_or(0) >> bit) & 1U) != 0);
   }
+  state["alarm"] = std::move(alarms);
   return {loop_topic(loop) + "/state", state.dump(), true};
 }
 
@@ -287,10 +299,9 @@ std::vector<MqttMessage> Bridge::discovery() const {
       entity("binary_sensor", "fault_" + std::string(fault), "Fault " + std::string(fault), extra);
     }
     for (const std::string_view alarm : kAlarmNames) {
-      json extra = {
-          {"state_topic", state},
-          {"value_template", "{{ value_json.alarm." + std::string(alarm) + " | default('OFF') }}"},
-          {"device_class", "problem"}};
+      json extra = {{"state_topic", state},
+                    {"value_template", "{{ value_json.alarm." + std::string(alarm) + " }}"},
+                    {"device_class", "problem"}};
       entity("binary_sensor", "alarm_" + std::string(alarm), "Alarm " + std::string(alarm), extra);
     }
     if (!config_.mqtt.commands) continue;

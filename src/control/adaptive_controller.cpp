@@ -142,8 +142,11 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
 }
 
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
-  // A learning of many cycles supersedes what constant phases showed.
-  if (phase == Phase::kInitializing) forget_constant_exits();
+  // A learning of many cycles supersedes what constant phases showed, and what failed.
+  if (phase == Phase::kInitializing) {
+    forget_constant_exits();
+    settling_failed_ = false;
+  }
   phase_ = phase;
   mu_ = mu;
   delta_ = delta;
@@ -611,12 +614,15 @@ void AdaptiveController::on_deadline(Seconds t) {
     case Phase::kIdentifySecond: {
       // δ2 was below δ*: the next attempt narrows less. The plant has not changed, so the
       // rising halves measured so far still describe it.
+      const double rho_before = rho_effective_;
       rho_effective_ = 0.5 * (1.0 + rho_effective_);
       if (wide_cycle_ && !identification_retried_) {
         // The wide cycle still describes the plant: only the narrow one needs doing again,
-        // wider, from where the level is now.
+        // wider, from where the level is now. (Wider than the one that timed out, also
+        // when the wide cycle's inputs were clipped to the range.)
         identification_retried_ = true;
-        delta_ = wide_cycle_->amplitude() * rho_effective_;
+        delta_ = std::max(wide_cycle_->amplitude() * rho_effective_,
+                          delta_ * rho_effective_ / rho_before);
         extra_identification_cycles_ = 0;
         last_falling_.reset();
         last_rising_.reset();

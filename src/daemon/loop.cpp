@@ -207,6 +207,11 @@ void Loop::on_node_error(Seconds t, bool present, std::string_view cause) {
 
 void Loop::on_command(Seconds t, Command command, double manual_output) {
   now_ = std::max(now_, t);
+  // Off or manual, the level moves under an output the controller did not choose: its
+  // constant phases' bounds on μ* do not survive that.
+  if ((command == Command::kOff || command == Command::kManual) && controller_started_) {
+    controller_.forget_constant_exits();
+  }
   switch (command) {
     case Command::kAuto:
       mode_ = Mode::kAuto;

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 
 #include "abcd/control/adaptive_controller.hpp"
@@ -21,19 +22,24 @@ using control::Phase;
 // ever late.
 class LoopController final : public control::Controller {
  public:
-  explicit LoopController(const Scenario& scenario) : loop_(params_for(scenario)) {}
+  explicit LoopController(const Scenario& scenario)
+      : params_(params_for(scenario)), loop_(std::in_place, params_) {}
 
+  // A (re)start is a new loop, as the daemon builds after a crash or a reboot. In the same
+  // place, so that the recorder's view of it stays valid.
   void start(Seconds t, SwitchState switches) override {
-    loop_.start(t);
+    loop_.emplace(params_);
+    loop_->start(t);
     on_switches(t, switches);
   }
   void resume(Seconds t, SwitchState switches, const control::LearnedModel& model) {
-    loop_.start_warm(t, model);
+    loop_.emplace(params_);
+    loop_->start_warm(t, model);
     on_switches(t, switches);
   }
   void on_switches(Seconds t, SwitchState switches) override {
     switches_ = switches;
-    loop_.on_switches(t, switches, floats_);
+    loop_->on_switches(t, switches, floats_);
     drop_messages();
   }
   // What the alarm floats report (lower: the low float, upper: the high one), at the start
@@ -44,12 +50,12 @@ class LoopController final : public control::Controller {
     on_switches(t, switches_);
   }
   void on_deadline(Seconds t) override {
-    loop_.on_tick(t);
+    loop_->on_tick(t);
     drop_messages();
   }
-  [[nodiscard]] Seconds next_deadline() const override { return loop_.next_deadline(); }
-  [[nodiscard]] double output() const override { return loop_.output(); }
-  [[nodiscard]] const daemon::Loop& loop() const { return loop_; }
+  [[nodiscard]] Seconds next_deadline() const override { return loop_->next_deadline(); }
+  [[nodiscard]] double output() const override { return loop_->output(); }
+  [[nodiscard]] const daemon::Loop& loop() const { return *loop_; }
 
  private:
   static daemon::LoopParams params_for(const Scenario& scenario) {
@@ -65,9 +71,10 @@ class LoopController final : public control::Controller {
     return p;
   }
   // The journal's lines have no reader here.
-  void drop_messages() { static_cast<void>(loop_.take_fault_messages()); }
+  void drop_messages() { static_cast<void>(loop_->take_fault_messages()); }
 
-  daemon::Loop loop_;
+  daemon::LoopParams params_;
+  std::optional<daemon::Loop> loop_;
   SwitchState switches_;
   daemon::AlarmFloats floats_;
 };

@@ -79,6 +79,11 @@ TEST(BridgeConfig, ReadsTheLoopsAndTheBrokerAndNamesWhatIsWrong) {
   EXPECT_NE(error("loops: [{name: a}]\nmqtt: {password: x}").find("needs a username"),
             std::string::npos);
   EXPECT_NE(error("loops: [{name: a}]\nmqtt: {colour: red}").find("colour"), std::string::npos);
+  EXPECT_NE(error("loops: [{name: bridge}]").find("bridge's own topic"), std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}]\nmqtt: {client_id: ''}").find("mqtt.client_id"),
+            std::string::npos);
+  EXPECT_NE(error("loops: [{name: a}]\nmodbus: {address: scada.local}").find("IPv4"),
+            std::string::npos);
 }
 
 TEST(Bridge, AStatusFrameBecomesTheLoopsRetainedStateAndOnlyChangesArePublished) {
@@ -99,7 +104,7 @@ TEST(Bridge, AStatusFrameBecomesTheLoopsRetainedStateAndOnlyChangesArePublished)
   EXPECT_EQ(state["fault"]["switch_timeout"], "ON");
   EXPECT_EQ(state["fault"]["sensor"], "OFF");
   EXPECT_EQ(state["fault"]["no_progress"], "ON");
-  EXPECT_FALSE(state.contains("alarm"));
+  EXPECT_EQ(state["alarm"]["high_level"], "OFF");  // no AbcdAlarm yet: all off
 
   // The same status once a second changes nothing.
   EXPECT_FALSE(bridge.on_frame(2.0, status(1, daemon::StatusPhase::kConstant, 7.117, 7.117, 0x05)));
