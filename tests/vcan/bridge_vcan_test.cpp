@@ -41,9 +41,10 @@ class BridgeOnVcan : public testing::VcanDirTest {
                                        path("mosquitto.log") + "\n" + extra);
   }
 
-  // Waits until the broker accepts connections.
+  // Waits until the broker accepts connections: up to 30 s, for a first start in a busy
+  // guest that still reads mosquitto and its libraries from the host.
   [[nodiscard]] static bool broker_up() {
-    for (int i = 0; i < 100; ++i) {
+    for (int i = 0; i < 600; ++i) {
       const int fd = socket(AF_INET, SOCK_STREAM, 0);
       sockaddr_in address{};
       address.sin_family = AF_INET;
