@@ -270,7 +270,8 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   const auto second = poll("poll2.txt", {"-t", "3", "-r", "0", "-c", "1"});
   EXPECT_GE(second.at(0), first.at(0) + 1) << "the watchdog register does not count";
 
-  // A raw request that is not Modbus: that client is dropped, the server goes on.
+  // Bytes that are no valid request: libmodbus answers or drops that client, and the server
+  // goes on serving the others (the write and the poll below).
   {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in address{};
