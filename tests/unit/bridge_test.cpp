@@ -18,12 +18,16 @@ namespace {
 namespace frames = daemon::frames;
 using nlohmann::json;
 
-BridgeConfig two_loops(bool commands) {
+// A tank and a sump (max_output 8), and `section`: the configuration's mqtt or modbus part.
+BridgeConfig tank_and_sump(const std::string& section, bool commands) {
   return parse_bridge_config(
-      "interface: vcan0\nloops: [{name: tank}, {name: sump, max_output: 8}]\n"
-      "mqtt: {host: broker, port: 1884, commands: " +
-          std::string(commands ? "true" : "false") + "}\n",
+      "interface: vcan0\nloops: [{name: tank}, {name: sump, max_output: 8}]\n" + section +
+          ", commands: " + (commands ? "true" : "false") + "}\n",
       "test.yaml");
+}
+
+BridgeConfig two_loops(bool commands) {
+  return tank_and_sump("mqtt: {host: broker, port: 1884", commands);
 }
 
 can::Frame status(unsigned loop, daemon::StatusPhase phase, double mu, double output,
@@ -255,11 +259,7 @@ TEST(Bridge, WhatIsNotAValidCommandIsRefusedWithAReason) {
 }
 
 BridgeConfig with_modbus(bool commands) {
-  return parse_bridge_config(
-      "loops: [{name: tank}, {name: sump, max_output: 8}]\nmodbus: {port: "
-      "1502, commands: " +
-          std::string(commands ? "true" : "false") + "}\n",
-      "modbus.yaml");
+  return tank_and_sump("modbus: {port: 1502", commands);
 }
 
 TEST(BridgeModbus, TheInputRegistersHoldEachLoopsStateAndAWatchdogThatCounts) {
