@@ -236,7 +236,7 @@ TEST_F(DaemonOnVcan, TwoLoopsOnOneBusDoNotDisturbEachOther) {
   const auto second = write("second.yaml",
                             "name: second\nduration: 100\nactuator: {min: 0, max: 10}\n"
                             "switches: {lower: {w: 517.5, h: 2.5}, upper: {w: 547.5, h: 2.5}}\n"
-                            "plant: {model: first-order, T: 1.5, k: 40, z: 300, y0: 600}\n");
+                            "plant: {model: first-order, T: 2, k: 15, z: 487.5, y0: 600}\n");
   const auto config = write("two.yaml", "interface: " + bus() +
                                             "\nloops:\n  - {name: first, node_id: 1}\n"
                                             "  - {name: second, node_id: 2}\n");
@@ -246,11 +246,14 @@ TEST_F(DaemonOnVcan, TwoLoopsOnOneBusDoNotDisturbEachOther) {
   Child plant1({ABCD_PLANT, kFastTank, "-i", bus(), "--node-id", "1"}, "/dev/null");
   Child plant2({ABCD_PLANT, second, "-i", bus(), "--node-id", "2"}, "/dev/null");
   Child daemon({ABCD_DAEMON, "-c", config});
-  const Observed o = observe(socket, 25s, 1, 2);
+  const Observed o = observe(socket, 30s, 1, 2);
   ASSERT_GT(o.first_constant, 0.0);
-  // The second plant needs (532.5 - 300) / 40 = 5.81 V to hold its band centre.
+  // The second plant needs (532.5 - 487.5) / 15 = 3 V to hold its band centre, the first
+  // 5.47 V. Its half-cycles (0.5-1.6 s) are long enough that the guest's scheduling delays
+  // of the switch frames move the learned output by 0.02 V at most (eight runs: 2.987-3.016);
+  // with the 0.25 s halves of a faster plant they moved it by 0.06 V and more.
   ASSERT_FALSE(o.setpoints.empty());
-  EXPECT_NEAR(o.setpoints.back().second, (532.5 - 300.0) / 40.0, 0.05);
+  EXPECT_NEAR(o.setpoints.back().second, (532.5 - 487.5) / 15.0, 0.05);
   expect_setpoints_sane(o, 0.0, 10.0);
 }
 
