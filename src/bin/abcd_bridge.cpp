@@ -44,6 +44,7 @@ abcd::can::SocketOptions status_frames(const abcd::bridge::BridgeConfig& config)
   for (unsigned i = 0; i < config.loops.size(); ++i) {
     options.filters.push_back({abcd::daemon::frames::status_phase(i).id, true});
     options.filters.push_back({abcd::daemon::frames::alarms(i).id, true});
+    options.filters.push_back({abcd::daemon::frames::counters_page(i).id, true});
   }
   return options;
 }

@@ -9,6 +9,7 @@
 #include <initializer_list>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 #include "abcd/can/signal.hpp"
@@ -138,6 +139,8 @@ Bridge::Bridge(BridgeConfig config)
     : config_(std::move(config)),
       reports_(config_.loops.size()),
       state_dirty_(config_.loops.size(), false),
+      counters_(config_.loops.size()),
+      counters_dirty_(config_.loops.size(), false),
       published_available_(config_.loops.size(), false),
       manual_output_(config_.loops.size(), 0.0) {}
 
@@ -166,6 +169,8 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
       const auto alarms = can::decode(frames::alarms(index), frame.payload());
       if (!alarms) return false;
       report.alarms = static_cast<std::uint8_t>(*alarms);
+    } else if (frames::counters_page(index).matches(frame)) {
+      return take_counters(i, t, frame);
     } else {
       continue;
     }
@@ -176,6 +181,52 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
     if (changed) state_dirty_[i] = true;
     return changed;
   }
+  return false;
+}
+
+bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
+  const auto index = static_cast<unsigned>(i);
+  const auto page_raw = can::decode(frames::counters_page(index), frame.payload());
+  const auto seconds = can::decode(frames::counters_seconds(index), frame.payload());
+  if (!page_raw || !seconds) return false;  // too short
+  const auto page = static_cast<std::uint8_t>(*page_raw);
+  const can::Signal value_signal = frames::counters_value(index, page);
+  const auto value = can::decode(value_signal, frame.payload());
+  if (!value) return false;
+  LoopCounters& c = counters_[i];
+  const bool saturated = *value >= value_signal.max;
+  switch (page) {
+    case frames::page::kPump:
+      c.pump_run_s = *seconds;
+      c.pump_starts = *value;
+      return false;
+    case frames::page::kEnergy: {
+      c.full_speed_s = *seconds;
+      const std::optional<double> time_constant =
+          saturated ? std::nullopt : std::optional<double>(*value);
+      LoopReport& report = reports_[i];
+      if (time_constant == report.time_constant) return false;
+      report.time_constant = time_constant;
+      state_dirty_[i] = true;
+      return true;
+    }
+    case frames::page::kLearning:
+      c.learned_ago_s = *seconds >= frames::counters_seconds(index).max
+                            ? std::nullopt
+                            : std::optional<double>(*seconds);
+      c.learned_page_at = t;
+      c.starts_refused = *value;
+      return false;
+    default:
+      break;
+  }
+  if (page < frames::page::kPhaseBase ||
+      page >= frames::page::kPhaseBase + daemon::kStatusPhaseCount) {
+    return false;  // a page this bridge does not know (a later abcd's)
+  }
+  c.in_phase_s[page - frames::page::kPhaseBase] = *seconds;
+  // The last page of the round: the whole set is as recent as one round.
+  if (page == frames::page::kPhaseBase + daemon::kStatusPhaseCount - 1) counters_dirty_[i] = true;
   return false;
 }
 
@@ -192,6 +243,10 @@ std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
       state_dirty_[i] = false;
       out.push_back(state_message(i));
     }
+    if (counters_dirty_[i]) {
+      counters_dirty_[i] = false;
+      out.push_back(counters_message(i, t));
+    }
   }
   return out;
 }
@@ -202,6 +257,7 @@ std::vector<MqttMessage> Bridge::everything(Seconds t) const {
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     out.push_back(loop_availability(i, t));
     if (reports_[i].phase) out.push_back(state_message(i));
+    if (counters_[i].pump_run_s) out.push_back(counters_message(i, t));
   }
   return out;
 }
@@ -240,6 +296,7 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
   state["mu"] = r.mu;
   state["delta"] = r.delta;
   state["faults"] = r.faults;
+  state["T"] = r.time_constant ? json(*r.time_constant) : json(nullptr);
   json faults = json::object();
   for (std::size_t bit = 0; bit < kFaultNames.size(); ++bit) {
     faults[std::string(kFaultNames[bit])] = on_off(((r.faults >> bit) & 1U) != 0);
@@ -253,6 +310,31 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
   }
   state["alarm"] = std::move(alarms);
   return {loop_topic(loop) + "/state", state.dump(), true};
+}
+
+MqttMessage Bridge::counters_message(std::size_t loop, Seconds t) const {
+  const LoopCounters& c = counters_.at(loop);
+  const auto hours = [](const std::optional<double>& s) {
+    return s ? json(*s / 3600.0) : json(nullptr);
+  };
+  const auto number = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
+  json counters;
+  counters["pump_run_h"] = hours(c.pump_run_s);
+  counters["pump_starts"] = number(c.pump_starts);
+  counters["starts_refused"] = number(c.starts_refused);
+  counters["full_speed_equivalent_h"] = hours(c.full_speed_s);
+  counters["learned_s_ago"] =
+      c.learned_ago_s ? json(std::floor(*c.learned_ago_s + std::max(t - c.learned_page_at, 0.0)))
+                      : json(nullptr);
+  json phases = json::object();
+  for (std::size_t p = 0; p < c.in_phase_s.size(); ++p) {
+    phases[std::string(daemon::to_string(static_cast<daemon::StatusPhase>(p)))] =
+        hours(c.in_phase_s[p]);
+  }
+  counters["time_in_phase_h"] = std::move(phases);
+  counters["fail_safe_h"] =
+      hours(c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)]);
+  return {loop_topic(loop) + "/counters", counters.dump(), true};
 }
 
 // Home Assistant MQTT discovery: one device per loop, its entities reading the loop's state
@@ -293,6 +375,29 @@ std::vector<MqttMessage> Bridge::discovery() const {
       extra["state_class"] = "measurement";
       entity("sensor", key, name, extra);
     }
+    {
+      json extra = reading("T");
+      extra["state_class"] = "measurement";
+      extra["unit_of_measurement"] = "s";
+      entity("sensor", "time_constant", "Learned time constant T", extra);
+    }
+    const std::string counters = base + "/counters";
+    for (const auto& [key, name, unit] :
+         {std::tuple{"pump_run_h", "Pump run time", "h"},
+          std::tuple{"pump_starts", "Pump starts", ""},
+          std::tuple{"full_speed_equivalent_h", "Energy estimate (hours at full speed)", "h"},
+          std::tuple{"fail_safe_h", "Time at fail-safe", "h"}}) {
+      json extra = {{"state_topic", counters},
+                    {"value_template", "{{ value_json." + std::string(key) + " }}"},
+                    {"state_class", "total_increasing"}};
+      if (*unit != '\0') extra["unit_of_measurement"] = unit;
+      entity("sensor", key, name, extra);
+    }
+    entity("sensor", "learned_s_ago", "Learned, seconds ago",
+           {{"state_topic", counters},
+            {"value_template", "{{ value_json.learned_s_ago }}"},
+            {"unit_of_measurement", "s"},
+            {"device_class", "duration"}});
     for (const std::string_view fault : kFaultNames) {
       json extra = reading("fault." + std::string(fault));
       extra["device_class"] = "problem";
@@ -417,6 +522,18 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     put(b + registers::kOutput, 1000.0 * r.output);
     const std::string_view mode = mode_of(r.phase);
     put(b + registers::kMode, mode == "off" ? 1.0 : mode == "manual" ? 2.0 : 0.0);
+    put(b + registers::kTimeConstant, r.time_constant ? 10.0 * *r.time_constant : 65535.0);
+    const LoopCounters& c = counters_[i];
+    const auto put32 = [&](std::size_t address, double value) {
+      const double v = std::clamp(std::floor(value), 0.0, 4294967295.0);
+      put(address, std::floor(v / 65536.0));
+      put(address + 1, std::fmod(v, 65536.0));
+    };
+    if (c.pump_run_s) put32(b + registers::kPumpRunMinutes, *c.pump_run_s / 60.0);
+    if (c.pump_starts) put32(b + registers::kPumpStarts, *c.pump_starts);
+    if (c.full_speed_s) put(b + registers::kFullSpeedHours, std::floor(*c.full_speed_s / 3600.0));
+    const auto& fail_safe = c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)];
+    if (fail_safe) put(b + registers::kFailSafeHours, std::floor(*fail_safe / 3600.0));
   }
   return out;
 }

@@ -501,6 +501,7 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
   }
   c.state.max_age_days = state.number_or("max_age_days", 30.0, {0.0, 36500.0});
   c.state.min_interval = state.number_or("min_interval_s", 60.0, {0.0, 86400.0});
+  c.state.counters_interval = state.number_or("counters_interval_s", 3600.0, {0.0, 7 * 86400.0});
   state.finish();
   auto loops = root.sequence_of_maps("loops");
   if (loops.empty()) throw root.error_here("needs at least one entry in 'loops'");
@@ -560,6 +561,7 @@ std::string to_yaml(const DaemonConfig& c) {
   if (!c.state.file.empty()) out << YAML::Key << "file" << YAML::Value << c.state.file;
   out << YAML::Key << "max_age_days" << YAML::Value << exact(c.state.max_age_days);
   out << YAML::Key << "min_interval_s" << YAML::Value << exact(c.state.min_interval);
+  out << YAML::Key << "counters_interval_s" << YAML::Value << exact(c.state.counters_interval);
   out << YAML::EndMap;
   out << YAML::Key << "loops" << YAML::Value << YAML::BeginSeq;
   for (const LoopConfig& loop : c.loops) emit_loop(out, loop);
@@ -587,6 +589,8 @@ std::vector<std::string> changes_for_next_start(const DaemonConfig& running,
   note(running.state.file != reread.state.file, "state.file");
   note(running.state.max_age_days != reread.state.max_age_days, "state.max_age_days");
   note(running.state.min_interval != reread.state.min_interval, "state.min_interval_s");
+  note(running.state.counters_interval != reread.state.counters_interval,
+       "state.counters_interval_s");
   note(running.realtime.priority != reread.realtime.priority, "realtime.priority");
   note(running.realtime.lock_memory != reread.realtime.lock_memory, "realtime.lock_memory");
   return keys;

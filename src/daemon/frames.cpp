@@ -7,7 +7,7 @@ namespace abcd::daemon {
 namespace {
 
 // AbcdStatus.Phase's value table (docs/abcd.dbc), indexed by value.
-constexpr std::array<std::string_view, 12> kPhaseNames = {
+constexpr std::array<std::string_view, kStatusPhaseCount> kPhaseNames = {
     "initializing", "mean-iteration", "identify-first", "identify-second",
     "settling",     "constant",       "correcting",     "reidentifying",
     "off",          "manual",         "fail-safe",      "alarm"};
@@ -68,6 +68,28 @@ can::Signal manual_speed(unsigned i) {
 }
 can::Signal alarms(unsigned i) {
   return field("Alarms", kAlarmBase, i, 0, 8, 1);
+}
+std::uint8_t counters_page_at(std::size_t n) {
+  const auto k = static_cast<std::uint8_t>(n % kCounterPages);
+  return k < 3 ? k : static_cast<std::uint8_t>(page::kPhaseBase + k - 3);
+}
+can::Signal counters_page(unsigned i) {
+  return field("Page", kCountersBase, i, 0, 8, 1);
+}
+can::Signal counters_seconds(unsigned i) {
+  return field("Seconds", kCountersBase, i, 8, 32, 1);
+}
+can::Signal counters_value(unsigned i, std::uint8_t page) {
+  switch (page) {
+    case page::kPump:
+      return field("Starts", kCountersBase, i, 40, 24, 1);
+    case page::kEnergy:
+      return field("TimeConstant", kCountersBase, i, 40, 24, 0.01);
+    case page::kLearning:
+      return field("StartsRefused", kCountersBase, i, 40, 24, 1);
+    default:
+      return field("Unused", kCountersBase, i, 40, 24, 1);
+  }
 }
 
 }  // namespace frames

@@ -56,6 +56,7 @@ Loop::Loop(LoopParams params)
 void Loop::start(Seconds t) {
   started_ = t;
   now_ = t;
+  counted_until_ = t;
   last_output_update_ = t;
   applied_ = params_.safe_output;
   if (applied_ <= params_.actuator.min) stopped_since_ = t;
@@ -380,7 +381,22 @@ std::uint8_t Loop::stop_bits() const {
   return bits;
 }
 
+void Loop::count_until(Seconds t) {
+  const Seconds dt = t - counted_until_;
+  if (!(dt > 0.0)) return;
+  counted_until_ = t;
+  counters_.in_phase[static_cast<std::size_t>(counted_phase_)] += dt;
+  const ActuatorRange& range = params_.actuator;
+  if (applied_ > range.min) {
+    counters_.pump_run += dt;
+    const double speed = (applied_ - range.min) / (range.max - range.min);
+    counters_.full_speed_equivalent += dt * speed * speed * speed;
+  }
+}
+
 void Loop::update_output(Seconds t) {
+  // The output and phase held since the last event, up to now.
+  count_until(t);
   double wanted = params_.actuator.clamp(wanted_output());
   const double stopped = params_.actuator.min;
   // An alarm float's output is what pump protection exists for: it is not refused.
@@ -400,7 +416,7 @@ void Loop::update_output(Seconds t) {
                           static_cast<int>(starts_.size()) >= params_.max_starts_per_hour;
     if (too_soon || too_many) {
       wanted = stopped;
-      ++starts_refused_;
+      ++counters_.starts_refused;
       if (too_many) {
         set_fault(fault::kPumpProtection, true,
                   "pump start refused: " + std::to_string(params_.max_starts_per_hour) +
@@ -416,7 +432,7 @@ void Loop::update_output(Seconds t) {
   next = params_.actuator.clamp(next);
   if (applied_ <= stopped && next > stopped) {
     starts_.push_back(t);
-    ++pump_starts_;
+    ++counters_.pump_starts;
     started_at_ = t;
   }
   if (next < params_.actuator.max) {
@@ -427,6 +443,7 @@ void Loop::update_output(Seconds t) {
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
   last_output_update_ = t;
+  counted_phase_ = status().phase;
 }
 
 Seconds Loop::next_deadline() const {

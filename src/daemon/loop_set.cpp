@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <utility>
 
@@ -44,9 +45,9 @@ LoopSet::LoopSet(const DaemonConfig& config) {
     nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
   }
   build_pump_frames();
-  // Every loop queues at most a setpoint and a status frame per wake-up, a node an SDO
-  // request or an NMT command.
-  outgoing_.reserve(2 * loops_.size() + nodes_.size() + 2);
+  // Every loop queues at most a setpoint, a status, a counters and an alarm frame per
+  // wake-up, a node an SDO request or an NMT command.
+  outgoing_.reserve(4 * loops_.size() + nodes_.size() + 2);
 }
 
 void LoopSet::build_pump_frames() {
@@ -112,8 +113,11 @@ void LoopSet::restart_schedule(RunningLoop& loop, Seconds t) {
   loop.schedule.next_status = t;
 }
 
-void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm) {
+void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
+                    const std::map<std::string, RunCounters>& counters, std::int64_t now_unix) {
   for (RunningLoop& loop : loops_) {
+    const auto kept = counters.find(loop.config.params.name);
+    if (kept != counters.end()) loop.logic.restore_counters(kept->second);
     const auto entry = warm.find(loop.config.params.name);
     if (entry == warm.end()) {
       loop.logic.start(t);
@@ -122,6 +126,11 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm) {
       loop.learned.kept = entry->second.model;
       loop.learned.learned_unix = entry->second.learned_at;
       loop.learned.learned_from_cycles = entry->second.learned_from_cycles;
+      // Known as it is, from the start: publish() must not take it for a new model.
+      loop.learned.current = entry->second.model;
+      loop.learned.current_since = t;
+      const EntryAge age = entry_age(entry->second.learned_at, now_unix);
+      if (age.seconds) loop.learned.learned_since = t - static_cast<Seconds>(*age.seconds);
     }
     restart_schedule(loop, t);
   }
@@ -152,6 +161,12 @@ bool LoopSet::learned_changed() const {
   });
 }
 
+bool LoopSet::has_learned() const {
+  return std::any_of(loops_.begin(), loops_.end(), [](const RunningLoop& loop) {
+    return loop.logic.learned_model().has_value();
+  });
+}
+
 StateFile LoopSet::snapshot(Seconds t, std::int64_t now_unix) {
   StateFile state;
   state.written_at = now_unix;
@@ -173,8 +188,7 @@ StateFile LoopSet::snapshot(Seconds t, std::int64_t now_unix) {
         now_unix - static_cast<std::int64_t>(t - learned.current_since));
     e.phase = to_string(loop.logic.status().phase);
     e.faults = loop.logic.faults();
-    e.pump_starts = loop.logic.pump_starts();
-    e.starts_refused = loop.logic.starts_refused();
+    e.counters = loop.logic.counters();
     state.loops.emplace(loop.config.params.name, e);
   }
   return state;
@@ -185,6 +199,13 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
   unsaved_ = previous.unsaved_;
   for (RunningLoop& loop : loops_) {
     const LoopConfig& c = loop.config;
+    // The counters go with the name: a loop whose plant changed still runs the same pump.
+    const auto same_name =
+        std::find_if(previous.loops_.begin(), previous.loops_.end(),
+                     [&c](const RunningLoop& o) { return o.config.params.name == c.params.name; });
+    if (same_name != previous.loops_.end()) {
+      loop.logic.restore_counters(same_name->logic.counters());
+    }
     const auto old = std::find_if(previous.loops_.begin(), previous.loops_.end(),
                                   [&c](const RunningLoop& o) { return same_plant(o.config, c); });
     if (old == previous.loops_.end()) {
@@ -469,6 +490,8 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
   if (!same_model(loop.logic.learned_model(), loop.learned.current)) {
     loop.learned.current = loop.logic.learned_model();
     loop.learned.current_since = t;
+    loop.learned.learned_since =
+        loop.learned.current ? std::optional<Seconds>(t) : std::optional<Seconds>();
   }
   const double u = loop.logic.output();
   if (u != schedule.setpoint_sent || t >= schedule.next_setpoint) {
@@ -486,6 +509,8 @@ void LoopSet::publish(RunningLoop& loop, Seconds t) {
                       false});
     }
     outgoing_.push_back(status_frame(loop));
+    outgoing_.push_back(counters_frame(loop, t));
+    ++schedule.counters_sent;
     schedule.phase_sent = s.phase;
     schedule.next_status = t + c.status_period;
     schedule.alarms_sent.reset();  // AbcdAlarm goes with every AbcdStatus
@@ -533,6 +558,44 @@ can::Frame LoopSet::status_frame(const RunningLoop& loop) {
   can::encode(frames::status_mu(index), s.mu, f.payload());
   can::encode(frames::status_delta(index), s.delta, f.payload());
   can::encode(frames::status_output(index), s.output, f.payload());
+  return f;
+}
+
+can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
+  const unsigned index = loop.config.index;
+  const std::uint8_t page = frames::counters_page_at(loop.schedule.counters_sent);
+  const RunCounters& c = loop.logic.counters();
+  double seconds = 0.0;
+  double value = 0.0;
+  const double none = frames::counters_value(index, page).max;
+  switch (page) {
+    case frames::page::kPump:
+      seconds = c.pump_run;
+      value = static_cast<double>(c.pump_starts);
+      break;
+    case frames::page::kEnergy: {
+      seconds = c.full_speed_equivalent;
+      const auto& model = loop.logic.learned_model();
+      value = model && !model->integrating() ? model->time_constant : none;
+      break;
+    }
+    case frames::page::kLearning:
+      seconds = loop.learned.learned_since ? t - *loop.learned.learned_since
+                                           : frames::counters_seconds(index).max;
+      value = static_cast<double>(c.starts_refused);
+      break;
+    default:
+      seconds = c.in_phase[page - frames::page::kPhaseBase];
+      break;
+  }
+  can::Frame f;
+  f.id = frames::kCountersBase + index;
+  f.extended = true;
+  f.length = 8;
+  can::encode(frames::counters_page(index), page, f.payload());
+  // Whole seconds, rounded down: a counter never shows more than was counted.
+  can::encode(frames::counters_seconds(index), std::floor(seconds), f.payload());
+  can::encode(frames::counters_value(index, page), value, f.payload());
   return f;
 }
 

@@ -39,6 +39,9 @@ Runner::Runner(DaemonConfig config, Seams seams, int verbosity)
       verbosity_(verbosity),
       loops_(std::make_unique<LoopSet>(config_)),
       filters_(loops_->filters()) {
+  // The set's storage and this one take turns (take_outgoing()): both as large, so that the
+  // largest burst allocates nothing.
+  sending_.reserve(loops_->outgoing().capacity());
   spdlog::set_level(
       static_cast<spdlog::level::level_enum>(log_level_for(config_.log_level, verbosity_)));
   seams_.bus.open(config_.interface, socket_options(*loops_));
@@ -59,6 +62,7 @@ can::SocketOptions Runner::socket_options(const LoopSet& loops) const {
 
 void Runner::read_state() {
   std::map<std::string, LoopState> warm;
+  std::map<std::string, RunCounters> counters;
   StateStore* store = seams_.state;
   if (store != nullptr && store->other_holder()) {
     spdlog::warn(
@@ -84,6 +88,8 @@ void Runner::read_state() {
     for (const auto& loop : config_.loops) {
       const auto entry = read.state->loops.find(loop.params.name);
       if (entry == read.state->loops.end()) continue;
+      // The pump's counters go on whatever became of the model: it is still the same pump.
+      counters.emplace(entry->first, entry->second.counters);
       const std::string problem =
           entry_problem(entry->second, loop, now, config_.state.max_age_s());
       if (!problem.empty()) {
@@ -111,10 +117,11 @@ void Runner::read_state() {
       spdlog::warn("state file {}: kept aside as {}", store->path(), aside);
     }
   }
-  loops_->start(seams_.clock.now(), warm);
+  loops_->start(seams_.clock.now(), warm, counters, seams_.clock.unix_now());
 }
 
 void Runner::start() {
+  counters_written_ = seams_.clock.now();
   read_state();
   send_pending();
   seams_.notifier.ready();
@@ -213,6 +220,7 @@ void Runner::reload() {
     const bool was_down = interface_down_ || rebound_while_down;
     next->take_over(*loops_, t);
     loops_ = std::move(next);
+    sending_.reserve(loops_->outgoing().capacity());
     config_ = std::move(fresh);
     // A loop carried over whole keeps what it knew of the bus, a new one knows nothing: each
     // learns the bus as it is now (up again after a re-bind, or still lost).
@@ -241,13 +249,18 @@ void Runner::stop() {
 }
 
 Seconds Runner::next_state_write() const {
-  if (seams_.state == nullptr || !loops_->learned_changed()) return kNever;
+  if (seams_.state == nullptr) return kNever;
   // state.* is set up at start: a reload warns that it waits for the next one.
-  return last_state_write_ + started_with_.state.min_interval;
+  const StateConfig& c = started_with_.state;
+  const Seconds earliest = last_state_write_ + c.min_interval;
+  if (loops_->learned_changed()) return earliest;
+  if (c.counters_interval <= 0.0 || !loops_->has_learned()) return kNever;
+  return std::max(earliest, counters_written_ + c.counters_interval);
 }
 
 void Runner::write_state(Seconds t) {
   last_state_write_ = t;
+  counters_written_ = t;
   seams_.state->submit(loops_->snapshot(t, seams_.clock.unix_now()));
 }
 

@@ -62,6 +62,38 @@ std::string hidden_name(const std::filesystem::path& file, std::string_view suff
   return name;
 }
 
+constexpr double kMaxCount = 0x1p50;  // far beyond any pump's life, far inside a double
+
+void write_counters(YAML::Emitter& out, const RunCounters& c) {
+  out << YAML::Key << "pump_starts" << YAML::Value << c.pump_starts;
+  out << YAML::Key << "starts_refused" << YAML::Value << c.starts_refused;
+  out << YAML::Key << "pump_run_s" << YAML::Value << c.pump_run;
+  out << YAML::Key << "full_speed_equivalent_s" << YAML::Value << c.full_speed_equivalent;
+  out << YAML::Key << "time_in_phase_s" << YAML::Value << YAML::BeginMap;
+  for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
+    if (c.in_phase[i] <= 0.0) continue;
+    out << YAML::Key << std::string(to_string(static_cast<StatusPhase>(i))) << YAML::Value
+        << c.in_phase[i];
+  }
+  out << YAML::EndMap;
+}
+
+RunCounters read_counters(config::YamlMap& m) {
+  RunCounters c;
+  const config::Range count{0.0, kMaxCount};
+  c.pump_starts = static_cast<std::uint64_t>(m.integer_or("pump_starts", 0, 0, 1L << 50));
+  c.starts_refused = static_cast<std::uint64_t>(m.integer_or("starts_refused", 0, 0, 1L << 50));
+  c.pump_run = m.number_or("pump_run_s", 0.0, count);
+  c.full_speed_equivalent = m.number_or("full_speed_equivalent_s", 0.0, count);
+  config::YamlMap phases = m.map_or_empty("time_in_phase_s");
+  for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
+    const std::string name(to_string(static_cast<StatusPhase>(i)));
+    c.in_phase[i] = phases.number_or(name, 0.0, count);
+  }
+  phases.finish();
+  return c;
+}
+
 StateRead bad(std::string problem) {
   StateRead r;
   r.problem = std::move(problem);
@@ -115,8 +147,7 @@ std::string serialize_state(const StateFile& state) {
     out << YAML::Key << "learned_at" << YAML::Value << entry.learned_at;
     out << YAML::Key << "phase" << YAML::Value << entry.phase;
     out << YAML::Key << "faults" << YAML::Value << static_cast<unsigned>(entry.faults);
-    out << YAML::Key << "pump_starts" << YAML::Value << entry.pump_starts;
-    out << YAML::Key << "starts_refused" << YAML::Value << entry.starts_refused;
+    write_counters(out, entry.counters);
     out << YAML::EndMap;
   }
   out << YAML::EndMap << YAML::EndMap;
@@ -149,8 +180,8 @@ StateRead parse_state(const std::string& text) {
     const YAML::Node root_node = config::parse_yaml(body, source);
     config::YamlMap root(root_node, source, "");
     const long schema = root.integer_or("schema", 0, 0, 1L << 30);
-    if (schema != kStateSchema) {
-      return bad("schema " + std::to_string(schema) + ", this abcd reads schema " +
+    if (schema < 1 || schema > kStateSchema) {
+      return bad("schema " + std::to_string(schema) + ", this abcd reads schemas 1 to " +
                  std::to_string(kStateSchema));
     }
     StateFile state;
@@ -178,9 +209,7 @@ StateRead parse_state(const std::string& text) {
         e.learned_at = m.integer_or("learned_at", 0, 0, 1L << 40);
         e.phase = m.string_or("phase", "");
         e.faults = static_cast<std::uint8_t>(m.integer_or("faults", 0, 0, 255));
-        e.pump_starts = static_cast<std::uint64_t>(m.integer_or("pump_starts", 0, 0, 1L << 50));
-        e.starts_refused =
-            static_cast<std::uint64_t>(m.integer_or("starts_refused", 0, 0, 1L << 50));
+        e.counters = read_counters(m);
         m.finish();
         state.loops.emplace(name, e);
       }
@@ -354,8 +383,23 @@ std::string describe_state(const StateFile& state) {
     }
     out << "  learned " << utc(e.learned_at, "%Y-%m-%d %H:%M:%S UTC") << " from "
         << e.learned_from_cycles << " switching cycle(s); phase then: " << e.phase << '\n';
-    out << "  pump starts " << e.pump_starts << ", refused " << e.starts_refused
-        << ", fault bits 0x" << hex(e.faults, 2) << '\n';
+    const RunCounters& c = e.counters;
+    (void)std::snprintf(line, sizeof line,
+                        "  pump   %.2f h run, %llu starts (%llu refused), %.2f h at full speed "
+                        "equivalent\n",
+                        c.pump_run / 3600.0, static_cast<unsigned long long>(c.pump_starts),
+                        static_cast<unsigned long long>(c.starts_refused),
+                        c.full_speed_equivalent / 3600.0);
+    out << line;
+    out << "  time in phases:";
+    for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
+      if (c.in_phase[i] <= 0.0) continue;
+      (void)std::snprintf(line, sizeof line, " %s %.2f h",
+                          std::string(to_string(static_cast<StatusPhase>(i))).c_str(),
+                          c.in_phase[i] / 3600.0);
+      out << line;
+    }
+    out << "\n  fault bits then 0x" << hex(e.faults, 2) << '\n';
   }
   return out.str();
 }

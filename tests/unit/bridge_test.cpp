@@ -11,6 +11,7 @@
 #include "abcd/can/signal.hpp"
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/daemon/loop_set.hpp"
 
 namespace abcd::bridge {
 namespace {
@@ -310,6 +311,53 @@ TEST(BridgeModbus, AWriteToACommandRegisterIsAFrameAndEverythingElseIsRefused) {
   auto off = read_only.holding_write(sump + registers::kCommand, 1);
   ASSERT_TRUE(std::holds_alternative<std::string>(off));
   EXPECT_NE(std::get<std::string>(off).find("commands are off"), std::string::npos);
+}
+
+// The daemon's AbcdCounters pages, as LoopSet sends them, decoded by the bridge.
+TEST(Bridge, TheDaemonsRunCountersArriveInTheCountersTopicOncePerRound) {
+  daemon::LoopSet service(daemon::parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n",
+      "abcd.yaml"));
+  Bridge bridge(two_loops(false));
+  service.start(0.0);
+  can::Frame manual;
+  manual.id = frames::command(1).id;
+  manual.extended = true;
+  manual.length = 3;
+  can::encode(frames::command(1), static_cast<double>(daemon::Command::kManual), manual.data);
+  can::encode(frames::manual_speed(1), 5.0, manual.data);  // half of the sump's 10
+  std::vector<json> published;
+  for (int step = 0; step <= 600; ++step) {
+    const Seconds t = 0.1 * step;
+    if (step == 10) service.on_frame(t, manual);
+    service.on_tick(t);
+    for (const can::Frame& f : service.outgoing()) (void)bridge.on_frame(t, f);
+    service.clear_outgoing();
+    for (const auto& m : bridge.take_changes(t)) {
+      if (m.topic == "abcd/sump/counters") published.push_back(json::parse(m.payload));
+    }
+  }
+  // 60 s of AbcdStatus at 1 Hz, one page each, 15 pages a round.
+  ASSERT_GE(published.size(), 3U);
+  ASSERT_LE(published.size(), 4U);
+  const json& c = published.back();
+  const daemon::RunCounters& counted = service.loop(1).counters();
+  EXPECT_EQ(c["pump_starts"], 1);
+  // Each page as it was when sent, at most a round (15 s) before, in whole seconds.
+  const double run_s = 3600.0 * c["pump_run_h"].get<double>();
+  EXPECT_LE(run_s, counted.pump_run);
+  EXPECT_GE(run_s, counted.pump_run - 16.0);
+  EXPECT_NEAR(3600.0 * c["full_speed_equivalent_h"].get<double>(), run_s / 8.0, 2.0);
+  double phases_s = 0.0;
+  for (const auto& [phase, hours] : c["time_in_phase_h"].items())
+    phases_s += 3600.0 * hours.get<double>();
+  EXPECT_NEAR(phases_s, 60.0, 16.0);
+  EXPECT_TRUE(c["learned_s_ago"].is_null());  // nothing learned in manual mode
+  EXPECT_TRUE(state_of(bridge, 1)["T"].is_null());
+  const auto r = bridge.input_registers(60.0, bridge.register_count());
+  const std::size_t sump = registers::base(1);
+  EXPECT_EQ(r[sump + registers::kPumpStarts + 1], 1);
+  EXPECT_EQ(r[sump + registers::kTimeConstant], 65535);
 }
 
 }  // namespace

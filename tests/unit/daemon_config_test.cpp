@@ -148,6 +148,7 @@ state:
   file: /srv/abcd/state.yaml
   max_age_days: 7.3
   min_interval_s: 5.000000000000001
+  counters_interval_s: 600.0000000000001
 loops:
   - name: sump
     node_id: 5

@@ -185,5 +185,33 @@ TEST(DaemonLoop, SwitchFlippingFasterThanThePlantIsASensorFault) {
   EXPECT_EQ(loop.output(), 2.0);
 }
 
+TEST(DaemonLoop, CountsRunTimeStartsEnergyAndTimeInEachPhaseAndContinuesAfterARestart) {
+  LoopParams p = params();
+  p.safe_output = 0.0;
+  Loop loop(p);
+  loop.start(0.0);                               // no switch frame: fail-safe, pump off
+  loop.on_command(10.0, Command::kManual, 5.0);  // half speed from 10 s
+  loop.on_tick(70.0);
+  loop.on_command(70.0, Command::kOff, 0.0);
+  loop.on_tick(100.0);
+  const RunCounters& c = loop.counters();
+  const auto in = [&c](StatusPhase phase) { return c.in_phase[static_cast<std::size_t>(phase)]; };
+  EXPECT_EQ(c.pump_starts, 1U);
+  EXPECT_DOUBLE_EQ(c.pump_run, 60.0);
+  EXPECT_DOUBLE_EQ(c.full_speed_equivalent, 60.0 * 0.5 * 0.5 * 0.5);  // power goes with speed³
+  EXPECT_DOUBLE_EQ(in(StatusPhase::kFailSafe), 10.0);
+  EXPECT_DOUBLE_EQ(in(StatusPhase::kManual), 60.0);
+  EXPECT_DOUBLE_EQ(in(StatusPhase::kOff), 30.0);
+
+  Loop restarted(p);  // what a restart from the state file does
+  restarted.restore_counters(c);
+  restarted.start(500.0);
+  restarted.on_tick(510.0);
+  EXPECT_EQ(restarted.counters().pump_starts, 1U);
+  EXPECT_DOUBLE_EQ(restarted.counters().pump_run, 60.0);
+  EXPECT_DOUBLE_EQ(restarted.counters().in_phase[static_cast<std::size_t>(StatusPhase::kFailSafe)],
+                   20.0);  // not the 400 s the daemon was away
+}
+
 }  // namespace
 }  // namespace abcd::daemon

@@ -388,5 +388,22 @@ TEST_F(RunnerTest, RejectedFramesAndAFullQueueAreReported) {
   EXPECT_GT(runner_->frames_not_queued(), 0U);
 }
 
+TEST_F(RunnerTest, TheRunCountersContinueFromTheStateFileAndAreWrittenHourly) {
+  store_.file = StateFile{};
+  LoopState kept = learned_entry(5.0);
+  kept.counters.pump_starts = 41;
+  kept.counters.pump_run = 7200.0;
+  store_.file->loops.emplace("tank", kept);
+  make().start();
+  in_band_until(3599.0);
+  EXPECT_TRUE(store_.submitted.empty());  // nothing learned, and not an hour yet
+  in_band_until(3601.0);
+  ASSERT_EQ(store_.submitted.size(), 1U);
+  const RunCounters& written = store_.submitted[0].loops.at("tank").counters;
+  EXPECT_EQ(written.pump_starts, 42U);  // the start at the first switch frame
+  EXPECT_NEAR(written.pump_run, 7200.0 + 3600.0, 0.2);
+  EXPECT_NEAR(written.in_phase[static_cast<std::size_t>(StatusPhase::kConstant)], 3600.0, 0.2);
+}
+
 }  // namespace
 }  // namespace abcd::daemon

@@ -43,7 +43,12 @@ StateFile learned(const DaemonConfig& config) {
   e.learned_from_cycles = 3;
   e.learned_at = kNow - 3600;
   e.phase = "constant";
-  e.pump_starts = 12;
+  e.counters.pump_starts = 12;
+  e.counters.starts_refused = 2;
+  e.counters.pump_run = 1234.5678901234567;
+  e.counters.full_speed_equivalent = 1.0 / 3.0;
+  e.counters.in_phase[static_cast<std::size_t>(StatusPhase::kConstant)] = 5000.25;
+  e.counters.in_phase[static_cast<std::size_t>(StatusPhase::kFailSafe)] = 0.1;
   s.loops.emplace("tank", e);
   return s;
 }
@@ -82,7 +87,7 @@ TEST(StateFile, RoundTripKeepsEveryValueExactly) {
   EXPECT_EQ(tank.model.time_constant, 54.0);
   EXPECT_EQ(tank.learned_from_cycles, 3U);
   EXPECT_EQ(tank.learned_at, kNow - 3600);
-  EXPECT_EQ(tank.pump_starts, 12U);
+  EXPECT_EQ(tank.counters, s.loops.at("tank").counters);
   EXPECT_EQ(tank.fingerprint, plant_fingerprint(config.loops[0]));
   const LoopState& sump = read.state->loops.at("sump");
   EXPECT_TRUE(sump.model.integrating());
@@ -150,10 +155,36 @@ TEST(StateFile, AnotherSchemaVersion) {
   // A file a later abcd wrote: its checksum is right, its schema is not ours.
   std::string text = serialize_state(learned(two_loops()));
   std::string body = text.substr(0, text.rfind("checksum: "));
-  body.replace(body.find("schema: 1"), 9, "schema: 2");
+  body.replace(body.find("schema: 2"), 9, "schema: 3");
   const auto r = parse_state(seal_state(body));
   EXPECT_FALSE(r.state);
-  EXPECT_EQ(r.problem, "schema 2, this abcd reads schema 1");
+  EXPECT_EQ(r.problem, "schema 3, this abcd reads schemas 1 to 2");
+}
+
+TEST(StateFile, ASchemaOneFileIsReadWithItsStartsAndCountersFromZero) {
+  // What abcd wrote before the run counters: the model and the pump starts.
+  const std::string body =
+      "schema: 1\nwritten_at: 1800000000\nwritten_utc: 2027-01-15T08:00:00Z\nloops:\n"
+      "  tank:\n    fingerprint: 0123456789abcdef\n    mu_star: 7.472\n"
+      "    delta_star: 2.163\n    time_constant_s: 54\n    gain_ratio: 0.1\n"
+      "    learned_from_cycles: 3\n    learned_at: 1799996400\n    phase: constant\n"
+      "    faults: 0\n    pump_starts: 12\n    starts_refused: 1\n";
+  const auto r = parse_state(seal_state(body));
+  ASSERT_TRUE(r.state) << r.problem;
+  const RunCounters& c = r.state->loops.at("tank").counters;
+  EXPECT_EQ(c.pump_starts, 12U);
+  EXPECT_EQ(c.starts_refused, 1U);
+  EXPECT_EQ(c.pump_run, 0.0);
+  EXPECT_EQ(c.in_phase, RunCounters{}.in_phase);
+}
+
+TEST(StateFile, AnUnknownPhaseInTheCountersIsNamed) {
+  std::string text = serialize_state(learned(two_loops()));
+  std::string body = text.substr(0, text.rfind("checksum: "));
+  body.replace(body.find("constant: 5000.25"), 17, "boiling: 5000.25");
+  const auto r = parse_state(seal_state(body));
+  EXPECT_FALSE(r.state);
+  EXPECT_NE(r.problem.find("boiling"), std::string::npos) << r.problem;
 }
 
 TEST(StateFile, EntryForAnotherFingerprintOrTooOldOrOutOfRangeIsNotApplied) {
@@ -395,8 +426,9 @@ TEST_F(StateDirectory, SigkillDuringWritesLeavesThePreviousOrTheNewFileNeverAMix
 
 TEST(StateFile, DescriptionNamesEveryLearnedValue) {
   const std::string text = describe_state(learned(two_loops()));
-  for (const char* part : {"loop tank", "mu*    7.472", "delta* 2.163", "T      54.000 s",
-                           "from 3 switching cycle(s)", "pump starts 12"}) {
+  for (const char* part :
+       {"loop tank", "mu*    7.472", "delta* 2.163", "T      54.000 s", "from 3 switching cycle(s)",
+        "0.34 h run, 12 starts (2 refused)", "time in phases: constant 1.39 h fail-safe 0.00 h"}) {
     EXPECT_NE(text.find(part), std::string::npos) << part << " in\n" << text;
   }
 }

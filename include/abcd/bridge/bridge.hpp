@@ -4,6 +4,7 @@
 // abcd-bridge itself (src/bin/abcd_bridge.cpp) moves frames and MQTT messages in and out.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -13,6 +14,7 @@
 
 #include "abcd/can/frame.hpp"
 #include "abcd/control/types.hpp"
+#include "abcd/daemon/frames.hpp"
 
 namespace abcd::bridge {
 
@@ -62,6 +64,12 @@ inline constexpr std::uint16_t kMu = 5;      // ·1000
 inline constexpr std::uint16_t kDelta = 6;   // ·1000
 inline constexpr std::uint16_t kOutput = 7;  // ·1000
 inline constexpr std::uint16_t kMode = 8;    // 0 auto, 1 off, 2 manual
+// From AbcdCounters, once their page has arrived: saturating, 32-bit values high word first.
+inline constexpr std::uint16_t kTimeConstant = 9;     // ·10 (0.1 s); 65535: none or integrating
+inline constexpr std::uint16_t kPumpRunMinutes = 10;  // and 11
+inline constexpr std::uint16_t kPumpStarts = 12;      // and 13
+inline constexpr std::uint16_t kFullSpeedHours = 14;  // the energy estimate
+inline constexpr std::uint16_t kFailSafeHours = 15;
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -102,9 +110,23 @@ struct LoopReport {
   double delta = 0.0;
   double output = 0.0;
   std::optional<std::uint8_t> alarms;  // AbcdAlarm, for loops that send it
+  // The learned time constant (AbcdCounters); empty: no model, integrating, or not heard yet.
+  std::optional<double> time_constant;
   Seconds last_status = -kNever;
   std::uint64_t status_frames = 0;
   friend bool operator==(const LoopReport&, const LoopReport&) = default;
+};
+
+// AbcdCounters as last received, each page's values empty until it arrived.
+struct LoopCounters {
+  std::optional<double> pump_run_s;
+  std::optional<double> pump_starts;
+  std::optional<double> full_speed_s;
+  std::optional<double> starts_refused;
+  std::optional<double> learned_ago_s;  // as the daemon sent it, at learned_page_at
+  Seconds learned_page_at = 0.0;
+  std::array<std::optional<double>, daemon::kStatusPhaseCount> in_phase_s;
+  friend bool operator==(const LoopCounters&, const LoopCounters&) = default;
 };
 
 class Bridge {
@@ -141,6 +163,10 @@ class Bridge {
   [[nodiscard]] const BridgeConfig& config() const { return config_; }
   [[nodiscard]] const LoopReport& report(std::size_t loop) const { return reports_.at(loop); }
   [[nodiscard]] MqttMessage state_message(std::size_t loop) const;
+  [[nodiscard]] const LoopCounters& counters(std::size_t loop) const { return counters_.at(loop); }
+  // Retained, once per round of AbcdCounters pages (15 s), so that an idle state topic stays
+  // idle while the run time counts.
+  [[nodiscard]] MqttMessage counters_message(std::size_t loop, Seconds t) const;
 
  private:
   [[nodiscard]] std::vector<MqttMessage> discovery() const;
@@ -148,10 +174,14 @@ class Bridge {
   [[nodiscard]] bool available(std::size_t loop, Seconds t) const;
   [[nodiscard]] std::string loop_topic(std::size_t loop) const;
   [[nodiscard]] can::Frame command_frame(std::size_t loop, std::uint8_t code, double speed) const;
+  // An AbcdCounters frame of loop `i`; whether it changed the state topic (T).
+  bool take_counters(std::size_t i, Seconds t, const can::Frame& frame);
 
   BridgeConfig config_;
   std::vector<LoopReport> reports_;
   std::vector<bool> state_dirty_;
+  std::vector<LoopCounters> counters_;
+  std::vector<bool> counters_dirty_;
   std::vector<bool> published_available_;
   std::vector<double> manual_output_;  // what manual mode will apply when it is selected
   Seconds started_ = kNever;           // the first call that knew the time: the watchdog's zero

@@ -17,6 +17,7 @@ inline constexpr std::uint32_t kRpdo2Base = 0x300;
 inline constexpr std::uint32_t kStatusBase = 0x18ABCD00;        // + loop index
 inline constexpr std::uint32_t kCommandBase = 0x18ABCE00;       // + loop index
 inline constexpr std::uint32_t kAlarmBase = 0x18ABD000;         // + loop index
+inline constexpr std::uint32_t kCountersBase = 0x18ABD100;      // + loop index
 inline constexpr std::uint32_t kPlantLevelBase = 0x18ABCF00;    // + node-ID (emulator)
 inline constexpr std::uint32_t kPlantCommandBase = 0x18ABCF80;  // + node-ID (emulator)
 

@@ -105,6 +105,9 @@ struct StateConfig {
   // as it was read.
   double max_age_days = 30.0;
   Seconds min_interval = 60.0;  // between two writes, so a flapping plant cannot wear a card
+  // The run counters are written at least this often, so that a power cut loses no more of
+  // them (0: only with what was learned, and at a stop).
+  Seconds counters_interval = 3600.0;
   [[nodiscard]] double max_age_s() const { return max_age_days * 86400.0; }
   // The file to use, `state_directory` being systemd's $STATE_DIRECTORY (or null).
   [[nodiscard]] std::string path(const char* state_directory) const;

@@ -2,6 +2,7 @@
 // docs/abcd.dbc). The daemon, the benchmark and the tests use these instead of literals.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <string_view>
@@ -27,6 +28,7 @@ enum class StatusPhase : std::uint8_t {
   kFailSafe = 10,
   kAlarm = 11,  // an alarm float's output holds (AbcdAlarm says which)
 };
+inline constexpr std::size_t kStatusPhaseCount = 12;
 
 [[nodiscard]] constexpr StatusPhase status_phase(control::Phase phase) {
   return static_cast<StatusPhase>(static_cast<std::uint8_t>(phase));
@@ -61,6 +63,25 @@ inline constexpr std::uint32_t kCommandBase = can::layout::kCommandBase;
 inline constexpr std::uint32_t kAlarmBase = can::layout::kAlarmBase;
 // AbcdAlarm.Alarms: the alarm bits (abcd::daemon::alarm), for loops with an alarm float.
 [[nodiscard]] can::Signal alarms(unsigned index);
+
+// AbcdCounters, one page per AbcdStatus: the page in byte 0, a time in seconds in bytes 1-4
+// (saturating), and a second value in bytes 5-7 (docs/can-protocol.md).
+inline constexpr std::uint32_t kCountersBase = can::layout::kCountersBase;
+namespace page {
+inline constexpr std::uint8_t kPump = 0;        // pump run time; pump starts
+inline constexpr std::uint8_t kEnergy = 1;      // full-speed equivalent; time constant T
+inline constexpr std::uint8_t kLearning = 2;    // since the model was learned; starts refused
+inline constexpr std::uint8_t kPhaseBase = 16;  // + AbcdStatus.Phase: time in that phase
+}  // namespace page
+inline constexpr std::size_t kCounterPages = 3 + kStatusPhaseCount;
+// The page that comes `n`th in the rotation.
+[[nodiscard]] std::uint8_t counters_page_at(std::size_t n);
+[[nodiscard]] can::Signal counters_page(unsigned index);
+[[nodiscard]] can::Signal counters_seconds(unsigned index);
+// Bytes 5-7 of `page`: Starts, TimeConstant (0.01 s; its maximum: no model, or an
+// integrating one), StartsRefused; nothing on the phase pages. counters_seconds()'s maximum
+// on the learning page: no model.
+[[nodiscard]] can::Signal counters_value(unsigned index, std::uint8_t page);
 }  // namespace frames
 
 }  // namespace abcd::daemon

@@ -123,6 +123,20 @@ struct LoopParams {
   friend bool operator==(const LoopParams&, const LoopParams&) = default;
 };
 
+// What a service plan needs of a pump, kept across restarts in the state file and sent in
+// AbcdCounters. Times are in seconds of the daemon's clock while it ran.
+struct RunCounters {
+  Seconds pump_run = 0.0;  // output above the actuator's minimum
+  std::uint64_t pump_starts = 0;
+  std::uint64_t starts_refused = 0;  // by max_starts_per_hour or min_off_time
+  // The pump's energy as seconds at full speed: the affinity laws make a pump's power go with
+  // the cube of its speed, so a second at speed s (0..1 of the actuator's span) counts s^3.
+  // Times the pump's rated power, it is an energy.
+  Seconds full_speed_equivalent = 0.0;
+  std::array<Seconds, kStatusPhaseCount> in_phase{};  // by AbcdStatus.Phase
+  friend bool operator==(const RunCounters&, const RunCounters&) = default;
+};
+
 struct LoopStatus {
   StatusPhase phase = StatusPhase::kInitializing;
   std::uint8_t cycle = 0;
@@ -174,8 +188,12 @@ class Loop {
     return controller_started_ ? controller_.model() : warm_model_;
   }
   [[nodiscard]] const LoopParams& params() const { return params_; }
-  [[nodiscard]] std::uint64_t pump_starts() const { return pump_starts_; }
-  [[nodiscard]] std::uint64_t starts_refused() const { return starts_refused_; }
+  [[nodiscard]] std::uint64_t pump_starts() const { return counters_.pump_starts; }
+  [[nodiscard]] std::uint64_t starts_refused() const { return counters_.starts_refused; }
+  // Counted up to the last event; the phase and output since then are counted at the next.
+  [[nodiscard]] const RunCounters& counters() const { return counters_; }
+  // Continues from counters kept before a restart or a reload.
+  void restore_counters(const RunCounters& counters) { counters_ = counters; }
   // Human-readable fault causes that appeared since the last call (for the log, once each).
   [[nodiscard]] std::vector<std::string> take_fault_messages();
   // Appends a one-line summary for systemd's STATUS= to `line`.
@@ -185,6 +203,8 @@ class Loop {
   // A view, so that the messages of faults that did not change cost nothing.
   void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
+  // Adds the time since the last event to the counters, at the phase and output it had.
+  void count_until(Seconds t);
   [[nodiscard]] double wanted_output() const;
   // The output an alarm float imposes now, if one does.
   [[nodiscard]] std::optional<double> alarm_override() const;
@@ -225,8 +245,9 @@ class Loop {
   Seconds last_output_update_ = 0.0;
   Seconds stopped_since_ = -kNever;
   std::deque<Seconds> starts_;
-  std::uint64_t pump_starts_ = 0;
-  std::uint64_t starts_refused_ = 0;
+  RunCounters counters_;
+  Seconds counted_until_ = 0.0;
+  StatusPhase counted_phase_ = StatusPhase::kFailSafe;
 };
 
 }  // namespace abcd::daemon

@@ -35,8 +35,11 @@ class LoopSet {
   explicit LoopSet(const DaemonConfig& config);
 
   // Starts every loop; one that has an entry in `warm` (by name; checked with
-  // entry_problem() beforehand) begins from what it learned before the restart.
-  void start(Seconds t, const std::map<std::string, LoopState>& warm = {});
+  // entry_problem() beforehand) begins from what it learned before the restart, and one that
+  // has an entry in `counters` continues counting from it.
+  // `now_unix` dates the entries, for AbcdCounters (0: unknown).
+  void start(Seconds t, const std::map<std::string, LoopState>& warm = {},
+             const std::map<std::string, RunCounters>& counters = {}, std::int64_t now_unix = 0);
   // Starts in place of `previous` after a reload: a loop whose configuration did not change
   // continues as it was; one whose plant-shaping part (name, signals, actuator) did not
   // change starts warm from what it learned; the others start cold.
@@ -66,6 +69,8 @@ class LoopSet {
   // Whether what the loops learned changed since the last snapshot: a new or corrected
   // model, or one forgotten by a relearn.
   [[nodiscard]] bool learned_changed() const;
+  // Whether any loop has a model: only those have an entry in the state file.
+  [[nodiscard]] bool has_learned() const;
   // Everything worth keeping, `t` being now on the daemon's clock and `now_unix` the same
   // instant in Unix time; clears learned_changed().
   [[nodiscard]] StateFile snapshot(Seconds t, std::int64_t now_unix);
@@ -100,6 +105,7 @@ class LoopSet {
     Seconds next_status = 0.0;
     std::optional<StatusPhase> phase_sent;
     std::optional<std::uint8_t> alarms_sent;
+    std::size_t counters_sent = 0;  // AbcdCounters pages, for the rotation
   };
   // What the loop learned, as the state file sees it.
   struct LearnedRecord {
@@ -111,6 +117,8 @@ class LoopSet {
     std::optional<control::LearnedModel> kept;
     std::optional<std::int64_t> learned_unix;
     std::uint64_t learned_from_cycles = 0;
+    // When the current model was learned (daemon clock); empty: no model, or unknown.
+    std::optional<Seconds> learned_since;
   };
   struct RunningLoop {
     LoopConfig config;
@@ -160,6 +168,7 @@ class LoopSet {
   // "node 5", as the node manager's journal lines begin.
   [[nodiscard]] static std::string label(const ManagedNode& node);
   [[nodiscard]] static can::Frame status_frame(const RunningLoop& loop);
+  [[nodiscard]] static can::Frame counters_frame(const RunningLoop& loop, Seconds t);
 
   std::vector<RunningLoop> loops_;
   std::vector<PumpFrame> pump_frames_;

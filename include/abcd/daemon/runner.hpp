@@ -154,6 +154,7 @@ class Runner {
   Seconds next_watchdog_ = 0.0;
   Seconds watchdog_period_ = kNever;
   Seconds last_state_write_ = -kNever;
+  Seconds counters_written_ = 0.0;  // or the start
   std::string last_write_error_;
   std::string status_line_;
 };

@@ -12,11 +12,13 @@
 
 #include "abcd/control/identification.hpp"
 #include "abcd/daemon/config.hpp"
+#include "abcd/daemon/loop.hpp"
 #include "abcd/util/posix.hpp"
 
 namespace abcd::daemon {
 
-inline constexpr int kStateSchema = 1;
+// 2 added the run counters; a schema-1 file is still read (its counters start at zero).
+inline constexpr int kStateSchema = 2;
 
 struct LoopState {
   std::string fingerprint;
@@ -25,8 +27,7 @@ struct LoopState {
   std::int64_t learned_at = 0;            // Unix time, seconds
   std::string phase;
   std::uint8_t faults = 0;
-  std::uint64_t pump_starts = 0;
-  std::uint64_t starts_refused = 0;
+  RunCounters counters;
 };
 
 struct StateFile {
