@@ -337,92 +337,121 @@ MqttMessage Bridge::counters_message(std::size_t loop, Seconds t) const {
   return {loop_topic(loop) + "/counters", counters.dump(), true};
 }
 
-// Home Assistant MQTT discovery: one device per loop, its entities reading the loop's state
-// topic, available while both the bridge and the loop's AbcdStatus are.
+namespace {
+
+// One loop's Home Assistant entities: a device, its entities reading the loop's topics,
+// available while both the bridge and the loop's AbcdStatus are.
+class DiscoveryWriter {
+ public:
+  DiscoveryWriter(std::vector<MqttMessage>& out, std::string prefix, const std::string& loop,
+                  const std::string& bridge_availability, const std::string& loop_base)
+      : out_(out),
+        prefix_(std::move(prefix)),
+        id_("abcd_" + loop),
+        device_({{"identifiers", json::array({id_})},
+                 {"name", "abcd " + loop},
+                 {"manufacturer", "abcd"},
+                 {"model", "adaptive binary control daemon"}}),
+        availability_(json::array(
+            {{{"topic", bridge_availability}}, {{"topic", loop_base + "/availability"}}})) {}
+
+  void add(const std::string& component, const std::string& key, const std::string& name,
+           const json& extra) {
+    const std::string unique = joined({id_, "_", key});
+    json c = {{"name", name},      {"unique_id", unique},           {"object_id", unique},
+              {"device", device_}, {"availability", availability_}, {"availability_mode", "all"}};
+    for (const auto& [k, v] : extra.items()) c[k] = v;
+    out_.push_back(
+        {joined({prefix_, "/", component, "/", id_, "/", key, "/config"}), c.dump(), true});
+  }
+
+ private:
+  std::vector<MqttMessage>& out_;
+  std::string prefix_;
+  std::string id_;
+  json device_;
+  json availability_;
+};
+
+json reading(const std::string& topic, const std::string& field) {
+  return json{{"state_topic", topic}, {"value_template", "{{ value_json." + field + " }}"}};
+}
+
+void state_entities(DiscoveryWriter& entity, const std::string& state) {
+  entity.add("sensor", "phase", "Phase", reading(state, "phase"));
+  entity.add("sensor", "cycle", "Learning cycle", reading(state, "cycle"));
+  for (const auto& [key, name, unit] :
+       {std::tuple{"output", "Pump output", ""}, std::tuple{"mu", "Learned mu*", ""},
+        std::tuple{"delta", "Learned delta*", ""},
+        std::tuple{"T", "Learned time constant T", "s"}}) {
+    json extra = reading(state, key);
+    extra["state_class"] = "measurement";
+    if (*unit != '\0') extra["unit_of_measurement"] = unit;
+    entity.add("sensor", key == std::string_view("T") ? "time_constant" : key, name, extra);
+  }
+  for (const std::string_view fault : kFaultNames) {
+    json extra = reading(state, "fault." + std::string(fault));
+    extra["device_class"] = "problem";
+    entity.add("binary_sensor", "fault_" + std::string(fault), "Fault " + std::string(fault),
+               extra);
+  }
+  for (const std::string_view alarm : kAlarmNames) {
+    json extra = reading(state, "alarm." + std::string(alarm));
+    extra["device_class"] = "problem";
+    entity.add("binary_sensor", "alarm_" + std::string(alarm), "Alarm " + std::string(alarm),
+               extra);
+  }
+}
+
+void counter_entities(DiscoveryWriter& entity, const std::string& counters) {
+  for (const auto& [key, name, unit] :
+       {std::tuple{"pump_run_h", "Pump run time", "h"},
+        std::tuple{"pump_starts", "Pump starts", ""},
+        std::tuple{"full_speed_equivalent_h", "Energy estimate (hours at full speed)", "h"},
+        std::tuple{"fail_safe_h", "Time at fail-safe", "h"}}) {
+    json extra = reading(counters, key);
+    extra["state_class"] = "total_increasing";
+    if (*unit != '\0') extra["unit_of_measurement"] = unit;
+    entity.add("sensor", key, name, extra);
+  }
+  json learned = reading(counters, "learned_s_ago");
+  learned["unit_of_measurement"] = "s";
+  learned["device_class"] = "duration";
+  entity.add("sensor", "learned_s_ago", "Learned, seconds ago", learned);
+}
+
+void command_entities(DiscoveryWriter& entity, const std::string& base, const std::string& state,
+                      double max_output) {
+  json mode = reading(state, "mode");
+  mode["command_topic"] = base + "/mode/set";
+  mode["options"] = json::array({"auto", "off", "manual"});
+  entity.add("select", "mode", "Mode", mode);
+  entity.add("number", "manual_output", "Manual output",
+             {{"command_topic", base + "/manual_output/set"},
+              {"min", 0.0},
+              {"max", max_output},
+              {"step", 0.001},
+              {"mode", "box"}});
+  entity.add("button", "relearn", "Relearn", {{"command_topic", base + "/relearn/set"}});
+  entity.add("button", "clear_fault", "Clear fault",
+             {{"command_topic", base + "/clear_fault/set"}});
+}
+
+}  // namespace
+
+// Home Assistant MQTT discovery: one device per loop (DiscoveryWriter).
 std::vector<MqttMessage> Bridge::discovery() const {
   std::vector<MqttMessage> out;
   const std::string& prefix = config_.mqtt.discovery_prefix;
   if (prefix.empty()) return out;
   for (std::size_t i = 0; i < config_.loops.size(); ++i) {
-    const BridgeLoop& loop = config_.loops[i];
-    const std::string id = "abcd_" + loop.name;
     const std::string base = loop_topic(i);
-    const json device = {{"identifiers", json::array({id})},
-                         {"name", "abcd " + loop.name},
-                         {"manufacturer", "abcd"},
-                         {"model", "adaptive binary control daemon"}};
-    const json availability = json::array(
-        {{{"topic", bridge_availability_topic()}}, {{"topic", base + "/availability"}}});
-    const auto entity = [&](const std::string& component, const std::string& key,
-                            const std::string& name, json extra) {
-      const std::string unique = joined({id, "_", key});
-      json c = {{"name", name},     {"unique_id", unique},          {"object_id", unique},
-                {"device", device}, {"availability", availability}, {"availability_mode", "all"}};
-      for (auto& [k, v] : extra.items()) c[k] = v;
-      out.push_back(
-          {joined({prefix, "/", component, "/", id, "/", key, "/config"}), c.dump(), true});
-    };
-    const std::string state = base + "/state";
-    const auto reading = [&](const std::string& field) {
-      return json{{"state_topic", state}, {"value_template", "{{ value_json." + field + " }}"}};
-    };
-    entity("sensor", "phase", "Phase", reading("phase"));
-    entity("sensor", "cycle", "Learning cycle", reading("cycle"));
-    for (const auto& [key, name] :
-         {std::pair{"output", "Pump output"}, std::pair{"mu", "Learned mu*"},
-          std::pair{"delta", "Learned delta*"}}) {
-      json extra = reading(key);
-      extra["state_class"] = "measurement";
-      entity("sensor", key, name, extra);
+    DiscoveryWriter entity(out, prefix, config_.loops[i].name, bridge_availability_topic(), base);
+    state_entities(entity, base + "/state");
+    counter_entities(entity, base + "/counters");
+    if (config_.mqtt.commands) {
+      command_entities(entity, base, base + "/state", config_.loops[i].max_output);
     }
-    {
-      json extra = reading("T");
-      extra["state_class"] = "measurement";
-      extra["unit_of_measurement"] = "s";
-      entity("sensor", "time_constant", "Learned time constant T", extra);
-    }
-    const std::string counters = base + "/counters";
-    for (const auto& [key, name, unit] :
-         {std::tuple{"pump_run_h", "Pump run time", "h"},
-          std::tuple{"pump_starts", "Pump starts", ""},
-          std::tuple{"full_speed_equivalent_h", "Energy estimate (hours at full speed)", "h"},
-          std::tuple{"fail_safe_h", "Time at fail-safe", "h"}}) {
-      json extra = {{"state_topic", counters},
-                    {"value_template", "{{ value_json." + std::string(key) + " }}"},
-                    {"state_class", "total_increasing"}};
-      if (*unit != '\0') extra["unit_of_measurement"] = unit;
-      entity("sensor", key, name, extra);
-    }
-    entity("sensor", "learned_s_ago", "Learned, seconds ago",
-           {{"state_topic", counters},
-            {"value_template", "{{ value_json.learned_s_ago }}"},
-            {"unit_of_measurement", "s"},
-            {"device_class", "duration"}});
-    for (const std::string_view fault : kFaultNames) {
-      json extra = reading("fault." + std::string(fault));
-      extra["device_class"] = "problem";
-      entity("binary_sensor", "fault_" + std::string(fault), "Fault " + std::string(fault), extra);
-    }
-    for (const std::string_view alarm : kAlarmNames) {
-      json extra = {{"state_topic", state},
-                    {"value_template", "{{ value_json.alarm." + std::string(alarm) + " }}"},
-                    {"device_class", "problem"}};
-      entity("binary_sensor", "alarm_" + std::string(alarm), "Alarm " + std::string(alarm), extra);
-    }
-    if (!config_.mqtt.commands) continue;
-    entity("select", "mode", "Mode",
-           {{"state_topic", state},
-            {"value_template", "{{ value_json.mode }}"},
-            {"command_topic", base + "/mode/set"},
-            {"options", json::array({"auto", "off", "manual"})}});
-    entity("number", "manual_output", "Manual output",
-           {{"command_topic", base + "/manual_output/set"},
-            {"min", 0.0},
-            {"max", loop.max_output},
-            {"step", 0.001},
-            {"mode", "box"}});
-    entity("button", "relearn", "Relearn", {{"command_topic", base + "/relearn/set"}});
-    entity("button", "clear_fault", "Clear fault", {{"command_topic", base + "/clear_fault/set"}});
   }
   return out;
 }

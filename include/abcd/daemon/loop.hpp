@@ -224,6 +224,7 @@ class Loop {
   double manual_output_ = 0.0;
   std::uint8_t faults_ = 0;
   std::uint8_t alarms_ = 0;
+  StatusPhase counted_phase_ = StatusPhase::kFailSafe;  // since counted_until_
   AlarmFloats floats_;
   Seconds manual_since_ = 0.0;
   Seconds started_at_ = -kNever;  // the pump's last start
@@ -247,7 +248,6 @@ class Loop {
   std::deque<Seconds> starts_;
   RunCounters counters_;
   Seconds counted_until_ = 0.0;
-  StatusPhase counted_phase_ = StatusPhase::kFailSafe;
 };
 
 }  // namespace abcd::daemon
