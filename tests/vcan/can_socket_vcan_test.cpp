@@ -1,6 +1,7 @@
 // The CAN layer against the real Linux CAN stack on vcan interfaces.
 #include <linux/can.h>
 #include <linux/can/error.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -46,16 +47,21 @@ TEST_F(CanSocketOnVcan, FramesFromCansendArriveWithKernelTimestamps) {
 }
 
 TEST_F(CanSocketOnVcan, FramesTheLayerSendsAppearInCandump) {
-  FILE* dump = popen(("candump -L -n 1 -T 5000 " + bus()).c_str(), "r");
+  FILE* dump = popen(("candump -L -n 1 -T 10000 " + bus()).c_str(), "r");
   ASSERT_NE(dump, nullptr);
-  std::this_thread::sleep_for(500ms);  // let candump bind before the frame goes out
   CanSocket socket(bus(), {});
   Frame frame;
   frame.id = 0x18ABCD01;
   frame.extended = true;
   frame.length = 3;
   frame.data = {0x10, 0x27, 0xFF};
-  ASSERT_EQ(socket.send(frame), SendStatus::kSent);
+  // Again every 100 ms until candump prints: nothing says when it has bound its socket (a
+  // busy machine took longer than 500 ms), and a frame sent before is not its to see.
+  pollfd printed{fileno(dump), POLLIN, 0};
+  for (int tries = 0; tries < 90 && poll(&printed, 1, 0) == 0; ++tries) {
+    ASSERT_EQ(socket.send(frame), SendStatus::kSent);
+    (void)poll(&printed, 1, 100);
+  }
   std::array<char, 256> line{};
   const bool got = fgets(line.data(), line.size(), dump) != nullptr;
   pclose(dump);

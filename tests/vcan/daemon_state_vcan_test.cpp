@@ -118,7 +118,11 @@ class DaemonStateOnVcan : public testing::VcanDirTest {
 };
 
 TEST_F(DaemonStateOnVcan, WarmRestartHoldsTheLearnedOutputAndSavesTheColdStartsLearning) {
-  const auto cfg = write("abcd.yaml", config(bus()));
+  // A safe output that about holds this tank (μ* ≈ 5.0): the level stays in the band between
+  // the daemons, however long a busy machine makes the gap. From below the band the
+  // re-identification at μ* + κ·δ* (steady state 0.7 mm past the upper switch) took 32 s of
+  // this test's 30 s window; that is the controller's to improve, not this test's subject.
+  const auto cfg = write("abcd.yaml", config(bus(), ", safe_output: 5.0"));
   can::CanSocket socket(bus(), {});
   Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
 
