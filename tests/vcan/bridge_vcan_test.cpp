@@ -174,7 +174,8 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
         << r.topic;
     ++entities;
   }
-  EXPECT_EQ(entities, 5 + 14 + 4);  // sensors, binary sensors, select + number + 2 buttons
+  // Sensors (6 of the state, 5 of the counters), binary sensors, select, number, 2 buttons.
+  EXPECT_EQ(entities, 6 + 5 + 14 + 4);
 
   // A command over MQTT changes the mode on the bus; a bad one is ignored.
   publish("abcd/tank/mode/set", "off");
@@ -197,6 +198,14 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
   auto sub2 = subscriber("sub2.txt");
   std::this_thread::sleep_for(2s);
   EXPECT_TRUE(first("sub2.txt", "abcd/tank/state").has_value()) << "state not republished";
+  // The run counters too, from the daemon's AbcdCounters pages: by now the pump has run.
+  const auto counters = first("sub2.txt", "abcd/tank/counters");
+  ASSERT_TRUE(counters.has_value()) << "counters not republished";
+  const json counted = json::parse(counters->payload, nullptr, false);
+  ASSERT_TRUE(counted.is_object()) << counters->payload;
+  EXPECT_GE(counted["pump_starts"].get<double>(), 1.0) << counters->payload;
+  EXPECT_GT(counted["pump_run_h"].get<double>(), 0.0) << counters->payload;
+  EXPECT_GT(counted["time_in_phase_h"]["constant"].get<double>(), 0.0) << counters->payload;
   const auto again = first("sub2.txt", "abcd/bridge/availability");
   ASSERT_TRUE(again.has_value());
   EXPECT_EQ(again->payload, "online");
