@@ -18,7 +18,7 @@ namespace {
 
 abcd::bridge::Bridge make_bridge() {
   return abcd::bridge::Bridge(abcd::bridge::parse_bridge_config(
-      "loops: [{name: tank}, {name: sump, max_output: 8}]\nmqtt: {commands: true}\n"
+      "loops: [{name: tank, node_id: 1}, {name: sump, max_output: 8}]\nmqtt: {commands: true}\n"
       "modbus: {commands: true}\n",
       "fuzz.yaml"));
 }
@@ -73,7 +73,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                   static_cast<std::uint32_t>(static_cast<unsigned char>(bytes[2])) << 8 |
                   static_cast<unsigned char>(bytes[3])) &
                  0x1FFFFFFFU;
-      frame.extended = true;
+      // The top bit: a standard frame (a heartbeat of the tank's node 1 among them).
+      frame.extended = (frame.id & 0x10000000U) == 0;
+      if (!frame.extended) frame.id &= 0x7FFU;
       frame.length = static_cast<std::uint8_t>(static_cast<unsigned char>(bytes[4]) % 9);
       for (std::size_t i = 0; i < frame.length && 5 + i < bytes.size(); ++i) {
         frame.data[i] = static_cast<std::uint8_t>(bytes[5 + i]);
@@ -82,6 +84,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       (void)bridge.take_changes(1.0);
       (void)bridge.input_registers(1.0, bridge.register_count());
       for (std::size_t loop = 0; loop < 2; ++loop) (void)bridge.state_message(loop);
+      (void)bridge.retire_stale_discovery(bytes);
       break;
     }
   }

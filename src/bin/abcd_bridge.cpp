@@ -22,6 +22,7 @@
 
 #include "abcd/bridge/bridge.hpp"
 #include "abcd/can/socket.hpp"
+#include "abcd/canopen/protocol.hpp"
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/util/clock.hpp"
@@ -45,6 +46,9 @@ abcd::can::SocketOptions status_frames(const abcd::bridge::BridgeConfig& config)
     options.filters.push_back({abcd::daemon::frames::status_phase(i).id, true});
     options.filters.push_back({abcd::daemon::frames::alarms(i).id, true});
     options.filters.push_back({abcd::daemon::frames::counters_page(i).id, true});
+    if (const auto node = config.loops[i].node_id) {
+      options.filters.push_back({abcd::canopen::heartbeat_id(*node), false});
+    }
   }
   return options;
 }
@@ -189,6 +193,9 @@ class MqttBridge {
     spdlog::info("connected to the MQTT broker {}:{}", m.host, m.port);
     const std::lock_guard lock(mutex_);
     connected_ = true;
+    // Before the new list goes out: the broker answers with the retained one of the last run.
+    const std::string list = bridge_.discovery_list_topic();
+    mosquitto_subscribe(client_, nullptr, list.c_str(), 1);
     if (m.commands) {
       const std::string filter = bridge_.command_filter();
       mosquitto_subscribe(client_, nullptr, filter.c_str(), 1);
@@ -199,14 +206,23 @@ class MqttBridge {
   void command(const mosquitto_message* message) {
     const std::lock_guard lock(mutex_);
     const std::string_view topic = message->topic != nullptr ? message->topic : "";
+    const std::string_view payload(static_cast<const char*>(message->payload),
+                                   static_cast<std::size_t>(std::max(message->payloadlen, 0)));
+    if (topic == bridge_.discovery_list_topic()) {
+      // Retained: the last run's list. Not retained: this run's own, echoed back.
+      if (!message->retain) return;
+      for (const auto& stale : bridge_.retire_stale_discovery(payload)) {
+        spdlog::info("Home Assistant entity {} is no longer configured: removed", stale.topic);
+        publish(stale);
+      }
+      return;
+    }
     // A retained command would run again at every connection: commands are events.
     if (message->retain) {
       spdlog::warn("MQTT command on {} ignored: it is retained (publish commands without -r)",
                    topic);
       return;
     }
-    const std::string_view payload(static_cast<const char*>(message->payload),
-                                   static_cast<std::size_t>(std::max(message->payloadlen, 0)));
     auto result = bridge_.command(topic, payload);
     if (const auto* refused = std::get_if<std::string>(&result)) {
       spdlog::warn("MQTT command on {} ignored: {}", topic, *refused);
@@ -308,55 +324,80 @@ class ModbusServer {
       clients_[i] = -1;
       return;
     }
+    const auto requested = writes(request, length);
+    std::optional<abcd::bridge::RefusedWrite> refusal;
+    std::uint16_t refused_address = 0;
+    std::uint16_t refused_value = 0;
     const auto values = mqtt_.with_bridge([&](Bridge& bridge, abcd::can::CanSocket& /*bus*/) {
+      for (const auto& [address, value] : requested) {
+        refusal = bridge.refuses_write(address, value);
+        refused_address = address;
+        refused_value = value;
+        if (refusal) break;
+      }
       return bridge.input_registers(now_s(),
                                     static_cast<std::size_t>(mapping_->nb_input_registers));
     });
-    std::copy(values.begin(), values.end(), mapping_->tab_input_registers);
     // Outside the lock: the reply is network I/O, and the MQTT thread must not wait for it.
+    if (refusal) {
+      // All or nothing: a request with one refused register writes none of them.
+      spdlog::warn("Modbus write of {} to register {} refused: {}", refused_value, refused_address,
+                   refusal->reason);
+      modbus_reply_exception(context_, request.data(), static_cast<unsigned>(refusal->code));
+      return;
+    }
+    std::copy(values.begin(), values.end(), mapping_->tab_input_registers);
     if (modbus_reply(context_, request.data(), length, mapping_) < 0) return;
+    if (requested.empty()) return;
     mqtt_.with_bridge([&](Bridge& bridge, abcd::can::CanSocket& socket) {
       // The manual outputs first: a request that writes both means the command at that output.
       for (const bool commands : {false, true}) {
-        for (int a = 0; a < mapping_->nb_registers; ++a) {
-          const auto address = static_cast<std::size_t>(a);
+        for (const auto& [address, value] : requested) {
           const bool command =
-              address % abcd::bridge::registers::kPerLoop == abcd::bridge::registers::kCommand;
-          if (command != commands || !written(request, length, a)) continue;
-          write(bridge, socket, static_cast<std::uint16_t>(a), mapping_->tab_registers[address]);
+              abcd::bridge::registers::offset_in_loop(address) == abcd::bridge::registers::kCommand;
+          if (command == commands) write(bridge, socket, address, value);
         }
       }
     });
   }
 
-  // Whether the request (function 6 or 16) wrote holding register `address`, even with the
-  // value it had: writing the same command twice sends it twice. Only a request that libmodbus
-  // carried out: a count, byte count or range it refused wrote nothing.
-  bool written(const std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH>& request, int length,
-               int address) const {
+  // The holding registers a request (function 6 or 16) writes, with their values, even a value
+  // a register already has: writing the same command twice sends it twice. Only a request that
+  // libmodbus carries out: a count, byte count or range it refuses writes nothing.
+  [[nodiscard]] std::vector<std::pair<std::uint16_t, std::uint16_t>> writes(
+      const std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH>& request, int length) const {
+    std::vector<std::pair<std::uint16_t, std::uint16_t>> out;
     const int offset = modbus_get_header_length(context_);
     const auto at = [&](int i) {
       const int index = offset + i;
-      return static_cast<int>(request.at(static_cast<std::size_t>(index)));
+      return index < length ? static_cast<int>(request.at(static_cast<std::size_t>(index))) : 0;
     };
-    if (length < offset + 5) return false;
+    const auto word = [&](int i) { return static_cast<std::uint16_t>((at(i) << 8) | at(i + 1)); };
+    if (length < offset + 5) return out;
     const int function = at(0);
-    const int start = (at(1) << 8) | at(2);
+    const int start = word(1);
     if (function == MODBUS_FC_WRITE_SINGLE_REGISTER) {
-      return start == address && start < mapping_->nb_registers;
+      if (start < mapping_->nb_registers) out.emplace_back(start, word(3));
+      return out;
     }
-    if (function != MODBUS_FC_WRITE_MULTIPLE_REGISTERS || length < offset + 6) return false;
-    const int count = (at(3) << 8) | at(4);
+    if (function != MODBUS_FC_WRITE_MULTIPLE_REGISTERS || length < offset + 6) return out;
+    const int count = word(3);
     const bool carried_out = count >= 1 && count <= MODBUS_MAX_WRITE_REGISTERS &&
-                             at(5) == 2 * count && start + count <= mapping_->nb_registers;
-    return carried_out && address >= start && address < start + count;
+                             at(5) == 2 * count && start + count <= mapping_->nb_registers &&
+                             length >= offset + 6 + 2 * count;
+    if (!carried_out) return out;
+    for (int k = 0; k < count; ++k) {
+      out.emplace_back(static_cast<std::uint16_t>(start + k), word(6 + 2 * k));
+    }
+    return out;
   }
 
   static void write(Bridge& bridge, abcd::can::CanSocket& socket, std::uint16_t address,
                     std::uint16_t value) {
     auto result = bridge.holding_write(address, value);
-    if (const auto* refused = std::get_if<std::string>(&result)) {
-      spdlog::warn("Modbus write of {} to register {} ignored: {}", value, address, *refused);
+    if (const auto* refused = std::get_if<abcd::bridge::RefusedWrite>(&result)) {
+      spdlog::warn("Modbus write of {} to register {} refused: {}", value, address,
+                   refused->reason);
       return;
     }
     if (const auto* frame = std::get_if<abcd::can::Frame>(&result)) {

@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "abcd/can/signal.hpp"
+#include "abcd/canopen/protocol.hpp"
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/frames.hpp"
 
@@ -62,6 +63,60 @@ double milli(double value) {
   return std::round(value * 1000.0) / 1000.0;
 }
 
+// One entry of `loops`, after the ones already read.
+BridgeLoop parse_loop(config::YamlMap& loop, const std::vector<BridgeLoop>& before) {
+  BridgeLoop l;
+  l.name = loop.string("name");
+  if (!valid_name(l.name)) {
+    throw loop.error("name", "'" + l.name +
+                                 "' must be 1-64 letters, digits, '-' or '_' (it is part of "
+                                 "MQTT topics)");
+  }
+  for (const auto& other : before) {
+    if (other.name == l.name) throw loop.error("name", "'" + l.name + "' is given twice");
+  }
+  if (l.name == "bridge") {
+    throw loop.error("name", "'bridge' is the bridge's own topic (abcd/bridge/availability)");
+  }
+  l.max_output = loop.number_or("max_output", l.max_output, {0.0, 65.535, true});
+  // Several loops may share one module, as in abcd's configuration.
+  if (loop.has("node_id")) {
+    l.node_id = static_cast<std::uint8_t>(loop.integer_or("node_id", 1, 1, 127));
+  }
+  loop.finish();
+  return l;
+}
+
+// The input registers being filled: values rounded and saturated to 16 bits, addresses past
+// the requested count left out.
+class RegisterSheet {
+ public:
+  explicit RegisterSheet(std::size_t count) : values_(count, 0) {}
+  void put(std::size_t address, double value) {
+    if (address < values_.size()) {
+      values_[address] = static_cast<std::uint16_t>(std::clamp(std::round(value), 0.0, 65535.0));
+    }
+  }
+  // Whole, saturated at 32 bits, high word first.
+  void put32(std::size_t address, double value) {
+    const double v = std::clamp(std::floor(value), 0.0, 4294967295.0);
+    put(address, std::floor(v / 65536.0));
+    put(address + 1, std::fmod(v, 65536.0));
+  }
+  void put_counters(std::size_t base, const LoopCounters& c) {
+    if (c.pump_run_s) put32(base + registers::kPumpRunMinutes, *c.pump_run_s / 60.0);
+    if (c.pump_starts) put32(base + registers::kPumpStarts, *c.pump_starts);
+    if (c.full_speed_s)
+      put(base + registers::kFullSpeedHours, std::floor(*c.full_speed_s / 3600.0));
+    const auto& fail_safe = c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)];
+    if (fail_safe) put(base + registers::kFailSafeHours, std::floor(*fail_safe / 3600.0));
+  }
+  [[nodiscard]] std::vector<std::uint16_t> take() { return std::move(values_); }
+
+ private:
+  std::vector<std::uint16_t> values_;
+};
+
 }  // namespace
 
 BridgeConfig parse_bridge_config(const std::string& text, const std::string& source) {
@@ -70,22 +125,7 @@ BridgeConfig parse_bridge_config(const std::string& text, const std::string& sou
   c.interface = root.string_or("interface", c.interface);
   c.status_timeout = root.number_or("status_timeout_s", c.status_timeout, {0.1, 3600.0, false});
   for (config::YamlMap loop : root.sequence_of_maps("loops")) {
-    BridgeLoop l;
-    l.name = loop.string("name");
-    if (!valid_name(l.name)) {
-      throw loop.error("name", "'" + l.name +
-                                   "' must be 1-64 letters, digits, '-' or '_' (it is part of "
-                                   "MQTT topics)");
-    }
-    for (const auto& other : c.loops) {
-      if (other.name == l.name) throw loop.error("name", "'" + l.name + "' is given twice");
-    }
-    if (l.name == "bridge") {
-      throw loop.error("name", "'bridge' is the bridge's own topic (abcd/bridge/availability)");
-    }
-    l.max_output = loop.number_or("max_output", l.max_output, {0.0, 65.535, true});
-    loop.finish();
-    c.loops.push_back(std::move(l));
+    c.loops.push_back(parse_loop(loop, c.loops));
   }
   if (c.loops.empty()) throw root.error("loops", "give at least one loop, as in abcd's order");
   // Loop 256's AbcdStatus identifier would be loop 0's AbcdCommand.
@@ -146,7 +186,8 @@ Bridge::Bridge(BridgeConfig config)
 
 bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
   if (!std::isfinite(started_)) started_ = t;
-  if (!frame.extended || frame.remote) return false;
+  if (frame.remote) return false;
+  if (!frame.extended) return take_heartbeat(t, frame);
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     const auto index = static_cast<unsigned>(i);
     LoopReport& report = reports_[i];
@@ -182,6 +223,24 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
     return changed;
   }
   return false;
+}
+
+bool Bridge::take_heartbeat(Seconds t, const can::Frame& frame) {
+  if (frame.length < 1 || !canopen::nmt_state_from(frame.data[0])) return false;
+  bool changed = false;
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    const auto node = config_.loops[i].node_id;
+    if (!node || frame.id != canopen::heartbeat_id(*node)) continue;
+    LoopReport& report = reports_[i];
+    if (report.node_silent || report.node_state != frame.data[0]) {
+      state_dirty_[i] = true;
+      changed = true;
+    }
+    report.node_state = frame.data[0];
+    report.node_silent = false;
+    report.last_heartbeat = t;
+  }
+  return changed;
 }
 
 bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
@@ -234,6 +293,12 @@ std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
   if (!std::isfinite(started_)) started_ = t;
   std::vector<MqttMessage> out;
   for (std::size_t i = 0; i < reports_.size(); ++i) {
+    LoopReport& report = reports_[i];
+    const bool silent = t - report.last_heartbeat > config_.status_timeout;
+    if (config_.loops[i].node_id && silent != report.node_silent) {
+      report.node_silent = silent;
+      state_dirty_[i] = true;
+    }
     const bool now = available(i, t);
     if (now != published_available_[i]) {
       published_available_[i] = now;
@@ -254,6 +319,7 @@ std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
 std::vector<MqttMessage> Bridge::everything(Seconds t) const {
   std::vector<MqttMessage> out{{bridge_availability_topic(), std::string(online()), true}};
   for (auto& message : discovery()) out.push_back(std::move(message));
+  out.push_back(discovery_list());
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     out.push_back(loop_availability(i, t));
     if (reports_[i].phase) out.push_back(state_message(i));
@@ -297,6 +363,13 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
   state["delta"] = r.delta;
   state["faults"] = r.faults;
   state["T"] = r.time_constant ? json(*r.time_constant) : json(nullptr);
+  if (config_.loops.at(loop).node_id) {
+    state["node"] = r.node_silent || !r.node_state
+                        ? "silent"
+                        : std::string(canopen::to_string(*canopen::nmt_state_from(*r.node_state)));
+  } else {
+    state["node"] = nullptr;
+  }
   json faults = json::object();
   for (std::size_t bit = 0; bit < kFaultNames.size(); ++bit) {
     faults[std::string(kFaultNames[bit])] = on_off(((r.faults >> bit) & 1U) != 0);
@@ -358,8 +431,12 @@ class DiscoveryWriter {
   void add(const std::string& component, const std::string& key, const std::string& name,
            const json& extra) {
     const std::string unique = joined({id_, "_", key});
-    json c = {{"name", name},      {"unique_id", unique},           {"object_id", unique},
-              {"device", device_}, {"availability", availability_}, {"availability_mode", "all"}};
+    json c = {{"name", name},
+              {"unique_id", unique},
+              {"default_entity_id", joined({component, ".", unique})},
+              {"device", device_},
+              {"availability", availability_},
+              {"availability_mode", "all"}};
     for (const auto& [k, v] : extra.items()) c[k] = v;
     out_.push_back(
         {joined({prefix_, "/", component, "/", id_, "/", key, "/config"}), c.dump(), true});
@@ -377,17 +454,20 @@ json reading(const std::string& topic, const std::string& field) {
   return json{{"state_topic", topic}, {"value_template", "{{ value_json." + field + " }}"}};
 }
 
-void state_entities(DiscoveryWriter& entity, const std::string& state) {
+void state_entities(DiscoveryWriter& entity, const std::string& state, bool has_node) {
   entity.add("sensor", "phase", "Phase", reading(state, "phase"));
   entity.add("sensor", "cycle", "Learning cycle", reading(state, "cycle"));
-  for (const auto& [key, name, unit] :
-       {std::tuple{"output", "Pump output", ""}, std::tuple{"mu", "Learned mu*", ""},
-        std::tuple{"delta", "Learned delta*", ""},
-        std::tuple{"T", "Learned time constant T", "s"}}) {
-    json extra = reading(state, key);
+  if (has_node) entity.add("sensor", "node", "Node state", reading(state, "node"));
+  // The state's field, the entity's key, its name and its unit.
+  for (const auto& [field, key, name, unit] :
+       {std::tuple{"output", "output", "Pump output", ""},
+        std::tuple{"mu", "mu", "Learned mu*", ""},
+        std::tuple{"delta", "delta", "Learned delta*", ""},
+        std::tuple{"T", "time_constant", "Learned time constant T", "s"}}) {
+    json extra = reading(state, field);
     extra["state_class"] = "measurement";
     if (*unit != '\0') extra["unit_of_measurement"] = unit;
-    entity.add("sensor", key == std::string_view("T") ? "time_constant" : key, name, extra);
+    entity.add("sensor", key, name, extra);
   }
   for (const std::string_view fault : kFaultNames) {
     json extra = reading(state, "fault." + std::string(fault));
@@ -447,10 +527,39 @@ std::vector<MqttMessage> Bridge::discovery() const {
   for (std::size_t i = 0; i < config_.loops.size(); ++i) {
     const std::string base = loop_topic(i);
     DiscoveryWriter entity(out, prefix, config_.loops[i].name, bridge_availability_topic(), base);
-    state_entities(entity, base + "/state");
+    state_entities(entity, base + "/state", config_.loops[i].node_id.has_value());
     counter_entities(entity, base + "/counters");
     if (config_.mqtt.commands) {
       command_entities(entity, base, base + "/state", config_.loops[i].max_output);
+    }
+  }
+  return out;
+}
+
+std::string Bridge::discovery_list_topic() const {
+  return config_.mqtt.base_topic + "/bridge/discovery";
+}
+
+MqttMessage Bridge::discovery_list() const {
+  json topics = json::array();
+  for (const auto& message : discovery()) topics.push_back(message.topic);
+  return {discovery_list_topic(), topics.dump(), true};
+}
+
+std::vector<MqttMessage> Bridge::retire_stale_discovery(std::string_view previous) const {
+  std::vector<MqttMessage> out;
+  const json listed = json::parse(previous, nullptr, false);
+  if (!listed.is_array()) return out;
+  std::vector<std::string> current;
+  for (const auto& message : discovery()) current.push_back(message.topic);
+  for (const auto& topic : listed) {
+    // Only what this bridge can have published: a discovery config of an abcd device.
+    if (!topic.is_string()) continue;
+    const auto& name = topic.get_ref<const std::string&>();
+    const bool ours = name.find("/abcd_") != std::string::npos && name.ends_with("/config") &&
+                      name.find_first_of("+#") == std::string::npos;
+    if (ours && std::find(current.begin(), current.end(), name) == current.end()) {
+      out.push_back({name, "", true});
     }
   }
   return out;
@@ -528,12 +637,8 @@ can::Frame Bridge::command_frame(std::size_t loop, std::uint8_t code, double spe
 }
 
 std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count) const {
-  std::vector<std::uint16_t> out(count, 0);
-  const auto put = [&](std::size_t address, double value) {
-    if (address < out.size()) {
-      out[address] = static_cast<std::uint16_t>(std::clamp(std::round(value), 0.0, 65535.0));
-    }
-  };
+  RegisterSheet sheet(count);
+  const auto put = [&sheet](std::size_t address, double value) { sheet.put(address, value); };
   const Seconds since = std::isfinite(started_) ? std::max(t - started_, 0.0) : 0.0;
   put(registers::kWatchdog, std::fmod(std::floor(since), 65536.0));
   put(registers::kLoops, static_cast<double>(reports_.size()));
@@ -541,6 +646,8 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     const LoopReport& r = reports_[i];
     const std::size_t b = registers::base(i);
     put(b + registers::kAvailable, available(i, t) ? 1.0 : 0.0);
+    const bool node_heard = r.node_state && t - r.last_heartbeat <= config_.status_timeout;
+    put(b + registers::kNodeState, node_heard ? *r.node_state : registers::kNoNode);
     if (!r.phase) continue;
     put(b + registers::kPhase, *r.phase);
     put(b + registers::kCycle, r.cycle);
@@ -552,42 +659,50 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     const std::string_view mode = mode_of(r.phase);
     put(b + registers::kMode, mode == "off" ? 1.0 : mode == "manual" ? 2.0 : 0.0);
     put(b + registers::kTimeConstant, r.time_constant ? 10.0 * *r.time_constant : 65535.0);
-    const LoopCounters& c = counters_[i];
-    const auto put32 = [&](std::size_t address, double value) {
-      const double v = std::clamp(std::floor(value), 0.0, 4294967295.0);
-      put(address, std::floor(v / 65536.0));
-      put(address + 1, std::fmod(v, 65536.0));
-    };
-    if (c.pump_run_s) put32(b + registers::kPumpRunMinutes, *c.pump_run_s / 60.0);
-    if (c.pump_starts) put32(b + registers::kPumpStarts, *c.pump_starts);
-    if (c.full_speed_s) put(b + registers::kFullSpeedHours, std::floor(*c.full_speed_s / 3600.0));
-    const auto& fail_safe = c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)];
-    if (fail_safe) put(b + registers::kFailSafeHours, std::floor(*fail_safe / 3600.0));
+    sheet.put_counters(b, counters_[i]);
   }
-  return out;
+  return sheet.take();
 }
 
-std::variant<std::monostate, can::Frame, std::string> Bridge::holding_write(std::uint16_t address,
-                                                                            std::uint16_t value) {
-  if (!config_.modbus.commands) return std::string("commands are off (modbus.commands: false)");
-  if (address < registers::kPerLoop || address >= register_count()) {
-    return "holding register " + std::to_string(address) + " is no loop's";
+std::optional<RefusedWrite> Bridge::refuses_write(std::uint16_t address,
+                                                  std::uint16_t value) const {
+  if (!config_.modbus.commands) {
+    return RefusedWrite{WriteRefusal::kIllegalFunction,
+                        "commands are off (modbus.commands: false)"};
   }
-  const std::size_t loop = address / registers::kPerLoop - 1;
-  const auto offset = static_cast<std::uint16_t>(address % registers::kPerLoop);
-  if (offset == registers::kManualOutput) {
+  const auto offset = registers::offset_in_loop(address);
+  if (!offset || address >= register_count()) {
+    return RefusedWrite{WriteRefusal::kIllegalAddress,
+                        "holding register " + std::to_string(address) + " is no loop's"};
+  }
+  const std::size_t loop = registers::loop_of(address);
+  if (*offset == registers::kManualOutput) {
     const double output = value / 1000.0;
     if (output > config_.loops[loop].max_output) {
-      return "manual output " + std::to_string(output) + " is above the loop's max_output";
+      return RefusedWrite{WriteRefusal::kIllegalValue, "manual output " + std::to_string(output) +
+                                                           " is above the loop's max_output"};
     }
-    manual_output_[loop] = output;
-    return std::monostate{};
+    return std::nullopt;
   }
-  if (offset != registers::kCommand) {
-    return "holding register " + std::to_string(address) + " is not a command register";
+  if (*offset != registers::kCommand) {
+    return RefusedWrite{
+        WriteRefusal::kIllegalAddress,
+        "holding register " + std::to_string(address) + " is not a command register"};
   }
   if (value > static_cast<std::uint16_t>(daemon::kLastCommand)) {
-    return "command " + std::to_string(value) + " is not 0-4";
+    return RefusedWrite{WriteRefusal::kIllegalValue,
+                        "command " + std::to_string(value) + " is not 0-4"};
+  }
+  return std::nullopt;
+}
+
+std::variant<std::monostate, can::Frame, RefusedWrite> Bridge::holding_write(std::uint16_t address,
+                                                                             std::uint16_t value) {
+  if (auto refused = refuses_write(address, value)) return std::move(*refused);
+  const std::size_t loop = registers::loop_of(address);
+  if (registers::offset_in_loop(address) == registers::kManualOutput) {
+    manual_output_[loop] = value / 1000.0;
+    return std::monostate{};
   }
   return command_frame(loop, static_cast<std::uint8_t>(value), manual_output_[loop]);
 }

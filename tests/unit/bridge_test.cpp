@@ -169,6 +169,9 @@ TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
       EXPECT_TRUE(c.contains(key)) << m.topic << " lacks " << key;
     }
     EXPECT_EQ(c["availability_mode"], "all");
+    // Home Assistant 2026.4 dropped object_id for default_entity_id, "<component>.<id>".
+    EXPECT_FALSE(c.contains("object_id")) << m.topic;
+    EXPECT_EQ(c.value("default_entity_id", ""), component + "." + c.value("unique_id", ""));
     EXPECT_EQ(c["availability"][0]["topic"], "abcd/bridge/availability");
     if (component == "sensor" || component == "binary_sensor") {
       EXPECT_TRUE(c.contains("state_topic")) << m.topic;
@@ -272,7 +275,9 @@ TEST(BridgeModbus, TheInputRegistersHoldEachLoopsStateAndAWatchdogThatCounts) {
   (void)bridge.on_frame(101.0, status(1, daemon::StatusPhase::kManual, 7.117, 6.5, 0x04));
   (void)bridge.on_frame(101.0, alarm(1, 0x30));
   const auto r = bridge.input_registers(103.4, bridge.register_count());
-  ASSERT_EQ(r.size(), 48U);
+  ASSERT_EQ(r.size(), 16U + 2 * 32U);
+  EXPECT_EQ(registers::base(0), 16);  // loop 0 where it always was
+  EXPECT_EQ(registers::base(1), 48);
   EXPECT_EQ(r[registers::kWatchdog], 3);
   EXPECT_EQ(r[registers::kLoops], 2);
   EXPECT_EQ(r[registers::base(0) + registers::kAvailable], 0);  // the tank said nothing
@@ -284,6 +289,7 @@ TEST(BridgeModbus, TheInputRegistersHoldEachLoopsStateAndAWatchdogThatCounts) {
   EXPECT_EQ(r[sump + registers::kMu], 7117);
   EXPECT_EQ(r[sump + registers::kOutput], 6500);
   EXPECT_EQ(r[sump + registers::kMode], 2);
+  EXPECT_EQ(r[sump + registers::kNodeState], registers::kNoNode);  // no node configured
   EXPECT_EQ(bridge.input_registers(104.4, 1)[0], 4);
 }
 
@@ -298,19 +304,126 @@ TEST(BridgeModbus, AWriteToACommandRegisterIsAFrameAndEverythingElseIsRefused) {
   EXPECT_EQ(frame.id, frames::command(1).id);
   EXPECT_EQ(can::decode(frames::command(1), frame.payload()), 2.0);
   EXPECT_EQ(can::decode(frames::manual_speed(1), frame.payload()), 5.25);
-  const auto refused = [&](std::uint16_t address, std::uint16_t value) {
-    auto result = bridge.holding_write(address, value);
-    return std::holds_alternative<std::string>(result) ? std::get<std::string>(result) : "";
+  // Each refusal with the reason and the exception code the client gets.
+  const auto refused = [&](Bridge& b, std::uint16_t address, std::uint16_t value,
+                           WriteRefusal code) {
+    EXPECT_TRUE(b.refuses_write(address, value).has_value()) << address << " " << value;
+    auto result = b.holding_write(address, value);
+    if (!std::holds_alternative<RefusedWrite>(result)) return std::string("accepted");
+    EXPECT_EQ(std::get<RefusedWrite>(result).code, code) << address << " " << value;
+    return std::get<RefusedWrite>(result).reason;
   };
-  EXPECT_NE(refused(sump + registers::kCommand, 9).find("not 0-4"), std::string::npos);
-  EXPECT_NE(refused(sump + registers::kManualOutput, 9000).find("max_output"), std::string::npos);
-  EXPECT_NE(refused(3, 1).find("no loop's"), std::string::npos);
-  EXPECT_NE(refused(registers::base(2), 1).find("no loop's"), std::string::npos);
-  EXPECT_NE(refused(sump + 5, 1).find("not a command register"), std::string::npos);
+  const auto value = WriteRefusal::kIllegalValue;
+  const auto address = WriteRefusal::kIllegalAddress;
+  EXPECT_NE(refused(bridge, sump + registers::kCommand, 9, value).find("not 0-4"),
+            std::string::npos);
+  EXPECT_NE(refused(bridge, sump + registers::kManualOutput, 9000, value).find("max_output"),
+            std::string::npos);
+  EXPECT_NE(refused(bridge, 3, 1, address).find("no loop's"), std::string::npos);
+  EXPECT_NE(refused(bridge, registers::base(2), 1, address).find("no loop's"), std::string::npos);
+  EXPECT_NE(refused(bridge, sump + 5, 1, address).find("not a command register"),
+            std::string::npos);
+  EXPECT_NE(refused(bridge, sump + registers::kNodeState, 1, address).find("not a command"),
+            std::string::npos);
+  EXPECT_FALSE(bridge.refuses_write(sump + registers::kCommand, 4).has_value());
   Bridge read_only(with_modbus(false));
-  auto off = read_only.holding_write(sump + registers::kCommand, 1);
-  ASSERT_TRUE(std::holds_alternative<std::string>(off));
-  EXPECT_NE(std::get<std::string>(off).find("commands are off"), std::string::npos);
+  EXPECT_NE(refused(read_only, sump + registers::kCommand, 1, WriteRefusal::kIllegalFunction)
+                .find("commands are off"),
+            std::string::npos);
+}
+
+can::Frame heartbeat(unsigned node, std::uint8_t state) {
+  can::Frame f;
+  f.id = 0x700 + node;
+  f.length = 1;
+  f.data[0] = state;
+  return f;
+}
+
+TEST(Bridge, TheNodesHeartbeatIsItsNmtStateAndSilenceIsSaid) {
+  Bridge bridge(
+      parse_bridge_config("interface: vcan0\nloops: [{name: tank, node_id: 5}, {name: sump}]\n"
+                          "modbus: {port: 1502}\n",
+                          "test.yaml"));
+  EXPECT_EQ(bridge.config().loops[0].node_id, 5);
+  EXPECT_FALSE(bridge.config().loops[1].node_id.has_value());
+  (void)bridge.take_changes(0.0);
+  EXPECT_EQ(state_of(bridge, 0)["node"], "silent");
+  EXPECT_TRUE(state_of(bridge, 1)["node"].is_null());
+  EXPECT_TRUE(bridge.on_frame(1.0, heartbeat(5, 0x7F)));
+  EXPECT_EQ(state_of(bridge, 0)["node"], "pre-operational");
+  EXPECT_FALSE(bridge.on_frame(1.1, heartbeat(5, 0x7F)));  // the same state: nothing new
+  EXPECT_TRUE(bridge.on_frame(1.2, heartbeat(5, 0x05)));
+  EXPECT_EQ(state_of(bridge, 0)["node"], "operational");
+  // Another node's, one that is no NMT state, an empty one: nothing.
+  EXPECT_FALSE(bridge.on_frame(1.3, heartbeat(6, 0x04)));
+  EXPECT_FALSE(bridge.on_frame(1.3, heartbeat(5, 0x42)));
+  can::Frame empty = heartbeat(5, 0x04);
+  empty.length = 0;
+  EXPECT_FALSE(bridge.on_frame(1.3, empty));
+  EXPECT_EQ(state_of(bridge, 0)["node"], "operational");
+  auto changes = bridge.take_changes(1.4);
+  ASSERT_EQ(changes.size(), 1U);
+  EXPECT_EQ(json::parse(changes[0].payload)["node"], "operational");
+  EXPECT_EQ(bridge.input_registers(
+                2.0, bridge.register_count())[registers::base(0) + registers::kNodeState],
+            5);
+  // No heartbeat for longer than status_timeout (3 s): silent, in MQTT and in Modbus.
+  EXPECT_TRUE(bridge.take_changes(4.0).empty());
+  changes = bridge.take_changes(4.3);
+  ASSERT_EQ(changes.size(), 1U);
+  EXPECT_EQ(json::parse(changes[0].payload)["node"], "silent");
+  EXPECT_EQ(bridge.input_registers(
+                4.3, bridge.register_count())[registers::base(0) + registers::kNodeState],
+            registers::kNoNode);
+  EXPECT_TRUE(bridge.on_frame(5.0, heartbeat(5, 0x00)));  // it rebooted
+  EXPECT_EQ(state_of(bridge, 0)["node"], "boot-up");
+  // Home Assistant: a node-state sensor for the loop with a node only.
+  int node_sensors = 0;
+  for (const auto& m : bridge.everything(5.0)) {
+    if (m.topic.find("/node/config") != std::string::npos) {
+      ++node_sensors;
+      EXPECT_NE(m.topic.find("abcd_tank"), std::string::npos) << m.topic;
+    }
+  }
+  EXPECT_EQ(node_sensors, 1);
+  // Two loops on one module: both see its state.
+  Bridge shared(
+      parse_bridge_config("loops: [{name: a, node_id: 5}, {name: b, node_id: 5}]\n", "test.yaml"));
+  EXPECT_TRUE(shared.on_frame(1.0, heartbeat(5, 0x05)));
+  EXPECT_EQ(state_of(shared, 0)["node"], "operational");
+  EXPECT_EQ(state_of(shared, 1)["node"], "operational");
+  EXPECT_THROW((void)parse_bridge_config("loops: [{name: a, node_id: 128}]\n", "test.yaml"),
+               config::ConfigError);
+}
+
+TEST(Bridge, DiscoveryOfEntitiesNoLongerConfiguredIsRetired) {
+  Bridge before(two_loops(true));
+  std::string list;
+  for (const auto& m : before.everything(0.0)) {
+    if (m.topic == before.discovery_list_topic()) list = m.payload;
+  }
+  ASSERT_FALSE(list.empty());
+  EXPECT_TRUE(before.retire_stale_discovery(list).empty());  // the same configuration
+  // Commands turned off: the select, the number and the buttons of both loops go.
+  Bridge after(two_loops(false));
+  const auto retired = after.retire_stale_discovery(list);
+  EXPECT_EQ(retired.size(), 2U * 4U);
+  for (const auto& m : retired) {
+    EXPECT_TRUE(m.retain);
+    EXPECT_TRUE(m.payload.empty()) << m.topic;
+    EXPECT_TRUE(m.topic.find("/select/") != std::string::npos ||
+                m.topic.find("/number/") != std::string::npos ||
+                m.topic.find("/button/") != std::string::npos)
+        << m.topic;
+  }
+  // A list that is not one, or names topics that are not an abcd device's: nothing cleared.
+  EXPECT_TRUE(after.retire_stale_discovery("not json").empty());
+  EXPECT_TRUE(after.retire_stale_discovery(R"({"a": 1})").empty());
+  EXPECT_TRUE(after
+                  .retire_stale_discovery(R"(["homeassistant/sensor/other/x/config", 7,
+      "abcd/tank/state", "homeassistant/sensor/abcd_#/x/config"])")
+                  .empty());
 }
 
 // The daemon's AbcdCounters pages, as LoopSet sends them, decoded by the bridge.

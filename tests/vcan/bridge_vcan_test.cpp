@@ -1,7 +1,9 @@
 // abcd-bridge against a real mosquitto broker, with abcd and abcd-plant on a real vcan bus,
 // and mosquitto's own clients as the other end: the state follows the daemon, discovery is
-// published, a command changes the mode on the bus (and a bad one is ignored), a restarted
-// broker gets everything again, and a killed bridge leaves its last will.
+// published, a command changes the mode on the bus (and a bad one is ignored, a flood of
+// them leaves the bridge's memory flat; with commands off none reaches the bus), a
+// restarted broker gets everything again, a killed bridge leaves its last will, and entities
+// a new configuration dropped are removed from Home Assistant.
 #include <netinet/in.h>
 #include <sys/socket.h>
 
@@ -35,9 +37,11 @@ class BridgeOnVcan : public testing::VcanDirTest {
   // A port of this test run's own, so that a broker the machine runs is not disturbed.
   [[nodiscard]] static int port() { return 20000 + static_cast<int>(getpid() % 20000); }
 
+  // `user root`: started as root in the guest, mosquitto would otherwise run as its own user,
+  // which cannot write its log into the test's directory.
   std::string broker_config(const std::string& extra = "") {
     return write("mosquitto.conf", "listener " + std::to_string(port()) +
-                                       " 127.0.0.1\npersistence false\nlog_dest file " +
+                                       " 127.0.0.1\npersistence false\nuser root\nlog_dest file " +
                                        path("mosquitto.log") + "\n" + extra);
   }
 
@@ -59,18 +63,20 @@ class BridgeOnVcan : public testing::VcanDirTest {
     return false;
   }
 
-  [[nodiscard]] std::unique_ptr<Child> subscriber(const std::string& file) const {
+  [[nodiscard]] std::unique_ptr<Child> subscriber(const std::string& file,
+                                                  const std::string& topic = "abcd/#") const {
     return std::make_unique<Child>(
         std::vector<std::string>{"mosquitto_sub", "-h", "127.0.0.1", "-p", std::to_string(port()),
-                                 "-t", "abcd/#", "-t", "homeassistant/#", "-F", "%U %t %p"},
+                                 "-t", topic, "-t", "homeassistant/#", "-F", "%U %t %p"},
         path(file));
   }
 
   [[nodiscard]] std::string bridge_config(bool commands, const std::string& credentials = "") {
-    return write(
-        "bridge.yaml",
-        "interface: " + bus() + "\nloops: [{name: tank}]\nmqtt: {port: " + std::to_string(port()) +
-            ", host: 127.0.0.1, commands: " + (commands ? "true" : "false") + credentials + "}\n");
+    return write("bridge.yaml",
+                 "interface: " + bus() +
+                     "\nloops: [{name: tank, node_id: 1}]\nmqtt: {port: " + std::to_string(port()) +
+                     ", host: 127.0.0.1, commands: " + (commands ? "true" : "false") + credentials +
+                     "}\n");
   }
 
   void publish(const std::string& topic, const std::string& payload) const {
@@ -163,6 +169,12 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
   const auto online = first("sub.txt", "abcd/bridge/availability");
   ASSERT_TRUE(online.has_value());
   EXPECT_EQ(online->payload, "online");
+  // The CiA 401 module's NMT state, from its heartbeat: abcd has started it.
+  const auto node = first("sub.txt", "abcd/tank/state", [](const std::string& p) {
+    const json state = json::parse(p, nullptr, false);
+    return state.is_object() && state.value("node", "") == "operational";
+  });
+  EXPECT_TRUE(node.has_value()) << "the node's operational state never reached abcd/tank/state";
 
   // Discovery: every entity, with what Home Assistant reads.
   int entities = 0;
@@ -174,8 +186,9 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
         << r.topic;
     ++entities;
   }
-  // Sensors (6 of the state, 5 of the counters), binary sensors, select, number, 2 buttons.
-  EXPECT_EQ(entities, 6 + 5 + 14 + 4);
+  // Sensors (7 of the state, the node's among them, 5 of the counters), binary sensors,
+  // select, number, 2 buttons.
+  EXPECT_EQ(entities, 7 + 5 + 14 + 4);
 
   // A command over MQTT changes the mode on the bus; a bad one is ignored.
   publish("abcd/tank/mode/set", "off");
@@ -249,10 +262,11 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   const auto daemon_conf =
       write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
   // No broker: the bridge keeps trying it, and Modbus works all the same.
-  const auto bridge_conf = write(
-      "bridge.yaml",
-      "interface: " + bus() + "\nloops: [{name: tank}]\nmqtt: {port: " + std::to_string(port()) +
-          "}\nmodbus: {port: " + std::to_string(modbus_port) + ", commands: true}\n");
+  const auto bridge_conf =
+      write("bridge.yaml",
+            "interface: " + bus() +
+                "\nloops: [{name: tank, node_id: 1}]\nmqtt: {port: " + std::to_string(port()) +
+                "}\nmodbus: {port: " + std::to_string(modbus_port) + ", commands: true}\n");
   can::CanSocket socket(bus(), testing::loop_frames());
   Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
   Child abcd({ABCD_DAEMON, "-c", daemon_conf}, path("abcd.log"));
@@ -268,13 +282,14 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
     EXPECT_EQ(mbpoll.wait(), 0) << testing::slurp(path(out));
     return polled(testing::slurp(path(out)));
   };
-  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "25"});
-  ASSERT_EQ(first.size(), 25U) << testing::slurp(path("poll1.txt"));
+  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "33"});
+  ASSERT_EQ(first.size(), 33U) << testing::slurp(path("poll1.txt"));
   EXPECT_EQ(first.at(1), 1);   // one loop
   EXPECT_EQ(first.at(16), 1);  // available
   EXPECT_EQ(first.at(17), static_cast<long>(daemon::StatusPhase::kConstant));
   EXPECT_NEAR(static_cast<double>(first.at(23)), static_cast<double>(first.at(21)), 1.0);
   EXPECT_GT(first.at(21), 4000);  // mu* of fast-tank before its step: 5.0 V
+  EXPECT_EQ(first.at(32), 5);     // the node: operational
   std::this_thread::sleep_for(2s);
   const auto second = poll("poll2.txt", {"-t", "3", "-r", "0", "-c", "1"});
   EXPECT_GE(second.at(0), first.at(0) + 1) << "the watchdog register does not count";
@@ -307,6 +322,129 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   EXPECT_EQ(after.at(24), 1);  // mode: off
   EXPECT_NE(testing::slurp(path("bridge.log")).find("Modbus command 1 to register 16: sent"),
             std::string::npos);
+
+  // A command code out of range: Modbus exception 03 (illegal data value), nothing sent.
+  // mbpoll says the exception on its standard error.
+  Child write_bad({"sh", "-c",
+                   "exec mbpoll -m tcp -p " + std::to_string(modbus_port) +
+                       " -a 1 -0 -1 -t 4 -r 16 127.0.0.1 9 2>&1"},
+                  path("write_bad.txt"));
+  EXPECT_NE(write_bad.wait(), 0) << testing::slurp(path("write_bad.txt"));
+  const std::string said = testing::slurp(path("write_bad.txt"));
+  EXPECT_NE(said.find("Illegal data value"), std::string::npos) << said;
+  EXPECT_NE(testing::slurp(path("bridge.log")).find("Modbus write of 9 to register 16 refused"),
+            std::string::npos);
+}
+
+// Kilobytes of resident memory of process `pid` (VmRSS), 0 when it cannot be read.
+long resident_kb(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::stol(line.substr(6));
+  }
+  return 0;
+}
+
+std::size_t count_of(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (auto at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEntitiesGo) {
+  const std::string broker_conf = broker_config("allow_anonymous true\n");
+  Child broker({"mosquitto", "-c", broker_conf}, path("broker.log"));
+  ASSERT_TRUE(broker_up()) << "mosquitto did not start on port " << port();
+  const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
+  const auto daemon_conf =
+      write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
+  can::CanSocket socket(bus(), testing::loop_frames());
+  // Not the command topics: mosquitto_sub in a busy guest falls behind 20 000 messages.
+  auto sub = subscriber("sub.txt", "abcd/bridge/#");
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child abcd({ABCD_DAEMON, "-c", daemon_conf}, path("abcd.log"));
+  auto bridge = std::make_unique<Child>(
+      std::vector<std::string>{ABCD_BRIDGE, "-c", bridge_config(true)}, path("bridge.log"));
+  ASSERT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kConstant, 60s).has_value());
+
+  // What is no command, on command topics: modes that are none, numbers that are not, binary
+  // bytes, payloads over the limit, loops and commands that do not exist. One line, one message.
+  std::string lines;
+  for (int i = 0; i < 250; ++i) {
+    lines += "turbo-" + std::to_string(i) + "\n";
+    lines += std::string(static_cast<std::size_t>(40 + i % 200), 'x') + "\n";
+    std::string binary;
+    for (int b = 0; b < 24; ++b) binary += static_cast<char>(1 + (i * 7 + b * 13) % 250);
+    for (char& c : binary) c = c == '\n' ? 'n' : c;
+    lines += binary + "\n";
+    lines += "9e999\n-1\nnan\n12abc\n0x10\nauto \nMANUAL\n";
+  }
+  const std::string garbage = write("garbage.txt", lines);  // 2500 lines
+  const auto flood = [&](const std::string& log_name) {
+    for (const char* topic : {"abcd/tank/mode/set", "abcd/tank/manual_output/set",
+                              "abcd/nosuch/mode/set", "abcd/tank/nosuch/set"}) {
+      Child pub({"sh", "-c",
+                 "mosquitto_pub -h 127.0.0.1 -p " + std::to_string(port()) + " -t " + topic +
+                     " -q 1 -l < " + garbage},
+                path(log_name));
+      EXPECT_EQ(pub.wait(), 0) << testing::slurp(path(log_name));
+    }
+  };
+  const auto refusals_reach = [&](std::size_t n) {
+    for (int i = 0; i < 600; ++i) {
+      if (count_of(testing::slurp(path("bridge.log")), " ignored: ") >= n) return true;
+      std::this_thread::sleep_for(100ms);
+    }
+    return false;
+  };
+  // A first round warms the allocator; the memory after it is the baseline for 10 000 more.
+  flood("pub1.txt");
+  ASSERT_TRUE(refusals_reach(10000)) << "the bridge did not refuse every message";
+  const long before_kb = resident_kb(bridge->pid());
+  flood("pub2.txt");
+  ASSERT_TRUE(refusals_reach(20000)) << "the bridge did not refuse every message";
+  const long after_kb = resident_kb(bridge->pid());
+  ASSERT_GT(before_kb, 0);
+  std::cout << "[ figure ] bridge RSS " << before_kb << " kB, after 10000 invalid commands "
+            << after_kb << " kB\n";
+#if !defined(__SANITIZE_ADDRESS__)
+  // Under ASan freed memory sits in quarantine, so resident memory grows whatever the code.
+  EXPECT_LE(after_kb - before_kb, 256) << "the bridge's memory grew over 10000 invalid commands";
+#endif
+  EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kConstant, 5s).has_value())
+      << "the garbage disturbed abcd";
+
+  // The bridge restarted with commands off: its command entities are removed from Home
+  // Assistant, and a command over MQTT reaches nothing.
+  EXPECT_EQ(bridge->stop(SIGTERM), 0);
+  bridge = std::make_unique<Child>(
+      std::vector<std::string>{ABCD_BRIDGE, "-c", bridge_config(false)}, path("bridge2.log"));
+  std::this_thread::sleep_for(3s);
+  for (const char* removed : {"homeassistant/select/abcd_tank/mode/config",
+                              "homeassistant/number/abcd_tank/manual_output/config",
+                              "homeassistant/button/abcd_tank/relearn/config",
+                              "homeassistant/button/abcd_tank/clear_fault/config"}) {
+    EXPECT_TRUE(
+        first("sub.txt", removed, [](const std::string& p) { return p.empty(); }).has_value())
+        << removed << " was not removed";
+  }
+  EXPECT_FALSE(first("sub.txt", "homeassistant/sensor/abcd_tank/phase/config",
+                     [](const std::string& p) { return p.empty(); })
+                   .has_value())
+      << "an entity still configured was removed";
+  can::SocketOptions only_commands;
+  only_commands.error_frames = false;
+  only_commands.filters.push_back({daemon::frames::command(0).id, true});
+  can::CanSocket commands(bus(), only_commands);
+  publish("abcd/tank/mode/set", "off");
+  const auto end = std::chrono::steady_clock::now() + 3s;
+  while (std::chrono::steady_clock::now() < end) {
+    const auto r = commands.receive_wait(100ms);
+    EXPECT_NE(r.status, can::ReceiveStatus::kReceived)
+        << "an AbcdCommand reached the bus with commands off";
+  }
+  EXPECT_FALSE(wait_for_phase(socket, daemon::StatusPhase::kOff, 2s).has_value());
+  EXPECT_TRUE(bridge->running());
 }
 
 TEST_F(BridgeOnVcan, AWrongPasswordIsSaidClearlyAndRetried) {

@@ -21,6 +21,9 @@ namespace abcd::bridge {
 struct BridgeLoop {
   std::string name;          // in topics and Home Assistant: letters, digits, '-' and '_'
   double max_output = 10.0;  // the manual output's upper limit offered to Home Assistant
+  // The loop's CiA 401 module, as in abcd's configuration: its heartbeat's NMT state is
+  // published. Empty: none (a loop on abcd's own frames).
+  std::optional<std::uint8_t> node_id;
   friend bool operator==(const BridgeLoop&, const BridgeLoop&) = default;
 };
 
@@ -49,12 +52,13 @@ struct ModbusSettings {
 };
 
 // The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
-// 1 the loops; loop i's registers start at 16·(i + 1), offsets below. Values in thousandths
-// are the frames' own resolution.
+// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (17-31 are reserved
+// and read 0). Values in thousandths are the frames' own resolution.
 namespace registers {
 inline constexpr std::uint16_t kWatchdog = 0;
 inline constexpr std::uint16_t kLoops = 1;
-inline constexpr std::uint16_t kPerLoop = 16;
+inline constexpr std::uint16_t kFirstLoop = 16;
+inline constexpr std::uint16_t kPerLoop = 32;
 inline constexpr std::uint16_t kAvailable = 0;  // 1 while its AbcdStatus arrives
 inline constexpr std::uint16_t kPhase = 1;      // AbcdStatus.Phase
 inline constexpr std::uint16_t kCycle = 2;
@@ -70,13 +74,26 @@ inline constexpr std::uint16_t kPumpRunMinutes = 10;  // and 11
 inline constexpr std::uint16_t kPumpStarts = 12;      // and 13
 inline constexpr std::uint16_t kFullSpeedHours = 14;  // the energy estimate
 inline constexpr std::uint16_t kFailSafeHours = 15;
+// The NMT state of the loop's node as its heartbeat says (0 boot-up, 4 stopped,
+// 5 operational, 127 pre-operational); kNoNode without a node or a recent heartbeat.
+inline constexpr std::uint16_t kNodeState = 16;
+inline constexpr std::uint16_t kNoNode = 65535;
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
 inline constexpr std::uint16_t kCommand = 0;
 inline constexpr std::uint16_t kManualOutput = 1;
 [[nodiscard]] constexpr std::uint16_t base(std::size_t loop) {
-  return static_cast<std::uint16_t>(kPerLoop * (loop + 1));
+  return static_cast<std::uint16_t>(kFirstLoop + kPerLoop * loop);
+}
+// The loop whose block holds `address`, at or above kFirstLoop.
+[[nodiscard]] constexpr std::size_t loop_of(std::uint16_t address) {
+  return static_cast<std::size_t>(address - kFirstLoop) / kPerLoop;
+}
+// The offset of `address` within its loop's block; empty below the first loop's.
+[[nodiscard]] constexpr std::optional<std::uint16_t> offset_in_loop(std::uint16_t address) {
+  if (address < kFirstLoop) return std::nullopt;
+  return static_cast<std::uint16_t>((address - kFirstLoop) % kPerLoop);
 }
 }  // namespace registers
 
@@ -112,6 +129,10 @@ struct LoopReport {
   std::optional<std::uint8_t> alarms;  // AbcdAlarm, for loops that send it
   // The learned time constant (AbcdCounters); empty: no model, integrating, or not heard yet.
   std::optional<double> time_constant;
+  // The node's last heartbeat (NMT state, raw), and whether it is older than status_timeout.
+  std::optional<std::uint8_t> node_state;
+  bool node_silent = true;
+  Seconds last_heartbeat = -kNever;
   Seconds last_status = -kNever;
   std::uint64_t status_frames = 0;
   friend bool operator==(const LoopReport&, const LoopReport&) = default;
@@ -127,6 +148,17 @@ struct LoopCounters {
   Seconds learned_page_at = 0.0;
   std::array<std::optional<double>, daemon::kStatusPhaseCount> in_phase_s;
   friend bool operator==(const LoopCounters&, const LoopCounters&) = default;
+};
+
+// Why a Modbus write is refused, as the exception code the client gets.
+enum class WriteRefusal : std::uint8_t {
+  kIllegalFunction = 1,  // commands are off: no register may be written
+  kIllegalAddress = 2,   // not a loop's command or manual-output register
+  kIllegalValue = 3,     // a command code or an output out of range
+};
+struct RefusedWrite {
+  WriteRefusal code;
+  std::string reason;
 };
 
 class Bridge {
@@ -155,10 +187,20 @@ class Bridge {
   // The input registers as they are at time t (registers::*), `count` of them from 0.
   [[nodiscard]] std::vector<std::uint16_t> input_registers(Seconds t, std::size_t count) const;
   [[nodiscard]] std::size_t register_count() const { return registers::base(reports_.size()); }
+  // Why a write of `value` to holding register `address` would be refused; empty when not.
+  [[nodiscard]] std::optional<RefusedWrite> refuses_write(std::uint16_t address,
+                                                          std::uint16_t value) const;
   // A write of `value` to holding register `address`: the frame to send when it is a loop's
   // command register, nothing for its manual output register, or why it is refused.
-  [[nodiscard]] std::variant<std::monostate, can::Frame, std::string> holding_write(
+  [[nodiscard]] std::variant<std::monostate, can::Frame, RefusedWrite> holding_write(
       std::uint16_t address, std::uint16_t value);
+
+  // Home Assistant discovery configs outlive a configuration that dropped their entity (a
+  // loop renamed, commands turned off). The bridge keeps the list of the config topics it
+  // published in a retained message of its own; the list of a previous run, as the broker
+  // kept it, gives the topics to clear (an empty retained message removes the entity).
+  [[nodiscard]] std::string discovery_list_topic() const;
+  [[nodiscard]] std::vector<MqttMessage> retire_stale_discovery(std::string_view previous) const;
 
   [[nodiscard]] const BridgeConfig& config() const { return config_; }
   [[nodiscard]] const LoopReport& report(std::size_t loop) const { return reports_.at(loop); }
@@ -170,6 +212,9 @@ class Bridge {
 
  private:
   [[nodiscard]] std::vector<MqttMessage> discovery() const;
+  [[nodiscard]] MqttMessage discovery_list() const;
+  // A heartbeat (NMT error control) frame: whether it was one of a configured node.
+  bool take_heartbeat(Seconds t, const can::Frame& frame);
   [[nodiscard]] MqttMessage loop_availability(std::size_t loop, Seconds t) const;
   [[nodiscard]] bool available(std::size_t loop, Seconds t) const;
   [[nodiscard]] std::string loop_topic(std::size_t loop) const;
