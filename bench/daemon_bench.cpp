@@ -8,6 +8,9 @@
 //            against candump's listening to the same bus, and abcd's peak RSS.
 //   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
 //            longer than its period plus 50 ms.
+//   bridge   abcd-bridge publishing that holding loop to a mosquitto broker on localhost, with
+//            discovery and Modbus: its CPU time while the state is idle against mosquitto_sub's
+//            subscribed to the same topics, and the bridge's peak RSS.
 //
 // Each target is named with its figure and said met or missed, and the run ends with the
 // lists of both; it exits 1 when any target is missed.
@@ -32,6 +35,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
@@ -128,6 +132,24 @@ double cpu_seconds(pid_t pid) {
     if (i == 14 || i == 15) ticks += std::stod(field);
   }
   return ticks / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+// CPU time of every thread of a process, in seconds, from the scheduler's nanosecond count
+// (/proc/PID/task/*/schedstat): an idle process uses less than one clock tick a minute.
+double cpu_seconds_fine(pid_t pid) {
+  double total = 0.0;
+  bool any = false;
+  std::error_code error;
+  for (const auto& task :
+       std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task", error)) {
+    std::ifstream in(task.path() / "schedstat");
+    double ns = 0.0;
+    if (in >> ns) {
+      total += ns * 1e-9;
+      any = true;
+    }
+  }
+  return any ? total : cpu_seconds(pid);
 }
 
 // A /proc/PID/status value in KiB (VmHWM: peak resident set).
@@ -535,6 +557,86 @@ void many(const std::string& interface, const std::string& abcd, const std::stri
                 !daemon_dropped && drops == 0);
 }
 
+// The bridge and mosquitto_sub, side by side on one broker, while abcd holds a constant output:
+// both are idle but for the bridge's AbcdStatus and AbcdCounters frames (1 Hz each) and the
+// counters topic every 15 s, which mosquitto_sub receives too.
+void bridge(const std::string& interface, const std::string& abcd, const std::string& plant,
+            const std::string& source, int seconds, Targets& targets) {
+  const std::string bridge_binary = abcd.substr(0, abcd.rfind('/') + 1) + "abcd-bridge";
+  const std::string port = "21883";
+  const std::string broker_config = write_file(
+      "/tmp/abcd-bench-mosquitto.conf", "listener " + port + " 127.0.0.1\nallow_anonymous true\n");
+  const std::string bridge_config = write_file(
+      "/tmp/abcd-bench-bridge.yaml",
+      "interface: " + interface + "\nloops: [{name: tank1, node_id: 1}]\nmqtt: {host: 127.0.0.1, " +
+          "port: " + port + ", commands: true}\nmodbus: {port: 21502, commands: true}\n");
+  const std::string scenario = source + "/config/scenarios/fast-tank-steady.yaml";
+  const std::string config =
+      write_file("/tmp/abcd-bench-bridge-daemon.yaml", daemon_config(interface, 1));
+  abcd::can::SocketOptions options;
+  options.error_frames = false;
+  abcd::can::CanSocket observer(interface, options);
+  Process broker({"mosquitto", "-c", broker_config}, "/tmp/abcd-bench-mosquitto.log");
+  std::this_thread::sleep_for(1s);
+  Process plant_process({plant, scenario, "-i", interface}, "/tmp/abcd-bench-plant.log");
+  Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
+  Process bridge_process({bridge_binary, "-c", bridge_config}, "/tmp/abcd-bench-bridge.log");
+  const std::string received = "/tmp/abcd-bench-sub.txt";
+  Process subscriber({"sh", "-c",
+                      "exec mosquitto_sub -h 127.0.0.1 -p " + port +
+                          " -t 'abcd/#' -t 'homeassistant/#' -F '%t' >" + received},
+                     "/tmp/abcd-bench-sub.log");
+
+  const auto phase = abcd::daemon::frames::status_phase(0);
+  bool constant = false;
+  const auto until_constant = Clock::now() + 120s;
+  while (!constant && Clock::now() < until_constant) {
+    (void)observe(observer, 1s, [&](double, const auto& f) {
+      if (phase.matches(f)) constant = abcd::can::decode(phase, f.payload()) == kPhaseConstant;
+    });
+  }
+  if (!constant) {
+    targets.judge("bridge: abcd at constant output within 120 s", "not reached", false);
+    return;
+  }
+  std::this_thread::sleep_for(5s);  // the constant phase's own state message is out
+  const auto lines = [&received] {
+    std::ifstream in(received);
+    return std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n');
+  };
+  const auto messages_before = lines();
+  const double bridge_start = cpu_seconds_fine(bridge_process.pid());
+  const double sub_start = cpu_seconds_fine(subscriber.pid());
+  bool left_constant = false;
+  std::uint64_t frames = 0;
+  (void)observe(observer, std::chrono::seconds(seconds), [&](double, const auto& f) {
+    ++frames;
+    if (phase.matches(f)) {
+      left_constant = left_constant || abcd::can::decode(phase, f.payload()) != kPhaseConstant;
+    }
+  });
+  const double bridge_cpu = cpu_seconds_fine(bridge_process.pid()) - bridge_start;
+  const double sub_cpu = cpu_seconds_fine(subscriber.pid()) - sub_start;
+  const auto messages = lines() - messages_before;
+  const long peak_kib = status_kib(bridge_process.pid(), "VmHWM");
+  std::printf(
+      "bridge, %d s with abcd at constant output (%llu frames on the bus, %ld MQTT "
+      "messages to the subscriber)\n",
+      seconds, static_cast<unsigned long long>(frames), static_cast<long>(messages));
+  std::printf("  CPU: abcd-bridge %.4f s (%.3f %% of a core), mosquitto_sub %.4f s, ratio %.2f\n",
+              bridge_cpu, 100.0 * bridge_cpu / seconds, sub_cpu,
+              sub_cpu > 0 ? bridge_cpu / sub_cpu : std::nan(""));
+  std::printf("  peak RSS of abcd-bridge: %.2f MiB\n", static_cast<double>(peak_kib) / 1024.0);
+  targets.judge("bridge: constant output kept", left_constant ? "left" : "kept", !left_constant);
+  // An idle state topic stays idle: the counters once per 15 s round, nothing else.
+  const long most = seconds / 15 + 2;
+  targets.judge("bridge: at most one counters message per 15 s while idle",
+                std::to_string(messages) + " messages in " + std::to_string(seconds) + " s",
+                messages <= most);
+  targets.judge("bridge: under 0.5 % of a core while idle",
+                decimal(100.0 * bridge_cpu / seconds, 3) + " %", bridge_cpu / seconds < 0.005);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -549,7 +651,7 @@ int main(int argc, char** argv) {
   const std::string source = argv[4];
   const int seconds = argc > 5 ? std::atoi(argv[5]) : 60;
   (void)signal(SIGPIPE, SIG_IGN);
-  const std::string parts = argc > 6 ? argv[6] : "latency,hold,many";
+  const std::string parts = argc > 6 ? argv[6] : "latency,hold,many,bridge";
   const auto wanted = [&parts](const char* part) { return parts.find(part) != std::string::npos; };
   Targets targets;
   if (wanted("latency")) {
@@ -560,6 +662,7 @@ int main(int argc, char** argv) {
   }
   if (wanted("hold")) hold(interface, abcd, plant, source, seconds, targets);
   if (wanted("many")) many(interface, abcd, plant, source, 64, seconds, targets);
+  if (wanted("bridge")) bridge(interface, abcd, plant, source, seconds, targets);
   // Every thread has ended here, and nothing sets the environment.
   if (!targets.all_met() &&
       std::getenv("ABCD_BENCH_LOGS") != nullptr) {                // NOLINT(concurrency-mt-unsafe)
