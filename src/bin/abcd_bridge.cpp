@@ -11,12 +11,14 @@
 #include <CLI/CLI.hpp>
 #include <array>
 #include <chrono>
+#include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 #include <variant>
 #include <vector>
 
@@ -53,9 +55,12 @@ abcd::can::SocketOptions status_frames(const abcd::bridge::BridgeConfig& config)
   return options;
 }
 
-// libmosquitto runs its network loop (connect, reconnect with back-off, keep-alive) in a
-// thread of its own; the bus and the timer are this thread's. One mutex serialises the two
-// over the bridge's state and the CAN socket.
+// libmosquitto's network loop (connect, reconnect with back-off, keep-alive) runs in a thread
+// of its own; the bus and the timer are this thread's. One mutex serialises the two over the
+// bridge's state and the CAN socket. The network thread is the bridge's, not
+// mosquitto_loop_start's: libmosquitto's loop gives up for good after a TLS error (a broker
+// certificate that does not verify, a broker restarted with another one), and the bridge
+// must go on trying.
 class MqttBridge {
  public:
   MqttBridge(Bridge bridge, abcd::can::CanSocket socket)
@@ -66,6 +71,7 @@ class MqttBridge {
     mosquitto_connect_callback_set(client_, &MqttBridge::on_connect);
     mosquitto_disconnect_callback_set(client_, &MqttBridge::on_disconnect);
     mosquitto_message_callback_set(client_, &MqttBridge::on_message);
+    mosquitto_log_callback_set(client_, &MqttBridge::on_log);
     mosquitto_reconnect_delay_set(client_, 1, 30, true);
     const std::string will_topic = bridge_.bridge_availability_topic();
     const std::string_view offline = Bridge::offline();
@@ -83,8 +89,13 @@ class MqttBridge {
     }
   }
   ~MqttBridge() {
+    {
+      const std::lock_guard lock(retry_mutex_);
+      stopping_ = true;
+    }
+    retry_.notify_all();
     mosquitto_disconnect(client_);
-    mosquitto_loop_stop(client_, false);
+    if (network_.joinable()) network_.join();
     mosquitto_destroy(client_);
   }
   MqttBridge(const MqttBridge&) = delete;
@@ -101,29 +112,27 @@ class MqttBridge {
     if (rc != MOSQ_ERR_SUCCESS) {
       spdlog::warn("MQTT broker {}:{}: {}; retrying", m.host, m.port, mosquitto_strerror(rc));
     }
-    check(mosquitto_loop_start(client_), "starting the MQTT network thread");
+    check(mosquitto_threaded_set(client_, true), "making the MQTT client thread-safe");
+    network_ = std::thread([this] { network(); });
   }
 
-  int fd() const { return socket_.fd(); }
-
-  void on_readable() {
+  // What the bus brought since the last round, then what changed to MQTT. The bus is read in
+  // rounds, not at each frame: a module's heartbeat alone is 10 frames a second, and each
+  // wake-up would cost more than the frame.
+  void on_round() {
     const std::lock_guard lock(mutex_);
-    for (int burst = 0; burst < 64; ++burst) {
+    if (interface_down_ && socket_.reopen()) {
+      interface_down_ = false;
+      spdlog::info("{} is back", socket_.interface());
+    }
+    const Seconds t = now_s();
+    for (int frame = 0; !interface_down_ && frame < kMostFramesPerRound; ++frame) {
       const auto result = socket_.receive();
       if (result.status != abcd::can::ReceiveStatus::kReceived) {
         if (result.status == abcd::can::ReceiveStatus::kInterfaceDown) interface_down_ = true;
         break;
       }
-      if (!result.received.is_error) bridge_.on_frame(now_s(), result.received.frame);
-    }
-    publish_changes();
-  }
-
-  void on_timer() {
-    const std::lock_guard lock(mutex_);
-    if (interface_down_ && socket_.reopen()) {
-      interface_down_ = false;
-      spdlog::info("{} is back", socket_.interface());
+      if (!result.received.is_error) bridge_.on_frame(t, result.received.frame);
     }
     publish_changes();
   }
@@ -144,6 +153,24 @@ class MqttBridge {
   }
 
  private:
+  // libmosquitto's loop, reconnecting by itself after a lost connection, and started again
+  // here after the errors it gives up on, with the same back-off.
+  void network() {
+    const auto& m = bridge_.config().mqtt;
+    std::chrono::seconds delay{1};
+    for (;;) {
+      const int rc = mosquitto_loop_forever(client_, 1000, 1);
+      std::unique_lock lock(retry_mutex_);
+      if (stopping_) return;
+      spdlog::warn("MQTT broker {}:{}: {}; retrying in {} s", m.host, m.port,
+                   mosquitto_strerror(rc), delay.count());
+      if (retry_.wait_for(lock, delay, [this] { return stopping_; })) return;
+      delay = std::min(2 * delay, std::chrono::seconds(30));
+      lock.unlock();
+      (void)mosquitto_reconnect_async(client_);
+    }
+  }
+
   static void check(int rc, const std::string& what) {
     if (rc != MOSQ_ERR_SUCCESS) throw std::runtime_error(what + ": " + mosquitto_strerror(rc));
   }
@@ -177,6 +204,13 @@ class MqttBridge {
       const auto& m = bridge->bridge_.config().mqtt;
       spdlog::warn("MQTT broker {}:{} lost ({}); reconnecting", m.host, m.port,
                    mosquitto_strerror(rc));
+    }
+  }
+  // libmosquitto's own errors say what no return code does: a TLS certificate that does not
+  // verify, a host that does not resolve.
+  static void on_log(mosquitto* /*client*/, void* /*self*/, int level, const char* text) {
+    if ((level & (MOSQ_LOG_ERR | MOSQ_LOG_WARNING)) != 0 && text != nullptr) {
+      spdlog::warn("MQTT: {}", text);
     }
   }
   static void on_message(mosquitto* /*client*/, void* self, const mosquitto_message* message) {
@@ -238,7 +272,15 @@ class MqttBridge {
     }
   }
 
+  // A round's frames: 255 loops' status, alarm, counters and 10 Hz heartbeats for 0.25 s are
+  // under 1 500; the socket's buffer keeps the rest for the next round.
+  static constexpr int kMostFramesPerRound = 4096;
+
   std::mutex mutex_;
+  std::thread network_;
+  std::mutex retry_mutex_;
+  std::condition_variable retry_;
+  bool stopping_ = false;
   Bridge bridge_;
   abcd::can::CanSocket socket_;
   mosquitto* client_ = nullptr;
@@ -415,6 +457,9 @@ class ModbusServer {
   std::vector<int> dropped_;
 };
 
+// The state follows the bus within a round (docs/bridge.md).
+constexpr auto kRound = std::chrono::milliseconds(250);
+
 int run(const abcd::bridge::BridgeConfig& config) {
   abcd::can::CanSocket socket(config.interface, status_frames(config));
   MqttBridge mqtt(Bridge(config), std::move(socket));
@@ -424,12 +469,11 @@ int run(const abcd::bridge::BridgeConfig& config) {
     mqtt.stop();
     reactor.stop(0);
   });
-  reactor.watch([&] { return mqtt.fd(); }, [&] { mqtt.on_readable(); });
   auto next = abcd::util::monotonic_now();
   reactor.on_timer([&] { return next; },
                    [&] {
-                     next = abcd::util::monotonic_now() + std::chrono::milliseconds(500);
-                     mqtt.on_timer();
+                     next = abcd::util::monotonic_now() + kRound;
+                     mqtt.on_round();
                    });
   std::unique_ptr<ModbusServer> modbus;
   if (config.modbus.enabled) {

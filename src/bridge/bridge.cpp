@@ -450,6 +450,13 @@ class DiscoveryWriter {
   json availability_;
 };
 
+// A unit of time makes the sensor a duration, which Home Assistant converts and displays.
+void with_unit(json& extra, std::string_view unit) {
+  if (unit.empty()) return;
+  extra["unit_of_measurement"] = unit;
+  if (unit == "s" || unit == "h") extra["device_class"] = "duration";
+}
+
 json reading(const std::string& topic, const std::string& field) {
   return json{{"state_topic", topic}, {"value_template", "{{ value_json." + field + " }}"}};
 }
@@ -466,7 +473,7 @@ void state_entities(DiscoveryWriter& entity, const std::string& state, bool has_
         std::tuple{"T", "time_constant", "Learned time constant T", "s"}}) {
     json extra = reading(state, field);
     extra["state_class"] = "measurement";
-    if (*unit != '\0') extra["unit_of_measurement"] = unit;
+    with_unit(extra, unit);
     entity.add("sensor", key, name, extra);
   }
   for (const std::string_view fault : kFaultNames) {
@@ -491,7 +498,7 @@ void counter_entities(DiscoveryWriter& entity, const std::string& counters) {
         std::tuple{"fail_safe_h", "Time at fail-safe", "h"}}) {
     json extra = reading(counters, key);
     extra["state_class"] = "total_increasing";
-    if (*unit != '\0') extra["unit_of_measurement"] = unit;
+    with_unit(extra, unit);
     entity.add("sensor", key, name, extra);
   }
   json learned = reading(counters, "learned_s_ago");

@@ -3,7 +3,9 @@
 // whatever else arrives on a command topic is refused with a reason.
 #include <gtest/gtest.h>
 
+#include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 #include <variant>
 
@@ -169,6 +171,25 @@ TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
       EXPECT_TRUE(c.contains(key)) << m.topic << " lacks " << key;
     }
     EXPECT_EQ(c["availability_mode"], "all");
+    // Every key one that Home Assistant's MQTT integration documents for the component
+    // (its schemas refuse the others).
+    static const std::map<std::string, std::set<std::string>> kDocumented = {
+        {"sensor",
+         {"state_topic", "value_template", "unit_of_measurement", "state_class", "device_class"}},
+        {"binary_sensor", {"state_topic", "value_template", "device_class"}},
+        {"select", {"state_topic", "value_template", "command_topic", "options"}},
+        {"number", {"command_topic", "min", "max", "step", "mode"}},
+        {"button", {"command_topic"}}};
+    ASSERT_TRUE(kDocumented.contains(component)) << m.topic;
+    for (const auto& [key, value] : c.items()) {
+      const bool common = key == "name" || key == "unique_id" || key == "default_entity_id" ||
+                          key == "device" || key == "availability" || key == "availability_mode";
+      EXPECT_TRUE(common || kDocumented.at(component).contains(key)) << m.topic << ": " << key;
+    }
+    for (const auto& [key, value] : c["device"].items()) {
+      EXPECT_TRUE(key == "identifiers" || key == "name" || key == "manufacturer" || key == "model")
+          << m.topic << ": device " << key;
+    }
     // Home Assistant 2026.4 dropped object_id for default_entity_id, "<component>.<id>".
     EXPECT_FALSE(c.contains("object_id")) << m.topic;
     EXPECT_EQ(c.value("default_entity_id", ""), component + "." + c.value("unique_id", ""));

@@ -318,6 +318,7 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   EXPECT_EQ(write_off.wait(), 0) << testing::slurp(path("write.txt"));
   EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kOff, 5s).has_value())
       << "the Modbus off command did not reach abcd";
+  std::this_thread::sleep_for(600ms);  // the bridge reads the bus every 0.25 s
   const auto after = poll("poll3.txt", {"-t", "3", "-r", "16", "-c", "9"});
   EXPECT_EQ(after.at(24), 1);  // mode: off
   EXPECT_NE(testing::slurp(path("bridge.log")).find("Modbus command 1 to register 16: sent"),
@@ -445,6 +446,64 @@ TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEnt
   }
   EXPECT_FALSE(wait_for_phase(socket, daemon::StatusPhase::kOff, 2s).has_value());
   EXPECT_TRUE(bridge->running());
+}
+
+// A certificate authority and a broker certificate for 127.0.0.1 signed by it, made with
+// openssl in `dir` under `name`: name-ca.pem, name-server.pem, name-server.key.
+bool make_certificates(const std::string& dir, const std::string& name) {
+  const std::string at = dir + "/" + name;
+  const std::string script = "set -e; cd " + dir +
+                             "; openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 "
+                             "-nodes -days 2 -subj /CN=" +
+                             name + "-ca -keyout " + at + "-ca.key -out " + at +
+                             "-ca.pem 2>/dev/null; openssl req -newkey ec -pkeyopt "
+                             "ec_paramgen_curve:prime256v1 -nodes -subj /CN=127.0.0.1 -keyout " +
+                             at + "-server.key -out " + at +
+                             "-server.csr 2>/dev/null; printf 'subjectAltName=IP:127.0.0.1' > " +
+                             at + ".ext; openssl x509 -req -in " + at + "-server.csr -CA " + at +
+                             "-ca.pem -CAkey " + at + "-ca.key -CAcreateserial -days 2 -extfile " +
+                             at + ".ext -out " + at + "-server.pem 2>/dev/null";
+  Child make({"sh", "-c", script});
+  return make.wait() == 0;
+}
+
+TEST_F(BridgeOnVcan, TlsWithTheBrokersCaConnectsAndAnotherCaIsRefusedClearly) {
+  ASSERT_TRUE(make_certificates(dir_.string(), "right"));
+  ASSERT_TRUE(make_certificates(dir_.string(), "other"));
+  Child broker(
+      {"mosquitto", "-c",
+       broker_config("allow_anonymous true\ncafile " + path("right-ca.pem") + "\ncertfile " +
+                     path("right-server.pem") + "\nkeyfile " + path("right-server.key") + "\n")},
+      path("broker.log"));
+  ASSERT_TRUE(broker_up());
+  Child sub({"mosquitto_sub", "-h", "127.0.0.1", "-p", std::to_string(port()), "--cafile",
+             path("right-ca.pem"), "-t", "abcd/#", "-F", "%U %t %p"},
+            path("sub.txt"));
+  Child bridge({ABCD_BRIDGE, "-c", bridge_config(false, ", ca_file: " + path("right-ca.pem"))},
+               path("bridge.log"));
+  std::this_thread::sleep_for(4s);
+  const auto online = first("sub.txt", "abcd/bridge/availability");
+  ASSERT_TRUE(online.has_value()) << testing::slurp(path("bridge.log"));
+  EXPECT_EQ(online->payload, "online");
+  EXPECT_NE(testing::slurp(path("bridge.log")).find("connected to the MQTT broker"),
+            std::string::npos);
+
+  // A CA that did not sign the broker's certificate: said, retried, never connected.
+  Child other(
+      {ABCD_BRIDGE, "-c",
+       write("other.yaml",
+             "interface: " + bus() +
+                 "\nloops: [{name: tank}]\nmqtt: {port: " + std::to_string(port()) +
+                 ", host: 127.0.0.1, client_id: other, ca_file: " + path("other-ca.pem") + "}\n")},
+      path("other.log"));
+  std::this_thread::sleep_for(6s);
+  EXPECT_TRUE(other.running());
+  const std::string log = testing::slurp(path("other.log"));
+  EXPECT_EQ(log.find("connected to the MQTT broker"), std::string::npos) << log;
+  const auto said = log.find("certificate verify failed");
+  EXPECT_NE(said, std::string::npos) << log;
+  EXPECT_NE(log.find("certificate verify failed", said + 1), std::string::npos)
+      << "no second attempt: " << log;
 }
 
 TEST_F(BridgeOnVcan, AWrongPasswordIsSaidClearlyAndRetried) {
