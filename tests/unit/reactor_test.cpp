@@ -48,6 +48,18 @@ void stop_with_1_when_due(Reactor& reactor, std::chrono::nanoseconds& timer_at) 
                    });
 }
 
+// A kernel receive timestamp is CLOCK_REALTIME: on the monotonic clock it is where the
+// monotonic clock was at that instant, and one instant converts the same way every time.
+TEST(Clock, ARealtimeInstantConvertsToTheMonotonicClockAtThatInstant) {
+  using namespace std::chrono_literals;
+  const auto real = realtime_now();
+  const auto mono = monotonic_now();
+  const auto converted = realtime_to_monotonic(real);
+  EXPECT_LT(std::chrono::abs(converted - mono), 100ms);
+  const auto earlier = realtime_to_monotonic(real - 5s);
+  EXPECT_LT(std::chrono::abs(converted - earlier - 5s), 1ms);
+}
+
 TEST(Reactor, ReadableSourceCallsBack) {
   Reactor reactor;
   const Pipe pipe;
