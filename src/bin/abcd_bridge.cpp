@@ -44,6 +44,8 @@ Seconds now_s() {
 abcd::can::SocketOptions status_frames(const abcd::bridge::BridgeConfig& config) {
   abcd::can::SocketOptions options;
   options.error_frames = false;
+  // The frames of a round (0.25 s) wait in the socket: room for thousands.
+  options.receive_buffer_bytes = 1 << 20;
   for (unsigned i = 0; i < config.loops.size(); ++i) {
     options.filters.push_back({abcd::daemon::frames::status_phase(i).id, true});
     options.filters.push_back({abcd::daemon::frames::alarms(i).id, true});
@@ -56,8 +58,8 @@ abcd::can::SocketOptions status_frames(const abcd::bridge::BridgeConfig& config)
 }
 
 // libmosquitto's network loop (connect, reconnect with back-off, keep-alive) runs in a thread
-// of its own; the bus and the timer are this thread's. One mutex serialises the two over the
-// bridge's state and the CAN socket. The network thread is the bridge's, not
+// of its own; the bus and the timer are this thread's. One mutex (mutex_) serialises the two
+// over the bridge's state and the CAN socket. The network thread is the bridge's, not
 // mosquitto_loop_start's: libmosquitto's loop gives up for good after a TLS error (a broker
 // certificate that does not verify, a broker restarted with another one), and the bridge
 // must go on trying.
@@ -72,7 +74,7 @@ class MqttBridge {
     mosquitto_disconnect_callback_set(client_, &MqttBridge::on_disconnect);
     mosquitto_message_callback_set(client_, &MqttBridge::on_message);
     mosquitto_log_callback_set(client_, &MqttBridge::on_log);
-    mosquitto_reconnect_delay_set(client_, 1, 30, true);
+    mosquitto_reconnect_delay_set(client_, 1, static_cast<unsigned>(kLongestRetry.count()), true);
     const std::string will_topic = bridge_.bridge_availability_topic();
     const std::string_view offline = Bridge::offline();
     check(mosquitto_will_set(client_, will_topic.c_str(), static_cast<int>(offline.size()),
@@ -90,11 +92,13 @@ class MqttBridge {
   }
   ~MqttBridge() {
     {
+      // With the flag, under the lock the network thread reconnects under: no reconnection
+      // can follow this disconnection.
       const std::lock_guard lock(retry_mutex_);
       stopping_ = true;
+      mosquitto_disconnect(client_);
     }
     retry_.notify_all();
-    mosquitto_disconnect(client_);
     if (network_.joinable()) network_.join();
     mosquitto_destroy(client_);
   }
@@ -157,16 +161,15 @@ class MqttBridge {
   // here after the errors it gives up on, with the same back-off.
   void network() {
     const auto& m = bridge_.config().mqtt;
-    std::chrono::seconds delay{1};
     for (;;) {
       const int rc = mosquitto_loop_forever(client_, 1000, 1);
       std::unique_lock lock(retry_mutex_);
       if (stopping_) return;
+      const std::chrono::seconds delay = retry_delay_;
       spdlog::warn("MQTT broker {}:{}: {}; retrying in {} s", m.host, m.port,
                    mosquitto_strerror(rc), delay.count());
       if (retry_.wait_for(lock, delay, [this] { return stopping_; })) return;
-      delay = std::min(2 * delay, std::chrono::seconds(30));
-      lock.unlock();
+      retry_delay_ = std::min(2 * delay, kLongestRetry);
       (void)mosquitto_reconnect_async(client_);
     }
   }
@@ -225,6 +228,10 @@ class MqttBridge {
       return;
     }
     spdlog::info("connected to the MQTT broker {}:{}", m.host, m.port);
+    {
+      const std::lock_guard lock(retry_mutex_);
+      retry_delay_ = std::chrono::seconds(1);
+    }
     const std::lock_guard lock(mutex_);
     connected_ = true;
     // Before the new list goes out: the broker answers with the retained one of the last run.
@@ -278,8 +285,12 @@ class MqttBridge {
 
   std::mutex mutex_;
   std::thread network_;
+  // The network thread's restarts: the next one's delay, doubled each time up to the longest,
+  // and the stop that ends them. Never held together with mutex_.
+  static constexpr std::chrono::seconds kLongestRetry{30};
   std::mutex retry_mutex_;
   std::condition_variable retry_;
+  std::chrono::seconds retry_delay_{1};
   bool stopping_ = false;
   Bridge bridge_;
   abcd::can::CanSocket socket_;
@@ -366,6 +377,16 @@ class ModbusServer {
       clients_[i] = -1;
       return;
     }
+    // Functions 22 and 23 write holding registers too, and a write here is a command: only the
+    // two forms writes() knows are let through.
+    const int function = request.at(static_cast<std::size_t>(modbus_get_header_length(context_)));
+    if (function == MODBUS_FC_MASK_WRITE_REGISTER ||
+        function == MODBUS_FC_WRITE_AND_READ_REGISTERS) {
+      spdlog::warn("Modbus function {} refused: holding registers are written with 6 or 16",
+                   function);
+      modbus_reply_exception(context_, request.data(), MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+      return;
+    }
     const auto requested = writes(request, length);
     std::optional<abcd::bridge::RefusedWrite> refusal;
     std::uint16_t refused_address = 0;
@@ -436,12 +457,8 @@ class ModbusServer {
 
   static void write(Bridge& bridge, abcd::can::CanSocket& socket, std::uint16_t address,
                     std::uint16_t value) {
+    // Refusals were answered before the reply: what is left is a frame or a manual output.
     auto result = bridge.holding_write(address, value);
-    if (const auto* refused = std::get_if<abcd::bridge::RefusedWrite>(&result)) {
-      spdlog::warn("Modbus write of {} to register {} refused: {}", value, address,
-                   refused->reason);
-      return;
-    }
     if (const auto* frame = std::get_if<abcd::can::Frame>(&result)) {
       const bool sent = socket.send(*frame) == abcd::can::SendStatus::kSent;
       spdlog::info("Modbus command {} to register {}: {}", value, address,

@@ -294,7 +294,7 @@ std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
   std::vector<MqttMessage> out;
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     LoopReport& report = reports_[i];
-    const bool silent = t - report.last_heartbeat > config_.status_timeout;
+    const bool silent = !node_heard(i, t);
     if (config_.loops[i].node_id && silent != report.node_silent) {
       report.node_silent = silent;
       state_dirty_[i] = true;
@@ -338,6 +338,11 @@ std::string Bridge::loop_topic(std::size_t loop) const {
 
 std::string Bridge::command_filter() const {
   return config_.mqtt.base_topic + "/+/+/set";
+}
+
+bool Bridge::node_heard(std::size_t loop, Seconds t) const {
+  const LoopReport& report = reports_.at(loop);
+  return report.node_state.has_value() && t - report.last_heartbeat <= config_.status_timeout;
 }
 
 bool Bridge::available(std::size_t loop, Seconds t) const {
@@ -653,8 +658,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     const LoopReport& r = reports_[i];
     const std::size_t b = registers::base(i);
     put(b + registers::kAvailable, available(i, t) ? 1.0 : 0.0);
-    const bool node_heard = r.node_state && t - r.last_heartbeat <= config_.status_timeout;
-    put(b + registers::kNodeState, node_heard ? *r.node_state : registers::kNoNode);
+    put(b + registers::kNodeState, node_heard(i, t) ? *r.node_state : registers::kNoNode);
     if (!r.phase) continue;
     put(b + registers::kPhase, *r.phase);
     put(b + registers::kCycle, r.cycle);

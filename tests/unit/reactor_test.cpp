@@ -57,7 +57,8 @@ TEST(Clock, ARealtimeInstantConvertsToTheMonotonicClockAtThatInstant) {
   const auto converted = realtime_to_monotonic(real);
   EXPECT_LT(std::chrono::abs(converted - mono), 100ms);
   const auto earlier = realtime_to_monotonic(real - 5s);
-  EXPECT_LT(std::chrono::abs(converted - earlier - 5s), 1ms);
+  // Apart by the 5 s, give or take a pause between the clock readings of one conversion.
+  EXPECT_LT(std::chrono::abs(converted - earlier - 5s), 50ms);
 }
 
 TEST(Reactor, ReadableSourceCallsBack) {

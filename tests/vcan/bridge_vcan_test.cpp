@@ -318,9 +318,13 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   EXPECT_EQ(write_off.wait(), 0) << testing::slurp(path("write.txt"));
   EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kOff, 5s).has_value())
       << "the Modbus off command did not reach abcd";
-  std::this_thread::sleep_for(600ms);  // the bridge reads the bus every 0.25 s
-  const auto after = poll("poll3.txt", {"-t", "3", "-r", "16", "-c", "9"});
-  EXPECT_EQ(after.at(24), 1);  // mode: off
+  // The bridge reads the bus every 0.25 s: the mode register follows within a few rounds.
+  std::map<int, long> after;
+  for (int i = 0; i < 20 && after[24] != 1; ++i) {
+    std::this_thread::sleep_for(250ms);
+    after = poll("poll3.txt", {"-t", "3", "-r", "16", "-c", "9"});
+  }
+  EXPECT_EQ(after[24], 1);  // mode: off
   EXPECT_NE(testing::slurp(path("bridge.log")).find("Modbus command 1 to register 16: sent"),
             std::string::npos);
 
@@ -420,7 +424,18 @@ TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEnt
   EXPECT_EQ(bridge->stop(SIGTERM), 0);
   bridge = std::make_unique<Child>(
       std::vector<std::string>{ABCD_BRIDGE, "-c", bridge_config(false)}, path("bridge2.log"));
-  std::this_thread::sleep_for(3s);
+  const auto removed_all = [&] {
+    for (const char* removed : {"homeassistant/select/abcd_tank/mode/config",
+                                "homeassistant/number/abcd_tank/manual_output/config",
+                                "homeassistant/button/abcd_tank/relearn/config",
+                                "homeassistant/button/abcd_tank/clear_fault/config"}) {
+      if (!first("sub.txt", removed, [](const std::string& p) { return p.empty(); })) {
+        return false;
+      }
+    }
+    return true;
+  };
+  for (int i = 0; i < 100 && !removed_all(); ++i) std::this_thread::sleep_for(100ms);
   for (const char* removed : {"homeassistant/select/abcd_tank/mode/config",
                               "homeassistant/number/abcd_tank/manual_output/config",
                               "homeassistant/button/abcd_tank/relearn/config",

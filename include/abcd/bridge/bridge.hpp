@@ -217,6 +217,9 @@ class Bridge {
   bool take_heartbeat(Seconds t, const can::Frame& frame);
   [[nodiscard]] MqttMessage loop_availability(std::size_t loop, Seconds t) const;
   [[nodiscard]] bool available(std::size_t loop, Seconds t) const;
+  // Whether the loop's node sent a heartbeat within status_timeout (the state topic says it
+  // from the last round's verdict, node_silent).
+  [[nodiscard]] bool node_heard(std::size_t loop, Seconds t) const;
   [[nodiscard]] std::string loop_topic(std::size_t loop) const;
   [[nodiscard]] can::Frame command_frame(std::size_t loop, std::uint8_t code, double speed) const;
   // An AbcdCounters frame of loop `i`; whether it changed the state topic (T).
