@@ -11,22 +11,30 @@ import canmatrix
 import canmatrix.formats
 
 
-def main(log_path, dbc_path):
-    db = canmatrix.formats.loadp_flat(dbc_path)
+def decoded_frames(log_path, db):
+    """Each frame of a `candump -L` log: its identifier (hex text), its DBC frame (None when
+    the DBC has none) and its signals' physical values."""
     with open(log_path) as log:
         for line in log:
             parts = line.split()
             if len(parts) != 3 or "#" not in parts[2]:
                 continue
             ident, data = parts[2].split("#", 1)
-            arbitration = canmatrix.ArbitrationId(int(ident, 16), extended=len(ident) > 3)
-            frame = db.frame_by_id(arbitration)
+            frame = db.frame_by_id(canmatrix.ArbitrationId(int(ident, 16), extended=len(ident) > 3))
             if frame is None:
-                print(json.dumps({"name": None, "id": ident}))
+                yield ident, None, {}
                 continue
             values = frame.decode(bytes.fromhex(data))
-            print(json.dumps({"name": frame.name,
-                              "signals": {k: float(v.phys_value) for k, v in values.items()}}))
+            yield ident, frame, {k: float(v.phys_value) for k, v in values.items()}
+
+
+def main(log_path, dbc_path):
+    db = canmatrix.formats.loadp_flat(dbc_path)
+    for ident, frame, signals in decoded_frames(log_path, db):
+        if frame is None:
+            print(json.dumps({"name": None, "id": ident}))
+        else:
+            print(json.dumps({"name": frame.name, "signals": signals}))
     return 0
 
 

@@ -5,26 +5,21 @@ not write) and checks it against the values abcd-plant logged in its CSV.
 usage: decode_candump.py CANDUMP_LOG PLANT_CSV DBC
 """
 import csv
+import os
 import sys
 
-import canmatrix
 import canmatrix.formats
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "integration"))
+from decode_frames import decoded_frames  # noqa: E402 (after the path it is found on)
 
 
 def main(log_path, csv_path, dbc_path):
     db = canmatrix.formats.loadp_flat(dbc_path)
     decoded = {"LevelSwitches": [], "PumpSetpoint": [], "PlantLevel1": []}
-    with open(log_path) as log:
-        for line in log:
-            parts = line.split()
-            if len(parts) != 3 or "#" not in parts[2]:
-                continue
-            ident, data = parts[2].split("#", 1)
-            frame = db.frame_by_id(canmatrix.ArbitrationId(int(ident, 16), extended=len(ident) > 3))
-            if frame is None or frame.name not in decoded:
-                continue
-            values = frame.decode(bytes.fromhex(data))
-            decoded[frame.name].append({k: float(v.phys_value) for k, v in values.items()})
+    for _, frame, signals in decoded_frames(log_path, db):
+        if frame is not None and frame.name in decoded:
+            decoded[frame.name].append(signals)
 
     with open(csv_path) as f:
         rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
