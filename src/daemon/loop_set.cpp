@@ -565,9 +565,9 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
   const unsigned index = loop.config.index;
   const std::uint8_t page = frames::counters_page_at(loop.schedule.counters_sent);
   const RunCounters& c = loop.logic.counters();
+  const can::Signal value_signal = frames::counters_value(index, page);
   double seconds = 0.0;
   double value = 0.0;
-  const double none = frames::counters_value(index, page).max;
   switch (page) {
     case frames::page::kPump:
       seconds = c.pump_run;
@@ -576,7 +576,7 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
     case frames::page::kEnergy: {
       seconds = c.full_speed_equivalent;
       const auto& model = loop.logic.learned_model();
-      value = model && !model->integrating() ? model->time_constant : none;
+      value = model && !model->integrating() ? model->time_constant : value_signal.max;  // none
       break;
     }
     case frames::page::kLearning:
@@ -595,7 +595,7 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
   can::encode(frames::counters_page(index), page, f.payload());
   // Whole seconds, rounded down: a counter never shows more than was counted.
   can::encode(frames::counters_seconds(index), std::floor(seconds), f.payload());
-  can::encode(frames::counters_value(index, page), value, f.payload());
+  can::encode(value_signal, value, f.payload());
   return f;
 }
 

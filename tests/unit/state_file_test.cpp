@@ -12,6 +12,8 @@
 #include <fstream>
 #include <optional>
 #include <random>
+#include <stdexcept>
+#include <string>
 #include <system_error>
 #include <thread>
 
@@ -151,12 +153,20 @@ TEST(StateFile, ChecksumMismatch) {
   EXPECT_NE(r.problem.find("checksum mismatch"), std::string::npos);
 }
 
+// The state file of `text` with `from` replaced by `to`, sealed again: an edit whose
+// checksum is right.
+std::string resealed(const std::string& text, const std::string& from, const std::string& to) {
+  std::string body = text.substr(0, text.rfind("checksum: "));
+  const auto at = body.find(from);
+  if (at == std::string::npos) throw std::logic_error("no '" + from + "' in the state file");
+  body.replace(at, from.size(), to);
+  return seal_state(body);
+}
+
 TEST(StateFile, AnotherSchemaVersion) {
   // A file a later abcd wrote: its checksum is right, its schema is not ours.
-  std::string text = serialize_state(learned(two_loops()));
-  std::string body = text.substr(0, text.rfind("checksum: "));
-  body.replace(body.find("schema: 2"), 9, "schema: 3");
-  const auto r = parse_state(seal_state(body));
+  const auto r =
+      parse_state(resealed(serialize_state(learned(two_loops())), "schema: 2", "schema: 3"));
   EXPECT_FALSE(r.state);
   EXPECT_EQ(r.problem, "schema 3, this abcd reads schemas 1 to 2");
 }
@@ -179,10 +189,8 @@ TEST(StateFile, ASchemaOneFileIsReadWithItsStartsAndCountersFromZero) {
 }
 
 TEST(StateFile, AnUnknownPhaseInTheCountersIsNamed) {
-  std::string text = serialize_state(learned(two_loops()));
-  std::string body = text.substr(0, text.rfind("checksum: "));
-  body.replace(body.find("constant: 5000.25"), 17, "boiling: 5000.25");
-  const auto r = parse_state(seal_state(body));
+  const auto r = parse_state(
+      resealed(serialize_state(learned(two_loops())), "constant: 5000.25", "boiling: 5000.25"));
   EXPECT_FALSE(r.state);
   EXPECT_NE(r.problem.find("boiling"), std::string::npos) << r.problem;
 }
