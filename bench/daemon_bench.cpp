@@ -320,6 +320,19 @@ std::uint32_t observe(abcd::can::CanSocket& observer, std::chrono::seconds durat
   return observer.drops();
 }
 
+// Whether loop 0's AbcdStatus says constant output within `limit`.
+bool reaches_constant(abcd::can::CanSocket& observer, std::chrono::seconds limit) {
+  const auto phase = abcd::daemon::frames::status_phase(0);
+  bool constant = false;
+  const auto end = Clock::now() + limit;
+  while (!constant && Clock::now() < end) {
+    (void)observe(observer, 1s, [&](double, const auto& f) {
+      if (phase.matches(f)) constant = abcd::can::decode(phase, f.payload()) == kPhaseConstant;
+    });
+  }
+  return constant;
+}
+
 // The plant runs faster than real time, so the daemon's chatter filter is shortened to match.
 // `priority`: SCHED_FIFO, as an integrator would run a latency-sensitive daemon.
 std::string daemon_config(const std::string& interface, int loops, double debounce_s = 0.5,
@@ -468,14 +481,7 @@ void hold(const std::string& interface, const std::string& abcd, const std::stri
   Process candump({"candump", interface}, "/dev/null");
 
   const auto phase = abcd::daemon::frames::status_phase(0);
-  bool constant = false;
-  const auto until_constant = Clock::now() + 120s;
-  while (!constant && Clock::now() < until_constant) {
-    (void)observe(observer, 1s, [&](double, const auto& f) {
-      if (phase.matches(f)) constant = abcd::can::decode(phase, f.payload()) == kPhaseConstant;
-    });
-  }
-  if (!constant) {
+  if (!reaches_constant(observer, 120s)) {
     std::printf("hold: abcd did not reach constant output within 120 s\n");
     targets.judge("hold: constant output within 120 s", "not reached", false);
     return;
@@ -588,14 +594,7 @@ void bridge(const std::string& interface, const std::string& abcd, const std::st
                      "/tmp/abcd-bench-sub.log");
 
   const auto phase = abcd::daemon::frames::status_phase(0);
-  bool constant = false;
-  const auto until_constant = Clock::now() + 120s;
-  while (!constant && Clock::now() < until_constant) {
-    (void)observe(observer, 1s, [&](double, const auto& f) {
-      if (phase.matches(f)) constant = abcd::can::decode(phase, f.payload()) == kPhaseConstant;
-    });
-  }
-  if (!constant) {
+  if (!reaches_constant(observer, 120s)) {
     targets.judge("bridge: abcd at constant output within 120 s", "not reached", false);
     return;
   }
