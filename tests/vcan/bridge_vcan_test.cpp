@@ -25,6 +25,17 @@
 #include "bus_record.hpp"
 #include "vcan_support.hpp"
 
+// Under ASan freed memory sits in quarantine, so resident memory grows whatever the code does:
+// the memory bound is not judged there. GCC says ASan with __SANITIZE_ADDRESS__, clang with
+// __has_feature.
+#if defined(__SANITIZE_ADDRESS__)
+#define ABCD_TEST_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define ABCD_TEST_UNDER_ASAN 1
+#endif
+#endif
+
 namespace abcd {
 namespace {
 
@@ -412,8 +423,7 @@ TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEnt
   ASSERT_GT(before_kb, 0);
   std::cout << "[ figure ] bridge RSS " << before_kb << " kB, after 10000 invalid commands "
             << after_kb << " kB\n";
-#if !defined(__SANITIZE_ADDRESS__)
-  // Under ASan freed memory sits in quarantine, so resident memory grows whatever the code.
+#if !defined(ABCD_TEST_UNDER_ASAN)
   EXPECT_LE(after_kb - before_kb, 256) << "the bridge's memory grew over 10000 invalid commands";
 #endif
   EXPECT_TRUE(wait_for_phase(socket, daemon::StatusPhase::kConstant, 5s).has_value())
