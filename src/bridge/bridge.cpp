@@ -318,8 +318,9 @@ std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
 
 std::vector<MqttMessage> Bridge::everything(Seconds t) const {
   std::vector<MqttMessage> out{{bridge_availability_topic(), std::string(online()), true}};
-  for (auto& message : discovery()) out.push_back(std::move(message));
-  out.push_back(discovery_list());
+  const std::vector<MqttMessage> configs = discovery();
+  out.insert(out.end(), configs.begin(), configs.end());
+  out.push_back(discovery_list(configs));
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     out.push_back(loop_availability(i, t));
     if (reports_[i].phase) out.push_back(state_message(i));
@@ -552,9 +553,9 @@ std::string Bridge::discovery_list_topic() const {
   return config_.mqtt.base_topic + "/bridge/discovery";
 }
 
-MqttMessage Bridge::discovery_list() const {
+MqttMessage Bridge::discovery_list(const std::vector<MqttMessage>& configs) const {
   json topics = json::array();
-  for (const auto& message : discovery()) topics.push_back(message.topic);
+  for (const auto& message : configs) topics.push_back(message.topic);
   return {discovery_list_topic(), topics.dump(), true};
 }
 

@@ -212,7 +212,8 @@ class Bridge {
 
  private:
   [[nodiscard]] std::vector<MqttMessage> discovery() const;
-  [[nodiscard]] MqttMessage discovery_list() const;
+  // The list of `configs`' topics (discovery()'s, made once for both).
+  [[nodiscard]] MqttMessage discovery_list(const std::vector<MqttMessage>& configs) const;
   // A heartbeat (NMT error control) frame: whether it was one of a configured node.
   bool take_heartbeat(Seconds t, const can::Frame& frame);
   [[nodiscard]] MqttMessage loop_availability(std::size_t loop, Seconds t) const;
