@@ -24,7 +24,15 @@ std::chrono::nanoseconds realtime_now() {
 std::chrono::nanoseconds realtime_to_monotonic(std::chrono::nanoseconds realtime) {
   const auto mono = monotonic_now();
   const auto real = realtime_now();
-  return realtime - (real - mono);
+  return realtime_to_monotonic(realtime, real, mono);
+}
+
+std::chrono::nanoseconds realtime_to_monotonic(std::chrono::nanoseconds realtime,
+                                               std::chrono::nanoseconds real_now,
+                                               std::chrono::nanoseconds mono_now) {
+  const auto age = real_now - realtime;
+  if (age < std::chrono::nanoseconds::zero() || age > kOldestPlausibleStamp) return mono_now;
+  return mono_now - age;
 }
 
 }  // namespace abcd::util

@@ -61,6 +61,24 @@ TEST(Clock, ARealtimeInstantConvertsToTheMonotonicClockAtThatInstant) {
   EXPECT_LT(std::chrono::abs(converted - earlier - 5s), 50ms);
 }
 
+// Found by the soak test: a frame queued while the wall clock was stepped back 3 days came
+// out 3 days in the future, and one queued before a step forward days old; both loops of
+// abcd fell to fail-safe and both modules' RPDO deadlines elapsed. Such a stamp is now.
+TEST(Clock, AStampFromBeforeAWallClockStepIsTakenAsNow) {
+  using namespace std::chrono_literals;
+  constexpr auto kRealNow = std::chrono::nanoseconds(1'800'000'000s);
+  constexpr auto kMonoNow = std::chrono::nanoseconds(5000s);
+  // An ordinary frame, 200 ms in the queue.
+  EXPECT_EQ(realtime_to_monotonic(kRealNow - 200ms, kRealNow, kMonoNow), kMonoNow - 200ms);
+  // Queued before the clock was stepped back 3 days: stamped in the future.
+  EXPECT_EQ(realtime_to_monotonic(kRealNow + 72h, kRealNow, kMonoNow), kMonoNow);
+  // Queued before it was stepped forward 3 days: stamped days ago.
+  EXPECT_EQ(realtime_to_monotonic(kRealNow - 72h, kRealNow, kMonoNow), kMonoNow);
+  // A process stalled for a while still gets its frames' real age, up to the bound.
+  EXPECT_EQ(realtime_to_monotonic(kRealNow - kOldestPlausibleStamp, kRealNow, kMonoNow),
+            kMonoNow - kOldestPlausibleStamp);
+}
+
 TEST(Reactor, ReadableSourceCallsBack) {
   Reactor reactor;
   const Pipe pipe;

@@ -5,6 +5,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -12,6 +13,7 @@
 
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
+#include "abcd/daemon/frames.hpp"
 #include "abcd/daemon/loop_set.hpp"
 #include "vcan_support.hpp"
 
@@ -182,6 +184,93 @@ TEST_F(DaemonRobustnessOnVcan, BusOffSetsTheBusFaultAndARestartClearsIt) {
   restarted.len = CAN_ERR_DLC;
   writer.write(restarted);
   EXPECT_TRUE(reports_bus_fault(false));
+  EXPECT_EQ(daemon.stop(SIGTERM), 0);
+}
+
+// Steps CLOCK_REALTIME by `by` (the test bed's guest only: it is the guest's clock).
+void step_wall_clock(std::chrono::seconds by) {
+  timespec now{};
+  ASSERT_EQ(clock_gettime(CLOCK_REALTIME, &now), 0);
+  now.tv_sec += static_cast<time_t>(by.count());
+  ASSERT_EQ(clock_settime(CLOCK_REALTIME, &now), 0);
+}
+
+// What the loop and its module did for `duration`: the phases abcd reported, whether the
+// module's RPDO deadline elapsed (EMCY 0x8250), and the longest gap between pump frames.
+struct Held {
+  bool left_constant = false;
+  bool deadline_elapsed = false;
+  double worst_gap_s = 0.0;
+};
+Held watch_holding(can::CanSocket& socket, std::chrono::milliseconds duration) {
+  Held held;
+  const auto phase = daemon::frames::status_phase(0);
+  const auto pump = can::layout::pump_setpoint(1);
+  auto last_pump = std::chrono::steady_clock::time_point{};
+  const auto end = std::chrono::steady_clock::now() + duration;
+  while (std::chrono::steady_clock::now() < end) {
+    const auto r = receive_within(socket, 100ms);
+    if (r.status != can::ReceiveStatus::kReceived || r.received.is_error) continue;
+    const can::Frame& f = r.received.frame;
+    // The steady clock, not the frames' stamps: the wall clock is what this test steps.
+    const auto now = std::chrono::steady_clock::now();
+    if (phase.matches(f) && *can::decode(phase, f.payload()) != 5) held.left_constant = true;
+    if (f.id == 0x81 && f.length == 8 && f.data[0] == 0x50 && f.data[1] == 0x82) {
+      held.deadline_elapsed = true;
+    }
+    if (pump.matches(f)) {
+      if (last_pump != decltype(last_pump){}) {
+        held.worst_gap_s =
+            std::max(held.worst_gap_s, std::chrono::duration<double>(now - last_pump).count());
+      }
+      last_pump = now;
+    }
+  }
+  return held;
+}
+
+// Found by the soak test (tests/soak): the frames waiting in a socket's queue while the wall
+// clock is stepped carry stamps from before the step. Stepped back 3 days, abcd took them
+// as 3 days in the future and both loops fell to fail-safe, and the modules' RPDO deadlines
+// elapsed. Here abcd, then the module, is stopped for 200 ms while frames queue up for it,
+// the clock is stepped, and it goes on: the loop must hold its constant output throughout.
+TEST_F(DaemonRobustnessOnVcan, AWallClockSteppedWhileFramesWaitInTheQueueDisturbsNothing) {
+  const char* in_vm = std::getenv("ABCD_IN_VM");  // NOLINT(concurrency-mt-unsafe)
+  if (in_vm == nullptr || std::string(in_vm) != "1") {
+    GTEST_SKIP() << "steps the wall clock: runs only in the test bed's guest (tests/vm/abcd-vm)";
+  }
+  can::SocketOptions options;
+  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}, {0x81, false}};
+  can::CanSocket watch(bus(), options);
+  Child plant({ABCD_PLANT, scenario_, "-i", bus()}, "/dev/null");
+  Child daemon({ABCD_DAEMON, "-c", config_}, "/dev/null");
+  ASSERT_TRUE(plant.running() && daemon.running());
+  const auto phase = daemon::frames::status_phase(0);
+  bool constant = false;
+  for (int i = 0; i < 900 && !constant; ++i) {
+    const auto r = receive_within(watch, 100ms);
+    constant = r.status == can::ReceiveStatus::kReceived && phase.matches(r.received.frame) &&
+               *can::decode(phase, r.received.frame.payload()) == 5;
+  }
+  ASSERT_TRUE(constant) << "the loop never reached constant output";
+  (void)watch_holding(watch, 3s);  // settled
+  const std::array<std::pair<pid_t, std::chrono::seconds>, 4> steps{{
+      {daemon.pid(), -std::chrono::hours(72)},
+      {daemon.pid(), std::chrono::hours(72)},
+      {plant.pid(), -std::chrono::hours(72)},
+      {plant.pid(), std::chrono::hours(72)},
+  }};
+  for (const auto& [pid, by] : steps) {
+    ASSERT_EQ(kill(pid, SIGSTOP), 0);
+    std::this_thread::sleep_for(200ms);
+    step_wall_clock(by);
+    ASSERT_EQ(kill(pid, SIGCONT), 0);
+    const Held held = watch_holding(watch, 8s);
+    const char* who = pid == daemon.pid() ? "abcd" : "the module";
+    EXPECT_FALSE(held.left_constant) << who << ", clock stepped " << by.count() << " s";
+    EXPECT_FALSE(held.deadline_elapsed) << who << ", clock stepped " << by.count() << " s";
+    EXPECT_LT(held.worst_gap_s, kRpdoDeadline) << who << ", clock stepped " << by.count() << " s";
+  }
   EXPECT_EQ(daemon.stop(SIGTERM), 0);
 }
 
