@@ -20,9 +20,11 @@ if(TARGET abcd-bridge)
   add_dependencies(abcd_vcan_tests abcd-bridge)
   target_compile_definitions(abcd_vcan_tests PRIVATE ABCD_BRIDGE="$<TARGET_FILE:abcd-bridge>")
 endif()
+# After the cases, in the same guest boot, ten minutes of the soak test (docs/testbed.md).
 add_test(NAME vcan.suite
-         COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/run-vcan-suite $<TARGET_FILE:abcd_vcan_tests>)
-set_tests_properties(vcan.suite PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 1500)
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/vm/run-vcan-suite --soak $<TARGET_FILE:abcd-soak> 600
+                 $<TARGET_FILE:abcd_vcan_tests>)
+set_tests_properties(vcan.suite PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 2700)
 
 # The state file on ext4 on a virtual disk, the guest cut off hard while abcd writes.
 add_test(NAME vcan.power_cut
