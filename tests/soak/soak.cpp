@@ -160,6 +160,7 @@ class Soak {
   [[nodiscard]] std::string summary() const;
 
   // The faults.
+  void module_reboot(const Step& step);
   void interface_down(const Step& step);
   void interface_recreate();
   void reload_changed();
@@ -311,11 +312,29 @@ void Soak::restart_abcd() {
   bus_->end_outage(kFirstFrameWithinS);
 }
 
+// Every other one blips again 50-350 ms after the first boot-up: while abcd configures the
+// module over SDO.
+void Soak::module_reboot(const Step& step) {
+  plants_.at(step.loop).signal(SIGUSR1);
+  if (step.variant % 2 == 1) {
+    sleep_s(0.05 + 0.001 * static_cast<double>((step.variant >> 1U) % 300));
+    plants_.at(step.loop).signal(SIGUSR1);
+  }
+}
+
+// Every third one with a reload of a changed configuration while the interface is down.
 void Soak::interface_down(const Step& step) {
   bus_->begin_outage();
-  shell("ip link set " + o_.interface + " down");
-  sleep_s(1.0 + (step.variant % 3));
-  shell("ip link set " + o_.interface + " up");
+  (void)shell("ip link set " + o_.interface + " down");
+  const double down_s = 1.0 + (step.variant % 3);
+  if (step.variant % 3 == 0) {
+    sleep_s(down_s / 2);
+    reload_changed();
+    sleep_s(down_s / 2);
+  } else {
+    sleep_s(down_s);
+  }
+  (void)shell("ip link set " + o_.interface + " up");
   bus_->end_outage(kFirstFrameWithinS);
 }
 
@@ -493,7 +512,7 @@ void Soak::run_step(const Step& step) {
   const auto node = static_cast<std::uint8_t>(step.loop + 1);
   switch (step.fault) {
     case Fault::kModuleReboot:
-      plants_.at(step.loop).signal(SIGUSR1);
+      module_reboot(step);
       break;
     case Fault::kNmtReset:
       send(frame_of(canopen::kNmtId,
