@@ -1,4 +1,4 @@
-# The soak test (tests/soak/README.md): abcd-soak runs abcd against two CiA 401 modules on
+# The soak test (docs/testbed.md): abcd-soak runs abcd against two CiA 401 modules on
 # vcan with faults at random; tests/vm/run-vcan-suite runs it after the vcan cases, in the
 # same guest boot, and scripts/soak for hours.
 add_executable(abcd-soak soak.cpp bus_watch.cpp site.cpp plan.cpp)

@@ -1,6 +1,6 @@
 // The soak test's fault schedule: which fault comes next, on which loop, after how long a
 // pause, and when the plants change. Pure and seeded, so that a seed printed by a failing
-// run replays the same schedule (tests/soak/README.md).
+// run replays the same schedule (docs/testbed.md, "Soak test").
 #pragma once
 
 #include <array>

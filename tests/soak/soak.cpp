@@ -1,6 +1,6 @@
 // abcd-soak: abcd against two CiA 401 modules (abcd-plant, a tank on node 1 and a sump on
 // node 2) on a vcan bus for a given time, with faults from a seeded random schedule, and the
-// invariants of tests/soak/README.md judged all along from the bus and the files.
+// invariants of docs/testbed.md, "Soak test" judged all along from the bus and the files.
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <sys/socket.h>
@@ -54,9 +54,9 @@ struct Options {
   bool print_plan = false;
 };
 
-// How long after a fault each loop may take to be constant again (tests/soak/README.md): the
-// recovery itself, and when the level left the band, a relearn (about three cycles at 24x).
-// A plant change shows only when the level has moved: it is watched for a while first.
+// How long after a fault each loop may take to be constant again (docs/testbed.md, "Soak test"):
+// the recovery itself, and when the level left the band, a relearn (about three cycles at 24x). A
+// plant change shows only when the level has moved: it is watched for a while first.
 struct Bound {
   double without_relearn_s = 0.0;
   double with_relearn_s = 0.0;
