@@ -56,9 +56,9 @@ TEST(Clock, ARealtimeInstantConvertsToTheMonotonicClockAtThatInstant) {
   const auto mono = monotonic_now();
   const auto converted = realtime_to_monotonic(real);
   EXPECT_LT(std::chrono::abs(converted - mono), 100ms);
-  const auto earlier = realtime_to_monotonic(real - 5s);
-  // Apart by the 5 s, give or take a pause between the clock readings of one conversion.
-  EXPECT_LT(std::chrono::abs(converted - earlier - 5s), 50ms);
+  const auto earlier = realtime_to_monotonic(real - 3s);
+  // Apart by the 3 s, give or take a pause between the clock readings of one conversion.
+  EXPECT_LT(std::chrono::abs(converted - earlier - 3s), 50ms);
 }
 
 // Found by the soak test: a frame queued while the wall clock was stepped back 3 days came

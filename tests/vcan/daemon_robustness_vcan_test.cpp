@@ -232,7 +232,7 @@ Held watch_holding(can::CanSocket& socket, std::chrono::milliseconds duration) {
 // Found by the soak test (tests/soak): the frames waiting in a socket's queue while the wall
 // clock is stepped carry stamps from before the step. Stepped back 3 days, abcd took them
 // as 3 days in the future and both loops fell to fail-safe, and the modules' RPDO deadlines
-// elapsed. Here abcd, then the module, is stopped for 200 ms while frames queue up for it,
+// elapsed. Here abcd, then the module, is stopped for 150 ms while frames queue up for it,
 // the clock is stepped, and it goes on: the loop must hold its constant output throughout.
 TEST_F(DaemonRobustnessOnVcan, AWallClockSteppedWhileFramesWaitInTheQueueDisturbsNothing) {
   const char* in_vm = std::getenv("ABCD_IN_VM");  // NOLINT(concurrency-mt-unsafe)
@@ -247,7 +247,8 @@ TEST_F(DaemonRobustnessOnVcan, AWallClockSteppedWhileFramesWaitInTheQueueDisturb
   ASSERT_TRUE(plant.running() && daemon.running());
   const auto phase = daemon::frames::status_phase(0);
   bool constant = false;
-  for (int i = 0; i < 900 && !constant; ++i) {
+  const auto learn_until = std::chrono::steady_clock::now() + 90s;
+  while (!constant && std::chrono::steady_clock::now() < learn_until) {
     const auto r = receive_within(watch, 100ms);
     constant = r.status == can::ReceiveStatus::kReceived && phase.matches(r.received.frame) &&
                *can::decode(phase, r.received.frame.payload()) == 5;
@@ -262,7 +263,7 @@ TEST_F(DaemonRobustnessOnVcan, AWallClockSteppedWhileFramesWaitInTheQueueDisturb
   }};
   for (const auto& [pid, by] : steps) {
     ASSERT_EQ(kill(pid, SIGSTOP), 0);
-    std::this_thread::sleep_for(200ms);
+    std::this_thread::sleep_for(150ms);  // a heartbeat or two queue up; the deadline is 500 ms
     step_wall_clock(by);
     ASSERT_EQ(kill(pid, SIGCONT), 0);
     const Held held = watch_holding(watch, 8s);

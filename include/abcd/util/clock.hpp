@@ -14,9 +14,10 @@ namespace abcd::util {
 // A frame that waited in the socket's queue while the wall clock was stepped carries a stamp
 // from before the step: one stepped back makes it lie in the future, one stepped forward
 // makes it days old. Such a stamp is taken as now: no frame arrives after it is read, and
-// none that old is still in a queue (a process stalled that long has long been failed safe
-// and restarted by its watchdog).
-inline constexpr std::chrono::seconds kOldestPlausibleStamp{60};
+// none older than the watchdog's 5 s (abcd@.service's WatchdogSec) is still in a queue: a
+// process stalled that long has been failed safe and restarted. A smaller step forward still
+// moves a frame queued across it back by the step.
+inline constexpr std::chrono::seconds kOldestPlausibleStamp{5};
 [[nodiscard]] std::chrono::nanoseconds realtime_to_monotonic(std::chrono::nanoseconds realtime);
 // The same, with both clocks' readings given.
 [[nodiscard]] std::chrono::nanoseconds realtime_to_monotonic(std::chrono::nanoseconds realtime,
