@@ -8,6 +8,7 @@
 #include "abcd/can/socket.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/util/clock.hpp"
 
 namespace abcd::soak {
 namespace {
@@ -28,12 +29,16 @@ bool is_learning(int phase) {
   }
 }
 
-const auto kStart = std::chrono::steady_clock::now();
+const auto kStart = util::monotonic_now();
+
+double seconds_since_start(std::chrono::nanoseconds monotonic) {
+  return std::chrono::duration<double>(monotonic - kStart).count();
+}
 
 }  // namespace
 
 double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - kStart).count();
+  return seconds_since_start(util::monotonic_now());
 }
 
 void Verdicts::fail(const std::string& what) {
@@ -54,10 +59,16 @@ std::size_t Verdicts::count() const {
 }
 
 BusWatch::BusWatch(std::string interface, unsigned loops, double deadline_s, Verdicts& verdicts)
-    : interface_(std::move(interface)),
-      deadline_s_(deadline_s),
-      verdicts_(verdicts),
-      loops_(loops) {
+    : interface_(std::move(interface)), deadline_s_(deadline_s), verdicts_(verdicts) {
+  for (unsigned loop = 0; loop < loops; ++loop) {
+    const auto node = static_cast<canopen::NodeId>(loop + 1);
+    LoopRecord& r = loops_.emplace_back();
+    r.pump_signal = can::layout::pump_setpoint(node);
+    r.phase_signal = daemon::frames::status_phase(loop);
+    r.faults_signal = daemon::frames::status_faults(loop);
+    r.switches_id = canopen::kTpdo1Base + node;
+    r.emcy_id = canopen::emcy_id(node);
+  }
   thread_ = std::thread([this] { run(); });
 }
 
@@ -144,14 +155,10 @@ void BusWatch::watch() {
       if (!socket->reopen()) socket.reset();
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     } else if (r.status == can::ReceiveStatus::kReceived && !r.received.is_error) {
-      // The kernel's stamp is CLOCK_REALTIME, which the driver steps: taken as an age, and
-      // one that makes no sense (a frame stamped before a step) as none.
-      timespec real{};
-      clock_gettime(CLOCK_REALTIME, &real);
-      double age = static_cast<double>(real.tv_sec) + 1e-9 * static_cast<double>(real.tv_nsec) -
-                   std::chrono::duration<double>(r.received.timestamp).count();
-      if (age < 0.0 || age > 1.0) age = 0.0;
-      take(r.received.frame, now_s() - age);
+      // The kernel's stamp is CLOCK_REALTIME, which the driver steps: converted as abcd
+      // converts it, a stamp from before a step taken as now.
+      take(r.received.frame,
+           seconds_since_start(util::realtime_to_monotonic(r.received.timestamp)));
     }
     // Silence is judged when the queue is empty (the watch is not behind), or else rarely
     // and with a wide margin.
@@ -181,16 +188,16 @@ void BusWatch::take(const can::Frame& frame, double t) {
   ++totals_.frames;
   if (is_foreign(frame)) return;
   for (unsigned loop = 0; loop < loops_.size(); ++loop) {
-    const unsigned node = loop + 1;
-    const can::Signal pump = can::layout::pump_setpoint(node);
-    if (pump.matches(frame)) {
-      if (const auto value = can::decode(pump, frame.payload())) take_pump(loop, *value, t);
-    } else if (daemon::frames::status_phase(loop).matches(frame)) {
+    const LoopRecord& r = loops_[loop];
+    if (r.pump_signal.matches(frame)) {
+      if (const auto value = can::decode(r.pump_signal, frame.payload())) {
+        take_pump(loop, *value, t);
+      }
+    } else if (r.phase_signal.matches(frame)) {
       take_status(loop, frame, t);
-    } else if (frame.id == canopen::kTpdo1Base + node && !frame.extended && frame.length >= 1) {
+    } else if (frame.id == r.switches_id && !frame.extended && frame.length >= 1) {
       take_switches(loop, frame);
-    } else if (frame.id == canopen::emcy_id(static_cast<canopen::NodeId>(node)) &&
-               !frame.extended && frame.length == 8) {
+    } else if (frame.id == r.emcy_id && !frame.extended && frame.length == 8) {
       take_emcy(loop, frame, t);
     }
   }
@@ -225,9 +232,10 @@ void BusWatch::take_pump(unsigned loop, double value, double t) {
 }
 
 void BusWatch::take_status(unsigned loop, const can::Frame& frame, double t) {
-  LoopView& v = loops_[loop].view;
-  v.phase = static_cast<int>(*can::decode(daemon::frames::status_phase(loop), frame.payload()));
-  v.faults = static_cast<int>(*can::decode(daemon::frames::status_faults(loop), frame.payload()));
+  LoopRecord& r = loops_[loop];
+  LoopView& v = r.view;
+  v.phase = static_cast<int>(*can::decode(r.phase_signal, frame.payload()));
+  v.faults = static_cast<int>(*can::decode(r.faults_signal, frame.payload()));
   v.status_t = t;
   v.fault_bits_seen |= v.faults;
   if (is_learning(v.phase)) v.learned = true;

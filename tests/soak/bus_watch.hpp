@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "abcd/can/frame.hpp"
+#include "abcd/can/signal.hpp"
 
 namespace abcd::soak {
 
@@ -77,6 +78,11 @@ class BusWatch {
  private:
   enum class PumpWatch : std::uint8_t { kJudged, kOutage, kAwaitingFirst };
   struct LoopRecord {
+    can::Signal pump_signal;
+    can::Signal phase_signal;
+    can::Signal faults_signal;
+    std::uint32_t switches_id = 0;  // the module's TPDO1
+    std::uint32_t emcy_id = 0;
     LoopView view;
     PumpWatch pump = PumpWatch::kJudged;
     double last_pump_t = -1.0;

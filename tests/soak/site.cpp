@@ -138,6 +138,14 @@ constexpr double kWarmUpS = 60.0;
 constexpr long kRssMarginKib = 1024;
 constexpr long kFdMargin = 2;  // the state file's temporary file and its directory, mid-write
 
+// The sample a minute into a process's life, or the end when it did not live that long.
+std::vector<ResourceWatch::Sample>::const_iterator warm_sample(
+    const std::vector<ResourceWatch::Sample>& samples) {
+  return std::find_if(samples.begin(), samples.end(), [&](const ResourceWatch::Sample& s) {
+    return s.t - samples.front().t >= kWarmUpS;
+  });
+}
+
 }  // namespace
 
 void ResourceWatch::sample(pid_t pid) {
@@ -166,9 +174,7 @@ void ResourceWatch::judge(Verdicts& verdicts) const {
   for (const auto& entry : series_) {
     const pid_t pid = entry.first;
     const std::vector<Sample>& samples = entry.second;
-    const auto warm = std::find_if(samples.begin(), samples.end(), [&](const Sample& s) {
-      return s.t - samples.front().t >= kWarmUpS;
-    });
+    const auto warm = warm_sample(samples);
     if (warm == samples.end()) continue;
     for (auto s = warm; s != samples.end(); ++s) {
       if ((kJudgeMemory && s->rss_kib > warm->rss_kib + kRssMarginKib) ||
@@ -196,9 +202,7 @@ std::string ResourceWatch::describe() const {
   std::ostringstream out;
   out << series_.size() << " abcd processes sampled";
   if (longest != nullptr && longest->size() >= 2) {
-    const auto warm = std::find_if(longest->begin(), longest->end(), [&](const Sample& s) {
-      return s.t - longest->front().t >= kWarmUpS;
-    });
+    const auto warm = warm_sample(*longest);
     const Sample& from = warm == longest->end() ? longest->front() : *warm;
     const Sample& to = longest->back();
     out << "; the longest-lived for " << static_cast<long>(to.t - longest->front().t) << " s: RSS "

@@ -24,6 +24,7 @@
 #include "abcd/can/socket.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/util/clock.hpp"
 #include "bus_watch.hpp"
 #include "plan.hpp"
 #include "site.hpp"
@@ -169,6 +170,7 @@ class Soak {
   void corrupt_state(const Step& step);
   void garbage(const Step& step);
   void clock_jump(const Step& step);
+  void set_wall_clock(std::chrono::nanoseconds realtime);
   void second_controller(const Step& step);
   void emcy_burst(const Step& step);
 
@@ -459,25 +461,21 @@ void Soak::garbage(const Step& step) {
   }
 }
 
+void Soak::set_wall_clock(std::chrono::nanoseconds realtime) {
+  const auto seconds = std::chrono::floor<std::chrono::seconds>(realtime);
+  const timespec to{static_cast<time_t>(seconds.count()),
+                    static_cast<long>((realtime - seconds).count())};
+  bus_->begin_outage();
+  if (clock_settime(CLOCK_REALTIME, &to) != 0) verdicts_.fail("clock_settime failed");
+  bus_->end_outage(kFirstFrameWithinS);
+}
+
 void Soak::clock_jump(const Step& step) {
-  timespec before{};
-  clock_gettime(CLOCK_REALTIME, &before);
-  const double mono_before = now_s();
-  timespec ahead = before;
-  ahead.tv_sec += static_cast<time_t>(86400 * (1 + step.variant % 30));
-  bus_->begin_outage();
-  clock_settime(CLOCK_REALTIME, &ahead);
-  bus_->end_outage(kFirstFrameWithinS);
+  const auto real_before = util::realtime_now();
+  const auto mono_before = util::monotonic_now();
+  set_wall_clock(real_before + std::chrono::hours(24 * (1 + step.variant % 30)));
   pause(10.0);
-  const auto elapsed_ns = std::llround(1e9 * (now_s() - mono_before));
-  const long long back_ns = before.tv_nsec + elapsed_ns % 1000000000LL;
-  timespec back{};
-  back.tv_sec =
-      before.tv_sec + static_cast<time_t>(elapsed_ns / 1000000000LL + back_ns / 1000000000LL);
-  back.tv_nsec = static_cast<long>(back_ns % 1000000000LL);
-  bus_->begin_outage();
-  clock_settime(CLOCK_REALTIME, &back);
-  bus_->end_outage(kFirstFrameWithinS);
+  set_wall_clock(real_before + (util::monotonic_now() - mono_before));
 }
 
 void Soak::second_controller(const Step& step) {
