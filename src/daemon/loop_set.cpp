@@ -126,7 +126,7 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
       loop.learned.kept = entry->second.model;
       loop.learned.learned_unix = entry->second.learned_at;
       loop.learned.learned_from_cycles = entry->second.learned_from_cycles;
-      // Known as it is, from the start: publish() must not take it for a new model.
+      // Known as it is, from the start: schedule_setpoint() must not take it for a new model.
       loop.learned.current = entry->second.model;
       loop.learned.current_since = t;
       const EntryAge age = entry_age(entry->second.learned_at, now_unix);
@@ -455,8 +455,17 @@ void LoopSet::on_tick(Seconds t) {
 }
 
 void LoopSet::publish(Seconds t) {
-  for (RunningLoop& loop : loops_) publish(loop, t);
+  flush_reports();  // an earlier event's, so that each event's reports follow its own frames
+  for (RunningLoop& loop : loops_) schedule_setpoint(loop, t);
   queue_pump_frames(t);
+  reports_pending_at_ = t;
+}
+
+void LoopSet::flush_reports() {
+  if (!reports_pending_at_) return;
+  const Seconds t = *reports_pending_at_;
+  reports_pending_at_.reset();
+  for (RunningLoop& loop : loops_) queue_reports(loop, t);
 }
 
 void LoopSet::queue_pump_frames(Seconds t) {
@@ -484,20 +493,24 @@ can::Frame LoopSet::pump_frame(const PumpFrame& pump, bool safe) const {
   return f;
 }
 
-void LoopSet::publish(RunningLoop& loop, Seconds t) {
-  const LoopConfig& c = loop.config;
-  SendSchedule& schedule = loop.schedule;
+void LoopSet::schedule_setpoint(RunningLoop& loop, Seconds t) {
   if (!same_model(loop.logic.learned_model(), loop.learned.current)) {
     loop.learned.current = loop.logic.learned_model();
     loop.learned.current_since = t;
     loop.learned.learned_since =
         loop.learned.current ? std::optional<Seconds>(t) : std::optional<Seconds>();
   }
+  SendSchedule& schedule = loop.schedule;
   const double u = loop.logic.output();
   if (u != schedule.setpoint_sent || t >= schedule.next_setpoint) {
     pump_frames_[loop.pump_frame].due = true;
     schedule.setpoint_sent = u;
   }
+}
+
+void LoopSet::queue_reports(RunningLoop& loop, Seconds t) {
+  const LoopConfig& c = loop.config;
+  SendSchedule& schedule = loop.schedule;
   const LoopStatus s = loop.logic.status();
   const std::string_view phase = to_string(s.phase);
   if (s.phase != schedule.phase_sent || t >= schedule.next_status) {
@@ -541,7 +554,18 @@ Seconds LoopSet::next_wakeup() const {
   return next;
 }
 
+void LoopSet::take_outgoing(std::vector<can::Frame>& into) {
+  flush_reports();
+  take_outgoing_before_reports(into);
+}
+
+const std::vector<can::Frame>& LoopSet::outgoing() {
+  flush_reports();
+  return outgoing_;
+}
+
 std::vector<LogEvent> LoopSet::take_log() {
+  flush_reports();
   return std::exchange(log_, {});
 }
 

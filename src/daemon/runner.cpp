@@ -129,14 +129,21 @@ void Runner::start() {
 }
 
 void Runner::send_pending() {
+  // The setpoints first, then the reports, which are built only then.
+  loops_->take_outgoing_before_reports(sending_);
+  send_taken();
   loops_->take_outgoing(sending_);
+  send_taken();
+  for (const LogEvent& event : loops_->take_log()) seams_.notifier.event(event);
+}
+
+void Runner::send_taken() {
   for (const can::Frame& frame : sending_) {
     const can::SendStatus status = seams_.bus.send(frame);
     if (status == can::SendStatus::kQueueFull) ++queue_full_;
     if (status == can::SendStatus::kInterfaceDown) interface_lost(seams_.clock.now());
   }
   sending_.clear();
-  for (const LogEvent& event : loops_->take_log()) seams_.notifier.event(event);
 }
 
 void Runner::interface_lost(Seconds t) {

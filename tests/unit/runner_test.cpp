@@ -311,6 +311,25 @@ TEST_F(RunnerTest, AWarmStartWritesNothingUntilSomethingWasLearnedOrForgotten) {
   EXPECT_TRUE(store_.submitted[0].loops.empty());
 }
 
+TEST_F(RunnerTest, ASwitchChangeIsAnsweredByThePumpFrameBeforeAnyReportOfIt) {
+  store_.file = StateFile{};
+  store_.file->loops.emplace("tank", learned_entry(5.0));
+  make().start();
+  in_band_until(5.0);
+  ASSERT_EQ(runner_->loops().loop(0).status().phase, StatusPhase::kConstant);
+  const auto from = static_cast<std::ptrdiff_t>(journal_.lines.size());
+  bus_.arrive(5.0, switches(1, true, true));  // out of the band: a new output and phase
+  runner_->on_bus_readable();
+  ASSERT_NE(runner_->loops().loop(0).output(), 5.0);
+  ASSERT_NE(runner_->loops().loop(0).status().phase, StatusPhase::kConstant);
+  const std::vector<std::string> sent(journal_.lines.begin() + from, journal_.lines.end());
+  const std::string pump = "send " + std::to_string(can::layout::kRpdo2Base + 1);
+  const std::string status = "send " + std::to_string(frames::kStatusBase);
+  ASSERT_FALSE(sent.empty());
+  EXPECT_EQ(sent.front(), pump);
+  EXPECT_NE(std::find(sent.begin(), sent.end(), status), sent.end());
+}
+
 TEST_F(RunnerTest, AFailedWriteIsSaidOnceAndRetriedAtTheNextInterval) {
   store_.file = StateFile{};
   store_.file->loops.emplace("tank", learned_entry(5.0));

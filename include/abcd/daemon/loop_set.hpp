@@ -53,13 +53,18 @@ class LoopSet {
 
   [[nodiscard]] Seconds next_wakeup() const;
   // The frames due now, in order; clear_outgoing() once they are sent. The storage is kept,
-  // so that steady traffic costs no allocation.
-  [[nodiscard]] const std::vector<can::Frame>& outgoing() const { return outgoing_; }
+  // so that steady traffic costs no allocation. Each event's PumpSetpoints come before its
+  // AbcdStatus, AbcdCounters and AbcdAlarm frames.
+  [[nodiscard]] const std::vector<can::Frame>& outgoing();
   void clear_outgoing() { outgoing_.clear(); }
   // Moves the frames due now into `into` (cleared first), whose storage the set keeps for the
   // next ones: sending them may queue more (a lost interface puts the pumps at their safe
   // outputs) without touching the frames being sent.
-  void take_outgoing(std::vector<can::Frame>& into) {
+  void take_outgoing(std::vector<can::Frame>& into);
+  // The same, without the last event's reports (AbcdStatus, AbcdCounters, AbcdAlarm and their
+  // log lines), which take_outgoing() composes next: the pump frames that answer a switch
+  // change can go out before a single report is built.
+  void take_outgoing_before_reports(std::vector<can::Frame>& into) {
     into.clear();
     into.swap(outgoing_);
   }
@@ -109,7 +114,7 @@ class LoopSet {
   };
   // What the loop learned, as the state file sees it.
   struct LearnedRecord {
-    // The model as publish() last saw it, and since when (daemon clock).
+    // The model as schedule_setpoint() last saw it, and since when (daemon clock).
     std::optional<control::LearnedModel> current;
     Seconds current_since = 0.0;
     // What the state file holds for this loop; for an entry loaded at start, when it was
@@ -145,10 +150,16 @@ class LoopSet {
 
   // The switches as last heard, to the loop, once both control switches have been.
   static void feed_switches(RunningLoop& loop, Seconds t);
-  // Queues the frames that are due or whose content changed, and the log lines of what
-  // changed; records model changes.
+  // Queues the frames that are due or whose content changed, the pump frames first, and the
+  // log lines of what changed; records model changes.
   void publish(Seconds t);
-  void publish(RunningLoop& loop, Seconds t);
+  // Marks the loop's pump frame due if its output changed or its repetition is due; records
+  // a model change.
+  void schedule_setpoint(RunningLoop& loop, Seconds t);
+  // The loop's AbcdStatus, AbcdCounters and AbcdAlarm frames and its log lines.
+  void queue_reports(RunningLoop& loop, Seconds t);
+  // Queues the reports of the last publish(), if not yet done.
+  void flush_reports();
   // Each returns whether the frame was one of the loop's.
   bool take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
   bool take_command_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
@@ -175,6 +186,7 @@ class LoopSet {
   std::vector<ManagedNode> nodes_;
   std::vector<can::Frame> outgoing_;
   std::vector<LogEvent> log_;
+  std::optional<Seconds> reports_pending_at_;  // publish()'s time, until flush_reports()
   std::uint64_t rejected_ = 0;
   bool bus_problem_ = false;
   bool unsaved_ = false;

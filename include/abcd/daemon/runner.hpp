@@ -123,6 +123,7 @@ class Runner {
 
  private:
   void send_pending();
+  void send_taken();  // sending_, emptied
   void interface_lost(Seconds t);
   void retry_interface(Seconds t);
   void read_state();
