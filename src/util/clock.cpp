@@ -1,5 +1,6 @@
 #include "abcd/util/clock.hpp"
 
+#include <algorithm>
 #include <ctime>
 
 namespace abcd::util {
@@ -21,17 +22,36 @@ std::chrono::nanoseconds realtime_now() {
   return read(CLOCK_REALTIME);
 }
 
+CoarseInstant coarse_now() {
+  for (;;) {
+    const auto before = read(CLOCK_MONOTONIC_COARSE);
+    const auto real = read(CLOCK_REALTIME_COARSE);
+    // A tick between the two readings would put them a tick apart: read both again.
+    if (read(CLOCK_MONOTONIC_COARSE) == before) return {real, before};
+  }
+}
+
+std::chrono::nanoseconds coarse_lag() {
+  static const std::chrono::nanoseconds lag = [] {
+    timespec tick{};
+    (void)clock_getres(CLOCK_MONOTONIC_COARSE, &tick);
+    const auto one = std::chrono::seconds(tick.tv_sec) + std::chrono::nanoseconds(tick.tv_nsec);
+    return 4 * std::max(one, std::chrono::nanoseconds(std::chrono::milliseconds(1)));
+  }();
+  return lag;
+}
+
 std::chrono::nanoseconds realtime_to_monotonic(std::chrono::nanoseconds realtime) {
-  const auto mono = monotonic_now();
-  const auto real = realtime_now();
-  return realtime_to_monotonic(realtime, real, mono);
+  const CoarseInstant now = coarse_now();
+  return realtime_to_monotonic(realtime, now.realtime, now.monotonic, coarse_lag());
 }
 
 std::chrono::nanoseconds realtime_to_monotonic(std::chrono::nanoseconds realtime,
                                                std::chrono::nanoseconds real_now,
-                                               std::chrono::nanoseconds mono_now) {
+                                               std::chrono::nanoseconds mono_now,
+                                               std::chrono::nanoseconds resolution) {
   const auto age = real_now - realtime;
-  if (age < std::chrono::nanoseconds::zero() || age > kOldestPlausibleStamp) return mono_now;
+  if (age < -resolution || age > kOldestPlausibleStamp) return mono_now;
   return mono_now - age;
 }
 

@@ -79,6 +79,30 @@ TEST(Clock, AStampFromBeforeAWallClockStepIsTakenAsNow) {
             kMonoNow - kOldestPlausibleStamp);
 }
 
+// The coarse clocks' readings are a tick behind, and a fresh stamp may be ahead of them: it is
+// converted, not taken for one from before a clock step.
+TEST(Clock, AStampAheadOfTheCoarseClocksByLessThanTheirLagIsAFreshOne) {
+  using namespace std::chrono_literals;
+  constexpr auto kRealNow = std::chrono::nanoseconds(1'800'000'000s);
+  constexpr auto kMonoNow = std::chrono::nanoseconds(5000s);
+  EXPECT_EQ(realtime_to_monotonic(kRealNow + 3ms, kRealNow, kMonoNow, 16ms), kMonoNow + 3ms);
+  EXPECT_EQ(realtime_to_monotonic(kRealNow + 17ms, kRealNow, kMonoNow, 16ms), kMonoNow);
+  EXPECT_GE(coarse_lag(), 1ms);
+  EXPECT_LE(coarse_lag(), 200ms);
+}
+
+// The offset between the clocks is what converts: the coarse clocks' is the precise ones'.
+TEST(Clock, TheCoarseClocksOffsetIsThePreciseOnes) {
+  using namespace std::chrono_literals;
+  const CoarseInstant coarse = coarse_now();
+  const auto precise_real = realtime_now();
+  const auto precise_mono = monotonic_now();
+  EXPECT_LT(std::chrono::abs((coarse.realtime - coarse.monotonic) - (precise_real - precise_mono)),
+            1ms);
+  EXPECT_LE(coarse.monotonic, precise_mono);
+  EXPECT_GT(coarse.monotonic, precise_mono - 1s);
+}
+
 TEST(Reactor, ReadableSourceCallsBack) {
   Reactor reactor;
   const Pipe pipe;
