@@ -430,6 +430,13 @@ void report_latency(const LatencySamples& samples, std::uint32_t drops, int seco
               daemon_us.size(), percentile(daemon_us, 0.5), percentile(daemon_us, 0.99),
               samples.output_changes);
   std::printf("  ratio abcd / echo: p50 %.2f, p99 %.2f\n", ratio50, ratio99);
+  for (const auto& [name, samples_us] :
+       {std::pair{"echo", &echo_us}, std::pair{"abcd", &daemon_us}}) {
+    std::printf("  %s quantiles (us):", name);
+    for (const double q : {0.1, 0.25, 0.5, 0.75, 0.9})
+      std::printf(" %.0f", percentile(*samples_us, q));
+    std::printf("\n");
+  }
   // Figures from too few answers, or with frames missing, judge nothing.
   const bool trusted = drops == 0 && daemon_us.size() >= 20;
   if (!trusted) {

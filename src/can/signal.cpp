@@ -22,6 +22,24 @@ void for_each_bit(const Signal& s, Visit visit) {
   }
 }
 
+// An Intel signal within one 64-bit word of the payload: read and written a word at a time,
+// not bit by bit (the pump's and the switches' signals, on every frame).
+bool in_one_word(const Signal& s) {
+  return s.order == ByteOrder::kIntel && s.start_bit % 8 + s.length <= 64;
+}
+
+std::uint64_t low_bits(unsigned length) {
+  return length >= 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << length) - 1;
+}
+
+std::uint64_t load_word(const Signal& s, std::span<const std::uint8_t> data) {
+  std::uint64_t word = 0;
+  for (unsigned b = (s.start_bit + s.length - 1) / 8 + 1; b-- > s.start_bit / 8;) {
+    word = word << 8 | data[b];
+  }
+  return word;
+}
+
 std::int64_t raw_minimum(const Signal& s) {
   if (!s.is_signed) return 0;
   return s.length == 64 ? INT64_MIN : -(std::int64_t{1} << (s.length - 1));
@@ -51,6 +69,7 @@ void Signal::validate() const {
 }
 
 std::size_t Signal::bytes_needed() const {
+  if (order == ByteOrder::kIntel) return (start_bit + std::max(length, 1U) - 1) / 8 + 1;
   unsigned highest = 0;
   for_each_bit(*this, [&](unsigned, unsigned position) { highest = std::max(highest, position); });
   return highest / 8 + 1;
@@ -60,11 +79,15 @@ std::optional<std::int64_t> decode_raw(const Signal& signal, std::span<const std
   if (signal.length == 0 || signal.length > 64) return std::nullopt;
   if (data.size() < signal.bytes_needed()) return std::nullopt;
   std::uint64_t raw = 0;
-  for_each_bit(signal, [&](unsigned bit, unsigned position) {
-    if (((static_cast<unsigned>(data[position / 8]) >> (position % 8)) & 1U) != 0) {
-      raw |= std::uint64_t{1} << bit;
-    }
-  });
+  if (in_one_word(signal)) {
+    raw = load_word(signal, data) >> (signal.start_bit % 8) & low_bits(signal.length);
+  } else {
+    for_each_bit(signal, [&](unsigned bit, unsigned position) {
+      if (((static_cast<unsigned>(data[position / 8]) >> (position % 8)) & 1U) != 0) {
+        raw |= std::uint64_t{1} << bit;
+      }
+    });
+  }
   if (signal.is_signed && signal.length < 64 && ((raw >> (signal.length - 1)) & 1U) != 0) {
     raw |= ~std::uint64_t{0} << signal.length;
   }
@@ -99,6 +122,17 @@ std::int64_t encode(const Signal& signal, double value, std::span<std::uint8_t> 
     raw = static_cast<std::int64_t>(steps);
   }
   const auto bits = static_cast<std::uint64_t>(raw);
+  if (in_one_word(signal)) {
+    const unsigned shift = signal.start_bit % 8;
+    const std::uint64_t mask = low_bits(signal.length) << shift;
+    std::uint64_t word = load_word(signal, data);
+    word = (word & ~mask) | (bits << shift & mask);
+    for (unsigned b = signal.start_bit / 8; b <= (signal.start_bit + signal.length - 1) / 8; ++b) {
+      data[b] = static_cast<std::uint8_t>(word);
+      word >>= 8;
+    }
+    return raw;
+  }
   for_each_bit(signal, [&](unsigned bit, unsigned position) {
     const auto mask = static_cast<std::uint8_t>(1U << (position % 8));
     auto& byte = data[position / 8];

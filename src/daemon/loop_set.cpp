@@ -298,12 +298,12 @@ bool LoopSet::take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& fra
     return true;
   };
   const bool pump = second_controller_if(loop.config.pump, "PumpSetpoint");
-  const bool status = second_controller_if(frames::status_phase(loop.config.index), "AbcdStatus");
+  const bool status = second_controller_if(loop.own_status, "AbcdStatus");
   return pump || status;
 }
 
 bool LoopSet::take_command_frame(RunningLoop& loop, Seconds t, const can::Frame& frame) {
-  const can::Signal command = frames::command(loop.config.index);
+  const can::Signal& command = loop.command;
   if (!command.matches(frame)) return false;
   const std::string& name = loop.config.params.name;
   const auto code = can::decode(command, frame.payload());

@@ -92,6 +92,43 @@ TEST(Signal, ValidationNamesTheProblem) {
   EXPECT_THROW((void)layout::pump_setpoint(128), std::invalid_argument);
 }
 
+// The DBC's Intel order bit by bit, against the codec's word at a time: bit i of the value is
+// bit (start + i) of the payload, payload bit n being bit n % 8 of byte n / 8.
+TEST(Signal, IntelSignalsAreTheDbcsBitsAtAnyOffsetAndLength) {
+  std::mt19937_64 random(2026);
+  for (int i = 0; i < 20000; ++i) {
+    Signal s;
+    s.name = "p";
+    s.length = 1 + static_cast<unsigned>(random() % 64);
+    s.start_bit = static_cast<unsigned>(random() % (129 - s.length));
+    s.min = -1e30;
+    s.max = 1e30;
+    std::array<std::uint8_t, 16> data{};
+    for (auto& b : data) b = static_cast<std::uint8_t>(random());
+    std::uint64_t expected = 0;
+    for (unsigned bit = 0; bit < s.length; ++bit) {
+      const unsigned n = s.start_bit + bit;
+      expected |= static_cast<std::uint64_t>((data[n / 8] >> (n % 8)) & 1U) << bit;
+    }
+    ASSERT_EQ(s.bytes_needed(), (s.start_bit + s.length - 1) / 8 + 1);
+    ASSERT_EQ(decode_raw(s, data), static_cast<std::int64_t>(expected))
+        << "start " << s.start_bit << " length " << s.length;
+    // Written back bit by bit: a value's bits land there, and no other bit moves.
+    const std::uint64_t value = random() & (s.length == 64 ? ~0ULL : (1ULL << s.length) - 1);
+    auto written = data;
+    if (s.length <= 52) {
+      (void)encode(s, static_cast<double>(value), written);
+      for (unsigned n = 0; n < 128; ++n) {
+        const bool inside = n >= s.start_bit && n < s.start_bit + s.length;
+        const unsigned got = (written[n / 8] >> (n % 8)) & 1U;
+        const unsigned want =
+            inside ? (value >> (n - s.start_bit)) & 1U : (data[n / 8] >> (n % 8)) & 1U;
+        ASSERT_EQ(got, want) << "bit " << n << ", start " << s.start_bit << " length " << s.length;
+      }
+    }
+  }
+}
+
 // Property: any signal that fits round-trips any raw value it can hold, in both byte orders,
 // without touching the bits outside it.
 TEST(Signal, RandomSignalsRoundTripInBothByteOrders) {

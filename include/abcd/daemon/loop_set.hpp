@@ -133,6 +133,9 @@ class LoopSet {
     LearnedRecord learned;
     std::size_t pump_frame = 0;       // into pump_frames_
     std::optional<std::size_t> node;  // into nodes_
+    // Built once: every frame is tried against them.
+    can::Signal own_status = frames::status_phase(config.index);
+    can::Signal command = frames::command(config.index);
   };
   // One frame per pump identifier: loops on one node's analog outputs share it.
   struct PumpFrame {
