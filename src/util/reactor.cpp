@@ -1,7 +1,7 @@
 #include "abcd/util/reactor.hpp"
 
+#include <poll.h>
 #include <pthread.h>
-#include <sys/epoll.h>
 #include <sys/signalfd.h>
 #include <sys/timerfd.h>
 #include <unistd.h>
@@ -13,34 +13,15 @@
 namespace abcd::util {
 namespace {
 
-// epoll's data for the reactor's own descriptors; a watched source is kFirstSource + index.
+// What a polled descriptor is: a watched source is kFirstSource + its index.
 constexpr std::uint64_t kTimer = 0;
 constexpr std::uint64_t kSignals = 1;
 constexpr std::uint64_t kFirstSource = 2;
 
-void add(int epoll, int fd, std::uint64_t tag) {
-  epoll_event event{};
-  event.events = EPOLLIN;
-  event.data.u64 = tag;
-  if (epoll_ctl(epoll, EPOLL_CTL_ADD, fd, &event) < 0) throw_system_error("epoll_ctl(ADD)");
-}
-
-void remove(int epoll, int fd) {
-  // A closed descriptor has left epoll by itself (EBADF, or ENOENT once its number is reused,
-  // EPERM once a regular file, which epoll never takes, has it: the state writer's).
-  if (epoll_ctl(epoll, EPOLL_CTL_DEL, fd, nullptr) < 0 && errno != EBADF && errno != ENOENT &&
-      errno != EPERM) {
-    throw_system_error("epoll_ctl(DEL)");
-  }
-}
-
 }  // namespace
 
 Reactor::Reactor()
-    : epoll_(epoll_create1(EPOLL_CLOEXEC), "epoll_create1"),
-      timer_(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create") {
-  add(epoll_.get(), timer_.get(), kTimer);
-}
+    : timer_(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create") {}
 
 void Reactor::watch(std::function<int()> descriptor, std::function<void()> on_readable) {
   sources_.push_back({std::move(descriptor), std::move(on_readable)});
@@ -64,7 +45,6 @@ void Reactor::on_signals(std::initializer_list<int> signals, std::function<void(
     return;
   }
   signal_fd_ = Fd(signalfd(-1, &set, SFD_CLOEXEC | SFD_NONBLOCK), "signalfd");
-  add(epoll_.get(), signal_fd_.get(), kSignals);
 }
 
 void Reactor::on_timer(std::function<std::chrono::nanoseconds()> next_wakeup,
@@ -81,21 +61,20 @@ void Reactor::stop(int exit_code) {
   exit_code_ = exit_code;
 }
 
-void Reactor::register_sources() {
-  // Every removal before any addition: a number one source gave up may be another's now.
-  for (auto& source : sources_) {
-    source.wanted = source.descriptor();
-    if (source.wanted != source.registered && source.registered >= 0) {
-      remove(epoll_.get(), source.registered);
-      source.registered = -1;
-    }
-  }
+void Reactor::collect_descriptors() {
+  // The sources first: a frame and a timer ready together, the frame is answered first.
+  polled_.clear();
+  tags_.clear();
   for (std::size_t i = 0; i < sources_.size(); ++i) {
-    auto& source = sources_[i];
-    if (source.wanted >= 0 && source.wanted != source.registered) {
-      add(epoll_.get(), source.wanted, kFirstSource + i);
-      source.registered = source.wanted;
-    }
+    // A negative number is one poll() skips: the source has none now.
+    polled_.push_back({sources_[i].descriptor(), POLLIN, 0});
+    tags_.push_back(kFirstSource + i);
+  }
+  polled_.push_back({timer_.get(), POLLIN, 0});
+  tags_.push_back(kTimer);
+  if (signal_fd_.valid()) {
+    polled_.push_back({signal_fd_.get(), POLLIN, 0});
+    tags_.push_back(kSignals);
   }
 }
 
@@ -147,13 +126,14 @@ void Reactor::dispatch(std::uint64_t tag) {
 
 int Reactor::run() {
   while (!exit_code_) {
-    register_sources();
+    collect_descriptors();
     arm_timer_for_next_wakeup();
-    std::array<epoll_event, 16> events{};
-    const int n = epoll_wait(epoll_.get(), events.data(), static_cast<int>(events.size()), -1);
-    if (n < 0 && errno != EINTR) throw_system_error("epoll_wait");
-    for (int i = 0; i < n && !exit_code_; ++i)
-      dispatch(events[static_cast<std::size_t>(i)].data.u64);
+    const int n = poll(polled_.data(), polled_.size(), -1);
+    if (n < 0 && errno != EINTR) throw_system_error("poll");
+    for (std::size_t i = 0; n > 0 && i < polled_.size() && !exit_code_; ++i) {
+      // POLLNVAL: closed by its owner after descriptor() was asked; asked again next time.
+      if ((polled_[i].revents & (POLLIN | POLLERR | POLLHUP)) != 0) dispatch(tags_[i]);
+    }
     if (exit_code_) break;
     for (const auto& after : after_each_) {
       after();

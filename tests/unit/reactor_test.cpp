@@ -118,6 +118,27 @@ TEST(Reactor, ReadableSourceCallsBack) {
   EXPECT_EQ(calls, 1);
 }
 
+// A switch frame and a due timer in the same wake-up: the frame is answered first, so that
+// the pump's answer does not wait for the timer's work.
+TEST(Reactor, AReadySourceIsServedBeforeTheTimerOfTheSameWakeUp) {
+  Reactor reactor;
+  const Pipe pipe;
+  std::vector<std::string> order;
+  reactor.watch([&] { return pipe.read_end.get(); },
+                [&] {
+                  order.emplace_back("source");
+                  pipe.drain();
+                });
+  reactor.on_timer([] { return 0ns; },
+                   [&] {
+                     order.emplace_back("timer");
+                     reactor.stop(3);
+                   });
+  pipe.put();
+  EXPECT_EQ(reactor.run(), 3);
+  EXPECT_EQ(order, (std::vector<std::string>{"source", "timer"}));
+}
+
 TEST(Reactor, ChangedDescriptorIsRegisteredAndTheOldOneIsNoLongerServed) {
   Reactor reactor;
   const Pipe first;
@@ -263,7 +284,7 @@ TEST(Reactor, InterruptedWaitIsAWakeUpToo) {
   struct sigaction action {};
   action.sa_handler = [](int) { interrupted = 1; };
   struct sigaction previous {};
-  ASSERT_EQ(sigaction(SIGUSR1, &action, &previous), 0);  // no SA_RESTART: epoll_wait ends
+  ASSERT_EQ(sigaction(SIGUSR1, &action, &previous), 0);  // poll ends, never restarted
   sigset_t usr1;
   sigemptyset(&usr1);
   sigaddset(&usr1, SIGUSR1);

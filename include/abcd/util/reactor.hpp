@@ -1,7 +1,13 @@
-// The one event loop of abcd's programs: epoll over the descriptors they watch, one
+// The one event loop of abcd's programs: poll(2) over the descriptors they watch, one
 // CLOCK_MONOTONIC timerfd and one signalfd. Single-threaded: every call, and stop(), is
 // made from the thread that runs it (from its callbacks, or before run()).
+//
+// poll, not epoll: a program watches three to a few descriptors, which poll takes afresh at
+// every wait, and a socket wakes a poller directly, where it wakes epoll's callback, which
+// wakes the waiter (docs/daemon.md, "Benchmarks", has what that is worth).
 #pragma once
+
+#include <poll.h>
 
 #include <chrono>
 #include <cstddef>
@@ -22,12 +28,9 @@ class Reactor {
   Reactor();  // throws std::system_error naming the call that failed
 
   // Calls on_readable() when the descriptor is readable. `descriptor` is asked again before
-  // every wait: when it returns another number than before (a socket re-opened or re-bound
-  // by its owner), the old one leaves epoll and the new one is registered; -1 means
-  // "none now" (nothing is watched for this source until it is >= 0 again). An owner that
-  // replaces its descriptor opens the new one before it closes the old one (util::Fd's
-  // move assignment, CanSocket::reopen() do), else both may have the same number and the
-  // new one is never registered.
+  // every wait, so a socket re-opened or re-bound by its owner is waited on through its new
+  // number; -1 means "none now" (nothing is watched for this source until it is >= 0
+  // again). Sources are served before the timer and the signals of the same wake-up.
   void watch(std::function<int()> descriptor, std::function<void()> on_readable);
   // Blocks these signals for the calling thread and calls on_signal(signo) for each one
   // that arrives (through a signalfd). A later call adds signals with their own callback.
@@ -41,8 +44,8 @@ class Reactor {
   // Called once after every wake-up's callbacks (whatever woke it, including EINTR and the
   // timer), before the next wait. Several are called in the order they were given.
   void after_each(std::function<void()> after);
-  // Runs until stop(); returns stop()'s code. epoll_wait's EINTR is retried. run() returns
-  // as soon as the callback that called stop() returns: the rest of that wake-up's
+  // Runs until stop(); returns stop()'s code. poll's EINTR is a wake-up like any other. run()
+  // returns as soon as the callback that called stop() returns: the rest of that wake-up's
   // callbacks and after_each are not called (nothing is sent after a stop's last frames).
   // An exception from a callback leaves run() as it is.
   int run();
@@ -52,16 +55,16 @@ class Reactor {
   struct Source {
     std::function<int()> descriptor;
     std::function<void()> on_readable;
-    int registered = -1;  // the number in epoll now
-    int wanted = -1;      // what descriptor() said before this wait
   };
 
-  void register_sources();
+  // Every descriptor of this wait into polled_, what each is into tags_.
+  void collect_descriptors();
   void arm_timer_for_next_wakeup();
   void dispatch(std::uint64_t tag);
   void read_signals();
 
-  Fd epoll_;
+  std::vector<pollfd> polled_;
+  std::vector<std::uint64_t> tags_;
   Fd timer_;
   Fd signal_fd_;
   // A deque: watch() from a callback must not move the source being called.
