@@ -340,7 +340,7 @@ class ModbusServer {
   void watch(abcd::util::Reactor& reactor) {
     reactor.watch([this] { return listener_; }, [this] { accept(); });
     // Closed only after the wake-up: a connection accepted in the same one must not get the
-    // number of the one just dropped, or the reactor would take it for the same descriptor.
+    // number of the one just dropped while that is still being served.
     reactor.after_each([this] {
       for (const int fd : dropped_) close(fd);
       dropped_.clear();

@@ -410,6 +410,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
 }
 
 void LoopSet::on_frame(Seconds t, const can::Frame& frame) {
+  flush_reports();
   bool matched = false;
   for (ManagedNode& node : nodes_) matched = take_node_frame(node, t, frame) || matched;
   for (RunningLoop& loop : loops_) {
@@ -423,6 +424,7 @@ void LoopSet::on_frame(Seconds t, const can::Frame& frame) {
 }
 
 void LoopSet::on_bus_error(Seconds t, const can::BusError& error) {
+  flush_reports();
   const bool problem = error.bus_off || error.error_passive;
   if (error.restarted || problem) {
     bus_problem_ = problem;
@@ -432,17 +434,20 @@ void LoopSet::on_bus_error(Seconds t, const can::BusError& error) {
 }
 
 void LoopSet::on_drops(Seconds t) {
+  flush_reports();
   for (RunningLoop& loop : loops_) loop.logic.on_measurement_gap(t);
   log_.push_back({"", "", "the kernel dropped frames: the current half-cycles are not used", true});
 }
 
 void LoopSet::on_interface(Seconds t, bool up) {
+  flush_reports();
   bus_problem_ = !up;
   for (RunningLoop& loop : loops_) loop.logic.on_bus_problem(t, !up);
   publish(t);
 }
 
 void LoopSet::on_tick(Seconds t) {
+  flush_reports();
   // Every loop, whether or not it asked: switch timeouts are checked at every tick.
   for (RunningLoop& loop : loops_) loop.logic.on_tick(t);
   for (ManagedNode& node : nodes_) {
@@ -455,7 +460,7 @@ void LoopSet::on_tick(Seconds t) {
 }
 
 void LoopSet::publish(Seconds t) {
-  flush_reports();  // an earlier event's, so that each event's reports follow its own frames
+  flush_reports();
   for (RunningLoop& loop : loops_) schedule_setpoint(loop, t);
   queue_pump_frames(t);
   reports_pending_at_ = t;

@@ -39,6 +39,42 @@ bool has_warning_containing(const std::vector<LogEvent>& log, const std::string&
   });
 }
 
+// Two events before the frames are taken (a pump frame that found the interface gone): the
+// first one's reports say what it left, not what the second one did.
+TEST(LoopSet, EachEventsReportsSayWhatThatEventLeft) {
+  const DaemonConfig config = two_loops();
+  LoopSet service(config);
+  LoopState warm;
+  warm.fingerprint = plant_fingerprint(config.loops[0]);
+  warm.model.mu_star = 5.0;
+  warm.model.delta_star = 2.0;
+  warm.model.time_constant = 30.0;
+  service.start(0.0, {{"tank", warm}});
+  for (int i = 1; i <= 50; ++i) service.on_frame(0.1 * i, in_band(1));
+  (void)service.take_log();
+  service.clear_outgoing();
+  ASSERT_EQ(service.loop(0).status().phase, StatusPhase::kConstant);
+
+  can::Frame above = in_band(1);
+  above.data[0] = 0x03;  // the level reached the upper switch
+  service.on_frame(5.1, above);
+  const StatusPhase after_switch = service.loop(0).status().phase;
+  ASSERT_NE(after_switch, StatusPhase::kConstant);
+  service.on_interface(5.1, false);
+  ASSERT_NE(service.loop(0).faults() & fault::kBus, 0);
+  // The switch frame's AbcdStatus: the phase it left, and no bus fault yet.
+  const auto out = service.outgoing();
+  const auto status = std::find_if(out.begin(), out.end(), [](const can::Frame& f) {
+    return f.extended && f.id == can::layout::kStatusBase + 0;
+  });
+  ASSERT_NE(status, out.end());
+  EXPECT_EQ(can::decode(frames::status_phase(0), status->payload()),
+            static_cast<double>(after_switch));
+  const auto faults = can::decode(frames::status_faults(0), status->payload());
+  ASSERT_TRUE(faults.has_value());
+  EXPECT_EQ(static_cast<unsigned>(*faults) & fault::kBus, 0U);
+}
+
 TEST(LoopSet, ReadsItsOwnOutputIdentifiersToNoticeASecondController) {
   LoopSet service(two_loops());
   const auto filters = service.filters();

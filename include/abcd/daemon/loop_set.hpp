@@ -153,15 +153,16 @@ class LoopSet {
 
   // The switches as last heard, to the loop, once both control switches have been.
   static void feed_switches(RunningLoop& loop, Seconds t);
-  // Queues the frames that are due or whose content changed, the pump frames first, and the
-  // log lines of what changed; records model changes.
+  // Queues the pump frames that are due or whose value changed and records model changes;
+  // the reports (AbcdStatus, AbcdCounters, AbcdAlarm, log lines) wait for flush_reports().
   void publish(Seconds t);
   // Marks the loop's pump frame due if its output changed or its repetition is due; records
   // a model change.
   void schedule_setpoint(RunningLoop& loop, Seconds t);
   // The loop's AbcdStatus, AbcdCounters and AbcdAlarm frames and its log lines.
   void queue_reports(RunningLoop& loop, Seconds t);
-  // Queues the reports of the last publish(), if not yet done.
+  // Queues the reports of the last publish(), if not yet done. Every event handler calls it
+  // first, so that an event's reports say what that event left, not what the next one did.
   void flush_reports();
   // Each returns whether the frame was one of the loop's.
   bool take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);

@@ -13,7 +13,7 @@ namespace abcd::util {
 
 // An owned file descriptor, or none (-1). Moving hands it over; the owner closes it.
 // Replacing one (move assignment, reset) closes the old one only after the new one is
-// open, so a watcher that compares numbers (Reactor::watch) sees that it changed.
+// open, so that the two never share a number.
 class Fd {
  public:
   Fd() = default;
