@@ -34,7 +34,7 @@ std::uint64_t low_bits(unsigned length) {
 
 std::uint64_t load_word(const Signal& s, std::span<const std::uint8_t> data) {
   std::uint64_t word = 0;
-  for (unsigned b = (s.start_bit + s.length - 1) / 8 + 1; b-- > s.start_bit / 8;) {
+  for (std::size_t b = s.bytes_needed(); b-- > s.start_bit / 8;) {
     word = word << 8 | data[b];
   }
   return word;
@@ -127,7 +127,7 @@ std::int64_t encode(const Signal& signal, double value, std::span<std::uint8_t> 
     const std::uint64_t mask = low_bits(signal.length) << shift;
     std::uint64_t word = load_word(signal, data);
     word = (word & ~mask) | (bits << shift & mask);
-    for (unsigned b = signal.start_bit / 8; b <= (signal.start_bit + signal.length - 1) / 8; ++b) {
+    for (std::size_t b = signal.start_bit / 8, end = signal.bytes_needed(); b < end; ++b) {
       data[b] = static_cast<std::uint8_t>(word);
       word >>= 8;
     }
