@@ -1,10 +1,7 @@
-// The few POSIX pieces abcd's programs need: an owned descriptor and the signalfd and
-// timerfd set-up under abcd::util::Reactor.
+// The POSIX piece abcd's programs share: an owned descriptor.
 #pragma once
 
 #include <cerrno>
-#include <chrono>
-#include <initializer_list>
 
 namespace abcd::util {
 
@@ -37,10 +34,5 @@ class Fd {
  private:
   int fd_ = -1;
 };
-
-// Blocks `signals` for this thread and returns a non-blocking signalfd that reads them.
-[[nodiscard]] Fd blocked_signals(std::initializer_list<int> signals);
-// Arms an absolute CLOCK_MONOTONIC timerfd; an instant at or before now fires at once.
-void arm_timer(const Fd& timer, std::chrono::nanoseconds monotonic);
 
 }  // namespace abcd::util
