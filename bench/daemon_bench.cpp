@@ -3,7 +3,7 @@
 //   latency  a scripted plant that reaches a switch whenever abcd moves the level, so abcd
 //            keeps answering: switch change in -> pump frame out, against a plain-C echo answering
 //            requests sent in between, under the same load. Both are timed by one passive observer
-//            from kernel timestamps, which reads every 20 ms rather than at each frame.
+//            from kernel timestamps.
 //   hold     abcd holding a constant output at the default frame rates: its CPU time
 //            against candump's listening to the same bus, and abcd's peak RSS.
 //   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
@@ -320,27 +320,6 @@ std::uint32_t observe(abcd::can::CanSocket& observer, std::chrono::seconds durat
   return observer.drops();
 }
 
-// The same, read every 20 ms by the kernel's receive stamps: an observer woken by every
-// frame would compete for the CPU with the daemon and the echo whose answers it times.
-template <typename OnFrame>
-std::uint32_t observe_in_batches(abcd::can::CanSocket& observer, std::chrono::seconds duration,
-                                 OnFrame on_frame) {
-  const auto end = Clock::now() + duration;
-  while (Clock::now() < end) {
-    std::this_thread::sleep_for(20ms);
-    for (;;) {
-      const auto frames = observer.receive_available();
-      for (const auto& r : frames) {
-        if (r.status == abcd::can::ReceiveStatus::kReceived && !r.received.is_error) {
-          on_frame(seconds_of(r.received.timestamp), r.received.frame);
-        }
-      }
-      if (frames.size() < abcd::can::kMaxFramesPerReceive) break;
-    }
-  }
-  return observer.drops();
-}
-
 // Whether loop 0's AbcdStatus says constant output within `limit`.
 bool reaches_constant(abcd::can::CanSocket& observer, std::chrono::seconds limit) {
   const auto phase = abcd::daemon::frames::status_phase(0);
@@ -487,8 +466,8 @@ void latency(const std::string& interface, const std::string& abcd, int seconds,
   std::thread requests(requester, interface.c_str(), std::ref(stop));
   LatencySamples samples;
   const std::uint32_t drops =
-      observe_in_batches(observer, std::chrono::seconds(seconds),
-                         [&samples](double t, const auto& f) { samples.on_frame(t, f); });
+      observe(observer, std::chrono::seconds(seconds),
+              [&samples](double t, const auto& f) { samples.on_frame(t, f); });
   stop = true;
   kill(echo, SIGKILL);
   waitpid(echo, nullptr, 0);
