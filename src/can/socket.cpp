@@ -123,8 +123,8 @@ util::Fd CanSocket::open_and_bind() {
   const std::string where = "CAN interface " + interface_;
   const unsigned index = if_nametoindex(interface_.c_str());
   if (index == 0) fail(where, errno);
-  // Blocking at the descriptor; receive(), receive_available() and send() pass
-  // MSG_DONTWAIT, receive_wait() blocks with SO_RCVTIMEO.
+  // Blocking at the descriptor; receive() and send() pass MSG_DONTWAIT, receive_wait()
+  // blocks with SO_RCVTIMEO.
   util::Fd socket_fd(socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW));
   if (!socket_fd.valid()) fail(where + ": socket(PF_CAN)", errno);
   const int fd = socket_fd.get();
@@ -230,8 +230,7 @@ std::span<const ReceiveResult> CanSocket::receive_available(std::size_t most) {
     batch.results[0] = {ReceiveStatus::kInterfaceDown, {}};
     return {batch.results.data(), 1};
   }
-  if (most == 0) return {};
-  const auto wanted = static_cast<unsigned>(std::min(most, kMaxFramesPerReceive));
+  const auto wanted = static_cast<unsigned>(std::clamp<std::size_t>(most, 1, kMaxFramesPerReceive));
   const int n = recvmmsg(fd_.get(), batch.messages.data(), wanted, MSG_DONTWAIT, nullptr);
   if (n < 0) {
     const ReceiveStatus status = status_after_failure(errno);

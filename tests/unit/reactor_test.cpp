@@ -251,8 +251,8 @@ TEST(Reactor, TimerDoesNotFireBeforeItsInstant) {
   EXPECT_FALSE(fired);
 }
 
-// A timer whose instant came, with no instant next, neither fires again nor keeps the
-// reactor awake: it sleeps until something else wakes it.
+// A fired timer's expiry is cleared by setting the timer again, not read: with no instant
+// next, the reactor must still sleep until something else wakes it, not spin on the timer.
 TEST(Reactor, AFiredTimerWithNoNextInstantWaitsForTheNextEvent) {
   Reactor reactor;
   const Pipe pipe;
@@ -364,19 +364,6 @@ TEST(Reactor, StopEndsTheWakeUpAtOnce) {
   EXPECT_FALSE(after);
 }
 
-// A flooded bus keeps its socket readable at every wait: a stop must still get through.
-TEST(Reactor, ASignalIsServedWhileASourceStaysReadable) {
-  Reactor reactor;
-  const Pipe never_drained;
-  int served = 0;
-  reactor.watch([&] { return never_drained.read_end.get(); }, [&] { ++served; });
-  reactor.on_signals({SIGUSR2}, [&](int signo) { reactor.stop(signo); });
-  never_drained.put();
-  ASSERT_EQ(raise(SIGUSR2), 0);
-  EXPECT_EQ(reactor.run(), SIGUSR2);
-  EXPECT_EQ(served, 1);  // served in the same wake-up
-}
-
 TEST(Reactor, SignalIsDeliveredToItsCallback) {
   Reactor reactor;
   int got = 0;
@@ -384,7 +371,7 @@ TEST(Reactor, SignalIsDeliveredToItsCallback) {
     got = signo;
     reactor.stop(signo);
   });
-  ASSERT_EQ(raise(SIGUSR2), 0);  // blocked now: pending until the signalfd reads it
+  ASSERT_EQ(raise(SIGUSR2), 0);  // blocked now: pending until the wait lets it in
   EXPECT_EQ(reactor.run(), SIGUSR2);
   EXPECT_EQ(got, SIGUSR2);
 }

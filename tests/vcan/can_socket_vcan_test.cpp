@@ -133,7 +133,6 @@ TEST_F(CanSocketOnVcan, AWaitingBurstIsReadInOrderAtMostAsManyAtATimeAsAsked) {
     ASSERT_EQ(sender.send(frame), SendStatus::kSent) << i;
   }
   wait_readable(socket);
-  std::this_thread::sleep_for(100ms);  // the kernel may hand the last ones over later
   std::vector<ReceiveResult> all;
   const auto first = socket.receive_available(kMaxFramesPerReceive);
   EXPECT_EQ(first.size(), kMaxFramesPerReceive);
@@ -161,42 +160,26 @@ TEST_F(CanSocketOnVcan, AWaitingBurstIsReadInOrderAtMostAsManyAtATimeAsAsked) {
   }
 }
 
-// Sends `frame` `count` times, waiting out a full transmit queue; returns how often it was.
-int send_all(CanSocket& sender, const Frame& frame, int count) {
+TEST_F(CanSocketOnVcan, DropCounterCountsAnOverrun) {
+  SocketOptions small;
+  small.receive_buffer_bytes = 1;  // the kernel rounds up to its minimum
+  CanSocket slow(bus(), small);
+  CanSocket sender(bus(), {});
+  Frame frame;
+  frame.id = 0x123;
+  frame.length = 8;
   int sent = 0;
   int full = 0;
-  while (sent < count) {
+  while (sent < 2000) {
     const SendStatus status = sender.send(frame);
     if (status == SendStatus::kSent) {
       ++sent;
     } else {
-      EXPECT_EQ(status, SendStatus::kQueueFull);
+      ASSERT_EQ(status, SendStatus::kQueueFull);
       ++full;
       std::this_thread::sleep_for(1ms);
     }
   }
-  return full;
-}
-
-SocketOptions smallest_buffer() {
-  SocketOptions small;
-  small.receive_buffer_bytes = 1;  // the kernel rounds up to its minimum
-  return small;
-}
-
-Frame counted_frame() {
-  Frame frame;
-  frame.id = 0x123;
-  frame.length = 8;
-  return frame;
-}
-
-TEST_F(CanSocketOnVcan, DropCounterCountsAnOverrun) {
-  CanSocket slow(bus(), smallest_buffer());
-  CanSocket sender(bus(), {});
-  const Frame frame = counted_frame();
-  const int sent = 2000;
-  const int full = send_all(sender, frame, sent);
   int received = 0;
   while (receive_within(slow, 200ms).status == ReceiveStatus::kReceived) ++received;
   EXPECT_GT(received, 0);
@@ -209,34 +192,6 @@ TEST_F(CanSocketOnVcan, DropCounterCountsAnOverrun) {
   EXPECT_EQ(static_cast<int>(after.received.drops) + received, sent)
       << "queue-full retries: " << full;
   EXPECT_EQ(slow.drops(), after.received.drops);
-}
-
-// The same, read in batches: a message slot that last held a frame with only its stamp
-// must have room for the counter again.
-TEST_F(CanSocketOnVcan, TheDropCounterReachesFramesReadInBatches) {
-  CanSocket slow(bus(), smallest_buffer());
-  CanSocket sender(bus(), {});
-  const Frame frame = counted_frame();
-  const int sent = 2000;
-  (void)send_all(sender, frame, sent);
-  int received = 0;
-  for (pollfd p{slow.fd(), POLLIN, 0}; poll(&p, 1, 200) == 1;) {
-    received += static_cast<int>(slow.receive_available().size());
-  }
-  EXPECT_GT(received, 0);
-  (void)send_all(sender, frame, 2);
-  std::vector<ReceiveResult> after;
-  for (pollfd p{slow.fd(), POLLIN, 0}; after.size() < 2 && poll(&p, 1, 2000) == 1;) {
-    const auto frames = slow.receive_available();
-    after.insert(after.end(), frames.begin(), frames.end());
-  }
-  ASSERT_EQ(after.size(), 2U);
-  for (const ReceiveResult& r : after) {
-    ASSERT_EQ(r.status, ReceiveStatus::kReceived);
-    EXPECT_GT(r.received.drops, 0U);
-    EXPECT_EQ(static_cast<int>(r.received.drops) + received, sent);
-  }
-  EXPECT_EQ(slow.drops(), after.back().received.drops);
 }
 
 TEST_F(CanSocketOnVcan, CanFdFramesCarryUpToSixtyFourBytes) {

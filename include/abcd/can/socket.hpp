@@ -87,13 +87,12 @@ class CanSocket {
   [[nodiscard]] ReceiveResult receive();
   // Up to `most` (at most kMaxFramesPerReceive) of the frames waiting now, in one system
   // call: what an event loop calls when fd() is readable, where receive() would need a
-  // second call to learn that no frame is left. Empty when none waited (or `most` is 0); a
-  // single kInterfaceDown result when the interface is gone. Valid until the next call or
-  // until the socket is moved or destroyed.
+  // second call to learn that no frame is left. Empty when none waited; a single
+  // kInterfaceDown result when the interface is gone. Valid until the next call.
   [[nodiscard]] std::span<const ReceiveResult> receive_available(
       std::size_t most = kMaxFramesPerReceive);
   // Blocks up to `timeout` for one frame (kNoFrame when none came): for tools and tests that
-  // wait on one socket; event loops poll fd() and call receive_available().
+  // wait on one socket; event loops poll fd() and call receive().
   [[nodiscard]] ReceiveResult receive_wait(std::chrono::milliseconds timeout);
   [[nodiscard]] SendStatus send(const Frame& frame);
   // Binds again by name; false while the interface does not exist (no descriptor then).

@@ -1,17 +1,17 @@
-// The one event loop of abcd's programs: ppoll(2) over the descriptors they watch and one
-// signalfd, with the next timer instant as its timeout. Single-threaded: every call, and
-// stop(), is made from the thread that runs it (from its callbacks, or before run()).
+// The one event loop of abcd's programs: ppoll(2) over the descriptors they watch, with the
+// next timer instant as its timeout and their signals let in only while it waits.
+// Single-threaded: every call, and stop(), is made from the thread that runs it (from its
+// callbacks, or before run()).
 //
-// ppoll, not epoll: a socket wakes a poller directly, where it wakes epoll's callback,
-// which wakes the waiter. The timer is the wait's timeout, not a timerfd: every descriptor
-// polled costs at each wait, and a timerfd cost a system call to set at most wake-ups
-// (docs/daemon.md, "Performance"). The kernel lets a timeout run late by up to 0.1 % of it
-// (poll's slack), never early.
+// ppoll with nothing but the watched descriptors, not epoll with a timerfd and a signalfd:
+// a socket wakes a poller directly, where it wakes epoll's callback, which wakes the waiter,
+// and every descriptor polled costs at each wait (docs/daemon.md, "Performance").
 #pragma once
 
 #include <poll.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstddef>
 #include <deque>
 #include <functional>
@@ -20,22 +20,28 @@
 #include <utility>
 #include <vector>
 
-#include "abcd/util/posix.hpp"
-
 namespace abcd::util {
 
 class Reactor {
  public:
+  Reactor() = default;
+  // Puts back the signal actions on_signals() replaced (the signals stay blocked).
+  ~Reactor();
+  Reactor(const Reactor&) = delete;
+  Reactor& operator=(const Reactor&) = delete;
+  Reactor(Reactor&&) = delete;
+  Reactor& operator=(Reactor&&) = delete;
+
   // Calls on_readable() when the descriptor is readable. `descriptor` is asked again before
   // every wait, so a socket re-opened or re-bound by its owner is waited on through its new
   // number; -1 means "none now" (nothing is watched for this source until it is >= 0
   // again). Sources are served before the timer and the signals of the same wake-up.
   void watch(std::function<int()> descriptor, std::function<void()> on_readable);
-  // Blocks these signals for the calling thread and calls on_signal(signo) for each one
-  // that arrives (through a signalfd). Block them before starting other threads, which
-  // inherit the mask: one delivered to a thread that has them unblocked would not reach
-  // the signalfd. A later call adds signals with their own callback. Throws
-  // std::system_error naming the call that failed.
+  // Blocks these signals for the calling thread (block them before starting other threads,
+  // which inherit the mask, so that none of those takes them) and calls on_signal(signo)
+  // for each one that arrives: they are let in only while run() waits, and a handler notes
+  // them. One reactor in a process watches signals. A later call adds signals with their
+  // own callback. Throws std::system_error naming the call that failed.
   void on_signals(std::initializer_list<int> signals, std::function<void(int)> on_signal);
   // Before every wait, next_wakeup() gives the absolute CLOCK_MONOTONIC instant (as
   // std::chrono::nanoseconds, the value of abcd::util::monotonic_now()) at which
@@ -50,8 +56,7 @@ class Reactor {
   // Runs until stop(); returns stop()'s code. ppoll's EINTR is a wake-up like any other.
   // run() returns as soon as the callback that called stop() returns: the rest of that
   // wake-up's callbacks and after_each are not called (nothing is sent after a stop's last
-  // frames). An exception from a callback leaves run() as it is. Throws std::system_error
-  // naming the call that failed.
+  // frames). An exception from a callback leaves run() as it is.
   int run();
   void stop(int exit_code);
 
@@ -61,23 +66,21 @@ class Reactor {
     std::function<void()> on_readable;
   };
 
-  // Every source's descriptor of this wait into polled_, in the order of sources_, then the
-  // signalfd's.
+  // Every source's descriptor of this wait into polled_, in the order of sources_.
   void collect_descriptors();
-  // Waits for the descriptors and the timer's instant; true when the timer is due.
+  // Waits for the sources, the timer's instant and the signals; true when the timer is due.
   [[nodiscard]] bool wait();
   void serve_sources();
-  [[nodiscard]] bool signals_ready() const;
-  void read_signals();
+  void serve_signals();
 
   std::vector<pollfd> polled_;
-  std::size_t polled_sources_ = 0;  // the first entries of polled_
-  int ready_ = 0;                   // what the last wait returned
+  int ready_ = 0;  // what the last wait returned
   // A deque: watch() from a callback must not move the source being called.
   std::deque<Source> sources_;
-  Fd signal_fd_;
   std::vector<std::function<void(int)>> signal_callbacks_;
   std::vector<std::pair<int, std::size_t>> signal_callback_of_;  // signal, its callback
+  std::vector<std::pair<int, struct sigaction>> replaced_actions_;
+  std::optional<sigset_t> wait_mask_;  // while waiting; none when no signal is watched
   std::function<std::chrono::nanoseconds()> next_wakeup_;
   std::function<void()> on_timer_;
   std::vector<std::function<void()>> after_each_;
