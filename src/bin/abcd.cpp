@@ -129,8 +129,8 @@ class ConfigFile final : public abcd::daemon::ConfigSource {
 
 int run(const std::string& path, int verbosity) {
   // Blocked before any thread exists (the state writer's), so that every thread inherits
-  // the mask and only the reactor's wait lets these signals in: one delivered to another
-  // thread would not wake the loop, or would end the process without its safe frames.
+  // the mask and these signals reach the reactor's signalfd only: one delivered to a thread
+  // that has them unblocked would end the process without its safe frames.
   sigset_t handled;
   sigemptyset(&handled);
   for (const int signal : kHandledSignals) sigaddset(&handled, signal);

@@ -14,7 +14,6 @@
 #include <vector>
 
 #include "abcd/util/clock.hpp"
-#include "abcd/util/posix.hpp"
 
 namespace abcd::util {
 namespace {
@@ -371,7 +370,7 @@ TEST(Reactor, SignalIsDeliveredToItsCallback) {
     got = signo;
     reactor.stop(signo);
   });
-  ASSERT_EQ(raise(SIGUSR2), 0);  // blocked now: pending until the wait lets it in
+  ASSERT_EQ(raise(SIGUSR2), 0);  // blocked now: pending until the signalfd reads it
   EXPECT_EQ(reactor.run(), SIGUSR2);
   EXPECT_EQ(got, SIGUSR2);
 }

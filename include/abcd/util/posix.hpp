@@ -1,7 +1,10 @@
-// The POSIX piece abcd's programs share: an owned descriptor.
+// The few POSIX pieces abcd's programs need: an owned descriptor and the signalfd and
+// timerfd set-up under abcd::util::Reactor.
 #pragma once
 
 #include <cerrno>
+#include <chrono>
+#include <initializer_list>
 
 namespace abcd::util {
 
@@ -34,5 +37,10 @@ class Fd {
  private:
   int fd_ = -1;
 };
+
+// Blocks `signals` for this thread and returns a non-blocking signalfd that reads them.
+[[nodiscard]] Fd blocked_signals(std::initializer_list<int> signals);
+// Arms an absolute CLOCK_MONOTONIC timerfd; an instant at or before now fires at once.
+void arm_timer(const Fd& timer, std::chrono::nanoseconds monotonic);
 
 }  // namespace abcd::util
