@@ -80,9 +80,7 @@ void Reactor::collect_descriptors() {
 
 void Reactor::arm_timer_for_next_wakeup() {
   const auto next = next_wakeup_ ? next_wakeup_() : std::chrono::nanoseconds::max();
-  // One system call less per wake-up. A timer that fired is set again whatever comes next:
-  // timerfd_settime is what clears its expiry, which the timer's wake-up did not read.
-  if (next == armed_for_ && !fired_) return;
+  if (next == armed_for_) return;  // one system call less per wake-up
   if (next == std::chrono::nanoseconds::max()) {
     const itimerspec disarm{};
     if (timerfd_settime(timer_.get(), TFD_TIMER_ABSTIME, &disarm, nullptr) < 0) {
@@ -92,7 +90,6 @@ void Reactor::arm_timer_for_next_wakeup() {
     arm_timer(timer_, next);
   }
   armed_for_ = next;
-  fired_ = false;
 }
 
 void Reactor::read_signals() {
@@ -115,7 +112,10 @@ void Reactor::read_signals() {
 
 void Reactor::dispatch(std::uint64_t tag) {
   if (tag == kTimer) {
-    fired_ = true;
+    std::uint64_t expirations = 0;
+    // EAGAIN: re-armed since it fired; the new instant is still to come.
+    if (read(timer_.get(), &expirations, sizeof expirations) != sizeof expirations) return;
+    armed_for_ = std::chrono::nanoseconds::max();  // a one-shot timer is disarmed by firing
     if (on_timer_) on_timer_();
   } else if (tag == kSignals) {
     read_signals();

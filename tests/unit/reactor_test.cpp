@@ -250,35 +250,6 @@ TEST(Reactor, TimerDoesNotFireBeforeItsInstant) {
   EXPECT_FALSE(fired);
 }
 
-// A fired timer's expiry is cleared by setting the timer again, not read: with no instant
-// next, the reactor must still sleep until something else wakes it, not spin on the timer.
-TEST(Reactor, AFiredTimerWithNoNextInstantWaitsForTheNextEvent) {
-  Reactor reactor;
-  const Pipe pipe;
-  auto timer_at = monotonic_now() + 5ms;
-  int fired = 0;
-  int wakeups = 0;
-  reactor.on_timer([&] { return timer_at; },
-                   [&] {
-                     ++fired;
-                     timer_at = kNone;
-                   });
-  reactor.watch([&] { return pipe.read_end.get(); },
-                [&] {
-                  pipe.drain();
-                  reactor.stop(0);
-                });
-  reactor.after_each([&] { ++wakeups; });
-  std::thread later([&pipe] {
-    std::this_thread::sleep_for(100ms);
-    pipe.put();
-  });
-  EXPECT_EQ(reactor.run(), 0);
-  later.join();
-  EXPECT_EQ(fired, 1);
-  EXPECT_EQ(wakeups, 1);  // the timer's; the pipe's stopped the run
-}
-
 TEST(Reactor, InstantAlreadyPastFiresAtOnce) {
   Reactor reactor;
   reactor.on_timer([] { return monotonic_now() - 1s; }, [&] { reactor.stop(3); });

@@ -75,7 +75,6 @@ class Reactor {
   std::function<void()> on_timer_;
   std::vector<std::function<void()>> after_each_;
   std::chrono::nanoseconds armed_for_ = std::chrono::nanoseconds::max();  // max: disarmed
-  bool fired_ = false;  // readable since, until timerfd_settime clears it
   std::optional<int> exit_code_;
 };
 
