@@ -144,17 +144,14 @@ class PlantOnBus {
 
   void receive_all() {
     for (;;) {
-      const auto frames = socket_.receive_available();
-      for (const auto& r : frames) {
-        if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
-          interface_down_ = true;
-          return;
-        }
-        const auto at = abcd::util::realtime_to_monotonic(r.received.timestamp);
-        emulator_.on_frame(plant_time(at), r.received.frame);
+      const auto r = socket_.receive();
+      if (r.status == abcd::can::ReceiveStatus::kNoFrame) return;
+      if (r.status == abcd::can::ReceiveStatus::kInterfaceDown) {
+        interface_down_ = true;
+        return;
       }
-      // Fewer than asked for: none was left.
-      if (frames.size() < abcd::can::kMaxFramesPerReceive) return;
+      const auto at = abcd::util::realtime_to_monotonic(r.received.timestamp);
+      emulator_.on_frame(plant_time(at), r.received.frame);
     }
   }
 

@@ -10,7 +10,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <array>
 #include <cerrno>
 #include <cstring>
 #include <system_error>
@@ -32,77 +31,7 @@ void set_option(int fd, int level, int name, const void* value, socklen_t size,
   if (setsockopt(fd, level, name, value, size) < 0) fail(what, errno);
 }
 
-// A received message's control data: its timestamp and the socket's drop counter.
-struct Control {
-  alignas(cmsghdr)
-      std::array<char, CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t))> bytes;
-};
-
-// The message recvmsg or recvmmsg filled (`size` bytes of `raw`) into `r`, with the drop
-// counter it carried into `drops`; false for one that is not a CAN frame.
-bool decode(msghdr& message, const canfd_frame& raw, std::size_t size, std::uint32_t& drops,
-            Received& r) {
-  if (size != CAN_MTU && size != CANFD_MTU) return false;  // not what CAN_RAW delivers
-  for (cmsghdr* c = CMSG_FIRSTHDR(&message); c != nullptr; c = CMSG_NXTHDR(&message, c)) {
-    if (c->cmsg_level != SOL_SOCKET) continue;
-    if (c->cmsg_type == SCM_TIMESTAMPNS) {
-      timespec ts{};
-      std::memcpy(&ts, CMSG_DATA(c), sizeof ts);
-      r.timestamp = std::chrono::seconds(ts.tv_sec) + std::chrono::nanoseconds(ts.tv_nsec);
-    } else if (c->cmsg_type == SO_RXQ_OVFL) {
-      std::memcpy(&drops, CMSG_DATA(c), sizeof drops);
-    }
-  }
-  r.drops = drops;
-  const canid_t id = raw.can_id;
-  if ((id & CAN_ERR_FLAG) != 0) {
-    r.is_error = true;
-    r.error.raw_class = id & CAN_ERR_MASK;
-    r.error.bus_off = (id & CAN_ERR_BUSOFF) != 0;
-    r.error.restarted = (id & CAN_ERR_RESTARTED) != 0;
-    if ((id & CAN_ERR_CRTL) != 0) {
-      const std::uint8_t status = raw.data[1];
-      r.error.error_passive = (status & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) != 0;
-      r.error.error_warning = (status & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0;
-    }
-  } else {
-    Frame& f = r.frame;
-    f.extended = (id & CAN_EFF_FLAG) != 0;
-    f.remote = (id & CAN_RTR_FLAG) != 0;
-    f.id = f.extended ? id & CAN_EFF_MASK : id & CAN_SFF_MASK;
-    f.fd = size == CANFD_MTU;
-    f.length = std::min<std::uint8_t>(raw.len, f.fd ? CANFD_MAX_DLEN : CAN_MAX_DLEN);
-    std::copy_n(raw.data, f.length, f.data.begin());
-  }
-  return true;
-}
-
 }  // namespace
-
-// receive_available()'s buffers: recvmmsg's message headers pointing at their own frame
-// and control data, set up once.
-struct CanSocket::Batch {
-  std::array<canfd_frame, kMaxFramesPerReceive> frames{};
-  std::array<iovec, kMaxFramesPerReceive> io{};
-  std::array<Control, kMaxFramesPerReceive> control{};
-  std::array<mmsghdr, kMaxFramesPerReceive> messages{};
-  std::array<ReceiveResult, kMaxFramesPerReceive> results{};
-
-  Batch() {
-    for (std::size_t i = 0; i < kMaxFramesPerReceive; ++i) {
-      io[i] = {&frames[i], sizeof frames[i]};
-      messages[i].msg_hdr.msg_iov = &io[i];
-      messages[i].msg_hdr.msg_iovlen = 1;
-      messages[i].msg_hdr.msg_control = control[i].bytes.data();
-      reset(i);
-    }
-  }
-  // recvmmsg wrote the lengths it used into message `i`.
-  void reset(std::size_t i) {
-    messages[i].msg_hdr.msg_controllen = sizeof control[i].bytes;
-    messages[i].msg_hdr.msg_flags = 0;
-  }
-};
 
 CanError::CanError(const std::string& what, int error_number)
     : std::runtime_error(what), error_number_(error_number) {}
@@ -114,10 +43,6 @@ CanSocket::CanSocket(std::string interface, SocketOptions options)
   }
   fd_ = open_and_bind();
 }
-
-CanSocket::~CanSocket() = default;
-CanSocket::CanSocket(CanSocket&& other) noexcept = default;
-CanSocket& CanSocket::operator=(CanSocket&& other) noexcept = default;
 
 util::Fd CanSocket::open_and_bind() {
   const std::string where = "CAN interface " + interface_;
@@ -192,14 +117,6 @@ ReceiveResult CanSocket::receive_wait(std::chrono::milliseconds timeout) {
   return receive_with(0);
 }
 
-ReceiveStatus CanSocket::status_after_failure(int error_number) const {
-  if (error_number == EAGAIN || error_number == EWOULDBLOCK || error_number == EINTR) {
-    return ReceiveStatus::kNoFrame;
-  }
-  if (interface_gone(error_number)) return ReceiveStatus::kInterfaceDown;
-  fail("CAN interface " + interface_ + ": receive", error_number);
-}
-
 ReceiveResult CanSocket::receive_with(int flags) {
   ReceiveResult result;
   if (!fd_.valid()) {
@@ -208,49 +125,61 @@ ReceiveResult CanSocket::receive_with(int flags) {
   }
   canfd_frame raw{};
   iovec io{&raw, sizeof raw};
-  Control control{};
+  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t))];
   msghdr message{};
   message.msg_iov = &io;
   message.msg_iovlen = 1;
-  message.msg_control = control.bytes.data();
-  message.msg_controllen = sizeof control.bytes;
+  message.msg_control = control;
+  message.msg_controllen = sizeof control;
   const ssize_t n = recvmsg(fd_.get(), &message, flags);
   if (n < 0) {
-    result.status = status_after_failure(errno);
-  } else if (decode(message, raw, static_cast<std::size_t>(n), drops_, result.received)) {
-    result.status = ReceiveStatus::kReceived;
-  }
-  return result;
-}
-
-std::span<const ReceiveResult> CanSocket::receive_available(std::size_t most) {
-  if (!batch_) batch_ = std::make_unique<Batch>();
-  Batch& batch = *batch_;
-  if (!fd_.valid()) {
-    batch.results[0] = {ReceiveStatus::kInterfaceDown, {}};
-    return {batch.results.data(), 1};
-  }
-  const auto wanted = static_cast<unsigned>(std::clamp<std::size_t>(most, 1, kMaxFramesPerReceive));
-  const int n = recvmmsg(fd_.get(), batch.messages.data(), wanted, MSG_DONTWAIT, nullptr);
-  if (n < 0) {
-    const ReceiveStatus status = status_after_failure(errno);
-    if (status == ReceiveStatus::kNoFrame) return {};
-    batch.results[0] = {status, {}};
-    return {batch.results.data(), 1};
-  }
-  // A failure after the first frames is reported by the next call, as recvmmsg does.
-  std::size_t kept = 0;
-  for (std::size_t i = 0; i < static_cast<std::size_t>(n); ++i) {
-    ReceiveResult& result = batch.results[kept];
-    result = {};
-    if (decode(batch.messages[i].msg_hdr, batch.frames[i], batch.messages[i].msg_len, drops_,
-               result.received)) {
-      result.status = ReceiveStatus::kReceived;
-      ++kept;
+    const int error_number = errno;
+    if (error_number == EAGAIN || error_number == EWOULDBLOCK || error_number == EINTR) {
+      return result;
     }
-    batch.reset(i);
+    if (interface_gone(error_number)) {
+      result.status = ReceiveStatus::kInterfaceDown;
+      return result;
+    }
+    fail("CAN interface " + interface_ + ": receive", error_number);
   }
-  return {batch.results.data(), kept};
+  if (n != static_cast<ssize_t>(CAN_MTU) && n != static_cast<ssize_t>(CANFD_MTU)) {
+    return result;  // not a frame the kernel would deliver on CAN_RAW: ignore it
+  }
+  Received& r = result.received;
+  for (cmsghdr* c = CMSG_FIRSTHDR(&message); c != nullptr; c = CMSG_NXTHDR(&message, c)) {
+    if (c->cmsg_level != SOL_SOCKET) continue;
+    if (c->cmsg_type == SCM_TIMESTAMPNS) {
+      timespec ts{};
+      std::memcpy(&ts, CMSG_DATA(c), sizeof ts);
+      r.timestamp = std::chrono::seconds(ts.tv_sec) + std::chrono::nanoseconds(ts.tv_nsec);
+    } else if (c->cmsg_type == SO_RXQ_OVFL) {
+      std::memcpy(&drops_, CMSG_DATA(c), sizeof drops_);
+    }
+  }
+  r.drops = drops_;
+  const canid_t id = raw.can_id;
+  if ((id & CAN_ERR_FLAG) != 0) {
+    r.is_error = true;
+    r.error.raw_class = id & CAN_ERR_MASK;
+    r.error.bus_off = (id & CAN_ERR_BUSOFF) != 0;
+    r.error.restarted = (id & CAN_ERR_RESTARTED) != 0;
+    if ((id & CAN_ERR_CRTL) != 0) {
+      const std::uint8_t status = raw.data[1];
+      r.error.error_passive = (status & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) != 0;
+      r.error.error_warning = (status & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0;
+    }
+  } else {
+    Frame& f = r.frame;
+    f.extended = (id & CAN_EFF_FLAG) != 0;
+    f.remote = (id & CAN_RTR_FLAG) != 0;
+    f.id = f.extended ? id & CAN_EFF_MASK : id & CAN_SFF_MASK;
+    f.fd = n == static_cast<ssize_t>(CANFD_MTU);
+    f.length = std::min<std::uint8_t>(raw.len, f.fd ? CANFD_MAX_DLEN : CAN_MAX_DLEN);
+    std::copy_n(raw.data, f.length, f.data.begin());
+  }
+  result.status = ReceiveStatus::kReceived;
+  return result;
 }
 
 SendStatus CanSocket::send(const Frame& frame) {

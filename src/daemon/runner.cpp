@@ -169,7 +169,9 @@ void Runner::retry_interface(Seconds t) {
 }
 
 void Runner::on_bus_readable() {
-  for (const can::ReceiveResult& r : seams_.bus.receive_available(kFramesPerWakeup)) {
+  for (int i = 0; i < kFramesPerWakeup; ++i) {
+    const can::ReceiveResult r = seams_.bus.receive();
+    if (r.status == can::ReceiveStatus::kNoFrame) break;
     if (r.status == can::ReceiveStatus::kInterfaceDown) {
       interface_lost(seams_.clock.now());
       break;
@@ -188,8 +190,8 @@ void Runner::on_bus_readable() {
     } else {
       loops_->on_frame(t, r.received.frame);
     }
-    // The answer to a switch change goes out before the next frame is looked at: the
-    // reaction costs one wake-up, one receive and one send.
+    // The answer to a switch change goes out before the next receive: the reaction costs
+    // one wake-up, one receive and one send.
     send_pending();
   }
 }

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <functional>
 #include <optional>
-#include <span>
 #include <string>
 #include <vector>
 
@@ -48,24 +47,23 @@ class FakeBus final : public Bus {
     descriptor_ += 1;
     drops_ = 0;  // a new socket's kernel counter starts at 0
   }
-  [[nodiscard]] std::span<const can::ReceiveResult> receive_available(std::size_t most) override {
-    // Cleared, the storage is kept: steady traffic allocates nothing here either.
-    batch_.clear();
-    ++receives;
+  [[nodiscard]] can::ReceiveResult receive() override {
+    can::ReceiveResult r;
     if (!up) {
-      batch_.push_back({can::ReceiveStatus::kInterfaceDown, {}});
-      return batch_;
-    }
-    while (batch_.size() < most && next_incoming_ < incoming.size()) {
-      batch_.push_back({can::ReceiveStatus::kReceived, incoming[next_incoming_++]});
-      batch_.back().received.drops = drops_;
-      ++received;
+      r.status = can::ReceiveStatus::kInterfaceDown;
+      return r;
     }
     if (next_incoming_ == incoming.size()) {
+      // Emptied, the storage is kept: steady traffic allocates nothing here either.
       incoming.clear();
       next_incoming_ = 0;
+      return r;
     }
-    return batch_;
+    r.status = can::ReceiveStatus::kReceived;
+    r.received = incoming[next_incoming_++];
+    r.received.drops = drops_;
+    ++received;
+    return r;
   }
   [[nodiscard]] can::SendStatus send(const can::Frame& frame) override {
     if (!up) return can::SendStatus::kInterfaceDown;
@@ -116,8 +114,7 @@ class FakeBus final : public Bus {
   bool refuse_open = false;
   int opens = 0;
   int reopens = 0;
-  std::size_t received = 0;
-  int receives = 0;  // calls of receive_available
+  int received = 0;
 
  private:
   Journal& journal_;
@@ -126,7 +123,6 @@ class FakeBus final : public Bus {
   int descriptor_ = 10;
   std::uint32_t drops_ = 0;
   std::size_t next_incoming_ = 0;
-  std::vector<can::ReceiveResult> batch_;
 };
 
 class FakeNotifier final : public Notifier {

@@ -266,11 +266,10 @@ TEST_F(RunnerTest, ARebindStartsTheDropCounterAgainWithoutAFalseDropEvent) {
 
 TEST_F(RunnerTest, AFloodedBusIsReadAtMostABurstPerWakeUp) {
   make().start();
-  for (std::size_t i = 0; i < 3 * Runner::kFramesPerWakeup; ++i)
+  for (int i = 0; i < 3 * Runner::kFramesPerWakeup; ++i)
     bus_.arrive(0.01, switches(1, true, false));
   runner_->on_bus_readable();
   EXPECT_EQ(bus_.received, Runner::kFramesPerWakeup);
-  EXPECT_EQ(bus_.receives, 1);  // one system call for the burst
 }
 
 TEST_F(RunnerTest, TheWatchdogIsPingedOnlyByACompletedIteration) {

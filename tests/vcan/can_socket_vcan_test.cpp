@@ -6,10 +6,8 @@
 #include <unistd.h>
 
 #include <net/if.h>
-#include <algorithm>
 #include <array>
 #include <cstdio>
-#include <vector>
 
 #include <thread>
 
@@ -107,57 +105,6 @@ TEST_F(CanSocketOnVcan, MoreFiltersThanTheKernelTakesStillReceiveEverythingWante
 TEST_F(CanSocketOnVcan, NoFrameYetIsAnOrdinaryResult) {
   CanSocket socket(bus(), {});
   EXPECT_EQ(socket.receive().status, ReceiveStatus::kNoFrame);
-  EXPECT_TRUE(socket.receive_available().empty());
-}
-
-// Waits until `socket` has something to read.
-void wait_readable(const CanSocket& socket) {
-  pollfd p{socket.fd(), POLLIN, 0};
-  ASSERT_EQ(poll(&p, 1, 2000), 1);
-}
-
-TEST_F(CanSocketOnVcan, AWaitingBurstIsReadInOrderAtMostAsManyAtATimeAsAsked) {
-  SocketOptions options;
-  options.fd = true;
-  CanSocket socket(bus(), options);
-  CanSocket sender(bus(), options);
-  constexpr int kBurst = 100;
-  // Every third frame CAN FD and long, the others classic and short: each message's
-  // buffers must hold only its own frame.
-  for (int i = 0; i < kBurst; ++i) {
-    Frame frame;
-    frame.id = 0x100 + static_cast<std::uint32_t>(i);
-    frame.fd = i % 3 == 0;
-    frame.length = static_cast<std::uint8_t>(frame.fd ? 48 : 1 + i % 8);
-    std::fill_n(frame.data.begin(), frame.length, static_cast<std::uint8_t>(i));
-    ASSERT_EQ(sender.send(frame), SendStatus::kSent) << i;
-  }
-  wait_readable(socket);
-  std::vector<ReceiveResult> all;
-  const auto first = socket.receive_available(kMaxFramesPerReceive);
-  EXPECT_EQ(first.size(), kMaxFramesPerReceive);
-  all.insert(all.end(), first.begin(), first.end());
-  const auto few = socket.receive_available(3);
-  EXPECT_EQ(few.size(), 3U);
-  all.insert(all.end(), few.begin(), few.end());
-  const auto rest = socket.receive_available();
-  EXPECT_EQ(rest.size(), kBurst - kMaxFramesPerReceive - 3);
-  all.insert(all.end(), rest.begin(), rest.end());
-  EXPECT_TRUE(socket.receive_available().empty());
-  ASSERT_EQ(all.size(), static_cast<std::size_t>(kBurst));
-  for (int i = 0; i < kBurst; ++i) {
-    const ReceiveResult& r = all[static_cast<std::size_t>(i)];
-    ASSERT_EQ(r.status, ReceiveStatus::kReceived) << i;
-    EXPECT_EQ(r.received.frame.id, 0x100U + static_cast<std::uint32_t>(i));
-    EXPECT_EQ(r.received.frame.fd, i % 3 == 0) << i;
-    EXPECT_EQ(r.received.frame.length, i % 3 == 0 ? 48 : 1 + i % 8) << i;
-    EXPECT_EQ(r.received.frame.data[r.received.frame.length - 1U], i) << i;
-    EXPECT_EQ(r.received.drops, 0U);
-    EXPECT_GT(r.received.timestamp.count(), 0) << i;
-    if (i > 0) {
-      EXPECT_GE(r.received.timestamp, all[static_cast<std::size_t>(i) - 1].received.timestamp);
-    }
-  }
 }
 
 TEST_F(CanSocketOnVcan, DropCounterCountsAnOverrun) {
@@ -245,9 +192,6 @@ TEST_F(CanSocketOnVcan, DeletedAndRecreatedInterfaceIsReboundByName) {
   shell("ip link delete dev " + bus(1));
   EXPECT_EQ(receive_within(socket, 1s).status, ReceiveStatus::kInterfaceDown);
   EXPECT_FALSE(socket.reopen());  // gone: an ordinary answer, not an exception
-  const auto gone = socket.receive_available();
-  ASSERT_EQ(gone.size(), 1U);
-  EXPECT_EQ(gone[0].status, ReceiveStatus::kInterfaceDown);
   shell("ip link add dev " + bus(1) + " type vcan && ip link set " + bus(1) + " up");
   ASSERT_TRUE(socket.reopen());
   shell("cansend " + bus(1) + " 181#01");

@@ -8,8 +8,6 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
-#include <memory>
-#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -71,26 +69,17 @@ struct ReceiveResult {
   Received received;
 };
 
-// The most frames one CanSocket::receive_available() reads.
-inline constexpr std::size_t kMaxFramesPerReceive = 64;
-
 class CanSocket {
  public:
   // Throws CanError naming the interface when it does not exist or cannot be bound.
   CanSocket(std::string interface, SocketOptions options);
-  ~CanSocket();
+  ~CanSocket() = default;
   CanSocket(const CanSocket&) = delete;
   CanSocket& operator=(const CanSocket&) = delete;
-  CanSocket(CanSocket&& other) noexcept;
-  CanSocket& operator=(CanSocket&& other) noexcept;
+  CanSocket(CanSocket&& other) noexcept = default;
+  CanSocket& operator=(CanSocket&& other) noexcept = default;
 
   [[nodiscard]] ReceiveResult receive();
-  // Up to `most` (at most kMaxFramesPerReceive) of the frames waiting now, in one system
-  // call: what an event loop calls when fd() is readable, where receive() would need a
-  // second call to learn that no frame is left. Empty when none waited; a single
-  // kInterfaceDown result when the interface is gone. Valid until the next call.
-  [[nodiscard]] std::span<const ReceiveResult> receive_available(
-      std::size_t most = kMaxFramesPerReceive);
   // Blocks up to `timeout` for one frame (kNoFrame when none came): for tools and tests that
   // wait on one socket; event loops poll fd() and call receive().
   [[nodiscard]] ReceiveResult receive_wait(std::chrono::milliseconds timeout);
@@ -105,20 +94,14 @@ class CanSocket {
   [[nodiscard]] std::uint32_t drops() const { return drops_; }
 
  private:
-  struct Batch;
-
   [[nodiscard]] util::Fd open_and_bind();
   [[nodiscard]] ReceiveResult receive_with(int flags);
-  // What a receive's failure `error_number` means: no frame, or the interface gone; any
-  // other error throws.
-  [[nodiscard]] ReceiveStatus status_after_failure(int error_number) const;
 
   std::string interface_;
   SocketOptions options_;
   util::Fd fd_;
   std::uint32_t drops_ = 0;
   std::chrono::milliseconds receive_timeout_{0};  // the SO_RCVTIMEO now set
-  std::unique_ptr<Batch> batch_;                  // receive_available()'s, from its first call
 };
 
 }  // namespace abcd::can

@@ -11,7 +11,6 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
-#include <span>
 #include <string>
 
 #include "abcd/can/socket.hpp"
@@ -28,9 +27,7 @@ class Bus {
   // Binds to `interface` with `options`, replacing the socket in use only when that worked;
   // throws can::CanError naming the interface otherwise.
   virtual void open(const std::string& interface, const can::SocketOptions& options) = 0;
-  // The frames waiting now, at most `most`, in one call: empty when none waited; a single
-  // kInterfaceDown result when the interface is gone. Valid until the next call.
-  [[nodiscard]] virtual std::span<const can::ReceiveResult> receive_available(std::size_t most) = 0;
+  [[nodiscard]] virtual can::ReceiveResult receive() = 0;
   [[nodiscard]] virtual can::SendStatus send(const can::Frame& frame) = 0;
   // Binds again by name after kInterfaceDown; false while the interface does not exist.
   [[nodiscard]] virtual bool reopen() = 0;
@@ -92,7 +89,7 @@ class Runner {
  public:
   // One wake-up reads at most this many frames, so that a flooded bus cannot starve the
   // timers; the rest waits for the next wake-up (the descriptor stays readable).
-  static constexpr std::size_t kFramesPerWakeup = can::kMaxFramesPerReceive;
+  static constexpr int kFramesPerWakeup = 64;
   // A lost interface is looked for again this often.
   static constexpr Seconds kInterfaceRetry = 1.0;
   // systemd's STATUS= line is refreshed this often.

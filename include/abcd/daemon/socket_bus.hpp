@@ -13,9 +13,7 @@ namespace abcd::daemon {
 class SocketBus final : public Bus {
  public:
   void open(const std::string& interface, const can::SocketOptions& options) override;
-  [[nodiscard]] std::span<const can::ReceiveResult> receive_available(std::size_t most) override {
-    return socket_->receive_available(most);
-  }
+  [[nodiscard]] can::ReceiveResult receive() override { return socket_->receive(); }
   [[nodiscard]] can::SendStatus send(const can::Frame& frame) override {
     return socket_->send(frame);
   }
