@@ -460,6 +460,8 @@ void LoopSet::on_tick(Seconds t) {
 }
 
 void LoopSet::publish(Seconds t) {
+  // An event's reports are never overwritten by the next publish(): start() and take_over()
+  // come here without an event handler's flush first.
   flush_reports();
   for (RunningLoop& loop : loops_) schedule_setpoint(loop, t);
   queue_pump_frames(t);
