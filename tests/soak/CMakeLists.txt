@@ -10,3 +10,7 @@ target_compile_definitions(abcd-soak PRIVATE ABCD_PLANT="$<TARGET_FILE:abcd-plan
 add_executable(abcd_soak_plan_tests plan_test.cpp plan.cpp)
 target_link_libraries(abcd_soak_plan_tests PRIVATE GTest::gtest_main abcd_options)
 gtest_discover_tests(abcd_soak_plan_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+add_executable(abcd_soak_watch_tests bus_watch_test.cpp bus_watch.cpp)
+target_link_libraries(abcd_soak_watch_tests PRIVATE abcd::abcd GTest::gtest_main abcd_options)
+gtest_discover_tests(abcd_soak_watch_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

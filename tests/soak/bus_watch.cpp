@@ -6,6 +6,7 @@
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/can/socket.hpp"
+#include "abcd/canopen/configuration.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/util/clock.hpp"
@@ -36,6 +37,21 @@ double seconds_since_start(std::chrono::nanoseconds monotonic) {
 }
 
 }  // namespace
+
+std::optional<std::uint8_t> inputs_in_sdo_answer(canopen::NodeId node, const can::Frame& frame) {
+  if (frame.id != canopen::sdo_response_id(node) || frame.extended || frame.length != 8) {
+    return std::nullopt;
+  }
+  // An expedited upload's answer: scs 2, e and s set, the size in n.
+  const std::uint8_t command = frame.data[0];
+  if (canopen::sdo::specifier(command) != canopen::sdo::kServerInitiateUpload ||
+      (command & 0x03U) != 0x03U) {
+    return std::nullopt;
+  }
+  const auto index = static_cast<std::uint16_t>(frame.data[1] | (frame.data[2] << 8U));
+  if (index != canopen::object::kDigitalInputs8 || frame.data[3] != 1) return std::nullopt;
+  return frame.data[4];
+}
 
 double now_s() {
   return seconds_since_start(util::monotonic_now());
@@ -68,6 +84,7 @@ BusWatch::BusWatch(std::string interface, unsigned loops, double deadline_s, Ver
     r.faults_signal = daemon::frames::status_faults(loop);
     r.switches_id = canopen::kTpdo1Base + node;
     r.emcy_id = canopen::emcy_id(node);
+    r.node = node;
   }
   thread_ = std::thread([this] { run(); });
 }
@@ -196,7 +213,12 @@ void BusWatch::take(const can::Frame& frame, double t) {
     } else if (r.phase_signal.matches(frame)) {
       take_status(loop, frame, t);
     } else if (frame.id == r.switches_id && !frame.extended && frame.length >= 1) {
-      take_switches(loop, frame);
+      take_switches(loop, frame.data[0]);
+    } else if (const auto inputs = inputs_in_sdo_answer(r.node, frame)) {
+      // How abcd reads the switches when it configures a node after a lost heartbeat: the
+      // module's TPDO of a change during the outage is lost, and its next one comes only
+      // once abcd has acted on this read.
+      take_switches(loop, *inputs);
     } else if (frame.id == r.emcy_id && !frame.extended && frame.length == 8) {
       take_emcy(loop, frame, t);
     }
@@ -247,11 +269,11 @@ void BusWatch::take_status(unsigned loop, const can::Frame& frame, double t) {
   }
 }
 
-void BusWatch::take_switches(unsigned loop, const can::Frame& frame) {
+void BusWatch::take_switches(unsigned loop, std::uint8_t inputs) {
   // In the band: the lower float wet, the upper dry (bit 0 and bit 1 of the inputs). Only
   // before a relearn: learning itself drives the level onto the switches.
   LoopView& v = loops_[loop].view;
-  if ((frame.data[0] & 0x03U) != 0x01U && !v.learned) v.left_band = true;
+  if ((inputs & 0x03U) != 0x01U && !v.learned) v.left_band = true;
 }
 
 void BusWatch::take_emcy(unsigned loop, const can::Frame& frame, double t) {

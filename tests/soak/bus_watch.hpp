@@ -16,8 +16,13 @@
 
 #include "abcd/can/frame.hpp"
 #include "abcd/can/signal.hpp"
+#include "abcd/canopen/protocol.hpp"
 
 namespace abcd::soak {
+
+// The byte of 0x6000 sub 1 in `node`'s answer to an SDO read of it, if `frame` is that.
+[[nodiscard]] std::optional<std::uint8_t> inputs_in_sdo_answer(canopen::NodeId node,
+                                                               const can::Frame& frame);
 
 // Seconds on the driver's monotonic clock.
 [[nodiscard]] double now_s();
@@ -41,7 +46,7 @@ struct LoopView {
   double last_unsettled_t = -1.0;  // the last status frame with a phase other than constant
   double settled_since_t = -1.0;   // the first constant one after it
   bool learned = false;            // a learning phase since mark()
-  bool left_band = false;          // a switch frame out of the band since mark()
+  bool left_band = false;          // switches out of the band reported since mark()
   int fault_bits_seen = 0;         // every fault bit set since mark()
 };
 
@@ -83,6 +88,7 @@ class BusWatch {
     can::Signal faults_signal;
     std::uint32_t switches_id = 0;  // the module's TPDO1
     std::uint32_t emcy_id = 0;
+    canopen::NodeId node = 0;
     LoopView view;
     PumpWatch pump = PumpWatch::kJudged;
     double last_pump_t = -1.0;
@@ -98,7 +104,7 @@ class BusWatch {
   void take(const can::Frame& frame, double t);
   void take_pump(unsigned loop, double value, double t);
   void take_status(unsigned loop, const can::Frame& frame, double t);
-  void take_switches(unsigned loop, const can::Frame& frame);
+  void take_switches(unsigned loop, std::uint8_t inputs);
   void take_emcy(unsigned loop, const can::Frame& frame, double t);
   void check_silence(double t, double silent_s);
   bool is_foreign(const can::Frame& frame);
