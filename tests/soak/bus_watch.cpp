@@ -215,9 +215,9 @@ void BusWatch::take(const can::Frame& frame, double t) {
     } else if (frame.id == r.switches_id && !frame.extended && frame.length >= 1) {
       take_switches(loop, frame.data[0]);
     } else if (const auto inputs = inputs_in_sdo_answer(r.node, frame)) {
-      // How abcd reads the switches when it configures a node after a lost heartbeat: the
-      // module's TPDO of a change during the outage is lost, and its next one comes only
-      // once abcd has acted on this read.
+      // How abcd reads the switches when it configures a node (at a boot-up, after a lost
+      // heartbeat): the module's TPDO of a change during an outage is lost, and its next one
+      // comes only once abcd has acted on this read.
       take_switches(loop, *inputs);
     } else if (frame.id == r.emcy_id && !frame.extended && frame.length == 8) {
       take_emcy(loop, frame, t);
