@@ -42,10 +42,11 @@ std::optional<std::uint8_t> inputs_in_sdo_answer(canopen::NodeId node, const can
   if (frame.id != canopen::sdo_response_id(node) || frame.extended || frame.length != 8) {
     return std::nullopt;
   }
-  // An expedited upload's answer: scs 2, e and s set, the size in n.
+  // An expedited upload's answer (scs 2, e set), as abcd's client takes it: the byte is the
+  // first of the data whether or not the server gave the size.
   const std::uint8_t command = frame.data[0];
   if (canopen::sdo::specifier(command) != canopen::sdo::kServerInitiateUpload ||
-      (command & 0x03U) != 0x03U) {
+      (command & 0x02U) == 0) {
     return std::nullopt;
   }
   const auto index = static_cast<std::uint16_t>(frame.data[1] | (frame.data[2] << 8U));
@@ -215,9 +216,9 @@ void BusWatch::take(const can::Frame& frame, double t) {
     } else if (frame.id == r.switches_id && !frame.extended && frame.length >= 1) {
       take_switches(loop, frame.data[0]);
     } else if (const auto inputs = inputs_in_sdo_answer(r.node, frame)) {
-      // How abcd reads the switches when it configures a node (at a boot-up, after a lost
-      // heartbeat): the module's TPDO of a change during an outage is lost, and its next one
-      // comes only once abcd has acted on this read.
+      // How abcd reads the switches whenever it configures a node: the module's TPDO of a
+      // change during an outage is lost, and its next one may come only once abcd has acted
+      // on this read.
       take_switches(loop, *inputs);
     } else if (frame.id == r.emcy_id && !frame.extended && frame.length == 8) {
       take_emcy(loop, frame, t);

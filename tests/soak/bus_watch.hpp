@@ -1,7 +1,7 @@
 // The soak test's eyes: every frame on the bus, read in a thread of its own, turned into
 // what the invariants need. It judges the pump frames itself (range, gaps, the module's
-// deadline EMCY) and keeps, per loop, what abcd's status frames and the module's switch
-// frames said since the driver's last mark().
+// deadline EMCY) and keeps, per loop, what abcd's status frames and the module's switches
+// (its TPDO1, or its answer to abcd's SDO read of 0x6000) said since the driver's last mark().
 #pragma once
 
 #include <atomic>

@@ -20,8 +20,8 @@ can::Frame frame(std::uint32_t id, std::vector<std::uint8_t> data) {
   return f;
 }
 
-// What the emulated module answers to a read of `index` sub `sub`, as abcd's configuration
-// asks it after a lost heartbeat.
+// What the emulated module answers to a read of `index` sub `sub`, as abcd asks it whenever
+// it configures the node.
 can::Frame answer_of(Cia401Device& device, std::uint16_t index, std::uint8_t sub) {
   device.on_frame(1.0, frame(0x602, {0x40, static_cast<std::uint8_t>(index & 0xFFU),
                                      static_cast<std::uint8_t>(index >> 8U), sub, 0, 0, 0, 0}));
@@ -60,6 +60,11 @@ TEST_F(SoakSdoInputs, OtherAnswersAndFramesGiveNothing) {
   EXPECT_EQ(inputs_in_sdo_answer(2, frame(0x582, {0x60, 0x00, 0x60, 0x01, 0x03, 0, 0, 0})),
             std::nullopt)
       << "a download's confirmation";
+  EXPECT_EQ(inputs_in_sdo_answer(2, frame(0x582, {0x42, 0x00, 0x60, 0x01, 0x03, 0, 0, 0})), 0x03)
+      << "expedited without the size, which abcd's client takes too";
+  EXPECT_EQ(inputs_in_sdo_answer(2, frame(0x582, {0x41, 0x00, 0x60, 0x01, 0x01, 0, 0, 0})),
+            std::nullopt)
+      << "segmented: the size, not the data";
   EXPECT_EQ(inputs_in_sdo_answer(2, frame(0x582, {0x4F, 0x00, 0x60, 0x01})), std::nullopt)
       << "short";
 }
