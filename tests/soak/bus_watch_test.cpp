@@ -2,23 +2,15 @@
 
 #include <gtest/gtest.h>
 
-#include <vector>
-
+#include "../unit/canopen_frames.hpp"
 #include "abcd/canopen/cia401_device.hpp"
 
 namespace abcd::soak {
 namespace {
 
 using canopen::Cia401Device;
+using canopen::testing::frame;
 namespace cia401_input = canopen::cia401_input;
-
-can::Frame frame(std::uint32_t id, std::vector<std::uint8_t> data) {
-  can::Frame f;
-  f.id = id;
-  f.length = static_cast<std::uint8_t>(data.size());
-  std::copy(data.begin(), data.end(), f.data.begin());
-  return f;
-}
 
 // What the emulated module answers to a read of `index` sub `sub`, as abcd asks it whenever
 // it configures the node.

@@ -19,6 +19,7 @@
 #include <random>
 #include <thread>
 
+#include "../unit/canopen_frames.hpp"
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/can/socket.hpp"
@@ -288,14 +289,6 @@ void Soak::send_error(std::uint32_t error_class) {
   if (fd >= 0) close(fd);
 }
 
-can::Frame frame_of(std::uint32_t id, std::initializer_list<std::uint8_t> bytes) {
-  can::Frame f;
-  f.id = id;
-  f.length = static_cast<std::uint8_t>(bytes.size());
-  std::copy(bytes.begin(), bytes.end(), f.data.begin());
-  return f;
-}
-
 // SIGKILL (a crash) or SIGTERM (a clean stop, which must exit 0 and leave a valid state file).
 void Soak::stop_abcd(int signal) {
   bus_->begin_outage();
@@ -498,12 +491,12 @@ void Soak::emcy_burst(const Step& step) {
   const auto id = canopen::emcy_id(static_cast<canopen::NodeId>(step.loop + 1));
   for (std::size_t i = 0; i < 30; ++i) {
     const std::uint16_t code = kCodes.at((step.variant + i) % kCodes.size());
-    send(frame_of(id, {static_cast<std::uint8_t>(code & 0xFFU),
-                       static_cast<std::uint8_t>(code >> 8U), 0x11, 0, 0, 0, 0, 0}));
+    send(canopen::testing::frame(id, {static_cast<std::uint8_t>(code & 0xFFU),
+                                      static_cast<std::uint8_t>(code >> 8U), 0x11, 0, 0, 0, 0, 0}));
     sleep_s(0.02);
   }
   pause(1.0);
-  send(frame_of(id, {0, 0, 0, 0, 0, 0, 0, 0}));
+  send(canopen::testing::frame(id, {0, 0, 0, 0, 0, 0, 0, 0}));
 }
 
 void Soak::run_step(const Step& step) {
@@ -513,8 +506,8 @@ void Soak::run_step(const Step& step) {
       module_reboot(step);
       break;
     case Fault::kNmtReset:
-      send(frame_of(canopen::kNmtId,
-                    {static_cast<std::uint8_t>(step.variant % 2 == 0 ? 0x81 : 0x82), node}));
+      send(canopen::testing::frame(
+          canopen::kNmtId, {static_cast<std::uint8_t>(step.variant % 2 == 0 ? 0x81 : 0x82), node}));
       break;
     case Fault::kEmcyBurst:
       emcy_burst(step);
