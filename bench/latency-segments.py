@@ -43,8 +43,7 @@ def analyze(kind, target, events):
     ran_before = collections.Counter()
     between = collections.Counter()  # other system calls between the receive and the send
     last_wakeup, run = None, None
-    previous_on_cpu = {}
-    for t, cpu, tid, event, rest in events:
+    for t, _, tid, event, rest in events:
         if event == 'sched:sched_switch':
             m = re.search(r'prev_comm=(.*?) prev_pid=(\d+).*next_comm=(.*?) next_pid=(\d+)', rest)
             if not m:
@@ -53,7 +52,6 @@ def analyze(kind, target, events):
                 run = {'woken': last_wakeup, 'running': t, 'before': m.group(1)}
             elif int(m.group(2)) == target:
                 run = None
-            previous_on_cpu[cpu] = m.group(3)
         elif event == 'sched:sched_wakeup':
             m = re.search(r' pid=(\d+)', rest)
             if m and int(m.group(1)) == target:
