@@ -108,6 +108,17 @@ bool NodeManager::on_frame(Seconds t, const can::Frame& frame) {
   return false;
 }
 
+bool NodeManager::read_inputs_again(Seconds t) {
+  // A lost node's returning heartbeat boots it, and the boot reads them.
+  if (phase_ != Phase::kRunning || lost_ || !config_.inputs_subindex || !sdo_.idle()) {
+    return false;
+  }
+  reading_inputs_ = true;
+  sdo_.upload(t, object::kDigitalInputs8, *config_.inputs_subindex);
+  pump(t);
+  return true;
+}
+
 void NodeManager::on_tick(Seconds t) {
   sdo_.on_tick(t);
   pump(t);
@@ -233,6 +244,7 @@ void NodeManager::on_emcy(Seconds t, const can::Frame& frame) {
 
 void NodeManager::boot(Seconds t, std::string_view reason) {
   sdo_.clear();
+  reading_inputs_ = false;
   (void)sdo_.take_outgoing();
   (void)sdo_.take_results();
   phase_ = Phase::kBooting;
@@ -292,8 +304,13 @@ void NodeManager::pump(Seconds t) {
     if (results.empty()) return;
     for (const SdoResult& result : results) {
       // Results of a boot that another boot replaced were cleared with it; one arriving
-      // outside a boot is a transfer nobody waits for.
-      if (phase_ == Phase::kBooting) handle(t, result);
+      // outside a boot is a transfer nobody waits for, but for a read of the inputs.
+      if (phase_ == Phase::kBooting) {
+        handle(t, result);
+      } else if (std::exchange(reading_inputs_, false) && phase_ == Phase::kRunning) {
+        // Not answering is for the heartbeat to judge: the node is not booted again for it.
+        report_inputs(t, result);
+      }
     }
   }
 }
@@ -327,20 +344,24 @@ void NodeManager::handle(Seconds t, const SdoResult& result) {
       }
       break;
     case StepKind::kInputs:
-      if (result.ok() && !result.data.empty()) {
-        inputs_ = result.data[0];
-        event(t, NodeEvent::Kind::kInputsRead,
-              prefix() + "inputs " + text::object(result.index, result.subindex) + " = " +
-                  text::hex(result.data[0], 2));
-        events_.back().inputs = inputs_;
-      } else {
-        event(t, NodeEvent::Kind::kInputsUnread, prefix() + result.describe(config_.node), true);
-        events_.back().abort_code = result.abort_code;
-      }
+      report_inputs(t, result);
       break;
   }
   ++step_;
   run_step(t);
+}
+
+void NodeManager::report_inputs(Seconds t, const SdoResult& result) {
+  if (result.ok() && !result.data.empty()) {
+    inputs_ = result.data[0];
+    event(t, NodeEvent::Kind::kInputsRead,
+          prefix() + "inputs " + text::object(result.index, result.subindex) + " = " +
+              text::hex(result.data[0], 2));
+    events_.back().inputs = inputs_;
+  } else {
+    event(t, NodeEvent::Kind::kInputsUnread, prefix() + result.describe(config_.node), true);
+    events_.back().abort_code = result.abort_code;
+  }
 }
 
 void NodeManager::check_identity(Seconds t, const Step& step, const SdoResult& result) {
@@ -373,6 +394,7 @@ void NodeManager::check_identity(Seconds t, const Step& step, const SdoResult& r
 
 void NodeManager::give_up_for_now(Seconds t, const SdoResult& result) {
   sdo_.clear();
+  reading_inputs_ = false;
   phase_ = Phase::kRetryWait;
   alive_ = false;
   retry_at_ = t + retry_delay_;

@@ -430,6 +430,7 @@ void LoopSet::on_bus_error(Seconds t, const can::BusError& error) {
     bus_problem_ = problem;
     for (RunningLoop& loop : loops_) loop.logic.on_bus_problem(t, problem);
   }
+  if (error.restarted) read_inputs_again(t);
   publish(t);
 }
 
@@ -443,7 +444,14 @@ void LoopSet::on_interface(Seconds t, bool up) {
   flush_reports();
   bus_problem_ = !up;
   for (RunningLoop& loop : loops_) loop.logic.on_bus_problem(t, !up);
+  if (up) read_inputs_again(t);
   publish(t);
+}
+
+void LoopSet::read_inputs_again(Seconds t) {
+  for (ManagedNode& node : nodes_) {
+    if (node.manager.read_inputs_again(t)) drain(node, t);
+  }
 }
 
 void LoopSet::on_tick(Seconds t) {

@@ -155,6 +155,68 @@ TEST_F(NodeManagerTest, BootChecksTheIdentityWritesTheListReadsTheInputsAndStart
   EXPECT_EQ(master.next_wakeup(), 0.3);
 }
 
+TEST_F(NodeManagerTest, TheInputsAreReadAgainOnlyFromARunningNode) {
+  NodeManager master(basic_config());
+  EXPECT_FALSE(master.read_inputs_again(0.0));  // not started
+  master.start(0.0);
+  EXPECT_FALSE(master.read_inputs_again(0.0));  // booting: the boot reads them
+  exchange(master, 0.0);
+  (void)heard();
+  (void)master.take_events();
+  node.objects[{0x6000, 1}] = {0x01};
+  EXPECT_TRUE(master.read_inputs_again(0.1));
+  EXPECT_FALSE(master.read_inputs_again(0.1));  // one read at a time
+  exchange(master, 0.1);
+  EXPECT_EQ(heard(), (std::vector<Wire>{{kRequest, {0x40, 0x00, 0x60, 0x01, 0, 0, 0, 0}}}));
+  EXPECT_EQ(master.inputs(), 0x01);
+  const std::vector<NodeEvent> events = master.take_events();
+  ASSERT_EQ(kinds(events), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsRead}));
+  EXPECT_EQ(events[0].message, "node 5: inputs 0x6000 sub 1 = 0x01");
+  EXPECT_EQ(events[0].inputs, 0x01);
+
+  node.refuse[{0x6000, 1}] = 0x06040047;
+  EXPECT_TRUE(master.read_inputs_again(0.2));
+  exchange(master, 0.2);
+  const std::vector<NodeEvent> refused = master.take_events();
+  ASSERT_EQ(kinds(refused), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsUnread}));
+  EXPECT_TRUE(refused[0].warning);
+  EXPECT_EQ(refused[0].abort_code, 0x06040047U);
+  EXPECT_EQ(master.state(), NodeState::kOperational);
+  EXPECT_EQ(master.inputs(), 0x01);
+
+  master.on_tick(1.0);  // no heartbeat for longer than 0.3 s: lost
+  ASSERT_TRUE(has(master.take_events(), NodeEvent::Kind::kHeartbeatLost));
+  EXPECT_FALSE(master.read_inputs_again(1.0));
+}
+
+TEST_F(NodeManagerTest, AnUnansweredReadOfTheInputsLeavesTheBeatingNodeRunning) {
+  NodeManager master(basic_config());
+  master.start(0.0);
+  exchange(master, 0.0);
+  (void)master.take_events();
+  node.silent = true;
+  EXPECT_TRUE(master.read_inputs_again(0.1));
+  std::vector<NodeEvent> events;
+  for (Seconds t = 0.15; t < 1.5; t += 0.05) {
+    EXPECT_TRUE(master.on_frame(t, heartbeat(NmtState::kOperational)));
+    master.on_tick(t);
+    for (NodeEvent& e : master.take_events()) events.push_back(std::move(e));
+  }
+  EXPECT_EQ(kinds(events), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsUnread}));
+  EXPECT_EQ(master.state(), NodeState::kOperational);
+  EXPECT_TRUE(master.read_inputs_again(1.5));  // and it can be asked again
+}
+
+TEST_F(NodeManagerTest, WatchingOnlyReadsNoInputs) {
+  NodeManagerConfig config = basic_config();
+  config.nmt_commands = false;
+  NodeManager master(config);
+  master.start(0.0);
+  EXPECT_TRUE(master.on_frame(0.1, heartbeat(NmtState::kOperational)));
+  EXPECT_FALSE(master.read_inputs_again(0.2));
+  EXPECT_TRUE(master.take_outgoing().empty());
+}
+
 TEST_F(NodeManagerTest, ARefusedObjectIsReportedAndTheBootGoesOn) {
   node.refuse[{0x1800, 5}] = 0x06010002;
   NodeManager master(basic_config());

@@ -331,5 +331,51 @@ TEST(LoopSetCanopen, AModuleWithoutEventTimerIsJudgedAliveByItsHeartbeat) {
   EXPECT_NE(bus.set().loop(0).status().phase, StatusPhase::kFailSafe);
 }
 
+// A module whose inputs come on change only, the level falling between the switches; the
+// bus goes away for less than the heartbeat's consumer time (3 x 0.1 s, so the node is not
+// lost) while the level falls below the lower switch, and `back` brings it back. The
+// module's TPDO of that change was lost: whether the loop learns it.
+bool learns_the_change_lost_while_away(const std::function<void(Bus&)>& away,
+                                       const std::function<void(Bus&)>& back) {
+  Bus bus(kOneTank, {1});
+  refuse_event_timer(bus);
+  bus.start();
+  bus.run_until(5.0);
+  const double waiting = bus.set().loop(0).output();  // for the lower switch to go dry
+  away(bus);
+  bus.cut(true);
+  bus.lost_on_the_way = [](const can::Frame&) { return true; };
+  bus.device().set_digital_inputs(bus.now(), 0x00);
+  bus.run_until(bus.now() + 0.2);
+  bus.cut(false);
+  bus.lost_on_the_way = {};
+  back(bus);
+  bus.settle();
+  bus.run_until(bus.now() + 1.0);
+  EXPECT_TRUE(bus.logged("inputs 0x6000 sub 1 = 0x00"));
+  EXPECT_EQ(bus.set().node(0).state(), NodeState::kOperational);
+  return bus.set().loop(0).output() > waiting;  // filling
+}
+
+TEST(LoopSetCanopen, AfterTheInterfaceWasDownTheInputsAreReadAgain) {
+  EXPECT_TRUE(
+      learns_the_change_lost_while_away([](Bus& bus) { bus.set().on_interface(bus.now(), false); },
+                                        [](Bus& bus) { bus.set().on_interface(bus.now(), true); }));
+}
+
+TEST(LoopSetCanopen, AfterABusOffTheInputsAreReadAgain) {
+  EXPECT_TRUE(learns_the_change_lost_while_away(
+      [](Bus& bus) {
+        can::BusError off;
+        off.bus_off = true;
+        bus.set().on_bus_error(bus.now(), off);
+      },
+      [](Bus& bus) {
+        can::BusError restarted;
+        restarted.restarted = true;
+        bus.set().on_bus_error(bus.now(), restarted);
+      }));
+}
+
 }  // namespace
 }  // namespace abcd::daemon

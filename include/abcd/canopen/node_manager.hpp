@@ -98,6 +98,13 @@ class NodeManager {
   // Takes the node's frames (0x700+n, 0x080+n, 0x580+n); false for any other frame.
   bool on_frame(Seconds t, const can::Frame& frame);
   void on_tick(Seconds t);
+  // Reads the digital inputs again (0x6000 at the configured sub-index), reported as
+  // kInputsRead or kInputsUnread like the boot's read. For after the bus was away (the
+  // interface down, a bus-off): a TPDO the node sent meanwhile is lost, and a node whose
+  // inputs come on change only would not send them again before they change. Only for a
+  // node this master configured and runs and whose heartbeat is not lost, with no transfer
+  // under way (a boot reads them anyway); returns whether the read was started.
+  bool read_inputs_again(Seconds t);
   [[nodiscard]] Seconds next_wakeup() const;
   [[nodiscard]] std::vector<can::Frame> take_outgoing();
   [[nodiscard]] std::vector<NodeEvent> take_events();
@@ -133,6 +140,7 @@ class NodeManager {
   void run_step(Seconds t);
   void handle(Seconds t, const SdoResult& result);
   void check_identity(Seconds t, const Step& step, const SdoResult& result);
+  void report_inputs(Seconds t, const SdoResult& result);
   void finish_boot(Seconds t);
   void give_up_for_now(Seconds t, const SdoResult& result);
   // Moves the SDO client's frames and results on, in order, until it has nothing new.
@@ -153,6 +161,7 @@ class NodeManager {
   bool alive_ = false;
   Seconds last_sign_of_life_ = -kNever;
   std::optional<std::uint8_t> inputs_;
+  bool reading_inputs_ = false;  // read_inputs_again()'s upload is under way
 
   std::vector<Step> plan_;
   std::size_t step_ = 0;

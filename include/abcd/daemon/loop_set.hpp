@@ -178,6 +178,8 @@ class LoopSet {
   void drain(ManagedNode& node, Seconds t);
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
+  // The bus is back: what the nodes sent while it was away is lost, their inputs are read.
+  void read_inputs_again(Seconds t);
   // Configured and running: a node whose identity check failed is not, whatever it reports.
   [[nodiscard]] static bool usable(const ManagedNode& node);
   // "node 5", as the node manager's journal lines begin.
