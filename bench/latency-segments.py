@@ -38,6 +38,11 @@ def call_number(rest):
     return int(m.group(1)) if m else None
 
 
+def returned(rest):
+    m = re.search(r'= (-?\d+)', rest)
+    return int(m.group(1)) if m else 0
+
+
 def analyze(kind, target, events):
     segments = collections.defaultdict(list)
     ran_before = collections.Counter()
@@ -63,6 +68,10 @@ def analyze(kind, target, events):
                 run['wait'] = t
             elif enter and number == RECEIVE[kind] and 'receive' not in run:
                 run['receive'] = t
+            elif (not enter and number == RECEIVE[kind] and returned(rest) < 0 and
+                  'received' not in run):
+                # Nothing received (a blocking receive's timeout, EAGAIN): no answer yet.
+                run.pop('receive', None)
             elif not enter and number == RECEIVE[kind] and 'received' not in run:
                 # A receive that blocked (the echo's read) began before the wake-up.
                 run.setdefault('receive', run.get('wait', run['running']))
