@@ -110,13 +110,27 @@ bool NodeManager::on_frame(Seconds t, const can::Frame& frame) {
 
 bool NodeManager::read_inputs_again(Seconds t) {
   // A lost node's returning heartbeat boots it, and the boot reads them.
-  if (phase_ != Phase::kRunning || lost_ || !config_.inputs_subindex || !sdo_.idle()) {
-    return false;
-  }
+  if (phase_ != Phase::kRunning || lost_ || !config_.inputs_subindex) return false;
+  inputs_wanted_ = true;
+  // With its heartbeat watched, the read waits for the next one: an interface that is back
+  // only in name would take a request and time it out at every retry.
+  if (!heartbeat_watched()) start_wanted_read(t);
+  return true;
+}
+
+void NodeManager::start_wanted_read(Seconds t) {
+  // While running, this read is the only SDO transfer; one asked for during it follows it.
+  if (!inputs_wanted_ || reading_inputs_ || phase_ != Phase::kRunning || lost_) return;
+  inputs_wanted_ = false;
   reading_inputs_ = true;
   sdo_.upload(t, object::kDigitalInputs8, *config_.inputs_subindex);
   pump(t);
-  return true;
+}
+
+void NodeManager::forget_read() {
+  if (reading_inputs_) sdo_.clear();
+  reading_inputs_ = false;
+  inputs_wanted_ = false;
 }
 
 void NodeManager::on_tick(Seconds t) {
@@ -127,6 +141,7 @@ void NodeManager::on_tick(Seconds t) {
     return;
   }
   if (heartbeat_watched() && t >= last_heartbeat_ + consumer_timeout_) {
+    forget_read();  // the boot at its return reads them; nothing goes to a lost node
     lost_ = true;
     alive_ = false;
     event(t, NodeEvent::Kind::kHeartbeatLost,
@@ -206,6 +221,7 @@ void NodeManager::on_reported_state(Seconds t, NmtState reported) {
     case Phase::kRunning:
       if (reported == NmtState::kOperational) {
         set_state(t, NodeState::kOperational);
+        start_wanted_read(t);
       } else if (t >= started_at_ + config_.start_grace) {
         set_state(t, node_state(reported));
         boot(t, "heartbeat reports " + std::string(to_string(reported)));
@@ -243,8 +259,8 @@ void NodeManager::on_emcy(Seconds t, const can::Frame& frame) {
 }
 
 void NodeManager::boot(Seconds t, std::string_view reason) {
+  forget_read();
   sdo_.clear();
-  reading_inputs_ = false;
   (void)sdo_.take_outgoing();
   (void)sdo_.take_results();
   phase_ = Phase::kBooting;
@@ -310,6 +326,7 @@ void NodeManager::pump(Seconds t) {
       } else if (std::exchange(reading_inputs_, false) && phase_ == Phase::kRunning) {
         // Not answering is for the heartbeat to judge: the node is not booted again for it.
         report_inputs(t, result);
+        if (!heartbeat_watched()) start_wanted_read(t);
       }
     }
   }
@@ -394,7 +411,6 @@ void NodeManager::check_identity(Seconds t, const Step& step, const SdoResult& r
 
 void NodeManager::give_up_for_now(Seconds t, const SdoResult& result) {
   sdo_.clear();
-  reading_inputs_ = false;
   phase_ = Phase::kRetryWait;
   alive_ = false;
   retry_at_ = t + retry_delay_;

@@ -155,7 +155,7 @@ TEST_F(NodeManagerTest, BootChecksTheIdentityWritesTheListReadsTheInputsAndStart
   EXPECT_EQ(master.next_wakeup(), 0.3);
 }
 
-TEST_F(NodeManagerTest, TheInputsAreReadAgainOnlyFromARunningNode) {
+TEST_F(NodeManagerTest, TheInputsAreReadAgainAtTheNextHeartbeatOfARunningNode) {
   NodeManager master(basic_config());
   EXPECT_FALSE(master.read_inputs_again(0.0));  // not started
   master.start(0.0);
@@ -165,28 +165,73 @@ TEST_F(NodeManagerTest, TheInputsAreReadAgainOnlyFromARunningNode) {
   (void)master.take_events();
   node.objects[{0x6000, 1}] = {0x01};
   EXPECT_TRUE(master.read_inputs_again(0.1));
-  EXPECT_FALSE(master.read_inputs_again(0.1));  // one read at a time
-  exchange(master, 0.1);
-  EXPECT_EQ(heard(), (std::vector<Wire>{{kRequest, {0x40, 0x00, 0x60, 0x01, 0, 0, 0, 0}}}));
+  EXPECT_TRUE(master.take_outgoing().empty());  // not before the node is heard again
+  EXPECT_TRUE(master.on_frame(0.15, heartbeat(NmtState::kOperational)));
+  exchange(master, 0.15);
+  const Wire read{kRequest, {0x40, 0x00, 0x60, 0x01, 0, 0, 0, 0}};
+  EXPECT_EQ(heard(), (std::vector<Wire>{read}));
   EXPECT_EQ(master.inputs(), 0x01);
   const std::vector<NodeEvent> events = master.take_events();
   ASSERT_EQ(kinds(events), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsRead}));
   EXPECT_EQ(events[0].message, "node 5: inputs 0x6000 sub 1 = 0x01");
   EXPECT_EQ(events[0].inputs, 0x01);
 
-  node.refuse[{0x6000, 1}] = 0x06040047;
+  // Asked again while a read is under way: another read follows it.
   EXPECT_TRUE(master.read_inputs_again(0.2));
-  exchange(master, 0.2);
+  EXPECT_TRUE(master.on_frame(0.25, heartbeat(NmtState::kOperational)));
+  EXPECT_TRUE(master.read_inputs_again(0.26));
+  node.objects[{0x6000, 1}] = {0x00};
+  exchange(master, 0.27);
+  EXPECT_EQ(heard(), (std::vector<Wire>{read}));
+  EXPECT_TRUE(master.on_frame(0.35, heartbeat(NmtState::kOperational)));
+  exchange(master, 0.35);
+  EXPECT_EQ(heard(), (std::vector<Wire>{read}));
+  EXPECT_EQ(master.inputs(), 0x00);
+  EXPECT_EQ(
+      kinds(master.take_events()),
+      (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsRead, NodeEvent::Kind::kInputsRead}));
+
+  node.refuse[{0x6000, 1}] = 0x06040047;
+  EXPECT_TRUE(master.read_inputs_again(0.4));
+  EXPECT_TRUE(master.on_frame(0.45, heartbeat(NmtState::kOperational)));
+  exchange(master, 0.45);
   const std::vector<NodeEvent> refused = master.take_events();
   ASSERT_EQ(kinds(refused), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsUnread}));
   EXPECT_TRUE(refused[0].warning);
   EXPECT_EQ(refused[0].abort_code, 0x06040047U);
   EXPECT_EQ(master.state(), NodeState::kOperational);
-  EXPECT_EQ(master.inputs(), 0x01);
+  EXPECT_EQ(master.inputs(), 0x00);
 
   master.on_tick(1.0);  // no heartbeat for longer than 0.3 s: lost
   ASSERT_TRUE(has(master.take_events(), NodeEvent::Kind::kHeartbeatLost));
   EXPECT_FALSE(master.read_inputs_again(1.0));
+}
+
+TEST_F(NodeManagerTest, AReadOfTheInputsIsDroppedWhenTheNodeIsLost) {
+  NodeManager master(basic_config());
+  master.start(0.0);
+  exchange(master, 0.0);
+  (void)master.take_events();
+  node.silent = true;
+  EXPECT_TRUE(master.read_inputs_again(0.1));
+  EXPECT_TRUE(master.on_frame(0.15, heartbeat(NmtState::kOperational)));
+  EXPECT_EQ(master.take_outgoing().size(), 1U);  // the read
+  master.on_tick(0.5);                           // 0.3 s after that heartbeat: lost
+  master.on_tick(1.0);                           // past the read's SDO timeout
+  EXPECT_TRUE(master.take_outgoing().empty());   // not even an abort for the lost node
+  EXPECT_FALSE(has(master.take_events(), NodeEvent::Kind::kInputsUnread));
+}
+
+TEST_F(NodeManagerTest, ANodeWithoutHeartbeatHasItsInputsReadAtOnce) {
+  NodeManagerConfig config = basic_config();
+  config.configuration.pop_back();  // no producer heartbeat
+  NodeManager master(config);
+  master.start(0.0);
+  exchange(master, 0.0);
+  (void)heard();
+  EXPECT_TRUE(master.read_inputs_again(0.1));
+  exchange(master, 0.1);
+  EXPECT_EQ(heard(), (std::vector<Wire>{{kRequest, {0x40, 0x00, 0x60, 0x01, 0, 0, 0, 0}}}));
 }
 
 TEST_F(NodeManagerTest, AnUnansweredReadOfTheInputsLeavesTheBeatingNodeRunning) {

@@ -8,6 +8,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <utility>
 
 #include "abcd/canopen/cia401_device.hpp"
 #include "abcd/canopen/protocol.hpp"
@@ -342,11 +343,13 @@ bool learns_the_change_lost_while_away(const std::function<void(Bus&)>& away,
   bus.start();
   bus.run_until(5.0);
   const double waiting = bus.set().loop(0).output();  // for the lower switch to go dry
+  const Seconds went_away = bus.now();
   away(bus);
   bus.cut(true);
   bus.lost_on_the_way = [](const can::Frame&) { return true; };
   bus.device().set_digital_inputs(bus.now(), 0x00);
   bus.run_until(bus.now() + 0.2);
+  EXPECT_TRUE(bus.sent_with_id(0x601, went_away).empty());  // no read while it is away
   bus.cut(false);
   bus.lost_on_the_way = {};
   back(bus);
@@ -375,6 +378,44 @@ TEST(LoopSetCanopen, AfterABusOffTheInputsAreReadAgain) {
         restarted.restarted = true;
         bus.set().on_bus_error(bus.now(), restarted);
       }));
+}
+
+TEST(LoopSetCanopen, AReadOfTheInputsLostOnTheWayIsMadeAgainWhenTheBusComesBackAgain) {
+  Bus bus(kOneTank, {1});
+  refuse_event_timer(bus);
+  bus.start();
+  bus.run_until(5.0);
+  const double waiting = bus.set().loop(0).output();
+  const auto away = [&bus] {
+    bus.set().on_interface(bus.now(), false);
+    bus.cut(true);
+    bus.lost_on_the_way = [](const can::Frame&) { return true; };
+  };
+  const auto back = [&bus] {
+    bus.cut(false);
+    bus.lost_on_the_way = {};
+    bus.set().on_interface(bus.now(), true);
+    bus.settle();
+  };
+  away();
+  bus.device().set_digital_inputs(bus.now(), 0x00);
+  bus.run_until(bus.now() + 0.1);
+  EXPECT_TRUE(bus.sent_with_id(0x601, bus.now() - 0.1).empty());  // nothing while away
+  // Back, but the read of the inputs does not reach the module; then away again briefly.
+  bool lost_one = false;
+  bus.intercept = [&lost_one](const can::Frame& f) {
+    return f.id == 0x601 && !std::exchange(lost_one, true);
+  };
+  back();
+  bus.run_until(bus.now() + 0.15);
+  ASSERT_TRUE(lost_one);
+  away();
+  bus.run_until(bus.now() + 0.1);
+  back();
+  bus.run_until(bus.now() + 1.5);
+  EXPECT_TRUE(bus.logged("inputs 0x6000 sub 1 = 0x00"));
+  EXPECT_EQ(bus.set().node(0).state(), NodeState::kOperational);
+  EXPECT_GT(bus.set().loop(0).output(), waiting);
 }
 
 }  // namespace

@@ -7,8 +7,8 @@
 // other than operational after the node was configured, and when a lost node's heartbeat
 // returns: the identity checks (0x1000, 0x1018 sub 1 and 2, as configured), the
 // configuration's writes (a refused one is reported and the boot goes on), the upload of the
-// digital inputs, then NMT start. A node that does not answer an SDO is tried again after
-// 1 s, 2 s, 4 s ... up to 10 s, for ever. With NMT commands off ("watch only": another
+// digital inputs, then NMT start. A node that does not answer an SDO of a boot is tried again
+// after 1 s, 2 s, 4 s ... up to 10 s, for ever. With NMT commands off ("watch only": another
 // master owns the network) it sends nothing at all, not even an SDO read, which would
 // collide with that master's transfers on the same SDO channel; it only tracks the node.
 #pragma once
@@ -72,7 +72,7 @@ struct NodeEvent {
     kInputsRead,        // inputs holds 0x6000's byte
     kInputsUnread,      // the upload of 0x6000 was aborted (abort_code)
     kBootDone,          // configured, and started unless watching only
-    kNotAnswering,      // an SDO timed out: the boot is tried again later
+    kNotAnswering,      // an SDO of a boot timed out: the boot is tried again later
     kHeartbeatLost,
     kHeartbeatBack,
     kEmcy,       // emcy holds it
@@ -99,11 +99,13 @@ class NodeManager {
   bool on_frame(Seconds t, const can::Frame& frame);
   void on_tick(Seconds t);
   // Reads the digital inputs again (0x6000 at the configured sub-index), reported as
-  // kInputsRead or kInputsUnread like the boot's read. For after the bus was away (the
-  // interface down, a bus-off): a TPDO the node sent meanwhile is lost, and a node whose
-  // inputs come on change only would not send them again before they change. Only for a
-  // node this master configured and runs and whose heartbeat is not lost, with no transfer
-  // under way (a boot reads them anyway); returns whether the read was started.
+  // kInputsRead or kInputsUnread like the boot's read, but never booting the node again.
+  // For after the bus was away (the interface down, a bus-off): a TPDO the node sent
+  // meanwhile is lost, and a node whose inputs come on change only would not send them
+  // again before they change. The read goes out at the node's next operational heartbeat
+  // (at once when its heartbeat is not watched), after the one under way if there is one.
+  // Only for a node this master configured and runs and whose heartbeat is not lost (a boot
+  // reads them anyway); returns whether the inputs will be read.
   bool read_inputs_again(Seconds t);
   [[nodiscard]] Seconds next_wakeup() const;
   [[nodiscard]] std::vector<can::Frame> take_outgoing();
@@ -118,7 +120,7 @@ class NodeManager {
   // A frame came from the node since it was last found silent.
   [[nodiscard]] bool alive() const { return alive_; }
   [[nodiscard]] Seconds last_sign_of_life() const { return last_sign_of_life_; }
-  // The last value read from 0x6000 at a boot.
+  // The last value read from 0x6000, at a boot or by read_inputs_again().
   [[nodiscard]] std::optional<std::uint8_t> inputs() const { return inputs_; }
   // The heartbeat consumer time in force; kNever when the node's heartbeat is not watched.
   [[nodiscard]] Seconds heartbeat_timeout() const { return consumer_timeout_; }
@@ -141,6 +143,9 @@ class NodeManager {
   void handle(Seconds t, const SdoResult& result);
   void check_identity(Seconds t, const Step& step, const SdoResult& result);
   void report_inputs(Seconds t, const SdoResult& result);
+  void start_wanted_read(Seconds t);
+  // Drops a read of the inputs asked for or under way.
+  void forget_read();
   void finish_boot(Seconds t);
   void give_up_for_now(Seconds t, const SdoResult& result);
   // Moves the SDO client's frames and results on, in order, until it has nothing new.
@@ -161,7 +166,8 @@ class NodeManager {
   bool alive_ = false;
   Seconds last_sign_of_life_ = -kNever;
   std::optional<std::uint8_t> inputs_;
-  bool reading_inputs_ = false;  // read_inputs_again()'s upload is under way
+  bool inputs_wanted_ = false;   // read_inputs_again() asked, the read not yet started
+  bool reading_inputs_ = false;  // its upload is under way
 
   std::vector<Step> plan_;
   std::size_t step_ = 0;
