@@ -368,7 +368,9 @@ std::size_t count_of(const std::string& text, const std::string& what) {
 }
 
 TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEntitiesGo) {
-  const std::string broker_conf = broker_config("allow_anonymous true\n");
+  // Every message must reach the bridge: a bridge slowed down (a sanitized build, a busy
+  // guest) would otherwise lose all but 1 000 queued ones to the broker's default limit.
+  const std::string broker_conf = broker_config("allow_anonymous true\nmax_queued_messages 0\n");
   Child broker({"mosquitto", "-c", broker_conf}, path("broker.log"));
   ASSERT_TRUE(broker_up()) << "mosquitto did not start on port " << port();
   const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
@@ -406,9 +408,19 @@ TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEnt
       EXPECT_EQ(pub.wait(), 0) << testing::slurp(path(log_name));
     }
   };
+  // As long as the refusals keep coming (up to 5 min), or 30 s without a new one.
   const auto refusals_reach = [&](std::size_t n) {
-    for (int i = 0; i < 600; ++i) {
-      if (count_of(testing::slurp(path("bridge.log")), " ignored: ") >= n) return true;
+    std::size_t seen = 0;
+    auto last_progress = std::chrono::steady_clock::now();
+    const auto end = last_progress + 300s;
+    while (std::chrono::steady_clock::now() < end &&
+           std::chrono::steady_clock::now() - last_progress < 30s) {
+      const std::size_t count = count_of(testing::slurp(path("bridge.log")), " ignored: ");
+      if (count >= n) return true;
+      if (count > seen) {
+        seen = count;
+        last_progress = std::chrono::steady_clock::now();
+      }
       std::this_thread::sleep_for(100ms);
     }
     return false;
