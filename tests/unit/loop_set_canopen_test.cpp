@@ -332,6 +332,17 @@ TEST(LoopSetCanopen, AModuleWithoutEventTimerIsJudgedAliveByItsHeartbeat) {
   EXPECT_NE(bus.set().loop(0).status().phase, StatusPhase::kFailSafe);
 }
 
+// Nothing passes between the daemon and the modules, either way.
+void cut_off(Bus& bus) {
+  bus.cut(true);
+  bus.lost_on_the_way = [](const can::Frame&) { return true; };
+}
+
+void reconnect(Bus& bus) {
+  bus.cut(false);
+  bus.lost_on_the_way = {};
+}
+
 // A module whose inputs come on change only, the level falling between the switches; the
 // bus goes away for less than the heartbeat's consumer time (3 x 0.1 s, so the node is not
 // lost) while the level falls below the lower switch, and `back` brings it back. The
@@ -345,13 +356,11 @@ bool learns_the_change_lost_while_away(const std::function<void(Bus&)>& away,
   const double waiting = bus.set().loop(0).output();  // for the lower switch to go dry
   const Seconds went_away = bus.now();
   away(bus);
-  bus.cut(true);
-  bus.lost_on_the_way = [](const can::Frame&) { return true; };
+  cut_off(bus);
   bus.device().set_digital_inputs(bus.now(), 0x00);
   bus.run_until(bus.now() + 0.2);
   EXPECT_TRUE(bus.sent_with_id(0x601, went_away).empty());  // no read while it is away
-  bus.cut(false);
-  bus.lost_on_the_way = {};
+  reconnect(bus);
   back(bus);
   bus.settle();
   bus.run_until(bus.now() + 1.0);
@@ -388,12 +397,10 @@ TEST(LoopSetCanopen, AReadOfTheInputsLostOnTheWayIsMadeAgainWhenTheBusComesBackA
   const double waiting = bus.set().loop(0).output();
   const auto away = [&bus] {
     bus.set().on_interface(bus.now(), false);
-    bus.cut(true);
-    bus.lost_on_the_way = [](const can::Frame&) { return true; };
+    cut_off(bus);
   };
   const auto back = [&bus] {
-    bus.cut(false);
-    bus.lost_on_the_way = {};
+    reconnect(bus);
     bus.set().on_interface(bus.now(), true);
     bus.settle();
   };
