@@ -367,6 +367,25 @@ std::size_t count_of(const std::string& text, const std::string& what) {
   return n;
 }
 
+// Whether `file` comes to hold `what` `n` times, waiting as long as it keeps growing (up to
+// 5 min), or 30 s without a new one.
+bool keeps_growing_to(const std::string& file, const std::string& what, std::size_t n) {
+  std::size_t seen = 0;
+  auto last_progress = std::chrono::steady_clock::now();
+  const auto end = last_progress + 300s;
+  while (std::chrono::steady_clock::now() < end &&
+         std::chrono::steady_clock::now() - last_progress < 30s) {
+    const std::size_t count = count_of(testing::slurp(file), what);
+    if (count >= n) return true;
+    if (count > seen) {
+      seen = count;
+      last_progress = std::chrono::steady_clock::now();
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  return false;
+}
+
 TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEntitiesGo) {
   // Every message must reach the bridge: a bridge slowed down (a sanitized build, a busy
   // guest) would otherwise lose all but 1 000 queued ones to the broker's default limit.
@@ -408,22 +427,8 @@ TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEnt
       EXPECT_EQ(pub.wait(), 0) << testing::slurp(path(log_name));
     }
   };
-  // As long as the refusals keep coming (up to 5 min), or 30 s without a new one.
   const auto refusals_reach = [&](std::size_t n) {
-    std::size_t seen = 0;
-    auto last_progress = std::chrono::steady_clock::now();
-    const auto end = last_progress + 300s;
-    while (std::chrono::steady_clock::now() < end &&
-           std::chrono::steady_clock::now() - last_progress < 30s) {
-      const std::size_t count = count_of(testing::slurp(path("bridge.log")), " ignored: ");
-      if (count >= n) return true;
-      if (count > seen) {
-        seen = count;
-        last_progress = std::chrono::steady_clock::now();
-      }
-      std::this_thread::sleep_for(100ms);
-    }
-    return false;
+    return keeps_growing_to(path("bridge.log"), " ignored: ", n);
   };
   // A first round warms the allocator; the memory after it is the baseline for 10 000 more.
   flood("pub1.txt");
