@@ -120,17 +120,10 @@ bool NodeManager::read_inputs_again(Seconds t) {
 
 void NodeManager::start_wanted_read(Seconds t) {
   // While running, this read is the only SDO transfer; one asked for during it follows it.
-  if (!inputs_wanted_ || reading_inputs_ || phase_ != Phase::kRunning || lost_) return;
+  if (!inputs_wanted_ || !sdo_.idle() || phase_ != Phase::kRunning || lost_) return;
   inputs_wanted_ = false;
-  reading_inputs_ = true;
   sdo_.upload(t, object::kDigitalInputs8, *config_.inputs_subindex);
   pump(t);
-}
-
-void NodeManager::forget_read() {
-  if (reading_inputs_) sdo_.clear();
-  reading_inputs_ = false;
-  inputs_wanted_ = false;
 }
 
 void NodeManager::on_tick(Seconds t) {
@@ -141,7 +134,9 @@ void NodeManager::on_tick(Seconds t) {
     return;
   }
   if (heartbeat_watched() && t >= last_heartbeat_ + consumer_timeout_) {
-    forget_read();  // the boot at its return reads them; nothing goes to a lost node
+    // The boot at its return reads the inputs; nothing goes to a lost node.
+    inputs_wanted_ = false;
+    sdo_.clear();
     lost_ = true;
     alive_ = false;
     event(t, NodeEvent::Kind::kHeartbeatLost,
@@ -259,7 +254,7 @@ void NodeManager::on_emcy(Seconds t, const can::Frame& frame) {
 }
 
 void NodeManager::boot(Seconds t, std::string_view reason) {
-  forget_read();
+  inputs_wanted_ = false;
   sdo_.clear();
   (void)sdo_.take_outgoing();
   (void)sdo_.take_results();
@@ -320,10 +315,11 @@ void NodeManager::pump(Seconds t) {
     if (results.empty()) return;
     for (const SdoResult& result : results) {
       // Results of a boot that another boot replaced were cleared with it; one arriving
-      // outside a boot is a transfer nobody waits for, but for a read of the inputs.
+      // outside a boot is a transfer nobody waits for, but while running: the only
+      // transfer then is a read of the inputs.
       if (phase_ == Phase::kBooting) {
         handle(t, result);
-      } else if (std::exchange(reading_inputs_, false) && phase_ == Phase::kRunning) {
+      } else if (phase_ == Phase::kRunning) {
         // Not answering is for the heartbeat to judge: the node is not booted again for it.
         report_inputs(t, result);
         if (!heartbeat_watched()) start_wanted_read(t);

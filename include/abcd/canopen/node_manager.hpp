@@ -144,8 +144,6 @@ class NodeManager {
   void check_identity(Seconds t, const Step& step, const SdoResult& result);
   void report_inputs(Seconds t, const SdoResult& result);
   void start_wanted_read(Seconds t);
-  // Drops a read of the inputs asked for or under way.
-  void forget_read();
   void finish_boot(Seconds t);
   void give_up_for_now(Seconds t, const SdoResult& result);
   // Moves the SDO client's frames and results on, in order, until it has nothing new.
@@ -166,8 +164,7 @@ class NodeManager {
   bool alive_ = false;
   Seconds last_sign_of_life_ = -kNever;
   std::optional<std::uint8_t> inputs_;
-  bool inputs_wanted_ = false;   // read_inputs_again() asked, the read not yet started
-  bool reading_inputs_ = false;  // its upload is under way
+  bool inputs_wanted_ = false;  // read_inputs_again() asked, the read not yet started
 
   std::vector<Step> plan_;
   std::size_t step_ = 0;
