@@ -113,6 +113,16 @@ class NodeManagerTest : public ::testing::Test {
   // The master's frames of this one boot: what the node heard since the last call.
   std::vector<Wire> heard() { return std::exchange(node.heard, {}); }
 
+  // A master that has booted the node, its frames and events of the boot taken.
+  NodeManager booted(const NodeManagerConfig& config) {
+    NodeManager master(config);
+    master.start(0.0);
+    exchange(master, 0.0);
+    (void)heard();
+    (void)master.take_events();
+    return master;
+  }
+
   ScriptedNode node;
 };
 
@@ -208,10 +218,7 @@ TEST_F(NodeManagerTest, TheInputsAreReadAgainAtTheNextHeartbeatOfARunningNode) {
 }
 
 TEST_F(NodeManagerTest, AReadOfTheInputsIsDroppedWhenTheNodeIsLost) {
-  NodeManager master(basic_config());
-  master.start(0.0);
-  exchange(master, 0.0);
-  (void)master.take_events();
+  NodeManager master = booted(basic_config());
   node.silent = true;
   EXPECT_TRUE(master.read_inputs_again(0.1));
   EXPECT_TRUE(master.on_frame(0.15, heartbeat(NmtState::kOperational)));
@@ -225,20 +232,14 @@ TEST_F(NodeManagerTest, AReadOfTheInputsIsDroppedWhenTheNodeIsLost) {
 TEST_F(NodeManagerTest, ANodeWithoutHeartbeatHasItsInputsReadAtOnce) {
   NodeManagerConfig config = basic_config();
   config.configuration.pop_back();  // no producer heartbeat
-  NodeManager master(config);
-  master.start(0.0);
-  exchange(master, 0.0);
-  (void)heard();
+  NodeManager master = booted(config);
   EXPECT_TRUE(master.read_inputs_again(0.1));
   exchange(master, 0.1);
   EXPECT_EQ(heard(), (std::vector<Wire>{{kRequest, {0x40, 0x00, 0x60, 0x01, 0, 0, 0, 0}}}));
 }
 
 TEST_F(NodeManagerTest, AnUnansweredReadOfTheInputsLeavesTheBeatingNodeRunning) {
-  NodeManager master(basic_config());
-  master.start(0.0);
-  exchange(master, 0.0);
-  (void)master.take_events();
+  NodeManager master = booted(basic_config());
   node.silent = true;
   EXPECT_TRUE(master.read_inputs_again(0.1));
   std::vector<NodeEvent> events;
