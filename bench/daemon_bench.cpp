@@ -44,6 +44,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "abcd/can/layout.hpp"
@@ -412,6 +413,31 @@ class LatencySamples {
   std::optional<double> last_output_;
 };
 
+// Where the p50 ratio of these samples lies with 95 % confidence, by the bootstrap (both sets
+// drawn again with replacement): how far a run's figure is from the next run's by the sampling
+// alone. The guest's speed, which changes between runs, widens the spread beyond this.
+std::pair<double, double> ratio50_interval(const std::vector<double>& daemon_us,
+                                           const std::vector<double>& echo_us) {
+  if (daemon_us.empty() || echo_us.empty()) return {std::nan(""), std::nan("")};
+  constexpr int kResamples = 2000;
+  std::minstd_rand random(3);
+  const auto median_of_a_draw = [&random](const std::vector<double>& from,
+                                          std::vector<double>& draw) {
+    std::uniform_int_distribution<std::size_t> pick(0, from.size() - 1);
+    for (double& x : draw) x = from[pick(random)];
+    return percentile(draw, 0.5);
+  };
+  std::vector<double> daemon_draw(daemon_us.size());
+  std::vector<double> echo_draw(echo_us.size());
+  std::vector<double> ratios;
+  ratios.reserve(kResamples);
+  for (int i = 0; i < kResamples; ++i) {
+    const double daemon = median_of_a_draw(daemon_us, daemon_draw);
+    ratios.push_back(daemon / median_of_a_draw(echo_us, echo_draw));
+  }
+  return {percentile(ratios, 0.025), percentile(ratios, 0.975)};
+}
+
 // `judge_p99`: the tail is judged only where both run at SCHED_FIFO; at normal scheduling it
 // is the kernel scheduler's, for the echo as much as for abcd, and only reported.
 void report_latency(const LatencySamples& samples, std::uint32_t drops, int seconds, int priority,
@@ -429,7 +455,9 @@ void report_latency(const LatencySamples& samples, std::uint32_t drops, int seco
   std::printf("  abcd:          %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
               daemon_us.size(), percentile(daemon_us, 0.5), percentile(daemon_us, 0.99),
               samples.output_changes);
-  std::printf("  ratio abcd / echo: p50 %.2f, p99 %.2f\n", ratio50, ratio99);
+  const auto [low50, high50] = ratio50_interval(daemon_us, echo_us);
+  std::printf("  ratio abcd / echo: p50 %.2f (95 %% bootstrap interval %.2f to %.2f), p99 %.2f\n",
+              ratio50, low50, high50, ratio99);
   for (const auto& [name, samples_us] :
        {std::pair{"echo", &echo_us}, std::pair{"abcd", &daemon_us}}) {
     std::printf("  %s quantiles (us):", name);
