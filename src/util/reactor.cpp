@@ -9,6 +9,8 @@
 #include <array>
 #include <csignal>
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 
 namespace abcd::util {
 namespace {
@@ -100,9 +102,10 @@ void Reactor::read_signals() {
     const auto count = static_cast<std::size_t>(n) / sizeof(signalfd_siginfo);
     for (std::size_t i = 0; i < count; ++i) {
       const int signo = static_cast<int>(infos[i].ssi_signo);
-      for (const auto& [s, callback] : signal_callback_of_) {
-        if (s != signo) continue;
-        signal_callbacks_[callback](signo);
+      // By index: on_signals() from the callback adds to the list.
+      for (std::size_t k = 0; k < signal_callback_of_.size(); ++k) {
+        if (signal_callback_of_[k].first != signo) continue;
+        signal_callbacks_[signal_callback_of_[k].second](signo);
         if (exit_code_) return;
         break;
       }
@@ -116,12 +119,30 @@ void Reactor::dispatch(std::uint64_t tag) {
     // EAGAIN: re-armed since it fired; the new instant is still to come.
     if (read(timer_.get(), &expirations, sizeof expirations) != sizeof expirations) return;
     armed_for_ = std::chrono::nanoseconds::max();  // a one-shot timer is disarmed by firing
-    if (on_timer_) on_timer_();
+    // A copy: on_timer() from the callback replaces on_timer_.
+    if (const auto fire = on_timer_) fire();
   } else if (tag == kSignals) {
     read_signals();
   } else {
     sources_[tag - kFirstSource].on_readable();
   }
+}
+
+void Reactor::check_open(std::size_t polled, short revents) {
+  if (tags_[polled] < kFirstSource) return;
+  Source& source = sources_[tags_[polled] - kFirstSource];
+  const int fd = polled_[polled].fd;
+  if ((revents & POLLNVAL) == 0) {
+    source.closed = -1;
+    return;
+  }
+  // Once is a descriptor closed by its owner after descriptor() was asked; asked again.
+  if (source.closed == fd) {
+    throw std::logic_error("reactor: watched source " +
+                           std::to_string(tags_[polled] - kFirstSource) +
+                           " still gives descriptor " + std::to_string(fd) + ", which is not open");
+  }
+  source.closed = fd;
 }
 
 int Reactor::run() {
@@ -131,14 +152,12 @@ int Reactor::run() {
     const int n = poll(polled_.data(), polled_.size(), -1);
     if (n < 0 && errno != EINTR) throw_system_error("poll");
     for (std::size_t i = 0; n > 0 && i < polled_.size() && !exit_code_; ++i) {
-      // POLLNVAL: closed by its owner after descriptor() was asked; asked again next time.
+      check_open(i, polled_[i].revents);
       if ((polled_[i].revents & (POLLIN | POLLERR | POLLHUP)) != 0) dispatch(tags_[i]);
     }
     if (exit_code_) break;
-    for (const auto& after : after_each_) {
-      after();
-      if (exit_code_) break;
-    }
+    // By index: after_each() from a callback adds to the list.
+    for (std::size_t i = 0; i < after_each_.size() && !exit_code_; ++i) after_each_[i]();
   }
   const int code = *exit_code_;
   exit_code_.reset();

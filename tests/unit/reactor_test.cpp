@@ -9,6 +9,7 @@
 #include <atomic>
 #include <csignal>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
@@ -344,6 +345,78 @@ TEST(Reactor, SignalIsDeliveredToItsCallback) {
   ASSERT_EQ(raise(SIGUSR2), 0);  // blocked now: pending until the signalfd reads it
   EXPECT_EQ(reactor.run(), SIGUSR2);
   EXPECT_EQ(got, SIGUSR2);
+}
+
+// Registrations from a callback may grow the reactor's lists while that callback runs: the
+// callback must stay intact. A moved or destroyed one shows under the sanitizers, and may show
+// here in what it captured.
+TEST(Reactor, ASignalCallbackThatAddsSignalsRunsOnIntact) {
+  Reactor reactor;
+  bool intact = false;
+  // Two references: small enough for std::function to hold it in place, where a growing
+  // list would move it.
+  reactor.on_signals({SIGUSR1}, [&reactor, &intact](int) {
+    reactor.on_signals({SIGUSR2}, [&reactor](int signo) { reactor.stop(signo); });
+    reactor.on_signals({SIGWINCH}, [](int) {});
+    intact = true;
+    ASSERT_EQ(raise(SIGUSR2), 0);
+  });
+  ASSERT_EQ(raise(SIGUSR1), 0);
+  EXPECT_EQ(reactor.run(), SIGUSR2);
+  EXPECT_TRUE(intact);
+}
+
+TEST(Reactor, ATimerCallbackThatReplacesTheTimerRunsOnIntact) {
+  Reactor reactor;
+  std::string seen;
+  const std::string captured(64, 't');
+  auto first_at = 0ns;
+  reactor.on_timer([&first_at] { return first_at; },
+                   [&reactor, &seen, captured] {
+                     reactor.on_timer([] { return 0ns; }, [&reactor] { reactor.stop(3); });
+                     seen = captured;
+                   });
+  EXPECT_EQ(reactor.run(), 3);
+  EXPECT_EQ(seen, captured);
+}
+
+TEST(Reactor, AnAfterEachThatAddsMoreRunsOnIntactAndTheAddedOnesRunToo) {
+  Reactor reactor;
+  std::string seen;
+  const std::string captured(64, 'a');
+  int added_calls = 0;
+  int wakeups = 0;
+  auto timer_at = 0ns;
+  reactor.on_timer([&timer_at] { return timer_at; }, [] {});
+  reactor.after_each([&] { ++wakeups; });
+  reactor.after_each([&reactor, &seen, &added_calls, &wakeups, captured] {
+    if (wakeups == 1) {
+      for (int i = 0; i < 8; ++i) reactor.after_each([&added_calls] { ++added_calls; });
+      seen = captured;
+    }
+    if (wakeups == 2) reactor.stop(0);
+  });
+  EXPECT_EQ(reactor.run(), 0);
+  EXPECT_EQ(seen, captured);
+  // In the wake-up that added them, after the others; the second stopped before them.
+  EXPECT_EQ(added_calls, 8);
+}
+
+TEST(Reactor, ASourceThatKeepsGivingAClosedDescriptorIsNamedNotPolledForEver) {
+  Reactor reactor;
+  int stale = -1;
+  {
+    const Pipe pipe;
+    stale = pipe.read_end.get();
+  }  // closed here: the source below still gives its number
+  reactor.watch([stale] { return stale; }, [] {});
+  try {
+    (void)reactor.run();
+    FAIL() << "run() returned";
+  } catch (const std::logic_error& e) {
+    EXPECT_NE(std::string(e.what()).find("descriptor " + std::to_string(stale)), std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // The one event loop of abcd's programs: poll(2) over the descriptors they watch, one
 // CLOCK_MONOTONIC timerfd and one signalfd. Single-threaded: every call, and stop(), is
-// made from the thread that runs it (from its callbacks, or before run()).
+// made from the thread that runs it (from its callbacks, or before run()). A call from a
+// callback leaves the callback being called intact, whatever it registers or replaces.
 //
 // poll, not epoll: a program watches three to a few descriptors, which poll takes afresh at
 // every wait, and a socket wakes a poller directly, where it wakes epoll's callback, which
@@ -30,7 +31,9 @@ class Reactor {
   // Calls on_readable() when the descriptor is readable. `descriptor` is asked again before
   // every wait, so a socket re-opened or re-bound by its owner is waited on through its new
   // number; -1 means "none now" (nothing is watched for this source until it is >= 0
-  // again). Sources are served before the timer and the signals of the same wake-up.
+  // again). Sources are served before the timer and the signals of the same wake-up. A
+  // descriptor that is not open is its owner's bug: given again after poll() said so, run()
+  // throws std::logic_error naming it, rather than wake up at once for ever.
   void watch(std::function<int()> descriptor, std::function<void()> on_readable);
   // Blocks these signals for the calling thread and calls on_signal(signo) for each one
   // that arrives (through a signalfd). A later call adds signals with their own callback.
@@ -55,25 +58,27 @@ class Reactor {
   struct Source {
     std::function<int()> descriptor;
     std::function<void()> on_readable;
+    int closed = -1;  // the descriptor poll() last found not open
   };
 
   // Every descriptor of this wait into polled_, what each is into tags_.
   void collect_descriptors();
   void arm_timer_for_next_wakeup();
   void dispatch(std::uint64_t tag);
+  void check_open(std::size_t polled, short revents);
   void read_signals();
 
   std::vector<pollfd> polled_;
   std::vector<std::uint64_t> tags_;
   Fd timer_;
   Fd signal_fd_;
-  // A deque: watch() from a callback must not move the source being called.
+  // Deques: a registration from a callback must not move the callback being called.
   std::deque<Source> sources_;
-  std::vector<std::function<void(int)>> signal_callbacks_;
+  std::deque<std::function<void(int)>> signal_callbacks_;
   std::vector<std::pair<int, std::size_t>> signal_callback_of_;  // signal, its callback
   std::function<std::chrono::nanoseconds()> next_wakeup_;
   std::function<void()> on_timer_;
-  std::vector<std::function<void()>> after_each_;
+  std::deque<std::function<void()>> after_each_;
   std::chrono::nanoseconds armed_for_ = std::chrono::nanoseconds::max();  // max: disarmed
   std::optional<int> exit_code_;
 };
