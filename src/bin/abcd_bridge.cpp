@@ -523,24 +523,12 @@ int main(int argc, char** argv) {
   // The journal (or a file) sees each line when it happens, not when a buffer fills.
   spdlog::flush_on(spdlog::level::debug);
   mosquitto_lib_init();
-  int code = 0;
-  try {
+  const int code = abcd::util::exit_code_of("abcd-bridge", [&] {
     const auto config = abcd::bridge::load_bridge_config(path);
-    if (check_only) {
-      std::cout << path << ": ok, " << config.loops.size() << " loop(s)\n";
-    } else {
-      code = run(config);
-    }
-  } catch (const abcd::config::ConfigError& e) {
-    std::cerr << "abcd-bridge: " << e.what() << '\n';
-    code = abcd::util::kExitConfig;
-  } catch (const abcd::can::CanError& e) {
-    std::cerr << "abcd-bridge: " << e.what() << '\n';
-    code = abcd::util::kExitUnavailable;
-  } catch (const std::exception& e) {
-    std::cerr << "abcd-bridge: " << e.what() << '\n';
-    code = abcd::util::kExitSoftware;
-  }
+    if (!check_only) return run(config);
+    std::cout << path << ": ok, " << config.loops.size() << " loop(s)\n";
+    return 0;
+  });
   mosquitto_lib_cleanup();
   return code;
 }
