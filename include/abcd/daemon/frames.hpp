@@ -1,4 +1,4 @@
-// abcd's own frames, in one place: AbcdStatus and AbcdCommand (docs/can-protocol.md,
+// abcd's own frames, in one place: AbcdStatus, AbcdCounters and AbcdCommand (docs/can-protocol.md,
 // docs/abcd.dbc). The daemon, the benchmark and the tests use these instead of literals.
 #pragma once
 

@@ -1,8 +1,8 @@
 // One control loop of the daemon, as pure logic fed with times: the adaptive controller
 // plus what running it next to a real pump needs. Operating modes (auto, off, manual), the
-// fail-safe output when the switches cannot be trusted, a slew-rate limit, and pump
-// protection (starts per hour, minimum off time). The daemon's event loop only moves frames
-// and time in and out.
+// fail-safe output when the switches cannot be trusted, a slew-rate limit, pump protection
+// (starts per hour, minimum off and run times, the no-progress stop) and the alarm floats.
+// The daemon's event loop only moves frames and time in and out.
 #pragma once
 
 #include <array>
