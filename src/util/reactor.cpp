@@ -20,6 +20,36 @@ constexpr std::uint64_t kTimer = 0;
 constexpr std::uint64_t kSignals = 1;
 constexpr std::uint64_t kFirstSource = 2;
 
+// Calls `held`, taken out of its place for the call and put back after it unless the call
+// registered a new one (`generation` moved on): the one running outlives its call, and
+// swapping a std::function allocates nothing.
+template <typename Result>
+Result call_in_place(std::function<Result()>& held, const std::uint64_t& generation) {
+  class PutBack {
+   public:
+    PutBack(std::function<Result()>& place, const std::uint64_t& generation)
+        : place_(place), generation_(generation), before_(generation) {
+      function_.swap(place_);
+    }
+    ~PutBack() {
+      if (generation_ == before_) place_.swap(function_);
+    }
+    PutBack(const PutBack&) = delete;
+    PutBack& operator=(const PutBack&) = delete;
+    PutBack(PutBack&&) = delete;
+    PutBack& operator=(PutBack&&) = delete;
+    Result operator()() const { return function_(); }
+
+   private:
+    std::function<Result()>& place_;
+    std::function<Result()> function_;
+    const std::uint64_t& generation_;
+    std::uint64_t before_;
+  };
+  const PutBack running(held, generation);
+  return running();
+}
+
 }  // namespace
 
 Reactor::Reactor()
@@ -53,6 +83,7 @@ void Reactor::on_timer(std::function<std::chrono::nanoseconds()> next_wakeup,
                        std::function<void()> on_timer) {
   next_wakeup_ = std::move(next_wakeup);
   on_timer_ = std::move(on_timer);
+  ++timer_generation_;
 }
 
 void Reactor::after_each(std::function<void()> after) {
@@ -81,7 +112,8 @@ void Reactor::collect_descriptors() {
 }
 
 void Reactor::arm_timer_for_next_wakeup() {
-  const auto next = next_wakeup_ ? next_wakeup_() : std::chrono::nanoseconds::max();
+  const auto next = next_wakeup_ ? call_in_place(next_wakeup_, timer_generation_)
+                                 : std::chrono::nanoseconds::max();
   if (next == armed_for_) return;  // one system call less per wake-up
   if (next == std::chrono::nanoseconds::max()) {
     const itimerspec disarm{};
@@ -119,8 +151,7 @@ void Reactor::dispatch(std::uint64_t tag) {
     // EAGAIN: re-armed since it fired; the new instant is still to come.
     if (read(timer_.get(), &expirations, sizeof expirations) != sizeof expirations) return;
     armed_for_ = std::chrono::nanoseconds::max();  // a one-shot timer is disarmed by firing
-    // A copy: on_timer() from the callback replaces on_timer_.
-    if (const auto fire = on_timer_) fire();
+    if (on_timer_) call_in_place(on_timer_, timer_generation_);
   } else if (tag == kSignals) {
     read_signals();
   } else {

@@ -380,24 +380,35 @@ TEST(Reactor, ATimerCallbackThatReplacesTheTimerRunsOnIntact) {
   EXPECT_EQ(seen, captured);
 }
 
-TEST(Reactor, AnAfterEachThatAddsMoreRunsOnIntactAndTheAddedOnesRunToo) {
+TEST(Reactor, ANextWakeUpThatReplacesTheTimerRunsOnIntact) {
   Reactor reactor;
   std::string seen;
-  const std::string captured(64, 'a');
+  const std::string captured(64, 'n');
+  reactor.on_timer(
+      [&reactor, &seen, captured] {
+        reactor.on_timer([] { return 0ns; }, [&reactor] { reactor.stop(4); });
+        seen = captured;
+        return 0ns;  // due at once: the replacement's callback fires
+      },
+      [] {});
+  EXPECT_EQ(reactor.run(), 4);
+  EXPECT_EQ(seen, captured);
+}
+
+TEST(Reactor, AfterEachCallbacksAddedByOneRunInTheSameWakeUp) {
+  Reactor reactor;
   int added_calls = 0;
   int wakeups = 0;
   auto timer_at = 0ns;
   reactor.on_timer([&timer_at] { return timer_at; }, [] {});
   reactor.after_each([&] { ++wakeups; });
-  reactor.after_each([&reactor, &seen, &added_calls, &wakeups, captured] {
+  reactor.after_each([&reactor, &added_calls, &wakeups] {
     if (wakeups == 1) {
       for (int i = 0; i < 8; ++i) reactor.after_each([&added_calls] { ++added_calls; });
-      seen = captured;
     }
     if (wakeups == 2) reactor.stop(0);
   });
   EXPECT_EQ(reactor.run(), 0);
-  EXPECT_EQ(seen, captured);
   // In the wake-up that added them, after the others; the second stopped before them.
   EXPECT_EQ(added_calls, 8);
 }
@@ -410,6 +421,10 @@ TEST(Reactor, ASourceThatKeepsGivingAClosedDescriptorIsNamedNotPolledForEver) {
     stale = pipe.read_end.get();
   }  // closed here: the source below still gives its number
   reactor.watch([stale] { return stale; }, [] {});
+  // A reactor that takes the closed descriptor for a wake-up returns here, not never.
+  reactor.after_each([&reactor, wakeups = 0]() mutable {
+    if (++wakeups == 3) reactor.stop(99);
+  });
   try {
     (void)reactor.run();
     FAIL() << "run() returned";

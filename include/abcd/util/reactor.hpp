@@ -78,6 +78,7 @@ class Reactor {
   std::vector<std::pair<int, std::size_t>> signal_callback_of_;  // signal, its callback
   std::function<std::chrono::nanoseconds()> next_wakeup_;
   std::function<void()> on_timer_;
+  std::uint64_t timer_generation_ = 0;  // how many times on_timer() was called
   std::deque<std::function<void()>> after_each_;
   std::chrono::nanoseconds armed_for_ = std::chrono::nanoseconds::max();  // max: disarmed
   std::optional<int> exit_code_;
