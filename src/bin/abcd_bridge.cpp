@@ -328,6 +328,7 @@ class ModbusServer {
     for (int& fd : clients_) {
       if (fd >= 0) close(fd);
     }
+    for (const int fd : dropped_) close(fd);  // dropped in the wake-up that stopped the reactor
     if (listener_ >= 0) close(listener_);
     modbus_mapping_free(mapping_);
     modbus_free(context_);

@@ -1,5 +1,5 @@
-// The exit codes of abcd, abcd-plant and abcd-sim (sysexits.h), and the one mapping from what
-// a program throws to its code: a configuration error is EX_CONFIG, a CAN interface that
+// The exit codes of abcd, abcd-plant, abcd-sim and abcd-bridge (sysexits.h), and the one mapping
+// from what a program throws to its code: a configuration error is EX_CONFIG, a CAN interface that
 // cannot be used EX_UNAVAILABLE, anything else EX_SOFTWARE.
 #pragma once
 
