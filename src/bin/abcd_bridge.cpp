@@ -328,7 +328,7 @@ class ModbusServer {
     for (int& fd : clients_) {
       if (fd >= 0) close(fd);
     }
-    for (const int fd : dropped_) close(fd);  // dropped in the wake-up that stopped the reactor
+    close_dropped();  // those of the wake-up that stopped the reactor
     if (listener_ >= 0) close(listener_);
     modbus_mapping_free(mapping_);
     modbus_free(context_);
@@ -342,16 +342,18 @@ class ModbusServer {
     reactor.watch([this] { return listener_; }, [this] { accept(); });
     // Closed only after the wake-up: a connection accepted in the same one must not get the
     // number of the one just dropped while that is still being served.
-    reactor.after_each([this] {
-      for (const int fd : dropped_) close(fd);
-      dropped_.clear();
-    });
+    reactor.after_each([this] { close_dropped(); });
     for (std::size_t i = 0; i < clients_.size(); ++i) {
       reactor.watch([this, i] { return clients_[i]; }, [this, i] { serve(i); });
     }
   }
 
  private:
+  void close_dropped() {
+    for (const int fd : dropped_) close(fd);
+    dropped_.clear();
+  }
+
   void accept() {
     int listening = listener_;
     const int fd = modbus_tcp_accept(context_, &listening);  // the new connection
