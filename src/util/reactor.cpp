@@ -161,7 +161,8 @@ void Reactor::dispatch(std::uint64_t tag) {
 
 void Reactor::check_open(std::size_t polled, short revents) {
   if (tags_[polled] < kFirstSource) return;
-  Source& source = sources_[tags_[polled] - kFirstSource];
+  const std::uint64_t index = tags_[polled] - kFirstSource;
+  Source& source = sources_[index];
   const int fd = polled_[polled].fd;
   if ((revents & POLLNVAL) == 0) {
     source.closed = -1;
@@ -169,8 +170,7 @@ void Reactor::check_open(std::size_t polled, short revents) {
   }
   // Once is a descriptor closed by its owner after descriptor() was asked; asked again.
   if (source.closed == fd) {
-    throw std::logic_error("reactor: watched source " +
-                           std::to_string(tags_[polled] - kFirstSource) +
+    throw std::logic_error("reactor: watched source " + std::to_string(index) +
                            " still gives descriptor " + std::to_string(fd) + ", which is not open");
   }
   source.closed = fd;
