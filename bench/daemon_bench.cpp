@@ -1,9 +1,10 @@
 // The daemon on a CAN bus, against baselines running on the same bus at the same time:
 //
 //   latency  a scripted plant that reaches a switch whenever abcd moves the level, so abcd
-//            keeps answering: switch change in -> pump frame out, against a plain-C echo answering
-//            requests sent in between, under the same load. Both are timed by one passive observer
-//            from kernel timestamps.
+//            keeps answering: switch change in -> pump frame out, against a plain-C controller
+//            answering an identical plant of its own on the same bus at the same time. Both are
+//            timed by one passive observer from kernel timestamps. A first run with a second
+//            plain-C controller in abcd's place checks that the arrangement favours neither.
 //   hold     abcd holding a constant output at the default frame rates: its CPU time
 //            against candump's listening to the same bus, and abcd's peak RSS.
 //   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
@@ -57,9 +58,9 @@ namespace {
 
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
-constexpr canid_t kRequestId = 0x7EF;
-constexpr canid_t kEchoId = 0x7F0;
-constexpr double kApart = 0.01;  // a daemon answer and an echo this close are not counted
+constexpr unsigned kDaemonNode = 1;    // the plant abcd answers
+constexpr unsigned kBaselineNode = 2;  // the plant the plain-C controller answers
+constexpr double kApart = 0.01;        // switch changes of both plants this close are not counted
 constexpr std::uint8_t kPhaseConstant = 5;
 
 // The targets judged in a run, in the order they were judged.
@@ -175,32 +176,26 @@ bool file_contains(const std::string& path, const std::string& text) {
 
 using abcd::bench::plain_socket;
 
-// The baseline: a plain-C echo answering kRequestId with kEchoId, and a requester sending
-// kRequestId every 60 to 140 ms, so that requests seldom coincide with the plant's switch
-// changes and the echo works under the same load as the daemon, not at the same instant.
-void plain_echo(const char* interface, std::atomic<bool>& stop) {
-  const int fd = plain_socket(interface, kRequestId);
-  can_frame frame{};
-  while (!stop) {
-    if (read(fd, &frame, sizeof frame) != sizeof frame) continue;
-    frame.can_id = kEchoId;
-    (void)write(fd, &frame, sizeof frame);
+// The baseline: the smallest program that does abcd's job on the bus, in plain C. It reads
+// its plant's switch frames and answers every change with a setpoint that sends the level
+// the other way: no timing, no learning, no cyclic frames.
+[[noreturn]] void plain_controller(const char* interface, unsigned node) {
+  const int fd = plain_socket(interface, abcd::can::layout::kTpdo1Base + node);
+  can_frame in{};
+  can_frame out{};
+  out.can_id = abcd::can::layout::kRpdo2Base + node;
+  out.len = 8;
+  int last_state = -1;
+  for (;;) {
+    if (read(fd, &in, sizeof in) != sizeof in) continue;
+    const int state = in.data[0] & 0x03;
+    if (state == last_state) continue;
+    last_state = state;
+    const unsigned raw = state == 0x03 ? 200 : state == 0x00 ? 800 : 500;  // in 0.001 units
+    out.data[0] = static_cast<std::uint8_t>(raw & 0xFFU);
+    out.data[1] = static_cast<std::uint8_t>(raw >> 8U);
+    (void)write(fd, &out, sizeof out);
   }
-  close(fd);
-}
-
-void requester(const char* interface, std::atomic<bool>& stop) {
-  const int fd = plain_socket(interface, kEchoId);
-  std::minstd_rand random(1);
-  std::uniform_int_distribution<int> pause_ms(60, 140);
-  can_frame frame{};
-  frame.can_id = kRequestId;
-  frame.len = 8;
-  while (!stop) {
-    (void)write(fd, &frame, sizeof frame);
-    std::this_thread::sleep_for(std::chrono::milliseconds(pause_ms(random)));
-  }
-  close(fd);
 }
 
 // A scripted plant for the latency part, faster than any tank: after each new setpoint it
@@ -211,7 +206,9 @@ void requester(const char* interface, std::atomic<bool>& stop) {
 // benchmark gets a sample several times a second.
 class ScriptedPlant {
  public:
-  explicit ScriptedPlant(int fd) : fd_(fd) {}
+  // `seed`: the plants of one run differ in their travel times.
+  ScriptedPlant(int fd, unsigned node, unsigned seed)
+      : fd_(fd), node_(node), pump_(abcd::can::layout::pump_setpoint(node)), random_(seed) {}
 
   void run(const std::atomic<bool>& stop) {
     while (!stop) {
@@ -272,7 +269,7 @@ class ScriptedPlant {
 
   void send() {
     can_frame frame{};
-    frame.can_id = abcd::can::layout::kTpdo1Base + 1;
+    frame.can_id = abcd::can::layout::kTpdo1Base + node_;
     frame.len = 1;
     frame.data[0] = state_;
     (void)write(fd_, &frame, sizeof frame);
@@ -280,8 +277,9 @@ class ScriptedPlant {
   }
 
   int fd_;
-  abcd::can::Signal pump_ = abcd::can::layout::pump_setpoint(1);
-  std::minstd_rand random_{2};
+  unsigned node_;
+  abcd::can::Signal pump_;
+  std::minstd_rand random_;
   std::uniform_int_distribution<int> travel_ms_{80, 200};
   std::uint8_t state_ = kInBand;
   std::optional<double> output_;
@@ -292,9 +290,10 @@ class ScriptedPlant {
   Time next_cyclic_ = Clock::now();
 };
 
-void scripted_plant(const char* interface, std::atomic<bool>& stop) {
-  const int fd = plain_socket(interface, abcd::can::layout::kRpdo2Base + 1);
-  ScriptedPlant(fd).run(stop);
+void scripted_plant(const char* interface, unsigned node, unsigned seed,
+                    const std::atomic<bool>& stop) {
+  const int fd = plain_socket(interface, abcd::can::layout::kRpdo2Base + node);
+  ScriptedPlant(fd, node, seed).run(stop);
   close(fd);
 }
 
@@ -348,77 +347,94 @@ std::string daemon_config(const std::string& interface, int loops, double deboun
   return text;
 }
 
-// The echo is a process of its own, like the daemon (a switch between processes costs more
-// than one between threads, and the baseline must pay it too), at the same priority.
-pid_t start_echo(const std::string& interface, int priority) {
-  const pid_t echo = fork();
-  if (echo == 0) {
+// A plain-C controller in a process of its own, like the daemon (a switch between processes
+// costs more than one between threads, and the baseline must pay it too), at the same
+// priority; killed with the object.
+class PlainController {
+ public:
+  PlainController(const std::string& interface, unsigned node, int priority) : pid_(fork()) {
+    if (pid_ != 0) return;
     if (priority > 0) {
       sched_param param{};
       param.sched_priority = priority;
       (void)sched_setscheduler(0, SCHED_FIFO, &param);
       (void)mlockall(MCL_CURRENT | MCL_FUTURE);
     }
-    std::atomic<bool> forever{false};
-    plain_echo(interface.c_str(), forever);
-    _exit(0);
+    plain_controller(interface.c_str(), node);
   }
-  return echo;
-}
-
-// The answers seen on the bus: abcd's to a switch change, the echo's to a request.
-class LatencySamples {
- public:
-  void on_frame(double t, const abcd::can::Frame& f) {
-    if (lower_.matches(f)) {
-      const double state = abcd::can::decode(lower_, f.payload()).value_or(0) +
-                           2 * abcd::can::decode(upper_, f.payload()).value_or(0);
-      if (last_state_ != state) last_switch_change_ = t;
-      last_state_ = state;
-    } else if (pump_.matches(f)) {
-      on_setpoint(t, abcd::can::decode(pump_, f.payload()).value_or(-1));
-    } else if (!f.extended && f.id == kRequestId) {
-      last_request_ = t;
-    } else if (!f.extended && f.id == kEchoId && last_request_ >= 0 && apart()) {
-      echo_us.push_back((t - last_request_) * 1e6);
-    }
+  ~PlainController() {
+    kill(pid_, SIGKILL);
+    waitpid(pid_, nullptr, 0);
   }
-
-  std::vector<double> daemon_us;
-  std::vector<double> echo_us;
-  int output_changes = 0;
+  PlainController(const PlainController&) = delete;
+  PlainController& operator=(const PlainController&) = delete;
 
  private:
-  // A setpoint that changed right after a switch change is the daemon's answer to it; cyclic
-  // repetitions and deadline-driven changes are not.
-  void on_setpoint(double t, double value) {
-    const bool changed = last_output_ && value != *last_output_;
-    if (changed) ++output_changes;
-    if (changed && last_switch_change_ >= 0 && t - last_switch_change_ < kApart && apart()) {
-      daemon_us.push_back((t - last_switch_change_) * 1e6);
+  pid_t pid_;
+};
+
+// The answers seen on the bus: each node's new setpoint right after its plant's switch change.
+class LatencySamples {
+  struct Answers {
+    explicit Answers(unsigned node)
+        : lower(abcd::can::layout::lower_switch(node)),
+          upper(abcd::can::layout::upper_switch(node)),
+          pump(abcd::can::layout::pump_setpoint(node)) {}
+    abcd::can::Signal lower;
+    abcd::can::Signal upper;
+    abcd::can::Signal pump;
+    std::optional<double> last_state;
+    double last_switch_change = -1.0;
+    std::optional<double> last_output;
+    std::vector<double> us;
+    int output_changes = 0;
+  };
+
+ public:
+  void on_frame(double t, const abcd::can::Frame& f) {
+    for (Answers* node : {&daemon_, &baseline_}) {
+      if (node->lower.matches(f)) {
+        const double state = abcd::can::decode(node->lower, f.payload()).value_or(0) +
+                             2 * abcd::can::decode(node->upper, f.payload()).value_or(0);
+        if (node->last_state != state) node->last_switch_change = t;
+        node->last_state = state;
+      } else if (node->pump.matches(f)) {
+        on_setpoint(*node, t, abcd::can::decode(node->pump, f.payload()).value_or(-1));
+      }
     }
-    last_output_ = value;
-  }
-  // A request and a switch change close together would wait for each other.
-  [[nodiscard]] bool apart() const {
-    return std::abs(last_request_ - last_switch_change_) > kApart;
   }
 
-  abcd::can::Signal lower_ = abcd::can::layout::lower_switch(1);
-  abcd::can::Signal upper_ = abcd::can::layout::upper_switch(1);
-  abcd::can::Signal pump_ = abcd::can::layout::pump_setpoint(1);
-  std::optional<double> last_state_;
-  double last_switch_change_ = -1.0;
-  double last_request_ = -1.0;
-  std::optional<double> last_output_;
+  [[nodiscard]] const std::vector<double>& daemon_us() const { return daemon_.us; }
+  [[nodiscard]] const std::vector<double>& baseline_us() const { return baseline_.us; }
+  [[nodiscard]] int daemon_output_changes() const { return daemon_.output_changes; }
+
+ private:
+  // A setpoint that changed right after a switch change is the answer to it; cyclic
+  // repetitions and deadline-driven changes are not.
+  void on_setpoint(Answers& node, double t, double value) const {
+    const bool changed = node.last_output && value != *node.last_output;
+    if (changed) ++node.output_changes;
+    if (changed && node.last_switch_change >= 0 && t - node.last_switch_change < kApart &&
+        apart()) {
+      node.us.push_back((t - node.last_switch_change) * 1e6);
+    }
+    node.last_output = value;
+  }
+  // Switch changes of both plants close together would wait for each other.
+  [[nodiscard]] bool apart() const {
+    return std::abs(daemon_.last_switch_change - baseline_.last_switch_change) > kApart;
+  }
+
+  Answers daemon_{kDaemonNode};
+  Answers baseline_{kBaselineNode};
 };
 
 // Where the p50 ratio of these samples lies with 95 % confidence, by the bootstrap (both sets
 // drawn again with replacement): how far a run's figure is from the next run's by the sampling
 // alone. The guest's speed, which changes between runs, widens the spread beyond this.
 std::pair<double, double> ratio50_interval(const std::vector<double>& daemon_us,
-                                           const std::vector<double>& echo_us) {
-  if (daemon_us.empty() || echo_us.empty()) return {std::nan(""), std::nan("")};
+                                           const std::vector<double>& baseline_us) {
+  if (daemon_us.empty() || baseline_us.empty()) return {std::nan(""), std::nan("")};
   constexpr int kResamples = 2000;
   std::minstd_rand random(3);
   const auto median_of_a_draw = [&random](const std::vector<double>& from,
@@ -428,80 +444,118 @@ std::pair<double, double> ratio50_interval(const std::vector<double>& daemon_us,
     return percentile(draw, 0.5);
   };
   std::vector<double> daemon_draw(daemon_us.size());
-  std::vector<double> echo_draw(echo_us.size());
+  std::vector<double> baseline_draw(baseline_us.size());
   std::vector<double> ratios;
   ratios.reserve(kResamples);
   for (int i = 0; i < kResamples; ++i) {
     const double daemon = median_of_a_draw(daemon_us, daemon_draw);
-    ratios.push_back(daemon / median_of_a_draw(echo_us, echo_draw));
+    ratios.push_back(daemon / median_of_a_draw(baseline_us, baseline_draw));
   }
   return {percentile(ratios, 0.025), percentile(ratios, 0.975)};
 }
 
-// `judge_p99`: the tail is judged only where both run at SCHED_FIFO; at normal scheduling it
-// is the kernel scheduler's, for the echo as much as for abcd, and only reported.
-void report_latency(const LatencySamples& samples, std::uint32_t drops, int seconds, int priority,
-                    bool judge_p99, Targets& targets) {
-  const auto& daemon_us = samples.daemon_us;
-  const auto& echo_us = samples.echo_us;
-  const double ratio50 = percentile(daemon_us, 0.5) / percentile(echo_us, 0.5);
-  const double ratio99 = percentile(daemon_us, 0.99) / percentile(echo_us, 0.99);
-  const std::string scheduling =
-      priority > 0 ? "abcd and echo at SCHED_FIFO 50" : "normal scheduling, abcd's default";
-  std::printf("latency, %d s against a scripted fast plant, %s: switch change in -> frame out\n",
-              seconds, scheduling.c_str());
-  std::printf("  plain-C echo:  %5zu answers, p50 %7.1f us, p99 %7.1f us\n", echo_us.size(),
-              percentile(echo_us, 0.5), percentile(echo_us, 0.99));
-  std::printf("  abcd:          %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
-              daemon_us.size(), percentile(daemon_us, 0.5), percentile(daemon_us, 0.99),
-              samples.output_changes);
-  const auto [low50, high50] = ratio50_interval(daemon_us, echo_us);
-  std::printf("  ratio abcd / echo: p50 %.2f (95 %% bootstrap interval %.2f to %.2f), p99 %.2f\n",
-              ratio50, low50, high50, ratio99);
+struct LatencyRatios {
+  double p50;
+  double p99;
+};
+
+// Prints both answerers' figures; `answerer` names what answered node 1's plant.
+LatencyRatios print_latency(const LatencySamples& samples, const char* answerer) {
+  const auto& daemon_us = samples.daemon_us();
+  const auto& baseline_us = samples.baseline_us();
+  const LatencyRatios ratios{percentile(daemon_us, 0.5) / percentile(baseline_us, 0.5),
+                             percentile(daemon_us, 0.99) / percentile(baseline_us, 0.99)};
+  std::printf("  plain-C:       %5zu answers, p50 %7.1f us, p99 %7.1f us\n", baseline_us.size(),
+              percentile(baseline_us, 0.5), percentile(baseline_us, 0.99));
+  std::printf("  %-14s %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
+              (std::string(answerer) + ":").c_str(), daemon_us.size(), percentile(daemon_us, 0.5),
+              percentile(daemon_us, 0.99), samples.daemon_output_changes());
+  const auto [low50, high50] = ratio50_interval(daemon_us, baseline_us);
+  std::printf("  ratio %s / plain-C: p50 %.2f (95 %% bootstrap interval %.2f to %.2f), p99 %.2f\n",
+              answerer, ratios.p50, low50, high50, ratios.p99);
   for (const auto& [name, samples_us] :
-       {std::pair{"echo", &echo_us}, std::pair{"abcd", &daemon_us}}) {
+       {std::pair{"plain-C", &baseline_us}, std::pair{answerer, &daemon_us}}) {
     std::printf("  %s quantiles (us):", name);
     for (const double q : {0.1, 0.25, 0.5, 0.75, 0.9})
       std::printf(" %.0f", percentile(*samples_us, q));
     std::printf("\n");
   }
-  // Figures from too few answers, or with frames missing, judge nothing.
-  const bool trusted = drops == 0 && daemon_us.size() >= 20;
-  if (!trusted) {
-    std::printf("  the observer lost %u frames, abcd answered %zu times: figures not trusted\n",
-                drops, daemon_us.size());
-  }
-  targets.judge("latency p50 abcd/echo at most 1.5, " + scheduling,
-                decimal(ratio50, 2) + (trusted ? "" : ", not trusted"), trusted && ratio50 <= 1.5);
-  if (judge_p99) {
-    targets.judge("latency p99 abcd/echo at most 1.5, " + scheduling,
-                  decimal(ratio99, 2) + (trusted ? "" : ", not trusted"),
-                  trusted && ratio99 <= 1.5);
-  }
+  return ratios;
 }
 
-void latency(const std::string& interface, const std::string& abcd, int seconds, int priority,
-             bool judge_p99, Targets& targets) {
-  const std::string config =
-      write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
+// One latency run: both scripted plants, the baseline on node 2 and on node 1 abcd, or with
+// `abcd` empty a second plain-C controller.
+LatencySamples run_latency(const std::string& interface, const std::string& abcd, int seconds,
+                           int priority, std::uint32_t& drops) {
   abcd::can::SocketOptions options;
   options.error_frames = false;
   abcd::can::CanSocket observer(interface, options);
   std::atomic<bool> stop{false};
-  std::thread plant_thread(scripted_plant, interface.c_str(), std::ref(stop));
-  Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
-  const pid_t echo = start_echo(interface, priority);
-  std::thread requests(requester, interface.c_str(), std::ref(stop));
+  std::thread daemon_plant(scripted_plant, interface.c_str(), kDaemonNode, 2U, std::cref(stop));
+  std::thread baseline_plant(scripted_plant, interface.c_str(), kBaselineNode, 3U, std::cref(stop));
+  std::optional<Process> daemon;
+  std::optional<PlainController> stand_in;
+  if (abcd.empty()) {
+    stand_in.emplace(interface, kDaemonNode, priority);
+  } else {
+    const std::string config =
+        write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
+    daemon.emplace(std::vector<std::string>{abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
+  }
+  const PlainController baseline(interface, kBaselineNode, priority);
   LatencySamples samples;
-  const std::uint32_t drops =
-      observe(observer, std::chrono::seconds(seconds),
-              [&samples](double t, const auto& f) { samples.on_frame(t, f); });
+  drops = observe(observer, std::chrono::seconds(seconds),
+                  [&samples](double t, const auto& f) { samples.on_frame(t, f); });
   stop = true;
-  kill(echo, SIGKILL);
-  waitpid(echo, nullptr, 0);
-  requests.join();
-  plant_thread.join();
-  report_latency(samples, drops, seconds, priority, judge_p99, targets);
+  daemon_plant.join();
+  baseline_plant.join();
+  return samples;
+}
+
+std::string scheduling_of(int priority) {
+  return priority > 0 ? "both at SCHED_FIFO " + std::to_string(priority)
+                      : "normal scheduling, abcd's default";
+}
+
+// `judge_p99`: the tail is judged only where both run at SCHED_FIFO; at normal scheduling it
+// is the kernel scheduler's, for the baseline as much as for abcd, and only reported.
+void latency(const std::string& interface, const std::string& abcd, int seconds, int priority,
+             bool judge_p99, Targets& targets) {
+  std::uint32_t drops = 0;
+  const LatencySamples samples = run_latency(interface, abcd, seconds, priority, drops);
+  const std::string scheduling = scheduling_of(priority);
+  std::printf(
+      "latency, %d s, each against a scripted fast plant of its own, %s: switch change "
+      "in -> setpoint out\n",
+      seconds, scheduling.c_str());
+  const LatencyRatios ratios = print_latency(samples, "abcd");
+  // Figures from too few answers, or with frames missing, judge nothing.
+  const bool trusted = drops == 0 && samples.daemon_us().size() >= 20;
+  if (!trusted) {
+    std::printf("  the observer lost %u frames, abcd answered %zu times: figures not trusted\n",
+                drops, samples.daemon_us().size());
+  }
+  targets.judge("latency p50 abcd/plain-C at most 1.5, " + scheduling,
+                decimal(ratios.p50, 2) + (trusted ? "" : ", not trusted"),
+                trusted && ratios.p50 <= 1.5);
+  if (judge_p99) {
+    targets.judge("latency p99 abcd/plain-C at most 1.5, " + scheduling,
+                  decimal(ratios.p99, 2) + (trusted ? "" : ", not trusted"),
+                  trusted && ratios.p99 <= 1.5);
+  }
+}
+
+// The instrument's own check, reported and not judged: with the same plain-C controller on
+// both nodes the p50 ratio should come out near 1, or the arrangement favours one node.
+void latency_check(const std::string& interface, int seconds, int priority) {
+  std::uint32_t drops = 0;
+  const LatencySamples samples = run_latency(interface, "", seconds, priority, drops);
+  std::printf(
+      "latency check, %d s, %s: plain-C in abcd's place (near 1 when the arrangement "
+      "is fair)\n",
+      seconds, scheduling_of(priority).c_str());
+  (void)print_latency(samples, "stand-in");
+  if (drops != 0) std::printf("  the observer lost %u frames\n", drops);
 }
 
 void hold(const std::string& interface, const std::string& abcd, const std::string& plant,
@@ -691,8 +745,10 @@ int main(int argc, char** argv) {
   if (wanted("latency")) {
     // Normal scheduling is abcd's default, so its p50 is judged; SCHED_FIFO is how an
     // integrator deploys for latency (docs/configuration.md, realtime).
-    latency(interface, abcd, seconds, 0, false, targets);
-    latency(interface, abcd, seconds, 50, true, targets);
+    for (const int priority : {0, 50}) {
+      latency_check(interface, seconds, priority);
+      latency(interface, abcd, seconds, priority, priority > 0, targets);
+    }
   }
   if (wanted("hold")) hold(interface, abcd, plant, source, seconds, targets);
   if (wanted("many")) many(interface, abcd, plant, source, 64, seconds, targets);

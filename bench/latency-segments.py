@@ -3,17 +3,18 @@
 
 Reads `perf script -F comm,pid,tid,cpu,time,event,trace` output of sched_switch,
 sched_wakeup and raw_syscalls events (bench/trace-latency). An answer is a wake-up of the
-process in which a receive is followed by a send: abcd's recvmsg then sendto, the echo's
-read then write. Each process is reported on its own, in the order it started (the normal
-scheduling part first, then SCHED_FIFO)."""
+process in which a receive is followed by a send: abcd's recvmsg then sendto, a plain-C
+controller's read then write. Each process is reported on its own, in the order it started
+(the normal scheduling part first, then SCHED_FIFO; in each, the check run's two plain-C
+controllers, then abcd's run with its plain-C baseline)."""
 import collections
 import re
 import statistics
 import sys
 
 LINE = re.compile(r'^\s*(.+?)\s+(\d+)/(\d+)\s+\[(\d+)\]\s+([\d.]+):\s+(\S+?):?\s+(.*)$')
-RECEIVE = {'abcd': 47, 'echo': 0}  # recvmsg, read
-SEND = {'abcd': 44, 'echo': 1}     # sendto, write
+RECEIVE = {'abcd': 47, 'plain-C': 0}  # recvmsg, read
+SEND = {'abcd': 44, 'plain-C': 1}     # sendto, write
 WAITS = (7, 271)                   # poll, ppoll
 SEGMENTS = ('wake-up to running', 'running to wait return', 'to receive', 'receive',
             'receive to send', 'wake-up to send')
@@ -73,7 +74,7 @@ def analyze(kind, target, events):
                 # Nothing received (a blocking receive's timeout, EAGAIN): no answer yet.
                 run.pop('receive', None)
             elif not enter and number == RECEIVE[kind] and 'received' not in run:
-                # A receive that blocked (the echo's read) began before the wake-up.
+                # A receive that blocked (plain-C's read) began before the wake-up.
                 run.setdefault('receive', run.get('wait', run['running']))
                 run['received'] = t
             elif enter and 'received' in run and 'sent' not in run and number != SEND[kind]:
@@ -121,9 +122,9 @@ def main():
         if pid in daemons:
             targets.append(('abcd', tid))
         elif comm.startswith('abcd_daemon') and threads[pid] == 1:
-            targets.append(('echo', tid))  # forked by the benchmark: a process of one thread
+            targets.append(('plain-C', tid))  # forked by the benchmark: a process of one thread
     if not targets:
-        print('no abcd or echo process in the trace; busiest tasks:')
+        print('no abcd or plain-C process in the trace; busiest tasks:')
         for tid, n in calls.most_common(8):
             print(' ', tid, tasks[tid], n)
         sys.exit(1)
