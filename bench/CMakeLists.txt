@@ -9,3 +9,6 @@ target_link_libraries(abcd_can_roundtrip_bench PRIVATE abcd::abcd Threads::Threa
 
 add_executable(abcd_daemon_bench daemon_bench.cpp)
 target_link_libraries(abcd_daemon_bench PRIVATE abcd::abcd Threads::Threads abcd_options)
+
+add_executable(abcd_plain_controller plain_controller.cpp)
+target_link_libraries(abcd_plain_controller PRIVATE abcd_options)

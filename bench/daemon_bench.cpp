@@ -22,10 +22,8 @@
 #include <linux/can/raw.h>
 #include <net/if.h>
 #include <poll.h>
-#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
-#include <sys/mman.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -58,7 +56,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
-constexpr unsigned kDaemonNode = 1;    // the plant abcd answers
+constexpr unsigned kTestedNode = 1;    // the plant abcd (or the check run's stand-in) answers
 constexpr unsigned kBaselineNode = 2;  // the plant the plain-C controller answers
 constexpr double kApart = 0.01;        // switch changes of both plants this close are not counted
 constexpr std::uint8_t kPhaseConstant = 5;
@@ -175,28 +173,6 @@ bool file_contains(const std::string& path, const std::string& text) {
 }
 
 using abcd::bench::plain_socket;
-
-// The baseline: the smallest program that does abcd's job on the bus, in plain C. It reads
-// its plant's switch frames and answers every change with a setpoint that sends the level
-// the other way: no timing, no learning, no cyclic frames.
-[[noreturn]] void plain_controller(const char* interface, unsigned node) {
-  const int fd = plain_socket(interface, abcd::can::layout::kTpdo1Base + node);
-  can_frame in{};
-  can_frame out{};
-  out.can_id = abcd::can::layout::kRpdo2Base + node;
-  out.len = 8;
-  int last_state = -1;
-  for (;;) {
-    if (read(fd, &in, sizeof in) != sizeof in) continue;
-    const int state = in.data[0] & 0x03;
-    if (state == last_state) continue;
-    last_state = state;
-    const unsigned raw = state == 0x03 ? 200 : state == 0x00 ? 800 : 500;  // in 0.001 units
-    out.data[0] = static_cast<std::uint8_t>(raw & 0xFFU);
-    out.data[1] = static_cast<std::uint8_t>(raw >> 8U);
-    (void)write(fd, &out, sizeof out);
-  }
-}
 
 // A scripted plant for the latency part, faster than any tank: after each new setpoint it
 // lets the level reach the switch in the direction that setpoint moves it (80 to 200 ms
@@ -347,36 +323,14 @@ std::string daemon_config(const std::string& interface, int loops, double deboun
   return text;
 }
 
-// A plain-C controller in a process of its own, like the daemon (a switch between processes
-// costs more than one between threads, and the baseline must pay it too), at the same
-// priority; killed with the object.
-class PlainController {
- public:
-  PlainController(const std::string& interface, unsigned node, int priority) : pid_(fork()) {
-    if (pid_ != 0) return;
-    if (priority > 0) {
-      sched_param param{};
-      param.sched_priority = priority;
-      (void)sched_setscheduler(0, SCHED_FIFO, &param);
-      (void)mlockall(MCL_CURRENT | MCL_FUTURE);
-    }
-    plain_controller(interface.c_str(), node);
-  }
-  ~PlainController() {
-    kill(pid_, SIGKILL);
-    waitpid(pid_, nullptr, 0);
-  }
-  PlainController(const PlainController&) = delete;
-  PlainController& operator=(const PlainController&) = delete;
-
- private:
-  pid_t pid_;
-};
-
 // The answers seen on the bus: each node's new setpoint right after its plant's switch change.
 class LatencySamples {
-  struct Answers {
-    explicit Answers(unsigned node)
+  struct Answer {
+    double change;  // when the switch changed (s)
+    double us;      // how long the new setpoint took
+  };
+  struct Node {
+    explicit Node(unsigned node)
         : lower(abcd::can::layout::lower_switch(node)),
           upper(abcd::can::layout::upper_switch(node)),
           pump(abcd::can::layout::pump_setpoint(node)) {}
@@ -386,17 +340,21 @@ class LatencySamples {
     std::optional<double> last_state;
     double last_switch_change = -1.0;
     std::optional<double> last_output;
-    std::vector<double> us;
+    std::vector<double> changes;
+    std::vector<Answer> answers;
     int output_changes = 0;
   };
 
  public:
   void on_frame(double t, const abcd::can::Frame& f) {
-    for (Answers* node : {&daemon_, &baseline_}) {
+    for (Node* node : {&tested_, &baseline_}) {
       if (node->lower.matches(f)) {
         const double state = abcd::can::decode(node->lower, f.payload()).value_or(0) +
                              2 * abcd::can::decode(node->upper, f.payload()).value_or(0);
-        if (node->last_state != state) node->last_switch_change = t;
+        if (node->last_state != state) {
+          node->last_switch_change = t;
+          node->changes.push_back(t);
+        }
         node->last_state = state;
       } else if (node->pump.matches(f)) {
         on_setpoint(*node, t, abcd::can::decode(node->pump, f.payload()).value_or(-1));
@@ -404,29 +362,36 @@ class LatencySamples {
     }
   }
 
-  [[nodiscard]] const std::vector<double>& daemon_us() const { return daemon_.us; }
-  [[nodiscard]] const std::vector<double>& baseline_us() const { return baseline_.us; }
-  [[nodiscard]] int daemon_output_changes() const { return daemon_.output_changes; }
+  // The answers to switch changes with no change of the other plant within kApart either
+  // side: two changes close together would wait for each other.
+  [[nodiscard]] std::vector<double> tested_us() const { return apart(tested_, baseline_); }
+  [[nodiscard]] std::vector<double> baseline_us() const { return apart(baseline_, tested_); }
+  [[nodiscard]] int tested_output_changes() const { return tested_.output_changes; }
 
  private:
   // A setpoint that changed right after a switch change is the answer to it; cyclic
   // repetitions and deadline-driven changes are not.
-  void on_setpoint(Answers& node, double t, double value) const {
+  static void on_setpoint(Node& node, double t, double value) {
     const bool changed = node.last_output && value != *node.last_output;
     if (changed) ++node.output_changes;
-    if (changed && node.last_switch_change >= 0 && t - node.last_switch_change < kApart &&
-        apart()) {
-      node.us.push_back((t - node.last_switch_change) * 1e6);
+    if (changed && node.last_switch_change >= 0 && t - node.last_switch_change < kApart) {
+      node.answers.push_back({node.last_switch_change, (t - node.last_switch_change) * 1e6});
     }
     node.last_output = value;
   }
-  // Switch changes of both plants close together would wait for each other.
-  [[nodiscard]] bool apart() const {
-    return std::abs(daemon_.last_switch_change - baseline_.last_switch_change) > kApart;
+  static std::vector<double> apart(const Node& node, const Node& other) {
+    std::vector<double> us;
+    for (const Answer& a : node.answers) {
+      // `changes` is in time order: the first at or after change - kApart is the nearest.
+      const auto near =
+          std::lower_bound(other.changes.begin(), other.changes.end(), a.change - kApart);
+      if (near == other.changes.end() || *near > a.change + kApart) us.push_back(a.us);
+    }
+    return us;
   }
 
-  Answers daemon_{kDaemonNode};
-  Answers baseline_{kBaselineNode};
+  Node tested_{kTestedNode};
+  Node baseline_{kBaselineNode};
 };
 
 // Where the p50 ratio of these samples lies with 95 % confidence, by the bootstrap (both sets
@@ -461,15 +426,15 @@ struct LatencyRatios {
 
 // Prints both answerers' figures; `answerer` names what answered node 1's plant.
 LatencyRatios print_latency(const LatencySamples& samples, const char* answerer) {
-  const auto& daemon_us = samples.daemon_us();
-  const auto& baseline_us = samples.baseline_us();
+  const std::vector<double> daemon_us = samples.tested_us();
+  const std::vector<double> baseline_us = samples.baseline_us();
   const LatencyRatios ratios{percentile(daemon_us, 0.5) / percentile(baseline_us, 0.5),
                              percentile(daemon_us, 0.99) / percentile(baseline_us, 0.99)};
   std::printf("  plain-C:       %5zu answers, p50 %7.1f us, p99 %7.1f us\n", baseline_us.size(),
               percentile(baseline_us, 0.5), percentile(baseline_us, 0.99));
   std::printf("  %-14s %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
               (std::string(answerer) + ":").c_str(), daemon_us.size(), percentile(daemon_us, 0.5),
-              percentile(daemon_us, 0.99), samples.daemon_output_changes());
+              percentile(daemon_us, 0.99), samples.tested_output_changes());
   const auto [low50, high50] = ratio50_interval(daemon_us, baseline_us);
   std::printf("  ratio %s / plain-C: p50 %.2f (95 %% bootstrap interval %.2f to %.2f), p99 %.2f\n",
               answerer, ratios.p50, low50, high50, ratios.p99);
@@ -483,33 +448,50 @@ LatencyRatios print_latency(const LatencySamples& samples, const char* answerer)
   return ratios;
 }
 
-// One latency run: both scripted plants, the baseline on node 2 and on node 1 abcd, or with
-// `abcd` empty a second plain-C controller.
-LatencySamples run_latency(const std::string& interface, const std::string& abcd, int seconds,
-                           int priority, std::uint32_t& drops) {
+// A plain-C controller, the baseline, is a program of its own next to this one.
+std::string plain_controller_program() {
+  return (std::filesystem::read_symlink("/proc/self/exe").parent_path() / "abcd_plain_controller")
+      .string();
+}
+
+struct LatencyRun {
+  LatencySamples samples;
+  std::uint32_t observer_drops = 0;
+};
+
+// One latency run: both scripted plants, the plain-C baseline on node 2, and on node 1 abcd
+// or, without `abcd`, a second plain-C controller.
+LatencyRun run_latency(const std::string& interface, const std::optional<std::string>& abcd,
+                       int seconds, int priority) {
   abcd::can::SocketOptions options;
   options.error_frames = false;
   abcd::can::CanSocket observer(interface, options);
   std::atomic<bool> stop{false};
-  std::thread daemon_plant(scripted_plant, interface.c_str(), kDaemonNode, 2U, std::cref(stop));
+  std::thread tested_plant(scripted_plant, interface.c_str(), kTestedNode, 2U, std::cref(stop));
   std::thread baseline_plant(scripted_plant, interface.c_str(), kBaselineNode, 3U, std::cref(stop));
-  std::optional<Process> daemon;
-  std::optional<PlainController> stand_in;
-  if (abcd.empty()) {
-    stand_in.emplace(interface, kDaemonNode, priority);
-  } else {
+  const auto plain = [&](unsigned node, const std::string& log) {
+    return std::make_unique<Process>(
+        std::vector<std::string>{plain_controller_program(), interface, std::to_string(node),
+                                 std::to_string(priority)},
+        log);
+  };
+  std::unique_ptr<Process> tested;
+  if (abcd) {
     const std::string config =
         write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
-    daemon.emplace(std::vector<std::string>{abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
+    tested = std::make_unique<Process>(std::vector<std::string>{*abcd, "-c", config},
+                                       "/tmp/abcd-bench-daemon.log");
+  } else {
+    tested = plain(kTestedNode, "/tmp/abcd-bench-stand-in.log");
   }
-  const PlainController baseline(interface, kBaselineNode, priority);
-  LatencySamples samples;
-  drops = observe(observer, std::chrono::seconds(seconds),
-                  [&samples](double t, const auto& f) { samples.on_frame(t, f); });
+  const auto baseline = plain(kBaselineNode, "/tmp/abcd-bench-plain.log");
+  LatencyRun run;
+  run.observer_drops = observe(observer, std::chrono::seconds(seconds),
+                               [&run](double t, const auto& f) { run.samples.on_frame(t, f); });
   stop = true;
-  daemon_plant.join();
+  tested_plant.join();
   baseline_plant.join();
-  return samples;
+  return run;
 }
 
 std::string scheduling_of(int priority) {
@@ -521,19 +503,22 @@ std::string scheduling_of(int priority) {
 // is the kernel scheduler's, for the baseline as much as for abcd, and only reported.
 void latency(const std::string& interface, const std::string& abcd, int seconds, int priority,
              bool judge_p99, Targets& targets) {
-  std::uint32_t drops = 0;
-  const LatencySamples samples = run_latency(interface, abcd, seconds, priority, drops);
+  const LatencyRun run = run_latency(interface, abcd, seconds, priority);
   const std::string scheduling = scheduling_of(priority);
   std::printf(
       "latency, %d s, each against a scripted fast plant of its own, %s: switch change "
       "in -> setpoint out\n",
       seconds, scheduling.c_str());
-  const LatencyRatios ratios = print_latency(samples, "abcd");
+  const LatencyRatios ratios = print_latency(run.samples, "abcd");
   // Figures from too few answers, or with frames missing, judge nothing.
-  const bool trusted = drops == 0 && samples.daemon_us().size() >= 20;
+  const std::size_t answers =
+      std::min(run.samples.tested_us().size(), run.samples.baseline_us().size());
+  const bool trusted = run.observer_drops == 0 && answers >= 20;
   if (!trusted) {
-    std::printf("  the observer lost %u frames, abcd answered %zu times: figures not trusted\n",
-                drops, samples.daemon_us().size());
+    std::printf(
+        "  the observer lost %u frames, abcd and plain-C answered %zu and %zu times: "
+        "figures not trusted\n",
+        run.observer_drops, run.samples.tested_us().size(), run.samples.baseline_us().size());
   }
   targets.judge("latency p50 abcd/plain-C at most 1.5, " + scheduling,
                 decimal(ratios.p50, 2) + (trusted ? "" : ", not trusted"),
@@ -548,14 +533,13 @@ void latency(const std::string& interface, const std::string& abcd, int seconds,
 // The instrument's own check, reported and not judged: with the same plain-C controller on
 // both nodes the p50 ratio should come out near 1, or the arrangement favours one node.
 void latency_check(const std::string& interface, int seconds, int priority) {
-  std::uint32_t drops = 0;
-  const LatencySamples samples = run_latency(interface, "", seconds, priority, drops);
+  const LatencyRun run = run_latency(interface, std::nullopt, seconds, priority);
   std::printf(
       "latency check, %d s, %s: plain-C in abcd's place (near 1 when the arrangement "
       "is fair)\n",
       seconds, scheduling_of(priority).c_str());
-  (void)print_latency(samples, "stand-in");
-  if (drops != 0) std::printf("  the observer lost %u frames\n", drops);
+  (void)print_latency(run.samples, "stand-in");
+  if (run.observer_drops != 0) std::printf("  the observer lost %u frames\n", run.observer_drops);
 }
 
 void hold(const std::string& interface, const std::string& abcd, const std::string& plant,

@@ -4,9 +4,9 @@
 Reads `perf script -F comm,pid,tid,cpu,time,event,trace` output of sched_switch,
 sched_wakeup and raw_syscalls events (bench/trace-latency). An answer is a wake-up of the
 process in which a receive is followed by a send: abcd's recvmsg then sendto, a plain-C
-controller's read then write. Each process is reported on its own, in the order it started
-(the normal scheduling part first, then SCHED_FIFO; in each, the check run's two plain-C
-controllers, then abcd's run with its plain-C baseline)."""
+controller's read then write. Each process is reported on its own, in the order it started:
+the normal scheduling part first, then SCHED_FIFO; in each, the check run's stand-in on
+node 1 and its baseline on node 2, then abcd and its baseline."""
 import collections
 import re
 import statistics
@@ -28,7 +28,9 @@ def read_events(path):
             if not m:
                 continue
             comm, pid, tid, cpu, t, event, rest = m.groups()
-            tasks.setdefault(int(tid), (int(pid), comm))
+            # The name after the last exec: a spawned process first appears under the
+            # benchmark's.
+            tasks[int(tid)] = (int(pid), comm)
             events.append((float(t), int(cpu), int(tid), event, rest))
     events.sort(key=lambda e: e[0])
     return tasks, events
@@ -111,9 +113,6 @@ def main():
         first.setdefault(tid, t)
         if event.startswith('raw_syscalls'):
             calls[tid] += 1
-    threads = collections.Counter(pid for pid, _ in tasks.values())
-    # perf may name a spawned process by the name it had before its exec (the benchmark's),
-    # but a thread it starts afterwards by abcd's: a process with such a thread is abcd.
     daemons = {pid for pid, comm in tasks.values() if comm == 'abcd'}
     targets = []
     for tid, (pid, comm) in tasks.items():
@@ -121,8 +120,8 @@ def main():
             continue
         if pid in daemons:
             targets.append(('abcd', tid))
-        elif comm.startswith('abcd_daemon') and threads[pid] == 1:
-            targets.append(('plain-C', tid))  # forked by the benchmark: a process of one thread
+        elif comm.startswith('abcd_plain_con'):  # abcd_plain_controller, cut to 15 characters
+            targets.append(('plain-C', tid))
     if not targets:
         print('no abcd or plain-C process in the trace; busiest tasks:')
         for tid, n in calls.most_common(8):

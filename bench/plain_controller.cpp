@@ -1,0 +1,71 @@
+// The daemon benchmark's baseline: the smallest program that does abcd's job on the bus, in
+// plain system calls. It reads its plant's switch frames and answers each switch reached with
+// a setpoint that sends the level back the other way, as an on-off controller would; no
+// timing, no learning, no cyclic frames. A process of its own, started like abcd, so that it
+// pays what abcd pays for being one.
+//
+//   abcd_plain_controller INTERFACE NODE_ID [SCHED_FIFO_PRIORITY]
+#include <linux/can.h>
+#include <sched.h>
+#include <sys/mman.h>
+#include <sys/prctl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <csignal>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+
+#include "plain_can.hpp"
+
+namespace {
+
+constexpr canid_t kTpdo1Base = 0x180;  // the switches, as abcd's CiA 401 modules send them
+constexpr canid_t kRpdo2Base = 0x300;  // the pump setpoint, as abcd sends it
+constexpr std::uint8_t kBothWet = 0x03;
+constexpr std::uint8_t kBothDry = 0x00;
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 3) {
+    (void)std::fprintf(stderr, "usage: %s INTERFACE NODE_ID [SCHED_FIFO_PRIORITY]\n", argv[0]);
+    return 64;
+  }
+  // Not left running when the benchmark ends early.
+  (void)prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (getppid() == 1) return 0;
+  const auto node = static_cast<canid_t>(std::strtoul(argv[2], nullptr, 10));
+  const int priority = argc > 3 ? std::atoi(argv[3]) : 0;
+  if (priority > 0) {
+    sched_param param{};
+    param.sched_priority = priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0 || mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+      std::perror("SCHED_FIFO");
+      return 2;
+    }
+  }
+  const int fd = abcd::bench::plain_socket(argv[1], kTpdo1Base + node);
+  can_frame in{};
+  can_frame out{};
+  out.can_id = kRpdo2Base + node;
+  out.len = 8;
+  std::uint8_t answered = 0xFF;  // the switch state last answered
+  for (;;) {
+    if (read(fd, &in, sizeof in) != sizeof in) {
+      if (errno == EAGAIN || errno == EINTR) continue;  // the receive timeout: nothing came
+      std::perror("read");
+      return 1;
+    }
+    // In the band (or a switch state that cannot be), or a repetition: nothing to answer.
+    const std::uint8_t state = in.data[0] & 0x03U;
+    if (state != kBothWet && state != kBothDry) answered = 0xFF;
+    if ((state != kBothWet && state != kBothDry) || state == answered) continue;
+    answered = state;
+    const unsigned raw = state == kBothWet ? 200 : 800;  // in the setpoint's 0.001 units
+    out.data[0] = static_cast<std::uint8_t>(raw & 0xFFU);
+    out.data[1] = static_cast<std::uint8_t>(raw >> 8U);
+    (void)write(fd, &out, sizeof out);
+  }
+}
