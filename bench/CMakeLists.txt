@@ -12,3 +12,4 @@ target_link_libraries(abcd_daemon_bench PRIVATE abcd::abcd Threads::Threads abcd
 
 add_executable(abcd_plain_controller plain_controller.cpp)
 target_link_libraries(abcd_plain_controller PRIVATE abcd_options)
+add_dependencies(abcd_daemon_bench abcd_plain_controller)  # its baseline, started by path

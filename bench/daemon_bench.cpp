@@ -59,6 +59,9 @@ using Clock = std::chrono::steady_clock;
 constexpr unsigned kTestedNode = 1;    // the plant abcd (or the check run's stand-in) answers
 constexpr unsigned kBaselineNode = 2;  // the plant the plain-C controller answers
 constexpr double kApart = 0.01;        // switch changes of both plants this close are not counted
+constexpr const char* kDaemonLog = "/tmp/abcd-bench-daemon.log";
+constexpr const char* kStandInLog = "/tmp/abcd-bench-stand-in.log";
+constexpr const char* kBaselineLog = "/tmp/abcd-bench-plain.log";
 constexpr std::uint8_t kPhaseConstant = 5;
 
 // The targets judged in a run, in the order they were judged.
@@ -110,15 +113,26 @@ class Process {
     posix_spawn_file_actions_destroy(&actions);
   }
   ~Process() {
-    kill(pid_, SIGTERM);
+    if (!ended_) kill(pid_, SIGTERM);
     waitpid(pid_, nullptr, 0);
   }
   Process(const Process&) = delete;
   Process& operator=(const Process&) = delete;
   [[nodiscard]] pid_t pid() const { return pid_; }
+  // Whether the process has ended already, said on standard output with its log.
+  bool report_if_ended(const std::string& what, const std::string& output) {
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) != pid_) return false;
+    ended_ = true;
+    std::printf("  %s ended early (%s %d): see %s\n", what.c_str(),
+                WIFEXITED(status) ? "exit status" : "signal",
+                WIFEXITED(status) ? WEXITSTATUS(status) : WTERMSIG(status), output.c_str());
+    return true;
+  }
 
  private:
   pid_t pid_ = -1;
+  bool ended_ = false;
 };
 
 // utime + stime of a process, in seconds.
@@ -382,7 +396,8 @@ class LatencySamples {
   static std::vector<double> apart(const Node& node, const Node& other) {
     std::vector<double> us;
     for (const Answer& a : node.answers) {
-      // `changes` is in time order: the first at or after change - kApart is the nearest.
+      // `changes` is in time order: the earliest at or after change - kApart is the one
+      // that may lie within the window.
       const auto near =
           std::lower_bound(other.changes.begin(), other.changes.end(), a.change - kApart);
       if (near == other.changes.end() || *near > a.change + kApart) us.push_back(a.us);
@@ -469,7 +484,7 @@ LatencyRun run_latency(const std::string& interface, const std::optional<std::st
   std::atomic<bool> stop{false};
   std::thread tested_plant(scripted_plant, interface.c_str(), kTestedNode, 2U, std::cref(stop));
   std::thread baseline_plant(scripted_plant, interface.c_str(), kBaselineNode, 3U, std::cref(stop));
-  const auto plain = [&](unsigned node, const std::string& log) {
+  const auto start_plain_controller = [&](unsigned node, const std::string& log) {
     return std::make_unique<Process>(
         std::vector<std::string>{plain_controller_program(), interface, std::to_string(node),
                                  std::to_string(priority)},
@@ -479,15 +494,16 @@ LatencyRun run_latency(const std::string& interface, const std::optional<std::st
   if (abcd) {
     const std::string config =
         write_file("/tmp/abcd-bench-latency.yaml", daemon_config(interface, 1, 0.01, priority));
-    tested = std::make_unique<Process>(std::vector<std::string>{*abcd, "-c", config},
-                                       "/tmp/abcd-bench-daemon.log");
+    tested = std::make_unique<Process>(std::vector<std::string>{*abcd, "-c", config}, kDaemonLog);
   } else {
-    tested = plain(kTestedNode, "/tmp/abcd-bench-stand-in.log");
+    tested = start_plain_controller(kTestedNode, kStandInLog);
   }
-  const auto baseline = plain(kBaselineNode, "/tmp/abcd-bench-plain.log");
+  const auto baseline = start_plain_controller(kBaselineNode, kBaselineLog);
   LatencyRun run;
   run.observer_drops = observe(observer, std::chrono::seconds(seconds),
                                [&run](double t, const auto& f) { run.samples.on_frame(t, f); });
+  (void)tested->report_if_ended(abcd ? "abcd" : "the stand-in", abcd ? kDaemonLog : kStandInLog);
+  (void)baseline->report_if_ended("the plain-C baseline", kBaselineLog);
   stop = true;
   tested_plant.join();
   baseline_plant.join();
@@ -739,8 +755,8 @@ int main(int argc, char** argv) {
   if (wanted("bridge")) bridge(interface, abcd, plant, source, seconds, targets);
   // Every thread has ended here, and nothing sets the environment.
   if (!targets.all_met() &&
-      std::getenv("ABCD_BENCH_LOGS") != nullptr) {                // NOLINT(concurrency-mt-unsafe)
-    (void)std::system("tail -n 30 /tmp/abcd-bench-*daemon.log");  // NOLINT(concurrency-mt-unsafe)
+      std::getenv("ABCD_BENCH_LOGS") != nullptr) {          // NOLINT(concurrency-mt-unsafe)
+    (void)std::system("tail -n 30 /tmp/abcd-bench-*.log");  // NOLINT(concurrency-mt-unsafe)
   }
   targets.summarize();
   return targets.all_met() ? 0 : 1;

@@ -120,7 +120,7 @@ def main():
             continue
         if pid in daemons:
             targets.append(('abcd', tid))
-        elif comm.startswith('abcd_plain_con'):  # abcd_plain_controller, cut to 15 characters
+        elif comm == 'abcd_plain_controller'[:15]:  # the kernel keeps 15 characters
             targets.append(('plain-C', tid))
     if not targets:
         print('no abcd or plain-C process in the trace; busiest tasks:')

@@ -33,35 +33,42 @@ int main(int argc, char** argv) {
     (void)std::fprintf(stderr, "usage: %s INTERFACE NODE_ID [SCHED_FIFO_PRIORITY]\n", argv[0]);
     return 64;
   }
-  // Not left running when the benchmark ends early.
+  // Not left running when the benchmark ends early (the parent may be gone already).
+  const pid_t parent = getppid();
   (void)prctl(PR_SET_PDEATHSIG, SIGKILL);
-  if (getppid() == 1) return 0;
-  const auto node = static_cast<canid_t>(std::strtoul(argv[2], nullptr, 10));
+  if (getppid() != parent) return 0;
+  const unsigned long node = std::strtoul(argv[2], nullptr, 10);
+  if (node < 1 || node > 127) {
+    (void)std::fprintf(stderr, "node-ID %s is not 1 to 127\n", argv[2]);
+    return 64;
+  }
   const int priority = argc > 3 ? std::atoi(argv[3]) : 0;
+  // As abcd does: a refused priority or lock is said and the program goes on without it.
   if (priority > 0) {
     sched_param param{};
     param.sched_priority = priority;
-    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0 || mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
-      std::perror("SCHED_FIFO");
-      return 2;
-    }
+    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) std::perror("SCHED_FIFO");
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) std::perror("mlockall");
   }
-  const int fd = abcd::bench::plain_socket(argv[1], kTpdo1Base + node);
+  const int fd = abcd::bench::plain_socket(argv[1], kTpdo1Base + static_cast<canid_t>(node));
   can_frame in{};
   can_frame out{};
-  out.can_id = kRpdo2Base + node;
+  out.can_id = kRpdo2Base + static_cast<canid_t>(node);
   out.len = 8;
   std::uint8_t answered = 0xFF;  // the switch state last answered
   for (;;) {
-    if (read(fd, &in, sizeof in) != sizeof in) {
-      if (errno == EAGAIN || errno == EINTR) continue;  // the receive timeout: nothing came
+    const ssize_t n = read(fd, &in, sizeof in);
+    if (n < 0 && (errno == EAGAIN || errno == EINTR)) continue;  // the receive timeout
+    if (n < 0) {
       std::perror("read");
       return 1;
     }
+    if (n != sizeof in || in.len < 1) continue;
     // In the band (or a switch state that cannot be), or a repetition: nothing to answer.
     const std::uint8_t state = in.data[0] & 0x03U;
-    if (state != kBothWet && state != kBothDry) answered = 0xFF;
-    if ((state != kBothWet && state != kBothDry) || state == answered) continue;
+    const bool at_a_switch = state == kBothWet || state == kBothDry;
+    if (!at_a_switch) answered = 0xFF;
+    if (!at_a_switch || state == answered) continue;
     answered = state;
     const unsigned raw = state == kBothWet ? 200 : 800;  // in the setpoint's 0.001 units
     out.data[0] = static_cast<std::uint8_t>(raw & 0xFFU);
