@@ -26,6 +26,34 @@ constexpr canid_t kRpdo2Base = 0x300;  // the pump setpoint, as abcd sends it
 constexpr std::uint8_t kBothWet = 0x03;
 constexpr std::uint8_t kBothDry = 0x00;
 
+// Answers the switch frames on `fd` until a receive fails: returns that failure's exit code.
+int answer_switches(int fd, canid_t node) {
+  can_frame in{};
+  can_frame out{};
+  out.can_id = kRpdo2Base + node;
+  out.len = 8;
+  std::uint8_t answered = 0xFF;  // the switch state last answered
+  for (;;) {
+    const ssize_t n = read(fd, &in, sizeof in);
+    if (n < 0 && (errno == EAGAIN || errno == EINTR)) continue;  // the receive timeout
+    if (n < 0) {
+      std::perror("read");
+      return 1;
+    }
+    if (n != sizeof in || in.len < 1) continue;
+    // In the band (or a switch state that cannot be), or a repetition: nothing to answer.
+    const std::uint8_t state = in.data[0] & 0x03U;
+    const bool at_a_switch = state == kBothWet || state == kBothDry;
+    if (!at_a_switch) answered = 0xFF;
+    if (!at_a_switch || state == answered) continue;
+    answered = state;
+    const unsigned raw = state == kBothWet ? 200 : 800;  // in the setpoint's 0.001 units
+    out.data[0] = static_cast<std::uint8_t>(raw & 0xFFU);
+    out.data[1] = static_cast<std::uint8_t>(raw >> 8U);
+    (void)write(fd, &out, sizeof out);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -50,29 +78,6 @@ int main(int argc, char** argv) {
     if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) std::perror("SCHED_FIFO");
     if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) std::perror("mlockall");
   }
-  const int fd = abcd::bench::plain_socket(argv[1], kTpdo1Base + static_cast<canid_t>(node));
-  can_frame in{};
-  can_frame out{};
-  out.can_id = kRpdo2Base + static_cast<canid_t>(node);
-  out.len = 8;
-  std::uint8_t answered = 0xFF;  // the switch state last answered
-  for (;;) {
-    const ssize_t n = read(fd, &in, sizeof in);
-    if (n < 0 && (errno == EAGAIN || errno == EINTR)) continue;  // the receive timeout
-    if (n < 0) {
-      std::perror("read");
-      return 1;
-    }
-    if (n != sizeof in || in.len < 1) continue;
-    // In the band (or a switch state that cannot be), or a repetition: nothing to answer.
-    const std::uint8_t state = in.data[0] & 0x03U;
-    const bool at_a_switch = state == kBothWet || state == kBothDry;
-    if (!at_a_switch) answered = 0xFF;
-    if (!at_a_switch || state == answered) continue;
-    answered = state;
-    const unsigned raw = state == kBothWet ? 200 : 800;  // in the setpoint's 0.001 units
-    out.data[0] = static_cast<std::uint8_t>(raw & 0xFFU);
-    out.data[1] = static_cast<std::uint8_t>(raw >> 8U);
-    (void)write(fd, &out, sizeof out);
-  }
+  const auto id = static_cast<canid_t>(node);
+  return answer_switches(abcd::bench::plain_socket(argv[1], kTpdo1Base + id), id);
 }
