@@ -5,6 +5,7 @@
 //            answering an identical plant of its own on the same bus at the same time. Both are
 //            timed by one passive observer from kernel timestamps. A first run with a second
 //            plain-C controller in abcd's place checks that the arrangement favours neither.
+//            abcd's runs, which are judged, last three times SECONDS.
 //   hold     abcd holding a constant output at the default frame rates: its CPU time
 //            against candump's listening to the same bus, and abcd's peak RSS.
 //   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
@@ -58,7 +59,11 @@ using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 constexpr unsigned kTestedNode = 1;    // the plant abcd (or the check run's stand-in) answers
 constexpr unsigned kBaselineNode = 2;  // the plant the plain-C controller answers
-constexpr double kApart = 0.01;        // switch changes of both plants this close are not counted
+// A judged latency run lasts this many times a part: the p50 ratio of a 40 s run (about 190
+// answers a side) moves by about +-0.15 from its sampling alone (its bootstrap interval), as
+// far as the target's margin; three times the answers narrow that by the square root of 3.
+constexpr int kJudgedRunFactor = 3;
+constexpr double kApart = 0.01;  // switch changes of both plants this close are not counted
 constexpr const char* kDaemonLog = "/tmp/abcd-bench-daemon.log";
 constexpr const char* kStandInLog = "/tmp/abcd-bench-stand-in.log";
 constexpr const char* kBaselineLog = "/tmp/abcd-bench-plain.log";
@@ -747,7 +752,7 @@ int main(int argc, char** argv) {
     // integrator deploys for latency (docs/configuration.md, realtime).
     for (const int priority : {0, 50}) {
       latency_check(interface, seconds, priority);
-      latency(interface, abcd, seconds, priority, priority > 0, targets);
+      latency(interface, abcd, kJudgedRunFactor * seconds, priority, priority > 0, targets);
     }
   }
   if (wanted("hold")) hold(interface, abcd, plant, source, seconds, targets);
