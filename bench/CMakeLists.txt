@@ -12,4 +12,8 @@ target_link_libraries(abcd_daemon_bench PRIVATE abcd::abcd Threads::Threads abcd
 
 add_executable(abcd_plain_controller plain_controller.cpp)
 target_link_libraries(abcd_plain_controller PRIVATE abcd_options)
+# abcd's frame layout (a header of constants), without linking abcd: the baseline loads none
+# of abcd's code.
+target_include_directories(abcd_plain_controller
+                           PRIVATE $<TARGET_PROPERTY:abcd,INTERFACE_INCLUDE_DIRECTORIES>)
 add_dependencies(abcd_daemon_bench abcd_plain_controller)  # its baseline, started by path

@@ -444,17 +444,28 @@ struct LatencyRatios {
   double p99;
 };
 
+// The answers counted on both sides of one run.
+struct CountedAnswers {
+  explicit CountedAnswers(const LatencySamples& samples)
+      : daemon_us(samples.tested_us()),
+        baseline_us(samples.baseline_us()),
+        output_changes(samples.tested_output_changes()) {}
+  std::vector<double> daemon_us;
+  std::vector<double> baseline_us;
+  int output_changes;
+};
+
 // Prints both answerers' figures; `answerer` names what answered node 1's plant.
-LatencyRatios print_latency(const LatencySamples& samples, const char* answerer) {
-  const std::vector<double> daemon_us = samples.tested_us();
-  const std::vector<double> baseline_us = samples.baseline_us();
+LatencyRatios print_latency(const CountedAnswers& answers, const char* answerer) {
+  const std::vector<double>& daemon_us = answers.daemon_us;
+  const std::vector<double>& baseline_us = answers.baseline_us;
   const LatencyRatios ratios{percentile(daemon_us, 0.5) / percentile(baseline_us, 0.5),
                              percentile(daemon_us, 0.99) / percentile(baseline_us, 0.99)};
   std::printf("  plain-C:       %5zu answers, p50 %7.1f us, p99 %7.1f us\n", baseline_us.size(),
               percentile(baseline_us, 0.5), percentile(baseline_us, 0.99));
   std::printf("  %-14s %5zu answers, p50 %7.1f us, p99 %7.1f us (%d setpoint changes)\n",
               (std::string(answerer) + ":").c_str(), daemon_us.size(), percentile(daemon_us, 0.5),
-              percentile(daemon_us, 0.99), samples.tested_output_changes());
+              percentile(daemon_us, 0.99), answers.output_changes);
   const auto [low50, high50] = ratio50_interval(daemon_us, baseline_us);
   std::printf("  ratio %s / plain-C: p50 %.2f (95 %% bootstrap interval %.2f to %.2f), p99 %.2f\n",
               answerer, ratios.p50, low50, high50, ratios.p99);
@@ -530,16 +541,16 @@ void latency(const std::string& interface, const std::string& abcd, int seconds,
       "latency, %d s, each against a scripted fast plant of its own, %s: switch change "
       "in -> setpoint out\n",
       seconds, scheduling.c_str());
-  const LatencyRatios ratios = print_latency(run.samples, "abcd");
+  const CountedAnswers answers(run.samples);
+  const LatencyRatios ratios = print_latency(answers, "abcd");
   // Figures from too few answers, or with frames missing, judge nothing.
-  const std::size_t answers =
-      std::min(run.samples.tested_us().size(), run.samples.baseline_us().size());
-  const bool trusted = run.observer_drops == 0 && answers >= 20;
+  const bool trusted = run.observer_drops == 0 &&
+                       std::min(answers.daemon_us.size(), answers.baseline_us.size()) >= 20;
   if (!trusted) {
     std::printf(
         "  the observer lost %u frames, abcd and plain-C answered %zu and %zu times: "
         "figures not trusted\n",
-        run.observer_drops, run.samples.tested_us().size(), run.samples.baseline_us().size());
+        run.observer_drops, answers.daemon_us.size(), answers.baseline_us.size());
   }
   targets.judge("latency p50 abcd/plain-C at most 1.5, " + scheduling,
                 decimal(ratios.p50, 2) + (trusted ? "" : ", not trusted"),
@@ -559,7 +570,7 @@ void latency_check(const std::string& interface, int seconds, int priority) {
       "latency check, %d s, %s: plain-C in abcd's place (near 1 when the arrangement "
       "is fair)\n",
       seconds, scheduling_of(priority).c_str());
-  (void)print_latency(run.samples, "stand-in");
+  (void)print_latency(CountedAnswers(run.samples), "stand-in");
   if (run.observer_drops != 0) std::printf("  the observer lost %u frames\n", run.observer_drops);
 }
 

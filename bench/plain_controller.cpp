@@ -17,12 +17,13 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "abcd/can/layout.hpp"
 #include "plain_can.hpp"
 
 namespace {
 
-constexpr canid_t kTpdo1Base = 0x180;  // the switches, as abcd's CiA 401 modules send them
-constexpr canid_t kRpdo2Base = 0x300;  // the pump setpoint, as abcd sends it
+using abcd::can::layout::kRpdo2Base;  // the pump setpoint, as abcd sends it
+using abcd::can::layout::kTpdo1Base;  // the switches, as abcd's CiA 401 modules send them
 constexpr std::uint8_t kBothWet = 0x03;
 constexpr std::uint8_t kBothDry = 0x00;
 
