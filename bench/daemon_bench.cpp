@@ -5,7 +5,8 @@
 //            answering an identical plant of its own on the same bus at the same time. Both are
 //            timed by one passive observer from kernel timestamps. A first run with a second
 //            plain-C controller in abcd's place checks that the arrangement favours neither.
-//            abcd's runs, which are judged, last three times SECONDS.
+//            abcd's runs, which are judged, last three times SECONDS (ABCD_BENCH_JUDGED_FACTOR
+//            sets another factor; bench/trace-latency sets 1).
 //   hold     abcd holding a constant output at the default frame rates: its CPU time
 //            against candump's listening to the same bus, and abcd's peak RSS.
 //   many     64 loops on one bus, one abcd-plant per loop: no frame lost, no setpoint gap
@@ -61,8 +62,16 @@ constexpr unsigned kTestedNode = 1;    // the plant abcd (or the check run's sta
 constexpr unsigned kBaselineNode = 2;  // the plant the plain-C controller answers
 // A judged latency run lasts this many times a part: the p50 ratio of a 40 s run (about 190
 // answers a side) moves by about +-0.15 from its sampling alone (its bootstrap interval), as
-// far as the target's margin; three times the answers narrow that by the square root of 3.
+// much as the figures' distance from the target; 180 s at the default 60 s narrow it to about
+// +-0.09.
 constexpr int kJudgedRunFactor = 3;
+
+int judged_run_factor() {
+  // Read while no other thread runs (between runs); nothing sets the environment.
+  const char* text = std::getenv("ABCD_BENCH_JUDGED_FACTOR");  // NOLINT(concurrency-mt-unsafe)
+  const int factor = text != nullptr ? std::atoi(text) : kJudgedRunFactor;
+  return factor > 0 ? factor : kJudgedRunFactor;
+}
 constexpr double kApart = 0.01;  // switch changes of both plants this close are not counted
 constexpr const char* kDaemonLog = "/tmp/abcd-bench-daemon.log";
 constexpr const char* kStandInLog = "/tmp/abcd-bench-stand-in.log";
@@ -745,7 +754,7 @@ void bridge(const std::string& interface, const std::string& abcd, const std::st
 
 int main(int argc, char** argv) {
   if (argc < 5) {
-    (void)std::fprintf(stderr, "usage: %s INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS]\n",
+    (void)std::fprintf(stderr, "usage: %s INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS [PARTS]]\n",
                        argv[0]);
     return 64;
   }
@@ -763,7 +772,7 @@ int main(int argc, char** argv) {
     // integrator deploys for latency (docs/configuration.md, realtime).
     for (const int priority : {0, 50}) {
       latency_check(interface, seconds, priority);
-      latency(interface, abcd, kJudgedRunFactor * seconds, priority, priority > 0, targets);
+      latency(interface, abcd, judged_run_factor() * seconds, priority, priority > 0, targets);
     }
   }
   if (wanted("hold")) hold(interface, abcd, plant, source, seconds, targets);
