@@ -36,6 +36,7 @@ add_library(abcd
   sim/scenario.cpp
   sim/simulator.cpp
   sim/sweep.cpp
+  sim/field_sweep.cpp
   util/clock.cpp
   util/exit_codes.cpp
   util/posix.cpp

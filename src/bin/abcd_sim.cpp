@@ -3,6 +3,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "abcd/sim/field_sweep.hpp"
 #include "abcd/sim/plot.hpp"
 #include "abcd/sim/report.hpp"
 #include "abcd/sim/simulator.hpp"
@@ -19,6 +20,34 @@ std::vector<std::string> controller_choices() {
   for (const auto& entry : abcd::sim::kControllerKindNames) choices.emplace_back(entry.name);
   choices.emplace_back("all");
   return choices;
+}
+
+std::vector<std::string> field_class_choices() {
+  std::vector<std::string> choices;
+  for (const auto& entry : abcd::sim::kFieldClassNames) choices.emplace_back(entry.name);
+  choices.emplace_back("all");
+  return choices;
+}
+
+// The field classes asked for, each as its JSON summary; a line each on `table` if given.
+nlohmann::json field_sweeps(const std::vector<std::string>& names, std::size_t count,
+                            std::uint64_t seed, std::ostream* table) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& entry : abcd::sim::kFieldClassNames) {
+    const std::string name(entry.name);
+    if (std::find(names.begin(), names.end(), name) == names.end() &&
+        std::find(names.begin(), names.end(), "all") == names.end()) {
+      continue;
+    }
+    auto r = abcd::sim::to_json(abcd::sim::run_field_sweep(entry.value, count, seed));
+    if (table != nullptr) {
+      *table << name << ": " << r["runs"] << " runs, " << r["met"] << " met every figure; missed "
+             << r["missed"].dump() << "; recovery/first learning "
+             << r["recovery_over_first_learning"].dump() << "; worst " << r["worst"].dump() << '\n';
+    }
+    out[name] = std::move(r);
+  }
+  return out;
 }
 
 int simulate(const std::string& path, const std::string& which, bool json,
@@ -65,6 +94,7 @@ int main(int argc, char** argv) {
   std::string plot;
   std::size_t sweep = 0;
   std::uint64_t seed = 1;
+  std::vector<std::string> classes;
   app.add_option("scenario", scenario, "scenario YAML file")->check(CLI::ExistingFile);
   app.add_option("--controller", controller, "which controller to run")
       ->check(CLI::IsMember(controller_choices()));
@@ -74,6 +104,9 @@ int main(int argc, char** argv) {
   app.add_option("--sweep", sweep,
                  "run N random first-order plants of each duty with disturbances");
   app.add_option("--seed", seed, "random seed of --sweep");
+  app.add_option("--class", classes,
+                 "with --sweep: also these field classes (towers, pits, slow, dead-bands, steps)")
+      ->check(CLI::IsMember(field_class_choices()));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -81,7 +114,8 @@ int main(int argc, char** argv) {
   }
   try {
     if (sweep > 0) {
-      const auto report = abcd::sim::to_json(abcd::sim::run_sweeps(sweep, seed));
+      auto report = abcd::sim::to_json(abcd::sim::run_sweeps(sweep, seed));
+      report["classes"] = field_sweeps(classes, sweep, seed, json ? nullptr : &std::cout);
       if (json) {
         std::cout << report.dump(2) << '\n';
       } else {

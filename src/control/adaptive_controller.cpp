@@ -19,6 +19,16 @@ constexpr double kDeadFallTolerance = 0.05;
 constexpr double kDeadBandMargin = 0.03;
 // Inputs closer than this fraction of the range are one input to the identification.
 constexpr double kInputResolution = 0.002;
+// The envelope's bound at a side: this many times the slowest return seen there, and at
+// least this share of the last crossing of the band toward it. A level that crossed the band
+// in t moves about a band in t: outside it for a quarter of that, it is about a quarter of a
+// band beyond the switch, which is where on-off control would have turned it.
+constexpr double kReturnMargin = 2.0;
+constexpr double kCrossingShare = 0.25;
+
+std::size_t side_index(Edge side) {
+  return side == Edge::kLower ? 0 : 1;
+}
 
 std::size_t distinct_inputs(std::span<const HalfCycle> halves, double resolution) {
   std::size_t count = 0;
@@ -94,6 +104,99 @@ AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams param
   params_.validate(range_);
 }
 
+double AdaptiveController::output() const {
+  if (!envelope_active()) return output_;
+  return excursion_->side == Edge::kLower ? range_.max : range_.min;
+}
+
+Seconds AdaptiveController::envelope_bound(Edge side) const {
+  const std::size_t i = side_index(side);
+  Seconds crossing = last_crossing_.at(i);
+  if (!(crossing > 0.0) && model_ && !model_->integrating()) {
+    // From a stored model: its fastest crossing toward that side, at the range's limit.
+    crossing = side == Edge::kLower ? model_->fall_time(floor_) : model_->rise_time(range_.max);
+  }
+  Seconds bound = 0.0;
+  if (latest_return_.at(i) > 0.0) bound = kReturnMargin * latest_return_.at(i);
+  if (crossing > 0.0 && std::isfinite(crossing)) bound = std::max(bound, kCrossingShare * crossing);
+  return bound > 0.0 ? bound : kNever;
+}
+
+void AdaptiveController::track_excursion(Seconds t, SwitchState previous, SwitchState switches) {
+  if (switches.in_band()) {
+    if (!excursion_) return;
+    const Excursion ended = *excursion_;
+    excursion_.reset();
+    envelope_deadline_ = kNever;
+    const std::size_t i = side_index(ended.side);
+    if (ended.forced) {
+      // Back within what the full range needs to cross the switch's zone: the level was
+      // already coming back under the phase's output, which was only slower than the bound.
+      // The half stays the measurement it was, and the bound grows to what this return took.
+      if (full_return_.at(i) > 0.0 && t - ended.forced_at <= full_return_.at(i)) {
+        half_.valid = ended.half_was_valid;
+        latest_return_.at(i) = t - ended.since;
+        return;
+      }
+      after_envelope(t, ended.side);
+    } else if (ended.from_switching_point) {
+      latest_return_.at(i) = t - ended.since;
+      if (full_toward_band(ended.side)) full_return_.at(i) = t - ended.since;
+    }
+    return;
+  }
+  const bool low = switches.both_off();
+  if (!low && !switches.both_on()) return;
+  const Edge side = low ? Edge::kLower : Edge::kUpper;
+  if (excursion_ && excursion_->side == side && !(previous.in_band())) return;
+  excursion_ = Excursion{side, t, false, true};
+  envelope_deadline_ = t + envelope_bound(side);
+}
+
+bool AdaptiveController::full_toward_band(Edge side) const {
+  return side == Edge::kLower ? output_ >= range_.max : output_ <= range_.min;
+}
+
+void AdaptiveController::on_envelope_deadline(Seconds t) {
+  envelope_deadline_ = kNever;
+  if (!excursion_ || excursion_->forced) return;
+  if (full_toward_band(excursion_->side)) return;
+  excursion_->forced = true;
+  excursion_->forced_at = t;
+  excursion_->half_was_valid = half_.valid;
+  ++envelope_interventions_;
+  // The half in progress no longer ran at one input.
+  half_.valid = false;
+}
+
+// The level came back only under the full range: the phase's input toward the band was too
+// weak for the plant as it is now. Learning goes on from the band with twice the amplitude
+// (up to the full range, which is on-off control and always returns); a settling or constant
+// phase treats it as the disturbance it is.
+void AdaptiveController::after_envelope(Seconds t, Edge side) {
+  switch (phase_) {
+    case Phase::kIdentifySecond:
+      retry_identification(t);
+      return;
+    case Phase::kReidentifying:
+      widen_reidentification(t);
+      return;
+    case Phase::kInitializing:
+    case Phase::kMeanIteration:
+    case Phase::kIdentifyFirst:
+      delta_ = std::min(2.0 * delta_, range_.span());
+      discard_measurement();
+      begin_half(t, side == Edge::kLower ? Direction::kRising : Direction::kFalling, false);
+      return;
+    case Phase::kSettling:
+    case Phase::kConstant:
+      handle_disturbance(t, side, false);
+      return;
+    case Phase::kCorrecting:
+      return;  // the band confirmed ends the correction (on_switches_while_holding)
+  }
+}
+
 void AdaptiveController::reset_for_start(SwitchState switches) {
   floor_ = range_.effective_floor();
   provisional_model_.reset();
@@ -103,6 +206,17 @@ void AdaptiveController::reset_for_start(SwitchState switches) {
   settling_failed_ = false;
   switches_ = switches;
   sensor_fault_ = switches.impossible();
+  excursion_.reset();
+  envelope_deadline_ = kNever;
+}
+
+// Started out of the band: the envelope's clock runs from the start, but the return from
+// wherever the level was is no return from a switching point, and is not recorded as one.
+void AdaptiveController::begin_excursion_at_start(Seconds t) {
+  if (switches_.in_band() || sensor_fault_) return;
+  const Edge side = switches_.both_off() ? Edge::kLower : Edge::kUpper;
+  excursion_ = Excursion{side, t, false, false};
+  envelope_deadline_ = t + envelope_bound(side);
 }
 
 void AdaptiveController::start(Seconds t, SwitchState switches) {
@@ -111,6 +225,7 @@ void AdaptiveController::start(Seconds t, SwitchState switches) {
   reset_for_start(switches);
   begin_learning(Phase::kInitializing, mu0_, delta0_);
   begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
+  begin_excursion_at_start(t);
 }
 
 void AdaptiveController::start_warm(Seconds t, SwitchState switches, const LearnedModel& model) {
@@ -124,6 +239,7 @@ void AdaptiveController::start_warm(Seconds t, SwitchState switches, const Learn
   provisional_model_ = model_;
   begin_learning(Phase::kReidentifying, model.mu_star, params_.kappa * model.delta_star);
   begin_half(t, switches.both_off() ? Direction::kRising : Direction::kFalling, false);
+  begin_excursion_at_start(t);
 }
 
 void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedModel& model) {
@@ -241,6 +357,8 @@ void AdaptiveController::finish_half(Seconds t) {
     measured = HalfCycle{half_.input, t - half_.start};
     longest_half_ = std::isfinite(longest_half_) ? std::max(longest_half_, measured->duration)
                                                  : measured->duration;
+    last_crossing_.at(side_index(direction_ == Direction::kFalling ? Edge::kLower : Edge::kUpper)) =
+        measured->duration;
   }
   if (direction_ == Direction::kFalling) last_falling_ = measured;
   if (direction_ == Direction::kRising) last_rising_ = measured;
@@ -255,9 +373,11 @@ void AdaptiveController::finish_half(Seconds t) {
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
   switches = as_filling(switches, duty_);
+  const SwitchState previous = switches_;
   const bool chatter = record_switch_changes(t, switches);
   sensor_fault_ = switches.impossible();
   if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault
+  track_excursion(t, previous, switches);
 
   if (!oscillating()) {
     if (!chatter) on_switches_while_holding(t, switches);
@@ -520,7 +640,7 @@ double AdaptiveController::consistent_mu(double estimate) const {
   return contradicted ? provisional_model_->mu_star : estimate;
 }
 
-void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
+void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_point) {
   ++disturbances_;
   if (phase_ == Phase::kSettling) settling_failed_ = true;
   record_constant_exit(crossed);
@@ -532,7 +652,7 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
     const double amplitude = std::isfinite(narrowest_delta_) ? narrowest_delta_ : delta0_;
     provisional_model_.reset();
     begin_learning(Phase::kInitializing, model.mu_star, amplitude);
-    begin_half(t, low ? Direction::kRising : Direction::kFalling, true);
+    begin_half(t, low ? Direction::kRising : Direction::kFalling, at_point);
     return;
   }
 
@@ -576,7 +696,7 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed) {
   provisional_model_ = predicted;
   begin_learning(quick ? Phase::kReidentifying : Phase::kInitializing, predicted.mu_star,
                  amplitude);
-  begin_half(t, low ? Direction::kRising : Direction::kFalling, true);
+  begin_half(t, low ? Direction::kRising : Direction::kFalling, at_point);
 }
 
 void AdaptiveController::fall_back(Seconds t) {
@@ -603,6 +723,7 @@ void AdaptiveController::discard_measurement() {
 }
 
 void AdaptiveController::on_deadline(Seconds t) {
+  if (t >= envelope_deadline_) on_envelope_deadline(t);
   if (t < deadline_) return;
   switch (phase_) {
     case Phase::kSettling:
@@ -611,31 +732,9 @@ void AdaptiveController::on_deadline(Seconds t) {
     case Phase::kConstant:
       deadline_ = kNever;
       return;
-    case Phase::kIdentifySecond: {
-      // δ2 was below δ*: the next attempt narrows less. The plant has not changed, so the
-      // rising halves measured so far still describe it.
-      const double rho_before = rho_effective_;
-      rho_effective_ = 0.5 * (1.0 + rho_effective_);
-      if (wide_cycle_ && !identification_retried_) {
-        // The wide cycle still describes the plant: only the narrow one needs doing again,
-        // wider, from where the level is now. (Wider than the one that timed out, also
-        // when the wide cycle's inputs were clipped to the range.)
-        identification_retried_ = true;
-        delta_ = std::max(wide_cycle_->amplitude() * rho_effective_,
-                          delta_ * rho_effective_ / rho_before);
-        extra_identification_cycles_ = 0;
-        last_falling_.reset();
-        last_rising_.reset();
-        begin_half(t, direction_, false);
-        return;
-      }
-      const auto rising = rising_halves_;
-      const std::size_t rising_count = rising_count_;
-      fall_back(t);
-      rising_halves_ = rising;
-      rising_count_ = rising_count;
+    case Phase::kIdentifySecond:
+      retry_identification(t);
       return;
-    }
     case Phase::kReidentifying:
       if (!reidentification_widened_) {
         widen_reidentification(t);
@@ -650,6 +749,31 @@ void AdaptiveController::on_deadline(Seconds t) {
       fall_back(t);
       return;
   }
+}
+
+// δ2 was below δ*: the next attempt narrows less. The plant has not changed, so the rising
+// halves measured so far still describe it.
+void AdaptiveController::retry_identification(Seconds t) {
+  const double rho_before = rho_effective_;
+  rho_effective_ = 0.5 * (1.0 + rho_effective_);
+  if (wide_cycle_ && !identification_retried_) {
+    // The wide cycle still describes the plant: only the narrow one needs doing again, wider,
+    // from where the level is now. (Wider than the one that timed out, also when the wide
+    // cycle's inputs were clipped to the range.)
+    identification_retried_ = true;
+    delta_ =
+        std::max(wide_cycle_->amplitude() * rho_effective_, delta_ * rho_effective_ / rho_before);
+    extra_identification_cycles_ = 0;
+    last_falling_.reset();
+    last_rising_.reset();
+    begin_half(t, direction_, false);
+    return;
+  }
+  const auto rising = rising_halves_;
+  const std::size_t rising_count = rising_count_;
+  fall_back(t);
+  rising_halves_ = rising;
+  rising_count_ = rising_count;
 }
 
 // The far switch was not reached under μ ± κδ*: the stored δ* (or the one predicted from a

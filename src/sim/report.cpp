@@ -52,6 +52,10 @@ nlohmann::json to_json(const Comparison& comparison) {
     c["level_rms_error_constant"] = optional_number(run.level_rms_error_constant());
     c["out_of_band_s"] = run.out_of_band;
     c["longest_out_of_band_s"] = run.longest_out_of_band;
+    c["max_excursion_band"] = run.max_excursion_band;
+    c["envelope_interventions"] = run.envelope_interventions;
+    c["spurious_exits"] = run.spurious_exits;
+    c["ended_in_band"] = run.ended_in_band;
     c["longest_half_cycle_s"] = run.longest_half_cycle;
     c["blind_constant_s"] = run.blind_constant;
     c["alarm_s"] = run.alarm_time;
@@ -83,17 +87,19 @@ void print_table(std::ostream& out, const Comparison& comparison) {
   const RunResult* onoff = comparison.find("onoff");
   out << "scenario: " << comparison.scenario->name << " (" << comparison.scenario->duration
       << " s)\n"
-      << formatted("%-10s %12s %8s %9s %8s %12s %10s %10s %8s\n", "controller", "energy_kWh",
-                   "ratio", "changes", "starts", "constant_s", "const_%", "outband_s", "blind_s");
+      << formatted("%-10s %12s %8s %9s %8s %12s %10s %10s %9s %8s\n", "controller", "energy_kWh",
+                   "ratio", "changes", "starts", "constant_s", "const_%", "outband_s", "excursion",
+                   "blind_s");
   for (const auto& run : comparison.runs) {
     const double ratio = onoff != nullptr ? run.energy_J / onoff->energy_J : 0.0;
     const std::string constant =
         run.time_to_constant ? std::to_string(static_cast<long>(*run.time_to_constant)) : "-";
-    out << formatted("%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f %8.1f\n",
+    out << formatted("%-10s %12.4f %8.3f %9llu %8llu %12s %10.1f %10.1f %9.3f %8.1f\n",
                      run.controller.c_str(), run.energy_J / 3.6e6, ratio,
                      static_cast<unsigned long long>(run.output_changes),
                      static_cast<unsigned long long>(run.pump_starts), constant.c_str(),
-                     100.0 * run.constant_output_fraction(), run.out_of_band, run.blind_constant);
+                     100.0 * run.constant_output_fraction(), run.out_of_band,
+                     run.max_excursion_band, run.blind_constant);
     if (run.learned) {
       out << formatted("%-10s learned mu* = %.3f, delta* = %.3f, T = %.1f s", "",
                        run.learned->mu_star, run.learned->delta_star, run.learned->time_constant);

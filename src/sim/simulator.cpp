@@ -164,6 +164,9 @@ class Recorder {
       }
     }
     meter_.add(dt, output_);
+    // Between events a trajectory is monotone: its extremes are the interval's ends.
+    account_excursion(plant.level());
+    account_excursion(plant.level_after(dt, output_));
     if (in_constant()) {
       result_.constant_time += dt;
       result_.constant_squared_error += plant.squared_error_integral(dt, output_, centre_);
@@ -204,6 +207,10 @@ class Recorder {
     }
     const std::string now = phase();
     if (now != last_phase_) {
+      if (last_phase_ == "constant" && now != "correcting" && !changed_since_constant_) {
+        ++result_.spurious_exits;
+      }
+      if (now == "constant") changed_since_constant_ = false;
       if (last_phase_ == "settling" && now == "constant") {
         result_.settle_errors.push_back(std::abs(plant.level() - centre_));
       }
@@ -220,7 +227,11 @@ class Recorder {
     if (options_.trace) trace_point(t, plant.level(), switches);
   }
 
-  RunResult finish() {
+  // A scheduled change of the plant or a restart: what follows is no spurious exit.
+  void plant_changed() { changed_since_constant_ = true; }
+
+  RunResult finish(const plant::Plant& plant) {
+    result_.ended_in_band = plant.level() >= low_ && plant.level() <= high_;
     result_.energy_J = meter_.energy_J();
     result_.pump_starts = meter_.starts();
     result_.longest_out_of_band = std::max(result_.longest_out_of_band, current_outside_);
@@ -229,6 +240,7 @@ class Recorder {
       result_.resets = adaptive_->resets();
       result_.learned = adaptive_->model();
       result_.ended_constant = in_constant();
+      result_.envelope_interventions = adaptive_->envelope_interventions();
     }
     return std::move(result_);
   }
@@ -262,6 +274,13 @@ class Recorder {
     p.power_W = meter_.model().power(output_);
     p.energy_J = energy_J.value_or(meter_.energy_J());
     result_.trace.push_back(std::move(p));
+  }
+
+  void account_excursion(double level) {
+    if (level >= low_ && level <= high_) entered_band_ = true;
+    if (!entered_band_) return;
+    const double beyond = std::max(low_ - level, level - high_);
+    result_.max_excursion_band = std::max(result_.max_excursion_band, beyond / (high_ - low_));
   }
 
   // Time outside [y̲, ȳ] within the interval, and the longest uninterrupted stretch.
@@ -304,6 +323,8 @@ class Recorder {
   double output_ = 0.0;
   std::string last_phase_;
   Seconds current_outside_ = 0.0;
+  bool entered_band_ = false;
+  bool changed_since_constant_ = false;
   Seconds next_trace_ = 0.0;
   int last_edge_ = 0;
   Seconds last_edge_time_ = 0.0;
@@ -354,7 +375,7 @@ class EventDrivenRun {
   RunResult run() {
     start();
     while (t_ < scenario_.duration) step();
-    return recorder_.finish();
+    return recorder_.finish(*plant_);
   }
 
  private:
@@ -432,6 +453,7 @@ class EventDrivenRun {
     for (; next_change_ < scenario_.events.size() && scenario_.events[next_change_].t <= t_;
          ++next_change_) {
       const ScheduledChange& change = scenario_.events[next_change_];
+      recorder_.plant_changed();
       for (const auto& [name, value] : change.parameters) plant_->set_parameter(name, value);
       if (change.restart) {
         const bool was_constant = recorder_.in_constant();

@@ -20,14 +20,6 @@ double uniform(std::mt19937_64& random, double lo, double hi) {
   return std::uniform_real_distribution<double>(lo, hi)(random);
 }
 
-// On-off controllable with a margin: μ* ± δ*/0.8 inside the actuator range, and above the
-// pump's dead input.
-bool controllable(double mu_star, double delta_star, const ActuatorRange& range,
-                  double dead_input) {
-  return delta_star <=
-         0.8 * std::min(mu_star - std::max(range.min, dead_input), range.max - mu_star);
-}
-
 Seconds onoff_cycle(Seconds T, double k, double z, double low, double high,
                     const ActuatorRange& range, double dead_input) {
   const double top = k * range.max + z;
@@ -54,6 +46,12 @@ Scenario as_emptying(Scenario s) {
 }
 
 }  // namespace
+
+bool controllable(double mu_star, double delta_star, const ActuatorRange& range,
+                  double dead_input) {
+  return delta_star <=
+         0.8 * std::min(mu_star - std::max(range.min, dead_input), range.max - mu_star);
+}
 
 Scenario random_scenario(std::mt19937_64& random, std::size_t index, Duty duty) {
   Scenario s;

@@ -197,6 +197,9 @@ TEST(AdaptiveController, AWarmStartWithATooSmallAmplitudeWidensItInsteadOfLearni
   AdaptiveController controller(range, {});
   controller.start_warm(0.0, switches(), {5.0, 0.9 * true_delta, 54.0, 0.0});
   SwitchState seen = switches();
+  // Started below the band, the envelope brings the level up as on-off would; from the band
+  // on, the learning never needs the full range.
+  bool been_in_band = false;
   constexpr Seconds kStep = 0.05;
   for (Seconds t = kStep; t < 3000.0 && controller.phase() != Phase::kConstant; t += kStep) {
     tank.advance(kStep, controller.output());
@@ -205,6 +208,8 @@ TEST(AdaptiveController, AWarmStartWithATooSmallAmplitudeWidensItInsteadOfLearni
       controller.on_switches(t, seen);
     }
     if (t >= controller.next_deadline()) controller.on_deadline(t);
+    been_in_band = been_in_band || seen.in_band();
+    if (!been_in_band) continue;
     EXPECT_GT(controller.output(), range.min) << "full range at " << t << " s";
     EXPECT_LT(controller.output(), range.max) << "full range at " << t << " s";
   }

@@ -12,12 +12,21 @@
 //   kCorrecting      causes 1 and 2: corrected μ*, waiting for the level to re-enter the band
 //   kReidentifying   after a disturbance with T known: one cycle at known inputs gives μ*, δ*
 //
+// Over every phase lies the safety envelope: a switch that reports the level out of the band
+// starts a clock, and if the band is not confirmed again within a bound derived from what the
+// controller has seen (the slowest return at that side, a share of the last crossing toward
+// it), the output goes to the full range toward the band, as on-off control would, until the
+// switch confirms the band. The phase then goes on with a wider amplitude (or, settling, as
+// after a disturbance); what was learned is kept.
+//
 // Invariants: output() is always inside the actuator range; every phase that waits for a
 // switch has a finite deadline unless it applies the full actuator range (the on-off
 // controller, which reaches both switches by assumption); a deadline that passes falls back
-// to full-range learning.
+// to full-range learning; the level is never out of the band for longer than the envelope's
+// bound under an output that is not the full range toward the band.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <optional>
@@ -114,8 +123,10 @@ class AdaptiveController final : public Controller {
   // float's): what its constant phases showed of μ* may not hold any more.
   void forget_constant_exits();
 
-  [[nodiscard]] Seconds next_deadline() const override { return deadline_; }
-  [[nodiscard]] double output() const override { return output_; }
+  [[nodiscard]] Seconds next_deadline() const override {
+    return std::min(deadline_, envelope_deadline_);
+  }
+  [[nodiscard]] double output() const override;
 
   [[nodiscard]] Phase phase() const { return phase_; }
   // Index of the cycle within the current learning (0 = the initial cycle).
@@ -129,6 +140,13 @@ class AdaptiveController final : public Controller {
   // Fallbacks to full-range learning after a wait ran out.
   [[nodiscard]] std::uint64_t resets() const { return resets_; }
   [[nodiscard]] bool sensor_fault() const { return sensor_fault_; }
+  // The envelope holds the full range toward the band (see the top of this file).
+  [[nodiscard]] bool envelope_active() const { return excursion_ && excursion_->forced; }
+  // Times the envelope took over since construction.
+  [[nodiscard]] std::uint64_t envelope_interventions() const { return envelope_interventions_; }
+  // How long the level may stay out of the band at `side` under an output that is not the
+  // full range toward it; kNever while nothing has been seen to derive it from.
+  [[nodiscard]] Seconds envelope_bound(Edge side) const;
   [[nodiscard]] const ActuatorRange& range() const { return range_; }
   [[nodiscard]] const AdaptiveParams& params() const { return params_; }
   [[nodiscard]] Duty duty() const { return duty_; }
@@ -161,7 +179,17 @@ class AdaptiveController final : public Controller {
   void enter_settling(Seconds t, Edge from);
   void end_settling(Seconds t);
   void enter_constant(Seconds t);
-  void handle_disturbance(Seconds t, Edge crossed);
+  // at_point: the level is at the switching point (it just left the band), so the half that
+  // begins is a measurement.
+  void handle_disturbance(Seconds t, Edge crossed, bool at_point = true);
+  // The envelope: an exit starts its clock, a confirmed band stops it.
+  void track_excursion(Seconds t, SwitchState previous, SwitchState switches);
+  void on_envelope_deadline(Seconds t);
+  void begin_excursion_at_start(Seconds t);
+  // The phase's output did not bring the level back from `side`: go on from the band with more.
+  void after_envelope(Seconds t, Edge side);
+  [[nodiscard]] bool full_toward_band(Edge side) const;
+  void retry_identification(Seconds t);
   void record_constant_exit(Edge crossed);
   [[nodiscard]] double consistent_mu(double estimate) const;
   void fall_back(Seconds t);
@@ -239,6 +267,27 @@ class AdaptiveController final : public Controller {
   std::optional<ConstantExit> last_exit_;
   std::optional<std::pair<double, double>> mu_bracket_;
   Edge correcting_from_ = Edge::kLower;
+
+  // The level out of the band at `side` since `since`; forced once the envelope holds the
+  // full range toward the band.
+  struct Excursion {
+    Edge side = Edge::kLower;
+    Seconds since = 0.0;
+    bool forced = false;
+    bool from_switching_point = true;
+    Seconds forced_at = 0.0;
+    bool half_was_valid = false;  // the half in progress was a measurement when forced
+  };
+  std::optional<Excursion> excursion_;
+  Seconds envelope_deadline_ = kNever;
+  // Per side (lower, upper): the latest return into the band from the switching point without
+  // the envelope, and the last half that crossed the band toward that side (0: not seen).
+  std::array<Seconds, 2> latest_return_{};
+  // Per side: the latest return under the full range toward the band (on-off's), the
+  // longest a forced return can take when the level was already coming back.
+  std::array<Seconds, 2> full_return_{};
+  std::array<Seconds, 2> last_crossing_{};
+  std::uint64_t envelope_interventions_ = 0;
 };
 
 }  // namespace abcd::control

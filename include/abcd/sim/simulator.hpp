@@ -68,6 +68,14 @@ struct RunResult {
   Seconds out_of_band = 0.0;
   Seconds longest_out_of_band = 0.0;
   Seconds longest_half_cycle = 0.0;  // longest time between reaching opposite band edges
+  // The deepest the level went past a switching point once it had been in the band, as a
+  // share of the band: what on-off control, turning at the switch, keeps at 0.
+  double max_excursion_band = 0.0;
+  // Times the adaptive controller's envelope took over (docs/algorithm.md, "The envelope").
+  std::uint64_t envelope_interventions = 0;
+  // Exits from the constant phase with nothing changed in the plant since it was entered.
+  std::uint64_t spurious_exits = 0;
+  bool ended_in_band = false;
   // Time in the constant phase while a switch said the level was outside the band (both
   // switches wet or both dry): output held with nothing watching. 0 is the requirement.
   Seconds blind_constant = 0.0;

@@ -11,6 +11,11 @@
 
 namespace abcd::sim {
 
+// On-off controllable with a margin: μ* ± δ*/0.8 inside the actuator range, and above the
+// pump's dead input.
+[[nodiscard]] bool controllable(double mu_star, double delta_star, const ActuatorRange& range,
+                                double dead_input);
+
 // A random plant that an on-off controller keeps between its switches before and after a
 // random disturbance of k, z or both; the run is long enough for a relearn. An emptying one
 // is the filling plant the same draw gives, mirrored about the band centre.

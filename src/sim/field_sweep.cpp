@@ -1,0 +1,342 @@
+#include "abcd/sim/field_sweep.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include "abcd/sim/simulator.hpp"
+#include "abcd/sim/sweep.hpp"
+
+namespace abcd::sim {
+namespace {
+
+constexpr Seconds kHour = 3600.0;
+constexpr Seconds kDay = 24.0 * kHour;
+// The daily classes end with a night held for this long, so that "ends at constant output"
+// asks for a learning that had the time, not for one the last change cut short.
+constexpr Seconds kQuietEnd = 12.0 * kHour;
+// The band centre of the first-order draws (sweep.cpp's), for a disturbance of z.
+constexpr double kFirstOrderCentre = 1000.0;
+
+double uniform(std::mt19937_64& random, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(random);
+}
+
+double log_uniform(std::mt19937_64& random, double lo, double hi) {
+  return std::exp(uniform(random, std::log(lo), std::log(hi)));
+}
+
+int integer(std::mt19937_64& random, int lo, int hi) {
+  return std::uniform_int_distribution<int>(lo, hi)(random);
+}
+
+// A daily pattern as multipliers of a base value from an hour of the day on.
+using DailyPattern = std::vector<std::pair<double, double>>;
+
+// Two peaks, morning and evening, over a low night: the shape of a town's water demand and
+// of the sewage that comes back from it.
+DailyPattern two_peaks(std::mt19937_64& random, double night_lo, double night_hi, double morning_lo,
+                       double morning_hi) {
+  const double night = uniform(random, night_lo, night_hi);
+  const double morning_at = uniform(random, 5.0, 8.0);
+  const double evening_at = uniform(random, 16.0, 19.5);
+  return {{0.0, night},
+          {morning_at, uniform(random, morning_lo, morning_hi)},
+          {morning_at + 3.0, 1.0},
+          {12.0, uniform(random, 1.0, 1.2)},
+          {14.0, uniform(random, 0.8, 1.0)},
+          {evening_at, uniform(random, 1.2, 0.9 * morning_hi)},
+          {evening_at + 3.0, 0.8},
+          {23.0, night}};
+}
+
+double peak_of(const DailyPattern& pattern) {
+  double peak = 0.0;
+  for (const auto& [hour, factor] : pattern) peak = std::max(peak, factor);
+  return peak;
+}
+
+// The pattern's steps of `parameter` from `from` on, for `days` days.
+void schedule_days(Scenario& s, const DailyPattern& pattern, const std::string& parameter,
+                   double base, Seconds from, int days) {
+  for (int day = 0; day < days; ++day) {
+    for (const auto& [hour, factor] : pattern) {
+      const Seconds t = from + day * kDay + hour * kHour;
+      if (t <= 0.0 || t >= s.duration - kQuietEnd) continue;
+      ScheduledChange change;
+      change.t = t;
+      change.parameters.emplace_back(parameter, base * factor);
+      s.events.push_back(std::move(change));
+    }
+  }
+}
+
+void place_band(Scenario& s, double low, double high, std::mt19937_64& random) {
+  const double band = high - low;
+  s.lower.hysteresis = uniform(random, 0.0, 0.05) * band;
+  s.upper.hysteresis = uniform(random, 0.0, 0.05) * band;
+  s.lower.setpoint = low + s.lower.hysteresis;
+  s.upper.setpoint = high - s.upper.hysteresis;
+}
+
+// A water tower: filled by a pump against a static head (a dead input), drained through the
+// town by Torricelli's law, y' = q(u) − c·√y, with the demand c following the day. A band of
+// a metre, a local time constant 2·√y/c of 1.2 to 5.7 hours.
+Scenario tower(std::mt19937_64& random) {
+  Scenario s;
+  s.actuator = {0.0, 10.0};
+  const double band = 1000.0;
+  const double centre = uniform(random, 2000.0, 15000.0);
+  const Seconds T = uniform(random, 1.2, 5.7) * kHour;
+  const double c = 2.0 * std::sqrt(centre) / T;
+  const DailyPattern pattern = two_peaks(random, 0.3, 0.6, 1.3, 1.8);
+  const int days = integer(random, 2, 4);
+  s.duration = days * kDay + kQuietEnd;
+  s.plant.model = PlantModel::kTank;
+  s.plant.tank.outlet_level = 0.0;
+  s.plant.tank.outflow_coefficient = c * pattern.front().second;
+  s.plant.tank.max_inflow =
+      c * peak_of(pattern) * std::sqrt(centre + 0.5 * band) * uniform(random, 1.3, 2.5);
+  s.plant.tank.dead_input = uniform(random, 0.0, 3.0);
+  s.plant.tank.max_input = s.actuator.max;
+  s.plant.initial_level = centre + uniform(random, -0.5, 0.5) * band;
+  place_band(s, centre - 0.5 * band, centre + 0.5 * band, random);
+  schedule_days(s, pattern, "outflow_coefficient", c, 0.0, days);
+  return s;
+}
+
+// A lift-station pit: sewage flows in by the day's pattern, the pump moves nothing below
+// 1.5 to 2.5 V, and for the first six hours nothing changes at all.
+Scenario pit(std::mt19937_64& random) {
+  Scenario s;
+  s.actuator = {0.0, 10.0};
+  s.plant.duty = Duty::kEmpty;
+  s.plant.model = PlantModel::kTank;
+  const double band = uniform(random, 200.0, 1000.0);
+  const double low = uniform(random, 300.0, 1000.0);
+  const double inflow = band / uniform(random, 600.0, 3600.0);
+  const DailyPattern pattern = two_peaks(random, 0.2, 0.5, 1.5, 2.2);
+  const Seconds quiet = 6.0 * kHour;
+  const int days = integer(random, 1, 2);
+  s.duration = quiet + days * kDay + kQuietEnd;
+  s.plant.sump.inflow = inflow;
+  s.plant.sump.max_outflow = inflow * peak_of(pattern) * uniform(random, 1.3, 3.0);
+  s.plant.sump.dead_input = uniform(random, 1.5, 2.5);
+  s.plant.sump.max_input = s.actuator.max;
+  s.plant.sump.floor_level = 0.0;
+  s.plant.initial_level = low + uniform(random, 0.2, 0.8) * band;
+  place_band(s, low, low + band, random);
+  // The pattern's day begins at its own midnight; the quiet stretch runs at the base inflow.
+  DailyPattern shifted;
+  for (const auto& [hour, factor] : pattern) shifted.emplace_back(hour, factor);
+  schedule_days(s, shifted, "inflow", inflow, quiet, days);
+  return s;
+}
+
+// The first-order draws of sweep.cpp stretched to a time constant of 30 minutes to 6 hours:
+// in a first-order plant every time scales with T, so the draw's schedule does too.
+Scenario slow(std::mt19937_64& random, std::size_t index) {
+  Scenario s = random_scenario(random, index);
+  const Seconds T = log_uniform(random, 0.5 * kHour, 6.0 * kHour);
+  const double stretch = T / s.plant.time_constant;
+  s.plant.time_constant = T;
+  s.duration *= stretch;
+  for (auto& change : s.events) change.t *= stretch;
+  return s;
+}
+
+Scenario dead_band(std::mt19937_64& random, std::size_t index) {
+  for (;;) {
+    Scenario s = random_scenario(random, index);
+    if (s.plant.dead_input > 0.0) return s;
+  }
+}
+
+// The first-order draws with three to six more disturbances after the first, Poisson in time
+// at a mean of 3 to 20 on-off cycles: a change often comes while the last is being learnt.
+Scenario steps(std::mt19937_64& random, std::size_t index) {
+  Scenario s = random_scenario(random, index);
+  const double k0 = s.plant.gain;
+  const double dead = s.plant.dead_input;
+  const double span = s.band_high() - s.band_low();
+  const RunResult onoff = run(s, ControllerKind::kOnOff);
+  const Seconds cycle = 2.0 * onoff.longest_half_cycle;
+  double k = k0;
+  double z = s.plant.offset - k0 * dead;
+  Seconds t = s.events.empty() ? s.duration / 3.0 : s.events.front().t;
+  for (const auto& change : s.events) {
+    for (const auto& [name, value] : change.parameters) {
+      if (name == "k") k = value;
+      if (name == "z") z = value - k * dead;
+    }
+  }
+  std::exponential_distribution<double> gap(1.0 / (uniform(random, 3.0, 20.0) * cycle));
+  const int more = integer(random, 3, 6);
+  for (int i = 0; i < more; ++i) {
+    t += gap(random);
+    const double k_next = integer(random, 0, 1) == 0 ? k : k * log_uniform(random, 0.8, 1.25);
+    const double z_next = z + uniform(random, -1.0, 1.0) * span;
+    if (!controllable((kFirstOrderCentre - z_next) / k_next, span / (2.0 * k_next), s.actuator,
+                      dead)) {
+      continue;
+    }
+    k = k_next;
+    z = z_next;
+    ScheduledChange change;
+    change.t = t;
+    change.parameters.emplace_back("k", k);
+    change.parameters.emplace_back("z", z + k * dead);
+    s.events.push_back(std::move(change));
+  }
+  s.duration = t + 40.0 * cycle;
+  return s;
+}
+
+Seconds recovery_after_first_change(const Scenario& s, const RunResult& run) {
+  if (s.events.empty()) return kNever;
+  const Seconds change = s.events.front().t;
+  for (const Seconds entry : run.constant_entries) {
+    if (entry >= change) return entry - change;
+  }
+  return kNever;
+}
+
+}  // namespace
+
+Scenario field_scenario(FieldClass field_class, std::mt19937_64& random, std::size_t index) {
+  Scenario s;
+  switch (field_class) {
+    case FieldClass::kTowers:
+      s = tower(random);
+      break;
+    case FieldClass::kPits:
+      s = pit(random);
+      break;
+    case FieldClass::kSlow:
+      s = slow(random, index);
+      break;
+    case FieldClass::kDeadBands:
+      s = dead_band(random, index);
+      break;
+    case FieldClass::kSteps:
+      s = steps(random, index);
+      break;
+  }
+  s.name = std::string(enum_name(field_class)) + "-" + std::to_string(index);
+  s.power.max_input = s.actuator.max;
+  std::stable_sort(s.events.begin(), s.events.end(),
+                   [](const ScheduledChange& a, const ScheduledChange& b) { return a.t < b.t; });
+  return s;
+}
+
+Scenario field_scenario_of(FieldClass field_class, std::uint64_t seed, std::size_t index) {
+  std::mt19937_64 random(seed);
+  for (std::size_t i = 0; i < index; ++i) static_cast<void>(field_scenario(field_class, random, i));
+  return field_scenario(field_class, random, index);
+}
+
+bool FieldCase::out_of_band_met() const {
+  return out_of_band <= onoff_out_of_band + std::max(60.0, 0.02 * duration);
+}
+
+bool FieldCase::excursion_met() const {
+  return max_excursion_band <= std::max(0.25, onoff_max_excursion_band + 0.1);
+}
+
+bool FieldCase::met() const {
+  return out_of_band_met() && excursion_met() && ended_constant_in_band && spurious_exits == 0 &&
+         energy_ratio <= 1.0;
+}
+
+FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uint64_t seed) {
+  std::mt19937_64 random(seed);
+  FieldSummary summary;
+  summary.field_class = field_class;
+  summary.seed = seed;
+  for (std::size_t i = 0; i < count; ++i) {
+    const Scenario s = field_scenario(field_class, random, i);
+    const RunResult adaptive = run(s, ControllerKind::kAdaptive);
+    const RunResult onoff = run(s, ControllerKind::kOnOff);
+    FieldCase c;
+    c.index = i;
+    c.duration = s.duration;
+    c.out_of_band = adaptive.out_of_band;
+    c.onoff_out_of_band = onoff.out_of_band;
+    c.max_excursion_band = adaptive.max_excursion_band;
+    c.onoff_max_excursion_band = onoff.max_excursion_band;
+    c.energy_ratio = adaptive.energy_J / onoff.energy_J;
+    c.ended_constant_in_band = adaptive.ended_constant && adaptive.ended_in_band;
+    c.spurious_exits = adaptive.spurious_exits;
+    c.envelope_interventions = adaptive.envelope_interventions;
+    c.time_to_constant = adaptive.time_to_constant.value_or(kNever);
+    c.recovery = recovery_after_first_change(s, adaptive);
+    summary.cases.push_back(c);
+  }
+  return summary;
+}
+
+nlohmann::json to_json(const FieldSummary& summary) {
+  std::size_t met = 0;
+  std::size_t band_time = 0;
+  std::size_t excursion = 0;
+  std::size_t ended = 0;
+  std::size_t spurious = 0;
+  std::size_t energy = 0;
+  std::vector<double> recovery_ratios;
+  const FieldCase* worst = nullptr;
+  const auto badness = [](const FieldCase& c) {
+    return c.max_excursion_band + (c.out_of_band - c.onoff_out_of_band) / c.duration;
+  };
+  nlohmann::json failures = nlohmann::json::array();
+  for (const auto& c : summary.cases) {
+    met += c.met() ? 1U : 0U;
+    band_time += c.out_of_band_met() ? 0U : 1U;
+    excursion += c.excursion_met() ? 0U : 1U;
+    ended += c.ended_constant_in_band ? 0U : 1U;
+    spurious += c.spurious_exits == 0 ? 0U : 1U;
+    energy += c.energy_ratio <= 1.0 ? 0U : 1U;
+    if (std::isfinite(c.recovery) && std::isfinite(c.time_to_constant)) {
+      recovery_ratios.push_back(c.recovery / c.time_to_constant);
+    }
+    if (worst == nullptr || badness(c) > badness(*worst)) worst = &c;
+    if (!c.met() && failures.size() < 20) {
+      failures.push_back({{"index", c.index},
+                          {"out_of_band_s", c.out_of_band},
+                          {"onoff_out_of_band_s", c.onoff_out_of_band},
+                          {"max_excursion_band", c.max_excursion_band},
+                          {"ended_constant_in_band", c.ended_constant_in_band},
+                          {"spurious_exits", c.spurious_exits},
+                          {"energy_ratio", c.energy_ratio}});
+    }
+  }
+  std::sort(recovery_ratios.begin(), recovery_ratios.end());
+  nlohmann::json out;
+  out["class"] = enum_name(summary.field_class);
+  out["seed"] = summary.seed;
+  out["runs"] = summary.cases.size();
+  out["met"] = met;
+  out["met_fraction"] = summary.cases.empty()
+                            ? 0.0
+                            : static_cast<double>(met) / static_cast<double>(summary.cases.size());
+  out["missed"] = {{"out_of_band", band_time},
+                   {"excursion", excursion},
+                   {"ended_constant_in_band", ended},
+                   {"spurious_exits", spurious},
+                   {"energy", energy}};
+  out["recovery_over_first_learning"] =
+      recovery_ratios.empty()
+          ? nlohmann::json(nullptr)
+          : nlohmann::json({{"median", recovery_ratios[recovery_ratios.size() / 2]},
+                            {"max", recovery_ratios.back()}});
+  if (worst != nullptr) {
+    out["worst"] = {{"index", worst->index},
+                    {"max_excursion_band", worst->max_excursion_band},
+                    {"out_of_band_s", worst->out_of_band},
+                    {"onoff_out_of_band_s", worst->onoff_out_of_band}};
+  }
+  out["failures"] = std::move(failures);
+  return out;
+}
+
+}  // namespace abcd::sim
