@@ -50,10 +50,21 @@ nlohmann::json field_sweeps(const std::vector<std::string>& names, std::size_t c
   return out;
 }
 
-int simulate(const std::string& path, const std::string& which, bool json,
+// CLASS:INDEX of --sweep's field classes, drawn again from --seed.
+abcd::sim::Scenario draw_of(const std::string& draw, std::uint64_t seed) {
+  const auto colon = draw.find(':');
+  const auto field_class = abcd::enum_from_name<abcd::sim::FieldClass>(draw.substr(0, colon));
+  if (colon == std::string::npos || !field_class) {
+    throw std::invalid_argument("--draw " + draw + ": expected CLASS:INDEX, CLASS one of " +
+                                CLI::detail::join(field_class_choices()));
+  }
+  const auto index = std::stoul(draw.substr(colon + 1));
+  return abcd::sim::field_scenario_of(*field_class, seed, index);
+}
+
+int simulate(const abcd::sim::Scenario& scenario, const std::string& which, bool json,
              const std::string& trace_path, const std::string& plot_path) {
   using abcd::sim::ControllerKind;
-  const abcd::sim::Scenario scenario = abcd::sim::load_scenario(path);
   abcd::sim::RunOptions options;
   options.trace = !trace_path.empty() || !plot_path.empty();
   options.trace_interval = std::max(0.1, scenario.duration / 5000.0);
@@ -95,6 +106,7 @@ int main(int argc, char** argv) {
   std::size_t sweep = 0;
   std::uint64_t seed = 1;
   std::vector<std::string> classes;
+  std::string draw;
   app.add_option("scenario", scenario, "scenario YAML file")->check(CLI::ExistingFile);
   app.add_option("--controller", controller, "which controller to run")
       ->check(CLI::IsMember(controller_choices()));
@@ -107,6 +119,8 @@ int main(int argc, char** argv) {
   app.add_option("--class", classes,
                  "with --sweep: also these field classes (towers, pits, slow, dead-bands, steps)")
       ->check(CLI::IsMember(field_class_choices()));
+  app.add_option("--draw", draw,
+                 "run one draw of a field class, CLASS:INDEX (with --seed), as a scenario");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -130,11 +144,12 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
+    if (!draw.empty()) return simulate(draw_of(draw, seed), controller, json, trace, plot);
     if (scenario.empty()) {
       std::cerr << "abcd-sim: a scenario file or --sweep N is required (see --help)\n";
       return kExitUsage;
     }
-    return simulate(scenario, controller, json, trace, plot);
+    return simulate(abcd::sim::load_scenario(scenario), controller, json, trace, plot);
   } catch (...) {
     return abcd::util::report_exception("abcd-sim");
   }

@@ -19,10 +19,13 @@ constexpr double kDeadFallTolerance = 0.05;
 constexpr double kDeadBandMargin = 0.03;
 // Inputs closer than this fraction of the range are one input to the identification.
 constexpr double kInputResolution = 0.002;
-// The envelope's bound at a side: this many times the slowest return seen there, and at
-// least this share of the last crossing of the band toward it. A level that crossed the band
-// in t moves about a band in t: outside it for a quarter of that, it is about a quarter of a
-// band beyond the switch, which is where on-off control would have turned it.
+// The envelope's bound at a side: this many times the latest return seen there, and at least
+// this share of the last crossing of the band toward it. A level that crossed the band in t
+// moves about a band in t: outside it for a quarter of that, it is about a quarter of a band
+// beyond the switch. A bound that was too short costs a moment of full range: a return that
+// the full range then completes within its own zone-crossing time was under way already.
+// (The smaller of the two bounds the depth better on towers, but its false alarms bias the
+// identification: docs/algorithm.md, "The envelope".)
 constexpr double kReturnMargin = 2.0;
 constexpr double kCrossingShare = 0.25;
 
@@ -782,7 +785,7 @@ void AdaptiveController::retry_identification(Seconds t) {
 // measurement any more, and the cycle after it is measured at the wider amplitude.
 void AdaptiveController::widen_reidentification(Seconds t) {
   reidentification_widened_ = true;
-  delta_ *= 2.0;
+  delta_ = std::min(2.0 * delta_, range_.span());
   last_falling_.reset();
   last_rising_.reset();
   begin_half(t, direction_, false);

@@ -14,8 +14,8 @@
 //
 // Over every phase lies the safety envelope: a switch that reports the level out of the band
 // starts a clock, and if the band is not confirmed again within a bound derived from what the
-// controller has seen (the slowest return at that side, a share of the last crossing toward
-// it), the output goes to the full range toward the band, as on-off control would, until the
+// controller has seen (twice the latest return at that side, at least a quarter of the last
+// crossing toward it), the output goes to the full range toward the band, as on-off control would, until the
 // switch confirms the band. The phase then goes on with a wider amplitude (or, settling, as
 // after a disturbance); what was learned is kept.
 //
