@@ -18,6 +18,7 @@ add_executable(abcd_unit_tests
   emulator_test.cpp
   dead_band_test.cpp
   duty_test.cpp
+  envelope_test.cpp
   exit_codes_test.cpp
   identification_test.cpp
   plant_test.cpp

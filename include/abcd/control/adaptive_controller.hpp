@@ -15,9 +15,9 @@
 // Over every phase lies the safety envelope: a switch that reports the level out of the band
 // starts a clock, and if the band is not confirmed again within a bound derived from what the
 // controller has seen (twice the latest return at that side, at least a quarter of the last
-// crossing toward it), the output goes to the full range toward the band, as on-off control would, until the
-// switch confirms the band. The phase then goes on with a wider amplitude (or, settling, as
-// after a disturbance); what was learned is kept.
+// crossing toward it), the output goes to the full range toward the band, as on-off control
+// would, until the switch confirms the band. The phase then goes on with a wider amplitude
+// (or, settling, as after a disturbance); what was learned is kept.
 //
 // Invariants: output() is always inside the actuator range; every phase that waits for a
 // switch has a finite deadline unless it applies the full actuator range (the on-off
