@@ -24,6 +24,7 @@ std::vector<std::string> controller_choices() {
 
 std::vector<std::string> field_class_choices() {
   std::vector<std::string> choices;
+  choices.reserve(abcd::sim::kFieldClassNames.size() + 1);
   for (const auto& entry : abcd::sim::kFieldClassNames) choices.emplace_back(entry.name);
   choices.emplace_back("all");
   return choices;
