@@ -20,7 +20,7 @@ constexpr double kDeadBandMargin = 0.03;
 // Inputs closer than this fraction of the range are one input to the identification.
 constexpr double kInputResolution = 0.002;
 // The envelope's bound at a side: this many times the latest return seen there, and at least
-// this share of the last crossing of the band toward it. A level that crossed the band in t
+// this share of the fastest crossing of the band toward it. A level that crossed the band in t
 // moves about a band in t: outside it for a quarter of that, it is about a quarter of a band
 // beyond the switch. A bound that was too short costs a moment of full range: a return that
 // the full range then completes within its own zone-crossing time was under way already.
@@ -114,7 +114,7 @@ double AdaptiveController::output() const {
 
 Seconds AdaptiveController::envelope_bound(Edge side) const {
   const std::size_t i = side_index(side);
-  Seconds crossing = last_crossing_.at(i);
+  Seconds crossing = fastest_crossing_.at(i);
   if (!(crossing > 0.0) && model_ && !model_->integrating()) {
     // From a stored model: its fastest crossing toward that side, at the range's limit.
     crossing = side == Edge::kLower ? model_->fall_time(floor_) : model_->rise_time(range_.max);
@@ -360,8 +360,9 @@ void AdaptiveController::finish_half(Seconds t) {
     measured = HalfCycle{half_.input, t - half_.start};
     longest_half_ = std::isfinite(longest_half_) ? std::max(longest_half_, measured->duration)
                                                  : measured->duration;
-    last_crossing_.at(side_index(direction_ == Direction::kFalling ? Edge::kLower : Edge::kUpper)) =
-        measured->duration;
+    Seconds& fastest = fastest_crossing_.at(
+        side_index(direction_ == Direction::kFalling ? Edge::kLower : Edge::kUpper));
+    fastest = fastest > 0.0 ? std::min(fastest, measured->duration) : measured->duration;
   }
   if (direction_ == Direction::kFalling) last_falling_ = measured;
   if (direction_ == Direction::kRising) last_rising_ = measured;

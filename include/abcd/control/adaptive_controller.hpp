@@ -14,7 +14,7 @@
 //
 // Over every phase lies the safety envelope: a switch that reports the level out of the band
 // starts a clock, and if the band is not confirmed again within a bound derived from what the
-// controller has seen (twice the latest return at that side, at least a quarter of the last
+// controller has seen (twice the latest return at that side, at least a quarter of the fastest
 // crossing toward it), the output goes to the full range toward the band, as on-off control
 // would, until the switch confirms the band. The phase then goes on with a wider amplitude
 // (or, settling, as after a disturbance); what was learned is kept.
@@ -281,12 +281,12 @@ class AdaptiveController final : public Controller {
   std::optional<Excursion> excursion_;
   Seconds envelope_deadline_ = kNever;
   // Per side (lower, upper): the latest return into the band from the switching point without
-  // the envelope, and the last half that crossed the band toward that side (0: not seen).
+  // the envelope, and the fastest half that crossed the band toward that side (0: not seen).
   std::array<Seconds, 2> latest_return_{};
   // Per side: the latest return under the full range toward the band (on-off's), the
   // longest a forced return can take when the level was already coming back.
   std::array<Seconds, 2> full_return_{};
-  std::array<Seconds, 2> last_crossing_{};
+  std::array<Seconds, 2> fastest_crossing_{};
   std::uint64_t envelope_interventions_ = 0;
 };
 
