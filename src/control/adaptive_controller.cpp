@@ -119,9 +119,15 @@ Seconds AdaptiveController::envelope_bound(Edge side) const {
     // From a stored model: its fastest crossing toward that side, at the range's limit.
     crossing = side == Edge::kLower ? model_->fall_time(floor_) : model_->rise_time(range_.max);
   }
-  Seconds bound = 0.0;
-  if (latest_return_.at(i) > 0.0) bound = kReturnMargin * latest_return_.at(i);
-  if (crossing > 0.0 && std::isfinite(crossing)) bound = std::max(bound, kCrossingShare * crossing);
+  const Seconds returned = kReturnMargin * latest_return_.at(i);
+  const Seconds crossed =
+      crossing > 0.0 && std::isfinite(crossing) ? kCrossingShare * crossing : 0.0;
+  // Out of a holding phase the level left under a demand nobody has measured, and at most as
+  // fast as the fastest crossing toward that side: its share bounds the depth. A learning
+  // phase's returns are measurements, which a false alarm would spoil: it waits for the
+  // slower of the two.
+  if (!oscillating() && crossed > 0.0) return crossed;
+  const Seconds bound = std::max(returned, crossed);
   return bound > 0.0 ? bound : kNever;
 }
 

@@ -111,7 +111,7 @@ TEST(Duty, SumpPitIsHeldAtTheInputThatBalancesTheInflow) {
   EXPECT_TRUE(adaptive.learned->integrating());
   EXPECT_NEAR(adaptive.learned->mu_star, 6.0, 0.05);  // 0.6 mm/s in after the step
   EXPECT_LT(adaptive.energy_J, onoff.energy_J);
-  EXPECT_EQ(adaptive.out_of_band, 0.0);
+  EXPECT_NEAR(adaptive.out_of_band, 0.0, 1e-9);  // turned at the switching point
 }
 
 // The sweep's emptying plant is the filling one mirrored: the controller does the same.
