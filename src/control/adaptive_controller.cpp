@@ -28,6 +28,11 @@ constexpr double kInputResolution = 0.002;
 // identification: docs/algorithm.md, "The envelope".)
 constexpr double kReturnMargin = 2.0;
 constexpr double kCrossingShare = 0.25;
+// A return under the full range this much longer than the latest one at that side means the
+// plant changed there.
+constexpr double kStrongReturn = 1.5;
+// The settling move's return through the zone may take this many learning returns.
+constexpr double kSettlingReturn = 3.0;
 
 std::size_t side_index(Edge side) {
   return side == Edge::kLower ? 0 : 1;
@@ -113,37 +118,58 @@ double AdaptiveController::output() const {
 }
 
 Seconds AdaptiveController::envelope_bound(Edge side) const {
+  return exit_bound(side, false);
+}
+
+Seconds AdaptiveController::exit_bound(Edge side, bool chatter) const {
   const std::size_t i = side_index(side);
   Seconds crossing = fastest_crossing_.at(i);
   if (!(crossing > 0.0) && model_ && !model_->integrating()) {
     // From a stored model: its fastest crossing toward that side, at the range's limit.
     crossing = side == Edge::kLower ? model_->fall_time(floor_) : model_->rise_time(range_.max);
   }
+  // Out of a holding phase the level left under a disturbance nobody has measured: a demand
+  // that jumped fourfold at six in the morning takes it a band deep within any bound learnt
+  // overnight. The envelope takes over at once there, as on-off control would at the switch,
+  // and hands back when the switch confirms the band. A learning phase's returns are
+  // measurements, which a false alarm would spoil: it waits for the slower of the two.
+  // (Contact chatter is not the level leaving: it gets the learning phases' bound.)
+  // Causes 1 and 2 reject by a corrected μ* alone (the seed's 4.4): it gets the bound too.
+  const bool relearns = params_.rejection == Rejection::kRelearn;
+  if (((phase_ == Phase::kConstant && relearns) || phase_ == Phase::kSettling) && !chatter) {
+    return 0.0;
+  }
   const Seconds returned = kReturnMargin * latest_return_.at(i);
   const Seconds crossed =
       crossing > 0.0 && std::isfinite(crossing) ? kCrossingShare * crossing : 0.0;
-  // Out of a holding phase the level left under a demand nobody has measured, and at most as
-  // fast as the fastest crossing toward that side: its share bounds the depth. A learning
-  // phase's returns are measurements, which a false alarm would spoil: it waits for the
-  // slower of the two.
-  if (!oscillating() && crossed > 0.0) return crossed;
   const Seconds bound = std::max(returned, crossed);
   return bound > 0.0 ? bound : kNever;
 }
 
-void AdaptiveController::track_excursion(Seconds t, SwitchState previous, SwitchState switches) {
+void AdaptiveController::track_excursion(Seconds t, SwitchState previous, SwitchState switches,
+                                         bool chatter) {
   if (switches.in_band()) {
     if (!excursion_) return;
     const Excursion ended = *excursion_;
     excursion_.reset();
     envelope_deadline_ = kNever;
     const std::size_t i = side_index(ended.side);
+    if (ended.forced && ended.at_once) {
+      // The phase's output was never tried. A return that took the full range clearly longer
+      // than it takes to cross the switch's zone says the plant moved more than the learning
+      // that starts now assumes.
+      const Seconds full = full_return_.at(i);
+      if (!(full > 0.0) || t - ended.forced_at > kStrongReturn * full) {
+        after_envelope(t, ended.side);
+      }
+      return;
+    }
     if (ended.forced) {
       // Back within what the full range needs to cross the switch's zone: the level was
       // already coming back under the phase's output, which was only slower than the bound.
-      // The half stays the measurement it was, and the bound grows to what this return took.
+      // Nothing to correct, and the bound grows to what this return took, so that the next
+      // return like it is left alone; the half, part at full range, is no measurement.
       if (full_return_.at(i) > 0.0 && t - ended.forced_at <= full_return_.at(i)) {
-        half_.valid = ended.half_was_valid;
         latest_return_.at(i) = t - ended.since;
         return;
       }
@@ -158,8 +184,10 @@ void AdaptiveController::track_excursion(Seconds t, SwitchState previous, Switch
   if (!low && !switches.both_on()) return;
   const Edge side = low ? Edge::kLower : Edge::kUpper;
   if (excursion_ && excursion_->side == side && !(previous.in_band())) return;
+  const Seconds bound = exit_bound(side, chatter);
   excursion_ = Excursion{side, t, false, true};
-  envelope_deadline_ = t + envelope_bound(side);
+  excursion_->at_once = bound == 0.0;
+  envelope_deadline_ = t + bound;
 }
 
 bool AdaptiveController::full_toward_band(Edge side) const {
@@ -387,7 +415,7 @@ void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
   const bool chatter = record_switch_changes(t, switches);
   sensor_fault_ = switches.impossible();
   if (sensor_fault_) return;  // hold: the daemon decides the safe output for a sensor fault
-  track_excursion(t, previous, switches);
+  track_excursion(t, previous, switches, chatter);
 
   if (!oscillating()) {
     if (!chatter) on_switches_while_holding(t, switches);
@@ -396,6 +424,8 @@ void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
   } else if (switches.both_off() && direction_ != Direction::kRising) {
     on_lower_point_reached(t);
   }
+  // An envelope due at once takes over from the output the phase has just chosen.
+  if (envelope_deadline_ <= t) on_envelope_deadline(t);
 }
 
 bool AdaptiveController::record_switch_changes(Seconds t, SwitchState switches) {
@@ -586,6 +616,13 @@ void AdaptiveController::enter_settling(Seconds t, Edge from) {
     believable = std::max(last_falling_->duration, last_rising_->duration);
   }
   deadline_ = t + std::min(duration, believable);
+  // The move starts at the switching point under the gentlest input that gets to y*: its way
+  // back through the switch's zone is slower than a learning half's.
+  const Seconds returned = latest_return_.at(side_index(from));
+  if (excursion_ && !excursion_->forced && excursion_->side == from && returned > 0.0) {
+    envelope_deadline_ = std::max(envelope_deadline_,
+                                  t + std::min(0.5 * (deadline_ - t), kSettlingReturn * returned));
+  }
 }
 
 // Constant output is held only while the switches say the level is in the band. A settling

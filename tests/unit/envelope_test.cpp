@@ -25,17 +25,15 @@ sim::Scenario shipped(const std::string& name) {
   return sim::load_scenario(std::string(ABCD_SOURCE_DIR) + "/config/scenarios/" + name + ".yaml");
 }
 
-// The seed's tank, resumed at constant output: the level falls out of the band under a
-// demand the re-identification's input cannot meet, and the switch never confirms the band
-// again until the envelope has given the full range.
-TEST(Envelope, AnOutputThatDoesNotBringTheLevelBackGivesWayToTheFullRangeWithinTheBound) {
+// The seed's tank, warm-started in the band: the re-identification meets the lower point and
+// turns up with μ* + κδ*, which cannot lift the level under a demand that has grown; the
+// switch does not confirm the band until the envelope has given the full range.
+TEST(Envelope, ALearningHalfThatDoesNotBringTheLevelBackGivesWayToTheFullRangeWithinTheBound) {
   const ActuatorRange range{0.0, 10.0};
   AdaptiveController controller(range, {});
-  const LearnedModel model{5.0, 1.0, 54.0, 0.0, 0.0};
-  controller.resume(0.0, {true, false}, model);
-  ASSERT_EQ(controller.phase(), Phase::kConstant);
-
-  const Seconds exit = 100.0;
+  controller.start_warm(0.0, {true, false}, {5.0, 1.0, 54.0, 0.0, 0.0});
+  ASSERT_EQ(controller.phase(), Phase::kReidentifying);
+  const Seconds exit = 50.0;
   controller.on_switches(exit, {false, false});
   ASSERT_LT(controller.output(), range.max);
   const Seconds bound = controller.envelope_bound(Edge::kLower);
@@ -57,21 +55,39 @@ TEST(Envelope, AnOutputThatDoesNotBringTheLevelBackGivesWayToTheFullRangeWithinT
   EXPECT_FALSE(controller.envelope_active());
   EXPECT_LT(controller.output(), range.max);
   EXPECT_GT(controller.delta(), delta_before);
+  EXPECT_EQ(controller.phase(), Phase::kReidentifying);
   EXPECT_EQ(controller.resets(), 0U);
 }
 
-// A level that comes back under the phase's output needs no envelope, however close it came.
-TEST(Envelope, AReturnWithinTheBoundIsLeftToThePhase) {
+// A level that comes back under the learning's output needs no envelope, however slowly.
+TEST(Envelope, AReturnWithinTheBoundIsLeftToTheLearning) {
+  const ActuatorRange range{0.0, 10.0};
+  AdaptiveController controller(range, {});
+  controller.start_warm(0.0, {true, false}, {5.0, 1.0, 54.0, 0.0, 0.0});
+  controller.on_switches(50.0, {false, false});
+  const double output = controller.output();
+  const Seconds bound = controller.envelope_bound(Edge::kLower);
+  controller.on_switches(50.0 + 0.5 * bound, {true, false});
+  controller.on_deadline(50.0 + 2.0 * bound);
+  EXPECT_EQ(controller.envelope_interventions(), 0U);
+  EXPECT_EQ(controller.output(), output);
+}
+
+// Out of the constant phase the disturbance is of a size nothing has measured: the full range
+// at once, as on-off control would move at the switch, and the learning from the band on.
+TEST(Envelope, ALevelThatLeavesTheConstantPhaseGetsTheFullRangeAtOnce) {
   const ActuatorRange range{0.0, 10.0};
   AdaptiveController controller(range, {});
   controller.resume(0.0, {true, false}, {5.0, 1.0, 54.0, 0.0, 0.0});
-  controller.on_switches(100.0, {false, false});
-  const double output = controller.output();
-  const Seconds bound = controller.envelope_bound(Edge::kLower);
-  controller.on_switches(100.0 + 0.5 * bound, {true, false});
-  controller.on_deadline(100.0 + 2.0 * bound);
-  EXPECT_EQ(controller.envelope_interventions(), 0U);
-  EXPECT_EQ(controller.output(), output);
+  ASSERT_EQ(controller.phase(), Phase::kConstant);
+  controller.on_switches(100.0, {true, true});
+  EXPECT_EQ(controller.output(), range.min);
+  EXPECT_TRUE(controller.envelope_active());
+  EXPECT_GT(controller.next_deadline(), 100.0);
+  controller.on_switches(103.0, {true, false});
+  EXPECT_FALSE(controller.envelope_active());
+  EXPECT_EQ(controller.phase(), Phase::kReidentifying);
+  EXPECT_GT(controller.output(), range.min);
 }
 
 // The tower held a fixed output in settling for hours after each morning's demand change:

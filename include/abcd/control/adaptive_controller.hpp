@@ -17,7 +17,9 @@
 // controller has seen (twice the latest return at that side, at least a quarter of the fastest
 // crossing toward it), the output goes to the full range toward the band, as on-off control
 // would, until the switch confirms the band. The phase then goes on with a wider amplitude
-// (or, settling, as after a disturbance); what was learned is kept.
+// (or, settling, as after a disturbance); what was learned is kept. A level that leaves the
+// band out of a holding phase (settling, constant) gets the full range at once, until the
+// switch confirms the band; the disturbance's learning goes on from there.
 //
 // Invariants: output() is always inside the actuator range; every phase that waits for a
 // switch has a finite deadline unless it applies the full actuator range (the on-off
@@ -183,7 +185,8 @@ class AdaptiveController final : public Controller {
   // begins is a measurement.
   void handle_disturbance(Seconds t, Edge crossed, bool at_point = true);
   // The envelope: an exit starts its clock, a confirmed band stops it.
-  void track_excursion(Seconds t, SwitchState previous, SwitchState switches);
+  void track_excursion(Seconds t, SwitchState previous, SwitchState switches, bool chatter);
+  [[nodiscard]] Seconds exit_bound(Edge side, bool chatter) const;
   void on_envelope_deadline(Seconds t);
   void begin_excursion_at_start(Seconds t);
   // The phase's output did not bring the level back from `side`: go on from the band with more.
@@ -277,6 +280,7 @@ class AdaptiveController final : public Controller {
     bool from_switching_point = true;
     Seconds forced_at = 0.0;
     bool half_was_valid = false;  // the half in progress was a measurement when forced
+    bool at_once = false;         // out of a holding phase: the phase's output never tried
   };
   std::optional<Excursion> excursion_;
   Seconds envelope_deadline_ = kNever;
