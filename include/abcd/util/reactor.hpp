@@ -5,7 +5,7 @@
 //
 // poll, not epoll: a program watches three to a few descriptors, which poll takes afresh at
 // every wait, and a socket wakes a poller directly, where it wakes epoll's callback, which
-// wakes the waiter (docs/daemon.md, "Benchmarks", has what that is worth).
+// wakes the waiter (bench/LOG.md, "the wake-up through epoll", has what that is worth).
 #pragma once
 
 #include <poll.h>
