@@ -49,6 +49,9 @@ target_link_libraries(abcd
   PUBLIC yaml-cpp nlohmann_json::nlohmann_json
   PRIVATE Boost::boost PkgConfig::SocketCan spdlog::spdlog abcd_options)
 target_compile_features(abcd PUBLIC cxx_std_20)
+# The version every program's --version gives (and help2man its man page): the project's
+# one version, which the package carries too (CPACK_PACKAGE_VERSION).
+target_compile_definitions(abcd PUBLIC ABCD_VERSION="${PROJECT_VERSION}")
 find_package(Threads REQUIRED)
 target_link_libraries(abcd PUBLIC Threads::Threads)  # the state store's writer thread
 

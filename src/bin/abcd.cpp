@@ -216,7 +216,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "abcd: adaptive binary control daemon. Holds a tank level between two float "
       "switches with a constant pump speed"};
-  app.set_version_flag("--version", "abcd 0.1.0");
+  app.set_version_flag("--version", "abcd " ABCD_VERSION);
   std::string config = kDefaultConfig;
   std::optional<std::string> check;
   int verbosity = 0;

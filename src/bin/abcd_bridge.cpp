@@ -513,7 +513,7 @@ int main(int argc, char** argv) {
   std::string path = "/etc/abcd/abcd-bridge.yaml";
   bool check_only = false;
   bool verbose = false;
-  app.set_version_flag("--version", "abcd-bridge 0.1.0");
+  app.set_version_flag("--version", "abcd-bridge " ABCD_VERSION);
   app.add_option("-c,--config", path, "configuration file")->capture_default_str();
   app.add_flag("--check-config", check_only, "check the configuration and exit");
   app.add_flag("-v,--verbose", verbose, "log at debug level");

@@ -199,7 +199,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "abcd-plant: emulates a tank with two float switches and a pump behind a CiA 401 I/O "
       "module on a CAN bus"};
-  app.set_version_flag("--version", "abcd-plant 0.1.0");
+  app.set_version_flag("--version", "abcd-plant " ABCD_VERSION);
   Options o;
   app.add_option("scenario", o.scenario, "scenario YAML file (as for abcd-sim)")
       ->required()

@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
   CLI::App app{
       "abcd-sim: closed-loop simulation of the adaptive two-switch controller against "
       "on-off and PI control"};
-  app.set_version_flag("--version", "abcd-sim 0.1.0");
+  app.set_version_flag("--version", "abcd-sim " ABCD_VERSION);
   std::string scenario;
   std::string controller = "all";
   bool json = false;
