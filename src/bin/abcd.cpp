@@ -131,12 +131,7 @@ int run(const std::string& path, int verbosity) {
   // Blocked before any thread exists (the state writer's), so that every thread inherits
   // the mask and these signals reach the reactor's signalfd only: one delivered to a thread
   // that has them unblocked would end the process without its safe frames.
-  sigset_t handled;
-  sigemptyset(&handled);
-  for (const int signal : kHandledSignals) sigaddset(&handled, signal);
-  if (const int error = pthread_sigmask(SIG_BLOCK, &handled, nullptr); error != 0) {
-    abcd::util::throw_system_error("pthread_sigmask", error);
-  }
+  abcd::util::block_signals(kHandledSignals);
   ConfigFile source(path);
   abcd::daemon::DaemonConfig config = source.load();
   setup_logging();

@@ -1,7 +1,6 @@
 #include "abcd/util/posix.hpp"
 
 #include <pthread.h>
-#include <sys/signalfd.h>
 #include <sys/timerfd.h>
 #include <unistd.h>
 
@@ -40,14 +39,14 @@ void Fd::reset(int fd) noexcept {
   if (old >= 0 && old != fd_) (void)close(old);  // nothing useful to do about a failing close
 }
 
-Fd blocked_signals(std::initializer_list<int> signals) {
+sigset_t block_signals(std::span<const int> signals) {
   sigset_t set;
   sigemptyset(&set);
   for (const int s : signals) sigaddset(&set, s);
   if (const int error = pthread_sigmask(SIG_BLOCK, &set, nullptr); error != 0) {
     throw_system_error("pthread_sigmask", error);
   }
-  return {signalfd(-1, &set, SFD_CLOEXEC | SFD_NONBLOCK), "signalfd"};
+  return set;
 }
 
 void arm_timer(const Fd& timer, std::chrono::nanoseconds monotonic) {

@@ -1,7 +1,6 @@
 #include "abcd/util/reactor.hpp"
 
 #include <poll.h>
-#include <pthread.h>
 #include <sys/signalfd.h>
 #include <sys/timerfd.h>
 #include <unistd.h>
@@ -11,6 +10,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace abcd::util {
 namespace {
@@ -60,17 +60,15 @@ void Reactor::watch(std::function<int()> descriptor, std::function<void()> on_re
 }
 
 void Reactor::on_signals(std::initializer_list<int> signals, std::function<void(int)> on_signal) {
-  sigset_t set;
-  sigemptyset(&set);
-  for (const auto& watched : signal_callback_of_) sigaddset(&set, watched.first);
+  std::vector<int> all;  // the signals watched already and these
+  all.reserve(signal_callback_of_.size() + signals.size());
+  for (const auto& watched : signal_callback_of_) all.push_back(watched.first);
   for (const int s : signals) {
-    sigaddset(&set, s);
+    all.push_back(s);
     signal_callback_of_.emplace_back(s, signal_callbacks_.size());
   }
   signal_callbacks_.push_back(std::move(on_signal));
-  if (const int error = pthread_sigmask(SIG_BLOCK, &set, nullptr); error != 0) {
-    throw_system_error("pthread_sigmask", error);
-  }
+  const sigset_t set = block_signals(all);
   if (signal_fd_.valid()) {
     // The same descriptor reads the larger set.
     if (signalfd(signal_fd_.get(), &set, 0) < 0) throw_system_error("signalfd");

@@ -2,8 +2,11 @@
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
+#include <pthread.h>
 #include <unistd.h>
 
+#include <array>
+#include <csignal>
 #include <string>
 #include <system_error>
 #include <utility>
@@ -83,6 +86,27 @@ TEST(Fd, DestructorCloses) {
     number = a.get();
   }
   EXPECT_FALSE(is_open(number));
+}
+
+TEST(BlockSignals, BlocksThemOnTopOfThoseBlockedAndGivesTheirSet) {
+  sigset_t before;
+  ASSERT_EQ(pthread_sigmask(SIG_BLOCK, nullptr, &before), 0);
+  sigset_t usr2;
+  sigemptyset(&usr2);
+  sigaddset(&usr2, SIGUSR2);
+  ASSERT_EQ(pthread_sigmask(SIG_BLOCK, &usr2, nullptr), 0);
+
+  const std::array signals{SIGWINCH, SIGURG};
+  const sigset_t set = block_signals(signals);
+  sigset_t now;
+  ASSERT_EQ(pthread_sigmask(SIG_BLOCK, nullptr, &now), 0);
+  ASSERT_EQ(pthread_sigmask(SIG_SETMASK, &before, nullptr), 0);
+  EXPECT_EQ(sigismember(&now, SIGWINCH), 1);
+  EXPECT_EQ(sigismember(&now, SIGURG), 1);
+  EXPECT_EQ(sigismember(&now, SIGUSR2), 1) << "a signal blocked before was unblocked";
+  EXPECT_EQ(sigismember(&set, SIGWINCH), 1);
+  EXPECT_EQ(sigismember(&set, SIGURG), 1);
+  EXPECT_EQ(sigismember(&set, SIGUSR2), 0) << "the set holds only the signals given";
 }
 
 }  // namespace

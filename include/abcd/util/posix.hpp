@@ -1,10 +1,11 @@
-// The few POSIX pieces abcd's programs need: an owned descriptor and the signalfd and
-// timerfd set-up under abcd::util::Reactor.
+// The few POSIX pieces abcd's programs need: an owned descriptor, the one signal mask helper
+// and the timerfd set-up under abcd::util::Reactor.
 #pragma once
 
 #include <cerrno>
 #include <chrono>
-#include <initializer_list>
+#include <csignal>
+#include <span>
 
 namespace abcd::util {
 
@@ -38,8 +39,10 @@ class Fd {
   int fd_ = -1;
 };
 
-// Blocks `signals` for this thread and returns a non-blocking signalfd that reads them.
-[[nodiscard]] Fd blocked_signals(std::initializer_list<int> signals);
+// Blocks `signals` for the calling thread (and so for the threads it starts afterwards,
+// which inherit its mask), on top of those blocked already; the set of `signals`, for a
+// signalfd to read them.
+sigset_t block_signals(std::span<const int> signals);
 // Arms an absolute CLOCK_MONOTONIC timerfd; an instant at or before now fires at once.
 void arm_timer(const Fd& timer, std::chrono::nanoseconds monotonic);
 
