@@ -19,13 +19,11 @@
 // lists of both; it exits 1 when any target is missed.
 //
 //   abcd_daemon_bench INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS [PARTS]]
-#include <fcntl.h>
 #include <linux/can.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
 #include <poll.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -48,6 +46,7 @@
 #include <utility>
 #include <vector>
 
+#include "../tests/spawn.hpp"
 #include "abcd/can/layout.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/can/socket.hpp"
@@ -111,20 +110,14 @@ std::string decimal(double value, int digits) {
 class Process {
  public:
   Process(std::vector<std::string> args, const std::string& output) {
-    std::vector<char*> argv;
-    argv.reserve(args.size() + 1);
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, output.c_str(),
-                                     O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) {
-      (void)std::fprintf(stderr, "cannot start %s\n", argv[0]);
+    const std::string program = args.front();
+    pid_ =
+        abcd::testing::spawn(std::move(args), {abcd::testing::null_stream(STDOUT_FILENO),
+                                               abcd::testing::file_stream(STDERR_FILENO, output)});
+    if (pid_ == -1) {
+      (void)std::fprintf(stderr, "cannot start %s\n", program.c_str());
       abcd::bench::give_up(2);
     }
-    posix_spawn_file_actions_destroy(&actions);
   }
   ~Process() {
     if (!ended_) kill(pid_, SIGTERM);

@@ -1,8 +1,6 @@
 #include "site.hpp"
 
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,6 +11,7 @@
 #include <sstream>
 #include <thread>
 
+#include "../spawn.hpp"
 #include "abcd/daemon/state_file.hpp"
 
 namespace abcd::soak {
@@ -22,19 +21,10 @@ Process::~Process() {
 }
 
 void Process::start(const std::vector<std::string>& argv, const std::string& log) {
-  std::vector<std::string> args = argv;
-  std::vector<char*> pointers;
-  pointers.reserve(args.size() + 1);
-  for (auto& a : args) pointers.push_back(a.data());
-  pointers.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, log.c_str(),
-                                   O_WRONLY | O_CREAT | O_APPEND, 0644);
-  if (posix_spawn(&pid_, pointers[0], &actions, nullptr, pointers.data(), environ) != 0) pid_ = -1;
-  posix_spawn_file_actions_destroy(&actions);
+  pid_ = testing::spawn(argv,
+                        {testing::null_stream(STDIN_FILENO), testing::null_stream(STDOUT_FILENO),
+                         testing::appended_stream(STDERR_FILENO, log)},
+                        testing::Lookup::kAsGiven);
 }
 
 void Process::signal(int number) const {

@@ -250,19 +250,9 @@ TEST_F(DaemonStateOnVcan, SigkillAtRandomMomentsNeverLeavesAnythingButACompleteF
     // Frames of the previous run must not pass for this one's first status frame.
     while (socket.receive().status == can::ReceiveStatus::kReceived) {
     }
-    pid_t pid = -1;
-    {
-      std::vector<std::string> args{ABCD_DAEMON, "-c", cfg};
-      std::vector<char*> argv;
-      argv.reserve(args.size() + 1);
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      posix_spawn_file_actions_t actions;
-      posix_spawn_file_actions_init(&actions);
-      posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
-      ASSERT_EQ(posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ), 0);
-      posix_spawn_file_actions_destroy(&actions);
-    }
+    const pid_t pid = testing::spawn(
+        {ABCD_DAEMON, "-c", cfg}, {testing::null_stream(STDERR_FILENO)}, testing::Lookup::kAsGiven);
+    ASSERT_NE(pid, -1) << "cannot start " << ABCD_DAEMON;
     (void)watch(socket, 3s, [](const Seen& seen) { return !seen.phases.empty(); });
     if (i % 2 == 0) {
       std::this_thread::sleep_for(std::chrono::milliseconds(alive_ms(random)));

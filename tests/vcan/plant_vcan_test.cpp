@@ -1,7 +1,6 @@
 // abcd-plant on a real vcan bus, driven with raw frames as a CANopen master would: NMT
 // start, SDO downloads, 8-byte RPDO2.
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 

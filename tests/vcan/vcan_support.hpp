@@ -1,11 +1,9 @@
 // Shared by the vcan suites: the interfaces tests/vm/abcd-vm brought up, and small helpers.
 #pragma once
 
-#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -15,12 +13,12 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "../files.hpp"
+#include "../spawn.hpp"
 #include "abcd/can/socket.hpp"
-
-extern char** environ;
 
 namespace abcd::testing {
 
@@ -100,17 +98,9 @@ inline void drain(can::CanSocket& socket) {
 class Child {
  public:
   Child(std::vector<std::string> args, const std::string& stdout_path = {}) {
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    if (!stdout_path.empty()) {
-      posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
-                                       O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    }
-    if (posix_spawnp(&pid_, argv[0], &actions, nullptr, argv.data(), environ) != 0) pid_ = -1;
-    posix_spawn_file_actions_destroy(&actions);
+    std::vector<Stream> streams;
+    if (!stdout_path.empty()) streams.push_back(file_stream(STDOUT_FILENO, stdout_path));
+    pid_ = spawn(std::move(args), streams);
   }
   ~Child() { (void)stop(); }
   Child(const Child&) = delete;
