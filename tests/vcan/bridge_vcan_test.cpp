@@ -155,7 +155,7 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
   auto broker = std::make_unique<Child>(std::vector<std::string>{"mosquitto", "-c", broker_conf},
                                         path("broker.log"));
   ASSERT_TRUE(broker_up()) << "mosquitto did not start on port " << port();
-  const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
+  const std::string& scenario = testing::kFastTank;
   const auto daemon_conf =
       write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
   can::CanSocket socket(bus(), testing::loop_frames());
@@ -269,7 +269,7 @@ std::map<int, long> polled(const std::string& text) {
 
 TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbageIsSurvived) {
   const int modbus_port = port() + 1;
-  const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
+  const std::string& scenario = testing::kFastTank;
   const auto daemon_conf =
       write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
   // No broker: the bridge keeps trying it, and Modbus works all the same.
@@ -392,7 +392,7 @@ TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEnt
   const std::string broker_conf = broker_config("allow_anonymous true\nmax_queued_messages 0\n");
   Child broker({"mosquitto", "-c", broker_conf}, path("broker.log"));
   ASSERT_TRUE(broker_up()) << "mosquitto did not start on port " << port();
-  const auto scenario = std::string(ABCD_SOURCE_DIR) + "/config/scenarios/fast-tank.yaml";
+  const std::string& scenario = testing::kFastTank;
   const auto daemon_conf =
       write("abcd.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
   can::CanSocket socket(bus(), testing::loop_frames());

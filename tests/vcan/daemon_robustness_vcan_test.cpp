@@ -6,8 +6,6 @@
 #include <unistd.h>
 
 #include <ctime>
-#include <filesystem>
-#include <fstream>
 #include <random>
 #include <thread>
 
@@ -46,22 +44,18 @@ class RawWriter {
   bool ok_ = false;
 };
 
-class DaemonRobustnessOnVcan : public testing::VcanTest {
+class DaemonRobustnessOnVcan : public testing::VcanDirTest {
  protected:
   void SetUp() override {
-    VcanTest::SetUp();
+    VcanDirTest::SetUp();
     if (IsSkipped() || HasFailure()) return;
-    const auto dir = std::filesystem::temp_directory_path() / "abcd-robustness";
-    std::filesystem::create_directories(dir);
-    scenario_ = (dir / "steady.yaml").string();
-    config_ = (dir / "abcd.yaml").string();
-    std::ofstream(scenario_)
-        << "name: steady\nduration: 100\nactuator: {min: 0, max: 10}\n"
-           "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
-           "plant: {model: first-order, T: 2.7, k: 8.09, z: 192.05, y0: 230}\n";
-    std::ofstream(config_)
-        << "interface: " << bus()
-        << "\nloops:\n  - {name: tank, node_id: 1, actuator: {min: 1, max: 9}}\n";
+    scenario_ = write("steady.yaml",
+                      "name: steady\nduration: 100\nactuator: {min: 0, max: 10}\n"
+                      "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+                      "plant: {model: first-order, T: 2.7, k: 8.09, z: 192.05, y0: 230}\n");
+    config_ = write("abcd.yaml",
+                    "interface: " + bus() +
+                        "\nloops:\n  - {name: tank, node_id: 1, actuator: {min: 1, max: 9}}\n");
   }
   std::string scenario_;
   std::string config_;

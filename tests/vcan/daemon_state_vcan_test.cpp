@@ -24,13 +24,12 @@ namespace {
 
 using namespace std::chrono_literals;
 using testing::Child;
+using testing::kSteadyTank;
 using testing::receive_within;
 using testing::shell;
 using testing::slurp;
 
 constexpr int kConstant = 5;
-
-const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-steady.yaml";
 
 struct Seen {
   std::vector<int> phases;

@@ -19,12 +19,11 @@ namespace {
 
 using namespace std::chrono_literals;
 using testing::Child;
+using testing::kFastTank;
+using testing::kSteadyTank;
 using testing::receive_within;
 using testing::shell;
 using testing::slurp;
-
-const std::string kFastTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml";
-const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-steady.yaml";
 
 // What the bus showed of one loop.
 struct Observed {

@@ -22,6 +22,10 @@
 
 namespace abcd::testing {
 
+// The scenarios of config/scenarios/ that the suites run abcd-plant on.
+inline const std::string kFastTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank.yaml";
+inline const std::string kSteadyTank = ABCD_SOURCE_DIR "/config/scenarios/fast-tank-steady.yaml";
+
 // The vcan interfaces, from ABCD_VCAN_INTERFACES. Without them the test fails, unless the
 // person running it asked to skip with ABCD_SKIP_VCAN=1.
 class VcanTest : public ::testing::Test {
