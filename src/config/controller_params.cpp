@@ -19,6 +19,7 @@ control::AdaptiveParams read_adaptive_params(YamlMap& map, const ActuatorRange& 
   p.rejection = map.enum_or("rejection", p.rejection);
   p.one_cycle_reidentification =
       map.boolean_or("one_cycle_reidentification", p.one_cycle_reidentification);
+  p.envelope = map.boolean_or("envelope", p.envelope);
   p.correction_timeout_factor =
       map.number_or("correction_timeout_factor", p.correction_timeout_factor, {0.0, 100.0, true});
   p.reidentification_trust_factor = map.number_or("reidentification_trust_factor",

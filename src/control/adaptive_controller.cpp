@@ -122,6 +122,7 @@ Seconds AdaptiveController::envelope_bound(Edge side) const {
 }
 
 Seconds AdaptiveController::exit_bound(Edge side, bool chatter) const {
+  if (!params_.envelope) return kNever;
   const std::size_t i = side_index(side);
   Seconds crossing = fastest_crossing_.at(i);
   if (!(crossing > 0.0) && model_ && !model_->integrating()) {

@@ -345,6 +345,7 @@ void emit_controller(YAML::Emitter& out, const control::AdaptiveParams& a) {
   out << YAML::Key << "settling" << YAML::Value << name(a.settling);
   out << YAML::Key << "rejection" << YAML::Value << name(a.rejection);
   out << YAML::Key << "one_cycle_reidentification" << YAML::Value << a.one_cycle_reidentification;
+  out << YAML::Key << "envelope" << YAML::Value << a.envelope;
   out << YAML::Key << "correction_timeout_factor" << YAML::Value
       << exact(a.correction_timeout_factor);
   out << YAML::Key << "reidentification_trust_factor" << YAML::Value

@@ -271,6 +271,11 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
     c.envelope_interventions = adaptive.envelope_interventions;
     c.time_to_constant = adaptive.time_to_constant.value_or(kNever);
     c.recovery = recovery_after_first_change(s, adaptive);
+    Scenario without = s;
+    without.controller.envelope = false;
+    const RunResult seed_timeouts = run(without, ControllerKind::kAdaptive);
+    c.without_envelope_out_of_band = seed_timeouts.out_of_band;
+    c.without_envelope_excursion_band = seed_timeouts.max_excursion_band;
     summary.cases.push_back(c);
   }
   return summary;
@@ -284,6 +289,9 @@ nlohmann::json to_json(const FieldSummary& summary) {
   std::size_t spurious = 0;
   std::size_t energy = 0;
   std::vector<double> recovery_ratios;
+  FieldCase without;  // each case judged on the figures it had without the envelope
+  std::size_t without_band_time = 0;
+  std::size_t without_excursion = 0;
   const FieldCase* worst = nullptr;
   const auto badness = [](const FieldCase& c) {
     return c.max_excursion_band + (c.out_of_band - c.onoff_out_of_band) / c.duration;
@@ -296,6 +304,11 @@ nlohmann::json to_json(const FieldSummary& summary) {
     ended += c.ended_constant_in_band ? 0U : 1U;
     spurious += c.spurious_exits == 0 ? 0U : 1U;
     energy += c.energy_ratio <= 1.0 ? 0U : 1U;
+    without = c;
+    without.out_of_band = c.without_envelope_out_of_band;
+    without.max_excursion_band = c.without_envelope_excursion_band;
+    without_band_time += without.out_of_band_met() ? 0U : 1U;
+    without_excursion += without.excursion_met() ? 0U : 1U;
     if (std::isfinite(c.recovery) && std::isfinite(c.time_to_constant)) {
       recovery_ratios.push_back(c.recovery / c.time_to_constant);
     }
@@ -324,6 +337,8 @@ nlohmann::json to_json(const FieldSummary& summary) {
                    {"ended_constant_in_band", ended},
                    {"spurious_exits", spurious},
                    {"energy", energy}};
+  out["missed_without_envelope"] = {{"out_of_band", without_band_time},
+                                    {"excursion", without_excursion}};
   out["recovery_over_first_learning"] =
       recovery_ratios.empty()
           ? nlohmann::json(nullptr)

@@ -178,6 +178,7 @@ loops:
       settling: half-predicted
       rejection: gain
       one_cycle_reidentification: false
+      envelope: false
       correction_timeout_factor: 2.5
       reidentification_trust_factor: 7
       debounce_s: 0.25

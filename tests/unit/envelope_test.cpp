@@ -3,6 +3,7 @@
 // envelope's bound gets the full range toward the band, as on-off control would give it.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <string>
 
 #include "abcd/control/adaptive_controller.hpp"
@@ -132,14 +133,26 @@ TEST(FieldClasses, FirstOrderDrawsStayInTheBandAsOnOffKeepsItInEveryDraw) {
   }
 }
 
-// Towers and pits are not there yet (docs/algorithm.md, "The envelope"): the out-of-band time
-// meets its budget in most draws, where without the envelope it met it in few.
-TEST(FieldClasses, TowersAndPitsMeetTheOutOfBandBudgetInMostDraws) {
+// Towers and pits are not there yet (docs/algorithm.md, "Results"): the out-of-band time meets
+// its budget in all but a few draws (without the envelope, in about a third of the pits and a
+// tenth of the towers), and the level stays within a quarter band in most.
+TEST(FieldClasses, TowersAndPitsMeetTheOutOfBandBudgetInAlmostEveryDrawAndTheDepthInMost) {
   for (const auto field_class : {FieldClass::kTowers, FieldClass::kPits}) {
     const auto summary = sim::run_field_sweep(field_class, 300, 1);
-    std::size_t met = 0;
-    for (const auto& c : summary.cases) met += c.out_of_band_met() ? 1U : 0U;
-    EXPECT_GE(met, 250U) << enum_name(field_class);
+    std::size_t band_time = 0;
+    std::size_t depth = 0;
+    std::size_t band_time_without = 0;
+    for (const auto& c : summary.cases) {
+      band_time += c.out_of_band_met() ? 1U : 0U;
+      depth += c.excursion_met() ? 1U : 0U;
+      band_time_without +=
+          c.without_envelope_out_of_band <= c.onoff_out_of_band + std::max(60.0, 0.02 * c.duration)
+              ? 1U
+              : 0U;
+    }
+    EXPECT_GE(band_time, 297U) << enum_name(field_class);
+    EXPECT_GE(depth, 255U) << enum_name(field_class);
+    EXPECT_LT(band_time_without, 150U) << enum_name(field_class);
   }
 }
 

@@ -85,6 +85,9 @@ struct AdaptiveParams {
   // After a disturbance, re-identify μ* and δ* from one cycle with the learned T instead of
   // running the whole learning again.
   bool one_cycle_reidentification = true;
+  // The safety envelope over every phase (the top of this file). Off only to compare with the
+  // seed's timeouts alone (abcd-sim's field classes do).
+  bool envelope = true;
   // Causes 1 and 2 wait this many time constants for the level to come back into the band.
   double correction_timeout_factor = 3.0;
   // A constant phase shorter than this many time constants after a one-cycle

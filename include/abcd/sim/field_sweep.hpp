@@ -54,6 +54,9 @@ struct FieldCase {
   std::uint64_t envelope_interventions = 0;
   Seconds time_to_constant = kNever;  // from the start, learning from nothing
   Seconds recovery = kNever;          // from the first change to constant output again
+  // The same draw with the envelope off (the seed's timeouts alone), for comparison.
+  Seconds without_envelope_out_of_band = 0.0;
+  double without_envelope_excursion_band = 0.0;
 
   [[nodiscard]] bool out_of_band_met() const;
   [[nodiscard]] bool excursion_met() const;
