@@ -281,47 +281,64 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
   return summary;
 }
 
-nlohmann::json to_json(const FieldSummary& summary) {
-  std::size_t met = 0;
-  std::size_t band_time = 0;
+namespace {
+
+// How many draws missed each figure.
+struct Misses {
+  std::size_t out_of_band = 0;
   std::size_t excursion = 0;
   std::size_t ended = 0;
   std::size_t spurious = 0;
   std::size_t energy = 0;
-  std::vector<double> recovery_ratios;
-  FieldCase without;  // each case judged on the figures it had without the envelope
-  std::size_t without_band_time = 0;
-  std::size_t without_excursion = 0;
-  const FieldCase* worst = nullptr;
-  const auto badness = [](const FieldCase& c) {
-    return c.max_excursion_band + (c.out_of_band - c.onoff_out_of_band) / c.duration;
-  };
-  nlohmann::json failures = nlohmann::json::array();
-  for (const auto& c : summary.cases) {
-    met += c.met() ? 1U : 0U;
-    band_time += c.out_of_band_met() ? 0U : 1U;
+
+  void add(const FieldCase& c) {
+    out_of_band += c.out_of_band_met() ? 0U : 1U;
     excursion += c.excursion_met() ? 0U : 1U;
     ended += c.ended_constant_in_band ? 0U : 1U;
     spurious += c.spurious_exits == 0 ? 0U : 1U;
     energy += c.energy_ratio <= 1.0 ? 0U : 1U;
-    without = c;
-    without.out_of_band = c.without_envelope_out_of_band;
-    without.max_excursion_band = c.without_envelope_excursion_band;
-    without_band_time += without.out_of_band_met() ? 0U : 1U;
-    without_excursion += without.excursion_met() ? 0U : 1U;
+  }
+};
+
+nlohmann::json failure(const FieldCase& c) {
+  return {{"index", c.index},
+          {"out_of_band_s", c.out_of_band},
+          {"onoff_out_of_band_s", c.onoff_out_of_band},
+          {"max_excursion_band", c.max_excursion_band},
+          {"ended_constant_in_band", c.ended_constant_in_band},
+          {"spurious_exits", c.spurious_exits},
+          {"energy_ratio", c.energy_ratio}};
+}
+
+double badness(const FieldCase& c) {
+  return c.max_excursion_band + (c.out_of_band - c.onoff_out_of_band) / c.duration;
+}
+
+}  // namespace
+
+FieldCase FieldCase::without_envelope() const {
+  FieldCase without = *this;
+  without.out_of_band = without_envelope_out_of_band;
+  without.max_excursion_band = without_envelope_excursion_band;
+  return without;
+}
+
+nlohmann::json to_json(const FieldSummary& summary) {
+  std::size_t met = 0;
+  Misses missed;
+  Misses missed_without;
+  std::vector<double> recovery_ratios;
+  const FieldCase* worst = nullptr;
+  nlohmann::json failures = nlohmann::json::array();
+  for (const auto& c : summary.cases) {
+    met += c.met() ? 1U : 0U;
+    missed.add(c);
+    missed_without.add(c.without_envelope());
     if (std::isfinite(c.recovery) && std::isfinite(c.time_to_constant)) {
       recovery_ratios.push_back(c.recovery / c.time_to_constant);
     }
     if (worst == nullptr || badness(c) > badness(*worst)) worst = &c;
-    if (!c.met() && failures.size() < 20) {
-      failures.push_back({{"index", c.index},
-                          {"out_of_band_s", c.out_of_band},
-                          {"onoff_out_of_band_s", c.onoff_out_of_band},
-                          {"max_excursion_band", c.max_excursion_band},
-                          {"ended_constant_in_band", c.ended_constant_in_band},
-                          {"spurious_exits", c.spurious_exits},
-                          {"energy_ratio", c.energy_ratio}});
-    }
+    if (!c.met() && failures.size() < 20) failures.push_back(failure(c));
   }
   std::sort(recovery_ratios.begin(), recovery_ratios.end());
   nlohmann::json out;
@@ -332,13 +349,13 @@ nlohmann::json to_json(const FieldSummary& summary) {
   out["met_fraction"] = summary.cases.empty()
                             ? 0.0
                             : static_cast<double>(met) / static_cast<double>(summary.cases.size());
-  out["missed"] = {{"out_of_band", band_time},
-                   {"excursion", excursion},
-                   {"ended_constant_in_band", ended},
-                   {"spurious_exits", spurious},
-                   {"energy", energy}};
-  out["missed_without_envelope"] = {{"out_of_band", without_band_time},
-                                    {"excursion", without_excursion}};
+  out["missed"] = {{"out_of_band", missed.out_of_band},
+                   {"excursion", missed.excursion},
+                   {"ended_constant_in_band", missed.ended},
+                   {"spurious_exits", missed.spurious},
+                   {"energy", missed.energy}};
+  out["missed_without_envelope"] = {{"out_of_band", missed_without.out_of_band},
+                                    {"excursion", missed_without.excursion}};
   out["recovery_over_first_learning"] =
       recovery_ratios.empty()
           ? nlohmann::json(nullptr)

@@ -3,7 +3,6 @@
 // envelope's bound gets the full range toward the band, as on-off control would give it.
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <string>
 
 #include "abcd/control/adaptive_controller.hpp"
@@ -16,7 +15,6 @@ namespace {
 
 using control::AdaptiveController;
 using control::Edge;
-using control::LearnedModel;
 using control::Phase;
 using sim::ControllerKind;
 using sim::FieldClass;
@@ -145,10 +143,7 @@ TEST(FieldClasses, TowersAndPitsMeetTheOutOfBandBudgetInAlmostEveryDrawAndTheDep
     for (const auto& c : summary.cases) {
       band_time += c.out_of_band_met() ? 1U : 0U;
       depth += c.excursion_met() ? 1U : 0U;
-      band_time_without +=
-          c.without_envelope_out_of_band <= c.onoff_out_of_band + std::max(60.0, 0.02 * c.duration)
-              ? 1U
-              : 0U;
+      band_time_without += c.without_envelope().out_of_band_met() ? 1U : 0U;
     }
     EXPECT_GE(band_time, 297U) << enum_name(field_class);
     EXPECT_GE(depth, 255U) << enum_name(field_class);

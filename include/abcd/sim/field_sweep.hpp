@@ -61,6 +61,8 @@ struct FieldCase {
   [[nodiscard]] bool out_of_band_met() const;
   [[nodiscard]] bool excursion_met() const;
   [[nodiscard]] bool met() const;
+  // The case judged on the figures the same draw had without the envelope.
+  [[nodiscard]] FieldCase without_envelope() const;
 };
 
 struct FieldSummary {
