@@ -201,7 +201,6 @@ void AdaptiveController::on_envelope_deadline(Seconds t) {
   if (full_toward_band(excursion_->side)) return;
   excursion_->forced = true;
   excursion_->forced_at = t;
-  excursion_->half_was_valid = half_.valid;
   ++envelope_interventions_;
   // The half in progress no longer ran at one input.
   half_.valid = false;

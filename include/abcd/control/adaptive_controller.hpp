@@ -18,8 +18,9 @@
 // crossing toward it), the output goes to the full range toward the band, as on-off control
 // would, until the switch confirms the band. The phase then goes on with a wider amplitude
 // (or, settling, as after a disturbance); what was learned is kept. A level that leaves the
-// band out of a holding phase (settling, constant) gets the full range at once, until the
-// switch confirms the band; the disturbance's learning goes on from there.
+// band out of a settling move, or out of the constant phase with the default rejection, gets
+// the full range at once, until the switch confirms the band; the disturbance's learning goes
+// on from there.
 //
 // Invariants: output() is always inside the actuator range; every phase that waits for a
 // switch has a finite deadline unless it applies the full actuator range (the on-off
@@ -149,8 +150,9 @@ class AdaptiveController final : public Controller {
   [[nodiscard]] bool envelope_active() const { return excursion_ && excursion_->forced; }
   // Times the envelope took over since construction.
   [[nodiscard]] std::uint64_t envelope_interventions() const { return envelope_interventions_; }
-  // How long the level may stay out of the band at `side` under an output that is not the
-  // full range toward it; kNever while nothing has been seen to derive it from.
+  // How long the level leaving the band now at `side` may stay out under an output that is not
+  // the full range toward it: 0 out of a holding phase (at once), kNever while nothing has
+  // been seen to derive it from, or with the envelope off.
   [[nodiscard]] Seconds envelope_bound(Edge side) const;
   [[nodiscard]] const ActuatorRange& range() const { return range_; }
   [[nodiscard]] const AdaptiveParams& params() const { return params_; }
@@ -282,8 +284,7 @@ class AdaptiveController final : public Controller {
     bool forced = false;
     bool from_switching_point = true;
     Seconds forced_at = 0.0;
-    bool half_was_valid = false;  // the half in progress was a measurement when forced
-    bool at_once = false;         // out of a holding phase: the phase's output never tried
+    bool at_once = false;  // out of a holding phase: the phase's output never tried
   };
   std::optional<Excursion> excursion_;
   Seconds envelope_deadline_ = kNever;
