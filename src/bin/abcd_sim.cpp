@@ -14,20 +14,22 @@ namespace {
 
 using abcd::util::kExitUsage;
 
-std::vector<std::string> controller_choices() {
+// The names of an option's choices, and "all".
+template <typename Names>
+std::vector<std::string> choices_and_all(const Names& names) {
   std::vector<std::string> choices;
-  choices.reserve(abcd::sim::kControllerKindNames.size() + 1);
-  for (const auto& entry : abcd::sim::kControllerKindNames) choices.emplace_back(entry.name);
+  choices.reserve(names.size() + 1);
+  for (const auto& entry : names) choices.emplace_back(entry.name);
   choices.emplace_back("all");
   return choices;
 }
 
+std::vector<std::string> controller_choices() {
+  return choices_and_all(abcd::sim::kControllerKindNames);
+}
+
 std::vector<std::string> field_class_choices() {
-  std::vector<std::string> choices;
-  choices.reserve(abcd::sim::kFieldClassNames.size() + 1);
-  for (const auto& entry : abcd::sim::kFieldClassNames) choices.emplace_back(entry.name);
-  choices.emplace_back("all");
-  return choices;
+  return choices_and_all(abcd::sim::kFieldClassNames);
 }
 
 // The field classes asked for, each as its JSON summary; a line each on `table` if given.

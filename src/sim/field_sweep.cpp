@@ -19,14 +19,6 @@ constexpr Seconds kQuietEnd = 12.0 * kHour;
 // The band centre of the first-order draws (sweep.cpp's), for a disturbance of z.
 constexpr double kFirstOrderCentre = 1000.0;
 
-double uniform(std::mt19937_64& random, double lo, double hi) {
-  return std::uniform_real_distribution<double>(lo, hi)(random);
-}
-
-double log_uniform(std::mt19937_64& random, double lo, double hi) {
-  return std::exp(uniform(random, std::log(lo), std::log(hi)));
-}
-
 int integer(std::mt19937_64& random, int lo, int hi) {
   return std::uniform_int_distribution<int>(lo, hi)(random);
 }

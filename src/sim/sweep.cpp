@@ -12,14 +12,6 @@ namespace {
 constexpr double kCentre = 1000.0;
 constexpr std::uint64_t kCycleLimit = 10;
 
-double log_uniform(std::mt19937_64& random, double lo, double hi) {
-  return std::exp(std::uniform_real_distribution<double>(std::log(lo), std::log(hi))(random));
-}
-
-double uniform(std::mt19937_64& random, double lo, double hi) {
-  return std::uniform_real_distribution<double>(lo, hi)(random);
-}
-
 Seconds onoff_cycle(Seconds T, double k, double z, double low, double high,
                     const ActuatorRange& range, double dead_input) {
   const double top = k * range.max + z;
@@ -46,6 +38,14 @@ Scenario as_emptying(Scenario s) {
 }
 
 }  // namespace
+
+double uniform(std::mt19937_64& random, double lo, double hi) {
+  return std::uniform_real_distribution<double>(lo, hi)(random);
+}
+
+double log_uniform(std::mt19937_64& random, double lo, double hi) {
+  return std::exp(uniform(random, std::log(lo), std::log(hi)));
+}
 
 bool controllable(double mu_star, double delta_star, const ActuatorRange& range,
                   double dead_input) {

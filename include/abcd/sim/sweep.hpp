@@ -11,6 +11,10 @@
 
 namespace abcd::sim {
 
+// A draw from [lo, hi), uniform in the value or in its logarithm.
+[[nodiscard]] double uniform(std::mt19937_64& random, double lo, double hi);
+[[nodiscard]] double log_uniform(std::mt19937_64& random, double lo, double hi);
+
 // On-off controllable with a margin: μ* ± δ*/0.8 inside the actuator range, and above the
 // pump's dead input.
 [[nodiscard]] bool controllable(double mu_star, double delta_star, const ActuatorRange& range,
