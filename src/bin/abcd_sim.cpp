@@ -1,5 +1,6 @@
 // abcd-sim: the offline closed-loop simulator (docs/simulator.md).
 #include <CLI/CLI.hpp>
+#include <charconv>
 #include <fstream>
 #include <iostream>
 
@@ -53,15 +54,23 @@ nlohmann::json field_sweeps(const std::vector<std::string>& names, std::size_t c
   return out;
 }
 
-// CLASS:INDEX of --sweep's field classes, drawn again from --seed.
-abcd::sim::Scenario draw_of(const std::string& draw, std::uint64_t seed) {
+// CLASS:INDEX of --sweep's field classes, drawn again from --seed; nullopt (and a message on
+// stderr) for anything else.
+std::optional<abcd::sim::Scenario> draw_of(const std::string& draw, std::uint64_t seed) {
   const auto colon = draw.find(':');
   const auto field_class = abcd::enum_from_name<abcd::sim::FieldClass>(draw.substr(0, colon));
-  if (colon == std::string::npos || !field_class) {
-    throw std::invalid_argument("--draw " + draw + ": expected CLASS:INDEX, CLASS one of " +
-                                CLI::detail::join(field_class_choices()));
+  std::size_t index = 0;
+  const char* digits = colon == std::string::npos ? nullptr : draw.c_str() + colon + 1;
+  const char* end = draw.c_str() + draw.size();
+  const bool numbered = digits != nullptr && digits != end &&
+                        std::from_chars(digits, end, index) == std::from_chars_result{end, {}};
+  if (!field_class || !numbered) {
+    std::cerr << "abcd-sim: --draw " << draw << ": expected CLASS:INDEX, CLASS one of "
+              << CLI::detail::join(abcd::sim::kFieldClassNames,
+                                   [](const auto& e) { return e.name; })
+              << " and INDEX a number\n";
+    return std::nullopt;
   }
-  const auto index = std::stoul(draw.substr(colon + 1));
   return abcd::sim::field_scenario_of(*field_class, seed, index);
 }
 
@@ -147,7 +156,10 @@ int main(int argc, char** argv) {
       }
       return 0;
     }
-    if (!draw.empty()) return simulate(draw_of(draw, seed), controller, json, trace, plot);
+    if (!draw.empty()) {
+      const auto drawn = draw_of(draw, seed);
+      return drawn ? simulate(*drawn, controller, json, trace, plot) : kExitUsage;
+    }
     if (scenario.empty()) {
       std::cerr << "abcd-sim: a scenario file or --sweep N is required (see --help)\n";
       return kExitUsage;

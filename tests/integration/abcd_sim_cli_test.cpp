@@ -137,6 +137,27 @@ TEST(AbcdSim, UsageErrorsAreReported) {
   EXPECT_EQ(run("").status, 64);
   EXPECT_EQ(run(kPaperTank + " --controller fuzzy").status, 64);
   EXPECT_EQ(run("--help").status, 0);
+  EXPECT_EQ(run("--sweep 1 --class villages").status, 64);
+  for (const char* draw : {"towers", "towers:", "towers:3x", "villages:3"}) {
+    const Outcome outcome = run(std::string("--draw ") + draw);
+    EXPECT_EQ(outcome.status, 64) << draw;
+    EXPECT_NE(outcome.output.find("expected CLASS:INDEX"), std::string::npos) << outcome.output;
+  }
+}
+
+// The sweep's worst draw of a class, named in its report, runs again alone with the figures
+// the sweep gave it.
+TEST(AbcdSim, AFieldClassDrawRunsAgainAloneWithTheFiguresTheSweepGaveIt) {
+  const auto sweep = run_json("--sweep 20 --seed 3 --class towers");
+  const auto& towers = sweep["classes"]["towers"];
+  ASSERT_EQ(towers["runs"], 20);
+  const auto worst = towers["worst"]["index"].get<int>();
+  const auto draw = run_json("--draw towers:" + std::to_string(worst) + " --seed 3");
+  EXPECT_EQ(draw["scenario"], "towers-" + std::to_string(worst));
+  EXPECT_DOUBLE_EQ(draw["controllers"]["adaptive"]["max_excursion_band"].get<double>(),
+                   towers["worst"]["max_excursion_band"].get<double>());
+  EXPECT_DOUBLE_EQ(draw["controllers"]["adaptive"]["out_of_band_s"].get<double>(),
+                   towers["worst"]["out_of_band_s"].get<double>());
 }
 
 }  // namespace
