@@ -155,6 +155,9 @@ void AdaptiveController::track_excursion(Seconds t, SwitchState previous, Switch
     excursion_.reset();
     envelope_deadline_ = kNever;
     const std::size_t i = side_index(ended.side);
+    // The level moved under an output someone else chose (the daemon's fail-safe, an
+    // operator's): its return tells nothing of the phase's output.
+    if (!ended.judged) return;
     if (ended.forced && ended.at_once) {
       // The phase's output was never tried. A return that took the full range clearly longer
       // than it takes to cross the switch's zone says the plant moved more than the learning
@@ -764,6 +767,7 @@ void AdaptiveController::forget_constant_exits() {
 }
 
 void AdaptiveController::discard_measurement() {
+  if (excursion_) excursion_->judged = false;
   half_.valid = false;
   last_falling_.reset();
   last_rising_.reset();

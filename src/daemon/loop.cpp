@@ -401,6 +401,12 @@ void Loop::update_output(Seconds t) {
   const double stopped = params_.actuator.min;
   // An alarm float's output is what pump protection exists for: it is not refused.
   const bool forced = alarm_override().has_value();
+  // The level moves under an output the controller did not choose (the fail-safe output, an
+  // operator's): the half-cycle in progress is no measurement of the controller's input. A
+  // cycle that spanned a fail-safe stretch gave a model whose half-cycles took milliseconds.
+  if (controller_started_ && (mode_ != Mode::kAuto || fail_safe())) {
+    controller_.discard_measurement();
+  }
   const bool starting = applied_ <= stopped && wanted > stopped && !forced;
   // Once started, the pump runs its minimum time, unless an operator, a float or the
   // no-progress stop says otherwise.

@@ -123,7 +123,8 @@ class AdaptiveController final : public Controller {
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
   // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a
-  // kernel-reported frame drop, a bus-off or a restart. It is not used for identification.
+  // kernel-reported frame drop, a bus-off, a restart, an output the daemon chose instead. It
+  // is not used for identification, and a return of the level under it corrects nothing.
   void discard_measurement();
   // The level moved for a while under an output the controller did not choose (an alarm
   // float's): what its constant phases showed of μ* may not hold any more.
@@ -285,6 +286,9 @@ class AdaptiveController final : public Controller {
     bool from_switching_point = true;
     Seconds forced_at = 0.0;
     bool at_once = false;  // out of a holding phase: the phase's output never tried
+    // Not under a measurement gap (discard_measurement): the return says something of the
+    // controller's own output, and may correct the phase.
+    bool judged = true;
   };
   std::optional<Excursion> excursion_;
   Seconds envelope_deadline_ = kNever;
