@@ -150,38 +150,7 @@ Seconds AdaptiveController::exit_bound(Edge side, bool chatter) const {
 void AdaptiveController::track_excursion(Seconds t, SwitchState previous, SwitchState switches,
                                          bool chatter) {
   if (switches.in_band()) {
-    if (!excursion_) return;
-    const Excursion ended = *excursion_;
-    excursion_.reset();
-    envelope_deadline_ = kNever;
-    const std::size_t i = side_index(ended.side);
-    // The level moved under an output someone else chose (the daemon's fail-safe, an
-    // operator's): its return tells nothing of the phase's output.
-    if (!ended.judged) return;
-    if (ended.forced && ended.at_once) {
-      // The phase's output was never tried. A return that took the full range clearly longer
-      // than it takes to cross the switch's zone says the plant moved more than the learning
-      // that starts now assumes.
-      const Seconds full = full_return_.at(i);
-      if (!(full > 0.0) || t - ended.forced_at > kStrongReturn * full) {
-        after_envelope(t, ended.side);
-      }
-      return;
-    }
-    if (ended.forced) {
-      // Back within what the full range needs to cross the switch's zone: the level was
-      // already coming back under the phase's output, which was only slower than the bound.
-      // Nothing to correct, and the bound grows to what this return took, so that the next
-      // return like it is left alone; the half, part at full range, is no measurement.
-      if (full_return_.at(i) > 0.0 && t - ended.forced_at <= full_return_.at(i)) {
-        latest_return_.at(i) = t - ended.since;
-        return;
-      }
-      after_envelope(t, ended.side);
-    } else if (ended.from_switching_point) {
-      latest_return_.at(i) = t - ended.since;
-      if (full_toward_band(ended.side)) full_return_.at(i) = t - ended.since;
-    }
+    if (excursion_) end_excursion(t);
     return;
   }
   const bool low = switches.both_off();
@@ -192,6 +161,40 @@ void AdaptiveController::track_excursion(Seconds t, SwitchState previous, Switch
   excursion_ = Excursion{side, t, false, true};
   excursion_->at_once = bound == 0.0;
   envelope_deadline_ = t + bound;
+}
+
+void AdaptiveController::end_excursion(Seconds t) {
+  const Excursion ended = *excursion_;
+  excursion_.reset();
+  envelope_deadline_ = kNever;
+  const std::size_t i = side_index(ended.side);
+  // The level moved under an output someone else chose (the daemon's fail-safe, an
+  // operator's): its return tells nothing of the phase's output.
+  if (!ended.judged) return;
+  if (ended.forced && ended.at_once) {
+    // The phase's output was never tried. A return that took the full range clearly longer
+    // than it takes to cross the switch's zone says the plant moved more than the learning
+    // that starts now assumes.
+    const Seconds full = full_return_.at(i);
+    if (!(full > 0.0) || t - ended.forced_at > kStrongReturn * full) {
+      after_envelope(t, ended.side);
+    }
+    return;
+  }
+  if (ended.forced) {
+    // Back within what the full range needs to cross the switch's zone: the level was
+    // already coming back under the phase's output, which was only slower than the bound.
+    // Nothing to correct, and the bound grows to what this return took, so that the next
+    // return like it is left alone; the half, part at full range, is no measurement.
+    if (full_return_.at(i) > 0.0 && t - ended.forced_at <= full_return_.at(i)) {
+      latest_return_.at(i) = t - ended.since;
+      return;
+    }
+    after_envelope(t, ended.side);
+  } else if (ended.from_switching_point) {
+    latest_return_.at(i) = t - ended.since;
+    if (full_toward_band(ended.side)) full_return_.at(i) = t - ended.since;
+  }
 }
 
 bool AdaptiveController::full_toward_band(Edge side) const {

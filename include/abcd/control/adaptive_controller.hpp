@@ -192,6 +192,8 @@ class AdaptiveController final : public Controller {
   void handle_disturbance(Seconds t, Edge crossed, bool at_point = true);
   // The envelope: an exit starts its clock, a confirmed band stops it.
   void track_excursion(Seconds t, SwitchState previous, SwitchState switches, bool chatter);
+  // The switch confirms the band: what the return says of the phase's output.
+  void end_excursion(Seconds t);
   [[nodiscard]] Seconds exit_bound(Edge side, bool chatter) const;
   void on_envelope_deadline(Seconds t);
   void begin_excursion_at_start(Seconds t);
