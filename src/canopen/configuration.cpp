@@ -91,6 +91,11 @@ std::string ObjectWrite::describe() const {
   return out;
 }
 
+ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value) {
+  return ObjectWrite::i32(object::kAnalogOutputErrorValue, channel, value,
+                          "analog output " + std::to_string(channel) + " error value");
+}
+
 std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
   std::vector<ObjectWrite> list;
   const std::uint16_t tpdo = pdo_parameter(object::kTpdoCommunication, setup.tpdo, "TPDO number");
@@ -121,8 +126,7 @@ std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
     const std::string channel = "analog output " + std::to_string(fault.channel);
     list.push_back(ObjectWrite::u8(object::kAnalogOutputErrorMode, fault.channel, 1,
                                    channel + " error mode: take the error value"));
-    list.push_back(ObjectWrite::i32(object::kAnalogOutputErrorValue, fault.channel, fault.value,
-                                    channel + " error value"));
+    list.push_back(analog_error_value(fault.channel, fault.value));
   }
   if (setup.heartbeat) {
     list.push_back(ObjectWrite::u16(object::kProducerHeartbeat, 0,

@@ -68,6 +68,7 @@ can::Frame nmt_frame(NmtCommand command, NodeId node) {
 
 NodeManager::NodeManager(NodeManagerConfig config)
     : config_(std::move(config)),
+      configuration_(config_.configuration),
       sdo_(config_.node, SdoClient::Options{config_.sdo_timeout, 4096}),
       retry_delay_(config_.retry_first) {
   if (!(config_.retry_first > 0.0 && config_.retry_max >= config_.retry_first)) {
@@ -118,8 +119,52 @@ bool NodeManager::read_inputs_again(Seconds t) {
   return true;
 }
 
+bool NodeManager::update_object(Seconds t, const ObjectWrite& write) {
+  const auto same_object = [&write](const ObjectWrite& w) {
+    return w.index == write.index && w.subindex == write.subindex;
+  };
+  const auto entry = std::find_if(configuration_.begin(), configuration_.end(), same_object);
+  if (entry == configuration_.end()) {
+    configuration_.push_back(write);
+  } else if (*entry == write) {
+    return false;
+  } else {
+    *entry = write;
+  }
+  // A boot to come writes the configuration whole (a lost node gets one at its return); one
+  // under way may have written this object already, so the write follows it.
+  if ((phase_ != Phase::kRunning && phase_ != Phase::kBooting) || lost_) return true;
+  std::erase_if(pending_writes_, same_object);
+  pending_writes_.push_back(write);
+  start_pending_write(t);
+  return true;
+}
+
+void NodeManager::start_pending_write(Seconds t) {
+  if (pending_writes_.empty() || !sdo_.idle() || phase_ != Phase::kRunning || lost_) return;
+  writing_ = pending_writes_.front();
+  pending_writes_.erase(pending_writes_.begin());
+  sdo_.download(t, writing_->index, writing_->subindex, writing_->value);
+  pump(t);
+}
+
+void NodeManager::report_written(Seconds t, const SdoResult& result) {
+  const ObjectWrite write = *std::exchange(writing_, std::nullopt);
+  if (result.ok()) {
+    event(t, NodeEvent::Kind::kObjectWritten, prefix() + "written: " + write.describe());
+  } else {
+    // The next boot writes it again.
+    event(t, NodeEvent::Kind::kObjectRefused,
+          prefix() + result.describe(config_.node) + "; not in force: " + write.describe(), true);
+    events_.back().abort_code = result.abort_code;
+  }
+  events_.back().index = write.index;
+  events_.back().subindex = write.subindex;
+}
+
 void NodeManager::start_wanted_read(Seconds t) {
-  // While running, this read is the only SDO transfer; one asked for during it follows it.
+  // While running, the SDO transfers are this read and update_object()'s writes, one at a
+  // time; one asked for during another follows it.
   if (!inputs_wanted_ || !sdo_.idle() || phase_ != Phase::kRunning || lost_) return;
   inputs_wanted_ = false;
   sdo_.upload(t, object::kDigitalInputs8, *config_.inputs_subindex);
@@ -134,8 +179,11 @@ void NodeManager::on_tick(Seconds t) {
     return;
   }
   if (heartbeat_watched() && t >= last_heartbeat_ + consumer_timeout_) {
-    // The boot at its return reads the inputs; nothing goes to a lost node.
+    // The boot at its return reads the inputs and writes the configuration; nothing goes to
+    // a lost node.
     inputs_wanted_ = false;
+    pending_writes_.clear();
+    writing_.reset();
     sdo_.clear();
     lost_ = true;
     alive_ = false;
@@ -255,6 +303,8 @@ void NodeManager::on_emcy(Seconds t, const can::Frame& frame) {
 
 void NodeManager::boot(Seconds t, std::string_view reason) {
   inputs_wanted_ = false;
+  pending_writes_.clear();  // the boot writes configuration_ whole
+  writing_.reset();
   sdo_.clear();
   (void)sdo_.take_outgoing();
   (void)sdo_.take_results();
@@ -271,9 +321,7 @@ void NodeManager::boot(Seconds t, std::string_view reason) {
   if (config_.device_profile) plan_.push_back({StepKind::kDeviceType, 0});
   if (config_.vendor_id) plan_.push_back({StepKind::kVendor, 0});
   if (config_.product_code) plan_.push_back({StepKind::kProduct, 0});
-  for (std::size_t i = 0; i < config_.configuration.size(); ++i) {
-    plan_.push_back({StepKind::kWrite, i});
-  }
+  for (std::size_t i = 0; i < configuration_.size(); ++i) plan_.push_back({StepKind::kWrite, i});
   if (config_.inputs_subindex) plan_.push_back({StepKind::kInputs, 0});
   step_ = 0;
   run_step(t);
@@ -297,7 +345,7 @@ void NodeManager::run_step(Seconds t) {
       sdo_.upload(t, object::kIdentity, 2);
       return;
     case StepKind::kWrite: {
-      const ObjectWrite& write = config_.configuration[step.write];
+      const ObjectWrite& write = configuration_[step.write];
       sdo_.download(t, write.index, write.subindex, write.value);
       return;
     }
@@ -315,13 +363,18 @@ void NodeManager::pump(Seconds t) {
     if (results.empty()) return;
     for (const SdoResult& result : results) {
       // Results of a boot that another boot replaced were cleared with it; one arriving
-      // outside a boot is a transfer nobody waits for, but while running: the only
-      // transfer then is a read of the inputs.
+      // outside a boot is a transfer nobody waits for, but while running: a read of the
+      // inputs or a write of update_object().
       if (phase_ == Phase::kBooting) {
         handle(t, result);
       } else if (phase_ == Phase::kRunning) {
         // Not answering is for the heartbeat to judge: the node is not booted again for it.
-        report_inputs(t, result);
+        if (writing_) {
+          report_written(t, result);
+        } else {
+          report_inputs(t, result);
+        }
+        start_pending_write(t);
         if (!heartbeat_watched()) start_wanted_read(t);
       }
     }
@@ -343,7 +396,7 @@ void NodeManager::handle(Seconds t, const SdoResult& result) {
       break;
     case StepKind::kWrite:
       if (!result.ok()) {
-        const ObjectWrite& write = config_.configuration[step.write];
+        const ObjectWrite& write = configuration_[step.write];
         ++refused_;
         if (write.index == object::kProducerHeartbeat && write.subindex == 0) {
           heartbeat_refused_ = true;
@@ -434,12 +487,13 @@ void NodeManager::finish_boot(Seconds t) {
                  : "watched, consumer time " + seconds_text(consumer_timeout_);
   event(t, NodeEvent::Kind::kBootDone, std::move(message), refused_ > 0);
   set_state(t, NodeState::kOperational);
+  start_pending_write(t);
 }
 
 Seconds NodeManager::derived_heartbeat_timeout(bool refused) const {
   if (config_.heartbeat_timeout > 0.0) return config_.heartbeat_timeout;
   if (refused) return kNever;
-  for (const ObjectWrite& write : config_.configuration) {
+  for (const ObjectWrite& write : configuration_) {
     if (write.index != object::kProducerHeartbeat || write.subindex != 0) continue;
     const std::optional<std::int64_t> ms = write.number();
     if (ms && *ms > 0) return config_.heartbeat_multiplier * static_cast<double>(*ms) / 1000.0;

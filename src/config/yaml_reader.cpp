@@ -124,6 +124,14 @@ bool YamlMap::has(std::string_view key) const {
   return false;
 }
 
+bool YamlMap::holds_word(std::string_view key, std::string_view word) const {
+  for (const auto& entry : node_) {
+    if (entry.first.Scalar() == key)
+      return entry.second.IsScalar() && entry.second.Scalar() == word;
+  }
+  return false;
+}
+
 YAML::Node YamlMap::value(std::string_view key) {
   used_.emplace(key);
   for (const auto& entry : node_) {

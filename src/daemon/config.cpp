@@ -242,6 +242,17 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
   return floats;
 }
 
+void read_safe_output(YamlMap& map, LoopParams& p) {
+  p.safe_output_learned = map.holds_word("safe_output", "learned");
+  if (p.safe_output_learned) {
+    (void)map.string("safe_output");
+    p.safe_output = p.actuator.min;  // until a constant phase has held the level
+    return;
+  }
+  p.safe_output =
+      map.number_or("safe_output", p.actuator.min, {p.actuator.min, p.actuator.max, false});
+}
+
 LoopConfig read_loop(YamlMap map, unsigned index) {
   LoopConfig loop;
   loop.index = index;
@@ -264,8 +275,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   }
   p.duty = map.enum_or("duty", Duty::kFill);
   read_alarm_floats(map.map_or_empty("alarms"), loop, floats);
-  p.safe_output =
-      map.number_or("safe_output", p.actuator.min, {p.actuator.min, p.actuator.max, false});
+  read_safe_output(map, p);
   p.slew_rate = map.number_or("slew_rate", 0.0, Range::non_negative());
   p.min_switch_interval = map.number_or("min_switch_interval_s", 0.0, {0.0, 3600.0});
   p.no_progress_factor = map.number_or("no_progress_factor", 10.0, {1.0, 1000.0, true});
@@ -429,7 +439,12 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
     }
     out << YAML::EndMap;
   }
-  out << YAML::Key << "safe_output" << YAML::Value << exact(p.safe_output);
+  out << YAML::Key << "safe_output";
+  if (p.safe_output_learned) {
+    out << YAML::Value << "learned";
+  } else {
+    out << YAML::Value << exact(p.safe_output);
+  }
   out << YAML::Key << "slew_rate" << YAML::Value << exact(p.slew_rate);
   out << YAML::Key << "min_switch_interval_s" << YAML::Value << exact(p.min_switch_interval);
   out << YAML::Key << "no_progress_factor" << YAML::Value << exact(p.no_progress_factor);

@@ -58,7 +58,7 @@ void Loop::start(Seconds t) {
   now_ = t;
   counted_until_ = t;
   last_output_update_ = t;
-  applied_ = params_.safe_output;
+  applied_ = safe_output();
   if (applied_ <= params_.actuator.min) stopped_since_ = t;
   // No switch frame yet: nothing is known about the level, so the safe output at once.
   set_fault(fault::kSwitchTimeout, true, "no switch frame received since start");
@@ -66,6 +66,7 @@ void Loop::start(Seconds t) {
 
 void Loop::start_warm(Seconds t, const control::LearnedModel& model) {
   warm_model_ = model;
+  if (params_.safe_output_learned) holding_output_ = params_.actuator.clamp(model.mu_star);
   start(t);
 }
 
@@ -286,7 +287,7 @@ double Loop::wanted_output() const {
     case Mode::kAuto:
       break;
   }
-  if (!controller_started_ || fail_safe()) return params_.safe_output;
+  if (!controller_started_ || fail_safe()) return safe_output();
   return controller_.output();
 }
 
@@ -450,6 +451,16 @@ void Loop::update_output(Seconds t) {
   applied_ = next;
   last_output_update_ = t;
   counted_phase_ = status().phase;
+  // Only an output that held the level at constant is worth holding blind; the envelope's
+  // full range and a slew ramp toward it are not that output.
+  if (params_.safe_output_learned && counted_phase_ == StatusPhase::kConstant &&
+      !controller_.envelope_active() && next == controller_.output()) {
+    holding_output_ = next;
+  }
+}
+
+double Loop::safe_output() const {
+  return holding_output_ ? *holding_output_ : params_.safe_output;
 }
 
 Seconds Loop::next_deadline() const {

@@ -133,6 +133,8 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
       if (age.seconds) loop.learned.learned_since = t - static_cast<Seconds>(*age.seconds);
     }
     restart_schedule(loop, t);
+    // Into the boot's plan, before the boot: a warm start's kept μ*.
+    update_fault_value(loop, t);
   }
   for (ManagedNode& node : nodes_) start_node(node, t);
   publish(t);
@@ -405,6 +407,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       break;
     case Kind::kInputsUnread:
     case Kind::kHeartbeatBack:
+    case Kind::kObjectWritten:
       break;
   }
 }
@@ -471,7 +474,10 @@ void LoopSet::publish(Seconds t) {
   // An event's reports are never overwritten by the next publish(): start() and take_over()
   // come here without an event handler's flush first.
   flush_reports();
-  for (RunningLoop& loop : loops_) schedule_setpoint(loop, t);
+  for (RunningLoop& loop : loops_) {
+    schedule_setpoint(loop, t);
+    update_fault_value(loop, t);
+  }
   queue_pump_frames(t);
   reports_pending_at_ = t;
 }
@@ -502,8 +508,8 @@ can::Frame LoopSet::pump_frame(const PumpFrame& pump, bool safe) const {
   for (const std::size_t i : pump.loops) {
     const RunningLoop& loop = loops_[i];
     // The signal's range is the actuator's: encode clamps again, whatever the loop said.
-    can::encode(loop.config.pump,
-                safe ? loop.config.params.safe_output : loop.schedule.setpoint_sent, f.payload());
+    can::encode(loop.config.pump, safe ? loop.logic.safe_output() : loop.schedule.setpoint_sent,
+                f.payload());
   }
   return f;
 }
@@ -521,6 +527,23 @@ void LoopSet::schedule_setpoint(RunningLoop& loop, Seconds t) {
     pump_frames_[loop.pump_frame].due = true;
     schedule.setpoint_sent = u;
   }
+}
+
+std::optional<std::int32_t> LoopSet::wanted_fault_value(const RunningLoop& loop) {
+  if (!loop.config.params.safe_output_learned || !loop.node) return std::nullopt;
+  return raw_output(loop.config.pump, loop.logic.safe_output());
+}
+
+void LoopSet::update_fault_value(RunningLoop& loop, Seconds t) {
+  const std::optional<std::int32_t> wanted = wanted_fault_value(loop);
+  if (!wanted || wanted == loop.fault_value || t < loop.next_fault_value) return;
+  ManagedNode& node = nodes_[*loop.node];
+  const auto channel = static_cast<std::uint8_t>(loop.config.canopen->analog_output);
+  if (node.manager.update_object(t, canopen::analog_error_value(channel, *wanted))) {
+    loop.next_fault_value = t + kFaultValueInterval;
+  }
+  loop.fault_value = wanted;
+  drain(node, t);
 }
 
 void LoopSet::queue_reports(RunningLoop& loop, Seconds t) {
@@ -566,6 +589,10 @@ Seconds LoopSet::next_wakeup() const {
         {next, loop.logic.next_deadline(), loop.schedule.next_setpoint, loop.schedule.next_status});
   }
   for (const ManagedNode& node : nodes_) next = std::min(next, node.manager.next_wakeup());
+  for (const RunningLoop& loop : loops_) {
+    const std::optional<std::int32_t> wanted = wanted_fault_value(loop);
+    if (wanted && wanted != loop.fault_value) next = std::min(next, loop.next_fault_value);
+  }
   return next;
 }
 

@@ -6,12 +6,6 @@
 namespace abcd::daemon {
 namespace {
 
-// `value` in `pump`'s raw units, as the node's 0x6444 error value holds it.
-std::int32_t raw_output(const can::Signal& pump, double value) {
-  const double raw = std::round((value - pump.offset) / pump.factor);
-  return static_cast<std::int32_t>(std::clamp(raw, -32768.0, 32767.0));
-}
-
 std::optional<std::uint8_t> communication_error(CommunicationErrorBehaviour behaviour) {
   if (behaviour == CommunicationErrorBehaviour::kLeave) return std::nullopt;
   return static_cast<std::uint8_t>(behaviour);
@@ -48,6 +42,11 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
 }
 
 }  // namespace
+
+std::int32_t raw_output(const can::Signal& pump, double value) {
+  const double raw = std::round((value - pump.offset) / pump.factor);
+  return static_cast<std::int32_t>(std::clamp(raw, -32768.0, 32767.0));
+}
 
 std::vector<NodePlan> node_plans(const DaemonConfig& config) {
   std::vector<NodePlan> plans;

@@ -217,6 +217,97 @@ TEST_F(NodeManagerTest, TheInputsAreReadAgainAtTheNextHeartbeatOfARunningNode) {
   EXPECT_FALSE(master.read_inputs_again(1.0));
 }
 
+TEST_F(NodeManagerTest, AnUpdatedObjectIsWrittenToTheRunningNodeAtOnceAndAtEveryBoot) {
+  NodeManagerConfig config = basic_config();
+  config.configuration.push_back(ObjectWrite::i32(0x6444, 1, 0, "analog output 1 error value"));
+  NodeManager master = booted(config);
+  const ObjectWrite learned = ObjectWrite::i32(0x6444, 1, 5125, "analog output 1 error value");
+  EXPECT_TRUE(master.update_object(1.0, learned));
+  exchange(master, 1.0);
+  const Wire write{kRequest, {0x23, 0x44, 0x64, 0x01, 0x05, 0x14, 0, 0}};
+  EXPECT_EQ(heard(), (std::vector<Wire>{write}));
+  EXPECT_EQ((node.objects[{0x6444, 1}]), (Bytes{0x05, 0x14, 0, 0}));
+  const std::vector<NodeEvent> events = master.take_events();
+  ASSERT_EQ(kinds(events), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kObjectWritten}));
+  EXPECT_EQ(events[0].message,
+            "node 5: written: 0x6444 sub 1 = 5125 (i32): analog output 1 error value");
+  EXPECT_FALSE(master.update_object(1.1, learned));  // in force already: nothing is sent
+  EXPECT_TRUE(master.take_outgoing().empty());
+  EXPECT_EQ(master.config(), config);  // a reload still recognises the node's configuration
+
+  // A power cycle: the boot writes the updated value, once, in the configured place.
+  node.objects.erase({0x6444, 1});
+  EXPECT_TRUE(master.on_frame(2.0, frame(0x705, {0x00})));
+  exchange(master, 2.0);
+  const std::vector<Wire> boot = heard();
+  EXPECT_EQ(std::ranges::count(boot, write), 1);
+  EXPECT_EQ(boot.back(), kStart);
+  EXPECT_EQ((node.objects[{0x6444, 1}]), (Bytes{0x05, 0x14, 0, 0}));
+}
+
+TEST_F(NodeManagerTest, AnObjectUpdatedDuringAReadOrABootIsWrittenAfterIt) {
+  NodeManagerConfig config = basic_config();
+  NodeManager master = booted(config);
+  EXPECT_TRUE(master.read_inputs_again(0.1));
+  EXPECT_TRUE(master.on_frame(0.15, heartbeat(NmtState::kOperational)));
+  // The read's request is out, unanswered yet, when the update comes.
+  const std::vector<can::Frame> read = master.take_outgoing();
+  ASSERT_EQ(read.size(), 1U);
+  EXPECT_TRUE(master.update_object(0.16, ObjectWrite::u16(0x1800, 5, 250, "event timer")));
+  EXPECT_TRUE(master.take_outgoing().empty());  // one transfer at a time
+  for (const can::Frame& answer : node.on(read.front())) EXPECT_TRUE(master.on_frame(0.17, answer));
+  exchange(master, 0.17);
+  EXPECT_EQ(heard(), (std::vector<Wire>{{kRequest, {0x40, 0x00, 0x60, 0x01, 0, 0, 0, 0}},
+                                        {kRequest, {0x2B, 0x00, 0x18, 0x05, 0xFA, 0x00, 0, 0}}}));
+  EXPECT_EQ(kinds(master.take_events()),
+            (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kInputsRead,
+                                          NodeEvent::Kind::kObjectWritten}));
+
+  // During a boot, past the object's step: written once the node is started.
+  EXPECT_TRUE(master.on_frame(1.0, frame(0x705, {0x00})));
+  std::vector<can::Frame> boot = master.take_outgoing();
+  for (int step = 0; step < 3; ++step) {  // 0x1800 sub 2, sub 5, 0x1017
+    ASSERT_EQ(boot.size(), 1U);
+    for (const can::Frame& answer : node.on(boot.front()))
+      EXPECT_TRUE(master.on_frame(1.0, answer));
+    boot = master.take_outgoing();
+  }
+  EXPECT_TRUE(master.update_object(1.0, ObjectWrite::u16(0x1800, 5, 500, "event timer")));
+  for (const can::Frame& f : boot) {
+    for (const can::Frame& answer : node.on(f)) EXPECT_TRUE(master.on_frame(1.0, answer));
+  }
+  exchange(master, 1.0);
+  const std::vector<Wire> rest = heard();
+  ASSERT_GE(rest.size(), 2U);
+  EXPECT_EQ(rest[rest.size() - 2], kStart);
+  EXPECT_EQ(rest.back(), (Wire{kRequest, {0x2B, 0x00, 0x18, 0x05, 0xF4, 0x01, 0, 0}}));
+}
+
+TEST_F(NodeManagerTest, AnUpdateForALostNodeWaitsForItsBootAndARefusalIsReported) {
+  NodeManager master = booted(basic_config());
+  master.on_tick(1.0);  // no heartbeat: lost
+  ASSERT_TRUE(has(master.take_events(), NodeEvent::Kind::kHeartbeatLost));
+  EXPECT_TRUE(master.update_object(1.1, ObjectWrite::u16(0x1017, 0, 200, "heartbeat")));
+  EXPECT_TRUE(master.take_outgoing().empty());
+  EXPECT_TRUE(master.on_frame(1.2, heartbeat(NmtState::kOperational)));  // back: a boot
+  exchange(master, 1.2);
+  const std::vector<Wire> boot = heard();
+  EXPECT_EQ(std::ranges::count(boot, Wire{kRequest, {0x2B, 0x17, 0x10, 0x00, 0xC8, 0x00, 0, 0}}),
+            1);
+  EXPECT_DOUBLE_EQ(master.heartbeat_timeout(), 0.6);  // derived from the updated value
+  (void)master.take_events();
+
+  node.refuse[{0x6444, 1}] = 0x06090030;
+  EXPECT_TRUE(master.update_object(2.0, ObjectWrite::i32(0x6444, 1, 1, "error value")));
+  exchange(master, 2.0);
+  const std::vector<NodeEvent> events = master.take_events();
+  ASSERT_EQ(kinds(events), (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kObjectRefused}));
+  EXPECT_TRUE(events[0].warning);
+  EXPECT_EQ(events[0].index, 0x6444);
+  EXPECT_EQ(events[0].abort_code, 0x06090030U);
+  EXPECT_EQ(master.state(), NodeState::kOperational);
+}
+
 TEST_F(NodeManagerTest, AReadOfTheInputsIsDroppedWhenTheNodeIsLost) {
   NodeManager master = booted(basic_config());
   node.silent = true;

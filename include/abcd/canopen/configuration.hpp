@@ -79,6 +79,8 @@ struct Cia401Setup {
 };
 
 [[nodiscard]] std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup);
+// The write of one analog output's error value (0x6444 sub `channel`), raw units.
+[[nodiscard]] ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value);
 
 // The CiA 301 objects the configuration manager knows by name.
 namespace object {

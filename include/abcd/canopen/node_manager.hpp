@@ -68,7 +68,8 @@ struct NodeEvent {
   enum class Kind : std::uint8_t {
     kStateChanged,
     kIdentityMismatch,  // a check of the boot failed: the node is left alone
-    kObjectRefused,     // a configuration write was aborted (abort_code)
+    kObjectRefused,     // a configuration write was aborted (abort_code), or not answered
+    kObjectWritten,     // a write of update_object() while running was confirmed
     kInputsRead,        // inputs holds 0x6000's byte
     kInputsUnread,      // the upload of 0x6000 was aborted (abort_code)
     kBootDone,          // configured, and started unless watching only
@@ -107,6 +108,11 @@ class NodeManager {
   // Only for a node this master configured and runs and whose heartbeat is not lost (a boot
   // reads them anyway); returns whether the inputs will be read.
   bool read_inputs_again(Seconds t);
+  // The configuration's write of `write`'s object (index and sub-index) takes its value
+  // from now on: every boot writes it, and a node running now gets it by SDO at once (after
+  // the transfer under way). An object the configuration does not write is added to it.
+  // Returns whether the value differed from the one in force.
+  bool update_object(Seconds t, const ObjectWrite& write);
   [[nodiscard]] Seconds next_wakeup() const;
   [[nodiscard]] std::vector<can::Frame> take_outgoing();
   [[nodiscard]] std::vector<NodeEvent> take_events();
@@ -124,7 +130,10 @@ class NodeManager {
   [[nodiscard]] std::optional<std::uint8_t> inputs() const { return inputs_; }
   // The heartbeat consumer time in force; kNever when the node's heartbeat is not watched.
   [[nodiscard]] Seconds heartbeat_timeout() const { return consumer_timeout_; }
+  // As configured: what a reload compares. The boot writes configuration(), which
+  // update_object() changes.
   [[nodiscard]] const NodeManagerConfig& config() const { return config_; }
+  [[nodiscard]] const std::vector<ObjectWrite>& configuration() const { return configuration_; }
 
  private:
   enum class Phase : std::uint8_t { kIdle, kWatching, kBooting, kRetryWait, kRunning, kRejected };
@@ -144,6 +153,8 @@ class NodeManager {
   void check_identity(Seconds t, const Step& step, const SdoResult& result);
   void report_inputs(Seconds t, const SdoResult& result);
   void start_wanted_read(Seconds t);
+  void start_pending_write(Seconds t);
+  void report_written(Seconds t, const SdoResult& result);
   void finish_boot(Seconds t);
   void give_up_for_now(Seconds t, const SdoResult& result);
   // Moves the SDO client's frames and results on, in order, until it has nothing new.
@@ -157,6 +168,9 @@ class NodeManager {
   [[nodiscard]] std::string prefix() const;
 
   NodeManagerConfig config_;
+  std::vector<ObjectWrite> configuration_;   // config_.configuration, as update_object() left it
+  std::vector<ObjectWrite> pending_writes_;  // update_object()'s, for the running node
+  std::optional<ObjectWrite> writing_;       // the one under way
   SdoClient sdo_;
   Phase phase_ = Phase::kIdle;
   NodeState state_ = NodeState::kUnknown;

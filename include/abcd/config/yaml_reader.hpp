@@ -49,6 +49,9 @@ class YamlMap {
   YamlMap(const YAML::Node& node, std::string source, std::string path);
 
   [[nodiscard]] bool has(std::string_view key) const;
+  // Whether the key's value is the scalar `word` (for a key that takes a number or a word);
+  // the key is not read by this.
+  [[nodiscard]] bool holds_word(std::string_view key, std::string_view word) const;
   [[nodiscard]] double number(std::string_view key, Range range);
   [[nodiscard]] double number_or(std::string_view key, double fallback, Range range);
   [[nodiscard]] std::optional<double> optional_number(std::string_view key, Range range);

@@ -99,7 +99,10 @@ struct LoopParams {
   Duty duty = Duty::kFill;  // empty: the pump lowers the level (a sump)
   ActuatorRange actuator;
   control::AdaptiveParams controller;
-  double safe_output = 0.0;      // applied while the switches cannot be trusted
+  double safe_output = 0.0;  // applied while the switches cannot be trusted
+  // safe_output: learned. Once a constant phase has held the level, its output stands in for
+  // safe_output, here and as the CANopen module's fault value.
+  bool safe_output_learned = false;
   Seconds switch_timeout = 0.5;  // no switch frame for this long: timeout
   double slew_rate = 0.0;        // actuator units per second; 0: unlimited
   int max_starts_per_hour = 0;   // 0: unlimited
@@ -177,6 +180,11 @@ class Loop {
   [[nodiscard]] Seconds next_deadline() const;
   // The output to put in the PumpSetpoint frame now: always inside the actuator range.
   [[nodiscard]] double output() const { return applied_; }
+  // What the pump gets while the switches cannot be trusted: the configured safe_output or,
+  // with safe_output: learned, the output that last held the level at constant (after a warm
+  // start, the kept model's μ*) once there is one. What the loop's module holds as its fault
+  // value too.
+  [[nodiscard]] double safe_output() const;
   [[nodiscard]] LoopStatus status() const;
   [[nodiscard]] std::uint8_t faults() const { return faults_; }
   [[nodiscard]] std::uint8_t alarms() const { return alarms_; }
@@ -234,6 +242,7 @@ class Loop {
   Seconds dry_stop_since_ = 0.0;
   int dry_tries_ = 0;  // retries since the last progress
   std::vector<std::string> fault_messages_;
+  std::optional<double> holding_output_;  // safe_output: learned, once constant
   std::optional<SwitchState> switches_;
   Seconds last_switch_frame_ = -kNever;
   Seconds last_switch_change_ = -kNever;

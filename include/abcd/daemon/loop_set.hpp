@@ -17,6 +17,9 @@
 
 namespace abcd::daemon {
 
+// safe_output: learned writes a node's error value at most this often.
+inline constexpr Seconds kFaultValueInterval = 60.0;
+
 struct LogEvent {
   std::string loop;
   std::string phase;
@@ -133,6 +136,10 @@ class LoopSet {
     LearnedRecord learned;
     std::size_t pump_frame = 0;       // into pump_frames_
     std::optional<std::size_t> node;  // into nodes_
+    // safe_output: learned: the error value (raw) last given to the node, and when the next
+    // may go (the node's flash or EEPROM is not written at every small correction).
+    std::optional<std::int32_t> fault_value = std::nullopt;
+    Seconds next_fault_value = 0.0;
     // Built once: every frame is tried against them.
     can::Signal own_status = frames::status_phase(config.index);
     can::Signal command = frames::command(config.index);
@@ -178,6 +185,11 @@ class LoopSet {
   void drain(ManagedNode& node, Seconds t);
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
+  // safe_output: learned: gives the loop's node the loop's safe output as its error value,
+  // when it changed and the last one is old enough.
+  void update_fault_value(RunningLoop& loop, Seconds t);
+  // The raw error value the loop wants its node to hold; nullopt: not safe_output: learned.
+  [[nodiscard]] static std::optional<std::int32_t> wanted_fault_value(const RunningLoop& loop);
   // The bus is back: what the nodes sent while it was away is lost, their inputs are read.
   void read_inputs_again(Seconds t);
   // Configured and running: a node whose identity check failed is not, whatever it reports.

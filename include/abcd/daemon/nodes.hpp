@@ -19,6 +19,9 @@ struct NodePlan {
   std::vector<std::size_t> loops;  // indices into DaemonConfig::loops, in order
 };
 
+// `value` in `pump`'s raw units, as the node's 0x6444 error value holds it.
+[[nodiscard]] std::int32_t raw_output(const can::Signal& pump, double value);
+
 // One plan per node that a loop's `canopen` names, in the order of the loops. The analog
 // outputs' error values are the loops' safe outputs.
 [[nodiscard]] std::vector<NodePlan> node_plans(const DaemonConfig& config);
