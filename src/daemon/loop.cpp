@@ -451,11 +451,15 @@ void Loop::update_output(Seconds t) {
   applied_ = next;
   last_output_update_ = t;
   counted_phase_ = status().phase;
+  remember_holding_output();
+}
+
+void Loop::remember_holding_output() {
   // Only an output that held the level at constant is worth holding blind; the envelope's
   // full range and a slew ramp toward it are not that output.
   if (params_.safe_output_learned && counted_phase_ == StatusPhase::kConstant &&
-      !controller_.envelope_active() && next == controller_.output()) {
-    holding_output_ = next;
+      !controller_.envelope_active() && applied_ == controller_.output()) {
+    holding_output_ = applied_;
   }
 }
 

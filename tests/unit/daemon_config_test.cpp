@@ -373,6 +373,23 @@ TEST(DaemonConfig, EffectiveConfigurationParsesToAnEqualOne) {
   expect_round_trip(parse_daemon_config("interface: can0\nloops:\n  - {node_id: 1}\n", "d.yaml"));
 }
 
+TEST(DaemonConfig, SafeOutputIsANumberInTheActuatorRangeOrLearned) {
+  const auto learned = parse_daemon_config(
+      "interface: can0\nloops:\n  - {node_id: 1, safe_output: learned}\n", "abcd.yaml");
+  EXPECT_TRUE(learned.loops[0].params.safe_output_learned);
+  EXPECT_EQ(learned.loops[0].params.safe_output, 0.0);  // until a constant phase held the level
+  EXPECT_NE(to_yaml(learned).find("safe_output: learned\n"), std::string::npos);
+  expect_round_trip(learned);
+  EXPECT_FALSE(parse_daemon_config("interface: can0\nloops:\n  - {node_id: 1, safe_output: 3}\n",
+                                   "abcd.yaml")
+                   .loops[0]
+                   .params.safe_output_learned);
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, safe_output: learnt}\n"),
+            "abcd.yaml:3: loops[0].safe_output: expected a number, got 'learnt'");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, safe_output: 11}\n"),
+            "abcd.yaml:3: loops[0].safe_output: 11 is out of range [0, 10]");
+}
+
 TEST(DaemonConfig, EffectiveConfigurationShowsTheControllersStart) {
   const auto c = parse_daemon_config(
       "interface: can0\nloops:\n  - {node_id: 1, controller: {mu0: 4, delta0: 6}}\n", "abcd.yaml");

@@ -98,6 +98,33 @@ TEST(DaemonLoop, HoldsMuStarOnlyAsLongAsTheModelAllowsThenGoesSafe) {
   EXPECT_EQ(messages.back(), "fault: switch frames stopped arriving");
 }
 
+TEST(DaemonLoop, SafeOutputLearnedIsTheOutputThatHeldTheLevelOnceConstant) {
+  LoopParams p = params();
+  p.safe_output = 0.0;
+  p.safe_output_learned = true;
+  Loop loop(p);
+  loop.start(0.0);
+  EXPECT_EQ(loop.output(), 0.0);  // nothing held yet: the configured value
+  plant::FirstOrderPlant tank(5.0, 8.09, 192.05, 200.0);
+  SwitchState state;
+  Seconds t = 0.1;
+  run_plant(loop, tank, state, t, 400.0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  const double mu = loop.output();
+  EXPECT_EQ(loop.safe_output(), mu);
+  // The switch frames stop for good: the loop holds μ* past the model's limit, as the
+  // module would.
+  for (Seconds s = t; s < t + 120.0; s += 1.0) loop.on_tick(s);
+  EXPECT_NE(loop.faults() & fault::kSwitchTimeout, 0);
+  EXPECT_EQ(loop.status().phase, StatusPhase::kFailSafe);
+  EXPECT_EQ(loop.output(), mu);
+
+  // Started warm, it holds the kept model's μ* before anything is measured.
+  Loop warm(p);
+  warm.start_warm(0.0, *loop.controller().model());
+  EXPECT_EQ(warm.output(), loop.controller().model()->mu_star);
+}
+
 TEST(DaemonLoop, ImpossibleCombinationIsASensorFaultWithTheSafeOutput) {
   Loop loop(params());
   loop.start(0.0);

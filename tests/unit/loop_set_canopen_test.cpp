@@ -13,6 +13,7 @@
 #include "abcd/canopen/cia401_device.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/daemon/loop_set.hpp"
+#include "abcd/plant/plant.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -44,6 +45,7 @@ class Bus {
   void run_until(Seconds end) {
     while (t_ + 0.01 <= end + 1e-9) {
       t_ += 0.01;
+      if (each_step) each_step(t_);
       for (auto& device : devices_) {
         if (device.next_wakeup() <= t_) device.on_timer(t_);
       }
@@ -85,6 +87,8 @@ class Bus {
     }
   }
 
+  // Called at every step before the parties' timers: a plant behind the module.
+  std::function<void(Seconds)> each_step;
   // The daemon's frames stop reaching the modules (a slow write, a cable) while true.
   void cut(bool cut) { cut_ = cut; }
   // Takes a frame of the daemon before the modules see it; true: the modules do not.
@@ -423,6 +427,90 @@ TEST(LoopSetCanopen, AReadOfTheInputsLostOnTheWayIsMadeAgainWhenTheBusComesBackA
   EXPECT_TRUE(bus.logged("inputs 0x6000 sub 1 = 0x00"));
   EXPECT_EQ(bus.set().node(0).state(), NodeState::kOperational);
   EXPECT_GT(bus.set().loop(0).output(), waiting);
+}
+
+}  // namespace
+}  // namespace abcd::daemon
+
+namespace abcd::daemon {
+namespace {
+
+// The module's first output (mV) drives a first-order tank whose two switches are its
+// inputs 1 and 2.
+void put_tank_behind(Bus& bus, plant::FirstOrderPlant& tank) {
+  bus.each_step = [&bus, &tank, state = SwitchState{true, false}](Seconds t) mutable {
+    tank.advance(0.01, bus.device().analog_output(0) / 1000.0);
+    const double y = tank.level();
+    if (!state.lower && y > 220.0) state.lower = true;
+    if (state.lower && y < 215.0) state.lower = false;
+    if (!state.upper && y > 250.0) state.upper = true;
+    if (state.upper && y < 245.0) state.upper = false;
+    bus.device().set_digital_inputs(
+        t, static_cast<std::uint8_t>((state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
+                                     (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
+  };
+}
+
+// The error values abcd wrote to 0x6444 sub 1 after the boot, with their times.
+std::vector<std::pair<Seconds, std::int32_t>> error_value_writes(const Bus& bus, Seconds from) {
+  std::vector<std::pair<Seconds, std::int32_t>> writes;
+  for (const auto& s : bus.sent_with_id(0x601, from)) {
+    const auto& d = s.frame.data;
+    if (d[0] != 0x23 || d[1] != 0x44 || d[2] != 0x64 || d[3] != 0x01) continue;
+    std::uint32_t value = 0;
+    for (std::size_t i = 0; i < 4; ++i) value |= static_cast<std::uint32_t>(d[4 + i]) << (8U * i);
+    writes.emplace_back(s.t, static_cast<std::int32_t>(value));
+  }
+  return writes;
+}
+
+const std::string kLearnedTank =
+    "interface: can0\nloops:\n  - name: tank\n    node_id: 1\n    safe_output: learned\n";
+
+TEST(LoopSetCanopen, SafeOutputLearnedGivesTheModuleTheOutputThatHeldTheLevelAtMostOnceAMinute) {
+  Bus bus(kLearnedTank, {1});
+  plant::FirstOrderPlant tank(5.0, 8.09, 192.05, 230.0);
+  put_tank_behind(bus, tank);
+  bus.start(canopen::cia401_input::kLowerSwitch);
+  bus.run_until(1.0);
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), 0);  // nothing held yet: the actuator's minimum
+  bus.run_until(400.0);
+  const Loop& loop = bus.set().loop(0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  const auto writes = error_value_writes(bus, 1.0);
+  ASSERT_FALSE(writes.empty());
+  for (std::size_t i = 1; i < writes.size(); ++i) {
+    EXPECT_GE(writes[i].first - writes[i - 1].first, kFaultValueInterval - 1e-9) << i;
+  }
+  // The module holds what holds the level: the controller's constant output, to the count.
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), std::lround(loop.output() * 1000.0));
+  EXPECT_EQ(writes.back().second, std::lround(loop.safe_output() * 1000.0));
+  EXPECT_NEAR(loop.safe_output(), (232.5 - 192.05) / 8.09, 0.05);
+  EXPECT_TRUE(bus.logged("node 1: written: 0x6444 sub 1 = "));
+
+  // A power cycle of the module: its boot gets the learned value, not the configured one.
+  bus.device().power_on(bus.now());
+  bus.run_until(bus.now() + 1.0);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), std::lround(loop.safe_output() * 1000.0));
+}
+
+TEST(LoopSetCanopen, SafeOutputLearnedStartsWarmWithTheKeptHoldingOutputInTheBoot) {
+  Bus bus(kLearnedTank, {1});
+  LoopState kept;
+  kept.model.mu_star = 5.125;
+  kept.model.delta_star = 0.6;
+  kept.model.time_constant = 5.0;
+  bus.start(canopen::cia401_input::kLowerSwitch, {{"tank", kept}});
+  bus.run_until(1.0);
+  EXPECT_EQ(bus.device().state(), NmtState::kOperational);
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), 5125);
+  EXPECT_TRUE(error_value_writes(bus, 0.0).size() == 1U);  // in the boot, not again after it
+
+  Bus fixed(kOneTank, {1});  // the configured value stays the default
+  fixed.start(canopen::cia401_input::kLowerSwitch, {{"tank", kept}});
+  fixed.run_until(1.0);
+  EXPECT_EQ(object(fixed.device(), 0x6444, 1), 0);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <optional>
 #include <thread>
 
@@ -323,6 +324,97 @@ TEST_F(DaemonCanopenOnVcan, AbcdStoppedForTenSecondsComesBackToConstantOutputByI
   const std::string journal = slurp(log);
   EXPECT_NE(journal.find("warm start from the state file"), std::string::npos) << journal;
   (void)expect_valid_canopen(bus_frames, 1);
+}
+
+// What abcd-plant's level did after abcd was killed for good while constant: the module's
+// own fault value drives the pump once abcd's RPDO deadline has run out.
+struct AfterTheKill {
+  std::optional<double> error_value_mv;  // what abcd last wrote to 0x6444 sub 1
+  bool error_value_confirmed = false;    // and the module's answer to it
+  double last_setpoint_mv = -1.0;        // abcd's last pump frame
+  bool deadline_ran_out = false;         // the module's EMCY 0x8250
+  double watched_s = 0.0;                // from the EMCY on
+  double lowest = 1e9;                   // mm, PlantLevel from the EMCY on
+  double highest = -1e9;
+};
+
+TEST_F(DaemonCanopenOnVcan, WithSafeOutputLearnedAKilledAbcdLeavesThePumpHoldingTheLevel) {
+  // fast-tank-steady's band: the lower switch's lower and the upper switch's upper point.
+  constexpr double kBottom = 216.25;
+  constexpr double kTop = 248.75;
+  constexpr double kTimeConstant = 2.7;
+  const std::string log = path("abcd.log");
+  const auto daemon_with = [&](const std::string& name, const std::string& safe) {
+    return daemon(write(name, "interface: " + bus() +
+                                  "\nstate: {enabled: false}\nloops:\n  - {name: tank, node_id: 1" +
+                                  safe + "}\n"),
+                  log);
+  };
+  const auto kill_abcd_once_constant = [this, &log](const std::string& pcap,
+                                                    const std::vector<std::string>& command) {
+    AfterTheKill result;
+    Recorder frames(bus(), path(pcap));
+    Child plant({ABCD_PLANT, kSteadyTank, "-i", bus(), "--level-frame"}, "/dev/null");
+    Child abcd(command);
+    const bool constant =
+        frames.run(90s, [&](const Seen&) { return frames.phase(0) == kConstant; });
+    EXPECT_TRUE(constant) << slurp(log);
+    if (!constant) return result;
+    // A moment at constant, for the error value's write and its confirmation.
+    (void)frames.run(2s);
+    (void)abcd.stop(SIGKILL);
+    for (const Seen& s : frames.frames()) {
+      const can::Frame& f = s.frame;
+      if (is(f, 0x581, {0x60, 0x44, 0x64, 0x01, 0, 0, 0, 0})) {
+        result.error_value_confirmed = result.error_value_mv.has_value();
+      } else if (f.id == 0x601 && !f.extended && f.data[0] == 0x23 && f.data[1] == 0x44 &&
+                 f.data[2] == 0x64 && f.data[3] == 0x01) {
+        result.error_value_mv = static_cast<std::int16_t>(f.data[4] | (f.data[5] << 8U));
+        result.error_value_confirmed = false;
+      } else if (f.id == 0x301 && !f.extended && f.length >= 2) {
+        result.last_setpoint_mv = static_cast<std::int16_t>(f.data[0] | (f.data[1] << 8U));
+      }
+    }
+    const auto level = can::layout::plant_level(1);
+    std::optional<double> emcy_at;
+    (void)frames.run(35s, [&](const Seen& s) {
+      if (s.frame.id == 0x081 && !s.frame.extended && s.frame.data[0] == 0x50 &&
+          s.frame.data[1] == 0x82) {
+        emcy_at = emcy_at.value_or(s.t);
+      }
+      if (emcy_at && level.matches(s.frame)) {
+        const double y = *can::decode(level, s.frame.payload());
+        result.lowest = std::min(result.lowest, y);
+        result.highest = std::max(result.highest, y);
+        result.watched_s = s.t - *emcy_at;
+      }
+      return result.watched_s >= 30.0;
+    });
+    result.deadline_ran_out = emcy_at.has_value();
+    return result;
+  };
+
+  const AfterTheKill learned = kill_abcd_once_constant(
+      "learned.pcap", daemon_with("learned.yaml", ", safe_output: learned"));
+  ASSERT_TRUE(learned.error_value_mv.has_value()) << slurp(log);
+  // The module holds what abcd held, to the count.
+  EXPECT_EQ(*learned.error_value_mv, learned.last_setpoint_mv);
+  EXPECT_TRUE(learned.error_value_confirmed);
+  EXPECT_TRUE(learned.deadline_ran_out);
+  EXPECT_GE(learned.watched_s, 10.0 * kTimeConstant);
+  EXPECT_GT(learned.lowest, kBottom);
+  EXPECT_LT(learned.highest, kTop);
+  std::printf(
+      "safe_output learned: fault value %.0f mV, level %.2f..%.2f mm for %.1f s "
+      "after the module's deadline\n",
+      *learned.error_value_mv, learned.lowest, learned.highest, learned.watched_s);
+
+  const AfterTheKill fixed = kill_abcd_once_constant("fixed.pcap", daemon_with("fixed.yaml", ""));
+  EXPECT_EQ(fixed.error_value_mv, 0.0);  // the boot's, never written again
+  EXPECT_TRUE(fixed.deadline_ran_out);
+  EXPECT_LT(fixed.lowest, kBottom) << "with the default fault value 0 the level leaves the band";
+  std::printf("safe_output 0: level down to %.2f mm within %.1f s\n", fixed.lowest,
+              fixed.watched_s);
 }
 
 // An expedited SDO download to node 1 from another client (a commissioning tool); whether

@@ -211,6 +211,7 @@ class Loop {
   // A view, so that the messages of faults that did not change cost nothing.
   void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
+  void remember_holding_output();
   // Adds the time since the last event to the counters, at the phase and output it had.
   void count_until(Seconds t);
   [[nodiscard]] double wanted_output() const;
