@@ -4,6 +4,7 @@ add_library(abcd
   can/interface_control.cpp
   canopen/cia401_device.cpp
   canopen/configuration.cpp
+  canopen/eds.cpp
   canopen/emcy.cpp
   canopen/node_manager.cpp
   canopen/object_dictionary.cpp

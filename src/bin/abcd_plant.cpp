@@ -13,6 +13,7 @@
 #include <string_view>
 
 #include "abcd/can/socket.hpp"
+#include "abcd/canopen/cia401_device.hpp"
 #include "abcd/sim/emulator.hpp"
 #include "abcd/util/clock.hpp"
 #include "abcd/util/exit_codes.hpp"
@@ -201,10 +202,11 @@ int main(int argc, char** argv) {
       "module on a CAN bus"};
   app.set_version_flag("--version", "abcd-plant " ABCD_VERSION);
   Options o;
+  bool eds = false;
+  app.add_flag("--eds", eds, "print the emulated module's EDS (CiA 306) for --node-id and exit");
   app.add_option("scenario", o.scenario, "scenario YAML file (as for abcd-sim)")
-      ->required()
       ->check(CLI::ExistingFile);
-  app.add_option("-i,--interface", o.interface, "CAN interface, e.g. can0 or vcan0")->required();
+  app.add_option("-i,--interface", o.interface, "CAN interface, e.g. can0 or vcan0");
   app.add_option("--node-id", o.node_id, "CANopen node-ID of the emulated I/O node")
       ->check(CLI::Range(1, 127));
   app.add_option("--second-scenario", o.second_scenario,
@@ -224,8 +226,17 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   try {
     app.parse(argc, argv);
+    if (!eds && (o.scenario.empty() || o.interface.empty())) {
+      throw CLI::RequiredError(o.scenario.empty() ? "scenario" : "--interface");
+    }
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : abcd::util::kExitUsage;
+  }
+  if (eds) {
+    abcd::canopen::Cia401Device module({static_cast<abcd::canopen::NodeId>(o.node_id)});
+    module.power_on(0.0);  // its dictionary as it comes out of its box
+    std::fputs(module.eds().c_str(), stdout);
+    return 0;
   }
   return abcd::util::exit_code_of("abcd-plant", [&] { return run(o); });
 }

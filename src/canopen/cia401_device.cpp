@@ -1,5 +1,7 @@
 #include "abcd/canopen/cia401_device.hpp"
 
+#include "abcd/canopen/eds.hpp"
+
 #include <algorithm>
 #include <limits>
 
@@ -600,6 +602,18 @@ std::array<std::int16_t, kAnalogOutputs> Cia401Device::analog_outputs() const {
   std::array<std::int16_t, kAnalogOutputs> out{};
   for (std::size_t ch = 0; ch < kAnalogOutputs; ++ch) out.at(ch) = analog_output(ch);
   return out;
+}
+
+std::string Cia401Device::eds() const {
+  EdsDeviceInfo info;
+  info.file_name = "abcd-plant.eds";
+  info.vendor_name = "abcd (emulator)";
+  info.vendor_id = options_.vendor_id;
+  info.product_name = options_.device_name;
+  info.product_code = options_.product_code;
+  info.revision = options_.revision;
+  info.node = options_.node_id;
+  return write_eds(od_, info);
 }
 
 }  // namespace abcd::canopen

@@ -1,5 +1,6 @@
 #include "abcd/canopen/configuration.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <utility>
@@ -47,6 +48,12 @@ ObjectWrite ObjectWrite::u32(std::uint16_t index, std::uint8_t subindex, std::ui
   return {index, subindex, ObjectType::kUnsigned32, little_endian(value, 4), std::move(name)};
 }
 
+ObjectWrite ObjectWrite::i16(std::uint16_t index, std::uint8_t subindex, std::int16_t value,
+                             std::string name) {
+  return {index, subindex, ObjectType::kInteger16,
+          little_endian(static_cast<std::uint16_t>(value), 2), std::move(name)};
+}
+
 ObjectWrite ObjectWrite::i32(std::uint16_t index, std::uint8_t subindex, std::int32_t value,
                              std::string name) {
   return {index, subindex, ObjectType::kInteger32,
@@ -60,6 +67,7 @@ std::optional<std::int64_t> ObjectWrite::number() const {
       expected = 1;
       break;
     case ObjectType::kUnsigned16:
+    case ObjectType::kInteger16:
       expected = 2;
       break;
     case ObjectType::kUnsigned32:
@@ -74,6 +82,7 @@ std::optional<std::int64_t> ObjectWrite::number() const {
   for (std::size_t i = 0; i < expected; ++i)
     raw |= static_cast<std::uint32_t>(value[i]) << (8U * i);
   if (type == ObjectType::kInteger32) return static_cast<std::int32_t>(raw);
+  if (type == ObjectType::kInteger16) return static_cast<std::int16_t>(raw);
   return raw;
 }
 
@@ -91,13 +100,18 @@ std::string ObjectWrite::describe() const {
   return out;
 }
 
-ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value) {
-  return ObjectWrite::i32(object::kAnalogOutputErrorValue, channel, value,
-                          "analog output " + std::to_string(channel) + " error value");
+ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value, bool sixteen_bit) {
+  std::string name = "analog output " + std::to_string(channel) + " error value";
+  if (sixteen_bit) {
+    const auto clamped = static_cast<std::int16_t>(std::clamp(value, -32768, 32767));
+    return ObjectWrite::i16(object::kAnalogOutputErrorValue, channel, clamped, std::move(name));
+  }
+  return ObjectWrite::i32(object::kAnalogOutputErrorValue, channel, value, std::move(name));
 }
 
-std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
-  std::vector<ObjectWrite> list;
+namespace {
+
+void pdo_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
   const std::uint16_t tpdo = pdo_parameter(object::kTpdoCommunication, setup.tpdo, "TPDO number");
   const std::uint16_t rpdo = pdo_parameter(object::kRpdoCommunication, setup.rpdo, "RPDO number");
   const std::string tpdo_name = "TPDO" + std::to_string(setup.tpdo);
@@ -105,13 +119,20 @@ std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
   list.push_back(ObjectWrite::u8(tpdo, object::kPdoTransmissionType,
                                  object::kTransmissionEventDriven,
                                  tpdo_name + " transmission type: on change and event timer"));
-  list.push_back(ObjectWrite::u16(tpdo, object::kPdoEventTimer,
-                                  milliseconds(setup.switch_cycle, "switch cycle", false),
-                                  tpdo_name + " event timer, ms"));
-  list.push_back(ObjectWrite::u16(rpdo, object::kPdoEventTimer,
-                                  milliseconds(setup.rpdo_deadline, "RPDO deadline", true),
-                                  rpdo_name + " deadline (event timer), ms"));
-  if (setup.communication_error) {
+  if (setup.objects.tpdo_event_timer) {
+    list.push_back(ObjectWrite::u16(tpdo, object::kPdoEventTimer,
+                                    milliseconds(setup.switch_cycle, "switch cycle", false),
+                                    tpdo_name + " event timer, ms"));
+  }
+  if (setup.objects.rpdo_deadline) {
+    list.push_back(ObjectWrite::u16(rpdo, object::kPdoEventTimer,
+                                    milliseconds(setup.rpdo_deadline, "RPDO deadline", true),
+                                    rpdo_name + " deadline (event timer), ms"));
+  }
+}
+
+void fault_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
+  if (setup.communication_error && setup.objects.error_behaviour) {
     if (*setup.communication_error > 2) {
       throw std::invalid_argument("0x1029 communication error behaviour not in 0..2");
     }
@@ -124,17 +145,30 @@ std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
       throw std::invalid_argument("analog output channel not in 1..254");
     }
     const std::string channel = "analog output " + std::to_string(fault.channel);
-    list.push_back(ObjectWrite::u8(object::kAnalogOutputErrorMode, fault.channel, 1,
-                                   channel + " error mode: take the error value"));
-    list.push_back(analog_error_value(fault.channel, fault.value));
+    if (setup.objects.error_mode) {
+      list.push_back(ObjectWrite::u8(object::kAnalogOutputErrorMode, fault.channel, 1,
+                                     channel + " error mode: take the error value"));
+    }
+    if (setup.objects.error_value) {
+      list.push_back(
+          analog_error_value(fault.channel, fault.value, setup.objects.error_value_16bit));
+    }
   }
-  if (setup.heartbeat) {
+}
+
+}  // namespace
+
+std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
+  std::vector<ObjectWrite> list;
+  pdo_writes(setup, list);
+  fault_writes(setup, list);
+  if (setup.heartbeat && setup.objects.heartbeat_producer) {
     list.push_back(ObjectWrite::u16(object::kProducerHeartbeat, 0,
                                     milliseconds(*setup.heartbeat, "heartbeat", true),
                                     "producer heartbeat time, ms"));
   }
   list.insert(list.end(), setup.extra.begin(), setup.extra.end());
-  if (setup.store) {
+  if (setup.store && setup.objects.store) {
     list.push_back(ObjectWrite::u32(object::kStoreParameters, 1, object::kSaveSignature,
                                     "store all parameters (\"save\")"));
   }

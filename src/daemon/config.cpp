@@ -56,7 +56,7 @@ canopen::ObjectWrite read_object_write(YamlMap map) {
   if (!map.has("index")) throw map.error_here("missing required key 'index'");
   const auto index = static_cast<std::uint16_t>(map.integer_or("index", 0, 0x1000, 0xFFFF));
   const auto subindex = static_cast<std::uint8_t>(map.integer_or("subindex", 0, 0, 0xFE));
-  if (!map.has("type")) throw map.error_here("missing required key 'type' (u8, u16, u32, i32)");
+  if (!map.has("type")) throw map.error_here("missing required key 'type' (u8, u16, u32, i16, i32)");
   const auto type = map.enum_or("type", canopen::ObjectType::kUnsigned8);
   if (!map.has("value")) throw map.error_here("missing required key 'value'");
   std::string name = map.string_or("name", "");
@@ -75,6 +75,11 @@ canopen::ObjectWrite read_object_write(YamlMap map) {
           index, subindex, static_cast<std::uint32_t>(map.integer_or("value", 0, 0, 0xFFFFFFFF)),
           name);
       break;
+    case canopen::ObjectType::kInteger16:
+      write = canopen::ObjectWrite::i16(
+          index, subindex,
+          static_cast<std::int16_t>(map.integer_or("value", 0, -32768, 32767)), name);
+      break;
     case canopen::ObjectType::kInteger32:
       write = canopen::ObjectWrite::i32(index, subindex,
                                         static_cast<std::int32_t>(map.integer_or(
@@ -84,7 +89,7 @@ canopen::ObjectWrite read_object_write(YamlMap map) {
       break;
     case canopen::ObjectType::kBytes:
       throw map.error("type",
-                      "'bytes' cannot be written from the configuration: u8, u16, u32, i32");
+                      "'bytes' cannot be written from the configuration: u8, u16, u32, i16, i32");
   }
   map.finish();
   return write;

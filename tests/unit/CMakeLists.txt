@@ -8,6 +8,7 @@ add_executable(abcd_unit_tests
   canopen_node_manager_test.cpp
   canopen_sdo_client_test.cpp
   daemon_config_test.cpp
+  eds_test.cpp
   cia401_device_test.cpp
   daemon_loop_test.cpp
   loop_set_test.cpp

@@ -82,6 +82,9 @@ class Cia401Device {
   // Accepted writes of the "save" signature to 0x1010: each one a write to flash.
   [[nodiscard]] std::uint64_t saves() const { return saves_; }
   [[nodiscard]] const ObjectDictionary& dictionary() const { return od_; }
+  // Its EDS (CiA 306), written from its dictionary at the defaults (after power_on()): what
+  // its vendor ships.
+  [[nodiscard]] std::string eds() const;
   [[nodiscard]] NodeId node_id() const { return options_.node_id; }
 
  private:

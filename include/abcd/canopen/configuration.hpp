@@ -15,12 +15,20 @@
 
 namespace abcd::canopen {
 
-enum class ObjectType : std::uint8_t { kUnsigned8, kUnsigned16, kUnsigned32, kInteger32, kBytes };
+enum class ObjectType : std::uint8_t {
+  kUnsigned8,
+  kUnsigned16,
+  kUnsigned32,
+  kInteger16,
+  kInteger32,
+  kBytes
+};
 
-inline constexpr std::array<EnumName<ObjectType>, 5> kObjectTypeNames{{
+inline constexpr std::array<EnumName<ObjectType>, 6> kObjectTypeNames{{
     {ObjectType::kUnsigned8, "u8"},
     {ObjectType::kUnsigned16, "u16"},
     {ObjectType::kUnsigned32, "u32"},
+    {ObjectType::kInteger16, "i16"},
     {ObjectType::kInteger32, "i32"},
     {ObjectType::kBytes, "bytes"},
 }};
@@ -42,6 +50,8 @@ struct ObjectWrite {
                                        std::uint16_t value, std::string name);
   [[nodiscard]] static ObjectWrite u32(std::uint16_t index, std::uint8_t subindex,
                                        std::uint32_t value, std::string name);
+  [[nodiscard]] static ObjectWrite i16(std::uint16_t index, std::uint8_t subindex,
+                                       std::int16_t value, std::string name);
   [[nodiscard]] static ObjectWrite i32(std::uint16_t index, std::uint8_t subindex,
                                        std::int32_t value, std::string name);
   // The value read back as its type, for a number (nullopt for kBytes or a wrong length).
@@ -59,6 +69,20 @@ struct AnalogOutputFault {
 
 // The few numbers a loop's configuration gives; a zero or negative time is rejected
 // (std::invalid_argument) except where a member says otherwise.
+// Which of the objects cia401_configuration() writes a module has: all of them on the
+// textbook module; a module's EDS says for another (eds.hpp).
+struct Cia401Objects {
+  bool tpdo_event_timer = true;    // 0x1800 + tpdo - 1, sub 5
+  bool rpdo_deadline = true;       // 0x1400 + rpdo - 1, sub 5
+  bool error_behaviour = true;     // 0x1029 sub 1
+  bool error_mode = true;          // 0x6443
+  bool error_value = true;         // 0x6444
+  bool error_value_16bit = false;  // 0x6444 is an INTEGER16, not CiA 401's INTEGER32
+  bool heartbeat_producer = true;  // 0x1017
+  bool store = true;               // 0x1010 sub 1
+  friend bool operator==(const Cia401Objects&, const Cia401Objects&) = default;
+};
+
 struct Cia401Setup {
   unsigned tpdo = 1;  // the TPDO with the switches: 0x1800 + tpdo - 1
   unsigned rpdo = 2;  // the RPDO with the analog outputs: 0x1400 + rpdo - 1
@@ -71,6 +95,7 @@ struct Cia401Setup {
   // operational, 1 = no change, 2 = stopped; nullopt leaves it as it is.
   std::optional<std::uint8_t> communication_error = 0x00;
   std::vector<AnalogOutputFault> analog_faults;
+  Cia401Objects objects;  // what is written of the above
   // The producer heartbeat time (0x1017); nullopt leaves it as it is, 0 turns it off.
   std::optional<Seconds> heartbeat;
   std::vector<ObjectWrite> extra;  // the loop configuration's own writes, after the above
@@ -79,8 +104,10 @@ struct Cia401Setup {
 };
 
 [[nodiscard]] std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup);
-// The write of one analog output's error value (0x6444 sub `channel`), raw units.
-[[nodiscard]] ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value);
+// The write of one analog output's error value (0x6444 sub `channel`), raw units, as an
+// INTEGER32 (CiA 401) or, for a module whose 0x6444 is one, an INTEGER16.
+[[nodiscard]] ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value,
+                                             bool sixteen_bit = false);
 
 // The CiA 301 objects the configuration manager knows by name.
 namespace object {
