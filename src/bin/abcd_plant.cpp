@@ -235,7 +235,7 @@ int main(int argc, char** argv) {
   if (eds) {
     abcd::canopen::Cia401Device module({static_cast<abcd::canopen::NodeId>(o.node_id)});
     module.power_on(0.0);  // its dictionary as it comes out of its box
-    std::fputs(module.eds().c_str(), stdout);
+    std::cout << module.eds();
     return 0;
   }
   return abcd::util::exit_code_of("abcd-plant", [&] { return run(o); });

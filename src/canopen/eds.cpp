@@ -102,7 +102,7 @@ std::string hex4(std::uint16_t index) {
 
 EdsError::EdsError(const std::string& file, int line, const std::string& where,
                    const std::string& message)
-    : std::runtime_error(file + ":" + std::to_string(line) + ": " +
+    : std::runtime_error(file + (line > 0 ? ":" + std::to_string(line) : std::string()) + ": " +
                          (where.empty() ? "" : where + ": ") + message),
       line_(line) {}
 
@@ -140,9 +140,7 @@ bool EdsEntry::writable() const {
 // Reads the text into sections, then the sections into entries.
 class EdsReader {
  public:
-  EdsReader(const std::string& text, std::string file) : file_(std::move(file)) {
-    split(text);
-  }
+  EdsReader(const std::string& text, std::string file) : file_(std::move(file)) { split(text); }
 
   Eds read() {
     Eds eds;
@@ -302,7 +300,8 @@ class EdsReader {
     const auto subs = number(s, "SubNumber", 1, 255);
     std::int64_t found = 0;
     for (int sub = 0; sub <= 0xFF; ++sub) {
-      const Section* entry = section(name + "sub" + text::hex(static_cast<unsigned>(sub), 1).substr(2));
+      const Section* entry =
+          section(name + "sub" + text::hex(static_cast<unsigned>(sub), 1).substr(2));
       if (entry == nullptr) continue;
       ++found;
       add_entry(eds, *entry, index, static_cast<std::uint8_t>(sub));
@@ -392,60 +391,77 @@ struct Mapped {
   std::uint32_t id = 0;
 };
 
+// One mapping entry (0xIIIISSLL) of `entry`, checked against the object it maps.
+struct MappingEntry {
+  std::uint16_t index = 0;
+  std::uint8_t sub = 0;
+  unsigned bits = 0;
+};
+
+MappingEntry mapping_entry(const Eds& eds, const EdsEntry& entry, unsigned node) {
+  const auto value = static_cast<std::uint32_t>(eds.number(entry, node).value_or(0));
+  const MappingEntry m{static_cast<std::uint16_t>(value >> 16U),
+                       static_cast<std::uint8_t>((value >> 8U) & 0xFFU), value & 0xFFU};
+  // Indices below 0x1000 are CiA 301's dummy entries: a gap of the type's width.
+  if (m.index < 0x1000) return m;
+  const EdsEntry* object = eds.find(m.index, m.sub);
+  if (object == nullptr) {
+    throw eds.error(entry,
+                    "maps " + text::object(m.index, m.sub) + ", which the file does not describe");
+  }
+  if (bits_of(object->type) != m.bits) {
+    throw eds.error(entry, "maps " + std::to_string(m.bits) + " bits of " +
+                               text::object(m.index, m.sub) + ", which has " +
+                               std::to_string(bits_of(object->type)));
+  }
+  return m;
+}
+
+// Where (index, sub) lies in the mapping at `map_index`, and the mapping's whole length.
+std::optional<Mapped> place_in(const Eds& eds, std::uint16_t map_index, std::uint16_t index,
+                               std::uint8_t sub, unsigned node) {
+  const EdsEntry* count = eds.find(map_index, 0);
+  if (count == nullptr) return std::nullopt;
+  const std::int64_t entries = eds.number(*count, node).value_or(0);
+  if (entries < 0 || entries > 64) throw eds.error(*count, "maps more than 64 objects");
+  std::optional<Mapped> found;
+  unsigned bit = 0;
+  for (std::int64_t k = 1; k <= entries; ++k) {
+    const EdsEntry* entry = eds.find(map_index, static_cast<std::uint8_t>(k));
+    if (entry == nullptr) {
+      throw eds.error(*count, "maps " + std::to_string(entries) + " objects but has no sub " +
+                                  std::to_string(k));
+    }
+    const MappingEntry m = mapping_entry(eds, *entry, node);
+    if (m.index == index && m.sub == sub) found = Mapped{0, bit, m.bits, 0, 0};
+    bit += m.bits;
+  }
+  if (bit > 64) throw eds.error(*count, "maps " + std::to_string(bit) + " bits, more than 64");
+  if (found) found->pdo_bits = bit;
+  return found;
+}
+
 // The PDO (communication parameters from `communication`, mapping from `mapping`) whose
-// mapping holds (index, sub), checked entry by entry against the file's objects.
+// mapping holds (index, sub).
 std::optional<Mapped> find_mapping(const Eds& eds, std::uint16_t communication,
                                    std::uint16_t mapping, std::uint16_t index, std::uint8_t sub,
                                    unsigned node) {
   for (unsigned n = 1; n <= 512; ++n) {
-    const auto map_index = static_cast<std::uint16_t>(mapping + n - 1);
-    const EdsEntry* count = eds.find(map_index, 0);
-    if (count == nullptr) continue;
-    const std::int64_t entries = eds.number(*count, node).value_or(0);
-    if (entries < 0 || entries > 64) throw eds.error(*count, "maps more than 64 objects");
-    Mapped found;
-    bool here = false;
-    unsigned bit = 0;
-    for (std::int64_t k = 1; k <= entries; ++k) {
-      const EdsEntry* entry = eds.find(map_index, static_cast<std::uint8_t>(k));
-      if (entry == nullptr) throw eds.error(*count, "maps " + std::to_string(entries) +
-                                                        " objects but has no sub " +
-                                                        std::to_string(k));
-      const auto value = static_cast<std::uint32_t>(eds.number(*entry, node).value_or(0));
-      const auto object_index = static_cast<std::uint16_t>(value >> 16U);
-      const auto object_sub = static_cast<std::uint8_t>((value >> 8U) & 0xFFU);
-      const unsigned length = value & 0xFFU;
-      const EdsEntry* object = eds.find(object_index, object_sub);
-      // Indices below 0x1000 are CiA 301's dummy entries: a gap of the type's width.
-      if (object_index >= 0x1000) {
-        if (object == nullptr) {
-          throw eds.error(*entry, "maps " + text::object(object_index, object_sub) +
-                                      ", which the file does not describe");
-        }
-        if (bits_of(object->type) != length) {
-          throw eds.error(*entry, "maps " + std::to_string(length) + " bits of " +
-                                      text::object(object_index, object_sub) + ", which has " +
-                                      std::to_string(bits_of(object->type)));
-        }
-      }
-      if (object_index == index && object_sub == sub) {
-        here = true;
-        found.bit = bit;
-        found.bits = length;
-      }
-      bit += length;
+    std::optional<Mapped> found =
+        place_in(eds, static_cast<std::uint16_t>(mapping + n - 1), index, sub, node);
+    if (!found) continue;
+    found->pdo = n;
+    const auto cob_index = static_cast<std::uint16_t>(communication + n - 1);
+    const EdsEntry* cob = eds.find(cob_index, 1);
+    if (cob == nullptr) {
+      throw EdsError(eds.file(), 1, "[" + text::hex(cob_index, 4).substr(2) + "sub1]",
+                     "missing: the PDO's COB-ID");
     }
-    if (bit > 64) throw eds.error(*count, "maps " + std::to_string(bit) + " bits, more than 64");
-    if (!here) continue;
-    found.pdo = n;
-    found.pdo_bits = bit;
-    const EdsEntry* cob = eds.find(static_cast<std::uint16_t>(communication + n - 1), 1);
-    if (cob == nullptr) throw eds.error(*count, "has no COB-ID (sub 1 of its communication object)");
     const auto id = static_cast<std::uint32_t>(eds.number(*cob, node).value_or(0));
     if ((id & 0x80000000U) != 0) {
       throw eds.error(*cob, "the PDO is not valid by default (bit 31): abcd does not enable PDOs");
     }
-    found.id = id & 0x7FFU;
+    found->id = id & 0x7FFU;
     return found;
   }
   return std::nullopt;
@@ -472,18 +488,19 @@ Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel) {
   const EdsEntry* output = eds.find(object::kAnalogOutputs16, output_sub);
   const EdsEntry* inputs = eds.find(object::kDigitalInputs8, 1);
   if (inputs == nullptr) {
-    throw EdsError(eds.file(), 1, "[6000sub1]", "the module has no digital inputs for the switches");
+    throw EdsError(eds.file(), 1, "[6000sub1]",
+                   "the module has no digital inputs for the switches");
   }
   if (output == nullptr) {
     throw EdsError(eds.file(), 1, "[6411sub" + std::to_string(channel) + "]",
                    "the module has no analog output " + std::to_string(channel));
   }
-  const auto tpdo = find_mapping(eds, object::kTpdoCommunication, 0x1A00,
-                                 object::kDigitalInputs8, 1, node);
+  const auto tpdo =
+      find_mapping(eds, object::kTpdoCommunication, 0x1A00, object::kDigitalInputs8, 1, node);
   if (!tpdo) throw eds.error(*inputs, "no TPDO maps the switches' input byte");
   if (tpdo->bit % 8 != 0) throw eds.error(*inputs, "is not byte-aligned in its TPDO");
-  const auto rpdo = find_mapping(eds, object::kRpdoCommunication, 0x1600,
-                                 object::kAnalogOutputs16, output_sub, node);
+  const auto rpdo = find_mapping(eds, object::kRpdoCommunication, 0x1600, object::kAnalogOutputs16,
+                                 output_sub, node);
   if (!rpdo) throw eds.error(*output, "no RPDO maps the analog output");
   if (!output->writable()) throw eds.error(*output, "is not writable (" + output->access + ")");
   m.tpdo = tpdo->pdo;
@@ -522,10 +539,10 @@ std::string describe(const Cia401Module& m) {
   out << "# " << (m.product_name.empty() ? "module" : m.product_name);
   if (m.vendor_id) out << ", vendor-ID " << text::hex(*m.vendor_id, 8);
   if (m.product_code) out << ", product code " << text::hex(*m.product_code, 8);
-  out << "\n# switches: TPDO" << m.tpdo << " (" << text::hex(m.tpdo_id, 3) << "), 0x6000 sub 1 at bit "
-      << m.inputs_bit << "\n# pump: RPDO" << m.rpdo << " (" << text::hex(m.rpdo_id, 3) << ", "
-      << int{m.rpdo_bytes} << " bytes), " << m.output_bits << " bits at bit " << m.output_bit
-      << (m.output_signed ? ", signed" : ", unsigned");
+  out << "\n# switches: TPDO" << m.tpdo << " (" << text::hex(m.tpdo_id, 3)
+      << "), 0x6000 sub 1 at bit " << m.inputs_bit << "\n# pump: RPDO" << m.rpdo << " ("
+      << text::hex(m.rpdo_id, 3) << ", " << int{m.rpdo_bytes} << " bytes), " << m.output_bits
+      << " bits at bit " << m.output_bit << (m.output_signed ? ", signed" : ", unsigned");
   if (m.output_low && m.output_high) out << ", range " << *m.output_low << ".." << *m.output_high;
   const Cia401Objects& o = m.objects;
   out << "\n# writable: TPDO event timer " << yes(o.tpdo_event_timer) << ", RPDO deadline "
@@ -603,14 +620,16 @@ std::string access(Access access) {
 
 // A COB-ID that holds the node-ID is written as $NODEID plus its base.
 bool holds_node_id(const Entry& e) {
-  const bool pdo = (e.index >= 0x1400 && e.index < 0x1600) || (e.index >= 0x1800 && e.index < 0x1A00);
+  const bool pdo =
+      (e.index >= 0x1400 && e.index < 0x1600) || (e.index >= 0x1800 && e.index < 0x1A00);
   return (pdo && e.subindex == 1) || (e.index == 0x1014 && e.subindex == 0);
 }
 
 void write_entry(std::ostringstream& out, const Entry& e, const std::string& section,
                  const std::string& name, NodeId node) {
-  out << "\n[" << section << "]\nParameterName=" << name << "\nObjectType=0x7\nDataType="
-      << data_type(e.type) << "\nAccessType=" << access(e.access) << "\nDefaultValue=";
+  out << "\n[" << section << "]\nParameterName=" << name
+      << "\nObjectType=0x7\nDataType=" << data_type(e.type) << "\nAccessType=" << access(e.access)
+      << "\nDefaultValue=";
   if (e.type == DataType::kVisibleString) {
     out << e.text;
   } else if (holds_node_id(e)) {
@@ -629,7 +648,8 @@ void write_entry(std::ostringstream& out, const Entry& e, const std::string& sec
 
 std::string write_eds(const ObjectDictionary& dictionary, const EdsDeviceInfo& info) {
   std::map<std::uint16_t, std::vector<const Entry*>> objects;
-  for (const auto& [address, entry] : dictionary.entries()) objects[address.first].push_back(&entry);
+  for (const auto& [address, entry] : dictionary.entries())
+    objects[address.first].push_back(&entry);
   std::vector<std::uint16_t> mandatory;
   std::vector<std::uint16_t> optional;
   std::vector<std::uint16_t> manufacturer;
@@ -669,8 +689,8 @@ std::string write_eds(const ObjectDictionary& dictionary, const EdsDeviceInfo& i
       write_entry(out, *entries.front(), section, name, info.node);
       continue;
     }
-    out << "\n[" << section << "]\nParameterName=" << name << "\nObjectType=0x9\nSubNumber="
-        << entries.size() << "\n";
+    out << "\n[" << section << "]\nParameterName=" << name
+        << "\nObjectType=0x9\nSubNumber=" << entries.size() << "\n";
     for (const Entry* e : entries) {
       write_entry(out, *e, section + "sub" + text::hex(e->subindex, 0).substr(2),
                   e->subindex == 0 ? "Highest sub-index supported"

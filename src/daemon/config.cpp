@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <optional>
 #include <set>
@@ -56,7 +57,8 @@ canopen::ObjectWrite read_object_write(YamlMap map) {
   if (!map.has("index")) throw map.error_here("missing required key 'index'");
   const auto index = static_cast<std::uint16_t>(map.integer_or("index", 0, 0x1000, 0xFFFF));
   const auto subindex = static_cast<std::uint8_t>(map.integer_or("subindex", 0, 0, 0xFE));
-  if (!map.has("type")) throw map.error_here("missing required key 'type' (u8, u16, u32, i16, i32)");
+  if (!map.has("type"))
+    throw map.error_here("missing required key 'type' (u8, u16, u32, i16, i32)");
   const auto type = map.enum_or("type", canopen::ObjectType::kUnsigned8);
   if (!map.has("value")) throw map.error_here("missing required key 'value'");
   std::string name = map.string_or("name", "");
@@ -77,8 +79,8 @@ canopen::ObjectWrite read_object_write(YamlMap map) {
       break;
     case canopen::ObjectType::kInteger16:
       write = canopen::ObjectWrite::i16(
-          index, subindex,
-          static_cast<std::int16_t>(map.integer_or("value", 0, -32768, 32767)), name);
+          index, subindex, static_cast<std::int16_t>(map.integer_or("value", 0, -32768, 32767)),
+          name);
       break;
     case canopen::ObjectType::kInteger32:
       write = canopen::ObjectWrite::i32(index, subindex,
@@ -110,15 +112,44 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
     if (!map.has("node")) throw map.error_here("missing required key 'node' (1..127)");
     c.node = static_cast<unsigned>(map.integer_or("node", 1, 1, 127));
   }
-  c.analog_output = static_cast<unsigned>(map.integer_or("analog_output", 1, 1, 4));
+  c.eds = map.string_or("eds", "");
+  c.analog_output =
+      static_cast<unsigned>(map.integer_or("analog_output", 1, 1, c.eds.empty() ? 4 : 254));
+  if (!c.eds.empty()) {
+    std::filesystem::path path(c.eds);
+    if (path.is_relative()) path = std::filesystem::path(map.source()).parent_path() / path;
+    try {
+      c.module = canopen::cia401_module(canopen::Eds::load(path.string()), c.node, c.analog_output);
+    } catch (const canopen::EdsError& e) {
+      throw map.error("eds", e.what());
+    }
+  }
+  if (map.has("output_counts")) {
+    YamlMap counts = map.map("output_counts");
+    const double lo = counts.number("min", Range::between(-2147483648.0, 4294967295.0));
+    const double hi = counts.number("max", Range::between(-2147483648.0, 4294967295.0));
+    if (lo == hi) throw counts.error("max", "must differ from min");
+    counts.finish();
+    c.output_counts = {lo, hi};
+  } else if (c.module && c.module->output_low && c.module->output_high) {
+    c.output_counts = {static_cast<double>(*c.module->output_low),
+                       static_cast<double>(*c.module->output_high)};
+  }
   c.nmt_master = map.boolean_or("nmt_master", true);
   c.heartbeat = map.number_or("heartbeat_s", 0.1, {0.0, 65.535});
   c.rpdo_deadline = map.number_or("rpdo_deadline_s", 0.5, {0.0, 65.535});
   c.communication_error =
       map.enum_or("communication_error", CommunicationErrorBehaviour::kPreOperational);
-  c.device_profile = static_cast<unsigned>(map.integer_or("device_profile", 401, 0, 0xFFFF));
+  const std::optional<std::uint16_t> eds_profile =
+      c.module ? c.module->device_profile : std::nullopt;
+  c.device_profile =
+      static_cast<unsigned>(map.integer_or("device_profile", eds_profile.value_or(401), 0, 0xFFFF));
   c.vendor_id = optional_u32(map, "vendor_id");
   c.product_code = optional_u32(map, "product_code");
+  if (c.module) {
+    if (!c.vendor_id) c.vendor_id = c.module->vendor_id;
+    if (!c.product_code) c.product_code = c.module->product_code;
+  }
   c.store = map.boolean_or("store", false);
   c.sdo_timeout = map.number_or("sdo_timeout_s", 0.5, {0.01, 60.0});
   for (YamlMap& write : map.sequence_of_maps("writes")) {
@@ -134,20 +165,29 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
 void check_canopen_pump(const LoopConfig& loop, const YamlMap& map, const YamlMap& actuator) {
   const CanopenConfig& c = *loop.canopen;
   const can::Signal& pump = loop.pump;
-  const unsigned first_bit = 16 * (c.analog_output - 1);
-  if (pump.order != can::ByteOrder::kIntel || pump.start_bit != first_bit || pump.length > 16) {
+  const unsigned first_bit = c.module ? c.module->output_bit : 16 * (c.analog_output - 1);
+  const unsigned bits = c.module ? c.module->output_bits : 16;
+  const std::string pdo = c.module ? "RPDO" + std::to_string(c.module->rpdo) : "RPDO2";
+  if (pump.order != can::ByteOrder::kIntel || pump.start_bit != first_bit || pump.length > bits) {
     throw map.error("canopen", "analog_output " + std::to_string(c.analog_output) + " is bits " +
                                    std::to_string(first_bit) + ".." +
-                                   std::to_string(first_bit + 15) +
-                                   " of RPDO2 (intel, at most 16 bits), which signals.pump is not");
+                                   std::to_string(first_bit + bits - 1) + " of " + pdo +
+                                   " (intel), which signals.pump is not");
   }
+  // The counts the output's type holds: an INTEGER16 unless the EDS says otherwise.
+  const bool type_signed = !c.module || c.module->output_signed;
+  const double top = std::ldexp(1.0, static_cast<int>(bits - (type_signed ? 1 : 0))) - 1.0;
+  const double bottom = type_signed ? -top - 1.0 : 0.0;
   const double raw_min = (loop.params.actuator.min - pump.offset) / pump.factor;
   const double raw_max = (loop.params.actuator.max - pump.offset) / pump.factor;
-  if (std::max(raw_min, raw_max) > 32767.0 + 1e-6 || std::min(raw_min, raw_max) < -32768.0 - 1e-6) {
-    throw actuator.error_here(
-        "the module's analog output is an INTEGER16: the range must lie within " +
-        std::to_string(pump.offset - 32768.0 * pump.factor) + " .. " +
-        std::to_string(pump.offset + 32767.0 * pump.factor));
+  if (std::max(raw_min, raw_max) > top + 1e-6 || std::min(raw_min, raw_max) < bottom - 1e-6) {
+    const std::string message = "the module's analog output holds " + std::to_string(bottom) +
+                                " .. " + std::to_string(top) +
+                                " counts: the actuator's range must lie within " +
+                                std::to_string(pump.offset + bottom * pump.factor) + " .. " +
+                                std::to_string(pump.offset + top * pump.factor);
+    if (c.output_counts) throw map.error("canopen", message + " (see output_counts)");
+    throw actuator.error_here(message);
   }
   if (c.rpdo_deadline > 0.0 && !(c.rpdo_deadline >= 2.0 * loop.setpoint_period)) {
     throw map.error("canopen", "rpdo_deadline_s must be at least twice setpoint_period_s (" +
@@ -206,6 +246,35 @@ void read_alarm_floats(YamlMap alarms, LoopConfig& loop, FloatWiring wiring) {
   alarms.finish();
 }
 
+// The pump signal that puts output_counts at the actuator's ends; signed when a count is.
+void scale_pump(LoopConfig& loop) {
+  const auto [lo, hi] = *loop.canopen->output_counts;
+  const ActuatorRange& a = loop.params.actuator;
+  loop.pump.factor = (a.max - a.min) / (hi - lo);
+  loop.pump.offset = a.min - lo * loop.pump.factor;
+  loop.pump.is_signed = std::min(lo, hi) < 0.0;
+}
+
+// A loop with explicit signals and a managed node: signals.pump's factor and offset are the
+// scaling, and output_counts, when given, must agree with them.
+void read_signals_canopen(YamlMap& map, LoopConfig& loop) {
+  const bool counts_given = map.map_or_empty("canopen").has("output_counts");
+  loop.canopen = read_canopen(map.map("canopen"), std::nullopt);
+  if (!counts_given) {
+    loop.canopen->output_counts.reset();
+    return;
+  }
+  const can::Signal given = loop.pump;
+  scale_pump(loop);
+  const bool agree =
+      std::abs(given.factor - loop.pump.factor) <= 1e-9 * std::abs(given.factor) &&
+      std::abs(given.offset - loop.pump.offset) <= 1e-9 * (1.0 + std::abs(given.offset));
+  loop.pump = given;
+  if (!agree) {
+    throw map.error("canopen", "output_counts contradicts signals.pump's factor and offset");
+  }
+}
+
 // The switches, the pump and the alarm floats' wiring: a node's CiA 401 defaults, or
 // explicit signals.
 FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
@@ -221,15 +290,32 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
   if (has_node) {
     const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
     loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
-    loop.lower.signal = can::layout::lower_switch(node);
-    loop.upper.signal = can::layout::upper_switch(node);
+    const auto& module = loop.canopen->module;
+    // The module's TPDO and RPDO from its EDS, else CiA 401's TPDO1 and RPDO2.
+    const auto on_module = [&module](can::Signal signal) {
+      if (module) {
+        signal.id = module->tpdo_id;
+        signal.start_bit += module->inputs_bit;
+      }
+      return signal;
+    };
+    loop.lower.signal = on_module(can::layout::lower_switch(node));
+    loop.upper.signal = on_module(can::layout::upper_switch(node));
     loop.pump = can::layout::pump_setpoint(node);
     loop.pump.start_bit = 16 * (loop.canopen->analog_output - 1);
+    if (module) {
+      loop.pump.id = module->rpdo_id;
+      loop.pump.start_bit = module->output_bit;
+      loop.pump.length = module->output_bits;
+    }
+    if (loop.canopen->output_counts) scale_pump(loop);
     YamlMap invert = map.map_or_empty("invert");
     loop.lower.invert = invert.boolean_or("lower", false);
     loop.upper.invert = invert.boolean_or("upper", false);
-    floats.high = SwitchSignal{can::layout::high_alarm(node), invert.boolean_or("high", false)};
-    floats.low = SwitchSignal{can::layout::low_alarm(node), invert.boolean_or("low", false)};
+    floats.high =
+        SwitchSignal{on_module(can::layout::high_alarm(node)), invert.boolean_or("high", false)};
+    floats.low =
+        SwitchSignal{on_module(can::layout::low_alarm(node)), invert.boolean_or("low", false)};
     invert.finish();
   } else {
     YamlMap signals = map.map("signals");
@@ -242,7 +328,7 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
     loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
     pump.finish();
     signals.finish();
-    if (map.has("canopen")) loop.canopen = read_canopen(map.map("canopen"), std::nullopt);
+    if (map.has("canopen")) read_signals_canopen(map, loop);
   }
   return floats;
 }
@@ -374,7 +460,14 @@ void emit_controller(YAML::Emitter& out, const control::AdaptiveParams& a) {
 void emit_canopen(YAML::Emitter& out, const CanopenConfig& c) {
   out << YAML::BeginMap;
   out << YAML::Key << "node" << YAML::Value << c.node;
+  if (!c.eds.empty()) out << YAML::Key << "eds" << YAML::Value << c.eds;
   out << YAML::Key << "analog_output" << YAML::Value << c.analog_output;
+  if (c.output_counts) {
+    out << YAML::Key << "output_counts" << YAML::Value << YAML::Flow << YAML::BeginMap;
+    out << YAML::Key << "min" << YAML::Value << exact(c.output_counts->first);
+    out << YAML::Key << "max" << YAML::Value << exact(c.output_counts->second);
+    out << YAML::EndMap;
+  }
   out << YAML::Key << "nmt_master" << YAML::Value << c.nmt_master;
   out << YAML::Key << "heartbeat_s" << YAML::Value << exact(c.heartbeat);
   out << YAML::Key << "rpdo_deadline_s" << YAML::Value << exact(c.rpdo_deadline);

@@ -58,19 +58,20 @@ void LoopSet::build_pump_frames() {
         std::find_if(pump_frames_.begin(), pump_frames_.end(), [&](const PumpFrame& f) {
           return f.frame.id == pump.id && f.frame.extended == pump.extended;
         });
-    const auto length = static_cast<std::uint8_t>(
-        loop.config.canopen ? kCia401OutputFrameLength
-                            : std::max<std::size_t>(pump.bytes_needed(), 1));
+    const auto& canopen = loop.config.canopen;
+    std::size_t length = std::max<std::size_t>(pump.bytes_needed(), 1);
+    // A module takes only an RPDO of its mapping's whole length.
+    if (canopen) length = canopen->module ? canopen->module->rpdo_bytes : kCia401OutputFrameLength;
     if (shared == pump_frames_.end()) {
       PumpFrame frame;
       frame.frame.id = pump.id;
       frame.frame.extended = pump.extended;
-      frame.frame.length = length;
+      frame.frame.length = static_cast<std::uint8_t>(length);
       frame.loops.push_back(i);
       loop.pump_frame = pump_frames_.size();
       pump_frames_.push_back(std::move(frame));
     } else {
-      shared->frame.length = std::max(shared->frame.length, length);
+      shared->frame.length = std::max(shared->frame.length, static_cast<std::uint8_t>(length));
       shared->loops.push_back(i);
       loop.pump_frame = static_cast<std::size_t>(shared - pump_frames_.begin());
     }
@@ -383,10 +384,13 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
     case Kind::kInputsRead: {
       // As if the node had sent them in its TPDO1: its first one may have gone out before
       // abcd listened.
+      // In the TPDO and at the place the module's EDS gives, or CiA 401's TPDO1.
+      const auto& module = loops_[node.loops.front()].config.canopen->module;
       can::Frame inputs;
-      inputs.id = canopen::kTpdo1Base + node.manager.config().node;
-      inputs.length = 1;
-      inputs.data[0] = event.inputs.value_or(0);
+      inputs.id = module ? module->tpdo_id : canopen::kTpdo1Base + node.manager.config().node;
+      const std::size_t byte = module ? module->inputs_bit / 8 : 0;
+      inputs.length = static_cast<std::uint8_t>(byte + 1);
+      inputs.data.at(byte) = event.inputs.value_or(0);
       each_loop([&](RunningLoop& loop) { (void)take_switch_frame(loop, t, inputs); });
       break;
     }

@@ -1,7 +1,9 @@
 #include "abcd/daemon/nodes.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
 
 namespace abcd::daemon {
 namespace {
@@ -16,6 +18,11 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
   const LoopConfig& first = config.loops[loops.front()];
   const CanopenConfig& c = *first.canopen;
   canopen::Cia401Setup setup;
+  if (c.module) {
+    setup.tpdo = c.module->tpdo;
+    setup.rpdo = c.module->rpdo;
+    setup.objects = c.module->objects;
+  }
   setup.switch_cycle = first.switch_cycle;
   setup.rpdo_deadline = c.rpdo_deadline;
   setup.communication_error = communication_error(c.communication_error);
@@ -80,10 +87,14 @@ std::string describe_node_plans(const std::vector<NodePlan>& plans, const Daemon
     if (m.device_profile) {
       text += "#   checks 0x1000 (device profile " + std::to_string(*m.device_profile) + ")\n";
     }
-    if (m.vendor_id)
-      text += "#   checks 0x1018 sub 1 (vendor-ID " + std::to_string(*m.vendor_id) + ")\n";
+    const auto hex = [](std::uint32_t value) {
+      std::array<char, 16> buffer{};
+      (void)std::snprintf(buffer.data(), buffer.size(), "0x%08X", value);
+      return std::string(buffer.data());
+    };
+    if (m.vendor_id) text += "#   checks 0x1018 sub 1 (vendor-ID " + hex(*m.vendor_id) + ")\n";
     if (m.product_code) {
-      text += "#   checks 0x1018 sub 2 (product code " + std::to_string(*m.product_code) + ")\n";
+      text += "#   checks 0x1018 sub 2 (product code " + hex(*m.product_code) + ")\n";
     }
     for (const canopen::ObjectWrite& w : m.configuration)
       text += "#   writes " + w.describe() + "\n";

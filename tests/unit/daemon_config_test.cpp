@@ -167,6 +167,9 @@ loops:
                       max_run_time_s: 600}
     no_progress: {action: stop, retry_after_s: 900, max_tries: 2}
     manual_timeout_s: 3600
+    canopen:
+      eds: )" ABCD_SOURCE_DIR R"(/tests/eds/abcd-plant.eds
+      output_counts: {min: 1000, max: 20000}
     controller:
       kappa: 1.2
       rho: 0.7
@@ -390,6 +393,63 @@ TEST(DaemonConfig, SafeOutputIsANumberInTheActuatorRangeOrLearned) {
             "abcd.yaml:3: loops[0].safe_output: 11 is out of range [0, 10]");
 }
 
+TEST(DaemonConfig, TheEmulatorsEdsGivesTheTextbookModulesSignalsAndPlanWithItsIdentity) {
+  const auto textbook = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 4, canopen: {analog_output: 2}}\n",
+      "abcd.yaml");
+  const auto from_eds = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 4, canopen: {analog_output: 2, eds: "
+      "eds/abcd-plant.eds}}\n",
+      ABCD_SOURCE_DIR "/tests/abcd.yaml");  // the EDS is found beside the configuration
+  const LoopConfig& a = textbook.loops[0];
+  const LoopConfig& b = from_eds.loops[0];
+  EXPECT_EQ(a.lower, b.lower);
+  EXPECT_EQ(a.upper, b.upper);
+  EXPECT_EQ(a.pump, b.pump);
+  ASSERT_TRUE(b.canopen->module.has_value());
+  EXPECT_EQ(b.canopen->vendor_id, 0U);
+  EXPECT_EQ(b.canopen->product_code, 0x191U);
+  const auto plan_a = node_plans(textbook);
+  const auto plan_b = node_plans(from_eds);
+  EXPECT_EQ(plan_a[0].manager.configuration, plan_b[0].manager.configuration);
+  expect_round_trip(from_eds);
+}
+
+TEST(DaemonConfig, ACouplersEdsGivesItsPdosItsScalingAndOnlyTheObjectsItHas) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: pit, node_id: 3, duty: empty, safe_output: 5,\n"
+      "     canopen: {analog_output: 2, eds: " ABCD_SOURCE_DIR "/tests/eds/coupler-2ao.eds}}\n",
+      "abcd.yaml");
+  const LoopConfig& l = c.loops[0];
+  EXPECT_EQ(l.lower.signal.id, 0x183U);
+  EXPECT_EQ(l.pump.id, 0x203U);
+  EXPECT_EQ(l.pump.start_bit, 16U);
+  EXPECT_DOUBLE_EQ(l.pump.factor, 10.0 / 27648.0);  // the EDS's 0..27648 for 0..10
+  EXPECT_EQ(l.canopen->output_counts, (std::pair{0.0, 27648.0}));
+  std::vector<std::uint8_t> payload(8, 0);
+  can::encode(l.pump, 10.0, payload);
+  EXPECT_EQ(payload[2] | (payload[3] << 8U), 27648);
+  const std::string plan = describe_node_plans(node_plans(c), c);
+  EXPECT_NE(plan.find("0x6444 sub 2 = 13824 (i16)"), std::string::npos) << plan;
+  EXPECT_EQ(plan.find("0x1017"), std::string::npos) << plan;        // no heartbeat producer
+  EXPECT_EQ(plan.find("0x1400 sub 5"), std::string::npos) << plan;  // no RPDO deadline
+  EXPECT_NE(plan.find("0x0000ABCD"), std::string::npos) << plan;    // its vendor-ID checked
+  expect_round_trip(c);
+
+  const std::string coupler = "eds: " ABCD_SOURCE_DIR "/tests/eds/coupler-2ao.eds";
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 3, canopen: {" + coupler +
+                     ", output_counts: {min: 0, max: 40000}}}\n"),
+            "abcd.yaml:3: loops[0].canopen: the module's analog output holds -32768.000000 .. "
+            "32767.000000 counts: the actuator's range must lie within -8.192000 .. 8.191750 "
+            "(see output_counts)");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 3, canopen: {" + coupler +
+                     ", analog_output: 3}}\n"),
+            "abcd.yaml:3: loops[0].canopen.eds: " ABCD_SOURCE_DIR
+            "/tests/eds/coupler-2ao.eds:1: [6411sub3]: the module has no analog output 3");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 3, canopen: {eds: none.eds}}\n"),
+            "abcd.yaml:3: loops[0].canopen.eds: none.eds: cannot be read");
+}
+
 TEST(DaemonConfig, EffectiveConfigurationShowsTheControllersStart) {
   const auto c = parse_daemon_config(
       "interface: can0\nloops:\n  - {node_id: 1, controller: {mu0: 4, delta0: 6}}\n", "abcd.yaml");
@@ -447,7 +507,8 @@ TEST(DaemonConfig, CanopenMistakesNameTheKey) {
                 .find("canopen.writes[0].value: 256 is out of range [0, 255]"),
             std::string::npos);
   EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, actuator: {max: 50}}\n")
-                .find("loops[0].actuator: the module's analog output is an INTEGER16"),
+                .find("loops[0].actuator: the module's analog output holds -32768.000000 .. "
+                      "32767.000000 counts"),
             std::string::npos);
   EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, setpoint_period_s: 1}\n")
                 .find("rpdo_deadline_s must be at least twice setpoint_period_s"),

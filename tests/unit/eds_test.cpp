@@ -137,8 +137,9 @@ TEST(Eds, AMalformedOrContradictoryFileNamesTheFileTheLineAndTheKey) {
                                   "SubNumber=3",
                                   "[1600]\nParameterName=Receive PDO 1 mapping\nObjectType=0x9\n"
                                   "SubNumber=4")),
-            "m.eds:" + std::to_string(rpdo_map) + ": [1600] SubNumber: says 4 sub-objects, the "
-                                                  "file has 3");
+            "m.eds:" + std::to_string(rpdo_map) +
+                ": [1600] SubNumber: says 4 sub-objects, the "
+                "file has 3");
   const int mapped = line_of(coupler, "[1600sub2]");
   EXPECT_EQ(error_of(coupler_with("DefaultValue=0x64110210", "DefaultValue=0x64110310")),
             "m.eds:" + std::to_string(mapped) +

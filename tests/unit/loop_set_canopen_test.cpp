@@ -515,3 +515,25 @@ TEST(LoopSetCanopen, SafeOutputLearnedStartsWarmWithTheKeptHoldingOutputInTheBoo
 
 }  // namespace
 }  // namespace abcd::daemon
+
+namespace abcd::daemon {
+namespace {
+
+TEST(LoopSetCanopen, AModuleFromItsEdsGetsItsOwnRpdoAtItsLengthAndItsScaling) {
+  LoopSet set(parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: pit, node_id: 3, duty: empty, safe_output: 5,\n"
+      "     canopen: {analog_output: 2, eds: " ABCD_SOURCE_DIR "/tests/eds/coupler-2ao.eds}}\n",
+      "abcd.yaml"));
+  set.start(0.0);
+  std::vector<can::Frame> out;
+  set.take_outgoing(out);
+  const auto pump = std::find_if(out.begin(), out.end(),
+                                 [](const can::Frame& f) { return f.id == 0x203 && !f.extended; });
+  ASSERT_NE(pump, out.end());
+  EXPECT_EQ(pump->length, 4);                               // RPDO1 maps two INTEGER16 outputs
+  EXPECT_EQ(pump->data[2] | (pump->data[3] << 8U), 13824);  // 5 of 10 at 0..27648
+  EXPECT_EQ(pump->data[0] | (pump->data[1] << 8U), 0);
+}
+
+}  // namespace
+}  // namespace abcd::daemon

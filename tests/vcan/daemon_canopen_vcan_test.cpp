@@ -232,6 +232,30 @@ TEST_F(DaemonCanopenOnVcan, AModuleFreshFromItsBoxIsBroughtUpAndTheLoopReachesCo
   std::printf("%s", expect_valid_canopen(bus_frames, 1).c_str());
 }
 
+TEST_F(DaemonCanopenOnVcan, AModuleConfiguredFromItsEdsAloneReachesConstantOutput) {
+  // Nothing but the node-ID and the file abcd-plant --eds writes, as a vendor ships it.
+  const auto config =
+      write("abcd.yaml", "interface: " + bus() +
+                             "\nstate: {enabled: false}\nloops:\n  - {name: tank, node_id: 7, "
+                             "canopen: {eds: " ABCD_SOURCE_DIR "/tests/eds/abcd-plant.eds}}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("eds.pcap"));
+  Child plant({ABCD_PLANT, kFastTank, "-i", bus(), "--node-id", "7"}, "/dev/null");
+  Child abcd(daemon(config, log));
+  const bool constant =
+      bus_frames.run(60s, [&](const Seen&) { return bus_frames.phase(0) == kConstant; });
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  ASSERT_TRUE(constant) << slurp(log);
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("node 7: configured, started; heartbeat watched"), std::string::npos)
+      << journal;
+  // Its identity, from the EDS, was checked: the SDO uploads of 0x1018 sub 1 and 2.
+  const std::string summary = expect_valid_canopen(bus_frames, 7);
+  EXPECT_NE(summary.find("upload request 0x1018 sub 0x01"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("upload request 0x1018 sub 0x02"), std::string::npos) << summary;
+  std::printf("%s", summary.c_str());
+}
+
 TEST_F(DaemonCanopenOnVcan, AModuleRebootIsOperationalAgainWithinTwoSecondsWithoutRelearning) {
   const auto config = write("abcd.yaml", "interface: " + bus() +
                                              "\nstate: {enabled: false}\nloops:\n"

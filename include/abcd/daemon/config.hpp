@@ -7,10 +7,12 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "abcd/can/signal.hpp"
 #include "abcd/canopen/configuration.hpp"
+#include "abcd/canopen/eds.hpp"
 #include "abcd/daemon/loop.hpp"
 #include "abcd/util/enum_names.hpp"
 
@@ -62,6 +64,13 @@ constexpr const auto& enum_names(CommunicationErrorBehaviour /*tag*/) {
 // every setting but analog_output.
 struct CanopenConfig {
   unsigned node = 1;
+  // The module's EDS (as given, relative to the configuration file), and what abcd took
+  // from it; none: the textbook CiA 401 module (TPDO1, RPDO2, every object).
+  std::string eds;
+  std::optional<canopen::Cia401Module> module;
+  // The module's counts at the actuator's minimum and maximum; none: the EDS's range of the
+  // output when it gives one, else 1 count per 0.001 actuator unit (mV for 0-10 V).
+  std::optional<std::pair<double, double>> output_counts;
   unsigned analog_output = 1;   // the pump's channel: 0x6411 sub 1..4, 16 bits each in RPDO2
   bool nmt_master = true;       // false: another master owns the network; abcd only watches
   Seconds heartbeat = 0.1;      // written to 0x1017; 0 turns the node's heartbeat off
