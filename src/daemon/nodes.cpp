@@ -79,6 +79,8 @@ std::string describe_node_plans(const std::vector<NodePlan>& plans, const Daemon
   std::string text;
   for (const NodePlan& plan : plans) {
     const canopen::NodeManagerConfig& m = plan.manager;
+    const auto& module = config.loops[plan.loops.front()].canopen->module;
+    if (module) text += canopen::describe(*module);
     text += "# node " + std::to_string(m.node) + " (loops";
     for (const std::size_t i : plan.loops) text += " " + config.loops[i].params.name;
     text += m.nmt_commands ? "): abcd is its NMT master; at every boot it\n"
