@@ -266,7 +266,7 @@ class ScriptedPlant {
 
   void send() {
     can_frame frame{};
-    frame.can_id = abcd::can::layout::kTpdo1Base + node_;
+    frame.can_id = abcd::protocol::kTpdo1Base + node_;
     frame.len = 1;
     frame.data[0] = state_;
     (void)write(fd_, &frame, sizeof frame);
@@ -289,7 +289,7 @@ class ScriptedPlant {
 
 void scripted_plant(const char* interface, unsigned node, unsigned seed,
                     const std::atomic<bool>& stop) {
-  const int fd = plain_socket(interface, abcd::can::layout::kRpdo2Base + node);
+  const int fd = plain_socket(interface, abcd::protocol::kRpdo2Base + node);
   ScriptedPlant(fd, node, seed).run(stop);
   close(fd);
 }
@@ -643,14 +643,14 @@ void many(const std::string& interface, const std::string& abcd, const std::stri
   double worst_gap = 0.0;
   const std::uint32_t drops =
       observe(observer, std::chrono::seconds(seconds), [&](double t, const auto& f) {
-        if (!f.extended && f.id > abcd::can::layout::kRpdo2Base &&
-            f.id <= abcd::can::layout::kRpdo2Base + static_cast<unsigned>(loops)) {
+        if (!f.extended && f.id > abcd::protocol::kRpdo2Base &&
+            f.id <= abcd::protocol::kRpdo2Base + static_cast<unsigned>(loops)) {
           if (auto it = last_setpoint.find(f.id); it != last_setpoint.end()) {
             worst_gap = std::max(worst_gap, t - it->second);
           }
           last_setpoint[f.id] = t;
           ++setpoints[f.id];
-        } else if (f.extended && (f.id & ~0xFFU) == abcd::can::layout::kStatusBase) {
+        } else if (f.extended && (f.id & ~0xFFU) == abcd::protocol::kStatusBase) {
           ++statuses;
         }
       });

@@ -22,8 +22,8 @@
 
 namespace {
 
-using abcd::can::layout::kRpdo2Base;  // the pump setpoint, as abcd sends it
-using abcd::can::layout::kTpdo1Base;  // the switches, as abcd's CiA 401 modules send them
+using abcd::protocol::kRpdo2Base;  // the pump setpoint, as abcd sends it
+using abcd::protocol::kTpdo1Base;  // the switches, as abcd's CiA 401 modules send them
 constexpr std::uint8_t kBothWet = 0x03;
 constexpr std::uint8_t kBothDry = 0x00;
 

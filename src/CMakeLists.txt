@@ -7,7 +7,7 @@ add_library(abcd
   canopen/emcy.cpp
   canopen/node_manager.cpp
   canopen/object_dictionary.cpp
-  canopen/protocol.cpp
+  protocol/cia301.cpp
   canopen/sdo_client.cpp
   canopen/sdo_server.cpp
   can/layout.cpp

@@ -2,78 +2,68 @@
 
 #include <stdexcept>
 #include <string>
-#include <utility>
 
 namespace abcd::can::layout {
-namespace {
 
-Signal make(std::string name, std::uint32_t id, bool extended, unsigned start, unsigned length,
-            double factor, double min, double max) {
+Signal signal(const protocol::Message& message, const protocol::Field& field, unsigned offset) {
   Signal s;
-  s.name = std::move(name);
-  s.id = id;
-  s.extended = extended;
-  s.start_bit = start;
-  s.length = length;
-  s.factor = factor;
-  s.min = min;
-  s.max = max;
+  s.name = std::string(field.name);
+  s.id = message.base + offset;
+  s.extended = message.extended;
+  s.start_bit = field.start_bit;
+  s.length = field.length;
+  s.factor = field.factor;
+  s.min = 0.0;
+  s.max = field.max;
   return s;
 }
 
-}  // namespace
-
 void validate_node_id(unsigned node_id) {
-  if (node_id < 1 || node_id > 127) {
+  if (node_id < protocol::kFirstNodeId || node_id > protocol::kLastNodeId) {
     throw std::invalid_argument("node_id " + std::to_string(node_id) + " is not in 1..127");
   }
 }
 
 namespace {
 
-// Digital input `bit` + 1 of the node's TPDO1, one bit.
-Signal digital_input(std::string name, unsigned node_id, unsigned bit) {
+Signal node_signal(const protocol::Message& message, const protocol::Field& field,
+                   unsigned node_id) {
   validate_node_id(node_id);
-  return make(std::move(name), kTpdo1Base + node_id, false, bit, 1, 1.0, 0.0, 1.0);
+  return signal(message, field, node_id);
 }
 
 }  // namespace
 
 Signal lower_switch(unsigned node_id) {
-  return digital_input("LowerSwitch", node_id, 0);
+  return node_signal(protocol::kLevelSwitches, protocol::level_switches::kLowerSwitch, node_id);
 }
 
 Signal upper_switch(unsigned node_id) {
-  return digital_input("UpperSwitch", node_id, 1);
+  return node_signal(protocol::kLevelSwitches, protocol::level_switches::kUpperSwitch, node_id);
 }
 
 Signal high_alarm(unsigned node_id) {
-  return digital_input("HighAlarm", node_id, 2);
+  return node_signal(protocol::kLevelSwitches, protocol::level_switches::kHighAlarm, node_id);
 }
 
 Signal low_alarm(unsigned node_id) {
-  return digital_input("LowAlarm", node_id, 3);
+  return node_signal(protocol::kLevelSwitches, protocol::level_switches::kLowAlarm, node_id);
 }
 
 Signal pump_setpoint(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("PumpSetpoint", kRpdo2Base + node_id, false, 0, 16, 0.001, 0.0, 65.535);
+  return node_signal(protocol::kPumpSetpoint, protocol::pump_setpoint::kSetpoint, node_id);
 }
 
 Signal plant_level(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("Level", kPlantLevelBase + node_id, true, 0, 32, 0.001, 0.0, 4294967.295);
+  return node_signal(protocol::kPlantLevel, protocol::plant_level::kLevel, node_id);
 }
 
 Signal plant_fault(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("Fault", kPlantCommandBase + node_id, true, 0, 8, 1.0, 0.0,
-              static_cast<double>(PlantFault::kPumpDry));
+  return node_signal(protocol::kPlantCommand, protocol::plant_command::kFault, node_id);
 }
 
 Signal plant_fault_duration(unsigned node_id) {
-  validate_node_id(node_id);
-  return make("DurationS", kPlantCommandBase + node_id, true, 8, 16, 1.0, 0.0, 65535.0);
+  return node_signal(protocol::kPlantCommand, protocol::plant_command::kDurationS, node_id);
 }
 
 }  // namespace abcd::can::layout

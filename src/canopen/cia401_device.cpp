@@ -9,65 +9,17 @@ namespace {
 
 using enum DataType;
 using enum Access;
+namespace object = protocol::object;
 
-constexpr std::uint16_t kDeviceTypeIndex = 0x1000;
-constexpr std::uint16_t kErrorRegisterIndex = 0x1001;
-constexpr std::uint16_t kDeviceNameIndex = 0x1008;
-constexpr std::uint16_t kStoreIndex = 0x1010;
-constexpr std::uint16_t kRestoreIndex = 0x1011;
-constexpr std::uint16_t kEmcyCobIdIndex = 0x1014;
-constexpr std::uint16_t kHeartbeatIndex = 0x1017;
-constexpr std::uint16_t kIdentityIndex = 0x1018;
-constexpr std::uint16_t kErrorBehaviourIndex = 0x1029;
-constexpr std::uint16_t kRpdoCommunication = 0x1400;
-constexpr std::uint16_t kRpdoMapping = 0x1600;
-constexpr std::uint16_t kTpdo1Communication = 0x1800;
-constexpr std::uint16_t kTpdo1Mapping = 0x1A00;
-constexpr std::uint16_t kMappingToCommunication = 0x0200;
-constexpr std::uint16_t kDigitalInputs = 0x6000;
-constexpr std::uint16_t kAnalogOutput = 0x6411;
-constexpr std::uint16_t kAnalogErrorMode = 0x6443;
-constexpr std::uint16_t kAnalogErrorValue = 0x6444;
-
-// PDO communication parameter subindices and COB-ID bits (CiA 301, 7.5.2.35/37).
-constexpr std::uint8_t kCobIdSub = 1;
-constexpr std::uint8_t kTransmissionTypeSub = 2;
-constexpr std::uint8_t kInhibitTimeSub = 3;
-constexpr std::uint8_t kEventTimerSub = 5;
-constexpr std::uint32_t kCobIdInvalid = 0x80000000;
-constexpr std::uint32_t kCobIdNoRtr = 0x40000000;
-constexpr std::uint32_t kCobIdExtended = 0x20000000;
-constexpr std::uint32_t kCobIdMask = 0x7FF;
-constexpr std::int64_t kEventDrivenManufacturer = 254;
-constexpr std::int64_t kEventDrivenProfile = 255;
-constexpr std::int64_t kMaxMappedObjects = 8;
-constexpr std::size_t kMaxPdoBits = 64;
 constexpr Seconds kInhibitUnit = 100e-6;  // 0x1800 sub 3 counts 100 µs
 constexpr Seconds kMillisecond = 1e-3;
-
-// 0x1010/0x1011's signatures, "save" and "load" in ASCII, little-endian (CiA 301, 7.5.2.13).
-constexpr std::int64_t kSaveSignature = 0x65766173;
-constexpr std::int64_t kLoadSignature = 0x64616F6C;
-constexpr std::int64_t kSavesOnCommand = 0x00000001;
-constexpr std::uint8_t kStoreAll = 1;
-constexpr std::uint8_t kStoreCommunication = 2;
-constexpr std::uint8_t kStoreApplication = 3;
-
-// Error register bits (CiA 301, 7.5.2.2): generic and communication.
-constexpr std::uint8_t kGenericError = 0x01;
-constexpr std::uint8_t kCommunicationError = 0x10;
-
-// 0x1029 sub 1 (CiA 301, 7.5.2.32).
-constexpr std::int64_t kErrorToPreOperational = 0;
-constexpr std::int64_t kErrorToStopped = 2;
-constexpr std::int64_t kApplyErrorValue = 1;  // 0x6443 (CiA 401)
 
 struct Range {
   std::uint16_t first;
   std::uint16_t last;
 };
-constexpr Range kCommunicationArea{0x1000, 0x1FFF};
-constexpr Range kApplicationArea{0x6000, 0x9FFF};
+constexpr Range kCommunicationArea{object::kCommunicationAreaFirst, object::kCommunicationAreaLast};
+constexpr Range kApplicationArea{object::kApplicationAreaFirst, object::kApplicationAreaLast};
 
 constexpr std::uint32_t mapping(std::uint16_t index, std::uint8_t subindex, std::uint8_t bits) {
   return (static_cast<std::uint32_t>(index) << 16U) | (static_cast<std::uint32_t>(subindex) << 8U) |
@@ -75,18 +27,19 @@ constexpr std::uint32_t mapping(std::uint16_t index, std::uint8_t subindex, std:
 }
 
 bool is_pdo_communication(std::uint16_t index) {
-  return (index >= kRpdoCommunication && index < kRpdoCommunication + 2) ||
-         index == kTpdo1Communication;
+  return (index >= object::kRpdoCommunication && index < object::kRpdoCommunication + 2) ||
+         index == object::kTpdoCommunication;
 }
 bool is_pdo_mapping(std::uint16_t index) {
-  return (index >= kRpdoMapping && index < kRpdoMapping + 2) || index == kTpdo1Mapping;
+  return (index >= object::kRpdoMapping && index < object::kRpdoMapping + 2) ||
+         index == object::kTpdoMapping;
 }
 
 Range store_range(std::uint8_t subindex) {
   switch (subindex) {
-    case kStoreCommunication:
+    case object::kStoreCommunication:
       return kCommunicationArea;
-    case kStoreApplication:
+    case object::kStoreApplication:
       return kApplicationArea;
     default:
       return {kCommunicationArea.first, kApplicationArea.last};
@@ -100,76 +53,81 @@ Cia401Device::Cia401Device(Cia401Options options)
 
 void Cia401Device::build_communication_objects() {
   const NodeId n = options_.node_id;
-  od_.add_numeric(kDeviceTypeIndex, 0, kUnsigned32, kConst, kCia401DeviceType);
-  od_.add_numeric(kErrorRegisterIndex, 0, kUnsigned8, kReadOnly, 0);
-  od_.add_string(kDeviceNameIndex, 0, kConst, options_.device_name);
-  for (std::uint16_t index : {kStoreIndex, kRestoreIndex}) {
-    od_.add_numeric(index, 0, kUnsigned8, kReadOnly, kStoreApplication);
-    for (std::uint8_t sub = kStoreAll; sub <= kStoreApplication; ++sub) {
-      od_.add_numeric(index, sub, kUnsigned32, kReadWrite, kSavesOnCommand);
+  od_.add_numeric(object::kDeviceType, 0, kUnsigned32, kConst, kCia401DeviceType);
+  od_.add_numeric(object::kErrorRegister, 0, kUnsigned8, kReadOnly, 0);
+  od_.add_string(object::kDeviceName, 0, kConst, options_.device_name);
+  for (std::uint16_t index : {object::kStoreParameters, object::kRestoreParameters}) {
+    od_.add_numeric(index, 0, kUnsigned8, kReadOnly, object::kStoreApplication);
+    for (std::uint8_t sub = object::kStoreAll; sub <= object::kStoreApplication; ++sub) {
+      od_.add_numeric(index, sub, kUnsigned32, kReadWrite, object::kSavesOnCommand);
     }
   }
-  od_.add_numeric(kEmcyCobIdIndex, 0, kUnsigned32, kReadOnly, emcy_id(n));
-  od_.add_numeric(kHeartbeatIndex, 0, kUnsigned16, kReadWrite, 0);
-  od_.add_numeric(kIdentityIndex, 0, kUnsigned8, kReadOnly, 4);
-  od_.add_numeric(kIdentityIndex, 1, kUnsigned32, kReadOnly, options_.vendor_id);
-  od_.add_numeric(kIdentityIndex, 2, kUnsigned32, kReadOnly, options_.product_code);
-  od_.add_numeric(kIdentityIndex, 3, kUnsigned32, kReadOnly, options_.revision);
-  od_.add_numeric(kIdentityIndex, 4, kUnsigned32, kReadOnly, options_.serial);
-  od_.add_numeric(kErrorBehaviourIndex, 0, kUnsigned8, kReadOnly, 1);
-  od_.add_numeric(kErrorBehaviourIndex, 1, kUnsigned8, kReadWrite, kErrorToPreOperational, false, 0,
-                  kErrorToStopped);
+  od_.add_numeric(object::kEmcyCobId, 0, kUnsigned32, kReadOnly, emcy_id(n));
+  od_.add_numeric(object::kProducerHeartbeat, 0, kUnsigned16, kReadWrite, 0);
+  od_.add_numeric(object::kIdentity, 0, kUnsigned8, kReadOnly, 4);
+  od_.add_numeric(object::kIdentity, 1, kUnsigned32, kReadOnly, options_.vendor_id);
+  od_.add_numeric(object::kIdentity, 2, kUnsigned32, kReadOnly, options_.product_code);
+  od_.add_numeric(object::kIdentity, 3, kUnsigned32, kReadOnly, options_.revision);
+  od_.add_numeric(object::kIdentity, 4, kUnsigned32, kReadOnly, options_.serial);
+  od_.add_numeric(object::kErrorBehaviour, 0, kUnsigned8, kReadOnly, 1);
+  od_.add_numeric(object::kErrorBehaviour, 1, kUnsigned8, kReadWrite,
+                  object::kErrorToPreOperational, false, 0, object::kErrorToStopped);
 }
 
 void Cia401Device::build_pdo_objects() {
   const NodeId n = options_.node_id;
   // RPDO1 would carry CiA 401's digital outputs, which this module lacks: it exists,
   // invalid and unmapped, for a master that maps something of its own into it.
-  const std::array<std::uint32_t, kRpdos> rpdo_ids{kCobIdInvalid | (kRpdo1Base + n),
+  const std::array<std::uint32_t, kRpdos> rpdo_ids{object::kCobIdInvalid | (kRpdo1Base + n),
                                                    kRpdo2Base + n};
   for (std::uint16_t i = 0; i < kRpdos; ++i) {
-    const auto comm = static_cast<std::uint16_t>(kRpdoCommunication + i);
-    od_.add_numeric(comm, 0, kUnsigned8, kReadOnly, kEventTimerSub);
-    od_.add_numeric(comm, kCobIdSub, kUnsigned32, kReadWrite, rpdo_ids.at(i));
-    od_.add_numeric(comm, kTransmissionTypeSub, kUnsigned8, kReadWrite, kEventDrivenProfile);
-    od_.add_numeric(comm, kEventTimerSub, kUnsigned16, kReadWrite, 0);
-    const auto map = static_cast<std::uint16_t>(kRpdoMapping + i);
-    od_.add_numeric(map, 0, kUnsigned8, kReadWrite, 0, false, 0, kMaxMappedObjects);
-    for (std::uint8_t sub = 1; sub <= kMaxMappedObjects; ++sub) {
+    const auto comm = static_cast<std::uint16_t>(object::kRpdoCommunication + i);
+    od_.add_numeric(comm, 0, kUnsigned8, kReadOnly, object::kPdoEventTimer);
+    od_.add_numeric(comm, object::kPdoCobId, kUnsigned32, kReadWrite, rpdo_ids.at(i));
+    od_.add_numeric(comm, object::kPdoTransmissionType, kUnsigned8, kReadWrite,
+                    object::kTransmissionEventDriven);
+    od_.add_numeric(comm, object::kPdoEventTimer, kUnsigned16, kReadWrite, 0);
+    const auto map = static_cast<std::uint16_t>(object::kRpdoMapping + i);
+    od_.add_numeric(map, 0, kUnsigned8, kReadWrite, 0, false, 0, object::kMaxMappedObjects);
+    for (std::uint8_t sub = 1; sub <= object::kMaxMappedObjects; ++sub) {
       od_.add_numeric(map, sub, kUnsigned32, kReadWrite, 0);
     }
   }
   // RPDO2: CiA 401's default mapping, the four 16-bit analog outputs.
-  const auto rpdo2_map = static_cast<std::uint16_t>(kRpdoMapping + 1);
+  const auto rpdo2_map = static_cast<std::uint16_t>(object::kRpdoMapping + 1);
   od_.set_value(rpdo2_map, 0, kAnalogOutputs);
   for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
-    od_.set_value(rpdo2_map, ch, mapping(kAnalogOutput, ch, 16));
+    od_.set_value(rpdo2_map, ch, mapping(object::kAnalogOutputs16, ch, 16));
   }
 
-  od_.add_numeric(kTpdo1Communication, 0, kUnsigned8, kReadOnly, kEventTimerSub);
-  od_.add_numeric(kTpdo1Communication, kCobIdSub, kUnsigned32, kReadWrite, kTpdo1Base + n);
-  od_.add_numeric(kTpdo1Communication, kTransmissionTypeSub, kUnsigned8, kReadWrite,
-                  kEventDrivenProfile);
-  od_.add_numeric(kTpdo1Communication, kInhibitTimeSub, kUnsigned16, kReadWrite, 0);
-  od_.add_numeric(kTpdo1Communication, kEventTimerSub, kUnsigned16, kReadWrite, 0);
-  od_.add_numeric(kTpdo1Mapping, 0, kUnsigned8, kReadWrite, 1, false, 0, kMaxMappedObjects);
-  od_.add_numeric(kTpdo1Mapping, 1, kUnsigned32, kReadWrite, mapping(kDigitalInputs, 1, 8));
-  for (std::uint8_t sub = 2; sub <= kMaxMappedObjects; ++sub) {
-    od_.add_numeric(kTpdo1Mapping, sub, kUnsigned32, kReadWrite, 0);
+  od_.add_numeric(object::kTpdoCommunication, 0, kUnsigned8, kReadOnly, object::kPdoEventTimer);
+  od_.add_numeric(object::kTpdoCommunication, object::kPdoCobId, kUnsigned32, kReadWrite,
+                  kTpdo1Base + n);
+  od_.add_numeric(object::kTpdoCommunication, object::kPdoTransmissionType, kUnsigned8, kReadWrite,
+                  object::kTransmissionEventDriven);
+  od_.add_numeric(object::kTpdoCommunication, object::kPdoInhibitTime, kUnsigned16, kReadWrite, 0);
+  od_.add_numeric(object::kTpdoCommunication, object::kPdoEventTimer, kUnsigned16, kReadWrite, 0);
+  od_.add_numeric(object::kTpdoMapping, 0, kUnsigned8, kReadWrite, 1, false, 0,
+                  object::kMaxMappedObjects);
+  od_.add_numeric(object::kTpdoMapping, 1, kUnsigned32, kReadWrite,
+                  mapping(object::kDigitalInputs8, 1, 8));
+  for (std::uint8_t sub = 2; sub <= object::kMaxMappedObjects; ++sub) {
+    od_.add_numeric(object::kTpdoMapping, sub, kUnsigned32, kReadWrite, 0);
   }
 }
 
 void Cia401Device::build_application_objects() {
-  od_.add_numeric(kDigitalInputs, 0, kUnsigned8, kReadOnly, 1);
-  od_.add_numeric(kDigitalInputs, 1, kUnsigned8, kReadOnly, inputs_, true);
-  for (std::uint16_t index : {kAnalogOutput, kAnalogErrorMode, kAnalogErrorValue}) {
+  od_.add_numeric(object::kDigitalInputs8, 0, kUnsigned8, kReadOnly, 1);
+  od_.add_numeric(object::kDigitalInputs8, 1, kUnsigned8, kReadOnly, inputs_, true);
+  for (std::uint16_t index : {object::kAnalogOutputs16, object::kAnalogOutputErrorMode,
+                              object::kAnalogOutputErrorValue}) {
     od_.add_numeric(index, 0, kUnsigned8, kReadOnly, kAnalogOutputs);
   }
   for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
-    od_.add_numeric(kAnalogOutput, ch, kInteger16, kReadWrite, 0, true);
-    od_.add_numeric(kAnalogErrorMode, ch, kUnsigned8, kReadWrite, kApplyErrorValue, false, 0,
-                    kApplyErrorValue);
-    od_.add_numeric(kAnalogErrorValue, ch, kInteger32, kReadWrite, 0);
+    od_.add_numeric(object::kAnalogOutputs16, ch, kInteger16, kReadWrite, 0, true);
+    od_.add_numeric(object::kAnalogOutputErrorMode, ch, kUnsigned8, kReadWrite,
+                    object::kApplyErrorValue, false, 0, object::kApplyErrorValue);
+    od_.add_numeric(object::kAnalogOutputErrorValue, ch, kInteger32, kReadWrite, 0);
   }
 }
 
@@ -263,22 +221,23 @@ void Cia401Device::on_frame(Seconds t, const can::Frame& frame) {
     return;
   }
   for (std::size_t i = 0; i < kRpdos; ++i) {
-    const auto comm = static_cast<std::uint16_t>(kRpdoCommunication + i);
-    if (pdo_valid(comm) && !frame.remote && (cob_id(comm) & kCobIdMask) == frame.id) {
+    const auto comm = static_cast<std::uint16_t>(object::kRpdoCommunication + i);
+    if (pdo_valid(comm) && !frame.remote && (cob_id(comm) & object::kCobIdMask) == frame.id) {
       on_rpdo(i, frame);
       return;
     }
   }
-  const std::uint32_t tpdo_id = cob_id(kTpdo1Communication);
-  if (frame.remote && pdo_valid(kTpdo1Communication) && (tpdo_id & kCobIdNoRtr) == 0 &&
-      (tpdo_id & kCobIdMask) == frame.id && sends_pdos()) {
+  const std::uint32_t tpdo_id = cob_id(object::kTpdoCommunication);
+  if (frame.remote && pdo_valid(object::kTpdoCommunication) &&
+      (tpdo_id & object::kCobIdNoRtr) == 0 && (tpdo_id & object::kCobIdMask) == frame.id &&
+      sends_pdos()) {
     send_tpdo();
   }
 }
 
 void Cia401Device::on_rpdo(std::size_t rpdo, const can::Frame& frame) {
   if (!sends_pdos()) return;  // PDOs only in operational
-  const auto map = static_cast<std::uint16_t>(kRpdoMapping + rpdo);
+  const auto map = static_cast<std::uint16_t>(object::kRpdoMapping + rpdo);
   const std::size_t size = mapped_bytes(map);
   if (size == 0) return;
   Rpdo& r = rpdos_.at(rpdo);
@@ -305,8 +264,8 @@ void Cia401Device::on_rpdo(std::size_t rpdo, const can::Frame& frame) {
     (void)od_.write(index, subindex, {&frame.data.at(offset), bytes});
     offset += bytes;
   }
-  const auto comm = static_cast<std::uint16_t>(kRpdoCommunication + rpdo);
-  const std::int64_t deadline_ms = od_.value(comm, kEventTimerSub);
+  const auto comm = static_cast<std::uint16_t>(object::kRpdoCommunication + rpdo);
+  const std::int64_t deadline_ms = od_.value(comm, object::kPdoEventTimer);
   r.deadline = deadline_ms > 0 ? now_ + static_cast<Seconds>(deadline_ms) * kMillisecond : kNever;
   clear(r.timed_out);
 }
@@ -316,21 +275,21 @@ void Cia401Device::rpdo_deadline_elapsed(std::size_t rpdo) {
   r.deadline = kNever;  // armed again by the next RPDO
   raise(r.timed_out, emcy::kRpdoTimeout, {static_cast<std::uint8_t>(rpdo + 1), 0, 0, 0, 0});
   for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
-    if (od_.value(kAnalogErrorMode, ch) != kApplyErrorValue) continue;
+    if (od_.value(object::kAnalogOutputErrorMode, ch) != object::kApplyErrorValue) continue;
     const std::int64_t fallback = std::clamp<std::int64_t>(
-        od_.value(kAnalogErrorValue, ch), std::numeric_limits<std::int16_t>::min(),
+        od_.value(object::kAnalogOutputErrorValue, ch), std::numeric_limits<std::int16_t>::min(),
         std::numeric_limits<std::int16_t>::max());
-    od_.set_value(kAnalogOutput, ch, fallback);
+    od_.set_value(object::kAnalogOutputs16, ch, fallback);
   }
   communication_error();
 }
 
 void Cia401Device::communication_error() {
-  switch (od_.value(kErrorBehaviourIndex, 1)) {
-    case kErrorToPreOperational:
+  switch (od_.value(object::kErrorBehaviour, 1)) {
+    case object::kErrorToPreOperational:
       if (state_ == NmtState::kOperational) enter(NmtState::kPreOperational);
       break;
-    case kErrorToStopped:
+    case object::kErrorToStopped:
       enter(NmtState::kStopped);
       break;
     default:  // 1: no change of state
@@ -346,7 +305,7 @@ void Cia401Device::set_digital_inputs(Seconds t, std::uint8_t inputs) {
   advance(t);
   if (inputs == inputs_) return;
   inputs_ = inputs;
-  od_.set_value(kDigitalInputs, 1, inputs);
+  od_.set_value(object::kDigitalInputs8, 1, inputs);
   request_tpdo();
 }
 
@@ -364,7 +323,8 @@ void Cia401Device::advance(Seconds t) {
     }
     if (next_heartbeat_ <= at) {
       send_heartbeat(state_);
-      const Seconds period = static_cast<Seconds>(od_.value(kHeartbeatIndex, 0)) * kMillisecond;
+      const Seconds period =
+          static_cast<Seconds>(od_.value(object::kProducerHeartbeat, 0)) * kMillisecond;
       next_heartbeat_ += period;  // on the original grid, unless a long gap lost it
       if (next_heartbeat_ <= at) next_heartbeat_ = period > 0 ? at + period : kNever;
     }
@@ -396,7 +356,7 @@ std::vector<can::Frame> Cia401Device::take_outgoing() {
 }
 
 void Cia401Device::request_tpdo() {
-  if (!sends_pdos() || !pdo_valid(kTpdo1Communication)) return;
+  if (!sends_pdos() || !pdo_valid(object::kTpdoCommunication)) return;
   if (now_ >= tpdo_.inhibit_until) {
     send_tpdo();
   } else {
@@ -406,10 +366,10 @@ void Cia401Device::request_tpdo() {
 
 void Cia401Device::send_tpdo() {
   can::Frame f;
-  f.id = cob_id(kTpdo1Communication) & kCobIdMask;
-  const auto objects = static_cast<std::uint8_t>(od_.value(kTpdo1Mapping, 0));
+  f.id = cob_id(object::kTpdoCommunication) & object::kCobIdMask;
+  const auto objects = static_cast<std::uint8_t>(od_.value(object::kTpdoMapping, 0));
   for (std::uint8_t sub = 1; sub <= objects; ++sub) {
-    const auto target = static_cast<std::uint32_t>(od_.value(kTpdo1Mapping, sub));
+    const auto target = static_cast<std::uint32_t>(od_.value(object::kTpdoMapping, sub));
     const Entry* e = od_.find(static_cast<std::uint16_t>(target >> 16U),
                               static_cast<std::uint8_t>((target >> 8U) & 0xFFU));
     if (e == nullptr) continue;  // refused when mapped; kept for safety
@@ -419,18 +379,19 @@ void Cia401Device::send_tpdo() {
   tpdo_.last_sent.assign(f.data.begin(), f.data.begin() + f.length);
   tpdo_.pending = false;
   tpdo_.inhibit_until =
-      now_ + static_cast<Seconds>(od_.value(kTpdo1Communication, kInhibitTimeSub)) * kInhibitUnit;
+      now_ + static_cast<Seconds>(od_.value(object::kTpdoCommunication, object::kPdoInhibitTime)) *
+                 kInhibitUnit;
   schedule_event_timer();
 }
 
 void Cia401Device::schedule_event_timer() {
-  const std::int64_t ms = od_.value(kTpdo1Communication, kEventTimerSub);
+  const std::int64_t ms = od_.value(object::kTpdoCommunication, object::kPdoEventTimer);
   tpdo_.next_event =
       sends_pdos() && ms > 0 ? now_ + static_cast<Seconds>(ms) * kMillisecond : kNever;
 }
 
 void Cia401Device::schedule_heartbeat() {
-  const std::int64_t ms = od_.value(kHeartbeatIndex, 0);
+  const std::int64_t ms = od_.value(object::kProducerHeartbeat, 0);
   next_heartbeat_ = ms > 0 ? now_ + static_cast<Seconds>(ms) * kMillisecond : kNever;
 }
 
@@ -449,7 +410,7 @@ bool Cia401Device::any_error() const {
 }
 
 std::uint8_t Cia401Device::error_register() const {
-  return static_cast<std::uint8_t>(od_.value(kErrorRegisterIndex, 0));
+  return static_cast<std::uint8_t>(od_.value(object::kErrorRegister, 0));
 }
 
 void Cia401Device::raise(bool& active, std::uint16_t code,
@@ -466,11 +427,12 @@ void Cia401Device::clear(bool& active) {
 }
 
 void Cia401Device::send_emcy(std::uint16_t code, std::array<std::uint8_t, 5> manufacturer) {
-  const std::uint8_t reg = any_error() ? (kGenericError | kCommunicationError) : 0;
-  od_.set_value(kErrorRegisterIndex, 0, reg);
+  const std::uint8_t reg =
+      any_error() ? (object::kErrorRegisterGeneric | object::kErrorRegisterCommunication) : 0;
+  od_.set_value(object::kErrorRegister, 0, reg);
   if (state_ == NmtState::kStopped) return;  // EMCY is not produced in stopped
   can::Frame f;
-  f.id = static_cast<std::uint32_t>(od_.value(kEmcyCobIdIndex, 0)) & kCobIdMask;
+  f.id = static_cast<std::uint32_t>(od_.value(object::kEmcyCobId, 0)) & object::kCobIdMask;
   f.length = 8;
   f.data[0] = static_cast<std::uint8_t>(code & 0xFFU);
   f.data[1] = static_cast<std::uint8_t>(code >> 8U);
@@ -480,11 +442,11 @@ void Cia401Device::send_emcy(std::uint16_t code, std::array<std::uint8_t, 5> man
 }
 
 std::uint32_t Cia401Device::cob_id(std::uint16_t communication_index) const {
-  return static_cast<std::uint32_t>(od_.value(communication_index, kCobIdSub));
+  return static_cast<std::uint32_t>(od_.value(communication_index, object::kPdoCobId));
 }
 
 bool Cia401Device::pdo_valid(std::uint16_t communication_index) const {
-  return (cob_id(communication_index) & kCobIdInvalid) == 0;
+  return (cob_id(communication_index) & object::kCobIdInvalid) == 0;
 }
 
 std::size_t Cia401Device::mapped_bytes(std::uint16_t mapping_index) const {
@@ -500,32 +462,34 @@ std::size_t Cia401Device::mapped_bytes(std::uint16_t mapping_index) const {
 AccessResult Cia401Device::check_write(const Entry& entry, std::int64_t value) const {
   const std::uint16_t index = entry.index;
   const std::uint8_t sub = entry.subindex;
-  if (index == kStoreIndex) {
-    return value == kSaveSignature ? AccessResult{} : sdo::Abort::kCannotStore;
+  if (index == object::kStoreParameters) {
+    return value == object::kSaveSignature ? AccessResult{} : sdo::Abort::kCannotStore;
   }
-  if (index == kRestoreIndex) {
-    return value == kLoadSignature ? AccessResult{} : sdo::Abort::kCannotStore;
+  if (index == object::kRestoreParameters) {
+    return value == object::kLoadSignature ? AccessResult{} : sdo::Abort::kCannotStore;
   }
   if (is_pdo_mapping(index)) return check_mapping(entry, value);
   if (!is_pdo_communication(index)) return std::nullopt;
   const auto v = static_cast<std::uint32_t>(value);
   switch (sub) {
-    case kCobIdSub: {
+    case object::kPdoCobId: {
       // 11-bit identifiers only; the identifier of a valid PDO stays as it is.
-      if ((v & kCobIdExtended) != 0 || (v & ~(kCobIdInvalid | kCobIdNoRtr | kCobIdMask)) != 0) {
+      if ((v & object::kCobIdExtended) != 0 ||
+          (v & ~(object::kCobIdInvalid | object::kCobIdNoRtr | object::kCobIdMask)) != 0) {
         return sdo::Abort::kInvalidValue;
       }
-      const bool stays_valid = pdo_valid(index) && (v & kCobIdInvalid) == 0;
-      if (stays_valid && (v & kCobIdMask) != (cob_id(index) & kCobIdMask)) {
+      const bool stays_valid = pdo_valid(index) && (v & object::kCobIdInvalid) == 0;
+      if (stays_valid && (v & object::kCobIdMask) != (cob_id(index) & object::kCobIdMask)) {
         return sdo::Abort::kInvalidValue;
       }
       return std::nullopt;
     }
-    case kTransmissionTypeSub:  // no SYNC, no RTR-only: the event-driven types
-      return value == kEventDrivenManufacturer || value == kEventDrivenProfile
+    case object::kPdoTransmissionType:  // no SYNC, no RTR-only: the event-driven types
+      return value == object::kTransmissionEventDrivenManufacturer ||
+                     value == object::kTransmissionEventDriven
                  ? AccessResult{}
                  : sdo::Abort::kInvalidValue;
-    case kInhibitTimeSub:  // CiA 301: not while the PDO exists
+    case object::kPdoInhibitTime:  // CiA 301: not while the PDO exists
       return pdo_valid(index) ? sdo::Abort::kInvalidValue : AccessResult{};
     default:
       return std::nullopt;
@@ -536,8 +500,8 @@ AccessResult Cia401Device::check_write(const Entry& entry, std::int64_t value) c
 // each entry names a mappable object by its whole length, and the PDO fits 8 bytes.
 AccessResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value) const {
   const std::uint16_t map = entry.index;
-  const bool receive = map != kTpdo1Mapping;
-  if (pdo_valid(static_cast<std::uint16_t>(map - kMappingToCommunication))) {
+  const bool receive = map != object::kTpdoMapping;
+  if (pdo_valid(static_cast<std::uint16_t>(map - object::kMappingToCommunication))) {
     return sdo::Abort::kUnsupportedAccess;
   }
   if (entry.subindex == 0) {
@@ -548,7 +512,7 @@ AccessResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value)
       if (target == 0) return sdo::Abort::kCannotMap;
       bits += target & 0xFFU;
     }
-    return bits > kMaxPdoBits ? sdo::Abort::kPdoTooLong : AccessResult{};
+    return bits > object::kMaxPdoBits ? sdo::Abort::kPdoTooLong : AccessResult{};
   }
   if (od_.value(map, 0) != 0) return sdo::Abort::kUnsupportedAccess;
   const auto target = static_cast<std::uint32_t>(value);
@@ -565,35 +529,35 @@ AccessResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value)
 void Cia401Device::written(const Entry& entry) {
   const std::uint16_t index = entry.index;
   const std::uint8_t sub = entry.subindex;
-  if (index == kHeartbeatIndex) {
+  if (index == object::kProducerHeartbeat) {
     schedule_heartbeat();
-  } else if (index == kTpdo1Communication && sub == kEventTimerSub) {
+  } else if (index == object::kTpdoCommunication && sub == object::kPdoEventTimer) {
     schedule_event_timer();
-  } else if (index >= kRpdoCommunication && index < kRpdoCommunication + kRpdos) {
-    rpdos_.at(index - kRpdoCommunication).deadline = kNever;  // armed by the next RPDO
-  } else if (index == kStoreIndex) {
+  } else if (index >= object::kRpdoCommunication && index < object::kRpdoCommunication + kRpdos) {
+    rpdos_.at(index - object::kRpdoCommunication).deadline = kNever;  // armed by the next RPDO
+  } else if (index == object::kStoreParameters) {
     ++saves_;
     const Range range = store_range(sub);
     for (const auto& [key, e] : od_.entries()) {
       const bool in_range = key.first >= range.first && key.first <= range.last;
-      if (in_range && e.access == kReadWrite && key.first != kStoreIndex &&
-          key.first != kRestoreIndex) {
+      if (in_range && e.access == kReadWrite && key.first != object::kStoreParameters &&
+          key.first != object::kRestoreParameters) {
         stored_.insert_or_assign(key, e);
       }
     }
-    od_.set_value(kStoreIndex, sub, kSavesOnCommand);
-  } else if (index == kRestoreIndex) {
+    od_.set_value(object::kStoreParameters, sub, object::kSavesOnCommand);
+  } else if (index == object::kRestoreParameters) {
     const Range range = store_range(sub);
     std::erase_if(stored_, [&](const auto& kv) {
       return kv.first.first >= range.first && kv.first.first <= range.last;
     });
-    od_.set_value(kRestoreIndex, sub, kSavesOnCommand);
+    od_.set_value(object::kRestoreParameters, sub, object::kSavesOnCommand);
   }
 }
 
 std::int16_t Cia401Device::analog_output(std::size_t channel) const {
   return static_cast<std::int16_t>(
-      od_.value(kAnalogOutput, static_cast<std::uint8_t>(channel + 1)));
+      od_.value(object::kAnalogOutputs16, static_cast<std::uint8_t>(channel + 1)));
 }
 
 std::array<std::int16_t, kAnalogOutputs> Cia401Device::analog_outputs() const {

@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "abcd/protocol/values.hpp"
+
 namespace abcd::control {
 namespace {
 
@@ -53,25 +55,12 @@ std::size_t distinct_inputs(std::span<const HalfCycle> halves, double resolution
 }  // namespace
 
 std::string_view to_string(Phase phase) {
-  switch (phase) {
-    case Phase::kInitializing:
-      return "initializing";
-    case Phase::kMeanIteration:
-      return "mean-iteration";
-    case Phase::kIdentifyFirst:
-      return "identify-first";
-    case Phase::kIdentifySecond:
-      return "identify-second";
-    case Phase::kSettling:
-      return "settling";
-    case Phase::kConstant:
-      return "constant";
-    case Phase::kCorrecting:
-      return "correcting";
-    case Phase::kReidentifying:
-      return "reidentifying";
-  }
-  return "unknown";
+  // The controller's phases are the first of AbcdStatus.Phase's, value for value
+  // (daemon/frames.hpp checks each).
+  const auto i = static_cast<std::size_t>(phase);
+  return i <= static_cast<std::size_t>(protocol::kLastControllerPhase)
+             ? protocol::kStatusPhaseNames[i].name
+             : "unknown";
 }
 
 void AdaptiveParams::validate(const ActuatorRange& range) const {

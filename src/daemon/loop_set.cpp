@@ -368,7 +368,8 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       });
       break;
     case Kind::kObjectRefused:
-      if (event.index >= canopen::object::kTpdoCommunication && event.index < 0x1A00 &&
+      if (event.index >= canopen::object::kTpdoCommunication &&
+          event.index < canopen::object::kTpdoMapping &&
           event.subindex == canopen::object::kPdoEventTimer) {
         node.inputs_on_change_only = true;
         log_.push_back({"", "",

@@ -9,14 +9,11 @@
 namespace abcd::sim {
 namespace {
 
-using can::layout::PlantFault;
+using protocol::PlantFault;
 
 // An analog output's raw steps per actuator unit (0.001 V per step, as PumpSetpoint): a
 // division, so that whole millivolts give exact values.
 constexpr double kStepsPerUnit = 1000.0;
-constexpr std::uint16_t kTpdo1Communication = 0x1800;
-constexpr std::uint8_t kCobIdSub = 1;
-constexpr std::uint32_t kCobIdMask = 0x7FF;
 
 can::Frame frame_for(const can::Signal& signal, std::uint8_t length) {
   can::Frame frame;
@@ -294,8 +291,10 @@ void PlantEmulator::sync_output() {
 
 void PlantEmulator::collect_device_frames() {
   if (!device_.powered()) return;  // silent, and without a dictionary yet
-  const auto tpdo1 = static_cast<std::uint32_t>(
-      device_.dictionary().value(kTpdo1Communication, kCobIdSub) & kCobIdMask);
+  const auto tpdo1 =
+      static_cast<std::uint32_t>(device_.dictionary().value(protocol::object::kTpdoCommunication,
+                                                            protocol::object::kPdoCobId) &
+                                 protocol::object::kCobIdMask);
   for (const auto& frame : device_.take_outgoing()) {
     if (silent()) continue;
     if (fault_ == PlantFault::kStopSending && !frame.extended && frame.id == tpdo1) continue;

@@ -80,7 +80,7 @@ Frame pump(double volts) {
 
 Frame command(PlantFault code, double seconds = 0.0) {
   Frame f;
-  f.id = can::layout::kPlantCommandBase + 1;
+  f.id = protocol::kPlantCommandBase + 1;
   f.extended = true;
   f.length = 3;
   can::encode(can::layout::plant_fault(1), static_cast<double>(code), f.payload());
@@ -309,7 +309,7 @@ TEST(PlantEmulator, SendsTheLevelEveryPeriodWhenAsked) {
   const plant::FirstOrderPlant model(2.0, 8.09, 192.05, 200.0);  // the pump stands at 0 V
   int levels = 0;
   for (const auto& [t, f] : sent) {
-    if (f.id != can::layout::kPlantLevelBase + 1) continue;
+    if (f.id != protocol::kPlantLevelBase + 1) continue;
     ++levels;
     EXPECT_TRUE(f.extended);
     EXPECT_NEAR(*can::decode(can::layout::plant_level(1), f.payload()), model.level_after(t, 0.0),

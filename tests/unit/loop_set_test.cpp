@@ -18,7 +18,7 @@ DaemonConfig two_loops() {
 
 can::Frame in_band(unsigned node) {
   can::Frame f;
-  f.id = can::layout::kTpdo1Base + node;
+  f.id = protocol::kTpdo1Base + node;
   f.length = 1;
   f.data[0] = 0x01;
   return f;
@@ -26,7 +26,7 @@ can::Frame in_band(unsigned node) {
 
 can::Frame pump_frame(unsigned node, std::uint16_t millivolts) {
   can::Frame f;
-  f.id = can::layout::kRpdo2Base + node;
+  f.id = protocol::kRpdo2Base + node;
   f.length = 2;
   f.data[0] = static_cast<std::uint8_t>(millivolts & 0xFFU);
   f.data[1] = static_cast<std::uint8_t>(millivolts >> 8U);
@@ -65,7 +65,7 @@ TEST(LoopSet, EachEventsReportsSayWhatThatEventLeft) {
   // The switch frame's AbcdStatus: the phase it left, and no bus fault yet.
   const auto out = service.outgoing();
   const auto status = std::find_if(out.begin(), out.end(), [](const can::Frame& f) {
-    return f.extended && f.id == can::layout::kStatusBase + 0;
+    return f.extended && f.id == protocol::kStatusBase + 0;
   });
   ASSERT_NE(status, out.end());
   EXPECT_EQ(can::decode(frames::status_phase(0), status->payload()),
@@ -82,10 +82,10 @@ TEST(LoopSet, ReadsItsOwnOutputIdentifiersToNoticeASecondController) {
     return std::any_of(filters.begin(), filters.end(),
                        [&](const can::Filter& f) { return f.id == id && f.extended == extended; });
   };
-  EXPECT_TRUE(reads(can::layout::kRpdo2Base + 1, false));
-  EXPECT_TRUE(reads(can::layout::kRpdo2Base + 2, false));
-  EXPECT_TRUE(reads(can::layout::kStatusBase + 0, true));
-  EXPECT_TRUE(reads(can::layout::kStatusBase + 1, true));
+  EXPECT_TRUE(reads(protocol::kRpdo2Base + 1, false));
+  EXPECT_TRUE(reads(protocol::kRpdo2Base + 2, false));
+  EXPECT_TRUE(reads(protocol::kStatusBase + 0, true));
+  EXPECT_TRUE(reads(protocol::kStatusBase + 1, true));
 }
 
 TEST(LoopSet, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoopOnly) {
@@ -111,7 +111,7 @@ TEST(LoopSet, AnotherNodeSendingALoopsPumpFrameIsASecondControllerFaultOfThatLoo
   service.on_tick(1.2);
   const auto out = service.outgoing();
   const auto status = std::find_if(out.begin(), out.end(), [](const can::Frame& f) {
-    return f.extended && f.id == can::layout::kStatusBase + 0;
+    return f.extended && f.id == protocol::kStatusBase + 0;
   });
   ASSERT_NE(status, out.end());
   const auto faults = can::decode(frames::status_faults(0), status->payload());
@@ -123,7 +123,7 @@ TEST(LoopSet, AnotherNodeSendingALoopsStatusFrameIsASecondControllerToo) {
   LoopSet service(two_loops());
   service.start(0.0);
   can::Frame status;
-  status.id = can::layout::kStatusBase + 1;
+  status.id = protocol::kStatusBase + 1;
   status.extended = true;
   status.length = 8;
   service.on_frame(0.1, status);

@@ -30,7 +30,7 @@ constexpr const char* kTwoLoops =
 
 can::Frame switches(unsigned node, bool lower, bool upper) {
   can::Frame f;
-  f.id = can::layout::kTpdo1Base + node;
+  f.id = protocol::kTpdo1Base + node;
   f.length = 1;
   f.data[0] = static_cast<std::uint8_t>((lower ? 1U : 0U) | (upper ? 2U : 0U));
   return f;
@@ -117,7 +117,7 @@ class RunnerTest : public ::testing::Test {
 TEST_F(RunnerTest, StartSendsTheFirstFramesBeforeTellingReady) {
   make().start();
   ASSERT_FALSE(bus_.sent.empty());
-  EXPECT_LT(journal_.index_of("send " + std::to_string(can::layout::kRpdo2Base + 1)),
+  EXPECT_LT(journal_.index_of("send " + std::to_string(protocol::kRpdo2Base + 1)),
             journal_.index_of("READY"));
   EXPECT_EQ(bus_.opens, 1);
 }
@@ -137,9 +137,8 @@ TEST_F(RunnerTest, AReloadWithANewLoopRebindsWithItsIdentifiers) {
   config_.text = kTwoLoops;
   runner_->reload();
   EXPECT_EQ(bus_.opens, 2);
-  EXPECT_TRUE(std::any_of(bus_.filters.begin(), bus_.filters.end(), [](const can::Filter& f) {
-    return f.id == can::layout::kTpdo1Base + 2;
-  }));
+  EXPECT_TRUE(std::any_of(bus_.filters.begin(), bus_.filters.end(),
+                          [](const can::Filter& f) { return f.id == protocol::kTpdo1Base + 2; }));
   EXPECT_EQ(runner_->loops().size(), 2U);
 }
 
@@ -323,7 +322,7 @@ TEST_F(RunnerTest, ASwitchChangeIsAnsweredByThePumpFrameBeforeAnyReportOfIt) {
   ASSERT_NE(runner_->loops().loop(0).output(), 5.0);
   ASSERT_NE(runner_->loops().loop(0).status().phase, StatusPhase::kConstant);
   const std::vector<std::string> sent(journal_.lines.begin() + from, journal_.lines.end());
-  const std::string pump = "send " + std::to_string(can::layout::kRpdo2Base + 1);
+  const std::string pump = "send " + std::to_string(protocol::kRpdo2Base + 1);
   const std::string status = "send " + std::to_string(frames::kStatusBase);
   ASSERT_FALSE(sent.empty());
   EXPECT_EQ(sent.front(), pump);
@@ -374,7 +373,7 @@ TEST_F(RunnerTest, StopSendsTheSafeFramesFirstAndTheLastWriteAfter) {
   EXPECT_LT(submit, drain);
   // The last frame before the write is the pump's safe output.
   ASSERT_GT(submit, 0U);
-  EXPECT_EQ(journal_.lines[submit - 1], "send " + std::to_string(can::layout::kRpdo2Base + 1));
+  EXPECT_EQ(journal_.lines[submit - 1], "send " + std::to_string(protocol::kRpdo2Base + 1));
   EXPECT_EQ(bus_.sent.back().frame.data[0], 0);
   EXPECT_EQ(bus_.sent.back().frame.data[1], 0);
 }

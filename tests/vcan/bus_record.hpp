@@ -87,7 +87,7 @@ inline Seen last_before(const std::vector<Seen>& seen, double t) {
 // The socket for record(): status, alarm and pump frames.
 inline can::SocketOptions loop_frames() {
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase, true},
+  options.filters = {{protocol::kStatusBase, true},
                      {daemon::frames::kAlarmBase, true},
                      {can::layout::pump_setpoint(1).id, false}};
   return options;

@@ -147,7 +147,7 @@ TEST_F(DaemonRobustnessOnVcan, RandomAndMalformedFramesNeitherCrashItNorPushTheO
 
 TEST_F(DaemonRobustnessOnVcan, BusOffSetsTheBusFaultAndARestartClearsIt) {
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase, true}};
+  options.filters = {{protocol::kStatusBase, true}};
   can::CanSocket status(bus(), options);
   Child plant({ABCD_PLANT, scenario_, "-i", bus()}, "/dev/null");
   Child daemon({ABCD_DAEMON, "-c", config_}, "/dev/null");
@@ -234,7 +234,7 @@ TEST_F(DaemonRobustnessOnVcan, AWallClockSteppedWhileFramesWaitInTheQueueDisturb
     GTEST_SKIP() << "steps the wall clock: runs only in the test bed's guest (tests/vm/abcd-vm)";
   }
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}, {0x81, false}};
+  options.filters = {{protocol::kStatusBase, true}, {0x301, false}, {0x81, false}};
   can::CanSocket watch(bus(), options);
   Child plant({ABCD_PLANT, scenario_, "-i", bus()}, "/dev/null");
   Child daemon({ABCD_DAEMON, "-c", config_}, "/dev/null");

@@ -126,7 +126,7 @@ TEST_F(DaemonOnVcan, LearnsThePlantLikeAbcdSimRejectsTheDisturbanceAndStopsSafel
   const auto config =
       write("one.yaml", "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1}\n");
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
+  options.filters = {{protocol::kStatusBase, true}, {0x301, false}};
   can::CanSocket socket(bus(), options);
   Child plant({ABCD_PLANT, kFastTank, "-i", bus(), "--duration", "80"}, "/dev/null");
   Child daemon({ABCD_DAEMON, "-c", config});
@@ -165,7 +165,7 @@ TEST_F(DaemonOnVcan, FaultsFromTheEmulatorAndCommandsFromCansend) {
       write("faults.yaml",
             "interface: " + bus() + "\nloops:\n  - {name: tank, node_id: 1, safe_output: 1.5}\n");
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
+  options.filters = {{protocol::kStatusBase, true}, {0x301, false}};
   can::CanSocket socket(bus(), options);
   Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
   Child daemon({ABCD_DAEMON, "-c", config});
@@ -240,7 +240,7 @@ TEST_F(DaemonOnVcan, TwoLoopsOnOneBusDoNotDisturbEachOther) {
                                             "\nloops:\n  - {name: first, node_id: 1}\n"
                                             "  - {name: second, node_id: 2}\n");
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase + 1, true}, {0x302, false}};
+  options.filters = {{protocol::kStatusBase + 1, true}, {0x302, false}};
   can::CanSocket socket(bus(), options);
   Child plant1({ABCD_PLANT, kFastTank, "-i", bus(), "--node-id", "1"}, "/dev/null");
   Child plant2({ABCD_PLANT, second, "-i", bus(), "--node-id", "2"}, "/dev/null");
@@ -272,7 +272,7 @@ TEST_F(DaemonOnVcan, TwoDaemonsDrivingOnePumpBothReportTheSecondControllerUntilO
   const auto first_log = dir_ / "first.log";
   const auto second_log = dir_ / "second.log";
   can::SocketOptions options;
-  options.filters = {{can::layout::kStatusBase, true}, {0x301, false}};
+  options.filters = {{protocol::kStatusBase, true}, {0x301, false}};
   can::CanSocket socket(bus(), options);
   Child plant({ABCD_PLANT, kSteadyTank, "-i", bus()}, "/dev/null");
   Child first(daemon_logging_to(first_log));

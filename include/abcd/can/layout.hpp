@@ -1,25 +1,17 @@
-// The default frame layout (docs/can-protocol.md, docs/abcd.dbc).
-//
-// The I/O node's frames follow CiA 401 for node-ID n, so that an off-the-shelf CANopen I/O
-// module works without custom firmware: its digital inputs in TPDO1 (0x180 + n), its first
-// analog output in RPDO2 (0x300 + n). abcd's own frames use 29-bit identifiers, which no
-// CANopen predefined connection set (11-bit) can collide with.
+// The default frame layout as can::Signal, made from the protocol's own statement of it
+// (include/abcd/protocol/frames.hpp, docs/can-protocol.md, docs/abcd.dbc).
 #pragma once
 
 #include <cstdint>
 
 #include "abcd/can/signal.hpp"
+#include "abcd/protocol/frames.hpp"
 
 namespace abcd::can::layout {
 
-inline constexpr std::uint32_t kTpdo1Base = 0x180;
-inline constexpr std::uint32_t kRpdo2Base = 0x300;
-inline constexpr std::uint32_t kStatusBase = 0x18ABCD00;        // + loop index
-inline constexpr std::uint32_t kCommandBase = 0x18ABCE00;       // + loop index
-inline constexpr std::uint32_t kAlarmBase = 0x18ABD000;         // + loop index
-inline constexpr std::uint32_t kCountersBase = 0x18ABD100;      // + loop index
-inline constexpr std::uint32_t kPlantLevelBase = 0x18ABCF00;    // + node-ID (emulator)
-inline constexpr std::uint32_t kPlantCommandBase = 0x18ABCF80;  // + node-ID (emulator)
+// `field` of `message` for the loop index or node-ID `offset`.
+[[nodiscard]] Signal signal(const protocol::Message& message, const protocol::Field& field,
+                            unsigned offset);
 
 // LevelSwitches (TPDO1): byte 0 bit 0 = lower switch, bit 1 = upper; 1 = liquid at or above.
 [[nodiscard]] Signal lower_switch(unsigned node_id);
@@ -33,15 +25,7 @@ inline constexpr std::uint32_t kPlantCommandBase = 0x18ABCF80;  // + node-ID (em
 [[nodiscard]] Signal plant_level(unsigned node_id);
 
 // PlantCommand: fault injection into abcd-plant, for tests and commissioning drills.
-enum class PlantFault : std::uint8_t {
-  kNone = 0,                // normal operation
-  kStopSending = 1,         // send no LevelSwitches (TPDO1) nor PlantLevel until kNone
-  kImpossibleSwitches = 2,  // report upper wet, lower dry until kNone
-  kGarbage = 3,             // send one burst of malformed frames on the switch ID
-  kSilentFor = 4,           // send nothing at all for `duration_s`, then resume
-  kReboot = 5,              // a power blip: the I/O module boots again, out of its box
-  kPumpDry = 6,             // the pump runs but moves nothing (dry, blocked) until kNone
-};
+using protocol::PlantFault;
 [[nodiscard]] Signal plant_fault(unsigned node_id);
 [[nodiscard]] Signal plant_fault_duration(unsigned node_id);
 

@@ -19,23 +19,13 @@
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/canopen/sdo_server.hpp"
 #include "abcd/control/types.hpp"
+#include "abcd/protocol/objects.hpp"
 
 namespace abcd::canopen {
 
-// CiA 401 (0x0191) with digital inputs (bit 16) and analog outputs (bit 19).
-inline constexpr std::uint32_t kCia401DeviceType = 0x00090191;
-inline constexpr std::size_t kAnalogOutputs = 4;
-
-// The digital inputs as abcd-plant wires them (0x6000 sub 1).
-namespace cia401_input {
-inline constexpr std::uint8_t kLowerSwitch = 0x01;
-inline constexpr std::uint8_t kUpperSwitch = 0x02;
-inline constexpr std::uint8_t kHighAlarm = 0x04;
-inline constexpr std::uint8_t kLowAlarm = 0x08;
-// A second tank's switches (abcd-plant --second-scenario).
-inline constexpr std::uint8_t kSecondLowerSwitch = 0x10;
-inline constexpr std::uint8_t kSecondUpperSwitch = 0x20;
-}  // namespace cia401_input
+using protocol::kAnalogOutputs;
+using protocol::kCia401DeviceType;
+namespace cia401_input = protocol::cia401_input;
 
 struct Cia401Options {
   NodeId node_id = 1;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "abcd/control/types.hpp"
+#include "abcd/protocol/objects.hpp"
 #include "abcd/util/enum_names.hpp"
 
 namespace abcd::canopen {
@@ -80,25 +81,7 @@ struct Cia401Setup {
 
 [[nodiscard]] std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup);
 
-// The CiA 301 objects the configuration manager knows by name.
-namespace object {
-inline constexpr std::uint16_t kDeviceType = 0x1000;
-inline constexpr std::uint16_t kDeviceName = 0x1008;
-inline constexpr std::uint16_t kStoreParameters = 0x1010;
-inline constexpr std::uint16_t kProducerHeartbeat = 0x1017;
-inline constexpr std::uint16_t kIdentity = 0x1018;  // sub 1 vendor-ID, sub 2 product code
-inline constexpr std::uint16_t kErrorBehaviour = 0x1029;
-inline constexpr std::uint16_t kRpdoCommunication = 0x1400;
-inline constexpr std::uint16_t kTpdoCommunication = 0x1800;
-inline constexpr std::uint8_t kPdoTransmissionType = 2;
-inline constexpr std::uint8_t kPdoEventTimer = 5;
-inline constexpr std::uint8_t kTransmissionEventDriven = 0xFF;  // device profile specific
-inline constexpr std::uint32_t kSaveSignature = 0x65766173;     // "save", little endian
-// CiA 401
-inline constexpr std::uint16_t kDigitalInputs8 = 0x6000;  // sub n: input byte n
-inline constexpr std::uint16_t kAnalogOutputs16 = 0x6411;
-inline constexpr std::uint16_t kAnalogOutputErrorMode = 0x6443;
-inline constexpr std::uint16_t kAnalogOutputErrorValue = 0x6444;  // integer32
-}  // namespace object
+// The CiA 301 and 401 objects, by name.
+namespace object = protocol::object;
 
 }  // namespace abcd::canopen

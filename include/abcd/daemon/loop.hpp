@@ -15,38 +15,16 @@
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/protocol/values.hpp"
 #include "abcd/util/enum_names.hpp"
 
 namespace abcd::daemon {
 
 enum class Mode : std::uint8_t { kAuto = 0, kOff = 1, kManual = 2 };
 
-// Fault bits, as in AbcdStatus.Faults (docs/can-protocol.md).
-namespace fault {
-inline constexpr std::uint8_t kSwitchTimeout = 1U << 0;
-inline constexpr std::uint8_t kSensor = 1U << 1;
-inline constexpr std::uint8_t kNoProgress = 1U << 2;
-inline constexpr std::uint8_t kBus = 1U << 3;
-inline constexpr std::uint8_t kPumpProtection = 1U << 4;
-inline constexpr std::uint8_t kSecondController = 1U << 5;
-// The loop's CANopen node is not operational, not configured or not heard from.
-inline constexpr std::uint8_t kNode = 1U << 6;
-// The node reported an error (EMCY) that it has not reset since.
-inline constexpr std::uint8_t kNodeError = 1U << 7;
-}  // namespace fault
-
-// Alarm bits, as in AbcdAlarm.Alarms (docs/can-protocol.md).
-namespace alarm {
-inline constexpr std::uint8_t kHigh = 1U << 0;  // the high alarm float is wet now
-inline constexpr std::uint8_t kLow = 1U << 1;   // the low alarm float is dry now
-// Either was, since the last clear-fault command: what an operator must acknowledge.
-inline constexpr std::uint8_t kHighLatched = 1U << 2;
-inline constexpr std::uint8_t kLowLatched = 1U << 3;
-// No progress with the stop action: the pump is stopped until the retry, or locked out
-// until clear-fault after its last try.
-inline constexpr std::uint8_t kDryRunStop = 1U << 4;
-inline constexpr std::uint8_t kLockedOut = 1U << 5;
-}  // namespace alarm
+// The bits of AbcdStatus.Faults and AbcdAlarm.Alarms.
+namespace fault = protocol::fault;
+namespace alarm = protocol::alarm;
 
 // What a "no progress" verdict (a dry-running or blocked pump, a stuck float) does.
 enum class NoProgressAction : std::uint8_t { kLog, kStop };

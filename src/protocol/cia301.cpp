@@ -1,6 +1,6 @@
-#include "abcd/canopen/protocol.hpp"
+#include "abcd/protocol/cia301.hpp"
 
-namespace abcd::canopen {
+namespace abcd::protocol {
 
 std::string_view to_string(NmtState state) {
   switch (state) {
@@ -18,18 +18,15 @@ std::string_view to_string(NmtState state) {
 
 std::optional<NmtState> nmt_state_from(std::uint8_t byte) {
   // Bit 7 is the toggle bit of node guarding, which a heartbeat sends as 0.
-  switch (byte & 0x7FU) {
-    case 0x00:
-      return NmtState::kBootUp;
-    case 0x04:
-      return NmtState::kStopped;
-    case 0x05:
-      return NmtState::kOperational;
-    case 0x7F:
-      return NmtState::kPreOperational;
-    default:
-      return std::nullopt;
+  const auto state = static_cast<NmtState>(byte & 0x7FU);
+  switch (state) {
+    case NmtState::kBootUp:
+    case NmtState::kStopped:
+    case NmtState::kOperational:
+    case NmtState::kPreOperational:
+      return state;
   }
+  return std::nullopt;
 }
 
 namespace sdo {
@@ -136,4 +133,4 @@ std::string_view describe(std::uint16_t code) {
 }
 
 }  // namespace emcy
-}  // namespace abcd::canopen
+}  // namespace abcd::protocol

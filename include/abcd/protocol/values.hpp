@@ -1,0 +1,190 @@
+// What abcd's own signals mean: AbcdStatus.Phase's phases, AbcdCommand.Command's commands,
+// the fault bits of AbcdStatus.Faults, the alarm bits of AbcdAlarm.Alarms, the pages of
+// AbcdCounters and PlantCommand.Fault's injected faults, each with its name. The names are
+// the DBC's value tables (docs/abcd.dbc, checked by tests/integration/dbc_test.cpp), the
+// journal's and STATUS='s words and the bridge's keys.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "abcd/util/enum_names.hpp"
+
+namespace abcd::protocol {
+
+// AbcdStatus.Phase: the adaptive controller's phases (control::Phase, value for value), then
+// the daemon's own modes.
+enum class StatusPhase : std::uint8_t {
+  kInitializing = 0,
+  kMeanIteration = 1,
+  kIdentifyFirst = 2,
+  kIdentifySecond = 3,
+  kSettling = 4,
+  kConstant = 5,
+  kCorrecting = 6,
+  kReidentifying = 7,
+  kOff = 8,
+  kManual = 9,
+  kFailSafe = 10,
+  kAlarm = 11,  // an alarm float's output holds (AbcdAlarm says which)
+};
+inline constexpr std::size_t kStatusPhaseCount = 12;
+// The last phase that is the controller's own.
+inline constexpr StatusPhase kLastControllerPhase = StatusPhase::kReidentifying;
+
+// Indexed by value.
+inline constexpr std::array<EnumName<StatusPhase>, kStatusPhaseCount> kStatusPhaseNames{{
+    {StatusPhase::kInitializing, "initializing"},
+    {StatusPhase::kMeanIteration, "mean-iteration"},
+    {StatusPhase::kIdentifyFirst, "identify-first"},
+    {StatusPhase::kIdentifySecond, "identify-second"},
+    {StatusPhase::kSettling, "settling"},
+    {StatusPhase::kConstant, "constant"},
+    {StatusPhase::kCorrecting, "correcting"},
+    {StatusPhase::kReidentifying, "reidentifying"},
+    {StatusPhase::kOff, "off"},
+    {StatusPhase::kManual, "manual"},
+    {StatusPhase::kFailSafe, "fail-safe"},
+    {StatusPhase::kAlarm, "alarm"},
+}};
+constexpr const auto& enum_names(StatusPhase /*tag*/) {
+  return kStatusPhaseNames;
+}
+
+// AbcdCommand.Command.
+enum class Command : std::uint8_t {
+  kAuto = 0,
+  kOff = 1,
+  kManual = 2,
+  kRelearn = 3,
+  kClearFault = 4,
+};
+inline constexpr Command kLastCommand = Command::kClearFault;
+
+// Indexed by value.
+inline constexpr std::array<EnumName<Command>, 5> kCommandNames{{
+    {Command::kAuto, "auto"},
+    {Command::kOff, "off"},
+    {Command::kManual, "manual"},
+    {Command::kRelearn, "relearn"},
+    {Command::kClearFault, "clear-fault"},
+}};
+constexpr const auto& enum_names(Command /*tag*/) {
+  return kCommandNames;
+}
+
+// A bit of AbcdStatus.Faults or AbcdAlarm.Alarms and the name the state topic and Home
+// Assistant give it.
+struct BitName {
+  std::uint8_t bit;  // the mask
+  std::string_view name;
+};
+
+// Fault bits, as in AbcdStatus.Faults (docs/can-protocol.md).
+namespace fault {
+inline constexpr std::uint8_t kSwitchTimeout = 1U << 0;
+inline constexpr std::uint8_t kSensor = 1U << 1;
+inline constexpr std::uint8_t kNoProgress = 1U << 2;
+inline constexpr std::uint8_t kBus = 1U << 3;
+inline constexpr std::uint8_t kPumpProtection = 1U << 4;
+inline constexpr std::uint8_t kSecondController = 1U << 5;
+// The loop's CANopen node is not operational, not configured or not heard from.
+inline constexpr std::uint8_t kNode = 1U << 6;
+// The node reported an error (EMCY) that it has not reset since.
+inline constexpr std::uint8_t kNodeError = 1U << 7;
+}  // namespace fault
+
+// Indexed by bit number.
+inline constexpr std::array<BitName, 8> kFaultNames{{
+    {fault::kSwitchTimeout, "switch_timeout"},
+    {fault::kSensor, "sensor"},
+    {fault::kNoProgress, "no_progress"},
+    {fault::kBus, "bus"},
+    {fault::kPumpProtection, "pump_protection"},
+    {fault::kSecondController, "second_controller"},
+    {fault::kNode, "node"},
+    {fault::kNodeError, "node_error"},
+}};
+
+// Alarm bits, as in AbcdAlarm.Alarms (docs/can-protocol.md).
+namespace alarm {
+inline constexpr std::uint8_t kHigh = 1U << 0;  // the high alarm float is wet now
+inline constexpr std::uint8_t kLow = 1U << 1;   // the low alarm float is dry now
+// Either was, since the last clear-fault command: what an operator must acknowledge.
+inline constexpr std::uint8_t kHighLatched = 1U << 2;
+inline constexpr std::uint8_t kLowLatched = 1U << 3;
+// No progress with the stop action: the pump is stopped until the retry, or locked out
+// until clear-fault after its last try.
+inline constexpr std::uint8_t kDryRunStop = 1U << 4;
+inline constexpr std::uint8_t kLockedOut = 1U << 5;
+}  // namespace alarm
+
+// Indexed by bit number.
+inline constexpr std::array<BitName, 6> kAlarmNames{{
+    {alarm::kHigh, "high_level"},
+    {alarm::kLow, "low_level"},
+    {alarm::kHighLatched, "high_latched"},
+    {alarm::kLowLatched, "low_latched"},
+    {alarm::kDryRunStop, "dry_run_stop"},
+    {alarm::kLockedOut, "locked_out"},
+}};
+
+// AbcdCounters.Page: what bytes 1-7 of the frame hold.
+namespace page {
+inline constexpr std::uint8_t kPump = 0;        // pump run time; pump starts
+inline constexpr std::uint8_t kEnergy = 1;      // full-speed equivalent; time constant T
+inline constexpr std::uint8_t kLearning = 2;    // since the model was learned; starts refused
+inline constexpr std::uint8_t kPhaseBase = 16;  // + AbcdStatus.Phase: time in that phase
+}  // namespace page
+inline constexpr std::size_t kCounterPages = 3 + kStatusPhaseCount;
+
+// PlantCommand.Fault: fault injection into abcd-plant, for tests and commissioning drills.
+enum class PlantFault : std::uint8_t {
+  kNone = 0,                // normal operation
+  kStopSending = 1,         // send no LevelSwitches (TPDO1) nor PlantLevel until kNone
+  kImpossibleSwitches = 2,  // report upper wet, lower dry until kNone
+  kGarbage = 3,             // send one burst of malformed frames on the switch ID
+  kSilentFor = 4,           // send nothing at all for `duration_s`, then resume
+  kReboot = 5,              // a power blip: the I/O module boots again, out of its box
+  kPumpDry = 6,             // the pump runs but moves nothing (dry, blocked) until kNone
+};
+
+// Indexed by value.
+inline constexpr std::array<EnumName<PlantFault>, 7> kPlantFaultNames{{
+    {PlantFault::kNone, "none"},
+    {PlantFault::kStopSending, "stop-sending"},
+    {PlantFault::kImpossibleSwitches, "impossible-switches"},
+    {PlantFault::kGarbage, "garbage"},
+    {PlantFault::kSilentFor, "silent-for"},
+    {PlantFault::kReboot, "reboot"},
+    {PlantFault::kPumpDry, "pump-dry"},
+}};
+constexpr const auto& enum_names(PlantFault /*tag*/) {
+  return kPlantFaultNames;
+}
+
+// The tables above are indexed by value or bit number, so that a name is one lookup away.
+template <typename Table>
+constexpr bool indexed_by_value(const Table& table) {
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    if (static_cast<std::size_t>(table[i].value) != i) return false;
+  }
+  return true;
+}
+template <typename Table>
+constexpr bool indexed_by_bit(const Table& table) {
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    if (table[i].bit != (1U << i)) return false;
+  }
+  return true;
+}
+static_assert(indexed_by_value(kStatusPhaseNames));
+static_assert(indexed_by_value(kCommandNames));
+static_assert(indexed_by_value(kPlantFaultNames));
+static_assert(kCommandNames.back().value == kLastCommand);
+static_assert(indexed_by_bit(kFaultNames));
+static_assert(indexed_by_bit(kAlarmNames));
+
+}  // namespace abcd::protocol
