@@ -26,8 +26,9 @@ target_compile_definitions(abcd_cli_tests PRIVATE ABCD_DAEMON="$<TARGET_FILE:abc
 add_dependencies(abcd_cli_tests abcd-daemon)
 gtest_discover_tests(abcd_cli_tests PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)
 
-# docs/abcd.dbc against the frames the library sends, through canmatrix.
-add_executable(abcd_dbc_tests dbc_test.cpp)
+# docs/abcd.dbc against the protocol headers and the frames the library sends, through
+# canmatrix.
+add_executable(abcd_dbc_tests dbc_test.cpp dbc_protocol_test.cpp)
 target_link_libraries(abcd_dbc_tests PRIVATE abcd::abcd GTest::gtest_main nlohmann_json::nlohmann_json
                                              abcd_options)
 target_compile_definitions(abcd_dbc_tests PRIVATE ABCD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
