@@ -13,6 +13,7 @@
 #include <string_view>
 
 #include "abcd/can/socket.hpp"
+#include "abcd/protocol/identifiers.hpp"
 #include "abcd/sim/emulator.hpp"
 #include "abcd/util/clock.hpp"
 #include "abcd/util/exit_codes.hpp"
@@ -206,7 +207,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("-i,--interface", o.interface, "CAN interface, e.g. can0 or vcan0")->required();
   app.add_option("--node-id", o.node_id, "CANopen node-ID of the emulated I/O node")
-      ->check(CLI::Range(1, 127));
+      ->check(CLI::Range(abcd::protocol::kFirstNodeId, abcd::protocol::kLastNodeId));
   app.add_option("--second-scenario", o.second_scenario,
                  "a second tank on the same module: its pump at the next analog output, its "
                  "switches digital inputs 4 and 5")

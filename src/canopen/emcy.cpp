@@ -11,7 +11,8 @@ constexpr std::uint8_t kEmcyLength = 8;
 
 // An identifier of the EMCY range with a valid node-ID (0x080 itself is SYNC).
 std::optional<NodeId> emcy_node(const can::Frame& frame) {
-  if (frame.extended || frame.id <= kEmcyBase || frame.id > kEmcyBase + 127) return std::nullopt;
+  if (frame.extended || frame.id <= kEmcyBase || frame.id > kEmcyBase + protocol::kLastNodeId)
+    return std::nullopt;
   return static_cast<NodeId>(frame.id - kEmcyBase);
 }
 

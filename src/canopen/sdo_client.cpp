@@ -84,7 +84,8 @@ can::Frame sdo_abort_frame(NodeId node, std::uint16_t index, std::uint8_t subind
 }
 
 SdoClient::SdoClient(NodeId node, Options options) : node_(node), options_(options) {
-  if (node < 1 || node > 127) throw std::invalid_argument("CANopen node-ID out of 1..127");
+  if (node < protocol::kFirstNodeId || node > protocol::kLastNodeId)
+    throw std::invalid_argument("CANopen node-ID out of 1..127");
 }
 
 void SdoClient::download(Seconds t, std::uint16_t index, std::uint8_t subindex,

@@ -15,6 +15,7 @@
 #include "abcd/can/layout.hpp"
 #include "abcd/config/controller_params.hpp"
 #include "abcd/config/yaml_reader.hpp"
+#include "abcd/protocol/identifiers.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -99,11 +100,13 @@ std::optional<std::uint32_t> optional_u32(YamlMap& map, std::string_view key) {
 CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   CanopenConfig c;
   if (node_id) {
-    c.node = static_cast<unsigned>(map.integer_or("node", *node_id, 1, 127));
+    c.node = static_cast<unsigned>(
+        map.integer_or("node", *node_id, protocol::kFirstNodeId, protocol::kLastNodeId));
     if (c.node != *node_id) throw map.error("node", "differs from the loop's node_id");
   } else {
     if (!map.has("node")) throw map.error_here("missing required key 'node' (1..127)");
-    c.node = static_cast<unsigned>(map.integer_or("node", 1, 1, 127));
+    c.node = static_cast<unsigned>(
+        map.integer_or("node", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
   }
   c.analog_output = static_cast<unsigned>(map.integer_or("analog_output", 1, 1, 4));
   c.nmt_master = map.boolean_or("nmt_master", true);
@@ -214,7 +217,8 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
   }
   FloatWiring floats;
   if (has_node) {
-    const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
+    const auto node = static_cast<unsigned>(
+        map.integer_or("node_id", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
     loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
     loop.lower.signal = can::layout::lower_switch(node);
     loop.upper.signal = can::layout::upper_switch(node);

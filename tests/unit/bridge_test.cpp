@@ -14,6 +14,7 @@
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/daemon/loop_set.hpp"
+#include "abcd/protocol/values.hpp"
 
 namespace abcd::bridge {
 namespace {
@@ -91,6 +92,30 @@ TEST(BridgeConfig, ReadsTheLoopsAndTheBrokerAndNamesWhatIsWrong) {
             std::string::npos);
   EXPECT_NE(error("loops: [{name: a}]\nmodbus: {address: scada.local}").find("IPv4"),
             std::string::npos);
+}
+
+// The state topic's fault and alarm keys are the protocol's names of the bits, bit by bit.
+TEST(Bridge, TheStatesFaultAndAlarmKeysAreTheProtocolsBitNames) {
+  Bridge bridge(two_loops(false));
+  double t = 1.0;
+  for (const protocol::BitName& fault : protocol::kFaultNames) {
+    (void)bridge.on_frame(t += 1.0, status(0, daemon::StatusPhase::kConstant, 5, 5, fault.bit));
+    const json state = state_of(bridge, 0);
+    ASSERT_EQ(state["fault"].size(), protocol::kFaultNames.size());
+    for (const protocol::BitName& other : protocol::kFaultNames) {
+      EXPECT_EQ(state["fault"][std::string(other.name)], other.bit == fault.bit ? "ON" : "OFF")
+          << fault.name << " set, " << other.name << " read";
+    }
+  }
+  for (const protocol::BitName& alarm_bit : protocol::kAlarmNames) {
+    (void)bridge.on_frame(t += 1.0, alarm(0, alarm_bit.bit));
+    const json state = state_of(bridge, 0);
+    ASSERT_EQ(state["alarm"].size(), protocol::kAlarmNames.size());
+    for (const protocol::BitName& other : protocol::kAlarmNames) {
+      EXPECT_EQ(state["alarm"][std::string(other.name)], other.bit == alarm_bit.bit ? "ON" : "OFF")
+          << alarm_bit.name << " set, " << other.name << " read";
+    }
+  }
 }
 
 TEST(Bridge, AStatusFrameBecomesTheLoopsRetainedStateAndOnlyChangesArePublished) {
