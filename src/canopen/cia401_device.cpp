@@ -97,7 +97,8 @@ void Cia401Device::build_pdo_objects() {
   const auto rpdo2_map = static_cast<std::uint16_t>(object::kRpdoMapping + 1);
   od_.set_value(rpdo2_map, 0, kAnalogOutputs);
   for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
-    od_.set_value(rpdo2_map, ch, mapping(object::kAnalogOutputs16, ch, 16));
+    od_.set_value(rpdo2_map, ch,
+                  mapping(object::kAnalogOutputs16, ch, protocol::kAnalogOutputBits));
   }
 
   od_.add_numeric(object::kTpdoCommunication, 0, kUnsigned8, kReadOnly, object::kPdoEventTimer);

@@ -15,6 +15,7 @@
 #include "abcd/can/layout.hpp"
 #include "abcd/config/controller_params.hpp"
 #include "abcd/config/yaml_reader.hpp"
+#include "abcd/protocol/frames.hpp"
 #include "abcd/protocol/identifiers.hpp"
 
 namespace abcd::daemon {
@@ -132,11 +133,12 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
 void check_canopen_pump(const LoopConfig& loop, const YamlMap& map, const YamlMap& actuator) {
   const CanopenConfig& c = *loop.canopen;
   const can::Signal& pump = loop.pump;
-  const unsigned first_bit = 16 * (c.analog_output - 1);
-  if (pump.order != can::ByteOrder::kIntel || pump.start_bit != first_bit || pump.length > 16) {
+  const unsigned first_bit = protocol::kAnalogOutputBits * (c.analog_output - 1);
+  if (pump.order != can::ByteOrder::kIntel || pump.start_bit != first_bit ||
+      pump.length > protocol::kAnalogOutputBits) {
     throw map.error("canopen", "analog_output " + std::to_string(c.analog_output) + " is bits " +
                                    std::to_string(first_bit) + ".." +
-                                   std::to_string(first_bit + 15) +
+                                   std::to_string(first_bit + protocol::kAnalogOutputBits - 1) +
                                    " of RPDO2 (intel, at most 16 bits), which signals.pump is not");
   }
   const double raw_min = (loop.params.actuator.min - pump.offset) / pump.factor;
@@ -223,7 +225,7 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
     loop.lower.signal = can::layout::lower_switch(node);
     loop.upper.signal = can::layout::upper_switch(node);
     loop.pump = can::layout::pump_setpoint(node);
-    loop.pump.start_bit = 16 * (loop.canopen->analog_output - 1);
+    loop.pump.start_bit = protocol::kAnalogOutputBits * (loop.canopen->analog_output - 1);
     YamlMap invert = map.map_or_empty("invert");
     loop.lower.invert = invert.boolean_or("lower", false);
     loop.upper.invert = invert.boolean_or("upper", false);
@@ -238,7 +240,7 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
     if (signals.has("high")) floats.high = read_switch(signals.map("high"), "HighAlarm");
     if (signals.has("low")) floats.low = read_switch(signals.map("low"), "LowAlarm");
     YamlMap pump = signals.map("pump");
-    loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
+    loop.pump = read_signal(pump, "PumpSetpoint", protocol::pump_setpoint::kSetpoint.factor);
     pump.finish();
     signals.finish();
     if (map.has("canopen")) loop.canopen = read_canopen(map.map("canopen"), std::nullopt);

@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "abcd/protocol/frames.hpp"
+
 namespace abcd::sim {
 namespace {
 
@@ -13,7 +15,8 @@ using protocol::PlantFault;
 
 // An analog output's raw steps per actuator unit (0.001 V per step, as PumpSetpoint): a
 // division, so that whole millivolts give exact values.
-constexpr double kStepsPerUnit = 1000.0;
+constexpr double kStepsPerUnit = 1.0 / protocol::pump_setpoint::kSetpoint.factor;
+static_assert(kStepsPerUnit == 1000.0);
 
 can::Frame frame_for(const can::Signal& signal, std::uint8_t length) {
   can::Frame frame;

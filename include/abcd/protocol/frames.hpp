@@ -54,9 +54,10 @@ inline constexpr Field kLowAlarm = input_bit("LowAlarm", cia401_input::kLowAlarm
 
 // The I/O node's RPDO2 (+ node-ID): its four 16-bit analog outputs (0x6411 sub 1-4), output
 // 1 the pump's speed, 0.001 units per bit.
-inline constexpr Message kPumpSetpoint{"PumpSetpoint", kRpdo2Base, false, 2 * kAnalogOutputs};
+inline constexpr Message kPumpSetpoint{"PumpSetpoint", kRpdo2Base, false,
+                                       kAnalogOutputs* kAnalogOutputBits / 8};
 namespace pump_setpoint {
-inline constexpr Field kSetpoint = field("PumpSetpoint", 0, 16, 0.001);
+inline constexpr Field kSetpoint = field("PumpSetpoint", 0, kAnalogOutputBits, 0.001);
 }  // namespace pump_setpoint
 
 inline constexpr Message kAbcdStatus{"AbcdStatus", kStatusBase, true, 8};

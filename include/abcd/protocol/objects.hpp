@@ -74,8 +74,9 @@ inline constexpr std::uint16_t kApplicationAreaLast = 0x9FFF;
 
 // 0x1000 of a CiA 401 (0x0191) module with digital inputs (bit 16) and analog outputs (bit 19).
 inline constexpr std::uint32_t kCia401DeviceType = 0x00090191;
-// The analog outputs of RPDO2: four 16-bit outputs fill its 8 bytes.
+// The analog outputs of RPDO2: four INTEGER16 outputs (0x6411) fill its 8 bytes.
 inline constexpr std::size_t kAnalogOutputs = 4;
+inline constexpr unsigned kAnalogOutputBits = 16;
 
 // The switch bits: the digital inputs (0x6000 sub 1, TPDO1 byte 0) as abcd-plant wires them
 // and abcd reads them by default; 1 = liquid at or above the switch or float.
