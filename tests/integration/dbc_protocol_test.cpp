@@ -4,9 +4,7 @@
 // write.
 #include <gtest/gtest.h>
 
-#include <array>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -23,6 +21,7 @@
 #include "abcd/can/signal.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/protocol/frames.hpp"
+#include "candump.hpp"
 #include "run_command.hpp"
 
 namespace abcd::protocol {
@@ -314,19 +313,6 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
   return pages;
 }
 
-std::string candump_line(const can::Frame& f) {
-  std::array<char, 64> head{};
-  (void)std::snprintf(head.data(), head.size(), "(1000000000.000000) vcan0 %0*X#",
-                      f.extended ? 8 : 3, f.id);
-  std::string line = head.data();
-  for (std::size_t i = 0; i < f.length; ++i) {
-    std::array<char, 3> byte{};
-    (void)std::snprintf(byte.data(), byte.size(), "%02X", f.data[i]);
-    line += byte.data();
-  }
-  return line;
-}
-
 // Three values a signal takes in turn: none, all ones, and one in between.
 double nth_value(const can::Signal& s, std::size_t n) {
   switch (n % 3) {
@@ -364,7 +350,7 @@ TEST(DbcProtocol, CanmatrixDecodesEveryMessageAsAbcdsCodecEncodesIt) {
         for (const Encoding& enc : encodings) {
           s.values[enc.dbc_name] = *can::decode(enc.signal, f.payload());
         }
-        log << candump_line(f) << '\n';
+        log << abcd::testing::candump_line(0.0, f) << '\n';
         sent.push_back(s);
       }
     }

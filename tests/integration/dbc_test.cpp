@@ -2,7 +2,6 @@
 // not write: an integrator's candump log must read as abcd meant it.
 #include <gtest/gtest.h>
 
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -13,6 +12,7 @@
 #include "../files.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/daemon/loop_set.hpp"
+#include "candump.hpp"
 #include "run_command.hpp"
 
 namespace abcd::daemon {
@@ -21,18 +21,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string candump_line(Seconds t, const can::Frame& f) {
-  std::array<char, 64> head{};
-  (void)std::snprintf(head.data(), head.size(), "(%.6f) vcan0 %0*X#", 1e9 + t, f.extended ? 8 : 3,
-                      f.id);
-  std::string line = head.data();
-  for (std::size_t i = 0; i < f.length; ++i) {
-    std::array<char, 3> byte{};
-    (void)std::snprintf(byte.data(), byte.size(), "%02X", f.data[i]);
-    line += byte.data();
-  }
-  return line;
-}
+using abcd::testing::candump_line;
 
 TEST(Dbc, AbcdCountersAndStatusAsTheDaemonSendsThemDecodeThroughTheDbc) {
   const fs::path dir = abcd::testing::fresh_test_directory("abcd-dbc-test");
