@@ -107,8 +107,10 @@ std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
                                   milliseconds(setup.rpdo_deadline, "RPDO deadline", true),
                                   rpdo_name + " deadline (event timer), ms"));
   if (setup.communication_error) {
-    if (*setup.communication_error > 2) {
-      throw std::invalid_argument("0x1029 communication error behaviour not in 0..2");
+    if (*setup.communication_error > object::kErrorToStopped) {
+      throw std::invalid_argument(text::hex(object::kErrorBehaviour, 4) +
+                                  " communication error behaviour not in 0.." +
+                                  std::to_string(object::kErrorToStopped));
     }
     list.push_back(ObjectWrite::u8(object::kErrorBehaviour, 1, *setup.communication_error,
                                    "NMT state on a communication error (0 pre-operational, "
