@@ -28,7 +28,7 @@ struct Options {
   unsigned node_id = 1;
   unsigned analog_output = 1;
   bool level_frame = false;
-  unsigned level_period_ms = 100;
+  unsigned level_period_ms = abcd::protocol::kPlantLevel.cycle_ms;
   std::string log;
   double speed = 1.0;
   double duration = 0.0;

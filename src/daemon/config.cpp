@@ -260,9 +260,9 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
 
   const FloatWiring floats = read_wiring(map, loop);
 
-  loop.setpoint_period = map.number_or("setpoint_period_s", 0.1, {0.01, 10.0});
-  loop.status_period = map.number_or("status_period_s", 1.0, {0.05, 60.0});
-  loop.switch_cycle = map.number_or("switch_cycle_s", 0.1, {0.001, 60.0});
+  loop.setpoint_period = map.number_or("setpoint_period_s", loop.setpoint_period, {0.01, 10.0});
+  loop.status_period = map.number_or("status_period_s", loop.status_period, {0.05, 60.0});
+  loop.switch_cycle = map.number_or("switch_cycle_s", loop.switch_cycle, {0.001, 60.0});
   p.switch_timeout = map.number_or("switch_timeout_s", 5.0 * loop.switch_cycle, {0.002, 600.0});
   if (!(p.switch_timeout > loop.switch_cycle)) {
     throw map.error("switch_timeout_s", "must be longer than switch_cycle_s (" +

@@ -52,6 +52,7 @@ struct DbcMessage {
   bool extended = false;
   std::string name;
   unsigned length = 0;
+  unsigned cycle_ms = 0;  // GenMsgCycleTime, whose default the DBC declares 0
   std::vector<DbcSignal> signals;
   std::map<std::string, std::map<long, std::string>> value_tables;
 };
@@ -87,6 +88,7 @@ std::map<std::uint32_t, DbcMessage> parse_dbc(const fs::path& path) {
   static const std::regex kSignal(
       R"(^ SG_ (\w+) ?(M|m\d+)? : (\d+)\|(\d+)@([01])([+-]) \(([^,]+),([^)]+)\) \[([^|]+)\|([^\]]+)\] \"[^\"]*\" .*$)");
   static const std::regex kValues(R"(^VAL_ (\d+) (\w+) (.*);\s*$)");
+  static const std::regex kCycle(R"(^BA_ "GenMsgCycleTime" BO_ (\d+) (\d+);\s*$)");
   std::map<std::uint32_t, DbcMessage> messages;
   std::ifstream in(path);
   DbcMessage* current = nullptr;
@@ -107,7 +109,12 @@ std::map<std::uint32_t, DbcMessage> parse_dbc(const fs::path& path) {
       const auto raw = static_cast<std::uint32_t>(std::stoul(m[1]));
       if (messages.count(raw) == 0) throw std::runtime_error("VAL_ of no message: " + line);
       messages[raw].value_tables[m[2]] = parse_values(m[3]);
-    } else if (line.starts_with(" SG_") || line.starts_with("BO_ ") || line.starts_with("VAL_ ")) {
+    } else if (std::regex_match(line, m, kCycle)) {
+      const auto raw = static_cast<std::uint32_t>(std::stoul(m[1]));
+      if (messages.count(raw) == 0) throw std::runtime_error("BA_ of no message: " + line);
+      messages[raw].cycle_ms = static_cast<unsigned>(std::stoul(m[2]));
+    } else if (line.starts_with(" SG_") || line.starts_with("BO_ ") || line.starts_with("VAL_ ") ||
+               line.starts_with("BA_ \"GenMsgCycleTime\" BO_")) {
       throw std::runtime_error("a DBC line this test cannot read: " + line);
     }
   }
@@ -248,6 +255,7 @@ TEST(DbcProtocol, EveryMessageSignalAndValueTableIsAsTheProtocolHeadersStateIt) 
     EXPECT_EQ(m.name, e.dbc_name());
     EXPECT_EQ(m.extended, e.message->extended) << m.name;
     EXPECT_EQ(m.length, e.message->length) << m.name;
+    EXPECT_EQ(m.cycle_ms, e.message->cycle_ms) << m.name << ": GenMsgCycleTime";
     ASSERT_EQ(m.signals.size(), e.signals.size())
         << m.name << ": a signal in one and not the other";
     for (const ExpectedSignal& signal : e.signals) {

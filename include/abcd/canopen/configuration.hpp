@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "abcd/control/types.hpp"
+#include "abcd/protocol/frames.hpp"
 #include "abcd/protocol/objects.hpp"
 #include "abcd/util/enum_names.hpp"
 
@@ -64,7 +65,7 @@ struct Cia401Setup {
   unsigned tpdo = 1;  // the TPDO with the switches: 0x1800 + tpdo - 1
   unsigned rpdo = 2;  // the RPDO with the analog outputs: 0x1400 + rpdo - 1
   // TPDO event timer: the switches repeat at this interval as well as on change.
-  Seconds switch_cycle = 0.1;
+  Seconds switch_cycle = protocol::cycle_seconds(protocol::kLevelSwitches);
   // RPDO deadline monitoring: the node raises EMCY 0x8250 when no RPDO came for this long.
   // 0 turns the monitoring off.
   Seconds rpdo_deadline = 0.5;

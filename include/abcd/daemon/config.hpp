@@ -12,6 +12,7 @@
 #include "abcd/can/signal.hpp"
 #include "abcd/canopen/configuration.hpp"
 #include "abcd/daemon/loop.hpp"
+#include "abcd/protocol/frames.hpp"
 #include "abcd/util/enum_names.hpp"
 
 namespace abcd::daemon {
@@ -83,10 +84,11 @@ struct LoopConfig {
   std::optional<SwitchSignal> high_alarm;  // fitted when given (params.high_alarm.fitted)
   std::optional<SwitchSignal> low_alarm;
   can::Signal pump;
-  unsigned index = 0;                    // AbcdStatus/AbcdCommand identifier offset
-  Seconds setpoint_period = 0.1;         // PumpSetpoint repetition
-  Seconds status_period = 1.0;           // AbcdStatus repetition
-  Seconds switch_cycle = 0.1;            // how often the I/O node repeats LevelSwitches
+  unsigned index = 0;  // AbcdStatus/AbcdCommand identifier offset
+  Seconds setpoint_period = protocol::cycle_seconds(protocol::kPumpSetpoint);
+  Seconds status_period = protocol::cycle_seconds(protocol::kAbcdStatus);
+  // How often the I/O node repeats LevelSwitches.
+  Seconds switch_cycle = protocol::cycle_seconds(protocol::kLevelSwitches);
   std::optional<CanopenConfig> canopen;  // none: the node is left to someone else
   friend bool operator==(const LoopConfig&, const LoopConfig&) = default;
 };

@@ -20,7 +20,14 @@ struct Message {
   std::uint32_t base;     // + loop index or node-ID
   bool extended;
   std::uint8_t length;  // the DLC abcd sends it with
+  // The DBC's GenMsgCycleTime: how often it repeats by default, in ms; 0 only on demand.
+  unsigned cycle_ms = 0;
 };
+
+// A message's default repetition in seconds.
+[[nodiscard]] constexpr double cycle_seconds(const Message& message) {
+  return message.cycle_ms / 1000.0;
+}
 
 struct Field {
   std::string_view name;
@@ -44,7 +51,7 @@ struct Field {
 }
 
 // The I/O node's TPDO1 (+ node-ID): the digital inputs, 1 = liquid at or above.
-inline constexpr Message kLevelSwitches{"LevelSwitches", kTpdo1Base, false, 1};
+inline constexpr Message kLevelSwitches{"LevelSwitches", kTpdo1Base, false, 1, 100};
 namespace level_switches {
 inline constexpr Field kLowerSwitch = input_bit("LowerSwitch", cia401_input::kLowerSwitch);
 inline constexpr Field kUpperSwitch = input_bit("UpperSwitch", cia401_input::kUpperSwitch);
@@ -54,13 +61,14 @@ inline constexpr Field kLowAlarm = input_bit("LowAlarm", cia401_input::kLowAlarm
 
 // The I/O node's RPDO2 (+ node-ID): its four 16-bit analog outputs (0x6411 sub 1-4), output
 // 1 the pump's speed, 0.001 units per bit.
-inline constexpr Message kPumpSetpoint{"PumpSetpoint", kRpdo2Base, false,
-                                       kAnalogOutputs* kAnalogOutputBits / 8};
+inline constexpr auto kRpdo2Bytes =
+    static_cast<std::uint8_t>(kAnalogOutputs * kAnalogOutputBits / 8);
+inline constexpr Message kPumpSetpoint{"PumpSetpoint", kRpdo2Base, false, kRpdo2Bytes, 100};
 namespace pump_setpoint {
 inline constexpr Field kSetpoint = field("PumpSetpoint", 0, kAnalogOutputBits, 0.001);
 }  // namespace pump_setpoint
 
-inline constexpr Message kAbcdStatus{"AbcdStatus", kStatusBase, true, 8};
+inline constexpr Message kAbcdStatus{"AbcdStatus", kStatusBase, true, 8, 1000};
 namespace status {
 inline constexpr Field kPhase = field("Phase", 0, 4);
 inline constexpr Field kCycle = field("Cycle", 4, 4);
@@ -77,14 +85,16 @@ inline constexpr Field kCommand = field("Command", 0, 8);
 inline constexpr Field kManualSpeed = field("ManualSpeed", 8, 16, 0.001);
 }  // namespace command
 
-inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 1};
+// With every AbcdStatus.
+inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 1, kAbcdStatus.cycle_ms};
 namespace alarm_frame {
 inline constexpr Field kAlarms = field("Alarms", 0, 8);
 }  // namespace alarm_frame
 
 // One page per AbcdStatus: the page in byte 0 (protocol::page), a time in seconds in bytes
 // 1-4 (saturating), and a second value in bytes 5-7 whose meaning the page gives.
-inline constexpr Message kAbcdCounters{"AbcdCounters", kCountersBase, true, 8};
+inline constexpr Message kAbcdCounters{"AbcdCounters", kCountersBase, true, 8,
+                                       kAbcdStatus.cycle_ms};
 namespace counters {
 inline constexpr Field kPage = field("Page", 0, 8);
 inline constexpr Field kSeconds = field("Seconds", 8, 32);
@@ -101,7 +111,7 @@ inline constexpr std::string_view kTimeInPrefix = "TimeIn";
 }  // namespace counters
 
 // abcd-plant's only: the emulated continuous level (mm), and fault injection.
-inline constexpr Message kPlantLevel{"PlantLevel", kPlantLevelBase, true, 4};
+inline constexpr Message kPlantLevel{"PlantLevel", kPlantLevelBase, true, 4, 100};
 namespace plant_level {
 inline constexpr Field kLevel = field("Level", 0, 32, 0.001);
 }  // namespace plant_level

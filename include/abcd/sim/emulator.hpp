@@ -17,6 +17,7 @@
 #include "abcd/canopen/cia401_device.hpp"
 #include "abcd/plant/power.hpp"
 #include "abcd/plant/switches.hpp"
+#include "abcd/protocol/frames.hpp"
 #include "abcd/sim/scenario.hpp"
 
 namespace abcd::sim {
@@ -27,8 +28,8 @@ struct EmulatorOptions {
   // Plant seconds per second of the bus: the module's timers (event timer, deadline,
   // heartbeat, SDO timeout) run on the bus's clock, as the master that set them expects.
   double speed = 1.0;
-  bool level_frame = false;    // also send PlantLevel every level_period
-  Seconds level_period = 0.1;  // plant time
+  bool level_frame = false;  // also send PlantLevel every level_period
+  Seconds level_period = protocol::cycle_seconds(protocol::kPlantLevel);  // plant time
 };
 
 struct TankSample {
