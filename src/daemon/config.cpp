@@ -10,6 +10,8 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <string>
+#include <string_view>
 #include <tuple>
 
 #include "abcd/can/layout.hpp"
@@ -46,10 +48,10 @@ can::Signal read_signal(YamlMap& map, const std::string& name, double default_fa
   return s;
 }
 
-SwitchSignal read_switch(YamlMap map, const std::string& name) {
+SwitchSignal read_switch(YamlMap map, std::string_view name) {
   SwitchSignal s;
   s.invert = map.boolean_or("invert", false);
-  s.signal = read_signal(map, name, 1.0);
+  s.signal = read_signal(map, std::string(name), 1.0);
   map.finish();
   return s;
 }
@@ -234,13 +236,18 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
     invert.finish();
   } else {
     YamlMap signals = map.map("signals");
-    loop.lower = read_switch(signals.map("lower"), "LowerSwitch");
-    loop.upper = read_switch(signals.map("upper"), "UpperSwitch");
+    loop.lower = read_switch(signals.map("lower"), protocol::level_switches::kLowerSwitch.name);
+    loop.upper = read_switch(signals.map("upper"), protocol::level_switches::kUpperSwitch.name);
     floats.explicit_signals = true;
-    if (signals.has("high")) floats.high = read_switch(signals.map("high"), "HighAlarm");
-    if (signals.has("low")) floats.low = read_switch(signals.map("low"), "LowAlarm");
+    if (signals.has("high")) {
+      floats.high = read_switch(signals.map("high"), protocol::level_switches::kHighAlarm.name);
+    }
+    if (signals.has("low")) {
+      floats.low = read_switch(signals.map("low"), protocol::level_switches::kLowAlarm.name);
+    }
     YamlMap pump = signals.map("pump");
-    loop.pump = read_signal(pump, "PumpSetpoint", protocol::pump_setpoint::kSetpoint.factor);
+    loop.pump = read_signal(pump, std::string(protocol::pump_setpoint::kSetpoint.name),
+                            protocol::pump_setpoint::kSetpoint.factor);
     pump.finish();
     signals.finish();
     if (map.has("canopen")) loop.canopen = read_canopen(map.map("canopen"), std::nullopt);

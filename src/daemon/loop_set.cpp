@@ -4,6 +4,8 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <string>
+#include <string_view>
 #include <utility>
 
 namespace abcd::daemon {
@@ -290,15 +292,16 @@ bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& 
 }
 
 bool LoopSet::take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& frame) {
-  const auto second_controller_if = [&](const can::Signal& own, const char* name) {
+  const auto second_controller_if = [&](const can::Signal& own, std::string_view name) {
     if (!own.matches(frame)) return false;
     std::array<char, 64> what{};
-    const int n = std::snprintf(what.data(), what.size(), "this loop's %s (0x%X)", name, own.id);
-    loop.logic.on_second_controller(t, n > 0 ? what.data() : name);
+    const int n = std::snprintf(what.data(), what.size(), "this loop's %.*s (0x%X)",
+                                static_cast<int>(name.size()), name.data(), own.id);
+    loop.logic.on_second_controller(t, n > 0 ? std::string(what.data()) : std::string(name));
     return true;
   };
-  const bool pump = second_controller_if(loop.config.pump, "PumpSetpoint");
-  const bool status = second_controller_if(loop.own_status, "AbcdStatus");
+  const bool pump = second_controller_if(loop.config.pump, protocol::kPumpSetpoint.name);
+  const bool status = second_controller_if(loop.own_status, protocol::kAbcdStatus.name);
   return pump || status;
 }
 
