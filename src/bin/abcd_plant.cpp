@@ -14,6 +14,7 @@
 
 #include "abcd/can/socket.hpp"
 #include "abcd/canopen/cia401_device.hpp"
+#include "abcd/protocol/identifiers.hpp"
 #include "abcd/sim/emulator.hpp"
 #include "abcd/util/clock.hpp"
 #include "abcd/util/exit_codes.hpp"
@@ -28,7 +29,7 @@ struct Options {
   unsigned node_id = 1;
   unsigned analog_output = 1;
   bool level_frame = false;
-  unsigned level_period_ms = 100;
+  unsigned level_period_ms = abcd::protocol::kPlantLevel.cycle_ms;
   std::string log;
   double speed = 1.0;
   double duration = 0.0;
@@ -208,7 +209,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("-i,--interface", o.interface, "CAN interface, e.g. can0 or vcan0");
   app.add_option("--node-id", o.node_id, "CANopen node-ID of the emulated I/O node")
-      ->check(CLI::Range(1, 127));
+      ->check(CLI::Range(abcd::protocol::kFirstNodeId, abcd::protocol::kLastNodeId));
   app.add_option("--second-scenario", o.second_scenario,
                  "a second tank on the same module: its pump at the next analog output, its "
                  "switches digital inputs 4 and 5")

@@ -133,8 +133,10 @@ void pdo_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
 
 void fault_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
   if (setup.communication_error && setup.objects.error_behaviour) {
-    if (*setup.communication_error > 2) {
-      throw std::invalid_argument("0x1029 communication error behaviour not in 0..2");
+    if (*setup.communication_error > object::kErrorToStopped) {
+      throw std::invalid_argument(text::hex(object::kErrorBehaviour, 4) +
+                                  " communication error behaviour not in 0.." +
+                                  std::to_string(object::kErrorToStopped));
     }
     list.push_back(ObjectWrite::u8(object::kErrorBehaviour, 1, *setup.communication_error,
                                    "NMT state on a communication error (0 pre-operational, "

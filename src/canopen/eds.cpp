@@ -14,6 +14,13 @@
 namespace abcd::canopen {
 namespace {
 
+// Each PDO parameter range is 0x200 indices wide (512 PDOs).
+constexpr std::uint16_t kPdoRange = 0x200;
+
+bool in_pdo_range(std::uint16_t index, std::uint16_t base) {
+  return index >= base && index < base + kPdoRange;
+}
+
 std::string lower(std::string_view s) {
   std::string out(s);
   std::transform(out.begin(), out.end(), out.begin(),
@@ -65,22 +72,21 @@ std::optional<std::int64_t> value_with_node(std::string_view text, unsigned node
 }
 
 bool known_type(std::int64_t type) {
-  switch (type) {
-    case 0x0001:
-    case 0x0002:
-    case 0x0003:
-    case 0x0004:
-    case 0x0005:
-    case 0x0006:
-    case 0x0007:
-    case 0x0008:
-    case 0x0009:
-    case 0x000A:
-    case 0x000F:
+  switch (static_cast<EdsDataType>(type)) {
+    case EdsDataType::kBoolean:
+    case EdsDataType::kInteger8:
+    case EdsDataType::kInteger16:
+    case EdsDataType::kInteger32:
+    case EdsDataType::kUnsigned8:
+    case EdsDataType::kUnsigned16:
+    case EdsDataType::kUnsigned32:
+    case EdsDataType::kReal32:
+    case EdsDataType::kVisibleString:
+    case EdsDataType::kOctetString:
+    case EdsDataType::kDomain:
       return true;
-    default:
-      return false;
   }
+  return false;
 }
 
 struct Line {
@@ -402,8 +408,8 @@ MappingEntry mapping_entry(const Eds& eds, const EdsEntry& entry, unsigned node)
   const auto value = static_cast<std::uint32_t>(eds.number(entry, node).value_or(0));
   const MappingEntry m{static_cast<std::uint16_t>(value >> 16U),
                        static_cast<std::uint8_t>((value >> 8U) & 0xFFU), value & 0xFFU};
-  // Indices below 0x1000 are CiA 301's dummy entries: a gap of the type's width.
-  if (m.index < 0x1000) return m;
+  // Indices below the communication area are CiA 301's dummy entries: a gap of a type's width.
+  if (m.index < object::kCommunicationAreaFirst) return m;
   const EdsEntry* object = eds.find(m.index, m.sub);
   if (object == nullptr) {
     throw eds.error(entry,
@@ -446,22 +452,22 @@ std::optional<Mapped> place_in(const Eds& eds, std::uint16_t map_index, std::uin
 std::optional<Mapped> find_mapping(const Eds& eds, std::uint16_t communication,
                                    std::uint16_t mapping, std::uint16_t index, std::uint8_t sub,
                                    unsigned node) {
-  for (unsigned n = 1; n <= 512; ++n) {
+  for (unsigned n = 1; n <= kPdoRange; ++n) {
     std::optional<Mapped> found =
         place_in(eds, static_cast<std::uint16_t>(mapping + n - 1), index, sub, node);
     if (!found) continue;
     found->pdo = n;
     const auto cob_index = static_cast<std::uint16_t>(communication + n - 1);
-    const EdsEntry* cob = eds.find(cob_index, 1);
+    const EdsEntry* cob = eds.find(cob_index, object::kPdoCobId);
     if (cob == nullptr) {
       throw EdsError(eds.file(), 1, "[" + text::hex(cob_index, 4).substr(2) + "sub1]",
                      "missing: the PDO's COB-ID");
     }
     const auto id = static_cast<std::uint32_t>(eds.number(*cob, node).value_or(0));
-    if ((id & 0x80000000U) != 0) {
+    if ((id & object::kCobIdInvalid) != 0) {
       throw eds.error(*cob, "the PDO is not valid by default (bit 31): abcd does not enable PDOs");
     }
-    found->id = id & 0x7FFU;
+    found->id = id & object::kCobIdMask;
     return found;
   }
   return std::nullopt;
@@ -495,12 +501,12 @@ Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel) {
     throw EdsError(eds.file(), 1, "[6411sub" + std::to_string(channel) + "]",
                    "the module has no analog output " + std::to_string(channel));
   }
-  const auto tpdo =
-      find_mapping(eds, object::kTpdoCommunication, 0x1A00, object::kDigitalInputs8, 1, node);
+  const auto tpdo = find_mapping(eds, object::kTpdoCommunication, object::kTpdoMapping,
+                                 object::kDigitalInputs8, 1, node);
   if (!tpdo) throw eds.error(*inputs, "no TPDO maps the switches' input byte");
   if (tpdo->bit % 8 != 0) throw eds.error(*inputs, "is not byte-aligned in its TPDO");
-  const auto rpdo = find_mapping(eds, object::kRpdoCommunication, 0x1600, object::kAnalogOutputs16,
-                                 output_sub, node);
+  const auto rpdo = find_mapping(eds, object::kRpdoCommunication, object::kRpdoMapping,
+                                 object::kAnalogOutputs16, output_sub, node);
   if (!rpdo) throw eds.error(*output, "no RPDO maps the analog output");
   if (!output->writable()) throw eds.error(*output, "is not writable (" + output->access + ")");
   m.tpdo = tpdo->pdo;
@@ -556,29 +562,30 @@ std::string describe(const Cia401Module& m) {
 namespace {
 
 std::string object_name(std::uint16_t index) {
-  const auto numbered = [index](const char* what, std::uint16_t base) {
-    return std::string(what) + std::to_string(index - base + 1) +
-           (base >= 0x1600 && (base == 0x1600 || base == 0x1A00) ? " mapping parameter"
-                                                                 : " communication parameter");
-  };
-  if (index >= 0x1400 && index < 0x1600) return numbered("RPDO", 0x1400);
-  if (index >= 0x1600 && index < 0x1800) return numbered("RPDO", 0x1600);
-  if (index >= 0x1800 && index < 0x1A00) return numbered("TPDO", 0x1800);
-  if (index >= 0x1A00 && index < 0x1C00) return numbered("TPDO", 0x1A00);
+  using namespace object;
+  for (const auto& [base, name] : {std::pair{kRpdoCommunication, "RPDO%u communication parameter"},
+                                   std::pair{kRpdoMapping, "RPDO%u mapping parameter"},
+                                   std::pair{kTpdoCommunication, "TPDO%u communication parameter"},
+                                   std::pair{kTpdoMapping, "TPDO%u mapping parameter"}}) {
+    if (!in_pdo_range(index, base)) continue;
+    std::array<char, 48> text{};
+    (void)std::snprintf(text.data(), text.size(), name, static_cast<unsigned>(index - base + 1));
+    return text.data();
+  }
   static const std::map<std::uint16_t, const char*> kNames{
-      {0x1000, "Device type"},
-      {0x1001, "Error register"},
-      {0x1008, "Manufacturer device name"},
-      {0x1010, "Store parameters"},
-      {0x1011, "Restore default parameters"},
-      {0x1014, "COB-ID EMCY"},
-      {0x1017, "Producer heartbeat time"},
-      {0x1018, "Identity object"},
-      {0x1029, "Error behaviour"},
-      {0x6000, "Read input 8-bit"},
-      {0x6411, "Write analog output 16-bit"},
-      {0x6443, "Analog output error mode"},
-      {0x6444, "Analog output error value"},
+      {kDeviceType, "Device type"},
+      {kErrorRegister, "Error register"},
+      {kDeviceName, "Manufacturer device name"},
+      {kStoreParameters, "Store parameters"},
+      {kRestoreParameters, "Restore default parameters"},
+      {kEmcyCobId, "COB-ID EMCY"},
+      {kProducerHeartbeat, "Producer heartbeat time"},
+      {kIdentity, "Identity object"},
+      {kErrorBehaviour, "Error behaviour"},
+      {kDigitalInputs8, "Read input 8-bit"},
+      {kAnalogOutputs16, "Write analog output 16-bit"},
+      {kAnalogOutputErrorMode, "Analog output error mode"},
+      {kAnalogOutputErrorValue, "Analog output error value"},
   };
   const auto it = kNames.find(index);
   return it == kNames.end() ? "Object " + text::hex(index, 4) : it->second;
@@ -620,9 +627,9 @@ std::string access(Access access) {
 
 // A COB-ID that holds the node-ID is written as $NODEID plus its base.
 bool holds_node_id(const Entry& e) {
-  const bool pdo =
-      (e.index >= 0x1400 && e.index < 0x1600) || (e.index >= 0x1800 && e.index < 0x1A00);
-  return (pdo && e.subindex == 1) || (e.index == 0x1014 && e.subindex == 0);
+  const bool pdo = in_pdo_range(e.index, object::kRpdoCommunication) ||
+                   in_pdo_range(e.index, object::kTpdoCommunication);
+  return (pdo && e.subindex == object::kPdoCobId) || (e.index == object::kEmcyCobId);
 }
 
 void write_entry(std::ostringstream& out, const Entry& e, const std::string& section,
@@ -654,7 +661,8 @@ std::string write_eds(const ObjectDictionary& dictionary, const EdsDeviceInfo& i
   std::vector<std::uint16_t> optional;
   std::vector<std::uint16_t> manufacturer;
   for (const auto& [index, entries] : objects) {
-    if (index == 0x1000 || index == 0x1001 || index == 0x1018) {
+    if (index == object::kDeviceType || index == object::kErrorRegister ||
+        index == object::kIdentity) {
       mandatory.push_back(index);
     } else if (index >= 0x2000 && index < 0x6000) {
       manufacturer.push_back(index);

@@ -11,11 +11,15 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <string>
+#include <string_view>
 #include <tuple>
 
 #include "abcd/can/layout.hpp"
 #include "abcd/config/controller_params.hpp"
 #include "abcd/config/yaml_reader.hpp"
+#include "abcd/protocol/frames.hpp"
+#include "abcd/protocol/identifiers.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -45,10 +49,10 @@ can::Signal read_signal(YamlMap& map, const std::string& name, double default_fa
   return s;
 }
 
-SwitchSignal read_switch(YamlMap map, const std::string& name) {
+SwitchSignal read_switch(YamlMap map, std::string_view name) {
   SwitchSignal s;
   s.invert = map.boolean_or("invert", false);
-  s.signal = read_signal(map, name, 1.0);
+  s.signal = read_signal(map, std::string(name), 1.0);
   map.finish();
   return s;
 }
@@ -106,11 +110,13 @@ std::optional<std::uint32_t> optional_u32(YamlMap& map, std::string_view key) {
 CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   CanopenConfig c;
   if (node_id) {
-    c.node = static_cast<unsigned>(map.integer_or("node", *node_id, 1, 127));
+    c.node = static_cast<unsigned>(
+        map.integer_or("node", *node_id, protocol::kFirstNodeId, protocol::kLastNodeId));
     if (c.node != *node_id) throw map.error("node", "differs from the loop's node_id");
   } else {
     if (!map.has("node")) throw map.error_here("missing required key 'node' (1..127)");
-    c.node = static_cast<unsigned>(map.integer_or("node", 1, 1, 127));
+    c.node = static_cast<unsigned>(
+        map.integer_or("node", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
   }
   c.eds = map.string_or("eds", "");
   c.analog_output =
@@ -165,8 +171,9 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
 void check_canopen_pump(const LoopConfig& loop, const YamlMap& map, const YamlMap& actuator) {
   const CanopenConfig& c = *loop.canopen;
   const can::Signal& pump = loop.pump;
-  const unsigned first_bit = c.module ? c.module->output_bit : 16 * (c.analog_output - 1);
-  const unsigned bits = c.module ? c.module->output_bits : 16;
+  const unsigned first_bit =
+      c.module ? c.module->output_bit : protocol::kAnalogOutputBits * (c.analog_output - 1);
+  const unsigned bits = c.module ? c.module->output_bits : protocol::kAnalogOutputBits;
   const std::string pdo = c.module ? "RPDO" + std::to_string(c.module->rpdo) : "RPDO2";
   if (pump.order != can::ByteOrder::kIntel || pump.start_bit != first_bit || pump.length > bits) {
     throw map.error("canopen", "analog_output " + std::to_string(c.analog_output) + " is bits " +
@@ -288,7 +295,8 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
   }
   FloatWiring floats;
   if (has_node) {
-    const auto node = static_cast<unsigned>(map.integer_or("node_id", 1, 1, 127));
+    const auto node = static_cast<unsigned>(
+        map.integer_or("node_id", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
     loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
     const auto& module = loop.canopen->module;
     // The module's TPDO and RPDO from its EDS, else CiA 401's TPDO1 and RPDO2.
@@ -302,7 +310,7 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
     loop.lower.signal = on_module(can::layout::lower_switch(node));
     loop.upper.signal = on_module(can::layout::upper_switch(node));
     loop.pump = can::layout::pump_setpoint(node);
-    loop.pump.start_bit = 16 * (loop.canopen->analog_output - 1);
+    loop.pump.start_bit = protocol::kAnalogOutputBits * (loop.canopen->analog_output - 1);
     if (module) {
       loop.pump.id = module->rpdo_id;
       loop.pump.start_bit = module->output_bit;
@@ -319,13 +327,18 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
     invert.finish();
   } else {
     YamlMap signals = map.map("signals");
-    loop.lower = read_switch(signals.map("lower"), "LowerSwitch");
-    loop.upper = read_switch(signals.map("upper"), "UpperSwitch");
+    loop.lower = read_switch(signals.map("lower"), protocol::level_switches::kLowerSwitch.name);
+    loop.upper = read_switch(signals.map("upper"), protocol::level_switches::kUpperSwitch.name);
     floats.explicit_signals = true;
-    if (signals.has("high")) floats.high = read_switch(signals.map("high"), "HighAlarm");
-    if (signals.has("low")) floats.low = read_switch(signals.map("low"), "LowAlarm");
+    if (signals.has("high")) {
+      floats.high = read_switch(signals.map("high"), protocol::level_switches::kHighAlarm.name);
+    }
+    if (signals.has("low")) {
+      floats.low = read_switch(signals.map("low"), protocol::level_switches::kLowAlarm.name);
+    }
     YamlMap pump = signals.map("pump");
-    loop.pump = read_signal(pump, "PumpSetpoint", 0.001);
+    loop.pump = read_signal(pump, std::string(protocol::pump_setpoint::kSetpoint.name),
+                            protocol::pump_setpoint::kSetpoint.factor);
     pump.finish();
     signals.finish();
     if (map.has("canopen")) read_signals_canopen(map, loop);
@@ -356,9 +369,9 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
 
   const FloatWiring floats = read_wiring(map, loop);
 
-  loop.setpoint_period = map.number_or("setpoint_period_s", 0.1, {0.01, 10.0});
-  loop.status_period = map.number_or("status_period_s", 1.0, {0.05, 60.0});
-  loop.switch_cycle = map.number_or("switch_cycle_s", 0.1, {0.001, 60.0});
+  loop.setpoint_period = map.number_or("setpoint_period_s", loop.setpoint_period, {0.01, 10.0});
+  loop.status_period = map.number_or("status_period_s", loop.status_period, {0.05, 60.0});
+  loop.switch_cycle = map.number_or("switch_cycle_s", loop.switch_cycle, {0.001, 60.0});
   p.switch_timeout = map.number_or("switch_timeout_s", 5.0 * loop.switch_cycle, {0.002, 600.0});
   if (!(p.switch_timeout > loop.switch_cycle)) {
     throw map.error("switch_timeout_s", "must be longer than switch_cycle_s (" +

@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "abcd/control/types.hpp"
+#include "abcd/protocol/frames.hpp"
+#include "abcd/protocol/objects.hpp"
 #include "abcd/util/enum_names.hpp"
 
 namespace abcd::canopen {
@@ -87,7 +89,7 @@ struct Cia401Setup {
   unsigned tpdo = 1;  // the TPDO with the switches: 0x1800 + tpdo - 1
   unsigned rpdo = 2;  // the RPDO with the analog outputs: 0x1400 + rpdo - 1
   // TPDO event timer: the switches repeat at this interval as well as on change.
-  Seconds switch_cycle = 0.1;
+  Seconds switch_cycle = protocol::cycle_seconds(protocol::kLevelSwitches);
   // RPDO deadline monitoring: the node raises EMCY 0x8250 when no RPDO came for this long.
   // 0 turns the monitoring off.
   Seconds rpdo_deadline = 0.5;
@@ -109,25 +111,7 @@ struct Cia401Setup {
 [[nodiscard]] ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value,
                                              bool sixteen_bit = false);
 
-// The CiA 301 objects the configuration manager knows by name.
-namespace object {
-inline constexpr std::uint16_t kDeviceType = 0x1000;
-inline constexpr std::uint16_t kDeviceName = 0x1008;
-inline constexpr std::uint16_t kStoreParameters = 0x1010;
-inline constexpr std::uint16_t kProducerHeartbeat = 0x1017;
-inline constexpr std::uint16_t kIdentity = 0x1018;  // sub 1 vendor-ID, sub 2 product code
-inline constexpr std::uint16_t kErrorBehaviour = 0x1029;
-inline constexpr std::uint16_t kRpdoCommunication = 0x1400;
-inline constexpr std::uint16_t kTpdoCommunication = 0x1800;
-inline constexpr std::uint8_t kPdoTransmissionType = 2;
-inline constexpr std::uint8_t kPdoEventTimer = 5;
-inline constexpr std::uint8_t kTransmissionEventDriven = 0xFF;  // device profile specific
-inline constexpr std::uint32_t kSaveSignature = 0x65766173;     // "save", little endian
-// CiA 401
-inline constexpr std::uint16_t kDigitalInputs8 = 0x6000;  // sub n: input byte n
-inline constexpr std::uint16_t kAnalogOutputs16 = 0x6411;
-inline constexpr std::uint16_t kAnalogOutputErrorMode = 0x6443;
-inline constexpr std::uint16_t kAnalogOutputErrorValue = 0x6444;  // integer32
-}  // namespace object
+// The CiA 301 and 401 objects, by name.
+namespace object = protocol::object;
 
 }  // namespace abcd::canopen
