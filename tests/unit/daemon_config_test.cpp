@@ -373,6 +373,7 @@ TEST(DaemonConfig, EveryKeyOfTheAllKeysExampleMatters) {
 TEST(DaemonConfig, EffectiveConfigurationParsesToAnEqualOne) {
   expect_round_trip(parse_daemon_config(kEveryKey, "abcd.yaml"));
   expect_round_trip(load_daemon_config(ABCD_SOURCE_DIR "/config/abcd.yaml"));
+  expect_round_trip(load_daemon_config(ABCD_SOURCE_DIR "/config/lift-station.yaml"));
   expect_round_trip(parse_daemon_config("interface: can0\nloops:\n  - {node_id: 1}\n", "d.yaml"));
 }
 
