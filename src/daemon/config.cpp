@@ -106,6 +106,24 @@ std::optional<std::uint32_t> optional_u32(YamlMap& map, std::string_view key) {
   return static_cast<std::uint32_t>(map.integer_or(key, 0, 0, 0xFFFFFFFF));
 }
 
+// A write of the configuration to an object the module's EDS describes: of the object's
+// width, and to one that can be written.
+void check_against_eds(const canopen::Eds& eds, const canopen::ObjectWrite& write,
+                       const YamlMap& where) {
+  const canopen::EdsEntry* entry = eds.find(write.index, write.subindex);
+  if (entry == nullptr) return;  // the EDS may leave out a manufacturer's object
+  const std::string object = "the EDS's " + entry->section + " (" + entry->name + ")";
+  if (!entry->writable()) {
+    throw where.error("index", object + " is " + entry->access + ": it cannot be written");
+  }
+  const unsigned bits = canopen::bits_of(entry->type);
+  if (bits != 0 && bits != 8 * write.value.size()) {
+    throw where.error("type", object + " has " + std::to_string(bits) + " bits; " +
+                                  std::string(enum_name(write.type)) + " writes " +
+                                  std::to_string(8 * write.value.size()));
+  }
+}
+
 // The loop's `canopen` map; `node_id` is the loop's, when it gave one.
 CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   CanopenConfig c;
@@ -121,11 +139,13 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   c.eds = map.string_or("eds", "");
   c.analog_output =
       static_cast<unsigned>(map.integer_or("analog_output", 1, 1, c.eds.empty() ? 4 : 254));
+  std::optional<canopen::Eds> eds;
   if (!c.eds.empty()) {
     std::filesystem::path path(c.eds);
     if (path.is_relative()) path = std::filesystem::path(map.source()).parent_path() / path;
     try {
-      c.module = canopen::cia401_module(canopen::Eds::load(path.string()), c.node, c.analog_output);
+      eds = canopen::Eds::load(path.string());
+      c.module = canopen::cia401_module(*eds, c.node, c.analog_output);
     } catch (const canopen::EdsError& e) {
       throw map.error("eds", e.what());
     }
@@ -159,7 +179,9 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   c.store = map.boolean_or("store", false);
   c.sdo_timeout = map.number_or("sdo_timeout_s", 0.5, {0.01, 60.0});
   for (YamlMap& write : map.sequence_of_maps("writes")) {
+    const YamlMap where = write;
     c.writes.push_back(read_object_write(std::move(write)));
+    if (eds) check_against_eds(*eds, c.writes.back(), where);
   }
   map.finish();
   return c;

@@ -449,6 +449,16 @@ TEST(DaemonConfig, ACouplersEdsGivesItsPdosItsScalingAndOnlyTheObjectsItHas) {
             "/tests/eds/coupler-2ao.eds:1: [6411sub3]: the module has no analog output 3");
   EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 3, canopen: {eds: none.eds}}\n"),
             "abcd.yaml:3: loops[0].canopen.eds: none.eds: cannot be read");
+  // The configuration's own writes are checked against the EDS's objects.
+  EXPECT_EQ(
+      error_of("interface: can0\nloops:\n  - node_id: 3\n    canopen:\n      " + coupler +
+               "\n      writes:\n        - {index: 0x1800, subindex: 5, type: u8, value: 3}\n"),
+      "abcd.yaml:7: loops[0].canopen.writes[0].type: the EDS's 1800sub5 (Event timer) has "
+      "16 bits; u8 writes 8");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - node_id: 3\n    canopen:\n      " + coupler +
+                     "\n      writes:\n        - {index: 0x1000, type: u32, value: 3}\n"),
+            "abcd.yaml:7: loops[0].canopen.writes[0].index: the EDS's 1000 (Device type) is ro: it "
+            "cannot be written");
 }
 
 TEST(DaemonConfig, EffectiveConfigurationShowsTheControllersStart) {
