@@ -124,21 +124,9 @@ void check_against_eds(const canopen::Eds& eds, const canopen::ObjectWrite& writ
   }
 }
 
-// The loop's `canopen` map; `node_id` is the loop's, when it gave one.
-CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
-  CanopenConfig c;
-  if (node_id) {
-    c.node = static_cast<unsigned>(
-        map.integer_or("node", *node_id, protocol::kFirstNodeId, protocol::kLastNodeId));
-    if (c.node != *node_id) throw map.error("node", "differs from the loop's node_id");
-  } else {
-    if (!map.has("node")) throw map.error_here("missing required key 'node' (1..127)");
-    c.node = static_cast<unsigned>(
-        map.integer_or("node", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
-  }
-  c.eds = map.string_or("eds", "");
-  c.analog_output =
-      static_cast<unsigned>(map.integer_or("analog_output", 1, 1, c.eds.empty() ? 4 : 254));
+// The module's EDS, when `eds` names one, and what it sets: c.module, and output_counts by
+// default.
+std::optional<canopen::Eds> read_module(YamlMap& map, CanopenConfig& c) {
   std::optional<canopen::Eds> eds;
   if (!c.eds.empty()) {
     std::filesystem::path path(c.eds);
@@ -161,6 +149,25 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
     c.output_counts = {static_cast<double>(*c.module->output_low),
                        static_cast<double>(*c.module->output_high)};
   }
+  return eds;
+}
+
+// The loop's `canopen` map; `node_id` is the loop's, when it gave one.
+CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
+  CanopenConfig c;
+  if (node_id) {
+    c.node = static_cast<unsigned>(
+        map.integer_or("node", *node_id, protocol::kFirstNodeId, protocol::kLastNodeId));
+    if (c.node != *node_id) throw map.error("node", "differs from the loop's node_id");
+  } else {
+    if (!map.has("node")) throw map.error_here("missing required key 'node' (1..127)");
+    c.node = static_cast<unsigned>(
+        map.integer_or("node", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
+  }
+  c.eds = map.string_or("eds", "");
+  c.analog_output =
+      static_cast<unsigned>(map.integer_or("analog_output", 1, 1, c.eds.empty() ? 4 : 254));
+  const std::optional<canopen::Eds> eds = read_module(map, c);
   c.nmt_master = map.boolean_or("nmt_master", true);
   c.heartbeat = map.number_or("heartbeat_s", 0.1, {0.0, 65.535});
   c.rpdo_deadline = map.number_or("rpdo_deadline_s", 0.5, {0.0, 65.535});
