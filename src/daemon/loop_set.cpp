@@ -11,6 +11,10 @@
 namespace abcd::daemon {
 namespace {
 
+constexpr const char* kNoFailSafe =
+    "no RPDO deadline (none in its EDS, refused, or rpdo_deadline_s: 0): if abcd or the bus "
+    "goes, the module keeps the pump at its last speed";
+
 bool same_model(const std::optional<control::LearnedModel>& a,
                 const std::optional<control::LearnedModel>& b) {
   if (a.has_value() != b.has_value()) return false;
@@ -151,10 +155,19 @@ std::string LoopSet::label(const ManagedNode& node) {
   return "node " + std::to_string(node.manager.config().node);
 }
 
+bool LoopSet::fails_safe(const ManagedNode& node) const {
+  const CanopenConfig& c = *loops_[node.loops.front()].config.canopen;
+  // Watching only, the other master's configuration decides: abcd cannot tell.
+  if (!c.nmt_master) return true;
+  const bool has_deadline = !c.module || c.module->objects.rpdo_deadline;
+  return c.rpdo_deadline > 0.0 && has_deadline && !node.deadline_refused;
+}
+
 void LoopSet::start_node(ManagedNode& node, Seconds t) {
   for (const std::size_t i : node.loops) {
     loops_[i].logic.on_node(t, false, label(node) + " not brought up yet");
   }
+  if (!fails_safe(node)) log_.push_back({"", "", label(node) + ": " + kNoFailSafe, true});
   node.manager.start(t);
   drain(node, t);
 }
@@ -362,6 +375,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       // out again.
       if (node.manager.state() == canopen::NodeState::kConfiguring) {
         node.inputs_on_change_only = false;
+        node.deadline_refused = false;
       }
       const bool operational = usable(node);
       each_loop([&](RunningLoop& loop) { loop.logic.on_node(t, operational, event.message); });
@@ -383,6 +397,12 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
                             ": its inputs come on change only; its heartbeat is taken as the "
                             "sign that they have not changed",
                         true});
+      }
+      if (event.index >= canopen::object::kRpdoCommunication &&
+          event.index < canopen::object::kRpdoMapping &&
+          event.subindex == canopen::object::kPdoEventTimer) {
+        node.deadline_refused = true;
+        log_.push_back({"", "", label(node) + ": " + kNoFailSafe, true});
       }
       break;
     case Kind::kInputsRead: {
@@ -693,6 +713,7 @@ void LoopSet::write_status_line(std::string& line) const {
       if (n > 0) line.append(number.data(), static_cast<std::size_t>(n));
       line += ' ';
       line += to_string(node.state());
+      if (!fails_safe(nodes_[*loop.node])) line += ", no fail-safe";
       line += ']';
     }
   }

@@ -533,6 +533,36 @@ TEST(LoopSetCanopen, AModuleFromItsEdsGetsItsOwnRpdoAtItsLengthAndItsScaling) {
   EXPECT_EQ(pump->length, 4);                               // RPDO1 maps two INTEGER16 outputs
   EXPECT_EQ(pump->data[2] | (pump->data[3] << 8U), 13824);  // 5 of 10 at 0..27648
   EXPECT_EQ(pump->data[0] | (pump->data[1] << 8U), 0);
+  // No RPDO deadline in its EDS: a dead abcd leaves its pump running, and abcd says so.
+  EXPECT_NE(set.status_line().find("[node 3 configuring, no fail-safe]"), std::string::npos)
+      << set.status_line();
+  const auto log = set.take_log();
+  EXPECT_TRUE(std::any_of(log.begin(), log.end(), [](const LogEvent& e) {
+    return e.warning && e.message.starts_with("node 3: no RPDO deadline");
+  }));
+}
+
+TEST(LoopSetCanopen, AModuleThatRefusesItsRpdoDeadlineIsShownAsNoFailSafe) {
+  Bus bus(kOneTank, {1});
+  bus.start();
+  bus.run_until(1.0);
+  EXPECT_EQ(bus.set().status_line().find("no fail-safe"), std::string::npos)
+      << bus.set().status_line();
+  // The module reboots and, this time, refuses 0x1401 sub 5.
+  bus.intercept = [&bus](const can::Frame& f) {
+    const bool deadline = f.id == 0x601 && f.data[0] == 0x2B && f.data[1] == 0x01 &&
+                          f.data[2] == 0x14 && f.data[3] == 0x05;
+    if (deadline) {
+      bus.inject(can::Frame{
+          0x581, false, false, false, 8, {0x80, 0x01, 0x14, 0x05, 0x30, 0x00, 0x09, 0x06}});
+    }
+    return deadline;
+  };
+  bus.device().power_on(bus.now());
+  bus.run_until(bus.now() + 1.0);
+  EXPECT_NE(bus.set().status_line().find("[node 1 operational, no fail-safe]"), std::string::npos)
+      << bus.set().status_line();
+  EXPECT_TRUE(bus.logged("node 1: no RPDO deadline"));
 }
 
 }  // namespace

@@ -156,6 +156,8 @@ class LoopSet {
     // The node refused the TPDO event timer: its inputs come on change only, and its
     // heartbeat is what says that silence means "no change".
     bool inputs_on_change_only = false;
+    // The node refused its RPDO deadline at this boot: it cannot fail safe by itself.
+    bool deadline_refused = false;
   };
 
   // The switches as last heard, to the loop, once both control switches have been.
@@ -185,6 +187,8 @@ class LoopSet {
   void drain(ManagedNode& node, Seconds t);
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
+  // Whether the node puts the pump at its fault value by itself when abcd's frames stop.
+  [[nodiscard]] bool fails_safe(const ManagedNode& node) const;
   // safe_output: learned: gives the loop's node the loop's safe output as its error value,
   // when it changed and the last one is old enough.
   void update_fault_value(RunningLoop& loop, Seconds t);
