@@ -56,7 +56,11 @@ Reactor::Reactor()
     : timer_(timerfd_create(CLOCK_MONOTONIC, TFD_CLOEXEC | TFD_NONBLOCK), "timerfd_create") {}
 
 void Reactor::watch(std::function<int()> descriptor, std::function<void()> on_readable) {
-  sources_.push_back({std::move(descriptor), std::move(on_readable)});
+  sources_.push_back({std::move(descriptor), std::move(on_readable), POLLIN});
+}
+
+void Reactor::watch_writable(std::function<int()> descriptor, std::function<void()> on_writable) {
+  sources_.push_back({std::move(descriptor), std::move(on_writable), POLLOUT});
 }
 
 void Reactor::on_signals(std::initializer_list<int> signals, std::function<void(int)> on_signal) {
@@ -98,7 +102,7 @@ void Reactor::collect_descriptors() {
   tags_.clear();
   for (std::size_t i = 0; i < sources_.size(); ++i) {
     // A negative number is one poll() skips: the source has none now.
-    polled_.push_back({sources_[i].descriptor(), POLLIN, 0});
+    polled_.push_back({sources_[i].descriptor(), sources_[i].events, 0});
     tags_.push_back(kFirstSource + i);
   }
   polled_.push_back({timer_.get(), POLLIN, 0});
@@ -153,7 +157,7 @@ void Reactor::dispatch(std::uint64_t tag) {
   } else if (tag == kSignals) {
     read_signals();
   } else {
-    sources_[tag - kFirstSource].on_readable();
+    sources_[tag - kFirstSource].on_ready();
   }
 }
 
@@ -182,7 +186,8 @@ int Reactor::run() {
     if (n < 0 && errno != EINTR) throw_system_error("poll");
     for (std::size_t i = 0; n > 0 && i < polled_.size() && !exit_code_; ++i) {
       check_open(i, polled_[i].revents);
-      if ((polled_[i].revents & (POLLIN | POLLERR | POLLHUP)) != 0) dispatch(tags_[i]);
+      const auto ready = static_cast<short>(polled_[i].events | POLLERR | POLLHUP);
+      if ((polled_[i].revents & ready) != 0) dispatch(tags_[i]);
     }
     if (exit_code_) break;
     // By index: after_each() from a callback adds to the list.

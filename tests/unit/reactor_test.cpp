@@ -119,6 +119,27 @@ TEST(Reactor, ReadableSourceCallsBack) {
   EXPECT_EQ(calls, 1);
 }
 
+// An empty pipe is writable at once: the write end is served while it gives its
+// descriptor, and an end that gives -1 (nothing queued) is not waited on.
+TEST(Reactor, WritableSourceIsServedOnlyWhileItGivesItsDescriptor) {
+  Reactor reactor;
+  const Pipe pipe;
+  bool wants_to_write = true;
+  int writes = 0;
+  int idle_calls = 0;
+  reactor.watch_writable([&] { return wants_to_write ? pipe.write_end.get() : -1; },
+                         [&] {
+                           ++writes;
+                           wants_to_write = false;
+                         });
+  reactor.watch_writable([] { return -1; }, [&] { ++idle_calls; });
+  auto timer_at = monotonic_now() + 50ms;
+  reactor.on_timer([&] { return timer_at; }, [&] { reactor.stop(3); });
+  EXPECT_EQ(reactor.run(), 3);
+  EXPECT_EQ(writes, 1);
+  EXPECT_EQ(idle_calls, 0);
+}
+
 // A switch frame and a due timer in the same wake-up: the frame is answered first, so that
 // the pump's answer does not wait for the timer's work.
 TEST(Reactor, AReadySourceIsServedBeforeTheTimerOfTheSameWakeUp) {

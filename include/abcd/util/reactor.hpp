@@ -35,6 +35,9 @@ class Reactor {
   // descriptor that is not open is its owner's bug: given again after poll() said so, run()
   // throws std::logic_error naming it, rather than wake up at once for ever.
   void watch(std::function<int()> descriptor, std::function<void()> on_readable);
+  // The same for writability: a client with output queued gives its descriptor, and -1
+  // when it has none, so that an idle connection does not wake the loop at every wait.
+  void watch_writable(std::function<int()> descriptor, std::function<void()> on_writable);
   // Blocks these signals for the calling thread and calls on_signal(signo) for each one
   // that arrives (through a signalfd). A later call adds signals with their own callback.
   void on_signals(std::initializer_list<int> signals, std::function<void(int)> on_signal);
@@ -57,7 +60,8 @@ class Reactor {
  private:
   struct Source {
     std::function<int()> descriptor;
-    std::function<void()> on_readable;
+    std::function<void()> on_ready;
+    short events = POLLIN;
     int closed = -1;  // the descriptor poll() last found not open
   };
 
