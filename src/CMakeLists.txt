@@ -18,6 +18,7 @@ add_library(abcd
   control/baselines.cpp
   control/identification.cpp
   bridge/bridge.cpp
+  bridge/modbus_request.cpp
   daemon/config.cpp
   daemon/frames.cpp
   daemon/loop.cpp

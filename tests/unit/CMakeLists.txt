@@ -12,6 +12,7 @@ add_executable(abcd_unit_tests
   daemon_loop_test.cpp
   loop_set_test.cpp
   loop_set_canopen_test.cpp
+  modbus_request_test.cpp
   runner_test.cpp
   state_file_test.cpp
   state_store_test.cpp
@@ -25,6 +26,7 @@ add_executable(abcd_unit_tests
   posix_test.cpp
   pump_policy_test.cpp
   reactor_test.cpp
+  retry_delay_test.cpp
   scenario_test.cpp
   signal_test.cpp
   site_scenarios_test.cpp
