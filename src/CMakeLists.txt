@@ -98,6 +98,9 @@ target_link_libraries(abcd-plant PRIVATE abcd::abcd CLI11::CLI11 abcd_options)
 install(TARGETS abcd-daemon abcd-sim abcd-plant RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(Mosquitto_FOUND AND Modbus_FOUND)
+  # The bridge's network I/O is in the library too, where libmosquitto and libmodbus are.
+  target_sources(abcd PRIVATE bridge/modbus_server.cpp bridge/mqtt_client.cpp bridge/service.cpp)
+  target_link_libraries(abcd PRIVATE PkgConfig::Mosquitto PkgConfig::Modbus)
   add_executable(abcd-bridge bin/abcd_bridge.cpp)
   target_link_libraries(abcd-bridge PRIVATE abcd::abcd CLI11::CLI11 spdlog::spdlog
                                             PkgConfig::Mosquitto PkgConfig::Modbus abcd_options)

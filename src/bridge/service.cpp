@@ -1,0 +1,209 @@
+#include "abcd/bridge/service.hpp"
+
+#include <spdlog/spdlog.h>
+#include <algorithm>
+#include <variant>
+
+#include "abcd/bridge/modbus_server.hpp"
+#include "abcd/canopen/protocol.hpp"
+#include "abcd/daemon/frames.hpp"
+#include "abcd/util/clock.hpp"
+#include "abcd/util/reactor.hpp"
+
+namespace abcd::bridge {
+namespace {
+
+using namespace std::chrono_literals;
+
+constexpr auto kNone = std::chrono::nanoseconds::max();
+
+// A module's heartbeat alone is 10 frames a second, and a wake-up costs more than a frame:
+// its NMT state is read in rounds of this.
+constexpr std::chrono::nanoseconds kHeartbeatRound = 250ms;
+// The longest a wake-up waits for keep-alive, loops gone quiet and interfaces that came back
+// when nothing else wakes the bridge.
+constexpr std::chrono::nanoseconds kTick = 1s;
+// The frames one wake-up takes at most; the socket's buffer keeps the rest for the next.
+constexpr int kMostFramesPerWakeUp = 4096;
+
+Seconds seconds_of(std::chrono::nanoseconds t) {
+  return std::chrono::duration<double>(t).count();
+}
+
+can::SocketOptions options(std::vector<can::Filter> filters) {
+  can::SocketOptions options;
+  options.error_frames = false;
+  options.filters = std::move(filters);
+  // Room for the frames of a wake-up that comes late.
+  options.receive_buffer_bytes = 1 << 20;
+  return options;
+}
+
+can::SocketOptions abcd_frames(const BridgeConfig& config) {
+  std::vector<can::Filter> filters;
+  for (unsigned i = 0; i < config.loops.size(); ++i) {
+    filters.push_back({daemon::frames::status_phase(i).id, true});
+    filters.push_back({daemon::frames::alarms(i).id, true});
+    filters.push_back({daemon::frames::counters_page(i).id, true});
+  }
+  return options(std::move(filters));
+}
+
+// Empty when no loop has a module: a socket without filters would receive every frame.
+std::vector<can::Filter> heartbeat_filters(const BridgeConfig& config) {
+  std::vector<can::Filter> filters;
+  for (const auto& loop : config.loops) {
+    if (loop.node_id) filters.push_back({canopen::heartbeat_id(*loop.node_id), false});
+  }
+  return filters;
+}
+
+}  // namespace
+
+Service::Service(const BridgeConfig& config)
+    : bridge_(config),
+      frames_{can::CanSocket(config.interface, abcd_frames(config))},
+      mqtt_(config.mqtt,
+            {bridge_.bridge_availability_topic(), std::string(Bridge::offline()), true},
+            {[this] { on_connected(); },
+             [this](std::string_view topic, std::string_view payload, bool retained) {
+               on_message(topic, payload, retained);
+             }}) {
+  if (auto filters = heartbeat_filters(config); !filters.empty()) {
+    heartbeats_ =
+        std::make_unique<Bus>(Bus{can::CanSocket(config.interface, options(std::move(filters)))});
+  }
+  if (config.modbus.enabled) {
+    modbus_ = std::make_unique<ModbusServer>(config.modbus, bridge_,
+                                             [this](const can::Frame& f) { return send(f); });
+  }
+}
+
+Service::~Service() = default;
+
+void Service::start(util::Reactor& reactor) {
+  // A re-opened socket has a new descriptor: the reactor asks for it before every wait.
+  reactor.watch([this] { return frames_.down ? -1 : frames_.socket.fd(); },
+                [this] { on_frames(); });
+  if (heartbeats_) {
+    reactor.watch(
+        [this] {
+          const bool watched = !heartbeats_->down && heartbeats_due_ == kNone;
+          return watched ? heartbeats_->socket.fd() : -1;
+        },
+        [this] { on_heartbeats(); });
+  }
+  mqtt_.watch(reactor);
+  if (modbus_) modbus_->watch(reactor);
+  reactor.on_timer([this] { return next_wakeup(); }, [] {});
+  reactor.after_each([this] { tick(); });
+  mqtt_.start();
+  tick();
+  spdlog::info("bridging {} loop(s) on {}", bridge_.config().loops.size(),
+               bridge_.config().interface);
+}
+
+void Service::stop() {
+  mqtt_.publish_last_and_disconnect(
+      {bridge_.bridge_availability_topic(), std::string(Bridge::offline()), true}, 500ms);
+}
+
+int Service::drain(Bus& bus) {
+  const Seconds t = seconds_of(util::monotonic_now());
+  int frames = 0;
+  while (!bus.down && frames < kMostFramesPerWakeUp) {
+    const auto result = bus.socket.receive();
+    if (result.status != can::ReceiveStatus::kReceived) {
+      bus.down = result.status == can::ReceiveStatus::kInterfaceDown;
+      break;
+    }
+    ++frames;
+    if (!result.received.is_error) bridge_.on_frame(t, result.received.frame);
+  }
+  return frames;
+}
+
+void Service::on_frames() {
+  drain(frames_);
+  publish_changes();
+}
+
+void Service::on_heartbeats() {
+  if (drain(*heartbeats_) > 0) heartbeats_due_ = util::monotonic_now() + kHeartbeatRound;
+  publish_changes();
+}
+
+void Service::tick() {
+  const auto now = util::monotonic_now();
+  next_tick_ = now + kTick;
+  mqtt_.on_tick(now);
+  for (Bus* bus : {&frames_, heartbeats_.get()}) {
+    if (bus == nullptr || !bus->down || !bus->socket.reopen()) continue;
+    bus->down = false;
+    spdlog::info("{} is back", bus->socket.interface());
+  }
+  if (heartbeats_ && now >= heartbeats_due_) {
+    // Found none: watched again, so that the next one is read when it comes.
+    heartbeats_due_ = drain(*heartbeats_) > 0 ? now + kHeartbeatRound : kNone;
+  }
+  publish_changes();
+}
+
+std::chrono::nanoseconds Service::next_wakeup() const {
+  return std::min({next_tick_, heartbeats_due_, mqtt_.next_attempt()});
+}
+
+void Service::publish_changes() {
+  for (const auto& message : bridge_.take_changes(seconds_of(util::monotonic_now()))) {
+    mqtt_.publish(message);
+  }
+}
+
+void Service::on_connected() {
+  // Before the new list goes out: the broker answers with the retained one of the last run.
+  mqtt_.subscribe(bridge_.discovery_list_topic());
+  if (bridge_.config().mqtt.commands) mqtt_.subscribe(bridge_.command_filter());
+  for (const auto& message : bridge_.everything(seconds_of(util::monotonic_now()))) {
+    mqtt_.publish(message);
+  }
+}
+
+void Service::on_message(std::string_view topic, std::string_view payload, bool retained) {
+  if (topic == bridge_.discovery_list_topic()) {
+    // Retained: the last run's list. Not retained: this run's own, echoed back.
+    if (!retained) return;
+    for (const auto& stale : bridge_.retire_stale_discovery(payload)) {
+      spdlog::info("Home Assistant entity {} is no longer configured: removed", stale.topic);
+      mqtt_.publish(stale);
+    }
+    return;
+  }
+  // A retained command would run again at every connection: commands are events.
+  if (retained) {
+    spdlog::warn("MQTT command on {} ignored: it is retained (publish commands without -r)", topic);
+    return;
+  }
+  command(topic, payload);
+}
+
+void Service::command(std::string_view topic, std::string_view payload) {
+  auto result = bridge_.command(topic, payload);
+  if (const auto* refused = std::get_if<std::string>(&result)) {
+    spdlog::warn("MQTT command on {} ignored: {}", topic, *refused);
+    return;
+  }
+  const auto status = frames_.socket.send(std::get<can::Frame>(result));
+  if (status == can::SendStatus::kSent) {
+    spdlog::info("MQTT command on {}: sent", topic);
+  } else {
+    spdlog::warn(
+        "MQTT command on {}: not sent, {}", topic,
+        status == can::SendStatus::kQueueFull ? "the bus queue is full" : "the interface is down");
+  }
+}
+
+bool Service::send(const can::Frame& frame) {
+  return frames_.socket.send(frame) == can::SendStatus::kSent;
+}
+
+}  // namespace abcd::bridge
