@@ -64,6 +64,8 @@ void MqttClient::start() {
 
 void MqttClient::on_tick(std::chrono::nanoseconds now) {
   if (mosquitto_socket(client_) >= 0) {
+    if (now < next_keepalive_check_) return;
+    next_keepalive_check_ = now + std::chrono::seconds(1);
     check_connection(mosquitto_loop_misc(client_));
     return;
   }

@@ -15,11 +15,6 @@ namespace {
 
 using namespace std::chrono_literals;
 
-constexpr auto kNone = std::chrono::nanoseconds::max();
-
-// A module's heartbeat alone is 10 frames a second, and a wake-up costs more than a frame:
-// its NMT state is read in rounds of this.
-constexpr std::chrono::nanoseconds kHeartbeatRound = 250ms;
 // The longest a wake-up waits for keep-alive, loops gone quiet and interfaces that came back
 // when nothing else wakes the bridge.
 constexpr std::chrono::nanoseconds kTick = 1s;
@@ -83,16 +78,8 @@ Service::~Service() = default;
 
 void Service::start(util::Reactor& reactor) {
   // A re-opened socket has a new descriptor: the reactor asks for it before every wait.
-  reactor.watch([this] { return frames_.down ? -1 : frames_.socket.fd(); },
-                [this] { on_frames(); });
-  if (heartbeats_) {
-    reactor.watch(
-        [this] {
-          const bool watched = !heartbeats_->down && heartbeats_due_ == kNone;
-          return watched ? heartbeats_->socket.fd() : -1;
-        },
-        [this] { on_heartbeats(); });
-  }
+  // Read by tick(), which follows every wake-up, this one's in the same.
+  reactor.watch([this] { return frames_.down ? -1 : frames_.socket.fd(); }, [] {});
   mqtt_.watch(reactor);
   if (modbus_) modbus_->watch(reactor);
   reactor.on_timer([this] { return next_wakeup(); }, [] {});
@@ -108,8 +95,7 @@ void Service::stop() {
       {bridge_.bridge_availability_topic(), std::string(Bridge::offline()), true}, 500ms);
 }
 
-int Service::drain(Bus& bus) {
-  const Seconds t = seconds_of(util::monotonic_now());
+int Service::drain(Bus& bus, Seconds t) {
   int frames = 0;
   while (!bus.down && frames < kMostFramesPerWakeUp) {
     const auto result = bus.socket.receive();
@@ -123,38 +109,33 @@ int Service::drain(Bus& bus) {
   return frames;
 }
 
-void Service::on_frames() {
-  drain(frames_);
-  publish_changes();
-}
-
-void Service::on_heartbeats() {
-  if (drain(*heartbeats_) > 0) heartbeats_due_ = util::monotonic_now() + kHeartbeatRound;
-  publish_changes();
-}
-
 void Service::tick() {
+  // One clock reading for the whole wake-up: the bridge is idle but for these, and under a
+  // hypervisor without a fast clock each reading is a system call.
   const auto now = util::monotonic_now();
-  next_tick_ = now + kTick;
+  const Seconds t = seconds_of(now);
+  drain(frames_, t);
+  // Not watched: a module's heartbeat alone is 10 frames a second, and a wake-up costs more
+  // than a frame. What came since the last wake-up is read with it.
+  if (heartbeats_) drain(*heartbeats_, t);
+  publish_changes(t);
   mqtt_.on_tick(now);
   for (Bus* bus : {&frames_, heartbeats_.get()}) {
     if (bus == nullptr || !bus->down || !bus->socket.reopen()) continue;
     bus->down = false;
     spdlog::info("{} is back", bus->socket.interface());
   }
-  if (heartbeats_ && now >= heartbeats_due_) {
-    // Found none: watched again, so that the next one is read when it comes.
-    heartbeats_due_ = drain(*heartbeats_) > 0 ? now + kHeartbeatRound : kNone;
-  }
-  publish_changes();
+  // Moved on only when half of it has passed: the timer is re-armed (a system call) at most
+  // twice a tick, not at every frame.
+  if (next_tick_ - now < kTick / 2) next_tick_ = now + kTick;
 }
 
 std::chrono::nanoseconds Service::next_wakeup() const {
-  return std::min({next_tick_, heartbeats_due_, mqtt_.next_attempt()});
+  return std::min(next_tick_, mqtt_.next_attempt());
 }
 
-void Service::publish_changes() {
-  for (const auto& message : bridge_.take_changes(seconds_of(util::monotonic_now()))) {
+void Service::publish_changes(Seconds t) {
+  for (const auto& message : bridge_.take_changes(t)) {
     mqtt_.publish(message);
   }
 }

@@ -44,7 +44,8 @@ class MqttClient {
   void watch(util::Reactor& reactor);
   // Asynchronous: a broker that is not there yet is retried with the back-off.
   void start();
-  // Keep-alive, and the next attempt once it is due; called at every wake-up.
+  // Keep-alive (at most once a second: libmosquitto counts it in seconds), and the next
+  // attempt once it is due; called at every wake-up.
   void on_tick(std::chrono::nanoseconds now);
   // When on_tick() has something to do at the latest (the next attempt);
   // nanoseconds::max() when nothing but the keep-alive.
@@ -78,6 +79,7 @@ class MqttClient {
   mosquitto* client_ = nullptr;
   RetryDelay retry_delay_;
   std::chrono::nanoseconds retry_at_ = std::chrono::nanoseconds::max();  // max: none due
+  std::chrono::nanoseconds next_keepalive_check_{0};
   bool connected_ = false;
   bool stopping_ = false;
 };

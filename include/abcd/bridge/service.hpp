@@ -1,6 +1,7 @@
 // abcd-bridge's I/O around bridge::Bridge, all of it on one util::Reactor and one thread:
 // the CAN socket of abcd's frames read as soon as one arrives, the heartbeats of the loops'
-// modules in rounds, the MQTT client, and the Modbus TCP server when configured.
+// modules with whatever else wakes it (at least once a second), the MQTT client, and the
+// Modbus TCP server when configured.
 #pragma once
 
 #include <chrono>
@@ -40,15 +41,14 @@ class Service {
     bool down = false;
   };
 
-  // Reads what `bus` holds into the bridge; the number of frames.
-  int drain(Bus& bus);
-  void on_frames();
-  void on_heartbeats();
-  // The work of every wake-up: keep-alive and reconnection, interfaces that came back,
-  // heartbeats whose round is due, loops that went quiet.
+  // Reads what `bus` holds into the bridge, as received at t; the number of frames.
+  int drain(Bus& bus, Seconds t);
+  // The work of every wake-up: the frames that came, and what they changed to MQTT in the
+  // same wake-up; loops that went quiet, keep-alive and reconnection, interfaces that came
+  // back.
   void tick();
   [[nodiscard]] std::chrono::nanoseconds next_wakeup() const;
-  void publish_changes();
+  void publish_changes(Seconds t);
   void on_connected();
   void on_message(std::string_view topic, std::string_view payload, bool retained);
   void command(std::string_view topic, std::string_view payload);
@@ -56,10 +56,8 @@ class Service {
 
   Bridge bridge_;
   Bus frames_;
-  std::unique_ptr<Bus> heartbeats_;  // when a loop has a module
-  // Heartbeats are read in rounds: after a round that found some, the socket is left alone
-  // until this instant (nanoseconds::max() while it is watched).
-  std::chrono::nanoseconds heartbeats_due_ = std::chrono::nanoseconds::max();
+  // When a loop has a module: its heartbeats, read at every wake-up, not waking the bridge.
+  std::unique_ptr<Bus> heartbeats_;
   std::chrono::nanoseconds next_tick_{0};
   MqttClient mqtt_;
   std::unique_ptr<ModbusServer> modbus_;
