@@ -19,9 +19,11 @@
 // lists of both; it exits 1 when any target is missed.
 //
 //   abcd_daemon_bench INTERFACE ABCD ABCD_PLANT SOURCE_DIR [SECONDS [PARTS]]
+#include <arpa/inet.h>
 #include <linux/can.h>
 #include <linux/can/raw.h>
 #include <net/if.h>
+#include <netinet/in.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -670,6 +672,110 @@ void many(const std::string& interface, const std::string& abcd, const std::stri
                 !daemon_dropped && drops == 0);
 }
 
+// How late each counters message reached mosquitto_sub after the frame it follows (the last
+// AbcdCounters page of a round), in seconds: `received` has mosquitto_sub's "%U %t" lines,
+// `last_pages` the kernel times of those frames, both CLOCK_REALTIME.
+std::vector<double> state_delays(const std::string& received, const std::string& topic,
+                                 const std::vector<double>& last_pages) {
+  std::vector<double> delays;
+  std::ifstream in(received);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream fields(line);
+    double at = 0.0;
+    std::string got;
+    if (!(fields >> at >> got) || got != topic) continue;
+    // The frame it follows: the latest at or before it, and no more than a second before.
+    const auto after = std::upper_bound(last_pages.begin(), last_pages.end(), at);
+    if (after == last_pages.begin() || at - *std::prev(after) > 1.0) continue;
+    delays.push_back(at - *std::prev(after));
+  }
+  return delays;
+}
+
+// What the bridge part measured, as figures and judged targets.
+struct BridgeRun {
+  int seconds = 0;
+  std::uint64_t frames = 0;
+  long messages = 0;
+  double bridge_cpu = 0.0;
+  double sub_cpu = 0.0;
+  long peak_kib = 0;
+  bool left_constant = false;
+  std::vector<double> delays;  // s
+};
+
+// The bus for run.seconds: its frames counted, whether loop 0 left the constant phase, and
+// the kernel times of the last AbcdCounters page of each round (CLOCK_REALTIME).
+std::vector<double> observe_idle(abcd::can::CanSocket& observer, BridgeRun& run) {
+  const auto phase = abcd::daemon::frames::status_phase(0);
+  const auto page = abcd::daemon::frames::counters_page(0);
+  const double last_page =
+      abcd::daemon::frames::page::kPhaseBase + abcd::daemon::kStatusPhaseCount - 1;
+  std::vector<double> last_pages;
+  (void)observe(observer, std::chrono::seconds(run.seconds), [&](double t, const auto& f) {
+    ++run.frames;
+    if (phase.matches(f)) {
+      run.left_constant =
+          run.left_constant || abcd::can::decode(phase, f.payload()) != kPhaseConstant;
+    }
+    if (page.matches(f) && abcd::can::decode(page, f.payload()) == last_page) {
+      last_pages.push_back(t);
+    }
+  });
+  return last_pages;
+}
+
+void report(const BridgeRun& run, Targets& targets) {
+  std::printf(
+      "bridge, %d s with abcd at constant output (%llu frames on the bus, %ld MQTT "
+      "messages to the subscriber)\n",
+      run.seconds, static_cast<unsigned long long>(run.frames), run.messages);
+  std::printf("  CPU: abcd-bridge %.4f s (%.3f %% of a core), mosquitto_sub %.4f s, ratio %.2f\n",
+              run.bridge_cpu, 100.0 * run.bridge_cpu / run.seconds, run.sub_cpu,
+              run.sub_cpu > 0 ? run.bridge_cpu / run.sub_cpu : std::nan(""));
+  const double worst = run.delays.empty() ? std::nan("") : percentile(run.delays, 1.0);
+  std::printf(
+      "  state delay (counters message after its frame, at mosquitto_sub): median "
+      "%.1f ms, max %.1f ms, %zu messages\n",
+      percentile(run.delays, 0.5) * 1e3, worst * 1e3, run.delays.size());
+  std::printf("  peak RSS of abcd-bridge: %.2f MiB\n", static_cast<double>(run.peak_kib) / 1024.0);
+  targets.judge("bridge: constant output kept", run.left_constant ? "left" : "kept",
+                !run.left_constant);
+  // An idle state topic stays idle: the counters once per 15 s round, nothing else.
+  const long most = run.seconds / 15 + 2;
+  targets.judge("bridge: at most one counters message per 15 s while idle",
+                std::to_string(run.messages) + " messages in " + std::to_string(run.seconds) + " s",
+                run.messages <= most);
+  targets.judge("bridge: under 0.5 % of a core while idle",
+                decimal(100.0 * run.bridge_cpu / run.seconds, 3) + " %",
+                run.bridge_cpu / run.seconds < 0.005);
+  targets.judge("bridge: idle CPU at most 2x mosquitto_sub's",
+                decimal(run.sub_cpu > 0 ? run.bridge_cpu / run.sub_cpu : std::nan(""), 2) + "x",
+                run.bridge_cpu <= 2.0 * run.sub_cpu);
+  targets.judge("bridge: state on the broker within 20 ms of the frame",
+                run.delays.empty() ? "no message" : decimal(worst * 1e3, 1) + " ms",
+                !run.delays.empty() && worst <= 0.020);
+}
+
+// Whether something accepts TCP connections on 127.0.0.1:`port` within `limit`: a broker
+// under TCG takes longer than a second to listen, and a subscriber started before it exits.
+bool listening(int port, std::chrono::seconds limit) {
+  const auto end = Clock::now() + limit;
+  while (Clock::now() < end) {
+    const int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_port = htons(static_cast<std::uint16_t>(port));
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    const bool accepted =
+        fd >= 0 && connect(fd, reinterpret_cast<const sockaddr*>(&address), sizeof address) == 0;
+    if (fd >= 0) close(fd);
+    if (accepted) return true;
+    std::this_thread::sleep_for(100ms);
+  }
+  return false;
+}
+
 // The bridge and mosquitto_sub, side by side on one broker, while abcd holds a constant output:
 // both are idle but for the bridge's AbcdStatus and AbcdCounters frames (1 Hz each) and the
 // counters topic every 15 s, which mosquitto_sub receives too.
@@ -690,17 +796,19 @@ void bridge(const std::string& interface, const std::string& abcd, const std::st
   options.error_frames = false;
   abcd::can::CanSocket observer(interface, options);
   Process broker({"mosquitto", "-c", broker_config}, "/tmp/abcd-bench-mosquitto.log");
-  std::this_thread::sleep_for(1s);
+  if (!listening(std::stoi(port), 20s)) {
+    targets.judge("bridge: the broker listening within 20 s", "not listening", false);
+    return;
+  }
   Process plant_process({plant, scenario, "-i", interface}, "/tmp/abcd-bench-plant.log");
   Process daemon({abcd, "-c", config}, "/tmp/abcd-bench-daemon.log");
   Process bridge_process({bridge_binary, "-c", bridge_config}, "/tmp/abcd-bench-bridge.log");
   const std::string received = "/tmp/abcd-bench-sub.txt";
   Process subscriber({"sh", "-c",
                       "exec mosquitto_sub -h 127.0.0.1 -p " + port +
-                          " -t 'abcd/#' -t 'homeassistant/#' -F '%t' >" + received},
+                          " -t 'abcd/#' -t 'homeassistant/#' -F '%U %t' >" + received},
                      "/tmp/abcd-bench-sub.log");
 
-  const auto phase = abcd::daemon::frames::status_phase(0);
   if (!reaches_constant(observer, 120s)) {
     targets.judge("bridge: abcd at constant output within 120 s", "not reached", false);
     return;
@@ -710,37 +818,19 @@ void bridge(const std::string& interface, const std::string& abcd, const std::st
     std::ifstream in(received);
     return std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n');
   };
+  BridgeRun run;
+  run.seconds = seconds;
   const auto messages_before = lines();
   const double bridge_start = cpu_seconds_fine(bridge_process.pid());
   const double sub_start = cpu_seconds_fine(subscriber.pid());
-  bool left_constant = false;
-  std::uint64_t frames = 0;
-  (void)observe(observer, std::chrono::seconds(seconds), [&](double, const auto& f) {
-    ++frames;
-    if (phase.matches(f)) {
-      left_constant = left_constant || abcd::can::decode(phase, f.payload()) != kPhaseConstant;
-    }
-  });
-  const double bridge_cpu = cpu_seconds_fine(bridge_process.pid()) - bridge_start;
-  const double sub_cpu = cpu_seconds_fine(subscriber.pid()) - sub_start;
-  const auto messages = lines() - messages_before;
-  const long peak_kib = status_kib(bridge_process.pid(), "VmHWM");
-  std::printf(
-      "bridge, %d s with abcd at constant output (%llu frames on the bus, %ld MQTT "
-      "messages to the subscriber)\n",
-      seconds, static_cast<unsigned long long>(frames), static_cast<long>(messages));
-  std::printf("  CPU: abcd-bridge %.4f s (%.3f %% of a core), mosquitto_sub %.4f s, ratio %.2f\n",
-              bridge_cpu, 100.0 * bridge_cpu / seconds, sub_cpu,
-              sub_cpu > 0 ? bridge_cpu / sub_cpu : std::nan(""));
-  std::printf("  peak RSS of abcd-bridge: %.2f MiB\n", static_cast<double>(peak_kib) / 1024.0);
-  targets.judge("bridge: constant output kept", left_constant ? "left" : "kept", !left_constant);
-  // An idle state topic stays idle: the counters once per 15 s round, nothing else.
-  const long most = seconds / 15 + 2;
-  targets.judge("bridge: at most one counters message per 15 s while idle",
-                std::to_string(messages) + " messages in " + std::to_string(seconds) + " s",
-                messages <= most);
-  targets.judge("bridge: under 0.5 % of a core while idle",
-                decimal(100.0 * bridge_cpu / seconds, 3) + " %", bridge_cpu / seconds < 0.005);
+  const std::vector<double> last_pages = observe_idle(observer, run);
+  run.bridge_cpu = cpu_seconds_fine(bridge_process.pid()) - bridge_start;
+  run.sub_cpu = cpu_seconds_fine(subscriber.pid()) - sub_start;
+  std::this_thread::sleep_for(1s);  // the message of the last frame observed
+  run.messages = static_cast<long>(lines() - messages_before);
+  run.peak_kib = status_kib(bridge_process.pid(), "VmHWM");
+  run.delays = state_delays(received, "abcd/tank1/counters", last_pages);
+  report(run, targets);
 }
 
 }  // namespace
