@@ -16,6 +16,7 @@
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/protocol/values.hpp"
 
 namespace abcd::bridge {
 namespace {
@@ -23,13 +24,10 @@ namespace {
 using nlohmann::json;
 namespace frames = daemon::frames;
 
-// AbcdStatus.Faults and AbcdAlarm.Alarms, bit by bit (docs/can-protocol.md), under the names
-// the state topic and Home Assistant use.
-constexpr std::array<std::string_view, 8> kFaultNames = {
-    "switch_timeout",    "sensor", "no_progress", "bus", "pump_protection",
-    "second_controller", "node",   "node_error"};
-constexpr std::array<std::string_view, 6> kAlarmNames = {
-    "high_level", "low_level", "high_latched", "low_latched", "dry_run_stop", "locked_out"};
+// AbcdStatus.Faults and AbcdAlarm.Alarms, bit by bit, under their protocol names: the state
+// topic's and Home Assistant's.
+using protocol::kAlarmNames;
+using protocol::kFaultNames;
 
 // Payloads larger than any valid command are refused before they are looked at.
 constexpr std::size_t kMaxCommandPayload = 32;
@@ -378,14 +376,14 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
   }
   json faults = json::object();
   for (std::size_t bit = 0; bit < kFaultNames.size(); ++bit) {
-    faults[std::string(kFaultNames[bit])] = on_off(((r.faults >> bit) & 1U) != 0);
+    faults[std::string(kFaultNames[bit].name)] = on_off(((r.faults >> bit) & 1U) != 0);
   }
   state["fault"] = std::move(faults);
   // Always there, all off for a loop that sends no AbcdAlarm: Home Assistant's templates
   // cannot read a key of a missing object.
   json alarms = json::object();
   for (std::size_t bit = 0; bit < kAlarmNames.size(); ++bit) {
-    alarms[std::string(kAlarmNames[bit])] = on_off(((r.alarms.value_or(0) >> bit) & 1U) != 0);
+    alarms[std::string(kAlarmNames[bit].name)] = on_off(((r.alarms.value_or(0) >> bit) & 1U) != 0);
   }
   state["alarm"] = std::move(alarms);
   return {loop_topic(loop) + "/state", state.dump(), true};
@@ -482,13 +480,15 @@ void state_entities(DiscoveryWriter& entity, const std::string& state, bool has_
     with_unit(extra, unit);
     entity.add("sensor", key, name, extra);
   }
-  for (const std::string_view fault : kFaultNames) {
+  for (const protocol::BitName& named : kFaultNames) {
+    const std::string_view fault = named.name;
     json extra = reading(state, "fault." + std::string(fault));
     extra["device_class"] = "problem";
     entity.add("binary_sensor", "fault_" + std::string(fault), "Fault " + std::string(fault),
                extra);
   }
-  for (const std::string_view alarm : kAlarmNames) {
+  for (const protocol::BitName& named : kAlarmNames) {
+    const std::string_view alarm = named.name;
     json extra = reading(state, "alarm." + std::string(alarm));
     extra["device_class"] = "problem";
     entity.add("binary_sensor", "alarm_" + std::string(alarm), "Alarm " + std::string(alarm),
