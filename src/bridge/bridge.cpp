@@ -16,6 +16,7 @@
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/config/yaml_reader.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/protocol/objects.hpp"
 #include "abcd/protocol/values.hpp"
 
 namespace abcd::bridge {
@@ -185,7 +186,7 @@ Bridge::Bridge(BridgeConfig config)
 bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
   if (!std::isfinite(started_)) started_ = t;
   if (frame.remote) return false;
-  if (!frame.extended) return take_heartbeat(t, frame);
+  if (!frame.extended) return take_heartbeat(t, frame) || take_floats(frame);
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     const auto index = static_cast<unsigned>(i);
     LoopReport& report = reports_[i];
@@ -237,6 +238,24 @@ bool Bridge::take_heartbeat(Seconds t, const can::Frame& frame) {
     report.node_state = frame.data[0];
     report.node_silent = false;
     report.last_heartbeat = t;
+  }
+  return changed;
+}
+
+bool Bridge::take_floats(const can::Frame& frame) {
+  if (frame.length < 1) return false;
+  const std::uint8_t floats =
+      frame.data[0] & (protocol::cia401_input::kLowerSwitch | protocol::cia401_input::kUpperSwitch);
+  bool changed = false;
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    const auto node = config_.loops[i].node_id;
+    if (!node || frame.id != protocol::kTpdo1Base + *node) continue;
+    LoopReport& report = reports_[i];
+    if (report.floats != floats) {
+      state_dirty_[i] = true;
+      changed = true;
+    }
+    report.floats = floats;
   }
   return changed;
 }
@@ -386,6 +405,14 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
     alarms[std::string(kAlarmNames[bit].name)] = on_off(((r.alarms.value_or(0) >> bit) & 1U) != 0);
   }
   state["alarm"] = std::move(alarms);
+  // The control floats as the module's TPDO1 says (CiA 401 inputs 1 and 2, ON: wet);
+  // always there, for the same reason, and null until the module was heard.
+  json floats = json::object();
+  for (const auto& [key, bit] : {std::pair{"lower", protocol::cia401_input::kLowerSwitch},
+                                 std::pair{"upper", protocol::cia401_input::kUpperSwitch}}) {
+    floats[key] = r.floats ? json(on_off((*r.floats & bit) != 0)) : json(nullptr);
+  }
+  state["float"] = std::move(floats);
   return {loop_topic(loop) + "/state", state.dump(), true};
 }
 
@@ -468,7 +495,15 @@ json reading(const std::string& topic, const std::string& field) {
 void state_entities(DiscoveryWriter& entity, const std::string& state, bool has_node) {
   entity.add("sensor", "phase", "Phase", reading(state, "phase"));
   entity.add("sensor", "cycle", "Learning cycle", reading(state, "cycle"));
-  if (has_node) entity.add("sensor", "node", "Node state", reading(state, "node"));
+  if (has_node) {
+    entity.add("sensor", "node", "Node state", reading(state, "node"));
+    for (const auto& [key, name] :
+         {std::pair{"lower", "Lower float"}, std::pair{"upper", "Upper float"}}) {
+      json extra = reading(state, "float." + std::string(key));
+      extra["device_class"] = "moisture";  // on: the float is wet
+      entity.add("binary_sensor", "float_" + std::string(key), name, extra);
+    }
+  }
   // The state's field, the entity's key, its name and its unit.
   for (const auto& [field, key, name, unit] :
        {std::tuple{"output", "output", "Pump output", ""},
@@ -660,6 +695,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     const std::size_t b = registers::base(i);
     put(b + registers::kAvailable, available(i, t) ? 1.0 : 0.0);
     put(b + registers::kNodeState, node_heard(i, t) ? *r.node_state : registers::kNoNode);
+    put(b + registers::kFloats, r.floats ? *r.floats : registers::kNoNode);
     if (!r.phase) continue;
     put(b + registers::kPhase, *r.phase);
     put(b + registers::kCycle, r.cycle);

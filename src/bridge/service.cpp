@@ -7,6 +7,7 @@
 #include "abcd/bridge/modbus_server.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/daemon/frames.hpp"
+#include "abcd/protocol/identifiers.hpp"
 #include "abcd/util/clock.hpp"
 #include "abcd/util/reactor.hpp"
 
@@ -44,11 +45,14 @@ can::SocketOptions abcd_frames(const BridgeConfig& config) {
   return options(std::move(filters));
 }
 
-// Empty when no loop has a module: a socket without filters would receive every frame.
+// The modules' heartbeats and TPDO1s, read at every wake-up but waking nothing. Empty when no
+// loop has a module: a socket without filters would receive every frame.
 std::vector<can::Filter> heartbeat_filters(const BridgeConfig& config) {
   std::vector<can::Filter> filters;
   for (const auto& loop : config.loops) {
-    if (loop.node_id) filters.push_back({canopen::heartbeat_id(*loop.node_id), false});
+    if (!loop.node_id) continue;
+    filters.push_back({canopen::heartbeat_id(*loop.node_id), false});
+    filters.push_back({protocol::kTpdo1Base + *loop.node_id, false});  // the floats
   }
   return filters;
 }

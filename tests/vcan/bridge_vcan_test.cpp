@@ -293,14 +293,15 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
     EXPECT_EQ(mbpoll.wait(), 0) << testing::slurp(path(out));
     return polled(testing::slurp(path(out)));
   };
-  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "33"});
-  ASSERT_EQ(first.size(), 33U) << testing::slurp(path("poll1.txt"));
+  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "34"});
+  ASSERT_EQ(first.size(), 34U) << testing::slurp(path("poll1.txt"));
   EXPECT_EQ(first.at(1), 1);   // one loop
   EXPECT_EQ(first.at(16), 1);  // available
   EXPECT_EQ(first.at(17), static_cast<long>(daemon::StatusPhase::kConstant));
   EXPECT_NEAR(static_cast<double>(first.at(23)), static_cast<double>(first.at(21)), 1.0);
   EXPECT_GT(first.at(21), 4000);  // mu* of fast-tank before its step: 5.0 V
   EXPECT_EQ(first.at(32), 5);     // the node: operational
+  EXPECT_EQ(first.at(33), 1);     // at constant output, in the band: lower wet, upper dry
   std::this_thread::sleep_for(2s);
   const auto second = poll("poll2.txt", {"-t", "3", "-r", "0", "-c", "1"});
   EXPECT_GE(second.at(0), first.at(0) + 1) << "the watchdog register does not count";

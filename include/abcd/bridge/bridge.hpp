@@ -52,7 +52,7 @@ struct ModbusSettings {
 };
 
 // The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
-// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (17-31 are reserved
+// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (18-31 are reserved
 // and read 0). Values in thousandths are the frames' own resolution.
 namespace registers {
 inline constexpr std::uint16_t kWatchdog = 0;
@@ -78,6 +78,9 @@ inline constexpr std::uint16_t kFailSafeHours = 15;
 // 5 operational, 127 pre-operational); kNoNode without a node or a recent heartbeat.
 inline constexpr std::uint16_t kNodeState = 16;
 inline constexpr std::uint16_t kNoNode = 65535;
+// The control floats from the node's TPDO1: bit 0 the lower is wet, bit 1 the upper;
+// kNoNode without a node or before its TPDO1.
+inline constexpr std::uint16_t kFloats = 17;
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -132,6 +135,8 @@ struct LoopReport {
   // The node's last heartbeat (NMT state, raw), and whether it is older than status_timeout.
   std::optional<std::uint8_t> node_state;
   bool node_silent = true;
+  // The node's TPDO1 byte 0, the control floats' bits (CiA 401 inputs 1 and 2).
+  std::optional<std::uint8_t> floats;
   Seconds last_heartbeat = -kNever;
   Seconds last_status = -kNever;
   std::uint64_t status_frames = 0;
@@ -216,6 +221,8 @@ class Bridge {
   [[nodiscard]] MqttMessage discovery_list(const std::vector<MqttMessage>& configs) const;
   // A heartbeat (NMT error control) frame: whether it was one of a configured node.
   bool take_heartbeat(Seconds t, const can::Frame& frame);
+  // A module's TPDO1: whether it changed a configured loop's floats.
+  bool take_floats(const can::Frame& frame);
   [[nodiscard]] MqttMessage loop_availability(std::size_t loop, Seconds t) const;
   [[nodiscard]] bool available(std::size_t loop, Seconds t) const;
   // Whether the loop's node sent a heartbeat within status_timeout (the state topic says it
