@@ -405,12 +405,12 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
     alarms[std::string(kAlarmNames[bit].name)] = on_off(((r.alarms.value_or(0) >> bit) & 1U) != 0);
   }
   state["alarm"] = std::move(alarms);
-  // The control floats as the module's TPDO1 says (CiA 401 inputs 1 and 2, ON: wet);
-  // always there, for the same reason, and null until the module was heard.
+  // The control floats' inputs as the module's TPDO1 says (CiA 401 inputs 1 and 2, ON: the
+  // input is on); always there, for the same reason, and null while the module is silent.
   json floats = json::object();
   for (const auto& [key, bit] : {std::pair{"lower", protocol::cia401_input::kLowerSwitch},
                                  std::pair{"upper", protocol::cia401_input::kUpperSwitch}}) {
-    floats[key] = r.floats ? json(on_off((*r.floats & bit) != 0)) : json(nullptr);
+    floats[key] = r.floats && !r.node_silent ? json(on_off((*r.floats & bit) != 0)) : json(nullptr);
   }
   state["float"] = std::move(floats);
   return {loop_topic(loop) + "/state", state.dump(), true};
@@ -695,7 +695,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     const std::size_t b = registers::base(i);
     put(b + registers::kAvailable, available(i, t) ? 1.0 : 0.0);
     put(b + registers::kNodeState, node_heard(i, t) ? *r.node_state : registers::kNoNode);
-    put(b + registers::kFloats, r.floats ? *r.floats : registers::kNoNode);
+    put(b + registers::kFloats, r.floats && node_heard(i, t) ? *r.floats : registers::kNoNode);
     if (!r.phase) continue;
     put(b + registers::kPhase, *r.phase);
     put(b + registers::kCycle, r.cycle);

@@ -100,9 +100,14 @@ std::string ObjectWrite::describe() const {
   return out;
 }
 
-ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value, bool sixteen_bit) {
+ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value,
+                               const Cia401Objects& objects) {
   std::string name = "analog output " + std::to_string(channel) + " error value";
-  if (sixteen_bit) {
+  if (objects.error_value_16bit && objects.error_value_unsigned) {
+    const auto clamped = static_cast<std::uint16_t>(std::clamp(value, 0, 65535));
+    return ObjectWrite::u16(object::kAnalogOutputErrorValue, channel, clamped, std::move(name));
+  }
+  if (objects.error_value_16bit) {
     const auto clamped = static_cast<std::int16_t>(std::clamp(value, -32768, 32767));
     return ObjectWrite::i16(object::kAnalogOutputErrorValue, channel, clamped, std::move(name));
   }
@@ -152,8 +157,7 @@ void fault_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
                                      channel + " error mode: take the error value"));
     }
     if (setup.objects.error_value) {
-      list.push_back(
-          analog_error_value(fault.channel, fault.value, setup.objects.error_value_16bit));
+      list.push_back(analog_error_value(fault.channel, fault.value, setup.objects));
     }
   }
 }

@@ -71,24 +71,6 @@ std::optional<std::int64_t> value_with_node(std::string_view text, unsigned node
   return *base + static_cast<std::int64_t>(node);
 }
 
-bool known_type(std::int64_t type) {
-  switch (static_cast<EdsDataType>(type)) {
-    case EdsDataType::kBoolean:
-    case EdsDataType::kInteger8:
-    case EdsDataType::kInteger16:
-    case EdsDataType::kInteger32:
-    case EdsDataType::kUnsigned8:
-    case EdsDataType::kUnsigned16:
-    case EdsDataType::kUnsigned32:
-    case EdsDataType::kReal32:
-    case EdsDataType::kVisibleString:
-    case EdsDataType::kOctetString:
-    case EdsDataType::kDomain:
-      return true;
-  }
-  return false;
-}
-
 struct Line {
   std::string value;
   int line = 0;
@@ -131,7 +113,27 @@ unsigned bits_of(EdsDataType type) {
     case EdsDataType::kDomain:
       return 0;
   }
-  return 0;
+  // CiA 301's wider integers and REAL64, by their DataType numbers.
+  switch (static_cast<std::uint16_t>(type)) {
+    case 0x0010:  // INTEGER24
+    case 0x0016:  // UNSIGNED24
+      return 24;
+    case 0x0012:  // INTEGER40
+    case 0x0018:  // UNSIGNED40
+      return 40;
+    case 0x0013:  // INTEGER48
+    case 0x0019:  // UNSIGNED48
+      return 48;
+    case 0x0014:  // INTEGER56
+    case 0x001A:  // UNSIGNED56
+      return 56;
+    case 0x0011:  // REAL64
+    case 0x0015:  // INTEGER64
+    case 0x001B:  // UNSIGNED64
+      return 64;
+    default:
+      return 0;
+  }
 }
 
 bool is_signed(EdsDataType type) {
@@ -169,6 +171,7 @@ class EdsReader {
     int number = 0;
     for (std::string raw; std::getline(in, raw);) {
       ++number;
+      if (number == 1 && raw.starts_with("\xEF\xBB\xBF")) raw.erase(0, 3);  // a UTF-8 BOM
       const std::string_view line = trim(raw);
       if (line.empty() || line.front() == ';') continue;
       if (line.front() == '[') {
@@ -294,14 +297,15 @@ class EdsReader {
       fail(s.keys.at("compactsubobj").line, "[" + s.name + "] CompactSubObj",
            "compact sub-objects are not read: write each [" + name + "subN] out");
     }
+    // 7 VAR, and 2 DOMAIN, 5 DEFTYPE, 6 DEFSTRUCT: one entry at sub-index 0.
     const auto object_type = optional_number(s, "ObjectType").value_or(7);
-    if (object_type == 7) {
+    if (object_type == 7 || object_type == 2 || object_type == 5 || object_type == 6) {
       add_entry(eds, s, index, 0);
       return;
     }
     if (object_type != 8 && object_type != 9) {
       fail(s.line, "[" + s.name + "] ObjectType",
-           std::to_string(object_type) + " is none of 7 (VAR), 8 (ARRAY), 9 (RECORD)");
+           std::to_string(object_type) + " is none of 2, 5, 6, 7 (VAR), 8 (ARRAY), 9 (RECORD)");
     }
     const auto subs = number(s, "SubNumber", 1, 255);
     std::int64_t found = 0;
@@ -326,12 +330,8 @@ class EdsReader {
     e.section = s.name;
     e.name = string(s, "ParameterName");
     if (e.name.empty()) fail(s.line, "[" + s.name + "]", "missing required key 'ParameterName'");
-    const std::int64_t type = number(s, "DataType", 1, 0xFFFF);
-    if (!known_type(type)) {
-      fail(s.keys.at("datatype").line, "[" + s.name + "] DataType",
-           text::hex(static_cast<std::uint32_t>(type), 4) + " is not a basic CiA 301 type");
-    }
-    e.type = static_cast<EdsDataType>(type);
+    // Any type: only those of the objects abcd uses are looked at (bits_of).
+    e.type = static_cast<EdsDataType>(number(s, "DataType", 1, 0xFFFF));
     e.access = lower(string(s, "AccessType"));
     static const std::set<std::string> kAccess{"ro", "wo", "rw", "rwr", "rww", "const"};
     if (kAccess.count(e.access) == 0) {
@@ -467,6 +467,11 @@ std::optional<Mapped> find_mapping(const Eds& eds, std::uint16_t communication,
     if ((id & object::kCobIdInvalid) != 0) {
       throw eds.error(*cob, "the PDO is not valid by default (bit 31): abcd does not enable PDOs");
     }
+    if ((id & object::kCobIdExtended) != 0 ||
+        (id & ~(object::kCobIdInvalid | object::kCobIdNoRtr)) > object::kCobIdMask) {
+      throw eds.error(*cob, "the PDO's COB-ID " + text::hex(id, 8) +
+                                " is not an 11-bit identifier, which abcd's CANopen side uses");
+    }
     found->id = id & object::kCobIdMask;
     return found;
   }
@@ -533,6 +538,7 @@ Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel) {
   o.error_value = writable(eds, object::kAnalogOutputErrorValue, output_sub);
   if (const EdsEntry* value = eds.find(object::kAnalogOutputErrorValue, output_sub)) {
     o.error_value_16bit = bits_of(value->type) == 16;
+    o.error_value_unsigned = !is_signed(value->type);
   }
   o.heartbeat_producer = writable(eds, object::kProducerHeartbeat, 0);
   o.store = writable(eds, object::kStoreParameters, 1);

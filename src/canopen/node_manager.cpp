@@ -124,13 +124,15 @@ bool NodeManager::update_object(Seconds t, const ObjectWrite& write) {
     return w.index == write.index && w.subindex == write.subindex;
   };
   const auto entry = std::find_if(configuration_.begin(), configuration_.end(), same_object);
+  const auto failed = std::find_if(failed_writes_.begin(), failed_writes_.end(), same_object);
   if (entry == configuration_.end()) {
     configuration_.push_back(write);
-  } else if (*entry == write) {
+  } else if (*entry == write && failed == failed_writes_.end()) {
     return false;
   } else {
     *entry = write;
   }
+  if (failed != failed_writes_.end()) failed_writes_.erase(failed);
   // A boot to come writes the configuration whole (a lost node gets one at its return); one
   // under way may have written this object already, so the write follows it.
   if ((phase_ != Phase::kRunning && phase_ != Phase::kBooting) || lost_) return true;
@@ -153,7 +155,9 @@ void NodeManager::report_written(Seconds t, const SdoResult& result) {
   if (result.ok()) {
     event(t, NodeEvent::Kind::kObjectWritten, prefix() + "written: " + write.describe());
   } else {
-    // The next boot writes it again.
+    // Not in force: the next boot writes it again, and so does the next update_object() of
+    // it, even with the same value.
+    failed_writes_.push_back(write);
     event(t, NodeEvent::Kind::kObjectRefused,
           prefix() + result.describe(config_.node) + "; not in force: " + write.describe(), true);
     events_.back().abort_code = result.abort_code;
@@ -304,6 +308,7 @@ void NodeManager::on_emcy(Seconds t, const can::Frame& frame) {
 void NodeManager::boot(Seconds t, std::string_view reason) {
   inputs_wanted_ = false;
   pending_writes_.clear();  // the boot writes configuration_ whole
+  failed_writes_.clear();
   writing_.reset();
   sdo_.clear();
   (void)sdo_.take_outgoing();

@@ -116,8 +116,9 @@ void check_against_eds(const canopen::Eds& eds, const canopen::ObjectWrite& writ
   if (!entry->writable()) {
     throw where.error("index", object + " is " + entry->access + ": it cannot be written");
   }
-  const unsigned bits = canopen::bits_of(entry->type);
-  if (bits != 0 && bits != 8 * write.value.size()) {
+  // A BOOLEAN travels as one byte by SDO.
+  const unsigned bits = std::max(canopen::bits_of(entry->type), 8U);
+  if (canopen::bits_of(entry->type) != 0 && bits != 8 * write.value.size()) {
     throw where.error("type", object + " has " + std::to_string(bits) + " bits; " +
                                   std::string(enum_name(write.type)) + " writes " +
                                   std::to_string(8 * write.value.size()));
@@ -146,6 +147,12 @@ std::optional<canopen::Eds> read_module(YamlMap& map, CanopenConfig& c) {
     counts.finish();
     c.output_counts = {lo, hi};
   } else if (c.module && c.module->output_low && c.module->output_high) {
+    if (*c.module->output_low == *c.module->output_high) {
+      throw map.error("eds", "the EDS gives analog output " + std::to_string(c.analog_output) +
+                                 " the range " + std::to_string(*c.module->output_low) + " .. " +
+                                 std::to_string(*c.module->output_high) +
+                                 ", which scales nothing: give canopen.output_counts");
+    }
     c.output_counts = {static_cast<double>(*c.module->output_low),
                        static_cast<double>(*c.module->output_high)};
   }
@@ -170,6 +177,13 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
   const std::optional<canopen::Eds> eds = read_module(map, c);
   c.nmt_master = map.boolean_or("nmt_master", true);
   c.heartbeat = map.number_or("heartbeat_s", 0.1, {0.0, 65.535});
+  if (c.module && !c.module->objects.tpdo_event_timer &&
+      (!c.module->objects.heartbeat_producer || c.heartbeat == 0.0) && c.nmt_master) {
+    throw map.error("eds",
+                    "the module sends its switches on change only (no TPDO event timer) "
+                    "and has no heartbeat to say it is alive in between: abcd cannot tell "
+                    "a quiet module from a dead one");
+  }
   c.rpdo_deadline = map.number_or("rpdo_deadline_s", 0.5, {0.0, 65.535});
   c.communication_error =
       map.enum_or("communication_error", CommunicationErrorBehaviour::kPreOperational);
@@ -427,6 +441,12 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   loop.pump.min = std::max(loop.pump.min, p.actuator.min);
   loop.pump.max = std::min(loop.pump.max, p.actuator.max);
   if (loop.canopen) check_canopen_pump(loop, map, actuator);
+  const auto& module = loop.canopen ? loop.canopen->module : std::nullopt;
+  if (p.safe_output_learned && module && !module->objects.error_value) {
+    throw map.error("safe_output",
+                    "'learned' is the module's error value (0x6444), which its "
+                    "EDS does not have writable: give a number");
+  }
   return loop;
 }
 
@@ -619,6 +639,16 @@ void check_shared_node(const LoopConfig& loop, const std::vector<LoopConfig>& be
     if (!other.canopen || other.canopen->node != loop.canopen->node) continue;
     CanopenConfig mine = *loop.canopen;
     mine.analog_output = other.canopen->analog_output;
+    // What the EDS says of one output is the channel's; the module's PDOs are shared.
+    if (mine.module && other.canopen->module) {
+      if (mine.module->rpdo != other.canopen->module->rpdo) {
+        throw make_error("analog output " + std::to_string(loop.canopen->analog_output) +
+                         " is in another RPDO of node " + std::to_string(loop.canopen->node) +
+                         " than loop '" + other.params.name + "''s: loops on one node share one");
+      }
+      mine.module = other.canopen->module;
+      mine.output_counts = other.canopen->output_counts;
+    }
     if (mine != *other.canopen || loop.switch_cycle != other.switch_cycle) {
       throw make_error("uses node " + std::to_string(loop.canopen->node) + " like loop '" +
                        other.params.name +

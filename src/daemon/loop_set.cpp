@@ -155,6 +155,11 @@ std::string LoopSet::label(const ManagedNode& node) {
   return "node " + std::to_string(node.manager.config().node);
 }
 
+bool LoopSet::without_event_timer(const ManagedNode& node) const {
+  const auto& module = loops_[node.loops.front()].config.canopen->module;
+  return module && !module->objects.tpdo_event_timer;
+}
+
 bool LoopSet::fails_safe(const ManagedNode& node) const {
   const CanopenConfig& c = *loops_[node.loops.front()].config.canopen;
   // Watching only, the other master's configuration decides: abcd cannot tell.
@@ -164,6 +169,8 @@ bool LoopSet::fails_safe(const ManagedNode& node) const {
 }
 
 void LoopSet::start_node(ManagedNode& node, Seconds t) {
+  // Its EDS has no event timer: its inputs come on change only from the start.
+  node.inputs_on_change_only = without_event_timer(node);
   for (const std::size_t i : node.loops) {
     loops_[i].logic.on_node(t, false, label(node) + " not brought up yet");
   }
@@ -261,10 +268,17 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
         [&node](const ManagedNode& o) { return o.manager.config() == node.manager.config(); });
     if (old == previous.nodes_.end()) {
       start_node(node, t);
+      // A new manager boots the node from the configuration: what the loops gave the old
+      // one (safe_output: learned) is given again.
+      for (const std::size_t i : node.loops) {
+        loops_[i].fault_value.reset();
+        loops_[i].next_fault_value = t;
+      }
       continue;
     }
     node.manager = old->manager;
     node.inputs_on_change_only = old->inputs_on_change_only;
+    node.deadline_refused = old->deadline_refused;
     const bool operational = usable(node);
     for (const std::size_t i : node.loops) {
       loops_[i].logic.on_node(t, operational,
@@ -360,6 +374,34 @@ void LoopSet::drain(ManagedNode& node, Seconds t) {
   for (const canopen::NodeEvent& event : node.manager.take_events()) apply(node, t, event);
 }
 
+void LoopSet::on_object_refused(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
+  if (event.index >= canopen::object::kTpdoCommunication &&
+      event.index < canopen::object::kTpdoMapping &&
+      event.subindex == canopen::object::kPdoEventTimer) {
+    node.inputs_on_change_only = true;
+    log_.push_back({"", "",
+                    label(node) + ": its inputs come on change only; its heartbeat is taken as the "
+                                  "sign that they have not changed",
+                    true});
+  }
+  // safe_output: learned's update, refused or unanswered while running: tried again.
+  if (event.index == canopen::object::kAnalogOutputErrorValue &&
+      node.manager.state() == canopen::NodeState::kOperational) {
+    for (const std::size_t i : node.loops) {
+      RunningLoop& loop = loops_[i];
+      if (loop.config.canopen->analog_output != event.subindex) continue;
+      loop.fault_value.reset();
+      loop.next_fault_value = t + kFaultValueInterval;
+    }
+  }
+  if (event.index >= canopen::object::kRpdoCommunication &&
+      event.index < canopen::object::kRpdoMapping &&
+      event.subindex == canopen::object::kPdoEventTimer) {
+    node.deadline_refused = true;
+    log_.push_back({"", "", label(node) + ": " + kNoFailSafe, true});
+  }
+}
+
 void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
   using Kind = canopen::NodeEvent::Kind;
   log_.push_back({"", "", event.message, event.warning});
@@ -374,7 +416,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       // A boot starts from the node's defaults: whether its event timer is refused is found
       // out again.
       if (node.manager.state() == canopen::NodeState::kConfiguring) {
-        node.inputs_on_change_only = false;
+        node.inputs_on_change_only = without_event_timer(node);
         node.deadline_refused = false;
       }
       const bool operational = usable(node);
@@ -388,22 +430,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       });
       break;
     case Kind::kObjectRefused:
-      if (event.index >= canopen::object::kTpdoCommunication &&
-          event.index < canopen::object::kTpdoMapping &&
-          event.subindex == canopen::object::kPdoEventTimer) {
-        node.inputs_on_change_only = true;
-        log_.push_back({"", "",
-                        label(node) +
-                            ": its inputs come on change only; its heartbeat is taken as the "
-                            "sign that they have not changed",
-                        true});
-      }
-      if (event.index >= canopen::object::kRpdoCommunication &&
-          event.index < canopen::object::kRpdoMapping &&
-          event.subindex == canopen::object::kPdoEventTimer) {
-        node.deadline_refused = true;
-        log_.push_back({"", "", label(node) + ": " + kNoFailSafe, true});
-      }
+      on_object_refused(node, t, event);
       break;
     case Kind::kInputsRead: {
       // As if the node had sent them in its TPDO1: its first one may have gone out before
@@ -567,7 +594,9 @@ void LoopSet::update_fault_value(RunningLoop& loop, Seconds t) {
   if (!wanted || wanted == loop.fault_value || t < loop.next_fault_value) return;
   ManagedNode& node = nodes_[*loop.node];
   const auto channel = static_cast<std::uint8_t>(loop.config.canopen->analog_output);
-  if (node.manager.update_object(t, canopen::analog_error_value(channel, *wanted))) {
+  const auto& module = loop.config.canopen->module;
+  const canopen::Cia401Objects objects = module ? module->objects : canopen::Cia401Objects{};
+  if (node.manager.update_object(t, canopen::analog_error_value(channel, *wanted, objects))) {
     loop.next_fault_value = t + kFaultValueInterval;
   }
   loop.fault_value = wanted;

@@ -51,8 +51,10 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
 }  // namespace
 
 std::int32_t raw_output(const can::Signal& pump, double value) {
+  // The write clamps it to the error value's own type (analog_error_value).
   const double raw = std::round((value - pump.offset) / pump.factor);
-  return static_cast<std::int32_t>(std::clamp(raw, -32768.0, 32767.0));
+  if (!std::isfinite(raw)) return 0;
+  return static_cast<std::int32_t>(std::clamp(raw, -2147483648.0, 2147483647.0));
 }
 
 std::vector<NodePlan> node_plans(const DaemonConfig& config) {

@@ -181,42 +181,6 @@ TEST(Bridge, GarbageAndForeignFramesChangeNothing) {
   EXPECT_FALSE(bridge.report(0).phase.has_value());
 }
 
-TEST(Bridge, TheControlFloatsComeFromTheNodesTpdo1ToMqttAndModbus) {
-  Bridge bridge(parse_bridge_config(
-      "interface: vcan0\nloops: [{name: pit, node_id: 5}, {name: tank}]\n", "test.yaml"));
-  (void)bridge.take_changes(0.0);
-  EXPECT_TRUE(state_of(bridge, 0)["float"]["lower"].is_null());  // not heard yet
-  const std::size_t pit = registers::base(0);
-  EXPECT_EQ(bridge.input_registers(0.5, bridge.register_count())[pit + registers::kFloats],
-            registers::kNoNode);
-  can::Frame tpdo1;
-  tpdo1.id = 0x185;
-  tpdo1.length = 1;
-  tpdo1.data[0] = 0x05;  // lower wet, upper dry, the high alarm float wet
-  EXPECT_TRUE(bridge.on_frame(1.0, tpdo1));
-  EXPECT_FALSE(bridge.on_frame(1.1, tpdo1));  // the same floats: nothing new
-  EXPECT_EQ(state_of(bridge, 0)["float"]["lower"], "ON");
-  EXPECT_EQ(state_of(bridge, 0)["float"]["upper"], "OFF");
-  EXPECT_EQ(bridge.input_registers(1.2, bridge.register_count())[pit + registers::kFloats], 1);
-  tpdo1.data[0] = 0x03;
-  EXPECT_TRUE(bridge.on_frame(1.3, tpdo1));
-  EXPECT_EQ(state_of(bridge, 0)["float"]["upper"], "ON");
-  EXPECT_EQ(bridge.input_registers(1.4, bridge.register_count())[pit + registers::kFloats], 3);
-  tpdo1.id = 0x186;  // another node's
-  tpdo1.data[0] = 0x00;
-  EXPECT_FALSE(bridge.on_frame(1.5, tpdo1));
-  EXPECT_TRUE(state_of(bridge, 1)["float"]["lower"].is_null());  // no node: never known
-  // Home Assistant: two moisture sensors for the loop with a node, none for the other.
-  int floats = 0;
-  for (const auto& m : bridge.everything(2.0)) {
-    if (m.topic.find("/float_") == std::string::npos) continue;
-    ++floats;
-    EXPECT_NE(m.topic.find("abcd_pit"), std::string::npos) << m.topic;
-    EXPECT_EQ(json::parse(m.payload)["device_class"], "moisture");
-  }
-  EXPECT_EQ(floats, 2);
-}
-
 TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
   Bridge bridge(two_loops(true));
   int selects = 0;
@@ -477,6 +441,50 @@ TEST(Bridge, TheNodesHeartbeatIsItsNmtStateAndSilenceIsSaid) {
   EXPECT_EQ(state_of(shared, 1)["node"], "operational");
   EXPECT_THROW((void)parse_bridge_config("loops: [{name: a, node_id: 128}]\n", "test.yaml"),
                config::ConfigError);
+}
+
+TEST(Bridge, TheControlFloatsComeFromTheNodesTpdo1ToMqttAndModbus) {
+  Bridge bridge(parse_bridge_config(
+      "interface: vcan0\nloops: [{name: pit, node_id: 5}, {name: tank}]\n", "test.yaml"));
+  (void)bridge.take_changes(0.0);
+  EXPECT_TRUE(state_of(bridge, 0)["float"]["lower"].is_null());  // not heard yet
+  const std::size_t pit = registers::base(0);
+  EXPECT_EQ(bridge.input_registers(0.5, bridge.register_count())[pit + registers::kFloats],
+            registers::kNoNode);
+  can::Frame tpdo1;
+  tpdo1.id = 0x185;
+  tpdo1.length = 1;
+  tpdo1.data[0] = 0x05;  // lower wet, upper dry, the high alarm float wet
+  EXPECT_TRUE(bridge.on_frame(1.0, tpdo1));
+  EXPECT_TRUE(state_of(bridge, 0)["float"]["lower"].is_null());  // its heartbeat not yet
+  EXPECT_TRUE(bridge.on_frame(1.0, heartbeat(5, 0x05)));
+  EXPECT_FALSE(bridge.on_frame(1.1, tpdo1));  // the same floats: nothing new
+  EXPECT_EQ(state_of(bridge, 0)["float"]["lower"], "ON");
+  EXPECT_EQ(state_of(bridge, 0)["float"]["upper"], "OFF");
+  EXPECT_EQ(bridge.input_registers(1.2, bridge.register_count())[pit + registers::kFloats], 1);
+  tpdo1.data[0] = 0x03;
+  EXPECT_TRUE(bridge.on_frame(1.3, tpdo1));
+  EXPECT_EQ(state_of(bridge, 0)["float"]["upper"], "ON");
+  EXPECT_EQ(bridge.input_registers(1.4, bridge.register_count())[pit + registers::kFloats], 3);
+  tpdo1.id = 0x186;  // another node's
+  tpdo1.data[0] = 0x00;
+  EXPECT_FALSE(bridge.on_frame(1.5, tpdo1));
+  EXPECT_TRUE(state_of(bridge, 1)["float"]["lower"].is_null());  // no node: never known
+  // Home Assistant: two moisture sensors for the loop with a node, none for the other.
+  int floats = 0;
+  for (const auto& m : bridge.everything(2.0)) {
+    if (m.topic.find("/float_") == std::string::npos) continue;
+    ++floats;
+    EXPECT_NE(m.topic.find("abcd_pit"), std::string::npos) << m.topic;
+    EXPECT_EQ(json::parse(m.payload)["device_class"], "moisture");
+  }
+  EXPECT_EQ(floats, 2);
+  // The module falls silent: its floats are not known any more.
+  (void)bridge.take_changes(2.0);
+  (void)bridge.take_changes(10.0);
+  EXPECT_TRUE(state_of(bridge, 0)["float"]["lower"].is_null());
+  EXPECT_EQ(bridge.input_registers(10.0, bridge.register_count())[pit + registers::kFloats],
+            registers::kNoNode);
 }
 
 TEST(Bridge, DiscoveryOfEntitiesNoLongerConfiguredIsRetired) {

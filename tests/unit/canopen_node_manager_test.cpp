@@ -306,6 +306,13 @@ TEST_F(NodeManagerTest, AnUpdateForALostNodeWaitsForItsBootAndARefusalIsReported
   EXPECT_EQ(events[0].index, 0x6444);
   EXPECT_EQ(events[0].abort_code, 0x06090030U);
   EXPECT_EQ(master.state(), NodeState::kOperational);
+  // Not in force: the same value is sent again when asked, and then it holds.
+  node.refuse.clear();
+  EXPECT_TRUE(master.update_object(3.0, ObjectWrite::i32(0x6444, 1, 1, "error value")));
+  exchange(master, 3.0);
+  EXPECT_EQ(kinds(master.take_events()),
+            (std::vector<NodeEvent::Kind>{NodeEvent::Kind::kObjectWritten}));
+  EXPECT_FALSE(master.update_object(3.1, ObjectWrite::i32(0x6444, 1, 1, "error value")));
 }
 
 TEST_F(NodeManagerTest, AReadOfTheInputsIsDroppedWhenTheNodeIsLost) {

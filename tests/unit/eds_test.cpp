@@ -98,7 +98,12 @@ TEST(Eds, ACouplerWithTwoOutputsInRpdo1GuardingOnlyAndInteger16ErrorValues) {
             "0x1800 sub 5 = 100 (u16): TPDO1 event timer, ms\n"
             "0x6443 sub 2 = 1 (u8): analog output 2 error mode: take the error value\n"
             "0x6444 sub 2 = 13824 (i16): analog output 2 error value\n");
-  EXPECT_EQ(analog_error_value(2, 13824, true).value, (std::vector<std::uint8_t>{0x00, 0x36}));
+  EXPECT_EQ(analog_error_value(2, 13824, m.objects).value, (std::vector<std::uint8_t>{0x00, 0x36}));
+  EXPECT_EQ(analog_error_value(2, 40000, m.objects).number(), 32767);  // clamped to its type
+  Cia401Objects unsigned16 = m.objects;
+  unsigned16.error_value_unsigned = true;
+  EXPECT_EQ(analog_error_value(2, 40000, unsigned16).number(), 40000);
+  EXPECT_EQ(analog_error_value(2, -5, unsigned16).number(), 0);
 }
 
 // The coupler's text with `from` replaced by `to` (once).
@@ -167,7 +172,22 @@ TEST(Eds, AMalformedOrContradictoryFileNamesTheFileTheLineAndTheKey) {
             "m.eds:" + std::to_string(line_of(coupler, "[1400sub1]")) +
                 ": [1400sub1]: the PDO is not valid by default (bit 31): abcd does not "
                 "enable PDOs");
+  EXPECT_EQ(error_of(coupler_with("DefaultValue=$NODEID+0x200", "DefaultValue=0x20000200")),
+            "m.eds:" + std::to_string(line_of(coupler, "[1400sub1]")) +
+                ": [1400sub1]: the PDO's COB-ID 0x20000200 is not an 11-bit identifier, which "
+                "abcd's CANopen side uses");
   EXPECT_NE(error_of("junk\n").find("m.eds:1: "), std::string::npos);
+  // What vendors' files hold beside the objects abcd uses is taken as it is: a UTF-8 BOM, a
+  // DOMAIN object, a 64-bit type.
+  std::string vendor =
+      "\xEF\xBB\xBF" + coupler_with("10=0x6444", "10=0x6444\n11=0x1F50\n12=0x2000");
+  vendor =
+      std::string(vendor).replace(vendor.find("SupportedObjects=10"), 19, "SupportedObjects=12");
+  vendor +=
+      "\n[1F50]\nParameterName=Program data\nObjectType=0x2\nDataType=0x000F\n"
+      "AccessType=rw\n\n[2000]\nParameterName=Operating hours\nObjectType=0x7\n"
+      "DataType=0x001B\nAccessType=ro\nDefaultValue=0\n";
+  EXPECT_EQ(error_of(vendor), "");
   EXPECT_THROW((void)Eds::load("/nonexistent.eds"), EdsError);
 }
 

@@ -542,6 +542,28 @@ TEST(LoopSetCanopen, AModuleFromItsEdsGetsItsOwnRpdoAtItsLengthAndItsScaling) {
   }));
 }
 
+TEST(LoopSetCanopen, SafeOutputLearnedWritesTheErrorValueAsTheTypeTheModulesEdsGivesIt) {
+  LoopSet set(parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: pit, node_id: 3, duty: empty, safe_output: learned,\n"
+      "     canopen: {analog_output: 2, eds: " ABCD_SOURCE_DIR "/tests/eds/coupler-2ao.eds}}\n",
+      "abcd.yaml"));
+  LoopState kept;
+  kept.model.mu_star = 5.0;
+  kept.model.delta_star = 0.6;
+  kept.model.time_constant = 50.0;
+  set.start(0.0, {{"pit", kept}});
+  const auto& plan = set.node(0).configuration();
+  const auto value = std::find_if(plan.begin(), plan.end(), [](const canopen::ObjectWrite& w) {
+    return w.index == 0x6444 && w.subindex == 2;
+  });
+  ASSERT_NE(value, plan.end());
+  EXPECT_EQ(value->type, canopen::ObjectType::kInteger16);  // the EDS's INTEGER16
+  EXPECT_EQ(value->number(), 13824);                        // 5 of 10 at 0..27648
+  EXPECT_EQ(std::count_if(plan.begin(), plan.end(),
+                          [](const canopen::ObjectWrite& w) { return w.index == 0x6444; }),
+            1);
+}
+
 TEST(LoopSetCanopen, AModuleThatRefusesItsRpdoDeadlineIsShownAsNoFailSafe) {
   Bus bus(kOneTank, {1});
   bus.start();

@@ -74,14 +74,15 @@ struct AnalogOutputFault {
 // Which of the objects cia401_configuration() writes a module has: all of them on the
 // textbook module; a module's EDS says for another (eds.hpp).
 struct Cia401Objects {
-  bool tpdo_event_timer = true;    // 0x1800 + tpdo - 1, sub 5
-  bool rpdo_deadline = true;       // 0x1400 + rpdo - 1, sub 5
-  bool error_behaviour = true;     // 0x1029 sub 1
-  bool error_mode = true;          // 0x6443
-  bool error_value = true;         // 0x6444
-  bool error_value_16bit = false;  // 0x6444 is an INTEGER16, not CiA 401's INTEGER32
-  bool heartbeat_producer = true;  // 0x1017
-  bool store = true;               // 0x1010 sub 1
+  bool tpdo_event_timer = true;       // 0x1800 + tpdo - 1, sub 5
+  bool rpdo_deadline = true;          // 0x1400 + rpdo - 1, sub 5
+  bool error_behaviour = true;        // 0x1029 sub 1
+  bool error_mode = true;             // 0x6443
+  bool error_value = true;            // 0x6444
+  bool error_value_16bit = false;     // 0x6444 is 16 bits wide, not CiA 401's INTEGER32
+  bool error_value_unsigned = false;  // and an UNSIGNED16
+  bool heartbeat_producer = true;     // 0x1017
+  bool store = true;                  // 0x1010 sub 1
   friend bool operator==(const Cia401Objects&, const Cia401Objects&) = default;
 };
 
@@ -107,9 +108,10 @@ struct Cia401Setup {
 
 [[nodiscard]] std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup);
 // The write of one analog output's error value (0x6444 sub `channel`), raw units, as an
-// INTEGER32 (CiA 401) or, for a module whose 0x6444 is one, an INTEGER16.
+// INTEGER32 (CiA 401) or as the 16-bit type a module's EDS gives it (`objects`), clamped to
+// that type's range.
 [[nodiscard]] ObjectWrite analog_error_value(std::uint8_t channel, std::int32_t value,
-                                             bool sixteen_bit = false);
+                                             const Cia401Objects& objects = {});
 
 // The CiA 301 and 401 objects, by name.
 namespace object = protocol::object;

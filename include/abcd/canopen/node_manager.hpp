@@ -111,7 +111,8 @@ class NodeManager {
   // The configuration's write of `write`'s object (index and sub-index) takes its value
   // from now on: every boot writes it, and a node running now gets it by SDO at once (after
   // the transfer under way). An object the configuration does not write is added to it.
-  // Returns whether the value differed from the one in force.
+  // A value whose write the running node refused or did not answer is sent again. Returns
+  // whether anything is to be written.
   bool update_object(Seconds t, const ObjectWrite& write);
   [[nodiscard]] Seconds next_wakeup() const;
   [[nodiscard]] std::vector<can::Frame> take_outgoing();
@@ -171,6 +172,7 @@ class NodeManager {
   std::vector<ObjectWrite> configuration_;   // config_.configuration, as update_object() left it
   std::vector<ObjectWrite> pending_writes_;  // update_object()'s, for the running node
   std::optional<ObjectWrite> writing_;       // the one under way
+  std::vector<ObjectWrite> failed_writes_;   // of those, refused or unanswered since the boot
   SdoClient sdo_;
   Phase phase_ = Phase::kIdle;
   NodeState state_ = NodeState::kUnknown;

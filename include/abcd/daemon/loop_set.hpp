@@ -186,9 +186,12 @@ class LoopSet {
   // Moves a manager's frames out and applies what it reports to the node's loops.
   void drain(ManagedNode& node, Seconds t);
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
+  void on_object_refused(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
   // Whether the node puts the pump at its fault value by itself when abcd's frames stop.
   [[nodiscard]] bool fails_safe(const ManagedNode& node) const;
+  // The node's EDS has no writable TPDO event timer: its switches come on change only.
+  [[nodiscard]] bool without_event_timer(const ManagedNode& node) const;
   // safe_output: learned: gives the loop's node the loop's safe output as its error value,
   // when it changed and the last one is old enough.
   void update_fault_value(RunningLoop& loop, Seconds t);
