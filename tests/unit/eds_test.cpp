@@ -5,20 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <fstream>
-#include <sstream>
 
+#include "../files.hpp"
 #include "abcd/canopen/cia401_device.hpp"
 
 namespace abcd::canopen {
 namespace {
 
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
+using testing::slurp;
 
 const std::string kPlantEds = ABCD_SOURCE_DIR "/tests/eds/abcd-plant.eds";
 const std::string kCouplerEds = ABCD_SOURCE_DIR "/tests/eds/coupler-2ao.eds";
