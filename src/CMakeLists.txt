@@ -17,6 +17,7 @@ add_library(abcd
   config/yaml_reader.cpp
   control/adaptive_controller.cpp
   control/baselines.cpp
+  control/flow_estimate.cpp
   control/identification.cpp
   bridge/bridge.cpp
   bridge/modbus_request.cpp
@@ -33,6 +34,7 @@ add_library(abcd
   plant/power.cpp
   plant/switches.cpp
   sim/emulator.cpp
+  sim/flow_check.cpp
   sim/plot.cpp
   sim/report.cpp
   sim/scenario.cpp

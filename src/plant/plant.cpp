@@ -205,6 +205,10 @@ FirstOrderApproximation TankPlant::linearized_at(double level) const {
   return approximation;
 }
 
+double TankPlant::external_flow() const {
+  return params_.outflow_coefficient * std::sqrt(std::max(level_ - params_.outlet_level, 0.0));
+}
+
 std::span<const std::string_view> TankPlant::parameter_names() const {
   static constexpr std::array<std::string_view, 2> kNames{"outflow_coefficient", "max_inflow"};
   return kNames;

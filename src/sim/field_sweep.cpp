@@ -263,6 +263,7 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
     c.envelope_interventions = adaptive.envelope_interventions;
     c.time_to_constant = adaptive.time_to_constant.value_or(kNever);
     c.recovery = recovery_after_first_change(s, adaptive);
+    c.flows = adaptive.flows;
     Scenario without = s;
     without.controller.envelope = false;
     const RunResult seed_timeouts = run(without, ControllerKind::kAdaptive);
@@ -322,7 +323,9 @@ nlohmann::json to_json(const FieldSummary& summary) {
   std::vector<double> recovery_ratios;
   const FieldCase* worst = nullptr;
   nlohmann::json failures = nlohmann::json::array();
+  FlowErrors flows;
   for (const auto& c : summary.cases) {
+    flows.add(c.flows);
     met += c.met() ? 1U : 0U;
     missed.add(c);
     missed_without.add(c.without_envelope());
@@ -359,6 +362,7 @@ nlohmann::json to_json(const FieldSummary& summary) {
                     {"out_of_band_s", worst->out_of_band},
                     {"onoff_out_of_band_s", worst->onoff_out_of_band}};
   }
+  out["flows"] = flows.to_json();
   out["failures"] = std::move(failures);
   return out;
 }

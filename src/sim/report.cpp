@@ -21,7 +21,33 @@ nlohmann::json optional_number(const std::optional<double>& value) {
   return value ? nlohmann::json(*value) : nlohmann::json(nullptr);
 }
 
+// The estimates next to the truth, in the plant's level units per second.
+void print_flows(std::ostream& out, const FlowAccuracy& flows) {
+  out << formatted("%-10s %s flow %.4f/s (truth %.4f/s, error mean %.1f %%, max %.1f %%)\n", "",
+                   "external", flows.external_flow_estimate, flows.external_flow_truth,
+                   100.0 * flows.external_flow_mean_error, 100.0 * flows.external_flow_max_error)
+      << formatted("%-10s pump flow error mean %.1f %%, max %.1f %%; capacity %.4f/s (truth %.4f/s)\n",
+                   "", 100.0 * flows.pump_flow_mean_error, 100.0 * flows.pump_flow_max_error,
+                   flows.pump_capacity_estimate, flows.pump_capacity_truth);
+  const auto volume_error = flows.pumped_volume_error();
+  out << formatted("%-10s pumped %.2f bands (truth %.2f, error %+.1f %%)\n", "",
+                   flows.pumped_volume_estimate, flows.pumped_volume_truth,
+                   volume_error ? 100.0 * *volume_error : 0.0);
+}
+
 }  // namespace
+
+nlohmann::json to_json(const FlowAccuracy& flows) {
+  return {{"compared_s", flows.compared_time},
+          {"unseen_change_s", flows.unseen_change_time},
+          {"external_flow_mean_error", flows.external_flow_mean_error},
+          {"external_flow_max_error", flows.external_flow_max_error},
+          {"pump_flow_mean_error", flows.pump_flow_mean_error},
+          {"pump_flow_max_error", flows.pump_flow_max_error},
+          {"pumped_volume_bands", flows.pumped_volume_estimate},
+          {"pumped_volume_truth_bands", flows.pumped_volume_truth},
+          {"pumped_volume_error", optional_number(flows.pumped_volume_error())}};
+}
 
 const RunResult* Comparison::find(const std::string& controller) const {
   for (const auto& run : runs) {
@@ -72,6 +98,7 @@ nlohmann::json to_json(const Comparison& comparison) {
     } else {
       c["learned"] = nullptr;
     }
+    if (run.flows) c["flows"] = to_json(*run.flows);
     nlohmann::json events = nlohmann::json::array();
     for (const auto& e : run.events) {
       events.push_back({{"t", e.t}, {"phase", e.phase}, {"mu", e.mu}, {"delta", e.delta}});
@@ -108,6 +135,7 @@ void print_table(std::ostream& out, const Comparison& comparison) {
       }
       out << '\n';
     }
+    if (run.flows && run.flows->compared_time > 0.0) print_flows(out, *run.flows);
     if (run.alarm_time > 0.0) {
       out << formatted("%-10s an alarm float held the output for %.1f s\n", "", run.alarm_time);
     }

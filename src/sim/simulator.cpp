@@ -10,6 +10,7 @@
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/baselines.hpp"
 #include "abcd/daemon/loop.hpp"
+#include "abcd/sim/flow_check.hpp"
 
 namespace abcd::sim {
 namespace {
@@ -132,6 +133,7 @@ class Recorder {
         centre_(0.5 * (low_ + high_)) {
     result_.controller = std::string(enum_name(kind));
     result_.duration = scenario.duration;
+    if (adaptive_ != nullptr) flow_check_.emplace(*adaptive_, high_ - low_);
   }
 
   [[nodiscard]] std::string phase() const {
@@ -164,6 +166,7 @@ class Recorder {
       }
     }
     meter_.add(dt, output_);
+    if (flow_check_) flow_check_->interval(dt, output_, plant);
     // Between events a trajectory is monotone: its extremes are the interval's ends.
     account_excursion(plant.level());
     account_excursion(plant.level_after(dt, output_));
@@ -228,7 +231,10 @@ class Recorder {
   }
 
   // A scheduled change of the plant or a restart: what follows is no spurious exit.
-  void plant_changed() { changed_since_constant_ = true; }
+  void plant_changed() {
+    changed_since_constant_ = true;
+    if (flow_check_) flow_check_->plant_changed();
+  }
 
   RunResult finish(const plant::Plant& plant) {
     result_.ended_in_band = plant.level() >= low_ && plant.level() <= high_;
@@ -242,6 +248,7 @@ class Recorder {
       result_.ended_constant = in_constant();
       result_.envelope_interventions = adaptive_->envelope_interventions();
     }
+    if (flow_check_) result_.flows = flow_check_->accuracy();
     return std::move(result_);
   }
 
@@ -319,6 +326,7 @@ class Recorder {
   double low_;
   double high_;
   double centre_;
+  std::optional<FlowCheck> flow_check_;
   RunResult result_;
   double output_ = 0.0;
   std::string last_phase_;

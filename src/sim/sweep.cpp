@@ -132,6 +132,7 @@ SweepSummary run_sweep(std::size_t count, std::uint64_t seed, Duty duty) {
     c.livelock = !adaptive.ended_constant;
     c.energy_ratio = adaptive.energy_J / onoff.energy_J;
     c.blind = adaptive.blind_constant;
+    c.flows = adaptive.flows;
     ++summary.runs;
     summary.reached_constant += c.reached_constant ? 1 : 0;
     summary.lost_control += c.lost_control ? 1 : 0;
@@ -147,7 +148,9 @@ nlohmann::json to_json(const SweepSummary& summary) {
   std::vector<double> times;
   std::vector<double> ratios;
   nlohmann::json failures = nlohmann::json::array();
+  FlowErrors flows;
   for (const auto& c : summary.cases) {
+    flows.add(c.flows);
     if (c.reached_constant) {
       cycles.push_back(static_cast<double>(c.cycles_to_constant));
       times.push_back(c.time_to_constant);
@@ -189,6 +192,7 @@ nlohmann::json to_json(const SweepSummary& summary) {
   double blind = 0.0;
   for (const auto& c : summary.cases) blind += c.blind;
   out["blind_s"] = blind;
+  out["flows"] = flows.to_json();
   out["failures"] = std::move(failures);
   return out;
 }

@@ -45,6 +45,11 @@ class Plant {
   [[nodiscard]] virtual FirstOrderApproximation linearized_at(double level) const = 0;
   // ∫₀^dt (y(t) − reference)² dt under the constant input u.
   [[nodiscard]] virtual double squared_error_integral(Seconds dt, double u, double reference) const;
+  // The truth that abcd's flow estimates are judged against, in level units per second: what
+  // the pump moves at u, and what the pump works against at the present level (a tank's
+  // demand, a sump's inflow), both positive in the usual case.
+  [[nodiscard]] virtual double pump_flow(double u) const = 0;
+  [[nodiscard]] virtual double external_flow() const = 0;
 
   // Scheduled disturbances change a named parameter (k, z for the first-order plant).
   [[nodiscard]] virtual std::span<const std::string_view> parameter_names() const = 0;
@@ -75,6 +80,12 @@ class FirstOrderPlant final : public Plant {
   }
   [[nodiscard]] double squared_error_integral(Seconds dt, double u,
                                               double reference) const override;
+  [[nodiscard]] double pump_flow(double u) const override {
+    return gain_ * std::max(u - dead_input_, 0.0) / time_constant_;
+  }
+  [[nodiscard]] double external_flow() const override {
+    return (duty_ == Duty::kEmpty ? offset_ - level_ : level_ - offset_) / time_constant_;
+  }
   [[nodiscard]] std::span<const std::string_view> parameter_names() const override;
   void set_parameter(std::string_view name, double value) override;
   [[nodiscard]] std::unique_ptr<Plant> clone() const override {
@@ -116,6 +127,8 @@ class TankPlant final : public Plant {
   [[nodiscard]] Seconds time_to_reach(double target, double u) const override;
   [[nodiscard]] double steady_state(double u) const override;
   [[nodiscard]] FirstOrderApproximation linearized_at(double level) const override;
+  [[nodiscard]] double pump_flow(double u) const override { return inflow(u); }
+  [[nodiscard]] double external_flow() const override;
   [[nodiscard]] std::span<const std::string_view> parameter_names() const override;
   void set_parameter(std::string_view name, double value) override;
   [[nodiscard]] std::unique_ptr<Plant> clone() const override {
@@ -158,6 +171,8 @@ class SumpPlant final : public Plant {
   [[nodiscard]] double steady_state(double u) const override;
   // The integrating limit: an infinite time constant, and as gain the level's rate per input.
   [[nodiscard]] FirstOrderApproximation linearized_at(double level) const override;
+  [[nodiscard]] double pump_flow(double u) const override { return outflow(u); }
+  [[nodiscard]] double external_flow() const override { return params_.inflow; }
   [[nodiscard]] std::span<const std::string_view> parameter_names() const override;
   void set_parameter(std::string_view name, double value) override;
   [[nodiscard]] std::unique_ptr<Plant> clone() const override {

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "abcd/sim/flow_check.hpp"
 #include "abcd/sim/scenario.hpp"
 #include "abcd/util/enum_names.hpp"
 
@@ -57,6 +58,7 @@ struct FieldCase {
   // The same draw with the envelope off (the seed's timeouts alone), for comparison.
   Seconds without_envelope_out_of_band = 0.0;
   double without_envelope_excursion_band = 0.0;
+  std::optional<FlowAccuracy> flows;
 
   [[nodiscard]] bool out_of_band_met() const;
   [[nodiscard]] bool excursion_met() const;

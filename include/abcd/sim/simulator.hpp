@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "abcd/control/identification.hpp"
+#include "abcd/sim/flow_check.hpp"
 #include "abcd/sim/scenario.hpp"
 #include "abcd/util/enum_names.hpp"
 
@@ -84,6 +85,8 @@ struct RunResult {
   std::uint64_t relearns = 0;
   std::uint64_t resets = 0;
   std::optional<control::LearnedModel> learned;
+  // The adaptive controller's flow estimates against the plant's truth.
+  std::optional<FlowAccuracy> flows;
   std::vector<PhaseChange> events;
   std::vector<double> settle_errors;  // |y − y*| at the end of each settling move
   std::vector<Seconds> constant_entries;

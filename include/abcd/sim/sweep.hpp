@@ -7,6 +7,7 @@
 #include <random>
 #include <vector>
 
+#include "abcd/sim/flow_check.hpp"
 #include "abcd/sim/scenario.hpp"
 
 namespace abcd::sim {
@@ -37,6 +38,7 @@ struct SweepCase {
   bool livelock = false;      // did not end in the constant phase
   Seconds blind = 0.0;        // constant output while a switch said "out of band"
   double energy_ratio = 0.0;
+  std::optional<FlowAccuracy> flows;
 };
 
 struct SweepSummary {

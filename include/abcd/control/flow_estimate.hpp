@@ -1,0 +1,57 @@
+// What the learned model tells of the flows through a plant that only two float switches
+// watch (docs/algorithm.md, "Flows from the learned model").
+//
+// In the model's input units the level moves at (k/T)·(u − ℓ(y)) with k = H/(2δ*), H the
+// height of the band between the switching points. Measured in bands (H = 1) the pump
+// therefore moves (u_eff − d)/(2δ*T) bands per second at the output u, d being the output at
+// which it moves nothing, and what it works against (a tank's demand, a sump's inflow) is
+// what it moves at μ*, the output that holds the band centre. An integrating model has
+// 2δ*T = crossing_effort. A band's volume turns a band per second into a volume flow.
+#pragma once
+
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "abcd/control/identification.hpp"
+#include "abcd/control/types.hpp"
+
+namespace abcd::control {
+
+struct FlowModel {
+  // Output·seconds that move the level across the whole band: 2δ*T.
+  double effort = 0.0;
+  // The output at and below which the pump moves nothing.
+  double zero_flow_output = 0.0;
+  double mu_star = 0.0;
+
+  // Bands per second the pump moves at `output`.
+  [[nodiscard]] double pump_flow(double output) const;
+  // Bands per second the pump works against (demand or inflow) with the level at the band
+  // centre: what it moves at μ*.
+  [[nodiscard]] double external_flow() const { return pump_flow(mu_star); }
+};
+
+// The flows of a learned model whose pump moves nothing at `zero_flow_output` (the larger of
+// the configured min_effective and the dead input found); empty for a model that cannot say.
+[[nodiscard]] std::optional<FlowModel> flow_model(const LearnedModel& model,
+                                                  double zero_flow_output);
+
+// The volume the pump moved, in band volumes, counted interval by interval with the flows the
+// model gave at the time. Intervals before the first model are kept (as output and time, a
+// few distinct outputs) and counted once a model is there, so that learning from nothing
+// loses none of its pumping.
+class PumpedVolume {
+ public:
+  void add(Seconds dt, double output, const std::optional<FlowModel>& flows);
+  [[nodiscard]] double bands() const { return bands_; }
+  // Time pumped at an output above zero that no model has counted yet.
+  [[nodiscard]] Seconds uncounted() const;
+
+ private:
+  static constexpr std::size_t kMaxPending = 64;
+  std::vector<std::pair<double, Seconds>> pending_;
+  double bands_ = 0.0;
+};
+
+}  // namespace abcd::control

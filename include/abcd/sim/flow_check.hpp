@@ -1,0 +1,90 @@
+// The simulator's check of abcd's flow estimates (control/flow_estimate.hpp) against the
+// plant's truth: what a site would see from two floats next to what a level sensor and a
+// flow meter would have measured.
+#pragma once
+
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <vector>
+
+#include "abcd/control/adaptive_controller.hpp"
+#include "abcd/control/flow_estimate.hpp"
+#include "abcd/plant/plant.hpp"
+
+namespace abcd::sim {
+
+struct FlowAccuracy {
+  // Time at constant output with a model to estimate from: where the ±5 % is asked.
+  Seconds compared_time = 0.0;
+  // Constant output after a change of the plant that the controller has not learned from yet:
+  // the estimates are those of the plant before, and are not compared.
+  Seconds unseen_change_time = 0.0;
+  // Relative errors (estimate / truth − 1) over that time: the time-weighted mean of their
+  // magnitude and the largest.
+  double external_flow_mean_error = 0.0;
+  double external_flow_max_error = 0.0;
+  double pump_flow_mean_error = 0.0;
+  double pump_flow_max_error = 0.0;
+  // Over the whole run, in band volumes.
+  double pumped_volume_truth = 0.0;
+  double pumped_volume_estimate = 0.0;
+  // The last estimates and the truth then, in level units per second.
+  double external_flow_estimate = 0.0;
+  double external_flow_truth = 0.0;
+  double pump_capacity_estimate = 0.0;
+  double pump_capacity_truth = 0.0;
+
+  [[nodiscard]] std::optional<double> pumped_volume_error() const;
+};
+
+// The flow figures of many runs (a sweep's class): how many met ±5 % on the flows at constant
+// output and ±3 % on the pumped volume, and the spread of the errors.
+class FlowErrors {
+ public:
+  static constexpr double kFlowTolerance = 0.05;
+  static constexpr double kVolumeTolerance = 0.03;
+
+  void add(const std::optional<FlowAccuracy>& flows);
+  [[nodiscard]] nlohmann::json to_json() const;
+
+ private:
+  std::vector<double> external_max_;
+  std::vector<double> pump_max_;
+  std::vector<double> volume_;  // magnitudes
+  std::size_t without_comparison_ = 0;
+};
+
+class FlowCheck {
+ public:
+  // `band` is the height between the switching points, in the plant's level units.
+  FlowCheck(const control::AdaptiveController& controller, double band);
+
+  // The plant moves from its present level over dt under `output`.
+  void interval(Seconds dt, double output, const plant::Plant& plant);
+  // A scheduled change: the plant's parameters are not those of the last probe.
+  void plant_changed();
+  [[nodiscard]] const FlowAccuracy& accuracy() const { return accuracy_; }
+
+ private:
+  [[nodiscard]] std::optional<control::FlowModel> flows() const;
+  [[nodiscard]] bool learned_since_change() const;
+  void compare(Seconds dt, double output, const plant::Plant& plant,
+               const control::FlowModel& flows);
+
+  const control::AdaptiveController& controller_;
+  double band_;
+  control::PumpedVolume volume_;
+  // A copy of the plant to ask for its truth at levels inside an interval.
+  std::unique_ptr<plant::Plant> probe_;
+  FlowAccuracy accuracy_;
+  bool was_constant_ = false;
+  // The plant changed and the controller has learned nothing since: the floats have not told
+  // it (a change that keeps the level in the band never does).
+  bool unseen_change_ = false;
+  std::optional<control::LearnedModel> model_at_change_;
+  double external_error_integral_ = 0.0;
+  double pump_error_integral_ = 0.0;
+};
+
+}  // namespace abcd::sim

@@ -1,0 +1,121 @@
+#include "abcd/sim/flow_check.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace abcd::sim {
+namespace {
+
+// Points per interval at which a level-dependent truth is sampled: a constant phase may be
+// one interval from a switching point to the band centre.
+constexpr int kSamplesPerInterval = 8;
+
+double relative_error(double estimate, double truth) {
+  return std::abs(truth) > 0.0 ? std::abs(estimate / truth - 1.0) : 0.0;
+}
+
+// Median, 95th percentile and largest of the values, and how many are within the tolerance.
+nlohmann::json spread(std::vector<double> values, double tolerance) {
+  if (values.empty()) return nullptr;
+  std::sort(values.begin(), values.end());
+  const auto at = [&values](double share) {
+    return values[std::min(values.size() - 1,
+                           static_cast<std::size_t>(share * static_cast<double>(values.size())))];
+  };
+  const auto within = std::count_if(values.begin(), values.end(),
+                                    [tolerance](double v) { return v <= tolerance; });
+  return {{"median", at(0.5)}, {"p95", at(0.95)}, {"max", values.back()}, {"within", within}};
+}
+
+}  // namespace
+
+void FlowErrors::add(const std::optional<FlowAccuracy>& flows) {
+  if (!flows) return;
+  if (flows->compared_time > 0.0) {
+    external_max_.push_back(flows->external_flow_max_error);
+    pump_max_.push_back(flows->pump_flow_max_error);
+  } else {
+    ++without_comparison_;
+  }
+  if (const auto volume = flows->pumped_volume_error()) volume_.push_back(std::abs(*volume));
+}
+
+nlohmann::json FlowErrors::to_json() const {
+  return {{"external_flow_max_error", spread(external_max_, kFlowTolerance)},
+          {"pump_flow_max_error", spread(pump_max_, kFlowTolerance)},
+          {"pumped_volume_error", spread(volume_, kVolumeTolerance)},
+          {"runs_without_constant_to_compare", without_comparison_}};
+}
+
+std::optional<double> FlowAccuracy::pumped_volume_error() const {
+  if (!(pumped_volume_truth > 0.0)) return std::nullopt;
+  return pumped_volume_estimate / pumped_volume_truth - 1.0;
+}
+
+FlowCheck::FlowCheck(const control::AdaptiveController& controller, double band)
+    : controller_(controller), band_(band) {}
+
+std::optional<control::FlowModel> FlowCheck::flows() const {
+  const auto& model = controller_.model();
+  if (!model) return std::nullopt;
+  return control::flow_model(*model, controller_.range().min_effective);
+}
+
+void FlowCheck::plant_changed() {
+  probe_.reset();
+  unseen_change_ = true;
+  model_at_change_ = controller_.model();
+}
+
+bool FlowCheck::learned_since_change() const {
+  const auto& now = controller_.model();
+  if (!now || !model_at_change_) return now.has_value();
+  return now->mu_star != model_at_change_->mu_star ||
+         now->delta_star != model_at_change_->delta_star ||
+         now->time_constant != model_at_change_->time_constant;
+}
+
+void FlowCheck::interval(Seconds dt, double output, const plant::Plant& plant) {
+  if (!(dt > 0.0)) return;
+  const auto model_flows = flows();
+  volume_.add(dt, output, model_flows);
+  accuracy_.pumped_volume_truth += plant.pump_flow(output) * dt / band_;
+  accuracy_.pumped_volume_estimate = volume_.bands();
+  const bool constant = controller_.phase() == control::Phase::kConstant;
+  if (constant && !was_constant_ && learned_since_change()) unseen_change_ = false;
+  was_constant_ = constant;
+  if (!model_flows || !constant) return;
+  if (unseen_change_) {
+    accuracy_.unseen_change_time += dt;
+    return;
+  }
+  compare(dt, output, plant, *model_flows);
+}
+
+void FlowCheck::compare(Seconds dt, double output, const plant::Plant& plant,
+                        const control::FlowModel& flows) {
+  if (!probe_) probe_ = plant.clone();
+  const double external_estimate = flows.external_flow() * band_;
+  const double pump_estimate = flows.pump_flow(output) * band_;
+  const double pump_error = relative_error(pump_estimate, plant.pump_flow(output));
+  const Seconds step = dt / kSamplesPerInterval;
+  for (int i = 0; i < kSamplesPerInterval; ++i) {
+    probe_->set_level(plant.level_after((i + 0.5) * step, output));
+    const double external_error = relative_error(external_estimate, probe_->external_flow());
+    external_error_integral_ += external_error * step;
+    accuracy_.external_flow_max_error = std::max(accuracy_.external_flow_max_error, external_error);
+  }
+  pump_error_integral_ += pump_error * dt;
+  accuracy_.pump_flow_max_error = std::max(accuracy_.pump_flow_max_error, pump_error);
+  accuracy_.compared_time += dt;
+  accuracy_.external_flow_mean_error = external_error_integral_ / accuracy_.compared_time;
+  accuracy_.pump_flow_mean_error = pump_error_integral_ / accuracy_.compared_time;
+  probe_->set_level(plant.level_after(dt, output));
+  accuracy_.external_flow_estimate = external_estimate;
+  accuracy_.external_flow_truth = probe_->external_flow();
+  const double full = controller_.range().max;
+  accuracy_.pump_capacity_estimate = flows.pump_flow(full) * band_;
+  accuracy_.pump_capacity_truth = plant.pump_flow(full);
+}
+
+}  // namespace abcd::sim
