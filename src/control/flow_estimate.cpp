@@ -18,6 +18,55 @@ std::optional<FlowModel> flow_model(const LearnedModel& model, double zero_flow_
   return FlowModel{effort, std::max(zero_flow_output, model.dead_input), model.mu_star};
 }
 
+namespace {
+
+bool same_model(const LearnedModel& a, const LearnedModel& b) {
+  return a.mu_star == b.mu_star && a.delta_star == b.delta_star &&
+         a.time_constant == b.time_constant && a.crossing_effort == b.crossing_effort &&
+         a.dead_input == b.dead_input;
+}
+
+// The constant output under which the model falls across the band in `duration`.
+double output_for_fall(const LearnedModel& model, Seconds duration) {
+  if (model.integrating()) return model.mu_star - model.crossing_effort / duration;
+  return model.mu_star - model.delta_star / std::tanh(duration / (2.0 * model.time_constant));
+}
+
+}  // namespace
+
+void ZeroFlowOutput::on_output(Seconds t, SwitchState filling, double output) {
+  const bool reached_upper = filling.both_on() && !last_switches_.both_on();
+  const bool reached_lower = filling.both_off() && !last_switches_.both_off();
+  last_switches_ = filling;
+  if (fall_start_ && reached_lower) {
+    fall_duration_ = t - *fall_start_;
+    fall_end_ = t;
+    fall_start_.reset();
+    return;
+  }
+  if (reached_upper && output <= stopped_output_) {
+    fall_start_ = t;
+  } else if (output > stopped_output_ || (!filling.both_on() && !filling.in_band())) {
+    fall_start_.reset();
+  }
+}
+
+void ZeroFlowOutput::on_model(Seconds t, const std::optional<LearnedModel>& model) {
+  if (!model) return;
+  if (model_ && same_model(*model_, *model)) return;
+  if (fall_end_ > model_since_ && fall_duration_ > 0.0) {
+    const double acted = output_for_fall(*model, fall_duration_);
+    if (std::isfinite(acted) && acted < model->mu_star) measured_ = acted;
+  }
+  model_ = model;
+  model_since_ = t;
+}
+
+double ZeroFlowOutput::value(const LearnedModel& model) const {
+  const double known = std::max(configured_, model.dead_input);
+  return measured_ ? std::max(known, *measured_) : known;
+}
+
 void PumpedVolume::add(Seconds dt, double output, const std::optional<FlowModel>& flows) {
   if (!(dt > 0.0)) return;
   if (flows) {
@@ -38,11 +87,10 @@ void PumpedVolume::add(Seconds dt, double output, const std::optional<FlowModel>
   }
   // Above the zero-flow output the flow is linear in the output, so the time-weighted mean of
   // two outputs moves what both did: merging the nearest one loses (almost) nothing.
-  auto& nearest = *std::min_element(pending_.begin(), pending_.end(),
-                                    [output](const auto& a, const auto& b) {
-                                      return std::abs(a.first - output) <
-                                             std::abs(b.first - output);
-                                    });
+  auto& nearest =
+      *std::min_element(pending_.begin(), pending_.end(), [output](const auto& a, const auto& b) {
+        return std::abs(a.first - output) < std::abs(b.first - output);
+      });
   const Seconds total = nearest.second + dt;
   nearest.first = (nearest.first * nearest.second + output * dt) / total;
   nearest.second = total;

@@ -22,8 +22,8 @@ nlohmann::json spread(std::vector<double> values, double tolerance) {
     return values[std::min(values.size() - 1,
                            static_cast<std::size_t>(share * static_cast<double>(values.size())))];
   };
-  const auto within = std::count_if(values.begin(), values.end(),
-                                    [tolerance](double v) { return v <= tolerance; });
+  const auto within =
+      std::count_if(values.begin(), values.end(), [tolerance](double v) { return v <= tolerance; });
   return {{"median", at(0.5)}, {"p95", at(0.95)}, {"max", values.back()}, {"within", within}};
 }
 
@@ -53,12 +53,19 @@ std::optional<double> FlowAccuracy::pumped_volume_error() const {
 }
 
 FlowCheck::FlowCheck(const control::AdaptiveController& controller, double band)
-    : controller_(controller), band_(band) {}
+    : controller_(controller),
+      band_(band),
+      zero_flow_(controller.range().min, controller.range().min_effective) {}
+
+void FlowCheck::called(Seconds t, SwitchState switches) {
+  zero_flow_.on_output(t, as_filling(switches, controller_.duty()), controller_.output());
+  zero_flow_.on_model(t, controller_.model());
+}
 
 std::optional<control::FlowModel> FlowCheck::flows() const {
   const auto& model = controller_.model();
   if (!model) return std::nullopt;
-  return control::flow_model(*model, controller_.range().min_effective);
+  return control::flow_model(*model, zero_flow_.value(*model));
 }
 
 void FlowCheck::plant_changed() {

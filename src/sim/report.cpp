@@ -26,9 +26,10 @@ void print_flows(std::ostream& out, const FlowAccuracy& flows) {
   out << formatted("%-10s %s flow %.4f/s (truth %.4f/s, error mean %.1f %%, max %.1f %%)\n", "",
                    "external", flows.external_flow_estimate, flows.external_flow_truth,
                    100.0 * flows.external_flow_mean_error, 100.0 * flows.external_flow_max_error)
-      << formatted("%-10s pump flow error mean %.1f %%, max %.1f %%; capacity %.4f/s (truth %.4f/s)\n",
-                   "", 100.0 * flows.pump_flow_mean_error, 100.0 * flows.pump_flow_max_error,
-                   flows.pump_capacity_estimate, flows.pump_capacity_truth);
+      << formatted(
+             "%-10s pump flow error mean %.1f %%, max %.1f %%; capacity %.4f/s (truth %.4f/s)\n",
+             "", 100.0 * flows.pump_flow_mean_error, 100.0 * flows.pump_flow_max_error,
+             flows.pump_capacity_estimate, flows.pump_capacity_truth);
   const auto volume_error = flows.pumped_volume_error();
   out << formatted("%-10s pumped %.2f bands (truth %.2f, error %+.1f %%)\n", "",
                    flows.pumped_volume_estimate, flows.pumped_volume_truth,

@@ -199,6 +199,7 @@ class Recorder {
 
   // After every controller call.
   void called(Seconds t, const plant::Plant& plant, SwitchState switches, bool was_constant) {
+    if (flow_check_) flow_check_->called(t, switches);
     const double next = controller_.output();
     if (next != output_) {
       ++result_.output_changes;

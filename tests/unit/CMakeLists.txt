@@ -9,6 +9,7 @@ add_executable(abcd_unit_tests
   canopen_sdo_client_test.cpp
   daemon_config_test.cpp
   eds_test.cpp
+  flow_estimate_test.cpp
   cia401_device_test.cpp
   daemon_loop_test.cpp
   loop_set_test.cpp

@@ -37,6 +37,35 @@ struct FlowModel {
 [[nodiscard]] std::optional<FlowModel> flow_model(const LearnedModel& model,
                                                   double zero_flow_output);
 
+// The output at which the pump moves nothing, from the falls that ran with the pump stopped
+// (in filling terms: from ȳ to y̲ at the actuator's minimum): the model says which output would
+// have given that fall, d = μ* − δ*·coth(t⁻/2T) (μ* − effort/t⁻ when integrating). Only a
+// fall of the learning that produced the model is used, since what the pump works against
+// may have changed since an older one. Without such a fall, the configured min_effective or
+// the model's dead input.
+class ZeroFlowOutput {
+ public:
+  ZeroFlowOutput(double stopped_output, double configured)
+      : stopped_output_(stopped_output), configured_(configured) {}
+
+  // After every controller call: the switches in filling terms and the output it chose.
+  void on_output(Seconds t, SwitchState filling, double output);
+  // After every controller call too: the model it holds now.
+  void on_model(Seconds t, const std::optional<LearnedModel>& model);
+  [[nodiscard]] double value(const LearnedModel& model) const;
+
+ private:
+  double stopped_output_;
+  double configured_;
+  std::optional<Seconds> fall_start_;  // at ȳ with the pump stopped, the output kept since
+  Seconds fall_end_ = -kNever;
+  Seconds fall_duration_ = 0.0;
+  SwitchState last_switches_;
+  std::optional<LearnedModel> model_;
+  Seconds model_since_ = -kNever;
+  std::optional<double> measured_;
+};
+
 // The volume the pump moved, in band volumes, counted interval by interval with the flows the
 // model gave at the time. Intervals before the first model are kept (as output and time, a
 // few distinct outputs) and counted once a model is there, so that learning from nothing

@@ -64,6 +64,8 @@ class FlowCheck {
   void interval(Seconds dt, double output, const plant::Plant& plant);
   // A scheduled change: the plant's parameters are not those of the last probe.
   void plant_changed();
+  // After every controller call, with the switches it was given.
+  void called(Seconds t, SwitchState switches);
   [[nodiscard]] const FlowAccuracy& accuracy() const { return accuracy_; }
 
  private:
@@ -74,6 +76,7 @@ class FlowCheck {
 
   const control::AdaptiveController& controller_;
   double band_;
+  control::ZeroFlowOutput zero_flow_;
   control::PumpedVolume volume_;
   // A copy of the plant to ask for its truth at levels inside an interval.
   std::unique_ptr<plant::Plant> probe_;
