@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace abcd::control {
 
@@ -102,6 +103,69 @@ Seconds PumpedVolume::uncounted() const {
     if (held > 0.0) total += time;
   }
   return total;
+}
+
+void FlowMonitorParams::validate() const {
+  if (!(capacity_low_share > 0.0 && capacity_low_share < 1.0)) {
+    throw std::invalid_argument("capacity_low_share needs 0 < share < 1");
+  }
+  if (!(capacity_high_share > 1.0 && std::isfinite(capacity_high_share))) {
+    throw std::invalid_argument("capacity_high_share needs a share > 1");
+  }
+}
+
+FlowMonitor::FlowMonitor(const ActuatorRange& range, FlowMonitorParams params)
+    : range_(range), params_(params), zero_flow_(range.min, range.min_effective) {}
+
+void FlowMonitor::on_call(Seconds t, SwitchState filling, double applied,
+                          const AdaptiveController& controller) {
+  if (started_) volume_.add(t - last_call_, applied_, flows_);
+  started_ = true;
+  last_call_ = t;
+  applied_ = applied;
+  zero_flow_.on_output(t, filling, applied);
+  const auto& model = controller.model();
+  zero_flow_.on_model(t, model);
+  flows_ = model ? flow_model(*model, zero_flow_.value(*model)) : std::nullopt;
+  check_capacity(controller);
+}
+
+void FlowMonitor::check_capacity(const AdaptiveController& controller) {
+  const bool constant = controller.phase() == Phase::kConstant;
+  const bool entered = constant && !was_constant_;
+  was_constant_ = constant;
+  const auto now = gain();
+  if (!now) return;
+  if (clear_requested_ || !commissioned_) {
+    if (!constant) return;
+    commissioned_ = now;
+    clear_requested_ = false;
+    return;
+  }
+  if (!entered) return;
+  const double share = *now / *commissioned_;
+  if (share < params_.capacity_low_share) change_ = CapacityChange::kLow;
+  if (share > params_.capacity_high_share) change_ = CapacityChange::kHigh;
+}
+
+std::optional<double> FlowMonitor::gain() const {
+  if (!flows_) return std::nullopt;
+  return 1.0 / flows_->effort;
+}
+
+std::optional<double> FlowMonitor::capacity() const {
+  if (!flows_) return std::nullopt;
+  return flows_->pump_flow(range_.max);
+}
+
+void FlowMonitor::restore(double pumped_bands, std::optional<double> commissioned_gain) {
+  volume_.restore(pumped_bands);
+  commissioned_ = commissioned_gain;
+}
+
+void FlowMonitor::clear_capacity_change() {
+  change_ = CapacityChange::kNone;
+  clear_requested_ = true;
 }
 
 }  // namespace abcd::control

@@ -38,13 +38,30 @@ void FlowErrors::add(const std::optional<FlowAccuracy>& flows) {
     ++without_comparison_;
   }
   if (const auto volume = flows->pumped_volume_error()) volume_.push_back(std::abs(*volume));
+  false_warnings_ += flows->false_capacity_warning() ? 1U : 0U;
+  if (flows->capacity_changed_at) {
+    ++capacity_changes_;
+    if (flows->capacity_warning_cycles) {
+      warning_cycles_.push_back(static_cast<double>(*flows->capacity_warning_cycles));
+    }
+  }
 }
 
 nlohmann::json FlowErrors::to_json() const {
   return {{"external_flow_max_error", spread(external_max_, kFlowTolerance)},
           {"pump_flow_max_error", spread(pump_max_, kFlowTolerance)},
           {"pumped_volume_error", spread(volume_, kVolumeTolerance)},
-          {"runs_without_constant_to_compare", without_comparison_}};
+          {"runs_without_constant_to_compare", without_comparison_},
+          {"capacity_changes", capacity_changes_},
+          {"capacity_changes_warned", warning_cycles_.size()},
+          {"capacity_warning_cycles", spread(warning_cycles_, kWarningCycles)},
+          {"false_capacity_warnings", false_warnings_}};
+}
+
+bool FlowAccuracy::false_capacity_warning() const {
+  const control::FlowMonitorParams shares;
+  return capacity_warning_at && capacity_true_share_at_warning >= shares.capacity_low_share &&
+         capacity_true_share_at_warning <= shares.capacity_high_share;
 }
 
 std::optional<double> FlowAccuracy::pumped_volume_error() const {
@@ -55,17 +72,15 @@ std::optional<double> FlowAccuracy::pumped_volume_error() const {
 FlowCheck::FlowCheck(const control::AdaptiveController& controller, double band)
     : controller_(controller),
       band_(band),
-      zero_flow_(controller.range().min, controller.range().min_effective) {}
+      monitor_(controller.range(), control::FlowMonitorParams{}) {}
 
-void FlowCheck::called(Seconds t, SwitchState switches) {
-  zero_flow_.on_output(t, as_filling(switches, controller_.duty()), controller_.output());
-  zero_flow_.on_model(t, controller_.model());
+void FlowCheck::called(Seconds t, SwitchState switches, double output) {
+  monitor_.on_call(t, as_filling(switches, controller_.duty()), output, controller_);
 }
 
-std::optional<control::FlowModel> FlowCheck::flows() const {
-  const auto& model = controller_.model();
-  if (!model) return std::nullopt;
-  return control::flow_model(*model, zero_flow_.value(*model));
+void FlowCheck::finish(Seconds t, SwitchState switches, double output) {
+  called(t, switches, output);
+  accuracy_.pumped_volume_estimate = monitor_.pumped_bands();
 }
 
 void FlowCheck::plant_changed() {
@@ -84,13 +99,13 @@ bool FlowCheck::learned_since_change() const {
 
 void FlowCheck::interval(Seconds dt, double output, const plant::Plant& plant) {
   if (!(dt > 0.0)) return;
-  const auto model_flows = flows();
-  volume_.add(dt, output, model_flows);
+  track_capacity(plant);
+  now_ += dt;
   accuracy_.pumped_volume_truth += plant.pump_flow(output) * dt / band_;
-  accuracy_.pumped_volume_estimate = volume_.bands();
   const bool constant = controller_.phase() == control::Phase::kConstant;
   if (constant && !was_constant_ && learned_since_change()) unseen_change_ = false;
   was_constant_ = constant;
+  const auto& model_flows = monitor_.flows();
   if (!model_flows || !constant) return;
   if (unseen_change_) {
     accuracy_.unseen_change_time += dt;
@@ -99,6 +114,27 @@ void FlowCheck::interval(Seconds dt, double output, const plant::Plant& plant) {
   compare(dt, output, plant, *model_flows);
 }
 
+void FlowCheck::track_capacity(const plant::Plant& plant) {
+  const double truth = plant.pump_flow(controller_.range().max);
+  if (monitor_.commissioned_gain() && !commissioned_truth_) commissioned_truth_ = truth;
+  if (!commissioned_truth_) return;
+  const double share = truth / *commissioned_truth_;
+  const bool changed = share < control::FlowMonitorParams{}.capacity_low_share ||
+                       share > control::FlowMonitorParams{}.capacity_high_share;
+  if (changed && !accuracy_.capacity_changed_at) {
+    accuracy_.capacity_changed_at = now_;
+    cycles_at_change_ = controller_.completed_cycles();
+  }
+  if (monitor_.capacity_change() == control::CapacityChange::kNone ||
+      accuracy_.capacity_warning_at) {
+    return;
+  }
+  accuracy_.capacity_warning_at = now_;
+  accuracy_.capacity_true_share_at_warning = share;
+  if (accuracy_.capacity_changed_at) {
+    accuracy_.capacity_warning_cycles = controller_.completed_cycles() - cycles_at_change_;
+  }
+}
 void FlowCheck::compare(Seconds dt, double output, const plant::Plant& plant,
                         const control::FlowModel& flows) {
   if (!probe_) probe_ = plant.clone();
@@ -118,6 +154,7 @@ void FlowCheck::compare(Seconds dt, double output, const plant::Plant& plant,
   accuracy_.external_flow_mean_error = external_error_integral_ / accuracy_.compared_time;
   accuracy_.pump_flow_mean_error = pump_error_integral_ / accuracy_.compared_time;
   probe_->set_level(plant.level_after(dt, output));
+  accuracy_.pumped_volume_estimate = monitor_.pumped_bands();
   accuracy_.external_flow_estimate = external_estimate;
   accuracy_.external_flow_truth = probe_->external_flow();
   const double full = controller_.range().max;

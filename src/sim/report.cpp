@@ -47,7 +47,13 @@ nlohmann::json to_json(const FlowAccuracy& flows) {
           {"pump_flow_max_error", flows.pump_flow_max_error},
           {"pumped_volume_bands", flows.pumped_volume_estimate},
           {"pumped_volume_truth_bands", flows.pumped_volume_truth},
-          {"pumped_volume_error", optional_number(flows.pumped_volume_error())}};
+          {"pumped_volume_error", optional_number(flows.pumped_volume_error())},
+          {"capacity_changed_at_s", optional_number(flows.capacity_changed_at)},
+          {"capacity_warning_at_s", optional_number(flows.capacity_warning_at)},
+          {"capacity_warning_cycles", flows.capacity_warning_cycles
+                                          ? nlohmann::json(*flows.capacity_warning_cycles)
+                                          : nlohmann::json(nullptr)},
+          {"false_capacity_warning", flows.false_capacity_warning()}};
 }
 
 const RunResult* Comparison::find(const std::string& controller) const {

@@ -148,6 +148,7 @@ class Recorder {
 
   void started(Seconds t, const plant::Plant& plant, SwitchState switches) {
     output_ = controller_.output();
+    if (flow_check_) flow_check_->called(t, switches, output_);
     last_phase_ = phase();
     result_.events.push_back(phase_change(t));
     if (options_.trace) trace_point(t, plant.level(), switches);
@@ -199,7 +200,6 @@ class Recorder {
 
   // After every controller call.
   void called(Seconds t, const plant::Plant& plant, SwitchState switches, bool was_constant) {
-    if (flow_check_) flow_check_->called(t, switches);
     const double next = controller_.output();
     if (next != output_) {
       ++result_.output_changes;
@@ -209,6 +209,7 @@ class Recorder {
       meter_.on_output(output_, next);
       output_ = next;
     }
+    if (flow_check_) flow_check_->called(t, switches, output_);
     const std::string now = phase();
     if (now != last_phase_) {
       if (last_phase_ == "constant" && now != "correcting" && !changed_since_constant_) {
@@ -249,7 +250,10 @@ class Recorder {
       result_.ended_constant = in_constant();
       result_.envelope_interventions = adaptive_->envelope_interventions();
     }
-    if (flow_check_) result_.flows = flow_check_->accuracy();
+    if (flow_check_) {
+      flow_check_->finish(result_.duration, switches_, output_);
+      result_.flows = flow_check_->accuracy();
+    }
     return std::move(result_);
   }
 

@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/identification.hpp"
 #include "abcd/control/types.hpp"
 
@@ -74,6 +75,8 @@ class PumpedVolume {
  public:
   void add(Seconds dt, double output, const std::optional<FlowModel>& flows);
   [[nodiscard]] double bands() const { return bands_; }
+  // Continues from a count kept before a restart.
+  void restore(double bands) { bands_ = bands; }
   // Time pumped at an output above zero that no model has counted yet.
   [[nodiscard]] Seconds uncounted() const;
 
@@ -81,6 +84,61 @@ class PumpedVolume {
   static constexpr std::size_t kMaxPending = 64;
   std::vector<std::pair<double, Seconds>> pending_;
   double bands_ = 0.0;
+};
+
+// The pump's capacity (its flow at full output) against what it was at commissioning: a
+// pump that moves less (clogging, wear) or more (a broken pipe after it) than then.
+enum class CapacityChange : std::uint8_t { kNone, kLow, kHigh };
+
+struct FlowMonitorParams {
+  double capacity_low_share = 0.85;   // below this share of the commissioned gain: kLow
+  double capacity_high_share = 1.25;  // above it: kHigh
+  void validate() const;              // std::invalid_argument naming the field
+  friend bool operator==(const FlowMonitorParams&, const FlowMonitorParams&) = default;
+};
+
+// The flows, the pumped volume and the pump's health of one loop, fed after every call of its
+// controller with the output the pump got. The commissioned gain is that of the first model
+// held at constant output; a model proven at constant output later is compared with it, so
+// that a demand or inflow change (μ*) is never taken for a pump change (δ*T).
+class FlowMonitor {
+ public:
+  FlowMonitor(const ActuatorRange& range, FlowMonitorParams params);
+
+  // `filling`: the switches as the controller sees them (as_filling).
+  void on_call(Seconds t, SwitchState filling, double applied, const AdaptiveController& controller);
+  // Continues from what a state file kept.
+  void restore(double pumped_bands, std::optional<double> commissioned_gain);
+  // The clear-fault command: the warning goes, and the present gain becomes the reference (a
+  // pump replaced or repaired).
+  void clear_capacity_change();
+
+  [[nodiscard]] const std::optional<FlowModel>& flows() const { return flows_; }
+  [[nodiscard]] double pumped_bands() const { return volume_.bands(); }
+  // Bands per second at full output.
+  [[nodiscard]] std::optional<double> capacity() const;
+  // Bands per second per output unit above the zero-flow output: what the pump's health is
+  // judged on, since the zero-flow output read from one fall is the less certain part.
+  [[nodiscard]] std::optional<double> gain() const;
+  [[nodiscard]] const std::optional<double>& commissioned_gain() const { return commissioned_; }
+  // Latched until clear_capacity_change().
+  [[nodiscard]] CapacityChange capacity_change() const { return change_; }
+
+ private:
+  void check_capacity(const AdaptiveController& controller);
+
+  ActuatorRange range_;
+  FlowMonitorParams params_;
+  ZeroFlowOutput zero_flow_;
+  PumpedVolume volume_;
+  std::optional<FlowModel> flows_;
+  std::optional<double> commissioned_;
+  CapacityChange change_ = CapacityChange::kNone;
+  Seconds last_call_ = 0.0;
+  double applied_ = 0.0;
+  bool started_ = false;
+  bool was_constant_ = false;
+  bool clear_requested_ = false;
 };
 
 }  // namespace abcd::control

@@ -3,6 +3,7 @@
 // flow meter would have measured.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -34,6 +35,16 @@ struct FlowAccuracy {
   double external_flow_truth = 0.0;
   double pump_capacity_estimate = 0.0;
   double pump_capacity_truth = 0.0;
+  // The pump's health (FlowMonitor's capacity warning) against the truth: when the true
+  // capacity first left the shares the warning uses, when the warning came, how many cycles
+  // the controller completed in between, and the true capacity then as a share of its value
+  // at commissioning (a share inside the warning's shares is a false warning).
+  std::optional<Seconds> capacity_changed_at;
+  std::optional<Seconds> capacity_warning_at;
+  std::optional<std::uint64_t> capacity_warning_cycles;
+  double capacity_true_share_at_warning = 1.0;
+
+  [[nodiscard]] bool false_capacity_warning() const;
 
   [[nodiscard]] std::optional<double> pumped_volume_error() const;
 };
@@ -44,6 +55,8 @@ class FlowErrors {
  public:
   static constexpr double kFlowTolerance = 0.05;
   static constexpr double kVolumeTolerance = 0.03;
+  // A pump's capacity change is to be warned of within this many cycles.
+  static constexpr double kWarningCycles = 3.0;
 
   void add(const std::optional<FlowAccuracy>& flows);
   [[nodiscard]] nlohmann::json to_json() const;
@@ -53,6 +66,9 @@ class FlowErrors {
   std::vector<double> pump_max_;
   std::vector<double> volume_;  // magnitudes
   std::size_t without_comparison_ = 0;
+  std::size_t capacity_changes_ = 0;
+  std::vector<double> warning_cycles_;
+  std::size_t false_warnings_ = 0;
 };
 
 class FlowCheck {
@@ -64,20 +80,24 @@ class FlowCheck {
   void interval(Seconds dt, double output, const plant::Plant& plant);
   // A scheduled change: the plant's parameters are not those of the last probe.
   void plant_changed();
-  // After every controller call, with the switches it was given.
-  void called(Seconds t, SwitchState switches);
+  // After every controller call, with the switches it was given and the output it chose.
+  void called(Seconds t, SwitchState switches, double output);
+  // The end of the run: the last interval counted.
+  void finish(Seconds t, SwitchState switches, double output);
   [[nodiscard]] const FlowAccuracy& accuracy() const { return accuracy_; }
 
  private:
-  [[nodiscard]] std::optional<control::FlowModel> flows() const;
   [[nodiscard]] bool learned_since_change() const;
+  void track_capacity(const plant::Plant& plant);
   void compare(Seconds dt, double output, const plant::Plant& plant,
                const control::FlowModel& flows);
 
   const control::AdaptiveController& controller_;
   double band_;
-  control::ZeroFlowOutput zero_flow_;
-  control::PumpedVolume volume_;
+  control::FlowMonitor monitor_;
+  Seconds now_ = 0.0;
+  std::optional<double> commissioned_truth_;
+  std::uint64_t cycles_at_change_ = 0;
   // A copy of the plant to ask for its truth at levels inside an interval.
   std::unique_ptr<plant::Plant> probe_;
   FlowAccuracy accuracy_;
