@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <stdexcept>
 
 namespace abcd::control {
@@ -127,25 +129,49 @@ void FlowMonitor::on_call(Seconds t, SwitchState filling, double applied,
   const auto& model = controller.model();
   zero_flow_.on_model(t, model);
   flows_ = model ? flow_model(*model, zero_flow_.value(*model)) : std::nullopt;
-  check_capacity(controller);
+  check_capacity(t, controller);
 }
 
-void FlowMonitor::check_capacity(const AdaptiveController& controller) {
+void FlowMonitor::check_capacity(Seconds t, const AdaptiveController& controller) {
+  // Held since the constant entry up to this call, whatever the call brings.
+  if (pending_ != CapacityChange::kNone && t - pending_since_ >= pending_hold_) {
+    change_ = pending_;
+    change_seen_at_ = pending_since_;
+    pending_ = CapacityChange::kNone;
+  }
   const bool constant = controller.phase() == Phase::kConstant;
   const bool entered = constant && !was_constant_;
   was_constant_ = constant;
+  if (!constant) pending_ = CapacityChange::kNone;
   const auto now = gain();
   if (!now) return;
+  const LearnedModel& model = *controller.model();
   if (clear_requested_ || !commissioned_) {
     if (!constant) return;
     commissioned_ = now;
+    commissioned_time_constant_ = model.time_constant;
     clear_requested_ = false;
     return;
   }
-  if (!entered) return;
-  const double share = *now / *commissioned_;
-  if (share < params_.capacity_low_share) change_ = CapacityChange::kLow;
-  if (share > params_.capacity_high_share) change_ = CapacityChange::kHigh;
+  if (entered && same_time_constant(model.time_constant)) {
+    const double share = *now / *commissioned_;
+    pending_ = share < params_.capacity_low_share    ? CapacityChange::kLow
+               : share > params_.capacity_high_share ? CapacityChange::kHigh
+                                                     : CapacityChange::kNone;
+    pending_since_ = t;
+    // A model learnt across a change of the demand leaves its constant phase soon; the model
+    // of a changed pump holds the level.
+    pending_hold_ = kHoldCrossings * (model.rise_time(range_.max) + model.fall_time(range_.min));
+  }
+}
+
+bool FlowMonitor::same_time_constant(Seconds time_constant) const {
+  if (!commissioned_time_constant_) return true;  // restored: the state kept none
+  const Seconds reference = *commissioned_time_constant_;
+  if (!std::isfinite(reference) || !std::isfinite(time_constant)) {
+    return !std::isfinite(reference) && !std::isfinite(time_constant);
+  }
+  return std::abs(time_constant / reference - 1.0) <= kTimeConstantAgreement;
 }
 
 std::optional<double> FlowMonitor::gain() const {

@@ -39,7 +39,8 @@ void FlowErrors::add(const std::optional<FlowAccuracy>& flows) {
   }
   if (const auto volume = flows->pumped_volume_error()) volume_.push_back(std::abs(*volume));
   false_warnings_ += flows->false_capacity_warning() ? 1U : 0U;
-  if (flows->capacity_changed_at) {
+  early_warnings_ += flows->early_capacity_warning() ? 1U : 0U;
+  if (flows->capacity_changed_at && flows->capacity_change_learnt) {
     ++capacity_changes_;
     if (flows->capacity_warning_cycles) {
       warning_cycles_.push_back(static_cast<double>(*flows->capacity_warning_cycles));
@@ -52,15 +53,21 @@ nlohmann::json FlowErrors::to_json() const {
           {"pump_flow_max_error", spread(pump_max_, kFlowTolerance)},
           {"pumped_volume_error", spread(volume_, kVolumeTolerance)},
           {"runs_without_constant_to_compare", without_comparison_},
-          {"capacity_changes", capacity_changes_},
+          {"capacity_changes_learnt", capacity_changes_},
           {"capacity_changes_warned", warning_cycles_.size()},
           {"capacity_warning_cycles", spread(warning_cycles_, kWarningCycles)},
-          {"false_capacity_warnings", false_warnings_}};
+          {"false_capacity_warnings", false_warnings_},
+          {"early_capacity_warnings", early_warnings_}};
 }
 
 bool FlowAccuracy::false_capacity_warning() const {
+  return capacity_warning_at && std::abs(capacity_true_share_at_warning - 1.0) <= kUnchangedPump;
+}
+
+bool FlowAccuracy::early_capacity_warning() const {
   const control::FlowMonitorParams shares;
-  return capacity_warning_at && capacity_true_share_at_warning >= shares.capacity_low_share &&
+  return capacity_warning_at && !false_capacity_warning() &&
+         capacity_true_share_at_warning >= shares.capacity_low_share &&
          capacity_true_share_at_warning <= shares.capacity_high_share;
 }
 
@@ -78,8 +85,10 @@ void FlowCheck::called(Seconds t, SwitchState switches, double output) {
   monitor_.on_call(t, as_filling(switches, controller_.duty()), output, controller_);
 }
 
-void FlowCheck::finish(Seconds t, SwitchState switches, double output) {
+void FlowCheck::finish(Seconds t, SwitchState switches, double output,
+                       const plant::Plant& plant) {
   called(t, switches, output);
+  track_capacity(plant);
   accuracy_.pumped_volume_estimate = monitor_.pumped_bands();
 }
 
@@ -119,22 +128,41 @@ void FlowCheck::track_capacity(const plant::Plant& plant) {
   if (monitor_.commissioned_gain() && !commissioned_truth_) commissioned_truth_ = truth;
   if (!commissioned_truth_) return;
   const double share = truth / *commissioned_truth_;
-  const bool changed = share < control::FlowMonitorParams{}.capacity_low_share ||
-                       share > control::FlowMonitorParams{}.capacity_high_share;
+  const bool constant = controller_.phase() == control::Phase::kConstant;
+  if (constant && !was_constant_for_capacity_) entry_shares_.emplace_back(now_, share);
+  was_constant_for_capacity_ = constant;
+  const control::FlowMonitorParams shares;
+  const bool changed = share < shares.capacity_low_share || share > shares.capacity_high_share;
   if (changed && !accuracy_.capacity_changed_at) {
     accuracy_.capacity_changed_at = now_;
     cycles_at_change_ = controller_.completed_cycles();
+    model_at_capacity_change_ = controller_.model();
+  }
+  if (accuracy_.capacity_changed_at && !accuracy_.capacity_change_learnt) {
+    const auto& model = controller_.model();
+    accuracy_.capacity_change_learnt =
+        model && (!model_at_capacity_change_ ||
+                  model->delta_star != model_at_capacity_change_->delta_star ||
+                  model->mu_star != model_at_capacity_change_->mu_star);
   }
   if (monitor_.capacity_change() == control::CapacityChange::kNone ||
       accuracy_.capacity_warning_at) {
     return;
   }
   accuracy_.capacity_warning_at = now_;
+  // The truth when the model that showed the change was held, not when it was believed.
   accuracy_.capacity_true_share_at_warning = share;
+  // now_ sums the intervals, the monitor has the calls' times: they differ by rounding.
+  const Seconds seen = monitor_.capacity_change_seen_at();
+  const Seconds rounding = 1e-9 * std::max(1.0, std::abs(seen));
+  for (const auto& [at, entry_share] : entry_shares_) {
+    if (at <= seen + rounding) accuracy_.capacity_true_share_at_warning = entry_share;
+  }
   if (accuracy_.capacity_changed_at) {
     accuracy_.capacity_warning_cycles = controller_.completed_cycles() - cycles_at_change_;
   }
 }
+
 void FlowCheck::compare(Seconds dt, double output, const plant::Plant& plant,
                         const control::FlowModel& flows) {
   if (!probe_) probe_ = plant.clone();

@@ -251,7 +251,7 @@ class Recorder {
       result_.envelope_interventions = adaptive_->envelope_interventions();
     }
     if (flow_check_) {
-      flow_check_->finish(result_.duration, switches_, output_);
+      flow_check_->finish(result_.duration, switches_, output_, plant);
       result_.flows = flow_check_->accuracy();
     }
     return std::move(result_);

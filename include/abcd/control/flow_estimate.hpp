@@ -123,9 +123,21 @@ class FlowMonitor {
   [[nodiscard]] const std::optional<double>& commissioned_gain() const { return commissioned_; }
   // Latched until clear_capacity_change().
   [[nodiscard]] CapacityChange capacity_change() const { return change_; }
+  // When the constant phase whose model showed the change began.
+  [[nodiscard]] Seconds capacity_change_seen_at() const { return change_seen_at_; }
 
  private:
-  void check_capacity(const AdaptiveController& controller);
+  // A model whose time constant is not the commissioned one's is another reading of the
+  // plant, not of the pump: on plants whose T drifts with the level (a water tower) or that
+  // learnt across a change of the demand, the gains of such readings differ by 30 %.
+  static constexpr double kTimeConstantAgreement = 0.1;
+
+  // A changed gain is believed once the constant phase of its model has held this many times
+  // the model's full-range cycle.
+  static constexpr double kHoldCrossings = 3.0;
+
+  void check_capacity(Seconds t, const AdaptiveController& controller);
+  [[nodiscard]] bool same_time_constant(Seconds time_constant) const;
 
   ActuatorRange range_;
   FlowMonitorParams params_;
@@ -133,7 +145,12 @@ class FlowMonitor {
   PumpedVolume volume_;
   std::optional<FlowModel> flows_;
   std::optional<double> commissioned_;
+  std::optional<Seconds> commissioned_time_constant_;
   CapacityChange change_ = CapacityChange::kNone;
+  CapacityChange pending_ = CapacityChange::kNone;  // seen at the last constant entry
+  Seconds pending_since_ = 0.0;
+  Seconds pending_hold_ = 0.0;
+  Seconds change_seen_at_ = 0.0;
   Seconds last_call_ = 0.0;
   double applied_ = 0.0;
   bool started_ = false;

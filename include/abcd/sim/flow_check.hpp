@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
@@ -40,11 +41,18 @@ struct FlowAccuracy {
   // the controller completed in between, and the true capacity then as a share of its value
   // at commissioning (a share inside the warning's shares is a false warning).
   std::optional<Seconds> capacity_changed_at;
+  // The controller learnt a model after it (a change that keeps the level in the band
+  // shows to no float).
+  bool capacity_change_learnt = false;
   std::optional<Seconds> capacity_warning_at;
   std::optional<std::uint64_t> capacity_warning_cycles;
   double capacity_true_share_at_warning = 1.0;
 
+  // A pump that changed by no more than this share is unchanged: a warning then is false.
+  static constexpr double kUnchangedPump = 0.05;
   [[nodiscard]] bool false_capacity_warning() const;
+  // A warning of a pump that changed, but by less than the warning's shares.
+  [[nodiscard]] bool early_capacity_warning() const;
 
   [[nodiscard]] std::optional<double> pumped_volume_error() const;
 };
@@ -69,6 +77,7 @@ class FlowErrors {
   std::size_t capacity_changes_ = 0;
   std::vector<double> warning_cycles_;
   std::size_t false_warnings_ = 0;
+  std::size_t early_warnings_ = 0;
 };
 
 class FlowCheck {
@@ -83,7 +92,7 @@ class FlowCheck {
   // After every controller call, with the switches it was given and the output it chose.
   void called(Seconds t, SwitchState switches, double output);
   // The end of the run: the last interval counted.
-  void finish(Seconds t, SwitchState switches, double output);
+  void finish(Seconds t, SwitchState switches, double output, const plant::Plant& plant);
   [[nodiscard]] const FlowAccuracy& accuracy() const { return accuracy_; }
 
  private:
@@ -98,6 +107,10 @@ class FlowCheck {
   Seconds now_ = 0.0;
   std::optional<double> commissioned_truth_;
   std::uint64_t cycles_at_change_ = 0;
+  std::optional<control::LearnedModel> model_at_capacity_change_;
+  bool was_constant_for_capacity_ = false;
+  // The true capacity's share at each constant entry since commissioning.
+  std::vector<std::pair<Seconds, double>> entry_shares_;
   // A copy of the plant to ask for its truth at levels inside an interval.
   std::unique_ptr<plant::Plant> probe_;
   FlowAccuracy accuracy_;
