@@ -165,7 +165,9 @@ TEST(ShippedScenarioFlows, AreWithinFivePercentAtConstantOutputAndTheVolumeWithi
   int checked = 0;
   for (const auto& entry : std::filesystem::directory_iterator(dir)) {
     const auto scenario = abcd::sim::load_scenario(entry.path().string());
-    if (scenario.name == "narrow-noisy-band") continue;
+    // The worn pump's volume is counted with the unworn pump's model until the floats show the
+    // wear: its own test below.
+    if (scenario.name == "narrow-noisy-band" || scenario.name == "worn-pump") continue;
     const auto result = abcd::sim::run(scenario, abcd::sim::ControllerKind::kAdaptive);
     ASSERT_TRUE(result.flows) << scenario.name;
     const auto& flows = *result.flows;
@@ -177,6 +179,35 @@ TEST(ShippedScenarioFlows, AreWithinFivePercentAtConstantOutputAndTheVolumeWithi
     ++checked;
   }
   EXPECT_GE(checked, 12);
+}
+
+TEST(ShippedScenarioFlows, WarnOfNoPumpChangeWhereThePumpDidNotChange) {
+  const std::filesystem::path dir = std::string(ABCD_SOURCE_DIR) + "/config/scenarios";
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    const auto scenario = abcd::sim::load_scenario(entry.path().string());
+    if (scenario.name == "worn-pump") continue;
+    const auto result = abcd::sim::run(scenario, abcd::sim::ControllerKind::kAdaptive);
+    ASSERT_TRUE(result.flows) << scenario.name;
+    EXPECT_FALSE(result.flows->capacity_warning_at) << scenario.name;
+  }
+}
+
+TEST(WornPump, IsNamedAfterTheLoopHasLearntAgainAndTheInflowStepIsNotTakenForIt) {
+  const auto scenario =
+      abcd::sim::load_scenario(std::string(ABCD_SOURCE_DIR) + "/config/scenarios/worn-pump.yaml");
+  const auto result = abcd::sim::run(scenario, abcd::sim::ControllerKind::kAdaptive);
+  ASSERT_TRUE(result.flows);
+  const auto& flows = *result.flows;
+  ASSERT_TRUE(flows.capacity_changed_at);
+  EXPECT_EQ(*flows.capacity_changed_at, 3000.0);
+  ASSERT_TRUE(flows.capacity_warning_at);
+  EXPECT_GT(*flows.capacity_warning_at, 3000.0);
+  EXPECT_LE(*flows.capacity_warning_at, 6200.0);
+  EXPECT_NEAR(flows.capacity_true_share_at_warning, 0.8, 1e-9);
+  EXPECT_FALSE(flows.false_capacity_warning());
+  // The estimates after the wear and the inflow step: 0.5 mm/s in, 0.8 mm/s at full speed.
+  EXPECT_NEAR(flows.external_flow_estimate, 0.5, 0.025);
+  EXPECT_NEAR(flows.pump_capacity_estimate, 0.8, 0.04);
 }
 
 }  // namespace

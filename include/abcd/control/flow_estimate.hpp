@@ -134,7 +134,7 @@ class FlowMonitor {
 
   // A changed gain is believed once the constant phase of its model has held this many times
   // the model's full-range cycle.
-  static constexpr double kHoldCrossings = 3.0;
+  static constexpr double kHoldCrossings = 6.0;
 
   void check_capacity(Seconds t, const AdaptiveController& controller);
   [[nodiscard]] bool same_time_constant(Seconds time_constant) const;
