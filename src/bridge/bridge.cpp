@@ -110,6 +110,18 @@ class RegisterSheet {
     const auto& fail_safe = c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)];
     if (fail_safe) put(base + registers::kFailSafeHours, std::floor(*fail_safe / 3600.0));
   }
+  void put_flows(std::size_t base, const LoopFlows& f) {
+    if (!f.flags) return;
+    put(base + registers::kFlowFlags, *f.flags);
+    const auto put_or_unknown = [&](std::uint16_t offset, const std::optional<double>& v,
+                                    double scale) { put(base + offset, v ? scale * *v : 65535.0); };
+    put_or_unknown(registers::kExternalFlow, f.external_flow, 10.0);
+    put_or_unknown(registers::kPumpFlow, f.pump_flow, 10.0);
+    put_or_unknown(registers::kPumpCapacity, f.pump_capacity, 10.0);
+    put_or_unknown(registers::kCapacityShare, f.capacity_share, 1000.0);
+    put32(base + registers::kPumpedVolume, f.pumped_volume.value_or(4294967295.0));
+    put_or_unknown(registers::kSpecificEnergy, f.specific_energy, 1000.0);
+  }
   [[nodiscard]] std::vector<std::uint16_t> take() { return std::move(values_); }
 
  private:
@@ -180,6 +192,8 @@ Bridge::Bridge(BridgeConfig config)
       state_dirty_(config_.loops.size(), false),
       counters_(config_.loops.size()),
       counters_dirty_(config_.loops.size(), false),
+      flows_(config_.loops.size()),
+      flows_dirty_(config_.loops.size(), false),
       published_available_(config_.loops.size(), false),
       manual_output_(config_.loops.size(), 0.0) {}
 
@@ -211,6 +225,9 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
       report.alarms = static_cast<std::uint8_t>(*alarms);
     } else if (frames::counters_page(index).matches(frame)) {
       return take_counters(i, t, frame);
+    } else if (frames::flows(index, protocol::flows::kPage).matches(frame)) {
+      take_flows(i, frame);
+      return false;
     } else {
       continue;
     }
@@ -306,6 +323,39 @@ bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
   return false;
 }
 
+void Bridge::take_flows(std::size_t i, const can::Frame& frame) {
+  const auto index = static_cast<unsigned>(i);
+  const auto page = can::decode(frames::flows(index, protocol::flows::kPage), frame.payload());
+  const auto flags = can::decode(frames::flows(index, protocol::flows::kFlags), frame.payload());
+  if (!page || !flags || *page >= static_cast<double>(frames::kFlowPages)) return;
+  const auto raw_page = static_cast<std::uint8_t>(*page);
+  const auto [first_field, second_field] = frames::flow_page_fields(raw_page);
+  const auto first = can::decode(frames::flows(index, first_field), frame.payload());
+  const auto second = can::decode(frames::flows(index, second_field), frame.payload());
+  if (!first || !second) return;  // too short
+  LoopFlows& f = flows_[i];
+  f.flags = static_cast<std::uint8_t>(*flags);
+  const bool estimated = (*f.flags & protocol::flow_flag::kEstimated) != 0;
+  const auto known = [](double value, const protocol::Field& field, bool valid) {
+    return valid && value < field.max ? std::optional<double>(value) : std::nullopt;
+  };
+  switch (raw_page) {
+    case frames::flow_page::kRates:
+      f.external_flow = known(*first, first_field, estimated);
+      f.pump_flow = known(*second, second_field, estimated);
+      break;
+    case frames::flow_page::kCapacity:
+      f.pump_capacity = known(*first, first_field, estimated);
+      f.capacity_share = known(*second, second_field, true);
+      break;
+    default:
+      f.pumped_volume = known(*first, first_field, true);
+      f.specific_energy = known(*second, second_field, true);
+      flows_dirty_[i] = true;  // the round's last page
+      break;
+  }
+}
+
 std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
   if (!std::isfinite(started_)) started_ = t;
   std::vector<MqttMessage> out;
@@ -329,6 +379,10 @@ std::vector<MqttMessage> Bridge::take_changes(Seconds t) {
       counters_dirty_[i] = false;
       out.push_back(counters_message(i, t));
     }
+    if (flows_dirty_[i]) {
+      flows_dirty_[i] = false;
+      out.push_back(flows_message(i));
+    }
   }
   return out;
 }
@@ -342,6 +396,7 @@ std::vector<MqttMessage> Bridge::everything(Seconds t) const {
     out.push_back(loop_availability(i, t));
     if (reports_[i].phase) out.push_back(state_message(i));
     if (counters_[i].pump_run_s) out.push_back(counters_message(i, t));
+    if (flows_[i].flags) out.push_back(flows_message(i));
   }
   return out;
 }
@@ -439,6 +494,31 @@ MqttMessage Bridge::counters_message(std::size_t loop, Seconds t) const {
   counters["fail_safe_h"] =
       hours(c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)]);
   return {loop_topic(loop) + "/counters", counters.dump(), true};
+}
+
+MqttMessage Bridge::flows_message(std::size_t loop) const {
+  const LoopFlows& f = flows_.at(loop);
+  const std::uint8_t flags = f.flags.value_or(0);
+  // Home Assistant's entities read the m³ fields; without geometry they stay null and the
+  // figures are in the band fields.
+  const bool bands = (flags & protocol::flow_flag::kBandVolumes) != 0;
+  const auto number = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
+  json flows;
+  json in_bands = json::object();
+  for (const auto& [key, value] :
+       {std::pair{"external_flow", &f.external_flow}, std::pair{"pump_flow", &f.pump_flow},
+        std::pair{"pump_capacity", &f.pump_capacity}, std::pair{"pumped_volume", &f.pumped_volume},
+        std::pair{"specific_energy", &f.specific_energy}}) {
+    flows[key] = bands ? json(nullptr) : number(*value);
+    if (bands) in_bands[key] = number(*value);
+  }
+  if (bands) flows["band_volumes"] = std::move(in_bands);
+  flows["capacity_share"] = number(f.capacity_share);
+  for (const protocol::BitName& named : protocol::kFlowFlagNames) {
+    if (named.bit == protocol::flow_flag::kBandVolumes) continue;  // band_volumes' presence
+    flows[std::string(named.name)] = on_off((flags & named.bit) != 0);
+  }
+  return {loop_topic(loop) + "/flows", flows.dump(), true};
 }
 
 namespace {
@@ -548,6 +628,33 @@ void counter_entities(DiscoveryWriter& entity, const std::string& counters) {
   entity.add("sensor", "learned_s_ago", "Learned, seconds ago", learned);
 }
 
+// What HA knows: volume_flow_rate in m³/h, volume in m³ (a meter: total_increasing), no
+// device class for energy per volume.
+void flow_entities(DiscoveryWriter& entity, const std::string& flows) {
+  for (const auto& [key, name, device_class, unit, state_class] :
+       {std::tuple{"external_flow", "Inflow or demand", "volume_flow_rate", "m³/h", "measurement"},
+        std::tuple{"pump_flow", "Pump flow", "volume_flow_rate", "m³/h", "measurement"},
+        std::tuple{"pump_capacity", "Pump capacity at full output", "volume_flow_rate", "m³/h",
+                   "measurement"},
+        std::tuple{"pumped_volume", "Pumped volume", "volume", "m³", "total_increasing"},
+        std::tuple{"specific_energy", "Energy per m³", "", "kWh/m³", "measurement"}}) {
+    json extra = reading(flows, key);
+    extra["state_class"] = state_class;
+    extra["unit_of_measurement"] = unit;
+    if (*device_class != '\0') extra["device_class"] = device_class;
+    entity.add("sensor", key, name, extra);
+  }
+  json share = reading(flows, "capacity_share");
+  share["state_class"] = "measurement";
+  entity.add("sensor", "capacity_share", "Pump capacity, share of commissioning", share);
+  for (const auto& [key, name] : {std::pair{"capacity_low", "Pump capacity low"},
+                                  std::pair{"capacity_high", "Pump capacity high"}}) {
+    json extra = reading(flows, key);
+    extra["device_class"] = "problem";
+    entity.add("binary_sensor", key, name, extra);
+  }
+}
+
 void command_entities(DiscoveryWriter& entity, const std::string& base, const std::string& state,
                       double max_output) {
   json mode = reading(state, "mode");
@@ -577,6 +684,7 @@ std::vector<MqttMessage> Bridge::discovery() const {
     DiscoveryWriter entity(out, prefix, config_.loops[i].name, bridge_availability_topic(), base);
     state_entities(entity, base + "/state", config_.loops[i].node_id.has_value());
     counter_entities(entity, base + "/counters");
+    flow_entities(entity, base + "/flows");
     if (config_.mqtt.commands) {
       command_entities(entity, base, base + "/state", config_.loops[i].max_output);
     }
@@ -708,6 +816,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     put(b + registers::kMode, mode == "off" ? 1.0 : mode == "manual" ? 2.0 : 0.0);
     put(b + registers::kTimeConstant, r.time_constant ? 10.0 * *r.time_constant : 65535.0);
     sheet.put_counters(b, counters_[i]);
+    sheet.put_flows(b, flows_[i]);
   }
   return sheet.take();
 }

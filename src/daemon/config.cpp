@@ -264,6 +264,33 @@ void read_pump_protection(YamlMap& map, LoopParams& p) {
   p.manual_timeout = map.number_or("manual_timeout_s", 0.0, {0.0, 7.0 * 86400.0});
 }
 
+// The figures of flow: the band's volume (given, or as area times height), the pump's power
+// and the capacity warning's shares.
+void read_flows(YamlMap map, LoopParams& p) {
+  if (map.has("band_volume_m3") && (map.has("area_m2") || map.has("band_height_m"))) {
+    throw map.error("band_volume_m3",
+                    "give the band's volume or area_m2 and band_height_m, not both");
+  }
+  if (map.has("area_m2") != map.has("band_height_m")) {
+    throw map.error(map.has("area_m2") ? "area_m2" : "band_height_m",
+                    "area_m2 and band_height_m go together: the band's volume is their product");
+  }
+  p.band_volume = map.number_or("band_volume_m3", 0.0, Range::positive());
+  if (map.has("area_m2")) {
+    p.band_volume = map.number_or("area_m2", 0.0, Range::positive()) *
+                    map.number_or("band_height_m", 0.0, Range::positive());
+  }
+  p.pump_power_kW = map.number_or("pump_power_kw", 0.0, Range::positive());
+  YamlMap warning = map.map_or_empty("capacity_warning");
+  p.capacity.capacity_low_share =
+      warning.number_or("low", p.capacity.capacity_low_share, {0.0, 1.0, true});
+  p.capacity.capacity_high_share = warning.number_or(
+      "high", p.capacity.capacity_high_share, {1.0, std::numeric_limits<double>::max(), true});
+  if (!(p.capacity.capacity_low_share < 1.0)) throw warning.error("low", "must be below 1");
+  warning.finish();
+  map.finish();
+}
+
 // Where the alarm floats are wired: a node's CiA 401 inputs 3 and 4, or explicit signals.
 struct FloatWiring {
   std::optional<SwitchSignal> high;
@@ -427,6 +454,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   p.min_switch_interval = map.number_or("min_switch_interval_s", 0.0, {0.0, 3600.0});
   p.no_progress_factor = map.number_or("no_progress_factor", 10.0, {1.0, 1000.0, true});
   read_pump_protection(map, p);
+  read_flows(map.map_or_empty("flows"), p);
   YamlMap controller = map.map_or_empty("controller");
   p.controller = config::read_adaptive_params(controller, p.actuator);
   map.finish();
@@ -620,6 +648,19 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "max_tries" << YAML::Value << p.no_progress.max_tries;
   out << YAML::EndMap;
   out << YAML::Key << "manual_timeout_s" << YAML::Value << exact(p.manual_timeout);
+  if (p.band_volume > 0.0 || p.pump_power_kW > 0.0 || p.capacity != control::FlowMonitorParams{}) {
+    out << YAML::Key << "flows" << YAML::Value << YAML::BeginMap;
+    if (p.band_volume > 0.0) {
+      out << YAML::Key << "band_volume_m3" << YAML::Value << exact(p.band_volume);
+    }
+    if (p.pump_power_kW > 0.0) {
+      out << YAML::Key << "pump_power_kw" << YAML::Value << exact(p.pump_power_kW);
+    }
+    out << YAML::Key << "capacity_warning" << YAML::Value << YAML::Flow << YAML::BeginMap;
+    out << YAML::Key << "low" << YAML::Value << exact(p.capacity.capacity_low_share);
+    out << YAML::Key << "high" << YAML::Value << exact(p.capacity.capacity_high_share);
+    out << YAML::EndMap << YAML::EndMap;
+  }
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
   if (l.canopen) {

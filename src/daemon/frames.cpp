@@ -80,5 +80,21 @@ can::Signal counters_value(unsigned i, std::uint8_t page) {
   }
 }
 
+can::Signal flows(unsigned index, const protocol::Field& field) {
+  return can::layout::signal(protocol::kAbcdFlows, field, index);
+}
+
+std::pair<protocol::Field, protocol::Field> flow_page_fields(std::uint8_t page) {
+  namespace f = protocol::flows;
+  switch (page) {
+    case flow_page::kCapacity:
+      return {f::kPumpCapacity, f::kCapacityShare};
+    case flow_page::kVolume:
+      return {f::kPumpedVolume, f::kSpecificEnergy};
+    default:
+      return {f::kExternalFlow, f::kPumpFlow};
+  }
+}
+
 }  // namespace frames
 }  // namespace abcd::daemon

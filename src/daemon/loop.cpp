@@ -39,6 +39,10 @@ void LoopParams::validate() const {
   require(max_run_time >= 0.0, "max_run_time_s", "must be >= 0");
   require(min_run_time >= 0.0, "min_run_time_s", "must be >= 0");
   require(manual_timeout >= 0.0, "manual_timeout_s", "must be >= 0");
+  require(band_volume >= 0.0 && std::isfinite(band_volume), "flows.band_volume_m3", "must be >= 0");
+  require(pump_power_kW >= 0.0 && std::isfinite(pump_power_kW), "flows.pump_power_kW",
+          "must be >= 0");
+  capacity.validate();
   for (const auto& [alarm, field] :
        {std::pair{&high_alarm, "alarms.high.output"}, std::pair{&low_alarm, "alarms.low.output"}}) {
     require(!alarm->fitted || (alarm->output >= actuator.min && alarm->output <= actuator.max),
@@ -49,8 +53,14 @@ void LoopParams::validate() const {
 Loop::Loop(LoopParams params)
     : params_(std::move(params)),
       controller_(params_.actuator, params_.controller, params_.duty),
-      applied_(params_.safe_output) {
+      applied_(params_.safe_output),
+      flows_(params_.actuator, params_.capacity) {
   params_.validate();
+}
+
+void Loop::restore_counters(const RunCounters& counters) {
+  counters_ = counters;
+  flows_.restore(counters.pumped_bands, counters.commissioned_gain);
 }
 
 void Loop::start(Seconds t) {
@@ -246,6 +256,12 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
         set_fault(fault::kSensor, false, "cleared by command");
       }
       starts_.clear();
+      if (flows_.capacity_change() != control::CapacityChange::kNone) {
+        fault_messages_.emplace_back(
+            "cleared: pump capacity warning; the present capacity is the new reference");
+      }
+      flows_.clear_capacity_change();
+      capacity_said_ = control::CapacityChange::kNone;
       if ((alarms_ & (alarm::kHighLatched | alarm::kLowLatched)) != 0) {
         fault_messages_.emplace_back("cleared: alarms acknowledged by command");
       }
@@ -452,6 +468,27 @@ void Loop::update_output(Seconds t) {
   last_output_update_ = t;
   counted_phase_ = status().phase;
   remember_holding_output();
+  update_flows(t);
+}
+
+void Loop::update_flows(Seconds t) {
+  if (!controller_started_ || !switches_) return;
+  flows_.on_call(t, as_filling(*switches_, params_.duty), applied_, controller_);
+  counters_.pumped_bands = flows_.pumped_bands();
+  counters_.commissioned_gain = flows_.commissioned_gain();
+  const control::CapacityChange change = flows_.capacity_change();
+  if (change == capacity_said_) return;
+  capacity_said_ = change;
+  const auto share = flows_.gain();
+  const double percent =
+      share && counters_.commissioned_gain ? 100.0 * *share / *counters_.commissioned_gain : 0.0;
+  std::array<char, 160> text{};
+  (void)std::snprintf(
+      text.data(), text.size(),
+      "warning: the pump moves %.0f %% of what it moved at commissioning (%s)", percent,
+      change == control::CapacityChange::kLow ? "worn or clogged pump, a valve partly closed?"
+                                              : "a broken pipe or a leak after the pump?");
+  fault_messages_.emplace_back(text.data());
 }
 
 void Loop::remember_holding_output() {

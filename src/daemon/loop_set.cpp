@@ -51,9 +51,9 @@ LoopSet::LoopSet(const DaemonConfig& config) {
     nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
   }
   build_pump_frames();
-  // Every loop queues at most a setpoint, a status, a counters and an alarm frame per
-  // wake-up, a node an SDO request or an NMT command.
-  outgoing_.reserve(4 * loops_.size() + nodes_.size() + 2);
+  // Every loop queues at most a setpoint, a status, a counters, a flows and an alarm frame
+  // per wake-up, a node an SDO request or an NMT command.
+  outgoing_.reserve(5 * loops_.size() + nodes_.size() + 2);
 }
 
 void LoopSet::build_pump_frames() {
@@ -618,6 +618,7 @@ void LoopSet::queue_reports(RunningLoop& loop, Seconds t) {
     }
     outgoing_.push_back(status_frame(loop));
     outgoing_.push_back(counters_frame(loop, t));
+    outgoing_.push_back(flows_frame(loop));
     ++schedule.counters_sent;
     schedule.phase_sent = s.phase;
     schedule.next_status = t + c.status_period;
@@ -719,6 +720,65 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
   // Whole seconds, rounded down: a counter never shows more than was counted.
   can::encode(frames::counters_seconds(index), std::floor(seconds), f.payload());
   can::encode(value_signal, value, f.payload());
+  return f;
+}
+
+namespace {
+
+// The flags of AbcdFlows for a loop.
+std::uint8_t flow_flags(const LoopParams& p, const control::FlowMonitor& flows) {
+  namespace flag = protocol::flow_flag;
+  std::uint8_t bits = 0;
+  if (flows.flows()) bits |= flag::kEstimated;
+  if (!(p.band_volume > 0.0)) bits |= flag::kBandVolumes;
+  if (flows.capacity_change() == control::CapacityChange::kLow) bits |= flag::kCapacityLow;
+  if (flows.capacity_change() == control::CapacityChange::kHigh) bits |= flag::kCapacityHigh;
+  if (!(p.pump_power_kW > 0.0)) bits |= flag::kNoEnergy;
+  return bits;
+}
+
+// The two figures of an AbcdFlows page; a field's maximum says "not known".
+std::pair<double, double> flow_figures(const Loop& logic, std::uint8_t page,
+                                       const std::pair<protocol::Field, protocol::Field>& fields) {
+  const LoopParams& p = logic.params();
+  const control::FlowMonitor& monitor = logic.flows();
+  const double volume = p.band_volume > 0.0 ? p.band_volume : 1.0;  // m³ per band
+  const double per_hour = 3600.0 * volume;
+  const auto& flows = monitor.flows();
+  switch (page) {
+    case frames::flow_page::kCapacity: {
+      const auto gain = monitor.gain();
+      const auto& commissioned = monitor.commissioned_gain();
+      return {flows ? *monitor.capacity() * per_hour : 0.0,
+              gain && commissioned ? *gain / *commissioned : fields.second.max};
+    }
+    case frames::flow_page::kVolume: {
+      const double pumped = monitor.pumped_bands() * volume;
+      const double kWh = p.pump_power_kW * logic.counters().full_speed_equivalent / 3600.0;
+      return {pumped, p.pump_power_kW > 0.0 && pumped > 0.0 ? kWh / pumped : fields.second.max};
+    }
+    default:
+      if (!flows) return {0.0, 0.0};
+      return {flows->external_flow() * per_hour, flows->pump_flow(logic.output()) * per_hour};
+  }
+}
+
+}  // namespace
+
+can::Frame LoopSet::flows_frame(const RunningLoop& loop) {
+  const unsigned index = loop.config.index;
+  const auto page = static_cast<std::uint8_t>(loop.schedule.counters_sent % frames::kFlowPages);
+  const auto fields = frames::flow_page_fields(page);
+  const auto [first, second] = flow_figures(loop.logic, page, fields);
+  can::Frame f;
+  f.id = frames::kFlowsBase + index;
+  f.extended = true;
+  f.length = 8;
+  can::encode(frames::flows(index, protocol::flows::kPage), page, f.payload());
+  can::encode(frames::flows(index, protocol::flows::kFlags),
+              flow_flags(loop.config.params, loop.logic.flows()), f.payload());
+  can::encode(frames::flows(index, fields.first), first, f.payload());
+  can::encode(frames::flows(index, fields.second), second, f.payload());
   return f;
 }
 

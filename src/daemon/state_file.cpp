@@ -69,6 +69,10 @@ void write_counters(YAML::Emitter& out, const RunCounters& c) {
   out << YAML::Key << "starts_refused" << YAML::Value << c.starts_refused;
   out << YAML::Key << "pump_run_s" << YAML::Value << c.pump_run;
   out << YAML::Key << "full_speed_equivalent_s" << YAML::Value << c.full_speed_equivalent;
+  out << YAML::Key << "pumped_band_volumes" << YAML::Value << c.pumped_bands;
+  if (c.commissioned_gain) {
+    out << YAML::Key << "commissioned_gain" << YAML::Value << *c.commissioned_gain;
+  }
   out << YAML::Key << "time_in_phase_s" << YAML::Value << YAML::BeginMap;
   for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
     if (c.in_phase[i] <= 0.0) continue;
@@ -85,6 +89,8 @@ RunCounters read_counters(config::YamlMap& m) {
   c.starts_refused = static_cast<std::uint64_t>(m.integer_or("starts_refused", 0, 0, 1L << 50));
   c.pump_run = m.number_or("pump_run_s", 0.0, count);
   c.full_speed_equivalent = m.number_or("full_speed_equivalent_s", 0.0, count);
+  c.pumped_bands = m.number_or("pumped_band_volumes", 0.0, count);
+  c.commissioned_gain = m.optional_number("commissioned_gain", config::Range::positive());
   config::YamlMap phases = m.map_or_empty("time_in_phase_s");
   for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
     const std::string name(to_string(static_cast<StatusPhase>(i)));
@@ -391,7 +397,15 @@ std::string describe_state(const StateFile& state) {
                         static_cast<unsigned long long>(c.starts_refused),
                         c.full_speed_equivalent / 3600.0);
     out << line;
-    out << "  time in phases:";
+    (void)std::snprintf(line, sizeof line, "  pumped %.2f band volumes", c.pumped_bands);
+    out << line;
+    if (c.commissioned_gain) {
+      (void)std::snprintf(line, sizeof line,
+                          "; gain at commissioning %.6g band volumes per second and output unit",
+                          *c.commissioned_gain);
+      out << line;
+    }
+    out << "\n  time in phases:";
     for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
       if (c.in_phase[i] <= 0.0) continue;
       (void)std::snprintf(line, sizeof line, " %s %.2f h",

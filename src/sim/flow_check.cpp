@@ -85,8 +85,7 @@ void FlowCheck::called(Seconds t, SwitchState switches, double output) {
   monitor_.on_call(t, as_filling(switches, controller_.duty()), output, controller_);
 }
 
-void FlowCheck::finish(Seconds t, SwitchState switches, double output,
-                       const plant::Plant& plant) {
+void FlowCheck::finish(Seconds t, SwitchState switches, double output, const plant::Plant& plant) {
   called(t, switches, output);
   track_capacity(plant);
   accuracy_.pumped_volume_estimate = monitor_.pumped_bands();
@@ -141,9 +140,9 @@ void FlowCheck::track_capacity(const plant::Plant& plant) {
   if (accuracy_.capacity_changed_at && !accuracy_.capacity_change_learnt) {
     const auto& model = controller_.model();
     accuracy_.capacity_change_learnt =
-        model && (!model_at_capacity_change_ ||
-                  model->delta_star != model_at_capacity_change_->delta_star ||
-                  model->mu_star != model_at_capacity_change_->mu_star);
+        model &&
+        (!model_at_capacity_change_ || model->delta_star != model_at_capacity_change_->delta_star ||
+         model->mu_star != model_at_capacity_change_->mu_star);
   }
   if (monitor_.capacity_change() == control::CapacityChange::kNone ||
       accuracy_.capacity_warning_at) {

@@ -217,6 +217,17 @@ std::vector<ExpectedMessage> expected_messages() {
        {{"Command", value_table(kCommandNames)}}},
       {&kAbcdAlarm, 0, {{"Alarms", "", alarm_frame::kAlarms}}, {}},
       {&kAbcdCounters, 0, counter_signals(), {}},
+      {&kAbcdFlows,
+       0,
+       {{"Page", "M", flows::kPage},
+        {"Flags", "", flows::kFlags},
+        {"ExternalFlow", "m0", flows::kExternalFlow},
+        {"PumpFlow", "m0", flows::kPumpFlow},
+        {"PumpCapacity", "m1", flows::kPumpCapacity},
+        {"CapacityShare", "m1", flows::kCapacityShare},
+        {"PumpedVolume", "m2", flows::kPumpedVolume},
+        {"SpecificEnergy", "m2", flows::kSpecificEnergy}},
+       {}},
       {&kPlantLevel, 1, {{"Level", "", plant_level::kLevel}}, {}},
       {&kPlantCommand,
        1,
@@ -303,6 +314,18 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
   if (e.message == &kPlantLevel) return {{{"Level", layout::plant_level(n)}}};
   if (e.message == &kPlantCommand) {
     return {{{"Fault", layout::plant_fault(n)}, {"DurationS", layout::plant_fault_duration(n)}}};
+  }
+  if (e.message == &kAbcdFlows) {
+    // One encoding per page, the flags on each.
+    std::vector<std::vector<Encoding>> pages;
+    for (std::uint8_t page = 0; page < kFlowPages; ++page) {
+      const auto [first, second] = frames::flow_page_fields(page);
+      pages.push_back({{"Page", frames::flows(n, flows::kPage), page},
+                       {"Flags", frames::flows(n, flows::kFlags)},
+                       {std::string(first.name), frames::flows(n, first)},
+                       {std::string(second.name), frames::flows(n, second)}});
+    }
+    return pages;
   }
   // AbcdCounters: one encoding per page, each with the signals its multiplexor value selects.
   std::vector<std::vector<Encoding>> pages;

@@ -181,12 +181,111 @@ TEST(Bridge, GarbageAndForeignFramesChangeNothing) {
   EXPECT_FALSE(bridge.report(0).phase.has_value());
 }
 
+can::Frame flows(unsigned loop, std::uint8_t page, std::uint8_t flags, double first,
+                 double second) {
+  can::Frame f;
+  f.id = frames::kFlowsBase + loop;
+  f.extended = true;
+  f.length = protocol::kAbcdFlows.length;
+  const auto [first_field, second_field] = frames::flow_page_fields(page);
+  can::encode(frames::flows(loop, protocol::flows::kPage), page, f.payload());
+  can::encode(frames::flows(loop, protocol::flows::kFlags), flags, f.payload());
+  can::encode(frames::flows(loop, first_field), first, f.payload());
+  can::encode(frames::flows(loop, second_field), second, f.payload());
+  return f;
+}
+
+// AbcdFlows' three pages become the flows topic once the round is complete, and the
+// registers; "not known" is null and 65535; without geometry the m³ fields stay null.
+TEST(Bridge, AbcdFlowsBecomeTheFlowsTopicAndRegisters) {
+  namespace flag = protocol::flow_flag;
+  Bridge bridge(two_loops(false));
+  (void)bridge.on_frame(1.0, status(1, daemon::StatusPhase::kConstant, 5, 5, 0));
+  (void)bridge.take_changes(1.0);
+  const std::uint8_t known = flag::kEstimated | flag::kCapacityLow;
+  (void)bridge.on_frame(1.0, flows(1, frames::flow_page::kRates, known, 12.5, 13.25));
+  (void)bridge.on_frame(2.0, flows(1, frames::flow_page::kCapacity, known, 20.0, 0.78));
+  const auto flows_topic = [&](Seconds t) -> std::optional<json> {
+    for (const auto& m : bridge.take_changes(t)) {
+      if (m.topic == "abcd/sump/flows") return json::parse(m.payload);
+    }
+    return std::nullopt;
+  };
+  EXPECT_FALSE(flows_topic(2.0)) << "published before the round's last page";
+  (void)bridge.on_frame(3.0, flows(1, frames::flow_page::kVolume, known, 1234.56,
+                                   protocol::flows::kSpecificEnergy.max));
+  const auto state = flows_topic(3.0);
+  ASSERT_TRUE(state);
+  EXPECT_DOUBLE_EQ((*state)["external_flow"].get<double>(), 12.5);
+  EXPECT_DOUBLE_EQ((*state)["pump_flow"].get<double>(), 13.25);
+  EXPECT_DOUBLE_EQ((*state)["pump_capacity"].get<double>(), 20.0);
+  EXPECT_DOUBLE_EQ((*state)["capacity_share"].get<double>(), 0.78);
+  EXPECT_NEAR((*state)["pumped_volume"].get<double>(), 1234.56, 1e-9);
+  EXPECT_TRUE((*state)["specific_energy"].is_null());
+  EXPECT_EQ((*state)["capacity_low"], "ON");
+  EXPECT_EQ((*state)["capacity_high"], "OFF");
+  EXPECT_FALSE(state->contains("band_volumes"));
+  const auto input = bridge.input_registers(3.0, bridge.register_count());
+  const std::size_t b = registers::base(1);
+  EXPECT_EQ(input.at(b + registers::kFlowFlags), known);
+  EXPECT_EQ(input.at(b + registers::kExternalFlow), 125);
+  EXPECT_EQ(input.at(b + registers::kPumpFlow), 133);  // 132.5 rounded half away from zero
+  EXPECT_EQ(input.at(b + registers::kPumpCapacity), 200);
+  EXPECT_EQ(input.at(b + registers::kCapacityShare), 780);
+  EXPECT_EQ(input.at(b + registers::kPumpedVolume), 0);
+  EXPECT_EQ(input.at(b + registers::kPumpedVolume + 1), 1234);
+  EXPECT_EQ(input.at(b + registers::kSpecificEnergy), 65535);
+  EXPECT_EQ(input.at(registers::base(0) + registers::kFlowFlags), 0) << "loop 0 sent none";
+
+  // Before a model, without geometry: no flows; the volume in band volumes only.
+  const std::uint8_t bands = flag::kBandVolumes | flag::kNoEnergy;
+  (void)bridge.on_frame(4.0, flows(1, frames::flow_page::kRates, bands, 0.0, 0.0));
+  (void)bridge.on_frame(5.0, flows(1, frames::flow_page::kVolume, bands, 3.5, 0.0));
+  const auto in_bands = flows_topic(5.0);
+  ASSERT_TRUE(in_bands);
+  EXPECT_TRUE((*in_bands)["external_flow"].is_null());
+  EXPECT_TRUE((*in_bands)["pumped_volume"].is_null());
+  EXPECT_DOUBLE_EQ((*in_bands)["band_volumes"]["pumped_volume"].get<double>(), 3.5);
+  EXPECT_TRUE((*in_bands)["band_volumes"]["external_flow"].is_null());
+  EXPECT_EQ((*in_bands)["no_energy"], "ON");
+  // A page this bridge does not know, or a short frame, changes nothing.
+  can::Frame later = flows(1, frames::flow_page::kRates, known, 1.0, 1.0);
+  later.data[0] = 7;
+  EXPECT_FALSE(bridge.on_frame(6.0, later));
+  can::Frame short_frame = flows(1, frames::flow_page::kVolume, known, 9.0, 0.0);
+  short_frame.length = 2;
+  EXPECT_FALSE(bridge.on_frame(6.0, short_frame));
+  EXPECT_FALSE(flows_topic(6.0));
+}
+
+// A sensor's device class takes only the units Home Assistant lists for it (its sensor
+// documentation's table), and a volume meter counts up. Returns the class.
+std::string expect_a_unit_of_its_class(const json& c, const std::string& topic) {
+  static const std::map<std::string, std::set<std::string>> kUnitsOfClass = {
+      {"duration", {"d", "h", "min", "s", "ms"}},
+      {"volume_flow_rate",
+       {"m³/h", "m³/min", "m³/s", "ft³/min", "L/h", "L/min", "L/s", "gal/min", "mL/s"}},
+      {"volume", {"L", "mL", "gal", "fl. oz.", "m³", "ft³", "CCF", "MCF"}}};
+  std::string device_class = c["device_class"];
+  const auto units = kUnitsOfClass.find(device_class);
+  if (units == kUnitsOfClass.end()) {
+    ADD_FAILURE() << topic << ": device class " << device_class;
+    return device_class;
+  }
+  EXPECT_TRUE(units->second.contains(c.value("unit_of_measurement", ""))) << topic;
+  if (device_class == "volume") {
+    EXPECT_EQ(c["state_class"], "total_increasing") << topic;
+  }
+  return device_class;
+}
+
 TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
   Bridge bridge(two_loops(true));
   int selects = 0;
   int buttons = 0;
   int numbers = 0;
   int binary_sensors = 0;
+  std::map<std::string, int> sensors_by_class;
   for (const auto& m : bridge.everything(0.0)) {
     if (m.topic.rfind("homeassistant/", 0) != 0) continue;
     EXPECT_TRUE(m.retain);
@@ -241,11 +340,16 @@ TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
       ++binary_sensors;
       EXPECT_EQ(c["device_class"], "problem");
     }
+    if (component == "sensor" && c.contains("device_class")) {
+      ++sensors_by_class[expect_a_unit_of_its_class(c, m.topic)];
+    }
   }
+  EXPECT_EQ(sensors_by_class["volume_flow_rate"], 2 * 3);
+  EXPECT_EQ(sensors_by_class["volume"], 2 * 1);
   EXPECT_EQ(selects, 2);
   EXPECT_EQ(numbers, 2);
   EXPECT_EQ(buttons, 4);
-  EXPECT_EQ(binary_sensors, 2 * (8 + 6));
+  EXPECT_EQ(binary_sensors, 2 * (8 + 6 + 2));
 
   Bridge watching_only(two_loops(false));
   for (const auto& m : watching_only.everything(0.0)) {

@@ -167,6 +167,7 @@ loops:
                       max_run_time_s: 600}
     no_progress: {action: stop, retry_after_s: 900, max_tries: 2}
     manual_timeout_s: 3600
+    flows: {band_volume_m3: 2.5, pump_power_kw: 1.1, capacity_warning: {low: 0.7, high: 1.3}}
     canopen:
       eds: )" ABCD_SOURCE_DIR R"(/tests/eds/abcd-plant.eds
       output_counts: {min: 1000, max: 20000}
@@ -196,6 +197,7 @@ loops:
       pump: {id: 0x301, start_bit: 3, length: 20, byte_order: motorola, signed: true,
              factor: 0.002, offset: 0.7, min: 1.5, max: 15.25}
     actuator: {min: 1, max: 20}
+    flows: {area_m2: 3, band_height_m: 0.5}
   - name: pit
     signals:
       lower: {id: 0x186}
@@ -532,6 +534,34 @@ TEST(DaemonConfig, CanopenMistakesNameTheKey) {
             std::string::npos);
   EXPECT_NE(error_of(head + "  - {name: a, node_id: 1, canopen: {communication_error: off}}\n")
                 .find("is not one of: pre-operational, no-change, stopped, leave"),
+            std::string::npos);
+}
+
+TEST(DaemonConfig, FlowsTakeAVolumeOrAnAreaAndAHeightAndSaneWarningShares) {
+  const std::string head = "interface: can0\nloops:\n  - {name: a, node_id: 1, flows: ";
+  const auto loop_of = [&](const std::string& flows) {
+    return parse_daemon_config(head + flows + "}\n", "abcd.yaml").loops.at(0).params;
+  };
+  EXPECT_DOUBLE_EQ(loop_of("{area_m2: 2, band_height_m: 0.25}").band_volume, 0.5);
+  EXPECT_DOUBLE_EQ(loop_of("{band_volume_m3: 1.5}").band_volume, 1.5);
+  EXPECT_DOUBLE_EQ(loop_of("{}").band_volume, 0.0);
+  EXPECT_NE(error_of(head + "{band_volume_m3: 1, area_m2: 2, band_height_m: 1}}\n")
+                .find("loops[0].flows.band_volume_m3: give the band's volume or area_m2 and "
+                      "band_height_m, not both"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "{area_m2: 2}}\n")
+                .find("loops[0].flows.area_m2: area_m2 and "
+                      "band_height_m go together"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "{band_volume_m3: -1}}\n").find("loops[0].flows.band_volume_m3"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "{capacity_warning: {low: 1}}}\n")
+                .find("loops[0].flows.capacity_warning.low"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "{capacity_warning: {high: 0.9}}}\n")
+                .find("loops[0].flows.capacity_warning.high"),
+            std::string::npos);
+  EXPECT_NE(error_of(head + "{pump_power: 3}}\n").find("loops[0].flows.pump_power"),
             std::string::npos);
 }
 

@@ -240,5 +240,42 @@ TEST(DaemonLoop, CountsRunTimeStartsEnergyAndTimeInEachPhaseAndContinuesAfterARe
                    20.0);  // not the 400 s the daemon was away
 }
 
+// The flows from the loop's model against the plant's truth: the level units per band come
+// out as the switches' distance, the same for the pump's flow and the demand it meets; the
+// pumped volume and the commissioned gain survive a restart, and clear-fault keeps them.
+TEST(DaemonLoop, ReportsFlowsFromItsModelAndKeepsThePumpedVolumeAcrossARestart) {
+  LoopParams p = params();
+  p.band_volume = 0.6;
+  Loop loop(p);
+  loop.start(0.0);
+  EXPECT_FALSE(loop.flows().flows());
+  plant::FirstOrderPlant tank(5.0, 8.09, 192.05, 200.0);
+  SwitchState state;
+  Seconds t = 0.1;
+  run_plant(loop, tank, state, t, 600.0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  const auto& flows = loop.flows().flows();
+  ASSERT_TRUE(flows);
+  // Level units per band: the level turns at the upper switch going on (250) and the lower
+  // going off (215), 35 units apart.
+  const double per_band = tank.pump_flow(loop.output()) / flows->pump_flow(loop.output());
+  EXPECT_NEAR(per_band, 35.0, 0.05 * 35.0);
+  EXPECT_NEAR(tank.external_flow() / flows->external_flow(), per_band, 0.05 * per_band);
+  ASSERT_TRUE(loop.flows().commissioned_gain());
+  EXPECT_EQ(loop.counters().commissioned_gain, loop.flows().commissioned_gain());
+  // Pumped: what the pump moved in 600 s, near its mean flow times the time.
+  const double pumped = loop.counters().pumped_bands;
+  EXPECT_GT(pumped, 0.5 * 600.0 * flows->external_flow());
+  EXPECT_LT(pumped, 2.0 * 600.0 * flows->external_flow());
+  EXPECT_EQ(loop.flows().capacity_change(), control::CapacityChange::kNone);
+
+  Loop restarted(p);
+  restarted.restore_counters(loop.counters());
+  EXPECT_DOUBLE_EQ(restarted.flows().pumped_bands(), pumped);
+  EXPECT_EQ(restarted.flows().commissioned_gain(), loop.flows().commissioned_gain());
+  restarted.on_command(1.0, Command::kClearFault, 0.0);
+  EXPECT_DOUBLE_EQ(restarted.flows().pumped_bands(), pumped);
+}
+
 }  // namespace
 }  // namespace abcd::daemon

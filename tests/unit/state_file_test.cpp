@@ -51,6 +51,8 @@ StateFile learned(const DaemonConfig& config) {
   e.counters.full_speed_equivalent = 1.0 / 3.0;
   e.counters.in_phase[static_cast<std::size_t>(StatusPhase::kConstant)] = 5000.25;
   e.counters.in_phase[static_cast<std::size_t>(StatusPhase::kFailSafe)] = 0.1;
+  e.counters.pumped_bands = 1234.375 / 3.0;
+  e.counters.commissioned_gain = 0.012345678901234567;
   s.loops.emplace("tank", e);
   return s;
 }
@@ -436,7 +438,8 @@ TEST(StateFile, DescriptionNamesEveryLearnedValue) {
   const std::string text = describe_state(learned(two_loops()));
   for (const char* part :
        {"loop tank", "mu*    7.472", "delta* 2.163", "T      54.000 s", "from 3 switching cycle(s)",
-        "0.34 h run, 12 starts (2 refused)", "time in phases: constant 1.39 h fail-safe 0.00 h"}) {
+        "0.34 h run, 12 starts (2 refused)", "pumped 411.46 band volumes",
+        "gain at commissioning 0.0123457", "time in phases: constant 1.39 h fail-safe 0.00 h"}) {
     EXPECT_NE(text.find(part), std::string::npos) << part << " in\n" << text;
   }
 }

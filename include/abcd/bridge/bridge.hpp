@@ -52,8 +52,8 @@ struct ModbusSettings {
 };
 
 // The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
-// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (18-31 are reserved
-// and read 0). Values in thousandths are the frames' own resolution.
+// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (18 and 27-31 are
+// reserved and read 0). Values in thousandths are the frames' own resolution.
 namespace registers {
 inline constexpr std::uint16_t kWatchdog = 0;
 inline constexpr std::uint16_t kLoops = 1;
@@ -81,6 +81,15 @@ inline constexpr std::uint16_t kNoNode = 65535;
 // The control floats from the node's TPDO1: bit 0 the lower is wet, bit 1 the upper;
 // kNoNode without a node or before its TPDO1.
 inline constexpr std::uint16_t kFloats = 17;
+// From AbcdFlows, once its page has arrived, in the frame's units (m³, or band volumes with
+// flag band_volumes); 65535 (32-bit: both words) where the daemon says "not known".
+inline constexpr std::uint16_t kFlowFlags = 19;       // AbcdFlows.Flags
+inline constexpr std::uint16_t kExternalFlow = 20;    // ·10 (0.1 m³/h)
+inline constexpr std::uint16_t kPumpFlow = 21;        // ·10, at the present output
+inline constexpr std::uint16_t kPumpCapacity = 22;    // ·10, at full output
+inline constexpr std::uint16_t kCapacityShare = 23;   // ·1000, of the commissioned capacity
+inline constexpr std::uint16_t kPumpedVolume = 24;    // and 25: whole m³
+inline constexpr std::uint16_t kSpecificEnergy = 26;  // Wh/m³
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -155,6 +164,19 @@ struct LoopCounters {
   friend bool operator==(const LoopCounters&, const LoopCounters&) = default;
 };
 
+// AbcdFlows as last received, each page's values empty until it arrived or while the
+// daemon says "not known".
+struct LoopFlows {
+  std::optional<std::uint8_t> flags;    // protocol::flow_flag
+  std::optional<double> external_flow;  // m³/h (band volumes per hour with kBandVolumes)
+  std::optional<double> pump_flow;
+  std::optional<double> pump_capacity;
+  std::optional<double> capacity_share;
+  std::optional<double> pumped_volume;    // m³ (band volumes)
+  std::optional<double> specific_energy;  // kWh/m³ (kWh per band volume)
+  friend bool operator==(const LoopFlows&, const LoopFlows&) = default;
+};
+
 // Why a Modbus write is refused, as the exception code the client gets.
 enum class WriteRefusal : std::uint8_t {
   kIllegalFunction = 1,  // commands are off: no register may be written
@@ -214,6 +236,7 @@ class Bridge {
   // Retained, once per round of AbcdCounters pages (15 s), so that an idle state topic stays
   // idle while the run time counts.
   [[nodiscard]] MqttMessage counters_message(std::size_t loop, Seconds t) const;
+  [[nodiscard]] MqttMessage flows_message(std::size_t loop) const;
 
  private:
   [[nodiscard]] std::vector<MqttMessage> discovery() const;
@@ -232,12 +255,15 @@ class Bridge {
   [[nodiscard]] can::Frame command_frame(std::size_t loop, std::uint8_t code, double speed) const;
   // An AbcdCounters frame of loop `i`; whether it changed the state topic (T).
   bool take_counters(std::size_t i, Seconds t, const can::Frame& frame);
+  void take_flows(std::size_t i, const can::Frame& frame);
 
   BridgeConfig config_;
   std::vector<LoopReport> reports_;
   std::vector<bool> state_dirty_;
   std::vector<LoopCounters> counters_;
   std::vector<bool> counters_dirty_;
+  std::vector<LoopFlows> flows_;
+  std::vector<bool> flows_dirty_;
   std::vector<bool> published_available_;
   std::vector<double> manual_output_;  // what manual mode will apply when it is selected
   Seconds started_ = kNever;           // the first call that knew the time: the watchdog's zero

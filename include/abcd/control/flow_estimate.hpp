@@ -106,7 +106,8 @@ class FlowMonitor {
   FlowMonitor(const ActuatorRange& range, FlowMonitorParams params);
 
   // `filling`: the switches as the controller sees them (as_filling).
-  void on_call(Seconds t, SwitchState filling, double applied, const AdaptiveController& controller);
+  void on_call(Seconds t, SwitchState filling, double applied,
+               const AdaptiveController& controller);
   // Continues from what a state file kept.
   void restore(double pumped_bands, std::optional<double> commissioned_gain);
   // The clear-fault command: the warning goes, and the present gain becomes the reference (a

@@ -6,9 +6,11 @@
 #include <cstdint>
 #include <optional>
 #include <string_view>
+#include <utility>
 
 #include "abcd/can/signal.hpp"
 #include "abcd/control/adaptive_controller.hpp"
+#include "abcd/protocol/frames.hpp"
 #include "abcd/protocol/identifiers.hpp"
 #include "abcd/protocol/values.hpp"
 
@@ -68,6 +70,15 @@ using protocol::kCounterPages;
 // integrating one), StartsRefused; nothing on the phase pages. counters_seconds()'s maximum
 // on the learning page: no model.
 [[nodiscard]] can::Signal counters_value(unsigned index, std::uint8_t page);
+
+// AbcdFlows, one page per AbcdStatus (docs/can-protocol.md): `field` one of
+// protocol::flows' fields.
+using protocol::kFlowsBase;
+namespace flow_page = protocol::flow_page;
+using protocol::kFlowPages;
+[[nodiscard]] can::Signal flows(unsigned index, const protocol::Field& field);
+// The two figures of `page`, in bytes 2-4 (or 2-5) and the rest.
+[[nodiscard]] std::pair<protocol::Field, protocol::Field> flow_page_fields(std::uint8_t page);
 }  // namespace frames
 
 }  // namespace abcd::daemon

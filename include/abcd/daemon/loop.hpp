@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
+#include "abcd/control/flow_estimate.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/protocol/values.hpp"
 #include "abcd/util/enum_names.hpp"
@@ -99,6 +100,12 @@ struct LoopParams {
   Seconds manual_timeout = 0.0;  // manual mode returns to auto after this long (0: never)
   AlarmFloat high_alarm;
   AlarmFloat low_alarm;
+  // The figures of flow (docs/configuration.md, "Flows"): the volume between the switching
+  // points in m³ (0: unknown, the figures are in band volumes), the pump's electrical power
+  // at full speed in kW (0: unknown, no energy per m³), and when its capacity is a warning.
+  double band_volume = 0.0;
+  double pump_power_kW = 0.0;
+  control::FlowMonitorParams capacity;
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const LoopParams&, const LoopParams&) = default;
@@ -115,6 +122,10 @@ struct RunCounters {
   // Times the pump's rated power, it is an energy.
   Seconds full_speed_equivalent = 0.0;
   std::array<Seconds, kStatusPhaseCount> in_phase{};  // by AbcdStatus.Phase
+  // What the pump moved, in band volumes (control::FlowMonitor), and its gain at
+  // commissioning, the reference of the capacity warning.
+  double pumped_bands = 0.0;
+  std::optional<double> commissioned_gain;
   friend bool operator==(const RunCounters&, const RunCounters&) = default;
 };
 
@@ -179,7 +190,9 @@ class Loop {
   // Counted up to the last event; the phase and output since then are counted at the next.
   [[nodiscard]] const RunCounters& counters() const { return counters_; }
   // Continues from counters kept before a restart or a reload.
-  void restore_counters(const RunCounters& counters) { counters_ = counters; }
+  void restore_counters(const RunCounters& counters);
+  // The flows, the pumped volume and the pump's health from the learned model.
+  [[nodiscard]] const control::FlowMonitor& flows() const { return flows_; }
   // Human-readable fault causes that appeared since the last call (for the log, once each).
   [[nodiscard]] std::vector<std::string> take_fault_messages();
   // Appends a one-line summary for systemd's STATUS= to `line`.
@@ -190,6 +203,7 @@ class Loop {
   void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
   void remember_holding_output();
+  void update_flows(Seconds t);
   // Adds the time since the last event to the counters, at the phase and output it had.
   void count_until(Seconds t);
   [[nodiscard]] double wanted_output() const;
@@ -211,7 +225,8 @@ class Loop {
   double manual_output_ = 0.0;
   std::uint8_t faults_ = 0;
   std::uint8_t alarms_ = 0;
-  StatusPhase counted_phase_ = StatusPhase::kFailSafe;  // since counted_until_
+  control::CapacityChange capacity_said_ = control::CapacityChange::kNone;  // journalled
+  StatusPhase counted_phase_ = StatusPhase::kFailSafe;                      // since counted_until_
   AlarmFloats floats_;
   Seconds manual_since_ = 0.0;
   Seconds started_at_ = -kNever;  // the pump's last start
@@ -236,6 +251,7 @@ class Loop {
   std::deque<Seconds> starts_;
   RunCounters counters_;
   Seconds counted_until_ = 0.0;
+  control::FlowMonitor flows_;
 };
 
 }  // namespace abcd::daemon

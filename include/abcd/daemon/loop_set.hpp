@@ -205,6 +205,7 @@ class LoopSet {
   [[nodiscard]] static std::string label(const ManagedNode& node);
   [[nodiscard]] static can::Frame status_frame(const RunningLoop& loop);
   [[nodiscard]] static can::Frame counters_frame(const RunningLoop& loop, Seconds t);
+  [[nodiscard]] static can::Frame flows_frame(const RunningLoop& loop);
 
   std::vector<RunningLoop> loops_;
   std::vector<PumpFrame> pump_frames_;

@@ -110,6 +110,21 @@ inline constexpr std::string_view kLearnedAgo = "LearnedAgo";
 inline constexpr std::string_view kTimeInPrefix = "TimeIn";
 }  // namespace counters
 
+// One page per AbcdStatus: the page in byte 0 (protocol::flow_page), the flags in byte 1
+// (protocol::flow_flag), two figures in bytes 2-7 whose meaning the page gives. Flows in m³/h,
+// volumes in m³ (band volumes without geometry, flag kBandVolumes), energy in kWh/m³.
+inline constexpr Message kAbcdFlows{"AbcdFlows", kFlowsBase, true, 8, kAbcdStatus.cycle_ms};
+namespace flows {
+inline constexpr Field kPage = field("Page", 0, 8);
+inline constexpr Field kFlags = field("Flags", 8, 8);
+inline constexpr Field kExternalFlow = field("ExternalFlow", 16, 24, 0.001);      // page kRates
+inline constexpr Field kPumpFlow = field("PumpFlow", 40, 24, 0.001);              // page kRates
+inline constexpr Field kPumpCapacity = field("PumpCapacity", 16, 24, 0.001);      // page kCapacity
+inline constexpr Field kCapacityShare = field("CapacityShare", 40, 16, 0.001);    // kCapacity
+inline constexpr Field kPumpedVolume = field("PumpedVolume", 16, 32, 0.01);       // page kVolume
+inline constexpr Field kSpecificEnergy = field("SpecificEnergy", 48, 16, 0.001);  // page kVolume
+}  // namespace flows
+
 // abcd-plant's only: the emulated continuous level (mm), and fault injection.
 inline constexpr Message kPlantLevel{"PlantLevel", kPlantLevelBase, true, 4, 100};
 namespace plant_level {

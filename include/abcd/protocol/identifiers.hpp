@@ -45,6 +45,7 @@ inline constexpr std::uint32_t kStatusBase = 0x18ABCD00;        // AbcdStatus, +
 inline constexpr std::uint32_t kCommandBase = 0x18ABCE00;       // AbcdCommand, + loop index
 inline constexpr std::uint32_t kAlarmBase = 0x18ABD000;         // AbcdAlarm, + loop index
 inline constexpr std::uint32_t kCountersBase = 0x18ABD100;      // AbcdCounters, + loop index
+inline constexpr std::uint32_t kFlowsBase = 0x18ABD200;         // AbcdFlows, + loop index
 inline constexpr std::uint32_t kPlantLevelBase = 0x18ABCF00;    // PlantLevel, + node-ID
 inline constexpr std::uint32_t kPlantCommandBase = 0x18ABCF80;  // PlantCommand, + node-ID
 

@@ -140,6 +140,34 @@ inline constexpr std::uint8_t kPhaseBase = 16;  // + AbcdStatus.Phase: time in t
 }  // namespace page
 inline constexpr std::size_t kCounterPages = 3 + kStatusPhaseCount;
 
+// AbcdFlows.Page: which two figures bytes 2-7 of the frame hold.
+namespace flow_page {
+inline constexpr std::uint8_t kRates = 0;     // external flow (demand or inflow); pump flow
+inline constexpr std::uint8_t kCapacity = 1;  // pump capacity; its share of the commissioned
+inline constexpr std::uint8_t kVolume = 2;    // pumped volume; specific energy
+}  // namespace flow_page
+inline constexpr std::size_t kFlowPages = 3;
+
+// AbcdFlows.Flags, on every page.
+namespace flow_flag {
+inline constexpr std::uint8_t kEstimated = 1U << 0;  // a learned model: the figures hold
+// No geometry configured: the volumes are band volumes (the volume between the switching
+// points), the flows band volumes per hour.
+inline constexpr std::uint8_t kBandVolumes = 1U << 1;
+inline constexpr std::uint8_t kCapacityLow = 1U << 2;   // worn or clogged (latched)
+inline constexpr std::uint8_t kCapacityHigh = 1U << 3;  // more than at commissioning (latched)
+inline constexpr std::uint8_t kNoEnergy = 1U << 4;      // no pump power configured
+}  // namespace flow_flag
+
+// Indexed by bit number.
+inline constexpr std::array<BitName, 5> kFlowFlagNames{{
+    {flow_flag::kEstimated, "estimated"},
+    {flow_flag::kBandVolumes, "band_volumes"},
+    {flow_flag::kCapacityLow, "capacity_low"},
+    {flow_flag::kCapacityHigh, "capacity_high"},
+    {flow_flag::kNoEnergy, "no_energy"},
+}};
+
 // PlantCommand.Fault: fault injection into abcd-plant, for tests and commissioning drills.
 enum class PlantFault : std::uint8_t {
   kNone = 0,                // normal operation
@@ -186,5 +214,6 @@ static_assert(indexed_by_value(kPlantFaultNames));
 static_assert(kCommandNames.back().value == kLastCommand);
 static_assert(indexed_by_bit(kFaultNames));
 static_assert(indexed_by_bit(kAlarmNames));
+static_assert(indexed_by_bit(kFlowFlagNames));
 
 }  // namespace abcd::protocol
