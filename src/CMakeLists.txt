@@ -6,6 +6,7 @@ add_library(abcd
   canopen/configuration.cpp
   canopen/eds.cpp
   canopen/emcy.cpp
+  canopen/heartbeat_producer.cpp
   canopen/node_manager.cpp
   canopen/object_dictionary.cpp
   protocol/cia301.cpp

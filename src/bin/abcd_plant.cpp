@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -33,6 +34,7 @@ struct Options {
   std::string log;
   double speed = 1.0;
   double duration = 0.0;
+  abcd::canopen::Cia401Profile profile = abcd::canopen::Cia401Profile::kFull;
 };
 
 // Writes the emulator's samples to `path` as CSV (--log).
@@ -76,6 +78,7 @@ abcd::sim::EmulatorOptions emulator_options(const Options& o) {
   options.speed = o.speed;
   options.level_frame = o.level_frame;
   options.level_period = o.level_period_ms / 1000.0 * o.speed;
+  options.profile = o.profile;
   return options;
 }
 
@@ -83,12 +86,17 @@ abcd::can::SocketOptions socket_options(const Options& o) {
   namespace canopen = abcd::canopen;
   const auto n = static_cast<canopen::NodeId>(o.node_id);
   // What the CiA 401 module takes: NMT, its SDO requests, its RPDOs, remote requests of its
-  // TPDO1; and the emulator's PlantCommand.
+  // TPDO1, every node's heartbeat (its consumer's entries may name any), the master's node
+  // guarding requests; and the emulator's PlantCommand.
   abcd::can::SocketOptions options;
-  options.filters = {
-      {canopen::kNmtId, false},         {canopen::sdo_request_id(n), false},
-      {canopen::kRpdo1Base + n, false}, {canopen::kRpdo2Base + n, false},
-      {canopen::kTpdo1Base + n, false}, {abcd::can::layout::plant_fault(o.node_id).id, true}};
+  options.filters = {{canopen::kNmtId, false},
+                     {canopen::sdo_request_id(n), false},
+                     {canopen::kRpdo1Base + n, false},
+                     {canopen::kRpdo2Base + n, false},
+                     {canopen::kTpdo1Base + n, false, 0, true},
+                     {canopen::kHeartbeatBase, false, abcd::protocol::kFunctionCodeMask},
+                     {canopen::heartbeat_id(n), false, 0, true},
+                     {abcd::can::layout::plant_fault(o.node_id).id, true}};
   options.error_frames = false;
   return options;
 }
@@ -217,6 +225,16 @@ int main(int argc, char** argv) {
   app.add_option("--analog-output", o.analog_output,
                  "the module's analog output (0x6411 sub) that drives the pump")
       ->check(CLI::Range(1, 4));
+  app.add_option("--profile", o.profile,
+                 "the module's supervision objects: full (RPDO deadline, heartbeat producer and "
+                 "consumer, node guarding), no-deadline (no RPDO deadline, no guarding), "
+                 "guarding-only (node guarding, no heartbeat, no RPDO deadline)")
+      ->transform(CLI::CheckedTransformer(
+          std::map<std::string, abcd::canopen::Cia401Profile>{
+              {"full", abcd::canopen::Cia401Profile::kFull},
+              {"no-deadline", abcd::canopen::Cia401Profile::kNoDeadline},
+              {"guarding-only", abcd::canopen::Cia401Profile::kGuardingOnly}},
+          CLI::ignore_case));
   app.add_flag("--level-frame", o.level_frame, "also send the continuous level (PlantLevel)");
   app.add_option("--level-period-ms", o.level_period_ms, "PlantLevel repetition in ms")
       ->check(CLI::Range(1, 60000));
@@ -234,7 +252,9 @@ int main(int argc, char** argv) {
     return app.exit(e) == 0 ? 0 : abcd::util::kExitUsage;
   }
   if (eds) {
-    abcd::canopen::Cia401Device module({static_cast<abcd::canopen::NodeId>(o.node_id)});
+    abcd::canopen::Cia401Options device;
+    device.node_id = static_cast<abcd::canopen::NodeId>(o.node_id);
+    abcd::canopen::Cia401Device module(abcd::canopen::with_profile(device, o.profile));
     module.power_on(0.0);  // its dictionary as it comes out of its box
     std::cout << module.eds();
     return 0;

@@ -61,8 +61,10 @@ util::Fd CanSocket::open_and_bind() {
     std::vector<can_filter> filters;
     for (const Filter& f : options_.filters) {
       can_filter k{};
-      k.can_id = f.extended ? (f.id & CAN_EFF_MASK) | CAN_EFF_FLAG : f.id & CAN_SFF_MASK;
-      k.can_mask = (f.extended ? CAN_EFF_MASK : CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG;
+      const canid_t id_mask = f.extended ? CAN_EFF_MASK : CAN_SFF_MASK;
+      k.can_id =
+          (f.id & id_mask) | (f.extended ? CAN_EFF_FLAG : 0U) | (f.remote ? CAN_RTR_FLAG : 0U);
+      k.can_mask = (f.mask != 0 ? f.mask & id_mask : id_mask) | CAN_EFF_FLAG | CAN_RTR_FLAG;
       filters.push_back(k);
     }
     set_option(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters.data(),

@@ -50,6 +50,27 @@ Range store_range(std::uint8_t subindex) {
 
 }  // namespace
 
+Cia401Options with_profile(Cia401Options options, Cia401Profile profile) {
+  switch (profile) {
+    case Cia401Profile::kFull:
+      break;
+    case Cia401Profile::kNoDeadline:
+      options.rpdo_deadline = false;
+      options.node_guarding = false;
+      options.eds_file_name = "abcd-plant-no-deadline.eds";
+      options.device_name = "abcd-plant CiA 401, no RPDO deadline";
+      break;
+    case Cia401Profile::kGuardingOnly:
+      options.rpdo_deadline = false;
+      options.heartbeat_producer = false;
+      options.heartbeat_consumers = 0;
+      options.eds_file_name = "abcd-plant-guarding-only.eds";
+      options.device_name = "abcd-plant CiA 401, node guarding only";
+      break;
+  }
+  return options;
+}
+
 Cia401Device::Cia401Device(Cia401Options options)
     : options_(std::move(options)), sdo_(options_.node_id, od_, options_.sdo_timeout) {}
 
@@ -64,8 +85,21 @@ void Cia401Device::build_communication_objects() {
       od_.add_numeric(index, sub, kUnsigned32, kReadWrite, object::kSavesOnCommand);
     }
   }
+  if (options_.node_guarding) {
+    od_.add_numeric(object::kGuardTime, 0, kUnsigned16, kReadWrite, 0);
+    od_.add_numeric(object::kLifeTimeFactor, 0, kUnsigned8, kReadWrite, 0);
+  }
   od_.add_numeric(object::kEmcyCobId, 0, kUnsigned32, kReadOnly, emcy_id(n));
-  od_.add_numeric(object::kProducerHeartbeat, 0, kUnsigned16, kReadWrite, 0);
+  if (options_.heartbeat_consumers > 0) {
+    od_.add_numeric(object::kConsumerHeartbeat, 0, kUnsigned8, kReadOnly,
+                    options_.heartbeat_consumers);
+    for (std::uint8_t sub = 1; sub <= options_.heartbeat_consumers; ++sub) {
+      od_.add_numeric(object::kConsumerHeartbeat, sub, kUnsigned32, kReadWrite, 0);
+    }
+  }
+  if (options_.heartbeat_producer) {
+    od_.add_numeric(object::kProducerHeartbeat, 0, kUnsigned16, kReadWrite, 0);
+  }
   od_.add_numeric(object::kIdentity, 0, kUnsigned8, kReadOnly, 4);
   od_.add_numeric(object::kIdentity, 1, kUnsigned32, kReadOnly, options_.vendor_id);
   od_.add_numeric(object::kIdentity, 2, kUnsigned32, kReadOnly, options_.product_code);
@@ -84,11 +118,14 @@ void Cia401Device::build_pdo_objects() {
                                                    kRpdo2Base + n};
   for (std::uint16_t i = 0; i < kRpdos; ++i) {
     const auto comm = static_cast<std::uint16_t>(object::kRpdoCommunication + i);
-    od_.add_numeric(comm, 0, kUnsigned8, kReadOnly, object::kPdoEventTimer);
+    od_.add_numeric(comm, 0, kUnsigned8, kReadOnly,
+                    options_.rpdo_deadline ? object::kPdoEventTimer : object::kPdoTransmissionType);
     od_.add_numeric(comm, object::kPdoCobId, kUnsigned32, kReadWrite, rpdo_ids.at(i));
     od_.add_numeric(comm, object::kPdoTransmissionType, kUnsigned8, kReadWrite,
                     object::kTransmissionEventDriven);
-    od_.add_numeric(comm, object::kPdoEventTimer, kUnsigned16, kReadWrite, 0);
+    if (options_.rpdo_deadline) {
+      od_.add_numeric(comm, object::kPdoEventTimer, kUnsigned16, kReadWrite, 0);
+    }
     const auto map = static_cast<std::uint16_t>(object::kRpdoMapping + i);
     od_.add_numeric(map, 0, kUnsigned8, kReadWrite, 0, false, 0, object::kMaxMappedObjects);
     for (std::uint8_t sub = 1; sub <= object::kMaxMappedObjects; ++sub) {
@@ -161,6 +198,9 @@ void Cia401Device::reset_communication() {
   sdo_.reset();
   rpdos_ = {};
   tpdo_ = {};
+  consumers_.assign(options_.heartbeat_consumers, Watch{});
+  life_guard_ = {};
+  guard_toggle_ = 0;
 }
 
 void Cia401Device::boot(Seconds t) {
@@ -218,6 +258,11 @@ void Cia401Device::on_frame(Seconds t, const can::Frame& frame) {
     if (!frame.remote) on_nmt(frame);
     return;
   }
+  if ((frame.id & ~protocol::kFunctionCodeMask) != 0 &&
+      (frame.id & protocol::kFunctionCodeMask) == kHeartbeatBase) {
+    on_heartbeat_frame(frame);
+    return;
+  }
   if (frame.id == sdo_request_id(n)) {
     if (state_ == NmtState::kStopped) return;
     if (auto answer = sdo_.on_request(t, frame)) outgoing_.push_back(*answer);
@@ -268,7 +313,8 @@ void Cia401Device::on_rpdo(std::size_t rpdo, const can::Frame& frame) {
     offset += bytes;
   }
   const auto comm = static_cast<std::uint16_t>(object::kRpdoCommunication + rpdo);
-  const std::int64_t deadline_ms = od_.value(comm, object::kPdoEventTimer);
+  const std::int64_t deadline_ms =
+      options_.rpdo_deadline ? od_.value(comm, object::kPdoEventTimer) : 0;
   r.deadline = deadline_ms > 0 ? now_ + static_cast<Seconds>(deadline_ms) * kMillisecond : kNever;
   clear(r.timed_out);
 }
@@ -277,6 +323,11 @@ void Cia401Device::rpdo_deadline_elapsed(std::size_t rpdo) {
   Rpdo& r = rpdos_.at(rpdo);
   r.deadline = kNever;  // armed again by the next RPDO
   raise(r.timed_out, emcy::kRpdoTimeout, {static_cast<std::uint8_t>(rpdo + 1), 0, 0, 0, 0});
+  apply_error_values();
+  communication_error();
+}
+
+void Cia401Device::apply_error_values() {
   for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
     if (od_.value(object::kAnalogOutputErrorMode, ch) != object::kApplyErrorValue) continue;
     const std::int64_t fallback = std::clamp<std::int64_t>(
@@ -284,6 +335,44 @@ void Cia401Device::rpdo_deadline_elapsed(std::size_t rpdo) {
         std::numeric_limits<std::int16_t>::max());
     od_.set_value(object::kAnalogOutputs16, ch, fallback);
   }
+}
+
+void Cia401Device::on_heartbeat_frame(const can::Frame& frame) {
+  if (frame.remote) {
+    if (frame.id == heartbeat_id(options_.node_id) && options_.node_guarding) answer_guarding();
+    return;
+  }
+  if (frame.length < 1) return;
+  const auto producer = static_cast<std::uint8_t>(frame.id & ~protocol::kFunctionCodeMask);
+  for (std::size_t i = 0; i < consumers_.size(); ++i) {
+    const auto entry = static_cast<std::uint32_t>(
+        od_.value(object::kConsumerHeartbeat, static_cast<std::uint8_t>(i + 1)));
+    const std::uint16_t ms = object::consumer_entry_time_ms(entry);
+    if (object::consumer_entry_node(entry) != producer || ms == 0) continue;
+    // CiA 301: the consumer's watch starts with the producer's first heartbeat.
+    consumers_[i].deadline = now_ + static_cast<Seconds>(ms) * kMillisecond;
+    clear(consumers_[i].lost);
+  }
+}
+
+void Cia401Device::answer_guarding() {
+  can::Frame f;
+  f.id = heartbeat_id(options_.node_id);
+  f.length = 1;
+  f.data[0] = static_cast<std::uint8_t>(static_cast<std::uint8_t>(state_) | guard_toggle_);
+  guard_toggle_ ^= object::kGuardToggleBit;
+  outgoing_.push_back(f);
+  // Life guarding starts with the master's first request, and only when both are set.
+  const std::int64_t life_ms =
+      od_.value(object::kGuardTime, 0) * od_.value(object::kLifeTimeFactor, 0);
+  life_guard_.deadline = life_ms > 0 ? now_ + static_cast<Seconds>(life_ms) * kMillisecond : kNever;
+  clear(life_guard_.lost);
+}
+
+void Cia401Device::supervision_elapsed(Watch& watch, std::array<std::uint8_t, 5> detail) {
+  watch.deadline = kNever;  // armed again by the next heartbeat or guarding request
+  raise(watch.lost, emcy::kHeartbeatLoss, detail);
+  apply_error_values();
   communication_error();
 }
 
@@ -339,11 +428,22 @@ void Cia401Device::advance(Seconds t) {
       tpdo_.pending = false;
       request_tpdo();  // unless the PDO was made invalid meanwhile
     }
-    for (std::size_t i = 0; i < kRpdos; ++i) {
-      if (rpdos_.at(i).deadline <= at) rpdo_deadline_elapsed(i);
-    }
+    expire_watches(at);
   }
   now_ = std::max(now_, t);
+}
+
+void Cia401Device::expire_watches(Seconds at) {
+  for (std::size_t i = 0; i < kRpdos; ++i) {
+    if (rpdos_.at(i).deadline <= at) rpdo_deadline_elapsed(i);
+  }
+  for (std::size_t i = 0; i < consumers_.size(); ++i) {
+    // EMCY byte 3: 1 a consumed heartbeat (byte 4 its 0x1016 entry), 2 life guarding.
+    if (consumers_[i].deadline <= at) {
+      supervision_elapsed(consumers_[i], {1, static_cast<std::uint8_t>(i + 1), 0, 0, 0});
+    }
+  }
+  if (life_guard_.deadline <= at) supervision_elapsed(life_guard_, {2, 0, 0, 0, 0});
 }
 
 Seconds Cia401Device::next_wakeup() const {
@@ -351,7 +451,8 @@ Seconds Cia401Device::next_wakeup() const {
   Seconds next = std::min({sdo_.next_wakeup(), next_heartbeat_, tpdo_.next_event});
   if (tpdo_.pending) next = std::min(next, tpdo_.inhibit_until);
   for (const auto& r : rpdos_) next = std::min(next, r.deadline);
-  return next;
+  for (const auto& w : consumers_) next = std::min(next, w.deadline);
+  return std::min(next, life_guard_.deadline);
 }
 
 std::vector<can::Frame> Cia401Device::take_outgoing() {
@@ -394,7 +495,8 @@ void Cia401Device::schedule_event_timer() {
 }
 
 void Cia401Device::schedule_heartbeat() {
-  const std::int64_t ms = od_.value(object::kProducerHeartbeat, 0);
+  const std::int64_t ms =
+      options_.heartbeat_producer ? od_.value(object::kProducerHeartbeat, 0) : 0;
   next_heartbeat_ = ms > 0 ? now_ + static_cast<Seconds>(ms) * kMillisecond : kNever;
 }
 
@@ -407,9 +509,11 @@ void Cia401Device::send_heartbeat(NmtState state) {
 }
 
 bool Cia401Device::any_error() const {
-  return std::any_of(rpdos_.begin(), rpdos_.end(), [](const Rpdo& r) {
-    return r.timed_out || r.length_error || r.length_exceeded;
-  });
+  return life_guard_.lost ||
+         std::any_of(consumers_.begin(), consumers_.end(), [](const Watch& w) { return w.lost; }) ||
+         std::any_of(rpdos_.begin(), rpdos_.end(), [](const Rpdo& r) {
+           return r.timed_out || r.length_error || r.length_exceeded;
+         });
 }
 
 std::uint8_t Cia401Device::error_register() const {
@@ -472,6 +576,7 @@ AccessResult Cia401Device::check_write(const Entry& entry, std::int64_t value) c
     return value == object::kLoadSignature ? AccessResult{} : sdo::Abort::kCannotStore;
   }
   if (is_pdo_mapping(index)) return check_mapping(entry, value);
+  if (index == object::kConsumerHeartbeat) return check_consumer_entry(entry, value);
   if (!is_pdo_communication(index)) return std::nullopt;
   const auto v = static_cast<std::uint32_t>(value);
   switch (sub) {
@@ -529,6 +634,24 @@ AccessResult Cia401Device::check_mapping(const Entry& entry, std::int64_t value)
   return usable ? AccessResult{} : sdo::Abort::kCannotMap;
 }
 
+// CiA 301, 7.5.2.21: two entries watching one producer are refused.
+AccessResult Cia401Device::check_consumer_entry(const Entry& entry, std::int64_t value) const {
+  const auto wanted = static_cast<std::uint32_t>(value);
+  if (object::consumer_entry_node(wanted) == 0 || object::consumer_entry_time_ms(wanted) == 0) {
+    return std::nullopt;
+  }
+  for (std::size_t i = 1; i <= consumers_.size(); ++i) {
+    const auto sub = static_cast<std::uint8_t>(i);
+    if (sub == entry.subindex) continue;
+    const auto other = static_cast<std::uint32_t>(od_.value(object::kConsumerHeartbeat, sub));
+    if (object::consumer_entry_time_ms(other) != 0 &&
+        object::consumer_entry_node(other) == object::consumer_entry_node(wanted)) {
+      return sdo::Abort::kIncompatible;
+    }
+  }
+  return std::nullopt;
+}
+
 void Cia401Device::written(const Entry& entry) {
   const std::uint16_t index = entry.index;
   const std::uint8_t sub = entry.subindex;
@@ -536,6 +659,11 @@ void Cia401Device::written(const Entry& entry) {
     schedule_heartbeat();
   } else if (index == object::kTpdoCommunication && sub == object::kPdoEventTimer) {
     schedule_event_timer();
+  } else if (index == object::kConsumerHeartbeat && sub >= 1 && sub <= consumers_.size()) {
+    consumers_[sub - 1].deadline = kNever;  // watched from the producer's next heartbeat
+  } else if ((index == object::kGuardTime || index == object::kLifeTimeFactor) &&
+             od_.value(object::kGuardTime, 0) * od_.value(object::kLifeTimeFactor, 0) == 0) {
+    life_guard_.deadline = kNever;
   } else if (index >= object::kRpdoCommunication && index < object::kRpdoCommunication + kRpdos) {
     rpdos_.at(index - object::kRpdoCommunication).deadline = kNever;  // armed by the next RPDO
   } else if (index == object::kStoreParameters) {
@@ -571,7 +699,7 @@ std::array<std::int16_t, kAnalogOutputs> Cia401Device::analog_outputs() const {
 
 std::string Cia401Device::eds() const {
   EdsDeviceInfo info;
-  info.file_name = "abcd-plant.eds";
+  info.file_name = options_.eds_file_name;
   info.vendor_name = "abcd (emulator)";
   info.vendor_id = options_.vendor_id;
   info.product_name = options_.device_name;

@@ -60,6 +60,29 @@ ObjectWrite ObjectWrite::i32(std::uint16_t index, std::uint8_t subindex, std::in
           little_endian(static_cast<std::uint32_t>(value), 4), std::move(name)};
 }
 
+ObjectWrite ObjectWrite::of_unsigned(ObjectType type, std::uint16_t index, std::uint8_t subindex,
+                                     std::uint32_t value, std::string name) {
+  const auto fits = [&](std::uint32_t top) {
+    if (value > top) {
+      throw std::invalid_argument(text::object(index, subindex) + " = " + std::to_string(value) +
+                                  " does not fit its " + std::string(enum_name(type)));
+    }
+  };
+  switch (type) {
+    case ObjectType::kUnsigned8:
+      fits(0xFF);
+      return u8(index, subindex, static_cast<std::uint8_t>(value), std::move(name));
+    case ObjectType::kUnsigned16:
+      fits(0xFFFF);
+      return u16(index, subindex, static_cast<std::uint16_t>(value), std::move(name));
+    case ObjectType::kUnsigned32:
+      return u32(index, subindex, value, std::move(name));
+    default:
+      throw std::invalid_argument(text::object(index, subindex) + " is " +
+                                  std::string(enum_name(type)) + ", not an unsigned integer");
+  }
+}
+
 std::optional<std::int64_t> ObjectWrite::number() const {
   std::size_t expected = 0;
   switch (type) {
@@ -162,7 +185,35 @@ void fault_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
   }
 }
 
+// After the error values, so that the node has them before its watch can run out.
+void supervision_writes(const Cia401Setup& setup, std::vector<ObjectWrite>& list) {
+  const Cia401Objects& o = setup.objects;
+  if (setup.master_heartbeat && o.heartbeat_consumer_entries > 0) {
+    const MasterHeartbeat& master = *setup.master_heartbeat;
+    const std::uint16_t ms = milliseconds(master.consumer_time, "heartbeat consumer time", false);
+    list.push_back(ObjectWrite::of_unsigned(
+        o.heartbeat_consumer_type, object::kConsumerHeartbeat, object::kFirstConsumerEntry,
+        object::consumer_heartbeat_entry(master.node, ms),
+        "consumer heartbeat: node " + std::to_string(master.node) + " (abcd) within " +
+            std::to_string(ms) + " ms"));
+  }
+  if (setup.guarding && o.node_guarding && !node_heartbeat_used(setup)) {
+    const NodeGuarding& guarding = *setup.guarding;
+    if (guarding.life_time_factor == 0)
+      throw std::invalid_argument("life time factor must be 1 to 255");
+    list.push_back(ObjectWrite::of_unsigned(o.guard_time_type, object::kGuardTime, 0,
+                                            milliseconds(guarding.guard_time, "guard time", false),
+                                            "guard time, ms"));
+    list.push_back(ObjectWrite::of_unsigned(o.life_time_factor_type, object::kLifeTimeFactor, 0,
+                                            guarding.life_time_factor, "life time factor"));
+  }
+}
+
 }  // namespace
+
+bool node_heartbeat_used(const Cia401Setup& setup) {
+  return setup.objects.heartbeat_producer && setup.heartbeat && *setup.heartbeat > 0.0;
+}
 
 std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
   std::vector<ObjectWrite> list;
@@ -173,6 +224,7 @@ std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup) {
                                     milliseconds(*setup.heartbeat, "heartbeat", true),
                                     "producer heartbeat time, ms"));
   }
+  supervision_writes(setup, list);
   list.insert(list.end(), setup.extra.begin(), setup.extra.end());
   if (setup.store && setup.objects.store) {
     list.push_back(ObjectWrite::u32(object::kStoreParameters, 1, object::kSaveSignature,

@@ -483,6 +483,53 @@ bool writable(const Eds& eds, std::uint16_t index, std::uint8_t sub) {
   return e != nullptr && e->writable();
 }
 
+// A supervision object's type as the EDS gives it: an unsigned integer of at least
+// `bits` bits (CiA 301's own type is the narrowest).
+ObjectType supervision_type(const Eds& eds, const EdsEntry& entry, unsigned bits) {
+  const unsigned width = bits_of(entry.type);
+  if (is_signed(entry.type) || entry.type == EdsDataType::kBoolean ||
+      entry.type == EdsDataType::kReal32 || width < bits) {
+    throw eds.error(entry, "DataType: CiA 301 gives it an UNSIGNED" + std::to_string(bits));
+  }
+  switch (width) {
+    case 8:
+      return ObjectType::kUnsigned8;
+    case 16:
+      return ObjectType::kUnsigned16;
+    case 32:
+      return ObjectType::kUnsigned32;
+    default:
+      throw eds.error(entry,
+                      "DataType: " + std::to_string(width) + " bits; abcd writes 8, 16 or 32");
+  }
+}
+
+// 0x1016, 0x100C and 0x100D: what abcd writes for its heartbeat and for node guarding.
+void supervision_objects(const Eds& eds, unsigned node, Cia401Objects& o) {
+  o.heartbeat_consumer_entries = 0;
+  if (const EdsEntry* first = eds.find(object::kConsumerHeartbeat, object::kFirstConsumerEntry);
+      first != nullptr && first->writable()) {
+    o.heartbeat_consumer_type = supervision_type(eds, *first, 32);
+    std::int64_t entries = 1;
+    if (const EdsEntry* count = eds.find(object::kConsumerHeartbeat, 0)) {
+      entries = eds.number(*count, node).value_or(1);
+      if (entries < 1 || entries > 127) {
+        throw eds.error(*count, "DefaultValue: " + std::to_string(entries) +
+                                    " heartbeat consumer entries, not 1..127");
+      }
+    }
+    o.heartbeat_consumer_entries = static_cast<std::uint8_t>(entries);
+  }
+  const EdsEntry* guard_time = eds.find(object::kGuardTime, 0);
+  const EdsEntry* life_time_factor = eds.find(object::kLifeTimeFactor, 0);
+  o.node_guarding = guard_time != nullptr && life_time_factor != nullptr &&
+                    guard_time->writable() && life_time_factor->writable();
+  if (o.node_guarding) {
+    o.guard_time_type = supervision_type(eds, *guard_time, 16);
+    o.life_time_factor_type = supervision_type(eds, *life_time_factor, 8);
+  }
+}
+
 }  // namespace
 
 Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel) {
@@ -541,6 +588,7 @@ Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel) {
     o.error_value_unsigned = !is_signed(value->type);
   }
   o.heartbeat_producer = writable(eds, object::kProducerHeartbeat, 0);
+  supervision_objects(eds, node, o);
   o.store = writable(eds, object::kStoreParameters, 1);
   return m;
 }
@@ -561,7 +609,8 @@ std::string describe(const Cia401Module& m) {
       << yes(o.rpdo_deadline) << ", 0x1029 " << yes(o.error_behaviour) << ", error mode "
       << yes(o.error_mode) << ", error value " << yes(o.error_value)
       << (o.error_value_16bit ? " (INTEGER16)" : "") << ", heartbeat " << yes(o.heartbeat_producer)
-      << ", store " << yes(o.store) << "\n";
+      << ", heartbeat consumer " << yes(o.heartbeat_consumer_entries > 0) << ", node guarding "
+      << yes(o.node_guarding) << ", store " << yes(o.store) << "\n";
   return out.str();
 }
 
@@ -584,7 +633,10 @@ std::string object_name(std::uint16_t index) {
       {kDeviceName, "Manufacturer device name"},
       {kStoreParameters, "Store parameters"},
       {kRestoreParameters, "Restore default parameters"},
+      {kGuardTime, "Guard time"},
+      {kLifeTimeFactor, "Life time factor"},
       {kEmcyCobId, "COB-ID EMCY"},
+      {kConsumerHeartbeat, "Consumer heartbeat time"},
       {kProducerHeartbeat, "Producer heartbeat time"},
       {kIdentity, "Identity object"},
       {kErrorBehaviour, "Error behaviour"},

@@ -66,6 +66,14 @@ can::Frame nmt_frame(NmtCommand command, NodeId node) {
   return frame;
 }
 
+can::Frame guarding_request(NodeId node) {
+  can::Frame frame;
+  frame.id = heartbeat_id(node);
+  frame.remote = true;
+  frame.length = 1;
+  return frame;
+}
+
 NodeManager::NodeManager(NodeManagerConfig config)
     : config_(std::move(config)),
       configuration_(config_.configuration),
@@ -182,6 +190,7 @@ void NodeManager::on_tick(Seconds t) {
     boot(t, "trying again");
     return;
   }
+  if (guarding() && t >= next_guard_) guard(t);
   if (heartbeat_watched() && t >= last_heartbeat_ + consumer_timeout_) {
     // The boot at its return reads the inputs and writes the configuration; nothing goes to
     // a lost node.
@@ -191,9 +200,13 @@ void NodeManager::on_tick(Seconds t) {
     sdo_.clear();
     lost_ = true;
     alive_ = false;
+    expected_toggle_.reset();
     event(t, NodeEvent::Kind::kHeartbeatLost,
-          prefix() + "heartbeat lost: silent for " + seconds_text(t - last_heartbeat_) +
-              " (consumer time " + seconds_text(consumer_timeout_) + ")",
+          prefix() + (guarding()
+                          ? "node guarding: no answer for " + seconds_text(t - last_heartbeat_) +
+                                " (life time " + seconds_text(consumer_timeout_) + ")"
+                          : "heartbeat lost: silent for " + seconds_text(t - last_heartbeat_) +
+                                " (consumer time " + seconds_text(consumer_timeout_) + ")"),
           true);
     set_state(t, NodeState::kUnknown);
   }
@@ -203,7 +216,27 @@ Seconds NodeManager::next_wakeup() const {
   Seconds next = sdo_.next_wakeup();
   if (phase_ == Phase::kRetryWait) next = std::min(next, retry_at_);
   if (heartbeat_watched()) next = std::min(next, last_heartbeat_ + consumer_timeout_);
+  if (guarding()) next = std::min(next, next_guard_);
   return next;
+}
+
+void NodeManager::guard(Seconds t) {
+  outgoing_.push_back(guarding_request(config_.node));
+  next_guard_ += guard_time_;  // on the grid, unless a long gap lost it
+  if (next_guard_ <= t) next_guard_ = t + guard_time_;
+}
+
+bool NodeManager::take_guarding_answer(Seconds t, std::uint8_t byte) {
+  const auto toggle = static_cast<std::uint8_t>(byte & object::kGuardToggleBit);
+  if (expected_toggle_ && toggle != *expected_toggle_) {
+    event(t, NodeEvent::Kind::kMalformed,
+          prefix() + "node guarding answer " + text::hex(byte, 2) +
+              " repeats the last toggle bit; not taken as an answer",
+          true);
+    return false;
+  }
+  expected_toggle_ = static_cast<std::uint8_t>(toggle ^ object::kGuardToggleBit);
+  return true;
 }
 
 bool NodeManager::heartbeat_watched() const {
@@ -225,8 +258,13 @@ void NodeManager::sign_of_life(Seconds t) {
 }
 
 void NodeManager::on_heartbeat(Seconds t, const can::Frame& frame) {
-  const std::optional<NmtState> reported =
-      frame.length >= 1 ? nmt_state_from(frame.data[0]) : std::nullopt;
+  std::uint8_t byte = frame.length >= 1 ? frame.data[0] : 0xFF;
+  // A boot-up message is 0x00 whatever the guarding: no answer has state 0.
+  if (guarding() && frame.length >= 1 && byte != 0x00) {
+    if (!take_guarding_answer(t, byte)) return;
+    byte &= object::kGuardStateMask;
+  }
+  const std::optional<NmtState> reported = frame.length >= 1 ? nmt_state_from(byte) : std::nullopt;
   if (!reported) {
     event(t, NodeEvent::Kind::kMalformed,
           prefix() + "heartbeat " + text::bytes(frame.payload()) + " reports no NMT state", true);
@@ -317,7 +355,11 @@ void NodeManager::boot(Seconds t, std::string_view reason) {
   retry_at_ = kNever;
   refused_ = 0;
   heartbeat_refused_ = false;
+  guarding_refused_ = false;
   consumer_timeout_ = kNever;
+  guard_time_ = kNever;
+  next_guard_ = kNever;
+  expected_toggle_.reset();
   set_state(t, NodeState::kConfiguring, reason);
   // A stopped node answers no SDO (CiA 301, 7.3.2.2).
   if (reported_ == NmtState::kStopped) send_nmt(NmtCommand::kEnterPreOperational);
@@ -406,6 +448,9 @@ void NodeManager::handle(Seconds t, const SdoResult& result) {
         if (write.index == object::kProducerHeartbeat && write.subindex == 0) {
           heartbeat_refused_ = true;
         }
+        if (write.index == object::kGuardTime || write.index == object::kLifeTimeFactor) {
+          guarding_refused_ = true;
+        }
         event(t, NodeEvent::Kind::kObjectRefused,
               prefix() + result.describe(config_.node) + "; left as it is: " + write.describe(),
               true);
@@ -486,10 +531,20 @@ void NodeManager::finish_boot(Seconds t) {
   started_at_ = t;
   std::string message = prefix() + "configured";
   if (refused_ > 0) message += " (" + std::to_string(refused_) + " objects refused)";
-  message += ", started; heartbeat ";
-  message += consumer_timeout_ == kNever
-                 ? "not watched"
-                 : "watched, consumer time " + seconds_text(consumer_timeout_);
+  const auto guarded = consumer_timeout_ == kNever ? derived_guarding() : std::nullopt;
+  if (guarded) {
+    guard_time_ = guarded->first;
+    consumer_timeout_ = guarded->second;
+    next_guard_ = t;
+    guard(t);  // after the NMT start: the first answer says operational
+    message += ", started; node guarded every " + seconds_text(guard_time_) + ", life time " +
+               seconds_text(consumer_timeout_);
+  } else {
+    message += ", started; heartbeat ";
+    message += consumer_timeout_ == kNever
+                   ? "not watched"
+                   : "watched, consumer time " + seconds_text(consumer_timeout_);
+  }
   event(t, NodeEvent::Kind::kBootDone, std::move(message), refused_ > 0);
   set_state(t, NodeState::kOperational);
   start_pending_write(t);
@@ -504,6 +559,19 @@ Seconds NodeManager::derived_heartbeat_timeout(bool refused) const {
     if (ms && *ms > 0) return config_.heartbeat_multiplier * static_cast<double>(*ms) / 1000.0;
   }
   return kNever;
+}
+
+std::optional<std::pair<Seconds, Seconds>> NodeManager::derived_guarding() const {
+  if (guarding_refused_ || !config_.nmt_commands) return std::nullopt;
+  std::optional<std::int64_t> guard_ms;
+  std::optional<std::int64_t> factor;
+  for (const ObjectWrite& write : configuration_) {
+    if (write.index == object::kGuardTime && write.subindex == 0) guard_ms = write.number();
+    if (write.index == object::kLifeTimeFactor && write.subindex == 0) factor = write.number();
+  }
+  if (!guard_ms || !factor || *guard_ms <= 0 || *factor <= 0) return std::nullopt;
+  const Seconds guard_time = static_cast<double>(*guard_ms) / 1000.0;
+  return std::pair{guard_time, guard_time * static_cast<double>(*factor)};
 }
 
 void NodeManager::send_nmt(NmtCommand command) {

@@ -42,7 +42,7 @@ EmulatorOptions validated(EmulatorOptions options) {
 canopen::Cia401Options device_options(const EmulatorOptions& options) {
   canopen::Cia401Options device;
   device.node_id = static_cast<canopen::NodeId>(options.node_id);
-  return device;
+  return canopen::with_profile(device, options.profile);
 }
 
 }  // namespace

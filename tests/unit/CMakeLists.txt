@@ -7,6 +7,7 @@ add_executable(abcd_unit_tests
   canopen_emcy_test.cpp
   canopen_node_manager_test.cpp
   canopen_sdo_client_test.cpp
+  canopen_supervision_test.cpp
   daemon_config_test.cpp
   eds_test.cpp
   cia401_device_test.cpp

@@ -187,3 +187,61 @@ TEST(Eds, AMalformedOrContradictoryFileNamesTheFileTheLineAndTheKey) {
 
 }  // namespace
 }  // namespace abcd::canopen
+
+namespace abcd::canopen {
+namespace {
+
+std::string profile_eds(Cia401Profile profile) {
+  return ABCD_SOURCE_DIR "/tests/eds/" + with_profile(Cia401Options{}, profile).eds_file_name;
+}
+
+TEST(Eds, EachEmulatorProfilesEdsInTestsIsTheOneItWrites) {
+  for (const Cia401Profile profile : {Cia401Profile::kNoDeadline, Cia401Profile::kGuardingOnly}) {
+    Cia401Device device(with_profile(Cia401Options{}, profile));
+    device.power_on(0.0);
+    EXPECT_EQ(device.eds(), testing::slurp(profile_eds(profile)))
+        << "run: abcd-plant --eds --profile " << enum_name(profile) << " > "
+        << profile_eds(profile);
+  }
+}
+
+TEST(Eds, TheProfilesSayHowTheModuleCanFailSafe) {
+  const Cia401Objects no_deadline =
+      cia401_module(Eds::load(profile_eds(Cia401Profile::kNoDeadline)), 1, 1).objects;
+  EXPECT_FALSE(no_deadline.rpdo_deadline);
+  EXPECT_TRUE(no_deadline.heartbeat_producer);
+  EXPECT_EQ(no_deadline.heartbeat_consumer_entries, 1);
+  EXPECT_EQ(no_deadline.heartbeat_consumer_type, ObjectType::kUnsigned32);
+  EXPECT_FALSE(no_deadline.node_guarding);
+  const Cia401Objects guarding =
+      cia401_module(Eds::load(profile_eds(Cia401Profile::kGuardingOnly)), 1, 1).objects;
+  EXPECT_FALSE(guarding.rpdo_deadline);
+  EXPECT_FALSE(guarding.heartbeat_producer);
+  EXPECT_EQ(guarding.heartbeat_consumer_entries, 0);
+  EXPECT_TRUE(guarding.node_guarding);
+  EXPECT_EQ(guarding.guard_time_type, ObjectType::kUnsigned16);
+  EXPECT_EQ(guarding.life_time_factor_type, ObjectType::kUnsigned8);
+}
+
+TEST(Eds, ASupervisionObjectOfAnotherTypeNamesTheFileTheLineAndTheKey) {
+  const std::string text = testing::slurp(profile_eds(Cia401Profile::kNoDeadline));
+  const std::string section = "[1016sub1]";
+  const std::size_t at = text.find(section);
+  ASSERT_NE(at, std::string::npos);
+  std::string changed = text;
+  const std::size_t type = changed.find("DataType=0x0007", at);
+  ASSERT_NE(type, std::string::npos);
+  changed.replace(type, 15, "DataType=0x0006");
+  const int line =
+      1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<long>(at), '\n'));
+  try {
+    (void)cia401_module(Eds::parse(changed, "m.eds"), 1, 1);
+    ADD_FAILURE() << "accepted";
+  } catch (const EdsError& e) {
+    EXPECT_EQ(std::string(e.what()), "m.eds:" + std::to_string(line) +
+                                         ": [1016sub1]: DataType: CiA 301 gives it an UNSIGNED32");
+  }
+}
+
+}  // namespace
+}  // namespace abcd::canopen

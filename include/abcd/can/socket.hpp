@@ -30,6 +30,8 @@ class CanError : public std::runtime_error {
 struct Filter {
   std::uint32_t id = 0;
   bool extended = false;
+  std::uint32_t mask = 0;  // the identifier's bits compared; 0: all of them
+  bool remote = false;     // remote requests of the identifier instead of its data frames
 };
 
 // CAN_RAW_FILTER_MAX of linux/can/raw.h (not in every version of the header).

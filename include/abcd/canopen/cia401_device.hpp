@@ -1,7 +1,9 @@
 // A CiA 401 I/O module as it comes out of its box, from CiA 301 and CiA 401: eight digital
 // inputs sent in TPDO1, four 16-bit analog outputs received in RPDO2, NMT states with the
 // boot-up message, an SDO server over its object dictionary, heartbeat, EMCY, RPDO deadline
-// monitoring with the outputs' error values and 0x1029's error behaviour, and 0x1010/0x1011.
+// monitoring with the outputs' error values and 0x1029's error behaviour, the heartbeat
+// consumer (0x1016) and node guarding with life guarding (0x100C, 0x100D), which apply the
+// same error values, and 0x1010/0x1011.
 // Like the controller it owns no socket and no clock: it is handed frames and times and
 // answers with frames to send and the time it next wants to be woken. It does not know the
 // tank: its caller hands it the digital-input byte and reads the outputs it has applied.
@@ -20,6 +22,7 @@
 #include "abcd/canopen/sdo_server.hpp"
 #include "abcd/control/types.hpp"
 #include "abcd/protocol/objects.hpp"
+#include "abcd/util/enum_names.hpp"
 
 namespace abcd::canopen {
 
@@ -36,7 +39,29 @@ struct Cia401Options {
   std::uint32_t serial = 1;
   std::string device_name = "abcd-plant CiA 401 I/O module";  // 0x1008
   Seconds sdo_timeout = SdoServer::kDefaultTimeout;
+  // What it has of CiA 301's supervision, so that it can stand for an older coupler.
+  bool rpdo_deadline = true;                     // 0x1400 + i sub 5
+  bool heartbeat_producer = true;                // 0x1017
+  std::uint8_t heartbeat_consumers = 1;          // entries of 0x1016; 0: no 0x1016
+  bool node_guarding = true;                     // 0x100C, 0x100D and answers to 0x700 + n remote
+  std::string eds_file_name = "abcd-plant.eds";  // FileName of its EDS
 };
+
+// The profiles abcd-plant offers (--profile), each with its EDS in tests/eds/.
+enum class Cia401Profile : std::uint8_t {
+  kFull,         // every object above
+  kNoDeadline,   // no RPDO deadline, but a heartbeat consumer
+  kGuardingOnly  // no heartbeat at all: node guarding, and no RPDO deadline
+};
+inline constexpr std::array<EnumName<Cia401Profile>, 3> kCia401ProfileNames{{
+    {Cia401Profile::kFull, "full"},
+    {Cia401Profile::kNoDeadline, "no-deadline"},
+    {Cia401Profile::kGuardingOnly, "guarding-only"},
+}};
+constexpr const auto& enum_names(Cia401Profile /*tag*/) {
+  return kCia401ProfileNames;
+}
+[[nodiscard]] Cia401Options with_profile(Cia401Options options, Cia401Profile profile);
 
 class Cia401Device {
  public:
@@ -85,6 +110,12 @@ class Cia401Device {
     bool length_error = false;
     bool length_exceeded = false;
   };
+  // A heartbeat consumer entry's or life guarding's watch: armed by the producer's heartbeat
+  // or the master's guarding request, elapsed when none came in time.
+  struct Watch {
+    Seconds deadline = kNever;
+    bool lost = false;
+  };
   struct Tpdo {
     std::vector<std::uint8_t> last_sent;
     bool pending = false;
@@ -109,11 +140,19 @@ class Cia401Device {
   void clear(bool& active);
   void send_emcy(std::uint16_t code, std::array<std::uint8_t, 5> manufacturer);
   void rpdo_deadline_elapsed(std::size_t rpdo);
+  // A heartbeat of node `producer` (0x700 + producer), or a remote request of its own.
+  void on_heartbeat_frame(const can::Frame& frame);
+  void answer_guarding();
+  void supervision_elapsed(Watch& watch, std::array<std::uint8_t, 5> detail);
+  void apply_error_values();
+  // The RPDO deadlines, heartbeat consumer entries and life guarding that ran out by `at`.
+  void expire_watches(Seconds at);
   void communication_error();
   void schedule_heartbeat();
   void schedule_event_timer();
   [[nodiscard]] AccessResult check_write(const Entry& entry, std::int64_t value) const;
   [[nodiscard]] AccessResult check_mapping(const Entry& entry, std::int64_t value) const;
+  [[nodiscard]] AccessResult check_consumer_entry(const Entry& entry, std::int64_t value) const;
   void written(const Entry& entry);
   [[nodiscard]] std::uint32_t cob_id(std::uint16_t communication_index) const;
   [[nodiscard]] bool pdo_valid(std::uint16_t communication_index) const;
@@ -129,6 +168,9 @@ class Cia401Device {
   Seconds now_ = 0.0;
   std::uint8_t inputs_ = 0;
   std::array<Rpdo, kRpdos> rpdos_{};
+  std::vector<Watch> consumers_;  // one per 0x1016 entry
+  Watch life_guard_;
+  std::uint8_t guard_toggle_ = 0;
   Tpdo tpdo_;
   Seconds next_heartbeat_ = kNever;
   std::map<std::pair<std::uint16_t, std::uint8_t>, Entry> stored_;

@@ -12,6 +12,7 @@
 
 #include "abcd/control/types.hpp"
 #include "abcd/protocol/frames.hpp"
+#include "abcd/protocol/identifiers.hpp"
 #include "abcd/protocol/objects.hpp"
 #include "abcd/util/enum_names.hpp"
 
@@ -56,6 +57,11 @@ struct ObjectWrite {
                                        std::int16_t value, std::string name);
   [[nodiscard]] static ObjectWrite i32(std::uint16_t index, std::uint8_t subindex,
                                        std::int32_t value, std::string name);
+  // An unsigned value in the width `type` gives (u8, u16 or u32, as a module's EDS says);
+  // std::invalid_argument when the type is another or cannot hold the value.
+  [[nodiscard]] static ObjectWrite of_unsigned(ObjectType type, std::uint16_t index,
+                                               std::uint8_t subindex, std::uint32_t value,
+                                               std::string name);
   // The value read back as its type, for a number (nullopt for kBytes or a wrong length).
   [[nodiscard]] std::optional<std::int64_t> number() const;
   // "0x1800 sub 5 = 100 (u16): TPDO1 event timer, ms"
@@ -82,8 +88,30 @@ struct Cia401Objects {
   bool error_value_16bit = false;     // 0x6444 is 16 bits wide, not CiA 401's INTEGER32
   bool error_value_unsigned = false;  // and an UNSIGNED16
   bool heartbeat_producer = true;     // 0x1017
-  bool store = true;                  // 0x1010 sub 1
+  // 0x1016's entries (0: no heartbeat consumer) and their type as the EDS gives it.
+  std::uint8_t heartbeat_consumer_entries = 1;
+  ObjectType heartbeat_consumer_type = ObjectType::kUnsigned32;
+  bool node_guarding = true;  // 0x100C guard time and 0x100D life time factor, of these types
+  ObjectType guard_time_type = ObjectType::kUnsigned16;
+  ObjectType life_time_factor_type = ObjectType::kUnsigned8;
+  bool store = true;  // 0x1010 sub 1
   friend bool operator==(const Cia401Objects&, const Cia401Objects&) = default;
+};
+
+// abcd's own heartbeat as the node's heartbeat consumer watches it (0x1016 sub 1): when it
+// stops for consumer_time, the node raises EMCY 0x8130, applies its error values and 0x1029.
+struct MasterHeartbeat {
+  std::uint8_t node = protocol::kDefaultMasterNodeId;
+  Seconds consumer_time = 0.5;
+  friend bool operator==(const MasterHeartbeat&, const MasterHeartbeat&) = default;
+};
+
+// Node guarding (0x100C, 0x100D): the master asks every guard_time; the node's life
+// guarding reacts like its heartbeat consumer after guard_time * life_time_factor without.
+struct NodeGuarding {
+  Seconds guard_time = 0.1;
+  std::uint8_t life_time_factor = 3;
+  friend bool operator==(const NodeGuarding&, const NodeGuarding&) = default;
 };
 
 struct Cia401Setup {
@@ -101,12 +129,19 @@ struct Cia401Setup {
   Cia401Objects objects;  // what is written of the above
   // The producer heartbeat time (0x1017); nullopt leaves it as it is, 0 turns it off.
   std::optional<Seconds> heartbeat;
+  // Written where the node has 0x1016; nullopt: abcd produces no heartbeat.
+  std::optional<MasterHeartbeat> master_heartbeat;
+  // Written where the node has 0x100C and 0x100D and no heartbeat of its own is in use
+  // (none in `objects`, or `heartbeat` 0); nullopt: no guarding.
+  std::optional<NodeGuarding> guarding;
   std::vector<ObjectWrite> extra;  // the loop configuration's own writes, after the above
   // Sends "save" to 0x1010 sub 1 last. Off by default: every save wears the node's flash.
   bool store = false;
 };
 
 [[nodiscard]] std::vector<ObjectWrite> cia401_configuration(const Cia401Setup& setup);
+// Whether the node's own heartbeat is in use: what decides between heartbeat and guarding.
+[[nodiscard]] bool node_heartbeat_used(const Cia401Setup& setup);
 // The write of one analog output's error value (0x6444 sub `channel`), raw units, as an
 // INTEGER32 (CiA 401) or as the 16-bit type a module's EDS gives it (`objects`), clamped to
 // that type's range.

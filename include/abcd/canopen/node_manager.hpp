@@ -11,12 +11,19 @@
 // after 1 s, 2 s, 4 s ... up to 10 s, for ever. With NMT commands off ("watch only": another
 // master owns the network) it sends nothing at all, not even an SDO read, which would
 // collide with that master's transfers on the same SDO channel; it only tracks the node.
+//
+// A node whose configuration writes a guard time and a life time factor (0x100C, 0x100D)
+// and no heartbeat is node-guarded once booted: a remote request on 0x700 + n every guard
+// time, each answer the NMT state with a toggle bit that alternates (an answer with the
+// toggle of the last one is not taken as one), and the node lost after guard time times life
+// time factor without an answer, as a silent heartbeat would be.
 #pragma once
 
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "abcd/can/frame.hpp"
@@ -131,6 +138,8 @@ class NodeManager {
   [[nodiscard]] std::optional<std::uint8_t> inputs() const { return inputs_; }
   // The heartbeat consumer time in force; kNever when the node's heartbeat is not watched.
   [[nodiscard]] Seconds heartbeat_timeout() const { return consumer_timeout_; }
+  // The guard time of the node guarding in force; kNever when the node is not guarded.
+  [[nodiscard]] Seconds guard_time() const { return guard_time_; }
   // As configured: what a reload compares. The boot writes configuration(), which
   // update_object() changes.
   [[nodiscard]] const NodeManagerConfig& config() const { return config_; }
@@ -145,6 +154,12 @@ class NodeManager {
   };
 
   void on_heartbeat(Seconds t, const can::Frame& frame);
+  // A guarded node's answer: whether it is one to take (its toggle bit alternated).
+  bool take_guarding_answer(Seconds t, std::uint8_t byte);
+  void guard(Seconds t);
+  [[nodiscard]] bool guarding() const { return phase_ == Phase::kRunning && guard_time_ != kNever; }
+  // The guard time and life time this boot's accepted writes set; nullopt: not guarded.
+  [[nodiscard]] std::optional<std::pair<Seconds, Seconds>> derived_guarding() const;
   void on_boot_up(Seconds t);
   void on_reported_state(Seconds t, NmtState reported);
   void on_emcy(Seconds t, const can::Frame& frame);
@@ -186,6 +201,7 @@ class NodeManager {
   std::size_t step_ = 0;
   std::size_t refused_ = 0;
   bool heartbeat_refused_ = false;
+  bool guarding_refused_ = false;
   Seconds started_at_ = -kNever;  // when NMT start went out
   Seconds retry_delay_ = 0.0;
   Seconds retry_at_ = kNever;
@@ -194,11 +210,17 @@ class NodeManager {
   Seconds last_heartbeat_ = -kNever;
   bool lost_ = false;
 
+  Seconds guard_time_ = kNever;
+  Seconds next_guard_ = kNever;
+  std::optional<std::uint8_t> expected_toggle_;  // unknown until the first answer
+
   std::vector<can::Frame> outgoing_;
   std::vector<NodeEvent> events_;
 };
 
 // The NMT node control frame (CiA 301, 7.2.8.3.1): 0x000 {command, node} (node 0: all).
 [[nodiscard]] can::Frame nmt_frame(NmtCommand command, NodeId node);
+// The node guarding request (CiA 301, 7.2.8.3.2.1): a remote frame on 0x700 + n, 1 byte.
+[[nodiscard]] can::Frame guarding_request(NodeId node);
 
 }  // namespace abcd::canopen

@@ -26,6 +26,12 @@ inline constexpr std::uint32_t kRpdo2Base = 0x300;
 inline constexpr std::uint32_t kSdoTxBase = 0x580;      // server to client (the device answers)
 inline constexpr std::uint32_t kSdoRxBase = 0x600;      // client to server (the master asks)
 inline constexpr std::uint32_t kHeartbeatBase = 0x700;  // also the boot-up message
+// The function code's bits: a heartbeat of any node is kHeartbeatBase under this mask.
+inline constexpr std::uint32_t kFunctionCodeMask = 0x780;
+
+// abcd's own node-ID by default, for its heartbeat (0x700 + it): the last of the range, where
+// CANopen masters usually sit, away from the I/O modules' low numbers.
+inline constexpr NodeId kDefaultMasterNodeId = 127;
 
 [[nodiscard]] constexpr std::uint32_t emcy_id(NodeId n) {
   return kEmcyBase + n;

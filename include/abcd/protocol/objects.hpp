@@ -16,7 +16,10 @@ inline constexpr std::uint16_t kErrorRegister = 0x1001;
 inline constexpr std::uint16_t kDeviceName = 0x1008;
 inline constexpr std::uint16_t kStoreParameters = 0x1010;
 inline constexpr std::uint16_t kRestoreParameters = 0x1011;
+inline constexpr std::uint16_t kGuardTime = 0x100C;       // UNSIGNED16, ms
+inline constexpr std::uint16_t kLifeTimeFactor = 0x100D;  // UNSIGNED8
 inline constexpr std::uint16_t kEmcyCobId = 0x1014;
+inline constexpr std::uint16_t kConsumerHeartbeat = 0x1016;  // sub 1..n: UNSIGNED32 entries
 inline constexpr std::uint16_t kProducerHeartbeat = 0x1017;
 inline constexpr std::uint16_t kIdentity = 0x1018;  // sub 1 vendor-ID, sub 2 product code
 inline constexpr std::uint16_t kErrorBehaviour = 0x1029;
@@ -56,6 +59,25 @@ inline constexpr std::uint8_t kStoreApplication = 3;
 // Error register bits (CiA 301, 7.5.2.2): generic and communication.
 inline constexpr std::uint8_t kErrorRegisterGeneric = 0x01;
 inline constexpr std::uint8_t kErrorRegisterCommunication = 0x10;
+
+// A 0x1016 entry (CiA 301, 7.5.2.21): bits 16..23 the producer's node-ID, 0..15 its
+// heartbeat's consumer time in ms; a node-ID or time of 0 watches nothing.
+inline constexpr std::uint8_t kFirstConsumerEntry = 1;
+[[nodiscard]] constexpr std::uint32_t consumer_heartbeat_entry(std::uint8_t node,
+                                                               std::uint16_t time_ms) {
+  return (static_cast<std::uint32_t>(node) << 16U) | time_ms;
+}
+[[nodiscard]] constexpr std::uint8_t consumer_entry_node(std::uint32_t entry) {
+  return static_cast<std::uint8_t>((entry >> 16U) & 0x7FU);
+}
+[[nodiscard]] constexpr std::uint16_t consumer_entry_time_ms(std::uint32_t entry) {
+  return static_cast<std::uint16_t>(entry & 0xFFFFU);
+}
+
+// Node guarding (CiA 301, 7.2.8.3.1): the master's remote request on 0x700 + n is answered
+// with the NMT state in bits 0..6 and a bit 7 that alternates from 0 with every answer.
+inline constexpr std::uint8_t kGuardToggleBit = 0x80;
+inline constexpr std::uint8_t kGuardStateMask = 0x7F;
 
 // 0x1029 sub 1 (CiA 301, 7.5.2.32): the NMT state a communication error leads to.
 inline constexpr std::uint8_t kErrorToPreOperational = 0;

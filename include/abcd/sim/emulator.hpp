@@ -30,6 +30,8 @@ struct EmulatorOptions {
   double speed = 1.0;
   bool level_frame = false;  // also send PlantLevel every level_period
   Seconds level_period = protocol::cycle_seconds(protocol::kPlantLevel);  // plant time
+  // Which of CiA 301's supervision objects the module has (abcd-plant --profile).
+  canopen::Cia401Profile profile = canopen::Cia401Profile::kFull;
 };
 
 struct TankSample {
