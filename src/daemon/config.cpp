@@ -185,6 +185,8 @@ CanopenConfig read_canopen(YamlMap map, std::optional<unsigned> node_id) {
                     "a quiet module from a dead one");
   }
   c.rpdo_deadline = map.number_or("rpdo_deadline_s", 0.5, {0.0, 65.535});
+  c.guard_time = map.number_or("guard_time_s", 0.1, {0.001, 65.535});
+  c.life_time_factor = static_cast<unsigned>(map.integer_or("life_time_factor", 3, 1, 255));
   c.communication_error =
       map.enum_or("communication_error", CommunicationErrorBehaviour::kPreOperational);
   const std::optional<std::uint16_t> eds_profile =
@@ -533,6 +535,8 @@ void emit_canopen(YAML::Emitter& out, const CanopenConfig& c) {
   out << YAML::Key << "nmt_master" << YAML::Value << c.nmt_master;
   out << YAML::Key << "heartbeat_s" << YAML::Value << exact(c.heartbeat);
   out << YAML::Key << "rpdo_deadline_s" << YAML::Value << exact(c.rpdo_deadline);
+  out << YAML::Key << "guard_time_s" << YAML::Value << exact(c.guard_time);
+  out << YAML::Key << "life_time_factor" << YAML::Value << c.life_time_factor;
   out << YAML::Key << "communication_error" << YAML::Value << name(c.communication_error);
   out << YAML::Key << "device_profile" << YAML::Value << c.device_profile;
   if (c.vendor_id) {
@@ -663,6 +667,32 @@ void check_shared_node(const LoopConfig& loop, const std::vector<LoopConfig>& be
   }
 }
 
+// The root's `canopen`: abcd's own node-ID and heartbeat.
+CanopenMasterConfig read_canopen_master(YamlMap map) {
+  CanopenMasterConfig c;
+  c.node_id = static_cast<unsigned>(map.integer_or("master_node_id", protocol::kDefaultMasterNodeId,
+                                                   protocol::kFirstNodeId, protocol::kLastNodeId));
+  c.heartbeat_ms = static_cast<unsigned>(map.integer_or("heartbeat_ms", 100, 0, 65535));
+  c.consumer_time_ms = static_cast<unsigned>(map.integer_or("consumer_time_ms", 500, 1, 65535));
+  if (c.heartbeat_ms > 0 && c.consumer_time_ms < 2 * c.heartbeat_ms) {
+    throw map.error("consumer_time_ms",
+                    "must be at least twice heartbeat_ms (" + std::to_string(c.heartbeat_ms) +
+                        "), or one late heartbeat puts the modules' pumps at their fault values");
+  }
+  map.finish();
+  return c;
+}
+
+void check_master_node_id(const DaemonConfig& c, const YamlMap& master) {
+  for (const LoopConfig& loop : c.loops) {
+    if (loop.canopen && loop.canopen->node == c.canopen.node_id) {
+      throw master.error("master_node_id", std::to_string(c.canopen.node_id) +
+                                               " is the node-ID of loop '" + loop.params.name +
+                                               "''s module: abcd's heartbeat needs its own");
+    }
+  }
+}
+
 }  // namespace
 
 DaemonConfig parse_daemon_config(const std::string& text, const std::string& source) {
@@ -689,6 +719,8 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
   c.state.min_interval = state.number_or("min_interval_s", 60.0, {0.0, 86400.0});
   c.state.counters_interval = state.number_or("counters_interval_s", 3600.0, {0.0, 7 * 86400.0});
   state.finish();
+  const YamlMap master = root.map_or_empty("canopen");
+  c.canopen = read_canopen_master(master);
   auto loops = root.sequence_of_maps("loops");
   if (loops.empty()) throw root.error_here("needs at least one entry in 'loops'");
   if (loops.size() > 256) throw root.error("loops", "at most 256 loops");
@@ -724,6 +756,7 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
     }
     c.loops.push_back(std::move(loop));
   }
+  check_master_node_id(c, master);
   root.finish();
   return c;
 }
@@ -748,6 +781,11 @@ std::string to_yaml(const DaemonConfig& c) {
   out << YAML::Key << "max_age_days" << YAML::Value << exact(c.state.max_age_days);
   out << YAML::Key << "min_interval_s" << YAML::Value << exact(c.state.min_interval);
   out << YAML::Key << "counters_interval_s" << YAML::Value << exact(c.state.counters_interval);
+  out << YAML::EndMap;
+  out << YAML::Key << "canopen" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "master_node_id" << YAML::Value << c.canopen.node_id;
+  out << YAML::Key << "heartbeat_ms" << YAML::Value << c.canopen.heartbeat_ms;
+  out << YAML::Key << "consumer_time_ms" << YAML::Value << c.canopen.consumer_time_ms;
   out << YAML::EndMap;
   out << YAML::Key << "loops" << YAML::Value << YAML::BeginSeq;
   for (const LoopConfig& loop : c.loops) emit_loop(out, loop);

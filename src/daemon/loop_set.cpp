@@ -12,8 +12,9 @@ namespace abcd::daemon {
 namespace {
 
 constexpr const char* kNoFailSafe =
-    "no RPDO deadline (none in its EDS, refused, or rpdo_deadline_s: 0): if abcd or the bus "
-    "goes, the module keeps the pump at its last speed";
+    "no RPDO deadline, no heartbeat consumer watching abcd's heartbeat and no node guarding "
+    "(none in its EDS, refused, or turned off): if abcd or the bus goes, the module keeps the "
+    "pump at its last speed";
 
 bool same_model(const std::optional<control::LearnedModel>& a,
                 const std::optional<control::LearnedModel>& b) {
@@ -51,9 +52,17 @@ LoopSet::LoopSet(const DaemonConfig& config) {
     nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
   }
   build_pump_frames();
+  const bool masters_a_node =
+      std::any_of(config.loops.begin(), config.loops.end(),
+                  [](const LoopConfig& c) { return c.canopen && c.canopen->nmt_master; });
+  if (masters_a_node && config.canopen.heartbeat_ms > 0) {
+    heartbeat_.emplace(static_cast<canopen::NodeId>(config.canopen.node_id),
+                       config.canopen.heartbeat_ms / 1000.0);
+  }
   // Every loop queues at most a setpoint, a status, a counters and an alarm frame per
-  // wake-up, a node an SDO request or an NMT command.
-  outgoing_.reserve(4 * loops_.size() + nodes_.size() + 2);
+  // wake-up, a node an SDO request or an NMT command (and a guarding request), abcd its
+  // heartbeat.
+  outgoing_.reserve(4 * loops_.size() + 2 * nodes_.size() + 3);
 }
 
 void LoopSet::build_pump_frames() {
@@ -143,6 +152,10 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
     // Into the boot's plan, before the boot: a warm start's kept μ*.
     update_fault_value(loop, t);
   }
+  if (heartbeat_) {
+    heartbeat_->start(t);
+    if (const auto beat = heartbeat_->on_tick(t)) outgoing_.push_back(*beat);
+  }
   for (ManagedNode& node : nodes_) start_node(node, t);
   publish(t);
 }
@@ -165,7 +178,18 @@ bool LoopSet::fails_safe(const ManagedNode& node) const {
   // Watching only, the other master's configuration decides: abcd cannot tell.
   if (!c.nmt_master) return true;
   const bool has_deadline = !c.module || c.module->objects.rpdo_deadline;
-  return c.rpdo_deadline > 0.0 && has_deadline && !node.deadline_refused;
+  const bool deadline = c.rpdo_deadline > 0.0 && has_deadline && !node.deadline_refused;
+  const bool consumer = heartbeat_.has_value() && !node.consumer_refused &&
+                        plan_writes(node, canopen::object::kConsumerHeartbeat);
+  const bool guarded = !node.guarding_refused && plan_writes(node, canopen::object::kGuardTime);
+  return deadline || consumer || guarded;
+}
+
+bool LoopSet::plan_writes(const ManagedNode& node, std::uint16_t index) {
+  const auto& plan = node.manager.configuration();
+  return std::any_of(plan.begin(), plan.end(), [index](const canopen::ObjectWrite& w) {
+    return w.index == index && w.subindex <= 1;
+  });
 }
 
 void LoopSet::start_node(ManagedNode& node, Seconds t) {
@@ -222,6 +246,10 @@ StateFile LoopSet::snapshot(Seconds t, std::int64_t now_unix) {
 void LoopSet::take_over(const LoopSet& previous, Seconds t) {
   // A write that failed before the reload is still owed.
   unsaved_ = previous.unsaved_;
+  if (heartbeat_) {
+    heartbeat_->start(t);
+    if (previous.heartbeat_) heartbeat_->continue_from(*previous.heartbeat_);
+  }
   for (RunningLoop& loop : loops_) {
     const LoopConfig& c = loop.config;
     // The counters go with the name: a loop whose plant changed still runs the same pump.
@@ -279,6 +307,8 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     node.manager = old->manager;
     node.inputs_on_change_only = old->inputs_on_change_only;
     node.deadline_refused = old->deadline_refused;
+    node.consumer_refused = old->consumer_refused;
+    node.guarding_refused = old->guarding_refused;
     const bool operational = usable(node);
     for (const std::size_t i : node.loops) {
       loops_[i].logic.on_node(t, operational,
@@ -394,10 +424,18 @@ void LoopSet::on_object_refused(ManagedNode& node, Seconds t, const canopen::Nod
       loop.next_fault_value = t + kFaultValueInterval;
     }
   }
+  const bool could_fail_safe = fails_safe(node);
   if (event.index >= canopen::object::kRpdoCommunication &&
       event.index < canopen::object::kRpdoMapping &&
       event.subindex == canopen::object::kPdoEventTimer) {
     node.deadline_refused = true;
+  }
+  if (event.index == canopen::object::kConsumerHeartbeat) node.consumer_refused = true;
+  if (event.index == canopen::object::kGuardTime ||
+      event.index == canopen::object::kLifeTimeFactor) {
+    node.guarding_refused = true;
+  }
+  if (could_fail_safe && !fails_safe(node)) {
     log_.push_back({"", "", label(node) + ": " + kNoFailSafe, true});
   }
 }
@@ -418,6 +456,8 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       if (node.manager.state() == canopen::NodeState::kConfiguring) {
         node.inputs_on_change_only = without_event_timer(node);
         node.deadline_refused = false;
+        node.consumer_refused = false;
+        node.guarding_refused = false;
       }
       const bool operational = usable(node);
       each_loop([&](RunningLoop& loop) { loop.logic.on_node(t, operational, event.message); });
@@ -516,6 +556,9 @@ void LoopSet::on_tick(Seconds t) {
   flush_reports();
   // Every loop, whether or not it asked: switch timeouts are checked at every tick.
   for (RunningLoop& loop : loops_) loop.logic.on_tick(t);
+  if (heartbeat_) {
+    if (const auto beat = heartbeat_->on_tick(t)) outgoing_.push_back(*beat);
+  }
   for (ManagedNode& node : nodes_) {
     if (node.manager.next_wakeup() <= t) {
       node.manager.on_tick(t);
@@ -623,16 +666,19 @@ void LoopSet::queue_reports(RunningLoop& loop, Seconds t) {
     schedule.next_status = t + c.status_period;
     schedule.alarms_sent.reset();  // AbcdAlarm goes with every AbcdStatus
   }
-  const bool has_alarms =
-      c.high_alarm || c.low_alarm || c.params.no_progress.action == NoProgressAction::kStop;
-  if (has_alarms && schedule.alarms_sent != s.alarms) {
+  const bool unsupervised = loop.node && !fails_safe(nodes_[*loop.node]);
+  const auto alarms =
+      static_cast<std::uint8_t>(s.alarms | (unsupervised ? alarm::kNoFailSafe : 0U));
+  const bool has_alarms = c.high_alarm || c.low_alarm || unsupervised ||
+                          c.params.no_progress.action == NoProgressAction::kStop;
+  if (has_alarms && schedule.alarms_sent != alarms) {
     can::Frame f;
     f.id = frames::kAlarmBase + c.index;
     f.extended = true;
     f.length = 1;
-    can::encode(frames::alarms(c.index), s.alarms, f.payload());
+    can::encode(frames::alarms(c.index), alarms, f.payload());
     outgoing_.push_back(f);
-    schedule.alarms_sent = s.alarms;
+    schedule.alarms_sent = alarms;
   }
   for (auto& message : loop.logic.take_fault_messages()) {
     log_.push_back({c.params.name, std::string(phase), std::move(message), true});
@@ -646,6 +692,7 @@ Seconds LoopSet::next_wakeup() const {
         {next, loop.logic.next_deadline(), loop.schedule.next_setpoint, loop.schedule.next_status});
   }
   for (const ManagedNode& node : nodes_) next = std::min(next, node.manager.next_wakeup());
+  if (heartbeat_) next = std::min(next, heartbeat_->next_wakeup());
   for (const RunningLoop& loop : loops_) {
     const std::optional<std::int32_t> wanted = wanted_fault_value(loop);
     if (wanted && wanted != loop.fault_value) next = std::min(next, loop.next_fault_value);

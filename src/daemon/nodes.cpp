@@ -33,7 +33,16 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
   }
   // Watching only, abcd writes nothing: the heartbeat time is the other master's choice, and
   // one derived from abcd's setting would take every heartbeat for a late one.
-  if (c.nmt_master) setup.heartbeat = c.heartbeat;
+  if (c.nmt_master) {
+    setup.heartbeat = c.heartbeat;
+    if (config.canopen.heartbeat_ms > 0) {
+      setup.master_heartbeat =
+          canopen::MasterHeartbeat{static_cast<std::uint8_t>(config.canopen.node_id),
+                                   config.canopen.consumer_time_ms / 1000.0};
+    }
+    setup.guarding =
+        canopen::NodeGuarding{c.guard_time, static_cast<std::uint8_t>(c.life_time_factor)};
+  }
   setup.extra = c.writes;
   setup.store = c.store;
 

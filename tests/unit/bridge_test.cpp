@@ -245,7 +245,7 @@ TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
   EXPECT_EQ(selects, 2);
   EXPECT_EQ(numbers, 2);
   EXPECT_EQ(buttons, 4);
-  EXPECT_EQ(binary_sensors, 2 * (8 + 6));
+  EXPECT_EQ(binary_sensors, 2 * (8 + 7));
 
   Bridge watching_only(two_loops(false));
   for (const auto& m : watching_only.everything(0.0)) {

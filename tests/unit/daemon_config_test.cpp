@@ -556,3 +556,45 @@ TEST(DaemonConfig, NodePlansListEveryStepOfTheBootOnceForLoopsSharingANode) {
 
 }  // namespace
 }  // namespace abcd::daemon
+
+namespace abcd::daemon {
+namespace {
+
+TEST(DaemonConfig, AbcdsOwnHeartbeatIsOnByDefaultAndItsKeysAreChecked) {
+  const DaemonConfig defaults =
+      parse_daemon_config("interface: can0\nloops:\n  - {node_id: 1}\n", "abcd.yaml");
+  EXPECT_EQ(defaults.canopen, CanopenMasterConfig{});
+  EXPECT_EQ(defaults.canopen.node_id, 127U);
+  EXPECT_EQ(defaults.canopen.heartbeat_ms, 100U);
+  EXPECT_EQ(defaults.canopen.consumer_time_ms, 500U);
+  EXPECT_DOUBLE_EQ(defaults.loops[0].canopen->guard_time, 0.1);
+  EXPECT_EQ(defaults.loops[0].canopen->life_time_factor, 3U);
+  const DaemonConfig given = parse_daemon_config(
+      "interface: can0\ncanopen: {master_node_id: 100, heartbeat_ms: 200, consumer_time_ms: "
+      "1000}\nloops:\n  - {node_id: 1, canopen: {guard_time_s: 0.25, life_time_factor: 4}}\n",
+      "abcd.yaml");
+  EXPECT_EQ(given.canopen.node_id, 100U);
+  EXPECT_EQ(given.canopen.heartbeat_ms, 200U);
+  EXPECT_EQ(given.canopen.consumer_time_ms, 1000U);
+  EXPECT_EQ(given.loops[0].canopen->life_time_factor, 4U);
+  expect_round_trip(given);
+
+  EXPECT_EQ(error_of("interface: can0\ncanopen:\n  master_node_id: 5\nloops:\n"
+                     "  - {name: pit, node_id: 5}\n"),
+            "abcd.yaml:3: canopen.master_node_id: 5 is the node-ID of loop 'pit''s module: "
+            "abcd's heartbeat needs its own");
+  EXPECT_EQ(error_of("interface: can0\ncanopen:\n  consumer_time_ms: 150\nloops:\n"
+                     "  - {node_id: 1}\n"),
+            "abcd.yaml:3: canopen.consumer_time_ms: must be at least twice heartbeat_ms (100), "
+            "or one late heartbeat puts the modules' pumps at their fault values");
+  EXPECT_EQ(error_of("interface: can0\ncanopen: {master_node_id: 0}\nloops:\n  - {node_id: 1}\n"),
+            "abcd.yaml:2: canopen.master_node_id: 0 is out of range [1, 127]");
+  EXPECT_EQ(error_of("interface: can0\ncanopen: {heartbeat: 1}\nloops:\n  - {node_id: 1}\n"),
+            "abcd.yaml:2: canopen.heartbeat: unknown key");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, canopen: {life_time_factor: "
+                     "0}}\n"),
+            "abcd.yaml:3: loops[0].canopen.life_time_factor: 0 is out of range [1, 255]");
+}
+
+}  // namespace
+}  // namespace abcd::daemon

@@ -533,13 +533,74 @@ TEST(LoopSetCanopen, AModuleFromItsEdsGetsItsOwnRpdoAtItsLengthAndItsScaling) {
   EXPECT_EQ(pump->length, 4);                               // RPDO1 maps two INTEGER16 outputs
   EXPECT_EQ(pump->data[2] | (pump->data[3] << 8U), 13824);  // 5 of 10 at 0..27648
   EXPECT_EQ(pump->data[0] | (pump->data[1] << 8U), 0);
-  // No RPDO deadline in its EDS: a dead abcd leaves its pump running, and abcd says so.
-  EXPECT_NE(set.status_line().find("[node 3 configuring, no fail-safe]"), std::string::npos)
+  // No RPDO deadline and no heartbeat in its EDS, but node guarding: abcd guards it, and the
+  // module's life guarding puts the pump at its fault value when abcd is gone.
+  EXPECT_EQ(set.status_line().find("no fail-safe"), std::string::npos) << set.status_line();
+  const auto& plan = set.node(0).configuration();
+  const auto written = [&plan](std::uint16_t index) {
+    const auto w = std::find_if(plan.begin(), plan.end(), [index](const canopen::ObjectWrite& o) {
+      return o.index == index;
+    });
+    return w == plan.end() ? std::nullopt : w->number();
+  };
+  EXPECT_EQ(written(0x100C), 100);
+  EXPECT_EQ(written(0x100D), 3);
+  EXPECT_EQ(written(0x1016), std::nullopt) << "no heartbeat consumer in its EDS";
+}
+
+// The emulator's profile without RPDO deadline nor guarding, and abcd producing no heartbeat:
+// nothing makes the module fail safe, which is AbcdAlarm's bit 6 and STATUS='s text.
+TEST(LoopSetCanopen, AModuleThatCannotFailSafeIsAnAlarmBitAStatusTextAndAWarning) {
+  LoopSet set(parse_daemon_config(
+      "interface: can0\ncanopen: {heartbeat_ms: 0}\nloops:\n  - {name: tank, node_id: 1,\n"
+      "     canopen: {eds: " ABCD_SOURCE_DIR "/tests/eds/abcd-plant-no-deadline.eds}}\n",
+      "abcd.yaml"));
+  set.start(0.0);
+  std::vector<can::Frame> out;
+  set.take_outgoing(out);
+  EXPECT_FALSE(set.heartbeat().has_value());
+  EXPECT_NE(set.status_line().find("[node 1 configuring, no fail-safe]"), std::string::npos)
       << set.status_line();
+  const auto alarm = std::find_if(
+      out.begin(), out.end(), [](const can::Frame& f) { return f.extended && f.id == 0x18ABD000; });
+  ASSERT_NE(alarm, out.end()) << "AbcdAlarm goes for a loop whose module cannot fail safe";
+  EXPECT_EQ(alarm->data[0], 0x40);
   const auto log = set.take_log();
   EXPECT_TRUE(std::any_of(log.begin(), log.end(), [](const LogEvent& e) {
-    return e.warning && e.message.starts_with("node 3: no RPDO deadline");
+    return e.warning && e.message.starts_with("node 1: no RPDO deadline, no heartbeat consumer");
   }));
+}
+
+// With abcd's heartbeat, the same module fails safe through its heartbeat consumer.
+TEST(LoopSetCanopen, AbcdsHeartbeatGoesOutAndTheConsumerEntryIsInTheBoot) {
+  LoopSet set(parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1,\n"
+      "     canopen: {eds: " ABCD_SOURCE_DIR "/tests/eds/abcd-plant-no-deadline.eds}}\n",
+      "abcd.yaml"));
+  set.start(0.0);
+  std::vector<can::Frame> out;
+  set.take_outgoing(out);
+  const auto beats = [](const std::vector<can::Frame>& frames) {
+    return std::count_if(frames.begin(), frames.end(), [](const can::Frame& f) {
+      return f.id == 0x77F && !f.extended && !f.remote && f.length == 1 && f.data[0] == 0x05;
+    });
+  };
+  EXPECT_EQ(beats(out), 1) << "at once";
+  EXPECT_EQ(set.status_line().find("no fail-safe"), std::string::npos) << set.status_line();
+  const auto& plan = set.node(0).configuration();
+  const auto entry = std::find_if(plan.begin(), plan.end(), [](const canopen::ObjectWrite& w) {
+    return w.index == 0x1016 && w.subindex == 1;
+  });
+  ASSERT_NE(entry, plan.end());
+  EXPECT_EQ(entry->number(), (127 << 16) | 500);
+  int total = 0;
+  for (Seconds t = 0.01; t < 1.0; t += 0.01) {
+    if (set.next_wakeup() > t) continue;
+    set.on_tick(t);
+    set.take_outgoing(out);
+    total += static_cast<int>(beats(out));
+  }
+  EXPECT_EQ(total, 9) << "every 100 ms";
 }
 
 TEST(LoopSetCanopen, SafeOutputLearnedWritesTheErrorValueAsTheTypeTheModulesEdsGivesIt) {
@@ -570,15 +631,21 @@ TEST(LoopSetCanopen, AModuleThatRefusesItsRpdoDeadlineIsShownAsNoFailSafe) {
   bus.run_until(1.0);
   EXPECT_EQ(bus.set().status_line().find("no fail-safe"), std::string::npos)
       << bus.set().status_line();
-  // The module reboots and, this time, refuses 0x1401 sub 5.
+  // The module reboots and, this time, refuses 0x1401 sub 5 and 0x1016 sub 1.
   bus.intercept = [&bus](const can::Frame& f) {
     const bool deadline = f.id == 0x601 && f.data[0] == 0x2B && f.data[1] == 0x01 &&
                           f.data[2] == 0x14 && f.data[3] == 0x05;
-    if (deadline) {
-      bus.inject(can::Frame{
-          0x581, false, false, false, 8, {0x80, 0x01, 0x14, 0x05, 0x30, 0x00, 0x09, 0x06}});
+    const bool consumer = f.id == 0x601 && f.data[0] == 0x23 && f.data[1] == 0x16 &&
+                          f.data[2] == 0x10 && f.data[3] == 0x01;
+    if (deadline || consumer) {
+      bus.inject(can::Frame{0x581,
+                            false,
+                            false,
+                            false,
+                            8,
+                            {0x80, f.data[1], f.data[2], f.data[3], 0x30, 0x00, 0x09, 0x06}});
     }
-    return deadline;
+    return deadline || consumer;
   };
   bus.device().power_on(bus.now());
   bus.run_until(bus.now() + 1.0);

@@ -15,6 +15,7 @@
 #include "abcd/canopen/eds.hpp"
 #include "abcd/daemon/loop.hpp"
 #include "abcd/protocol/frames.hpp"
+#include "abcd/protocol/identifiers.hpp"
 #include "abcd/util/enum_names.hpp"
 
 namespace abcd::daemon {
@@ -76,6 +77,10 @@ struct CanopenConfig {
   bool nmt_master = true;       // false: another master owns the network; abcd only watches
   Seconds heartbeat = 0.1;      // written to 0x1017; 0 turns the node's heartbeat off
   Seconds rpdo_deadline = 0.5;  // 0x1401 sub 5; 0 turns the monitoring off
+  // Node guarding, for a module whose own heartbeat is not in use (none in its EDS, or
+  // heartbeat_s 0): 0x100C and 0x100D.
+  Seconds guard_time = 0.1;
+  unsigned life_time_factor = 3;
   CommunicationErrorBehaviour communication_error = CommunicationErrorBehaviour::kPreOperational;
   unsigned device_profile = 401;              // checked in 0x1000's low 16 bits; 0: not checked
   std::optional<std::uint32_t> vendor_id;     // checked in 0x1018 sub 1 when given
@@ -125,6 +130,15 @@ struct StateConfig {
   friend bool operator==(const StateConfig&, const StateConfig&) = default;
 };
 
+// abcd as a CANopen node of its own on the bus (docs/configuration.md, "CANopen").
+struct CanopenMasterConfig {
+  unsigned node_id = protocol::kDefaultMasterNodeId;  // abcd's heartbeat is 0x700 + it
+  unsigned heartbeat_ms = 100;                        // 0: abcd produces no heartbeat
+  // What each module's heartbeat consumer (0x1016) gives abcd's heartbeat.
+  unsigned consumer_time_ms = 500;
+  friend bool operator==(const CanopenMasterConfig&, const CanopenMasterConfig&) = default;
+};
+
 struct DaemonConfig {
   std::string source;
   std::string interface = "can0";
@@ -132,6 +146,7 @@ struct DaemonConfig {
   bool interface_control = false;  // restart a bus-off controller through libsocketcan
   RealTime realtime;
   StateConfig state;
+  CanopenMasterConfig canopen;
   std::vector<LoopConfig> loops;
   friend bool operator==(const DaemonConfig&, const DaemonConfig&) = default;
 };

@@ -8,6 +8,7 @@
 
 #include "abcd/can/frame.hpp"
 #include "abcd/can/socket.hpp"
+#include "abcd/canopen/heartbeat_producer.hpp"
 #include "abcd/canopen/node_manager.hpp"
 #include "abcd/daemon/config.hpp"
 #include "abcd/daemon/frames.hpp"
@@ -95,6 +96,9 @@ class LoopSet {
   [[nodiscard]] const Loop& loop(std::size_t i) const { return loops_[i].logic; }
   [[nodiscard]] std::size_t node_count() const { return nodes_.size(); }
   [[nodiscard]] const canopen::NodeManager& node(std::size_t i) const { return nodes_[i].manager; }
+  [[nodiscard]] const std::optional<canopen::HeartbeatProducer>& heartbeat() const {
+    return heartbeat_;
+  }
   [[nodiscard]] std::uint64_t rejected_frames() const { return rejected_; }
   // The frame identifiers the daemon reads: the kernel filter.
   [[nodiscard]] std::vector<can::Filter> filters() const;
@@ -156,8 +160,11 @@ class LoopSet {
     // The node refused the TPDO event timer: its inputs come on change only, and its
     // heartbeat is what says that silence means "no change".
     bool inputs_on_change_only = false;
-    // The node refused its RPDO deadline at this boot: it cannot fail safe by itself.
+    // The node refused at this boot its RPDO deadline, its heartbeat consumer entry for
+    // abcd's heartbeat, its guard time or life time factor: those do not make it fail safe.
     bool deadline_refused = false;
+    bool consumer_refused = false;
+    bool guarding_refused = false;
   };
 
   // The switches as last heard, to the loop, once both control switches have been.
@@ -188,8 +195,11 @@ class LoopSet {
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void on_object_refused(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
-  // Whether the node puts the pump at its fault value by itself when abcd's frames stop.
+  // Whether the node puts the pump at its fault value by itself when abcd's frames stop:
+  // an RPDO deadline, a heartbeat consumer of abcd's heartbeat, or life guarding.
   [[nodiscard]] bool fails_safe(const ManagedNode& node) const;
+  // Whether the node's boot writes `index` sub 0 or 1 (an object of CiA 301's supervision).
+  [[nodiscard]] static bool plan_writes(const ManagedNode& node, std::uint16_t index);
   // The node's EDS has no writable TPDO event timer: its switches come on change only.
   [[nodiscard]] bool without_event_timer(const ManagedNode& node) const;
   // safe_output: learned: gives the loop's node the loop's safe output as its error value,
@@ -209,6 +219,9 @@ class LoopSet {
   std::vector<RunningLoop> loops_;
   std::vector<PumpFrame> pump_frames_;
   std::vector<ManagedNode> nodes_;
+  // abcd's own heartbeat, for the modules' heartbeat consumers; none when heartbeat_ms is 0
+  // or abcd is the NMT master of no node.
+  std::optional<canopen::HeartbeatProducer> heartbeat_;
   std::vector<can::Frame> outgoing_;
   std::vector<LogEvent> log_;
   std::optional<Seconds> reports_pending_at_;  // publish()'s time, until flush_reports()

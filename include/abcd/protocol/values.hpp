@@ -119,16 +119,20 @@ inline constexpr std::uint8_t kLowLatched = 1U << 3;
 // until clear-fault after its last try.
 inline constexpr std::uint8_t kDryRunStop = 1U << 4;
 inline constexpr std::uint8_t kLockedOut = 1U << 5;
+// The loop's module cannot put the pump at its fault value by itself when abcd is gone: no
+// RPDO deadline, no heartbeat consumer of abcd's heartbeat and no node guarding in force.
+inline constexpr std::uint8_t kNoFailSafe = 1U << 6;
 }  // namespace alarm
 
 // Indexed by bit number.
-inline constexpr std::array<BitName, 6> kAlarmNames{{
+inline constexpr std::array<BitName, 7> kAlarmNames{{
     {alarm::kHigh, "high_level"},
     {alarm::kLow, "low_level"},
     {alarm::kHighLatched, "high_latched"},
     {alarm::kLowLatched, "low_latched"},
     {alarm::kDryRunStop, "dry_run_stop"},
     {alarm::kLockedOut, "locked_out"},
+    {alarm::kNoFailSafe, "no_fail_safe"},
 }};
 
 // AbcdCounters.Page: what bytes 1-7 of the frame hold.
