@@ -588,3 +588,112 @@ TEST_F(DaemonCanopenOnVcan, TwoLoopsOnOneModuleShareOneEightByteRpdo) {
 
 }  // namespace
 }  // namespace abcd
+
+namespace abcd {
+namespace {
+
+// An expedited SDO upload from node 1 by another client (abcd is gone): the answer's data.
+std::optional<std::int32_t> sdo_upload(const std::string& interface, std::uint16_t index,
+                                       std::uint8_t sub) {
+  can::SocketOptions options;
+  options.filters = {{0x581, false}};
+  can::CanSocket socket(interface, options);
+  can::Frame f;
+  f.id = 0x601;
+  f.length = 8;
+  f.data = {0x40,
+            static_cast<std::uint8_t>(index & 0xFFU),
+            static_cast<std::uint8_t>(index >> 8U),
+            sub,
+            0,
+            0,
+            0,
+            0};
+  if (socket.send(f) != can::SendStatus::kSent) return std::nullopt;
+  const auto r = receive_within(socket, 1s);
+  if (r.status != can::ReceiveStatus::kReceived) return std::nullopt;
+  const can::Frame& answer = r.received.frame;
+  if ((answer.data[0] & 0xE3U) != 0x43U || answer.data[1] != f.data[1] ||
+      answer.data[2] != f.data[2] || answer.data[3] != sub) {
+    return std::nullopt;
+  }
+  return static_cast<std::int32_t>(answer.data[4] | (answer.data[5] << 8U) |
+                                   (answer.data[6] << 16U) | (answer.data[7] << 24U));
+}
+
+// What the module did after abcd was SIGKILLed, from its own frames: its EMCY 0x8130
+// (heartbeat or life guard lost) and when, against the kill and against abcd's last
+// heartbeat or guarding request, and the output it then holds, read back from it by SDO.
+struct AfterAbcdDied {
+  double kill_at = 0.0;
+  std::optional<double> last_supervision;  // abcd's last 0x77F heartbeat or 0x701 request
+  std::optional<double> emcy_at;
+  std::optional<std::int32_t> output;
+  std::optional<int> last_setpoint;
+};
+
+TEST_F(DaemonCanopenOnVcan, AKilledAbcdPutsAModuleWithoutRpdoDeadlineAtItsFaultValue) {
+  const std::string log = path("abcd.log");
+  const auto kill_abcd = [&](const std::string& profile) {
+    AfterAbcdDied result;
+    // Nothing but the node-ID, the profile's EDS and a fault value of 3 V.
+    const auto config =
+        write(profile + ".yaml",
+              "interface: " + bus() +
+                  "\nstate: {enabled: false}\nloops:\n  - {name: tank, node_id: 1, "
+                  "safe_output: 3, canopen: {eds: " ABCD_SOURCE_DIR "/tests/eds/abcd-plant-" +
+                  profile + ".eds}}\n");
+    Recorder frames(bus(), path(profile + ".pcap"));
+    Child plant({ABCD_PLANT, kSteadyTank, "-i", bus(), "--profile", profile}, "/dev/null");
+    Child abcd(daemon(config, log));
+    const bool started = frames.run(20s, [](const Seen& s) { return is(s.frame, 0x000, {1, 1}); });
+    EXPECT_TRUE(started) << slurp(log);
+    if (!started) return result;
+    (void)frames.run(2s);  // the module's watch armed, the pump driven
+    result.kill_at =
+        std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+    (void)abcd.stop(SIGKILL);
+    (void)frames.run(3s, [&](const Seen& s) {
+      return s.frame.id == 0x081 && !s.frame.extended && s.frame.data[0] == 0x30 &&
+             s.frame.data[1] == 0x81;
+    });
+    for (const Seen& s : frames.frames()) {
+      const can::Frame& f = s.frame;
+      if (f.extended) continue;
+      if ((f.id == 0x77F && !f.remote) || (f.id == 0x701 && f.remote)) {
+        if (s.t <= result.kill_at + 0.05) result.last_supervision = s.t;
+      } else if (f.id == 0x301 && f.length >= 2 && !result.emcy_at) {
+        result.last_setpoint = f.data[0] | (f.data[1] << 8U);
+      } else if (f.id == 0x081 && f.data[0] == 0x30 && f.data[1] == 0x81 && !result.emcy_at) {
+        result.emcy_at = s.t;
+      }
+    }
+    result.output = sdo_upload(bus(), 0x6411, 1);
+    (void)expect_valid_canopen(frames, 1);
+    return result;
+  };
+
+  // A module whose heartbeat consumer watches abcd's heartbeat (500 ms), and one that is
+  // node-guarded (100 ms, life time factor 3): the defaults.
+  for (const auto& [profile, watch_s] :
+       {std::pair{"no-deadline", 0.5}, std::pair{"guarding-only", 0.3}}) {
+    const AfterAbcdDied after = kill_abcd(profile);
+    ASSERT_TRUE(after.emcy_at.has_value()) << profile << ": no EMCY 0x8130\n" << slurp(log);
+    ASSERT_TRUE(after.last_supervision.has_value()) << profile;
+    const double since_last = *after.emcy_at - *after.last_supervision;
+    const double since_kill = *after.emcy_at - after.kill_at;
+    EXPECT_GE(since_last, watch_s - 0.01) << profile;
+    EXPECT_LE(since_last, watch_s + 0.1) << profile;
+    EXPECT_LE(since_kill, watch_s + 0.1) << profile;
+    EXPECT_EQ(after.output, 3000) << profile << ": the fault value, in mV";
+    std::printf(
+        "%s: EMCY 0x8130 %.3f s after the SIGKILL, %.3f s after abcd's last %s (watch %.1f s); "
+        "pump %d mV before, %d mV after\n",
+        profile, since_kill, since_last,
+        std::string(profile) == "guarding-only" ? "guarding request" : "heartbeat", watch_s,
+        after.last_setpoint.value_or(-1), after.output.value_or(-1));
+  }
+}
+
+}  // namespace
+}  // namespace abcd
