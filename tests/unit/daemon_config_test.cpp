@@ -149,6 +149,7 @@ state:
   max_age_days: 7.3
   min_interval_s: 5.000000000000001
   counters_interval_s: 600.0000000000001
+canopen: {master_node_id: 100, heartbeat_ms: 50, consumer_time_ms: 250}
 loops:
   - name: sump
     node_id: 5
@@ -208,6 +209,8 @@ loops:
       nmt_master: false
       heartbeat_s: 0.25
       rpdo_deadline_s: 0.75
+      guard_time_s: 0.2
+      life_time_factor: 5
       communication_error: stopped
       device_profile: 0
       vendor_id: 0x12E
