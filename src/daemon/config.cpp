@@ -673,7 +673,7 @@ CanopenMasterConfig read_canopen_master(YamlMap map) {
   c.node_id = static_cast<unsigned>(map.integer_or("master_node_id", protocol::kDefaultMasterNodeId,
                                                    protocol::kFirstNodeId, protocol::kLastNodeId));
   c.heartbeat_ms = static_cast<unsigned>(map.integer_or("heartbeat_ms", 100, 0, 65535));
-  c.consumer_time_ms = static_cast<unsigned>(map.integer_or("consumer_time_ms", 500, 1, 65535));
+  c.consumer_time_ms = static_cast<unsigned>(map.integer_or("consumer_time_ms", 1000, 1, 65535));
   if (c.heartbeat_ms > 0 && c.consumer_time_ms < 2 * c.heartbeat_ms) {
     throw map.error("consumer_time_ms",
                     "must be at least twice heartbeat_ms (" + std::to_string(c.heartbeat_ms) +

@@ -280,12 +280,16 @@ void BusWatch::take_switches(unsigned loop, std::uint8_t inputs) {
 void BusWatch::take_emcy(unsigned loop, const can::Frame& frame, double t) {
   const LoopRecord& r = loops_[loop];
   const auto code = static_cast<std::uint16_t>(frame.data[0] | (frame.data[1] << 8U));
-  // The module's own word that abcd's frames came late: it counts once the outage before is
-  // a deadline behind.
-  if (code == canopen::emcy::kRpdoTimeout && r.pump == PumpWatch::kJudged &&
-      t - r.judged_since_t > 2 * deadline_s_) {
-    verdicts_.fail("node " + std::to_string(loop + 1) +
-                   ": EMCY 0x8250, the module's RPDO deadline elapsed while abcd ran");
+  // The module's own word that abcd's frames came late, or that abcd's heartbeat did (its
+  // consumer time is the deadline's by default): it counts once the outage before is a
+  // deadline behind.
+  const bool late = code == canopen::emcy::kRpdoTimeout || code == canopen::emcy::kHeartbeatLoss;
+  if (late && r.pump == PumpWatch::kJudged && t - r.judged_since_t > 2 * deadline_s_) {
+    verdicts_.fail("node " + std::to_string(loop + 1) + ": EMCY " +
+                   (code == canopen::emcy::kRpdoTimeout
+                        ? "0x8250, the module's RPDO deadline elapsed"
+                        : "0x8130, the module lost abcd's heartbeat") +
+                   " while abcd ran");
   }
 }
 

@@ -569,7 +569,7 @@ TEST(DaemonConfig, AbcdsOwnHeartbeatIsOnByDefaultAndItsKeysAreChecked) {
   EXPECT_EQ(defaults.canopen, CanopenMasterConfig{});
   EXPECT_EQ(defaults.canopen.node_id, 127U);
   EXPECT_EQ(defaults.canopen.heartbeat_ms, 100U);
-  EXPECT_EQ(defaults.canopen.consumer_time_ms, 500U);
+  EXPECT_EQ(defaults.canopen.consumer_time_ms, 1000U);
   EXPECT_DOUBLE_EQ(defaults.loops[0].canopen->guard_time, 0.1);
   EXPECT_EQ(defaults.loops[0].canopen->life_time_factor, 3U);
   const DaemonConfig given = parse_daemon_config(

@@ -592,7 +592,7 @@ TEST(LoopSetCanopen, AbcdsHeartbeatGoesOutAndTheConsumerEntryIsInTheBoot) {
     return w.index == 0x1016 && w.subindex == 1;
   });
   ASSERT_NE(entry, plan.end());
-  EXPECT_EQ(entry->number(), (127 << 16) | 500);
+  EXPECT_EQ(entry->number(), (127 << 16) | 1000);
   int total = 0;
   for (Seconds t = 0.01; t < 1.0; t += 0.01) {
     if (set.next_wakeup() > t) continue;

@@ -198,8 +198,8 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
     ++entities;
   }
   // Sensors (7 of the state, the node's among them, 5 of the counters), binary sensors (the
-  // 14 fault and alarm bits, the 2 control floats), select, number, 2 buttons.
-  EXPECT_EQ(entities, 7 + 5 + 14 + 2 + 4);
+  // 15 fault and alarm bits, the 2 control floats), select, number, 2 buttons.
+  EXPECT_EQ(entities, 7 + 5 + 15 + 2 + 4);
 
   // A command over MQTT changes the mode on the bus; a bad one is ignored.
   publish("abcd/tank/mode/set", "off");

@@ -673,10 +673,10 @@ TEST_F(DaemonCanopenOnVcan, AKilledAbcdPutsAModuleWithoutRpdoDeadlineAtItsFaultV
     return result;
   };
 
-  // A module whose heartbeat consumer watches abcd's heartbeat (500 ms), and one that is
+  // A module whose heartbeat consumer watches abcd's heartbeat (1 s), and one that is
   // node-guarded (100 ms, life time factor 3): the defaults.
   for (const auto& [profile, watch_s] :
-       {std::pair{"no-deadline", 0.5}, std::pair{"guarding-only", 0.3}}) {
+       {std::pair{"no-deadline", 1.0}, std::pair{"guarding-only", 0.3}}) {
     const AfterAbcdDied after = kill_abcd(profile);
     ASSERT_TRUE(after.emcy_at.has_value()) << profile << ": no EMCY 0x8130\n" << slurp(log);
     ASSERT_TRUE(after.last_supervision.has_value()) << profile;

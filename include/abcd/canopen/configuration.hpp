@@ -102,7 +102,7 @@ struct Cia401Objects {
 // stops for consumer_time, the node raises EMCY 0x8130, applies its error values and 0x1029.
 struct MasterHeartbeat {
   std::uint8_t node = protocol::kDefaultMasterNodeId;
-  Seconds consumer_time = 0.5;
+  Seconds consumer_time = 1.0;
   friend bool operator==(const MasterHeartbeat&, const MasterHeartbeat&) = default;
 };
 

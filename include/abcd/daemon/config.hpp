@@ -134,8 +134,10 @@ struct StateConfig {
 struct CanopenMasterConfig {
   unsigned node_id = protocol::kDefaultMasterNodeId;  // abcd's heartbeat is 0x700 + it
   unsigned heartbeat_ms = 100;                        // 0: abcd produces no heartbeat
-  // What each module's heartbeat consumer (0x1016) gives abcd's heartbeat.
-  unsigned consumer_time_ms = 500;
+  // What each module's heartbeat consumer (0x1016) gives abcd's heartbeat: longer than the
+  // default RPDO deadline, so that a module with both reacts first, as it did before abcd
+  // had a heartbeat, to its deadline (EMCY 0x8250, which says abcd's frames were late).
+  unsigned consumer_time_ms = 1000;
   friend bool operator==(const CanopenMasterConfig&, const CanopenMasterConfig&) = default;
 };
 
