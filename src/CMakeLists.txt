@@ -17,6 +17,7 @@ add_library(abcd
   config/yaml_reader.cpp
   control/adaptive_controller.cpp
   control/baselines.cpp
+  control/float_diagnosis.cpp
   control/identification.cpp
   bridge/bridge.cpp
   bridge/modbus_request.cpp

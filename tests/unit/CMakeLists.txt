@@ -22,6 +22,7 @@ add_executable(abcd_unit_tests
   duty_test.cpp
   envelope_test.cpp
   exit_codes_test.cpp
+  float_diagnosis_test.cpp
   identification_test.cpp
   plant_test.cpp
   posix_test.cpp

@@ -131,6 +131,30 @@ inline constexpr std::array<BitName, 6> kAlarmNames{{
     {alarm::kLockedOut, "locked_out"},
 }};
 
+// Diagnosis bits, as in AbcdAlarm.Diagnosis (docs/can-protocol.md): what the switching
+// times say of the floats and the check valve (control::FloatDiagnosis), each latched
+// until the clear-fault command.
+namespace diagnosis {
+// The other switch (or the alarm float beside it) kept changing while this one stayed.
+inline constexpr std::uint8_t kLowerStuck = 1U << 0;
+inline constexpr std::uint8_t kUpperStuck = 1U << 1;
+// The upper switch wet while the lower one is dry: no level gives that.
+inline constexpr std::uint8_t kSwitchOrder = 1U << 2;
+// More changes within debounce_s of the switch's previous change than a bounce makes.
+inline constexpr std::uint8_t kChatter = 1U << 3;
+// After a stop, the switch the pump just left tripped again far sooner than before.
+inline constexpr std::uint8_t kBackflow = 1U << 4;
+}  // namespace diagnosis
+
+// Indexed by bit number.
+inline constexpr std::array<BitName, 5> kDiagnosisNames{{
+    {diagnosis::kLowerStuck, "lower_float_stuck"},
+    {diagnosis::kUpperStuck, "upper_float_stuck"},
+    {diagnosis::kSwitchOrder, "switch_order"},
+    {diagnosis::kChatter, "float_chatter"},
+    {diagnosis::kBackflow, "backflow"},
+}};
+
 // AbcdCounters.Page: what bytes 1-7 of the frame hold.
 namespace page {
 inline constexpr std::uint8_t kPump = 0;        // pump run time; pump starts
@@ -186,5 +210,6 @@ static_assert(indexed_by_value(kPlantFaultNames));
 static_assert(kCommandNames.back().value == kLastCommand);
 static_assert(indexed_by_bit(kFaultNames));
 static_assert(indexed_by_bit(kAlarmNames));
+static_assert(indexed_by_bit(kDiagnosisNames));
 
 }  // namespace abcd::protocol
