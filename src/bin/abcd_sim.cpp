@@ -34,8 +34,10 @@ std::vector<std::string> field_class_choices() {
 }
 
 // The field classes asked for, each as its JSON summary; a line each on `table` if given.
+// With `diagnoses`, each class's diagnosis summary goes there under the class's name.
 nlohmann::json field_sweeps(const std::vector<std::string>& names, std::size_t count,
-                            std::uint64_t seed, std::ostream* table) {
+                            std::uint64_t seed, std::ostream* table,
+                            nlohmann::json* diagnoses = nullptr) {
   nlohmann::json out = nlohmann::json::object();
   for (const auto& entry : abcd::sim::kFieldClassNames) {
     const std::string name(entry.name);
@@ -43,7 +45,9 @@ nlohmann::json field_sweeps(const std::vector<std::string>& names, std::size_t c
         std::find(names.begin(), names.end(), "all") == names.end()) {
       continue;
     }
-    auto r = abcd::sim::to_json(abcd::sim::run_field_sweep(entry.value, count, seed));
+    const auto summary = abcd::sim::run_field_sweep(entry.value, count, seed);
+    if (diagnoses != nullptr) (*diagnoses)[name] = abcd::sim::diagnosis_summary(summary);
+    auto r = abcd::sim::to_json(summary);
     if (table != nullptr) {
       *table << name << ": " << r["runs"] << " runs, " << r["met"] << " met every figure; missed "
              << r["missed"].dump() << "; recovery/first learning "
@@ -72,6 +76,38 @@ std::optional<abcd::sim::Scenario> draw_of(const std::string& draw, std::uint64_
     return std::nullopt;
   }
   return abcd::sim::field_scenario_of(*field_class, seed, index);
+}
+
+// --sweep: the duties' and the field classes' summaries, as a table or one JSON object. With
+// `diagnoses`, the runs whose float diagnosis named anything too (each a false report).
+void print_sweep(std::size_t sweep, std::uint64_t seed, const std::vector<std::string>& classes,
+                 bool json, bool diagnoses) {
+  const auto sweeps = abcd::sim::run_sweeps(sweep, seed);
+  auto report = abcd::sim::to_json(sweeps);
+  nlohmann::json named = nlohmann::json::object();
+  for (const auto& summary : sweeps) {
+    named[std::string(abcd::enum_name(summary.duty))] = abcd::sim::diagnosis_summary(summary);
+  }
+  report["classes"] =
+      field_sweeps(classes, sweep, seed, json ? nullptr : &std::cout, diagnoses ? &named : nullptr);
+  // Only when asked, so that the sweep's report stays what it was.
+  if (diagnoses) report["diagnoses"] = named;
+  if (json) {
+    std::cout << report.dump(2) << '\n';
+    return;
+  }
+  for (const auto& [duty, r] : report["duties"].items()) {
+    std::cout << duty << ": " << r["runs"] << " runs, " << r["reached_constant_within_10_cycles"]
+              << " at constant output within 10 cycles, cycles to constant (median, max) "
+              << r["cycles_to_constant"]["median"] << ", " << r["cycles_to_constant"]["max"]
+              << ", lost control " << r["lost_control"] << ", livelocks " << r["livelocks"]
+              << ", blind " << r["blind_s"] << " s" << '\n';
+  }
+  if (!diagnoses) return;
+  for (const auto& [group, d] : named.items()) {
+    std::cout << "diagnosis, " << group << ": " << d["runs"] << " runs, " << d["runs_named"]
+              << " named a float or valve condition " << d["named"].dump() << '\n';
+  }
 }
 
 int simulate(const abcd::sim::Scenario& scenario, const std::string& which, bool json,
@@ -128,6 +164,10 @@ int main(int argc, char** argv) {
   app.add_option("--sweep", sweep,
                  "run N random first-order plants of each duty with disturbances");
   app.add_option("--seed", seed, "random seed of --sweep");
+  bool diagnoses = false;
+  app.add_flag("--diagnoses", diagnoses,
+               "with --sweep: also count the runs whose float diagnosis named a condition "
+               "(none has a fault: each is a false report)");
   app.add_option("--class", classes,
                  "with --sweep: also these field classes (towers, pits, slow, dead-bands, steps)")
       ->check(CLI::IsMember(field_class_choices()));
@@ -140,20 +180,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (sweep > 0) {
-      auto report = abcd::sim::to_json(abcd::sim::run_sweeps(sweep, seed));
-      report["classes"] = field_sweeps(classes, sweep, seed, json ? nullptr : &std::cout);
-      if (json) {
-        std::cout << report.dump(2) << '\n';
-      } else {
-        for (const auto& [duty, r] : report["duties"].items()) {
-          std::cout << duty << ": " << r["runs"] << " runs, "
-                    << r["reached_constant_within_10_cycles"]
-                    << " at constant output within 10 cycles, cycles to constant (median, max) "
-                    << r["cycles_to_constant"]["median"] << ", " << r["cycles_to_constant"]["max"]
-                    << ", lost control " << r["lost_control"] << ", livelocks " << r["livelocks"]
-                    << ", blind " << r["blind_s"] << " s" << '\n';
-        }
-      }
+      print_sweep(sweep, seed, classes, json, diagnoses);
       return 0;
     }
     if (!draw.empty()) {

@@ -18,7 +18,6 @@ namespace diagnosis = protocol::diagnosis;
 constexpr int kLower = 0;
 constexpr int kUpper = 1;
 constexpr int kLowAlarm = 2;
-constexpr int kHighAlarm = 3;
 constexpr std::array<const char*, 4> kInputNames{"lower switch", "upper switch", "low alarm float",
                                                  "high alarm float"};
 
@@ -45,7 +44,8 @@ std::string format(const char* pattern, Args... args) {
 }  // namespace
 
 void FloatDiagnosisParams::validate() const {
-  require(stuck_changes >= 2, "diagnosis.stuck_changes", "must be >= 2");
+  require(stuck_float_changes >= 0, "diagnosis.stuck_float_changes", "must be >= 0");
+  require(stuck_switch_changes >= 0, "diagnosis.stuck_switch_changes", "must be >= 0");
   require(chatter_changes >= 2, "diagnosis.chatter_changes", "must be >= 2");
   require(chatter_window_s > 0.0, "diagnosis.chatter_window_s", "must be positive");
   require(backflow_ratio > 0.0 && backflow_ratio < 1.0, "diagnosis.backflow_ratio",
@@ -53,9 +53,8 @@ void FloatDiagnosisParams::validate() const {
   require(backflow_repeats >= 1, "diagnosis.backflow_repeats", "must be >= 1");
 }
 
-FloatDiagnosis::FloatDiagnosis(FloatDiagnosisParams params, Seconds debounce_s, ActuatorRange range,
-                               Duty duty)
-    : params_(params), debounce_s_(debounce_s), range_(range), duty_(duty) {
+FloatDiagnosis::FloatDiagnosis(FloatDiagnosisParams params, Seconds debounce_s, ActuatorRange range)
+    : params_(params), debounce_s_(debounce_s), range_(range) {
   params_.validate();
   for (QuickChanges& quick : quick_) {
     quick.times.assign(static_cast<std::size_t>(params_.chatter_changes), 0.0);
@@ -84,29 +83,48 @@ void FloatDiagnosis::on_switches(Seconds t, const FloatReading& reading) {
 void FloatDiagnosis::on_change(Seconds t, int input, bool wet) {
   auto& last = last_change_.at(static_cast<std::size_t>(input));
   const bool quick = t - last < debounce_s_;
+  // Under a constant output the level is monotone: a switch that changes back without the
+  // output having changed since its previous change did not follow the level. One that the
+  // output turned back (a fast plant, the controller's own reversal at the switch) did.
+  const bool unexplained = quick && output_changed_ < last;
   last = t;
-  if (input <= kUpper && quick) count_quick_change(t, input);
-  // A bounce moves no level: it is no evidence that the level passed a neighbour, nor a
-  // return through the zone.
-  if (quick) return;
+  // A bounce moves no level: it is no evidence that the level passed a neighbour, and what
+  // it flipped first was no return through the zone.
+  if (unexplained) {
+    if (input > kUpper) return;
+    count_quick_change(t, input);
+    if (stop_ && stop_->input == input) stop_->retrip_at.reset();
+    return;
+  }
   if (input <= kUpper) watch_retrip(t, input, wet);
   count_for_stuck(t, input);
 }
 
 void FloatDiagnosis::count_for_stuck(Seconds t, int input) {
-  if (input <= kUpper) neighbour_changes_.at(static_cast<std::size_t>(input)) = 0;
+  if (input <= kUpper) {
+    auto& own = neighbours_.at(static_cast<std::size_t>(input));
+    own = {};
+  }
   // The lower switch's neighbours are the upper switch and the low alarm float below it; the
-  // upper's, the lower switch and the high alarm float above it. Neither float can change
-  // without the level passing the switch between them and the band.
+  // upper's, the lower switch and the high alarm float above it. An alarm float cannot
+  // change while the switch beside it says the level is on the band's side of it (the lower
+  // wet, the upper dry); the other switch can (a level held in the band that leaves it at
+  // one side only, as a water tower's does every morning), so its count is off unless
+  // configured.
   const int stayed = (input == kUpper || input == kLowAlarm) ? kLower : kUpper;
-  int& changes = neighbour_changes_.at(static_cast<std::size_t>(stayed));
-  if (++changes < params_.stuck_changes) return;
+  const bool alarm_float = input >= kLowAlarm;
+  const bool band_side =
+      state_.at(static_cast<std::size_t>(stayed)).value_or(stayed == kUpper) == (stayed == kLower);
+  if (alarm_float && !band_side) return;
+  Neighbours& seen = neighbours_.at(static_cast<std::size_t>(stayed));
+  int& changes = alarm_float ? seen.alarm_float : seen.other_switch;
+  const int limit = alarm_float ? params_.stuck_float_changes : params_.stuck_switch_changes;
+  if (limit <= 0 || ++changes < limit) return;
   const bool wet = state_.at(static_cast<std::size_t>(stayed)).value_or(false);
   const std::uint8_t bit = stayed == kLower ? diagnosis::kLowerStuck : diagnosis::kUpperStuck;
   name(t, bit,
-       format("the %s stayed %s while the %s and the %s changed %d times", input_name(stayed),
-              wet_or_dry(wet), input_name(stayed == kLower ? kUpper : kLower),
-              input_name(stayed == kLower ? kLowAlarm : kHighAlarm), changes));
+       format("the %s stayed %s while the %s changed %d times", input_name(stayed), wet_or_dry(wet),
+              input_name(input), changes));
 }
 
 void FloatDiagnosis::count_quick_change(Seconds t, int input) {
@@ -125,6 +143,8 @@ void FloatDiagnosis::count_quick_change(Seconds t, int input) {
 }
 
 void FloatDiagnosis::on_output(Seconds t, double output, const std::optional<LearnedModel>& model) {
+  if (!output_known_ || output != output_) output_changed_ = t;
+  output_ = output;
   const double floor = std::max(range_.effective_floor(), model ? model->dead_input : 0.0);
   const bool stopped = output <= floor;
   const bool stopping = stopped && !stopped_ && output_known_;
@@ -138,52 +158,49 @@ void FloatDiagnosis::on_output(Seconds t, double output, const std::optional<Lea
   // stopped again left no switch.
   if (!stopping || !switch_before_stop_) return;
   switch_before_stop_ = false;
+  // A stop long after the switch is the controller's later choice, not the switch's: the
+  // level may be on its way back already.
+  if (t - last_change_.at(static_cast<std::size_t>(last_changed_)) > kStopLink) return;
   const bool wet = state_.at(static_cast<std::size_t>(last_changed_)).value_or(false);
-  stop_ = Stop{last_changed_, wet, t, rate_at(last_changed_, model)};
-}
-
-double FloatDiagnosis::rate_at(int input, const std::optional<LearnedModel>& model) const {
-  if (!model || !(model->delta_star > 0.0)) return 1.0;
-  const double stopped = model->effective(range_.min);
-  double rate = 0.0;
-  if (!model->integrating()) {
-    // In the filling orientation an emptying plant's lower switch is the upper point.
-    const bool upper_point = (input == kUpper) == (duty_ == Duty::kFill);
-    const double point = model->mu_star + (upper_point ? model->delta_star : -model->delta_star);
-    rate = std::abs(point - stopped) / model->time_constant;
-  } else if (model->crossing_effort > 0.0) {
-    rate = std::abs(model->mu_star - stopped) * 2.0 * model->delta_star / model->crossing_effort;
-  }
-  return std::isfinite(rate) && rate > 0.0 ? rate : 1.0;
+  stop_ = Stop{last_changed_, wet, last_change_.at(static_cast<std::size_t>(last_changed_))};
 }
 
 void FloatDiagnosis::watch_retrip(Seconds t, int input, bool wet) {
   last_changed_ = input;
   switch_before_stop_ = true;
-  if (!stop_ || !stopped_ || stop_->input != input || wet == stop_->wet) return;
-  const Seconds retrip = t - stop_->at;
-  judge_retrip(t, input, retrip);
-  stop_.reset();
+  if (!stop_ || !stopped_) return;
+  if (stop_->input == input && wet != stop_->wet && !stop_->retrip_at) {
+    stop_->retrip_at = t;
+  } else if (stop_->input != input && stop_->retrip_at) {
+    // The other switch, still stopped: the traverse of the band is complete.
+    judge_retrip(t, stop_->input);
+    stop_.reset();
+  }
 }
 
-void FloatDiagnosis::judge_retrip(Seconds t, int input, Seconds retrip) {
+void FloatDiagnosis::judge_retrip(Seconds t, int input) {
+  // The share of the traverse spent in the switch's own zone: a higher inflow or demand
+  // shortens both alike, a column running back only the first.
+  const Seconds retrip = *stop_->retrip_at - stop_->at;
+  const double share = retrip / (t - stop_->at);
   Retrips& seen = retrips_.at(static_cast<std::size_t>(input));
-  const double zone = retrip * stop_->rate;
-  const auto earlier = std::span(seen.zones).first(std::min(seen.count, kBackflowHistory));
+  const auto earlier = std::span(seen.shares).first(std::min(seen.count, kBackflowHistory));
   if (!earlier.empty()) {
     const double reference = *std::min_element(earlier.begin(), earlier.end());
-    if (zone < params_.backflow_ratio * reference) {
+    if (share < params_.backflow_ratio * reference) {
       if (++seen.short_in_a_row >= params_.backflow_repeats) {
         name(t, diagnosis::kBackflow,
-             format("the %s tripped again %.3g s after the pump stopped, %d times in a row "
-                    "under %.2g of the earlier re-trips: the check valve lets the column run back",
-                    input_name(input), retrip, seen.short_in_a_row, params_.backflow_ratio));
+             format("the %s tripped again %.3g s after the pump stopped (%.2g of the way to the "
+                    "%s, the earlier stops at least %.2g), %d stop%s in a row: the check valve "
+                    "lets the column run back",
+                    input_name(input), retrip, share, input_name(input == kLower ? kUpper : kLower),
+                    reference, seen.short_in_a_row, seen.short_in_a_row == 1 ? "" : "s"));
       }
       return;
     }
   }
   seen.short_in_a_row = 0;
-  seen.zones.at(seen.count % kBackflowHistory) = zone;
+  seen.shares.at(seen.count % kBackflowHistory) = share;
   ++seen.count;
 }
 
@@ -199,7 +216,7 @@ std::vector<FloatFinding> FloatDiagnosis::take_findings() {
 
 void FloatDiagnosis::clear() {
   conditions_ = 0;
-  neighbour_changes_ = {};
+  neighbours_ = {};
   for (QuickChanges& quick : quick_) {
     quick.count = 0;
     quick.next = 0;

@@ -47,8 +47,9 @@ void FloatSwitches::arm(int i, double current_level) {
 void FloatSwitches::toggle(int i, Seconds t) {
   const double level = threshold_[index(i)];
   state_[index(i)] = !state_[index(i)];
-  reported_[index(i)] = state_[index(i)];
   arm(i, level);
+  if (stuck_[index(i)]) return;
+  reported_[index(i)] = state_[index(i)];
   std::erase_if(chatter_, [i](const Chatter& c) { return c.which == i; });
   if (noise_.bounce > 0.0) {
     std::uniform_int_distribution<int> pairs(1, 2);
@@ -56,10 +57,31 @@ void FloatSwitches::toggle(int i, Seconds t) {
     std::vector<Seconds> times(static_cast<std::size_t>(2 * pairs(random_)));
     for (auto& at : times) at = t + when(random_);
     std::sort(times.begin(), times.end());
-    for (const Seconds at : times) chatter_.push_back({at, i});
-    std::sort(chatter_.begin(), chatter_.end(),
-              [](const Chatter& a, const Chatter& b) { return a.at < b.at; });
+    for (const Seconds at : times) schedule_chatter(i, at);
   }
+}
+
+void FloatSwitches::schedule_chatter(int i, Seconds at) {
+  const auto later = std::upper_bound(chatter_.begin(), chatter_.end(), at,
+                                      [](Seconds t, const Chatter& c) { return t < c.at; });
+  chatter_.insert(later, {at, i});
+}
+
+void FloatSwitches::stick(int i) {
+  stuck_[index(i)] = true;
+  std::erase_if(chatter_, [i](const Chatter& c) { return c.which == i; });
+}
+
+void FloatSwitches::release(int i) {
+  stuck_[index(i)] = false;
+  reported_[index(i)] = state_[index(i)];
+}
+
+void FloatSwitches::chatter(int i, Seconds t, Seconds period, Seconds duration) {
+  if (stuck_[index(i)] || !(period > 0.0)) return;
+  // An even number of flips: the report ends where it began.
+  const auto flips = 2 * static_cast<long>(std::floor(0.5 * duration / period));
+  for (long k = 1; k <= flips; ++k) schedule_chatter(i, t + static_cast<double>(k) * period);
 }
 
 Seconds FloatSwitches::next_bounce() const {

@@ -263,6 +263,7 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
     c.envelope_interventions = adaptive.envelope_interventions;
     c.time_to_constant = adaptive.time_to_constant.value_or(kNever);
     c.recovery = recovery_after_first_change(s, adaptive);
+    for (const auto& d : adaptive.diagnoses) c.diagnoses.push_back(d.condition);
     Scenario without = s;
     without.controller.envelope = false;
     const RunResult seed_timeouts = run(without, ControllerKind::kAdaptive);
@@ -307,6 +308,13 @@ double badness(const FieldCase& c) {
 }
 
 }  // namespace
+
+nlohmann::json diagnosis_summary(const FieldSummary& summary) {
+  std::vector<std::vector<std::string>> per_run;
+  per_run.reserve(summary.cases.size());
+  for (const auto& c : summary.cases) per_run.push_back(c.diagnoses);
+  return diagnosis_summary(per_run);
+}
 
 FieldCase FieldCase::without_envelope() const {
   FieldCase without = *this;

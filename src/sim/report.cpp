@@ -72,6 +72,14 @@ nlohmann::json to_json(const Comparison& comparison) {
     } else {
       c["learned"] = nullptr;
     }
+    // Only where something was named, so that a clean run's object is what it always was.
+    if (!run.diagnoses.empty()) {
+      nlohmann::json diagnoses = nlohmann::json::array();
+      for (const auto& d : run.diagnoses) {
+        diagnoses.push_back({{"t", d.t}, {"condition", d.condition}, {"cause", d.cause}});
+      }
+      c["diagnoses"] = std::move(diagnoses);
+    }
     nlohmann::json events = nlohmann::json::array();
     for (const auto& e : run.events) {
       events.push_back({{"t", e.t}, {"phase", e.phase}, {"mu", e.mu}, {"delta", e.delta}});
@@ -110,6 +118,10 @@ void print_table(std::ostream& out, const Comparison& comparison) {
     }
     if (run.alarm_time > 0.0) {
       out << formatted("%-10s an alarm float held the output for %.1f s\n", "", run.alarm_time);
+    }
+    for (const auto& d : run.diagnoses) {
+      out << formatted("%-10s diagnosis at %.1f s: %s: ", "", d.t, d.condition.c_str()) << d.cause
+          << '\n';
     }
   }
 }

@@ -80,6 +80,29 @@ void read_switches(YamlMap switches, Scenario& s) {
   switches.finish();
 }
 
+// An event's fault injections (docs/simulator.md, "Fault injection").
+void read_faults(YamlMap& event, ScheduledChange& change) {
+  if (event.has("stuck")) change.stuck = event.enum_or("stuck", SwitchName::kLower);
+  if (event.has("freed")) change.freed = event.enum_or("freed", SwitchName::kLower);
+  if (event.has("chatter")) {
+    YamlMap chatter = event.map("chatter");
+    ChatterFault fault;
+    fault.which = chatter.enum_or("switch", fault.which);
+    fault.period_s = chatter.number_or("period_s", fault.period_s, {0.001, 60.0, false});
+    fault.for_s = chatter.number_or("for_s", fault.for_s, Range::positive());
+    chatter.finish();
+    change.chatter = fault;
+  }
+  if (event.has("backflow")) {
+    YamlMap backflow = event.map("backflow");
+    BackflowFault fault;
+    fault.level = backflow.number("level", Range::non_negative());
+    fault.after_s = backflow.number_or("after_s", fault.after_s, Range::non_negative());
+    backflow.finish();
+    change.backflow = fault;
+  }
+}
+
 }  // namespace
 
 std::unique_ptr<plant::Plant> PlantSpec::make() const {
@@ -129,11 +152,12 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
     if (event.has("restart")) {
       change.restart = event.enum_or("restart", Restart::kWarm);
     }
+    read_faults(event, change);
     event.finish();
-    if (change.parameters.empty() && !change.restart) {
+    if (change.parameters.empty() && !change.restart && !change.injects_fault()) {
       throw event.error_here(
-          "an event must change at least one of the plant's parameters or restart the "
-          "controller");
+          "an event must change at least one of the plant's parameters, restart the "
+          "controller or inject a fault");
     }
     s.events.push_back(std::move(change));
   }

@@ -9,7 +9,9 @@
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/baselines.hpp"
+#include "abcd/control/float_diagnosis.hpp"
 #include "abcd/daemon/loop.hpp"
+#include "abcd/protocol/values.hpp"
 
 namespace abcd::sim {
 namespace {
@@ -355,6 +357,43 @@ void restart(control::Controller& controller, Restart how, Seconds t, SwitchStat
   }
 }
 
+// The output at or below which the plant's pump moves nothing: where its check valve closes.
+double pump_floor(const Scenario& scenario) {
+  const PlantSpec& plant = scenario.plant;
+  double dead = plant.dead_input;
+  if (plant.model == PlantModel::kTank) {
+    dead = plant.duty == Duty::kEmpty ? plant.sump.dead_input : plant.tank.dead_input;
+  }
+  return std::max(scenario.actuator.min, dead);
+}
+
+std::optional<control::FloatDiagnosis> diagnosis_for(const Scenario& scenario,
+                                                     ControllerKind kind) {
+  if (kind != ControllerKind::kAdaptive) return std::nullopt;
+  return control::FloatDiagnosis({}, scenario.controller.debounce_s, scenario.actuator);
+}
+
+std::string diagnosis_name(std::uint8_t bit) {
+  for (const protocol::BitName& named : protocol::kDiagnosisNames) {
+    if (named.bit == bit) return std::string(named.name);
+  }
+  return "?";
+}
+
+// A switch whose next change the level has jumped past changes now.
+bool toggle_passed(plant::FloatSwitches& switches, double level, Seconds t) {
+  bool toggled = false;
+  for (int i = 0; i < 2; ++i) {
+    const bool on = i == 0 ? switches.settled().lower : switches.settled().upper;
+    const double threshold = switches.next_toggle_level(i);
+    if ((!on && level >= threshold) || (on && level <= threshold)) {
+      switches.toggle(i, t);
+      toggled = true;
+    }
+  }
+  return toggled;
+}
+
 // One event-driven run: the plant moves in closed form from one event to the next (a switch
 // crossing, a bounce, a controller deadline, a scheduled change or the end of the run), and
 // the controller is called at the events that concern it.
@@ -367,15 +406,20 @@ class EventDrivenRun {
         alarm_floats_(scenario.make_alarm_floats()),
         controller_(make_controller(scenario, kind, *plant_)),
         loop_(dynamic_cast<LoopController*>(controller_.get())),
-        recorder_(scenario, kind, *controller_, options) {
+        recorder_(scenario, kind, *controller_, options),
+        diagnosis_(diagnosis_for(scenario, kind)),
+        pump_floor_(pump_floor(scenario)) {
     switches_.reset(plant_->level());
     if (alarm_floats_) alarm_floats_->reset(plant_->level());
   }
 
   RunResult run() {
     start();
+    after_calls();
     while (t_ < scenario_.duration) step();
-    return recorder_.finish(*plant_);
+    RunResult result = recorder_.finish(*plant_);
+    result.diagnoses = std::move(diagnoses_);
+    return result;
   }
 
  private:
@@ -398,13 +442,60 @@ class EventDrivenRun {
     const Crossing crossing = next_crossing(u);
     advance_to(
         std::max(t_, std::min({crossing.at, controller_->next_deadline(), switches_.next_bounce(),
-                               next_change_time(), scenario_.duration})),
+                               next_change_time(), backflow_at_, scenario_.duration})),
         u);
     if (crossing.at <= t_) toggle(crossing.index);
     if (switches_.next_bounce() <= t_) switches_.apply_bounce(t_);
     apply_due_changes();
+    if (backflow_at_ <= t_) run_back();
     if (switches_.reported() != seen_) report_switches();
     if (controller_->next_deadline() <= t_) report_deadline();
+    after_calls();
+  }
+
+  // What the pump and the floats did at this instant: a stop arms the backflow, and the
+  // diagnosis hears the switches and the output as the daemon's loop would.
+  void after_calls() {
+    const double u = controller_->output();
+    const bool running = u > pump_floor_;
+    if (pump_running_ && !running && backflow_) backflow_at_ = t_ + backflow_->after_s;
+    pump_running_ = running;
+    if (!diagnosis_) return;
+    control::FloatReading reading{seen_, std::nullopt, std::nullopt};
+    if (alarm_floats_) {
+      reading.low_alarm_wet = alarm_floats_->reported().lower;
+      reading.high_alarm_wet = alarm_floats_->reported().upper;
+    }
+    diagnosis_->on_switches(t_, reading);
+    diagnosis_->on_output(t_, u, adaptive_of(*controller_)->model());
+    for (auto& finding : diagnosis_->take_findings()) {
+      diagnoses_.push_back(
+          {finding.t, diagnosis_name(finding.condition), std::move(finding.cause)});
+    }
+  }
+
+  // The column runs back through the check valve while the pump stands.
+  void run_back() {
+    backflow_at_ = kNever;
+    if (pump_running_ || !backflow_) return;
+    const double back = scenario_.duty() == Duty::kFill ? -backflow_->level : backflow_->level;
+    plant_->set_level(plant_->level() + back);
+    toggle_passed(switches_, plant_->level(), t_);
+    if (alarm_floats_ && toggle_passed(*alarm_floats_, plant_->level(), t_) && loop_ != nullptr) {
+      loop_->on_floats(t_, alarm_floats_->reported());
+    }
+  }
+
+  void inject_faults(const ScheduledChange& change) {
+    if (change.stuck) switches_.stick(switch_index(*change.stuck));
+    if (change.freed) switches_.release(switch_index(*change.freed));
+    if (change.chatter) {
+      switches_.chatter(switch_index(change.chatter->which), t_, change.chatter->period_s,
+                        change.chatter->for_s);
+    }
+    if (change.backflow) {
+      backflow_ = change.backflow->level > 0.0 ? change.backflow : std::nullopt;
+    }
   }
 
   // The first switch the level reaches under the output u, if any: 0 and 1 are the control
@@ -455,6 +546,7 @@ class EventDrivenRun {
       const ScheduledChange& change = scenario_.events[next_change_];
       recorder_.plant_changed();
       for (const auto& [name, value] : change.parameters) plant_->set_parameter(name, value);
+      inject_faults(change);
       if (change.restart) {
         const bool was_constant = recorder_.in_constant();
         restart(*controller_, *change.restart, t_, switches_.reported());
@@ -491,6 +583,12 @@ class EventDrivenRun {
   SwitchState seen_;
   std::size_t next_change_ = 0;
   int calls_without_progress_ = 0;
+  std::optional<control::FloatDiagnosis> diagnosis_;
+  std::vector<Diagnosed> diagnoses_;
+  double pump_floor_;
+  bool pump_running_ = false;
+  std::optional<BackflowFault> backflow_;
+  Seconds backflow_at_ = kNever;
 };
 
 // The first-order plant T·y' = −y + k·max(u − d, 0) + z, for the fixed-step reference.

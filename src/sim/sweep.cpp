@@ -132,6 +132,7 @@ SweepSummary run_sweep(std::size_t count, std::uint64_t seed, Duty duty) {
     c.livelock = !adaptive.ended_constant;
     c.energy_ratio = adaptive.energy_J / onoff.energy_J;
     c.blind = adaptive.blind_constant;
+    for (const auto& d : adaptive.diagnoses) c.diagnoses.push_back(d.condition);
     ++summary.runs;
     summary.reached_constant += c.reached_constant ? 1 : 0;
     summary.lost_control += c.lost_control ? 1 : 0;
@@ -191,6 +192,23 @@ nlohmann::json to_json(const SweepSummary& summary) {
   out["blind_s"] = blind;
   out["failures"] = std::move(failures);
   return out;
+}
+
+nlohmann::json diagnosis_summary(const std::vector<std::vector<std::string>>& per_run) {
+  std::size_t named_runs = 0;
+  nlohmann::json named = nlohmann::json::object();
+  for (const auto& names : per_run) {
+    named_runs += names.empty() ? 0U : 1U;
+    for (const auto& name : names) named[name] = named.value(name, 0) + 1;
+  }
+  return {{"runs", per_run.size()}, {"runs_named", named_runs}, {"named", std::move(named)}};
+}
+
+nlohmann::json diagnosis_summary(const SweepSummary& summary) {
+  std::vector<std::vector<std::string>> per_run;
+  per_run.reserve(summary.cases.size());
+  for (const auto& c : summary.cases) per_run.push_back(c.diagnoses);
+  return diagnosis_summary(per_run);
 }
 
 std::vector<SweepSummary> run_sweeps(std::size_t count, std::uint64_t seed) {

@@ -15,8 +15,8 @@ namespace diagnosis = protocol::diagnosis;
 constexpr Seconds kDebounce = 0.5;
 const ActuatorRange kRange{0.0, 10.0};
 
-FloatDiagnosis make(FloatDiagnosisParams params = {}, Duty duty = Duty::kFill) {
-  return FloatDiagnosis(params, kDebounce, kRange, duty);
+FloatDiagnosis make(FloatDiagnosisParams params = {}) {
+  return FloatDiagnosis(params, kDebounce, kRange);
 }
 
 FloatReading reading(bool lower, bool upper) {
@@ -56,9 +56,9 @@ TEST(FloatDiagnosis, TheUpperSwitchWetWhileTheLowerIsDryIsTheSwitchOrder) {
   EXPECT_EQ(d.conditions(), 0);
 }
 
-TEST(FloatDiagnosis, ALowerSwitchThatStaysWhileTheUpperChangesIsStuck) {
+TEST(FloatDiagnosis, ALowerSwitchThatStaysWhileTheUpperChangesIsStuckWhereConfigured) {
   FloatDiagnosisParams params;
-  params.stuck_changes = 6;
+  params.stuck_switch_changes = 6;
   FloatDiagnosis d = make(params);
   d.on_switches(0.0, reading(true, false));
   Seconds t = 0.0;
@@ -71,13 +71,25 @@ TEST(FloatDiagnosis, ALowerSwitchThatStaysWhileTheUpperChangesIsStuck) {
   EXPECT_EQ(d.conditions(), diagnosis::kLowerStuck);
   const auto findings = d.take_findings();
   ASSERT_EQ(findings.size(), 1U);
-  EXPECT_NE(findings[0].cause.find("lower switch stayed wet"), std::string::npos)
+  EXPECT_NE(findings[0].cause.find("lower switch stayed wet while the upper switch changed 6"),
+            std::string::npos)
       << findings[0].cause;
+}
+
+TEST(FloatDiagnosis, ByDefaultTheOtherSwitchAloneNamesNothing) {
+  // A water tower held in the band that leaves it at the top every morning: the upper switch
+  // changes, the lower one never needs to.
+  FloatDiagnosis d = make();
+  d.on_switches(0.0, reading(true, false));
+  for (int change = 1; change <= 100; ++change) {
+    d.on_switches(600.0 * change, reading(true, change % 2 == 1));
+  }
+  EXPECT_EQ(d.conditions(), 0);
 }
 
 TEST(FloatDiagnosis, ASwitchThatMovesInBetweenIsNotStuck) {
   FloatDiagnosisParams params;
-  params.stuck_changes = 4;
+  params.stuck_switch_changes = 4;
   FloatDiagnosis d = make(params);
   d.on_switches(0.0, reading(false, false));
   // Full cycles: each switch changes between two changes of the other.
@@ -92,28 +104,51 @@ TEST(FloatDiagnosis, ASwitchThatMovesInBetweenIsNotStuck) {
 }
 
 TEST(FloatDiagnosis, TheAlarmFloatBesideASwitchCountsForItAndTheOtherDoesNot) {
-  FloatDiagnosisParams params;
-  params.stuck_changes = 4;
-  FloatDiagnosis d = make(params, Duty::kEmpty);
+  FloatDiagnosis d = make();
   d.on_switches(0.0, {{true, false}, true, false});
-  Seconds t = 0.0;
-  // The low alarm float comes and goes while the lower switch says wet throughout.
-  for (int change = 1; change <= 4; ++change) {
-    d.on_switches(t += 20.0, {{true, false}, change % 2 == 0, false});
-  }
+  // The low alarm float goes dry and wet again while the lower switch says wet throughout:
+  // the level passed the lower switch twice unseen.
+  d.on_switches(20.0, {{true, false}, false, false});
+  EXPECT_EQ(d.conditions(), 0) << "one change of the float is not yet two";
+  d.on_switches(40.0, {{true, false}, true, false});
   EXPECT_EQ(d.conditions(), diagnosis::kLowerStuck);
-  FloatDiagnosis high = make(params);
+  const auto findings = d.take_findings();
+  ASSERT_EQ(findings.size(), 1U);
+  EXPECT_NE(findings[0].cause.find("lower switch stayed wet while the low alarm float changed 2"),
+            std::string::npos)
+      << findings[0].cause;
+
+  FloatDiagnosis high = make();
   high.on_switches(0.0, {{true, false}, true, false});
   for (int change = 1; change <= 8; ++change) {
-    high.on_switches(t += 20.0, {{true, false}, change % 2 == 0, false});
+    high.on_switches(20.0 * change, {{true, false}, change % 2 == 0, false});
   }
   EXPECT_EQ(high.conditions() & diagnosis::kUpperStuck, 0)
       << "the low float says nothing of the upper switch";
+
+  FloatDiagnosis upper = make();
+  upper.on_switches(0.0, {{true, false}, true, false});
+  upper.on_switches(20.0, {{true, false}, true, true});
+  upper.on_switches(40.0, {{true, false}, true, false});
+  EXPECT_EQ(upper.conditions(), diagnosis::kUpperStuck);
+}
+
+TEST(FloatDiagnosis, ASwitchThatFollowsItsAlarmFloatIsNotStuck) {
+  FloatDiagnosis d = make();
+  d.on_switches(0.0, {{true, false}, true, false});
+  for (int storm = 0; storm < 10; ++storm) {
+    const Seconds t = 100.0 * storm;
+    d.on_switches(t + 10.0, {{true, true}, true, false});
+    d.on_switches(t + 20.0, {{true, true}, true, true});
+    d.on_switches(t + 30.0, {{true, true}, true, false});
+    d.on_switches(t + 40.0, {{true, false}, true, false});
+  }
+  EXPECT_EQ(d.conditions(), 0);
 }
 
 TEST(FloatDiagnosis, BounceIsNoEvidenceOfAStuckNeighbour) {
   FloatDiagnosisParams params;
-  params.stuck_changes = 4;
+  params.stuck_switch_changes = 4;
   params.chatter_changes = 100;
   FloatDiagnosis d = make(params);
   d.on_switches(0.0, reading(true, false));
@@ -143,6 +178,21 @@ TEST(FloatDiagnosis, ManyChangesInsideTheDebounceAreChatter) {
   EXPECT_NE(findings[0].cause.find("upper switch"), std::string::npos) << findings[0].cause;
 }
 
+TEST(FloatDiagnosis, QuickReturnsThatTheOutputTurnedAreNotChatter) {
+  // A plant faster than the debounce, or the controller reversing at the switch: every return
+  // follows an output change, so the level did turn.
+  FloatDiagnosis d = make();
+  d.on_switches(0.0, reading(true, false));
+  d.on_output(0.0, 10.0, std::nullopt);
+  Seconds t = 100.0;
+  for (int change = 0; change < 40; ++change) {
+    const bool wet = change % 2 == 0;
+    d.on_switches(t += 0.2, reading(true, wet));
+    d.on_output(t, wet ? 0.0 : 10.0, std::nullopt);
+  }
+  EXPECT_EQ(d.conditions(), 0);
+}
+
 TEST(FloatDiagnosis, QuickChangesSpreadBeyondTheWindowAreNotChatter) {
   FloatDiagnosisParams params;
   params.chatter_changes = 10;
@@ -163,20 +213,52 @@ TEST(FloatDiagnosis, QuickChangesSpreadBeyondTheWindowAreNotChatter) {
 }
 
 TEST(FloatDiagnosis, ARetripFarSoonerThanTheEarlierOnesAfterStopsIsBackflow) {
-  FloatDiagnosis d = make();
+  FloatDiagnosisParams params;
+  params.backflow_repeats = 2;
+  FloatDiagnosis d = make(params);
   d.on_switches(0.0, reading(true, false));
   d.on_output(0.0, 10.0, std::nullopt);
   Seconds t = 10.0;
   for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(d, t, 20.0);
   EXPECT_EQ(d.conditions(), 0);
-  t = pump_cycle(d, t, 2.0);
+  t = pump_cycle(d, t, 1.5);
   EXPECT_EQ(d.conditions(), 0) << "one short re-trip is not yet two in a row";
-  t = pump_cycle(d, t, 2.0);
+  t = pump_cycle(d, t, 1.5);
   EXPECT_EQ(d.conditions(), diagnosis::kBackflow);
   const auto findings = d.take_findings();
   ASSERT_EQ(findings.size(), 1U);
-  EXPECT_NE(findings[0].cause.find("upper switch tripped again 2 s"), std::string::npos)
+  EXPECT_NE(findings[0].cause.find(
+                "upper switch tripped again 1.5 s after the pump stopped (0.015 of the way to the "
+                "lower switch, the earlier stops at least 0.2), 2 stops in a row"),
+            std::string::npos)
       << findings[0].cause;
+}
+
+TEST(FloatDiagnosis, ABounceAfterTheStopIsNoRetripButABackflowInsideTheDebounceIs) {
+  const auto earlier_stops = [](FloatDiagnosis& d) {
+    d.on_switches(0.0, reading(true, false));
+    d.on_output(0.0, 10.0, std::nullopt);
+    Seconds t = 10.0;
+    for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(d, t, 20.0);
+    return t;
+  };
+  FloatDiagnosis bounce = make();
+  Seconds t = earlier_stops(bounce);
+  bounce.on_switches(t, reading(true, true));
+  bounce.on_output(t, 0.0, std::nullopt);
+  bounce.on_switches(t + 0.1, reading(true, false));  // the contact bounces and settles wet
+  bounce.on_switches(t + 0.2, reading(true, true));
+  bounce.on_switches(t + 20.0, reading(true, false));
+  bounce.on_switches(t + 100.0, reading(false, false));
+  EXPECT_EQ(bounce.conditions(), 0);
+
+  FloatDiagnosis backflow = make();
+  t = earlier_stops(backflow);
+  backflow.on_switches(t, reading(true, true));
+  backflow.on_output(t, 0.0, std::nullopt);
+  backflow.on_switches(t + 0.3, reading(true, false));  // the column runs back at once
+  backflow.on_switches(t + 100.0, reading(false, false));
+  EXPECT_EQ(backflow.conditions(), diagnosis::kBackflow);
 }
 
 TEST(FloatDiagnosis, ARetripThatVariesWithinTheRatioIsNoBackflow) {
@@ -184,36 +266,71 @@ TEST(FloatDiagnosis, ARetripThatVariesWithinTheRatioIsNoBackflow) {
   d.on_switches(0.0, reading(true, false));
   d.on_output(0.0, 10.0, std::nullopt);
   Seconds t = 10.0;
-  for (const Seconds retrip : {20.0, 12.0, 30.0, 6.0, 8.0, 5.5, 20.0, 6.0}) {
+  for (const Seconds retrip : {20.0, 12.0, 30.0, 6.0, 8.0, 2.5, 20.0, 3.0, 1.0}) {
     t = pump_cycle(d, t, retrip);
   }
   EXPECT_EQ(d.conditions(), 0);
 }
 
-TEST(FloatDiagnosis, AShortRetripUnderAFasterModelIsNoBackflow) {
-  // A higher demand that the model has learned makes the level fall away from the upper
-  // switch four times as fast: the same float zone is crossed in a quarter of the time.
-  LearnedModel slow;
-  slow.mu_star = 6.0;
-  slow.delta_star = 1.0;
-  slow.time_constant = 100.0;  // at the upper point 7, the stopped pump: 7/100 per s
-  LearnedModel fast = slow;
-  fast.time_constant = 25.0;
+TEST(FloatDiagnosis, AnOutputAtTheLearnedDeadInputIsAStop) {
+  // The pump against its static head moves nothing at 3: its check valve closes there.
+  LearnedModel model;
+  model.mu_star = 6.0;
+  model.delta_star = 1.0;
+  model.time_constant = 100.0;
+  model.dead_input = 3.0;
+  const auto cycle = [&](FloatDiagnosis& d, Seconds t, Seconds retrip) {
+    d.on_switches(t, reading(true, true));
+    d.on_output(t, 2.5, model);
+    d.on_switches(t + retrip, reading(true, false));
+    d.on_switches(t + 100.0, reading(false, false));
+    d.on_output(t + 100.0, 10.0, model);
+    d.on_switches(t + 101.0, reading(true, false));
+  };
   FloatDiagnosis d = make();
   d.on_switches(0.0, reading(true, false));
-  d.on_output(0.0, 10.0, slow);
+  d.on_output(0.0, 10.0, model);
   Seconds t = 10.0;
-  for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(d, t, 20.0, slow);
-  for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(d, t, 4.5, fast);
-  EXPECT_EQ(d.conditions(), 0);
-  // Without the model the same times are backflow.
-  FloatDiagnosis blind = make();
-  blind.on_switches(0.0, reading(true, false));
-  blind.on_output(0.0, 10.0, std::nullopt);
+  for (const Seconds retrip : {20.0, 20.0, 1.0, 1.0}) {
+    cycle(d, t, retrip);
+    t += 200.0;
+  }
+  EXPECT_EQ(d.conditions(), diagnosis::kBackflow);
+  // Without the model 2.5 is an output that runs the pump: no stop, nothing judged.
+  FloatDiagnosis unaware = make();
+  unaware.on_switches(0.0, reading(true, false));
+  unaware.on_output(0.0, 10.0, std::nullopt);
   t = 10.0;
-  for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(blind, t, 20.0);
-  for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(blind, t, 4.5);
-  EXPECT_EQ(blind.conditions(), diagnosis::kBackflow);
+  for (const Seconds retrip : {20.0, 20.0, 1.0, 1.0}) {
+    unaware.on_switches(t, reading(true, true));
+    unaware.on_output(t, 2.5, std::nullopt);
+    unaware.on_switches(t + retrip, reading(true, false));
+    unaware.on_switches(t + 100.0, reading(false, false));
+    unaware.on_output(t + 100.0, 10.0, std::nullopt);
+    unaware.on_switches(t + 101.0, reading(true, false));
+    t += 200.0;
+  }
+  EXPECT_EQ(unaware.conditions(), 0);
+}
+
+TEST(FloatDiagnosis, AStopLongAfterTheSwitchIsNotItsStop) {
+  FloatDiagnosis d = make();
+  d.on_switches(0.0, reading(true, false));
+  d.on_output(0.0, 10.0, std::nullopt);
+  Seconds t = 10.0;
+  for (int cycle = 0; cycle < 3; ++cycle) t = pump_cycle(d, t, 20.0);
+  // The pump runs on past the switch for 30 s and stops on the way back: the switch returns
+  // 1 s after the stop, but 31 s after it changed, and the stop is not the switch's.
+  for (int cycle = 0; cycle < 2; ++cycle) {
+    d.on_switches(t, reading(true, true));
+    d.on_output(t + 30.0, 0.0, std::nullopt);
+    d.on_switches(t + 31.0, reading(true, false));
+    d.on_switches(t + 100.0, reading(false, false));
+    d.on_output(t + 100.0, 10.0, std::nullopt);
+    d.on_switches(t + 101.0, reading(true, false));
+    t += 200.0;
+  }
+  EXPECT_EQ(d.conditions(), 0);
 }
 
 TEST(FloatDiagnosis, AStopBeforeItsSwitchReturnsOnlyCountsTheRetripWhileStopped) {
@@ -236,11 +353,11 @@ TEST(FloatDiagnosis, AStopBeforeItsSwitchReturnsOnlyCountsTheRetripWhileStopped)
 }
 
 TEST(FloatDiagnosis, TheSumpsStopAtTheLowerSwitchIsJudgedThere) {
-  FloatDiagnosis d = make({}, Duty::kEmpty);
+  FloatDiagnosis d = make();
   d.on_switches(0.0, reading(true, false));
   d.on_output(0.0, 10.0, std::nullopt);
   Seconds t = 10.0;
-  for (const Seconds retrip : {30.0, 30.0, 30.0, 3.0, 3.0}) {
+  for (const Seconds retrip : {30.0, 30.0, 30.0, 2.0, 2.0}) {
     d.on_switches(t, reading(false, false));
     d.on_output(t, 0.0, std::nullopt);  // the pit is empty: stop
     d.on_switches(t + retrip, reading(true, false));
@@ -257,7 +374,7 @@ TEST(FloatDiagnosis, TheSumpsStopAtTheLowerSwitchIsJudgedThere) {
 
 TEST(FloatDiagnosis, ClearForgetsTheEvidenceToo) {
   FloatDiagnosisParams params;
-  params.stuck_changes = 4;
+  params.stuck_switch_changes = 4;
   FloatDiagnosis d = make(params);
   d.on_switches(0.0, reading(true, false));
   for (int change = 1; change <= 3; ++change)
@@ -284,7 +401,7 @@ TEST(FloatDiagnosis, ParametersOutOfRangeAreRefusedByName) {
       },
       std::invalid_argument);
   params = {};
-  params.stuck_changes = 1;
+  params.stuck_float_changes = -1;
   EXPECT_THROW(make(params), std::invalid_argument);
 }
 

@@ -64,6 +64,30 @@ TEST(Scenario, AlarmFloatsComeInPairsOutsideTheBand) {
             std::string::npos);
 }
 
+TEST(Scenario, AnEventInjectsFloatAndValveFaults) {
+  const Scenario s = parse_scenario(kValid + R"(events:
+  - {t: 10, stuck: lower}
+  - {t: 20, freed: lower, chatter: {switch: upper, period_s: 0.1, for_s: 5}}
+  - {t: 30, backflow: {level: 4}}
+)",
+                                    "test.yaml");
+  ASSERT_EQ(s.events.size(), 3U);
+  EXPECT_EQ(s.events[0].stuck, SwitchName::kLower);
+  EXPECT_TRUE(s.events[0].parameters.empty());
+  EXPECT_EQ(s.events[1].freed, SwitchName::kLower);
+  ASSERT_TRUE(s.events[1].chatter.has_value());
+  EXPECT_EQ(s.events[1].chatter->which, SwitchName::kUpper);
+  EXPECT_DOUBLE_EQ(s.events[1].chatter->period_s, 0.1);
+  EXPECT_DOUBLE_EQ(s.events[1].chatter->for_s, 5.0);
+  ASSERT_TRUE(s.events[2].backflow.has_value());
+  EXPECT_DOUBLE_EQ(s.events[2].backflow->level, 4.0);
+  EXPECT_DOUBLE_EQ(s.events[2].backflow->after_s, 1.0);
+  EXPECT_NE(error_of(kValid + "events:\n  - {t: 10, stuck: middle}\n").find("stuck"),
+            std::string::npos);
+  EXPECT_NE(error_of(kValid + "events:\n  - {t: 10, backflow: {after_s: 1}}\n").find("level"),
+            std::string::npos);
+}
+
 TEST(Scenario, UnknownKeyIsNamedWithItsLine) {
   EXPECT_EQ(error_of(kValid + "colour: blue\n"), "test.yaml:8: colour: unknown key");
   EXPECT_EQ(error_of(kValid + "controller:\n  kapa: 1.1\n"),

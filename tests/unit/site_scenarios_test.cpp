@@ -43,9 +43,46 @@ TEST(ShippedScenarios, EveryOneEndsAtConstantOutputNeverBlindAndBelowOnOffsEnerg
     EXPECT_TRUE(adaptive.ended_constant) << s.name;
     EXPECT_EQ(adaptive.blind_constant, 0.0) << s.name;
     EXPECT_LT(adaptive.energy_J, onoff.energy_J) << s.name;
+    // None has a faulty float or valve: whatever the diagnosis names is a false report.
+    for (const auto& d : adaptive.diagnoses)
+      ADD_FAILURE() << s.name << ": " << d.condition << ": " << d.cause;
     ++scenarios;
   }
   EXPECT_GE(scenarios, 10);
+}
+
+// The fault scenarios of config/faults/: each names its fault, and only it, within a bound.
+struct FaultCase {
+  const char* file;
+  const char* condition;
+  Seconds injected;
+  Seconds named_by;
+};
+
+TEST(FaultScenarios, EachNamesItsFaultAndNothingElseInBoundedTime) {
+  // Stuck: the inflow falls at 1600 s, the level reaches the low float unseen by the lower
+  // switch, and the float has changed twice by 1724 s. Chatter: ten flips at 0.2 s. Backflow:
+  // the first stop after the leak is at 271 s, its traverse to the upper switch ends at 324 s.
+  for (const FaultCase& fault : {FaultCase{"stuck-float", "lower_float_stuck", 1500.0, 1800.0},
+                                 FaultCase{"float-chatter", "float_chatter", 1500.0, 1505.0},
+                                 FaultCase{"backflow", "backflow", 160.0, 340.0}}) {
+    const Scenario s =
+        sim::load_scenario(std::string(ABCD_SOURCE_DIR) + "/config/faults/" + fault.file + ".yaml");
+    const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
+    ASSERT_EQ(adaptive.diagnoses.size(), 1U) << fault.file;
+    EXPECT_EQ(adaptive.diagnoses[0].condition, fault.condition) << fault.file;
+    EXPECT_GT(adaptive.diagnoses[0].t, fault.injected) << fault.file;
+    EXPECT_LT(adaptive.diagnoses[0].t, fault.named_by) << fault.file;
+  }
+}
+
+TEST(FaultScenarios, WithoutTheFaultTheSamePlantNamesNothing) {
+  for (const char* file : {"stuck-float", "float-chatter", "backflow"}) {
+    Scenario s =
+        sim::load_scenario(std::string(ABCD_SOURCE_DIR) + "/config/faults/" + file + ".yaml");
+    std::erase_if(s.events, [](const sim::ScheduledChange& e) { return e.injects_fault(); });
+    EXPECT_TRUE(sim::run(s, ControllerKind::kAdaptive).diagnoses.empty()) << file;
+  }
 }
 
 // The demo's sump: the storm from 70 s to 85 s lifts the level over the high float, which

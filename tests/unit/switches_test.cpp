@@ -70,5 +70,40 @@ TEST(FloatSwitches, RejectsSwappedSwitches) {
   EXPECT_THROW(FloatSwitches({217.5, -1.0}, {247.5, 2.5}), std::invalid_argument);
 }
 
+TEST(FloatSwitches, AStuckSwitchReportsWhatItDidUntilReleased) {
+  FloatSwitches switches({217.5, 2.5}, {247.5, 2.5});
+  switches.reset(230.0);
+  switches.stick(FloatSwitches::kLower);
+  EXPECT_TRUE(switches.stuck(FloatSwitches::kLower));
+  switches.toggle(FloatSwitches::kLower, 1.0);  // the level fell below the switch
+  EXPECT_EQ(switches.reported(), (SwitchState{true, false}));
+  EXPECT_EQ(switches.settled(), (SwitchState{false, false}));
+  // It still knows where its next change would be: the level's, not the report's.
+  EXPECT_DOUBLE_EQ(switches.next_toggle_level(FloatSwitches::kLower), 220.0);
+  switches.release(FloatSwitches::kLower);
+  EXPECT_EQ(switches.reported(), (SwitchState{false, false}));
+}
+
+TEST(FloatSwitches, ChatterFlipsAtItsPeriodAndSettlesWhereItBegan) {
+  FloatSwitches switches({217.5, 2.5}, {247.5, 2.5});
+  switches.reset(230.0);
+  switches.chatter(FloatSwitches::kUpper, 100.0, 0.2, 3.0);
+  int flips = 0;
+  bool last = switches.reported().upper;
+  Seconds previous = 100.0;
+  while (switches.next_bounce() != kNever) {
+    const Seconds at = switches.next_bounce();
+    EXPECT_NEAR(at - previous, 0.2, 1e-9);
+    previous = at;
+    switches.apply_bounce(at);
+    EXPECT_NE(switches.reported().upper, last);
+    last = switches.reported().upper;
+    ++flips;
+  }
+  EXPECT_EQ(flips, 14);  // the even number that fits in 3 s
+  EXPECT_FALSE(switches.reported().upper);
+  EXPECT_EQ(switches.reported().lower, true) << "the other switch is left alone";
+}
+
 }  // namespace
 }  // namespace abcd::plant

@@ -50,6 +50,15 @@ class FloatSwitches {
   [[nodiscard]] Seconds next_bounce() const;
   void apply_bounce(Seconds t);
 
+  // Fault injection. A stuck switch goes on reporting what it reports now, whatever the
+  // level does (a float hung up on its cable, greased solid), until released.
+  void stick(int i);
+  void release(int i);
+  [[nodiscard]] bool stuck(int i) const { return stuck_[index(i)]; }
+  // Waves at the float: from t on, switch i's report flips every `period` s for `duration` s
+  // and settles in the state it had (cut short, as bounce is, when the level crosses it).
+  void chatter(int i, Seconds t, Seconds period, Seconds duration);
+
   // ȳ, y̲, H and y* of the seed.
   [[nodiscard]] double band_low() const { return points_[0].off_level(); }
   [[nodiscard]] double band_high() const { return points_[1].on_level(); }
@@ -64,6 +73,7 @@ class FloatSwitches {
   };
   static std::size_t index(int i) { return static_cast<std::size_t>(i); }
   void arm(int i, double current_level);
+  void schedule_chatter(int i, Seconds at);
 
   std::array<SwitchPoint, 2> points_;
   SwitchNoise noise_;
@@ -71,6 +81,7 @@ class FloatSwitches {
   std::array<bool, 2> state_{};
   std::array<bool, 2> reported_{};
   std::array<double, 2> threshold_{};
+  std::array<bool, 2> stuck_{};
   std::deque<Chatter> chatter_;
 };
 

@@ -55,6 +55,7 @@ struct FieldCase {
   Seconds time_to_constant = kNever;  // from the start, learning from nothing
   Seconds recovery = kNever;          // from the first change to constant output again
   // The same draw with the envelope off (the seed's timeouts alone), for comparison.
+  std::vector<std::string> diagnoses;  // the float diagnosis's names: false reports here
   Seconds without_envelope_out_of_band = 0.0;
   double without_envelope_excursion_band = 0.0;
 
@@ -74,5 +75,7 @@ struct FieldSummary {
 [[nodiscard]] FieldSummary run_field_sweep(FieldClass field_class, std::size_t count,
                                            std::uint64_t seed);
 [[nodiscard]] nlohmann::json to_json(const FieldSummary& summary);
+// sweep.hpp's diagnosis_summary over the class's draws.
+[[nodiscard]] nlohmann::json diagnosis_summary(const FieldSummary& summary);
 
 }  // namespace abcd::sim

@@ -58,11 +58,48 @@ constexpr const auto& enum_names(Restart /*tag*/) {
   return kRestartNames;
 }
 
-// At time t, set the named plant parameters and/or restart the controller.
+// A control switch, as the fault injections name it.
+enum class SwitchName : std::uint8_t { kLower, kUpper };
+
+inline constexpr std::array<EnumName<SwitchName>, 2> kSwitchNameNames{{
+    {SwitchName::kLower, "lower"},
+    {SwitchName::kUpper, "upper"},
+}};
+constexpr const auto& enum_names(SwitchName /*tag*/) {
+  return kSwitchNameNames;
+}
+// The plant::FloatSwitches index of a switch.
+[[nodiscard]] constexpr int switch_index(SwitchName name) {
+  return name == SwitchName::kLower ? plant::FloatSwitches::kLower : plant::FloatSwitches::kUpper;
+}
+
+// Waves at a float: its report flips every period_s for for_s.
+struct ChatterFault {
+  SwitchName which = SwitchName::kUpper;
+  Seconds period_s = 0.2;
+  Seconds for_s = 30.0;
+  friend bool operator==(const ChatterFault&, const ChatterFault&) = default;
+};
+
+// A check valve that lets the column run back: after_s after every stop of the pump, the
+// level moves back by `level` (down for a pump that fills, up for one that empties). A level
+// of 0 is the valve repaired.
+struct BackflowFault {
+  double level = 0.0;
+  Seconds after_s = 1.0;
+  friend bool operator==(const BackflowFault&, const BackflowFault&) = default;
+};
+
+// At time t, set the named plant parameters, restart the controller and/or inject a fault.
 struct ScheduledChange {
   Seconds t = 0.0;
   std::vector<std::pair<std::string, double>> parameters;
   std::optional<Restart> restart = std::nullopt;
+  std::optional<SwitchName> stuck = std::nullopt;  // from t on it reports what it reports at t
+  std::optional<SwitchName> freed = std::nullopt;  // a stuck switch reports the level again
+  std::optional<ChatterFault> chatter = std::nullopt;
+  std::optional<BackflowFault> backflow = std::nullopt;
+  [[nodiscard]] bool injects_fault() const { return stuck || freed || chatter || backflow; }
   friend bool operator==(const ScheduledChange&, const ScheduledChange&) = default;
 };
 

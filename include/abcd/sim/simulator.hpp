@@ -54,6 +54,13 @@ struct SwitchEvent {
   SwitchState state;
 };
 
+// A float or valve condition that control::FloatDiagnosis named during the run.
+struct Diagnosed {
+  Seconds t = 0.0;
+  std::string condition;  // protocol::kDiagnosisNames
+  std::string cause;
+};
+
 struct RunResult {
   std::string controller;
   Seconds duration = 0.0;
@@ -90,6 +97,8 @@ struct RunResult {
   bool ended_constant = false;
   std::vector<TracePoint> trace;
   std::vector<SwitchEvent> switch_events;
+  // The adaptive controller's run only: what the float diagnosis named, in order.
+  std::vector<Diagnosed> diagnoses;
 
   [[nodiscard]] double constant_output_fraction() const { return constant_time / duration; }
   [[nodiscard]] std::optional<double> level_rms_error_constant() const;

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "abcd/sim/scenario.hpp"
@@ -37,6 +38,7 @@ struct SweepCase {
   bool livelock = false;      // did not end in the constant phase
   Seconds blind = 0.0;        // constant output while a switch said "out of band"
   double energy_ratio = 0.0;
+  std::vector<std::string> diagnoses;  // the float diagnosis's names: false reports here
 };
 
 struct SweepSummary {
@@ -52,6 +54,12 @@ struct SweepSummary {
 [[nodiscard]] SweepSummary run_sweep(std::size_t count, std::uint64_t seed,
                                      Duty duty = Duty::kFill);
 [[nodiscard]] nlohmann::json to_json(const SweepSummary& summary);
+// Over runs of plants without a fault: how many named a float or valve condition, and how often
+// each was named ({"runs", "runs_named", "named": {condition: runs}}).
+[[nodiscard]] nlohmann::json diagnosis_summary(
+    const std::vector<std::vector<std::string>>& per_run);
+[[nodiscard]] nlohmann::json diagnosis_summary(const SweepSummary& summary);
+
 // `count` plants of each duty, from the same seed.
 [[nodiscard]] std::vector<SweepSummary> run_sweeps(std::size_t count, std::uint64_t seed);
 // The totals over every duty, and each duty's summary under "duties".
