@@ -28,6 +28,7 @@ namespace frames = daemon::frames;
 // AbcdStatus.Faults and AbcdAlarm.Alarms, bit by bit, under their protocol names: the state
 // topic's and Home Assistant's.
 using protocol::kAlarmNames;
+using protocol::kDiagnosisNames;
 using protocol::kFaultNames;
 
 // Payloads larger than any valid command are refused before they are looked at.
@@ -209,6 +210,8 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
       const auto alarms = can::decode(frames::alarms(index), frame.payload());
       if (!alarms) return false;
       report.alarms = static_cast<std::uint8_t>(*alarms);
+      report.diagnosis = static_cast<std::uint8_t>(
+          can::decode(frames::diagnosis(index), frame.payload()).value_or(0.0));
     } else if (frames::counters_page(index).matches(frame)) {
       return take_counters(i, t, frame);
     } else {
@@ -405,6 +408,11 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
     alarms[std::string(kAlarmNames[bit].name)] = on_off(((r.alarms.value_or(0) >> bit) & 1U) != 0);
   }
   state["alarm"] = std::move(alarms);
+  json diagnosis = json::object();
+  for (const protocol::BitName& named : kDiagnosisNames) {
+    diagnosis[std::string(named.name)] = on_off((r.diagnosis & named.bit) != 0);
+  }
+  state["diagnosis"] = std::move(diagnosis);
   // The control floats' inputs as the module's TPDO1 says (CiA 401 inputs 1 and 2, ON: the
   // input is on); always there, for the same reason, and null while the module is silent.
   json floats = json::object();
@@ -528,6 +536,12 @@ void state_entities(DiscoveryWriter& entity, const std::string& state, bool has_
     extra["device_class"] = "problem";
     entity.add("binary_sensor", "alarm_" + std::string(alarm), "Alarm " + std::string(alarm),
                extra);
+  }
+  for (const protocol::BitName& named : kDiagnosisNames) {
+    const std::string condition(named.name);
+    json extra = reading(state, "diagnosis." + condition);
+    extra["device_class"] = "problem";
+    entity.add("binary_sensor", "diagnosis_" + condition, "Diagnosis " + condition, extra);
   }
 }
 
@@ -701,6 +715,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     put(b + registers::kCycle, r.cycle);
     put(b + registers::kFaults, r.faults);
     put(b + registers::kAlarms, r.alarms.value_or(0));
+    put(b + registers::kDiagnosis, r.diagnosis);
     put(b + registers::kMu, 1000.0 * r.mu);
     put(b + registers::kDelta, 1000.0 * r.delta);
     put(b + registers::kOutput, 1000.0 * r.output);

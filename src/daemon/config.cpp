@@ -264,6 +264,21 @@ void read_pump_protection(YamlMap& map, LoopParams& p) {
   p.manual_timeout = map.number_or("manual_timeout_s", 0.0, {0.0, 7.0 * 86400.0});
 }
 
+// What the float and valve diagnosis calls stuck, chatter and backflow (docs/algorithm.md).
+void read_diagnosis(YamlMap map, control::FloatDiagnosisParams& d) {
+  d.stuck_float_changes =
+      static_cast<int>(map.integer_or("stuck_float_changes", d.stuck_float_changes, 0, 1000));
+  d.stuck_switch_changes =
+      static_cast<int>(map.integer_or("stuck_switch_changes", d.stuck_switch_changes, 0, 100000));
+  d.chatter_changes =
+      static_cast<int>(map.integer_or("chatter_changes", d.chatter_changes, 2, 10000));
+  d.chatter_window_s = map.number_or("chatter_window_s", d.chatter_window_s, {0.0, 86400.0, true});
+  d.backflow_ratio = map.number_or("backflow_ratio", d.backflow_ratio, {0.0, 0.99, true});
+  d.backflow_repeats =
+      static_cast<int>(map.integer_or("backflow_repeats", d.backflow_repeats, 1, 100));
+  map.finish();
+}
+
 // Where the alarm floats are wired: a node's CiA 401 inputs 3 and 4, or explicit signals.
 struct FloatWiring {
   std::optional<SwitchSignal> high;
@@ -427,6 +442,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   p.min_switch_interval = map.number_or("min_switch_interval_s", 0.0, {0.0, 3600.0});
   p.no_progress_factor = map.number_or("no_progress_factor", 10.0, {1.0, 1000.0, true});
   read_pump_protection(map, p);
+  read_diagnosis(map.map_or_empty("diagnosis"), p.diagnosis);
   YamlMap controller = map.map_or_empty("controller");
   p.controller = config::read_adaptive_params(controller, p.actuator);
   map.finish();
@@ -620,6 +636,14 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "max_tries" << YAML::Value << p.no_progress.max_tries;
   out << YAML::EndMap;
   out << YAML::Key << "manual_timeout_s" << YAML::Value << exact(p.manual_timeout);
+  out << YAML::Key << "diagnosis" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "stuck_float_changes" << YAML::Value << p.diagnosis.stuck_float_changes;
+  out << YAML::Key << "stuck_switch_changes" << YAML::Value << p.diagnosis.stuck_switch_changes;
+  out << YAML::Key << "chatter_changes" << YAML::Value << p.diagnosis.chatter_changes;
+  out << YAML::Key << "chatter_window_s" << YAML::Value << exact(p.diagnosis.chatter_window_s);
+  out << YAML::Key << "backflow_ratio" << YAML::Value << exact(p.diagnosis.backflow_ratio);
+  out << YAML::Key << "backflow_repeats" << YAML::Value << p.diagnosis.backflow_repeats;
+  out << YAML::EndMap;
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
   if (l.canopen) {

@@ -57,6 +57,9 @@ can::Signal manual_speed(unsigned i) {
 can::Signal alarms(unsigned i) {
   return can::layout::signal(protocol::kAbcdAlarm, protocol::alarm_frame::kAlarms, i);
 }
+can::Signal diagnosis(unsigned i) {
+  return can::layout::signal(protocol::kAbcdAlarm, protocol::alarm_frame::kDiagnosis, i);
+}
 std::uint8_t counters_page_at(std::size_t n) {
   const auto k = static_cast<std::uint8_t>(n % kCounterPages);
   return k < 3 ? k : static_cast<std::uint8_t>(page::kPhaseBase + k - 3);

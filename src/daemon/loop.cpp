@@ -39,6 +39,7 @@ void LoopParams::validate() const {
   require(max_run_time >= 0.0, "max_run_time_s", "must be >= 0");
   require(min_run_time >= 0.0, "min_run_time_s", "must be >= 0");
   require(manual_timeout >= 0.0, "manual_timeout_s", "must be >= 0");
+  diagnosis.validate();
   for (const auto& [alarm, field] :
        {std::pair{&high_alarm, "alarms.high.output"}, std::pair{&low_alarm, "alarms.low.output"}}) {
     require(!alarm->fitted || (alarm->output >= actuator.min && alarm->output <= actuator.max),
@@ -49,6 +50,7 @@ void LoopParams::validate() const {
 Loop::Loop(LoopParams params)
     : params_(std::move(params)),
       controller_(params_.actuator, params_.controller, params_.duty),
+      diagnosis_(params_.diagnosis, params_.controller.debounce_s, params_.actuator),
       applied_(params_.safe_output) {
   params_.validate();
 }
@@ -107,6 +109,10 @@ void Loop::on_switches(Seconds t, SwitchState switches, AlarmFloats floats) {
   }
   switches_ = switches;
   update_alarms(t, floats);
+  // The floats as fitted: one that is not says nothing of the level.
+  diagnosis_.on_switches(
+      t, {switches, params_.low_alarm.fitted ? floats.low_wet : std::nullopt,
+          params_.high_alarm.fitted ? floats.high_wet : std::nullopt});
   if (!controller_started_) {
     if (warm_model_) {
       controller_.resume(t, switches, *warm_model_);
@@ -249,6 +255,10 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
       if ((alarms_ & (alarm::kHighLatched | alarm::kLowLatched)) != 0) {
         fault_messages_.emplace_back("cleared: alarms acknowledged by command");
       }
+      if (diagnosis_.conditions() != 0) {
+        fault_messages_.emplace_back("cleared: float diagnosis acknowledged by command");
+      }
+      diagnosis_.clear();
       alarms_ &= alarm::kHigh | alarm::kLow;
       if ((alarms_ & alarm::kHigh) != 0) alarms_ |= alarm::kHighLatched;
       if ((alarms_ & alarm::kLow) != 0) alarms_ |= alarm::kLowLatched;
@@ -452,6 +462,20 @@ void Loop::update_output(Seconds t) {
   last_output_update_ = t;
   counted_phase_ = status().phase;
   remember_holding_output();
+  diagnosis_.on_output(t, applied_, learned_model());
+  take_diagnosis_findings();
+}
+
+void Loop::take_diagnosis_findings() {
+  for (const control::FloatFinding& finding : diagnosis_.take_findings()) {
+    for (const protocol::BitName& named : protocol::kDiagnosisNames) {
+      if (named.bit != finding.condition) continue;
+      fault_messages_.push_back(std::string("diagnosis: ")
+                                    .append(named.name)
+                                    .append(" (latched until clear-fault): ")
+                                    .append(finding.cause));
+    }
+  }
 }
 
 void Loop::remember_holding_output() {
@@ -514,6 +538,7 @@ LoopStatus Loop::status() const {
   s.delta = controller_.delta();
   s.output = applied_;
   s.alarms = static_cast<std::uint8_t>(alarms_ | stop_bits());
+  s.diagnosis = diagnosis_.conditions();
   return s;
 }
 
@@ -529,6 +554,9 @@ void Loop::append_summary(std::string& line) const {
                               (alarms_ & alarm::kHighLatched) != 0 ? " HIGH-LEVEL" : "",
                               (alarms_ & alarm::kLowLatched) != 0 ? " LOW-LEVEL" : "", stop);
   if (n > 0) line.append(text.data(), std::min(static_cast<std::size_t>(n), text.size() - 1));
+  for (const protocol::BitName& named : protocol::kDiagnosisNames) {
+    if ((s.diagnosis & named.bit) != 0) line.append(" ").append(named.name);
+  }
 }
 
 }  // namespace abcd::daemon

@@ -625,14 +625,19 @@ void LoopSet::queue_reports(RunningLoop& loop, Seconds t) {
   }
   const bool has_alarms =
       c.high_alarm || c.low_alarm || c.params.no_progress.action == NoProgressAction::kStop;
-  if (has_alarms && schedule.alarms_sent != s.alarms) {
+  // Any loop reports a named float diagnosis, and once more that it was cleared.
+  const bool diagnosed = s.diagnosis != 0 || schedule.diagnosis_sent != 0;
+  if ((has_alarms || diagnosed) &&
+      (schedule.alarms_sent != s.alarms || schedule.diagnosis_sent != s.diagnosis)) {
     can::Frame f;
     f.id = frames::kAlarmBase + c.index;
     f.extended = true;
-    f.length = 1;
+    f.length = protocol::kAbcdAlarm.length;
     can::encode(frames::alarms(c.index), s.alarms, f.payload());
+    can::encode(frames::diagnosis(c.index), s.diagnosis, f.payload());
     outgoing_.push_back(f);
     schedule.alarms_sent = s.alarms;
+    schedule.diagnosis_sent = s.diagnosis;
   }
   for (auto& message : loop.logic.take_fault_messages()) {
     log_.push_back({c.params.name, std::string(phase), std::move(message), true});

@@ -215,7 +215,10 @@ std::vector<ExpectedMessage> expected_messages() {
        0,
        {{"Command", "", command::kCommand}, {"ManualSpeed", "", command::kManualSpeed}},
        {{"Command", value_table(kCommandNames)}}},
-      {&kAbcdAlarm, 0, {{"Alarms", "", alarm_frame::kAlarms}}, {}},
+      {&kAbcdAlarm,
+       0,
+       {{"Alarms", "", alarm_frame::kAlarms}, {"Diagnosis", "", alarm_frame::kDiagnosis}},
+       {}},
       {&kAbcdCounters, 0, counter_signals(), {}},
       {&kPlantLevel, 1, {{"Level", "", plant_level::kLevel}}, {}},
       {&kPlantCommand,
@@ -299,7 +302,9 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
   if (e.message == &kAbcdCommand) {
     return {{{"Command", frames::command(n)}, {"ManualSpeed", frames::manual_speed(n)}}};
   }
-  if (e.message == &kAbcdAlarm) return {{{"Alarms", frames::alarms(n)}}};
+  if (e.message == &kAbcdAlarm) {
+    return {{{"Alarms", frames::alarms(n)}, {"Diagnosis", frames::diagnosis(n)}}};
+  }
   if (e.message == &kPlantLevel) return {{{"Level", layout::plant_level(n)}}};
   if (e.message == &kPlantCommand) {
     return {{{"Fault", layout::plant_fault(n)}, {"DurationS", layout::plant_fault_duration(n)}}};

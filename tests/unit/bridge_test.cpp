@@ -49,12 +49,20 @@ can::Frame status(unsigned loop, daemon::StatusPhase phase, double mu, double ou
   return f;
 }
 
+// As an abcd before the float diagnosis sent it: one byte.
 can::Frame alarm(unsigned loop, std::uint8_t bits) {
   can::Frame f;
   f.id = frames::alarms(loop).id;
   f.extended = true;
   f.length = 1;
   f.data[0] = bits;
+  return f;
+}
+
+can::Frame alarm_with_diagnosis(unsigned loop, std::uint8_t alarms, std::uint8_t diagnosis) {
+  can::Frame f = alarm(loop, alarms);
+  f.length = protocol::kAbcdAlarm.length;
+  f.data[1] = diagnosis;
   return f;
 }
 
@@ -116,6 +124,27 @@ TEST(Bridge, TheStatesFaultAndAlarmKeysAreTheProtocolsBitNames) {
           << alarm_bit.name << " set, " << other.name << " read";
     }
   }
+}
+
+// The diagnosis keys too, from AbcdAlarm's second byte; a one-byte AbcdAlarm says none.
+TEST(Bridge, TheStatesDiagnosisKeysAreTheProtocolsBitNames) {
+  Bridge bridge(two_loops(false));
+  double t = 1.0;
+  (void)bridge.on_frame(t, status(0, daemon::StatusPhase::kConstant, 5, 5, 0));
+  for (const protocol::BitName& condition : protocol::kDiagnosisNames) {
+    (void)bridge.on_frame(t += 1.0, alarm_with_diagnosis(0, 0, condition.bit));
+    const json state = state_of(bridge, 0);
+    ASSERT_EQ(state["diagnosis"].size(), protocol::kDiagnosisNames.size());
+    for (const protocol::BitName& other : protocol::kDiagnosisNames) {
+      EXPECT_EQ(state["diagnosis"][std::string(other.name)],
+                other.bit == condition.bit ? "ON" : "OFF")
+          << condition.name << " set, " << other.name << " read";
+    }
+    const auto input = bridge.input_registers(t, bridge.register_count());
+    EXPECT_EQ(input.at(registers::base(0) + registers::kDiagnosis), condition.bit);
+  }
+  (void)bridge.on_frame(t += 1.0, alarm(0, 0));
+  EXPECT_EQ(state_of(bridge, 0)["diagnosis"]["backflow"], "OFF");
 }
 
 TEST(Bridge, AStatusFrameBecomesTheLoopsRetainedStateAndOnlyChangesArePublished) {
@@ -245,7 +274,7 @@ TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
   EXPECT_EQ(selects, 2);
   EXPECT_EQ(numbers, 2);
   EXPECT_EQ(buttons, 4);
-  EXPECT_EQ(binary_sensors, 2 * (8 + 6));
+  EXPECT_EQ(binary_sensors, 2 * (8 + 6 + 5));
 
   Bridge watching_only(two_loops(false));
   for (const auto& m : watching_only.everything(0.0)) {

@@ -52,7 +52,7 @@ struct ModbusSettings {
 };
 
 // The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
-// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (18-31 are reserved
+// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (19-31 are reserved
 // and read 0). Values in thousandths are the frames' own resolution.
 namespace registers {
 inline constexpr std::uint16_t kWatchdog = 0;
@@ -81,6 +81,7 @@ inline constexpr std::uint16_t kNoNode = 65535;
 // The control floats from the node's TPDO1: bit 0 the lower is wet, bit 1 the upper;
 // kNoNode without a node or before its TPDO1.
 inline constexpr std::uint16_t kFloats = 17;
+inline constexpr std::uint16_t kDiagnosis = 18;  // AbcdAlarm.Diagnosis bits
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -130,6 +131,7 @@ struct LoopReport {
   double delta = 0.0;
   double output = 0.0;
   std::optional<std::uint8_t> alarms;  // AbcdAlarm, for loops that send it
+  std::uint8_t diagnosis = 0;          // AbcdAlarm.Diagnosis (0 from a 1-byte AbcdAlarm)
   // The learned time constant (AbcdCounters); empty: no model, integrating, or not heard yet.
   std::optional<double> time_constant;
   // The node's last heartbeat (NMT state, raw), and whether it is older than status_timeout.

@@ -54,6 +54,8 @@ using protocol::kStatusBase;
 using protocol::kAlarmBase;
 // AbcdAlarm.Alarms: the alarm bits (abcd::daemon::alarm), for loops with an alarm float.
 [[nodiscard]] can::Signal alarms(unsigned index);
+// AbcdAlarm.Diagnosis: the float diagnosis's bits (protocol::diagnosis).
+[[nodiscard]] can::Signal diagnosis(unsigned index);
 
 // AbcdCounters, one page per AbcdStatus: the page in byte 0, a time in seconds in bytes 1-4
 // (saturating), and a second value in bytes 5-7 (docs/can-protocol.md).

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
+#include "abcd/control/float_diagnosis.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/protocol/values.hpp"
 #include "abcd/util/enum_names.hpp"
@@ -99,6 +100,8 @@ struct LoopParams {
   Seconds manual_timeout = 0.0;  // manual mode returns to auto after this long (0: never)
   AlarmFloat high_alarm;
   AlarmFloat low_alarm;
+  // What the float and valve diagnosis names (AbcdAlarm.Diagnosis): reported, never acted on.
+  control::FloatDiagnosisParams diagnosis;
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const LoopParams&, const LoopParams&) = default;
@@ -126,6 +129,7 @@ struct LoopStatus {
   double delta = 0.0;
   double output = 0.0;
   std::uint8_t alarms = 0;
+  std::uint8_t diagnosis = 0;  // protocol::diagnosis bits, latched until clear-fault
 };
 
 class Loop {
@@ -166,6 +170,7 @@ class Loop {
   [[nodiscard]] LoopStatus status() const;
   [[nodiscard]] std::uint8_t faults() const { return faults_; }
   [[nodiscard]] std::uint8_t alarms() const { return alarms_; }
+  [[nodiscard]] const control::FloatDiagnosis& diagnosis() const { return diagnosis_; }
   [[nodiscard]] Mode mode() const { return mode_; }
   [[nodiscard]] const control::AdaptiveController& controller() const { return controller_; }
   // What the loop knows of its plant: the controller's model, or, until the first switch
@@ -196,6 +201,8 @@ class Loop {
   // The output an alarm float imposes now, if one does.
   [[nodiscard]] std::optional<double> alarm_override() const;
   void update_alarms(Seconds t, AlarmFloats floats);
+  // The diagnosis's new findings, for the journal.
+  void take_diagnosis_findings();
   // An alarm float that contradicts the control switches: the cause, else empty.
   [[nodiscard]] std::string_view float_contradiction() const;
   void declare_no_progress(Seconds t, const std::string& cause);
@@ -207,6 +214,7 @@ class Loop {
 
   LoopParams params_;
   control::AdaptiveController controller_;
+  control::FloatDiagnosis diagnosis_;
   Mode mode_ = Mode::kAuto;
   double manual_output_ = 0.0;
   std::uint8_t faults_ = 0;

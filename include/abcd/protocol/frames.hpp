@@ -86,9 +86,10 @@ inline constexpr Field kManualSpeed = field("ManualSpeed", 8, 16, 0.001);
 }  // namespace command
 
 // With every AbcdStatus.
-inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 1, kAbcdStatus.cycle_ms};
+inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 2, kAbcdStatus.cycle_ms};
 namespace alarm_frame {
 inline constexpr Field kAlarms = field("Alarms", 0, 8);
+inline constexpr Field kDiagnosis = field("Diagnosis", 8, 8);  // protocol::diagnosis
 }  // namespace alarm_frame
 
 // One page per AbcdStatus: the page in byte 0 (protocol::page), a time in seconds in bytes
