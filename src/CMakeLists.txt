@@ -18,6 +18,7 @@ add_library(abcd
   config/yaml_reader.cpp
   control/adaptive_controller.cpp
   control/baselines.cpp
+  control/float_diagnosis.cpp
   control/flow_estimate.cpp
   control/identification.cpp
   bridge/bridge.cpp

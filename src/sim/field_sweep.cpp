@@ -264,6 +264,7 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
     c.time_to_constant = adaptive.time_to_constant.value_or(kNever);
     c.recovery = recovery_after_first_change(s, adaptive);
     c.flows = adaptive.flows;
+    for (const auto& d : adaptive.diagnoses) c.diagnoses.push_back(d.condition);
     Scenario without = s;
     without.controller.envelope = false;
     const RunResult seed_timeouts = run(without, ControllerKind::kAdaptive);
@@ -308,6 +309,13 @@ double badness(const FieldCase& c) {
 }
 
 }  // namespace
+
+nlohmann::json diagnosis_summary(const FieldSummary& summary) {
+  std::vector<std::vector<std::string>> per_run;
+  per_run.reserve(summary.cases.size());
+  for (const auto& c : summary.cases) per_run.push_back(c.diagnoses);
+  return diagnosis_summary(per_run);
+}
 
 FieldCase FieldCase::without_envelope() const {
   FieldCase without = *this;
