@@ -80,7 +80,7 @@ void read_switches(YamlMap switches, Scenario& s) {
   switches.finish();
 }
 
-// An event's fault injections (docs/simulator.md, "Fault injection").
+// An event's fault injections (docs/configuration.md, the events keys).
 void read_faults(YamlMap& event, ScheduledChange& change) {
   if (event.has("stuck")) change.stuck = event.enum_or("stuck", SwitchName::kLower);
   if (event.has("freed")) change.freed = event.enum_or("freed", SwitchName::kLower);

@@ -169,6 +169,8 @@ loops:
     no_progress: {action: stop, retry_after_s: 900, max_tries: 2}
     manual_timeout_s: 3600
     flows: {band_volume_m3: 2.5, pump_power_kw: 1.1, capacity_warning: {low: 0.7, high: 1.3}}
+    diagnosis: {stuck_float_changes: 3, stuck_switch_changes: 20, chatter_changes: 8,
+                chatter_window_s: 30, backflow_ratio: 0.2, backflow_repeats: 2}
     canopen:
       eds: )" ABCD_SOURCE_DIR R"(/tests/eds/abcd-plant.eds
       output_counts: {min: 1000, max: 20000}
