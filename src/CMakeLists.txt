@@ -20,6 +20,7 @@ add_library(abcd
   control/baselines.cpp
   control/float_diagnosis.cpp
   control/flow_estimate.cpp
+  control/limit_forecast.cpp
   control/identification.cpp
   bridge/bridge.cpp
   bridge/modbus_request.cpp

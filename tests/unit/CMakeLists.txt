@@ -11,6 +11,7 @@ add_executable(abcd_unit_tests
   daemon_config_test.cpp
   eds_test.cpp
   flow_estimate_test.cpp
+  limit_forecast_test.cpp
   cia401_device_test.cpp
   daemon_loop_test.cpp
   loop_set_test.cpp

@@ -1,0 +1,103 @@
+#include "abcd/control/limit_forecast.hpp"
+
+#include <gtest/gtest.h>
+
+namespace abcd::control {
+namespace {
+
+// A pump that moves u/100 bands per second (effort 100 output·s per band), 0..10.
+constexpr ActuatorRange kRange{0.0, 10.0};
+const FlowModel kFlows{100.0, 0.0, 5.0};
+
+constexpr SwitchState kBelow{false, false};
+constexpr SwitchState kInBand{true, false};
+constexpr SwitchState kAbove{true, true};
+
+// A storm beyond the pump's capacity, in filling terms: the level came in at the upper switch
+// at full output and fell through the band at 0.1 − 0.25 bands per second.
+TEST(LimitForecast, AFullTraverseGivesTheRateAndTheTimeToTheLimitCountsDown) {
+  LimitForecast forecast(kRange, 2.0, 1.0);
+  forecast.on_call(-1.0, kAbove, 10.0, kFlows, false);
+  forecast.on_call(0.0, kInBand, 10.0, kFlows, false);
+  EXPECT_FALSE(forecast.outside());
+  EXPECT_FALSE(forecast.time_to_limit());
+  const Seconds exit = 1.0 / 0.15;
+  forecast.on_call(exit, kBelow, 10.0, kFlows, false);
+  ASSERT_EQ(forecast.outside(), LimitSide::kBelow);
+  ASSERT_TRUE(forecast.external_flow_seen());
+  EXPECT_NEAR(*forecast.external_flow_seen(), 0.25, 1e-9);
+  ASSERT_TRUE(forecast.time_to_limit());
+  EXPECT_NEAR(*forecast.time_to_limit(), 2.0 / 0.15, 1e-9);
+  forecast.on_call(exit + 5.0, kBelow, 10.0, kFlows, false);
+  EXPECT_NEAR(*forecast.time_to_limit(), (2.0 - 5.0 * 0.15) / 0.15, 1e-9);
+  EXPECT_FALSE(forecast.not_recovering()) << "the pump needs 10 s for a band";
+  forecast.on_call(exit + 10.5, kBelow, 10.0, kFlows, false);
+  EXPECT_TRUE(forecast.not_recovering());
+  forecast.on_call(exit + 20.0, kBelow, 10.0, kFlows, false);
+  EXPECT_EQ(forecast.time_to_limit(), 0.0) << "due already";
+  forecast.on_call(exit + 30.0, kInBand, 10.0, kFlows, false);
+  EXPECT_FALSE(forecast.outside());
+  EXPECT_FALSE(forecast.time_to_limit());
+  EXPECT_FALSE(forecast.not_recovering());
+}
+
+// From the constant phase the level is known at the band centre; a demand the full pump
+// meets exactly, and then one it exceeds, in the next excursion.
+TEST(LimitForecast, FromTheConstantPhaseTheCentreIsTheStartAndAPumpThatCopesGivesNone) {
+  LimitForecast forecast(kRange, 2.0, 1.0);
+  forecast.on_call(0.0, kInBand, 5.0, kFlows, false);
+  forecast.on_call(1.0, kInBand, 5.0, kFlows, true);  // q = 0.1 against p(5) = 0.05
+  forecast.on_call(11.0, kBelow, 10.0, kFlows, false);
+  ASSERT_TRUE(forecast.external_flow_seen());
+  EXPECT_NEAR(*forecast.external_flow_seen(), 0.1, 1e-9);
+  EXPECT_FALSE(forecast.time_to_limit()) << "full output meets the demand";
+  EXPECT_FALSE(forecast.not_recovering());
+  forecast.on_call(12.0, kBelow, 4.0, kFlows, false);  // a slower output: the level goes on
+  ASSERT_TRUE(forecast.time_to_limit());
+  EXPECT_NEAR(*forecast.time_to_limit(), 2.0 / 0.06, 1e-9);
+}
+
+TEST(LimitForecast, NoRateWithoutAModelATimedMotionOrAConfiguredLimit) {
+  LimitForecast unknown_limits(kRange, 0.0, 0.0);
+  unknown_limits.on_call(0.0, kAbove, 10.0, kFlows, false);
+  unknown_limits.on_call(1.0, kInBand, 10.0, kFlows, false);
+  unknown_limits.on_call(2.0, kBelow, 10.0, kFlows, false);
+  EXPECT_TRUE(unknown_limits.external_flow_seen());
+  EXPECT_FALSE(unknown_limits.time_to_limit());
+
+  LimitForecast same_switch(kRange, 2.0, 2.0);
+  same_switch.on_call(0.0, kBelow, 10.0, kFlows, false);
+  same_switch.on_call(1.0, kInBand, 0.0, kFlows, false);
+  same_switch.on_call(2.0, kBelow, 0.0, kFlows, false);  // in and out at the lower switch
+  EXPECT_EQ(same_switch.outside(), LimitSide::kBelow);
+  EXPECT_FALSE(same_switch.external_flow_seen());
+  EXPECT_FALSE(same_switch.time_to_limit());
+
+  LimitForecast no_model(kRange, 2.0, 2.0);
+  no_model.on_call(0.0, kAbove, 10.0, std::nullopt, false);
+  no_model.on_call(1.0, kInBand, 10.0, std::nullopt, false);
+  no_model.on_call(2.0, kBelow, 10.0, std::nullopt, false);
+  EXPECT_FALSE(no_model.external_flow_seen());
+  EXPECT_FALSE(no_model.time_to_limit());
+  EXPECT_FALSE(no_model.not_recovering());
+}
+
+// Above the band with the pump stopped, an inflow besides the pump raises the level on: the
+// upper limit, at the rate the rise through the band showed.
+TEST(LimitForecast, AboveTheBandTheUpperLimit) {
+  LimitForecast forecast(kRange, 2.0, 0.5);
+  forecast.on_call(0.0, kBelow, 0.0, kFlows, false);
+  forecast.on_call(1.0, kInBand, 0.0, kFlows, false);
+  forecast.on_call(21.0, kAbove, 0.0, kFlows, false);  // a band in 20 s with the pump off
+  ASSERT_EQ(forecast.outside(), LimitSide::kAbove);
+  EXPECT_NEAR(*forecast.external_flow_seen(), -0.05, 1e-9);
+  ASSERT_TRUE(forecast.time_to_limit());
+  EXPECT_NEAR(*forecast.time_to_limit(), 0.5 / 0.05, 1e-9);
+  forecast.on_call(40.0, kAbove, 0.0, kFlows, false);
+  EXPECT_FALSE(forecast.not_recovering()) << "the model's demand needs 20 s for a band";
+  forecast.on_call(42.0, kAbove, 0.0, kFlows, false);
+  EXPECT_TRUE(forecast.not_recovering());
+}
+
+}  // namespace
+}  // namespace abcd::control
