@@ -7,27 +7,58 @@ namespace abcd::control {
 LimitForecast::LimitForecast(const ActuatorRange& range, double below_bands, double above_bands)
     : range_(range), below_bands_(below_bands), above_bands_(above_bands) {}
 
+void LimitForecast::set_alarm_float(LimitSide side, double beyond_bands) {
+  (side == LimitSide::kBelow ? alarm_below_bands_ : alarm_above_bands_) = beyond_bands;
+}
+
+void LimitForecast::on_alarm_float(LimitSide side) {
+  alarm_reached_ = side;
+}
+
+void LimitForecast::take_alarm_float(Seconds t) {
+  if (!alarm_reached_) return;
+  const LimitSide side = *alarm_reached_;
+  alarm_reached_.reset();
+  const double at = side == LimitSide::kBelow ? alarm_below_bands_ : alarm_above_bands_;
+  if (outside_ != side || !(at > 0.0) || !flows_ || !(t > outside_since_)) return;
+  // The level is at the float: ±(∫ p dt − q·τ) = at from the switch, so q follows.
+  const Seconds tau = t - outside_since_;
+  q_seen_ = (side == LimitSide::kBelow ? at + pumped_outside_ : pumped_outside_ - at) / tau;
+  depth_ = at;
+}
+
+double LimitForecast::margin(LimitSide side) const {
+  return side == LimitSide::kBelow ? below_bands_ : above_bands_;
+}
+
 void LimitForecast::on_call(Seconds t, SwitchState filling, double applied,
                             const std::optional<FlowModel>& flows, bool constant) {
   const Seconds dt = started_ ? t - last_call_ : 0.0;
   const double pumped = flows_ ? flows_->pump_flow(applied_) * dt : 0.0;
   if (known_) known_->pumped += pumped;
   if (outside_) depth_ += outside_ == LimitSide::kBelow ? -pumped : pumped;
+  if (outside_) pumped_outside_ += pumped;
   if (outside_ && q_seen_) depth_ += (outside_ == LimitSide::kBelow ? 1.0 : -1.0) * *q_seen_ * dt;
-  flows_ = flows;
-  if (!flows_) known_.reset();  // a motion under flows that no model gave cannot be read
+  // A controller that starts learning again has dropped its model, not the pump: the last
+  // model's flows stand until a new one.
+  if (flows) flows_ = flows;
 
+  // A motion whose pumping no model gave cannot be read.
+  if (!flows_) known_.reset();
   if (started_ && filling != last_) {
-    if (filling.in_band()) {
+    if (filling.in_band() && flows_) {
       // In at the switch that changed: the lower came on from below, the upper went off.
       known_ = Known{last_.both_off() ? 0.0 : 1.0, t, 0.0};
+    }
+    if (filling.in_band()) {
       outside_.reset();
     } else if (last_.in_band()) {
       leave_band(t, filling.both_off() ? LimitSide::kBelow : LimitSide::kAbove);
     }
   }
+  take_alarm_float(t);
   // The constant phase holds the level at the band centre when it begins.
-  if (constant && !was_constant_ && filling.in_band()) known_ = Known{0.5, t, 0.0};
+  if (constant && !was_constant_ && filling.in_band() && flows_) known_ = Known{0.5, t, 0.0};
   was_constant_ = constant;
 
   const double hardest = outside_ == LimitSide::kAbove ? range_.min : range_.max;
@@ -44,6 +75,7 @@ void LimitForecast::leave_band(Seconds t, LimitSide side) {
   outside_ = side;
   outside_since_ = t;
   depth_ = 0.0;
+  pumped_outside_ = 0.0;
   const double exit_position = side == LimitSide::kBelow ? 0.0 : 1.0;
   if (!known_ || known_->position == exit_position || t <= known_->since) {
     q_seen_.reset();  // came in and went out at one switch: no rate to read
@@ -61,12 +93,12 @@ double LimitForecast::net_rate_outward() const {
 }
 
 std::optional<Seconds> LimitForecast::time_to_limit() const {
-  if (!outside_ || !flows_ || !q_seen_) return std::nullopt;
-  const double margin = outside_ == LimitSide::kBelow ? below_bands_ : above_bands_;
-  if (!(margin > 0.0)) return std::nullopt;
+  if (!not_recovering() || !q_seen_) return std::nullopt;
+  const double limit = margin(*outside_);
+  if (!(limit > 0.0)) return std::nullopt;
   const double rate = net_rate_outward();
   if (!(rate > 0.0)) return std::nullopt;
-  return std::max(margin - depth_, 0.0) / rate;
+  return std::max(limit - depth_, 0.0) / rate;
 }
 
 bool LimitForecast::not_recovering() const {

@@ -38,6 +38,15 @@ void FlowErrors::add(const std::optional<FlowAccuracy>& flows) {
     ++without_comparison_;
   }
   if (const auto volume = flows->pumped_volume_error()) volume_.push_back(std::abs(*volume));
+  for (const LimitEpisode& episode : flows->limit_episodes) {
+    ++limit_forecasts_;
+    if (const auto error = episode.relative_error()) {
+      limit_errors_.push_back(std::abs(*error));
+    } else if (!episode.reached_at) {
+      ++limits_not_reached_;
+    }
+  }
+  limits_unforecast_ += flows->limits_reached_unforecast;
   false_warnings_ += flows->false_capacity_warning() ? 1U : 0U;
   early_warnings_ += flows->early_capacity_warning() ? 1U : 0U;
   if (flows->capacity_changed_at && flows->capacity_change_learnt) {
@@ -57,7 +66,11 @@ nlohmann::json FlowErrors::to_json() const {
           {"capacity_changes_warned", warning_cycles_.size()},
           {"capacity_warning_cycles", spread(warning_cycles_, kWarningCycles)},
           {"false_capacity_warnings", false_warnings_},
-          {"early_capacity_warnings", early_warnings_}};
+          {"early_capacity_warnings", early_warnings_},
+          {"limit_forecasts", limit_forecasts_},
+          {"limit_forecast_error", spread(limit_errors_, kLimitTolerance)},
+          {"limit_forecasts_not_reached", limits_not_reached_},
+          {"limits_reached_unforecast", limits_unforecast_}};
 }
 
 bool FlowAccuracy::false_capacity_warning() const {
@@ -76,13 +89,72 @@ std::optional<double> FlowAccuracy::pumped_volume_error() const {
   return pumped_volume_estimate / pumped_volume_truth - 1.0;
 }
 
-FlowCheck::FlowCheck(const control::AdaptiveController& controller, double band)
+std::optional<double> LimitEpisode::relative_error() const {
+  if (!reached_at || !(*reached_at > forecast_made)) return std::nullopt;
+  return (forecast_arrival - *reached_at) / (*reached_at - forecast_made);
+}
+
+FlowCheck::FlowCheck(const control::AdaptiveController& controller, double low, double high)
     : controller_(controller),
-      band_(band),
-      monitor_(controller.range(), control::FlowMonitorParams{}) {}
+      low_(low),
+      high_(high),
+      band_(high - low),
+      monitor_(controller.range(), control::FlowMonitorParams{}),
+      limits_(controller.range(), 1.0, 1.0) {}
+
+void FlowCheck::set_alarm_floats(const std::optional<plant::SwitchPoint>& low,
+                                 const std::optional<plant::SwitchPoint>& high) {
+  // In filling terms a sump's high float is below the band.
+  const bool fill = controller_.duty() == Duty::kFill;
+  if (low) {
+    limits_.set_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove,
+                            (low_ - low->off_level()) / band_);
+  }
+  if (high) {
+    limits_.set_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow,
+                            (high->on_level() - high_) / band_);
+  }
+}
+
+void FlowCheck::alarm_float_reached(bool high) {
+  const bool fill = controller_.duty() == Duty::kFill;
+  limits_.on_alarm_float(fill == high ? control::LimitSide::kAbove : control::LimitSide::kBelow);
+}
 
 void FlowCheck::called(Seconds t, SwitchState switches, double output) {
-  monitor_.on_call(t, as_filling(switches, controller_.duty()), output, controller_);
+  const SwitchState filling = as_filling(switches, controller_.duty());
+  monitor_.on_call(t, filling, output, controller_);
+  limits_.on_call(t, filling, output, monitor_.flows(),
+                  controller_.phase() == control::Phase::kConstant);
+  track_limit(t);
+}
+
+void FlowCheck::track_limit(Seconds t) {
+  if (!limits_.outside()) {
+    episode_open_ = false;
+    reached_unforecast_ = false;
+    return;
+  }
+  const auto forecast = limits_.time_to_limit();
+  if (episode_open_ || !forecast || reached_unforecast_) return;
+  episode_open_ = true;
+  accuracy_.limit_episodes.push_back({t, t + *forecast, std::nullopt});
+}
+
+void FlowCheck::reach_limit(Seconds dt, double output, const plant::Plant& plant) {
+  if (!limits_.outside()) return;
+  const bool fill = controller_.duty() == Duty::kFill;
+  const bool physically_below = fill == (*limits_.outside() == control::LimitSide::kBelow);
+  const double limit = physically_below ? low_ - band_ : high_ + band_;
+  const Seconds to_reach = plant.time_to_reach(limit, output);
+  if (!(to_reach <= dt)) return;
+  if (episode_open_) {
+    LimitEpisode& episode = accuracy_.limit_episodes.back();
+    if (!episode.reached_at) episode.reached_at = now_ + to_reach;
+  } else if (!reached_unforecast_) {
+    reached_unforecast_ = true;
+    ++accuracy_.limits_reached_unforecast;
+  }
 }
 
 void FlowCheck::finish(Seconds t, SwitchState switches, double output, const plant::Plant& plant) {
@@ -108,6 +180,7 @@ bool FlowCheck::learned_since_change() const {
 void FlowCheck::interval(Seconds dt, double output, const plant::Plant& plant) {
   if (!(dt > 0.0)) return;
   track_capacity(plant);
+  reach_limit(dt, output, plant);
   now_ += dt;
   accuracy_.pumped_volume_truth += plant.pump_flow(output) * dt / band_;
   const bool constant = controller_.phase() == control::Phase::kConstant;

@@ -38,6 +38,17 @@ void print_flows(std::ostream& out, const FlowAccuracy& flows) {
 
 }  // namespace
 
+nlohmann::json limit_episodes(const FlowAccuracy& flows) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const LimitEpisode& e : flows.limit_episodes) {
+    out.push_back({{"forecast_made_s", e.forecast_made},
+                   {"forecast_arrival_s", e.forecast_arrival},
+                   {"reached_s", optional_number(e.reached_at)},
+                   {"relative_error", optional_number(e.relative_error())}});
+  }
+  return out;
+}
+
 nlohmann::json to_json(const FlowAccuracy& flows) {
   return {{"compared_s", flows.compared_time},
           {"unseen_change_s", flows.unseen_change_time},
@@ -53,7 +64,9 @@ nlohmann::json to_json(const FlowAccuracy& flows) {
           {"capacity_warning_cycles", flows.capacity_warning_cycles
                                           ? nlohmann::json(*flows.capacity_warning_cycles)
                                           : nlohmann::json(nullptr)},
-          {"false_capacity_warning", flows.false_capacity_warning()}};
+          {"false_capacity_warning", flows.false_capacity_warning()},
+          {"limit_episodes", limit_episodes(flows)},
+          {"limits_reached_unforecast", flows.limits_reached_unforecast}};
 }
 
 const RunResult* Comparison::find(const std::string& controller) const {

@@ -135,7 +135,16 @@ class Recorder {
         centre_(0.5 * (low_ + high_)) {
     result_.controller = std::string(enum_name(kind));
     result_.duration = scenario.duration;
-    if (adaptive_ != nullptr) flow_check_.emplace(*adaptive_, high_ - low_);
+    if (adaptive_ != nullptr) {
+      flow_check_.emplace(*adaptive_, low_, high_);
+      flow_check_->set_alarm_floats(scenario.low_alarm, scenario.high_alarm);
+    }
+  }
+
+  // An alarm float's report changed, before the call that follows: `high` the high float,
+  // `alarm` whether it is in alarm.
+  void alarm_float(bool high, bool alarm) {
+    if (flow_check_ && alarm) flow_check_->alarm_float_reached(high);
   }
 
   [[nodiscard]] std::string phase() const {
@@ -532,6 +541,8 @@ class EventDrivenRun {
       return;
     }
     alarm_floats_->toggle(i - 2, t_);
+    const SwitchState floats = alarm_floats_->reported();
+    recorder_.alarm_float(i == 3, i == 3 ? floats.upper : !floats.lower);
     if (loop_ == nullptr) return;
     const bool was_constant = recorder_.in_constant();
     loop_->on_floats(t_, alarm_floats_->reported());

@@ -26,17 +26,27 @@ class LimitForecast {
   // The distances from the lower switching point down to the lower limit and from the upper
   // one up to the upper limit, in band heights (filling terms); 0: that limit is not known.
   LimitForecast(const ActuatorRange& range, double below_bands, double above_bands);
+  // An alarm float this many band heights beyond the switch on `side` (filling terms): when
+  // it trips, the level is known there, and the rise to it is a rate measured out of the band.
+  void set_alarm_float(LimitSide side, double beyond_bands);
+
+  // The alarm float on `side` went from quiet to alarm; taken at the next on_call, which
+  // must carry the time it did.
+  void on_alarm_float(LimitSide side);
 
   // After every controller call: the switches as it sees them, the output applied from t on,
-  // the model's flows (empty without a model) and whether it holds constant output.
+  // the model's flows (empty without a model: the last model's stand) and whether it holds
+  // constant output.
   void on_call(Seconds t, SwitchState filling, double applied,
                const std::optional<FlowModel>& flows, bool constant);
 
   // Outside the band: the side. Empty inside it.
   [[nodiscard]] std::optional<LimitSide> outside() const { return outside_; }
-  // Seconds until the level reaches the limit on its side at the present output, as of the
-  // last call; 0 when it should be there already. Empty inside the band, while the present
-  // output brings it back, without a model, a timed motion or that limit configured.
+  // Seconds until the level reaches the limit on its side with the output that pushes back
+  // hardest (the actuator's maximum below the band, its minimum above), as of the last call;
+  // 0 when it should be there already. Empty inside the band, at any other output (the
+  // controller has not given up on its own yet), while that output brings the level back,
+  // without a model, a timed motion or that limit configured.
   [[nodiscard]] std::optional<Seconds> time_to_limit() const;
   // Outside the band at the output that pushes back hardest for longer than that push alone
   // (the pump at full output below the band, the external flow with the pump stopped above
@@ -55,11 +65,17 @@ class LimitForecast {
   };
 
   void leave_band(Seconds t, LimitSide side);
+  void take_alarm_float(Seconds t);  // an alarm float reached, at the call at t
+  [[nodiscard]] double margin(LimitSide side) const;
   [[nodiscard]] double net_rate_outward() const;  // bands per second away from the band
 
   ActuatorRange range_;
   double below_bands_;
   double above_bands_;
+  double alarm_below_bands_ = 0.0;
+  double alarm_above_bands_ = 0.0;
+  double pumped_outside_ = 0.0;  // ∫ p(u) dt since the level left the band
+  std::optional<LimitSide> alarm_reached_;
   std::optional<FlowModel> flows_;
   std::optional<Known> known_;
   std::optional<double> q_seen_;

@@ -12,9 +12,21 @@
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/flow_estimate.hpp"
+#include "abcd/control/limit_forecast.hpp"
 #include "abcd/plant/plant.hpp"
+#include "abcd/plant/switches.hpp"
 
 namespace abcd::sim {
+
+// One excursion beyond a switch with a forecast of the time to the limit one band further
+// out (control::LimitForecast), against when the plant's level got there.
+struct LimitEpisode {
+  Seconds forecast_made = 0.0;  // the first forecast of the excursion
+  Seconds forecast_arrival = 0.0;
+  std::optional<Seconds> reached_at;  // empty: the level came back first
+  // (forecast − truth) / (truth − when it was made), for an excursion that reached it.
+  [[nodiscard]] std::optional<double> relative_error() const;
+};
 
 struct FlowAccuracy {
   // Time at constant output with a model to estimate from: where the ±5 % is asked.
@@ -55,6 +67,9 @@ struct FlowAccuracy {
   [[nodiscard]] bool early_capacity_warning() const;
 
   [[nodiscard]] std::optional<double> pumped_volume_error() const;
+  std::vector<LimitEpisode> limit_episodes;
+  // Excursions that reached the limit with no forecast made before.
+  std::size_t limits_reached_unforecast = 0;
 };
 
 // The flow figures of many runs (a sweep's class): how many met ±5 % on the flows at constant
@@ -65,6 +80,8 @@ class FlowErrors {
   static constexpr double kVolumeTolerance = 0.03;
   // A pump's capacity change is to be warned of within this many cycles.
   static constexpr double kWarningCycles = 3.0;
+  // A time to the limit within this share of the time it took.
+  static constexpr double kLimitTolerance = 0.2;
 
   void add(const std::optional<FlowAccuracy>& flows);
   [[nodiscard]] nlohmann::json to_json() const;
@@ -78,15 +95,26 @@ class FlowErrors {
   std::vector<double> warning_cycles_;
   std::size_t false_warnings_ = 0;
   std::size_t early_warnings_ = 0;
+  std::vector<double> limit_errors_;  // magnitudes
+  std::size_t limit_forecasts_ = 0;
+  std::size_t limits_not_reached_ = 0;
+  std::size_t limits_unforecast_ = 0;
 };
 
 class FlowCheck {
  public:
-  // `band` is the height between the switching points, in the plant's level units.
-  FlowCheck(const control::AdaptiveController& controller, double band);
+  // `low` and `high`: the switching points, in the plant's level units. The time to the
+  // limit is checked against limits one band beyond them.
+  FlowCheck(const control::AdaptiveController& controller, double low, double high);
 
   // The plant moves from its present level over dt under `output`.
   void interval(Seconds dt, double output, const plant::Plant& plant);
+  // The scenario's alarm floats, which tell the forecast where the level is beyond the band.
+  void set_alarm_floats(const std::optional<plant::SwitchPoint>& low,
+                        const std::optional<plant::SwitchPoint>& high);
+  // An alarm float went into alarm (the high one wet, the low one dry), before the controller
+  // call at that time.
+  void alarm_float_reached(bool high);
   // A scheduled change: the plant's parameters are not those of the last probe.
   void plant_changed();
   // After every controller call, with the switches it was given and the output it chose.
@@ -101,9 +129,17 @@ class FlowCheck {
   void compare(Seconds dt, double output, const plant::Plant& plant,
                const control::FlowModel& flows);
 
+  void track_limit(Seconds t);
+  void reach_limit(Seconds dt, double output, const plant::Plant& plant);
+
   const control::AdaptiveController& controller_;
+  double low_;
+  double high_;
   double band_;
   control::FlowMonitor monitor_;
+  control::LimitForecast limits_;
+  bool episode_open_ = false;  // outside the band, with a forecast or reached
+  bool reached_unforecast_ = false;
   Seconds now_ = 0.0;
   std::optional<double> commissioned_truth_;
   std::uint64_t cycles_at_change_ = 0;
