@@ -122,6 +122,11 @@ class RegisterSheet {
     put_or_unknown(registers::kCapacityShare, f.capacity_share, 1000.0);
     put32(base + registers::kPumpedVolume, f.pumped_volume.value_or(4294967295.0));
     put_or_unknown(registers::kSpecificEnergy, f.specific_energy, 1000.0);
+    namespace flag = protocol::flow_flag;
+    const bool spill = (*f.flags & flag::kTowardSpill) != 0;
+    const bool dry = (*f.flags & flag::kTowardDry) != 0;
+    put_or_unknown(registers::kTimeToSpill, spill ? f.time_to_limit : std::nullopt, 1.0);
+    put_or_unknown(registers::kTimeToDry, dry ? f.time_to_limit : std::nullopt, 1.0);
   }
   [[nodiscard]] std::vector<std::uint16_t> take() { return std::move(values_); }
 
@@ -351,9 +356,13 @@ void Bridge::take_flows(std::size_t i, const can::Frame& frame) {
       f.pump_capacity = known(*first, first_field, estimated);
       f.capacity_share = known(*second, second_field, true);
       break;
-    default:
+    case frames::flow_page::kVolume:
       f.pumped_volume = known(*first, first_field, true);
       f.specific_energy = known(*second, second_field, true);
+      break;
+    default:
+      f.time_to_limit = known(*first, first_field, true);
+      f.beyond_switch = known(*second, second_field, true);
       flows_dirty_[i] = true;  // the round's last page
       break;
   }
@@ -522,6 +531,10 @@ MqttMessage Bridge::flows_message(std::size_t loop) const {
   }
   if (bands) flows["band_volumes"] = std::move(in_bands);
   flows["capacity_share"] = number(f.capacity_share);
+  namespace flag = protocol::flow_flag;
+  flows["time_to_spill_s"] = (flags & flag::kTowardSpill) != 0 ? number(f.time_to_limit) : nullptr;
+  flows["time_to_dry_s"] = (flags & flag::kTowardDry) != 0 ? number(f.time_to_limit) : nullptr;
+  flows["beyond_switch_m"] = number(f.beyond_switch);
   for (const protocol::BitName& named : protocol::kFlowFlagNames) {
     if (named.bit == protocol::flow_flag::kBandVolumes) continue;  // band_volumes' presence
     flows[std::string(named.name)] = on_off((flags & named.bit) != 0);
@@ -661,8 +674,16 @@ void flow_entities(DiscoveryWriter& entity, const std::string& flows) {
   json share = reading(flows, "capacity_share");
   share["state_class"] = "measurement";
   entity.add("sensor", "capacity_share", "Pump capacity, share of commissioning", share);
+  for (const auto& [key, name] : {std::pair{"time_to_spill_s", "Time to spill"},
+                                  std::pair{"time_to_dry_s", "Time to run dry"}}) {
+    json extra = reading(flows, key);
+    extra["state_class"] = "measurement";
+    with_unit(extra, "s");
+    entity.add("sensor", key, name, extra);
+  }
   for (const auto& [key, name] : {std::pair{"capacity_low", "Pump capacity low"},
-                                  std::pair{"capacity_high", "Pump capacity high"}}) {
+                                  std::pair{"capacity_high", "Pump capacity high"},
+                                  std::pair{"not_recovering", "Level not recovering"}}) {
     json extra = reading(flows, key);
     extra["device_class"] = "problem";
     entity.add("binary_sensor", key, name, extra);

@@ -33,29 +33,13 @@ double LimitForecast::margin(LimitSide side) const {
 
 void LimitForecast::on_call(Seconds t, SwitchState filling, double applied,
                             const std::optional<FlowModel>& flows, bool constant) {
-  const Seconds dt = started_ ? t - last_call_ : 0.0;
-  const double pumped = flows_ ? flows_->pump_flow(applied_) * dt : 0.0;
-  if (known_) known_->pumped += pumped;
-  if (outside_) depth_ += outside_ == LimitSide::kBelow ? -pumped : pumped;
-  if (outside_) pumped_outside_ += pumped;
-  if (outside_ && q_seen_) depth_ += (outside_ == LimitSide::kBelow ? 1.0 : -1.0) * *q_seen_ * dt;
+  integrate(started_ ? t - last_call_ : 0.0);
   // A controller that starts learning again has dropped its model, not the pump: the last
   // model's flows stand until a new one.
   if (flows) flows_ = flows;
-
   // A motion whose pumping no model gave cannot be read.
   if (!flows_) known_.reset();
-  if (started_ && filling != last_) {
-    if (filling.in_band() && flows_) {
-      // In at the switch that changed: the lower came on from below, the upper went off.
-      known_ = Known{last_.both_off() ? 0.0 : 1.0, t, 0.0};
-    }
-    if (filling.in_band()) {
-      outside_.reset();
-    } else if (last_.in_band()) {
-      leave_band(t, filling.both_off() ? LimitSide::kBelow : LimitSide::kAbove);
-    }
-  }
+  if (started_ && filling != last_) follow_switches(t, filling);
   take_alarm_float(t);
   // The constant phase holds the level at the band centre when it begins.
   if (constant && !was_constant_ && filling.in_band() && flows_) known_ = Known{0.5, t, 0.0};
@@ -69,6 +53,26 @@ void LimitForecast::on_call(Seconds t, SwitchState filling, double applied,
   last_ = filling;
   last_call_ = t;
   started_ = true;
+}
+
+void LimitForecast::integrate(Seconds dt) {
+  const double pumped = flows_ ? flows_->pump_flow(applied_) * dt : 0.0;
+  if (known_) known_->pumped += pumped;
+  if (!outside_) return;
+  const double outward = outside_ == LimitSide::kBelow ? -1.0 : 1.0;  // the pump's sign
+  pumped_outside_ += pumped;
+  depth_ += outward * pumped;
+  if (q_seen_) depth_ -= outward * *q_seen_ * dt;
+}
+
+void LimitForecast::follow_switches(Seconds t, SwitchState filling) {
+  if (filling.in_band()) {
+    // In at the switch that changed: the lower came on from below, the upper went off.
+    if (flows_) known_ = Known{last_.both_off() ? 0.0 : 1.0, t, 0.0};
+    outside_.reset();
+  } else if (last_.in_band()) {
+    leave_band(t, filling.both_off() ? LimitSide::kBelow : LimitSide::kAbove);
+  }
 }
 
 void LimitForecast::leave_band(Seconds t, LimitSide side) {
@@ -99,6 +103,11 @@ std::optional<Seconds> LimitForecast::time_to_limit() const {
   const double rate = net_rate_outward();
   if (!(rate > 0.0)) return std::nullopt;
   return std::max(limit - depth_, 0.0) / rate;
+}
+
+std::optional<double> LimitForecast::depth() const {
+  if (!outside_ || !q_seen_ || !flows_) return std::nullopt;
+  return std::max(depth_, 0.0);
 }
 
 bool LimitForecast::not_recovering() const {

@@ -269,18 +269,26 @@ void read_pump_protection(YamlMap& map, LoopParams& p) {
 // The figures of flow: the band's volume (given, or as area times height), the pump's power
 // and the capacity warning's shares.
 void read_flows(YamlMap map, LoopParams& p) {
-  if (map.has("band_volume_m3") && (map.has("area_m2") || map.has("band_height_m"))) {
-    throw map.error("band_volume_m3",
-                    "give the band's volume or area_m2 and band_height_m, not both");
+  if (map.has("band_volume_m3") && map.has("area_m2")) {
+    throw map.error("band_volume_m3", "give the band's volume or area_m2, not both");
   }
-  if (map.has("area_m2") != map.has("band_height_m")) {
-    throw map.error(map.has("area_m2") ? "area_m2" : "band_height_m",
-                    "area_m2 and band_height_m go together: the band's volume is their product");
+  if (map.has("area_m2") && !map.has("band_height_m")) {
+    throw map.error("area_m2", "needs band_height_m: the band's volume is their product");
   }
   p.band_volume = map.number_or("band_volume_m3", 0.0, Range::positive());
+  p.band_height = map.number_or("band_height_m", 0.0, Range::positive());
   if (map.has("area_m2")) {
-    p.band_volume = map.number_or("area_m2", 0.0, Range::positive()) *
-                    map.number_or("band_height_m", 0.0, Range::positive());
+    p.band_volume = map.number_or("area_m2", 0.0, Range::positive()) * p.band_height;
+  }
+  for (const auto& [key, value] :
+       {std::pair{"spill_above_upper_m", &p.spill_above_upper},
+        std::pair{"dry_below_lower_m", &p.dry_below_lower},
+        std::pair{"high_alarm_above_upper_m", &p.high_alarm_above_upper},
+        std::pair{"low_alarm_below_lower_m", &p.low_alarm_below_lower}}) {
+    if (map.has(key) && !map.has("band_height_m")) {
+      throw map.error(key, "needs band_height_m: abcd measures beyond the band in band heights");
+    }
+    *value = map.number_or(key, 0.0, Range::positive());
   }
   p.pump_power_kW = map.number_or("pump_power_kw", 0.0, Range::positive());
   YamlMap warning = map.map_or_empty("capacity_warning");
@@ -608,6 +616,43 @@ void emit_canopen(YAML::Emitter& out, const CanopenConfig& c) {
 }
 
 // Always as explicit signals: a node_id's CiA 401 defaults written out.
+// Only what differs from the defaults, so that a configuration without flows reads as before.
+void emit_flows(YAML::Emitter& out, const LoopParams& p) {
+  if (!(p.band_volume > 0.0 || p.band_height > 0.0 || p.pump_power_kW > 0.0 ||
+        p.capacity != control::FlowMonitorParams{})) {
+    return;
+  }
+  out << YAML::Key << "flows" << YAML::Value << YAML::BeginMap;
+  if (p.band_volume > 0.0) {
+    out << YAML::Key << "band_volume_m3" << YAML::Value << exact(p.band_volume);
+  }
+  for (const auto& [key, value] : {std::pair{"band_height_m", p.band_height},
+                                   std::pair{"spill_above_upper_m", p.spill_above_upper},
+                                   std::pair{"dry_below_lower_m", p.dry_below_lower},
+                                   std::pair{"high_alarm_above_upper_m", p.high_alarm_above_upper},
+                                   std::pair{"low_alarm_below_lower_m", p.low_alarm_below_lower}}) {
+    if (value > 0.0) out << YAML::Key << key << YAML::Value << exact(value);
+  }
+  if (p.pump_power_kW > 0.0) {
+    out << YAML::Key << "pump_power_kw" << YAML::Value << exact(p.pump_power_kW);
+  }
+  out << YAML::Key << "capacity_warning" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "low" << YAML::Value << exact(p.capacity.capacity_low_share);
+  out << YAML::Key << "high" << YAML::Value << exact(p.capacity.capacity_high_share);
+  out << YAML::EndMap << YAML::EndMap;
+}
+
+void emit_diagnosis(YAML::Emitter& out, const control::FloatDiagnosisParams& d) {
+  out << YAML::Key << "diagnosis" << YAML::Value << YAML::Flow << YAML::BeginMap;
+  out << YAML::Key << "stuck_float_changes" << YAML::Value << d.stuck_float_changes;
+  out << YAML::Key << "stuck_switch_changes" << YAML::Value << d.stuck_switch_changes;
+  out << YAML::Key << "chatter_changes" << YAML::Value << d.chatter_changes;
+  out << YAML::Key << "chatter_window_s" << YAML::Value << exact(d.chatter_window_s);
+  out << YAML::Key << "backflow_ratio" << YAML::Value << exact(d.backflow_ratio);
+  out << YAML::Key << "backflow_repeats" << YAML::Value << d.backflow_repeats;
+  out << YAML::EndMap;
+}
+
 void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   const LoopParams& p = l.params;
   out << YAML::BeginMap;
@@ -668,27 +713,8 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "max_tries" << YAML::Value << p.no_progress.max_tries;
   out << YAML::EndMap;
   out << YAML::Key << "manual_timeout_s" << YAML::Value << exact(p.manual_timeout);
-  if (p.band_volume > 0.0 || p.pump_power_kW > 0.0 || p.capacity != control::FlowMonitorParams{}) {
-    out << YAML::Key << "flows" << YAML::Value << YAML::BeginMap;
-    if (p.band_volume > 0.0) {
-      out << YAML::Key << "band_volume_m3" << YAML::Value << exact(p.band_volume);
-    }
-    if (p.pump_power_kW > 0.0) {
-      out << YAML::Key << "pump_power_kw" << YAML::Value << exact(p.pump_power_kW);
-    }
-    out << YAML::Key << "capacity_warning" << YAML::Value << YAML::Flow << YAML::BeginMap;
-    out << YAML::Key << "low" << YAML::Value << exact(p.capacity.capacity_low_share);
-    out << YAML::Key << "high" << YAML::Value << exact(p.capacity.capacity_high_share);
-    out << YAML::EndMap << YAML::EndMap;
-  }
-  out << YAML::Key << "diagnosis" << YAML::Value << YAML::Flow << YAML::BeginMap;
-  out << YAML::Key << "stuck_float_changes" << YAML::Value << p.diagnosis.stuck_float_changes;
-  out << YAML::Key << "stuck_switch_changes" << YAML::Value << p.diagnosis.stuck_switch_changes;
-  out << YAML::Key << "chatter_changes" << YAML::Value << p.diagnosis.chatter_changes;
-  out << YAML::Key << "chatter_window_s" << YAML::Value << exact(p.diagnosis.chatter_window_s);
-  out << YAML::Key << "backflow_ratio" << YAML::Value << exact(p.diagnosis.backflow_ratio);
-  out << YAML::Key << "backflow_repeats" << YAML::Value << p.diagnosis.backflow_repeats;
-  out << YAML::EndMap;
+  emit_flows(out, p);
+  emit_diagnosis(out, p.diagnosis);
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
   if (l.canopen) {

@@ -94,6 +94,8 @@ std::pair<protocol::Field, protocol::Field> flow_page_fields(std::uint8_t page) 
       return {f::kPumpCapacity, f::kCapacityShare};
     case flow_page::kVolume:
       return {f::kPumpedVolume, f::kSpecificEnergy};
+    case flow_page::kLimit:
+      return {f::kTimeToLimit, f::kBeyondSwitch};
     default:
       return {f::kExternalFlow, f::kPumpFlow};
   }

@@ -43,6 +43,15 @@ void LoopParams::validate() const {
   require(pump_power_kW >= 0.0 && std::isfinite(pump_power_kW), "flows.pump_power_kW",
           "must be >= 0");
   capacity.validate();
+  for (const auto& [value, field] :
+       {std::pair{band_height, "flows.band_height_m"},
+        std::pair{spill_above_upper, "flows.spill_above_upper_m"},
+        std::pair{dry_below_lower, "flows.dry_below_lower_m"},
+        std::pair{high_alarm_above_upper, "flows.high_alarm_above_upper_m"},
+        std::pair{low_alarm_below_lower, "flows.low_alarm_below_lower_m"}}) {
+    require(value >= 0.0 && std::isfinite(value), field, "must be >= 0");
+    require(value == 0.0 || band_height > 0.0, field, "needs flows.band_height_m");
+  }
   diagnosis.validate();
   for (const auto& [alarm, field] :
        {std::pair{&high_alarm, "alarms.high.output"}, std::pair{&low_alarm, "alarms.low.output"}}) {
@@ -56,8 +65,18 @@ Loop::Loop(LoopParams params)
       controller_(params_.actuator, params_.controller, params_.duty),
       diagnosis_(params_.diagnosis, params_.controller.debounce_s, params_.actuator),
       applied_(params_.safe_output),
-      flows_(params_.actuator, params_.capacity) {
+      flows_(params_.actuator, params_.capacity),
+      limits_(params_.actuator, 0.0, 0.0) {
   params_.validate();
+  // In filling terms a sump's spill is below the band.
+  const bool fill = params_.duty == Duty::kFill;
+  const double spill = params_.in_bands(params_.spill_above_upper);
+  const double dry = params_.in_bands(params_.dry_below_lower);
+  limits_ = control::LimitForecast(params_.actuator, fill ? dry : spill, fill ? spill : dry);
+  limits_.set_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove,
+                          params_.in_bands(params_.low_alarm_below_lower));
+  limits_.set_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow,
+                          params_.in_bands(params_.high_alarm_above_upper));
 }
 
 void Loop::restore_counters(const RunCounters& counters) {
@@ -167,6 +186,14 @@ void Loop::update_alarms(Seconds t, AlarmFloats floats) {
   std::uint8_t latched = alarms_ & (alarm::kHighLatched | alarm::kLowLatched);
   if ((active & alarm::kHigh) != 0) latched |= alarm::kHighLatched;
   if ((active & alarm::kLow) != 0) latched |= alarm::kLowLatched;
+  // Where a float trips, the level is known beyond the band.
+  const bool fill = params_.duty == Duty::kFill;
+  if ((active & ~alarms_ & alarm::kHigh) != 0) {
+    limits_.on_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow);
+  }
+  if ((active & ~alarms_ & alarm::kLow) != 0) {
+    limits_.on_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove);
+  }
   alarms_ = static_cast<std::uint8_t>(active | latched);
   // The level moved under an output the controller did not choose.
   if (was_overriding != alarm_override().has_value()) {
@@ -485,6 +512,8 @@ void Loop::update_output(Seconds t) {
 void Loop::update_flows(Seconds t) {
   if (!controller_started_ || !switches_) return;
   flows_.on_call(t, as_filling(*switches_, params_.duty), applied_, controller_);
+  limits_.on_call(t, as_filling(*switches_, params_.duty), applied_, flows_.flows(),
+                  controller_.phase() == control::Phase::kConstant);
   counters_.pumped_bands = flows_.pumped_bands();
   counters_.commissioned_gain = flows_.commissioned_gain();
   const control::CapacityChange change = flows_.capacity_change();
@@ -500,6 +529,11 @@ void Loop::update_flows(Seconds t) {
       change == control::CapacityChange::kLow ? "worn or clogged pump, a valve partly closed?"
                                               : "a broken pipe or a leak after the pump?");
   fault_messages_.emplace_back(text.data());
+}
+
+bool Loop::heading_to_spill() const {
+  const auto side = limits_.outside();
+  return side && (*side == control::LimitSide::kAbove) == (params_.duty == Duty::kFill);
 }
 
 void Loop::take_diagnosis_findings() {

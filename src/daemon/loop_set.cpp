@@ -778,7 +778,9 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
 namespace {
 
 // The flags of AbcdFlows for a loop.
-std::uint8_t flow_flags(const LoopParams& p, const control::FlowMonitor& flows) {
+std::uint8_t flow_flags(const Loop& logic) {
+  const LoopParams& p = logic.params();
+  const control::FlowMonitor& flows = logic.flows();
   namespace flag = protocol::flow_flag;
   std::uint8_t bits = 0;
   if (flows.flows()) bits |= flag::kEstimated;
@@ -786,6 +788,9 @@ std::uint8_t flow_flags(const LoopParams& p, const control::FlowMonitor& flows) 
   if (flows.capacity_change() == control::CapacityChange::kLow) bits |= flag::kCapacityLow;
   if (flows.capacity_change() == control::CapacityChange::kHigh) bits |= flag::kCapacityHigh;
   if (!(p.pump_power_kW > 0.0)) bits |= flag::kNoEnergy;
+  if (logic.limits().outside())
+    bits |= logic.heading_to_spill() ? flag::kTowardSpill : flag::kTowardDry;
+  if (logic.limits().not_recovering()) bits |= flag::kNotRecovering;
   return bits;
 }
 
@@ -803,6 +808,12 @@ std::pair<double, double> flow_figures(const Loop& logic, std::uint8_t page,
       const auto& commissioned = monitor.commissioned_gain();
       return {flows ? *monitor.capacity() * per_hour : 0.0,
               gain && commissioned ? *gain / *commissioned : fields.second.max};
+    }
+    case frames::flow_page::kLimit: {
+      const auto to_limit = logic.limits().time_to_limit();
+      const auto depth = logic.limits().depth();
+      return {to_limit ? std::floor(*to_limit) : fields.first.max,
+              depth && p.band_height > 0.0 ? *depth * p.band_height : fields.second.max};
     }
     case frames::flow_page::kVolume: {
       const double pumped = monitor.pumped_bands() * volume;
@@ -827,8 +838,7 @@ can::Frame LoopSet::flows_frame(const RunningLoop& loop) {
   f.extended = true;
   f.length = 8;
   can::encode(frames::flows(index, protocol::flows::kPage), page, f.payload());
-  can::encode(frames::flows(index, protocol::flows::kFlags),
-              flow_flags(loop.config.params, loop.logic.flows()), f.payload());
+  can::encode(frames::flows(index, protocol::flows::kFlags), flow_flags(loop.logic), f.payload());
   can::encode(frames::flows(index, fields.first), first, f.payload());
   can::encode(frames::flows(index, fields.second), second, f.payload());
   return f;

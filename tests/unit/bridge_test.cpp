@@ -240,9 +240,11 @@ TEST(Bridge, AbcdFlowsBecomeTheFlowsTopicAndRegisters) {
     }
     return std::nullopt;
   };
-  EXPECT_FALSE(flows_topic(2.0)) << "published before the round's last page";
   (void)bridge.on_frame(3.0, flows(1, frames::flow_page::kVolume, known, 1234.56,
                                    protocol::flows::kSpecificEnergy.max));
+  EXPECT_FALSE(flows_topic(3.0)) << "published before the round's last page";
+  (void)bridge.on_frame(
+      3.0, flows(1, frames::flow_page::kLimit, known | flag::kTowardSpill, 600.0, 0.25));
   const auto state = flows_topic(3.0);
   ASSERT_TRUE(state);
   EXPECT_DOUBLE_EQ((*state)["external_flow"].get<double>(), 12.5);
@@ -254,9 +256,15 @@ TEST(Bridge, AbcdFlowsBecomeTheFlowsTopicAndRegisters) {
   EXPECT_EQ((*state)["capacity_low"], "ON");
   EXPECT_EQ((*state)["capacity_high"], "OFF");
   EXPECT_FALSE(state->contains("band_volumes"));
+  EXPECT_DOUBLE_EQ((*state)["time_to_spill_s"].get<double>(), 600.0);
+  EXPECT_TRUE((*state)["time_to_dry_s"].is_null());
+  EXPECT_DOUBLE_EQ((*state)["beyond_switch_m"].get<double>(), 0.25);
+  EXPECT_EQ((*state)["toward_spill"], "ON");
   const auto input = bridge.input_registers(3.0, bridge.register_count());
   const std::size_t b = registers::base(1);
-  EXPECT_EQ(input.at(b + registers::kFlowFlags), known);
+  EXPECT_EQ(input.at(b + registers::kFlowFlags), known | flag::kTowardSpill);
+  EXPECT_EQ(input.at(b + registers::kTimeToSpill), 600);
+  EXPECT_EQ(input.at(b + registers::kTimeToDry), 65535);
   EXPECT_EQ(input.at(b + registers::kExternalFlow), 125);
   EXPECT_EQ(input.at(b + registers::kPumpFlow), 133);  // 132.5 rounded half away from zero
   EXPECT_EQ(input.at(b + registers::kPumpCapacity), 200);
@@ -270,6 +278,9 @@ TEST(Bridge, AbcdFlowsBecomeTheFlowsTopicAndRegisters) {
   const std::uint8_t bands = flag::kBandVolumes | flag::kNoEnergy;
   (void)bridge.on_frame(4.0, flows(1, frames::flow_page::kRates, bands, 0.0, 0.0));
   (void)bridge.on_frame(5.0, flows(1, frames::flow_page::kVolume, bands, 3.5, 0.0));
+  (void)bridge.on_frame(
+      5.0, flows(1, frames::flow_page::kLimit, bands, protocol::flows::kTimeToLimit.max,
+                 protocol::flows::kBeyondSwitch.max));
   const auto in_bands = flows_topic(5.0);
   ASSERT_TRUE(in_bands);
   EXPECT_TRUE((*in_bands)["external_flow"].is_null());
@@ -277,6 +288,8 @@ TEST(Bridge, AbcdFlowsBecomeTheFlowsTopicAndRegisters) {
   EXPECT_DOUBLE_EQ((*in_bands)["band_volumes"]["pumped_volume"].get<double>(), 3.5);
   EXPECT_TRUE((*in_bands)["band_volumes"]["external_flow"].is_null());
   EXPECT_EQ((*in_bands)["no_energy"], "ON");
+  EXPECT_TRUE((*in_bands)["time_to_spill_s"].is_null());
+  EXPECT_TRUE((*in_bands)["beyond_switch_m"].is_null());
   // A page this bridge does not know, or a short frame, changes nothing.
   can::Frame later = flows(1, frames::flow_page::kRates, known, 1.0, 1.0);
   later.data[0] = 7;
@@ -378,7 +391,7 @@ TEST(Bridge, DiscoveryDescribesEveryEntityWithTheKeysHomeAssistantReads) {
   EXPECT_EQ(selects, 2);
   EXPECT_EQ(numbers, 2);
   EXPECT_EQ(buttons, 4);
-  EXPECT_EQ(binary_sensors, 2 * (8 + 7 + 2 + 5));
+  EXPECT_EQ(binary_sensors, 2 * (8 + 7 + 3 + 5));
 
   Bridge watching_only(two_loops(false));
   for (const auto& m : watching_only.everything(0.0)) {

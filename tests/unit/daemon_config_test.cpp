@@ -168,7 +168,9 @@ loops:
                       max_run_time_s: 600}
     no_progress: {action: stop, retry_after_s: 900, max_tries: 2}
     manual_timeout_s: 3600
-    flows: {band_volume_m3: 2.5, pump_power_kw: 1.1, capacity_warning: {low: 0.7, high: 1.3}}
+    flows: {band_volume_m3: 2.5, pump_power_kw: 1.1, capacity_warning: {low: 0.7, high: 1.3},
+            band_height_m: 0.4, spill_above_upper_m: 0.5, dry_below_lower_m: 0.2,
+            high_alarm_above_upper_m: 0.1, low_alarm_below_lower_m: 0.05}
     diagnosis: {stuck_float_changes: 3, stuck_switch_changes: 20, chatter_changes: 8,
                 chatter_window_s: 30, backflow_ratio: 0.2, backflow_repeats: 2}
     canopen:
@@ -551,13 +553,19 @@ TEST(DaemonConfig, FlowsTakeAVolumeOrAnAreaAndAHeightAndSaneWarningShares) {
   EXPECT_DOUBLE_EQ(loop_of("{band_volume_m3: 1.5}").band_volume, 1.5);
   EXPECT_DOUBLE_EQ(loop_of("{}").band_volume, 0.0);
   EXPECT_NE(error_of(head + "{band_volume_m3: 1, area_m2: 2, band_height_m: 1}}\n")
-                .find("loops[0].flows.band_volume_m3: give the band's volume or area_m2 and "
-                      "band_height_m, not both"),
+                .find("loops[0].flows.band_volume_m3: give the band's volume or area_m2, not both"),
             std::string::npos);
-  EXPECT_NE(error_of(head + "{area_m2: 2}}\n")
-                .find("loops[0].flows.area_m2: area_m2 and "
-                      "band_height_m go together"),
+  EXPECT_NE(error_of(head + "{area_m2: 2}}\n").find("loops[0].flows.area_m2: needs band_height_m"),
             std::string::npos);
+  EXPECT_NE(error_of(head + "{band_volume_m3: 1, spill_above_upper_m: 0.4}}\n")
+                .find("loops[0].flows.spill_above_upper_m: needs band_height_m"),
+            std::string::npos);
+  const LoopParams limits = loop_of(
+      "{band_volume_m3: 1.2, band_height_m: 0.3, spill_above_upper_m: 0.6, dry_below_lower_m: "
+      "0.15, high_alarm_above_upper_m: 0.3, low_alarm_below_lower_m: 0.1}");
+  EXPECT_DOUBLE_EQ(limits.band_volume, 1.2);
+  EXPECT_DOUBLE_EQ(limits.in_bands(limits.spill_above_upper), 2.0);
+  EXPECT_DOUBLE_EQ(limits.in_bands(limits.dry_below_lower), 0.5);
   EXPECT_NE(error_of(head + "{band_volume_m3: -1}}\n").find("loops[0].flows.band_volume_m3"),
             std::string::npos);
   EXPECT_NE(error_of(head + "{capacity_warning: {low: 1}}}\n")

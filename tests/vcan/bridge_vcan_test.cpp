@@ -197,10 +197,10 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
         << r.topic;
     ++entities;
   }
-  // Sensors (7 of the state, the node's among them, 5 of the counters, 6 of the flows),
-  // binary sensors (the 15 fault and alarm bits, the 2 control floats, the 2 capacity flags),
-  // select, number, 2 buttons.
-  EXPECT_EQ(entities, 7 + 5 + 6 + 15 + 2 + 2 + 4);
+  // Sensors (7 of the state, the node's among them, 5 of the counters, 8 of the flows),
+  // binary sensors (the 15 fault and alarm bits, the 5 diagnosis bits, the 2 control floats,
+  // the 3 flow flags), select, number, 2 buttons.
+  EXPECT_EQ(entities, 7 + 5 + 8 + 15 + 5 + 2 + 3 + 4);
 
   // A command over MQTT changes the mode on the bus; a bad one is ignored.
   publish("abcd/tank/mode/set", "off");

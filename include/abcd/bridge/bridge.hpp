@@ -52,7 +52,7 @@ struct ModbusSettings {
 };
 
 // The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
-// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (27-31 are reserved
+// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (29-31 are reserved
 // and read 0). Values in thousandths are the frames' own resolution.
 namespace registers {
 inline constexpr std::uint16_t kWatchdog = 0;
@@ -91,6 +91,8 @@ inline constexpr std::uint16_t kPumpCapacity = 22;    // ·10, at full output
 inline constexpr std::uint16_t kCapacityShare = 23;   // ·1000, of the commissioned capacity
 inline constexpr std::uint16_t kPumpedVolume = 24;    // and 25: whole m³
 inline constexpr std::uint16_t kSpecificEnergy = 26;  // Wh/m³
+inline constexpr std::uint16_t kTimeToSpill = 27;     // s, saturating; 65535: not heading there
+inline constexpr std::uint16_t kTimeToDry = 28;       // s, likewise
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -176,6 +178,8 @@ struct LoopFlows {
   std::optional<double> capacity_share;
   std::optional<double> pumped_volume;    // m³ (band volumes)
   std::optional<double> specific_energy;  // kWh/m³ (kWh per band volume)
+  std::optional<double> time_to_limit;    // s, toward the limit the flags name
+  std::optional<double> beyond_switch;    // m past the switch the level left
   friend bool operator==(const LoopFlows&, const LoopFlows&) = default;
 };
 

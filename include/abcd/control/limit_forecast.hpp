@@ -52,6 +52,9 @@ class LimitForecast {
   // (the pump at full output below the band, the external flow with the pump stopped above
   // it) needs to cross a whole band: it cannot keep up, or barely, whatever the estimate.
   [[nodiscard]] bool not_recovering() const;
+  // How far beyond the switch the level is estimated, in band heights (outside the band, with
+  // a timed motion to estimate from).
+  [[nodiscard]] std::optional<double> depth() const;
   // What the last timed motion says the pump works against (bands per second).
   [[nodiscard]] const std::optional<double>& external_flow_seen() const { return q_seen_; }
 
@@ -64,6 +67,8 @@ class LimitForecast {
     double pumped = 0.0;  // ∫ p(u) dt since, in bands
   };
 
+  void integrate(Seconds dt);  // the pumping and the depth since the last call
+  void follow_switches(Seconds t, SwitchState filling);
   void leave_band(Seconds t, LimitSide side);
   void take_alarm_float(Seconds t);  // an alarm float reached, at the call at t
   [[nodiscard]] double margin(LimitSide side) const;

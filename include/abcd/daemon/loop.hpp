@@ -16,6 +16,7 @@
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/float_diagnosis.hpp"
 #include "abcd/control/flow_estimate.hpp"
+#include "abcd/control/limit_forecast.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/protocol/values.hpp"
 #include "abcd/util/enum_names.hpp"
@@ -107,6 +108,18 @@ struct LoopParams {
   double band_volume = 0.0;
   double pump_power_kW = 0.0;
   control::FlowMonitorParams capacity;
+  // The distance between the switching points, where the tank spills above the upper one and
+  // runs dry below the lower one, and where its alarm floats are, in m (0: not known): the
+  // time to spill or to run dry (docs/configuration.md, "Flows").
+  double band_height = 0.0;
+  double spill_above_upper = 0.0;
+  double dry_below_lower = 0.0;
+  double high_alarm_above_upper = 0.0;
+  double low_alarm_below_lower = 0.0;
+  // A distance beyond a switching point in band heights; 0 when either is not known.
+  [[nodiscard]] double in_bands(double beyond) const {
+    return band_height > 0.0 ? beyond / band_height : 0.0;
+  }
   // What the float and valve diagnosis names (AbcdAlarm.Diagnosis): reported, never acted on.
   control::FloatDiagnosisParams diagnosis;
 
@@ -198,6 +211,11 @@ class Loop {
   void restore_counters(const RunCounters& counters);
   // The flows, the pumped volume and the pump's health from the learned model.
   [[nodiscard]] const control::FlowMonitor& flows() const { return flows_; }
+  // The time to spill or to run dry while the level is out of the band, in filling terms
+  // (limit_side() says which limit that is).
+  [[nodiscard]] const control::LimitForecast& limits() const { return limits_; }
+  // True when the limit the level heads for is where the tank spills (else it runs dry).
+  [[nodiscard]] bool heading_to_spill() const;
   // Human-readable fault causes that appeared since the last call (for the log, once each).
   [[nodiscard]] std::vector<std::string> take_fault_messages();
   // Appends a one-line summary for systemd's STATUS= to `line`.
@@ -260,6 +278,7 @@ class Loop {
   RunCounters counters_;
   Seconds counted_until_ = 0.0;
   control::FlowMonitor flows_;
+  control::LimitForecast limits_;
 };
 
 }  // namespace abcd::daemon

@@ -118,7 +118,7 @@ class LoopSet {
     std::optional<StatusPhase> phase_sent;
     std::optional<std::uint8_t> alarms_sent;
     std::uint8_t diagnosis_sent = 0;  // not cleared with each status, unlike alarms_sent
-    std::size_t counters_sent = 0;  // AbcdCounters pages, for the rotation
+    std::size_t counters_sent = 0;    // AbcdCounters pages, for the rotation
   };
   // What the loop learned, as the state file sees it.
   struct LearnedRecord {

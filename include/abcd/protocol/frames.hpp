@@ -124,6 +124,8 @@ inline constexpr Field kPumpCapacity = field("PumpCapacity", 16, 24, 0.001);    
 inline constexpr Field kCapacityShare = field("CapacityShare", 40, 16, 0.001);    // kCapacity
 inline constexpr Field kPumpedVolume = field("PumpedVolume", 16, 32, 0.01);       // page kVolume
 inline constexpr Field kSpecificEnergy = field("SpecificEnergy", 48, 16, 0.001);  // page kVolume
+inline constexpr Field kTimeToLimit = field("TimeToLimit", 16, 32);               // page kLimit
+inline constexpr Field kBeyondSwitch = field("BeyondSwitch", 48, 16, 0.001);      // page kLimit
 }  // namespace flows
 
 // abcd-plant's only: the emulated continuous level (mm), and fault injection.

@@ -173,8 +173,9 @@ namespace flow_page {
 inline constexpr std::uint8_t kRates = 0;     // external flow (demand or inflow); pump flow
 inline constexpr std::uint8_t kCapacity = 1;  // pump capacity; its share of the commissioned
 inline constexpr std::uint8_t kVolume = 2;    // pumped volume; specific energy
+inline constexpr std::uint8_t kLimit = 3;     // time to spill or to run dry; level past the switch
 }  // namespace flow_page
-inline constexpr std::size_t kFlowPages = 3;
+inline constexpr std::size_t kFlowPages = 4;
 
 // AbcdFlows.Flags, on every page.
 namespace flow_flag {
@@ -185,15 +186,23 @@ inline constexpr std::uint8_t kBandVolumes = 1U << 1;
 inline constexpr std::uint8_t kCapacityLow = 1U << 2;   // worn or clogged (latched)
 inline constexpr std::uint8_t kCapacityHigh = 1U << 3;  // more than at commissioning (latched)
 inline constexpr std::uint8_t kNoEnergy = 1U << 4;      // no pump power configured
+// Out of the band and heading for the spill level or for the dry level.
+inline constexpr std::uint8_t kTowardSpill = 1U << 5;
+inline constexpr std::uint8_t kTowardDry = 1U << 6;
+// At the output that pushes back hardest for longer than it needs for a band: not coming back.
+inline constexpr std::uint8_t kNotRecovering = 1U << 7;
 }  // namespace flow_flag
 
 // Indexed by bit number.
-inline constexpr std::array<BitName, 5> kFlowFlagNames{{
+inline constexpr std::array<BitName, 8> kFlowFlagNames{{
     {flow_flag::kEstimated, "estimated"},
     {flow_flag::kBandVolumes, "band_volumes"},
     {flow_flag::kCapacityLow, "capacity_low"},
     {flow_flag::kCapacityHigh, "capacity_high"},
     {flow_flag::kNoEnergy, "no_energy"},
+    {flow_flag::kTowardSpill, "toward_spill"},
+    {flow_flag::kTowardDry, "toward_dry"},
+    {flow_flag::kNotRecovering, "not_recovering"},
 }};
 
 // PlantCommand.Fault: fault injection into abcd-plant, for tests and commissioning drills.
