@@ -61,6 +61,19 @@ void FloatSwitches::toggle(int i, Seconds t) {
   }
 }
 
+bool FloatSwitches::toggle_passed(double level, Seconds t) {
+  bool toggled = false;
+  for (int i = 0; i < 2; ++i) {
+    const bool on = state_[index(i)];
+    const double threshold = threshold_[index(i)];
+    if ((!on && level >= threshold) || (on && level <= threshold)) {
+      toggle(i, t);
+      toggled = true;
+    }
+  }
+  return toggled;
+}
+
 void FloatSwitches::schedule_chatter(int i, Seconds at) {
   const auto later = std::upper_bound(chatter_.begin(), chatter_.end(), at,
                                       [](Seconds t, const Chatter& c) { return t < c.at; });
@@ -82,6 +95,11 @@ void FloatSwitches::chatter(int i, Seconds t, Seconds period, Seconds duration) 
   // An even number of flips: the report ends where it began.
   const auto flips = 2 * static_cast<long>(std::floor(0.5 * duration / period));
   for (long k = 1; k <= flips; ++k) schedule_chatter(i, t + static_cast<double>(k) * period);
+}
+
+void FloatSwitches::calm(int i) {
+  std::erase_if(chatter_, [i](const Chatter& c) { return c.which == i; });
+  if (!stuck_[index(i)]) reported_[index(i)] = state_[index(i)];
 }
 
 Seconds FloatSwitches::next_bounce() const {

@@ -156,6 +156,8 @@ void PlantEmulator::apply_due(Tank& tank, const Due& due) {
   if (due.crossing >= 0 && due.crossing < 2 && due.crossing_at <= now_) {
     tank.plant->set_level(tank.switches.next_toggle_level(due.crossing));
     tank.switches.toggle(due.crossing, now_);
+    // Waves near one switch do not reach the other: a level at this one ends that chatter.
+    tank.switches.calm(1 - due.crossing);
   }
   if (due.crossing >= 2 && due.crossing_at <= now_) {
     tank.plant->set_level(tank.alarm_floats->next_toggle_level(due.crossing - 2));
@@ -223,8 +225,22 @@ void PlantEmulator::on_command(const can::Frame& frame) {
     ++rejected_;
     return;
   }
+  // A new command ends a standing fault: a stuck float reports the level again.
+  Tank& first = tanks_.front();
+  if (fault_ == PlantFault::kStuckLower) first.switches.release(plant::FloatSwitches::kLower);
+  if (fault_ == PlantFault::kStuckUpper) first.switches.release(plant::FloatSwitches::kUpper);
   fault_ = static_cast<PlantFault>(static_cast<int>(*code));
   switch (fault_) {
+    case PlantFault::kStuckLower:
+      first.switches.stick(plant::FloatSwitches::kLower);
+      break;
+    case PlantFault::kStuckUpper:
+      first.switches.stick(plant::FloatSwitches::kUpper);
+      break;
+    case PlantFault::kFloatChatter:
+      start_chatter(first, can::decode(fault_duration_, frame.payload()).value_or(0.0));
+      fault_ = PlantFault::kNone;
+      break;
     case PlantFault::kGarbage:
       emit_garbage();
       fault_ = PlantFault::kNone;
@@ -242,6 +258,28 @@ void PlantEmulator::on_command(const can::Frame& frame) {
   }
   sync_inputs();  // an impossible combination shows at once, and so does its end
   notify();
+}
+
+void PlantEmulator::start_chatter(Tank& tank, Seconds duration) {
+  // Waves reach the float whose switching point is nearer the level.
+  const double y = tank.plant->level();
+  const auto distance = [&](int i) { return std::abs(y - tank.switches.point(i).setpoint); };
+  const int which = distance(plant::FloatSwitches::kLower) < distance(plant::FloatSwitches::kUpper)
+                        ? plant::FloatSwitches::kLower
+                        : plant::FloatSwitches::kUpper;
+  // The period is the bus's, as the debounce it must beat is the master's.
+  tank.switches.chatter(which, now_, plant_time(protocol::kChatterPeriodS),
+                        duration > 0.0 ? duration : protocol::kChatterDefaultS);
+}
+
+void PlantEmulator::run_back(Tank& tank) {
+  // The column in the pipe falls back through the check valve: a tank that the pump fills
+  // loses level, a sump that it empties gains it.
+  const double back = protocol::kBackflowShare * tank.switches.band_span();
+  const double sign = tank.scenario.duty() == Duty::kFill ? -1.0 : 1.0;
+  tank.plant->set_level(tank.plant->level() + sign * back);
+  tank.switches.toggle_passed(tank.plant->level(), now_);
+  if (tank.alarm_floats) tank.alarm_floats->toggle_passed(tank.plant->level(), now_);
 }
 
 void PlantEmulator::power_blip(Seconds t) {
@@ -281,14 +319,23 @@ void PlantEmulator::sync_inputs() {
 
 void PlantEmulator::sync_output() {
   bool changed = false;
+  bool ran_back = false;
   for (auto& tank : tanks_) {
     const double raw = device_.analog_output(tank.output);
     const double u = tank.scenario.actuator.clamp(raw / kStepsPerUnit);
     if (u == tank.input) continue;
+    const double floor = tank.scenario.actuator.effective_floor();
+    const bool stops = tank.input > floor && u <= floor;
     tank.meter.on_output(tank.input, u);
     tank.input = u;
     changed = true;
+    if (stops && fault_ == PlantFault::kBackflow && &tank == &tanks_.front()) {
+      run_back(tank);
+      ran_back = true;
+    }
   }
+  // The switches the column passed go out with the frames of this instant.
+  if (ran_back) sync_inputs();
   if (changed) notify();
 }
 

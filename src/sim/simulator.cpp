@@ -393,20 +393,6 @@ std::string diagnosis_name(std::uint8_t bit) {
   return "?";
 }
 
-// A switch whose next change the level has jumped past changes now.
-bool toggle_passed(plant::FloatSwitches& switches, double level, Seconds t) {
-  bool toggled = false;
-  for (int i = 0; i < 2; ++i) {
-    const bool on = i == 0 ? switches.settled().lower : switches.settled().upper;
-    const double threshold = switches.next_toggle_level(i);
-    if ((!on && level >= threshold) || (on && level <= threshold)) {
-      switches.toggle(i, t);
-      toggled = true;
-    }
-  }
-  return toggled;
-}
-
 // One event-driven run: the plant moves in closed form from one event to the next (a switch
 // crossing, a bounce, a controller deadline, a scheduled change or the end of the run), and
 // the controller is called at the events that concern it.
@@ -493,8 +479,8 @@ class EventDrivenRun {
     if (pump_running_ || !backflow_) return;
     const double back = scenario_.duty() == Duty::kFill ? -backflow_->level : backflow_->level;
     plant_->set_level(plant_->level() + back);
-    toggle_passed(switches_, plant_->level(), t_);
-    if (alarm_floats_ && toggle_passed(*alarm_floats_, plant_->level(), t_) && loop_ != nullptr) {
+    switches_.toggle_passed(plant_->level(), t_);
+    if (alarm_floats_ && alarm_floats_->toggle_passed(plant_->level(), t_) && loop_ != nullptr) {
       loop_->on_floats(t_, alarm_floats_->reported());
     }
   }

@@ -210,6 +210,149 @@ TEST(PlantEmulator, ADryPumpMovesNothingUntilTheFaultEnds) {
   EXPECT_GT(e.level(), 250.0);
 }
 
+// PlantCommand 7: the lower float hung up wet; the level falls past it and only the upper
+// switch says so. The next command frees it, and it reports the level at once.
+TEST(PlantEmulator, AStuckLowerFloatHoldsItsInputWhileTheLevelFallsPastIt) {
+  Scenario s = fast_tank();
+  s.plant.initial_level = 260.0;  // both wet; the pump off drains past both switches
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  EXPECT_EQ(e.device().digital_inputs(), 0x03);
+  EXPECT_TRUE(send(e, 0.0, command(PlantFault::kStuckLower)).empty());
+  const auto sent = run_until(e, 10.0);
+  ASSERT_EQ(sent.size(), 1U);
+  EXPECT_EQ(bytes(sent[0].frame), Bytes{0x01});  // the upper dry, the lower still wet
+  EXPECT_LT(e.level(), 210.0);
+  const auto freed = send(e, 10.0, command(PlantFault::kNone));
+  ASSERT_EQ(freed.size(), 1U);
+  EXPECT_EQ(bytes(freed[0]), Bytes{0x00});
+}
+
+// PlantCommand 8: the upper float stuck dry; the pump fills past it unreported.
+TEST(PlantEmulator, AStuckUpperFloatHoldsItsInputWhileTheLevelRisesPastIt) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  EXPECT_TRUE(send(e, 0.0, command(PlantFault::kStuckUpper)).empty());
+  EXPECT_TRUE(send(e, 0.0, pump(10.0)).empty());
+  const auto sent = run_until(e, 10.0);
+  ASSERT_EQ(sent.size(), 1U);
+  EXPECT_EQ(bytes(sent[0].frame), Bytes{0x01});  // the lower wet, the upper never
+  EXPECT_GT(e.level(), 260.0);
+  EXPECT_EQ(e.fault(), PlantFault::kStuckUpper);
+  const auto freed = send(e, 10.0, command(PlantFault::kNone));
+  ASSERT_EQ(freed.size(), 1U);
+  EXPECT_EQ(bytes(freed[0]), Bytes{0x03});
+}
+
+// PlantCommand 9: the float nearer the level flips every 0.1 s of the bus (at --speed 2,
+// 0.2 s of the plant) for DurationS, then reports the level again, where it began.
+TEST(PlantEmulator, FloatChatterFlipsTheNearerFloatFasterThanTheDebounceForItsDuration) {
+  Scenario s = fast_tank();
+  s.plant.initial_level = 240.0;  // nearer the upper switch (247.5) than the lower (217.5)
+  s.plant.offset = 240.0;         // and it stays there with the pump off
+  EmulatorOptions options;
+  options.speed = 2.0;
+  PlantEmulator e(s, options);
+  start_operational(e, 0.0);
+  EXPECT_TRUE(send(e, 0.0, command(PlantFault::kFloatChatter, 2.0)).empty());
+  EXPECT_EQ(e.fault(), PlantFault::kNone) << "a chatter runs its time, as a silence does";
+  const auto sent = run_until(e, 10.0);
+  ASSERT_EQ(sent.size(), 10U);  // 2 s of plant time, a flip every 0.2 s
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    EXPECT_NEAR(sent[i].t, 0.2 * static_cast<double>(i + 1), 1e-9);
+    EXPECT_EQ(bytes(sent[i].frame), i % 2 == 0 ? Bytes{0x03} : Bytes{0x01});
+  }
+  EXPECT_EQ(e.device().digital_inputs(), 0x01);
+  EXPECT_NEAR(e.level(), 240.0, 1e-9);
+}
+
+TEST(PlantEmulator, FloatChatterWithoutADurationLastsThirtySeconds) {
+  Scenario s = fast_tank();
+  s.plant.initial_level = 220.0;  // the lower switch is the nearer: it chatters
+  s.plant.offset = 220.0;
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, command(PlantFault::kFloatChatter));
+  const auto sent = run_until(e, 40.0);
+  ASSERT_EQ(sent.size(), 300U);
+  EXPECT_EQ(bytes(sent.front().frame), Bytes{0x00});
+  EXPECT_NEAR(sent.back().t, 30.0, 1e-6);
+  EXPECT_EQ(e.device().digital_inputs(), 0x01);
+}
+
+// Runs the emulator's wake-ups up to the instant its inputs become `bits`, nothing later.
+void run_until_inputs(PlantEmulator& e, std::uint8_t bits) {
+  while (e.device().digital_inputs() != bits && e.next_wakeup() < 100.0) {
+    e.on_timer(e.next_wakeup());
+  }
+  (void)e.take_outgoing();
+}
+
+// Waves at the lower float stop reaching it once the level is up at the upper switch: the
+// chatter ends there, and no flip shows the upper wet over a dry lower switch.
+TEST(PlantEmulator, FloatChatterEndsWhenTheLevelReachesTheOtherSwitch) {
+  Scenario s = fast_tank();
+  s.plant.initial_level = 221.0;  // nearer the lower switch
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, command(PlantFault::kFloatChatter, 20.0));
+  (void)send(e, 0.0, pump(10.0));
+  const auto sent = run_until(e, 20.0);
+  ASSERT_FALSE(sent.empty());
+  for (const auto& [t, f] : sent) EXPECT_NE(bytes(f), Bytes{0x02}) << "at " << t;
+  EXPECT_EQ(bytes(sent.back().frame), Bytes{0x03});
+  EXPECT_LT(sent.back().t, 3.0) << "no flip after the upper switch tripped";
+}
+
+// PlantCommand 10: at each stop the column runs back 30 % of the band (10.5 mm here) at
+// once, and the upper switch the pump just left (dry below 245 mm) trips again.
+TEST(PlantEmulator, ABackflowAfterEveryStopRunsTheLevelBackOverTheSwitchThePumpLeft) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, command(PlantFault::kBackflow));
+  (void)send(e, 0.0, pump(10.0));
+  run_until_inputs(e, 0x03);
+  const Seconds tripped = e.now();
+  EXPECT_NEAR(e.level(), 250.0, 1e-6);
+  const auto stopped = send(e, tripped, pump(0.0));
+  ASSERT_EQ(stopped.size(), 1U) << "the re-trip goes out with the stop";
+  EXPECT_EQ(bytes(stopped[0]), Bytes{0x01});
+  EXPECT_NEAR(e.level(), 250.0 - 0.3 * 35.0, 1e-6);
+  // A pump that only slows runs nothing back; one that stops again does, while the fault
+  // stands, and not after it ends.
+  (void)send(e, tripped, pump(10.0));
+  (void)run_until(e, 20.0);
+  (void)send(e, 20.0, pump(5.0));
+  const double running = e.level();
+  EXPECT_GT(running, 255.0);
+  (void)send(e, 20.0, pump(0.0));
+  EXPECT_NEAR(e.level(), running - 10.5, 1e-9);
+  (void)send(e, 20.0, command(PlantFault::kNone));
+  (void)send(e, 20.0, pump(10.0));
+  (void)run_until(e, 30.0);
+  const double full = e.level();
+  (void)send(e, 30.0, pump(0.0));
+  EXPECT_EQ(e.level(), full);
+}
+
+// A sump's column runs back into the pit: the level rises over the lower switch again.
+TEST(PlantEmulator, ASumpsBackflowRaisesTheLevelOverTheLowerSwitchAgain) {
+  Scenario s = fast_tank();
+  s.plant.duty = Duty::kEmpty;
+  s.plant.offset = 265.0;
+  s.plant.initial_level = 255.0;
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, command(PlantFault::kBackflow));
+  (void)send(e, 0.0, pump(10.0));
+  run_until_inputs(e, 0x00);
+  EXPECT_NEAR(e.level(), 215.0, 1e-6);
+  const auto stopped = send(e, e.now(), pump(0.0));
+  ASSERT_EQ(stopped.size(), 1U);
+  EXPECT_EQ(bytes(stopped[0]), Bytes{0x01});
+  EXPECT_NEAR(e.level(), 215.0 + 10.5, 1e-6);
+}
+
 // The alarm floats on inputs 3 (high) and 4 (low), each 1 with liquid at or above it: the
 // full pit has every input wet, and the pump dries them from the top down.
 TEST(PlantEmulator, TheAlarmFloatsAreInputsThreeAndFourAndDryInTurnWithTheSwitches) {
@@ -358,7 +501,7 @@ TEST(PlantEmulator, FaultsOnCommand) {
   EXPECT_FALSE(with_id(resumed, 0x701).empty());
 
   Frame unknown = command(PlantFault::kNone);
-  unknown.data[0] = 7;
+  unknown.data[0] = static_cast<std::uint8_t>(protocol::kPlantFaultNames.size());
   e.on_frame(4.5, unknown);
   EXPECT_EQ(e.rejected_commands(), 1U);
   EXPECT_EQ(e.device().state(), NmtState::kOperational) << "not taken for a reboot";

@@ -49,6 +49,9 @@ class FloatSwitches {
   void toggle(int i, Seconds t);
   [[nodiscard]] Seconds next_bounce() const;
   void apply_bounce(Seconds t);
+  // A level that jumped at time t (a column running back) toggles every switch whose toggle
+  // level it passed; whether any did.
+  bool toggle_passed(double level, Seconds t);
 
   // Fault injection. A stuck switch goes on reporting what it reports now, whatever the
   // level does (a float hung up on its cable, greased solid), until released.
@@ -58,6 +61,8 @@ class FloatSwitches {
   // Waves at the float: from t on, switch i's report flips every `period` s for `duration` s
   // and settles in the state it had (cut short, as bounce is, when the level crosses it).
   void chatter(int i, Seconds t, Seconds period, Seconds duration);
+  // The waves no longer reach switch i: its chatter ends, and it reports its state again.
+  void calm(int i);
 
   // ȳ, y̲, H and y* of the seed.
   [[nodiscard]] double band_low() const { return points_[0].off_level(); }

@@ -205,10 +205,24 @@ enum class PlantFault : std::uint8_t {
   kSilentFor = 4,           // send nothing at all for `duration_s`, then resume
   kReboot = 5,              // a power blip: the I/O module boots again, out of its box
   kPumpDry = 6,             // the pump runs but moves nothing (dry, blocked) until kNone
+  // The float diagnosis's conditions (protocol::diagnosis), physically:
+  kStuckLower = 7,    // the lower switch holds its report, whatever the level does
+  kStuckUpper = 8,    // the upper switch holds its report, whatever the level does
+  kFloatChatter = 9,  // the float nearer the level flips every kChatterPeriodS for `duration_s`
+  kBackflow = 10,     // at every stop of the pump the level runs back kBackflowShare of the band
 };
 
+// PlantFault::kFloatChatter: a flip every this many seconds of the bus, well inside abcd's
+// debounce_s (0.5 s by default, a master's time), for this long when DurationS is 0.
+inline constexpr double kChatterPeriodS = 0.1;
+inline constexpr double kChatterDefaultS = 30.0;
+// PlantFault::kBackflow: the share of the band (lower off-level to upper on-level) the column
+// runs back at once when the pump stops; more than one switch's hysteresis zone, so that the
+// switch the pump just left trips again.
+inline constexpr double kBackflowShare = 0.3;
+
 // Indexed by value.
-inline constexpr std::array<EnumName<PlantFault>, 7> kPlantFaultNames{{
+inline constexpr std::array<EnumName<PlantFault>, 11> kPlantFaultNames{{
     {PlantFault::kNone, "none"},
     {PlantFault::kStopSending, "stop-sending"},
     {PlantFault::kImpossibleSwitches, "impossible-switches"},
@@ -216,6 +230,10 @@ inline constexpr std::array<EnumName<PlantFault>, 7> kPlantFaultNames{{
     {PlantFault::kSilentFor, "silent-for"},
     {PlantFault::kReboot, "reboot"},
     {PlantFault::kPumpDry, "pump-dry"},
+    {PlantFault::kStuckLower, "stuck-lower"},
+    {PlantFault::kStuckUpper, "stuck-upper"},
+    {PlantFault::kFloatChatter, "float-chatter"},
+    {PlantFault::kBackflow, "backflow"},
 }};
 constexpr const auto& enum_names(PlantFault /*tag*/) {
   return kPlantFaultNames;

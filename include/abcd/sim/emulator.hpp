@@ -131,6 +131,12 @@ class PlantEmulator {
   [[nodiscard]] Seconds plant_time(Seconds bus) const { return bus * options_.speed; }
   void advance_to(Seconds t);
   void on_command(const can::Frame& frame);
+  // PlantFault 9: the float nearer the level flips its report for `duration` (plant s; 0:
+  // protocol::kChatterDefaultS).
+  void start_chatter(Tank& tank, Seconds duration);
+  // PlantFault 10, at a stop of the pump: the level runs back protocol::kBackflowShare of
+  // the band, and the switches it passed change.
+  void run_back(Tank& tank);
   // After every call into the module: its inputs from the switches, the pump from its
   // output, its frames to the outgoing ones.
   void sync_inputs();
