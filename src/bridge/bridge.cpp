@@ -112,10 +112,12 @@ class RegisterSheet {
     if (fail_safe) put(base + registers::kFailSafeHours, std::floor(*fail_safe / 3600.0));
   }
   void put_flows(std::size_t base, const LoopFlows& f) {
-    if (!f.flags) return;
-    put(base + registers::kFlowFlags, *f.flags);
+    put(base + registers::kFlowFlags, f.flags.value_or(0));
+    // 65535 is "not known": a known value saturates one below it.
     const auto put_or_unknown = [&](std::uint16_t offset, const std::optional<double>& v,
-                                    double scale) { put(base + offset, v ? scale * *v : 65535.0); };
+                                    double scale) {
+      put(base + offset, v ? std::min(std::round(scale * *v), 65534.0) : 65535.0);
+    };
     put_or_unknown(registers::kExternalFlow, f.external_flow, 10.0);
     put_or_unknown(registers::kPumpFlow, f.pump_flow, 10.0);
     put_or_unknown(registers::kPumpCapacity, f.pump_capacity, 10.0);
@@ -123,8 +125,8 @@ class RegisterSheet {
     put32(base + registers::kPumpedVolume, f.pumped_volume.value_or(4294967295.0));
     put_or_unknown(registers::kSpecificEnergy, f.specific_energy, 1000.0);
     namespace flag = protocol::flow_flag;
-    const bool spill = (*f.flags & flag::kTowardSpill) != 0;
-    const bool dry = (*f.flags & flag::kTowardDry) != 0;
+    const bool spill = (f.flags.value_or(0) & flag::kTowardSpill) != 0;
+    const bool dry = (f.flags.value_or(0) & flag::kTowardDry) != 0;
     put_or_unknown(registers::kTimeToSpill, spill ? f.time_to_limit : std::nullopt, 1.0);
     put_or_unknown(registers::kTimeToDry, dry ? f.time_to_limit : std::nullopt, 1.0);
   }

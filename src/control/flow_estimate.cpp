@@ -184,13 +184,16 @@ std::optional<double> FlowMonitor::capacity() const {
   return flows_->pump_flow(range_.max);
 }
 
-void FlowMonitor::restore(double pumped_bands, std::optional<double> commissioned_gain) {
+void FlowMonitor::restore(double pumped_bands, std::optional<double> commissioned_gain,
+                          std::optional<Seconds> commissioned_time_constant) {
   volume_.restore(pumped_bands);
   commissioned_ = commissioned_gain;
+  commissioned_time_constant_ = commissioned_gain ? commissioned_time_constant : std::nullopt;
 }
 
 void FlowMonitor::clear_capacity_change() {
   change_ = CapacityChange::kNone;
+  pending_ = CapacityChange::kNone;  // judged against the reference that goes now
   clear_requested_ = true;
 }
 

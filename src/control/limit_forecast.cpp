@@ -66,11 +66,23 @@ void LimitForecast::integrate(Seconds dt) {
 }
 
 void LimitForecast::follow_switches(Seconds t, SwitchState filling) {
+  if (filling.impossible()) {
+    // The floats contradict each other: where the level is, nobody knows.
+    known_.reset();
+    outside_.reset();
+    q_seen_.reset();
+    return;
+  }
   if (filling.in_band()) {
     // In at the switch that changed: the lower came on from below, the upper went off.
     if (flows_) known_ = Known{last_.both_off() ? 0.0 : 1.0, t, 0.0};
     outside_.reset();
   } else if (last_.in_band()) {
+    leave_band(t, filling.both_off() ? LimitSide::kBelow : LimitSide::kAbove);
+  } else {
+    // From one side to the other without the band between (frames lost): that side, with no
+    // motion timed.
+    known_.reset();
     leave_band(t, filling.both_off() ? LimitSide::kBelow : LimitSide::kAbove);
   }
 }

@@ -81,7 +81,16 @@ Loop::Loop(LoopParams params)
 
 void Loop::restore_counters(const RunCounters& counters) {
   counters_ = counters;
-  flows_.restore(counters.pumped_bands, counters.commissioned_gain);
+  flows_.restore(counters.pumped_bands, counters.commissioned_gain,
+                 counters.commissioned_time_constant);
+}
+
+void Loop::carry_diagnosis(const Loop& previous) {
+  if (previous.params_.diagnosis == params_.diagnosis &&
+      previous.params_.controller.debounce_s == params_.controller.debounce_s &&
+      previous.params_.actuator == params_.actuator) {
+    diagnosis_ = previous.diagnosis_;
+  }
 }
 
 void Loop::start(Seconds t) {
@@ -516,6 +525,9 @@ void Loop::update_flows(Seconds t) {
                   controller_.phase() == control::Phase::kConstant);
   counters_.pumped_bands = flows_.pumped_bands();
   counters_.commissioned_gain = flows_.commissioned_gain();
+  const auto& reference_t = flows_.commissioned_time_constant();
+  counters_.commissioned_time_constant =
+      reference_t && std::isfinite(*reference_t) ? reference_t : std::nullopt;
   const control::CapacityChange change = flows_.capacity_change();
   if (change == capacity_said_) return;
   capacity_said_ = change;

@@ -256,11 +256,17 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     const auto same_name =
         std::find_if(previous.loops_.begin(), previous.loops_.end(),
                      [&c](const RunningLoop& o) { return o.config.params.name == c.params.name; });
-    if (same_name != previous.loops_.end()) {
-      loop.logic.restore_counters(same_name->logic.counters());
-    }
     const auto old = std::find_if(previous.loops_.begin(), previous.loops_.end(),
                                   [&c](const RunningLoop& o) { return same_plant(o.config, c); });
+    if (same_name != previous.loops_.end()) {
+      RunCounters kept = same_name->logic.counters();
+      if (old == previous.loops_.end()) kept.forget_commissioning();
+      loop.logic.restore_counters(kept);
+      // The floats are the loop's: what was named of them stays latched, and what the bus was
+      // told stays known, so that a clearing is sent.
+      loop.logic.carry_diagnosis(same_name->logic);
+      loop.schedule.diagnosis_sent = same_name->schedule.diagnosis_sent;
+    }
     if (old == previous.loops_.end()) {
       loop.logic.start(t);
       restart_schedule(loop, t);

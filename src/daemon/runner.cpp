@@ -93,6 +93,7 @@ void Runner::read_state() {
       const std::string problem =
           entry_problem(entry->second, loop, now, config_.state.max_age_s());
       if (!problem.empty()) {
+        counters.at(entry->first).forget_commissioning();
         spdlog::warn("{}: stored state not used ({}): starting cold", loop.params.name, problem);
         rejected = true;
         continue;

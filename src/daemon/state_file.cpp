@@ -73,6 +73,10 @@ void write_counters(YAML::Emitter& out, const RunCounters& c) {
   if (c.commissioned_gain) {
     out << YAML::Key << "commissioned_gain" << YAML::Value << *c.commissioned_gain;
   }
+  if (c.commissioned_gain && c.commissioned_time_constant) {
+    out << YAML::Key << "commissioned_time_constant_s" << YAML::Value
+        << *c.commissioned_time_constant;
+  }
   out << YAML::Key << "time_in_phase_s" << YAML::Value << YAML::BeginMap;
   for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
     if (c.in_phase[i] <= 0.0) continue;
@@ -91,6 +95,8 @@ RunCounters read_counters(config::YamlMap& m) {
   c.full_speed_equivalent = m.number_or("full_speed_equivalent_s", 0.0, count);
   c.pumped_bands = m.number_or("pumped_band_volumes", 0.0, count);
   c.commissioned_gain = m.optional_number("commissioned_gain", config::Range::positive());
+  c.commissioned_time_constant =
+      m.optional_number("commissioned_time_constant_s", config::Range::positive());
   config::YamlMap phases = m.map_or_empty("time_in_phase_s");
   for (std::size_t i = 0; i < c.in_phase.size(); ++i) {
     const std::string name(to_string(static_cast<StatusPhase>(i)));

@@ -231,6 +231,11 @@ TEST(Bridge, AbcdFlowsBecomeTheFlowsTopicAndRegisters) {
   Bridge bridge(two_loops(false));
   (void)bridge.on_frame(1.0, status(1, daemon::StatusPhase::kConstant, 5, 5, 0));
   (void)bridge.take_changes(1.0);
+  const auto before = bridge.input_registers(1.0, bridge.register_count());
+  for (const std::uint16_t offset : {registers::kExternalFlow, registers::kPumpedVolume,
+                                     registers::kTimeToSpill, registers::kTimeToDry}) {
+    EXPECT_EQ(before.at(registers::base(1) + offset), 65535) << "before AbcdFlows: " << offset;
+  }
   const std::uint8_t known = flag::kEstimated | flag::kCapacityLow;
   (void)bridge.on_frame(1.0, flows(1, frames::flow_page::kRates, known, 12.5, 13.25));
   (void)bridge.on_frame(2.0, flows(1, frames::flow_page::kCapacity, known, 20.0, 0.78));

@@ -97,6 +97,17 @@ TEST(LimitForecast, NoRateWithoutAModelATimedMotionOrAConfiguredLimit) {
   EXPECT_FALSE(same_switch.external_flow_seen());
   EXPECT_FALSE(same_switch.time_to_limit());
 
+  // From below to above with the band's frames lost: that side, with no rate to go on.
+  LimitForecast skipped(kRange, 2.0, 2.0);
+  skipped.on_call(0.0, kAbove, 10.0, kFlows, false);
+  skipped.on_call(1.0, kInBand, 10.0, kFlows, false);
+  skipped.on_call(2.0, kBelow, 10.0, kFlows, false);
+  skipped.on_call(3.0, kAbove, 10.0, kFlows, false);
+  EXPECT_EQ(skipped.outside(), LimitSide::kAbove);
+  EXPECT_FALSE(skipped.external_flow_seen());
+  skipped.on_call(4.0, SwitchState{false, true}, 10.0, kFlows, false);  // impossible
+  EXPECT_FALSE(skipped.outside());
+
   LimitForecast no_model(kRange, 2.0, 2.0);
   no_model.on_call(0.0, kAbove, 10.0, std::nullopt, false);
   no_model.on_call(1.0, kInBand, 10.0, std::nullopt, false);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <optional>
 
 #include "abcd/can/layout.hpp"
 #include "abcd/daemon/loop_set.hpp"
@@ -156,6 +157,45 @@ TEST(LoopSet, AWriteThatFailedBeforeAReloadIsStillOwedAfterIt) {
   LoopSet after(two_loops());
   after.take_over(before, 1.0);
   EXPECT_TRUE(after.learned_changed());
+}
+
+// A float diagnosis latched before a reload that changed the loop's settings stays latched,
+// and a reload that changed the diagnosis settings still tells the bus that it is cleared.
+TEST(LoopSet, AReloadKeepsTheLatchedDiagnosisOrSendsItsClearing) {
+  // The last AbcdAlarm.Diagnosis of loop 0 queued since the last call.
+  const auto diagnosis_sent = [](LoopSet& service) -> std::optional<double> {
+    std::optional<double> last;
+    for (const can::Frame& f : service.outgoing()) {
+      if (frames::diagnosis(0).matches(f)) last = can::decode(frames::diagnosis(0), f.payload());
+    }
+    service.clear_outgoing();
+    return last;
+  };
+  LoopSet before(two_loops());
+  before.start(0.0);
+  can::Frame impossible = in_band(1);
+  impossible.data[0] = 0x02;  // upper wet, lower dry
+  before.on_frame(0.1, impossible);
+  before.on_tick(1.5);
+  ASSERT_EQ(diagnosis_sent(before), protocol::diagnosis::kSwitchOrder);
+
+  LoopSet same_diagnosis(parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1, flows: {pump_power_kw: 3}}\n"
+      "  - {name: sump, node_id: 2}\n",
+      "abcd.yaml"));
+  same_diagnosis.take_over(before, 2.0);
+  EXPECT_EQ(same_diagnosis.loop(0).status().diagnosis, protocol::diagnosis::kSwitchOrder);
+
+  LoopSet other_diagnosis(parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1, diagnosis: {chatter_changes: 5}}"
+      "\n  - {name: sump, node_id: 2}\n",
+      "abcd.yaml"));
+  other_diagnosis.take_over(before, 2.0);
+  other_diagnosis.on_frame(2.1, in_band(1));
+  other_diagnosis.on_tick(3.5);
+  EXPECT_EQ(diagnosis_sent(other_diagnosis), 0.0) << "the clearing, once";
+  other_diagnosis.on_tick(5.5);
+  EXPECT_FALSE(diagnosis_sent(other_diagnosis));
 }
 
 }  // namespace

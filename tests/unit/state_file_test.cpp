@@ -53,6 +53,7 @@ StateFile learned(const DaemonConfig& config) {
   e.counters.in_phase[static_cast<std::size_t>(StatusPhase::kFailSafe)] = 0.1;
   e.counters.pumped_bands = 1234.375 / 3.0;
   e.counters.commissioned_gain = 0.012345678901234567;
+  e.counters.commissioned_time_constant = 54.25;
   s.loops.emplace("tank", e);
   return s;
 }

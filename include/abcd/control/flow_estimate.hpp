@@ -109,7 +109,10 @@ class FlowMonitor {
   void on_call(Seconds t, SwitchState filling, double applied,
                const AdaptiveController& controller);
   // Continues from what a state file kept.
-  void restore(double pumped_bands, std::optional<double> commissioned_gain);
+  // Without the commissioned time constant (an older state file, an integrating model) any
+  // model's gain is compared.
+  void restore(double pumped_bands, std::optional<double> commissioned_gain,
+               std::optional<Seconds> commissioned_time_constant);
   // The clear-fault command: the warning goes, and the present gain becomes the reference (a
   // pump replaced or repaired).
   void clear_capacity_change();
@@ -122,6 +125,9 @@ class FlowMonitor {
   // judged on, since the zero-flow output read from one fall is the less certain part.
   [[nodiscard]] std::optional<double> gain() const;
   [[nodiscard]] const std::optional<double>& commissioned_gain() const { return commissioned_; }
+  [[nodiscard]] const std::optional<Seconds>& commissioned_time_constant() const {
+    return commissioned_time_constant_;
+  }
   // Latched until clear_capacity_change().
   [[nodiscard]] CapacityChange capacity_change() const { return change_; }
   // When the constant phase whose model showed the change began.

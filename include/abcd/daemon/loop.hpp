@@ -142,6 +142,13 @@ struct RunCounters {
   // commissioning, the reference of the capacity warning.
   double pumped_bands = 0.0;
   std::optional<double> commissioned_gain;
+  std::optional<Seconds> commissioned_time_constant;  // of that model; empty: integrating
+  // The pump's counters go on after a change of the plant; its commissioned capacity,
+  // measured in the old plant's bands and output units, does not.
+  void forget_commissioning() {
+    commissioned_gain.reset();
+    commissioned_time_constant.reset();
+  }
   friend bool operator==(const RunCounters&, const RunCounters&) = default;
 };
 
@@ -209,6 +216,8 @@ class Loop {
   [[nodiscard]] const RunCounters& counters() const { return counters_; }
   // Continues from counters kept before a restart or a reload.
   void restore_counters(const RunCounters& counters);
+  // A reload: the float diagnosis's findings go on under unchanged diagnosis settings.
+  void carry_diagnosis(const Loop& previous);
   // The flows, the pumped volume and the pump's health from the learned model.
   [[nodiscard]] const control::FlowMonitor& flows() const { return flows_; }
   // The time to spill or to run dry while the level is out of the band, in filling terms
