@@ -294,8 +294,8 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
     EXPECT_EQ(mbpoll.wait(), 0) << testing::slurp(path(out));
     return polled(testing::slurp(path(out)));
   };
-  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "34"});
-  ASSERT_EQ(first.size(), 34U) << testing::slurp(path("poll1.txt"));
+  const auto first = poll("poll1.txt", {"-t", "3", "-r", "0", "-c", "48"});
+  ASSERT_EQ(first.size(), 48U) << testing::slurp(path("poll1.txt"));
   EXPECT_EQ(first.at(1), 1);   // one loop
   EXPECT_EQ(first.at(16), 1);  // available
   EXPECT_EQ(first.at(17), static_cast<long>(daemon::StatusPhase::kConstant));
@@ -303,6 +303,15 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   EXPECT_GT(first.at(21), 4000);  // mu* of fast-tank before its step: 5.0 V
   EXPECT_EQ(first.at(32), 5);     // the node: operational
   EXPECT_EQ(first.at(33), 1);     // at constant output, in the band: lower wet, upper dry
+  // The flows of a learned model (AbcdFlows): estimated, in band volumes without geometry, a
+  // demand the pump meets; no time to spill or to run dry inside the band.
+  namespace flag = protocol::flow_flag;
+  EXPECT_EQ(first.at(35) & (flag::kEstimated | flag::kBandVolumes),
+            flag::kEstimated | flag::kBandVolumes);
+  EXPECT_GT(first.at(36), 0);      // the demand, band volumes per hour · 10
+  EXPECT_LT(first.at(36), 65535);
+  EXPECT_EQ(first.at(43), 65535);  // time to spill
+  EXPECT_EQ(first.at(44), 65535);  // time to run dry
   std::this_thread::sleep_for(2s);
   const auto second = poll("poll2.txt", {"-t", "3", "-r", "0", "-c", "1"});
   EXPECT_GE(second.at(0), first.at(0) + 1) << "the watchdog register does not count";
