@@ -308,7 +308,7 @@ TEST_F(BridgeOnVcan, ModbusRegistersFollowTheDaemonAWriteSendsACommandAndGarbage
   namespace flag = protocol::flow_flag;
   EXPECT_EQ(first.at(35) & (flag::kEstimated | flag::kBandVolumes),
             flag::kEstimated | flag::kBandVolumes);
-  EXPECT_GT(first.at(36), 0);      // the demand, band volumes per hour · 10
+  EXPECT_GT(first.at(36), 0);  // the demand, band volumes per hour · 10
   EXPECT_LT(first.at(36), 65535);
   EXPECT_EQ(first.at(43), 65535);  // time to spill
   EXPECT_EQ(first.at(44), 65535);  // time to run dry
