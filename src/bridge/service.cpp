@@ -41,6 +41,7 @@ can::SocketOptions abcd_frames(const BridgeConfig& config) {
     filters.push_back({daemon::frames::status_phase(i).id, true});
     filters.push_back({daemon::frames::alarms(i).id, true});
     filters.push_back({daemon::frames::counters_page(i).id, true});
+    filters.push_back({daemon::frames::flows(i, protocol::flows::kPage).id, true});
   }
   return options(std::move(filters));
 }
