@@ -186,6 +186,18 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
     return state.is_object() && state.value("node", "") == "operational";
   });
   EXPECT_TRUE(node.has_value()) << "the node's operational state never reached abcd/tank/state";
+  // The flows topic, from AbcdFlows, checked with mosquitto's own client: a model stands
+  // behind it at constant output, in band volumes (no geometry in this configuration). The
+  // rates page of the round in which the model came may predate it: the next round has them.
+  const auto flows = first("sub.txt", "abcd/tank/flows", [](const std::string& p) {
+    const json f = json::parse(p, nullptr, false);
+    return f.is_object() && f.value("estimated", "") == "ON" && f.contains("band_volumes") &&
+           f["band_volumes"]["external_flow"].is_number();
+  });
+  ASSERT_TRUE(flows.has_value()) << "no estimated flows in abcd/tank/flows";
+  const json flows_now = json::parse(flows->payload);
+  EXPECT_TRUE(flows_now["external_flow"].is_null()) << flows->payload;
+  EXPECT_GT(flows_now["band_volumes"]["external_flow"].get<double>(), 0.0) << flows->payload;
 
   // Discovery: every entity, with what Home Assistant reads.
   int entities = 0;
