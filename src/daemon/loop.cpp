@@ -17,6 +17,20 @@ void require(bool condition, const std::string& field, const char* rule) {
   if (!condition) throw std::invalid_argument(field + " " + rule);
 }
 
+// The spill and dry levels and the alarm floats in the controller's filling terms: a sump's
+// spill is below its mirrored band.
+control::LimitForecast limit_forecast(const LoopParams& p) {
+  const bool fill = p.duty == Duty::kFill;
+  const double spill = p.in_bands(p.spill_above_upper);
+  const double dry = p.in_bands(p.dry_below_lower);
+  control::LimitForecast forecast(p.actuator, fill ? dry : spill, fill ? spill : dry);
+  forecast.set_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove,
+                           p.in_bands(p.low_alarm_below_lower));
+  forecast.set_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow,
+                           p.in_bands(p.high_alarm_above_upper));
+  return forecast;
+}
+
 }  // namespace
 
 double default_alarm_output(Duty duty, bool high, const ActuatorRange& actuator) {
@@ -66,17 +80,8 @@ Loop::Loop(LoopParams params)
       diagnosis_(params_.diagnosis, params_.controller.debounce_s, params_.actuator),
       applied_(params_.safe_output),
       flows_(params_.actuator, params_.capacity),
-      limits_(params_.actuator, 0.0, 0.0) {
+      limits_(limit_forecast(params_)) {
   params_.validate();
-  // In filling terms a sump's spill is below the band.
-  const bool fill = params_.duty == Duty::kFill;
-  const double spill = params_.in_bands(params_.spill_above_upper);
-  const double dry = params_.in_bands(params_.dry_below_lower);
-  limits_ = control::LimitForecast(params_.actuator, fill ? dry : spill, fill ? spill : dry);
-  limits_.set_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove,
-                          params_.in_bands(params_.low_alarm_below_lower));
-  limits_.set_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow,
-                          params_.in_bands(params_.high_alarm_above_upper));
 }
 
 void Loop::restore_counters(const RunCounters& counters) {
