@@ -20,13 +20,13 @@ void require(bool condition, const std::string& field, const char* rule) {
 // The spill and dry levels and the alarm floats in the controller's filling terms: a sump's
 // spill is below its mirrored band.
 control::LimitForecast limit_forecast(const LoopParams& p) {
-  const bool fill = p.duty == Duty::kFill;
   const double spill = p.in_bands(p.spill_above_upper);
   const double dry = p.in_bands(p.dry_below_lower);
-  control::LimitForecast forecast(p.actuator, fill ? dry : spill, fill ? spill : dry);
-  forecast.set_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove,
+  const bool spill_below = control::filling_side(p.duty, true) == control::LimitSide::kBelow;
+  control::LimitForecast forecast(p.actuator, spill_below ? spill : dry, spill_below ? dry : spill);
+  forecast.set_alarm_float(control::filling_side(p.duty, false),
                            p.in_bands(p.low_alarm_below_lower));
-  forecast.set_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow,
+  forecast.set_alarm_float(control::filling_side(p.duty, true),
                            p.in_bands(p.high_alarm_above_upper));
   return forecast;
 }
@@ -201,12 +201,11 @@ void Loop::update_alarms(Seconds t, AlarmFloats floats) {
   if ((active & alarm::kHigh) != 0) latched |= alarm::kHighLatched;
   if ((active & alarm::kLow) != 0) latched |= alarm::kLowLatched;
   // Where a float trips, the level is known beyond the band.
-  const bool fill = params_.duty == Duty::kFill;
   if ((active & ~alarms_ & alarm::kHigh) != 0) {
-    limits_.on_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow);
+    limits_.on_alarm_float(control::filling_side(params_.duty, true));
   }
   if ((active & ~alarms_ & alarm::kLow) != 0) {
-    limits_.on_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove);
+    limits_.on_alarm_float(control::filling_side(params_.duty, false));
   }
   alarms_ = static_cast<std::uint8_t>(active | latched);
   // The level moved under an output the controller did not choose.
@@ -550,7 +549,7 @@ void Loop::update_flows(Seconds t) {
 
 bool Loop::heading_to_spill() const {
   const auto side = limits_.outside();
-  return side && (*side == control::LimitSide::kAbove) == (params_.duty == Duty::kFill);
+  return side && *side == control::filling_side(params_.duty, true);
 }
 
 void Loop::take_diagnosis_findings() {

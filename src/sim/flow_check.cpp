@@ -104,21 +104,18 @@ FlowCheck::FlowCheck(const control::AdaptiveController& controller, double low, 
 
 void FlowCheck::set_alarm_floats(const std::optional<plant::SwitchPoint>& low,
                                  const std::optional<plant::SwitchPoint>& high) {
-  // In filling terms a sump's high float is below the band.
-  const bool fill = controller_.duty() == Duty::kFill;
   if (low) {
-    limits_.set_alarm_float(fill ? control::LimitSide::kBelow : control::LimitSide::kAbove,
+    limits_.set_alarm_float(control::filling_side(controller_.duty(), false),
                             (low_ - low->off_level()) / band_);
   }
   if (high) {
-    limits_.set_alarm_float(fill ? control::LimitSide::kAbove : control::LimitSide::kBelow,
+    limits_.set_alarm_float(control::filling_side(controller_.duty(), true),
                             (high->on_level() - high_) / band_);
   }
 }
 
 void FlowCheck::alarm_float_reached(bool high) {
-  const bool fill = controller_.duty() == Duty::kFill;
-  limits_.on_alarm_float(fill == high ? control::LimitSide::kAbove : control::LimitSide::kBelow);
+  limits_.on_alarm_float(control::filling_side(controller_.duty(), high));
 }
 
 void FlowCheck::called(Seconds t, SwitchState switches, double output) {
@@ -143,8 +140,8 @@ void FlowCheck::track_limit(Seconds t) {
 
 void FlowCheck::reach_limit(Seconds dt, double output, const plant::Plant& plant) {
   if (!limits_.outside()) return;
-  const bool fill = controller_.duty() == Duty::kFill;
-  const bool physically_below = fill == (*limits_.outside() == control::LimitSide::kBelow);
+  const bool physically_below =
+      *limits_.outside() == control::filling_side(controller_.duty(), false);
   const double limit = physically_below ? low_ - band_ : high_ + band_;
   const Seconds to_reach = plant.time_to_reach(limit, output);
   if (!(to_reach <= dt)) return;

@@ -21,6 +21,12 @@ namespace abcd::control {
 // Which limit the level is heading for, in filling terms.
 enum class LimitSide : std::uint8_t { kBelow, kAbove };
 
+// The filling-terms side of a physical one (`above`: above the band): a sump's levels above
+// its band are below its mirrored band.
+[[nodiscard]] constexpr LimitSide filling_side(Duty duty, bool above) {
+  return (duty == Duty::kFill) == above ? LimitSide::kAbove : LimitSide::kBelow;
+}
+
 class LimitForecast {
  public:
   // The distances from the lower switching point down to the lower limit and from the upper
