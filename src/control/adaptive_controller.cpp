@@ -290,6 +290,7 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
 }
 
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
+  drift_.reset();
   // A learning of many cycles supersedes what constant phases showed, and what failed.
   if (phase == Phase::kInitializing) {
     forget_constant_exits();
@@ -404,7 +405,15 @@ void AdaptiveController::finish_half(Seconds t) {
   }
 }
 
+void AdaptiveController::account_input(Seconds t) {
+  if (drift_ && model_ && t > last_event_) {
+    drift_->input_seconds += model_->effective(output()) * (t - last_event_);
+  }
+  last_event_ = t;
+}
+
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
+  account_input(t);
   switches = as_filling(switches, duty_);
   const SwitchState previous = switches_;
   const bool chatter = record_switch_changes(t, switches);
@@ -438,6 +447,18 @@ bool AdaptiveController::record_switch_changes(Seconds t, SwitchState switches) 
 }
 
 void AdaptiveController::on_switches_while_holding(Seconds t, SwitchState switches) {
+  if (phase_ == Phase::kCorrecting && model_->integrating()) {
+    const bool at_upper = switches.both_on();
+    const bool at_lower = switches.both_off();
+    const Edge far = correcting_from_ == Edge::kLower ? Edge::kUpper : Edge::kLower;
+    if ((far == Edge::kUpper && at_upper) || (far == Edge::kLower && at_lower)) {
+      remeasure_at_far_switch(t, far);
+      enter_settling(t, far);
+    } else if (at_upper || at_lower) {
+      handle_disturbance(t, correcting_from_);
+    }
+    return;
+  }
   if (phase_ == Phase::kCorrecting && switches.in_band()) {
     phase_ = Phase::kConstant;  // the corrected μ* brought the level back into the band
     deadline_ = kNever;
@@ -595,6 +616,11 @@ void AdaptiveController::enter_settling(Seconds t, Edge from) {
     enter_constant(t);
     return;
   }
+  // A settling move starts at a switching point with what was just learnt.
+  if (model.integrating()) {
+    drift_ = DriftReference{t, from, 0.0};
+    last_event_ = t;
+  }
   phase_ = Phase::kSettling;
   settling_from_ = from;
   settling_since_ = t;
@@ -691,6 +717,10 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
   const double sign = low ? 1.0 : -1.0;
 
   if (model.integrating()) {
+    if ((phase_ == Phase::kConstant || phase_ == Phase::kCorrecting) &&
+        correct_integrating(t, crossed)) {
+      return;
+    }
     const double amplitude = std::isfinite(narrowest_delta_) ? narrowest_delta_ : delta0_;
     provisional_model_.reset();
     begin_learning(Phase::kInitializing, model.mu_star, amplitude);
@@ -741,6 +771,79 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
   begin_half(t, low ? Direction::kRising : Direction::kFalling, at_point);
 }
 
+// An integrating plant balances at μ*: between two visits of the level to switching points
+// the plant had ∫u dt = μ*·Δt + E·(band crossings upward), with E the effort to cross the
+// band, so a level back at a switch says what μ* is now, whatever moved it (the inflow, or
+// an estimate that was off).
+std::optional<double> AdaptiveController::balancing_input(Seconds t, Edge crossed) const {
+  if (!drift_ || !(t > drift_->since) || !(model_->crossing_effort > 0.0)) return std::nullopt;
+  double crossings = 0.0;
+  if (drift_->side != crossed) crossings = crossed == Edge::kUpper ? 1.0 : -1.0;
+  return clamp_working((drift_->input_seconds - crossings * model_->crossing_effort) /
+                       (t - drift_->since));
+}
+
+// The level back at a switch under an integrating model: μ* as the drift says, and a push
+// across the band to the far switch, where what the push took says what E is now (a worn
+// pump shows there); the settling move from that switch takes the level to the centre. The
+// envelope's full range on the way counts like any other input. A level that leaves by the
+// same switch again was pushed too weakly: corrected again, from this exit.
+bool AdaptiveController::correct_integrating(Seconds t, Edge crossed) {
+  const auto balancing = balancing_input(t, crossed);
+  if (!balancing) return false;
+  LearnedModel& model = *model_;
+  model.mu_star = *balancing;
+  correction_drift_ =
+      DriftBalance{t - drift_->since, drift_->input_seconds,
+                   drift_->side == crossed ? 0.0 : (crossed == Edge::kUpper ? 1.0 : -1.0)};
+  drift_ = DriftReference{t, crossed, 0.0};
+  last_event_ = t;
+  phase_ = Phase::kCorrecting;
+  correcting_from_ = crossed;
+  direction_ = Direction::kHolding;
+  mu_ = model.mu_star;
+  const double sign = crossed == Edge::kLower ? 1.0 : -1.0;
+  const double push = clamp_working(mu_ + sign * delta_);
+  set_output(push);
+  // The push is at least a learning amplitude off the corrected μ*, which a change during
+  // the drift makes too small: the level always moves, but may take several crossings'
+  // time (the same switch again if the push is on the wrong side: corrected once more).
+  constexpr double kPushPatience = 4.0;
+  const Seconds crossing = crossed == Edge::kLower ? model.rise_time(push) : model.fall_time(push);
+  deadline_ =
+      std::isfinite(crossing) ? t + kPushPatience * params_.reset_factor * crossing : kNever;
+  return true;
+}
+
+// At the far switch after a correction. The drift before the exit and the crossing since
+// are two balances, I = μ*·Δt + E·(crossings), which fix μ* and E together if the plant
+// held still through both: a worn pump's E. A change of the inflow during the drift (the
+// usual reason for the exit) spoils the first balance; E, the pump's, then seems to have
+// moved by far more than wear moves it, and the crossing alone, with the E known, gives
+// the new μ* exactly.
+void AdaptiveController::remeasure_at_far_switch(Seconds t, Edge reached) {
+  if (!drift_ || !correction_drift_ || !(t > drift_->since)) return;
+  LearnedModel& model = *model_;
+  const double crossing_sign = reached == Edge::kUpper ? 1.0 : -1.0;
+  const double crossing_time = t - drift_->since;
+  const double crossing_input = drift_->input_seconds;
+  const auto [drift_time, drift_input, drift_crossings] = *correction_drift_;
+  const double det = drift_time * crossing_sign - crossing_time * drift_crossings;
+  constexpr double kPlausibleEffortChange = 0.25;
+  if (std::abs(det) > 0.0) {
+    const double mu = (drift_input * crossing_sign - crossing_input * drift_crossings) / det;
+    const double effort = (drift_time * crossing_input - crossing_time * drift_input) / det;
+    if (std::isfinite(mu) && effort > 0.0 &&
+        std::abs(effort / model.crossing_effort - 1.0) <= kPlausibleEffortChange) {
+      model.mu_star = clamp_working(mu);
+      model.crossing_effort = effort;
+      return;
+    }
+  }
+  model.mu_star =
+      clamp_working((crossing_input - crossing_sign * model.crossing_effort) / crossing_time);
+}
+
 void AdaptiveController::fall_back(Seconds t) {
   ++resets_;
   Direction direction = direction_;
@@ -756,9 +859,11 @@ void AdaptiveController::fall_back(Seconds t) {
 void AdaptiveController::forget_constant_exits() {
   last_exit_.reset();
   mu_bracket_.reset();
+  drift_.reset();
 }
 
 void AdaptiveController::discard_measurement() {
+  drift_.reset();
   if (excursion_) excursion_->judged = false;
   half_.valid = false;
   last_falling_.reset();
@@ -766,6 +871,7 @@ void AdaptiveController::discard_measurement() {
 }
 
 void AdaptiveController::on_deadline(Seconds t) {
+  account_input(t);
   if (t >= envelope_deadline_) on_envelope_deadline(t);
   if (t < deadline_) return;
   switch (phase_) {
@@ -866,7 +972,16 @@ std::optional<LearnedModel> AdaptiveController::find_dead_band(
   if (rising.size() < 4 || distinct_inputs(rising, kInputResolution * range_.span()) < 3) {
     return std::nullopt;
   }
-  return better_with_dead_band(identify_with_dead_input(rising, pump_off_fall), wide, narrow);
+  // A first-order model tends to the integrating one as T grows: the simpler one is taken
+  // unless the first-order one predicts the rising halves clearly better.
+  auto first_order = identify_with_dead_input(rising, pump_off_fall);
+  auto integrating = identify_integrating_with_dead_input(rising, pump_off_fall);
+  if (first_order && integrating &&
+      rising_prediction_error(*first_order, rising) <
+          0.5 * rising_prediction_error(*integrating, rising)) {
+    integrating.reset();
+  }
+  return better_with_dead_band(integrating ? integrating : first_order, wide, narrow);
 }
 
 // A dead band is an extra unknown, taken only when the data ask for it: the model without

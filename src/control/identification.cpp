@@ -10,6 +10,10 @@
 namespace abcd::control {
 namespace {
 
+// A model fitted to rising halves must predict every one of them to a few percent, as clean
+// switching times do.
+constexpr double kRisingAgreement = 0.05;
+
 double coth(double x) {
   return 1.0 / std::tanh(x);
 }
@@ -252,9 +256,7 @@ std::optional<LearnedModel> identify_with_dead_input(std::span<const HalfCycle> 
       [&](double x) { return fit_rising(rising, std::exp(x)).disagreement; },
       std::log(lower * std::pow(step, best - 1)), std::log(lower * std::pow(step, best + 1)), 40,
       iterations);
-  // The model must predict every rising half to a few percent, as clean switching times do.
-  constexpr double kAgreement = 0.05;
-  if (!(disagreement <= kAgreement)) return std::nullopt;
+  if (!(disagreement <= kRisingAgreement)) return std::nullopt;
   const Seconds T = std::exp(log_T);
   const RisingFit fit = fit_rising(rising, T);
   for (const HalfCycle& half : rising) {
@@ -265,6 +267,43 @@ std::optional<LearnedModel> identify_with_dead_input(std::span<const HalfCycle> 
   model.mu_star = fit.mu_star;
   model.delta_star = fit.delta_star;
   model.dead_input = fit.mu_star - fit.delta_star * coth(pump_off_fall / (2.0 * T));
+  if (!std::isfinite(model.dead_input)) return std::nullopt;
+  return model;
+}
+
+std::optional<LearnedModel> identify_integrating_with_dead_input(std::span<const HalfCycle> rising,
+                                                                 Seconds pump_off_fall) {
+  if (rising.size() < 3 || !(pump_off_fall > 0.0) || !std::isfinite(pump_off_fall)) {
+    return std::nullopt;
+  }
+  // The line 1/t = a·u + b by least squares on relative errors: each rate weighted by its
+  // duration squared, so that a slow half counts as much as a fast one.
+  double sum_w = 0.0;
+  double sum_wu = 0.0;
+  double sum_wuu = 0.0;
+  double sum_wr = 0.0;
+  double sum_wur = 0.0;
+  for (const HalfCycle& half : rising) {
+    if (!(half.duration > 0.0) || !std::isfinite(half.duration)) return std::nullopt;
+    const double rate = 1.0 / half.duration;
+    const double w = half.duration * half.duration;
+    sum_w += w;
+    sum_wu += w * half.input;
+    sum_wuu += w * half.input * half.input;
+    sum_wr += w * rate;
+    sum_wur += w * half.input * rate;
+  }
+  const double det = sum_w * sum_wuu - sum_wu * sum_wu;
+  if (!(det > 0.0)) return std::nullopt;
+  const double slope = (sum_w * sum_wur - sum_wu * sum_wr) / det;
+  const double intercept = (sum_wuu * sum_wr - sum_wu * sum_wur) / det;
+  if (!(slope > 0.0)) return std::nullopt;
+  LearnedModel model;
+  model.time_constant = kNever;
+  model.crossing_effort = 1.0 / slope;
+  model.mu_star = -intercept / slope;
+  if (!(rising_prediction_error(model, rising) <= kRisingAgreement)) return std::nullopt;
+  model.dead_input = model.mu_star - model.crossing_effort / pump_off_fall;
   if (!std::isfinite(model.dead_input)) return std::nullopt;
   return model;
 }

@@ -101,6 +101,7 @@ nlohmann::json to_json(const Comparison& comparison) {
     c["max_excursion_band"] = run.max_excursion_band;
     c["envelope_interventions"] = run.envelope_interventions;
     c["spurious_exits"] = run.spurious_exits;
+    c["spurious_exit_times_s"] = run.spurious_exit_times;
     c["ended_in_band"] = run.ended_in_band;
     c["longest_half_cycle_s"] = run.longest_half_cycle;
     c["blind_constant_s"] = run.blind_constant;

@@ -223,10 +223,7 @@ class Recorder {
     if (flow_check_) flow_check_->called(t, switches, output_);
     const std::string now = phase();
     if (now != last_phase_) {
-      if (last_phase_ == "constant" && now != "correcting" && !changed_since_constant_) {
-        ++result_.spurious_exits;
-      }
-      if (now == "constant") changed_since_constant_ = false;
+      account_spurious_exit(t, now);
       if (last_phase_ == "settling" && now == "constant") {
         result_.settle_errors.push_back(std::abs(plant.level() - centre_));
       }
@@ -243,9 +240,29 @@ class Recorder {
     if (options_.trace) trace_point(t, plant.level(), switches);
   }
 
+  // An exit is spurious when no change of the plant explains it: none since the data that
+  // the held μ* rests on began. A learning's μ* rests on the learning; a correction's
+  // (integrating plants: the level back at a switch) on the time since the level was last at
+  // a switching point. Every exit counts, a correction's too.
+  void account_spurious_exit(Seconds t, const std::string& now) {
+    if (last_phase_ == "constant" && !(last_change_ >= data_start_)) {
+      ++result_.spurious_exits;
+      result_.spurious_exit_times.push_back(t);
+    }
+    const bool learning = now == "initializing" || now == "reidentifying";
+    const bool was_learning = last_phase_ != "constant" && last_phase_ != "settling" &&
+                              last_phase_ != "correcting" && last_phase_ != "alarm";
+    if (learning && !was_learning) data_start_ = t;
+    if (now == "settling") reference_ = t;
+    if (now == "correcting" && last_phase_ == "constant") {
+      data_start_ = reference_;
+      reference_ = t;
+    }
+  }
+
   // A scheduled change of the plant or a restart: what follows is no spurious exit.
-  void plant_changed() {
-    changed_since_constant_ = true;
+  void plant_changed(Seconds t) {
+    last_change_ = t;
     if (flow_check_) flow_check_->plant_changed();
   }
 
@@ -348,7 +365,11 @@ class Recorder {
   std::string last_phase_;
   Seconds current_outside_ = 0.0;
   bool entered_band_ = false;
-  bool changed_since_constant_ = false;
+  // For spurious exits: the latest change of the plant, and when the learning behind the held
+  // μ* began.
+  Seconds last_change_ = -kNever;
+  Seconds data_start_ = 0.0;
+  Seconds reference_ = 0.0;  // the level last at a switching point, for corrections
   Seconds next_trace_ = 0.0;
   int last_edge_ = 0;
   Seconds last_edge_time_ = 0.0;
@@ -554,7 +575,7 @@ class EventDrivenRun {
     for (; next_change_ < scenario_.events.size() && scenario_.events[next_change_].t <= t_;
          ++next_change_) {
       const ScheduledChange& change = scenario_.events[next_change_];
-      recorder_.plant_changed();
+      recorder_.plant_changed(t_);
       for (const auto& [name, value] : change.parameters) plant_->set_parameter(name, value);
       inject_faults(change);
       if (change.restart) {

@@ -78,6 +78,39 @@ TEST(DeadBand, AWideFallInsideTheDeadBandAndANarrowOneAboveItGiveTheDeadInput) {
   EXPECT_NEAR(model->dead_input, kDead, 1e-6);
 }
 
+// A lift-station pit: the inflow does not depend on the level, the pump moves nothing at or
+// below 2 V. Its rising halves (the pump emptying the mirrored pit) lie on a line in 1/t, the
+// pump-off fall gives the dead input; the first-order fit finds no T and says nothing.
+TEST(DeadBand, AnIntegratingPitsRisingHalvesAndItsPumpOffFallGiveMuEffortAndDeadInput) {
+  constexpr double kMu = 4.4;
+  constexpr double kEffort = 4800.0;  // input·seconds to cross the band
+  constexpr double kDead = 2.0;
+  std::vector<control::HalfCycle> rising;
+  for (const double u : {10.0, 8.0, 7.2, 6.5}) rising.push_back({u, kEffort / (u - kMu)});
+  const Seconds pump_off_fall = kEffort / (kMu - kDead);
+  EXPECT_FALSE(control::identify_with_dead_input(rising, pump_off_fall).has_value());
+  const auto model = control::identify_integrating_with_dead_input(rising, pump_off_fall);
+  ASSERT_TRUE(model.has_value());
+  EXPECT_TRUE(model->integrating());
+  EXPECT_NEAR(model->mu_star, kMu, 1e-9);
+  EXPECT_NEAR(model->crossing_effort, kEffort, 1e-6);
+  EXPECT_NEAR(model->dead_input, kDead, 1e-9);
+  // Halves of a first-order plant that come close to its δ* bend away from a line in 1/t:
+  // its own model explains them far better, which is what the controller picks by.
+  const plant::FirstOrderPlant first_order(54.0, 8.09, 192.05, 215.0, Duty::kFill, kDead);
+  std::vector<control::HalfCycle> curved;
+  for (const double u : {10.5, 11.0, 12.0, 15.0}) {
+    curved.push_back({u, first_order.time_to_reach(250.0, u)});
+  }
+  const auto fitted = control::identify_with_dead_input(curved, 24.0);
+  ASSERT_TRUE(fitted.has_value());
+  const auto line = control::identify_integrating_with_dead_input(curved, 24.0);
+  if (line) {
+    EXPECT_GT(control::rising_prediction_error(*line, curved),
+              2.0 * control::rising_prediction_error(*fitted, curved));
+  }
+}
+
 TEST(DeadBand, RisingHalvesAtOneInputIdentifyNothing) {
   const std::vector<control::HalfCycle> rising{{10.0, 4.0}, {10.0, 4.0}, {10.0, 4.0}};
   EXPECT_FALSE(control::identify_with_dead_input(rising, 24.0).has_value());

@@ -131,12 +131,20 @@ TEST(FieldClasses, FirstOrderDrawsStayInTheBandAsOnOffKeepsItInEveryDraw) {
   }
 }
 
-// Towers and pits are not there yet (docs/algorithm.md, "Results"): the out-of-band time meets
-// its budget in all but a few draws (without the envelope, in about a third of the pits and a
-// tenth of the towers), and the level stays within a quarter band in most.
+// Towers and pits: the out-of-band time meets its budget in all but a few draws, and the level
+// stays within a quarter band in most. On towers that is the envelope's doing (without it, a
+// tenth meet the budget); on pits, whose integrating model is corrected from the drift each
+// time the level reaches a switch, the correction alone brings most of them back.
 TEST(FieldClasses, TowersAndPitsMeetTheOutOfBandBudgetInAlmostEveryDrawAndTheDepthInMost) {
-  for (const auto field_class : {FieldClass::kTowers, FieldClass::kPits}) {
-    const auto summary = sim::run_field_sweep(field_class, 300, 1);
+  struct Expected {
+    FieldClass field_class;
+    std::size_t depth;
+    std::size_t band_time_without_at_most;
+    std::size_t band_time_without_at_least;
+  };
+  for (const auto& expected : {Expected{FieldClass::kTowers, 285U, 150U, 0U},
+                               Expected{FieldClass::kPits, 297U, 300U, 200U}}) {
+    const auto summary = sim::run_field_sweep(expected.field_class, 300, 1);
     std::size_t band_time = 0;
     std::size_t depth = 0;
     std::size_t band_time_without = 0;
@@ -145,9 +153,11 @@ TEST(FieldClasses, TowersAndPitsMeetTheOutOfBandBudgetInAlmostEveryDrawAndTheDep
       depth += c.excursion_met() ? 1U : 0U;
       band_time_without += c.without_envelope().out_of_band_met() ? 1U : 0U;
     }
-    EXPECT_GE(band_time, 297U) << enum_name(field_class);
-    EXPECT_GE(depth, 255U) << enum_name(field_class);
-    EXPECT_LT(band_time_without, 150U) << enum_name(field_class);
+    const auto name = enum_name(expected.field_class);
+    EXPECT_GE(band_time, 297U) << name;
+    EXPECT_GE(depth, expected.depth) << name;
+    EXPECT_LE(band_time_without, expected.band_time_without_at_most) << name;
+    EXPECT_GE(band_time_without, expected.band_time_without_at_least) << name;
   }
 }
 

@@ -31,6 +31,35 @@ TEST(AlarmFloatDefaults, PushTheLevelBackWithAllThePumpHasAndNeverFurtherPastThe
   EXPECT_EQ(daemon::default_alarm_output(Duty::kFill, false, range), 9.0);
 }
 
+// The lift-station pit of issue 31: identified as what it is (integrating, with the dead input
+// nobody configured), the six quiet hours held without an exit, and every inflow step of the
+// day answered from the drift to a switch, without learning from the full range again.
+TEST(LiftStationPit, IsHeldAsAnIntegratingPlantAndEachInflowStepIsCorrectedWithoutRelearning) {
+  const Scenario s = shipped("lift-station-pit");
+  const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
+  const RunResult onoff = sim::run(s, ControllerKind::kOnOff);
+  const RunResult pi = sim::run(s, ControllerKind::kPi);
+  ASSERT_TRUE(adaptive.learned.has_value());
+  EXPECT_TRUE(adaptive.learned->integrating());
+  EXPECT_NEAR(adaptive.learned->dead_input, 2.0, 0.02);
+  EXPECT_NEAR(adaptive.learned->mu_star, 3.6, 0.02);  // 2 V + 0.2/1.0 of the 8 V above it
+  EXPECT_EQ(adaptive.spurious_exits, 0U);
+  EXPECT_EQ(adaptive.resets, 0U);
+  ASSERT_TRUE(adaptive.time_to_constant.has_value());
+  for (const auto& change : adaptive.events) {
+    if (change.t > *adaptive.time_to_constant) {
+      EXPECT_NE(change.phase, "initializing") << change.t;
+      EXPECT_NE(change.phase, "reidentifying") << change.t;
+    }
+  }
+  EXPECT_TRUE(adaptive.ended_constant);
+  EXPECT_LE(adaptive.out_of_band, onoff.out_of_band + 60.0);
+  EXPECT_LE(adaptive.max_excursion_band, 0.25);
+  EXPECT_LT(adaptive.energy_J, onoff.energy_J);
+  EXPECT_LE(adaptive.energy_J, 1.10 * pi.energy_J);
+  EXPECT_GE(adaptive.constant_time, 0.75 * s.duration);
+}
+
 // Whatever a shipped scenario shows, the adaptive controller ends it holding a constant
 // output, was never blind, and beat on-off's energy.
 TEST(ShippedScenarios, EveryOneEndsAtConstantOutputNeverBlindAndBelowOnOffsEnergy) {

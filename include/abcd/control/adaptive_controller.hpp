@@ -190,6 +190,11 @@ class AdaptiveController final : public Controller {
   // at_point: the level is at the switching point (it just left the band), so the half that
   // begins is a measurement.
   void handle_disturbance(Seconds t, Edge crossed, bool at_point = true);
+  [[nodiscard]] std::optional<double> balancing_input(Seconds t, Edge crossed) const;
+  [[nodiscard]] bool correct_integrating(Seconds t, Edge crossed);
+  void remeasure_at_far_switch(Seconds t, Edge reached);
+  // Adds what the output applied since the last event did to the drift reference.
+  void account_input(Seconds t);
   // The envelope: an exit starts its clock, a confirmed band stops it.
   void track_excursion(Seconds t, SwitchState previous, SwitchState switches, bool chatter);
   // The switch confirms the band: what the return says of the phase's output.
@@ -278,6 +283,23 @@ class AdaptiveController final : public Controller {
   std::optional<ConstantExit> last_exit_;
   std::optional<std::pair<double, double>> mu_bracket_;
   Edge correcting_from_ = Edge::kLower;
+  // An integrating model only: the level was at the switching point `side` at `since`, and
+  // the plant has had `input_seconds` (∫ effective output dt) since. Back at a switching
+  // point, the μ* that balances the plant follows (balancing_input).
+  struct DriftReference {
+    Seconds since = 0.0;
+    Edge side = Edge::kLower;
+    double input_seconds = 0.0;
+  };
+  std::optional<DriftReference> drift_;
+  // The drift that the correction under way was computed from: its time, ∫u dt, crossings.
+  struct DriftBalance {
+    Seconds time = 0.0;
+    double input_seconds = 0.0;
+    double crossings = 0.0;
+  };
+  std::optional<DriftBalance> correction_drift_;
+  Seconds last_event_ = 0.0;
 
   // The level out of the band at `side` since `since`; forced once the envelope holds the
   // full range toward the band.

@@ -108,6 +108,15 @@ struct LearnedModel {
 [[nodiscard]] std::optional<LearnedModel> identify_with_dead_input(
     std::span<const HalfCycle> rising, Seconds pump_off_fall);
 
+// The integrating limit of identify_with_dead_input: a pit whose inflow does not depend on
+// the level, emptied by a pump that moves nothing below its dead input. Each rising half
+// crosses the band at a rate in proportion to how far its input lies above μ*, so its
+// reciprocal duration is a line in u, 1/t⁺ = (u − μ*)/E with E the crossing effort; two
+// inputs fix it, a third checks it. The pump-off fall then gives the input that acted,
+// d = μ* − E/t⁻. Empty when the rising halves do not lie on one line to a few percent.
+[[nodiscard]] std::optional<LearnedModel> identify_integrating_with_dead_input(
+    std::span<const HalfCycle> rising, Seconds pump_off_fall);
+
 // A dead band under the wide cycle's fall only: that fall ran with the pump moving nothing
 // at an input that is not what was applied, the narrow cycle's fall (at a higher input) felt
 // the pump. The narrow cycle gives μ* and δ* for any T (estimate_from_cycle); T is where

@@ -83,6 +83,7 @@ struct RunResult {
   std::uint64_t envelope_interventions = 0;
   // Exits from the constant phase with nothing changed in the plant since it was entered.
   std::uint64_t spurious_exits = 0;
+  std::vector<Seconds> spurious_exit_times;  // when each of them happened
   bool ended_in_band = false;
   // Time in the constant phase while a switch said the level was outside the band (both
   // switches wet or both dry): output held with nothing watching. 0 is the requirement.
