@@ -850,9 +850,15 @@ void AdaptiveController::fall_back(Seconds t) {
   if (direction == Direction::kHolding) {
     direction = correcting_from_ == Edge::kLower ? Direction::kRising : Direction::kFalling;
   }
+  // A one-cycle re-identification that missed keeps the last good model as its start: a
+  // learning around its μ* at twice the amplitude that missed. Only when that one's waits run
+  // out too has the plant changed beyond it, and the full range starts again.
+  const bool from_reidentification = phase_ == Phase::kReidentifying && model_.has_value();
+  const double mu = from_reidentification ? clamp_working(mu_) : mu0_;
+  const double delta = from_reidentification ? std::min(2.0 * delta_, delta0_) : delta0_;
   provisional_model_.reset();
   narrowest_delta_ = kNever;
-  begin_learning(Phase::kInitializing, mu0_, delta0_);
+  begin_learning(Phase::kInitializing, mu, delta);
   begin_half(t, direction, false);
 }
 

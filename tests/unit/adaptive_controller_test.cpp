@@ -182,6 +182,29 @@ TEST(AdaptiveController, EveryWaitForASwitchEndsInFullRangeOnOff) {
   EXPECT_EQ(controller.output(), range.max);
 }
 
+// A one-cycle re-identification that misses its switch twice keeps the model as its start: it
+// learns again around μ* at twice the amplitude that missed, and only when that misses too is
+// the plant taken to have changed beyond it, and the full range used.
+TEST(AdaptiveController, AReidentificationThatMissesTwiceLearnsAroundItsModelBeforeTheFullRange) {
+  const ActuatorRange range{0.0, 10.0};
+  AdaptiveController controller(range, {});
+  controller.start_warm(0.0, {true, false}, {5.0, 0.5, 54.0, 0.0});
+  controller.on_deadline(controller.next_deadline());
+  ASSERT_EQ(controller.phase(), Phase::kReidentifying);
+  const double widened = controller.delta();
+  controller.on_deadline(controller.next_deadline());
+  EXPECT_EQ(controller.phase(), Phase::kInitializing);
+  EXPECT_EQ(controller.resets(), 1U);
+  EXPECT_DOUBLE_EQ(controller.mu(), 5.0);
+  EXPECT_DOUBLE_EQ(controller.delta(), 2.0 * widened);
+  EXPECT_DOUBLE_EQ(controller.output(), 5.0 - 2.0 * widened);
+  const Seconds deadline = controller.next_deadline();
+  ASSERT_TRUE(std::isfinite(deadline));
+  controller.on_deadline(deadline);
+  EXPECT_EQ(controller.resets(), 2U);
+  EXPECT_EQ(controller.output(), range.min);
+}
+
 // The daemon's warm start after the level drained below the band while it was stopped,
 // with a stored δ* 10 % smaller than the plant's: μ* + κδ* settles the level short of the
 // upper switch. The widened amplitude reaches it, and the learning is kept.
