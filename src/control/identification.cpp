@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 
 namespace abcd::control {
 namespace {
@@ -38,6 +39,34 @@ Seconds exponential_time(Seconds T, double distance_start, double distance_end) 
   return T * std::log(distance_start / distance_end);
 }
 
+// Weighted least squares of y = slope·x + intercept.
+class LineFit {
+ public:
+  void add(double x, double y, double weight = 1.0) {
+    w_ += weight;
+    wx_ += weight * x;
+    wxx_ += weight * x * x;
+    wy_ += weight * y;
+    wxy_ += weight * x * y;
+  }
+  struct Line {
+    double slope = 0.0;
+    double intercept = 0.0;
+  };
+  [[nodiscard]] std::optional<Line> solve() const {
+    const double det = w_ * wxx_ - wx_ * wx_;
+    if (!(det > 0.0)) return std::nullopt;
+    return Line{(w_ * wxy_ - wx_ * wy_) / det, (wxx_ * wy_ - wx_ * wxy_) / det};
+  }
+
+ private:
+  double w_ = 0.0;
+  double wx_ = 0.0;
+  double wxx_ = 0.0;
+  double wy_ = 0.0;
+  double wxy_ = 0.0;
+};
+
 // For a given T, each rising half gives δ* = a·(u − μ*) with a = tanh(t⁺/2T), a line in
 // (μ*, δ*). Their least-squares point, judged by how well it predicts the measured
 // durations (relative RMS error): the lines alone nearly coincide as T → 0, where any
@@ -49,25 +78,16 @@ struct RisingFit {
 };
 
 RisingFit fit_rising(std::span<const HalfCycle> rising, Seconds T) {
-  double n = 0.0;
-  double sum_a = 0.0;
-  double sum_aa = 0.0;
-  double sum_b = 0.0;
-  double sum_ab = 0.0;
+  LineFit line;  // a·μ* + δ* = a·u: a line in a
   for (const HalfCycle& half : rising) {
     const double a = std::tanh(half.duration / (2.0 * T));
-    const double b = a * half.input;  // a·μ* + δ* = a·u
-    n += 1.0;
-    sum_a += a;
-    sum_aa += a * a;
-    sum_b += b;
-    sum_ab += a * b;
+    line.add(a, a * half.input);
   }
-  const double det = sum_aa * n - sum_a * sum_a;
   RisingFit fit;
-  if (!(det > 0.0)) return fit;
-  fit.mu_star = (sum_ab * n - sum_a * sum_b) / det;
-  fit.delta_star = (sum_aa * sum_b - sum_a * sum_ab) / det;
+  const auto solved = line.solve();
+  if (!solved) return fit;
+  fit.mu_star = solved->slope;
+  fit.delta_star = solved->intercept;
   if (!(fit.delta_star > 0.0)) return fit;
   double squares = 0.0;
   for (const HalfCycle& half : rising) {
@@ -77,7 +97,7 @@ RisingFit fit_rising(std::span<const HalfCycle> rising, Seconds T) {
     const double miss = (predicted - half.duration) / half.duration;
     squares += miss * miss;
   }
-  fit.disagreement = std::sqrt(squares / n);
+  fit.disagreement = std::sqrt(squares / static_cast<double>(rising.size()));
   return fit;
 }
 
@@ -278,26 +298,15 @@ std::optional<LearnedModel> identify_integrating_with_dead_input(std::span<const
   }
   // The line 1/t = a·u + b by least squares on relative errors: each rate weighted by its
   // duration squared, so that a slow half counts as much as a fast one.
-  double sum_w = 0.0;
-  double sum_wu = 0.0;
-  double sum_wuu = 0.0;
-  double sum_wr = 0.0;
-  double sum_wur = 0.0;
+  LineFit line;
   for (const HalfCycle& half : rising) {
     if (!(half.duration > 0.0) || !std::isfinite(half.duration)) return std::nullopt;
-    const double rate = 1.0 / half.duration;
-    const double w = half.duration * half.duration;
-    sum_w += w;
-    sum_wu += w * half.input;
-    sum_wuu += w * half.input * half.input;
-    sum_wr += w * rate;
-    sum_wur += w * half.input * rate;
+    line.add(half.input, 1.0 / half.duration, half.duration * half.duration);
   }
-  const double det = sum_w * sum_wuu - sum_wu * sum_wu;
-  if (!(det > 0.0)) return std::nullopt;
-  const double slope = (sum_w * sum_wur - sum_wu * sum_wr) / det;
-  const double intercept = (sum_wuu * sum_wr - sum_wu * sum_wur) / det;
-  if (!(slope > 0.0)) return std::nullopt;
+  const auto solved = line.solve();
+  if (!solved || !(solved->slope > 0.0)) return std::nullopt;
+  const double slope = solved->slope;
+  const double intercept = solved->intercept;
   LearnedModel model;
   model.time_constant = kNever;
   model.crossing_effort = 1.0 / slope;
