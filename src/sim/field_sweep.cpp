@@ -185,9 +185,22 @@ Scenario steps(std::mt19937_64& random, std::size_t index) {
   return s;
 }
 
+// From the first change of the plant back to constant output; none (not counted) when the
+// constant phase held through it until the next change: nothing to recover from.
 Seconds recovery_after_first_change(const Scenario& s, const RunResult& run) {
   if (s.events.empty()) return kNever;
   const Seconds change = s.events.front().t;
+  const Seconds next_change = s.events.size() > 1 ? s.events[1].t : kNever;
+  std::string phase_at_change;
+  Seconds next_phase_change = kNever;
+  for (const auto& event : run.events) {
+    if (event.t > change) {
+      next_phase_change = event.t;
+      break;
+    }
+    phase_at_change = event.phase;
+  }
+  if (phase_at_change == "constant" && next_phase_change >= next_change) return kNever;
   for (const Seconds entry : run.constant_entries) {
     if (entry >= change) return entry - change;
   }
@@ -329,6 +342,7 @@ nlohmann::json to_json(const FieldSummary& summary) {
   Misses missed;
   Misses missed_without;
   std::vector<double> recovery_ratios;
+  const FieldCase* slowest_recovery = nullptr;
   const FieldCase* worst = nullptr;
   nlohmann::json failures = nlohmann::json::array();
   FlowErrors flows;
@@ -339,6 +353,11 @@ nlohmann::json to_json(const FieldSummary& summary) {
     missed_without.add(c.without_envelope());
     if (std::isfinite(c.recovery) && std::isfinite(c.time_to_constant)) {
       recovery_ratios.push_back(c.recovery / c.time_to_constant);
+      if (slowest_recovery == nullptr ||
+          c.recovery / c.time_to_constant >
+              slowest_recovery->recovery / slowest_recovery->time_to_constant) {
+        slowest_recovery = &c;
+      }
     }
     if (worst == nullptr || badness(c) > badness(*worst)) worst = &c;
     if (!c.met() && failures.size() < 20) failures.push_back(failure(c));
@@ -363,7 +382,8 @@ nlohmann::json to_json(const FieldSummary& summary) {
       recovery_ratios.empty()
           ? nlohmann::json(nullptr)
           : nlohmann::json({{"median", recovery_ratios[recovery_ratios.size() / 2]},
-                            {"max", recovery_ratios.back()}});
+                            {"max", recovery_ratios.back()},
+                            {"max_index", slowest_recovery->index}});
   if (worst != nullptr) {
     out["worst"] = {{"index", worst->index},
                     {"max_excursion_band", worst->max_excursion_band},
