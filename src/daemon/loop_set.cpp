@@ -34,10 +34,16 @@ std::optional<bool> read_switch(const SwitchSignal& s, const can::Frame& frame) 
 }
 
 std::string constant_phase_message(const control::LearnedModel& model) {
-  std::array<char, 128> text{};
-  const int n = std::snprintf(text.data(), text.size(),
-                              "phase constant: u = mu* = %.3f, learned delta* = %.3f, T = %.2f s",
-                              model.mu_star, model.delta_star, model.time_constant);
+  std::array<char, 160> text{};
+  const int n =
+      model.integrating()
+          ? std::snprintf(text.data(), text.size(),
+                          "phase constant: u = mu* = %.3f, T = integrating (crossing effort "
+                          "%.1f), dead input %.3f",
+                          model.mu_star, model.crossing_effort, model.dead_input)
+          : std::snprintf(text.data(), text.size(),
+                          "phase constant: u = mu* = %.3f, learned delta* = %.3f, T = %.2f s",
+                          model.mu_star, model.delta_star, model.time_constant);
   return n > 0 ? std::string(text.data()) : std::string("phase constant");
 }
 
