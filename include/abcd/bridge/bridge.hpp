@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "abcd/can/frame.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 #include "abcd/daemon/frames.hpp"
 
 namespace abcd::bridge {

@@ -15,7 +15,7 @@
 #include <string>
 
 #include "abcd/can/frame.hpp"
-#include "abcd/util/enum_names.hpp"
+#include "abcd/core/enum_names.hpp"
 
 namespace abcd::can {
 

@@ -20,9 +20,9 @@
 #include "abcd/canopen/object_dictionary.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/canopen/sdo_server.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/enum_names.hpp"
+#include "abcd/core/types.hpp"
 #include "abcd/protocol/objects.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::canopen {
 

@@ -10,11 +10,11 @@
 #include <string>
 #include <vector>
 
-#include "abcd/control/types.hpp"
+#include "abcd/core/enum_names.hpp"
+#include "abcd/core/types.hpp"
 #include "abcd/protocol/frames.hpp"
 #include "abcd/protocol/identifiers.hpp"
 #include "abcd/protocol/objects.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::canopen {
 

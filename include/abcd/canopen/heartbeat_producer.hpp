@@ -8,7 +8,7 @@
 
 #include "abcd/can/frame.hpp"
 #include "abcd/canopen/protocol.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::canopen {
 

@@ -31,7 +31,7 @@
 #include "abcd/canopen/emcy.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/canopen/sdo_client.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::canopen {
 

@@ -11,7 +11,7 @@
 #include "abcd/can/frame.hpp"
 #include "abcd/canopen/object_dictionary.hpp"
 #include "abcd/canopen/protocol.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::canopen {
 

@@ -13,7 +13,7 @@
 #include <string_view>
 #include <vector>
 
-#include "abcd/util/enum_names.hpp"
+#include "abcd/core/enum_names.hpp"
 
 namespace abcd::config {
 
@@ -59,7 +59,7 @@ class YamlMap {
   [[nodiscard]] bool boolean_or(std::string_view key, bool fallback);
   [[nodiscard]] std::string string(std::string_view key);
   [[nodiscard]] std::string string_or(std::string_view key, std::string fallback);
-  // One of the names in the enum's table (abcd/util/enum_names.hpp).
+  // One of the names in the enum's table (abcd/core/enum_names.hpp).
   template <NamedEnum Enum>
   [[nodiscard]] Enum enum_or(std::string_view key, Enum fallback) {
     const std::string name = string_or(key, std::string(enum_name(fallback)));

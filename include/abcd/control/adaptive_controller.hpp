@@ -38,7 +38,7 @@
 
 #include "abcd/control/controller.hpp"
 #include "abcd/control/identification.hpp"
-#include "abcd/util/enum_names.hpp"
+#include "abcd/core/enum_names.hpp"
 
 namespace abcd::control {
 

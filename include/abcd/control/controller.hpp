@@ -5,7 +5,7 @@
 // wants applied, and wakes it again no later than next_deadline().
 #pragma once
 
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::control {
 

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "abcd/control/identification.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::control {
 

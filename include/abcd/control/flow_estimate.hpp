@@ -15,7 +15,7 @@
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/identification.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::control {
 

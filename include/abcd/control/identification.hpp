@@ -17,8 +17,8 @@
 #include <optional>
 #include <span>
 
-#include "abcd/control/types.hpp"
-#include "abcd/util/enum_names.hpp"
+#include "abcd/core/enum_names.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::control {
 

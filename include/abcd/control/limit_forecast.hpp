@@ -14,7 +14,7 @@
 #include <optional>
 
 #include "abcd/control/flow_estimate.hpp"
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::control {
 

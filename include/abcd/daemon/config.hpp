@@ -13,10 +13,10 @@
 #include "abcd/can/signal.hpp"
 #include "abcd/canopen/configuration.hpp"
 #include "abcd/canopen/eds.hpp"
+#include "abcd/core/enum_names.hpp"
 #include "abcd/daemon/loop.hpp"
 #include "abcd/protocol/frames.hpp"
 #include "abcd/protocol/identifiers.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::daemon {
 

@@ -17,9 +17,9 @@
 #include "abcd/control/float_diagnosis.hpp"
 #include "abcd/control/flow_estimate.hpp"
 #include "abcd/control/limit_forecast.hpp"
+#include "abcd/core/enum_names.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/protocol/values.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::daemon {
 

@@ -13,7 +13,7 @@
 #include <string>
 #include <string_view>
 
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::plant {
 

@@ -3,7 +3,7 @@
 
 #include <cstdint>
 
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::plant {
 

@@ -6,7 +6,7 @@
 #include <deque>
 #include <random>
 
-#include "abcd/control/types.hpp"
+#include "abcd/core/types.hpp"
 
 namespace abcd::plant {
 

@@ -10,7 +10,7 @@
 #include <cstdint>
 #include <string_view>
 
-#include "abcd/util/enum_names.hpp"
+#include "abcd/core/enum_names.hpp"
 
 namespace abcd::protocol {
 

@@ -12,9 +12,9 @@
 #include <string>
 #include <vector>
 
+#include "abcd/core/enum_names.hpp"
 #include "abcd/sim/flow_check.hpp"
 #include "abcd/sim/scenario.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::sim {
 

@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
+#include "abcd/core/enum_names.hpp"
 #include "abcd/plant/plant.hpp"
 #include "abcd/plant/power.hpp"
 #include "abcd/plant/switches.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::sim {
 

@@ -10,9 +10,9 @@
 #include <vector>
 
 #include "abcd/control/identification.hpp"
+#include "abcd/core/enum_names.hpp"
 #include "abcd/sim/flow_check.hpp"
 #include "abcd/sim/scenario.hpp"
-#include "abcd/util/enum_names.hpp"
 
 namespace abcd::sim {
 

@@ -1,4 +1,5 @@
-// Vocabulary shared by the controllers, the plant models and the simulator.
+// Vocabulary shared by every layer (the controllers, the plant models, CANopen, the daemon,
+// the bridge and the simulator), below all of them: time, the switches, duty, actuator range.
 //
 // Time is a monotonic timeline in seconds (a double): the controllers never read a clock,
 // they are handed the time of each event. The origin is arbitrary; only differences matter.
@@ -11,7 +12,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "abcd/util/enum_names.hpp"
+#include "abcd/core/enum_names.hpp"
 
 namespace abcd {
 
