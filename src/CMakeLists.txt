@@ -45,7 +45,7 @@ add_library(abcd
   sim/sweep.cpp
   sim/field_sweep.cpp
   util/clock.cpp
-  util/exit_codes.cpp
+  programs/exit_codes.cpp
   util/posix.cpp
   util/reactor.cpp
 )

@@ -24,15 +24,15 @@
 #include "abcd/daemon/socket_bus.hpp"
 #include "abcd/daemon/state_file.hpp"
 #include "abcd/daemon/state_store.hpp"
-#include "abcd/util/exit_codes.hpp"
+#include "abcd/programs/exit_codes.hpp"
 #include "abcd/util/posix.hpp"
 #include "abcd/util/reactor.hpp"
 
 namespace {
 
-using abcd::util::kExitData;
-using abcd::util::kExitTempFail;
-using abcd::util::kExitUsage;
+using abcd::programs::kExitData;
+using abcd::programs::kExitTempFail;
+using abcd::programs::kExitUsage;
 constexpr const char* kDefaultConfig = "/etc/abcd/abcd.yaml";
 constexpr std::initializer_list<int> kHandledSignals = {SIGINT, SIGTERM, SIGHUP};
 
@@ -240,7 +240,7 @@ int main(int argc, char** argv) {
   const auto given = [](const std::optional<std::string>& value) {
     return value && !value->empty();
   };
-  return abcd::util::exit_code_of("abcd", [&] {
+  return abcd::programs::exit_code_of("abcd", [&] {
     if (*check_option) return check_config(given(check) ? *check : config);
     if (*show_option) {
       return show_state(given(show) ? *show : state_path(abcd::daemon::load_daemon_config(config)));

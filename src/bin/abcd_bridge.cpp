@@ -12,7 +12,7 @@
 
 #include "abcd/bridge/bridge.hpp"
 #include "abcd/bridge/service.hpp"
-#include "abcd/util/exit_codes.hpp"
+#include "abcd/programs/exit_codes.hpp"
 #include "abcd/util/reactor.hpp"
 
 namespace {
@@ -43,13 +43,13 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : abcd::util::kExitUsage;
+    return app.exit(e) == 0 ? 0 : abcd::programs::kExitUsage;
   }
   if (verbose) spdlog::set_level(spdlog::level::debug);
   // The journal (or a file) sees each line when it happens, not when a buffer fills.
   spdlog::flush_on(spdlog::level::debug);
   mosquitto_lib_init();
-  const int code = abcd::util::exit_code_of("abcd-bridge", [&] {
+  const int code = abcd::programs::exit_code_of("abcd-bridge", [&] {
     const auto config = abcd::bridge::load_bridge_config(path);
     if (!check_only) return run(config);
     std::cout << path << ": ok, " << config.loops.size() << " loop(s)\n";

@@ -15,10 +15,10 @@
 
 #include "abcd/can/socket.hpp"
 #include "abcd/canopen/cia401_device.hpp"
+#include "abcd/programs/exit_codes.hpp"
 #include "abcd/protocol/identifiers.hpp"
 #include "abcd/sim/emulator.hpp"
 #include "abcd/util/clock.hpp"
-#include "abcd/util/exit_codes.hpp"
 #include "abcd/util/reactor.hpp"
 
 namespace {
@@ -249,7 +249,7 @@ int main(int argc, char** argv) {
       throw CLI::RequiredError(o.scenario.empty() ? "scenario" : "--interface");
     }
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : abcd::util::kExitUsage;
+    return app.exit(e) == 0 ? 0 : abcd::programs::kExitUsage;
   }
   if (eds) {
     abcd::canopen::Cia401Options device;
@@ -259,5 +259,5 @@ int main(int argc, char** argv) {
     std::cout << module.eds();
     return 0;
   }
-  return abcd::util::exit_code_of("abcd-plant", [&] { return run(o); });
+  return abcd::programs::exit_code_of("abcd-plant", [&] { return run(o); });
 }

@@ -4,16 +4,16 @@
 #include <fstream>
 #include <iostream>
 
+#include "abcd/programs/exit_codes.hpp"
 #include "abcd/sim/field_sweep.hpp"
 #include "abcd/sim/plot.hpp"
 #include "abcd/sim/report.hpp"
 #include "abcd/sim/simulator.hpp"
 #include "abcd/sim/sweep.hpp"
-#include "abcd/util/exit_codes.hpp"
 
 namespace {
 
-using abcd::util::kExitUsage;
+using abcd::programs::kExitUsage;
 
 // The names of an option's choices, and "all".
 template <typename Names>
@@ -193,6 +193,6 @@ int main(int argc, char** argv) {
     }
     return simulate(abcd::sim::load_scenario(scenario), controller, json, trace, plot);
   } catch (...) {
-    return abcd::util::report_exception("abcd-sim");
+    return abcd::programs::report_exception("abcd-sim");
   }
 }

@@ -1,4 +1,4 @@
-#include "abcd/util/exit_codes.hpp"
+#include "abcd/programs/exit_codes.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,7 +9,7 @@
 #include "abcd/can/socket.hpp"
 #include "abcd/config/yaml_reader.hpp"
 
-namespace abcd::util {
+namespace abcd::programs {
 namespace {
 
 // The code exit_code_of gives for what `body` throws, and what it printed.
@@ -55,4 +55,4 @@ TEST(ExitCodes, AnythingElseIsExSoftware) {
 }
 
 }  // namespace
-}  // namespace abcd::util
+}  // namespace abcd::programs

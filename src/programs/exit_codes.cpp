@@ -1,4 +1,4 @@
-#include "abcd/util/exit_codes.hpp"
+#include "abcd/programs/exit_codes.hpp"
 
 #include <exception>
 #include <iostream>
@@ -6,7 +6,7 @@
 #include "abcd/can/socket.hpp"
 #include "abcd/config/yaml_reader.hpp"
 
-namespace abcd::util {
+namespace abcd::programs {
 namespace {
 
 int code_of_current_exception(const char*& what) {
@@ -47,4 +47,4 @@ int exit_code_of(const char* program, const std::function<int()>& body) {
   }
 }
 
-}  // namespace abcd::util
+}  // namespace abcd::programs

@@ -1,13 +1,14 @@
 // The exit codes of abcd, abcd-plant, abcd-sim and abcd-bridge (sysexits.h), and the one mapping
 // from what a program throws to its code: a configuration error is EX_CONFIG, a CAN interface that
 // cannot be used EX_UNAVAILABLE, anything else EX_SOFTWARE.
+// Beside the programs, above every layer: it knows the errors of can and config.
 #pragma once
 
 #include <sysexits.h>
 
 #include <functional>
 
-namespace abcd::util {
+namespace abcd::programs {
 
 inline constexpr int kExitUsage = EX_USAGE;              // 64: the command line
 inline constexpr int kExitData = EX_DATAERR;             // 65: an unusable input file
@@ -22,4 +23,4 @@ inline constexpr int kExitConfig = EX_CONFIG;            // 78: configuration or
 // Runs `body` and returns its exit code, or report_exception's for what it throws.
 [[nodiscard]] int exit_code_of(const char* program, const std::function<int()>& body);
 
-}  // namespace abcd::util
+}  // namespace abcd::programs
