@@ -46,3 +46,10 @@ add_executable(abcd_allocation_tests steady_allocation_test.cpp)
 target_link_libraries(abcd_allocation_tests PRIVATE abcd::abcd GTest::gtest_main spdlog::spdlog
                                                     abcd_options)
 gtest_discover_tests(abcd_allocation_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# No include from a layer to one it may not use (cmake/layers.cmake): the check the build
+# runs before the layers compile, here as a test too.
+add_test(NAME layers.includes
+         COMMAND ${CMAKE_COMMAND} -DABCD_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -P ${PROJECT_SOURCE_DIR}/cmake/check-layers.cmake)
+set_tests_properties(layers.includes PROPERTIES LABELS unit)

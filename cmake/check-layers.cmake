@@ -1,0 +1,90 @@
+# Fails when a file of a layer includes a layer it may not use (cmake/layers.cmake): above it,
+# beside it, or unknown. Every file under src/LAYER and include/abcd/LAYER belongs to LAYER
+# (src/bin, the programs, may include any layer); a header may include what the layer's
+# PUBLIC layers reach, a source what its PRIVATE layers reach too.
+#
+#   cmake -DABCD_SOURCE_DIR=DIR [-DABCD_STAMP=FILE] -P cmake/check-layers.cmake
+#
+# Run at every build (before the layers compile) and by CTest (layers.includes). ABCD_STAMP,
+# when given, is touched when the check passes.
+cmake_minimum_required(VERSION 3.25)
+if(NOT ABCD_SOURCE_DIR)
+  message(FATAL_ERROR "usage: cmake -DABCD_SOURCE_DIR=DIR -P check-layers.cmake")
+endif()
+include(${CMAKE_CURRENT_LIST_DIR}/layers.cmake)
+
+abcd_layer_table_errors(errors)
+
+# The line of an include, for the message: the newlines before its first occurrence.
+function(line_of file text out)
+  file(READ ${file} content)
+  string(FIND "${content}" "${text}" at)
+  string(SUBSTRING "${content}" 0 ${at} before)
+  string(REGEX MATCHALL "\n" newlines "${before}")
+  list(LENGTH newlines count)
+  math(EXPR line "${count} + 1")
+  set(${out} ${line} PARENT_SCOPE)
+endfunction()
+
+set(include_regex "^[ \t]*#[ \t]*include[ \t]*[<\"]abcd/([A-Za-z0-9_]+)/")
+set(checked 0)
+foreach(root src include/abcd)
+  file(GLOB dirs LIST_DIRECTORIES true RELATIVE ${ABCD_SOURCE_DIR}/${root}
+       ${ABCD_SOURCE_DIR}/${root}/*)
+  foreach(layer IN LISTS dirs)
+    if(NOT IS_DIRECTORY ${ABCD_SOURCE_DIR}/${root}/${layer} OR (root STREQUAL "src" AND layer STREQUAL "bin"))
+      continue()
+    endif()
+    if(NOT layer IN_LIST ABCD_LAYERS)
+      list(APPEND errors "${root}/${layer}: not a layer of cmake/layers.cmake")
+      continue()
+    endif()
+    abcd_layer_reach(${layer} header header_reach)
+    abcd_layer_reach(${layer} source source_reach)
+    file(GLOB_RECURSE files RELATIVE ${ABCD_SOURCE_DIR} ${ABCD_SOURCE_DIR}/${root}/${layer}/*)
+    foreach(file IN LISTS files)
+      if(root STREQUAL "include/abcd" OR file MATCHES "\\.(h|hpp)$")
+        set(kind header)  # a private header in src/LAYER is included by the layer's sources
+        set(reach ${header_reach})
+        if(root STREQUAL "src")
+          set(reach ${source_reach})
+        endif()
+      else()
+        set(kind source)
+        set(reach ${source_reach})
+      endif()
+      math(EXPR checked "${checked} + 1")
+      file(STRINGS ${ABCD_SOURCE_DIR}/${file} includes REGEX "${include_regex}")
+      foreach(include IN LISTS includes)
+        string(REGEX MATCH "${include_regex}" _ "${include}")
+        set(used ${CMAKE_MATCH_1})
+        if(used STREQUAL layer OR used IN_LIST reach)
+          continue()
+        endif()
+        line_of(${ABCD_SOURCE_DIR}/${file} "${include}" line)
+        string(STRIP "${include}" include)
+        if(NOT used IN_LIST ABCD_LAYERS)
+          set(why "${used} is not a layer")
+        else()
+          set(allowed ${layer} ${reach})
+          list(JOIN allowed ", " allowed)
+          set(why "a ${kind} of ${layer} may include only ${allowed}")
+        endif()
+        list(APPEND errors "${file}:${line}: ${include}: ${why} (cmake/layers.cmake)")
+      endforeach()
+    endforeach()
+  endforeach()
+endforeach()
+
+if(errors)
+  foreach(error IN LISTS errors)
+    message(NOTICE "${error}")
+  endforeach()
+  list(LENGTH errors count)
+  message(FATAL_ERROR "${count} wrong include(s): a layer includes only itself and the layers "
+                      "that cmake/layers.cmake lets it use (docs/architecture.md, \"Layers\")")
+endif()
+message(STATUS "layers: ${checked} files, every include within its layer's reach")
+if(ABCD_STAMP)
+  file(TOUCH ${ABCD_STAMP})
+endif()
