@@ -82,7 +82,7 @@ if(errors)
   endforeach()
   list(LENGTH errors count)
   message(FATAL_ERROR "${count} wrong include(s): a layer includes only itself and the layers "
-                      "that cmake/layers.cmake lets it use (docs/architecture.md, \"Layers\")")
+                      "that cmake/layers.cmake lets it use (docs/architecture.md, \"Layers, libraries and targets\")")
 endif()
 message(STATUS "layers: ${checked} files, every include within its layer's reach")
 if(ABCD_STAMP)
