@@ -81,7 +81,7 @@ if(errors)
     message(NOTICE "${error}")
   endforeach()
   list(LENGTH errors count)
-  message(FATAL_ERROR "${count} wrong include(s): a layer includes only itself and the layers "
+  message(FATAL_ERROR "${count} error(s): a layer includes only itself and the layers "
                       "that cmake/layers.cmake lets it use (docs/architecture.md, \"Layers, libraries and targets\")")
 endif()
 message(STATUS "layers: ${checked} files, every include within its layer's reach")

@@ -4,6 +4,7 @@
 include(${PROJECT_SOURCE_DIR}/cmake/layers.cmake)
 abcd_layer_table_errors(ABCD_LAYER_TABLE_ERRORS)
 if(ABCD_LAYER_TABLE_ERRORS)
+  list(JOIN ABCD_LAYER_TABLE_ERRORS "\n" ABCD_LAYER_TABLE_ERRORS)
   message(FATAL_ERROR "${ABCD_LAYER_TABLE_ERRORS}")
 endif()
 
