@@ -35,6 +35,8 @@ struct Options {
   double speed = 1.0;
   double duration = 0.0;
   abcd::canopen::Cia401Profile profile = abcd::canopen::Cia401Profile::kFull;
+  bool run_enable = false;
+  bool drive_feedback = false;
 };
 
 // Writes the emulator's samples to `path` as CSV (--log).
@@ -79,6 +81,8 @@ abcd::sim::EmulatorOptions emulator_options(const Options& o) {
   options.level_frame = o.level_frame;
   options.level_period = o.level_period_ms / 1000.0 * o.speed;
   options.profile = o.profile;
+  options.run_enable = o.run_enable;
+  options.drive_feedback = o.drive_feedback;
   return options;
 }
 
@@ -235,6 +239,11 @@ int main(int argc, char** argv) {
               {"no-deadline", abcd::canopen::Cia401Profile::kNoDeadline},
               {"guarding-only", abcd::canopen::Cia401Profile::kGuardingOnly}},
           CLI::ignore_case));
+  app.add_flag("--run-enable", o.run_enable,
+               "the first pump's drive runs only while digital output 0x6200 sub 1 bit 0 is set");
+  app.add_flag("--drive-feedback", o.drive_feedback,
+               "the first pump's drive contacts as digital inputs: bit 6 running, bit 7 fault "
+               "(PlantCommand 11 trips it)");
   app.add_flag("--level-frame", o.level_frame, "also send the continuous level (PlantLevel)");
   app.add_option("--level-period-ms", o.level_period_ms, "PlantLevel repetition in ms")
       ->check(CLI::Range(1, 60000));

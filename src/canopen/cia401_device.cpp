@@ -112,10 +112,8 @@ void Cia401Device::build_communication_objects() {
 
 void Cia401Device::build_pdo_objects() {
   const NodeId n = options_.node_id;
-  // RPDO1 would carry CiA 401's digital outputs, which this module lacks: it exists,
-  // invalid and unmapped, for a master that maps something of its own into it.
-  const std::array<std::uint32_t, kRpdos> rpdo_ids{object::kCobIdInvalid | (kRpdo1Base + n),
-                                                   kRpdo2Base + n};
+  // CiA 401's defaults: RPDO1 the digital outputs, RPDO2 the analog ones.
+  const std::array<std::uint32_t, kRpdos> rpdo_ids{kRpdo1Base + n, kRpdo2Base + n};
   for (std::uint16_t i = 0; i < kRpdos; ++i) {
     const auto comm = static_cast<std::uint16_t>(object::kRpdoCommunication + i);
     od_.add_numeric(comm, 0, kUnsigned8, kReadOnly,
@@ -132,6 +130,9 @@ void Cia401Device::build_pdo_objects() {
       od_.add_numeric(map, sub, kUnsigned32, kReadWrite, 0);
     }
   }
+  // RPDO1: the one byte of digital outputs (0x6200 sub 1), one byte long.
+  od_.set_value(object::kRpdoMapping, 0, 1);
+  od_.set_value(object::kRpdoMapping, 1, mapping(object::kDigitalOutputs8, 1, 8));
   // RPDO2: CiA 401's default mapping, the four 16-bit analog outputs.
   const auto rpdo2_map = static_cast<std::uint16_t>(object::kRpdoMapping + 1);
   od_.set_value(rpdo2_map, 0, kAnalogOutputs);
@@ -159,6 +160,14 @@ void Cia401Device::build_pdo_objects() {
 void Cia401Device::build_application_objects() {
   od_.add_numeric(object::kDigitalInputs8, 0, kUnsigned8, kReadOnly, 1);
   od_.add_numeric(object::kDigitalInputs8, 1, kUnsigned8, kReadOnly, inputs_, true);
+  for (std::uint16_t index : {object::kDigitalOutputs8, object::kDigitalOutputErrorMode,
+                              object::kDigitalOutputErrorValue}) {
+    od_.add_numeric(index, 0, kUnsigned8, kReadOnly, 1);
+  }
+  od_.add_numeric(object::kDigitalOutputs8, 1, kUnsigned8, kReadWrite, 0, true);
+  od_.add_numeric(object::kDigitalOutputErrorMode, 1, kUnsigned8, kReadWrite,
+                  object::kAllBitsTakeErrorValue);
+  od_.add_numeric(object::kDigitalOutputErrorValue, 1, kUnsigned8, kReadWrite, 0);
   for (std::uint16_t index : {object::kAnalogOutputs16, object::kAnalogOutputErrorMode,
                               object::kAnalogOutputErrorValue}) {
     od_.add_numeric(index, 0, kUnsigned8, kReadOnly, kAnalogOutputs);
@@ -328,6 +337,11 @@ void Cia401Device::rpdo_deadline_elapsed(std::size_t rpdo) {
 }
 
 void Cia401Device::apply_error_values() {
+  // The digital outputs bit by bit: those whose error mode is set take the error value's bit.
+  const std::int64_t mode = od_.value(object::kDigitalOutputErrorMode, 1);
+  const std::int64_t error_bits = od_.value(object::kDigitalOutputErrorValue, 1);
+  od_.set_value(object::kDigitalOutputs8, 1,
+                (od_.value(object::kDigitalOutputs8, 1) & ~mode & 0xFF) | (error_bits & mode));
   for (std::uint8_t ch = 1; ch <= kAnalogOutputs; ++ch) {
     if (od_.value(object::kAnalogOutputErrorMode, ch) != object::kApplyErrorValue) continue;
     const std::int64_t fallback = std::clamp<std::int64_t>(
@@ -684,6 +698,11 @@ void Cia401Device::written(const Entry& entry) {
     });
     od_.set_value(object::kRestoreParameters, sub, object::kSavesOnCommand);
   }
+}
+
+std::uint8_t Cia401Device::digital_outputs() const {
+  if (!powered_) return 0;
+  return static_cast<std::uint8_t>(od_.value(object::kDigitalOutputs8, 1));
 }
 
 std::int16_t Cia401Device::analog_output(std::size_t channel) const {

@@ -593,6 +593,30 @@ Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel) {
   return m;
 }
 
+DigitalOutputPlace digital_output_place(const Eds& eds, unsigned node, unsigned output) {
+  const auto sub = static_cast<std::uint8_t>(output);
+  const std::string section = "[6200sub" + std::to_string(output) + "]";
+  const EdsEntry* entry = eds.find(object::kDigitalOutputs8, sub);
+  if (entry == nullptr) {
+    throw EdsError(eds.file(), 1, section,
+                   "the module has no digital output byte " + std::to_string(output) +
+                       " (0x6200 sub " + std::to_string(output) + ") for the run-enable");
+  }
+  if (!entry->writable()) throw eds.error(*entry, "is not writable (" + entry->access + ")");
+  const auto rpdo = find_mapping(eds, object::kRpdoCommunication, object::kRpdoMapping,
+                                 object::kDigitalOutputs8, sub, node);
+  if (!rpdo) throw eds.error(*entry, "no RPDO maps the digital output byte");
+  if (rpdo->bits != 8) {
+    throw eds.error(*entry, "is mapped with " + std::to_string(rpdo->bits) + " bits, not 8");
+  }
+  DigitalOutputPlace place;
+  place.rpdo = rpdo->pdo;
+  place.rpdo_id = rpdo->id;
+  place.bit = rpdo->bit;
+  place.rpdo_bytes = static_cast<std::uint8_t>((rpdo->pdo_bits + 7) / 8);
+  return place;
+}
+
 std::string describe(const Cia401Module& m) {
   const auto yes = [](bool b) { return b ? "yes" : "no"; };
   std::ostringstream out;
@@ -641,6 +665,9 @@ std::string object_name(std::uint16_t index) {
       {kIdentity, "Identity object"},
       {kErrorBehaviour, "Error behaviour"},
       {kDigitalInputs8, "Read input 8-bit"},
+      {kDigitalOutputs8, "Write output 8-bit"},
+      {kDigitalOutputErrorMode, "Error mode output 8-bit"},
+      {kDigitalOutputErrorValue, "Error value output 8-bit"},
       {kAnalogOutputs16, "Write analog output 16-bit"},
       {kAnalogOutputErrorMode, "Analog output error mode"},
       {kAnalogOutputErrorValue, "Analog output error value"},

@@ -60,6 +60,9 @@ can::Signal alarms(unsigned i) {
 can::Signal diagnosis(unsigned i) {
   return can::layout::signal(protocol::kAbcdAlarm, protocol::alarm_frame::kDiagnosis, i);
 }
+can::Signal drive(unsigned i) {
+  return can::layout::signal(protocol::kAbcdAlarm, protocol::alarm_frame::kDrive, i);
+}
 std::uint8_t counters_page_at(std::size_t n) {
   const auto k = static_cast<std::uint8_t>(n % kCounterPages);
   return k < 3 ? k : static_cast<std::uint8_t>(page::kPhaseBase + k - 3);

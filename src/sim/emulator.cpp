@@ -114,6 +114,10 @@ std::uint8_t PlantEmulator::inputs() const {
     if (a.lower) bits |= canopen::cia401_input::kLowAlarm;
     if (a.upper) bits |= canopen::cia401_input::kHighAlarm;
   }
+  if (options_.drive_feedback) {
+    if (drive_running()) bits |= canopen::cia401_input::kDriveRunning;
+    if (drive_tripped()) bits |= canopen::cia401_input::kDriveFault;
+  }
   return bits;
 }
 
@@ -140,14 +144,29 @@ PlantEmulator::Due PlantEmulator::next_due(const Tank& tank) const {
   return due;
 }
 
+bool PlantEmulator::drive_enabled() const {
+  return !options_.run_enable ||
+         (device_.digital_outputs() & canopen::cia401_output::kRunEnable) != 0;
+}
+
+bool PlantEmulator::drive_running() const {
+  const Tank& first = tanks_.front();
+  return drive_enabled() && !drive_tripped() && first.input > first.scenario.actuator.min;
+}
+
+double PlantEmulator::driven_input(const Tank& tank) const {
+  const bool stopped = &tank == &tanks_.front() && (!drive_enabled() || drive_tripped());
+  return stopped ? tank.scenario.actuator.min : tank.input;
+}
+
 double PlantEmulator::moving_input(const Tank& tank) const {
   const bool dry = fault_ == PlantFault::kPumpDry && &tank == &tanks_.front();
-  return dry ? tank.scenario.actuator.min : tank.input;
+  return dry ? tank.scenario.actuator.min : driven_input(tank);
 }
 
 void PlantEmulator::step(Seconds dt) {
   for (auto& tank : tanks_) {
-    tank.meter.add(dt, tank.input);  // a dry pump draws its power all the same
+    tank.meter.add(dt, driven_input(tank));  // a dry pump draws its power all the same
     tank.plant->advance(dt, moving_input(tank));
   }
 }
@@ -334,8 +353,11 @@ void PlantEmulator::sync_output() {
       ran_back = true;
     }
   }
-  // The switches the column passed go out with the frames of this instant.
-  if (ran_back) sync_inputs();
+  // The switches the column passed, and the drive's run contact, go out with the frames of
+  // this instant.
+  const bool contacts_changed = inputs() != device_.digital_inputs();
+  if (ran_back || contacts_changed) sync_inputs();
+  changed = changed || contacts_changed;
   if (changed) notify();
 }
 

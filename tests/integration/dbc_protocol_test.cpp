@@ -217,7 +217,9 @@ std::vector<ExpectedMessage> expected_messages() {
        {{"Command", value_table(kCommandNames)}}},
       {&kAbcdAlarm,
        0,
-       {{"Alarms", "", alarm_frame::kAlarms}, {"Diagnosis", "", alarm_frame::kDiagnosis}},
+       {{"Alarms", "", alarm_frame::kAlarms},
+        {"Diagnosis", "", alarm_frame::kDiagnosis},
+        {"Drive", "", alarm_frame::kDrive}},
        {}},
       {&kAbcdCounters, 0, counter_signals(), {}},
       {&kAbcdFlows,
@@ -316,7 +318,9 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
     return {{{"Command", frames::command(n)}, {"ManualSpeed", frames::manual_speed(n)}}};
   }
   if (e.message == &kAbcdAlarm) {
-    return {{{"Alarms", frames::alarms(n)}, {"Diagnosis", frames::diagnosis(n)}}};
+    return {{{"Alarms", frames::alarms(n)},
+             {"Diagnosis", frames::diagnosis(n)},
+             {"Drive", frames::drive(n)}}};
   }
   if (e.message == &kPlantLevel) return {{{"Level", layout::plant_level(n)}}};
   if (e.message == &kPlantCommand) {

@@ -202,7 +202,7 @@ TEST_F(Cia401DeviceTest, SegmentedUploadOfTheDeviceName) {
 
 TEST_F(Cia401DeviceTest, UploadOfANumericIsExpeditedWithItsSize) {
   EXPECT_EQ(sdo(0.0, {0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0}),
-            (Bytes{0x43, 0x00, 0x10, 0x00, 0x91, 0x01, 0x09, 0x00}));
+            (Bytes{0x43, 0x00, 0x10, 0x00, 0x91, 0x01, 0x0B, 0x00}));
   EXPECT_EQ(sdo(0.0, {0x40, 0x29, 0x10, 0x01, 0, 0, 0, 0}),
             (Bytes{0x4F, 0x29, 0x10, 0x01, 0x00, 0, 0, 0}));
   EXPECT_EQ(sdo(0.0, {0x40, 0x01, 0x14, 0x02, 0, 0, 0, 0}),
@@ -395,6 +395,30 @@ TEST_F(Cia401DeadlineTest, ElapsedRaisesEmcyAppliesTheErrorValueAndGoesPreOperat
   ASSERT_EQ(reset.size(), 1U);
   EXPECT_EQ(bytes(reset[0]), (Bytes{0x00, 0x00, 0x00, 0, 0, 0, 0, 0}));
   EXPECT_EQ(device_.analog_output(0), 10000);
+}
+
+TEST_F(Cia401DeviceTest, Rpdo1SetsTheDigitalOutputsByteOnlyInOperational) {
+  EXPECT_TRUE(send(1.0, frame(0x201, {0x05})).empty());
+  EXPECT_EQ(device_.digital_outputs(), 0) << "pre-operational: RPDO1 ignored";
+  start(2.0);
+  EXPECT_TRUE(send(3.0, frame(0x201, {0x05})).empty());
+  EXPECT_EQ(device_.digital_outputs(), 0x05);
+  // One byte mapped: an empty RPDO1 is a length error and changes nothing.
+  const auto short_one = send(4.0, frame(0x201, {}));
+  ASSERT_EQ(short_one.size(), 1U);
+  EXPECT_EQ(bytes(short_one[0]), (Bytes{0x10, 0x82, 0x11, 0x01, 0x00, 0x01, 0x00, 0x00}));
+  EXPECT_EQ(device_.digital_outputs(), 0x05);
+  EXPECT_EQ(sdo(5.0, {0x40, 0x00, 0x16, 0x01, 0, 0, 0, 0}),
+            (Bytes{0x43, 0x00, 0x16, 0x01, 0x08, 0x01, 0x00, 0x62}));
+}
+
+TEST_F(Cia401DeadlineTest, TheDigitalOutputsTakeTheirErrorValueBitByBit) {
+  expect_download_ok(0.0, {0x2F, 0x06, 0x62, 0x01, 0x0F, 0, 0, 0});  // bits 0-3 take it
+  expect_download_ok(0.0, {0x2F, 0x07, 0x62, 0x01, 0x02, 0, 0, 0});  // bit 1 on, the rest off
+  EXPECT_TRUE(send(10.0, frame(0x201, {0xF1})).empty());
+  EXPECT_TRUE(send(10.0, rpdo2({0x10, 0x27, 0, 0, 0, 0, 0, 0})).empty());
+  (void)run_until(20.0);  // RPDO2's deadline elapses at 10.5
+  EXPECT_EQ(device_.digital_outputs(), 0xF2);
 }
 
 TEST_F(Cia401DeadlineTest, ErrorBehaviourOneKeepsTheStateAndTwoStops) {

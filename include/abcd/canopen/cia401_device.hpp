@@ -1,5 +1,6 @@
 // A CiA 401 I/O module as it comes out of its box, from CiA 301 and CiA 401: eight digital
-// inputs sent in TPDO1, four 16-bit analog outputs received in RPDO2, NMT states with the
+// inputs sent in TPDO1, eight digital outputs received in RPDO1, four 16-bit analog outputs
+// received in RPDO2, NMT states with the
 // boot-up message, an SDO server over its object dictionary, heartbeat, EMCY, RPDO deadline
 // monitoring with the outputs' error values and 0x1029's error behaviour, the heartbeat
 // consumer (0x1016) and node guarding with life guarding (0x100C, 0x100D), which apply the
@@ -29,6 +30,7 @@ namespace abcd::canopen {
 using protocol::kAnalogOutputs;
 using protocol::kCia401DeviceType;
 namespace cia401_input = protocol::cia401_input;
+namespace cia401_output = protocol::cia401_output;
 
 struct Cia401Options {
   NodeId node_id = 1;
@@ -92,6 +94,9 @@ class Cia401Device {
   // the error value replaced it.
   [[nodiscard]] std::int16_t analog_output(std::size_t channel) const;
   [[nodiscard]] std::array<std::int16_t, kAnalogOutputs> analog_outputs() const;
+  // The byte of digital outputs (0x6200 sub 1) as RPDO1 carried it or the error value (0x6206,
+  // 0x6207) replaced it.
+  [[nodiscard]] std::uint8_t digital_outputs() const;
   [[nodiscard]] std::uint8_t digital_inputs() const { return inputs_; }
   [[nodiscard]] std::uint8_t error_register() const;
   // Accepted writes of the "save" signature to 0x1010: each one a write to flash.

@@ -115,6 +115,20 @@ struct Cia401Module {
 // EdsError when the module cannot carry a loop (no mapped inputs or output, a mapping to an
 // object the file does not have, an output wider than its PDO).
 [[nodiscard]] Cia401Module cia401_module(const Eds& eds, unsigned node, unsigned channel);
+
+// Where one byte of the module's digital outputs (0x6200 sub n) travels: the RPDO whose
+// mapping holds it, where in it, and that RPDO's whole length (a module takes only that).
+struct DigitalOutputPlace {
+  unsigned rpdo = 1;
+  std::uint32_t rpdo_id = 0;
+  unsigned bit = 0;  // the byte's first bit in the RPDO's data
+  std::uint8_t rpdo_bytes = 1;
+  friend bool operator==(const DigitalOutputPlace&, const DigitalOutputPlace&) = default;
+};
+// An EdsError when the EDS has no writable 0x6200 sub `output` that an RPDO maps as 8 bits.
+[[nodiscard]] DigitalOutputPlace digital_output_place(const Eds& eds, unsigned node,
+                                                      unsigned output);
+
 class ObjectDictionary;
 
 // What an EDS says of the device beside its objects.

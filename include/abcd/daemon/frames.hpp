@@ -58,6 +58,9 @@ using protocol::kAlarmBase;
 [[nodiscard]] can::Signal alarms(unsigned index);
 // AbcdAlarm.Diagnosis: the float diagnosis's bits (protocol::diagnosis).
 [[nodiscard]] can::Signal diagnosis(unsigned index);
+// AbcdAlarm.Drive: the run-enable, the drive's contacts and their latched faults
+// (protocol::drive).
+[[nodiscard]] can::Signal drive(unsigned index);
 
 // AbcdCounters, one page per AbcdStatus: the page in byte 0, a time in seconds in bytes 1-4
 // (saturating), and a second value in bytes 5-7 (docs/can-protocol.md).

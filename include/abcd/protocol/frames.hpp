@@ -86,10 +86,11 @@ inline constexpr Field kManualSpeed = field("ManualSpeed", 8, 16, 0.001);
 }  // namespace command
 
 // With every AbcdStatus.
-inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 2, kAbcdStatus.cycle_ms};
+inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 3, kAbcdStatus.cycle_ms};
 namespace alarm_frame {
 inline constexpr Field kAlarms = field("Alarms", 0, 8);
 inline constexpr Field kDiagnosis = field("Diagnosis", 8, 8);  // protocol::diagnosis
+inline constexpr Field kDrive = field("Drive", 16, 8);         // protocol::drive
 }  // namespace alarm_frame
 
 // One page per AbcdStatus: the page in byte 0 (protocol::page), a time in seconds in bytes

@@ -85,7 +85,13 @@ inline constexpr std::uint8_t kErrorNoChange = 1;
 inline constexpr std::uint8_t kErrorToStopped = 2;
 
 // CiA 401, application area.
-inline constexpr std::uint16_t kDigitalInputs8 = 0x6000;  // sub n: input byte n
+inline constexpr std::uint16_t kDigitalInputs8 = 0x6000;   // sub n: input byte n
+inline constexpr std::uint16_t kDigitalOutputs8 = 0x6200;  // sub n: output byte n
+// Per output bit: 1 = the error value (0x6207) replaces it on a communication error (CiA 401's
+// default for every bit), 0 = it keeps its value.
+inline constexpr std::uint16_t kDigitalOutputErrorMode = 0x6206;
+inline constexpr std::uint16_t kDigitalOutputErrorValue = 0x6207;
+inline constexpr std::uint8_t kAllBitsTakeErrorValue = 0xFF;  // 0x6206's default
 inline constexpr std::uint16_t kAnalogOutputs16 = 0x6411;
 inline constexpr std::uint16_t kAnalogOutputErrorMode = 0x6443;
 inline constexpr std::uint16_t kAnalogOutputErrorValue = 0x6444;  // integer32
@@ -94,8 +100,9 @@ inline constexpr std::uint16_t kApplicationAreaFirst = 0x6000;
 inline constexpr std::uint16_t kApplicationAreaLast = 0x9FFF;
 }  // namespace object
 
-// 0x1000 of a CiA 401 (0x0191) module with digital inputs (bit 16) and analog outputs (bit 19).
-inline constexpr std::uint32_t kCia401DeviceType = 0x00090191;
+// 0x1000 of a CiA 401 (0x0191) module with digital inputs (bit 16), digital outputs (bit 17)
+// and analog outputs (bit 19).
+inline constexpr std::uint32_t kCia401DeviceType = 0x000B0191;
 // The analog outputs of RPDO2: four INTEGER16 outputs (0x6411) fill its 8 bytes.
 inline constexpr std::size_t kAnalogOutputs = 4;
 inline constexpr unsigned kAnalogOutputBits = 16;
@@ -110,7 +117,16 @@ inline constexpr std::uint8_t kLowAlarm = 0x08;
 // A second tank's switches (abcd-plant --second-scenario).
 inline constexpr std::uint8_t kSecondLowerSwitch = 0x10;
 inline constexpr std::uint8_t kSecondUpperSwitch = 0x20;
+// The drive's contacts, where abcd-plant --drive-feedback wires them: the run contact (1: the
+// drive runs) and the fault contact (1: the drive tripped).
+inline constexpr std::uint8_t kDriveRunning = 0x40;
+inline constexpr std::uint8_t kDriveFault = 0x80;
 }  // namespace cia401_input
+// The digital outputs (0x6200 sub 1, RPDO1 byte 0) as abcd-plant wires them: bit 0 the drive's
+// run-enable (abcd-plant --run-enable).
+namespace cia401_output {
+inline constexpr std::uint8_t kRunEnable = 0x01;
+}  // namespace cia401_output
 // A switch bit's value as LevelSwitches' value tables name it, indexed by value.
 inline constexpr std::array<std::string_view, 2> kSwitchStateNames = {"dry", "wet"};
 

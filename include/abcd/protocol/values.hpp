@@ -159,6 +159,26 @@ inline constexpr std::array<BitName, 5> kDiagnosisNames{{
     {diagnosis::kBackflow, "backflow"},
 }};
 
+// Drive bits, as in AbcdAlarm.Drive (docs/can-protocol.md): the run-enable abcd commands, what
+// the drive's contacts say now, and the pump faults they made, latched until clear-fault.
+namespace drive {
+inline constexpr std::uint8_t kRunEnable = 1U << 0;   // abcd commands the drive to run
+inline constexpr std::uint8_t kRunning = 1U << 1;     // the run contact says it runs
+inline constexpr std::uint8_t kFaultInput = 1U << 2;  // the fault contact says it tripped
+// The pump faults (AbcdStatus.Faults bit 2, the pump locked out until clear-fault):
+inline constexpr std::uint8_t kTripped = 1U << 3;        // the fault contact closed
+inline constexpr std::uint8_t kNoRunFeedback = 1U << 4;  // commanded on, no run contact
+}  // namespace drive
+
+// Indexed by bit number.
+inline constexpr std::array<BitName, 5> kDriveNames{{
+    {drive::kRunEnable, "run_enable"},
+    {drive::kRunning, "running"},
+    {drive::kFaultInput, "drive_fault"},
+    {drive::kTripped, "drive_tripped"},
+    {drive::kNoRunFeedback, "no_run_feedback"},
+}};
+
 // AbcdCounters.Page: what bytes 1-7 of the frame hold.
 namespace page {
 inline constexpr std::uint8_t kPump = 0;        // pump run time; pump starts
@@ -219,6 +239,9 @@ enum class PlantFault : std::uint8_t {
   kStuckUpper = 8,    // the upper switch holds its report, whatever the level does
   kFloatChatter = 9,  // the float nearer the level flips every kChatterPeriodS for `duration_s`
   kBackflow = 10,     // at every stop of the pump the level runs back kBackflowShare of the band
+  // The first tank's drive trips: its fault contact closes, it stops and moves nothing,
+  // until the next command (the trip reset).
+  kDriveTrip = 11,
 };
 
 // PlantFault::kFloatChatter: a flip every this many seconds of the bus, well inside abcd's
@@ -231,7 +254,7 @@ inline constexpr double kChatterDefaultS = 30.0;
 inline constexpr double kBackflowShare = 0.3;
 
 // Indexed by value.
-inline constexpr std::array<EnumName<PlantFault>, 11> kPlantFaultNames{{
+inline constexpr std::array<EnumName<PlantFault>, 12> kPlantFaultNames{{
     {PlantFault::kNone, "none"},
     {PlantFault::kStopSending, "stop-sending"},
     {PlantFault::kImpossibleSwitches, "impossible-switches"},
@@ -243,6 +266,7 @@ inline constexpr std::array<EnumName<PlantFault>, 11> kPlantFaultNames{{
     {PlantFault::kStuckUpper, "stuck-upper"},
     {PlantFault::kFloatChatter, "float-chatter"},
     {PlantFault::kBackflow, "backflow"},
+    {PlantFault::kDriveTrip, "drive-trip"},
 }};
 constexpr const auto& enum_names(PlantFault /*tag*/) {
   return kPlantFaultNames;
@@ -271,5 +295,6 @@ static_assert(indexed_by_bit(kFaultNames));
 static_assert(indexed_by_bit(kAlarmNames));
 static_assert(indexed_by_bit(kFlowFlagNames));
 static_assert(indexed_by_bit(kDiagnosisNames));
+static_assert(indexed_by_bit(kDriveNames));
 
 }  // namespace abcd::protocol

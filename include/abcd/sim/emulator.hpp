@@ -32,6 +32,12 @@ struct EmulatorOptions {
   Seconds level_period = protocol::cycle_seconds(protocol::kPlantLevel);  // plant time
   // Which of CiA 301's supervision objects the module has (abcd-plant --profile).
   canopen::Cia401Profile profile = canopen::Cia401Profile::kFull;
+  // The first tank's pump has a drive with a run-enable input: it runs only while digital
+  // output bit 0 (0x6200 sub 1, cia401_output::kRunEnable) is set (abcd-plant --run-enable).
+  bool run_enable = false;
+  // The drive's run and fault contacts are digital inputs bits 6 and 7
+  // (cia401_input::kDriveRunning, kDriveFault; abcd-plant --drive-feedback).
+  bool drive_feedback = false;
 };
 
 struct TankSample {
@@ -88,6 +94,11 @@ class PlantEmulator {
   [[nodiscard]] unsigned analog_output(std::size_t tank = 0) const {
     return static_cast<unsigned>(tanks_.at(tank).output + 1);
   }
+  // The first tank's drive: enabled (always, without options.run_enable), running (an input
+  // above the actuator's minimum, enabled and not tripped), tripped (PlantCommand 11).
+  [[nodiscard]] bool drive_enabled() const;
+  [[nodiscard]] bool drive_running() const;
+  [[nodiscard]] bool drive_tripped() const { return fault_ == can::layout::PlantFault::kDriveTrip; }
   // PlantCommand frames with no valid fault code.
   [[nodiscard]] std::uint64_t rejected_commands() const { return rejected_; }
   [[nodiscard]] can::layout::PlantFault fault() const { return fault_; }
@@ -121,7 +132,10 @@ class PlantEmulator {
   };
   static constexpr std::size_t kMaxTanks = 2;
   [[nodiscard]] Due next_due(const Tank& tank) const;
-  // What moves the tank's level: its pump's input, or nothing while PlantFault 6 holds.
+  // What the tank's pump is driven with: its input, or the actuator's minimum while its drive
+  // is not enabled or tripped (the first tank's).
+  [[nodiscard]] double driven_input(const Tank& tank) const;
+  // What moves the tank's level: the driven input, or nothing while PlantFault 6 holds.
   [[nodiscard]] double moving_input(const Tank& tank) const;
   void step(Seconds dt);
   void apply_due(Tank& tank, const Due& due);
