@@ -83,6 +83,7 @@ BridgeLoop parse_loop(config::YamlMap& loop, const std::vector<BridgeLoop>& befo
   if (loop.has("node_id")) {
     l.node_id = static_cast<std::uint8_t>(loop.integer_or("node_id", 1, 1, 127));
   }
+  l.drive = loop.boolean_or("drive", false);
   loop.finish();
   return l;
 }
@@ -233,6 +234,9 @@ bool Bridge::on_frame(Seconds t, const can::Frame& frame) {
       report.alarms = static_cast<std::uint8_t>(*alarms);
       report.diagnosis = static_cast<std::uint8_t>(
           can::decode(frames::diagnosis(index), frame.payload()).value_or(0.0));
+      const auto drive = can::decode(frames::drive(index), frame.payload());
+      report.drive =
+          drive ? std::optional<std::uint8_t>(static_cast<std::uint8_t>(*drive)) : std::nullopt;
     } else if (frames::counters_page(index).matches(frame)) {
       return take_counters(i, t, frame);
     } else if (frames::flows(index, protocol::flows::kPage).matches(frame)) {
@@ -487,6 +491,14 @@ MqttMessage Bridge::state_message(std::size_t loop) const {
     floats[key] = r.floats && !r.node_silent ? json(on_off((*r.floats & bit) != 0)) : json(nullptr);
   }
   state["float"] = std::move(floats);
+  // The pump's drive as abcd reports it (AbcdAlarm.Drive): always there, null before abcd
+  // said it.
+  json drive = json::object();
+  for (const protocol::BitName& named : protocol::kDriveNames) {
+    drive[std::string(named.name)] =
+        r.drive ? json(on_off((*r.drive & named.bit) != 0)) : json(nullptr);
+  }
+  state["drive"] = std::move(drive);
   return {loop_topic(loop) + "/state", state.dump(), true};
 }
 
@@ -640,6 +652,19 @@ void state_entities(DiscoveryWriter& entity, const std::string& state, bool has_
   }
 }
 
+// The drive's entities (a loop with `drive`): the run-enable and the run contact as running
+// sensors, the fault contact and the two latched pump faults as problems.
+void drive_entities(DiscoveryWriter& entity, const std::string& state) {
+  for (const protocol::BitName& named : protocol::kDriveNames) {
+    const std::string key(named.name);
+    json extra = reading(state, "drive." + key);
+    const bool state_of_pump =
+        named.bit == protocol::drive::kRunEnable || named.bit == protocol::drive::kRunning;
+    extra["device_class"] = state_of_pump ? "running" : "problem";
+    entity.add("binary_sensor", "drive_" + key, "Drive " + key, extra);
+  }
+}
+
 void counter_entities(DiscoveryWriter& entity, const std::string& counters) {
   for (const auto& [key, name, unit] :
        {std::tuple{"pump_run_h", "Pump run time", "h"},
@@ -720,6 +745,7 @@ std::vector<MqttMessage> Bridge::discovery() const {
     const std::string base = loop_topic(i);
     DiscoveryWriter entity(out, prefix, config_.loops[i].name, bridge_availability_topic(), base);
     state_entities(entity, base + "/state", config_.loops[i].node_id.has_value());
+    if (config_.loops[i].drive) drive_entities(entity, base + "/state");
     counter_entities(entity, base + "/counters");
     flow_entities(entity, base + "/flows");
     if (config_.mqtt.commands) {
@@ -847,6 +873,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     put(b + registers::kFaults, r.faults);
     put(b + registers::kAlarms, r.alarms.value_or(0));
     put(b + registers::kDiagnosis, r.diagnosis);
+    put(b + registers::kDrive, r.drive ? *r.drive : registers::kNoNode);
     put(b + registers::kMu, 1000.0 * r.mu);
     put(b + registers::kDelta, 1000.0 * r.delta);
     put(b + registers::kOutput, 1000.0 * r.output);

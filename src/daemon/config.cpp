@@ -125,15 +125,20 @@ void check_against_eds(const canopen::Eds& eds, const canopen::ObjectWrite& writ
   }
 }
 
+// The EDS named in the configuration `source`: relative to the file.
+std::string eds_path(const std::string& source, const std::string& eds) {
+  std::filesystem::path path(eds);
+  if (path.is_relative()) path = std::filesystem::path(source).parent_path() / path;
+  return path.string();
+}
+
 // The module's EDS, when `eds` names one, and what it sets: c.module, and output_counts by
 // default.
 std::optional<canopen::Eds> read_module(YamlMap& map, CanopenConfig& c) {
   std::optional<canopen::Eds> eds;
   if (!c.eds.empty()) {
-    std::filesystem::path path(c.eds);
-    if (path.is_relative()) path = std::filesystem::path(map.source()).parent_path() / path;
     try {
-      eds = canopen::Eds::load(path.string());
+      eds = canopen::Eds::load(eds_path(map.source(), c.eds));
       c.module = canopen::cia401_module(*eds, c.node, c.analog_output);
     } catch (const canopen::EdsError& e) {
       throw map.error("eds", e.what());
@@ -377,9 +382,164 @@ void read_signals_canopen(YamlMap& map, LoopConfig& loop) {
   }
 }
 
-// The switches, the pump and the alarm floats' wiring: a node's CiA 401 defaults, or
-// explicit signals.
-FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
+// One of the drive's contacts on a node: `{bit, invert}`, a bit of the switches' input byte.
+SwitchSignal read_contact(YamlMap map, std::string_view name, const can::Signal& inputs) {
+  if (!map.has("bit")) throw map.error_here("missing required key 'bit' (0..7 of 0x6000 sub 1)");
+  SwitchSignal contact;
+  contact.signal = inputs;
+  contact.signal.name = std::string(name);
+  contact.signal.start_bit += static_cast<unsigned>(map.integer_or("bit", 0, 0, 7));
+  contact.invert = map.boolean_or("invert", false);
+  map.finish();
+  return contact;
+}
+
+// The run-enable on a node: `{output, bit}`, bit `bit` of 0x6200 sub `output`, in the RPDO
+// the module's EDS maps it into, else in the textbook module's RPDO1 (0x200 + n, one byte).
+void read_node_run_enable(YamlMap map, LoopConfig& loop, const std::string& source) {
+  if (!map.has("output")) {
+    throw map.error_here("missing required key 'output' (0x6200 sub-index, 1..254)");
+  }
+  if (!map.has("bit")) throw map.error_here("missing required key 'bit' (0..7)");
+  const auto output = static_cast<unsigned>(map.integer_or("output", 1, 1, 254));
+  const auto bit = static_cast<unsigned>(map.integer_or("bit", 0, 0, 7));
+  const CanopenConfig& c = *loop.canopen;
+  canopen::DigitalOutputPlace place{1, protocol::kRpdo1Base + c.node, 0, 1};
+  if (!c.eds.empty()) {
+    try {
+      place = canopen::digital_output_place(canopen::Eds::load(eds_path(source, c.eds)), c.node,
+                                            output);
+    } catch (const canopen::EdsError& e) {
+      throw map.error("output", e.what());
+    }
+  } else if (output != 1) {
+    throw map.error("output",
+                    "the textbook module has one byte of digital outputs (0x6200 sub 1, RPDO1): "
+                    "give canopen.eds for a module with more");
+  }
+  can::Signal signal;
+  signal.name = "RunEnable";
+  signal.id = place.rpdo_id;
+  signal.start_bit = place.bit + bit;
+  loop.run_enable = signal;
+  loop.run_enable_frame_length = place.rpdo_bytes;
+  map.finish();
+}
+
+// `drive` of a loop with a node: the run-enable and the contacts by their bits.
+void read_node_drive(YamlMap& map, LoopConfig& loop, const can::Signal& inputs) {
+  if (map.has("run_enable")) read_node_run_enable(map.map("run_enable"), loop, map.source());
+  if (map.has("running")) loop.running = read_contact(map.map("running"), "DriveRunning", inputs);
+  if (map.has("drive_fault")) {
+    loop.drive_fault = read_contact(map.map("drive_fault"), "DriveFault", inputs);
+  }
+}
+
+// `signals.run_enable`: a signal of one bit, and the length of its frame when that is not
+// the pump's.
+void read_run_enable_signal(YamlMap map, LoopConfig& loop) {
+  const bool length_given = map.has("frame_length");
+  const auto frame_length = static_cast<std::uint8_t>(map.integer_or("frame_length", 1, 1, 64));
+  can::Signal signal = read_signal(map, "RunEnable", 1.0);
+  if (signal.length != 1) throw map.error("length", "a run-enable is one bit");
+  if (frame_length < signal.bytes_needed()) {
+    throw map.error("frame_length", "is shorter than the signal's " +
+                                        std::to_string(signal.bytes_needed()) + " bytes");
+  }
+  loop.run_enable_frame_length =
+      length_given ? frame_length : static_cast<std::uint8_t>(signal.bytes_needed());
+  loop.run_enable = signal;
+  map.finish();
+}
+
+// What `drive` says beside the wiring, and what is wired, into params.drive.
+void read_drive(YamlMap& map, LoopConfig& loop) {
+  DriveParams& d = loop.params.drive;
+  d.run_enable = loop.run_enable.has_value();
+  d.running = loop.running.has_value();
+  d.fault = loop.drive_fault.has_value();
+  if (map.has("run_feedback_timeout_s") && !d.running) {
+    throw map.error("run_feedback_timeout_s", "needs the drive's run contact (running)");
+  }
+  d.run_feedback_timeout =
+      map.number_or("run_feedback_timeout_s", d.run_feedback_timeout, {0.0, 3600.0, true});
+  map.finish();
+}
+
+// A node's CiA 401 defaults: the switches, the pump, the floats and the drive, at the
+// places the module's EDS gives, else CiA 401's TPDO1 and RPDO2.
+FloatWiring read_node_wiring(YamlMap& map, LoopConfig& loop, YamlMap& drive) {
+  FloatWiring floats;
+  const auto node = static_cast<unsigned>(
+      map.integer_or("node_id", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
+  loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
+  const auto& module = loop.canopen->module;
+  const auto on_module = [&module](can::Signal signal) {
+    if (module) {
+      signal.id = module->tpdo_id;
+      signal.start_bit += module->inputs_bit;
+    }
+    return signal;
+  };
+  loop.lower.signal = on_module(can::layout::lower_switch(node));
+  loop.upper.signal = on_module(can::layout::upper_switch(node));
+  loop.pump = can::layout::pump_setpoint(node);
+  loop.pump.start_bit = protocol::kAnalogOutputBits * (loop.canopen->analog_output - 1);
+  if (module) {
+    loop.pump.id = module->rpdo_id;
+    loop.pump.start_bit = module->output_bit;
+    loop.pump.length = module->output_bits;
+  }
+  if (loop.canopen->output_counts) scale_pump(loop);
+  YamlMap invert = map.map_or_empty("invert");
+  loop.lower.invert = invert.boolean_or("lower", false);
+  loop.upper.invert = invert.boolean_or("upper", false);
+  floats.high =
+      SwitchSignal{on_module(can::layout::high_alarm(node)), invert.boolean_or("high", false)};
+  floats.low =
+      SwitchSignal{on_module(can::layout::low_alarm(node)), invert.boolean_or("low", false)};
+  invert.finish();
+  can::Signal inputs = loop.lower.signal;
+  inputs.start_bit -= loop.lower.signal.start_bit % 8;  // the input byte's bit 0
+  read_node_drive(drive, loop, inputs);
+  return floats;
+}
+
+// Explicit signals: the switches, the pump, the floats and the drive, each given.
+FloatWiring read_signal_wiring(YamlMap& map, LoopConfig& loop, const YamlMap& drive) {
+  for (const char* key : {"run_enable", "running", "drive_fault"}) {
+    if (drive.has(key)) {
+      throw drive.error(key, std::string("with explicit signals, give signals.") + key);
+    }
+  }
+  FloatWiring floats;
+  YamlMap signals = map.map("signals");
+  loop.lower = read_switch(signals.map("lower"), protocol::level_switches::kLowerSwitch.name);
+  loop.upper = read_switch(signals.map("upper"), protocol::level_switches::kUpperSwitch.name);
+  floats.explicit_signals = true;
+  if (signals.has("high")) {
+    floats.high = read_switch(signals.map("high"), protocol::level_switches::kHighAlarm.name);
+  }
+  if (signals.has("low")) {
+    floats.low = read_switch(signals.map("low"), protocol::level_switches::kLowAlarm.name);
+  }
+  if (signals.has("run_enable")) read_run_enable_signal(signals.map("run_enable"), loop);
+  if (signals.has("running")) loop.running = read_switch(signals.map("running"), "DriveRunning");
+  if (signals.has("drive_fault")) {
+    loop.drive_fault = read_switch(signals.map("drive_fault"), "DriveFault");
+  }
+  YamlMap pump = signals.map("pump");
+  loop.pump = read_signal(pump, std::string(protocol::pump_setpoint::kSetpoint.name),
+                          protocol::pump_setpoint::kSetpoint.factor);
+  pump.finish();
+  signals.finish();
+  if (map.has("canopen")) read_signals_canopen(map, loop);
+  return floats;
+}
+
+// The switches, the pump, the alarm floats' and the drive's wiring: a node's CiA 401
+// defaults, or explicit signals.
+FloatWiring read_wiring(YamlMap& map, LoopConfig& loop, YamlMap& drive) {
   const bool has_node = map.has("node_id");
   const bool has_signals = map.has("signals");
   if (has_node && has_signals) {
@@ -388,57 +548,7 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop) {
   if (!has_node && !has_signals) {
     throw map.error_here("needs node_id (CiA 401 defaults) or explicit signals");
   }
-  FloatWiring floats;
-  if (has_node) {
-    const auto node = static_cast<unsigned>(
-        map.integer_or("node_id", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
-    loop.canopen = read_canopen(map.map_or_empty("canopen"), node);
-    const auto& module = loop.canopen->module;
-    // The module's TPDO and RPDO from its EDS, else CiA 401's TPDO1 and RPDO2.
-    const auto on_module = [&module](can::Signal signal) {
-      if (module) {
-        signal.id = module->tpdo_id;
-        signal.start_bit += module->inputs_bit;
-      }
-      return signal;
-    };
-    loop.lower.signal = on_module(can::layout::lower_switch(node));
-    loop.upper.signal = on_module(can::layout::upper_switch(node));
-    loop.pump = can::layout::pump_setpoint(node);
-    loop.pump.start_bit = protocol::kAnalogOutputBits * (loop.canopen->analog_output - 1);
-    if (module) {
-      loop.pump.id = module->rpdo_id;
-      loop.pump.start_bit = module->output_bit;
-      loop.pump.length = module->output_bits;
-    }
-    if (loop.canopen->output_counts) scale_pump(loop);
-    YamlMap invert = map.map_or_empty("invert");
-    loop.lower.invert = invert.boolean_or("lower", false);
-    loop.upper.invert = invert.boolean_or("upper", false);
-    floats.high =
-        SwitchSignal{on_module(can::layout::high_alarm(node)), invert.boolean_or("high", false)};
-    floats.low =
-        SwitchSignal{on_module(can::layout::low_alarm(node)), invert.boolean_or("low", false)};
-    invert.finish();
-  } else {
-    YamlMap signals = map.map("signals");
-    loop.lower = read_switch(signals.map("lower"), protocol::level_switches::kLowerSwitch.name);
-    loop.upper = read_switch(signals.map("upper"), protocol::level_switches::kUpperSwitch.name);
-    floats.explicit_signals = true;
-    if (signals.has("high")) {
-      floats.high = read_switch(signals.map("high"), protocol::level_switches::kHighAlarm.name);
-    }
-    if (signals.has("low")) {
-      floats.low = read_switch(signals.map("low"), protocol::level_switches::kLowAlarm.name);
-    }
-    YamlMap pump = signals.map("pump");
-    loop.pump = read_signal(pump, std::string(protocol::pump_setpoint::kSetpoint.name),
-                            protocol::pump_setpoint::kSetpoint.factor);
-    pump.finish();
-    signals.finish();
-    if (map.has("canopen")) read_signals_canopen(map, loop);
-  }
-  return floats;
+  return has_node ? read_node_wiring(map, loop, drive) : read_signal_wiring(map, loop, drive);
 }
 
 void read_safe_output(YamlMap& map, LoopParams& p) {
@@ -462,7 +572,8 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   p.actuator = config::read_actuator_range(actuator, ActuatorRange{0.0, 10.0});
   actuator.finish();
 
-  const FloatWiring floats = read_wiring(map, loop);
+  YamlMap drive = map.map_or_empty("drive");
+  const FloatWiring floats = read_wiring(map, loop, drive);
 
   loop.setpoint_period = map.number_or("setpoint_period_s", loop.setpoint_period, {0.01, 10.0});
   loop.status_period = map.number_or("status_period_s", loop.status_period, {0.05, 60.0});
@@ -481,6 +592,7 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   read_pump_protection(map, p);
   read_flows(map.map_or_empty("flows"), p);
   read_diagnosis(map.map_or_empty("diagnosis"), p.diagnosis);
+  read_drive(drive, loop);
   YamlMap controller = map.map_or_empty("controller");
   p.controller = config::read_adaptive_params(controller, p.actuator);
   map.finish();
@@ -533,7 +645,8 @@ std::string name(NamedEnum auto value) {
   return std::string(enum_name(value));
 }
 
-void emit_signal(YAML::Emitter& out, const can::Signal& s, std::optional<bool> invert = {}) {
+void emit_signal(YAML::Emitter& out, const can::Signal& s, std::optional<bool> invert = {},
+                 std::optional<unsigned> frame_length = {}) {
   out << YAML::Flow << YAML::BeginMap;
   if (invert) out << YAML::Key << "invert" << YAML::Value << *invert;
   out << YAML::Key << "id" << YAML::Value << YAML::Hex << s.id << YAML::Dec;
@@ -546,6 +659,7 @@ void emit_signal(YAML::Emitter& out, const can::Signal& s, std::optional<bool> i
   out << YAML::Key << "offset" << YAML::Value << exact(s.offset);
   out << YAML::Key << "min" << YAML::Value << exact(s.min);
   out << YAML::Key << "max" << YAML::Value << exact(s.max);
+  if (frame_length) out << YAML::Key << "frame_length" << YAML::Value << *frame_length;
   out << YAML::EndMap;
 }
 
@@ -615,7 +729,6 @@ void emit_canopen(YAML::Emitter& out, const CanopenConfig& c) {
   out << YAML::EndMap;
 }
 
-// Always as explicit signals: a node_id's CiA 401 defaults written out.
 // Only what differs from the defaults, so that a configuration without flows reads as before.
 void emit_flows(YAML::Emitter& out, const LoopParams& p) {
   if (!(p.band_volume > 0.0 || p.band_height > 0.0 || p.pump_power_kW > 0.0 ||
@@ -653,11 +766,9 @@ void emit_diagnosis(YAML::Emitter& out, const control::FloatDiagnosisParams& d) 
   out << YAML::EndMap;
 }
 
-void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
-  const LoopParams& p = l.params;
+// Always as explicit signals: a node_id's CiA 401 defaults written out.
+void emit_signals(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::BeginMap;
-  out << YAML::Key << "name" << YAML::Value << p.name;
-  out << YAML::Key << "signals" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "lower" << YAML::Value;
   emit_signal(out, l.lower.signal, l.lower.invert);
   out << YAML::Key << "upper" << YAML::Value;
@@ -670,7 +781,25 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   }
   out << YAML::Key << "pump" << YAML::Value;
   emit_signal(out, l.pump);
+  if (l.run_enable) {
+    out << YAML::Key << "run_enable" << YAML::Value;
+    emit_signal(out, *l.run_enable, std::nullopt, l.run_enable_frame_length);
+  }
+  for (const auto& [key, wired] :
+       {std::pair{"running", &l.running}, std::pair{"drive_fault", &l.drive_fault}}) {
+    if (!*wired) continue;
+    out << YAML::Key << key << YAML::Value;
+    emit_signal(out, (*wired)->signal, (*wired)->invert);
+  }
   out << YAML::EndMap;
+}
+
+void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
+  const LoopParams& p = l.params;
+  out << YAML::BeginMap;
+  out << YAML::Key << "name" << YAML::Value << p.name;
+  out << YAML::Key << "signals" << YAML::Value;
+  emit_signals(out, l);
   out << YAML::Key << "actuator" << YAML::Value << YAML::Flow << YAML::BeginMap;
   out << YAML::Key << "min" << YAML::Value << exact(p.actuator.min);
   out << YAML::Key << "max" << YAML::Value << exact(p.actuator.max);
@@ -715,6 +844,12 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "manual_timeout_s" << YAML::Value << exact(p.manual_timeout);
   emit_flows(out, p);
   emit_diagnosis(out, p.diagnosis);
+  if (p.drive.running) {
+    out << YAML::Key << "drive" << YAML::Value << YAML::Flow << YAML::BeginMap;
+    out << YAML::Key << "run_feedback_timeout_s" << YAML::Value
+        << exact(p.drive.run_feedback_timeout);
+    out << YAML::EndMap;
+  }
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
   if (l.canopen) {
@@ -754,6 +889,43 @@ void check_shared_node(const LoopConfig& loop, const std::vector<LoopConfig>& be
       throw make_error("uses analog output " + std::to_string(loop.canopen->analog_output) +
                        " of node " + std::to_string(loop.canopen->node) + " like loop '" +
                        other.params.name + "'");
+    }
+  }
+}
+
+// The drive's contacts share no bit with a switch, a float or each other; its run-enable
+// none with a pump or another loop's run-enable.
+template <typename MakeError>
+void check_drive_wiring(const LoopConfig& loop, const std::vector<LoopConfig>& before,
+                        const MakeError& make_error) {
+  std::vector<std::pair<const char*, const can::Signal*>> inputs{
+      {"the lower switch", &loop.lower.signal}, {"the upper switch", &loop.upper.signal}};
+  if (loop.high_alarm) inputs.emplace_back("the high alarm float", &loop.high_alarm->signal);
+  if (loop.low_alarm) inputs.emplace_back("the low alarm float", &loop.low_alarm->signal);
+  for (const auto& [name, contact] :
+       {std::pair{"running", &loop.running}, std::pair{"drive_fault", &loop.drive_fault}}) {
+    if (!*contact) continue;
+    for (const auto& [other, signal] : inputs) {
+      if (overlap((*contact)->signal, *signal)) {
+        throw make_error(std::string(name) + " shares bits with " + other);
+      }
+    }
+    inputs.emplace_back(name, &(*contact)->signal);
+  }
+  for (const LoopConfig& other : before) {
+    if (other.run_enable && overlap(loop.pump, *other.run_enable)) {
+      throw make_error("the pump signal shares bits with loop '" + other.params.name +
+                       "''s run_enable");
+    }
+  }
+  if (!loop.run_enable) return;
+  if (overlap(*loop.run_enable, loop.pump)) {
+    throw make_error("run_enable shares bits with the loop's pump signal");
+  }
+  for (const LoopConfig& other : before) {
+    if (overlap(*loop.run_enable, other.pump) ||
+        (other.run_enable && overlap(*loop.run_enable, *other.run_enable))) {
+      throw make_error("run_enable shares bits with loop '" + other.params.name + "''s pump");
     }
   }
 }
@@ -845,6 +1017,9 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
             std::string("the ") + name + " alarm float shares bits with a control switch");
       }
     }
+    check_drive_wiring(loop, c.loops, [&](const std::string& message) {
+      return config::ConfigError(source, line, path + ".drive", message);
+    });
     c.loops.push_back(std::move(loop));
   }
   check_master_node_id(c, master);

@@ -67,6 +67,8 @@ void LoopParams::validate() const {
     require(value == 0.0 || band_height > 0.0, field, "needs flows.band_height_m");
   }
   diagnosis.validate();
+  require(drive.run_feedback_timeout > 0.0 && std::isfinite(drive.run_feedback_timeout),
+          "drive.run_feedback_timeout_s", "must be positive");
   for (const auto& [alarm, field] :
        {std::pair{&high_alarm, "alarms.high.output"}, std::pair{&low_alarm, "alarms.low.output"}}) {
     require(!alarm->fitted || (alarm->output >= actuator.min && alarm->output <= actuator.max),
@@ -228,8 +230,10 @@ std::string_view Loop::float_contradiction() const {
 }
 
 std::optional<double> Loop::alarm_override() const {
-  // Stale or contradicted floats are no ground to override anything: the fail-safe rules.
-  if (mode_ == Mode::kOff || (faults_ & (fault::kSensor | fault::kSwitchTimeout)) != 0) {
+  // Stale or contradicted floats are no ground to override anything: the fail-safe rules. A
+  // tripped drive runs for no float.
+  if (mode_ == Mode::kOff || (faults_ & (fault::kSensor | fault::kSwitchTimeout)) != 0 ||
+      drive_latched_ != 0) {
     return std::nullopt;
   }
   if ((alarms_ & alarm::kHigh) != 0) return params_.high_alarm.output;
@@ -292,6 +296,11 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
       // the pump-protection history.
       set_fault(fault::kNoProgress, false, "cleared by command");
       set_fault(fault::kPumpProtection, false, "cleared by command");
+      if (drive_latched_ != 0) {
+        fault_messages_.emplace_back("cleared: drive fault acknowledged by command");
+      }
+      drive_latched_ = 0;
+      run_missing_since_ = kNever;
       if (dry_stopped_) on_measurement_gap(t);
       dry_stopped_ = false;
       locked_out_ = false;
@@ -363,6 +372,58 @@ void Loop::on_second_controller(Seconds t, const std::string& what) {
             "another node sends " + what +
                 ": two controllers are driving one pump (abcd.service and abcd@ on one bus, "
                 "or two gateways with the same loop and node_id?)");
+}
+
+void Loop::on_drive(Seconds t, DriveContacts contacts) {
+  now_ = std::max(now_, t);
+  contacts_ = contacts;
+  update_output(t);
+}
+
+void Loop::trip_pump(Seconds t, std::uint8_t drive_fault, std::string_view cause) {
+  if ((drive_latched_ & drive_fault) != 0) return;
+  drive_latched_ |= drive_fault;
+  const std::string text = std::string(cause).append(": pump locked out until clear-fault");
+  if ((faults_ & fault::kNoProgress) != 0) fault_messages_.push_back("fault: " + text);
+  set_fault(fault::kNoProgress, true, text);
+  if (!dry_stopped_) on_measurement_gap(t);
+  dry_stopped_ = true;
+  locked_out_ = true;
+  dry_stop_since_ = t;
+}
+
+void Loop::check_drive(Seconds t) {
+  const DriveParams& drive = params_.drive;
+  if (drive.fault && contacts_.fault.value_or(false)) {
+    trip_pump(t, protocol::drive::kTripped, "the drive's fault contact says it tripped");
+  }
+  if (drive.running && std::isfinite(run_missing_since_) &&
+      t - run_missing_since_ >= drive.run_feedback_timeout) {
+    std::array<char, 128> text{};
+    const int n = std::snprintf(text.data(), text.size(),
+                                "no run feedback: the drive's run contact stayed open %.1f s "
+                                "after it was commanded to run",
+                                t - run_missing_since_);
+    trip_pump(t, protocol::drive::kNoRunFeedback, n > 0 ? text.data() : "no run feedback");
+  }
+}
+
+void Loop::track_run_feedback(Seconds t) {
+  if (!params_.drive.running || !run_enable() || contacts_.running.value_or(false)) {
+    run_missing_since_ = kNever;
+  } else if (!std::isfinite(run_missing_since_)) {
+    run_missing_since_ = t;
+  }
+}
+
+std::uint8_t Loop::drive_bits() const {
+  namespace drive = protocol::drive;
+  const DriveParams& d = params_.drive;
+  std::uint8_t bits = drive_latched_;
+  if (d.run_enable && run_enable()) bits |= drive::kRunEnable;
+  if (d.running && contacts_.running.value_or(false)) bits |= drive::kRunning;
+  if (d.fault && contacts_.fault.value_or(false)) bits |= drive::kFaultInput;
+  return bits;
 }
 
 void Loop::on_tick(Seconds t) {
@@ -463,6 +524,7 @@ void Loop::count_until(Seconds t) {
 void Loop::update_output(Seconds t) {
   // The output and phase held since the last event, up to now.
   count_until(t);
+  check_drive(t);
   double wanted = params_.actuator.clamp(wanted_output());
   const double stopped = params_.actuator.min;
   // An alarm float's output is what pump protection exists for: it is not refused.
@@ -515,6 +577,7 @@ void Loop::update_output(Seconds t) {
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
   last_output_update_ = t;
+  track_run_feedback(t);
   counted_phase_ = status().phase;
   remember_holding_output();
   diagnosis_.on_output(t, applied_, learned_model());
@@ -602,6 +665,7 @@ Seconds Loop::next_deadline() const {
   if (params_.max_run_time > 0.0 && std::isfinite(full_since_) && !alarm_override()) {
     next = std::min(next, full_since_ + params_.max_run_time);
   }
+  next = std::min(next, run_missing_since_ + params_.drive.run_feedback_timeout);
   return next;
 }
 
@@ -625,6 +689,7 @@ LoopStatus Loop::status() const {
   s.output = applied_;
   s.alarms = static_cast<std::uint8_t>(alarms_ | stop_bits());
   s.diagnosis = diagnosis_.conditions();
+  s.drive = drive_bits();
   return s;
 }
 
@@ -642,6 +707,13 @@ void Loop::append_summary(std::string& line) const {
   if (n > 0) line.append(text.data(), std::min(static_cast<std::size_t>(n), text.size() - 1));
   for (const protocol::BitName& named : protocol::kDiagnosisNames) {
     if ((s.diagnosis & named.bit) != 0) line.append(" ").append(named.name);
+  }
+  // What the drive's contacts made of the pump: its faults, and a trip that stands.
+  for (const protocol::BitName& named : protocol::kDriveNames) {
+    const bool fault = named.bit == protocol::drive::kTripped ||
+                       named.bit == protocol::drive::kNoRunFeedback ||
+                       named.bit == protocol::drive::kFaultInput;
+    if (fault && (s.drive & named.bit) != 0) line.append(" ").append(named.name);
   }
 }
 

@@ -46,7 +46,7 @@ std::string constant_phase_message(const control::LearnedModel& model) {
 LoopSet::LoopSet(const DaemonConfig& config) {
   loops_.reserve(config.loops.size());
   for (const LoopConfig& c : config.loops)
-    loops_.push_back({c, Loop(c.params), {}, {}, {}, 0, std::nullopt});
+    loops_.push_back({c, Loop(c.params), {}, {}, {}, 0, std::nullopt, std::nullopt});
   for (NodePlan& plan : node_plans(config)) {
     for (const std::size_t i : plan.loops) loops_[i].node = nodes_.size();
     nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
@@ -65,31 +65,41 @@ LoopSet::LoopSet(const DaemonConfig& config) {
   outgoing_.reserve(5 * loops_.size() + 2 * nodes_.size() + 3);
 }
 
+std::size_t LoopSet::pump_frame_for(const can::Signal& signal, std::size_t length) {
+  const auto shared =
+      std::find_if(pump_frames_.begin(), pump_frames_.end(), [&](const PumpFrame& f) {
+        return f.frame.id == signal.id && f.frame.extended == signal.extended;
+      });
+  if (shared != pump_frames_.end()) {
+    shared->frame.length = std::max(shared->frame.length, static_cast<std::uint8_t>(length));
+    return static_cast<std::size_t>(shared - pump_frames_.begin());
+  }
+  PumpFrame frame;
+  frame.frame.id = signal.id;
+  frame.frame.extended = signal.extended;
+  frame.frame.length = static_cast<std::uint8_t>(length);
+  pump_frames_.push_back(std::move(frame));
+  return pump_frames_.size() - 1;
+}
+
 void LoopSet::build_pump_frames() {
   for (std::size_t i = 0; i < loops_.size(); ++i) {
     RunningLoop& loop = loops_[i];
     const can::Signal& pump = loop.config.pump;
-    const auto shared =
-        std::find_if(pump_frames_.begin(), pump_frames_.end(), [&](const PumpFrame& f) {
-          return f.frame.id == pump.id && f.frame.extended == pump.extended;
-        });
     const auto& canopen = loop.config.canopen;
     std::size_t length = std::max<std::size_t>(pump.bytes_needed(), 1);
     // A module takes only an RPDO of its mapping's whole length.
     if (canopen) length = canopen->module ? canopen->module->rpdo_bytes : kCia401OutputFrameLength;
-    if (shared == pump_frames_.end()) {
-      PumpFrame frame;
-      frame.frame.id = pump.id;
-      frame.frame.extended = pump.extended;
-      frame.frame.length = static_cast<std::uint8_t>(length);
-      frame.loops.push_back(i);
-      loop.pump_frame = pump_frames_.size();
-      pump_frames_.push_back(std::move(frame));
-    } else {
-      shared->frame.length = std::max(shared->frame.length, static_cast<std::uint8_t>(length));
-      shared->loops.push_back(i);
-      loop.pump_frame = static_cast<std::size_t>(shared - pump_frames_.begin());
-    }
+    loop.pump_frame = pump_frame_for(pump, length);
+    pump_frames_[loop.pump_frame].loops.push_back(i);
+  }
+  // After the pumps: a run-enable in a pump's RPDO goes with it, at that RPDO's length.
+  for (std::size_t i = 0; i < loops_.size(); ++i) {
+    RunningLoop& loop = loops_[i];
+    if (!loop.config.run_enable) continue;
+    loop.run_enable_frame =
+        pump_frame_for(*loop.config.run_enable, loop.config.run_enable_frame_length);
+    pump_frames_[*loop.run_enable_frame].run_enables.push_back(i);
   }
 }
 
@@ -108,6 +118,9 @@ std::vector<can::Filter> LoopSet::filters() const {
     add(loop.config.upper.signal);
     if (loop.config.high_alarm) add(loop.config.high_alarm->signal);
     if (loop.config.low_alarm) add(loop.config.low_alarm->signal);
+    if (loop.config.running) add(loop.config.running->signal);
+    if (loop.config.drive_fault) add(loop.config.drive_fault->signal);
+    if (loop.config.run_enable) add(*loop.config.run_enable);
     add(frames::command(loop.config.index));
     // The loop's own output frames: the kernel does not deliver a socket its own frames, so
     // one that arrives comes from a second controller.
@@ -274,11 +287,7 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
       continue;
     }
     if (old->config == c) {
-      const std::size_t pump_frame = loop.pump_frame;
-      const std::optional<std::size_t> node = loop.node;
-      loop = *old;
-      loop.pump_frame = pump_frame;
-      loop.node = node;
+      continue_as(loop, *old);
       continue;
     }
     const auto& model = old->logic.learned_model();
@@ -324,6 +333,17 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
   publish(t);
 }
 
+void LoopSet::continue_as(RunningLoop& loop, const RunningLoop& old) {
+  // The frames and the node are this set's.
+  const std::size_t pump_frame = loop.pump_frame;
+  const std::optional<std::size_t> run_enable_frame = loop.run_enable_frame;
+  const std::optional<std::size_t> node = loop.node;
+  loop = old;
+  loop.pump_frame = pump_frame;
+  loop.run_enable_frame = run_enable_frame;
+  loop.node = node;
+}
+
 void LoopSet::feed_switches(RunningLoop& loop, Seconds t) {
   const SwitchMemory& m = loop.switches;
   if (m.lower && m.upper) loop.logic.on_switches(t, {*m.lower, *m.upper}, m.floats);
@@ -338,7 +358,9 @@ bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& 
   const bool upper = c.upper.signal.matches(frame);
   const bool high = carries(c.high_alarm);
   const bool low = carries(c.low_alarm);
-  if (!lower && !upper && !high && !low) return false;
+  const bool running = carries(c.running);
+  const bool drive_fault = carries(c.drive_fault);
+  if (!lower && !upper && !high && !low && !running && !drive_fault) return false;
   bool valid = true;
   const auto take = [&](const SwitchSignal& signal, std::optional<bool>& memory) {
     const auto value = read_switch(signal, frame);
@@ -349,11 +371,15 @@ bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& 
   if (upper) take(c.upper, loop.switches.upper);
   if (high) take(*c.high_alarm, loop.switches.floats.high_wet);
   if (low) take(*c.low_alarm, loop.switches.floats.low_wet);
+  if (running) take(*c.running, loop.switches.contacts.running);
+  if (drive_fault) take(*c.drive_fault, loop.switches.contacts.fault);
   if (!valid) {
     ++rejected_;
-  } else {
-    feed_switches(loop, t);
+    return true;
   }
+  // A trip first: the switches of the same frame find the pump stopped.
+  if (running || drive_fault) loop.logic.on_drive(t, loop.switches.contacts);
+  if (lower || upper || high || low) feed_switches(loop, t);
   return true;
 }
 
@@ -368,7 +394,9 @@ bool LoopSet::take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& fra
   };
   const bool pump = second_controller_if(loop.config.pump, protocol::kPumpSetpoint.name);
   const bool status = second_controller_if(loop.own_status, protocol::kAbcdStatus.name);
-  return pump || status;
+  const bool run_enable =
+      !pump && loop.config.run_enable && second_controller_if(*loop.config.run_enable, "RunEnable");
+  return pump || status || run_enable;
 }
 
 bool LoopSet::take_command_frame(RunningLoop& loop, Seconds t, const can::Frame& frame) {
@@ -615,6 +643,13 @@ can::Frame LoopSet::pump_frame(const PumpFrame& pump, bool safe) const {
     can::encode(loop.config.pump, safe ? loop.logic.safe_output() : loop.schedule.setpoint_sent,
                 f.payload());
   }
+  // The run-enable follows the output the same frames give the pump.
+  for (const std::size_t i : pump.run_enables) {
+    const RunningLoop& loop = loops_[i];
+    const double output = safe ? loop.logic.safe_output() : loop.schedule.setpoint_sent;
+    can::encode(*loop.config.run_enable, pump_on(output, loop.config.params.actuator) ? 1.0 : 0.0,
+                f.payload());
+  }
   return f;
 }
 
@@ -629,6 +664,7 @@ void LoopSet::schedule_setpoint(RunningLoop& loop, Seconds t) {
   const double u = loop.logic.output();
   if (u != schedule.setpoint_sent || t >= schedule.next_setpoint) {
     pump_frames_[loop.pump_frame].due = true;
+    if (loop.run_enable_frame) pump_frames_[*loop.run_enable_frame].due = true;
     schedule.setpoint_sent = u;
   }
 }
@@ -672,24 +708,29 @@ void LoopSet::queue_reports(RunningLoop& loop, Seconds t) {
     schedule.phase_sent = s.phase;
     schedule.next_status = t + c.status_period;
     schedule.alarms_sent.reset();  // AbcdAlarm goes with every AbcdStatus
+    schedule.drive_sent.reset();
   }
   const bool unsupervised = loop.node && !fails_safe(nodes_[*loop.node]);
   const auto alarms =
       static_cast<std::uint8_t>(s.alarms | (unsupervised ? alarm::kNoFailSafe : 0U));
   const bool has_alarms = c.high_alarm || c.low_alarm || unsupervised ||
-                          c.params.no_progress.action == NoProgressAction::kStop;
+                          c.params.no_progress.action == NoProgressAction::kStop ||
+                          c.params.drive.any();
   // Any loop reports a named float diagnosis, and once more that it was cleared.
   const bool diagnosed = s.diagnosis != 0 || schedule.diagnosis_sent != 0;
   if ((has_alarms || diagnosed) &&
-      (schedule.alarms_sent != alarms || schedule.diagnosis_sent != s.diagnosis)) {
+      (schedule.alarms_sent != alarms || schedule.diagnosis_sent != s.diagnosis ||
+       schedule.drive_sent != s.drive)) {
     can::Frame f;
     f.id = frames::kAlarmBase + c.index;
     f.extended = true;
     f.length = protocol::kAbcdAlarm.length;
     can::encode(frames::alarms(c.index), alarms, f.payload());
     can::encode(frames::diagnosis(c.index), s.diagnosis, f.payload());
+    can::encode(frames::drive(c.index), s.drive, f.payload());
     outgoing_.push_back(f);
     schedule.alarms_sent = alarms;
+    schedule.drive_sent = s.drive;
     schedule.diagnosis_sent = s.diagnosis;
   }
   for (auto& message : loop.logic.take_fault_messages()) {

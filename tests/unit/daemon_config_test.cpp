@@ -173,6 +173,8 @@ loops:
             high_alarm_above_upper_m: 0.1, low_alarm_below_lower_m: 0.05}
     diagnosis: {stuck_float_changes: 3, stuck_switch_changes: 20, chatter_changes: 8,
                 chatter_window_s: 30, backflow_ratio: 0.2, backflow_repeats: 2}
+    drive: {run_enable: {output: 1, bit: 3}, running: {bit: 6, invert: true},
+            drive_fault: {bit: 7, invert: true}, run_feedback_timeout_s: 5}
     canopen:
       eds: )" ABCD_SOURCE_DIR R"(/tests/eds/abcd-plant.eds
       output_counts: {min: 1000, max: 20000}
@@ -201,6 +203,9 @@ loops:
               max: 1.6}
       pump: {id: 0x301, start_bit: 3, length: 20, byte_order: motorola, signed: true,
              factor: 0.002, offset: 0.7, min: 1.5, max: 15.25}
+      run_enable: {id: 0x202, start_bit: 4, frame_length: 2}
+      running: {id: 0x1ABC0002, start_bit: 12}
+      drive_fault: {id: 0x1ABC0002, start_bit: 13}
     actuator: {min: 1, max: 20}
     flows: {area_m2: 3, band_height_m: 0.5}
   - name: pit
@@ -401,6 +406,88 @@ TEST(DaemonConfig, SafeOutputIsANumberInTheActuatorRangeOrLearned) {
             "abcd.yaml:3: loops[0].safe_output: expected a number, got 'learnt'");
   EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, safe_output: 11}\n"),
             "abcd.yaml:3: loops[0].safe_output: 11 is out of range [0, 10]");
+}
+
+TEST(DaemonConfig, ADriveOnANodeIsBitsOfItsInputByteAndOfItsDigitalOutputs) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {node_id: 4, drive: {run_enable: {output: 1, bit: 0}, "
+      "running: {bit: 6}, drive_fault: {bit: 7, invert: true}}}\n",
+      "abcd.yaml");
+  const LoopConfig& loop = c.loops[0];
+  ASSERT_TRUE(loop.run_enable && loop.running && loop.drive_fault);
+  EXPECT_EQ(loop.run_enable->id, 0x204U);  // the textbook module's RPDO1, one byte
+  EXPECT_EQ(loop.run_enable->start_bit, 0U);
+  EXPECT_EQ(loop.run_enable_frame_length, 1U);
+  EXPECT_EQ(loop.running->signal.id, 0x184U);
+  EXPECT_EQ(loop.running->signal.start_bit, 6U);
+  EXPECT_FALSE(loop.running->invert);
+  EXPECT_EQ(loop.drive_fault->signal.start_bit, 7U);
+  EXPECT_TRUE(loop.drive_fault->invert);
+  EXPECT_EQ(loop.params.drive, (DriveParams{true, true, true, 3.0}));
+  expect_round_trip(c);
+  // Without a drive, nothing of it.
+  const auto plain = parse_daemon_config("interface: can0\nloops:\n  - {node_id: 4}\n", "a.yaml");
+  EXPECT_FALSE(plain.loops[0].params.drive.any());
+  EXPECT_EQ(to_yaml(plain).find("drive"), std::string::npos);
+}
+
+TEST(DaemonConfig, TheRunEnableFromTheEdsIsInTheRpdoThatMapsIt) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {node_id: 4, canopen: {eds: eds/abcd-plant.eds}, drive: "
+      "{run_enable: {output: 1, bit: 2}}}\n",
+      ABCD_SOURCE_DIR "/tests/abcd.yaml");
+  ASSERT_TRUE(c.loops[0].run_enable);
+  EXPECT_EQ(c.loops[0].run_enable->id, 0x204U);
+  EXPECT_EQ(c.loops[0].run_enable->start_bit, 2U);
+  EXPECT_EQ(c.loops[0].run_enable_frame_length, 1U);
+  // The two-output coupler's EDS has no digital outputs.
+  const std::string error = [] {
+    try {
+      (void)parse_daemon_config(
+          "interface: can0\nloops:\n  - {node_id: 4, canopen: {eds: eds/coupler-2ao.eds}, "
+          "drive: {run_enable: {output: 1, bit: 0}}}\n",
+          ABCD_SOURCE_DIR "/tests/abcd.yaml");
+    } catch (const config::ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  }();
+  EXPECT_NE(error.find("loops[0].drive.run_enable.output"), std::string::npos) << error;
+  EXPECT_NE(error.find("0x6200 sub 1"), std::string::npos) << error;
+}
+
+TEST(DaemonConfig, BadDriveSettingsNameTheirKey) {
+  const auto loop = [](const std::string& drive) {
+    return error_of("interface: can0\nloops:\n  - {node_id: 1, drive: " + drive + "}\n");
+  };
+  EXPECT_EQ(loop("{running: {bit: 8}}"),
+            "abcd.yaml:3: loops[0].drive.running.bit: 8 is out of range [0, 7]");
+  EXPECT_EQ(loop("{running: {}}"),
+            "abcd.yaml:3: loops[0].drive.running: missing required key 'bit' (0..7 of 0x6000 sub "
+            "1)");
+  EXPECT_EQ(loop("{run_enable: {output: 2, bit: 0}}"),
+            "abcd.yaml:3: loops[0].drive.run_enable.output: the textbook module has one byte of "
+            "digital outputs (0x6200 sub 1, RPDO1): give canopen.eds for a module with more");
+  EXPECT_EQ(loop("{run_enable: {output: 1}}"),
+            "abcd.yaml:3: loops[0].drive.run_enable: missing required key 'bit' (0..7)");
+  EXPECT_EQ(loop("{run_feedback_timeout_s: 2}"),
+            "abcd.yaml:3: loops[0].drive.run_feedback_timeout_s: needs the drive's run contact "
+            "(running)");
+  EXPECT_EQ(loop("{running: {bit: 6}, run_feedback_timeout_s: 0}"),
+            "abcd.yaml:3: loops[0].drive.run_feedback_timeout_s: 0 is out of range (0, 3600]");
+  EXPECT_EQ(loop("{running: {bit: 1}}"),
+            "abcd.yaml:3: loops[0].drive: running shares bits with the upper switch");
+  EXPECT_EQ(loop("{running: {bit: 6}, drive_fault: {bit: 6}}"),
+            "abcd.yaml:3: loops[0].drive: drive_fault shares bits with running");
+  EXPECT_EQ(loop("{runing: {bit: 6}}"), "abcd.yaml:3: loops[0].drive.runing: unknown key");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {signals: {lower: {id: 0x181}, upper: {id: "
+                     "0x181, start_bit: 1}, pump: {id: 0x301, length: 16}}, drive: {running: "
+                     "{bit: 6}}}\n"),
+            "abcd.yaml:3: loops[0].drive.running: with explicit signals, give signals.running");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {signals: {lower: {id: 0x181}, upper: {id: "
+                     "0x181, start_bit: 1}, pump: {id: 0x301, length: 16}, run_enable: {id: "
+                     "0x301, start_bit: 3}}}\n"),
+            "abcd.yaml:3: loops[0].drive: run_enable shares bits with the loop's pump signal");
 }
 
 TEST(DaemonConfig, TheEmulatorsEdsGivesTheTextbookModulesSignalsAndPlanWithItsIdentity) {

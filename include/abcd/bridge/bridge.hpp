@@ -24,6 +24,9 @@ struct BridgeLoop {
   // The loop's CiA 401 module, as in abcd's configuration: its heartbeat's NMT state is
   // published. Empty: none (a loop on abcd's own frames).
   std::optional<std::uint8_t> node_id;
+  // The loop has a run-enable or drive contacts (abcd's `drive`): Home Assistant gets their
+  // entities.
+  bool drive = false;
   friend bool operator==(const BridgeLoop&, const BridgeLoop&) = default;
 };
 
@@ -52,7 +55,7 @@ struct ModbusSettings {
 };
 
 // The register map: input register 0 counts the bridge's seconds (a watchdog SCADA can check),
-// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (29-31 are reserved
+// 1 the loops; loop i's block of 32 starts at 16 + 32·i, offsets below (30-31 are reserved
 // and read 0). Values in thousandths are the frames' own resolution.
 namespace registers {
 inline constexpr std::uint16_t kWatchdog = 0;
@@ -93,6 +96,9 @@ inline constexpr std::uint16_t kPumpedVolume = 24;    // and 25: whole m³
 inline constexpr std::uint16_t kSpecificEnergy = 26;  // Wh/m³
 inline constexpr std::uint16_t kTimeToSpill = 27;     // s, saturating; 65535: not heading there
 inline constexpr std::uint16_t kTimeToDry = 28;       // s, likewise
+// AbcdAlarm.Drive bits (protocol::drive: run-enable, running, fault contact, tripped, no run
+// feedback); kNoNode before an AbcdAlarm that carries them.
+inline constexpr std::uint16_t kDrive = 29;
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -143,6 +149,7 @@ struct LoopReport {
   double output = 0.0;
   std::optional<std::uint8_t> alarms;  // AbcdAlarm, for loops that send it
   std::uint8_t diagnosis = 0;          // AbcdAlarm.Diagnosis (0 from a 1-byte AbcdAlarm)
+  std::optional<std::uint8_t> drive;   // AbcdAlarm.Drive; empty from a shorter AbcdAlarm
   // The learned time constant (AbcdCounters); empty: no model, integrating, or not heard yet.
   std::optional<double> time_constant;
   // The node's last heartbeat (NMT state, raw), and whether it is older than status_timeout.

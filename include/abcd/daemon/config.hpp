@@ -104,6 +104,13 @@ struct LoopConfig {
   // How often the I/O node repeats LevelSwitches.
   Seconds switch_cycle = protocol::cycle_seconds(protocol::kLevelSwitches);
   std::optional<CanopenConfig> canopen;  // none: the node is left to someone else
+  // The pump's drive, wired where params.drive says: its run-enable (one bit, in the pump's
+  // frame when it has the pump's identifier, else in a frame of its own this long), and its
+  // run and fault contacts (1 = running, 1 = tripped, after inversion).
+  std::optional<can::Signal> run_enable;
+  std::uint8_t run_enable_frame_length = 0;
+  std::optional<SwitchSignal> running;
+  std::optional<SwitchSignal> drive_fault;
   friend bool operator==(const LoopConfig&, const LoopConfig&) = default;
 };
 

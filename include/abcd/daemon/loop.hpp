@@ -71,6 +71,31 @@ struct AlarmFloats {
   friend bool operator==(const AlarmFloats&, const AlarmFloats&) = default;
 };
 
+// The pump's drive (docs/operations.md, "The drive"): a run-enable output that follows the
+// pump, and its run and fault contacts. What is wired is the configuration's.
+struct DriveParams {
+  bool run_enable = false;  // a run-enable output: on exactly while the pump is on (pump_on)
+  bool running = false;     // the run contact is wired
+  bool fault = false;       // the fault contact is wired
+  // Commanded on, without the run contact for this long: a pump fault ("no run feedback").
+  Seconds run_feedback_timeout = 3.0;
+  [[nodiscard]] bool any() const { return run_enable || running || fault; }
+  friend bool operator==(const DriveParams&, const DriveParams&) = default;
+};
+
+// What the drive's contacts say; empty: not wired, or not heard from yet.
+struct DriveContacts {
+  std::optional<bool> running;
+  std::optional<bool> fault;  // true: tripped
+  friend bool operator==(const DriveContacts&, const DriveContacts&) = default;
+};
+
+// The pump is on, for the run-enable and its feedback as for the run time and the starts
+// (RunCounters): its output above the actuator's minimum, the output that stops it.
+[[nodiscard]] inline bool pump_on(double output, const ActuatorRange& actuator) {
+  return output > actuator.min;
+}
+
 // A second controller's frames are seen at least this often while it runs (its AbcdStatus
 // every second); this long without one, it has gone.
 inline constexpr Seconds kSecondControllerQuiet = 3.0;
@@ -122,6 +147,7 @@ struct LoopParams {
   }
   // What the float and valve diagnosis names (AbcdAlarm.Diagnosis): reported, never acted on.
   control::FloatDiagnosisParams diagnosis;
+  DriveParams drive;
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const LoopParams&, const LoopParams&) = default;
@@ -161,6 +187,7 @@ struct LoopStatus {
   double output = 0.0;
   std::uint8_t alarms = 0;
   std::uint8_t diagnosis = 0;  // protocol::diagnosis bits, latched until clear-fault
+  std::uint8_t drive = 0;      // protocol::drive bits
 };
 
 class Loop {
@@ -188,11 +215,17 @@ class Loop {
   // are driving one pump. The output is left as it is: which one should yield is the
   // integrator's decision, and both report the fault.
   void on_second_controller(Seconds t, const std::string& what);
+  // What the drive's contacts said in a frame that arrived at time t (inversion applied). A
+  // fault contact that closes is a pump fault at once: the pump stopped and locked out until
+  // clear-fault, like the no-progress stop's last try.
+  void on_drive(Seconds t, DriveContacts contacts);
   void on_tick(Seconds t);
 
   [[nodiscard]] Seconds next_deadline() const;
   // The output to put in the PumpSetpoint frame now: always inside the actuator range.
   [[nodiscard]] double output() const { return applied_; }
+  // The run-enable output to send with it: the pump is on.
+  [[nodiscard]] bool run_enable() const { return pump_on(applied_, params_.actuator); }
   // What the pump gets while the switches cannot be trusted: the configured safe_output or,
   // with safe_output: learned, the output that last held the level at constant (after a warm
   // start, the kept model's μ*) once there is one. What the loop's module holds as its fault
@@ -250,6 +283,15 @@ class Loop {
   void check_run_times(Seconds t);
   // The state of the no-progress stop, as alarm bits.
   [[nodiscard]] std::uint8_t stop_bits() const;
+  // The drive's state as AbcdAlarm.Drive bits.
+  [[nodiscard]] std::uint8_t drive_bits() const;
+  // A drive fault (protocol::drive::kTripped or kNoRunFeedback): the no-progress fault bit,
+  // the pump stopped and locked out until clear-fault.
+  void trip_pump(Seconds t, std::uint8_t drive_fault, std::string_view cause);
+  // Before an output is chosen: the fault contact, and a run contact missing for too long.
+  void check_drive(Seconds t);
+  // After: since when the pump is on without its run contact.
+  void track_run_feedback(Seconds t);
   [[nodiscard]] bool fail_safe() const;
   [[nodiscard]] Seconds hold_limit() const;
 
@@ -268,8 +310,11 @@ class Loop {
   Seconds full_since_ = kNever;   // at the actuator's maximum without a break since
   bool dry_stopped_ = false;      // the no-progress stop holds
   bool locked_out_ = false;
+  std::uint8_t drive_latched_ = 0;  // protocol::drive::kTripped, kNoRunFeedback
+  DriveContacts contacts_;
   Seconds dry_stop_since_ = 0.0;
-  int dry_tries_ = 0;  // retries since the last progress
+  int dry_tries_ = 0;                   // retries since the last progress
+  Seconds run_missing_since_ = kNever;  // on without the run contact since
   std::vector<std::string> fault_messages_;
   std::optional<double> holding_output_;  // safe_output: learned, once constant
   std::optional<SwitchState> switches_;

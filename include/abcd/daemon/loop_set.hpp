@@ -109,6 +109,7 @@ class LoopSet {
     std::optional<bool> lower;
     std::optional<bool> upper;
     AlarmFloats floats;
+    DriveContacts contacts;
   };
   // When this loop's frames go out next, and what the last ones said.
   struct SendSchedule {
@@ -117,8 +118,9 @@ class LoopSet {
     Seconds next_status = 0.0;
     std::optional<StatusPhase> phase_sent;
     std::optional<std::uint8_t> alarms_sent;
-    std::uint8_t diagnosis_sent = 0;  // not cleared with each status, unlike alarms_sent
-    std::size_t counters_sent = 0;    // AbcdCounters pages, for the rotation
+    std::optional<std::uint8_t> drive_sent;  // AbcdAlarm.Drive, like alarms_sent
+    std::uint8_t diagnosis_sent = 0;         // not cleared with each status, unlike alarms_sent
+    std::size_t counters_sent = 0;           // AbcdCounters pages, for the rotation
   };
   // What the loop learned, as the state file sees it.
   struct LearnedRecord {
@@ -139,7 +141,9 @@ class LoopSet {
     SwitchMemory switches;
     SendSchedule schedule;
     LearnedRecord learned;
-    std::size_t pump_frame = 0;       // into pump_frames_
+    std::size_t pump_frame = 0;  // into pump_frames_
+    // The frame with the run-enable (the pump's, or one of its own); none without one.
+    std::optional<std::size_t> run_enable_frame;
     std::optional<std::size_t> node;  // into nodes_
     // safe_output: learned: the error value (raw) last given to the node, and when the next
     // may go (the node's flash or EEPROM is not written at every small correction).
@@ -149,10 +153,12 @@ class LoopSet {
     can::Signal own_status = frames::status_phase(config.index);
     can::Signal command = frames::command(config.index);
   };
-  // One frame per pump identifier: loops on one node's analog outputs share it.
+  // One frame per pump identifier: loops on one node's analog outputs share it, and so do
+  // the run-enables with that identifier; a run-enable elsewhere has a frame of its own.
   struct PumpFrame {
     can::Frame frame;
     std::vector<std::size_t> loops;
+    std::vector<std::size_t> run_enables;  // loops whose run-enable bit it carries
     bool due = false;
   };
   struct ManagedNode {
@@ -170,6 +176,8 @@ class LoopSet {
 
   // The switches as last heard, to the loop, once both control switches have been.
   static void feed_switches(RunningLoop& loop, Seconds t);
+  // A loop whose configuration is unchanged by a reload goes on as `old` was.
+  static void continue_as(RunningLoop& loop, const RunningLoop& old);
   // Queues the pump frames that are due or whose value changed and records model changes;
   // the reports (AbcdStatus, AbcdCounters, AbcdAlarm, log lines) wait for flush_reports().
   void publish(Seconds t);
@@ -187,6 +195,8 @@ class LoopSet {
   bool take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
   static void restart_schedule(RunningLoop& loop, Seconds t);
   void build_pump_frames();
+  // The pump frame with this identifier, made `length` bytes long at least; its index.
+  std::size_t pump_frame_for(const can::Signal& signal, std::size_t length);
   void queue_pump_frames(Seconds t);
   [[nodiscard]] can::Frame pump_frame(const PumpFrame& pump, bool safe) const;
   // Feeds a node's frame to its manager; whether it was the node's.
