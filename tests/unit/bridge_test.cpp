@@ -147,6 +147,45 @@ TEST(Bridge, TheStatesDiagnosisKeysAreTheProtocolsBitNames) {
   EXPECT_EQ(state_of(bridge, 0)["diagnosis"]["backflow"], "OFF");
 }
 
+// The drive's keys from AbcdAlarm's third byte, null before abcd said them; Modbus
+// register 29; Home Assistant entities for a loop with `drive`.
+TEST(Bridge, TheDrivesStateComesFromAbcdAlarmsThirdByte) {
+  Bridge bridge(parse_bridge_config(
+      "interface: vcan0\nloops: [{name: tank, drive: true}, {name: sump}]\nmqtt: {host: b}\n",
+      "test.yaml"));
+  double t = 1.0;
+  (void)bridge.on_frame(t, status(0, daemon::StatusPhase::kConstant, 5, 5, 0));
+  can::Frame before_drive = alarm_with_diagnosis(0, 0, 0);
+  before_drive.length = 2;  // as an abcd before the drive sent it
+  (void)bridge.on_frame(t, before_drive);
+  json state = state_of(bridge, 0);
+  ASSERT_EQ(state["drive"].size(), protocol::kDriveNames.size());
+  EXPECT_TRUE(state["drive"]["running"].is_null()) << "a two-byte AbcdAlarm says nothing";
+  auto input = bridge.input_registers(t, bridge.register_count());
+  EXPECT_EQ(input.at(registers::base(0) + registers::kDrive), registers::kNoNode);
+  for (const protocol::BitName& named : protocol::kDriveNames) {
+    can::Frame f = alarm_with_diagnosis(0, 0, 0);
+    f.data[2] = named.bit;
+    (void)bridge.on_frame(t += 1.0, f);
+    state = state_of(bridge, 0);
+    for (const protocol::BitName& other : protocol::kDriveNames) {
+      EXPECT_EQ(state["drive"][std::string(other.name)], other.bit == named.bit ? "ON" : "OFF")
+          << named.name << " set, " << other.name << " read";
+    }
+    input = bridge.input_registers(t, bridge.register_count());
+    EXPECT_EQ(input.at(registers::base(0) + registers::kDrive), named.bit);
+  }
+  int tank_entities = 0;
+  int sump_entities = 0;
+  for (const auto& m : bridge.everything(t)) {
+    if (m.topic.find("/drive_") == std::string::npos) continue;
+    tank_entities += m.topic.find("abcd_tank") != std::string::npos ? 1 : 0;
+    sump_entities += m.topic.find("abcd_sump") != std::string::npos ? 1 : 0;
+  }
+  EXPECT_EQ(tank_entities, static_cast<int>(protocol::kDriveNames.size()));
+  EXPECT_EQ(sump_entities, 0);
+}
+
 TEST(Bridge, AStatusFrameBecomesTheLoopsRetainedStateAndOnlyChangesArePublished) {
   Bridge bridge(two_loops(false));
   EXPECT_TRUE(bridge.on_frame(1.0, status(1, daemon::StatusPhase::kConstant, 7.117, 7.117, 0x05)));

@@ -210,6 +210,65 @@ TEST(PlantEmulator, ADryPumpMovesNothingUntilTheFaultEnds) {
   EXPECT_GT(e.level(), 250.0);
 }
 
+EmulatorOptions with_drive() {
+  EmulatorOptions options;
+  options.run_enable = true;
+  options.drive_feedback = true;
+  return options;
+}
+
+Frame run_enable(bool on) {
+  return frame(0x201, {static_cast<std::uint8_t>(on ? 0x01 : 0x00)});
+}
+
+TEST(PlantEmulator, WithARunEnableThePumpMovesWaterOnlyWhileItIsOnAndSaysSoOnInputSix) {
+  PlantEmulator e(fast_tank(), with_drive());
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, pump(10.0));
+  (void)run_until(e, 5.0);
+  EXPECT_LT(e.level(), 200.0);  // not enabled: it only falls, towards z
+  EXPECT_FALSE(e.drive_running());
+  EXPECT_EQ(e.device().digital_inputs() & protocol::cia401_input::kDriveRunning, 0);
+  const auto enabled = send(e, 5.0, run_enable(true));
+  ASSERT_EQ(enabled.size(), 1U);  // the run contact closes: TPDO1 on the change
+  EXPECT_EQ(enabled[0].id, 0x181U);
+  EXPECT_NE(enabled[0].data[0] & protocol::cia401_input::kDriveRunning, 0);
+  EXPECT_TRUE(e.drive_running());
+  (void)run_until(e, 10.0);
+  EXPECT_GT(e.level(), 250.0);
+  (void)send(e, 10.0, pump(0.0));
+  EXPECT_FALSE(e.drive_running()) << "enabled at 0 V: it does not run";
+}
+
+TEST(PlantEmulator, ADriveTripClosesTheFaultContactAndStopsThePumpUntilTheNextCommand) {
+  PlantEmulator e(fast_tank(), with_drive());
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, run_enable(true));
+  (void)send(e, 0.0, pump(10.0));
+  (void)run_until(e, 1.0);
+  const double level = e.level();
+  const auto tripped = send(e, 1.0, command(PlantFault::kDriveTrip));
+  ASSERT_EQ(tripped.size(), 1U);
+  const std::uint8_t inputs = tripped[0].data[0];
+  EXPECT_NE(inputs & protocol::cia401_input::kDriveFault, 0);
+  EXPECT_EQ(inputs & protocol::cia401_input::kDriveRunning, 0);
+  (void)run_until(e, 4.0);
+  EXPECT_LT(e.level(), level);
+  (void)send(e, 4.0, command(PlantFault::kNone));
+  EXPECT_TRUE(e.drive_running());
+  EXPECT_EQ(e.device().digital_inputs() & protocol::cia401_input::kDriveFault, 0);
+}
+
+TEST(PlantEmulator, WithoutDriveOptionsTheInputsAndThePumpAreAsBefore) {
+  PlantEmulator e(fast_tank(), {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, pump(10.0));
+  EXPECT_TRUE(e.drive_running());
+  EXPECT_EQ(e.device().digital_inputs() & 0xC0U, 0);
+  (void)send(e, 0.0, command(PlantFault::kDriveTrip));
+  EXPECT_EQ(e.device().digital_inputs() & 0xC0U, 0) << "no contacts wired";
+}
+
 // PlantCommand 7: the lower float hung up wet; the level falls past it and only the upper
 // switch says so. The next command frees it, and it reports the level at once.
 TEST(PlantEmulator, AStuckLowerFloatHoldsItsInputWhileTheLevelFallsPastIt) {

@@ -5,6 +5,7 @@ add_executable(abcd_vcan_tests can_socket_vcan_test.cpp daemon_canopen_vcan_test
                                daemon_robustness_vcan_test.cpp
                                daemon_pump_policy_vcan_test.cpp daemon_state_vcan_test.cpp
                                daemon_diagnosis_vcan_test.cpp daemon_sump_vcan_test.cpp
+                               daemon_drive_vcan_test.cpp
                                daemon_vcan_test.cpp
                                plant_vcan_test.cpp)
 add_dependencies(abcd_vcan_tests abcd-plant abcd-daemon abcd-sim)
