@@ -202,6 +202,7 @@ std::vector<ExpectedMessage> expected_messages() {
         {"HighAlarm", switch_states},
         {"LowAlarm", switch_states}}},
       {&kPumpSetpoint, 1, {{"PumpSetpoint", "", pump_setpoint::kSetpoint}}, {}},
+      {&kRunEnable, 1, {{"RunEnable", "", run_enable::kRunEnable}}, {}},
       {&kAbcdStatus,
        0,
        {{"Phase", "", status::kPhase},
@@ -306,6 +307,9 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
              {"LowAlarm", layout::low_alarm(n)}}};
   }
   if (e.message == &kPumpSetpoint) return {{{"PumpSetpoint", layout::pump_setpoint(n)}}};
+  if (e.message == &kRunEnable) {
+    return {{{"RunEnable", layout::signal(kRunEnable, run_enable::kRunEnable, n)}}};
+  }
   if (e.message == &kAbcdStatus) {
     return {{{"Phase", frames::status_phase(n)},
              {"Cycle", frames::status_cycle(n)},

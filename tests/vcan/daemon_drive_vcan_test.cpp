@@ -59,39 +59,43 @@ class DriveOnVcan : public testing::VcanDirTest {
     return options;
   }
 
+  static void note_setpoint(DriveRecord& r, double t, double u) {
+    if (r.setpoint > 0.0 && u == 0.0) ++r.stops;
+    r.setpoint = u;
+    if (r.reset_at > 0 && t > r.reset_at)
+      r.setpoint_after_clear = std::max(r.setpoint_after_clear, u);
+  }
+
+  static void note_run_enable(DriveRecord& r, double t, bool on) {
+    ++r.enable_frames;
+    r.enable_on += on ? 1 : 0;
+    // The run-enable goes out right after the setpoint of the same wake-up.
+    if (on != (r.setpoint > 0.0)) ++r.enable_mismatches;
+    if (r.tripped_at > 0 && r.reset_at < 0 && !on && r.setpoint == 0.0) r.stopped_after_trip = true;
+    if (r.reset_at > 0 && t > r.reset_at && on) r.enable_after_clear = true;
+  }
+
+  static void note_drive(DriveRecord& r, double t, std::uint8_t bits) {
+    if ((bits & drive::kRunning) != 0) r.running_seen = true;
+    if (r.injected_at > 0 && r.tripped_at < 0 && (bits & drive::kTripped) != 0) r.tripped_at = t;
+    if (r.reset_at > 0 && t > r.reset_at + 0.5) r.drive_after_clear = bits;
+  }
+
   // One frame at t (seconds since the first) into the record.
   static void note(DriveRecord& r, double t, const can::Frame& f) {
     static const auto pump = can::layout::pump_setpoint(1);
     static const auto alarm = daemon::frames::drive(0);
     static const auto command = can::layout::plant_fault(1);
     if (pump.matches(f)) {
-      const double u = can::decode(pump, f.payload()).value_or(-1.0);
-      if (r.setpoint > 0.0 && u == 0.0) ++r.stops;
-      r.setpoint = u;
-      if (r.reset_at > 0 && t > r.reset_at) {
-        r.setpoint_after_clear = std::max(r.setpoint_after_clear, u);
-      }
+      note_setpoint(r, t, can::decode(pump, f.payload()).value_or(-1.0));
     } else if (f.id == protocol::kRpdo1Base + 1 && !f.extended && f.length == 1) {
-      const bool on = (f.data[0] & 0x01U) != 0;
-      ++r.enable_frames;
-      r.enable_on += on ? 1 : 0;
-      // The run-enable goes out right after the setpoint of the same wake-up.
-      if (on != (r.setpoint > 0.0)) ++r.enable_mismatches;
-      if (r.tripped_at > 0 && r.reset_at < 0 && !on && r.setpoint == 0.0) {
-        r.stopped_after_trip = true;
-      }
-      if (r.reset_at > 0 && t > r.reset_at && on) r.enable_after_clear = true;
+      note_run_enable(r, t, (f.data[0] & 0x01U) != 0);
     } else if (command.matches(f)) {
       if (f.data[0] == static_cast<std::uint8_t>(protocol::PlantFault::kDriveTrip)) {
         r.injected_at = t;
       }
     } else if (alarm.matches(f)) {
-      const auto bits = static_cast<std::uint8_t>(can::decode(alarm, f.payload()).value_or(0));
-      if ((bits & drive::kRunning) != 0) r.running_seen = true;
-      if (r.injected_at > 0 && r.tripped_at < 0 && (bits & drive::kTripped) != 0) {
-        r.tripped_at = t;
-      }
-      if (r.reset_at > 0 && t > r.reset_at + 0.5) r.drive_after_clear = bits;
+      note_drive(r, t, static_cast<std::uint8_t>(can::decode(alarm, f.payload()).value_or(0)));
     }
   }
 };

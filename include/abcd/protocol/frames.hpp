@@ -68,6 +68,13 @@ namespace pump_setpoint {
 inline constexpr Field kSetpoint = field("PumpSetpoint", 0, kAnalogOutputBits, 0.001);
 }  // namespace pump_setpoint
 
+// The I/O node's RPDO1 (+ node-ID): its digital outputs (0x6200 sub 1), as abcd-plant maps
+// them; bit 0 the pump drive's run-enable where a loop's drive.run_enable puts it there.
+inline constexpr Message kRunEnable{"RunEnable", kRpdo1Base, false, 1, kPumpSetpoint.cycle_ms};
+namespace run_enable {
+inline constexpr Field kRunEnable = field("RunEnable", 0, 1);
+}  // namespace run_enable
+
 inline constexpr Message kAbcdStatus{"AbcdStatus", kStatusBase, true, 8, 1000};
 namespace status {
 inline constexpr Field kPhase = field("Phase", 0, 4);
