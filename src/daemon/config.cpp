@@ -442,7 +442,7 @@ void read_run_enable_signal(YamlMap map, LoopConfig& loop) {
   const auto frame_length = static_cast<std::uint8_t>(map.integer_or("frame_length", 1, 1, 64));
   can::Signal signal = read_signal(map, "RunEnable", 1.0);
   if (signal.length != 1) throw map.error("length", "a run-enable is one bit");
-  if (frame_length < signal.bytes_needed()) {
+  if (length_given && frame_length < signal.bytes_needed()) {
     throw map.error("frame_length", "is shorter than the signal's " +
                                         std::to_string(signal.bytes_needed()) + " bytes");
   }

@@ -40,6 +40,73 @@ bool has_warning_containing(const std::vector<LogEvent>& log, const std::string&
   });
 }
 
+// A tank on explicit signals with a run-enable (`run_enable`: its signal under signals) and a
+// drive fault contact at bit 7 of the switch frame.
+DaemonConfig driven_tank(const std::string& run_enable) {
+  return parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, signals: {lower: {id: 0x181}, upper: {id: "
+      "0x181, start_bit: 1}, pump: {id: 0x301, length: 16, factor: 0.001}, run_enable: " +
+          run_enable + ", drive_fault: {id: 0x181, start_bit: 7}}}\n",
+      "abcd.yaml");
+}
+
+std::optional<can::Frame> last_with_id(const std::vector<can::Frame>& frames, std::uint32_t id) {
+  std::optional<can::Frame> found;
+  for (const can::Frame& f : frames) {
+    if (f.id == id) found = f;
+  }
+  return found;
+}
+
+TEST(LoopSet, TheRunEnableFollowsThePumpInItsOwnFrameAndATripStopsBoth) {
+  LoopSet service(driven_tank("{id: 0x201, start_bit: 2}"));
+  service.start(0.0);
+  service.clear_outgoing();
+  can::Frame empty = in_band(1);
+  empty.data[0] = 0x00;
+  service.on_frame(0.1, empty);
+  auto sent = service.outgoing();
+  auto pump = last_with_id(sent, 0x301);
+  auto enable = last_with_id(sent, 0x201);
+  ASSERT_TRUE(pump && enable);
+  EXPECT_EQ(pump->data[0] | pump->data[1] << 8U, 10000);
+  EXPECT_EQ(enable->length, 1);
+  EXPECT_EQ(enable->data[0], 0x04);
+  service.clear_outgoing();
+  can::Frame tripped = empty;
+  tripped.data[0] = 0x80;
+  service.on_frame(0.2, tripped);
+  sent = service.outgoing();
+  pump = last_with_id(sent, 0x301);
+  enable = last_with_id(sent, 0x201);
+  const auto alarm = last_with_id(sent, frames::kAlarmBase);
+  ASSERT_TRUE(pump && enable && alarm);
+  EXPECT_EQ(pump->data[0] | pump->data[1] << 8U, 0);
+  EXPECT_EQ(enable->data[0], 0x00);
+  EXPECT_EQ(alarm->length, 3);
+  EXPECT_EQ(alarm->data[2], protocol::drive::kFaultInput | protocol::drive::kTripped);
+  EXPECT_NE(service.loop(0).faults() & fault::kNoProgress, 0);
+  EXPECT_NE(service.status_line().find("drive_tripped"), std::string::npos);
+}
+
+TEST(LoopSet, ARunEnableWithThePumpsIdentifierGoesInThePumpFrame) {
+  LoopSet service(driven_tank("{id: 0x301, start_bit: 16}"));
+  service.start(0.0);
+  service.clear_outgoing();
+  can::Frame empty = in_band(1);
+  empty.data[0] = 0x00;
+  service.on_frame(0.1, empty);
+  const auto& sent = service.outgoing();
+  EXPECT_FALSE(last_with_id(sent, 0x201));
+  const auto pump = last_with_id(sent, 0x301);
+  ASSERT_TRUE(pump);
+  EXPECT_EQ(pump->length, 3);
+  EXPECT_EQ(pump->data[0] | pump->data[1] << 8U, 10000);
+  EXPECT_EQ(pump->data[2], 0x01);
+  EXPECT_EQ(service.safe_frames().size(), 1U);
+  EXPECT_EQ(service.safe_frames()[0].data[2], 0x00) << "at a stop: safe_output 0, not enabled";
+}
+
 // Two events before the frames are taken (a pump frame that found the interface gone): the
 // first one's reports say what it left, not what the second one did.
 TEST(LoopSet, EachEventsReportsSayWhatThatEventLeft) {
