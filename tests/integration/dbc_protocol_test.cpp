@@ -202,6 +202,7 @@ std::vector<ExpectedMessage> expected_messages() {
         {"HighAlarm", switch_states},
         {"LowAlarm", switch_states}}},
       {&kPumpSetpoint, 1, {{"PumpSetpoint", "", pump_setpoint::kSetpoint}}, {}},
+      {&kRunEnable, 1, {{"RunEnable", "", run_enable::kRunEnable}}, {}},
       {&kAbcdStatus,
        0,
        {{"Phase", "", status::kPhase},
@@ -217,7 +218,9 @@ std::vector<ExpectedMessage> expected_messages() {
        {{"Command", value_table(kCommandNames)}}},
       {&kAbcdAlarm,
        0,
-       {{"Alarms", "", alarm_frame::kAlarms}, {"Diagnosis", "", alarm_frame::kDiagnosis}},
+       {{"Alarms", "", alarm_frame::kAlarms},
+        {"Diagnosis", "", alarm_frame::kDiagnosis},
+        {"Drive", "", alarm_frame::kDrive}},
        {}},
       {&kAbcdCounters, 0, counter_signals(), {}},
       {&kAbcdFlows,
@@ -304,6 +307,9 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
              {"LowAlarm", layout::low_alarm(n)}}};
   }
   if (e.message == &kPumpSetpoint) return {{{"PumpSetpoint", layout::pump_setpoint(n)}}};
+  if (e.message == &kRunEnable) {
+    return {{{"RunEnable", layout::signal(kRunEnable, run_enable::kRunEnable, n)}}};
+  }
   if (e.message == &kAbcdStatus) {
     return {{{"Phase", frames::status_phase(n)},
              {"Cycle", frames::status_cycle(n)},
@@ -316,7 +322,9 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
     return {{{"Command", frames::command(n)}, {"ManualSpeed", frames::manual_speed(n)}}};
   }
   if (e.message == &kAbcdAlarm) {
-    return {{{"Alarms", frames::alarms(n)}, {"Diagnosis", frames::diagnosis(n)}}};
+    return {{{"Alarms", frames::alarms(n)},
+             {"Diagnosis", frames::diagnosis(n)},
+             {"Drive", frames::drive(n)}}};
   }
   if (e.message == &kPlantLevel) return {{{"Level", layout::plant_level(n)}}};
   if (e.message == &kPlantCommand) {

@@ -68,6 +68,13 @@ namespace pump_setpoint {
 inline constexpr Field kSetpoint = field("PumpSetpoint", 0, kAnalogOutputBits, 0.001);
 }  // namespace pump_setpoint
 
+// The I/O node's RPDO1 (+ node-ID): its digital outputs (0x6200 sub 1), as abcd-plant maps
+// them; bit 0 the pump drive's run-enable where a loop's drive.run_enable puts it there.
+inline constexpr Message kRunEnable{"RunEnable", kRpdo1Base, false, 1, kPumpSetpoint.cycle_ms};
+namespace run_enable {
+inline constexpr Field kRunEnable = field("RunEnable", 0, 1);
+}  // namespace run_enable
+
 inline constexpr Message kAbcdStatus{"AbcdStatus", kStatusBase, true, 8, 1000};
 namespace status {
 inline constexpr Field kPhase = field("Phase", 0, 4);
@@ -86,10 +93,11 @@ inline constexpr Field kManualSpeed = field("ManualSpeed", 8, 16, 0.001);
 }  // namespace command
 
 // With every AbcdStatus.
-inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 2, kAbcdStatus.cycle_ms};
+inline constexpr Message kAbcdAlarm{"AbcdAlarm", kAlarmBase, true, 3, kAbcdStatus.cycle_ms};
 namespace alarm_frame {
 inline constexpr Field kAlarms = field("Alarms", 0, 8);
 inline constexpr Field kDiagnosis = field("Diagnosis", 8, 8);  // protocol::diagnosis
+inline constexpr Field kDrive = field("Drive", 16, 8);         // protocol::drive
 }  // namespace alarm_frame
 
 // One page per AbcdStatus: the page in byte 0 (protocol::page), a time in seconds in bytes
