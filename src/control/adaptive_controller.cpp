@@ -291,6 +291,7 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
 
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   drift_.reset();
+  doubted_.reset();
   // A learning of many cycles supersedes what constant phases showed, and what failed.
   if (phase == Phase::kInitializing) {
     forget_constant_exits();
@@ -808,8 +809,11 @@ bool AdaptiveController::correct_integrating(Seconds t, Edge crossed) {
   // The push is at least a learning amplitude off the corrected μ*, which a change during
   // the drift makes too small: the level always moves, but may take several crossings'
   // time (the same switch again if the push is on the wrong side: corrected once more).
+  // A push that the range clamps onto μ* itself predicts no crossing: then the longest half
+  // seen bounds it, as a learning's wait.
   constexpr double kPushPatience = 4.0;
-  const Seconds crossing = crossed == Edge::kLower ? model.rise_time(push) : model.fall_time(push);
+  Seconds crossing = crossed == Edge::kLower ? model.rise_time(push) : model.fall_time(push);
+  if (!std::isfinite(crossing)) crossing = longest_half_;
   deadline_ =
       std::isfinite(crossing) ? t + kPushPatience * params_.reset_factor * crossing : kNever;
   return true;
@@ -820,7 +824,10 @@ bool AdaptiveController::correct_integrating(Seconds t, Edge crossed) {
 // held still through both: a worn pump's E. A change of the inflow during the drift (the
 // usual reason for the exit) spoils the first balance; E, the pump's, then seems to have
 // moved by far more than wear moves it, and the crossing alone, with the E known, gives
-// the new μ* exactly.
+// the new μ* exactly. If it was the pump instead (clogged, worn, another impeller), that μ*
+// is off and the level is out again within a few crossings, where the next correction's pair
+// finds the same new E again (to 10 %): then it is taken. An inflow change holds its μ* until
+// the next change, and two changes do not agree like that.
 void AdaptiveController::remeasure_at_far_switch(Seconds t, Edge reached) {
   if (!drift_ || !correction_drift_ || !(t > drift_->since)) return;
   LearnedModel& model = *model_;
@@ -828,18 +835,26 @@ void AdaptiveController::remeasure_at_far_switch(Seconds t, Edge reached) {
   const double crossing_time = t - drift_->since;
   const double crossing_input = drift_->input_seconds;
   const auto [drift_time, drift_input, drift_crossings] = *correction_drift_;
+  // drift_crossings is 0 or −crossing_sign: det = crossing_sign·(drift_time + crossing_time).
   const double det = drift_time * crossing_sign - crossing_time * drift_crossings;
+  const double mu = (drift_input * crossing_sign - crossing_input * drift_crossings) / det;
+  const double effort = (drift_time * crossing_input - crossing_time * drift_input) / det;
+  const bool solved = std::isfinite(mu) && std::isfinite(effort) && effort > 0.0;
   constexpr double kPlausibleEffortChange = 0.25;
-  if (std::abs(det) > 0.0) {
-    const double mu = (drift_input * crossing_sign - crossing_input * drift_crossings) / det;
-    const double effort = (drift_time * crossing_input - crossing_time * drift_input) / det;
-    if (std::isfinite(mu) && effort > 0.0 &&
-        std::abs(effort / model.crossing_effort - 1.0) <= kPlausibleEffortChange) {
-      model.mu_star = clamp_working(mu);
-      model.crossing_effort = effort;
-      return;
-    }
+  const bool plausible =
+      solved && std::abs(effort / model.crossing_effort - 1.0) <= kPlausibleEffortChange;
+  constexpr double kSameEffort = 0.03;
+  const bool confirmed = solved && doubted_ && drift_->since <= doubted_->until &&
+                         std::abs(effort / doubted_->effort - 1.0) <= kSameEffort;
+  doubted_.reset();
+  if (plausible || confirmed) {
+    model.mu_star = clamp_working(mu);
+    model.crossing_effort = effort;
+    return;
   }
+  // A μ* from the crossing with a stale E takes the level out again within a few crossings.
+  constexpr double kDoubtCrossings = 4.0;
+  if (solved) doubted_ = DoubtedEffort{effort, t + kDoubtCrossings * crossing_time};
   model.mu_star =
       clamp_working((crossing_input - crossing_sign * model.crossing_effort) / crossing_time);
 }

@@ -60,6 +60,23 @@ TEST(LiftStationPit, IsHeldAsAnIntegratingPlantAndEachInflowStepIsCorrectedWitho
   EXPECT_GE(adaptive.constant_time, 0.75 * s.duration);
 }
 
+// The same pit whose pump loses 30 % of its capacity after the quiet hours (wear, a clogged
+// impeller): more than an inflow change could make E seem to move, so the first correction
+// keeps E, the second finds the same new E again and takes it, and the level is held again.
+// (Before, every correction kept the stale E and μ* swung around its value for good.)
+TEST(LiftStationPit, APumpThatLostAThirdOfItsCapacityIsHeldAgainWithItsNewEffort) {
+  Scenario s = shipped("lift-station-pit");
+  s.events = {{21600.0, {{"max_outflow", 0.7}}}};
+  const RunResult adaptive = sim::run(s, ControllerKind::kAdaptive);
+  ASSERT_TRUE(adaptive.learned.has_value());
+  EXPECT_TRUE(adaptive.learned->integrating());
+  EXPECT_NEAR(adaptive.learned->mu_star, 2.0 + 0.3 / 0.7 * 8.0, 0.02);
+  // The one exit that the first correction's μ*, read with the stale E, causes.
+  EXPECT_LE(adaptive.spurious_exits, 1U);
+  EXPECT_LE(adaptive.output_changes, 30U);
+  EXPECT_TRUE(adaptive.ended_constant);
+}
+
 // Whatever a shipped scenario shows, the adaptive controller ends it holding a constant
 // output, was never blind, and beat on-off's energy.
 TEST(ShippedScenarios, EveryOneEndsAtConstantOutputNeverBlindAndBelowOnOffsEnergy) {

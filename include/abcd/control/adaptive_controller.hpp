@@ -299,6 +299,13 @@ class AdaptiveController final : public Controller {
     double crossings = 0.0;
   };
   std::optional<DriftBalance> correction_drift_;
+  // The E of the last correction's pair when it was further off than wear moves E: not taken
+  // then, taken if the next correction's pair, from an exit before `until`, finds it again.
+  struct DoubtedEffort {
+    double effort = 0.0;
+    Seconds until = 0.0;
+  };
+  std::optional<DoubtedEffort> doubted_;
   Seconds last_event_ = 0.0;
 
   // The level out of the band at `side` since `since`; forced once the envelope holds the
