@@ -370,6 +370,7 @@ Seconds AdaptiveController::half_deadline(Seconds start, Direction direction) co
 }
 
 void AdaptiveController::set_output(double u) {
+  applied_.reset();  // until the daemon says it applies something else
   if (!std::isfinite(u)) {
     output_ = range_.clamp(output_);
     return;
@@ -408,9 +409,14 @@ void AdaptiveController::finish_half(Seconds t) {
 
 void AdaptiveController::account_input(Seconds t) {
   if (drift_ && model_ && t > last_event_) {
-    drift_->input_seconds += model_->effective(output()) * (t - last_event_);
+    drift_->input_seconds += model_->effective(applied_.value_or(output())) * (t - last_event_);
   }
   last_event_ = t;
+}
+
+void AdaptiveController::applied_output(Seconds t, double u) {
+  account_input(t);
+  applied_ = u;
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {

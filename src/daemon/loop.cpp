@@ -576,6 +576,7 @@ void Loop::update_output(Seconds t) {
   }
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
+  controller_.applied_output(t, next);
   last_output_update_ = t;
   track_run_feedback(t);
   counted_phase_ = status().phase;

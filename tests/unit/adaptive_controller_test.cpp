@@ -205,6 +205,48 @@ TEST(AdaptiveController, AReidentificationThatMissesTwiceLearnsAroundItsModelBef
   EXPECT_EQ(controller.output(), range.min);
 }
 
+// An integrating pit held at constant output while the daemon applies another output (as its
+// pump protection may): the drift it adds up is what the pump got, so the μ* that the exit
+// gives is the plant's, not the one the controller asked for.
+TEST(AdaptiveController, AnIntegratingDriftCountsTheOutputTheDaemonApplied) {
+  const ActuatorRange range{0.0, 10.0};
+  AdaptiveController controller(range, {}, Duty::kEmpty);
+  plant::SumpParams sump;
+  sump.inflow = 0.3;
+  sump.max_outflow = 1.0;
+  sump.dead_input = 2.0;
+  plant::SumpPlant pit(sump, 232.0);
+  SwitchState seen{true, false};
+  controller.start(0.0, seen);
+  double applied = controller.output();
+  bool overridden = false;
+  Seconds exit_at = kNever;
+  constexpr Seconds kStep = 0.01;
+  // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
+  for (Seconds t = kStep; t < 20000.0 && !std::isfinite(exit_at); t += kStep) {
+    pit.advance(kStep, overridden ? applied : controller.output());
+    const SwitchState now{pit.level() >= 217.5, pit.level() >= 247.5};
+    if (now != seen) {
+      seen = now;
+      controller.on_switches(t, seen);
+      if (overridden && controller.phase() != Phase::kConstant) exit_at = t;
+    }
+    if (t >= controller.next_deadline()) controller.on_deadline(t);
+    if (!overridden && controller.phase() == Phase::kConstant) {
+      overridden = true;
+      applied = controller.output() + 0.5;  // the daemon holds more than μ*
+      controller.applied_output(t, applied);
+    }
+  }
+  ASSERT_TRUE(std::isfinite(exit_at));
+  ASSERT_TRUE(controller.model().has_value());
+  ASSERT_TRUE(controller.model()->integrating());
+  EXPECT_EQ(controller.phase(), Phase::kCorrecting);
+  // 0.3 mm/s in, 1.0 at 10 V, nothing at 2 V: the pit balances at 4.4 V whatever the
+  // controller asked for.
+  EXPECT_NEAR(controller.model()->mu_star, 4.4, 0.02);
+}
+
 // The daemon's warm start after the level drained below the band while it was stopped,
 // with a stored δ* 10 % smaller than the plant's: μ* + κδ* settles the level short of the
 // upper switch. The widened amplitude reaches it, and the learning is kept.

@@ -72,6 +72,40 @@ TEST(DaemonLoop, AnEmptyingLoopLearnsAndHoldsASump) {
   EXPECT_EQ(loop.faults(), 0);
 }
 
+// A lift-station pit behind the daemon's pump protection: a minimum run time keeps the pump
+// at its last speed where the controller stops it. What the pit got is what the integrating
+// model's correction adds up, so the μ* it finds after the inflow step is the plant's.
+TEST(DaemonLoop, AnIntegratingPitsCorrectionCountsTheOutputThePumpProtectionApplied) {
+  LoopParams p = params();
+  p.duty = Duty::kEmpty;
+  p.min_run_time = 150.0;
+  Loop loop(p);
+  loop.start(0.0);
+  plant::SumpParams sump;
+  sump.inflow = 0.3;
+  sump.max_outflow = 1.0;
+  sump.dead_input = 2.0;
+  plant::SumpPlant pit(sump, 232.0);
+  SwitchState state;
+  // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
+  for (Seconds t = 0.1; t < 20000.0; t += 0.1) {
+    if (t > 8000.0 && t < 8000.05) pit.set_parameter("inflow", 0.45);
+    pit.advance(0.1, loop.output());
+    const double y = pit.level();
+    if (!state.lower && y > 220.0) state.lower = true;
+    if (state.lower && y < 215.0) state.lower = false;
+    if (!state.upper && y > 250.0) state.upper = true;
+    if (state.upper && y < 245.0) state.upper = false;
+    loop.on_tick(t);
+    loop.on_switches(t, state);
+  }
+  const auto& model = loop.controller().model();
+  ASSERT_TRUE(model.has_value());
+  ASSERT_TRUE(model->integrating());
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  EXPECT_NEAR(model->mu_star, 2.0 + 0.45 * 8.0, 0.05) << loop.controller().disturbances();
+}
+
 TEST(DaemonLoop, HoldsMuStarOnlyAsLongAsTheModelAllowsThenGoesSafe) {
   Loop loop(params());
   loop.start(0.0);

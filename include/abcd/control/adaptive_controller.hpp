@@ -129,6 +129,9 @@ class AdaptiveController final : public Controller {
   // The level moved for a while under an output the controller did not choose (an alarm
   // float's): what its constant phases showed of μ* may not hold any more.
   void forget_constant_exits();
+  // From t on the pump gets u, not output(): the daemon's slew limit, a minimum run time that
+  // keeps the last speed, a refused start. What an integrating model's drift adds up.
+  void applied_output(Seconds t, double u);
 
   [[nodiscard]] Seconds next_deadline() const override {
     return std::min(deadline_, envelope_deadline_);
@@ -307,6 +310,7 @@ class AdaptiveController final : public Controller {
   };
   std::optional<DoubtedEffort> doubted_;
   Seconds last_event_ = 0.0;
+  std::optional<double> applied_;  // what the pump gets, when the daemon says so
 
   // The level out of the band at `side` since `since`; forced once the envelope holds the
   // full range toward the band.
