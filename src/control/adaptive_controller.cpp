@@ -846,7 +846,7 @@ void AdaptiveController::remeasure_at_far_switch(Seconds t, Edge reached) {
   const double mu = (drift_input * crossing_sign - crossing_input * drift_crossings) / det;
   const double effort = (drift_time * crossing_input - crossing_time * drift_input) / det;
   const bool solved = std::isfinite(mu) && std::isfinite(effort) && effort > 0.0;
-  constexpr double kPlausibleEffortChange = 0.3;
+  constexpr double kPlausibleEffortChange = 0.2;
   const bool plausible =
       solved && std::abs(effort / model.crossing_effort - 1.0) <= kPlausibleEffortChange;
   constexpr double kSameEffort = 0.03;
