@@ -16,10 +16,9 @@ LoopParams params() {
   return p;
 }
 
-// Feeds the loop switch frames every 100 ms from an exact first-order plant driven by the
+// Feeds the loop switch frames every 100 ms from an exact plant driven by the
 // loop's own output, until `until`.
-void run_plant(Loop& loop, plant::FirstOrderPlant& tank, SwitchState& state, Seconds& t,
-               Seconds until) {
+void run_plant(Loop& loop, plant::Plant& tank, SwitchState& state, Seconds& t, Seconds until) {
   // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
   for (; t < until; t += 0.1) {
     tank.advance(0.1, loop.output());
@@ -87,18 +86,10 @@ TEST(DaemonLoop, AnIntegratingPitsCorrectionCountsTheOutputThePumpProtectionAppl
   sump.dead_input = 2.0;
   plant::SumpPlant pit(sump, 232.0);
   SwitchState state;
-  // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
-  for (Seconds t = 0.1; t < 20000.0; t += 0.1) {
-    if (t > 8000.0 && t < 8000.05) pit.set_parameter("inflow", 0.45);
-    pit.advance(0.1, loop.output());
-    const double y = pit.level();
-    if (!state.lower && y > 220.0) state.lower = true;
-    if (state.lower && y < 215.0) state.lower = false;
-    if (!state.upper && y > 250.0) state.upper = true;
-    if (state.upper && y < 245.0) state.upper = false;
-    loop.on_tick(t);
-    loop.on_switches(t, state);
-  }
+  Seconds t = 0.1;
+  run_plant(loop, pit, state, t, 8000.0);
+  pit.set_parameter("inflow", 0.45);
+  run_plant(loop, pit, state, t, 20000.0);
   const auto& model = loop.controller().model();
   ASSERT_TRUE(model.has_value());
   ASSERT_TRUE(model->integrating());
