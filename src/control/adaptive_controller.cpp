@@ -40,6 +40,12 @@ std::size_t side_index(Edge side) {
   return side == Edge::kLower ? 0 : 1;
 }
 
+// Band crossings upward from the switching point `from` to `to`: 0, +1 or −1.
+double upward_crossings(Edge from, Edge to) {
+  if (from == to) return 0.0;
+  return to == Edge::kUpper ? 1.0 : -1.0;
+}
+
 std::size_t distinct_inputs(std::span<const HalfCycle> halves, double resolution) {
   std::size_t count = 0;
   for (std::size_t i = 0; i < halves.size(); ++i) {
@@ -784,10 +790,9 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
 // an estimate that was off).
 std::optional<double> AdaptiveController::balancing_input(Seconds t, Edge crossed) const {
   if (!drift_ || !(t > drift_->since) || !(model_->crossing_effort > 0.0)) return std::nullopt;
-  double crossings = 0.0;
-  if (drift_->side != crossed) crossings = crossed == Edge::kUpper ? 1.0 : -1.0;
-  return clamp_working((drift_->input_seconds - crossings * model_->crossing_effort) /
-                       (t - drift_->since));
+  return clamp_working(
+      (drift_->input_seconds - upward_crossings(drift_->side, crossed) * model_->crossing_effort) /
+      (t - drift_->since));
 }
 
 // The level back at a switch under an integrating model: μ* as the drift says, and a push
@@ -800,9 +805,8 @@ bool AdaptiveController::correct_integrating(Seconds t, Edge crossed) {
   if (!balancing) return false;
   LearnedModel& model = *model_;
   model.mu_star = *balancing;
-  correction_drift_ =
-      DriftBalance{t - drift_->since, drift_->input_seconds,
-                   drift_->side == crossed ? 0.0 : (crossed == Edge::kUpper ? 1.0 : -1.0)};
+  correction_drift_ = DriftBalance{t - drift_->since, drift_->input_seconds,
+                                   upward_crossings(drift_->side, crossed)};
   drift_ = DriftReference{t, crossed, 0.0};
   last_event_ = t;
   phase_ = Phase::kCorrecting;
