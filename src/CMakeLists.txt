@@ -85,6 +85,7 @@ abcd_layer(control
   control/float_diagnosis.cpp
   control/flow_estimate.cpp
   control/limit_forecast.cpp
+  control/pump_station.cpp
   control/identification.cpp
 )
 target_link_libraries(abcd_control PRIVATE Boost::boost)
@@ -92,6 +93,7 @@ target_link_libraries(abcd_control PRIVATE Boost::boost)
 abcd_layer(plant
   plant/plant.cpp
   plant/power.cpp
+  plant/station.cpp
   plant/switches.cpp
 )
 target_link_libraries(abcd_plant PRIVATE Boost::boost)

@@ -131,8 +131,11 @@ Seconds AdaptiveController::exit_bound(Edge side, bool chatter) const {
   // measurements, which a false alarm would spoil: it waits for the slower of the two.
   // (Contact chatter is not the level leaving: it gets the learning phases' bound.)
   // Causes 1 and 2 reject by a corrected μ* alone (the seed's 4.4): it gets the bound too.
+  // With the default rejection, a correction is an integrating model's drift correction, and
+  // its push leaving the band again is the same unmeasured disturbance as a constant exit.
   const bool relearns = params_.rejection == Rejection::kRelearn;
-  if (((phase_ == Phase::kConstant && relearns) || phase_ == Phase::kSettling) && !chatter) {
+  const bool holding = phase_ == Phase::kConstant || phase_ == Phase::kCorrecting;
+  if (((holding && relearns) || phase_ == Phase::kSettling) && !chatter) {
     return 0.0;
   }
   const Seconds returned = kReturnMargin * latest_return_.at(i);
@@ -295,6 +298,41 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
   enter_constant(t);
 }
 
+void AdaptiveController::change_pump(Seconds t, const LearnedModel& model) {
+  account_input(t);
+  const bool holding =
+      phase_ == Phase::kConstant || phase_ == Phase::kSettling || phase_ == Phase::kCorrecting;
+  if (!model_ || !holding || !switches_.in_band() || model.integrating() != model_->integrating()) {
+    resume(t, as_filling(switches_, duty_), model);  // as_filling is its own inverse
+    return;
+  }
+  // What the old pump moved above its dead input, the new one moves in proportion to its
+  // scale: ∫(u − d) dt goes as E.
+  if (drift_ && model_->crossing_effort > 0.0 && model.crossing_effort > 0.0) {
+    const Seconds span = t - drift_->since;
+    drift_->input_seconds =
+        model.dead_input * span + (drift_->input_seconds - model_->dead_input * span) *
+                                      model.crossing_effort / model_->crossing_effort;
+  } else {
+    drift_.reset();
+  }
+  // What the old pump's constant phases showed of μ* is in its units.
+  last_exit_.reset();
+  mu_bracket_.reset();
+  doubted_.reset();
+  correction_drift_.reset();
+  if (excursion_) excursion_->judged = false;
+  half_.valid = false;
+  // The range's min_effective is the first pump's; the model's dead input is this one's.
+  floor_ = std::max(range_.min, model.dead_input);
+  model_ = model;
+  model_->dead_input = floor_;
+  // A pump that cannot hold the plant alone holds all it has; the exit corrects from there.
+  model_->mu_star = clamp_working(model_->mu_star);
+  provisional_model_.reset();
+  enter_constant(t);
+}
+
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   drift_.reset();
   doubted_.reset();
@@ -423,6 +461,14 @@ void AdaptiveController::account_input(Seconds t) {
 void AdaptiveController::applied_output(Seconds t, double u) {
   account_input(t);
   applied_ = u;
+}
+
+void AdaptiveController::assisted(Seconds t, double equivalent) {
+  applied_output(t, equivalent);
+  if (excursion_) excursion_->judged = false;
+  half_.valid = false;
+  last_falling_.reset();
+  last_rising_.reset();
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {
@@ -730,7 +776,8 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
   const double sign = low ? 1.0 : -1.0;
 
   if (model.integrating()) {
-    if ((phase_ == Phase::kConstant || phase_ == Phase::kCorrecting) &&
+    if ((phase_ == Phase::kConstant || phase_ == Phase::kCorrecting ||
+         phase_ == Phase::kSettling) &&
         correct_integrating(t, crossed)) {
       return;
     }

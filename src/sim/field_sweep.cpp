@@ -185,6 +185,82 @@ Scenario steps(std::mt19937_64& random, std::size_t index) {
   return s;
 }
 
+// The inflow the scenario's events have set at t.
+double inflow_at(const Scenario& s, Seconds t) {
+  double inflow = s.plant.sump.inflow;
+  for (const auto& change : s.events) {
+    if (change.t > t) break;
+    for (const auto& [name, value] : change.parameters) {
+      if (name == "inflow") inflow = value;
+    }
+  }
+  return inflow;
+}
+
+// A lift station: a pit of the pits class with two or three pumps of one type, 0 to 20 %
+// apart in capacity and each with its own dead input, the duty alternating every 2 to 6 run
+// hours. Once in its day a storm of 0.5 to 2 hours brings more than the strongest pump moves
+// but less than the two weakest together; in half the draws one pump trips for 1 to 4 hours.
+Scenario station(std::mt19937_64& random, Seconds& storm_from, Seconds& storm_to) {
+  Scenario s = pit(random);
+  StationSpec spec;
+  const int pumps = integer(random, 2, 3);
+  // In half the draws the integrator configured each pump's dead input (min_effective).
+  const bool configured = integer(random, 0, 1) == 1;
+  for (int i = 0; i < pumps; ++i) {
+    plant::StationPump pump;
+    pump.name = "p" + std::to_string(i + 1);
+    pump.capacity = i == 0 ? 1.0 : uniform(random, 0.8, 1.0);
+    pump.dead_input = i == 0 ? s.plant.sump.dead_input : uniform(random, 0.0, 2.5);
+    spec.pumps.push_back(pump);
+    spec.params.pumps.push_back({pump.name, configured ? pump.dead_input : 0.0});
+  }
+  s.plant.sump.dead_input = 0.0;
+  // Every pump alone holds the day's peak with the pits' margin: only the storm needs two.
+  double weakest = 1.0;
+  for (const auto& pump : spec.pumps) weakest = std::min(weakest, pump.capacity);
+  s.plant.sump.max_outflow /= weakest;
+  spec.params.alternation = control::Alternation::kRunHours;
+  spec.params.alternate_every = uniform(random, 2.0, 6.0);
+  spec.params.assist_delay = 90.0;
+  std::vector<double> capacities;
+  for (const auto& pump : spec.pumps)
+    capacities.push_back(pump.capacity * s.plant.sump.max_outflow);
+  std::sort(capacities.begin(), capacities.end());
+  const double strongest = capacities.back();
+  const double two_weakest = capacities[0] + capacities[1];
+  const double storm =
+      uniform(random, 1.1 * strongest, std::max(1.1 * strongest, 0.9 * two_weakest));
+  const Seconds quiet = 6.0 * kHour;
+  storm_from = quiet + uniform(random, 2.0, 20.0) * kHour;
+  storm_to = storm_from + uniform(random, 0.5, 2.0) * kHour;
+  const double after = inflow_at(s, storm_to);
+  std::erase_if(s.events,
+                [&](const ScheduledChange& c) { return c.t >= storm_from && c.t <= storm_to; });
+  ScheduledChange start;
+  start.t = storm_from;
+  start.parameters.emplace_back("inflow", storm);
+  ScheduledChange end;
+  end.t = storm_to;
+  end.parameters.emplace_back("inflow", after);
+  s.events.push_back(std::move(start));
+  s.events.push_back(std::move(end));
+  if (integer(random, 0, 1) == 1) {
+    const std::string& pump =
+        spec.pumps[static_cast<std::size_t>(integer(random, 0, pumps - 1))].name;
+    ScheduledChange trip;
+    trip.t = uniform(random, quiet, s.duration - kQuietEnd - 4.0 * kHour);
+    trip.pump_fault = pump;
+    ScheduledChange repaired;
+    repaired.t = trip.t + uniform(random, 1.0, 4.0) * kHour;
+    repaired.pump_repaired = pump;
+    s.events.push_back(std::move(trip));
+    s.events.push_back(std::move(repaired));
+  }
+  s.station = std::move(spec);
+  return s;
+}
+
 // From the first change of the plant back to constant output; none (not counted) when the
 // constant phase held through it until the next change: nothing to recover from.
 Seconds recovery_after_first_change(const Scenario& s, const RunResult& run) {
@@ -209,8 +285,17 @@ Seconds recovery_after_first_change(const Scenario& s, const RunResult& run) {
 
 }  // namespace
 
-Scenario field_scenario(FieldClass field_class, std::mt19937_64& random, std::size_t index) {
-  Scenario s;
+namespace {
+
+struct Draw {
+  Scenario scenario;
+  Seconds storm_from = kNever;
+  Seconds storm_to = kNever;
+};
+
+Draw field_draw(FieldClass field_class, std::mt19937_64& random, std::size_t index) {
+  Draw draw;
+  Scenario& s = draw.scenario;
   switch (field_class) {
     case FieldClass::kTowers:
       s = tower(random);
@@ -227,12 +312,21 @@ Scenario field_scenario(FieldClass field_class, std::mt19937_64& random, std::si
     case FieldClass::kSteps:
       s = steps(random, index);
       break;
+    case FieldClass::kStations:
+      s = station(random, draw.storm_from, draw.storm_to);
+      break;
   }
   s.name = std::string(enum_name(field_class)) + "-" + std::to_string(index);
   s.power.max_input = s.actuator.max;
   std::stable_sort(s.events.begin(), s.events.end(),
                    [](const ScheduledChange& a, const ScheduledChange& b) { return a.t < b.t; });
-  return s;
+  return draw;
+}
+
+}  // namespace
+
+Scenario field_scenario(FieldClass field_class, std::mt19937_64& random, std::size_t index) {
+  return field_draw(field_class, random, index).scenario;
 }
 
 Scenario field_scenario_of(FieldClass field_class, std::uint64_t seed, std::size_t index) {
@@ -251,7 +345,7 @@ bool FieldCase::excursion_met() const {
 
 bool FieldCase::met() const {
   return out_of_band_met() && excursion_met() && ended_constant_in_band && spurious_exits == 0 &&
-         energy_ratio <= 1.0;
+         energy_ratio <= 1.0 && relearns_after_pump_change == 0 && assists_outside_storm == 0;
 }
 
 FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uint64_t seed) {
@@ -260,7 +354,8 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
   summary.field_class = field_class;
   summary.seed = seed;
   for (std::size_t i = 0; i < count; ++i) {
-    const Scenario s = field_scenario(field_class, random, i);
+    const Draw draw = field_draw(field_class, random, i);
+    const Scenario& s = draw.scenario;
     const RunResult adaptive = run(s, ControllerKind::kAdaptive);
     const RunResult onoff = run(s, ControllerKind::kOnOff);
     FieldCase c;
@@ -278,6 +373,15 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
     c.recovery = recovery_after_first_change(s, adaptive);
     c.flows = adaptive.flows;
     for (const auto& d : adaptive.diagnoses) c.diagnoses.push_back(d.condition);
+    if (adaptive.station) {
+      const StationResult& station = *adaptive.station;
+      c.relearns_after_pump_change = station.relearns_after_pump_change;
+      c.alternations = station.alternations;
+      c.failovers = station.failovers;
+      for (const Seconds at : station.assist_starts) {
+        c.assists_outside_storm += at >= draw.storm_from && at <= draw.storm_to ? 0U : 1U;
+      }
+    }
     Scenario without = s;
     without.controller.envelope = false;
     const RunResult seed_timeouts = run(without, ControllerKind::kAdaptive);
@@ -297,8 +401,12 @@ struct Misses {
   std::size_t ended = 0;
   std::size_t spurious = 0;
   std::size_t energy = 0;
+  std::size_t pump_change_relearns = 0;
+  std::size_t assists_outside_storm = 0;
 
   void add(const FieldCase& c) {
+    pump_change_relearns += c.relearns_after_pump_change == 0 ? 0U : 1U;
+    assists_outside_storm += c.assists_outside_storm == 0 ? 0U : 1U;
     out_of_band += c.out_of_band_met() ? 0U : 1U;
     excursion += c.excursion_met() ? 0U : 1U;
     ended += c.ended_constant_in_band ? 0U : 1U;
@@ -314,7 +422,9 @@ nlohmann::json failure(const FieldCase& c) {
           {"max_excursion_band", c.max_excursion_band},
           {"ended_constant_in_band", c.ended_constant_in_band},
           {"spurious_exits", c.spurious_exits},
-          {"energy_ratio", c.energy_ratio}};
+          {"energy_ratio", c.energy_ratio},
+          {"relearns_after_pump_change", c.relearns_after_pump_change},
+          {"assists_outside_storm", c.assists_outside_storm}};
 }
 
 double badness(const FieldCase& c) {
@@ -360,7 +470,7 @@ nlohmann::json to_json(const FieldSummary& summary) {
       }
     }
     if (worst == nullptr || badness(c) > badness(*worst)) worst = &c;
-    if (!c.met() && failures.size() < 20) failures.push_back(failure(c));
+    if (!c.met() && failures.size() < 40) failures.push_back(failure(c));
   }
   std::sort(recovery_ratios.begin(), recovery_ratios.end());
   nlohmann::json out;
@@ -375,7 +485,9 @@ nlohmann::json to_json(const FieldSummary& summary) {
                    {"excursion", missed.excursion},
                    {"ended_constant_in_band", missed.ended},
                    {"spurious_exits", missed.spurious},
-                   {"energy", missed.energy}};
+                   {"energy", missed.energy},
+                   {"relearn_after_pump_change", missed.pump_change_relearns},
+                   {"assist_outside_storm", missed.assists_outside_storm}};
   out["missed_without_envelope"] = {{"out_of_band", missed_without.out_of_band},
                                     {"excursion", missed_without.excursion}};
   out["recovery_over_first_learning"] =

@@ -36,7 +36,46 @@ void print_flows(std::ostream& out, const FlowAccuracy& flows) {
                    volume_error ? 100.0 * *volume_error : 0.0);
 }
 
+void print_station(std::ostream& out, const StationResult& station) {
+  out << formatted(
+      "%-10s station: %llu alternations, %llu failovers, %llu assists (%.0f s), "
+      "%llu first duties, %llu relearns after a change of pump\n",
+      "", static_cast<unsigned long long>(station.alternations),
+      static_cast<unsigned long long>(station.failovers),
+      static_cast<unsigned long long>(station.assists), station.assist_time,
+      static_cast<unsigned long long>(station.first_duties),
+      static_cast<unsigned long long>(station.relearns_after_pump_change));
+  for (const PumpRun& pump : station.pumps) {
+    out << formatted("%-10s   %s: %llu starts, %.0f s run%s\n", "", pump.name.c_str(),
+                     static_cast<unsigned long long>(pump.starts), pump.run_time,
+                     pump.faulted ? ", faulted" : "");
+  }
+}
+
 }  // namespace
+
+nlohmann::json to_json(const StationResult& station) {
+  nlohmann::json pumps = nlohmann::json::array();
+  for (const PumpRun& pump : station.pumps) {
+    pumps.push_back({{"name", pump.name},
+                     {"starts", pump.starts},
+                     {"run_s", pump.run_time},
+                     {"faulted", pump.faulted}});
+  }
+  nlohmann::json duty = nlohmann::json::array();
+  for (const auto& change : station.duty_changes) {
+    duty.push_back({{"t", change.t}, {"pump", change.pump}});
+  }
+  return {{"pumps", std::move(pumps)},
+          {"duty_changes", std::move(duty)},
+          {"alternations", station.alternations},
+          {"failovers", station.failovers},
+          {"assists", station.assists},
+          {"assist_s", station.assist_time},
+          {"assist_starts_s", station.assist_starts},
+          {"first_duties", station.first_duties},
+          {"relearns_after_pump_change", station.relearns_after_pump_change}};
+}
 
 nlohmann::json limit_episodes(const FlowAccuracy& flows) {
   nlohmann::json out = nlohmann::json::array();
@@ -120,6 +159,7 @@ nlohmann::json to_json(const Comparison& comparison) {
       c["learned"] = nullptr;
     }
     if (run.flows) c["flows"] = to_json(*run.flows);
+    if (run.station) c["station"] = to_json(*run.station);
     // Only where something was named, so that a clean run's object is what it always was.
     if (!run.diagnoses.empty()) {
       nlohmann::json diagnoses = nlohmann::json::array();
@@ -165,6 +205,7 @@ void print_table(std::ostream& out, const Comparison& comparison) {
       out << '\n';
     }
     if (run.flows && run.flows->compared_time > 0.0) print_flows(out, *run.flows);
+    if (run.station) print_station(out, *run.station);
     if (run.alarm_time > 0.0) {
       out << formatted("%-10s an alarm float held the output for %.1f s\n", "", run.alarm_time);
     }

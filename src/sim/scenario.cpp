@@ -93,6 +93,8 @@ void read_faults(YamlMap& event, ScheduledChange& change) {
     chatter.finish();
     change.chatter = fault;
   }
+  if (event.has("pump_fault")) change.pump_fault = event.string("pump_fault");
+  if (event.has("pump_repaired")) change.pump_repaired = event.string("pump_repaired");
   if (event.has("backflow")) {
     YamlMap backflow = event.map("backflow");
     BackflowFault fault;
@@ -103,7 +105,71 @@ void read_faults(YamlMap& event, ScheduledChange& change) {
   }
 }
 
+StationSpec read_station(YamlMap map, const ActuatorRange& actuator) {
+  StationSpec spec;
+  for (YamlMap pump : map.sequence_of_maps("pumps")) {
+    plant::StationPump p;
+    p.name = pump.string("name");
+    p.capacity = pump.number_or("capacity", 1.0, Range::positive());
+    p.dead_input = pump.number_or("dead_input", 0.0, {0.0, actuator.max, false});
+    if (!(p.dead_input < actuator.max)) {
+      throw pump.error("dead_input", "must be below actuator.max");
+    }
+    // What the integrator configured, which the plant's truth need not be.
+    const double min_effective = pump.number_or("min_effective", 0.0, {0.0, actuator.max, false});
+    pump.finish();
+    spec.params.pumps.push_back({p.name, min_effective});
+    spec.pumps.push_back(std::move(p));
+  }
+  spec.params.alternation = map.enum_or("alternation", spec.params.alternation);
+  spec.params.alternate_every =
+      map.number_or("alternate_every", spec.params.alternate_every, Range::positive());
+  spec.params.assist_delay =
+      map.number_or("assist_delay_s", spec.params.assist_delay, Range::non_negative());
+  try {
+    spec.params.validate();
+  } catch (const std::invalid_argument& e) {
+    throw map.error_here(e.what());
+  }
+  map.finish();
+  return spec;
+}
+
+// A pump fault names a pump of the station.
+void check_pump_events(const YamlMap& event, const ScheduledChange& change,
+                       const std::optional<StationSpec>& station) {
+  for (const auto& [key, name] : {std::pair{"pump_fault", change.pump_fault},
+                                  std::pair{"pump_repaired", change.pump_repaired}}) {
+    if (name.empty()) continue;
+    if (!station) throw event.error(key, "needs a station (the station key)");
+    if (!station->index_of(name))
+      throw event.error(key, "no pump of the station is called " + name);
+  }
+}
+
 }  // namespace
+
+std::optional<std::size_t> StationSpec::index_of(const std::string& pump) const {
+  for (std::size_t i = 0; i < pumps.size(); ++i) {
+    if (pumps[i].name == pump) return i;
+  }
+  return std::nullopt;
+}
+
+std::unique_ptr<plant::Plant> Scenario::make_plant() const {
+  if (!station) return plant.make();
+  // The pumps together move more than one at full speed: the base's law, linear from 0,
+  // extends past max_input with the same slope.
+  PlantSpec base = plant;
+  double stretch = 0.0;
+  for (const plant::StationPump& pump : station->pumps) {
+    stretch += pump.capacity * actuator.max / (actuator.max - pump.dead_input);
+  }
+  stretch = std::max(stretch, 1.0);
+  base.sump.max_input *= stretch;
+  base.sump.max_outflow *= stretch;
+  return std::make_unique<plant::StationPlant>(base.make(), station->pumps, actuator.max);
+}
 
 std::unique_ptr<plant::Plant> PlantSpec::make() const {
   if (model == PlantModel::kTank && duty == Duty::kEmpty) {
@@ -133,8 +199,17 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
 
   read_switches(root.map("switches"), s);
 
-  s.plant = read_plant(root.map("plant"), s.actuator, duty);
-  const auto probe = s.plant.make();
+  YamlMap plant = root.map("plant");
+  const bool plant_dead_input = plant.has("dead_input");
+  s.plant = read_plant(plant, s.actuator, duty);
+  if (root.has("station")) {
+    if (plant_dead_input) {
+      throw plant.error("dead_input", "a station's pumps each have their own dead_input");
+    }
+    s.plant.dead_input = s.plant.sump.dead_input = s.plant.tank.dead_input = 0.0;
+    s.station = read_station(root.map("station"), s.actuator);
+  }
+  const auto probe = s.make_plant();
 
   for (YamlMap event : root.sequence_of_maps("events")) {
     ScheduledChange change;
@@ -153,6 +228,7 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
       change.restart = event.enum_or("restart", Restart::kWarm);
     }
     read_faults(event, change);
+    check_pump_events(event, change, s.station);
     event.finish();
     if (change.parameters.empty() && !change.restart && !change.injects_fault()) {
       throw event.error_here(

@@ -10,6 +10,7 @@
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/baselines.hpp"
 #include "abcd/control/float_diagnosis.hpp"
+#include "abcd/control/pump_station.hpp"
 #include "abcd/daemon/loop.hpp"
 #include "abcd/protocol/values.hpp"
 #include "abcd/sim/flow_check.hpp"
@@ -86,14 +87,39 @@ const AdaptiveController* adaptive_of(const control::Controller& controller) {
   if (const auto* loop = dynamic_cast<const LoopController*>(&controller)) {
     return &loop->loop().controller();
   }
+  if (const auto* station = dynamic_cast<const control::PumpStation*>(&controller)) {
+    return dynamic_cast<const AdaptiveController*>(&station->lead());
+  }
   return dynamic_cast<const AdaptiveController*>(&controller);
 }
 
+std::unique_ptr<control::Controller> make_single_controller(const Scenario& scenario,
+                                                            ControllerKind kind,
+                                                            const plant::Plant& plant);
+
+// A station runs the controller's output on its duty pump. On-off becomes the usual lead/lag
+// float logic: the lead at the switches, the lag by the station's assist rule, the lead
+// alternating every cycle.
 std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, ControllerKind kind,
                                                      const plant::Plant& plant) {
+  if (!scenario.station) return make_single_controller(scenario, kind, plant);
+  control::StationParams params = scenario.station->params;
+  if (kind == ControllerKind::kOnOff) {
+    params.alternation = control::Alternation::kStarts;
+    params.alternate_every = 1.0;
+  }
+  return std::make_unique<control::PumpStation>(
+      params, make_single_controller(scenario, kind, plant), scenario.actuator, scenario.duty());
+}
+
+std::unique_ptr<control::Controller> make_single_controller(const Scenario& scenario,
+                                                            ControllerKind kind,
+                                                            const plant::Plant& plant) {
   switch (kind) {
     case ControllerKind::kAdaptive:
-      if (scenario.high_alarm) return std::make_unique<LoopController>(scenario);
+      if (scenario.high_alarm && !scenario.station) {
+        return std::make_unique<LoopController>(scenario);
+      }
       return std::make_unique<AdaptiveController>(scenario.actuator, scenario.controller,
                                                   scenario.duty());
     case ControllerKind::kOnOff:
@@ -128,6 +154,7 @@ class Recorder {
       : controller_(controller),
         adaptive_(adaptive_of(controller)),
         loop_(loop_of(controller)),
+        station_(dynamic_cast<const control::PumpStation*>(&controller)),
         options_(options),
         meter_(scenario.power, scenario.actuator.min),
         low_(scenario.band_low()),
@@ -135,7 +162,9 @@ class Recorder {
         centre_(0.5 * (low_ + high_)) {
     result_.controller = std::string(enum_name(kind));
     result_.duration = scenario.duration;
-    if (adaptive_ != nullptr) {
+    // A station's flows are per pump, which FlowCheck does not split yet: none rather than
+    // wrong ones.
+    if (adaptive_ != nullptr && station_ == nullptr) {
       flow_check_.emplace(*adaptive_, low_, high_);
       flow_check_->set_alarm_floats(scenario.low_alarm, scenario.high_alarm);
     }
@@ -177,7 +206,7 @@ class Recorder {
                     energy_before + power * (next_trace_ - t));
       }
     }
-    meter_.add(dt, output_);
+    add_energy(dt);
     if (flow_check_) flow_check_->interval(dt, output_, plant);
     // Between events a trajectory is monotone: its extremes are the interval's ends.
     account_excursion(plant.level());
@@ -196,6 +225,22 @@ class Recorder {
     }
   }
 
+  // Every drive draws its idle power; each running pump its share at the shared speed.
+  void add_energy(Seconds dt) {
+    if (station_ == nullptr) {
+      meter_.add(dt, output_);
+      return;
+    }
+    const std::uint32_t running = station_->running();
+    int count = 0;
+    for (std::size_t i = 0; i < station_->pumps().size(); ++i) {
+      const bool on = (running & (1U << i)) != 0;
+      count += on ? 1 : 0;
+      meter_.add(dt, on ? output_ : meter_.stopped_input());
+    }
+    if (count > 1) station_result_.assist_time += dt;
+  }
+
   void switched(Seconds t, double level, SwitchState switches) {
     if (switches.both_on() || switches.both_off()) {
       const int edge = switches.both_on() ? 1 : -1;
@@ -211,6 +256,7 @@ class Recorder {
 
   // After every controller call.
   void called(Seconds t, const plant::Plant& plant, SwitchState switches, bool was_constant) {
+    note_pump_change(t);
     const double next = controller_.output();
     if (next != output_) {
       ++result_.output_changes;
@@ -252,7 +298,10 @@ class Recorder {
     const bool learning = now == "initializing" || now == "reidentifying";
     const bool was_learning = last_phase_ != "constant" && last_phase_ != "settling" &&
                               last_phase_ != "correcting" && last_phase_ != "alarm";
-    if (learning && !was_learning) data_start_ = t;
+    if (learning && !was_learning) {
+      data_start_ = t;
+      if (pump_changed_at_ > last_change_) ++station_result_.relearns_after_pump_change;
+    }
     if (now == "settling") reference_ = t;
     if (now == "correcting" && last_phase_ == "constant") {
       data_start_ = reference_;
@@ -267,9 +316,10 @@ class Recorder {
   }
 
   RunResult finish(const plant::Plant& plant) {
+    if (station_ != nullptr) finish_station();
     result_.ended_in_band = plant.level() >= low_ && plant.level() <= high_;
     result_.energy_J = meter_.energy_J();
-    result_.pump_starts = meter_.starts();
+    result_.pump_starts = station_ != nullptr ? station_starts() : meter_.starts();
     result_.longest_out_of_band = std::max(result_.longest_out_of_band, current_outside_);
     if (adaptive_ != nullptr) {
       result_.relearns = adaptive_->disturbances();
@@ -288,6 +338,39 @@ class Recorder {
   void set_switches(SwitchState switches) { switches_ = switches; }
 
  private:
+  // A change of duty to a pump that has run alone before: a learning that follows it with
+  // the plant unchanged is the change's. A pump's first duty is its commissioning.
+  void note_pump_change(Seconds t) {
+    if (station_ == nullptr) return;
+    if (station_->duty_pump() != duty_) {
+      pump_changed_at_ = station_->first_duties() == first_duties_ ? t : -kNever;
+      station_result_.duty_changes.push_back(
+          {t, station_->params().pumps[station_->duty_pump()].name});
+    }
+    duty_ = station_->duty_pump();
+    first_duties_ = station_->first_duties();
+    if (station_->assist_pump() && !assisting_) station_result_.assist_starts.push_back(t);
+    assisting_ = station_->assist_pump().has_value();
+  }
+  [[nodiscard]] std::uint64_t station_starts() const {
+    std::uint64_t starts = 0;
+    for (const auto& pump : station_->pumps()) starts += pump.starts;
+    return starts;
+  }
+  void finish_station() {
+    StationResult& r = station_result_;
+    for (std::size_t i = 0; i < station_->pumps().size(); ++i) {
+      const control::PumpRecord& pump = station_->pumps()[i];
+      r.pumps.push_back(
+          {station_->params().pumps[i].name, pump.starts, pump.run_time, pump.faulted});
+    }
+    r.alternations = station_->alternations();
+    r.failovers = station_->failovers();
+    r.assists = station_->assists();
+    r.first_duties = station_->first_duties();
+    result_.station = std::move(r);
+  }
+
   PhaseChange phase_change(Seconds t) const {
     PhaseChange change{t, phase(), 0.0, 0.0};
     if (adaptive_ != nullptr) {
@@ -354,6 +437,12 @@ class Recorder {
   const control::Controller& controller_;
   const AdaptiveController* adaptive_;
   const daemon::Loop* loop_;
+  const control::PumpStation* station_;
+  StationResult station_result_;
+  std::size_t duty_ = 0;
+  std::uint64_t first_duties_ = 0;
+  bool assisting_ = false;
+  Seconds pump_changed_at_ = -kNever;
   RunOptions options_;
   plant::EnergyMeter meter_;
   double low_;
@@ -388,7 +477,9 @@ namespace {
 // A controller without learned state starts over either way.
 void restart(control::Controller& controller, Restart how, Seconds t, SwitchState switches) {
   const AdaptiveController* adaptive = adaptive_of(controller);
-  if (adaptive != nullptr && how == Restart::kWarm && adaptive->model()) {
+  // A station starts over with what it knows of its pumps; its controller from nothing.
+  const bool station = dynamic_cast<const control::PumpStation*>(&controller) != nullptr;
+  if (adaptive != nullptr && how == Restart::kWarm && adaptive->model() && !station) {
     const control::LearnedModel kept = *adaptive->model();
     if (auto* loop = dynamic_cast<LoopController*>(&controller)) {
       loop->resume(t, switches, kept);
@@ -430,11 +521,13 @@ class EventDrivenRun {
  public:
   EventDrivenRun(const Scenario& scenario, ControllerKind kind, const RunOptions& options)
       : scenario_(scenario),
-        plant_(scenario.plant.make()),
+        plant_(scenario.make_plant()),
+        station_plant_(dynamic_cast<plant::StationPlant*>(plant_.get())),
         switches_(scenario.make_switches()),
         alarm_floats_(scenario.make_alarm_floats()),
         controller_(make_controller(scenario, kind, *plant_)),
         loop_(dynamic_cast<LoopController*>(controller_.get())),
+        station_(dynamic_cast<control::PumpStation*>(controller_.get())),
         recorder_(scenario, kind, *controller_, options),
         diagnosis_(diagnosis_for(scenario, kind)),
         pump_floor_(pump_floor(scenario)) {
@@ -485,6 +578,7 @@ class EventDrivenRun {
   // What the pump and the floats did at this instant: a stop arms the backflow, and the
   // diagnosis hears the switches and the output as the daemon's loop would.
   void after_calls() {
+    if (station_ != nullptr) station_plant_->set_running(station_->running());
     const double u = controller_->output();
     const bool running = u > pump_floor_;
     if (pump_running_ && !running && backflow_) backflow_at_ = t_ + backflow_->after_s;
@@ -525,6 +619,19 @@ class EventDrivenRun {
     if (change.backflow) {
       backflow_ = change.backflow->level > 0.0 ? change.backflow : std::nullopt;
     }
+    if (!change.pump_fault.empty()) set_pump_fault(change.pump_fault, true);
+    if (!change.pump_repaired.empty()) set_pump_fault(change.pump_repaired, false);
+  }
+
+  // The pump moves nothing while tripped; its fault input tells the station at once.
+  void set_pump_fault(const std::string& name, bool faulted) {
+    const std::size_t index = *scenario_.station->index_of(name);
+    const double capacity = faulted ? 0.0 : scenario_.station->pumps[index].capacity;
+    plant_->set_parameter(name + ".capacity", capacity);
+    if (station_ == nullptr) return;
+    const bool was_constant = recorder_.in_constant();
+    station_->set_pump_fault(t_, index, faulted);
+    recorder_.called(t_, *plant_, seen_, was_constant);
   }
 
   // The first switch the level reaches under the output u, if any: 0 and 1 are the control
@@ -605,10 +712,12 @@ class EventDrivenRun {
 
   const Scenario& scenario_;
   std::unique_ptr<plant::Plant> plant_;
+  plant::StationPlant* station_plant_;  // the plant, when it is a station
   plant::FloatSwitches switches_;
   std::optional<plant::FloatSwitches> alarm_floats_;
   std::unique_ptr<control::Controller> controller_;
   LoopController* loop_;  // when the adaptive controller runs in the daemon's loop
+  control::PumpStation* station_;
   Recorder recorder_;
   Seconds t_ = 0.0;
   SwitchState seen_;
@@ -666,8 +775,9 @@ RunResult run(const Scenario& scenario, ControllerKind kind, const RunOptions& o
 
 std::vector<SwitchEvent> run_fixed_step(const Scenario& scenario, ControllerKind kind,
                                         Seconds step) {
-  if (scenario.plant.model != PlantModel::kFirstOrder) {
-    throw std::invalid_argument("the fixed-step reference integrates the first-order plant only");
+  if (scenario.plant.model != PlantModel::kFirstOrder || scenario.station) {
+    throw std::invalid_argument(
+        "the fixed-step reference integrates the first-order plant, one pump, only");
   }
   auto plant = scenario.plant.make();
   auto switches = scenario.make_switches();

@@ -30,6 +30,7 @@ add_executable(abcd_unit_tests
   plant_test.cpp
   posix_test.cpp
   pump_policy_test.cpp
+  pump_station_test.cpp
   drive_test.cpp
   reactor_test.cpp
   retry_delay_test.cpp

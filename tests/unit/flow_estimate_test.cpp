@@ -168,6 +168,7 @@ TEST(ShippedScenarioFlows, AreWithinFivePercentAtConstantOutputAndTheVolumeWithi
     // The worn pump's volume is counted with the unworn pump's model until the floats show the
     // wear: its own test below.
     if (scenario.name == "narrow-noisy-band" || scenario.name == "worn-pump") continue;
+    if (scenario.station) continue;  // no flows yet (the test below)
     const auto result = abcd::sim::run(scenario, abcd::sim::ControllerKind::kAdaptive);
     ASSERT_TRUE(result.flows) << scenario.name;
     const auto& flows = *result.flows;
@@ -187,6 +188,10 @@ TEST(ShippedScenarioFlows, WarnOfNoPumpChangeWhereThePumpDidNotChange) {
     const auto scenario = abcd::sim::load_scenario(entry.path().string());
     if (scenario.name == "worn-pump") continue;
     const auto result = abcd::sim::run(scenario, abcd::sim::ControllerKind::kAdaptive);
+    if (scenario.station) {
+      EXPECT_FALSE(result.flows) << scenario.name << ": a station's flows are not split by pump";
+      continue;
+    }
     ASSERT_TRUE(result.flows) << scenario.name;
     EXPECT_FALSE(result.flows->capacity_warning_at) << scenario.name;
   }

@@ -120,6 +120,11 @@ class AdaptiveController final : public Controller {
   // anywhere in the band; a switch reached later is handled like any disturbance in the
   // constant phase. At a switch, or with a model that cannot be held, as start_warm().
   void resume(Seconds t, SwitchState switches, const LearnedModel& model);
+  // Another pump takes over the same plant, `model` being the plant as that pump sees it
+  // (control::for_pump). Holding with the level in the band, its μ* is held at once and an
+  // integrating model's drift goes on in the new pump's units, so the next exit is corrected
+  // as before; otherwise as resume().
+  void change_pump(Seconds t, const LearnedModel& model);
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
   // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a
@@ -132,6 +137,11 @@ class AdaptiveController final : public Controller {
   // From t on the pump gets u, not output(): the daemon's slew limit, a minimum run time that
   // keeps the last speed, a refused start. What an integrating model's drift adds up.
   void applied_output(Seconds t, double u);
+  // From t on another pump runs beside this one at the same speed, the two moving what this
+  // one alone would at `equivalent` (in its input units, possibly beyond the range): the
+  // drift counts that, and the half and the return in progress measure nothing. Until the
+  // next applied_output() or change of output.
+  void assisted(Seconds t, double equivalent);
 
   [[nodiscard]] Seconds next_deadline() const override {
     return std::min(deadline_, envelope_deadline_);

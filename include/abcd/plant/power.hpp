@@ -33,6 +33,7 @@ class EnergyMeter {
   }
   [[nodiscard]] double energy_J() const { return energy_J_; }
   [[nodiscard]] std::uint64_t starts() const { return starts_; }
+  [[nodiscard]] double stopped_input() const { return stopped_input_; }
   [[nodiscard]] const PowerModel& model() const { return model_; }
 
  private:

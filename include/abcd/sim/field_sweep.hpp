@@ -2,7 +2,9 @@
 // water towers with a daily demand, lift-station pits with a dead pump band and an inflow
 // pattern, first-order plants of hours, random dead bands, and demand that steps again and
 // again. Each draw is feasible for on-off control, so on-off keeps the level in the band;
-// the adaptive controller must do as well (docs/simulator.md, "Field classes").
+// the adaptive controller must do as well (docs/simulator.md, "Field classes"). Stations are
+// pits with two or three pumps, a storm that one pump cannot hold, and in half of them a pump
+// that trips for a while.
 #pragma once
 
 #include <array>
@@ -18,14 +20,15 @@
 
 namespace abcd::sim {
 
-enum class FieldClass : std::uint8_t { kTowers, kPits, kSlow, kDeadBands, kSteps };
+enum class FieldClass : std::uint8_t { kTowers, kPits, kSlow, kDeadBands, kSteps, kStations };
 
-inline constexpr std::array<EnumName<FieldClass>, 5> kFieldClassNames{{
+inline constexpr std::array<EnumName<FieldClass>, 6> kFieldClassNames{{
     {FieldClass::kTowers, "towers"},
     {FieldClass::kPits, "pits"},
     {FieldClass::kSlow, "slow"},
     {FieldClass::kDeadBands, "dead-bands"},
     {FieldClass::kSteps, "steps"},
+    {FieldClass::kStations, "stations"},
 }};
 constexpr const auto& enum_names(FieldClass /*tag*/) {
   return kFieldClassNames;
@@ -41,7 +44,8 @@ constexpr const auto& enum_names(FieldClass /*tag*/) {
 // What is asked of every draw (docs/simulator.md): out of the band no longer than on-off's
 // plus max(60 s, 2 % of the run), never deeper than a quarter of the band past a switch,
 // ending at constant output inside the band, no exit from a constant phase that nothing in
-// the plant caused, and no more energy than on-off.
+// the plant caused, and no more energy than on-off; a station's, no learning after a change of
+// pump and no assist outside its storm.
 struct FieldCase {
   std::size_t index = 0;
   Seconds duration = 0.0;
@@ -60,6 +64,12 @@ struct FieldCase {
   Seconds without_envelope_out_of_band = 0.0;
   double without_envelope_excursion_band = 0.0;
   std::optional<FlowAccuracy> flows;
+  // Stations: learnings after a change to a pump that had run (none is the figure), assists
+  // that started outside the storm (none is the figure), alternations and failovers.
+  std::uint64_t relearns_after_pump_change = 0;
+  std::uint64_t assists_outside_storm = 0;
+  std::uint64_t alternations = 0;
+  std::uint64_t failovers = 0;
 
   [[nodiscard]] bool out_of_band_met() const;
   [[nodiscard]] bool excursion_met() const;

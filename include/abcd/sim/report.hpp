@@ -18,6 +18,7 @@ struct Comparison {
 
 [[nodiscard]] nlohmann::json to_json(const Comparison& comparison);
 [[nodiscard]] nlohmann::json to_json(const FlowAccuracy& flows);
+[[nodiscard]] nlohmann::json to_json(const StationResult& station);
 void print_table(std::ostream& out, const Comparison& comparison);
 void write_trace_csv(std::ostream& out, const Comparison& comparison);
 

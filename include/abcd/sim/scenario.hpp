@@ -12,9 +12,11 @@
 #include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
+#include "abcd/control/pump_station.hpp"
 #include "abcd/core/enum_names.hpp"
 #include "abcd/plant/plant.hpp"
 #include "abcd/plant/power.hpp"
+#include "abcd/plant/station.hpp"
 #include "abcd/plant/switches.hpp"
 
 namespace abcd::sim {
@@ -99,7 +101,13 @@ struct ScheduledChange {
   std::optional<SwitchName> freed = std::nullopt;  // a stuck switch reports the level again
   std::optional<ChatterFault> chatter = std::nullopt;
   std::optional<BackflowFault> backflow = std::nullopt;
-  [[nodiscard]] bool injects_fault() const { return stuck || freed || chatter || backflow; }
+  // A station's pump trips (it moves nothing, and its fault input tells the station), or is
+  // repaired and its fault cleared (the pump's name; empty: none).
+  std::string pump_fault{};
+  std::string pump_repaired{};
+  [[nodiscard]] bool injects_fault() const {
+    return stuck || freed || chatter || backflow || !pump_fault.empty() || !pump_repaired.empty();
+  }
   friend bool operator==(const ScheduledChange&, const ScheduledChange&) = default;
 };
 
@@ -107,6 +115,15 @@ struct PiSpec {
   double tau_c_factor = 0.5;
   Seconds sample_time = 0.1;
   friend bool operator==(const PiSpec&, const PiSpec&) = default;
+};
+
+// Several pumps on the plant (plant::StationPlant) and the station logic that runs them
+// (control::PumpStation). The plant's own pump law is the reference the capacities scale.
+struct StationSpec {
+  std::vector<plant::StationPump> pumps;
+  control::StationParams params;
+  [[nodiscard]] std::optional<std::size_t> index_of(const std::string& pump) const;
+  friend bool operator==(const StationSpec&, const StationSpec&) = default;
 };
 
 struct Scenario {
@@ -127,7 +144,10 @@ struct Scenario {
   plant::PowerModel power;
   control::AdaptiveParams controller;
   PiSpec pi;
+  std::optional<StationSpec> station;
 
+  // The plant, with the station's pumps when there is one.
+  [[nodiscard]] std::unique_ptr<plant::Plant> make_plant() const;
   [[nodiscard]] plant::FloatSwitches make_switches() const { return {lower, upper, noise}; }
   // The alarm floats as a pair of switches (low, high), if the scenario has them.
   [[nodiscard]] std::optional<plant::FloatSwitches> make_alarm_floats() const;

@@ -62,6 +62,34 @@ struct Diagnosed {
   std::string cause;
 };
 
+// One pump of a station over the run.
+struct PumpRun {
+  std::string name;
+  std::uint64_t starts = 0;
+  Seconds run_time = 0.0;
+  bool faulted = false;  // latched at the end
+};
+
+// What a station did over the run (docs/simulator.md, "Pump stations").
+struct StationResult {
+  std::vector<PumpRun> pumps;
+  std::uint64_t alternations = 0;
+  std::uint64_t failovers = 0;
+  std::uint64_t assists = 0;
+  Seconds assist_time = 0.0;  // two or more pumps running
+  std::vector<Seconds> assist_starts;
+  struct DutyChange {
+    Seconds t = 0.0;
+    std::string pump;  // the pump that took the duty
+  };
+  std::vector<DutyChange> duty_changes;
+  // Duty changes to a pump never run alone (its commissioning), and learnings begun after a
+  // change of duty to a pump that had run before, with no change of the plant since: what
+  // "no relearning" counts.
+  std::uint64_t first_duties = 0;
+  std::uint64_t relearns_after_pump_change = 0;
+};
+
 struct RunResult {
   std::string controller;
   Seconds duration = 0.0;
@@ -103,6 +131,7 @@ struct RunResult {
   std::vector<SwitchEvent> switch_events;
   // The adaptive controller's run only: what the float diagnosis named, in order.
   std::vector<Diagnosed> diagnoses;
+  std::optional<StationResult> station;
 
   [[nodiscard]] double constant_output_fraction() const { return constant_time / duration; }
   [[nodiscard]] std::optional<double> level_rms_error_constant() const;

@@ -1,0 +1,158 @@
+// Several pumps on one loop: a duty pump driven by the loop's controller, standby pumps,
+// an assist pump when the duty pump at full speed cannot bring the level back, alternation
+// and failover. Pure code fed with times, like the controllers it wraps.
+//
+// With the adaptive controller each pump keeps what was learned while it ran alone: its
+// scale (δ*, or E for an integrating plant: both go as 1/k, the pump's gain) and its dead
+// input. The plant's part (T, and the flow that holds the level) is shared, so a model
+// learned with pump a becomes pump b's by
+//     μ*_b = d_b + (μ*_a − d_a)·s_b/s_a,   δ*_b = δ*_a·s_b/s_a,   E_b = E_a·s_b/s_a
+// (for_pump). A change of pump needs no learning: a pump never run alone is taken for one
+// like the last, and what differs shows as a correction or a one-cycle re-identification.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "abcd/control/adaptive_controller.hpp"
+#include "abcd/control/controller.hpp"
+#include "abcd/control/identification.hpp"
+#include "abcd/core/enum_names.hpp"
+
+namespace abcd::control {
+
+// When the duty passes to the next pump (docs/configuration.md, "Pump stations").
+enum class Alternation : std::uint8_t {
+  kNone,      // the first healthy pump keeps the duty
+  kStarts,    // every `every` starts of the duty pump
+  kRunHours,  // every `every` hours the duty pump ran
+  kPeriod,    // every `every` hours
+};
+
+inline constexpr std::array<EnumName<Alternation>, 4> kAlternationNames{{
+    {Alternation::kNone, "none"},
+    {Alternation::kStarts, "starts"},
+    {Alternation::kRunHours, "run-hours"},
+    {Alternation::kPeriod, "period"},
+}};
+constexpr const auto& enum_names(Alternation /*tag*/) {
+  return kAlternationNames;
+}
+
+// One pump as configured.
+struct StationPump {
+  std::string name;
+  // The pump moves nothing at or below this output (0: not known, taken from the last pump
+  // at its first duty, as learned there).
+  double min_effective = 0.0;
+  friend bool operator==(const StationPump&, const StationPump&) = default;
+};
+
+struct StationParams {
+  std::vector<StationPump> pumps;  // in the order the duty passes
+  Alternation alternation = Alternation::kRunHours;
+  double alternate_every = 24.0;  // starts, or hours
+  // The duty pump at full speed with the level beyond the switch it works against for this
+  // long, and for twice the longest return seen so, the next pump assists: both at full
+  // speed until the far switch, as lead/lag stations run their lag pump.
+  Seconds assist_delay = 60.0;
+
+  void validate() const;  // std::invalid_argument naming the field
+  friend bool operator==(const StationParams&, const StationParams&) = default;
+};
+
+// What the station knows of one pump.
+struct PumpRecord {
+  // s and d of the top of this file, from the model held while the pump ran alone; taken
+  // over from the previous pump until the pump has run.
+  std::optional<double> scale;
+  double dead_input = 0.0;
+  bool learned = false;  // scale and dead input measured with this pump, not taken over
+  bool faulted = false;  // latched until cleared
+  bool running = false;
+  std::uint64_t starts = 0;
+  Seconds run_time = 0.0;
+};
+
+// A model learned with one pump, as another pump sees the same plant (the top of this file).
+[[nodiscard]] LearnedModel for_pump(const LearnedModel& model, double from_scale, double from_dead,
+                                    double to_scale, double to_dead);
+// The pump's part of a model: δ*, or E for an integrating one.
+[[nodiscard]] double pump_scale(const LearnedModel& model);
+
+class PumpStation final : public Controller {
+ public:
+  // `lead` drives the duty pump's speed; the station decides which pumps get it.
+  PumpStation(StationParams params, std::unique_ptr<Controller> lead, ActuatorRange range,
+              Duty duty);
+
+  void start(Seconds t, SwitchState switches) override;
+  void on_switches(Seconds t, SwitchState switches) override;
+  void on_deadline(Seconds t) override;
+  void observe_level(double level) override { lead_->observe_level(level); }
+  [[nodiscard]] Seconds next_deadline() const override;
+  // The lead's, or the full speed while a pump assists.
+  [[nodiscard]] double output() const override { return assist_ ? range_.max : lead_->output(); }
+
+  // A pump's fault input (a drive trip, a dry-run or blocked relay, its module gone): a
+  // faulted pump is taken out at once and latched; false clears the latch.
+  void set_pump_fault(Seconds t, std::size_t pump, bool faulted);
+
+  // Bit i: pump i runs at output().
+  [[nodiscard]] std::uint32_t running() const;
+  [[nodiscard]] std::size_t duty_pump() const { return duty_; }
+  [[nodiscard]] std::optional<std::size_t> assist_pump() const { return assist_; }
+  [[nodiscard]] const std::vector<PumpRecord>& pumps() const { return pumps_; }
+  [[nodiscard]] const StationParams& params() const { return params_; }
+  [[nodiscard]] const Controller& lead() const { return *lead_; }
+  [[nodiscard]] std::uint64_t alternations() const { return alternations_; }
+  [[nodiscard]] std::uint64_t failovers() const { return failovers_; }
+  [[nodiscard]] std::uint64_t assists() const { return assists_; }
+  // Duty changes to a pump never run alone, taken for one like the last.
+  [[nodiscard]] std::uint64_t first_duties() const { return first_duties_; }
+
+ private:
+  void after_call(Seconds t);
+  void account(Seconds t);
+  void record_learned();
+  void update_assist(Seconds t);
+  [[nodiscard]] Seconds assist_due() const;
+  void tell_assisted(Seconds t);
+  [[nodiscard]] bool alternation_due(Seconds t) const;
+  [[nodiscard]] bool may_change_now() const;
+  [[nodiscard]] std::optional<std::size_t> next_healthy(std::size_t after) const;
+  void give_duty(Seconds t, std::size_t pump);
+  [[nodiscard]] bool pump_on() const { return output() > range_.min; }
+
+  StationParams params_;
+  std::unique_ptr<Controller> lead_;
+  AdaptiveController* adaptive_;  // the lead, when it is the adaptive controller
+  ActuatorRange range_;
+  Duty duty_kind_;
+  std::vector<PumpRecord> pumps_;
+  std::size_t duty_ = 0;
+  std::optional<std::size_t> assist_;
+  SwitchState switches_;
+  Seconds last_t_ = 0.0;
+  bool was_on_ = false;
+  // Since the duty pump took over: its starts and run time, and when.
+  std::uint64_t duty_starts_ = 0;
+  Seconds duty_run_ = 0.0;
+  Seconds duty_since_ = 0.0;
+  // The level beyond the switch the pumps work against since, and the lead at full speed since.
+  Seconds beyond_since_ = kNever;
+  Seconds full_since_ = kNever;
+  Seconds full_return_ = 0.0;  // the longest return under the full speed without assist
+  // The model the duty pump got at its change; what it learns differs from it.
+  std::optional<LearnedModel> handed_over_;
+  std::uint64_t alternations_ = 0;
+  std::uint64_t failovers_ = 0;
+  std::uint64_t assists_ = 0;
+  std::uint64_t first_duties_ = 0;
+};
+
+}  // namespace abcd::control

@@ -1,0 +1,306 @@
+#include "abcd/control/pump_station.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <stdexcept>
+
+namespace abcd::control {
+namespace {
+
+constexpr Seconds kHour = 3600.0;
+constexpr std::size_t kMaxPumps = 32;  // the bits of running()
+// A clock rule is due this close to its time: the sums of run time carry rounding, and a
+// deadline a rounding error ahead would never be reached.
+constexpr Seconds kClockSlack = 1e-3;
+
+}  // namespace
+
+void StationParams::validate() const {
+  if (pumps.empty() || pumps.size() > kMaxPumps) {
+    throw std::invalid_argument("station.pumps: a station has 1 to 32 pumps");
+  }
+  std::set<std::string> seen;
+  for (const StationPump& pump : pumps) {
+    if (pump.name.empty()) throw std::invalid_argument("station.pumps: a pump needs a name");
+    if (!seen.insert(pump.name).second) {
+      throw std::invalid_argument("station.pumps: the name " + pump.name + " is given twice");
+    }
+    if (!(pump.min_effective >= 0.0)) {
+      throw std::invalid_argument("station.pumps: " + pump.name + ": min_effective must be >= 0");
+    }
+  }
+  if (alternation != Alternation::kNone && !(alternate_every > 0.0)) {
+    throw std::invalid_argument("station.alternate_every must be > 0");
+  }
+  if (!(assist_delay >= 0.0)) throw std::invalid_argument("station.assist_delay_s must be >= 0");
+}
+
+double pump_scale(const LearnedModel& model) {
+  return model.integrating() ? model.crossing_effort : model.delta_star;
+}
+
+LearnedModel for_pump(const LearnedModel& model, double from_scale, double from_dead,
+                      double to_scale, double to_dead) {
+  LearnedModel out = model;
+  const double ratio = to_scale / from_scale;
+  out.mu_star = to_dead + std::max(model.mu_star - from_dead, 0.0) * ratio;
+  out.delta_star = model.delta_star * ratio;
+  out.crossing_effort = model.crossing_effort * ratio;
+  out.dead_input = to_dead;
+  return out;
+}
+
+PumpStation::PumpStation(StationParams params, std::unique_ptr<Controller> lead,
+                         ActuatorRange range, Duty duty)
+    : params_(std::move(params)),
+      lead_(std::move(lead)),
+      adaptive_(dynamic_cast<AdaptiveController*>(lead_.get())),
+      range_(range),
+      duty_kind_(duty) {
+  params_.validate();
+  pumps_.resize(params_.pumps.size());
+}
+
+void PumpStation::start(Seconds t, SwitchState switches) {
+  account(t);
+  switches_ = switches;
+  duty_since_ = t;
+  duty_starts_ = 0;
+  duty_run_ = 0.0;
+  assist_.reset();
+  beyond_since_ = full_since_ = kNever;
+  handed_over_.reset();
+  if (pumps_[duty_].faulted) {
+    if (const auto healthy = next_healthy(duty_)) duty_ = *healthy;
+  }
+  lead_->start(t, switches);
+  after_call(t);
+}
+
+void PumpStation::on_switches(Seconds t, SwitchState switches) {
+  account(t);
+  switches_ = switches;
+  lead_->on_switches(t, switches);
+  after_call(t);
+}
+
+void PumpStation::on_deadline(Seconds t) {
+  account(t);
+  if (lead_->next_deadline() <= t) lead_->on_deadline(t);
+  after_call(t);
+}
+
+Seconds PumpStation::next_deadline() const {
+  Seconds next = lead_->next_deadline();
+  if (!assist_ && std::isfinite(full_since_) && next_healthy(duty_)) {
+    next = std::min(next, std::max(assist_due(), last_t_));
+  }
+  if (!alternation_due(last_t_)) {
+    const Seconds every = params_.alternate_every * kHour;
+    if (params_.alternation == Alternation::kPeriod) next = std::min(next, duty_since_ + every);
+    if (params_.alternation == Alternation::kRunHours && (running() & (1U << duty_)) != 0) {
+      next = std::min(next, last_t_ + (every - duty_run_));
+    }
+  }
+  return next;
+}
+
+void PumpStation::set_pump_fault(Seconds t, std::size_t pump, bool faulted) {
+  account(t);
+  PumpRecord& record = pumps_.at(pump);
+  const bool newly = faulted && !record.faulted;
+  record.faulted = faulted;
+  if (newly && pump == duty_) {
+    if (const auto next = next_healthy(duty_)) {
+      ++failovers_;
+      if (assist_ == next) assist_.reset();
+      give_duty(t, *next);
+    }
+  }
+  if (newly && assist_ == pump) assist_.reset();  // the next one assists at the next call
+  after_call(t);
+}
+
+std::uint32_t PumpStation::running() const {
+  if (!pump_on()) return 0;
+  std::uint32_t bits = 0;
+  if (!pumps_[duty_].faulted) bits |= 1U << duty_;
+  if (assist_) bits |= 1U << *assist_;
+  return bits;
+}
+
+void PumpStation::account(Seconds t) {
+  const Seconds dt = t - last_t_;
+  last_t_ = std::max(last_t_, t);
+  if (!(dt > 0.0)) return;
+  const std::uint32_t bits = running();
+  for (std::size_t i = 0; i < pumps_.size(); ++i) {
+    if ((bits & (1U << i)) != 0) pumps_[i].run_time += dt;
+  }
+  if ((bits & (1U << duty_)) != 0) duty_run_ += dt;
+}
+
+void PumpStation::after_call(Seconds t) {
+  record_learned();
+  update_assist(t);
+  if (alternation_due(t) && may_change_now()) {
+    if (const auto next = next_healthy(duty_)) {
+      ++alternations_;
+      give_duty(t, *next);
+    }
+  }
+  const std::uint32_t bits = running();
+  for (std::size_t i = 0; i < pumps_.size(); ++i) {
+    const bool on = (bits & (1U << i)) != 0;
+    if (on && !pumps_[i].running) {
+      ++pumps_[i].starts;
+      if (i == duty_) ++duty_starts_;
+    }
+    pumps_[i].running = on;
+  }
+}
+
+// What the duty pump holds alone, in a phase that holds a model, is its own; learned once it
+// differs from what the change handed over (a correction, a re-identification).
+void PumpStation::record_learned() {
+  if (adaptive_ == nullptr || assist_ || !adaptive_->model()) return;
+  const Phase phase = adaptive_->phase();
+  if (phase != Phase::kSettling && phase != Phase::kConstant && phase != Phase::kCorrecting) {
+    return;
+  }
+  const LearnedModel& model = *adaptive_->model();
+  PumpRecord& pump = pumps_[duty_];
+  pump.scale = pump_scale(model);
+  pump.dead_input = model.dead_input;
+  if (!handed_over_ || pump_scale(*handed_over_) != *pump.scale ||
+      handed_over_->dead_input != pump.dead_input) {
+    pump.learned = true;
+  }
+}
+
+// The assist starts once the level has been beyond the switch longer than the delay, and than
+// twice the longest return seen under one pump at full speed, with the duty pump at full
+// speed for half that (an adaptive duty pump gets there by its envelope). Then, as a lag pump does,
+// both run at full speed until the far switch: the level crosses the band instead of hovering at
+// its edge, where one pump is not enough.
+void PumpStation::update_assist(Seconds t) {
+  const bool beyond = duty_kind_ == Duty::kEmpty ? switches_.both_on() : switches_.both_off();
+  if (assist_) {
+    const bool crossed = duty_kind_ == Duty::kEmpty ? switches_.both_off() : switches_.both_on();
+    if (!crossed) {
+      tell_assisted(t);
+      return;
+    }
+    assist_.reset();
+    beyond_since_ = full_since_ = kNever;
+    if (adaptive_ != nullptr) adaptive_->applied_output(t, adaptive_->output());
+    return;
+  }
+  if (!beyond) {
+    if (std::isfinite(full_since_)) full_return_ = std::max(full_return_, t - full_since_);
+    beyond_since_ = full_since_ = kNever;
+    return;
+  }
+  if (!std::isfinite(beyond_since_)) beyond_since_ = t;
+  if (lead_->output() < range_.max) {
+    full_since_ = kNever;  // a return from here is no return under the full speed
+    return;
+  }
+  if (!std::isfinite(full_since_)) full_since_ = t;
+  if (t < assist_due()) return;
+  assist_ = next_healthy(duty_);
+  if (!assist_) return;
+  ++assists_;
+  tell_assisted(t);
+}
+
+// Until one pump has been seen to come back at full speed, how long that takes is not known:
+// a slow pit's return across the switch's zone can take minutes. The assist then waits for
+// ten delays.
+Seconds PumpStation::assist_due() const {
+  constexpr double kReturnMargin = 2.0;
+  constexpr double kUnseenReturnDelays = 10.0;
+  const Seconds wait = full_return_ > 0.0
+                           ? std::max(params_.assist_delay, kReturnMargin * full_return_)
+                           : kUnseenReturnDelays * params_.assist_delay;
+  return std::max(beyond_since_ + wait, full_since_ + 0.5 * wait);
+}
+
+// What the duty and the assist pump move together, in the duty pump's input units: the
+// assist's flow above its dead input, scaled by s_duty/s_assist.
+void PumpStation::tell_assisted(Seconds t) {
+  if (adaptive_ == nullptr) return;
+  const PumpRecord& duty = pumps_[duty_];
+  const PumpRecord& assist = pumps_[*assist_];
+  const double u = range_.max;
+  double equivalent = std::max(u, duty.dead_input);
+  if (duty.scale) {
+    const double assist_scale = assist.scale.value_or(*duty.scale);
+    const double assist_dead = assist.scale ? assist.dead_input : duty.dead_input;
+    equivalent += std::max(u - assist_dead, 0.0) * *duty.scale / assist_scale;
+  }
+  adaptive_->assisted(t, equivalent);
+}
+
+bool PumpStation::alternation_due(Seconds t) const {
+  const Seconds every = params_.alternate_every * kHour;
+  switch (params_.alternation) {
+    case Alternation::kNone:
+      return false;
+    case Alternation::kStarts:
+      return static_cast<double>(duty_starts_) >= params_.alternate_every;
+    case Alternation::kRunHours:
+      return duty_run_ + kClockSlack >= every;
+    case Alternation::kPeriod:
+      return t - duty_since_ + kClockSlack >= every;
+  }
+  return false;
+}
+
+// Where a change disturbs least: the adaptive controller's constant phase, whose μ* the next
+// pump holds at once; any other controller's pump at a stop, or at once on a clock rule.
+bool PumpStation::may_change_now() const {
+  if (assist_) return false;
+  if (adaptive_ != nullptr) return adaptive_->phase() == Phase::kConstant;
+  return !pump_on() || params_.alternation != Alternation::kStarts;
+}
+
+std::optional<std::size_t> PumpStation::next_healthy(std::size_t after) const {
+  for (std::size_t k = 1; k < pumps_.size(); ++k) {
+    const std::size_t i = (after + k) % pumps_.size();
+    if (!pumps_[i].faulted) return i;
+  }
+  return std::nullopt;
+}
+
+void PumpStation::give_duty(Seconds t, std::size_t pump) {
+  const std::size_t from = duty_;
+  duty_ = pump;
+  duty_since_ = t;
+  duty_starts_ = 0;
+  duty_run_ = 0.0;
+  if (adaptive_ == nullptr) return;
+  const auto& model = adaptive_->model();
+  const PumpRecord& old_pump = pumps_[from];
+  PumpRecord& new_pump = pumps_[pump];
+  if (!model || !old_pump.scale) {
+    handed_over_.reset();
+    adaptive_->start(t, switches_);  // nothing held yet that another pump could take over
+    return;
+  }
+  // A pump never run alone is taken for one like the last (pumps of a station are of one
+  // type): its constant phase, or the first correction or re-identification, shows the
+  // difference, without a learning from the full range.
+  if (!new_pump.scale) {
+    ++first_duties_;
+    new_pump.scale = old_pump.scale;
+    const double configured = params_.pumps[pump].min_effective;
+    new_pump.dead_input = configured > 0.0 ? configured : old_pump.dead_input;
+  }
+  adaptive_->change_pump(t, for_pump(*model, *old_pump.scale, old_pump.dead_input, *new_pump.scale,
+                                     new_pump.dead_input));
+  handed_over_ = adaptive_->model();
+}
+
+}  // namespace abcd::control
