@@ -131,8 +131,12 @@ Seconds AdaptiveController::exit_bound(Edge side, bool chatter) const {
   // measurements, which a false alarm would spoil: it waits for the slower of the two.
   // (Contact chatter is not the level leaving: it gets the learning phases' bound.)
   // Causes 1 and 2 reject by a corrected μ* alone (the seed's 4.4): it gets the bound too.
-  // With the default rejection, a correction is an integrating model's drift correction, and
-  // its push leaving the band again is the same unmeasured disturbance as a constant exit.
+  // With the default rejection, a correction is an integrating model's drift correction: its
+  // push leaving the band again is the same unmeasured disturbance as a constant exit, and at
+  // the far switch, where the push arrives, the settling move that follows extends the bound
+  // by what returns there took (enter_settling). The learning bound at the far switch instead
+  // measured worse: a storm during the push took pits 0.8 bands deep (pits, seed 1: 991 of
+  // 1000 within a quarter band against 998).
   const bool relearns = params_.rejection == Rejection::kRelearn;
   const bool holding = phase_ == Phase::kConstant || phase_ == Phase::kCorrecting;
   if (((holding && relearns) || phase_ == Phase::kSettling) && !chatter) {
@@ -306,15 +310,23 @@ void AdaptiveController::change_pump(Seconds t, const LearnedModel& model) {
     resume(t, as_filling(switches_, duty_), model);  // as_filling is its own inverse
     return;
   }
-  // What the old pump moved above its dead input, the new one moves in proportion to its
-  // scale: ∫(u − d) dt goes as E.
+  // The range's min_effective is the first pump's; the model's dead input is this one's.
+  const double floor = std::max(range_.min, model.dead_input);
+  // What the old pump moved above its dead input (its floor, as the drift counted it), the new
+  // one moves in proportion to its scale: ∫(u − d) dt goes as E.
   if (drift_ && model_->crossing_effort > 0.0 && model.crossing_effort > 0.0) {
     const Seconds span = t - drift_->since;
-    drift_->input_seconds =
-        model.dead_input * span + (drift_->input_seconds - model_->dead_input * span) *
-                                      model.crossing_effort / model_->crossing_effort;
+    drift_->input_seconds = floor * span + (drift_->input_seconds - floor_ * span) *
+                                               model.crossing_effort / model_->crossing_effort;
   } else {
     drift_.reset();
+  }
+  // The learning amplitudes (the correction's push, a relearn's) are in the old pump's units.
+  const double old_scale = model_->integrating() ? model_->crossing_effort : model_->delta_star;
+  const double new_scale = model.integrating() ? model.crossing_effort : model.delta_star;
+  if (old_scale > 0.0 && new_scale > 0.0) {
+    delta_ *= new_scale / old_scale;
+    if (std::isfinite(narrowest_delta_)) narrowest_delta_ *= new_scale / old_scale;
   }
   // What the old pump's constant phases showed of μ* is in its units.
   last_exit_.reset();
@@ -323,8 +335,7 @@ void AdaptiveController::change_pump(Seconds t, const LearnedModel& model) {
   correction_drift_.reset();
   if (excursion_) excursion_->judged = false;
   half_.valid = false;
-  // The range's min_effective is the first pump's; the model's dead input is this one's.
-  floor_ = std::max(range_.min, model.dead_input);
+  floor_ = floor;
   model_ = model;
   model_->dead_input = floor_;
   // A pump that cannot hold the plant alone holds all it has; the exit corrects from there.
@@ -469,6 +480,11 @@ void AdaptiveController::assisted(Seconds t, double equivalent) {
   half_.valid = false;
   last_falling_.reset();
   last_rising_.reset();
+}
+
+void AdaptiveController::unassisted(Seconds t) {
+  account_input(t);
+  applied_.reset();
 }
 
 void AdaptiveController::on_switches(Seconds t, SwitchState switches) {

@@ -43,6 +43,9 @@ double pump_scale(const LearnedModel& model) {
 LearnedModel for_pump(const LearnedModel& model, double from_scale, double from_dead,
                       double to_scale, double to_dead) {
   LearnedModel out = model;
+  if (!(from_scale > 0.0) || !(to_scale > 0.0)) {
+    throw std::invalid_argument("for_pump needs positive scales");
+  }
   const double ratio = to_scale / from_scale;
   out.mu_star = to_dead + std::max(model.mu_star - from_dead, 0.0) * ratio;
   out.delta_star = model.delta_star * ratio;
@@ -64,13 +67,15 @@ PumpStation::PumpStation(StationParams params, std::unique_ptr<Controller> lead,
 
 void PumpStation::start(Seconds t, SwitchState switches) {
   account(t);
+  last_t_ = t;
+  for (PumpRecord& pump : pumps_) pump.running = false;  // a restart starts them again
   switches_ = switches;
   duty_since_ = t;
   duty_starts_ = 0;
   duty_run_ = 0.0;
   assist_.reset();
+  forced_full_ = false;
   beyond_since_ = full_since_ = kNever;
-  handed_over_.reset();
   if (pumps_[duty_].faulted) {
     if (const auto healthy = next_healthy(duty_)) duty_ = *healthy;
   }
@@ -96,6 +101,10 @@ Seconds PumpStation::next_deadline() const {
   if (!assist_ && std::isfinite(full_since_) && next_healthy(duty_)) {
     next = std::min(next, std::max(assist_due(), last_t_));
   }
+  if (!assist_ && !forced_full_ && std::isfinite(beyond_since_) && !std::isfinite(full_since_) &&
+      holding()) {
+    next = std::min(next, std::max(beyond_since_ + beyond_wait(), last_t_));
+  }
   if (!alternation_due(last_t_)) {
     const Seconds every = params_.alternate_every * kHour;
     if (params_.alternation == Alternation::kPeriod) next = std::min(next, duty_since_ + every);
@@ -111,15 +120,24 @@ void PumpStation::set_pump_fault(Seconds t, std::size_t pump, bool faulted) {
   PumpRecord& record = pumps_.at(pump);
   const bool newly = faulted && !record.faulted;
   record.faulted = faulted;
-  if (newly && pump == duty_) {
-    if (const auto next = next_healthy(duty_)) {
-      ++failovers_;
-      if (assist_ == next) assist_.reset();
-      give_duty(t, *next);
-    }
+  if (newly && assist_ == pump) {
+    end_assist(t);
+    // Another healthy pump takes the assist over, mid-crossing, at the same full speed.
+    const auto next = next_healthy(duty_);
+    if (next && *next != pump) start_assist(t, *next);
   }
-  if (newly && assist_ == pump) assist_.reset();  // the next one assists at the next call
   after_call(t);
+}
+
+// The duty pump is faulted (tripped now, or found so when another pump is repaired): the
+// next healthy pump takes the duty.
+void PumpStation::fail_over(Seconds t) {
+  if (!pumps_[duty_].faulted) return;
+  const auto next = next_healthy(duty_);
+  if (!next) return;
+  ++failovers_;
+  if (assist_ == next) end_assist(t);
+  give_duty(t, *next);
 }
 
 std::uint32_t PumpStation::running() const {
@@ -142,6 +160,7 @@ void PumpStation::account(Seconds t) {
 }
 
 void PumpStation::after_call(Seconds t) {
+  fail_over(t);
   record_learned();
   update_assist(t);
   if (alternation_due(t) && may_change_now()) {
@@ -161,8 +180,7 @@ void PumpStation::after_call(Seconds t) {
   }
 }
 
-// What the duty pump holds alone, in a phase that holds a model, is its own; learned once it
-// differs from what the change handed over (a correction, a re-identification).
+// What the duty pump holds alone, in a phase that holds a model, is its own.
 void PumpStation::record_learned() {
   if (adaptive_ == nullptr || assist_ || !adaptive_->model()) return;
   const Phase phase = adaptive_->phase();
@@ -171,59 +189,96 @@ void PumpStation::record_learned() {
   }
   const LearnedModel& model = *adaptive_->model();
   PumpRecord& pump = pumps_[duty_];
+  if (pump.faulted || !(pump_scale(model) > 0.0)) return;  // nothing ran, nothing to measure
   pump.scale = pump_scale(model);
+  pump.integrating = model.integrating();
   pump.dead_input = model.dead_input;
-  if (!handed_over_ || pump_scale(*handed_over_) != *pump.scale ||
-      handed_over_->dead_input != pump.dead_input) {
-    pump.learned = true;
-  }
 }
 
-// The assist starts once the level has been beyond the switch longer than the delay, and than
-// twice the longest return seen under one pump at full speed, with the duty pump at full
-// speed for half that (an adaptive duty pump gets there by its envelope). Then, as a lag pump does,
-// both run at full speed until the far switch: the level crosses the band instead of hovering at
-// its edge, where one pump is not enough.
+// How long the level may be beyond the switch the pumps work against before the duty pump
+// runs at full speed whatever its controller holds, and before the next pump assists: twice
+// the longest return seen under one pump at full speed, at least the assist delay. Until one
+// such return has been seen (a slow pit's return through the switch's zone can take
+// minutes), ten delays.
+Seconds PumpStation::beyond_wait() const {
+  constexpr double kReturnMargin = 2.0;
+  constexpr double kUnseenReturnDelays = 10.0;
+  return full_return_ > 0.0 ? std::max(params_.assist_delay, kReturnMargin * full_return_)
+                            : kUnseenReturnDelays * params_.assist_delay;
+}
+
+// Beyond the switch longer than beyond_wait(), the duty pump runs at full speed (the lead's
+// own envelope usually gets there first; a settling move's allowance or a PI may not); with
+// it at full speed for half the wait more, the next pump assists. Then, as a lag pump does,
+// both run at full speed until the far switch: the level crosses the band instead of
+// hovering at its edge, where one pump is not enough.
 void PumpStation::update_assist(Seconds t) {
-  const bool beyond = duty_kind_ == Duty::kEmpty ? switches_.both_on() : switches_.both_off();
   if (assist_) {
     const bool crossed = duty_kind_ == Duty::kEmpty ? switches_.both_off() : switches_.both_on();
-    if (!crossed) {
+    if (crossed) {
+      end_assist(t);
+    } else {
       tell_assisted(t);
-      return;
     }
-    assist_.reset();
-    beyond_since_ = full_since_ = kNever;
-    if (adaptive_ != nullptr) adaptive_->applied_output(t, adaptive_->output());
     return;
   }
+  const bool beyond = duty_kind_ == Duty::kEmpty ? switches_.both_on() : switches_.both_off();
   if (!beyond) {
-    if (std::isfinite(full_since_)) full_return_ = std::max(full_return_, t - full_since_);
-    beyond_since_ = full_since_ = kNever;
+    back_in_band(t);
     return;
   }
   if (!std::isfinite(beyond_since_)) beyond_since_ = t;
-  if (lead_->output() < range_.max) {
-    full_since_ = kNever;  // a return from here is no return under the full speed
-    return;
+  if (!forced_full_ && lead_->output() < range_.max) {
+    if (t < beyond_since_ + beyond_wait() || !holding()) {
+      full_since_ = kNever;  // a return from here is no return under the full speed
+      return;
+    }
+    forced_full_ = true;
+  }
+  if (forced_full_ && adaptive_ != nullptr) {
+    // The controller's drift counts the full speed; its half and return measure nothing.
+    adaptive_->assisted(t, std::max(range_.max, pumps_[duty_].dead_input));
   }
   if (!std::isfinite(full_since_)) full_since_ = t;
   if (t < assist_due()) return;
-  assist_ = next_healthy(duty_);
-  if (!assist_) return;
+  if (const auto next = next_healthy(duty_)) start_assist(t, *next);
+}
+
+// The switch confirms the band under one pump: how long that took at full speed, if it was.
+void PumpStation::back_in_band(Seconds t) {
+  if (std::isfinite(full_since_)) full_return_ = std::max(full_return_, t - full_since_);
+  beyond_since_ = full_since_ = kNever;
+  if (forced_full_) {
+    forced_full_ = false;
+    if (adaptive_ != nullptr) adaptive_->unassisted(t);
+  }
+}
+
+void PumpStation::start_assist(Seconds t, std::size_t pump) {
+  assist_ = pump;
   ++assists_;
+  // What the level does from here is no return under one pump.
+  beyond_since_ = full_since_ = kNever;
   tell_assisted(t);
 }
 
-// Until one pump has been seen to come back at full speed, how long that takes is not known:
-// a slow pit's return across the switch's zone can take minutes. The assist then waits for
-// ten delays.
+void PumpStation::end_assist(Seconds t) {
+  assist_.reset();
+  forced_full_ = false;
+  beyond_since_ = full_since_ = kNever;
+  if (adaptive_ != nullptr) adaptive_->unassisted(t);
+}
+
+// A learning's halves take their time beyond a switch by design, under the controller's own
+// envelope; a holding phase's output is a guess about a plant that has just changed.
+bool PumpStation::holding() const {
+  if (adaptive_ == nullptr) return true;
+  const Phase phase = adaptive_->phase();
+  return phase == Phase::kSettling || phase == Phase::kConstant || phase == Phase::kCorrecting;
+}
+
 Seconds PumpStation::assist_due() const {
-  constexpr double kReturnMargin = 2.0;
-  constexpr double kUnseenReturnDelays = 10.0;
-  const Seconds wait = full_return_ > 0.0
-                           ? std::max(params_.assist_delay, kReturnMargin * full_return_)
-                           : kUnseenReturnDelays * params_.assist_delay;
+  const Seconds wait = beyond_wait();
   return std::max(beyond_since_ + wait, full_since_ + 0.5 * wait);
 }
 
@@ -235,11 +290,12 @@ void PumpStation::tell_assisted(Seconds t) {
   const PumpRecord& assist = pumps_[*assist_];
   const double u = range_.max;
   double equivalent = std::max(u, duty.dead_input);
-  if (duty.scale) {
-    const double assist_scale = assist.scale.value_or(*duty.scale);
-    const double assist_dead = assist.scale ? assist.dead_input : duty.dead_input;
-    equivalent += std::max(u - assist_dead, 0.0) * *duty.scale / assist_scale;
-  }
+  // Without the duty pump's scale (no model yet), or with records of another kind, the assist
+  // is taken for a pump like the duty one.
+  const bool comparable = duty.scale && assist.scale && assist.integrating == duty.integrating;
+  const double ratio = comparable ? *duty.scale / *assist.scale : 1.0;
+  const double assist_dead = comparable ? assist.dead_input : duty.dead_input;
+  equivalent += std::max(u - assist_dead, 0.0) * ratio;
   adaptive_->assisted(t, equivalent);
 }
 
@@ -284,8 +340,12 @@ void PumpStation::give_duty(Seconds t, std::size_t pump) {
   const auto& model = adaptive_->model();
   const PumpRecord& old_pump = pumps_[from];
   PumpRecord& new_pump = pumps_[pump];
-  if (!model || !old_pump.scale) {
-    handed_over_.reset();
+  // A record of the other kind (a pump learnt first-order, the plant now integrating) says
+  // nothing in these units: the pump is taken over as one never run alone.
+  if (new_pump.scale && model && new_pump.integrating != model->integrating()) {
+    new_pump.scale.reset();
+  }
+  if (!model || !old_pump.scale || old_pump.integrating != model->integrating()) {
     adaptive_->start(t, switches_);  // nothing held yet that another pump could take over
     return;
   }
@@ -295,12 +355,12 @@ void PumpStation::give_duty(Seconds t, std::size_t pump) {
   if (!new_pump.scale) {
     ++first_duties_;
     new_pump.scale = old_pump.scale;
+    new_pump.integrating = old_pump.integrating;
     const double configured = params_.pumps[pump].min_effective;
     new_pump.dead_input = configured > 0.0 ? configured : old_pump.dead_input;
   }
   adaptive_->change_pump(t, for_pump(*model, *old_pump.scale, old_pump.dead_input, *new_pump.scale,
                                      new_pump.dead_input));
-  handed_over_ = adaptive_->model();
 }
 
 }  // namespace abcd::control

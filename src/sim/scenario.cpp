@@ -147,6 +147,49 @@ void check_pump_events(const YamlMap& event, const ScheduledChange& change,
   }
 }
 
+// The plant, and a station of pumps on it: the pumps' own dead inputs replace the plant's.
+void read_plant_and_station(YamlMap& root, Duty duty, Scenario& s) {
+  YamlMap plant = root.map("plant");
+  const bool plant_dead_input = plant.has("dead_input");
+  s.plant = read_plant(plant, s.actuator, duty);
+  if (!root.has("station")) return;
+  if (plant_dead_input) {
+    throw plant.error("dead_input", "a station's pumps each have their own dead_input");
+  }
+  if (s.high_alarm) throw root.error("station", "a station with alarm floats is not simulated yet");
+  s.plant.dead_input = s.plant.sump.dead_input = s.plant.tank.dead_input = 0.0;
+  s.station = read_station(root.map("station"), s.actuator);
+}
+
+// One of `events`, its parameters checked on a copy of the plant.
+ScheduledChange read_event(YamlMap& event, const plant::Plant& probe, const Scenario& s) {
+  ScheduledChange change;
+  change.t = event.number("t", {0.0, s.duration});
+  for (const auto name : probe.parameter_names()) {
+    if (const auto value = event.optional_number(name, {})) {
+      if (s.station && name == "max_outflow") {
+        throw event.error(name, "a station's pumps change by NAME.capacity");
+      }
+      try {
+        probe.clone()->set_parameter(name, *value);
+      } catch (const std::invalid_argument& e) {
+        throw event.error(name, e.what());
+      }
+      change.parameters.emplace_back(std::string(name), *value);
+    }
+  }
+  if (event.has("restart")) change.restart = event.enum_or("restart", Restart::kWarm);
+  read_faults(event, change);
+  check_pump_events(event, change, s.station);
+  event.finish();
+  if (change.parameters.empty() && !change.restart && !change.injects_fault()) {
+    throw event.error_here(
+        "an event must change at least one of the plant's parameters, restart the "
+        "controller or inject a fault");
+  }
+  return change;
+}
+
 }  // namespace
 
 std::optional<std::size_t> StationSpec::index_of(const std::string& pump) const {
@@ -199,43 +242,10 @@ Scenario parse_scenario(const std::string& text, const std::string& source) {
 
   read_switches(root.map("switches"), s);
 
-  YamlMap plant = root.map("plant");
-  const bool plant_dead_input = plant.has("dead_input");
-  s.plant = read_plant(plant, s.actuator, duty);
-  if (root.has("station")) {
-    if (plant_dead_input) {
-      throw plant.error("dead_input", "a station's pumps each have their own dead_input");
-    }
-    s.plant.dead_input = s.plant.sump.dead_input = s.plant.tank.dead_input = 0.0;
-    s.station = read_station(root.map("station"), s.actuator);
-  }
+  read_plant_and_station(root, duty, s);
   const auto probe = s.make_plant();
-
   for (YamlMap event : root.sequence_of_maps("events")) {
-    ScheduledChange change;
-    change.t = event.number("t", {0.0, s.duration});
-    for (const auto name : probe->parameter_names()) {
-      if (const auto value = event.optional_number(name, {})) {
-        try {
-          probe->clone()->set_parameter(name, *value);
-        } catch (const std::invalid_argument& e) {
-          throw event.error(name, e.what());
-        }
-        change.parameters.emplace_back(std::string(name), *value);
-      }
-    }
-    if (event.has("restart")) {
-      change.restart = event.enum_or("restart", Restart::kWarm);
-    }
-    read_faults(event, change);
-    check_pump_events(event, change, s.station);
-    event.finish();
-    if (change.parameters.empty() && !change.restart && !change.injects_fault()) {
-      throw event.error_here(
-          "an event must change at least one of the plant's parameters, restart the "
-          "controller or inject a fault");
-    }
-    s.events.push_back(std::move(change));
+    s.events.push_back(read_event(event, *probe, s));
   }
   std::stable_sort(s.events.begin(), s.events.end(),
                    [](const ScheduledChange& a, const ScheduledChange& b) { return a.t < b.t; });

@@ -623,11 +623,16 @@ class EventDrivenRun {
     if (!change.pump_repaired.empty()) set_pump_fault(change.pump_repaired, false);
   }
 
-  // The pump moves nothing while tripped; its fault input tells the station at once.
+  // The pump moves nothing while tripped; its fault input tells the station at once. Repaired,
+  // it moves what it moved before the trip.
   void set_pump_fault(const std::string& name, bool faulted) {
     const std::size_t index = *scenario_.station->index_of(name);
-    const double capacity = faulted ? 0.0 : scenario_.station->pumps[index].capacity;
-    plant_->set_parameter(name + ".capacity", capacity);
+    if (tripped_capacity_.empty()) tripped_capacity_.assign(scenario_.station->pumps.size(), -1.0);
+    double& before = tripped_capacity_[index];
+    if (faulted && before < 0.0) before = station_plant_->pumps()[index].capacity;
+    if (!faulted && before < 0.0) return;  // not tripped
+    plant_->set_parameter(name + ".capacity", faulted ? 0.0 : before);
+    if (!faulted) before = -1.0;
     if (station_ == nullptr) return;
     const bool was_constant = recorder_.in_constant();
     station_->set_pump_fault(t_, index, faulted);
@@ -718,6 +723,7 @@ class EventDrivenRun {
   std::unique_ptr<control::Controller> controller_;
   LoopController* loop_;  // when the adaptive controller runs in the daemon's loop
   control::PumpStation* station_;
+  std::vector<double> tripped_capacity_;  // per pump, its capacity before a trip (-1: none)
   Recorder recorder_;
   Seconds t_ = 0.0;
   SwitchState seen_;

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "abcd/control/adaptive_controller.hpp"
@@ -69,9 +71,12 @@ TEST(StationScenario, NamesWhatIsWrongWithAPumpOrAPumpEvent) {
   std::string text = kTwoPumpPit;
   const auto with = [&](const std::string& from, const std::string& to) {
     std::string changed = text;
-    changed.replace(changed.find(from), from.size(), to);
+    const auto at = changed.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) changed.replace(at, from.size(), to);
     return changed;
   };
+  EXPECT_NO_THROW(static_cast<void>(abcd::sim::parse_scenario(text, "test")));
   EXPECT_THROW(static_cast<void>(
                    abcd::sim::parse_scenario(with("pump_fault: p1", "pump_fault: p9"), "test")),
                std::exception);
@@ -83,6 +88,7 @@ TEST(StationScenario, NamesWhatIsWrongWithAPumpOrAPumpEvent) {
                std::exception);
   try {
     static_cast<void>(abcd::sim::parse_scenario(with("pump_fault: p1", "pump_fault: p9"), "test"));
+    ADD_FAILURE() << "an unknown pump was accepted";
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("p9"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("pump_fault"), std::string::npos) << e.what();
@@ -125,6 +131,14 @@ TEST(ForPump, TurnsOnePumpsModelIntoTheOthersForTheSamePlant) {
   EXPECT_NEAR(other.mu_star, 2.0 + 4.0 * 5647.0 / 6000.0, 1e-12);
   EXPECT_NEAR(other.crossing_effort, 5647.0, 1e-9);
   EXPECT_TRUE(other.integrating());
+  // A pit whose inflow φ (bands per second) pump a holds at μ*_a = d_a + φ·E_a: pump b holds it
+  // at d_b + φ·E_b.
+  const double inflow = 0.3 / 600.0;
+  pit.mu_star = inflow * 6000.0;
+  const LearnedModel held = abcd::control::for_pump(pit, 6000.0, 0.0, 5647.0, 2.0);
+  EXPECT_NEAR(held.mu_star, 2.0 + inflow * 5647.0, 1e-12);
+  EXPECT_THROW(static_cast<void>(abcd::control::for_pump(pit, 0.0, 0.0, 5647.0, 2.0)),
+               std::invalid_argument);
 }
 
 StationParams two_pumps(Alternation alternation, double every) {
@@ -203,11 +217,52 @@ TEST(PumpStation, AFaultedDutyPumpHandsOverAtOnceAndStaysOutUntilCleared) {
   EXPECT_FALSE(station.pumps()[0].faulted);
   station.on_switches(3600.0, kBelow);
   EXPECT_EQ(station.duty_pump(), 0U);
-  // With every pump faulted nothing runs, whatever the lead wants.
+  // With every pump faulted nothing runs, whatever the lead wants; the first one repaired
+  // takes the duty at once.
   station.set_pump_fault(3700.0, 1, true);
   station.set_pump_fault(3700.0, 0, true);
   station.on_switches(3800.0, kAbove);
   EXPECT_EQ(station.running(), 0U);
+  const std::uint64_t failovers = station.failovers();
+  station.set_pump_fault(3900.0, 1, false);
+  EXPECT_EQ(station.duty_pump(), 1U);
+  EXPECT_EQ(station.running(), 0b10U);
+  EXPECT_EQ(station.failovers(), failovers + 1);
+}
+
+TEST(PumpStation, AnAssistPumpThatTripsHandsTheAssistToTheNextAtFullSpeed) {
+  StationParams p = two_pumps(Alternation::kNone, 1.0);
+  p.pumps.push_back({"p3"});
+  PumpStation station = lead_lag(p);
+  station.start(0.0, kInBand);
+  station.on_switches(100.0, kAbove);
+  station.on_switches(150.0, kInBand);  // one pump back within 50 s
+  station.on_switches(200.0, kBelow);
+  station.on_switches(300.0, kAbove);
+  station.on_deadline(400.0);
+  ASSERT_EQ(station.assist_pump(), std::optional<std::size_t>(1U));
+  station.on_switches(420.0, kInBand);  // crossing the band under two pumps
+  station.set_pump_fault(430.0, 1, true);
+  EXPECT_EQ(station.assist_pump(), std::optional<std::size_t>(2U));
+  EXPECT_EQ(station.running(), 0b101U);
+  EXPECT_DOUBLE_EQ(station.output(), 10.0);
+  EXPECT_EQ(station.assists(), 2U);
+  // With no pump left to assist, the duty pump goes on alone.
+  station.set_pump_fault(440.0, 2, true);
+  EXPECT_FALSE(station.assist_pump());
+  EXPECT_EQ(station.running(), 0b001U);
+}
+
+TEST(StationScenario, RefusesWhatItDoesNotSimulate) {
+  std::string text = kTwoPumpPit;
+  const std::string floats = "  upper: {w: 890, h: 10}\n";
+  text.replace(text.find(floats), floats.size(),
+               floats + "  high: {w: 950, h: 10}\n  low: {w: 250, h: 10}\n");
+  EXPECT_THROW(static_cast<void>(abcd::sim::parse_scenario(text, "test")), std::exception);
+  std::string outflow = kTwoPumpPit;
+  const std::string event = "{t: 500, pump_fault: p1}";
+  outflow.replace(outflow.find(event), event.size(), "{t: 500, max_outflow: 2.0}");
+  EXPECT_THROW(static_cast<void>(abcd::sim::parse_scenario(outflow, "test")), std::exception);
 }
 
 TEST(PumpStation, AlternatesByRunHoursAndByPeriod) {
@@ -312,10 +367,13 @@ TEST(TwoPumpLiftStation, ATrippedDutyPumpHandsOverAndTheLevelStaysAsLeadLagKeeps
     ASSERT_NE(handed, adaptive.station->duty_changes.end()) << at;
     EXPECT_DOUBLE_EQ(handed->t, at);
     EXPECT_NE(handed->pump, pump);
-    // The depth is not asked here: a storm that comes while the correction after the trip
-    // settles from the far switch takes the level 0.35 bands deep against lead/lag's 0.12 (the
-    // settling move's allowance, docs/algorithm.md "Pump stations").
     EXPECT_LE(adaptive.out_of_band, onoff.out_of_band + std::max(60.0, 0.02 * s.duration)) << at;
+    // In the storm one pump cannot hold the level: both go 2.5 bands and more past the switch
+    // (2.72 against lead/lag's 2.54), and only the time out of the band is compared.
+    const bool in_storm = at >= 50400.0 && at <= 54000.0;
+    if (!in_storm) {
+      EXPECT_LE(adaptive.max_excursion_band, std::max(0.25, onoff.max_excursion_band + 0.1)) << at;
+    }
     EXPECT_LT(adaptive.energy_J, onoff.energy_J) << at;
     for (const auto& p : adaptive.station->pumps) EXPECT_FALSE(p.faulted) << p.name;
   }

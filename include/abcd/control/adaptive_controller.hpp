@@ -139,9 +139,11 @@ class AdaptiveController final : public Controller {
   void applied_output(Seconds t, double u);
   // From t on another pump runs beside this one at the same speed, the two moving what this
   // one alone would at `equivalent` (in its input units, possibly beyond the range): the
-  // drift counts that, and the half and the return in progress measure nothing. Until the
-  // next applied_output() or change of output.
+  // drift counts that, and the half and the return in progress measure nothing. Until
+  // unassisted(), applied_output() or a change of output.
   void assisted(Seconds t, double equivalent);
+  // From t on the pump gets output() again, alone.
+  void unassisted(Seconds t);
 
   [[nodiscard]] Seconds next_deadline() const override {
     return std::min(deadline_, envelope_deadline_);

@@ -56,9 +56,10 @@ struct StationParams {
   std::vector<StationPump> pumps;  // in the order the duty passes
   Alternation alternation = Alternation::kRunHours;
   double alternate_every = 24.0;  // starts, or hours
-  // The duty pump at full speed with the level beyond the switch it works against for this
-  // long, and for twice the longest return seen so, the next pump assists: both at full
-  // speed until the far switch, as lead/lag stations run their lag pump.
+  // The level beyond the switch the pumps work against for this long, and for twice the
+  // longest return seen under one pump at full speed (ten times this until one has been
+  // seen), with the duty pump at full speed for half that: the next pump assists, both at
+  // full speed until the far switch, as lead/lag stations run their lag pump.
   Seconds assist_delay = 60.0;
 
   void validate() const;  // std::invalid_argument naming the field
@@ -70,8 +71,8 @@ struct PumpRecord {
   // s and d of the top of this file, from the model held while the pump ran alone; taken
   // over from the previous pump until the pump has run.
   std::optional<double> scale;
+  bool integrating = false;  // the scale is E, not δ*
   double dead_input = 0.0;
-  bool learned = false;  // scale and dead input measured with this pump, not taken over
   bool faulted = false;  // latched until cleared
   bool running = false;
   std::uint64_t starts = 0;
@@ -79,6 +80,7 @@ struct PumpRecord {
 };
 
 // A model learned with one pump, as another pump sees the same plant (the top of this file).
+// Both scales of the model's kind and positive (std::invalid_argument otherwise).
 [[nodiscard]] LearnedModel for_pump(const LearnedModel& model, double from_scale, double from_dead,
                                     double to_scale, double to_dead);
 // The pump's part of a model: δ*, or E for an integrating one.
@@ -96,7 +98,9 @@ class PumpStation final : public Controller {
   void observe_level(double level) override { lead_->observe_level(level); }
   [[nodiscard]] Seconds next_deadline() const override;
   // The lead's, or the full speed while a pump assists.
-  [[nodiscard]] double output() const override { return assist_ ? range_.max : lead_->output(); }
+  [[nodiscard]] double output() const override {
+    return assist_ || forced_full_ ? range_.max : lead_->output();
+  }
 
   // A pump's fault input (a drive trip, a dry-run or blocked relay, its module gone): a
   // faulted pump is taken out at once and latched; false clears the latch.
@@ -120,7 +124,13 @@ class PumpStation final : public Controller {
   void account(Seconds t);
   void record_learned();
   void update_assist(Seconds t);
+  void start_assist(Seconds t, std::size_t pump);
+  void back_in_band(Seconds t);
+  void end_assist(Seconds t);
+  void fail_over(Seconds t);
   [[nodiscard]] Seconds assist_due() const;
+  [[nodiscard]] Seconds beyond_wait() const;
+  [[nodiscard]] bool holding() const;
   void tell_assisted(Seconds t);
   [[nodiscard]] bool alternation_due(Seconds t) const;
   [[nodiscard]] bool may_change_now() const;
@@ -138,7 +148,6 @@ class PumpStation final : public Controller {
   std::optional<std::size_t> assist_;
   SwitchState switches_;
   Seconds last_t_ = 0.0;
-  bool was_on_ = false;
   // Since the duty pump took over: its starts and run time, and when.
   std::uint64_t duty_starts_ = 0;
   Seconds duty_run_ = 0.0;
@@ -146,9 +155,8 @@ class PumpStation final : public Controller {
   // The level beyond the switch the pumps work against since, and the lead at full speed since.
   Seconds beyond_since_ = kNever;
   Seconds full_since_ = kNever;
+  bool forced_full_ = false;   // the duty pump at full speed by the station's own bound
   Seconds full_return_ = 0.0;  // the longest return under the full speed without assist
-  // The model the duty pump got at its change; what it learns differs from it.
-  std::optional<LearnedModel> handed_over_;
   std::uint64_t alternations_ = 0;
   std::uint64_t failovers_ = 0;
   std::uint64_t assists_ = 0;
