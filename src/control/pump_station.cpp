@@ -34,6 +34,9 @@ void StationParams::validate() const {
     throw std::invalid_argument("station.alternate_every must be > 0");
   }
   if (!(assist_delay >= 0.0)) throw std::invalid_argument("station.assist_delay_s must be >= 0");
+  if (!(exercise_after >= 0.0))
+    throw std::invalid_argument("station.exercise_after_h must be >= 0");
+  if (!(exercise_for > 0.0)) throw std::invalid_argument("station.exercise_s must be > 0");
 }
 
 double pump_scale(const LearnedModel& model) {
@@ -68,7 +71,11 @@ PumpStation::PumpStation(StationParams params, std::unique_ptr<Controller> lead,
 void PumpStation::start(Seconds t, SwitchState switches) {
   account(t);
   last_t_ = t;
-  for (PumpRecord& pump : pumps_) pump.running = false;  // a restart starts them again
+  for (PumpRecord& pump : pumps_) {
+    pump.running = false;  // a restart starts them again
+    pump.idle_since = t;
+  }
+  exercise_until_ = kNever;
   switches_ = switches;
   duty_since_ = t;
   duty_starts_ = 0;
@@ -110,6 +117,15 @@ Seconds PumpStation::next_deadline() const {
     if (params_.alternation == Alternation::kPeriod) next = std::min(next, duty_since_ + every);
     if (params_.alternation == Alternation::kRunHours && (running() & (1U << duty_)) != 0) {
       next = std::min(next, last_t_ + (every - duty_run_));
+    }
+  }
+  if (std::isfinite(exercise_until_)) next = std::min(next, std::max(exercise_until_, last_t_));
+  if (!std::isfinite(exercise_until_) && params_.exercise_after > 0.0) {
+    for (std::size_t i = 0; i < pumps_.size(); ++i) {
+      const PumpRecord& pump = pumps_[i];
+      if (i == duty_ || pump.faulted || pump.running) continue;
+      const Seconds due = pump.idle_since + params_.exercise_after * kHour;
+      if (due > last_t_) next = std::min(next, due);
     }
   }
   return next;
@@ -163,7 +179,8 @@ void PumpStation::after_call(Seconds t) {
   fail_over(t);
   record_learned();
   update_assist(t);
-  if (alternation_due(t) && may_change_now()) {
+  exercise(t);
+  if (!std::isfinite(exercise_until_) && alternation_due(t) && may_change_now()) {
     if (const auto next = next_healthy(duty_)) {
       ++alternations_;
       give_duty(t, *next);
@@ -176,8 +193,40 @@ void PumpStation::after_call(Seconds t) {
       ++pumps_[i].starts;
       if (i == duty_) ++duty_starts_;
     }
+    if (!on && pumps_[i].running) pumps_[i].idle_since = t;
     pumps_[i].running = on;
   }
+}
+
+// The pump idle the longest, once past exercise_after, if it is healthy and not on duty.
+std::optional<std::size_t> PumpStation::exercise_due(Seconds t) const {
+  if (!(params_.exercise_after > 0.0)) return std::nullopt;
+  std::optional<std::size_t> due;
+  for (std::size_t i = 0; i < pumps_.size(); ++i) {
+    const PumpRecord& pump = pumps_[i];
+    if (i == duty_ || pump.faulted || pump.running) continue;
+    if (t - pump.idle_since < params_.exercise_after * kHour - kClockSlack) continue;
+    if (!due || pump.idle_since < pumps_[*due].idle_since) due = i;
+  }
+  return due;
+}
+
+// An idle pump takes the duty for exercise_for where a change disturbs least, and gives it
+// back when its time is up (or when it faults: failover does that).
+void PumpStation::exercise(Seconds t) {
+  if (std::isfinite(exercise_until_)) {
+    if (t + kClockSlack < exercise_until_) return;
+    exercise_until_ = kNever;
+    const std::size_t back = exercise_return_;
+    if (back != duty_ && !pumps_[back].faulted) give_duty(t, back);
+    return;
+  }
+  const auto pump = exercise_due(t);
+  if (!pump || !may_change_now()) return;
+  ++exercises_;
+  exercise_return_ = duty_;
+  exercise_until_ = t + params_.exercise_for;
+  give_duty(t, *pump);
 }
 
 // What the duty pump holds alone, in a phase that holds a model, is its own.

@@ -38,11 +38,12 @@ void print_flows(std::ostream& out, const FlowAccuracy& flows) {
 
 void print_station(std::ostream& out, const StationResult& station) {
   out << formatted(
-      "%-10s station: %llu alternations, %llu failovers, %llu assists (%.0f s), "
+      "%-10s station: %llu alternations, %llu failovers, %llu assists (%.0f s), %llu exercises, "
       "%llu first duties, %llu relearns after a change of pump\n",
       "", static_cast<unsigned long long>(station.alternations),
       static_cast<unsigned long long>(station.failovers),
       static_cast<unsigned long long>(station.assists), station.assist_time,
+      static_cast<unsigned long long>(station.exercises),
       static_cast<unsigned long long>(station.first_duties),
       static_cast<unsigned long long>(station.relearns_after_pump_change));
   for (const PumpRun& pump : station.pumps) {
@@ -71,6 +72,7 @@ nlohmann::json to_json(const StationResult& station) {
           {"alternations", station.alternations},
           {"failovers", station.failovers},
           {"assists", station.assists},
+          {"exercises", station.exercises},
           {"assist_s", station.assist_time},
           {"assist_starts_s", station.assist_starts},
           {"first_duties", station.first_duties},

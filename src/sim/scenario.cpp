@@ -126,6 +126,10 @@ StationSpec read_station(YamlMap map, const ActuatorRange& actuator) {
       map.number_or("alternate_every", spec.params.alternate_every, Range::positive());
   spec.params.assist_delay =
       map.number_or("assist_delay_s", spec.params.assist_delay, Range::non_negative());
+  spec.params.exercise_after =
+      map.number_or("exercise_after_h", spec.params.exercise_after, Range::non_negative());
+  spec.params.exercise_for =
+      map.number_or("exercise_s", spec.params.exercise_for, Range::positive());
   try {
     spec.params.validate();
   } catch (const std::invalid_argument& e) {

@@ -367,6 +367,7 @@ class Recorder {
     r.alternations = station_->alternations();
     r.failovers = station_->failovers();
     r.assists = station_->assists();
+    r.exercises = station_->exercises();
     r.first_duties = station_->first_duties();
     result_.station = std::move(r);
   }

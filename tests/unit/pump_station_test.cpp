@@ -281,6 +281,35 @@ TEST(PumpStation, AlternatesByRunHoursAndByPeriod) {
   EXPECT_EQ(by_period.duty_pump(), 1U);
 }
 
+// alternation: none keeps p1 on duty; p2, idle, is exercised every two hours for a minute.
+TEST(PumpStation, AStandbyPumpIdleTooLongRunsForItsExerciseAndHandsTheDutyBack) {
+  StationParams p = two_pumps(Alternation::kNone, 1.0);
+  p.exercise_after = 2.0;
+  p.exercise_for = 60.0;
+  p.assist_delay = 1e6;  // the level beyond the switch throughout: no assist here
+  PumpStation station = lead_lag(p);
+  station.start(0.0, kAbove);  // p1 runs from the start
+  EXPECT_EQ(station.running(), 0b01U);
+  EXPECT_DOUBLE_EQ(station.next_deadline(), 7200.0);
+  station.on_deadline(7199.0);
+  EXPECT_EQ(station.duty_pump(), 0U);
+  station.on_deadline(7200.0);
+  EXPECT_EQ(station.duty_pump(), 1U);
+  EXPECT_EQ(station.running(), 0b10U);
+  EXPECT_EQ(station.exercises(), 1U);
+  EXPECT_DOUBLE_EQ(station.next_deadline(), 7260.0);
+  station.on_deadline(7260.0);
+  EXPECT_EQ(station.duty_pump(), 0U);
+  EXPECT_EQ(station.running(), 0b01U);
+  EXPECT_NEAR(station.pumps()[1].run_time, 60.0, 1e-9);
+  // Two hours after it stopped, again; a faulted pump is not exercised.
+  EXPECT_DOUBLE_EQ(station.next_deadline(), 7260.0 + 7200.0);
+  station.set_pump_fault(8000.0, 1, true);
+  station.on_deadline(7260.0 + 7200.0);
+  EXPECT_EQ(station.duty_pump(), 0U);
+  EXPECT_EQ(station.exercises(), 1U);
+}
+
 TEST(StationParams, NameWhatIsWrong) {
   StationParams p = two_pumps(Alternation::kStarts, 1.0);
   p.pumps = {};
@@ -294,6 +323,9 @@ TEST(StationParams, NameWhatIsWrong) {
   EXPECT_THROW(p.validate(), std::invalid_argument);
   p.alternate_every = 1.0;
   p.assist_delay = -1.0;
+  EXPECT_THROW(p.validate(), std::invalid_argument);
+  p.assist_delay = 60.0;
+  p.exercise_for = 0.0;
   EXPECT_THROW(p.validate(), std::invalid_argument);
 }
 

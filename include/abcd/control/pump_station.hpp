@@ -61,6 +61,10 @@ struct StationParams {
   // seen), with the duty pump at full speed for half that: the next pump assists, both at
   // full speed until the far switch, as lead/lag stations run their lag pump.
   Seconds assist_delay = 60.0;
+  // A healthy pump idle for this many hours (0: never) takes the duty for exercise_s, where
+  // a change disturbs least, and hands it back (a standby pump that never runs seizes).
+  double exercise_after = 0.0;
+  Seconds exercise_for = 120.0;
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const StationParams&, const StationParams&) = default;
@@ -77,6 +81,7 @@ struct PumpRecord {
   bool running = false;
   std::uint64_t starts = 0;
   Seconds run_time = 0.0;
+  Seconds idle_since = 0.0;  // when it last stopped (or the start)
 };
 
 // A model learned with one pump, as another pump sees the same plant (the top of this file).
@@ -116,6 +121,7 @@ class PumpStation final : public Controller {
   [[nodiscard]] std::uint64_t alternations() const { return alternations_; }
   [[nodiscard]] std::uint64_t failovers() const { return failovers_; }
   [[nodiscard]] std::uint64_t assists() const { return assists_; }
+  [[nodiscard]] std::uint64_t exercises() const { return exercises_; }
   // Duty changes to a pump never run alone, taken for one like the last.
   [[nodiscard]] std::uint64_t first_duties() const { return first_duties_; }
 
@@ -128,6 +134,8 @@ class PumpStation final : public Controller {
   void back_in_band(Seconds t);
   void end_assist(Seconds t);
   void fail_over(Seconds t);
+  void exercise(Seconds t);
+  [[nodiscard]] std::optional<std::size_t> exercise_due(Seconds t) const;
   [[nodiscard]] Seconds assist_due() const;
   [[nodiscard]] Seconds beyond_wait() const;
   [[nodiscard]] bool holding() const;
@@ -160,6 +168,10 @@ class PumpStation final : public Controller {
   std::uint64_t alternations_ = 0;
   std::uint64_t failovers_ = 0;
   std::uint64_t assists_ = 0;
+  std::uint64_t exercises_ = 0;
+  // An exercise run under way: until when, and the pump that gets the duty back.
+  Seconds exercise_until_ = kNever;
+  std::size_t exercise_return_ = 0;
   std::uint64_t first_duties_ = 0;
 };
 

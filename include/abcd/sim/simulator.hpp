@@ -76,6 +76,7 @@ struct StationResult {
   std::uint64_t alternations = 0;
   std::uint64_t failovers = 0;
   std::uint64_t assists = 0;
+  std::uint64_t exercises = 0;
   Seconds assist_time = 0.0;  // two or more pumps running
   std::vector<Seconds> assist_starts;
   struct DutyChange {
