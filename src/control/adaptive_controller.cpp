@@ -792,8 +792,14 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
   const double sign = low ? 1.0 : -1.0;
 
   if (model.integrating()) {
-    if ((phase_ == Phase::kConstant || phase_ == Phase::kCorrecting ||
-         phase_ == Phase::kSettling) &&
+    // A settling move that overshoots is corrected from its drift too, once that drift is
+    // long enough to balance: the switch times carry an uncertainty of the order of the
+    // debounce (a bus's latency, a float's zone), which a drift of ten debounce times shrinks
+    // to a few percent of μ*; a shorter one learns again, as before.
+    constexpr double kBalancingDebounces = 10.0;
+    const bool settled_long = phase_ == Phase::kSettling && drift_ &&
+                              t - drift_->since >= kBalancingDebounces * params_.debounce_s;
+    if ((phase_ == Phase::kConstant || phase_ == Phase::kCorrecting || settled_long) &&
         correct_integrating(t, crossed)) {
       return;
     }
