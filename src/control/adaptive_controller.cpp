@@ -792,15 +792,7 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
   const double sign = low ? 1.0 : -1.0;
 
   if (model.integrating()) {
-    // A settling move that overshoots is corrected from its drift too, once that drift is
-    // long enough to balance: the switch times carry an uncertainty of the order of the
-    // debounce (a bus's latency, a float's zone), which a drift of ten debounce times shrinks
-    // to a few percent of μ*; a shorter one learns again, as before.
-    constexpr double kBalancingDebounces = 10.0;
-    const bool settled_long = phase_ == Phase::kSettling && drift_ &&
-                              t - drift_->since >= kBalancingDebounces * params_.debounce_s;
-    if ((phase_ == Phase::kConstant || phase_ == Phase::kCorrecting || settled_long) &&
-        correct_integrating(t, crossed)) {
+    if (drift_correctable(t) && correct_integrating(t, crossed)) {
       return;
     }
     const double amplitude = std::isfinite(narrowest_delta_) ? narrowest_delta_ : delta0_;
@@ -851,6 +843,17 @@ void AdaptiveController::handle_disturbance(Seconds t, Edge crossed, bool at_poi
   begin_learning(quick ? Phase::kReidentifying : Phase::kInitializing, predicted.mu_star,
                  amplitude);
   begin_half(t, low ? Direction::kRising : Direction::kFalling, at_point);
+}
+
+// A constant phase's or a correction's exit is corrected from the drift; so is a settling move
+// that overshoots, once its drift is long enough to balance: the switch times carry an
+// uncertainty of the order of the debounce (a bus's latency, a float's zone), which a drift of
+// ten debounce times shrinks to a few percent of μ*; a shorter one learns again.
+bool AdaptiveController::drift_correctable(Seconds t) const {
+  constexpr double kBalancingDebounces = 10.0;
+  if (phase_ == Phase::kConstant || phase_ == Phase::kCorrecting) return true;
+  return phase_ == Phase::kSettling && drift_ &&
+         t - drift_->since >= kBalancingDebounces * params_.debounce_s;
 }
 
 // An integrating plant balances at μ*: between two visits of the level to switching points

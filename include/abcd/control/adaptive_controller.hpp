@@ -205,6 +205,7 @@ class AdaptiveController final : public Controller {
   // at_point: the level is at the switching point (it just left the band), so the half that
   // begins is a measurement.
   void handle_disturbance(Seconds t, Edge crossed, bool at_point = true);
+  [[nodiscard]] bool drift_correctable(Seconds t) const;
   [[nodiscard]] std::optional<double> balancing_input(Seconds t, Edge crossed) const;
   [[nodiscard]] bool correct_integrating(Seconds t, Edge crossed);
   void remeasure_at_far_switch(Seconds t, Edge reached);
