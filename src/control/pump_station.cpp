@@ -122,9 +122,8 @@ Seconds PumpStation::next_deadline() const {
   if (std::isfinite(exercise_until_)) next = std::min(next, std::max(exercise_until_, last_t_));
   if (!std::isfinite(exercise_until_) && params_.exercise_after > 0.0) {
     for (std::size_t i = 0; i < pumps_.size(); ++i) {
-      const PumpRecord& pump = pumps_[i];
-      if (i == duty_ || pump.faulted || pump.running) continue;
-      const Seconds due = pump.idle_since + params_.exercise_after * kHour;
+      if (!may_exercise(i)) continue;
+      const Seconds due = pumps_[i].idle_since + params_.exercise_after * kHour;
       if (due > last_t_) next = std::min(next, due);
     }
   }
@@ -198,13 +197,18 @@ void PumpStation::after_call(Seconds t) {
   }
 }
 
+// A standby pump, healthy and standing.
+bool PumpStation::may_exercise(std::size_t pump) const {
+  return pump != duty_ && !pumps_[pump].faulted && !pumps_[pump].running;
+}
+
 // The pump idle the longest, once past exercise_after, if it is healthy and not on duty.
 std::optional<std::size_t> PumpStation::exercise_due(Seconds t) const {
   if (!(params_.exercise_after > 0.0)) return std::nullopt;
   std::optional<std::size_t> due;
   for (std::size_t i = 0; i < pumps_.size(); ++i) {
+    if (!may_exercise(i)) continue;
     const PumpRecord& pump = pumps_[i];
-    if (i == duty_ || pump.faulted || pump.running) continue;
     if (t - pump.idle_since < params_.exercise_after * kHour - kClockSlack) continue;
     if (!due || pump.idle_since < pumps_[*due].idle_since) due = i;
   }

@@ -136,6 +136,7 @@ class PumpStation final : public Controller {
   void fail_over(Seconds t);
   void exercise(Seconds t);
   [[nodiscard]] std::optional<std::size_t> exercise_due(Seconds t) const;
+  [[nodiscard]] bool may_exercise(std::size_t pump) const;
   [[nodiscard]] Seconds assist_due() const;
   [[nodiscard]] Seconds beyond_wait() const;
   [[nodiscard]] bool holding() const;
