@@ -636,6 +636,7 @@ TEST_F(DaemonCanopenOnVcan, AKilledAbcdPutsAModuleWithoutRpdoDeadlineAtItsFaultV
   const std::string log = path("abcd.log");
   const auto kill_abcd = [&](const std::string& profile) {
     AfterAbcdDied result;
+    const bool guarded = profile == "guarding-only";
     // Nothing but the node-ID, the profile's EDS and a fault value of 3 V.
     const auto config =
         write(profile + ".yaml",
@@ -660,7 +661,10 @@ TEST_F(DaemonCanopenOnVcan, AKilledAbcdPutsAModuleWithoutRpdoDeadlineAtItsFaultV
     for (const Seen& s : frames.frames()) {
       const can::Frame& f = s.frame;
       if (f.extended) continue;
-      if ((f.id == 0x77F && !f.remote) || (f.id == 0x701 && f.remote)) {
+      // Only what this module watches: abcd's heartbeat sent between two guarding requests
+      // would otherwise pass for the last sign of life of a guarded module.
+      const bool watched = guarded ? (f.id == 0x701 && f.remote) : (f.id == 0x77F && !f.remote);
+      if (watched) {
         if (s.t <= result.kill_at + 0.05) result.last_supervision = s.t;
       } else if (f.id == 0x301 && f.length >= 2 && !result.emcy_at) {
         result.last_setpoint = f.data[0] | (f.data[1] << 8U);
