@@ -57,18 +57,27 @@ LearnedModel for_pump(const LearnedModel& model, double from_scale, double from_
   return out;
 }
 
-PumpStation::PumpStation(StationParams params, std::unique_ptr<Controller> lead,
-                         ActuatorRange range, Duty duty)
+PumpStation::PumpStation(StationParams params, Controller& lead, ActuatorRange range, Duty duty)
     : params_(std::move(params)),
-      lead_(std::move(lead)),
-      adaptive_(dynamic_cast<AdaptiveController*>(lead_.get())),
+      lead_(&lead),
+      adaptive_(dynamic_cast<AdaptiveController*>(&lead)),
       range_(range),
       duty_kind_(duty) {
   params_.validate();
   pumps_.resize(params_.pumps.size());
 }
 
+void PumpStation::rebind(Controller& lead) {
+  lead_ = &lead;
+  adaptive_ = dynamic_cast<AdaptiveController*>(&lead);
+}
+
 void PumpStation::start(Seconds t, SwitchState switches) {
+  lead_->start(t, switches);
+  attach(t, switches);
+}
+
+void PumpStation::attach(Seconds t, SwitchState switches) {
   account(t);
   last_t_ = t;
   for (PumpRecord& pump : pumps_) {
@@ -86,7 +95,6 @@ void PumpStation::start(Seconds t, SwitchState switches) {
   if (pumps_[duty_].faulted) {
     if (const auto healthy = next_healthy(duty_)) duty_ = *healthy;
   }
-  lead_->start(t, switches);
   after_call(t);
 }
 

@@ -83,11 +83,21 @@ class LoopController final : public control::Controller {
   daemon::AlarmFloats floats_;
 };
 
+const control::PumpStation* station_of(const control::Controller& controller) {
+  const auto* owning = dynamic_cast<const control::OwningStation*>(&controller);
+  return owning != nullptr ? &owning->station() : nullptr;
+}
+
+control::PumpStation* station_of(control::Controller& controller) {
+  auto* owning = dynamic_cast<control::OwningStation*>(&controller);
+  return owning != nullptr ? &owning->station() : nullptr;
+}
+
 const AdaptiveController* adaptive_of(const control::Controller& controller) {
   if (const auto* loop = dynamic_cast<const LoopController*>(&controller)) {
     return &loop->loop().controller();
   }
-  if (const auto* station = dynamic_cast<const control::PumpStation*>(&controller)) {
+  if (const auto* station = station_of(controller)) {
     return dynamic_cast<const AdaptiveController*>(&station->lead());
   }
   return dynamic_cast<const AdaptiveController*>(&controller);
@@ -108,7 +118,7 @@ std::unique_ptr<control::Controller> make_controller(const Scenario& scenario, C
     params.alternation = control::Alternation::kStarts;
     params.alternate_every = 1.0;
   }
-  return std::make_unique<control::PumpStation>(
+  return std::make_unique<control::OwningStation>(
       params, make_single_controller(scenario, kind, plant), scenario.actuator, scenario.duty());
 }
 
@@ -154,7 +164,7 @@ class Recorder {
       : controller_(controller),
         adaptive_(adaptive_of(controller)),
         loop_(loop_of(controller)),
-        station_(dynamic_cast<const control::PumpStation*>(&controller)),
+        station_(station_of(controller)),
         options_(options),
         meter_(scenario.power, scenario.actuator.min),
         low_(scenario.band_low()),
@@ -479,7 +489,7 @@ namespace {
 void restart(control::Controller& controller, Restart how, Seconds t, SwitchState switches) {
   const AdaptiveController* adaptive = adaptive_of(controller);
   // A station starts over with what it knows of its pumps; its controller from nothing.
-  const bool station = dynamic_cast<const control::PumpStation*>(&controller) != nullptr;
+  const bool station = station_of(controller) != nullptr;
   if (adaptive != nullptr && how == Restart::kWarm && adaptive->model() && !station) {
     const control::LearnedModel kept = *adaptive->model();
     if (auto* loop = dynamic_cast<LoopController*>(&controller)) {
@@ -528,7 +538,7 @@ class EventDrivenRun {
         alarm_floats_(scenario.make_alarm_floats()),
         controller_(make_controller(scenario, kind, *plant_)),
         loop_(dynamic_cast<LoopController*>(controller_.get())),
-        station_(dynamic_cast<control::PumpStation*>(controller_.get())),
+        station_(station_of(*controller_)),
         recorder_(scenario, kind, *controller_, options),
         diagnosis_(diagnosis_for(scenario, kind)),
         pump_floor_(pump_floor(scenario)) {

@@ -150,15 +150,15 @@ StationParams two_pumps(Alternation alternation, double every) {
   return p;
 }
 
-PumpStation lead_lag(StationParams params) {
+abcd::control::OwningStation lead_lag(StationParams params) {
   const ActuatorRange range{0.0, 10.0};
-  return PumpStation(std::move(params),
-                     std::make_unique<abcd::control::OnOffController>(range, Duty::kEmpty), range,
-                     Duty::kEmpty);
+  return {std::move(params), std::make_unique<abcd::control::OnOffController>(range, Duty::kEmpty),
+          range, Duty::kEmpty};
 }
 
 TEST(PumpStation, LeadLagAlternatesTheLeadEveryCycleAndAssistsOnceOnePumpIsSeenTooWeak) {
-  PumpStation station = lead_lag(two_pumps(Alternation::kStarts, 1.0));
+  auto owned_station = lead_lag(two_pumps(Alternation::kStarts, 1.0));
+  PumpStation& station = owned_station.station();
   station.start(0.0, kInBand);
   EXPECT_EQ(station.running(), 0U);
   station.on_switches(100.0, kAbove);
@@ -194,7 +194,8 @@ TEST(PumpStation, LeadLagAlternatesTheLeadEveryCycleAndAssistsOnceOnePumpIsSeenT
 }
 
 TEST(PumpStation, AFaultedDutyPumpHandsOverAtOnceAndStaysOutUntilCleared) {
-  PumpStation station = lead_lag(two_pumps(Alternation::kStarts, 1.0));
+  auto owned_station = lead_lag(two_pumps(Alternation::kStarts, 1.0));
+  PumpStation& station = owned_station.station();
   station.start(0.0, kInBand);
   station.on_switches(100.0, kAbove);
   EXPECT_EQ(station.running(), 0b01U);
@@ -233,7 +234,8 @@ TEST(PumpStation, AFaultedDutyPumpHandsOverAtOnceAndStaysOutUntilCleared) {
 TEST(PumpStation, AnAssistPumpThatTripsHandsTheAssistToTheNextAtFullSpeed) {
   StationParams p = two_pumps(Alternation::kNone, 1.0);
   p.pumps.push_back({"p3"});
-  PumpStation station = lead_lag(p);
+  auto owned_station = lead_lag(p);
+  PumpStation& station = owned_station.station();
   station.start(0.0, kInBand);
   station.on_switches(100.0, kAbove);
   station.on_switches(150.0, kInBand);  // one pump back within 50 s
@@ -268,13 +270,15 @@ TEST(StationScenario, RefusesWhatItDoesNotSimulate) {
 TEST(PumpStation, AlternatesByRunHoursAndByPeriod) {
   StationParams hours = two_pumps(Alternation::kRunHours, 1.0);
   hours.assist_delay = 1e6;  // the level beyond the switch throughout: no assist here
-  PumpStation by_hours = lead_lag(hours);
+  auto owned_by_hours = lead_lag(hours);
+  PumpStation& by_hours = owned_by_hours.station();
   by_hours.start(0.0, kAbove);  // running from the start
   EXPECT_DOUBLE_EQ(by_hours.next_deadline(), 3600.0);
   by_hours.on_deadline(3600.0);
   EXPECT_EQ(by_hours.duty_pump(), 1U);
   EXPECT_EQ(by_hours.running(), 0b10U);
-  PumpStation by_period = lead_lag(two_pumps(Alternation::kPeriod, 2.0));
+  auto owned_by_period = lead_lag(two_pumps(Alternation::kPeriod, 2.0));
+  PumpStation& by_period = owned_by_period.station();
   by_period.start(0.0, kInBand);  // standing: the period runs all the same
   EXPECT_DOUBLE_EQ(by_period.next_deadline(), 7200.0);
   by_period.on_deadline(7200.0);
@@ -287,7 +291,8 @@ TEST(PumpStation, AStandbyPumpIdleTooLongRunsForItsExerciseAndHandsTheDutyBack) 
   p.exercise_after = 2.0;
   p.exercise_for = 60.0;
   p.assist_delay = 1e6;  // the level beyond the switch throughout: no assist here
-  PumpStation station = lead_lag(p);
+  auto owned_station = lead_lag(p);
+  PumpStation& station = owned_station.station();
   station.start(0.0, kAbove);  // p1 runs from the start
   EXPECT_EQ(station.running(), 0b01U);
   EXPECT_DOUBLE_EQ(station.next_deadline(), 7200.0);

@@ -93,11 +93,15 @@ struct PumpRecord {
 
 class PumpStation final : public Controller {
  public:
-  // `lead` drives the duty pump's speed; the station decides which pumps get it.
-  PumpStation(StationParams params, std::unique_ptr<Controller> lead, ActuatorRange range,
-              Duty duty);
+  // `lead` drives the duty pump's speed; the station decides which pumps get it. The lead is
+  // the caller's and outlives the station; a copy of the station drives the same lead until
+  // rebound to the copy's own.
+  PumpStation(StationParams params, Controller& lead, ActuatorRange range, Duty duty);
+  void rebind(Controller& lead);
 
   void start(Seconds t, SwitchState switches) override;
+  // Like start(), for a lead the caller has started already (from a model kept earlier).
+  void attach(Seconds t, SwitchState switches);
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
   void observe_level(double level) override { lead_->observe_level(level); }
@@ -148,7 +152,7 @@ class PumpStation final : public Controller {
   [[nodiscard]] bool pump_on() const { return output() > range_.min; }
 
   StationParams params_;
-  std::unique_ptr<Controller> lead_;
+  Controller* lead_;
   AdaptiveController* adaptive_;  // the lead, when it is the adaptive controller
   ActuatorRange range_;
   Duty duty_kind_;
@@ -174,6 +178,28 @@ class PumpStation final : public Controller {
   Seconds exercise_until_ = kNever;
   std::size_t exercise_return_ = 0;
   std::uint64_t first_duties_ = 0;
+};
+
+// A station with a lead of its own (the simulator's): movable, the lead staying where it is.
+class OwningStation final : public Controller {
+ public:
+  OwningStation(StationParams params, std::unique_ptr<Controller> lead, ActuatorRange range,
+                Duty duty)
+      : lead_(std::move(lead)), station_(std::move(params), *lead_, range, duty) {}
+
+  void start(Seconds t, SwitchState switches) override { station_.start(t, switches); }
+  void on_switches(Seconds t, SwitchState switches) override { station_.on_switches(t, switches); }
+  void on_deadline(Seconds t) override { station_.on_deadline(t); }
+  void observe_level(double level) override { station_.observe_level(level); }
+  [[nodiscard]] Seconds next_deadline() const override { return station_.next_deadline(); }
+  [[nodiscard]] double output() const override { return station_.output(); }
+
+  [[nodiscard]] PumpStation& station() { return station_; }
+  [[nodiscard]] const PumpStation& station() const { return station_; }
+
+ private:
+  std::unique_ptr<Controller> lead_;
+  PumpStation station_;
 };
 
 }  // namespace abcd::control
