@@ -43,6 +43,7 @@ void LoopParams::validate() const {
   require(safe_output >= actuator.min && safe_output <= actuator.max, "safe_output",
           "must lie inside the actuator range");
   require(switch_timeout > 0.0, "switch_timeout_s", "must be positive");
+  if (station) station->validate();
   require(slew_rate >= 0.0, "slew_rate", "must be >= 0");
   require(max_starts_per_hour >= 0, "max_starts_per_hour", "must be >= 0");
   require(min_off_time >= 0.0, "min_off_time_s", "must be >= 0");
@@ -76,9 +77,74 @@ void LoopParams::validate() const {
   }
 }
 
+Controllers::Controllers(const LoopParams& params)
+    : adaptive(params.actuator, params.controller, params.duty) {
+  if (params.station) station.emplace(*params.station, adaptive, params.actuator, params.duty);
+}
+
+Controllers::Controllers(const Controllers& other)
+    : adaptive(other.adaptive), station(other.station) {
+  if (station) station->rebind(adaptive);
+}
+
+Controllers::Controllers(Controllers&& other) noexcept
+    : adaptive(std::move(other.adaptive)), station(std::move(other.station)) {
+  if (station) station->rebind(adaptive);
+}
+
+Controllers& Controllers::operator=(const Controllers& other) {
+  if (this == &other) return *this;
+  adaptive = other.adaptive;
+  station = other.station;
+  if (station) station->rebind(adaptive);
+  return *this;
+}
+
+Controllers& Controllers::operator=(Controllers&& other) noexcept {
+  adaptive = std::move(other.adaptive);
+  station = std::move(other.station);
+  if (station) station->rebind(adaptive);
+  return *this;
+}
+
+double Loop::pump_output(std::size_t pump) const {
+  if (!control_.station) return pump == 0 ? applied_ : params_.actuator.min;
+  const control::PumpStation& station = *control_.station;
+  if (pump == station.duty_pump()) return applied_;
+  // The assist pump runs beside the duty pump only as the station says, in auto.
+  const bool assisting =
+      station.assist_pump() == pump && mode_ == Mode::kAuto && !fail_safe() && controller_started_;
+  return assisting ? applied_ : params_.actuator.min;
+}
+
+void Loop::on_pump_fault(Seconds t, std::size_t pump, bool faulted) {
+  if (!control_.station || pump >= control_.station->pumps().size()) return;
+  pump_fault_inputs_.resize(control_.station->pumps().size(), false);
+  pump_fault_inputs_[pump] = faulted;
+  // An open contact clears nothing: the fault is latched until clear-fault.
+  if (!faulted || control_.station->pumps()[pump].faulted) return;
+  const std::size_t duty = control_.station->duty_pump();
+  control_.station->set_pump_fault(t, pump, true);
+  fault_messages_.push_back("pump " + params_.station->pumps[pump].name +
+                            " faulted: out of the station until clear-fault" +
+                            (pump == duty ? ", the duty passes on" : ""));
+  update_output(t);
+}
+
+void Loop::clear_pump_faults(Seconds t) {
+  if (!control_.station) return;
+  for (std::size_t i = 0; i < control_.station->pumps().size(); ++i) {
+    const bool contact_closed = i < pump_fault_inputs_.size() && pump_fault_inputs_[i];
+    if (!control_.station->pumps()[i].faulted || contact_closed) continue;
+    control_.station->set_pump_fault(t, i, false);
+    fault_messages_.push_back("cleared: pump " + params_.station->pumps[i].name +
+                              " back in the station");
+  }
+}
+
 Loop::Loop(LoopParams params)
     : params_(std::move(params)),
-      controller_(params_.actuator, params_.controller, params_.duty),
+      control_(params_),
       diagnosis_(params_.diagnosis, params_.controller.debounce_s, params_.actuator),
       applied_(params_.safe_output),
       flows_(params_.actuator, params_.capacity),
@@ -159,13 +225,14 @@ void Loop::on_switches(Seconds t, SwitchState switches, AlarmFloats floats) {
                              params_.high_alarm.fitted ? floats.high_wet : std::nullopt});
   if (!controller_started_) {
     if (warm_model_) {
-      controller_.resume(t, switches, *warm_model_);
+      control_.adaptive.resume(t, switches, *warm_model_);
+      if (control_.station) control_.station->attach(t, switches);
     } else {
-      controller_.start(t, switches);
+      control_.driving().start(t, switches);
     }
     controller_started_ = true;
   } else if (changed) {
-    controller_.on_switches(t, switches);
+    control_.driving().on_switches(t, switches);
   }
   const std::string_view contradiction = float_contradiction();
   if (switches.impossible()) {
@@ -213,7 +280,7 @@ void Loop::update_alarms(Seconds t, AlarmFloats floats) {
   // The level moved under an output the controller did not choose.
   if (was_overriding != alarm_override().has_value()) {
     on_measurement_gap(t);
-    if (controller_started_) controller_.forget_constant_exits();
+    if (controller_started_) control_.adaptive.forget_constant_exits();
     full_since_ = kNever;  // a float's full output is not the pump's run without a break
   }
 }
@@ -242,7 +309,7 @@ std::optional<double> Loop::alarm_override() const {
 }
 
 void Loop::on_measurement_gap(Seconds /*t*/) {
-  if (controller_started_) controller_.discard_measurement();
+  if (controller_started_) control_.adaptive.discard_measurement();
 }
 
 void Loop::on_bus_problem(Seconds t, bool present) {
@@ -271,7 +338,7 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
   // Off or manual, the level moves under an output the controller did not choose: its
   // constant phases' bounds on μ* do not survive that.
   if ((command == Command::kOff || command == Command::kManual) && controller_started_) {
-    controller_.forget_constant_exits();
+    control_.adaptive.forget_constant_exits();
   }
   switch (command) {
     case Command::kAuto:
@@ -287,7 +354,7 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
       break;
     case Command::kRelearn:
       if (switches_) {
-        controller_.start(t, *switches_);
+        control_.driving().start(t, *switches_);
         controller_started_ = true;
       }
       break;
@@ -300,6 +367,7 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
         fault_messages_.emplace_back("cleared: drive fault acknowledged by command");
       }
       drive_latched_ = 0;
+      clear_pump_faults(t);
       run_missing_since_ = kNever;
       if (dry_stopped_) on_measurement_gap(t);
       dry_stopped_ = false;
@@ -334,8 +402,8 @@ void Loop::on_command(Seconds t, Command command, double manual_output) {
 Seconds Loop::hold_limit() const {
   // The learned model's worst known rate: the level moving as under the full actuator range,
   // from the band centre to a switching point.
-  const auto& model = controller_.model();
-  if (!model || controller_.phase() != control::Phase::kConstant) return 0.0;
+  const auto& model = control_.adaptive.model();
+  if (!model || control_.adaptive.phase() != control::Phase::kConstant) return 0.0;
   const Seconds up = model->rise_time(params_.actuator.max);
   const Seconds down = model->fall_time(params_.actuator.min);
   const Seconds fastest = std::min(up, down);
@@ -362,7 +430,7 @@ double Loop::wanted_output() const {
       break;
   }
   if (!controller_started_ || fail_safe()) return safe_output();
-  return controller_.output();
+  return control_.driving().output();
 }
 
 void Loop::on_second_controller(Seconds t, const std::string& what) {
@@ -436,13 +504,15 @@ void Loop::on_tick(Seconds t) {
               last_switch_frame_ < started_ ? "no switch frame received since start"
                                             : "switch frames stopped arriving");
   }
-  if (controller_started_ && controller_.next_deadline() <= t) controller_.on_deadline(t);
+  if (controller_started_ && control_.driving().next_deadline() <= t) {
+    control_.driving().on_deadline(t);
+  }
   // No switch change for many learned half-cycles while the output should move the level.
-  const auto& model = controller_.model();
+  const auto& model = control_.adaptive.model();
   if (controller_started_ && model && mode_ == Mode::kAuto && !fail_safe() &&
-      controller_.phase() != control::Phase::kConstant &&
-      controller_.phase() != control::Phase::kCorrecting) {
-    const double u = controller_.output();
+      control_.adaptive.phase() != control::Phase::kConstant &&
+      control_.adaptive.phase() != control::Phase::kCorrecting) {
+    const double u = control_.adaptive.output();
     const Seconds expected = std::min(model->rise_time(u), model->fall_time(u));
     const Seconds reference = std::isfinite(expected) ? expected : 3.0 * model->time_constant;
     if (std::isfinite(reference) &&
@@ -533,7 +603,7 @@ void Loop::update_output(Seconds t) {
   // operator's): the half-cycle in progress is no measurement of the controller's input. A
   // cycle that spanned a fail-safe stretch gave a model whose half-cycles took milliseconds.
   if (controller_started_ && (mode_ != Mode::kAuto || fail_safe())) {
-    controller_.discard_measurement();
+    control_.adaptive.discard_measurement();
   }
   const bool starting = applied_ <= stopped && wanted > stopped && !forced;
   // Once started, the pump runs its minimum time, unless an operator, a float or the
@@ -576,7 +646,7 @@ void Loop::update_output(Seconds t) {
   }
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
-  controller_.applied_output(t, next);
+  control_.adaptive.applied_output(t, next);
   last_output_update_ = t;
   track_run_feedback(t);
   counted_phase_ = status().phase;
@@ -588,9 +658,9 @@ void Loop::update_output(Seconds t) {
 
 void Loop::update_flows(Seconds t) {
   if (!controller_started_ || !switches_) return;
-  flows_.on_call(t, as_filling(*switches_, params_.duty), applied_, controller_);
+  flows_.on_call(t, as_filling(*switches_, params_.duty), applied_, control_.adaptive);
   limits_.on_call(t, as_filling(*switches_, params_.duty), applied_, flows_.flows(),
-                  controller_.phase() == control::Phase::kConstant);
+                  control_.adaptive.phase() == control::Phase::kConstant);
   counters_.pumped_bands = flows_.pumped_bands();
   counters_.commissioned_gain = flows_.commissioned_gain();
   const auto& reference_t = flows_.commissioned_time_constant();
@@ -632,7 +702,8 @@ void Loop::remember_holding_output() {
   // Only an output that held the level at constant is worth holding blind; the envelope's
   // full range and a slew ramp toward it are not that output.
   if (params_.safe_output_learned && counted_phase_ == StatusPhase::kConstant &&
-      !controller_.envelope_active() && applied_ == controller_.output()) {
+      !control_.adaptive.envelope_active() && applied_ == control_.adaptive.output() &&
+      applied_ == control_.driving().output()) {
     holding_output_ = applied_;
   }
 }
@@ -643,7 +714,7 @@ double Loop::safe_output() const {
 
 Seconds Loop::next_deadline() const {
   Seconds next = kNever;
-  if (controller_started_) next = std::min(next, controller_.next_deadline());
+  if (controller_started_) next = std::min(next, control_.driving().next_deadline());
   if ((faults_ & fault::kSwitchTimeout) == 0) {
     next = std::min(next, last_switch_frame_ + params_.switch_timeout + 1e-3);
   } else if (!fail_safe()) {
@@ -681,12 +752,12 @@ LoopStatus Loop::status() const {
   } else if (!controller_started_ || fail_safe()) {
     s.phase = StatusPhase::kFailSafe;
   } else {
-    s.phase = status_phase(controller_.phase());
+    s.phase = status_phase(control_.adaptive.phase());
   }
-  s.cycle = static_cast<std::uint8_t>(std::min(controller_.learning_cycle(), 15));
+  s.cycle = static_cast<std::uint8_t>(std::min(control_.adaptive.learning_cycle(), 15));
   s.faults = faults_;
-  s.mu = controller_.mu();
-  s.delta = controller_.delta();
+  s.mu = control_.adaptive.mu();
+  s.delta = control_.adaptive.delta();
   s.output = applied_;
   s.alarms = static_cast<std::uint8_t>(alarms_ | stop_bits());
   s.diagnosis = diagnosis_.conditions();

@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <memory>
+
 #include "abcd/plant/plant.hpp"
+#include "abcd/plant/station.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -300,6 +304,97 @@ TEST(DaemonLoop, ReportsFlowsFromItsModelAndKeepsThePumpedVolumeAcrossARestart) 
   EXPECT_EQ(restarted.flows().commissioned_gain(), loop.flows().commissioned_gain());
   restarted.on_command(1.0, Command::kClearFault, 0.0);
   EXPECT_DOUBLE_EQ(restarted.flows().pumped_bands(), pumped);
+}
+
+// A pit with two pumps, the second 20 % weaker; the plant's pumps run as the loop says.
+struct TwoPumpPit {
+  TwoPumpPit()
+      : pit(std::make_unique<plant::FirstOrderPlant>(5.0, 8.09, 265.0, 255.0, Duty::kEmpty),
+            {{"P1", 1.0, 0.0}, {"P2", 0.8, 0.0}}, 10.0) {}
+  static LoopParams params() {
+    LoopParams p = daemon::params();
+    p.duty = Duty::kEmpty;
+    control::StationParams station;
+    station.pumps = {{"P1", 0.0}, {"P2", 0.0}};
+    station.alternation = control::Alternation::kNone;
+    p.station = station;
+    return p;
+  }
+  // Like run_plant; returns the phases the loop went through.
+  std::vector<control::Phase> run(Loop& loop, Seconds until) {
+    std::vector<control::Phase> phases;
+    // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
+    for (; t < until; t += 0.1) {
+      std::uint32_t running = 0;
+      for (std::size_t i = 0; i < 2; ++i) {
+        if (loop.pump_output(i) > 0.0) running |= 1U << i;
+        EXPECT_TRUE(loop.pump_output(i) == 0.0 || loop.pump_output(i) == loop.output());
+      }
+      pit.set_running(running);
+      pit.advance(0.1, loop.output());
+      const double y = pit.level();
+      if (!state.lower && y > 220.0) state.lower = true;
+      if (state.lower && y < 215.0) state.lower = false;
+      if (!state.upper && y > 250.0) state.upper = true;
+      if (state.upper && y < 245.0) state.upper = false;
+      loop.on_tick(t);
+      loop.on_switches(t, state);
+      if (phases.empty() || phases.back() != loop.controller().phase()) {
+        phases.push_back(loop.controller().phase());
+      }
+    }
+    return phases;
+  }
+  plant::StationPlant pit;
+  SwitchState state;
+  Seconds t = 0.1;
+};
+
+TEST(DaemonLoopStation, TheDutyPumpGetsTheOutputAndAFaultedOneHandsOverWithoutRelearning) {
+  TwoPumpPit plant;
+  Loop loop(TwoPumpPit::params());
+  loop.start(0.0);
+  (void)plant.run(loop, 400.0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  ASSERT_NE(loop.station(), nullptr);
+  EXPECT_EQ(loop.station()->duty_pump(), 0U);
+  EXPECT_EQ(loop.pump_output(0), loop.output());
+  EXPECT_EQ(loop.pump_output(1), 0.0);
+  (void)loop.take_fault_messages();
+
+  loop.on_pump_fault(plant.t, 0, true);
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);
+  EXPECT_EQ(loop.pump_output(0), 0.0);
+  EXPECT_GT(loop.pump_output(1), 0.0);
+  const auto messages = loop.take_fault_messages();
+  ASSERT_EQ(messages.size(), 1U);
+  EXPECT_NE(messages[0].find("P1 faulted"), std::string::npos) << messages[0];
+  const auto phases = plant.run(loop, 1400.0);
+  EXPECT_EQ(std::count(phases.begin(), phases.end(), control::Phase::kInitializing), 0);
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  // P2 moves 0.8 of P1, but the pit regulates itself: P1's μ* still holds it in the band.
+  EXPECT_GT(plant.pit.level(), 215.0);
+  EXPECT_LT(plant.pit.level(), 250.0);
+
+  // The contact opens: the fault stays latched until clear-fault.
+  loop.on_pump_fault(plant.t, 0, false);
+  EXPECT_TRUE(loop.station()->pumps()[0].faulted);
+  loop.on_command(plant.t, Command::kClearFault, 0.0);
+  EXPECT_FALSE(loop.station()->pumps()[0].faulted);
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);  // the duty stays where it went
+}
+
+TEST(DaemonLoopStation, ACopyDrivesItsOwnController) {
+  TwoPumpPit plant;
+  Loop loop(TwoPumpPit::params());
+  loop.start(0.0);
+  (void)plant.run(loop, 400.0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  Loop copy = loop;
+  copy.on_command(plant.t, Command::kRelearn, 0.0);
+  EXPECT_EQ(copy.controller().phase(), control::Phase::kInitializing);
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  EXPECT_LT(loop.output(), 10.0);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #include "abcd/control/float_diagnosis.hpp"
 #include "abcd/control/flow_estimate.hpp"
 #include "abcd/control/limit_forecast.hpp"
+#include "abcd/control/pump_station.hpp"
 #include "abcd/core/enum_names.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "abcd/protocol/values.hpp"
@@ -148,6 +149,9 @@ struct LoopParams {
   // What the float and valve diagnosis names (AbcdAlarm.Diagnosis): reported, never acted on.
   control::FloatDiagnosisParams diagnosis;
   DriveParams drive;
+  // Two or more pumps on the loop (docs/configuration.md, "Pump stations"); none: one pump.
+  std::optional<control::StationParams> station;
+  [[nodiscard]] std::size_t pump_count() const { return station ? station->pumps.size() : 1; }
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const LoopParams&, const LoopParams&) = default;
@@ -190,6 +194,27 @@ struct LoopStatus {
   std::uint8_t drive = 0;      // protocol::drive bits
 };
 
+// The loop's adaptive controller and, on a station, the station that decides which pumps get
+// its output: copied together, a copy's station driving the copy's controller.
+struct Controllers {
+  explicit Controllers(const LoopParams& params);
+  Controllers(const Controllers& other);
+  Controllers(Controllers&& other) noexcept;
+  Controllers& operator=(const Controllers& other);
+  Controllers& operator=(Controllers&& other) noexcept;
+  ~Controllers() = default;
+  // What the loop's output comes from.
+  [[nodiscard]] control::Controller& driving() {
+    return station ? static_cast<control::Controller&>(*station) : adaptive;
+  }
+  [[nodiscard]] const control::Controller& driving() const {
+    return station ? static_cast<const control::Controller&>(*station) : adaptive;
+  }
+
+  control::AdaptiveController adaptive;
+  std::optional<control::PumpStation> station;
+};
+
 class Loop {
  public:
   explicit Loop(LoopParams params);
@@ -226,6 +251,16 @@ class Loop {
   [[nodiscard]] double output() const { return applied_; }
   // The run-enable output to send with it: the pump is on.
   [[nodiscard]] bool run_enable() const { return pump_on(applied_, params_.actuator); }
+  // What pump i of a station gets (pump 0 of a loop with one pump: output()): output() for
+  // the duty pump and an assisting one, the actuator's minimum for the others.
+  [[nodiscard]] double pump_output(std::size_t pump) const;
+  // The station, when the loop has several pumps.
+  [[nodiscard]] const control::PumpStation* station() const {
+    return control_.station ? &*control_.station : nullptr;
+  }
+  // A pump's fault input (its drive's fault contact): the station takes it out at once, the
+  // next healthy pump takes the duty; false clears it (latched in the station until then).
+  void on_pump_fault(Seconds t, std::size_t pump, bool faulted);
   // What the pump gets while the switches cannot be trusted: the configured safe_output or,
   // with safe_output: learned, the output that last held the level at constant (after a warm
   // start, the kept model's μ*) once there is one. What the loop's module holds as its fault
@@ -236,11 +271,11 @@ class Loop {
   [[nodiscard]] std::uint8_t alarms() const { return alarms_; }
   [[nodiscard]] const control::FloatDiagnosis& diagnosis() const { return diagnosis_; }
   [[nodiscard]] Mode mode() const { return mode_; }
-  [[nodiscard]] const control::AdaptiveController& controller() const { return controller_; }
+  [[nodiscard]] const control::AdaptiveController& controller() const { return control_.adaptive; }
   // What the loop knows of its plant: the controller's model, or, until the first switch
   // frame starts the controller, the one it will start warm from.
   [[nodiscard]] const std::optional<control::LearnedModel>& learned_model() const {
-    return controller_started_ ? controller_.model() : warm_model_;
+    return controller_started_ ? control_.adaptive.model() : warm_model_;
   }
   [[nodiscard]] const LoopParams& params() const { return params_; }
   [[nodiscard]] std::uint64_t pump_starts() const { return counters_.pump_starts; }
@@ -290,13 +325,15 @@ class Loop {
   void trip_pump(Seconds t, std::uint8_t drive_fault, std::string_view cause);
   // Before an output is chosen: the fault contact, and a run contact missing for too long.
   void check_drive(Seconds t);
+  void clear_pump_faults(Seconds t);
   // After: since when the pump is on without its run contact.
   void track_run_feedback(Seconds t);
   [[nodiscard]] bool fail_safe() const;
   [[nodiscard]] Seconds hold_limit() const;
 
   LoopParams params_;
-  control::AdaptiveController controller_;
+  Controllers control_;
+  std::vector<bool> pump_fault_inputs_;  // the pumps' fault contacts as last heard
   control::FloatDiagnosis diagnosis_;
   Mode mode_ = Mode::kAuto;
   double manual_output_ = 0.0;
