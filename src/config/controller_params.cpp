@@ -1,5 +1,7 @@
 #include "abcd/config/controller_params.hpp"
 
+#include <utility>
+
 namespace abcd::config {
 
 control::AdaptiveParams read_adaptive_params(YamlMap& map, const ActuatorRange& range,
@@ -46,6 +48,34 @@ ActuatorRange read_actuator_range(YamlMap& map, const std::optional<ActuatorRang
   range.min_effective = map.number_or("min_effective", 0.0, {0.0, range.max, false});
   if (!(range.min_effective < range.max)) throw map.error("min_effective", "must be below max");
   return range;
+}
+
+control::StationParams read_station_rules(YamlMap& map, control::StationParams defaults) {
+  control::StationParams p = std::move(defaults);
+  p.alternation = map.enum_or("alternation", p.alternation);
+  p.alternate_every = map.number_or("alternate_every", p.alternate_every, Range::positive());
+  p.assist_delay = map.number_or("assist_delay_s", p.assist_delay, Range::non_negative());
+  p.exercise_after = map.number_or("exercise_after_h", p.exercise_after, Range::non_negative());
+  p.exercise_for = map.number_or("exercise_s", p.exercise_for, Range::positive());
+  return p;
+}
+
+control::StationPump read_station_pump(YamlMap& pump, const ActuatorRange& range) {
+  control::StationPump p;
+  p.name = pump.string("name");
+  p.min_effective = pump.number_or("min_effective", 0.0, {0.0, range.max, false});
+  if (!(p.min_effective < range.max)) {
+    throw pump.error("min_effective", "must be below actuator.max");
+  }
+  return p;
+}
+
+void validate_station(const control::StationParams& station, const YamlMap& map) {
+  try {
+    station.validate();
+  } catch (const std::invalid_argument& e) {
+    throw map.error_here(e.what());
+  }
 }
 
 }  // namespace abcd::config

@@ -354,23 +354,41 @@ void read_alarm_floats(YamlMap alarms, LoopConfig& loop, FloatWiring wiring) {
 }
 
 // The pump signal that puts output_counts at the actuator's ends; signed when a count is.
+void scale_signal(can::Signal& pump, std::pair<double, double> counts, const ActuatorRange& a) {
+  const auto [lo, hi] = counts;
+  pump.factor = (a.max - a.min) / (hi - lo);
+  pump.offset = a.min - lo * pump.factor;
+  pump.is_signed = std::min(lo, hi) < 0.0;
+}
+
 void scale_pump(LoopConfig& loop) {
-  const auto [lo, hi] = *loop.canopen->output_counts;
-  const ActuatorRange& a = loop.params.actuator;
-  loop.pump.factor = (a.max - a.min) / (hi - lo);
-  loop.pump.offset = a.min - lo * loop.pump.factor;
-  loop.pump.is_signed = std::min(lo, hi) < 0.0;
+  scale_signal(loop.pump, *loop.canopen->output_counts, loop.params.actuator);
+}
+
+// The pump signal of the node's analog output c.analog_output: RPDO2's channel of the
+// textbook module, or where the module's EDS maps it, scaled by output_counts.
+can::Signal node_pump_signal(const CanopenConfig& c, const ActuatorRange& actuator) {
+  can::Signal pump = can::layout::pump_setpoint(c.node);
+  pump.start_bit = protocol::kAnalogOutputBits * (c.analog_output - 1);
+  if (c.module) {
+    pump.id = c.module->rpdo_id;
+    pump.start_bit = c.module->output_bit;
+    pump.length = c.module->output_bits;
+  }
+  if (c.output_counts) scale_signal(pump, *c.output_counts, actuator);
+  return pump;
 }
 
 // A loop with explicit signals and a managed node: signals.pump's factor and offset are the
 // scaling, and output_counts, when given, must agree with them.
-void read_signals_canopen(YamlMap& map, LoopConfig& loop) {
+void read_signals_canopen(YamlMap& map, LoopConfig& loop, bool check_pump) {
   const bool counts_given = map.map_or_empty("canopen").has("output_counts");
   loop.canopen = read_canopen(map.map("canopen"), std::nullopt);
   if (!counts_given) {
     loop.canopen->output_counts.reset();
     return;
   }
+  if (!check_pump) return;
   const can::Signal given = loop.pump;
   scale_pump(loop);
   const bool agree =
@@ -483,14 +501,7 @@ FloatWiring read_node_wiring(YamlMap& map, LoopConfig& loop, YamlMap& drive) {
   };
   loop.lower.signal = on_module(can::layout::lower_switch(node));
   loop.upper.signal = on_module(can::layout::upper_switch(node));
-  loop.pump = can::layout::pump_setpoint(node);
-  loop.pump.start_bit = protocol::kAnalogOutputBits * (loop.canopen->analog_output - 1);
-  if (module) {
-    loop.pump.id = module->rpdo_id;
-    loop.pump.start_bit = module->output_bit;
-    loop.pump.length = module->output_bits;
-  }
-  if (loop.canopen->output_counts) scale_pump(loop);
+  loop.pump = node_pump_signal(*loop.canopen, loop.params.actuator);
   YamlMap invert = map.map_or_empty("invert");
   loop.lower.invert = invert.boolean_or("lower", false);
   loop.upper.invert = invert.boolean_or("upper", false);
@@ -528,12 +539,19 @@ FloatWiring read_signal_wiring(YamlMap& map, LoopConfig& loop, const YamlMap& dr
   if (signals.has("drive_fault")) {
     loop.drive_fault = read_switch(signals.map("drive_fault"), "DriveFault");
   }
-  YamlMap pump = signals.map("pump");
-  loop.pump = read_signal(pump, std::string(protocol::pump_setpoint::kSetpoint.name),
-                          protocol::pump_setpoint::kSetpoint.factor);
-  pump.finish();
+  // A station's pumps give their signals in its entries, checked there.
+  const bool station = map.has("station");
+  if (station && signals.has("pump")) {
+    throw signals.error("pump", "a station's pumps give their own under station.pumps (signal)");
+  }
+  if (!station) {
+    YamlMap pump = signals.map("pump");
+    loop.pump = read_signal(pump, std::string(protocol::pump_setpoint::kSetpoint.name),
+                            protocol::pump_setpoint::kSetpoint.factor);
+    pump.finish();
+  }
   signals.finish();
-  if (map.has("canopen")) read_signals_canopen(map, loop);
+  if (map.has("canopen")) read_signals_canopen(map, loop, !station);
   return floats;
 }
 
@@ -549,6 +567,142 @@ FloatWiring read_wiring(YamlMap& map, LoopConfig& loop, YamlMap& drive) {
     throw map.error_here("needs node_id (CiA 401 defaults) or explicit signals");
   }
   return has_node ? read_node_wiring(map, loop, drive) : read_signal_wiring(map, loop, drive);
+}
+
+// The byte of a node's inputs that holds the switches, whose bits the contacts name.
+can::Signal input_byte(const LoopConfig& loop) {
+  can::Signal inputs = loop.lower.signal;
+  inputs.start_bit -= loop.lower.signal.start_bit % 8;
+  return inputs;
+}
+
+// The loop's module as a station pump on analog output `output` sees it: the output placed
+// and scaled as the module's EDS says, unless the loop gives output_counts for all.
+CanopenConfig pump_node(const CanopenConfig& loop_node, unsigned output, bool counts_given,
+                        const CanopenConfig* first, YamlMap& entry) {
+  CanopenConfig c = loop_node;
+  c.analog_output = output;
+  if (c.eds.empty()) return c;
+  try {
+    c.module = canopen::cia401_module(canopen::Eds::load(eds_path(entry.source(), c.eds)), c.node,
+                                      output);
+  } catch (const canopen::EdsError& e) {
+    throw entry.error("analog_output", e.what());
+  }
+  if (first != nullptr && first->module && c.module->rpdo != first->module->rpdo) {
+    throw entry.error("analog_output", "is in RPDO" + std::to_string(c.module->rpdo) +
+                                           ", the station's first pump in RPDO" +
+                                           std::to_string(first->module->rpdo) +
+                                           ": a station's pumps share one RPDO");
+  }
+  if (!counts_given) {
+    c.output_counts.reset();
+    const auto& m = *c.module;
+    if (m.output_low && m.output_high && *m.output_low != *m.output_high) {
+      c.output_counts = {static_cast<double>(*m.output_low), static_cast<double>(*m.output_high)};
+    }
+  }
+  return c;
+}
+
+// One `station.pumps` entry's wiring: on the loop's module its analog output (the loop's
+// signal rules for it), else its own `signal`; and its fault contact.
+struct PumpEntry {
+  std::size_t index = 0;
+  std::string name;
+  bool node_form = false;     // on the loop's node_id, else explicit signals
+  bool counts_given = false;  // canopen.output_counts, for every pump
+};
+
+PumpWiring read_pump_wiring(YamlMap& entry, const LoopConfig& loop, const PumpEntry& pump,
+                            const YamlMap& loop_map) {
+  PumpWiring w;
+  const bool node_form = pump.node_form;
+  const bool counts_given = pump.counts_given;
+  const std::string name = "PumpSetpoint." + pump.name;
+  if (loop.canopen) {
+    const auto top = static_cast<long>(loop.canopen->eds.empty() ? 4 : 254);
+    w.analog_output = static_cast<unsigned>(entry.integer_or(
+        "analog_output", static_cast<long>(loop.canopen->analog_output + pump.index), 1, top));
+  } else if (entry.has("analog_output")) {
+    throw entry.error("analog_output", "needs the loop's module (node_id or canopen)");
+  }
+  LoopConfig as_pump = loop;  // the loop's checks, for this pump's output
+  if (loop.canopen) {
+    *as_pump.canopen = pump_node(*loop.canopen, w.analog_output, counts_given,
+                                 pump.index == 0 ? nullptr : &*loop.canopen, entry);
+  }
+  if (node_form) {
+    if (entry.has("signal")) {
+      throw entry.error("signal", "a pump on the loop's node is named by its analog_output");
+    }
+    w.output = node_pump_signal(*as_pump.canopen, loop.params.actuator);
+  } else {
+    if (!entry.has("signal")) throw entry.error_here("missing required key 'signal'");
+    YamlMap signal = entry.map("signal");
+    w.output = read_signal(signal, name, protocol::pump_setpoint::kSetpoint.factor);
+    signal.finish();
+    if (as_pump.canopen && counts_given) {
+      can::Signal scaled = w.output;
+      scale_signal(scaled, *as_pump.canopen->output_counts, loop.params.actuator);
+      if (std::abs(scaled.factor - w.output.factor) > 1e-9 * std::abs(w.output.factor) ||
+          std::abs(scaled.offset - w.output.offset) > 1e-9 * (1.0 + std::abs(w.output.offset))) {
+        throw entry.error("signal", "contradicts canopen.output_counts (factor and offset)");
+      }
+    }
+  }
+  w.output.name = name;
+  if (as_pump.canopen) {
+    as_pump.pump = w.output;
+    const YamlMap actuator = loop_map;
+    check_canopen_pump(as_pump, entry, actuator);
+  }
+  if (entry.has("fault")) {
+    const std::string fault = "PumpFault." + pump.name;
+    w.fault = node_form ? read_contact(entry.map("fault"), fault, input_byte(loop))
+                        : read_switch(entry.map("fault"), fault);
+  }
+  return w;
+}
+
+// `station`: two or more pumps on the loop (docs/configuration.md, "Pump stations").
+void read_station(YamlMap& loop_map, LoopConfig& loop) {
+  YamlMap map = loop_map.map("station");
+  const bool node_form = loop_map.has("node_id");
+  const YamlMap canopen = loop_map.map_or_empty("canopen");
+  const bool counts_given = canopen.has("output_counts");
+  YamlMap drive = loop_map.map_or_empty("drive");
+  for (const char* key : {"run_enable", "running", "drive_fault"}) {
+    if (drive.has(key) || loop_map.map_or_empty("signals").has(key)) {
+      throw map.error_here(std::string("a station wires each pump's fault under its pumps "
+                                       "entry; the loop's own ") +
+                           key + " is for one pump");
+    }
+  }
+  control::StationParams station = config::read_station_rules(map);
+  auto entries = map.sequence_of_maps("pumps");
+  if (entries.size() < 2) {
+    throw map.error("pumps", "a station has two or more pumps (one pump is the loop's own)");
+  }
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    YamlMap& entry = entries[i];
+    station.pumps.push_back(config::read_station_pump(entry, loop.params.actuator));
+    const PumpEntry pump{i, station.pumps.back().name, node_form, counts_given};
+    loop.pumps.push_back(read_pump_wiring(entry, loop, pump, loop_map));
+    entry.finish();
+    if (i == 0 && loop.canopen) {
+      if (canopen.has("analog_output") &&
+          loop.pumps[0].analog_output != loop.canopen->analog_output) {
+        throw entry.error("analog_output", "differs from the loop's canopen.analog_output");
+      }
+      *loop.canopen =
+          pump_node(*loop.canopen, loop.pumps[0].analog_output, counts_given, nullptr, entry);
+    }
+  }
+  config::validate_station(station, map);
+  map.finish();
+  loop.params.station = std::move(station);
+  loop.pump = loop.pumps.front().output;
 }
 
 void read_safe_output(YamlMap& map, LoopParams& p) {
@@ -593,19 +747,24 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
   read_flows(map.map_or_empty("flows"), p);
   read_diagnosis(map.map_or_empty("diagnosis"), p.diagnosis);
   read_drive(drive, loop);
+  if (map.has("station")) read_station(map, loop);
   YamlMap controller = map.map_or_empty("controller");
   p.controller = config::read_adaptive_params(controller, p.actuator);
   map.finish();
-  // The pump signal must be able to carry the whole actuator range.
-  const double lo = loop.pump.offset + 0.0;
-  const double raw_max = std::ldexp(1.0, static_cast<int>(std::min(loop.pump.length, 60U))) - 1.0;
-  const double hi = loop.pump.offset + raw_max * loop.pump.factor;
-  if (!loop.pump.is_signed && (p.actuator.min < lo - 1e-9 || p.actuator.max > hi + 1e-9)) {
-    throw actuator.error_here("the pump signal cannot carry this range (it holds " +
-                              std::to_string(lo) + " .. " + std::to_string(hi) + ")");
-  }
-  loop.pump.min = std::max(loop.pump.min, p.actuator.min);
-  loop.pump.max = std::min(loop.pump.max, p.actuator.max);
+  // The pump signals must be able to carry the whole actuator range.
+  const auto carry_range = [&](can::Signal& pump) {
+    const double lo = pump.offset + 0.0;
+    const double raw_max = std::ldexp(1.0, static_cast<int>(std::min(pump.length, 60U))) - 1.0;
+    const double hi = pump.offset + raw_max * pump.factor;
+    if (!pump.is_signed && (p.actuator.min < lo - 1e-9 || p.actuator.max > hi + 1e-9)) {
+      throw actuator.error_here("the pump signal " + pump.name + " cannot carry this range (it holds " +
+                                std::to_string(lo) + " .. " + std::to_string(hi) + ")");
+    }
+    pump.min = std::max(pump.min, p.actuator.min);
+    pump.max = std::min(pump.max, p.actuator.max);
+  };
+  carry_range(loop.pump);
+  for (PumpWiring& pump : loop.pumps) carry_range(pump.output);
   if (loop.canopen) check_canopen_pump(loop, map, actuator);
   const auto& module = loop.canopen ? loop.canopen->module : std::nullopt;
   if (p.safe_output_learned && module && !module->objects.error_value) {
@@ -766,6 +925,32 @@ void emit_diagnosis(YAML::Emitter& out, const control::FloatDiagnosisParams& d) 
   out << YAML::EndMap;
 }
 
+void emit_station(YAML::Emitter& out, const LoopConfig& l) {
+  const control::StationParams& s = *l.params.station;
+  out << YAML::Key << "station" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "alternation" << YAML::Value << name(s.alternation);
+  out << YAML::Key << "alternate_every" << YAML::Value << exact(s.alternate_every);
+  out << YAML::Key << "assist_delay_s" << YAML::Value << exact(s.assist_delay);
+  out << YAML::Key << "exercise_after_h" << YAML::Value << exact(s.exercise_after);
+  out << YAML::Key << "exercise_s" << YAML::Value << exact(s.exercise_for);
+  out << YAML::Key << "pumps" << YAML::Value << YAML::BeginSeq;
+  for (std::size_t i = 0; i < s.pumps.size(); ++i) {
+    const PumpWiring& w = l.pumps.at(i);
+    out << YAML::BeginMap;
+    out << YAML::Key << "name" << YAML::Value << s.pumps[i].name;
+    out << YAML::Key << "min_effective" << YAML::Value << exact(s.pumps[i].min_effective);
+    if (w.analog_output > 0) out << YAML::Key << "analog_output" << YAML::Value << w.analog_output;
+    out << YAML::Key << "signal" << YAML::Value;
+    emit_signal(out, w.output);
+    if (w.fault) {
+      out << YAML::Key << "fault" << YAML::Value;
+      emit_signal(out, w.fault->signal, w.fault->invert);
+    }
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq << YAML::EndMap;
+}
+
 // Always as explicit signals: a node_id's CiA 401 defaults written out.
 void emit_signals(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::BeginMap;
@@ -779,8 +964,10 @@ void emit_signals(YAML::Emitter& out, const LoopConfig& l) {
     out << YAML::Key << key << YAML::Value;
     emit_signal(out, (*wired)->signal, (*wired)->invert);
   }
-  out << YAML::Key << "pump" << YAML::Value;
-  emit_signal(out, l.pump);
+  if (l.pumps.empty()) {
+    out << YAML::Key << "pump" << YAML::Value;
+    emit_signal(out, l.pump);
+  }
   if (l.run_enable) {
     out << YAML::Key << "run_enable" << YAML::Value;
     emit_signal(out, *l.run_enable, std::nullopt, l.run_enable_frame_length);
@@ -850,6 +1037,7 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
         << exact(p.drive.run_feedback_timeout);
     out << YAML::EndMap;
   }
+  if (p.station) emit_station(out, l);
   out << YAML::Key << "controller" << YAML::Value;
   emit_controller(out, p.controller);
   if (l.canopen) {
@@ -857,6 +1045,42 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
     emit_canopen(out, *l.canopen);
   }
   out << YAML::EndMap;
+}
+
+// The analog outputs of its module a loop drives: its pumps'.
+std::vector<unsigned> analog_outputs(const LoopConfig& loop) {
+  if (!loop.canopen) return {};
+  if (loop.pumps.empty()) return {loop.canopen->analog_output};
+  std::vector<unsigned> outputs;
+  for (const PumpWiring& pump : loop.pumps) outputs.push_back(pump.analog_output);
+  return outputs;
+}
+
+// A station's pumps drive distinct outputs, and their fault contacts share no bit with the
+// loop's switches, floats or each other.
+template <typename MakeError>
+void check_station_wiring(const LoopConfig& loop, const MakeError& make_error) {
+  std::vector<std::pair<std::string, const can::Signal*>> inputs{
+      {"the lower switch", &loop.lower.signal}, {"the upper switch", &loop.upper.signal}};
+  if (loop.high_alarm) inputs.emplace_back("the high alarm float", &loop.high_alarm->signal);
+  if (loop.low_alarm) inputs.emplace_back("the low alarm float", &loop.low_alarm->signal);
+  for (std::size_t i = 0; i < loop.pumps.size(); ++i) {
+    const PumpWiring& pump = loop.pumps[i];
+    const std::string& name = loop.params.station->pumps[i].name;
+    for (std::size_t j = 0; j < i; ++j) {
+      if (overlap(pump.output, loop.pumps[j].output)) {
+        throw make_error("pump " + name + " writes the same signal as pump " +
+                         loop.params.station->pumps[j].name);
+      }
+    }
+    if (!pump.fault) continue;
+    for (const auto& [other, signal] : inputs) {
+      if (overlap(pump.fault->signal, *signal)) {
+        throw make_error("pump " + name + "'s fault shares bits with " + other);
+      }
+    }
+    inputs.emplace_back("pump " + name + "'s fault", &pump.fault->signal);
+  }
 }
 
 // Loops on one node share its configuration: all but the analog output must agree, and so
@@ -885,10 +1109,13 @@ void check_shared_node(const LoopConfig& loop, const std::vector<LoopConfig>& be
                        "' but with other settings: loops on one node may differ only in "
                        "canopen.analog_output");
     }
-    if (loop.canopen->analog_output == other.canopen->analog_output) {
-      throw make_error("uses analog output " + std::to_string(loop.canopen->analog_output) +
-                       " of node " + std::to_string(loop.canopen->node) + " like loop '" +
-                       other.params.name + "'");
+    for (const unsigned output : analog_outputs(loop)) {
+      const auto theirs = analog_outputs(other);
+      if (std::find(theirs.begin(), theirs.end(), output) != theirs.end()) {
+        throw make_error("uses analog output " + std::to_string(output) + " of node " +
+                         std::to_string(loop.canopen->node) + " like loop '" + other.params.name +
+                         "'");
+      }
     }
   }
 }
@@ -997,11 +1224,19 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
                                 "another loop is already called '" + loop.params.name + "'");
     }
     for (const LoopConfig& other : c.loops) {
-      if (overlap(loop.pump, other.pump)) {
-        throw config::ConfigError(
-            source, line, path, "writes the same pump signal as loop '" + other.params.name + "'");
+      for (std::size_t mine = 0; mine < loop.params.pump_count(); ++mine) {
+        for (std::size_t theirs = 0; theirs < other.params.pump_count(); ++theirs) {
+          if (overlap(loop.pump_signal(mine), other.pump_signal(theirs))) {
+            throw config::ConfigError(source, line, path,
+                                      "writes the same pump signal as loop '" +
+                                          other.params.name + "'");
+          }
+        }
       }
     }
+    check_station_wiring(loop, [&](const std::string& message) {
+      return config::ConfigError(source, line, path + ".station", message);
+    });
     check_shared_node(loop, c.loops, [&](const std::string& message) {
       return config::ConfigError(source, line, path + ".canopen", message);
     });

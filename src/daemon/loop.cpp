@@ -117,6 +117,11 @@ double Loop::pump_output(std::size_t pump) const {
   return assisting ? applied_ : params_.actuator.min;
 }
 
+double Loop::safe_pump_output(std::size_t pump) const {
+  const std::size_t duty = control_.station ? control_.station->duty_pump() : 0;
+  return pump == duty ? safe_output() : params_.actuator.min;
+}
+
 void Loop::on_pump_fault(Seconds t, std::size_t pump, bool faulted) {
   if (!control_.station || pump >= control_.station->pumps().size()) return;
   pump_fault_inputs_.resize(control_.station->pumps().size(), false);

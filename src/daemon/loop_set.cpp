@@ -52,7 +52,7 @@ std::string constant_phase_message(const control::LearnedModel& model) {
 LoopSet::LoopSet(const DaemonConfig& config) {
   loops_.reserve(config.loops.size());
   for (const LoopConfig& c : config.loops)
-    loops_.push_back({c, Loop(c.params), {}, {}, {}, 0, std::nullopt, std::nullopt});
+    loops_.push_back({c, Loop(c.params), {}, {}, {}, {}, std::nullopt, std::nullopt});
   for (NodePlan& plan : node_plans(config)) {
     for (const std::size_t i : plan.loops) loops_[i].node = nodes_.size();
     nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
@@ -91,13 +91,18 @@ std::size_t LoopSet::pump_frame_for(const can::Signal& signal, std::size_t lengt
 void LoopSet::build_pump_frames() {
   for (std::size_t i = 0; i < loops_.size(); ++i) {
     RunningLoop& loop = loops_[i];
-    const can::Signal& pump = loop.config.pump;
     const auto& canopen = loop.config.canopen;
-    std::size_t length = std::max<std::size_t>(pump.bytes_needed(), 1);
-    // A module takes only an RPDO of its mapping's whole length.
-    if (canopen) length = canopen->module ? canopen->module->rpdo_bytes : kCia401OutputFrameLength;
-    loop.pump_frame = pump_frame_for(pump, length);
-    pump_frames_[loop.pump_frame].loops.push_back(i);
+    loop.pump_frames.clear();
+    for (std::size_t p = 0; p < loop.config.params.pump_count(); ++p) {
+      const can::Signal& pump = loop.config.pump_signal(p);
+      std::size_t length = std::max<std::size_t>(pump.bytes_needed(), 1);
+      // A module takes only an RPDO of its mapping's whole length.
+      if (canopen && (p == 0 || loop.config.pumps[p].analog_output > 0)) {
+        length = canopen->module ? canopen->module->rpdo_bytes : kCia401OutputFrameLength;
+      }
+      loop.pump_frames.push_back(pump_frame_for(pump, length));
+      pump_frames_[loop.pump_frames.back()].outputs.push_back({i, p});
+    }
   }
   // After the pumps: a run-enable in a pump's RPDO goes with it, at that RPDO's length.
   for (std::size_t i = 0; i < loops_.size(); ++i) {
@@ -131,6 +136,10 @@ std::vector<can::Filter> LoopSet::filters() const {
     // The loop's own output frames: the kernel does not deliver a socket its own frames, so
     // one that arrives comes from a second controller.
     add(loop.config.pump);
+    for (const PumpWiring& pump : loop.config.pumps) {
+      add(pump.output);
+      if (pump.fault) add(pump.fault->signal);
+    }
     add(frames::status_phase(loop.config.index));
   }
   for (const ManagedNode& node : nodes_) {
@@ -341,11 +350,11 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
 
 void LoopSet::continue_as(RunningLoop& loop, const RunningLoop& old) {
   // The frames and the node are this set's.
-  const std::size_t pump_frame = loop.pump_frame;
+  const std::vector<std::size_t> pump_frames = loop.pump_frames;
   const std::optional<std::size_t> run_enable_frame = loop.run_enable_frame;
   const std::optional<std::size_t> node = loop.node;
   loop = old;
-  loop.pump_frame = pump_frame;
+  loop.pump_frames = pump_frames;
   loop.run_enable_frame = run_enable_frame;
   loop.node = node;
 }
@@ -366,7 +375,8 @@ bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& 
   const bool low = carries(c.low_alarm);
   const bool running = carries(c.running);
   const bool drive_fault = carries(c.drive_fault);
-  if (!lower && !upper && !high && !low && !running && !drive_fault) return false;
+  const bool pump_faults = take_pump_faults(loop, t, frame);
+  if (!lower && !upper && !high && !low && !running && !drive_fault) return pump_faults;
   bool valid = true;
   const auto take = [&](const SwitchSignal& signal, std::optional<bool>& memory) {
     const auto value = read_switch(signal, frame);
@@ -387,6 +397,22 @@ bool LoopSet::take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& 
   if (running || drive_fault) loop.logic.on_drive(t, loop.switches.contacts);
   if (lower || upper || high || low) feed_switches(loop, t);
   return true;
+}
+
+bool LoopSet::take_pump_faults(RunningLoop& loop, Seconds t, const can::Frame& frame) {
+  bool carried = false;
+  for (std::size_t p = 0; p < loop.config.pumps.size(); ++p) {
+    const auto& contact = loop.config.pumps[p].fault;
+    if (!contact || !contact->signal.matches(frame)) continue;
+    carried = true;
+    const auto tripped = read_switch(*contact, frame);
+    if (!tripped) {
+      ++rejected_;
+      continue;
+    }
+    loop.logic.on_pump_fault(t, p, *tripped);
+  }
+  return carried;
 }
 
 bool LoopSet::take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& frame) {
@@ -633,8 +659,8 @@ void LoopSet::queue_pump_frames(Seconds t) {
     outgoing_.push_back(pump_frame(pump, false));
     pump.due = false;
     // The frame carries every loop's value: each loop's repetition starts again with it.
-    for (const std::size_t i : pump.loops) {
-      RunningLoop& loop = loops_[i];
+    for (const PumpOutput& output : pump.outputs) {
+      RunningLoop& loop = loops_[output.loop];
       loop.schedule.next_setpoint = t + loop.config.setpoint_period;
     }
   }
@@ -643,11 +669,14 @@ void LoopSet::queue_pump_frames(Seconds t) {
 can::Frame LoopSet::pump_frame(const PumpFrame& pump, bool safe) const {
   can::Frame f = pump.frame;
   f.data.fill(0);
-  for (const std::size_t i : pump.loops) {
-    const RunningLoop& loop = loops_[i];
+  for (const PumpOutput& output : pump.outputs) {
+    const RunningLoop& loop = loops_[output.loop];
+    const auto& sent = loop.schedule.pump_sent;
+    const double value = safe                        ? loop.logic.safe_pump_output(output.pump)
+                         : output.pump < sent.size() ? sent[output.pump]
+                                                     : loop.config.params.actuator.min;
     // The signal's range is the actuator's: encode clamps again, whatever the loop said.
-    can::encode(loop.config.pump, safe ? loop.logic.safe_output() : loop.schedule.setpoint_sent,
-                f.payload());
+    can::encode(loop.config.pump_signal(output.pump), value, f.payload());
   }
   // The run-enable follows the output the same frames give the pump.
   for (const std::size_t i : pump.run_enables) {
@@ -668,8 +697,15 @@ void LoopSet::schedule_setpoint(RunningLoop& loop, Seconds t) {
   }
   SendSchedule& schedule = loop.schedule;
   const double u = loop.logic.output();
-  if (u != schedule.setpoint_sent || t >= schedule.next_setpoint) {
-    pump_frames_[loop.pump_frame].due = true;
+  bool changed = u != schedule.setpoint_sent;
+  schedule.pump_sent.resize(loop.pump_frames.size(), -1.0);
+  for (std::size_t p = 0; p < loop.pump_frames.size(); ++p) {
+    const double share = loop.logic.pump_output(p);
+    changed = changed || share != schedule.pump_sent[p];
+    schedule.pump_sent[p] = share;
+  }
+  if (changed || t >= schedule.next_setpoint) {
+    for (const std::size_t frame : loop.pump_frames) pump_frames_[frame].due = true;
     if (loop.run_enable_frame) pump_frames_[*loop.run_enable_frame].due = true;
     schedule.setpoint_sent = u;
   }

@@ -30,6 +30,13 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
     const LoopConfig& loop = config.loops[i];
     setup.analog_faults.push_back({static_cast<std::uint8_t>(loop.canopen->analog_output),
                                    raw_output(loop.pump, loop.params.safe_output)});
+    // A station's other pumps stand still while abcd is gone: its first pump holds the level.
+    for (std::size_t p = 1; p < loop.pumps.size(); ++p) {
+      const PumpWiring& pump = loop.pumps[p];
+      if (pump.analog_output == 0) continue;
+      setup.analog_faults.push_back({static_cast<std::uint8_t>(pump.analog_output),
+                                     raw_output(pump.output, loop.params.actuator.min)});
+    }
   }
   // Watching only, abcd writes nothing: the heartbeat time is the other master's choice, and
   // one derived from abcd's setting would take every heartbeat for a late one.

@@ -108,33 +108,20 @@ void read_faults(YamlMap& event, ScheduledChange& change) {
 StationSpec read_station(YamlMap map, const ActuatorRange& actuator) {
   StationSpec spec;
   for (YamlMap pump : map.sequence_of_maps("pumps")) {
+    // What the integrator configured, which the plant's truth need not be.
+    spec.params.pumps.push_back(config::read_station_pump(pump, actuator));
     plant::StationPump p;
-    p.name = pump.string("name");
+    p.name = spec.params.pumps.back().name;
     p.capacity = pump.number_or("capacity", 1.0, Range::positive());
     p.dead_input = pump.number_or("dead_input", 0.0, {0.0, actuator.max, false});
     if (!(p.dead_input < actuator.max)) {
       throw pump.error("dead_input", "must be below actuator.max");
     }
-    // What the integrator configured, which the plant's truth need not be.
-    const double min_effective = pump.number_or("min_effective", 0.0, {0.0, actuator.max, false});
     pump.finish();
-    spec.params.pumps.push_back({p.name, min_effective});
     spec.pumps.push_back(std::move(p));
   }
-  spec.params.alternation = map.enum_or("alternation", spec.params.alternation);
-  spec.params.alternate_every =
-      map.number_or("alternate_every", spec.params.alternate_every, Range::positive());
-  spec.params.assist_delay =
-      map.number_or("assist_delay_s", spec.params.assist_delay, Range::non_negative());
-  spec.params.exercise_after =
-      map.number_or("exercise_after_h", spec.params.exercise_after, Range::non_negative());
-  spec.params.exercise_for =
-      map.number_or("exercise_s", spec.params.exercise_for, Range::positive());
-  try {
-    spec.params.validate();
-  } catch (const std::invalid_argument& e) {
-    throw map.error_here(e.what());
-  }
+  spec.params = config::read_station_rules(map, std::move(spec.params));
+  config::validate_station(spec.params, map);
   map.finish();
   return spec;
 }

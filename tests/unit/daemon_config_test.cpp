@@ -230,6 +230,27 @@ loops:
       sdo_timeout_s: 0.2
       writes:
         - {index: 0x2000, subindex: 1, type: u16, value: 3, name: input filter}
+  - name: station
+    node_id: 8
+    duty: empty
+    station:
+      alternation: starts
+      alternate_every: 3
+      assist_delay_s: 90
+      exercise_after_h: 48
+      exercise_s: 60
+      pumps:
+        - {name: P1, analog_output: 2, min_effective: 1.5, fault: {bit: 6, invert: true}}
+        - {name: P2, analog_output: 4, fault: {bit: 7}}
+  - name: booster
+    signals:
+      lower: {id: 0x190}
+      upper: {id: 0x190, start_bit: 1}
+    station:
+      pumps:
+        - {name: A, signal: {id: 0x310, length: 16}}
+        - {name: B, signal: {id: 0x310, start_bit: 16, length: 16},
+           fault: {id: 0x190, start_bit: 2}}
 )";
 
 bool is_key_char(char c) {

@@ -8,12 +8,14 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <memory>
 #include <utility>
 
 #include "abcd/canopen/cia401_device.hpp"
 #include "abcd/canopen/protocol.hpp"
 #include "abcd/daemon/loop_set.hpp"
 #include "abcd/plant/plant.hpp"
+#include "abcd/plant/station.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -309,6 +311,66 @@ TEST(LoopSetCanopen, TwoLoopsOnOneModulesTwoOutputsShareOneEightByteFrame) {
   EXPECT_EQ(safe[0].length, 8);
   EXPECT_EQ(safe[0].data[0] | (safe[0].data[1] << 8U), 1000);
   EXPECT_EQ(safe[0].data[2] | (safe[0].data[3] << 8U), 2000);
+}
+
+// A lift-station pit with two pumps on one module's analog outputs 1 and 2, each pump's fault
+// contact on an input bit (6 and 7).
+const std::string kStationPit =
+    "interface: can0\nloops:\n  - name: pit\n    node_id: 1\n    duty: empty\n"
+    "    safe_output: 3\n    station:\n      alternation: none\n      pumps:\n"
+    "        - {name: P1, fault: {bit: 6}}\n        - {name: P2, fault: {bit: 7}}\n";
+
+TEST(LoopSetCanopen, AStationDrivesTheDutyPumpsOutputAndFailsOverOnItsFaultContact) {
+  Bus bus(kStationPit, {1});
+  plant::StationPlant pit(
+      std::make_unique<plant::FirstOrderPlant>(5.0, 8.09, 265.0, 255.0, Duty::kEmpty),
+      {{"P1", 1.0, 0.0}, {"P2", 1.0, 0.0}}, 10.0);
+  std::uint8_t faults = 0;
+  bus.each_step = [&, state = SwitchState{true, false}](Seconds t) mutable {
+    const double p1 = bus.device().analog_output(0) / 1000.0;
+    const double p2 = bus.device().analog_output(1) / 1000.0;
+    pit.set_running((p1 > 0.0 ? 1U : 0U) | (p2 > 0.0 ? 2U : 0U));
+    pit.advance(0.01, std::max(p1, p2));
+    const double y = pit.level();
+    if (!state.lower && y > 220.0) state.lower = true;
+    if (state.lower && y < 215.0) state.lower = false;
+    if (!state.upper && y > 250.0) state.upper = true;
+    if (state.upper && y < 245.0) state.upper = false;
+    bus.device().set_digital_inputs(
+        t, static_cast<std::uint8_t>(
+               faults | (state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
+               (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
+  };
+  bus.start();
+  bus.run_until(400.0);
+  const Loop& loop = bus.set().loop(0);
+  ASSERT_NE(loop.station(), nullptr);
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  const auto raw = [](double v) { return static_cast<std::int16_t>(std::lround(v * 1000.0)); };
+  EXPECT_EQ(bus.device().analog_output(0), raw(loop.output()));
+  EXPECT_GT(bus.device().analog_output(0), 0);
+  EXPECT_EQ(bus.device().analog_output(1), 0);
+  // Without abcd, the first pump holds the level at the safe output and the other stands.
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), 3000);
+  EXPECT_EQ(object(bus.device(), 0x6444, 2), 0);
+
+  faults = 0x40;  // P1's drive trips
+  bus.run_until(400.5);
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);
+  EXPECT_EQ(bus.device().analog_output(0), 0);
+  EXPECT_EQ(bus.device().analog_output(1), raw(loop.output()));
+  EXPECT_TRUE(bus.logged("pump P1 faulted")) << "the journal names the pump";
+  faults = 0;  // the contact opens again: latched until clear-fault
+  bus.run_until(1000.0);
+  EXPECT_TRUE(loop.station()->pumps()[0].faulted);
+  EXPECT_EQ(bus.device().analog_output(0), 0);
+  EXPECT_GT(pit.level(), 215.0);
+  EXPECT_LT(pit.level(), 250.0);
+  // A stop gives the duty pump the safe output, the others nothing.
+  const auto safe = bus.set().safe_frames();
+  ASSERT_EQ(safe.size(), 1U);
+  EXPECT_EQ(safe[0].data[0] | (safe[0].data[1] << 8U), 0);
+  EXPECT_EQ(safe[0].data[2] | (safe[0].data[3] << 8U), 3000);
 }
 
 TEST(LoopSetCanopen, WatchingOnlySendsTheNodeNothingAndFollowsItsHeartbeat) {

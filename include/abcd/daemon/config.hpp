@@ -91,6 +91,15 @@ struct CanopenConfig {
   friend bool operator==(const CanopenConfig&, const CanopenConfig&) = default;
 };
 
+// One pump of a station as wired: its speed output and its fault contact.
+struct PumpWiring {
+  can::Signal output;
+  // The analog output (0x6411 sub) of the loop's module it is on; 0: no managed module.
+  unsigned analog_output = 0;
+  std::optional<SwitchSignal> fault;  // 1 = tripped, after inversion
+  friend bool operator==(const PumpWiring&, const PumpWiring&) = default;
+};
+
 struct LoopConfig {
   LoopParams params;
   SwitchSignal lower;
@@ -111,6 +120,12 @@ struct LoopConfig {
   std::uint8_t run_enable_frame_length = 0;
   std::optional<SwitchSignal> running;
   std::optional<SwitchSignal> drive_fault;
+  // A station's pumps, in params.station's order, the first one's output being `pump` (and
+  // its analog output canopen's); empty: one pump, on `pump`.
+  std::vector<PumpWiring> pumps;
+  [[nodiscard]] const can::Signal& pump_signal(std::size_t i) const {
+    return pumps.empty() ? pump : pumps.at(i).output;
+  }
   friend bool operator==(const LoopConfig&, const LoopConfig&) = default;
 };
 

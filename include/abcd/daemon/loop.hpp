@@ -254,6 +254,9 @@ class Loop {
   // What pump i of a station gets (pump 0 of a loop with one pump: output()): output() for
   // the duty pump and an assisting one, the actuator's minimum for the others.
   [[nodiscard]] double pump_output(std::size_t pump) const;
+  // What pump i gets while abcd cannot control (its module's fault value, a stop): the safe
+  // output on the duty pump, nothing on the others.
+  [[nodiscard]] double safe_pump_output(std::size_t pump) const;
   // The station, when the loop has several pumps.
   [[nodiscard]] const control::PumpStation* station() const {
     return control_.station ? &*control_.station : nullptr;

@@ -114,6 +114,7 @@ class LoopSet {
   // When this loop's frames go out next, and what the last ones said.
   struct SendSchedule {
     double setpoint_sent = -1.0;
+    std::vector<double> pump_sent;  // each pump's share of it (a station's idle ones: none)
     Seconds next_setpoint = 0.0;
     Seconds next_status = 0.0;
     std::optional<StatusPhase> phase_sent;
@@ -141,7 +142,7 @@ class LoopSet {
     SwitchMemory switches;
     SendSchedule schedule;
     LearnedRecord learned;
-    std::size_t pump_frame = 0;  // into pump_frames_
+    std::vector<std::size_t> pump_frames;  // each pump's, into pump_frames_
     // The frame with the run-enable (the pump's, or one of its own); none without one.
     std::optional<std::size_t> run_enable_frame;
     std::optional<std::size_t> node;  // into nodes_
@@ -155,9 +156,13 @@ class LoopSet {
   };
   // One frame per pump identifier: loops on one node's analog outputs share it, and so do
   // the run-enables with that identifier; a run-enable elsewhere has a frame of its own.
+  struct PumpOutput {
+    std::size_t loop = 0;
+    std::size_t pump = 0;
+  };
   struct PumpFrame {
     can::Frame frame;
-    std::vector<std::size_t> loops;
+    std::vector<PumpOutput> outputs;
     std::vector<std::size_t> run_enables;  // loops whose run-enable bit it carries
     bool due = false;
   };
@@ -191,6 +196,8 @@ class LoopSet {
   void flush_reports();
   // Each returns whether the frame was one of the loop's.
   bool take_switch_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
+  // A station pump's fault contacts in the frame; false: none, or the frame is too short.
+  bool take_pump_faults(RunningLoop& loop, Seconds t, const can::Frame& frame);
   bool take_command_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
   bool take_own_frame(RunningLoop& loop, Seconds t, const can::Frame& frame);
   static void restart_schedule(RunningLoop& loop, Seconds t);
