@@ -511,6 +511,55 @@ TEST(DaemonConfig, BadDriveSettingsNameTheirKey) {
             "abcd.yaml:3: loops[0].drive: run_enable shares bits with the loop's pump signal");
 }
 
+TEST(DaemonConfig, AStationNamesWhatIsWrongWithAPump) {
+  const auto station = [](const std::string& s) {
+    return error_of("interface: can0\nloops:\n  - {node_id: 1, duty: empty, station: " + s + "}\n");
+  };
+  EXPECT_EQ(station("{pumps: [{name: P1}]}"),
+            "abcd.yaml:3: loops[0].station.pumps: a station has two or more pumps (one pump is "
+            "the loop's own)");
+  EXPECT_EQ(station("{pumps: [{name: P1, signal: {id: 0x301}}, {name: P2}]}"),
+            "abcd.yaml:3: loops[0].station.pumps[0].signal: a pump on the loop's node is named "
+            "by its analog_output");
+  EXPECT_EQ(station("{pumps: [{name: P1}, {name: P2, analog_output: 5}]}"),
+            "abcd.yaml:3: loops[0].station.pumps[1].analog_output: 5 is out of range [1, 4]");
+  EXPECT_EQ(station("{pumps: [{name: P1, fault: {bit: 0}}, {name: P2}]}"),
+            "abcd.yaml:3: loops[0].station: pump P1's fault shares bits with the lower switch");
+  EXPECT_EQ(station("{pumps: [{name: P1}, {name: P2, analog_output: 1}]}"),
+            "abcd.yaml:3: loops[0].station: pump P2 writes the same signal as pump P1");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, station: {pumps: [{name: a}, "
+                     "{name: b}]}}\n  - {node_id: 1, name: x, canopen: {analog_output: 2}}\n"),
+            "abcd.yaml:4: loops[1]: writes the same pump signal as loop 'loop0'");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, drive: {drive_fault: {bit: 7}}, "
+                     "station: {pumps: [{name: a}, {name: b}]}}\n"),
+            "abcd.yaml:3: loops[0].station: a station wires each pump's fault under its pumps "
+            "entry; the loop's own drive_fault is for one pump");
+  EXPECT_EQ(error_of("interface: can0\nloops:\n  - {signals: {lower: {id: 0x181}, upper: {id: "
+                     "0x181, start_bit: 1}}, station: {pumps: [{name: a, signal: {id: 0x302, "
+                     "length: 16}}, {name: b, analog_output: 2, signal: {id: 0x303, length: "
+                     "16}}]}}\n"),
+            "abcd.yaml:3: loops[0].station.pumps[1].analog_output: needs the loop's module "
+            "(node_id or canopen)");
+}
+
+TEST(DaemonConfig, AStationsPumpsFollowTheFirstOnTheModulesOutputs) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {node_id: 3, station: {pumps: [{name: a, analog_output: 2}, "
+      "{name: b}, {name: c, analog_output: 1}]}}\n",
+      "abcd.yaml");
+  const LoopConfig& loop = c.loops[0];
+  ASSERT_EQ(loop.pumps.size(), 3U);
+  EXPECT_EQ(loop.canopen->analog_output, 2U);
+  EXPECT_EQ(loop.pumps[1].analog_output, 3U);  // the next after the one before's default
+  EXPECT_EQ(loop.pumps[2].output.start_bit, 0U);
+  EXPECT_EQ(loop.pumps[0].output, loop.pump);
+  EXPECT_EQ(loop.pumps[1].output.id, 0x303U);
+  EXPECT_EQ(loop.pumps[1].output.start_bit, 32U);
+  ASSERT_TRUE(loop.params.station.has_value());
+  EXPECT_EQ(loop.params.station->pumps[2].name, "c");
+  expect_round_trip(c);
+}
+
 TEST(DaemonConfig, TheEmulatorsEdsGivesTheTextbookModulesSignalsAndPlanWithItsIdentity) {
   const auto textbook = parse_daemon_config(
       "interface: can0\nloops:\n  - {name: tank, node_id: 4, canopen: {analog_output: 2}}\n",
