@@ -67,6 +67,15 @@ PumpStation::PumpStation(StationParams params, Controller& lead, ActuatorRange r
   pumps_.resize(params_.pumps.size());
 }
 
+void PumpStation::restore(const std::vector<PumpRecord>& pumps, std::size_t duty) {
+  if (pumps.size() != pumps_.size() || duty >= pumps_.size()) {
+    throw std::invalid_argument("PumpStation::restore: records of another station");
+  }
+  pumps_ = pumps;
+  for (PumpRecord& pump : pumps_) pump.running = false;
+  duty_ = duty;
+}
+
 void PumpStation::rebind(Controller& lead) {
   lead_ = &lead;
   adaptive_ = dynamic_cast<AdaptiveController*>(&lead);
@@ -92,8 +101,9 @@ void PumpStation::attach(Seconds t, SwitchState switches) {
   assist_.reset();
   forced_full_ = false;
   beyond_since_ = full_since_ = kNever;
+  // A duty pump latched faulted hands over as in a failover, with what the lead holds.
   if (pumps_[duty_].faulted) {
-    if (const auto healthy = next_healthy(duty_)) duty_ = *healthy;
+    if (const auto healthy = next_healthy(duty_)) give_duty(t, *healthy);
   }
   after_call(t);
 }

@@ -117,6 +117,32 @@ double Loop::pump_output(std::size_t pump) const {
   return assisting ? applied_ : params_.actuator.min;
 }
 
+std::vector<PumpState> Loop::pump_states() const {
+  std::vector<PumpState> states;
+  if (!control_.station) return states;
+  const control::PumpStation& station = *control_.station;
+  for (std::size_t i = 0; i < station.pumps().size(); ++i) {
+    states.push_back(
+        {params_.station->pumps[i].name, station.pumps()[i], i == station.duty_pump()});
+  }
+  return states;
+}
+
+void Loop::restore_pumps(const std::vector<PumpState>& pumps) {
+  if (!control_.station) return;
+  std::vector<control::PumpRecord> records = control_.station->pumps();
+  std::size_t duty = control_.station->duty_pump();
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    const auto kept = std::find_if(pumps.begin(), pumps.end(), [&](const PumpState& p) {
+      return p.name == params_.station->pumps[i].name;
+    });
+    if (kept == pumps.end()) continue;
+    records[i] = kept->record;
+    if (kept->duty) duty = i;
+  }
+  control_.station->restore(records, duty);
+}
+
 double Loop::safe_pump_output(std::size_t pump) const {
   const std::size_t duty = control_.station ? control_.station->duty_pump() : 0;
   return pump == duty ? safe_output() : params_.actuator.min;

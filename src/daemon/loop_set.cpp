@@ -167,6 +167,7 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
       loop.logic.start(t);
     } else {
       loop.logic.start_warm(t, entry->second.model);
+      loop.logic.restore_pumps(entry->second.pumps);
       loop.learned.kept = entry->second.model;
       loop.learned.learned_unix = entry->second.learned_at;
       loop.learned.learned_from_cycles = entry->second.learned_from_cycles;
@@ -266,6 +267,7 @@ StateFile LoopSet::snapshot(Seconds t, std::int64_t now_unix) {
     e.phase = to_string(loop.logic.status().phase);
     e.faults = loop.logic.faults();
     e.counters = loop.logic.counters();
+    e.pumps = loop.logic.pump_states();
     state.loops.emplace(loop.config.params.name, e);
   }
   return state;
@@ -308,6 +310,7 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     const auto& model = old->logic.learned_model();
     if (model) {
       loop.logic.start_warm(t, *model);
+      loop.logic.restore_pumps(old->logic.pump_states());
       // The switches are where they were a moment ago: without them the loop would sit at
       // its safe output until the next switch frame.
       loop.switches = old->switches;

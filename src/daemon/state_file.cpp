@@ -86,6 +86,52 @@ void write_counters(YAML::Emitter& out, const RunCounters& c) {
   out << YAML::EndMap;
 }
 
+void write_pumps(YAML::Emitter& out, const std::vector<PumpState>& pumps) {
+  if (pumps.empty()) return;
+  out << YAML::Key << "pumps" << YAML::Value << YAML::BeginSeq;
+  for (const PumpState& p : pumps) {
+    const control::PumpRecord& r = p.record;
+    out << YAML::BeginMap;
+    out << YAML::Key << "name" << YAML::Value << p.name;
+    if (p.duty) out << YAML::Key << "duty" << YAML::Value << true;
+    if (r.scale) {
+      out << YAML::Key << (r.integrating ? "crossing_effort" : "delta_star") << YAML::Value
+          << *r.scale;
+    }
+    if (r.dead_input > 0.0) out << YAML::Key << "dead_input" << YAML::Value << r.dead_input;
+    if (r.faulted) out << YAML::Key << "faulted" << YAML::Value << true;
+    out << YAML::Key << "starts" << YAML::Value << r.starts;
+    out << YAML::Key << "run_s" << YAML::Value << r.run_time;
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq;
+}
+
+std::vector<PumpState> read_pumps(config::YamlMap& m) {
+  std::vector<PumpState> pumps;
+  if (!m.has("pumps")) return pumps;
+  const config::Range count{0.0, kMaxCount};
+  for (config::YamlMap p : m.sequence_of_maps("pumps")) {
+    PumpState s;
+    s.name = p.string("name");
+    s.duty = p.boolean_or("duty", false);
+    control::PumpRecord& r = s.record;
+    if (p.has("delta_star") && p.has("crossing_effort")) {
+      throw p.error("crossing_effort", "a pump's scale is delta_star or crossing_effort");
+    }
+    r.integrating = p.has("crossing_effort");
+    r.scale = p.optional_number(r.integrating ? "crossing_effort" : "delta_star",
+                                config::Range::positive());
+    r.dead_input = p.number_or("dead_input", 0.0, config::Range::non_negative());
+    r.faulted = p.boolean_or("faulted", false);
+    r.starts = static_cast<std::uint64_t>(p.integer_or("starts", 0, 0, 1L << 50));
+    r.run_time = p.number_or("run_s", 0.0, count);
+    p.finish();
+    pumps.push_back(std::move(s));
+  }
+  return pumps;
+}
+
 RunCounters read_counters(config::YamlMap& m) {
   RunCounters c;
   const config::Range count{0.0, kMaxCount};
@@ -160,6 +206,7 @@ std::string serialize_state(const StateFile& state) {
     out << YAML::Key << "phase" << YAML::Value << entry.phase;
     out << YAML::Key << "faults" << YAML::Value << static_cast<unsigned>(entry.faults);
     write_counters(out, entry.counters);
+    write_pumps(out, entry.pumps);
     out << YAML::EndMap;
   }
   out << YAML::EndMap << YAML::EndMap;
@@ -222,6 +269,7 @@ StateRead parse_state(const std::string& text) {
         e.phase = m.string_or("phase", "");
         e.faults = static_cast<std::uint8_t>(m.integer_or("faults", 0, 0, 255));
         e.counters = read_counters(m);
+        e.pumps = read_pumps(m);
         m.finish();
         state.loops.emplace(name, e);
       }
@@ -420,6 +468,25 @@ std::string describe_state(const StateFile& state) {
       out << line;
     }
     out << "\n  fault bits then 0x" << hex(e.faults, 2) << '\n';
+    for (const PumpState& p : e.pumps) {
+      const control::PumpRecord& r = p.record;
+      (void)std::snprintf(line, sizeof line, "  pump %s%s: %.2f h run, %llu starts", p.name.c_str(),
+                          p.duty ? " (duty)" : "", r.run_time / 3600.0,
+                          static_cast<unsigned long long>(r.starts));
+      out << line;
+      if (r.scale) {
+        (void)std::snprintf(line, sizeof line, ", %s %.3f", r.integrating ? "E" : "delta*",
+                            *r.scale);
+        out << line;
+      } else {
+        out << ", not run alone yet";
+      }
+      if (r.dead_input > 0.0) {
+        (void)std::snprintf(line, sizeof line, ", dead %.3f", r.dead_input);
+        out << line;
+      }
+      out << (r.faulted ? ", FAULTED (latched until clear-fault)\n" : "\n");
+    }
   }
   return out.str();
 }

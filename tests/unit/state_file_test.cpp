@@ -169,9 +169,77 @@ std::string resealed(const std::string& text, const std::string& from, const std
 TEST(StateFile, AnotherSchemaVersion) {
   // A file a later abcd wrote: its checksum is right, its schema is not ours.
   const auto r =
-      parse_state(resealed(serialize_state(learned(two_loops())), "schema: 2", "schema: 3"));
+      parse_state(resealed(serialize_state(learned(two_loops())), "schema: 3", "schema: 4"));
   EXPECT_FALSE(r.state);
-  EXPECT_EQ(r.problem, "schema 3, this abcd reads schemas 1 to 2");
+  EXPECT_EQ(r.problem, "schema 4, this abcd reads schemas 1 to 3");
+}
+
+TEST(StateFile, AStationsPumpsRoundTripAndAWarmStartContinuesWithThemAndTheDuty) {
+  const DaemonConfig config = parse_daemon_config(
+      "interface: can0\nloops:\n  - name: pit\n    node_id: 1\n    duty: empty\n    station:\n"
+      "      pumps: [{name: P1}, {name: P2}, {name: P3}]\n",
+      "abcd.yaml");
+  LoopState entry;
+  entry.fingerprint = plant_fingerprint(config.loops[0]);
+  entry.model.mu_star = 4.25;
+  entry.model.delta_star = 2.5;
+  entry.model.time_constant = 50.0;
+  entry.learned_at = kNow - 60;
+  control::PumpRecord p1;
+  p1.scale = 2.0;
+  p1.dead_input = 1.25;
+  p1.faulted = true;
+  p1.starts = 10;
+  p1.run_time = 3600.5;
+  control::PumpRecord p2;
+  p2.scale = 2.5;
+  p2.starts = 4;
+  p2.run_time = 120.0;
+  entry.pumps = {{"P1", p1, false}, {"P2", p2, true}, {"P3", {}, false}};
+  StateFile s;
+  s.written_at = kNow;
+  s.loops.emplace("pit", entry);
+
+  const std::string text = serialize_state(s);
+  EXPECT_NE(text.find("schema: 3"), std::string::npos);
+  const auto read = parse_state(text);
+  ASSERT_TRUE(read.state.has_value()) << read.problem;
+  const auto& pumps = read.state->loops.at("pit").pumps;
+  ASSERT_EQ(pumps.size(), 3U);
+  EXPECT_EQ(pumps[0].record.scale, 2.0);
+  EXPECT_EQ(pumps[0].record.dead_input, 1.25);
+  EXPECT_TRUE(pumps[0].record.faulted);
+  EXPECT_EQ(pumps[0].record.starts, 10U);
+  EXPECT_EQ(pumps[0].record.run_time, 3600.5);
+  EXPECT_TRUE(pumps[1].duty);
+  EXPECT_FALSE(pumps[2].record.scale.has_value());
+  const std::string described = describe_state(*read.state);
+  for (const char* part : {"pump P1: 1.00 h run, 10 starts, delta* 2.000, dead 1.250, FAULTED",
+                           "pump P2 (duty): 0.03 h run, 4 starts",
+                           "pump P3: 0.00 h run, 0 "
+                           "starts, not run alone yet"}) {
+    EXPECT_NE(described.find(part), std::string::npos) << part << " in\n" << described;
+  }
+
+  LoopSet service(config);
+  service.start(0.0, read.state->loops);
+  const control::PumpStation* station = service.loop(0).station();
+  ASSERT_NE(station, nullptr);
+  EXPECT_EQ(station->duty_pump(), 1U);
+  EXPECT_TRUE(station->pumps()[0].faulted);
+  EXPECT_EQ(station->pumps()[0].starts, 10U);
+  const StateFile snap = service.snapshot(1.0, kNow);
+  ASSERT_EQ(snap.loops.at("pit").pumps.size(), 3U);
+  EXPECT_EQ(snap.loops.at("pit").pumps[1].record.scale, 2.5);
+  EXPECT_TRUE(snap.loops.at("pit").pumps[1].duty);
+
+  // A scale of both kinds is refused by name.
+  const auto at = text.find("run_s: 120");
+  const std::string indent = text.substr(text.rfind('\n', at) + 1, at - text.rfind('\n', at) - 1);
+  const auto both =
+      parse_state(resealed(text, "run_s: 120", "run_s: 120\n" + indent + "crossing_effort: 3"));
+  EXPECT_FALSE(both.state);
+  EXPECT_NE(both.problem.find("pumps[1].crossing_effort"), std::string::npos) << both.problem;
 }
 
 TEST(StateFile, ASchemaOneFileIsReadWithItsStartsAndCountersFromZero) {

@@ -111,6 +111,11 @@ class PumpStation final : public Controller {
     return assist_ || forced_full_ ? range_.max : lead_->output();
   }
 
+  // Continues from what was known of the pumps before a restart (their learned parts, their
+  // counters, their latched faults) with the duty on `duty`; before start() or attach(). The
+  // lead's model must be in the duty pump's units.
+  void restore(const std::vector<PumpRecord>& pumps, std::size_t duty);
+
   // A pump's fault input (a drive trip, a dry-run or blocked relay, its module gone): a
   // faulted pump is taken out at once and latched; false clears the latch.
   void set_pump_fault(Seconds t, std::size_t pump, bool faulted);

@@ -182,6 +182,13 @@ struct RunCounters {
   friend bool operator==(const RunCounters&, const RunCounters&) = default;
 };
 
+// What a station knew of one pump, by its name (the state file, a reload).
+struct PumpState {
+  std::string name;
+  control::PumpRecord record;
+  bool duty = false;
+};
+
 struct LoopStatus {
   StatusPhase phase = StatusPhase::kInitializing;
   std::uint8_t cycle = 0;
@@ -287,6 +294,13 @@ class Loop {
   [[nodiscard]] const RunCounters& counters() const { return counters_; }
   // Continues from counters kept before a restart or a reload.
   void restore_counters(const RunCounters& counters);
+  // A station's pumps, by name: what each learned, its counters, its latched fault, which
+  // has the duty. Empty for a loop with one pump.
+  [[nodiscard]] std::vector<PumpState> pump_states() const;
+  // Continues from them before the first switch frame: a pump not named starts as new, the
+  // duty stays with the first pump unless a named one had it. The warm model must be the
+  // duty pump's.
+  void restore_pumps(const std::vector<PumpState>& pumps);
   // A reload: the float diagnosis's findings go on under unchanged diagnosis settings.
   void carry_diagnosis(const Loop& previous);
   // The flows, the pumped volume and the pump's health from the learned model.

@@ -9,6 +9,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "abcd/control/identification.hpp"
 #include "abcd/daemon/config.hpp"
@@ -17,8 +18,9 @@
 
 namespace abcd::daemon {
 
-// 2 added the run counters; a schema-1 file is still read (its counters start at zero).
-inline constexpr int kStateSchema = 2;
+// 2 added the run counters, 3 a station's pumps; older files are still read (their counters
+// start at zero, a station's pumps as new).
+inline constexpr int kStateSchema = 3;
 
 struct LoopState {
   std::string fingerprint;
@@ -28,6 +30,7 @@ struct LoopState {
   std::string phase;
   std::uint8_t faults = 0;
   RunCounters counters;
+  std::vector<PumpState> pumps;  // a station's; the model is the duty pump's
 };
 
 struct StateFile {
