@@ -141,6 +141,7 @@ void Loop::restore_pumps(const std::vector<PumpState>& pumps) {
     if (kept->duty) duty = i;
   }
   control_.station->restore(records, duty);
+  said_duty_ = duty;
 }
 
 double Loop::safe_pump_output(std::size_t pump) const {
@@ -622,10 +623,35 @@ void Loop::count_until(Seconds t) {
   }
 }
 
+void Loop::say_station_changes() {
+  if (!control_.station) return;
+  const control::PumpStation& station = *control_.station;
+  const auto& pumps = params_.station->pumps;
+  if (station.duty_pump() != said_duty_) {
+    std::string why = "alternation";
+    if (station.failovers() != said_failovers_) why = "failover";
+    if (station.exercises() != said_exercises_) why = "exercise run";
+    fault_messages_.push_back("pump " + pumps[station.duty_pump()].name + " takes the duty from " +
+                              pumps[said_duty_].name + " (" + why + ")");
+  }
+  if (station.assist_pump() != said_assist_) {
+    fault_messages_.push_back(station.assist_pump()
+                                  ? "pump " + pumps[*station.assist_pump()].name +
+                                        " assists: one pump at full speed does not bring the "
+                                        "level back"
+                                  : "pump " + pumps[*said_assist_].name + " stops assisting");
+  }
+  said_duty_ = station.duty_pump();
+  said_assist_ = station.assist_pump();
+  said_failovers_ = station.failovers();
+  said_exercises_ = station.exercises();
+}
+
 void Loop::update_output(Seconds t) {
   // The output and phase held since the last event, up to now.
   count_until(t);
   check_drive(t);
+  say_station_changes();
   double wanted = params_.actuator.clamp(wanted_output());
   const double stopped = params_.actuator.min;
   // An alarm float's output is what pump protection exists for: it is not refused.

@@ -367,8 +367,9 @@ TEST(DaemonLoopStation, TheDutyPumpGetsTheOutputAndAFaultedOneHandsOverWithoutRe
   EXPECT_EQ(loop.pump_output(0), 0.0);
   EXPECT_GT(loop.pump_output(1), 0.0);
   const auto messages = loop.take_fault_messages();
-  ASSERT_EQ(messages.size(), 1U);
+  ASSERT_EQ(messages.size(), 2U);
   EXPECT_NE(messages[0].find("P1 faulted"), std::string::npos) << messages[0];
+  EXPECT_EQ(messages[1], "pump P2 takes the duty from P1 (failover)");
   const auto phases = plant.run(loop, 1400.0);
   EXPECT_EQ(std::count(phases.begin(), phases.end(), control::Phase::kInitializing), 0);
   EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);

@@ -343,6 +343,8 @@ class Loop {
   // Before an output is chosen: the fault contact, and a run contact missing for too long.
   void check_drive(Seconds t);
   void clear_pump_faults(Seconds t);
+  // A station's duty changes and assists, for the journal, once each.
+  void say_station_changes();
   // After: since when the pump is on without its run contact.
   void track_run_feedback(Seconds t);
   [[nodiscard]] bool fail_safe() const;
@@ -351,6 +353,11 @@ class Loop {
   LoopParams params_;
   Controllers control_;
   std::vector<bool> pump_fault_inputs_;  // the pumps' fault contacts as last heard
+  // What the journal was last told of the station.
+  std::size_t said_duty_ = 0;
+  std::optional<std::size_t> said_assist_;
+  std::uint64_t said_failovers_ = 0;
+  std::uint64_t said_exercises_ = 0;
   control::FloatDiagnosis diagnosis_;
   Mode mode_ = Mode::kAuto;
   double manual_output_ = 0.0;
