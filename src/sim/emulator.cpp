@@ -50,14 +50,15 @@ canopen::Cia401Options device_options(const EmulatorOptions& options) {
 PlantEmulator::Tank::Tank(Scenario s, std::size_t output_channel, std::uint8_t lower,
                           std::uint8_t upper)
     : scenario(std::move(s)),
-      plant(scenario.plant.make()),
+      plant(scenario.make_plant()),
       switches(scenario.make_switches()),
       alarm_floats(scenario.make_alarm_floats()),
       meter(scenario.power, scenario.actuator.min),
       output(output_channel),
       lower_bit(lower),
       upper_bit(upper),
-      input(scenario.actuator.min) {}
+      input(scenario.actuator.min),
+      station(dynamic_cast<plant::StationPlant*>(plant.get())) {}
 
 PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
                              std::optional<Scenario> second_tank)
@@ -71,6 +72,19 @@ PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
   const std::size_t first = options_.analog_output - 1;
   tanks_.emplace_back(std::move(scenario), first, canopen::cia401_input::kLowerSwitch,
                       canopen::cia401_input::kUpperSwitch);
+  if (const auto& station = tanks_.front().scenario.station) {
+    const std::size_t pumps = station->pumps.size();
+    if (first + pumps > canopen::kAnalogOutputs) {
+      throw std::invalid_argument("a station of " + std::to_string(pumps) +
+                                  " pumps from analog output " + std::to_string(first + 1) +
+                                  " does not fit the module's " +
+                                  std::to_string(canopen::kAnalogOutputs) + " outputs");
+    }
+    if (second_tank || options_.drive_feedback || options_.run_enable) {
+      throw std::invalid_argument(
+          "a station's fault contacts take the second tank's and the drive's inputs");
+    }
+  }
   if (second_tank) {
     tanks_.emplace_back(std::move(*second_tank), (first + 1) % canopen::kAnalogOutputs,
                         canopen::cia401_input::kSecondLowerSwitch,
@@ -113,6 +127,13 @@ std::uint8_t PlantEmulator::inputs() const {
     const SwitchState a = floats->reported();
     if (a.lower) bits |= canopen::cia401_input::kLowAlarm;
     if (a.upper) bits |= canopen::cia401_input::kHighAlarm;
+  }
+  const Tank& first = tanks_.front();
+  for (std::size_t i = 0; first.station != nullptr && i < first.station->pumps().size(); ++i) {
+    if ((first.tripped & (1U << i)) != 0) {
+      bits |=
+          static_cast<std::uint8_t>(1U << (canopen::cia401_input::kStationPumpFaultFirstBit + i));
+    }
   }
   if (options_.drive_feedback) {
     if (drive_running()) bits |= canopen::cia401_input::kDriveRunning;
@@ -188,8 +209,38 @@ void PlantEmulator::apply_due(Tank& tank, const Due& due) {
     for (const auto& [name, value] : events[tank.next_event].parameters) {
       tank.plant->set_parameter(name, value);
     }
+    apply_pump_event(tank, events[tank.next_event]);
     ++tank.next_event;
   }
+}
+
+void PlantEmulator::apply_pump_event(Tank& tank, const ScheduledChange& change) {
+  if (tank.station == nullptr || !tank.scenario.station) return;
+  const StationSpec& spec = *tank.scenario.station;
+  for (const auto& [name, faulted] :
+       {std::pair{change.pump_fault, true}, std::pair{change.pump_repaired, false}}) {
+    if (name.empty()) continue;
+    const auto index = spec.index_of(name);
+    if (!index) continue;
+    const std::uint32_t bit = 1U << *index;
+    tank.tripped = faulted ? (tank.tripped | bit) : (tank.tripped & ~bit);
+    tank.plant->set_parameter(name + ".capacity", faulted ? 0.0 : spec.pumps[*index].capacity);
+  }
+}
+
+PlantEmulator::StationOutputs PlantEmulator::read_station_outputs(Tank& tank) const {
+  std::uint32_t running = 0;
+  double speed = tank.scenario.actuator.min;
+  for (std::size_t i = 0; i < tank.station->pumps().size(); ++i) {
+    const double u =
+        tank.scenario.actuator.clamp(device_.analog_output(tank.output + i) / kStepsPerUnit);
+    if (u > tank.scenario.actuator.min) running |= 1U << i;
+    speed = std::max(speed, u);
+  }
+  const bool changed = running != tank.running;
+  tank.running = running;
+  tank.station->set_running(running);
+  return {speed, changed};
 }
 
 void PlantEmulator::advance_to(Seconds t) {
@@ -340,8 +391,12 @@ void PlantEmulator::sync_output() {
   bool changed = false;
   bool ran_back = false;
   for (auto& tank : tanks_) {
-    const double raw = device_.analog_output(tank.output);
-    const double u = tank.scenario.actuator.clamp(raw / kStepsPerUnit);
+    double u = tank.scenario.actuator.clamp(device_.analog_output(tank.output) / kStepsPerUnit);
+    if (tank.station != nullptr) {
+      const StationOutputs outputs = read_station_outputs(tank);
+      changed = outputs.running_changed || changed;
+      u = outputs.speed;
+    }
     if (u == tank.input) continue;
     const double floor = tank.scenario.actuator.effective_floor();
     const bool stops = tank.input > floor && u <= floor;

@@ -628,5 +628,31 @@ TEST(PlantEmulator, ScheduledDisturbancesApplyAtTheirTime) {
   EXPECT_LT(e.level(), 215.0);
 }
 
+// Two pumps of one pit on analog outputs 1 and 2: each moves the level by its own capacity,
+// and a pump_fault event stops the pump and closes its fault contact (input bit 4 + i).
+TEST(PlantEmulator, AStationsPumpsRunFromTheirOwnOutputsAndATripClosesTheirContact) {
+  const Scenario s = parse_scenario(
+      "name: two pumps\nduration: 100\nduty: empty\nactuator: {min: 0, max: 10}\n"
+      "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+      "plant: {model: first-order, T: 2, k: 8.09, z: 265, y0: 255}\n"
+      "station: {pumps: [{name: P1}, {name: P2, capacity: 0.5}]}\n"
+      "events: [{t: 50, pump_fault: P1}]\n",
+      "two-pumps.yaml");
+  PlantEmulator e(s, {});
+  start_operational(e, 0.0);
+  (void)send(e, 0.0, rpdo2({0, 10000, 0, 0}));  // P2 alone
+  (void)run_until(e, 20.0);
+  EXPECT_EQ(e.input(), 10.0);
+  EXPECT_NEAR(e.level(), 265.0 - 8.09 * 0.5 * 10.0, 0.01);
+  (void)send(e, 20.0, rpdo2({8000, 8000, 0, 0}));  // both at 8 V: 1.5 pumps' worth
+  (void)run_until(e, 49.9);
+  EXPECT_NEAR(e.level(), 265.0 - 8.09 * 1.5 * 8.0, 0.01);
+  EXPECT_EQ(e.device().digital_inputs() & 0x30, 0);
+  (void)run_until(e, 90.0);
+  EXPECT_EQ(e.device().digital_inputs() & 0x30, 0x10) << "P1's fault contact";
+  EXPECT_NEAR(e.level(), 265.0 - 8.09 * 0.5 * 8.0, 0.01) << "P1 moves nothing";
+  EXPECT_THROW(PlantEmulator(s, {.analog_output = 4}), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace abcd::sim

@@ -121,6 +121,9 @@ inline constexpr std::uint8_t kSecondUpperSwitch = 0x20;
 // drive runs) and the fault contact (1: the drive tripped).
 inline constexpr std::uint8_t kDriveRunning = 0x40;
 inline constexpr std::uint8_t kDriveFault = 0x80;
+// A station's pumps' fault contacts (abcd-plant with a station scenario): pump i at bit 4 + i,
+// where a second tank's switches would be (1: the pump tripped).
+inline constexpr unsigned kStationPumpFaultFirstBit = 4;
 }  // namespace cia401_input
 // The digital outputs (0x6200 sub 1, RPDO1 byte 0) as abcd-plant wires them: bit 0 the drive's
 // run-enable (abcd-plant --run-enable).

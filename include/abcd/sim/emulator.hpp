@@ -16,6 +16,7 @@
 #include "abcd/can/layout.hpp"
 #include "abcd/canopen/cia401_device.hpp"
 #include "abcd/plant/power.hpp"
+#include "abcd/plant/station.hpp"
 #include "abcd/plant/switches.hpp"
 #include "abcd/protocol/frames.hpp"
 #include "abcd/sim/scenario.hpp"
@@ -24,7 +25,10 @@ namespace abcd::sim {
 
 struct EmulatorOptions {
   unsigned node_id = 1;
-  unsigned analog_output = 1;  // the module's output (1..4, 0x6411 sub) that drives the pump
+  // The module's output (1..4, 0x6411 sub) that drives the pump; a station scenario's pumps
+  // are on it and the outputs after it, their fault contacts on digital inputs bit 4 + i
+  // (cia401_input::kStationPumpFaultFirstBit).
+  unsigned analog_output = 1;
   // Plant seconds per second of the bus: the module's timers (event timer, deadline,
   // heartbeat, SDO timeout) run on the bus's clock, as the master that set them expects.
   double speed = 1.0;
@@ -122,6 +126,11 @@ class PlantEmulator {
     std::uint8_t upper_bit;
     std::size_t next_event = 0;
     double input = 0.0;
+    // A station's pumps: which run (their outputs above the actuator's minimum; they share
+    // the highest as their speed), and which tripped (a pump_fault event).
+    plant::StationPlant* station = nullptr;
+    std::uint32_t running = 0;
+    std::uint32_t tripped = 0;
   };
   struct Due {
     Seconds crossing_at = kNever;
@@ -139,6 +148,16 @@ class PlantEmulator {
   [[nodiscard]] double moving_input(const Tank& tank) const;
   void step(Seconds dt);
   void apply_due(Tank& tank, const Due& due);
+  // A scenario event's pump_fault or pump_repaired: the pump moves nothing and its fault
+  // contact closes, or both are undone.
+  static void apply_pump_event(Tank& tank, const ScheduledChange& change);
+  // The station tank's pumps from their outputs: which run, and the speed they share (the
+  // highest output); whether which run changed.
+  struct StationOutputs {
+    double speed = 0.0;
+    bool running_changed = false;
+  };
+  [[nodiscard]] StationOutputs read_station_outputs(Tank& tank) const;
   [[nodiscard]] std::uint8_t inputs() const;
   [[nodiscard]] TankSample sample(std::size_t tank) const;
   [[nodiscard]] Seconds bus_time(Seconds t) const { return t / options_.speed; }
