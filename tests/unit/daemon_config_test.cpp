@@ -550,7 +550,7 @@ TEST(DaemonConfig, AStationsPumpsFollowTheFirstOnTheModulesOutputs) {
   const LoopConfig& loop = c.loops[0];
   ASSERT_EQ(loop.pumps.size(), 3U);
   EXPECT_EQ(loop.canopen->analog_output, 2U);
-  EXPECT_EQ(loop.pumps[1].analog_output, 3U);  // the next after the one before's default
+  EXPECT_EQ(loop.pumps[1].analog_output, 3U);  // the first pump's plus its place
   EXPECT_EQ(loop.pumps[2].output.start_bit, 0U);
   EXPECT_EQ(loop.pumps[0].output, loop.pump);
   EXPECT_EQ(loop.pumps[1].output.id, 0x303U);

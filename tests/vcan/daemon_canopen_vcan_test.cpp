@@ -586,6 +586,84 @@ TEST_F(DaemonCanopenOnVcan, TwoLoopsOnOneModuleShareOneEightByteRpdo) {
   (void)expect_valid_canopen(bus_frames, 1);
 }
 
+// A lift-station pit with two pumps on one module's analog outputs 1 and 2, their fault
+// contacts on inputs 4 and 5; the duty pump trips 40 s in.
+TEST_F(DaemonCanopenOnVcan, AStationsDutyPumpThatTripsHandsOverToTheOtherWithinASecond) {
+  const auto scenario =
+      write("pit.yaml",
+            "name: two-pump pit\nduration: 600\nduty: empty\nactuator: {min: 0, max: 10}\n"
+            "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+            "plant: {model: first-order, T: 2.7, k: 8.09, z: 265, y0: 240}\n"
+            "station: {pumps: [{name: P1}, {name: P2, capacity: 0.8}]}\n"
+            "events: [{t: 40, pump_fault: P1}]\n");
+  const auto config = write(
+      "abcd.yaml", "interface: " + bus() +
+                       "\nstate: {enabled: false}\nloops:\n  - name: pit\n    node_id: 1\n"
+                       "    duty: empty\n    safe_output: 5\n    station:\n"
+                       "      alternation: none\n      pumps:\n"
+                       "        - {name: P1, fault: {bit: 4}}\n        - {name: P2, fault: {bit: "
+                       "5}}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("station.pcap"));
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child abcd(daemon(config, log));
+  (void)bus_frames.run(65s);
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  const auto& frames = bus_frames.frames();
+  const auto channel = [](const can::Frame& f, std::size_t c) {
+    return (f.data[2 * c] | (f.data[2 * c + 1] << 8U)) / 1000.0;
+  };
+  const auto is_pumps = [](const can::Frame& f) { return f.id == 0x301 && !f.extended; };
+  std::optional<double> tripped_at;
+  for (const Seen& s : frames) {
+    if (s.frame.id == 0x181 && !s.frame.extended && (s.frame.data[0] & 0x10U) != 0) {
+      tripped_at = s.t;
+      break;
+    }
+  }
+  ASSERT_TRUE(tripped_at.has_value()) << "P1's fault contact never closed\n" << slurp(log);
+  std::optional<double> handed_over_at;
+  int p1_before = 0;
+  int p2_before = 0;
+  int p1_after = 0;
+  int initializing_after = 0;
+  for (const Seen& s : frames) {
+    const can::Frame& f = s.frame;
+    if (is_pumps(f) && s.t < *tripped_at) {
+      p1_before += channel(f, 0) > 0.0 ? 1 : 0;
+      p2_before += channel(f, 1) > 0.0 ? 1 : 0;
+    }
+    if (is_pumps(f) && s.t >= *tripped_at && !handed_over_at && channel(f, 0) == 0.0 &&
+        channel(f, 1) > 0.0) {
+      handed_over_at = s.t;
+    }
+    if (is_pumps(f) && handed_over_at && s.t > *handed_over_at) {
+      p1_after += channel(f, 0) > 0.0 ? 1 : 0;
+    }
+    const auto phase = daemon::frames::status_phase(0);
+    if (handed_over_at && s.t > *handed_over_at && phase.matches(f) &&
+        *can::decode(phase, f.payload()) == 0) {
+      ++initializing_after;
+    }
+  }
+  ASSERT_TRUE(handed_over_at.has_value()) << slurp(log);
+  std::printf("two-pump pit: P1 ran in %d pump frames before its trip, P2 in %d; P2 had the "
+              "duty %.3f s after P1's fault contact closed; phase %d at the end\n",
+              p1_before, p2_before, *handed_over_at - *tripped_at,
+              bus_frames.phase(0).value_or(-1));
+  EXPECT_GT(p1_before, 100);
+  EXPECT_EQ(p2_before, 0) << "the standby pump stood by";
+  EXPECT_LT(*handed_over_at - *tripped_at, 1.0);
+  EXPECT_EQ(p1_after, 0) << "latched until clear-fault";
+  EXPECT_EQ(initializing_after, 0) << "no learning from nothing after the change of pump";
+  EXPECT_EQ(bus_frames.phase(0), kConstant);
+  const std::string journal = slurp(log);
+  EXPECT_NE(journal.find("pump P1 faulted"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("pump P2 takes the duty from P1 (failover)"), std::string::npos)
+      << journal;
+  (void)expect_valid_canopen(bus_frames, 1);
+}
+
 }  // namespace
 }  // namespace abcd
 
