@@ -327,13 +327,32 @@ bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
     default:
       break;
   }
+  if (page >= frames::page::kStationPumpBase &&
+      page < frames::page::kStationPumpBase + protocol::kStationPumpPages) {
+    const auto bit = [&](const protocol::Field& field) {
+      return can::decode(frames::counters_pump_bit(index, field), frame.payload()).value_or(0.0) !=
+             0.0;
+    };
+    namespace field = protocol::counters;
+    const std::size_t pump = page - frames::page::kStationPumpBase;
+    c.pumps.at(pump) = StationPumpCounters{*seconds, *value, bit(field::kPumpDuty),
+                                           bit(field::kPumpAssist), bit(field::kPumpFaulted)};
+    // A station's round ends with its last pump's page.
+    if (pump + 1 >= c.station_pumps) {
+      c.station_pumps = pump + 1;
+      counters_dirty_[i] = true;
+    }
+    return false;
+  }
   if (page < frames::page::kPhaseBase ||
       page >= frames::page::kPhaseBase + daemon::kStatusPhaseCount) {
     return false;  // a page this bridge does not know (a later abcd's)
   }
   c.in_phase_s[page - frames::page::kPhaseBase] = *seconds;
   // The last page of the round: the whole set is as recent as one round.
-  if (page == frames::page::kPhaseBase + daemon::kStatusPhaseCount - 1) counters_dirty_[i] = true;
+  if (page == frames::page::kPhaseBase + daemon::kStatusPhaseCount - 1 && c.station_pumps == 0) {
+    counters_dirty_[i] = true;
+  }
   return false;
 }
 
@@ -524,6 +543,17 @@ MqttMessage Bridge::counters_message(std::size_t loop, Seconds t) const {
   counters["time_in_phase_h"] = std::move(phases);
   counters["fail_safe_h"] =
       hours(c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)]);
+  // A station's pumps, in the station's order, as far as their pages have come.
+  json pumps = json::array();
+  for (const auto& pump : c.pumps) {
+    if (!pump) break;
+    pumps.push_back({{"run_h", pump->run_s / 3600.0},
+                     {"starts", pump->starts},
+                     {"duty", pump->duty},
+                     {"assist", pump->assist},
+                     {"faulted", pump->faulted}});
+  }
+  if (!pumps.empty()) counters["pumps"] = std::move(pumps);
   return {loop_topic(loop) + "/counters", counters.dump(), true};
 }
 

@@ -185,7 +185,7 @@ void PumpStation::account(Seconds t) {
   const Seconds dt = t - last_t_;
   last_t_ = std::max(last_t_, t);
   if (!(dt > 0.0)) return;
-  const std::uint32_t bits = running();
+  const std::uint32_t bits = ran_ ? *ran_ : running();
   for (std::size_t i = 0; i < pumps_.size(); ++i) {
     if ((bits & (1U << i)) != 0) pumps_[i].run_time += dt;
   }
@@ -203,7 +203,10 @@ void PumpStation::after_call(Seconds t) {
       give_duty(t, *next);
     }
   }
-  const std::uint32_t bits = running();
+  if (!ran_) count_running(t, running());
+}
+
+void PumpStation::count_running(Seconds t, std::uint32_t bits) {
   for (std::size_t i = 0; i < pumps_.size(); ++i) {
     const bool on = (bits & (1U << i)) != 0;
     if (on && !pumps_[i].running) {
@@ -213,6 +216,12 @@ void PumpStation::after_call(Seconds t) {
     if (!on && pumps_[i].running) pumps_[i].idle_since = t;
     pumps_[i].running = on;
   }
+}
+
+void PumpStation::pumps_ran(Seconds t, std::uint32_t running) {
+  account(t);
+  ran_ = running;
+  count_running(t, running);
 }
 
 // A standby pump, healthy and standing.

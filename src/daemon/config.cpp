@@ -584,8 +584,8 @@ CanopenConfig pump_node(const CanopenConfig& loop_node, unsigned output, bool co
   c.analog_output = output;
   if (c.eds.empty()) return c;
   try {
-    c.module = canopen::cia401_module(canopen::Eds::load(eds_path(entry.source(), c.eds)), c.node,
-                                      output);
+    c.module =
+        canopen::cia401_module(canopen::Eds::load(eds_path(entry.source(), c.eds)), c.node, output);
   } catch (const canopen::EdsError& e) {
     throw entry.error("analog_output", e.what());
   }
@@ -681,8 +681,9 @@ void read_station(YamlMap& loop_map, LoopConfig& loop) {
   }
   control::StationParams station = config::read_station_rules(map);
   auto entries = map.sequence_of_maps("pumps");
-  if (entries.size() < 2) {
-    throw map.error("pumps", "a station has two or more pumps (one pump is the loop's own)");
+  if (entries.size() < 2 || entries.size() > protocol::kStationPumpPages) {
+    throw map.error("pumps", "a station has 2 to " + std::to_string(protocol::kStationPumpPages) +
+                                 " pumps (one pump is the loop's own)");
   }
   for (std::size_t i = 0; i < entries.size(); ++i) {
     YamlMap& entry = entries[i];
@@ -757,8 +758,9 @@ LoopConfig read_loop(YamlMap map, unsigned index) {
     const double raw_max = std::ldexp(1.0, static_cast<int>(std::min(pump.length, 60U))) - 1.0;
     const double hi = pump.offset + raw_max * pump.factor;
     if (!pump.is_signed && (p.actuator.min < lo - 1e-9 || p.actuator.max > hi + 1e-9)) {
-      throw actuator.error_here("the pump signal " + pump.name + " cannot carry this range (it holds " +
-                                std::to_string(lo) + " .. " + std::to_string(hi) + ")");
+      throw actuator.error_here("the pump signal " + pump.name +
+                                " cannot carry this range (it holds " + std::to_string(lo) +
+                                " .. " + std::to_string(hi) + ")");
     }
     pump.min = std::max(pump.min, p.actuator.min);
     pump.max = std::min(pump.max, p.actuator.max);
@@ -1227,9 +1229,9 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
       for (std::size_t mine = 0; mine < loop.params.pump_count(); ++mine) {
         for (std::size_t theirs = 0; theirs < other.params.pump_count(); ++theirs) {
           if (overlap(loop.pump_signal(mine), other.pump_signal(theirs))) {
-            throw config::ConfigError(source, line, path,
-                                      "writes the same pump signal as loop '" +
-                                          other.params.name + "'");
+            throw config::ConfigError(
+                source, line, path,
+                "writes the same pump signal as loop '" + other.params.name + "'");
           }
         }
       }

@@ -1,5 +1,6 @@
 #include "abcd/daemon/frames.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "abcd/can/layout.hpp"
@@ -63,9 +64,15 @@ can::Signal diagnosis(unsigned i) {
 can::Signal drive(unsigned i) {
   return can::layout::signal(protocol::kAbcdAlarm, protocol::alarm_frame::kDrive, i);
 }
-std::uint8_t counters_page_at(std::size_t n) {
-  const auto k = static_cast<std::uint8_t>(n % kCounterPages);
-  return k < 3 ? k : static_cast<std::uint8_t>(page::kPhaseBase + k - 3);
+std::uint8_t counters_page_at(std::size_t n, std::size_t station_pumps) {
+  const std::size_t pumps = std::min(station_pumps, protocol::kStationPumpPages);
+  const std::size_t k = n % (kCounterPages + pumps);
+  if (k < 3) return static_cast<std::uint8_t>(k);
+  if (k < kCounterPages) return static_cast<std::uint8_t>(page::kPhaseBase + k - 3);
+  return static_cast<std::uint8_t>(page::kStationPumpBase + k - kCounterPages);
+}
+can::Signal counters_pump_bit(unsigned i, const protocol::Field& field) {
+  return counters(field, i);
 }
 can::Signal counters_page(unsigned i) {
   return counters(protocol::counters::kPage, i);
@@ -82,6 +89,10 @@ can::Signal counters_value(unsigned i, std::uint8_t page) {
     case page::kLearning:
       return counters(protocol::counters::kStartsRefused, i);
     default:
+      if (page >= page::kStationPumpBase &&
+          page < page::kStationPumpBase + protocol::kStationPumpPages) {
+        return counters(protocol::counters::kPumpStarts, i);
+      }
       return counters(protocol::counters::kUnused, i);
   }
 }

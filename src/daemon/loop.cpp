@@ -704,6 +704,13 @@ void Loop::update_output(Seconds t) {
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
   control_.adaptive.applied_output(t, next);
+  if (control_.station) {
+    std::uint32_t ran = 0;
+    for (std::size_t i = 0; i < control_.station->pumps().size(); ++i) {
+      if (pump_on(pump_output(i), params_.actuator)) ran |= 1U << i;
+    }
+    control_.station->pumps_ran(t, ran);
+  }
   last_output_update_ = t;
   track_run_feedback(t);
   counted_phase_ = status().phase;

@@ -831,7 +831,8 @@ can::Frame LoopSet::status_frame(const RunningLoop& loop) {
 
 can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
   const unsigned index = loop.config.index;
-  const std::uint8_t page = frames::counters_page_at(loop.schedule.counters_sent);
+  const std::uint8_t page =
+      frames::counters_page_at(loop.schedule.counters_sent, loop.config.pumps.size());
   const RunCounters& c = loop.logic.counters();
   const can::Signal value_signal = frames::counters_value(index, page);
   double seconds = 0.0;
@@ -853,7 +854,8 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
       value = static_cast<double>(c.starts_refused);
       break;
     default:
-      seconds = c.in_phase[page - frames::page::kPhaseBase];
+      if (page < frames::page::kStationPumpBase)
+        seconds = c.in_phase[page - frames::page::kPhaseBase];
       break;
   }
   can::Frame f;
@@ -861,6 +863,19 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
   f.extended = true;
   f.length = 8;
   can::encode(frames::counters_page(index), page, f.payload());
+  if (page >= frames::page::kStationPumpBase) {
+    const std::size_t pump = page - frames::page::kStationPumpBase;
+    const control::PumpStation& station = *loop.logic.station();
+    const control::PumpRecord& record = station.pumps().at(pump);
+    seconds = record.run_time;
+    value = static_cast<double>(record.starts);
+    namespace field = protocol::counters;
+    for (const auto& [bit, on] : {std::pair{field::kPumpDuty, station.duty_pump() == pump},
+                                  std::pair{field::kPumpAssist, station.assist_pump() == pump},
+                                  std::pair{field::kPumpFaulted, record.faulted}}) {
+      can::encode(frames::counters_pump_bit(index, bit), on ? 1.0 : 0.0, f.payload());
+    }
+  }
   // Whole seconds, rounded down: a counter never shows more than was counted.
   can::encode(frames::counters_seconds(index), std::floor(seconds), f.payload());
   can::encode(value_signal, value, f.payload());

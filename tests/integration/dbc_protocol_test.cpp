@@ -184,6 +184,15 @@ std::vector<ExpectedSignal> counter_signals() {
                        "m" + std::to_string(page::kPhaseBase + static_cast<unsigned>(phase.value)),
                        counters::kSeconds});
   }
+  for (unsigned p = 0; p < kStationPumpPages; ++p) {
+    const std::string name = std::string(counters::kStationPumpPrefix) + std::to_string(p + 1);
+    const std::string mux = "m" + std::to_string(page::kStationPumpBase + p);
+    signals.push_back({name + std::string(counters::kStationPumpRunTime), mux, counters::kSeconds});
+    for (const Field& field : {counters::kPumpStarts, counters::kPumpDuty, counters::kPumpAssist,
+                               counters::kPumpFaulted}) {
+      signals.push_back({name + std::string(field.name), mux, field});
+    }
+  }
   return signals;
 }
 
@@ -344,15 +353,17 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
   }
   // AbcdCounters: one encoding per page, each with the signals its multiplexor value selects.
   std::vector<std::vector<Encoding>> pages;
-  for (std::size_t k = 0; k < kCounterPages; ++k) {
-    const std::uint8_t page = frames::counters_page_at(k);
+  for (std::size_t k = 0; k < kCounterPages + kStationPumpPages; ++k) {
+    const std::uint8_t page = frames::counters_page_at(k, kStationPumpPages);
     std::vector<Encoding> signals = {{"Page", frames::counters_page(n), page}};
     const std::string mux = "m" + std::to_string(page);
     for (const ExpectedSignal& s : e.signals) {
       if (s.mux != mux) continue;
+      const bool pump_bit = s.field.length == 1;
       signals.push_back({s.name, s.field.start_bit == counters::kSeconds.start_bit
                                      ? frames::counters_seconds(n)
-                                     : frames::counters_value(n, page)});
+                                 : pump_bit ? frames::counters_pump_bit(n, s.field)
+                                            : frames::counters_value(n, page)});
     }
     pages.push_back(signals);
   }

@@ -753,5 +753,48 @@ TEST(Bridge, TheDaemonsRunCountersArriveInTheCountersTopicOncePerRound) {
   EXPECT_EQ(r[sump + registers::kTimeConstant], 65535);
 }
 
+// A station's pumps each have a page of AbcdCounters: the bridge gives them in the counters
+// topic, in the station's order, with the duty and the fault.
+TEST(Bridge, AStationsPumpsArriveInTheCountersTopicWithTheirDutyAndFault) {
+  daemon::LoopSet service(daemon::parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2, "
+      "station: {pumps: [{name: P1}, {name: P2}]}}\n",
+      "abcd.yaml"));
+  Bridge bridge(two_loops(false));
+  service.start(0.0);
+  can::Frame manual;
+  manual.id = frames::command(1).id;
+  manual.extended = true;
+  manual.length = 3;
+  can::encode(frames::command(1), static_cast<double>(daemon::Command::kManual), manual.data);
+  can::encode(frames::manual_speed(1), 5.0, manual.data);
+  std::vector<json> published;
+  for (int step = 0; step <= 800; ++step) {
+    const Seconds t = 0.1 * step;
+    if (step == 10) service.on_frame(t, manual);
+    service.on_tick(t);
+    for (const can::Frame& f : service.outgoing()) (void)bridge.on_frame(t, f);
+    service.clear_outgoing();
+    for (const auto& m : bridge.take_changes(t)) {
+      if (m.topic == "abcd/sump/counters") published.push_back(json::parse(m.payload));
+    }
+  }
+  // 17 pages a round: the station's two after the phases.
+  ASSERT_GE(published.size(), 3U);
+  const json& pumps = published.back()["pumps"];
+  ASSERT_EQ(pumps.size(), 2U) << published.back().dump();
+  EXPECT_EQ(pumps[0]["duty"], true);
+  EXPECT_EQ(pumps[1]["duty"], false);
+  EXPECT_EQ(pumps[0]["starts"], 1);  // manual 5 V runs the duty pump alone
+  EXPECT_EQ(pumps[1]["starts"], 0);
+  EXPECT_EQ(pumps[0]["faulted"], false);
+  const double run_s = 3600.0 * pumps[0]["run_h"].get<double>();
+  const control::PumpRecord& p1 = service.loop(1).station()->pumps()[0];
+  EXPECT_LE(run_s, p1.run_time);
+  EXPECT_GE(run_s, p1.run_time - 18.0);  // sent at most a round (17 s) before the end
+  EXPECT_GT(run_s, 40.0);
+  EXPECT_EQ(pumps[1]["run_h"], 0.0);
+}
+
 }  // namespace
 }  // namespace abcd::bridge

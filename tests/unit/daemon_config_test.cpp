@@ -516,7 +516,7 @@ TEST(DaemonConfig, AStationNamesWhatIsWrongWithAPump) {
     return error_of("interface: can0\nloops:\n  - {node_id: 1, duty: empty, station: " + s + "}\n");
   };
   EXPECT_EQ(station("{pumps: [{name: P1}]}"),
-            "abcd.yaml:3: loops[0].station.pumps: a station has two or more pumps (one pump is "
+            "abcd.yaml:3: loops[0].station.pumps: a station has 2 to 4 pumps (one pump is "
             "the loop's own)");
   EXPECT_EQ(station("{pumps: [{name: P1, signal: {id: 0x301}}, {name: P2}]}"),
             "abcd.yaml:3: loops[0].station.pumps[0].signal: a pump on the loop's node is named "

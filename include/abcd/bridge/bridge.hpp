@@ -164,6 +164,16 @@ struct LoopReport {
 };
 
 // AbcdCounters as last received, each page's values empty until it arrived.
+// A station pump's page of AbcdCounters as last received.
+struct StationPumpCounters {
+  double run_s = 0.0;
+  double starts = 0.0;
+  bool duty = false;
+  bool assist = false;
+  bool faulted = false;
+  friend bool operator==(const StationPumpCounters&, const StationPumpCounters&) = default;
+};
+
 struct LoopCounters {
   std::optional<double> pump_run_s;
   std::optional<double> pump_starts;
@@ -172,6 +182,8 @@ struct LoopCounters {
   std::optional<double> learned_ago_s;  // as the daemon sent it, at learned_page_at
   Seconds learned_page_at = 0.0;
   std::array<std::optional<double>, daemon::kStatusPhaseCount> in_phase_s;
+  std::array<std::optional<StationPumpCounters>, protocol::kStationPumpPages> pumps;
+  std::size_t station_pumps = 0;  // the pump pages seen: a round ends with the last
   friend bool operator==(const LoopCounters&, const LoopCounters&) = default;
 };
 

@@ -120,6 +120,11 @@ class PumpStation final : public Controller {
   // faulted pump is taken out at once and latched; false clears the latch.
   void set_pump_fault(Seconds t, std::size_t pump, bool faulted);
 
+  // What the pumps actually got from then on (bit i: pump i runs), where that is not always
+  // output() (a daemon's pump protection, manual and fail-safe outputs): their run times,
+  // starts and idle times count it from the first call on, instead of running().
+  void pumps_ran(Seconds t, std::uint32_t running);
+
   // Bit i: pump i runs at output().
   [[nodiscard]] std::uint32_t running() const;
   [[nodiscard]] std::size_t duty_pump() const { return duty_; }
@@ -137,6 +142,7 @@ class PumpStation final : public Controller {
  private:
   void after_call(Seconds t);
   void account(Seconds t);
+  void count_running(Seconds t, std::uint32_t bits);
   void record_learned();
   void update_assist(Seconds t);
   void start_assist(Seconds t, std::size_t pump);
@@ -183,6 +189,7 @@ class PumpStation final : public Controller {
   Seconds exercise_until_ = kNever;
   std::size_t exercise_return_ = 0;
   std::uint64_t first_duties_ = 0;
+  std::optional<std::uint32_t> ran_;  // pumps_ran()'s, once called
 };
 
 // A station with a lead of its own (the simulator's): movable, the lead staying where it is.

@@ -67,13 +67,16 @@ using protocol::kAlarmBase;
 using protocol::kCountersBase;
 namespace page = protocol::page;
 using protocol::kCounterPages;
-// The page that comes `n`th in the rotation.
-[[nodiscard]] std::uint8_t counters_page_at(std::size_t n);
+// The page that comes `n`th in the rotation of a loop with `station_pumps` station pumps
+// (0: one pump); a station's pump pages come after the phase pages.
+[[nodiscard]] std::uint8_t counters_page_at(std::size_t n, std::size_t station_pumps = 0);
+// A station pump page's state bits: protocol::counters::kPumpDuty, kPumpAssist, kPumpFaulted.
+[[nodiscard]] can::Signal counters_pump_bit(unsigned index, const protocol::Field& field);
 [[nodiscard]] can::Signal counters_page(unsigned index);
 [[nodiscard]] can::Signal counters_seconds(unsigned index);
 // Bytes 5-7 of `page`: Starts, TimeConstant (0.01 s; its maximum: no model, or an
-// integrating one), StartsRefused; nothing on the phase pages. counters_seconds()'s maximum
-// on the learning page: no model.
+// integrating one), StartsRefused; nothing on the phase pages; a station pump's 20-bit
+// starts on its page. counters_seconds()'s maximum on the learning page: no model.
 [[nodiscard]] can::Signal counters_value(unsigned index, std::uint8_t page);
 
 // AbcdFlows, one page per AbcdStatus (docs/can-protocol.md): `field` one of

@@ -111,12 +111,21 @@ inline constexpr Field kStarts = field("Starts", 40, 24);                    // 
 inline constexpr Field kTimeConstant = field("TimeConstant", 40, 24, 0.01);  // page kEnergy
 inline constexpr Field kStartsRefused = field("StartsRefused", 40, 24);      // page kLearning
 inline constexpr Field kUnused = field("Unused", 40, 24);                    // the phase pages
+// A station pump's page (kStationPumpBase + pump): its starts and its state in bytes 5-7.
+inline constexpr Field kPumpStarts = field("Starts", 40, 20);
+inline constexpr Field kPumpDuty = field("Duty", 60, 1);
+inline constexpr Field kPumpAssist = field("Assist", 61, 1);
+inline constexpr Field kPumpFaulted = field("Faulted", 62, 1);  // latched until clear-fault
 // The DBC's names of kSeconds on the first pages; on page kPhaseBase + p it is "TimeIn"
 // and phase p's name in CamelCase.
 inline constexpr std::string_view kPumpRunTime = "PumpRunTime";
 inline constexpr std::string_view kFullSpeedEquivalent = "FullSpeedEquivalent";
 inline constexpr std::string_view kLearnedAgo = "LearnedAgo";
 inline constexpr std::string_view kTimeInPrefix = "TimeIn";
+// On page kStationPumpBase + p the signals are "Pump" p + 1 and the field's name (kSeconds:
+// "RunTime").
+inline constexpr std::string_view kStationPumpPrefix = "Pump";
+inline constexpr std::string_view kStationPumpRunTime = "RunTime";
 }  // namespace counters
 
 // One page per AbcdStatus: the page in byte 0 (protocol::flow_page), the flags in byte 1

@@ -185,8 +185,12 @@ inline constexpr std::uint8_t kPump = 0;        // pump run time; pump starts
 inline constexpr std::uint8_t kEnergy = 1;      // full-speed equivalent; time constant T
 inline constexpr std::uint8_t kLearning = 2;    // since the model was learned; starts refused
 inline constexpr std::uint8_t kPhaseBase = 16;  // + AbcdStatus.Phase: time in that phase
+// + a station's pump (0..kStationPumpPages - 1): its run time; its starts, duty, assist, fault
+inline constexpr std::uint8_t kStationPumpBase = 32;
 }  // namespace page
-inline constexpr std::size_t kCounterPages = 3 + kStatusPhaseCount;
+inline constexpr std::size_t kCounterPages = 3 + kStatusPhaseCount;  // a loop of one pump
+// A station's pumps each have a page after the phase pages, so a station has at most this many.
+inline constexpr std::size_t kStationPumpPages = 4;
 
 // AbcdFlows.Page: which two figures bytes 2-7 of the frame hold.
 namespace flow_page {
