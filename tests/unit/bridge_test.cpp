@@ -706,23 +706,25 @@ TEST(Bridge, DiscoveryOfEntitiesNoLongerConfiguredIsRetired) {
                   .empty());
 }
 
-// The daemon's AbcdCounters pages, as LoopSet sends them, decoded by the bridge.
-TEST(Bridge, TheDaemonsRunCountersArriveInTheCountersTopicOncePerRound) {
-  daemon::LoopSet service(daemon::parse_daemon_config(
-      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n",
-      "abcd.yaml"));
-  Bridge bridge(two_loops(false));
-  service.start(0.0);
+// AbcdCommand: loop `loop` to manual at `volts`.
+can::Frame manual_command(unsigned loop, double volts) {
   can::Frame manual;
-  manual.id = frames::command(1).id;
+  manual.id = frames::command(loop).id;
   manual.extended = true;
   manual.length = 3;
-  can::encode(frames::command(1), static_cast<double>(daemon::Command::kManual), manual.data);
-  can::encode(frames::manual_speed(1), 5.0, manual.data);  // half of the sump's 10
+  can::encode(frames::command(loop), static_cast<double>(daemon::Command::kManual), manual.data);
+  can::encode(frames::manual_speed(loop), volts, manual.data);
+  return manual;
+}
+
+// The daemon's frames through the bridge every 100 ms for `steps` steps, `command` at the
+// tenth: what the bridge published on abcd/sump/counters.
+std::vector<json> sump_counters(daemon::LoopSet& service, Bridge& bridge, const can::Frame& command,
+                                int steps) {
   std::vector<json> published;
-  for (int step = 0; step <= 600; ++step) {
+  for (int step = 0; step <= steps; ++step) {
     const Seconds t = 0.1 * step;
-    if (step == 10) service.on_frame(t, manual);
+    if (step == 10) service.on_frame(t, command);
     service.on_tick(t);
     for (const can::Frame& f : service.outgoing()) (void)bridge.on_frame(t, f);
     service.clear_outgoing();
@@ -730,6 +732,18 @@ TEST(Bridge, TheDaemonsRunCountersArriveInTheCountersTopicOncePerRound) {
       if (m.topic == "abcd/sump/counters") published.push_back(json::parse(m.payload));
     }
   }
+  return published;
+}
+
+// The daemon's AbcdCounters pages, as LoopSet sends them, decoded by the bridge.
+TEST(Bridge, TheDaemonsRunCountersArriveInTheCountersTopicOncePerRound) {
+  daemon::LoopSet service(daemon::parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2}\n",
+      "abcd.yaml"));
+  Bridge bridge(two_loops(false));
+  service.start(0.0);
+  const can::Frame manual = manual_command(1, 5.0);  // half of the sump's 10
+  const std::vector<json> published = sump_counters(service, bridge, manual, 600);
   // 60 s of AbcdStatus at 1 Hz, one page each, 15 pages a round.
   ASSERT_GE(published.size(), 3U);
   ASSERT_LE(published.size(), 4U);
@@ -762,23 +776,8 @@ TEST(Bridge, AStationsPumpsArriveInTheCountersTopicWithTheirDutyAndFault) {
       "abcd.yaml"));
   Bridge bridge(two_loops(false));
   service.start(0.0);
-  can::Frame manual;
-  manual.id = frames::command(1).id;
-  manual.extended = true;
-  manual.length = 3;
-  can::encode(frames::command(1), static_cast<double>(daemon::Command::kManual), manual.data);
-  can::encode(frames::manual_speed(1), 5.0, manual.data);
-  std::vector<json> published;
-  for (int step = 0; step <= 800; ++step) {
-    const Seconds t = 0.1 * step;
-    if (step == 10) service.on_frame(t, manual);
-    service.on_tick(t);
-    for (const can::Frame& f : service.outgoing()) (void)bridge.on_frame(t, f);
-    service.clear_outgoing();
-    for (const auto& m : bridge.take_changes(t)) {
-      if (m.topic == "abcd/sump/counters") published.push_back(json::parse(m.payload));
-    }
-  }
+  const can::Frame manual = manual_command(1, 5.0);
+  const std::vector<json> published = sump_counters(service, bridge, manual, 800);
   // 17 pages a round: the station's two after the phases.
   ASSERT_GE(published.size(), 3U);
   const json& pumps = published.back()["pumps"];

@@ -20,17 +20,21 @@ LoopParams params() {
   return p;
 }
 
+// The seed's switches at 217.5 and 247.5 mm, each with 2.5 mm of hysteresis.
+void follow_switches(double y, SwitchState& state) {
+  if (!state.lower && y > 220.0) state.lower = true;
+  if (state.lower && y < 215.0) state.lower = false;
+  if (!state.upper && y > 250.0) state.upper = true;
+  if (state.upper && y < 245.0) state.upper = false;
+}
+
 // Feeds the loop switch frames every 100 ms from an exact plant driven by the
 // loop's own output, until `until`.
 void run_plant(Loop& loop, plant::Plant& tank, SwitchState& state, Seconds& t, Seconds until) {
   // NOLINTNEXTLINE(clang-analyzer-security.FloatLoopCounter): until a time, not a step count
   for (; t < until; t += 0.1) {
     tank.advance(0.1, loop.output());
-    const double y = tank.level();
-    if (!state.lower && y > 220.0) state.lower = true;
-    if (state.lower && y < 215.0) state.lower = false;
-    if (!state.upper && y > 250.0) state.upper = true;
-    if (state.upper && y < 245.0) state.upper = false;
+    follow_switches(tank.level(), state);
     loop.on_tick(t);
     loop.on_switches(t, state);
     ASSERT_GE(loop.output(), 0.0);
@@ -332,11 +336,7 @@ struct TwoPumpPit {
       }
       pit.set_running(running);
       pit.advance(0.1, loop.output());
-      const double y = pit.level();
-      if (!state.lower && y > 220.0) state.lower = true;
-      if (state.lower && y < 215.0) state.lower = false;
-      if (!state.upper && y > 250.0) state.upper = true;
-      if (state.upper && y < 245.0) state.upper = false;
+      follow_switches(pit.level(), state);
       loop.on_tick(t);
       loop.on_switches(t, state);
       if (phases.empty() || phases.back() != loop.controller().phase()) {
