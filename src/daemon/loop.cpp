@@ -851,6 +851,14 @@ void Loop::append_summary(std::string& line) const {
                        named.bit == protocol::drive::kFaultInput;
     if (fault && (s.drive & named.bit) != 0) line.append(" ").append(named.name);
   }
+  if (!control_.station) return;
+  const control::PumpStation& station = *control_.station;
+  const auto& pumps = params_.station->pumps;
+  line.append(" duty ").append(pumps[station.duty_pump()].name);
+  if (station.assist_pump()) line.append("+").append(pumps[*station.assist_pump()].name);
+  for (std::size_t i = 0; i < pumps.size(); ++i) {
+    if (station.pumps()[i].faulted) line.append(" ").append(pumps[i].name).append("-FAULTED");
+  }
 }
 
 }  // namespace abcd::daemon

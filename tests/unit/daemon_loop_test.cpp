@@ -377,6 +377,9 @@ TEST(DaemonLoopStation, TheDutyPumpGetsTheOutputAndAFaultedOneHandsOverWithoutRe
   EXPECT_GT(plant.pit.level(), 215.0);
   EXPECT_LT(plant.pit.level(), 250.0);
 
+  std::string summary;
+  loop.append_summary(summary);
+  EXPECT_NE(summary.find(" duty P2 P1-FAULTED"), std::string::npos) << summary;
   // The contact opens: the fault stays latched until clear-fault.
   loop.on_pump_fault(plant.t, 0, false);
   EXPECT_TRUE(loop.station()->pumps()[0].faulted);
