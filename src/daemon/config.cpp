@@ -262,6 +262,7 @@ void read_pump_protection(YamlMap& map, LoopParams& p) {
   p.min_off_time = protection.number_or("min_off_time_s", 0.0, {0.0, 3600.0});
   p.min_run_time = protection.number_or("min_run_time_s", 0.0, {0.0, 3600.0});
   p.max_run_time = protection.number_or("max_run_time_s", 0.0, {0.0, 7.0 * 86400.0});
+  p.restart_delay = protection.number_or("restart_delay_s", 0.0, {0.0, 3600.0});
   protection.finish();
   YamlMap no_progress = map.map_or_empty("no_progress");
   p.no_progress.action = no_progress.enum_or("action", NoProgressAction::kLog);
@@ -1024,6 +1025,7 @@ void emit_loop(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "min_off_time_s" << YAML::Value << exact(p.min_off_time);
   out << YAML::Key << "min_run_time_s" << YAML::Value << exact(p.min_run_time);
   out << YAML::Key << "max_run_time_s" << YAML::Value << exact(p.max_run_time);
+  out << YAML::Key << "restart_delay_s" << YAML::Value << exact(p.restart_delay);
   out << YAML::EndMap;
   out << YAML::Key << "no_progress" << YAML::Value << YAML::Flow << YAML::BeginMap;
   out << YAML::Key << "action" << YAML::Value << name(p.no_progress.action);

@@ -215,6 +215,15 @@ void Loop::start_warm(Seconds t, const control::LearnedModel& model) {
   start(t);
 }
 
+void Loop::hold_first_start(Seconds t, Seconds until) {
+  first_start_at_ = until;
+  std::array<char, 96> text{};
+  const int n = std::snprintf(text.data(), text.size(),
+                              "the pump's first start waits %.1f s (restart_delay_s)", until - t);
+  if (n > 0) fault_messages_.emplace_back(text.data());
+  update_output(t);
+}
+
 void Loop::set_fault(std::uint8_t bit, bool present, std::string_view cause) {
   const bool was = (faults_ & bit) != 0;
   if (present == was) return;
@@ -670,7 +679,10 @@ void Loop::update_output(Seconds t) {
       !(mode_ == Mode::kAuto && (!controller_started_ || fail_safe()))) {
     wanted = applied_;
   }
-  if (starting) {
+  // Held after a start, the pump stays stopped, the safe output too.
+  const bool held = t < first_start_at_ && !forced;
+  if (held) wanted = stopped;
+  if (starting && !held) {
     while (!starts_.empty() && t - starts_.front() >= kHour) starts_.pop_front();
     const bool too_soon = t - stopped_since_ < params_.min_off_time;
     const bool too_many = params_.max_starts_per_hour > 0 &&
@@ -779,6 +791,7 @@ double Loop::safe_output() const {
 Seconds Loop::next_deadline() const {
   Seconds next = kNever;
   if (controller_started_) next = std::min(next, control_.driving().next_deadline());
+  if (first_start_at_ > last_output_update_) next = std::min(next, first_start_at_);
   if ((faults_ & fault::kSwitchTimeout) == 0) {
     next = std::min(next, last_switch_frame_ + params_.switch_timeout + 1e-3);
   } else if (!fail_safe()) {

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -159,6 +160,8 @@ void LoopSet::restart_schedule(RunningLoop& loop, Seconds t) {
 
 void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
                     const std::map<std::string, RunCounters>& counters, std::int64_t now_unix) {
+  std::mt19937_64 random(restart_seed_);
+  std::uniform_real_distribution<double> share(0.0, 1.0);
   for (RunningLoop& loop : loops_) {
     const auto kept = counters.find(loop.config.params.name);
     if (kept != counters.end()) loop.logic.restore_counters(kept->second);
@@ -176,6 +179,9 @@ void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
       loop.learned.current_since = t;
       const EntryAge age = entry_age(entry->second.learned_at, now_unix);
       if (age.seconds) loop.learned.learned_since = t - static_cast<Seconds>(*age.seconds);
+    }
+    if (loop.config.params.restart_delay > 0.0) {
+      loop.logic.hold_first_start(t, t + loop.config.params.restart_delay * share(random));
     }
     restart_schedule(loop, t);
     // Into the boot's plan, before the boot: a warm start's kept μ*.

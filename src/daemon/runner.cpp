@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <random>
 #include <system_error>
 
 #include "abcd/config/yaml_reader.hpp"
@@ -72,6 +73,7 @@ void Runner::read_state() {
     seams_.state = nullptr;
     store = nullptr;
   }
+  loops_->set_restart_seed(std::random_device{}());
   if (store == nullptr) {
     loops_->start(seams_.clock.now(), warm);
     return;

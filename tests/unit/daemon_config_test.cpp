@@ -165,7 +165,7 @@ loops:
     min_switch_interval_s: 0.4
     no_progress_factor: 12
     pump_protection: {max_starts_per_hour: 6, min_off_time_s: 30, min_run_time_s: 20,
-                      max_run_time_s: 600}
+                      max_run_time_s: 600, restart_delay_s: 45}
     no_progress: {action: stop, retry_after_s: 900, max_tries: 2}
     manual_timeout_s: 3600
     flows: {band_volume_m3: 2.5, pump_power_kw: 1.1, capacity_warning: {low: 0.7, high: 1.3},

@@ -310,6 +310,40 @@ TEST(DaemonLoop, ReportsFlowsFromItsModelAndKeepsThePumpedVolumeAcrossARestart) 
   EXPECT_DOUBLE_EQ(restarted.flows().pumped_bands(), pumped);
 }
 
+TEST(DaemonLoop, TheFirstStartAfterARestartWaitsItsHoldButAnAlarmFloatDoesNot) {
+  LoopParams p = params();
+  p.duty = Duty::kEmpty;
+  p.restart_delay = 30.0;
+  Loop loop(p);
+  loop.start(0.0);
+  EXPECT_EQ(loop.output(), 2.0);  // the safe output until the first switch frame
+  loop.hold_first_start(0.0, 12.5);
+  EXPECT_EQ(loop.output(), 0.0) << "held, the safe output waits too";
+  const auto messages = loop.take_fault_messages();
+  ASSERT_FALSE(messages.empty());
+  EXPECT_EQ(messages.back(), "the pump's first start waits 12.5 s (restart_delay_s)");
+  loop.on_switches(0.1, {true, true});  // a full pit: the controller wants the pump
+  EXPECT_EQ(loop.output(), 0.0);
+  EXPECT_LE(loop.next_deadline(), 12.5);
+  for (Seconds t = 0.2; t < 12.45; t += 0.1) {
+    loop.on_tick(t);
+    loop.on_switches(t, {true, true});
+    ASSERT_EQ(loop.output(), 0.0) << t;
+  }
+  loop.on_tick(12.5);
+  EXPECT_GT(loop.output(), 0.0);
+  EXPECT_EQ(loop.pump_starts(), 1U);
+  EXPECT_EQ(loop.starts_refused(), 0U) << "a hold is no refused start";
+
+  LoopParams with_float = p;
+  with_float.high_alarm = {true, 10.0};
+  Loop flooded(with_float);
+  flooded.start(0.0);
+  flooded.hold_first_start(0.0, 12.5);
+  flooded.on_switches(0.1, {true, true}, {true, std::nullopt});
+  EXPECT_EQ(flooded.output(), 10.0) << "the high float does not wait";
+}
+
 // A pit with two pumps, the second 20 % weaker; the plant's pumps run as the loop says.
 struct TwoPumpPit {
   TwoPumpPit()

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <optional>
+#include <set>
 
 #include "abcd/can/layout.hpp"
 #include "abcd/daemon/loop_set.hpp"
@@ -263,6 +264,28 @@ TEST(LoopSet, AReloadKeepsTheLatchedDiagnosisOrSendsItsClearing) {
   EXPECT_EQ(diagnosis_sent(other_diagnosis), 0.0) << "the clearing, once";
   other_diagnosis.on_tick(5.5);
   EXPECT_FALSE(diagnosis_sent(other_diagnosis));
+}
+
+TEST(LoopSet, EachStartDrawsItsOwnRestartDelayWithinTheConfiguredOne) {
+  const auto config = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: pit, node_id: 1, duty: empty, safe_output: 4, "
+      "pump_protection: {restart_delay_s: 30}}\n",
+      "abcd.yaml");
+  std::set<std::string> waits;
+  for (const std::uint64_t seed : {1U, 2U, 3U}) {
+    LoopSet service(config);
+    service.set_restart_seed(seed);
+    service.start(0.0);
+    EXPECT_EQ(service.loop(0).output(), 0.0) << "the safe output waits too";
+    for (const LogEvent& e : service.take_log()) {
+      if (e.message.find("first start waits") == std::string::npos) continue;
+      const double wait = std::stod(e.message.substr(e.message.find("waits ") + 6));
+      EXPECT_GE(wait, 0.0);
+      EXPECT_LE(wait, 30.0);
+      waits.insert(e.message);
+    }
+  }
+  EXPECT_EQ(waits.size(), 3U) << "three starts, three draws";
 }
 
 }  // namespace

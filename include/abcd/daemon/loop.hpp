@@ -124,7 +124,10 @@ struct LoopParams {
   // At the actuator's maximum without a break for this long is a no-progress verdict too,
   // model or not (0: no limit).
   Seconds max_run_time = 0.0;
-  Seconds min_run_time = 0.0;    // once started, the pump runs at least this long
+  Seconds min_run_time = 0.0;  // once started, the pump runs at least this long
+  // After abcd starts, the pump's first start waits a random time up to this (0: none), so
+  // that stations on one supply do not all start at its return; an alarm float does not wait.
+  Seconds restart_delay = 0.0;
   Seconds manual_timeout = 0.0;  // manual mode returns to auto after this long (0: never)
   AlarmFloat high_alarm;
   AlarmFloat low_alarm;
@@ -230,6 +233,8 @@ class Loop {
   // Like start(), but the controller begins from a model learned earlier (a reload, the
   // state file) instead of the full actuator range.
   void start_warm(Seconds t, const control::LearnedModel& model);
+  // The pump's first start waits until `until` (restart_delay's random share, after a start).
+  void hold_first_start(Seconds t, Seconds until);
   // A decoded switch frame (inversion already applied) that arrived at time t, with what
   // the alarm floats said in it (or last said, when their frames are others).
   void on_switches(Seconds t, SwitchState switches, AlarmFloats floats = {});
@@ -367,9 +372,10 @@ class Loop {
   StatusPhase counted_phase_ = StatusPhase::kFailSafe;                      // since counted_until_
   AlarmFloats floats_;
   Seconds manual_since_ = 0.0;
-  Seconds started_at_ = -kNever;  // the pump's last start
-  Seconds full_since_ = kNever;   // at the actuator's maximum without a break since
-  bool dry_stopped_ = false;      // the no-progress stop holds
+  Seconds started_at_ = -kNever;      // the pump's last start
+  Seconds first_start_at_ = -kNever;  // no start before (hold_first_start)
+  Seconds full_since_ = kNever;       // at the actuator's maximum without a break since
+  bool dry_stopped_ = false;          // the no-progress stop holds
   bool locked_out_ = false;
   std::uint8_t drive_latched_ = 0;  // protocol::drive::kTripped, kNoRunFeedback
   DriveContacts contacts_;

@@ -44,6 +44,9 @@ class LoopSet {
   // `now_unix` dates the entries, for AbcdCounters (0: unknown).
   void start(Seconds t, const std::map<std::string, LoopState>& warm = {},
              const std::map<std::string, RunCounters>& counters = {}, std::int64_t now_unix = 0);
+  // The random draws of the loops' restart delays (LoopParams::restart_delay) at start():
+  // the runner's from the system's entropy, a test's fixed.
+  void set_restart_seed(std::uint64_t seed) { restart_seed_ = seed; }
   // Starts in place of `previous` after a reload: a loop whose configuration did not change
   // continues as it was; one whose plant-shaping part (name, signals, actuator) did not
   // change starts warm from what it learned; the others start cold.
@@ -245,6 +248,7 @@ class LoopSet {
   std::vector<LogEvent> log_;
   std::optional<Seconds> reports_pending_at_;  // publish()'s time, until flush_reports()
   std::uint64_t rejected_ = 0;
+  std::uint64_t restart_seed_ = 0;
   bool bus_problem_ = false;
   bool unsaved_ = false;
 };
