@@ -57,6 +57,8 @@ control::StationParams read_station_rules(YamlMap& map, control::StationParams d
   p.assist_delay = map.number_or("assist_delay_s", p.assist_delay, Range::non_negative());
   p.exercise_after = map.number_or("exercise_after_h", p.exercise_after, Range::non_negative());
   p.exercise_for = map.number_or("exercise_s", p.exercise_for, Range::positive());
+  p.max_starts_per_hour =
+      static_cast<int>(map.integer_or("max_starts_per_hour", p.max_starts_per_hour, 0, 3600));
   return p;
 }
 

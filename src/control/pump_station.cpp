@@ -37,6 +37,9 @@ void StationParams::validate() const {
   if (!(exercise_after >= 0.0))
     throw std::invalid_argument("station.exercise_after_h must be >= 0");
   if (!(exercise_for > 0.0)) throw std::invalid_argument("station.exercise_s must be > 0");
+  if (max_starts_per_hour < 0) {
+    throw std::invalid_argument("station.max_starts_per_hour must be >= 0");
+  }
 }
 
 double pump_scale(const LearnedModel& model) {
@@ -203,7 +206,27 @@ void PumpStation::after_call(Seconds t) {
       give_duty(t, *next);
     }
   }
+  limit_starts(t);
   if (!ran_) count_running(t, running());
+}
+
+bool PumpStation::starts_left(std::size_t pump, Seconds t) {
+  std::deque<Seconds>& starts = pumps_[pump].recent_starts;
+  while (!starts.empty() && t - starts.front() >= kHour) starts.pop_front();
+  return static_cast<int>(starts.size()) < params_.max_starts_per_hour;
+}
+
+void PumpStation::limit_starts(Seconds t) {
+  if (params_.max_starts_per_hour <= 0 || !pump_on() || pumps_[duty_].running) return;
+  if (std::isfinite(exercise_until_) || starts_left(duty_, t)) return;
+  for (std::size_t k = 1; k < pumps_.size(); ++k) {
+    const std::size_t i = (duty_ + k) % pumps_.size();
+    if (pumps_[i].faulted || pumps_[i].running || !starts_left(i, t)) continue;
+    ++start_handovers_;
+    give_duty(t, i);
+    return;
+  }
+  ++starts_over_limit_;
 }
 
 void PumpStation::count_running(Seconds t, std::uint32_t bits) {
@@ -211,6 +234,7 @@ void PumpStation::count_running(Seconds t, std::uint32_t bits) {
     const bool on = (bits & (1U << i)) != 0;
     if (on && !pumps_[i].running) {
       ++pumps_[i].starts;
+      pumps_[i].recent_starts.push_back(t);
       if (i == duty_) ++duty_starts_;
     }
     if (!on && pumps_[i].running) pumps_[i].idle_since = t;

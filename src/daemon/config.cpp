@@ -936,6 +936,7 @@ void emit_station(YAML::Emitter& out, const LoopConfig& l) {
   out << YAML::Key << "assist_delay_s" << YAML::Value << exact(s.assist_delay);
   out << YAML::Key << "exercise_after_h" << YAML::Value << exact(s.exercise_after);
   out << YAML::Key << "exercise_s" << YAML::Value << exact(s.exercise_for);
+  out << YAML::Key << "max_starts_per_hour" << YAML::Value << s.max_starts_per_hour;
   out << YAML::Key << "pumps" << YAML::Value << YAML::BeginSeq;
   for (std::size_t i = 0; i < s.pumps.size(); ++i) {
     const PumpWiring& w = l.pumps.at(i);

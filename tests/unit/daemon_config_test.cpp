@@ -239,6 +239,7 @@ loops:
       assist_delay_s: 90
       exercise_after_h: 48
       exercise_s: 60
+      max_starts_per_hour: 8
       pumps:
         - {name: P1, analog_output: 2, min_effective: 1.5, fault: {bit: 6, invert: true}}
         - {name: P2, analog_output: 4, fault: {bit: 7}}

@@ -193,6 +193,28 @@ TEST(PumpStation, LeadLagAlternatesTheLeadEveryCycleAndAssistsOnceOnePumpIsSeenT
   EXPECT_NEAR(station.pumps()[1].run_time, 300.0, 1e-9);
 }
 
+TEST(PumpStation, APumpOutOfStartsHandsTheStartToOneWithStartsLeft) {
+  StationParams p = two_pumps(Alternation::kNone, 1.0);
+  p.max_starts_per_hour = 2;
+  auto owned = lead_lag(p);
+  PumpStation& station = owned.station();
+  station.start(0.0, kInBand);
+  // Five cycles of 10 minutes: p1 starts twice, then the hour's third start is p2's, ...
+  std::vector<std::size_t> started;
+  for (int cycle = 0; cycle < 5; ++cycle) {
+    const Seconds t = 600.0 * cycle;
+    station.on_switches(t + 100.0, kAbove);
+    started.push_back(station.running() == 0b01U ? 0U : 1U);
+    station.on_switches(t + 200.0, kBelow);
+  }
+  EXPECT_EQ(started, (std::vector<std::size_t>{0, 0, 1, 1, 1}));
+  EXPECT_EQ(station.start_handovers(), 1U);
+  // ... and with both out of starts the duty pump starts all the same: the level first.
+  EXPECT_EQ(station.starts_over_limit(), 1U);
+  EXPECT_EQ(station.pumps()[0].starts, 2U);
+  EXPECT_EQ(station.pumps()[1].starts, 3U);
+}
+
 TEST(PumpStation, AFaultedDutyPumpHandsOverAtOnceAndStaysOutUntilCleared) {
   auto owned_station = lead_lag(two_pumps(Alternation::kStarts, 1.0));
   PumpStation& station = owned_station.station();

@@ -21,9 +21,9 @@ namespace abcd::config {
                                                            control::AdaptiveParams defaults = {});
 
 // The `station` map's rules (alternation, alternate_every, assist_delay_s, exercise_after_h,
-// exercise_s) over `defaults`, shared by scenarios and the daemon; the pumps are the
-// caller's, whose entries say more (a scenario's the plant's truth, the daemon's the wiring).
-// The map is not finished.
+// exercise_s, max_starts_per_hour) over `defaults`, shared by scenarios and the daemon; the pumps
+// are the caller's, whose entries say more (a scenario's the plant's truth, the daemon's the
+// wiring). The map is not finished.
 [[nodiscard]] control::StationParams read_station_rules(YamlMap& map,
                                                         control::StationParams defaults = {});
 // A station pump entry's `name` and `min_effective`; the entry is not finished.

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -65,6 +66,10 @@ struct StationParams {
   // a change disturbs least, and hands it back (a standby pump that never runs seizes).
   double exercise_after = 0.0;
   Seconds exercise_for = 120.0;
+  // A pump that started this many times in the last hour (0: no limit) hands a start over to
+  // a healthy pump that has starts left; with none left, the duty pump starts all the same
+  // (the level comes first: the loop's own pump protection is the hard limit).
+  int max_starts_per_hour = 0;
 
   void validate() const;  // std::invalid_argument naming the field
   friend bool operator==(const StationParams&, const StationParams&) = default;
@@ -81,7 +86,8 @@ struct PumpRecord {
   bool running = false;
   std::uint64_t starts = 0;
   Seconds run_time = 0.0;
-  Seconds idle_since = 0.0;  // when it last stopped (or the start)
+  Seconds idle_since = 0.0;           // when it last stopped (or the start)
+  std::deque<Seconds> recent_starts;  // within the last hour, for max_starts_per_hour
 };
 
 // A model learned with one pump, as another pump sees the same plant (the top of this file).
@@ -136,6 +142,9 @@ class PumpStation final : public Controller {
   [[nodiscard]] std::uint64_t failovers() const { return failovers_; }
   [[nodiscard]] std::uint64_t assists() const { return assists_; }
   [[nodiscard]] std::uint64_t exercises() const { return exercises_; }
+  // Starts handed to another pump by max_starts_per_hour, and starts beyond it (none left).
+  [[nodiscard]] std::uint64_t start_handovers() const { return start_handovers_; }
+  [[nodiscard]] std::uint64_t starts_over_limit() const { return starts_over_limit_; }
   // Duty changes to a pump never run alone, taken for one like the last.
   [[nodiscard]] std::uint64_t first_duties() const { return first_duties_; }
 
@@ -143,6 +152,9 @@ class PumpStation final : public Controller {
   void after_call(Seconds t);
   void account(Seconds t);
   void count_running(Seconds t, std::uint32_t bits);
+  // A start of the duty pump about to happen: handed to a pump with starts left.
+  void limit_starts(Seconds t);
+  [[nodiscard]] bool starts_left(std::size_t pump, Seconds t);
   void record_learned();
   void update_assist(Seconds t);
   void start_assist(Seconds t, std::size_t pump);
@@ -190,6 +202,8 @@ class PumpStation final : public Controller {
   std::size_t exercise_return_ = 0;
   std::uint64_t first_duties_ = 0;
   std::optional<std::uint32_t> ran_;  // pumps_ran()'s, once called
+  std::uint64_t start_handovers_ = 0;
+  std::uint64_t starts_over_limit_ = 0;
 };
 
 // A station with a lead of its own (the simulator's): movable, the lead staying where it is.
