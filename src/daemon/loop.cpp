@@ -640,6 +640,7 @@ void Loop::say_station_changes() {
     std::string why = "alternation";
     if (station.failovers() != said_failovers_) why = "failover";
     if (station.exercises() != said_exercises_) why = "exercise run";
+    if (station.start_handovers() != said_handovers_) why = "out of starts for the hour";
     fault_messages_.push_back("pump " + pumps[station.duty_pump()].name + " takes the duty from " +
                               pumps[said_duty_].name + " (" + why + ")");
   }
@@ -654,6 +655,7 @@ void Loop::say_station_changes() {
   said_assist_ = station.assist_pump();
   said_failovers_ = station.failovers();
   said_exercises_ = station.exercises();
+  said_handovers_ = station.start_handovers();
 }
 
 void Loop::update_output(Seconds t) {
