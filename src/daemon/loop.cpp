@@ -111,6 +111,12 @@ double Loop::pump_output(std::size_t pump) const {
   if (!control_.station) return pump == 0 ? applied_ : params_.actuator.min;
   const control::PumpStation& station = *control_.station;
   if (pump == station.duty_pump()) return applied_;
+  // An alarm float that runs the pump runs every healthy pump, as float controllers do.
+  const auto forced = alarm_override();
+  if (forced && *forced > params_.actuator.min && mode_ != Mode::kOff &&
+      !station.pumps().at(pump).faulted) {
+    return applied_;
+  }
   // The assist pump runs beside the duty pump only as the station says, in auto.
   const bool assisting =
       station.assist_pump() == pump && mode_ == Mode::kAuto && !fail_safe() && controller_started_;

@@ -422,6 +422,21 @@ TEST(DaemonLoopStation, TheDutyPumpGetsTheOutputAndAFaultedOneHandsOverWithoutRe
   EXPECT_EQ(loop.station()->duty_pump(), 1U);  // the duty stays where it went
 }
 
+TEST(DaemonLoopStation, TheHighFloatRunsEveryHealthyPump) {
+  LoopParams p = TwoPumpPit::params();
+  p.high_alarm = {true, 10.0};
+  Loop loop(p);
+  loop.start(0.0);
+  loop.on_switches(0.1, {true, true}, {true, std::nullopt});
+  EXPECT_EQ(loop.output(), 10.0);
+  EXPECT_EQ(loop.pump_output(0), 10.0);
+  EXPECT_EQ(loop.pump_output(1), 10.0);
+  loop.on_pump_fault(0.2, 1, true);
+  EXPECT_EQ(loop.pump_output(1), 0.0) << "but not a faulted one";
+  loop.on_switches(0.3, {true, true}, {false, std::nullopt});
+  EXPECT_EQ(loop.pump_output(1), 0.0);
+}
+
 TEST(DaemonLoopStation, ACopyDrivesItsOwnController) {
   TwoPumpPit plant;
   Loop loop(TwoPumpPit::params());

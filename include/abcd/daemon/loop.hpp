@@ -264,7 +264,8 @@ class Loop {
   // The run-enable output to send with it: the pump is on.
   [[nodiscard]] bool run_enable() const { return pump_on(applied_, params_.actuator); }
   // What pump i of a station gets (pump 0 of a loop with one pump: output()): output() for
-  // the duty pump and an assisting one, the actuator's minimum for the others.
+  // the duty pump and an assisting one, and for every healthy pump while an alarm float runs
+  // them; the actuator's minimum for the others.
   [[nodiscard]] double pump_output(std::size_t pump) const;
   // What pump i gets while abcd cannot control (its module's fault value, a stop): the safe
   // output on the duty pump, nothing on the others.
