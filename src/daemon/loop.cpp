@@ -577,6 +577,25 @@ void Loop::declare_no_progress(Seconds t, const std::string& cause) {
   if (dry_stopped_) return;
   set_fault(fault::kNoProgress, true, cause);
   if (params_.no_progress.action != NoProgressAction::kStop) return;
+  // A station takes out the pump that made no progress while another healthy one is left;
+  // the next verdict with that one counts again from now.
+  if (control_.station) {
+    control::PumpStation& station = *control_.station;
+    const std::size_t duty = station.duty_pump();
+    const bool other_healthy = std::any_of(
+        station.pumps().begin(), station.pumps().end(),
+        [&](const control::PumpRecord& p) { return &p != &station.pumps()[duty] && !p.faulted; });
+    if (other_healthy) {
+      station.set_pump_fault(t, duty, true);
+      fault_messages_.push_back("pump " + params_.station->pumps[duty].name +
+                                " out of the station until clear-fault: no progress with it");
+      // The next pump gets a whole detection period of its own.
+      last_switch_change_ = t;
+      if (std::isfinite(full_since_)) full_since_ = t;
+      on_measurement_gap(t);
+      return;
+    }
+  }
   dry_stopped_ = true;
   dry_stop_since_ = t;
   on_measurement_gap(t);

@@ -437,6 +437,35 @@ TEST(DaemonLoopStation, TheHighFloatRunsEveryHealthyPump) {
   EXPECT_EQ(loop.pump_output(1), 0.0);
 }
 
+TEST(DaemonLoopStation, NoProgressWithTheDutyPumpTakesItOutBeforeTheLoopStops) {
+  LoopParams p = TwoPumpPit::params();
+  p.no_progress.action = NoProgressAction::kStop;
+  p.max_run_time = 60.0;  // at full output this long without a break: no progress
+  Loop loop(p);
+  loop.start(0.0);
+  // The pit stays full: neither pump brings it down.
+  Seconds t = 0.1;
+  for (; t < 61.0; t += 0.1) {
+    loop.on_tick(t);
+    loop.on_switches(t, {true, true});
+  }
+  ASSERT_NE(loop.faults() & fault::kNoProgress, 0);
+  EXPECT_TRUE(loop.station()->pumps()[0].faulted);
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);
+  EXPECT_GT(loop.pump_output(1), 0.0) << "the other pump tries";
+  for (; t < 115.0; t += 0.1) {
+    loop.on_tick(t);
+    loop.on_switches(t, {true, true});
+  }
+  EXPECT_GT(loop.pump_output(1), 0.0) << "for a whole max_run_time of its own";
+  for (; t < 125.0; t += 0.1) {
+    loop.on_tick(t);
+    loop.on_switches(t, {true, true});
+  }
+  EXPECT_EQ(loop.output(), 0.0) << "none healthy left: the loop's stop";
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted) << "the last pump is the loop's";
+}
+
 TEST(DaemonLoopStation, ACopyDrivesItsOwnController) {
   TwoPumpPit plant;
   Loop loop(TwoPumpPit::params());
