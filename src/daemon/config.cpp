@@ -655,8 +655,7 @@ PumpWiring read_pump_wiring(YamlMap& entry, const LoopConfig& loop, const PumpEn
   w.output.name = name;
   if (as_pump.canopen) {
     as_pump.pump = w.output;
-    const YamlMap actuator = loop_map;
-    check_canopen_pump(as_pump, entry, actuator);
+    check_canopen_pump(as_pump, entry, loop_map);
   }
   if (entry.has("fault")) {
     const std::string fault = "PumpFault." + pump.name;
@@ -1061,6 +1060,18 @@ std::vector<unsigned> analog_outputs(const LoopConfig& loop) {
   return outputs;
 }
 
+// The loop before this one that writes a pump signal overlapping one of this loop's.
+const LoopConfig* same_pump_signal(const LoopConfig& loop, const std::vector<LoopConfig>& before) {
+  for (const LoopConfig& other : before) {
+    for (std::size_t mine = 0; mine < loop.params.pump_count(); ++mine) {
+      for (std::size_t theirs = 0; theirs < other.params.pump_count(); ++theirs) {
+        if (overlap(loop.pump_signal(mine), other.pump_signal(theirs))) return &other;
+      }
+    }
+  }
+  return nullptr;
+}
+
 // A station's pumps drive distinct outputs, and their fault contacts share no bit with the
 // loop's switches, floats or each other.
 template <typename MakeError>
@@ -1079,12 +1090,14 @@ void check_station_wiring(const LoopConfig& loop, const MakeError& make_error) {
       }
     }
     if (!pump.fault) continue;
+    std::string contact = "pump ";
+    contact.append(name).append("'s fault");
     for (const auto& [other, signal] : inputs) {
       if (overlap(pump.fault->signal, *signal)) {
-        throw make_error("pump " + name + "'s fault shares bits with " + other);
+        throw make_error(contact + " shares bits with " + other);
       }
     }
-    inputs.emplace_back("pump " + name + "'s fault", &pump.fault->signal);
+    inputs.emplace_back(std::move(contact), &pump.fault->signal);
   }
 }
 
@@ -1228,16 +1241,9 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
       throw config::ConfigError(source, line, path + ".name",
                                 "another loop is already called '" + loop.params.name + "'");
     }
-    for (const LoopConfig& other : c.loops) {
-      for (std::size_t mine = 0; mine < loop.params.pump_count(); ++mine) {
-        for (std::size_t theirs = 0; theirs < other.params.pump_count(); ++theirs) {
-          if (overlap(loop.pump_signal(mine), other.pump_signal(theirs))) {
-            throw config::ConfigError(
-                source, line, path,
-                "writes the same pump signal as loop '" + other.params.name + "'");
-          }
-        }
-      }
+    if (const LoopConfig* other = same_pump_signal(loop, c.loops)) {
+      throw config::ConfigError(source, line, path,
+                                "writes the same pump signal as loop '" + other->params.name + "'");
     }
     check_station_wiring(loop, [&](const std::string& message) {
       return config::ConfigError(source, line, path + ".station", message);

@@ -683,6 +683,30 @@ void Loop::say_station_changes() {
   said_handovers_ = station.start_handovers();
 }
 
+bool Loop::start_refused(Seconds t) {
+  while (!starts_.empty() && t - starts_.front() >= kHour) starts_.pop_front();
+  const bool too_soon = t - stopped_since_ < params_.min_off_time;
+  const bool too_many = params_.max_starts_per_hour > 0 &&
+                        static_cast<int>(starts_.size()) >= params_.max_starts_per_hour;
+  if (!too_soon && !too_many) return false;
+  ++counters_.starts_refused;
+  if (too_many) {
+    set_fault(fault::kPumpProtection, true,
+              "pump start refused: " + std::to_string(params_.max_starts_per_hour) +
+                  " starts in the last hour");
+  }
+  return true;
+}
+
+void Loop::tell_station_what_ran(Seconds t) {
+  if (!control_.station) return;
+  std::uint32_t ran = 0;
+  for (std::size_t i = 0; i < control_.station->pumps().size(); ++i) {
+    if (pump_on(pump_output(i), params_.actuator)) ran |= 1U << i;
+  }
+  control_.station->pumps_ran(t, ran);
+}
+
 void Loop::update_output(Seconds t) {
   // The output and phase held since the last event, up to now.
   count_until(t);
@@ -709,21 +733,7 @@ void Loop::update_output(Seconds t) {
   // Held after a start, the pump stays stopped, the safe output too.
   const bool held = t < first_start_at_ && !forced;
   if (held) wanted = stopped;
-  if (starting && !held) {
-    while (!starts_.empty() && t - starts_.front() >= kHour) starts_.pop_front();
-    const bool too_soon = t - stopped_since_ < params_.min_off_time;
-    const bool too_many = params_.max_starts_per_hour > 0 &&
-                          static_cast<int>(starts_.size()) >= params_.max_starts_per_hour;
-    if (too_soon || too_many) {
-      wanted = stopped;
-      ++counters_.starts_refused;
-      if (too_many) {
-        set_fault(fault::kPumpProtection, true,
-                  "pump start refused: " + std::to_string(params_.max_starts_per_hour) +
-                      " starts in the last hour");
-      }
-    }
-  }
+  if (starting && !held && start_refused(t)) wanted = stopped;
   double next = wanted;
   if (params_.slew_rate > 0.0) {
     const double step = params_.slew_rate * std::max(0.0, t - last_output_update_);
@@ -743,13 +753,7 @@ void Loop::update_output(Seconds t) {
   if (applied_ > stopped && next <= stopped) stopped_since_ = t;
   applied_ = next;
   control_.adaptive.applied_output(t, next);
-  if (control_.station) {
-    std::uint32_t ran = 0;
-    for (std::size_t i = 0; i < control_.station->pumps().size(); ++i) {
-      if (pump_on(pump_output(i), params_.actuator)) ran |= 1U << i;
-    }
-    control_.station->pumps_ran(t, ran);
-  }
+  tell_station_what_ran(t);
   last_output_update_ = t;
   track_run_feedback(t);
   counted_phase_ = status().phase;

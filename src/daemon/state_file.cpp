@@ -416,6 +416,33 @@ std::string entry_problem(const LoopState& entry, const LoopConfig& loop, std::i
   return {};
 }
 
+namespace {
+
+// A station's pumps, one line each.
+void describe_pumps(std::ostringstream& out, const std::vector<PumpState>& pumps) {
+  char line[160];
+  for (const PumpState& p : pumps) {
+    const control::PumpRecord& r = p.record;
+    (void)std::snprintf(line, sizeof line, "  pump %s%s: %.2f h run, %llu starts", p.name.c_str(),
+                        p.duty ? " (duty)" : "", r.run_time / 3600.0,
+                        static_cast<unsigned long long>(r.starts));
+    out << line;
+    if (r.scale) {
+      (void)std::snprintf(line, sizeof line, ", %s %.3f", r.integrating ? "E" : "delta*", *r.scale);
+      out << line;
+    } else {
+      out << ", not run alone yet";
+    }
+    if (r.dead_input > 0.0) {
+      (void)std::snprintf(line, sizeof line, ", dead %.3f", r.dead_input);
+      out << line;
+    }
+    out << (r.faulted ? ", FAULTED (latched until clear-fault)\n" : "\n");
+  }
+}
+
+}  // namespace
+
 std::string describe_state(const StateFile& state) {
   std::ostringstream out;
   out << "state written " << utc(state.written_at, "%Y-%m-%d %H:%M:%S UTC") << ", "
@@ -468,25 +495,7 @@ std::string describe_state(const StateFile& state) {
       out << line;
     }
     out << "\n  fault bits then 0x" << hex(e.faults, 2) << '\n';
-    for (const PumpState& p : e.pumps) {
-      const control::PumpRecord& r = p.record;
-      (void)std::snprintf(line, sizeof line, "  pump %s%s: %.2f h run, %llu starts", p.name.c_str(),
-                          p.duty ? " (duty)" : "", r.run_time / 3600.0,
-                          static_cast<unsigned long long>(r.starts));
-      out << line;
-      if (r.scale) {
-        (void)std::snprintf(line, sizeof line, ", %s %.3f", r.integrating ? "E" : "delta*",
-                            *r.scale);
-        out << line;
-      } else {
-        out << ", not run alone yet";
-      }
-      if (r.dead_input > 0.0) {
-        (void)std::snprintf(line, sizeof line, ", dead %.3f", r.dead_input);
-        out << line;
-      }
-      out << (r.faulted ? ", FAULTED (latched until clear-fault)\n" : "\n");
-    }
+    describe_pumps(out, e.pumps);
   }
   return out.str();
 }

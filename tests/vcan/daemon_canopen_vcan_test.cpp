@@ -586,6 +586,45 @@ TEST_F(DaemonCanopenOnVcan, TwoLoopsOnOneModuleShareOneEightByteRpdo) {
   (void)expect_valid_canopen(bus_frames, 1);
 }
 
+// A station's failover as the bus shows it: when P1's fault contact (input 4) closed, when
+// RPDO2 first had P1's output 1 at 0 and P2's output 2 running, the pump frames with either
+// pump running before, P1 running after, and AbcdStatus phases `initializing` after.
+struct Failover {
+  double tripped_at = 0.0;
+  std::optional<double> handed_over_at;
+  int p1_before = 0;
+  int p2_before = 0;
+  int p1_after = 0;
+  int initializing_after = 0;
+};
+
+std::optional<Failover> failover_on_the_bus(const std::vector<Seen>& frames) {
+  const auto channel = [](const can::Frame& f, std::size_t c) {
+    return (f.data[2 * c] | (f.data[2 * c + 1] << 8U)) / 1000.0;
+  };
+  const auto trip = std::find_if(frames.begin(), frames.end(), [](const Seen& s) {
+    return s.frame.id == 0x181 && !s.frame.extended && (s.frame.data[0] & 0x10U) != 0;
+  });
+  if (trip == frames.end()) return std::nullopt;
+  Failover r;
+  r.tripped_at = trip->t;
+  const auto phase = daemon::frames::status_phase(0);
+  for (const Seen& s : frames) {
+    const can::Frame& f = s.frame;
+    const bool after = r.handed_over_at && s.t > *r.handed_over_at;
+    if (after && phase.matches(f) && *can::decode(phase, f.payload()) == 0) ++r.initializing_after;
+    if (f.id != 0x301 || f.extended) continue;
+    if (s.t < r.tripped_at) {
+      r.p1_before += channel(f, 0) > 0.0 ? 1 : 0;
+      r.p2_before += channel(f, 1) > 0.0 ? 1 : 0;
+    } else if (!r.handed_over_at && channel(f, 0) == 0.0 && channel(f, 1) > 0.0) {
+      r.handed_over_at = s.t;
+    }
+    if (after) r.p1_after += channel(f, 0) > 0.0 ? 1 : 0;
+  }
+  return r;
+}
+
 // A lift-station pit with two pumps on one module's analog outputs 1 and 2, their fault
 // contacts on inputs 4 and 5; the duty pump trips 40 s in.
 TEST_F(DaemonCanopenOnVcan, AStationsDutyPumpThatTripsHandsOverToTheOtherWithinASecond) {
@@ -609,53 +648,19 @@ TEST_F(DaemonCanopenOnVcan, AStationsDutyPumpThatTripsHandsOverToTheOtherWithinA
   Child abcd(daemon(config, log));
   (void)bus_frames.run(65s);
   EXPECT_EQ(abcd.stop(SIGTERM), 0);
-  const auto& frames = bus_frames.frames();
-  const auto channel = [](const can::Frame& f, std::size_t c) {
-    return (f.data[2 * c] | (f.data[2 * c + 1] << 8U)) / 1000.0;
-  };
-  const auto is_pumps = [](const can::Frame& f) { return f.id == 0x301 && !f.extended; };
-  std::optional<double> tripped_at;
-  for (const Seen& s : frames) {
-    if (s.frame.id == 0x181 && !s.frame.extended && (s.frame.data[0] & 0x10U) != 0) {
-      tripped_at = s.t;
-      break;
-    }
-  }
-  ASSERT_TRUE(tripped_at.has_value()) << "P1's fault contact never closed\n" << slurp(log);
-  std::optional<double> handed_over_at;
-  int p1_before = 0;
-  int p2_before = 0;
-  int p1_after = 0;
-  int initializing_after = 0;
-  for (const Seen& s : frames) {
-    const can::Frame& f = s.frame;
-    if (is_pumps(f) && s.t < *tripped_at) {
-      p1_before += channel(f, 0) > 0.0 ? 1 : 0;
-      p2_before += channel(f, 1) > 0.0 ? 1 : 0;
-    }
-    if (is_pumps(f) && s.t >= *tripped_at && !handed_over_at && channel(f, 0) == 0.0 &&
-        channel(f, 1) > 0.0) {
-      handed_over_at = s.t;
-    }
-    if (is_pumps(f) && handed_over_at && s.t > *handed_over_at) {
-      p1_after += channel(f, 0) > 0.0 ? 1 : 0;
-    }
-    const auto phase = daemon::frames::status_phase(0);
-    if (handed_over_at && s.t > *handed_over_at && phase.matches(f) &&
-        *can::decode(phase, f.payload()) == 0) {
-      ++initializing_after;
-    }
-  }
-  ASSERT_TRUE(handed_over_at.has_value()) << slurp(log);
-  std::printf("two-pump pit: P1 ran in %d pump frames before its trip, P2 in %d; P2 had the "
-              "duty %.3f s after P1's fault contact closed; phase %d at the end\n",
-              p1_before, p2_before, *handed_over_at - *tripped_at,
-              bus_frames.phase(0).value_or(-1));
-  EXPECT_GT(p1_before, 100);
-  EXPECT_EQ(p2_before, 0) << "the standby pump stood by";
-  EXPECT_LT(*handed_over_at - *tripped_at, 1.0);
-  EXPECT_EQ(p1_after, 0) << "latched until clear-fault";
-  EXPECT_EQ(initializing_after, 0) << "no learning from nothing after the change of pump";
+  const std::optional<Failover> seen = failover_on_the_bus(bus_frames.frames());
+  ASSERT_TRUE(seen.has_value()) << "P1's fault contact never closed\n" << slurp(log);
+  ASSERT_TRUE(seen->handed_over_at.has_value()) << slurp(log);
+  std::printf(
+      "two-pump pit: P1 ran in %d pump frames before its trip, P2 in %d; P2 had the "
+      "duty %.3f s after P1's fault contact closed; phase %d at the end\n",
+      seen->p1_before, seen->p2_before, *seen->handed_over_at - seen->tripped_at,
+      bus_frames.phase(0).value_or(-1));
+  EXPECT_GT(seen->p1_before, 100);
+  EXPECT_EQ(seen->p2_before, 0) << "the standby pump stood by";
+  EXPECT_LT(*seen->handed_over_at - seen->tripped_at, 1.0);
+  EXPECT_EQ(seen->p1_after, 0) << "latched until clear-fault";
+  EXPECT_EQ(seen->initializing_after, 0) << "no learning from nothing after the change of pump";
   EXPECT_EQ(bus_frames.phase(0), kConstant);
   const std::string journal = slurp(log);
   EXPECT_NE(journal.find("pump P1 faulted"), std::string::npos) << journal;
@@ -710,6 +715,24 @@ struct AfterAbcdDied {
   std::optional<int> last_setpoint;
 };
 
+// From the bus: abcd's last sign of life the module watches (a guarded module abcd's guarding
+// requests only: its heartbeat between two requests would pass for one), the last setpoint
+// and the EMCY.
+void read_the_bus(const std::vector<Seen>& frames, bool guarded, AfterAbcdDied& result) {
+  for (const Seen& s : frames) {
+    const can::Frame& f = s.frame;
+    if (f.extended) continue;
+    const bool watched = guarded ? (f.id == 0x701 && f.remote) : (f.id == 0x77F && !f.remote);
+    if (watched) {
+      if (s.t <= result.kill_at + 0.05) result.last_supervision = s.t;
+    } else if (f.id == 0x301 && f.length >= 2 && !result.emcy_at) {
+      result.last_setpoint = f.data[0] | (f.data[1] << 8U);
+    } else if (f.id == 0x081 && f.data[0] == 0x30 && f.data[1] == 0x81 && !result.emcy_at) {
+      result.emcy_at = s.t;
+    }
+  }
+}
+
 TEST_F(DaemonCanopenOnVcan, AKilledAbcdPutsAModuleWithoutRpdoDeadlineAtItsFaultValue) {
   const std::string log = path("abcd.log");
   const auto kill_abcd = [&](const std::string& profile) {
@@ -736,20 +759,7 @@ TEST_F(DaemonCanopenOnVcan, AKilledAbcdPutsAModuleWithoutRpdoDeadlineAtItsFaultV
       return s.frame.id == 0x081 && !s.frame.extended && s.frame.data[0] == 0x30 &&
              s.frame.data[1] == 0x81;
     });
-    for (const Seen& s : frames.frames()) {
-      const can::Frame& f = s.frame;
-      if (f.extended) continue;
-      // Only what this module watches: abcd's heartbeat sent between two guarding requests
-      // would otherwise pass for the last sign of life of a guarded module.
-      const bool watched = guarded ? (f.id == 0x701 && f.remote) : (f.id == 0x77F && !f.remote);
-      if (watched) {
-        if (s.t <= result.kill_at + 0.05) result.last_supervision = s.t;
-      } else if (f.id == 0x301 && f.length >= 2 && !result.emcy_at) {
-        result.last_setpoint = f.data[0] | (f.data[1] << 8U);
-      } else if (f.id == 0x081 && f.data[0] == 0x30 && f.data[1] == 0x81 && !result.emcy_at) {
-        result.emcy_at = s.t;
-      }
-    }
+    read_the_bus(frames.frames(), guarded, result);
     result.output = sdo_upload(bus(), 0x6411, 1);
     (void)expect_valid_canopen(frames, 1);
     return result;

@@ -325,6 +325,10 @@ class Loop {
   // A view, so that the messages of faults that did not change cost nothing.
   void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
+  // A start pump protection refuses now (min_off_time, max_starts_per_hour), counted.
+  [[nodiscard]] bool start_refused(Seconds t);
+  // A station's pumps, from what each now gets (its run times and starts).
+  void tell_station_what_ran(Seconds t);
   void remember_holding_output();
   void update_flows(Seconds t);
   // Adds the time since the last event to the counters, at the phase and output it had.
