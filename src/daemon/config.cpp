@@ -1094,7 +1094,7 @@ void check_station_wiring(const LoopConfig& loop, const MakeError& make_error) {
     contact.append(name).append("'s fault");
     for (const auto& [other, signal] : inputs) {
       if (overlap(pump.fault->signal, *signal)) {
-        throw make_error(contact + " shares bits with " + other);
+        throw make_error(std::string(contact).append(" shares bits with ").append(other));
       }
     }
     inputs.emplace_back(std::move(contact), &pump.fault->signal);
