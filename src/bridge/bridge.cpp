@@ -306,6 +306,9 @@ bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
     case frames::page::kPump:
       c.pump_run_s = *seconds;
       c.pump_starts = *value;
+      // A round begins: the station's pumps are those the last round had.
+      c.station_pumps_last_round = c.station_pumps;
+      c.station_pumps = 0;
       return false;
     case frames::page::kEnergy: {
       c.full_speed_s = *seconds;
@@ -338,10 +341,8 @@ bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
     c.pumps.at(pump) = StationPumpCounters{*seconds, *value, bit(field::kPumpDuty),
                                            bit(field::kPumpAssist), bit(field::kPumpFaulted)};
     // A station's round ends with its last pump's page.
-    if (pump + 1 >= c.station_pumps) {
-      c.station_pumps = pump + 1;
-      counters_dirty_[i] = true;
-    }
+    c.station_pumps = pump + 1;
+    if (c.station_pumps >= c.station_pumps_last_round) counters_dirty_[i] = true;
     return false;
   }
   if (page < frames::page::kPhaseBase ||
@@ -350,7 +351,8 @@ bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
   }
   c.in_phase_s[page - frames::page::kPhaseBase] = *seconds;
   // The last page of the round: the whole set is as recent as one round.
-  if (page == frames::page::kPhaseBase + daemon::kStatusPhaseCount - 1 && c.station_pumps == 0) {
+  if (page == frames::page::kPhaseBase + daemon::kStatusPhaseCount - 1 &&
+      c.station_pumps_last_round == 0) {
     counters_dirty_[i] = true;
   }
   return false;
@@ -545,7 +547,9 @@ MqttMessage Bridge::counters_message(std::size_t loop, Seconds t) const {
       hours(c.in_phase_s[static_cast<std::size_t>(daemon::StatusPhase::kFailSafe)]);
   // A station's pumps, in the station's order, as far as their pages have come.
   json pumps = json::array();
-  for (const auto& pump : c.pumps) {
+  const std::size_t station_pumps = std::max(c.station_pumps, c.station_pumps_last_round);
+  for (std::size_t p = 0; p < station_pumps; ++p) {
+    const auto& pump = c.pumps.at(p);
     if (!pump) break;
     pumps.push_back({{"run_h", pump->run_s / 3600.0},
                      {"starts", pump->starts},

@@ -625,6 +625,12 @@ PumpWiring read_pump_wiring(YamlMap& entry, const LoopConfig& loop, const PumpEn
     const auto top = static_cast<long>(loop.canopen->eds.empty() ? 4 : 254);
     w.analog_output = static_cast<unsigned>(entry.integer_or(
         "analog_output", static_cast<long>(loop.canopen->analog_output + pump.index), 1, top));
+    if (w.analog_output > static_cast<unsigned>(top)) {
+      throw entry.error("analog_output",
+                        "is past the module's outputs by default (the first "
+                        "pump's plus " +
+                            std::to_string(pump.index) + "): give one");
+    }
   } else if (entry.has("analog_output")) {
     throw entry.error("analog_output", "needs the loop's module (node_id or canopen)");
   }

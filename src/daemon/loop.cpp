@@ -110,6 +110,7 @@ Controllers& Controllers::operator=(Controllers&& other) noexcept {
 double Loop::pump_output(std::size_t pump) const {
   if (!control_.station) return pump == 0 ? applied_ : params_.actuator.min;
   const control::PumpStation& station = *control_.station;
+  if (station.pumps().at(pump).faulted) return params_.actuator.min;
   if (pump == station.duty_pump()) return applied_;
   // An alarm float that runs the pump runs every healthy pump, as float controllers do.
   const auto forced = alarm_override();
@@ -152,20 +153,26 @@ void Loop::restore_pumps(const std::vector<PumpState>& pumps) {
 
 double Loop::safe_pump_output(std::size_t pump) const {
   const std::size_t duty = control_.station ? control_.station->duty_pump() : 0;
-  return pump == duty ? safe_output() : params_.actuator.min;
+  const bool faulted = control_.station && control_.station->pumps().at(pump).faulted;
+  return pump == duty && !faulted ? safe_output() : params_.actuator.min;
 }
 
 void Loop::on_pump_fault(Seconds t, std::size_t pump, bool faulted) {
   if (!control_.station || pump >= control_.station->pumps().size()) return;
   pump_fault_inputs_.resize(control_.station->pumps().size(), false);
   pump_fault_inputs_[pump] = faulted;
-  // An open contact clears nothing: the fault is latched until clear-fault.
-  if (!faulted || control_.station->pumps()[pump].faulted) return;
+  // An open contact clears nothing: the fault is latched until clear-fault. Before the
+  // controller runs, the station takes the fault at its start, where a failover translates
+  // the model the controller starts from.
+  if (!faulted || control_.station->pumps()[pump].faulted || !controller_started_) return;
   const std::size_t duty = control_.station->duty_pump();
   control_.station->set_pump_fault(t, pump, true);
   fault_messages_.push_back("pump " + params_.station->pumps[pump].name +
                             " faulted: out of the station until clear-fault" +
                             (pump == duty ? ", the duty passes on" : ""));
+  if (!control_.station->any_healthy()) {
+    fault_messages_.emplace_back("no healthy pump left: nothing runs until clear-fault");
+  }
   update_output(t);
 }
 
@@ -278,6 +285,9 @@ void Loop::on_switches(Seconds t, SwitchState switches, AlarmFloats floats) {
       control_.driving().start(t, switches);
     }
     controller_started_ = true;
+    for (std::size_t i = 0; i < pump_fault_inputs_.size(); ++i) {
+      if (pump_fault_inputs_[i]) on_pump_fault(t, i, true);
+    }
   } else if (changed) {
     control_.driving().on_switches(t, switches);
   }
@@ -466,6 +476,8 @@ bool Loop::fail_safe() const {
 }
 
 double Loop::wanted_output() const {
+  // A station with every pump faulted runs nothing, whatever asks for it.
+  if (control_.station && !control_.station->any_healthy()) return params_.actuator.min;
   if (const auto forced = alarm_override()) return *forced;
   if (dry_stopped_) return params_.actuator.min;
   switch (mode_) {
@@ -662,7 +674,9 @@ void Loop::say_station_changes() {
   const control::PumpStation& station = *control_.station;
   const auto& pumps = params_.station->pumps;
   if (station.duty_pump() != said_duty_) {
-    std::string why = "alternation";
+    // What moved it: a counter that changed, else a faulted pump's or an exercise's end.
+    std::string why = station.pumps()[said_duty_].faulted ? "failover" : "exercise run ends";
+    if (station.alternations() != said_alternations_) why = "alternation";
     if (station.failovers() != said_failovers_) why = "failover";
     if (station.exercises() != said_exercises_) why = "exercise run";
     if (station.start_handovers() != said_handovers_) why = "out of starts for the hour";
@@ -680,6 +694,7 @@ void Loop::say_station_changes() {
   said_assist_ = station.assist_pump();
   said_failovers_ = station.failovers();
   said_exercises_ = station.exercises();
+  said_alternations_ = station.alternations();
   said_handovers_ = station.start_handovers();
 }
 

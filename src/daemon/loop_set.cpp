@@ -340,6 +340,7 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
       for (const std::size_t i : node.loops) {
         loops_[i].fault_value.reset();
         loops_[i].next_fault_value = t;
+        loops_[i].fault_duty = 0;  // the configuration's: the first pump's
       }
       continue;
     }
@@ -720,16 +721,46 @@ void LoopSet::schedule_setpoint(RunningLoop& loop, Seconds t) {
   }
 }
 
+std::size_t LoopSet::duty_of(const RunningLoop& loop) {
+  const control::PumpStation* station = loop.logic.station();
+  return station != nullptr ? station->duty_pump() : 0;
+}
+
 std::optional<std::int32_t> LoopSet::wanted_fault_value(const RunningLoop& loop) {
   if (!loop.config.params.safe_output_learned || !loop.node) return std::nullopt;
-  return raw_output(loop.config.pump, loop.logic.safe_output());
+  return raw_output(loop.config.pump_signal(duty_of(loop)), loop.logic.safe_output());
+}
+
+// A station's error values follow its duty: when abcd is gone the duty pump holds the safe
+// output and the others stand still, whichever pump has the duty now.
+void LoopSet::update_station_fault_values(RunningLoop& loop, Seconds t) {
+  const std::size_t duty = duty_of(loop);
+  if (!loop.node || loop.config.pumps.empty() || duty == loop.fault_duty) return;
+  ManagedNode& node = nodes_[*loop.node];
+  const auto& module = loop.config.canopen->module;
+  const canopen::Cia401Objects objects = module ? module->objects : canopen::Cia401Objects{};
+  for (const auto& [pump, value] : {std::pair{loop.fault_duty, loop.config.params.actuator.min},
+                                    std::pair{duty, loop.logic.safe_output()}}) {
+    const PumpWiring& wiring = loop.config.pumps[pump];
+    if (wiring.analog_output == 0) continue;
+    (void)node.manager.update_object(
+        t, canopen::analog_error_value(static_cast<std::uint8_t>(wiring.analog_output),
+                                       raw_output(wiring.output, value), objects));
+  }
+  loop.fault_duty = duty;
+  loop.fault_value = wanted_fault_value(loop);
+  drain(node, t);
 }
 
 void LoopSet::update_fault_value(RunningLoop& loop, Seconds t) {
+  update_station_fault_values(loop, t);
   const std::optional<std::int32_t> wanted = wanted_fault_value(loop);
   if (!wanted || wanted == loop.fault_value || t < loop.next_fault_value) return;
   ManagedNode& node = nodes_[*loop.node];
-  const auto channel = static_cast<std::uint8_t>(loop.config.canopen->analog_output);
+  const std::size_t duty = duty_of(loop);
+  const auto channel =
+      static_cast<std::uint8_t>(loop.config.pumps.empty() ? loop.config.canopen->analog_output
+                                                          : loop.config.pumps[duty].analog_output);
   const auto& module = loop.config.canopen->module;
   const canopen::Cia401Objects objects = module ? module->objects : canopen::Cia401Objects{};
   if (node.manager.update_object(t, canopen::analog_error_value(channel, *wanted, objects))) {

@@ -526,6 +526,9 @@ TEST(DaemonConfig, AStationNamesWhatIsWrongWithAPump) {
             "abcd.yaml:3: loops[0].station.pumps[1].analog_output: 5 is out of range [1, 4]");
   EXPECT_EQ(station("{pumps: [{name: P1, fault: {bit: 0}}, {name: P2}]}"),
             "abcd.yaml:3: loops[0].station: pump P1's fault shares bits with the lower switch");
+  EXPECT_EQ(station("{pumps: [{name: P1, analog_output: 4}, {name: P2}]}"),
+            "abcd.yaml:3: loops[0].station.pumps[1].analog_output: is past the module's outputs "
+            "by default (the first pump's plus 1): give one");
   EXPECT_EQ(station("{pumps: [{name: P1}, {name: P2, analog_output: 1}]}"),
             "abcd.yaml:3: loops[0].station: pump P2 writes the same signal as pump P1");
   EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, station: {pumps: [{name: a}, "

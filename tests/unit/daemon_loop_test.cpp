@@ -420,6 +420,20 @@ TEST(DaemonLoopStation, TheDutyPumpGetsTheOutputAndAFaultedOneHandsOverWithoutRe
   loop.on_command(plant.t, Command::kClearFault, 0.0);
   EXPECT_FALSE(loop.station()->pumps()[0].faulted);
   EXPECT_EQ(loop.station()->duty_pump(), 1U);  // the duty stays where it went
+
+  // Both pumps out: nothing runs, whatever the level asks for.
+  (void)loop.take_fault_messages();
+  loop.on_pump_fault(plant.t, 0, true);
+  loop.on_pump_fault(plant.t, 1, true);
+  loop.on_switches(plant.t + 0.1, {true, true});
+  EXPECT_EQ(loop.output(), 0.0);
+  EXPECT_EQ(loop.pump_output(0), 0.0);
+  EXPECT_EQ(loop.pump_output(1), 0.0);
+  EXPECT_EQ(loop.safe_pump_output(1), 0.0);
+  const auto last = loop.take_fault_messages();
+  EXPECT_NE(
+      std::find(last.begin(), last.end(), "no healthy pump left: nothing runs until clear-fault"),
+      last.end());
 }
 
 TEST(DaemonLoopStation, TheHighFloatRunsEveryHealthyPump) {
@@ -464,6 +478,23 @@ TEST(DaemonLoopStation, NoProgressWithTheDutyPumpTakesItOutBeforeTheLoopStops) {
   }
   EXPECT_EQ(loop.output(), 0.0) << "none healthy left: the loop's stop";
   EXPECT_FALSE(loop.station()->pumps()[1].faulted) << "the last pump is the loop's";
+}
+
+TEST(DaemonLoopStation, AContactClosedBeforeTheFirstSwitchFrameFailsOverAtTheWarmStart) {
+  TwoPumpPit plant;
+  Loop learner(TwoPumpPit::params());
+  learner.start(0.0);
+  (void)plant.run(learner, 400.0);
+  ASSERT_TRUE(learner.learned_model().has_value());
+  Loop loop(TwoPumpPit::params());
+  loop.start_warm(0.0, *learner.learned_model());
+  loop.on_pump_fault(0.05, 0, true);
+  EXPECT_EQ(loop.station()->duty_pump(), 0U) << "taken at the controller's start";
+  loop.on_switches(0.1, {true, false});
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);
+  EXPECT_TRUE(loop.station()->pumps()[0].faulted);
+  EXPECT_EQ(loop.pump_output(0), 0.0);
+  EXPECT_NE(loop.controller().phase(), control::Phase::kInitializing) << "no learning again";
 }
 
 TEST(DaemonLoopStation, ACopyDrivesItsOwnController) {

@@ -337,9 +337,9 @@ TEST(LoopSetCanopen, AStationDrivesTheDutyPumpsOutputAndFailsOverOnItsFaultConta
     if (!state.upper && y > 250.0) state.upper = true;
     if (state.upper && y < 245.0) state.upper = false;
     bus.device().set_digital_inputs(
-        t, static_cast<std::uint8_t>(
-               faults | (state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
-               (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
+        t, static_cast<std::uint8_t>(faults |
+                                     (state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
+                                     (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
   };
   bus.start();
   bus.run_until(400.0);
@@ -360,6 +360,9 @@ TEST(LoopSetCanopen, AStationDrivesTheDutyPumpsOutputAndFailsOverOnItsFaultConta
   EXPECT_EQ(bus.device().analog_output(0), 0);
   EXPECT_EQ(bus.device().analog_output(1), raw(loop.output()));
   EXPECT_TRUE(bus.logged("pump P1 faulted")) << "the journal names the pump";
+  // Without abcd now, the duty pump holds the level and the tripped one stands still.
+  EXPECT_EQ(object(bus.device(), 0x6444, 1), 0);
+  EXPECT_EQ(object(bus.device(), 0x6444, 2), 3000);
   faults = 0;  // the contact opens again: latched until clear-fault
   bus.run_until(1000.0);
   EXPECT_TRUE(loop.station()->pumps()[0].faulted);

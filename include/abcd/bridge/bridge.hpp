@@ -183,7 +183,9 @@ struct LoopCounters {
   Seconds learned_page_at = 0.0;
   std::array<std::optional<double>, daemon::kStatusPhaseCount> in_phase_s;
   std::array<std::optional<StationPumpCounters>, protocol::kStationPumpPages> pumps;
-  std::size_t station_pumps = 0;  // the pump pages seen: a round ends with the last
+  // The pump pages seen in this round and in the last: a round ends with the last pump's.
+  std::size_t station_pumps = 0;
+  std::size_t station_pumps_last_round = 0;
   friend bool operator==(const LoopCounters&, const LoopCounters&) = default;
 };
 

@@ -134,6 +134,10 @@ class PumpStation final : public Controller {
   // Bit i: pump i runs at output().
   [[nodiscard]] std::uint32_t running() const;
   [[nodiscard]] std::size_t duty_pump() const { return duty_; }
+  // Some pump is not faulted.
+  [[nodiscard]] bool any_healthy() const {
+    return !pumps_[duty_].faulted || next_healthy(duty_).has_value();
+  }
   [[nodiscard]] std::optional<std::size_t> assist_pump() const { return assist_; }
   [[nodiscard]] const std::vector<PumpRecord>& pumps() const { return pumps_; }
   [[nodiscard]] const StationParams& params() const { return params_; }

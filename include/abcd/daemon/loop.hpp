@@ -368,6 +368,7 @@ class Loop {
   std::optional<std::size_t> said_assist_;
   std::uint64_t said_failovers_ = 0;
   std::uint64_t said_exercises_ = 0;
+  std::uint64_t said_alternations_ = 0;
   std::uint64_t said_handovers_ = 0;
   control::FloatDiagnosis diagnosis_;
   Mode mode_ = Mode::kAuto;

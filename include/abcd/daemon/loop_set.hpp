@@ -153,6 +153,8 @@ class LoopSet {
     // may go (the node's flash or EEPROM is not written at every small correction).
     std::optional<std::int32_t> fault_value = std::nullopt;
     Seconds next_fault_value = 0.0;
+    // A station's pump whose output holds the safe output in the node's error values.
+    std::size_t fault_duty = 0;
     // Built once: every frame is tried against them.
     can::Signal own_status = frames::status_phase(config.index);
     can::Signal command = frames::command(config.index);
@@ -226,6 +228,8 @@ class LoopSet {
   // safe_output: learned: gives the loop's node the loop's safe output as its error value,
   // when it changed and the last one is old enough.
   void update_fault_value(RunningLoop& loop, Seconds t);
+  void update_station_fault_values(RunningLoop& loop, Seconds t);
+  [[nodiscard]] static std::size_t duty_of(const RunningLoop& loop);
   // The raw error value the loop wants its node to hold; nullopt: not safe_output: learned.
   [[nodiscard]] static std::optional<std::int32_t> wanted_fault_value(const RunningLoop& loop);
   // The bus is back: what the nodes sent while it was away is lost, their inputs are read.
