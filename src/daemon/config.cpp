@@ -608,6 +608,27 @@ CanopenConfig pump_node(const CanopenConfig& loop_node, unsigned output, bool co
 
 // One `station.pumps` entry's wiring: on the loop's module its analog output (the loop's
 // signal rules for it), else its own `signal`; and its fault contact.
+// A station pump's analog output on the loop's module: given, or the first pump's plus the
+// pump's place; 0 without a module.
+unsigned read_pump_output(YamlMap& entry, const LoopConfig& loop, std::size_t index) {
+  if (!loop.canopen) {
+    if (entry.has("analog_output")) {
+      throw entry.error("analog_output", "needs the loop's module (node_id or canopen)");
+    }
+    return 0;
+  }
+  const auto top = static_cast<long>(loop.canopen->eds.empty() ? 4 : 254);
+  const auto output = static_cast<unsigned>(entry.integer_or(
+      "analog_output", static_cast<long>(loop.canopen->analog_output + index), 1, top));
+  if (output > static_cast<unsigned>(top)) {
+    throw entry.error("analog_output",
+                      "is past the module's outputs by default (the first "
+                      "pump's plus " +
+                          std::to_string(index) + "): give one");
+  }
+  return output;
+}
+
 struct PumpEntry {
   std::size_t index = 0;
   std::string name;
@@ -621,19 +642,7 @@ PumpWiring read_pump_wiring(YamlMap& entry, const LoopConfig& loop, const PumpEn
   const bool node_form = pump.node_form;
   const bool counts_given = pump.counts_given;
   const std::string name = "PumpSetpoint." + pump.name;
-  if (loop.canopen) {
-    const auto top = static_cast<long>(loop.canopen->eds.empty() ? 4 : 254);
-    w.analog_output = static_cast<unsigned>(entry.integer_or(
-        "analog_output", static_cast<long>(loop.canopen->analog_output + pump.index), 1, top));
-    if (w.analog_output > static_cast<unsigned>(top)) {
-      throw entry.error("analog_output",
-                        "is past the module's outputs by default (the first "
-                        "pump's plus " +
-                            std::to_string(pump.index) + "): give one");
-    }
-  } else if (entry.has("analog_output")) {
-    throw entry.error("analog_output", "needs the loop's module (node_id or canopen)");
-  }
+  w.analog_output = read_pump_output(entry, loop, pump.index);
   LoopConfig as_pump = loop;  // the loop's checks, for this pump's output
   if (loop.canopen) {
     *as_pump.canopen = pump_node(*loop.canopen, w.analog_output, counts_given,

@@ -228,6 +228,19 @@ void Loop::start_warm(Seconds t, const control::LearnedModel& model) {
   start(t);
 }
 
+void Loop::start_controller(Seconds t, SwitchState switches) {
+  if (warm_model_) {
+    control_.adaptive.resume(t, switches, *warm_model_);
+    if (control_.station) control_.station->attach(t, switches);
+  } else {
+    control_.driving().start(t, switches);
+  }
+  controller_started_ = true;
+  for (std::size_t i = 0; i < pump_fault_inputs_.size(); ++i) {
+    if (pump_fault_inputs_[i]) on_pump_fault(t, i, true);
+  }
+}
+
 void Loop::hold_first_start(Seconds t, Seconds until) {
   first_start_at_ = until;
   std::array<char, 96> text{};
@@ -278,16 +291,7 @@ void Loop::on_switches(Seconds t, SwitchState switches, AlarmFloats floats) {
   diagnosis_.on_switches(t, {switches, params_.low_alarm.fitted ? floats.low_wet : std::nullopt,
                              params_.high_alarm.fitted ? floats.high_wet : std::nullopt});
   if (!controller_started_) {
-    if (warm_model_) {
-      control_.adaptive.resume(t, switches, *warm_model_);
-      if (control_.station) control_.station->attach(t, switches);
-    } else {
-      control_.driving().start(t, switches);
-    }
-    controller_started_ = true;
-    for (std::size_t i = 0; i < pump_fault_inputs_.size(); ++i) {
-      if (pump_fault_inputs_[i]) on_pump_fault(t, i, true);
-    }
+    start_controller(t, switches);
   } else if (changed) {
     control_.driving().on_switches(t, switches);
   }

@@ -325,6 +325,9 @@ class Loop {
   // A view, so that the messages of faults that did not change cost nothing.
   void set_fault(std::uint8_t bit, bool present, std::string_view cause);
   void update_output(Seconds t);
+  // At the first switch frame: warm from the kept model, or from nothing; then the pump
+  // faults heard before it.
+  void start_controller(Seconds t, SwitchState switches);
   // A start pump protection refuses now (min_off_time, max_starts_per_hour), counted.
   [[nodiscard]] bool start_refused(Seconds t);
   // A station's pumps, from what each now gets (its run times and starts).
