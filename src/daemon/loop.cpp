@@ -114,10 +114,7 @@ double Loop::pump_output(std::size_t pump) const {
   if (pump == station.duty_pump()) return applied_;
   // An alarm float that runs the pump runs every healthy pump, as float controllers do.
   const auto forced = alarm_override();
-  if (forced && *forced > params_.actuator.min && mode_ != Mode::kOff &&
-      !station.pumps().at(pump).faulted) {
-    return applied_;
-  }
+  if (forced && *forced > params_.actuator.min && mode_ != Mode::kOff) return applied_;
   // The assist pump runs beside the duty pump only as the station says, in auto.
   const bool assisting =
       station.assist_pump() == pump && mode_ == Mode::kAuto && !fail_safe() && controller_started_;
@@ -598,10 +595,7 @@ void Loop::declare_no_progress(Seconds t, const std::string& cause) {
   if (control_.station) {
     control::PumpStation& station = *control_.station;
     const std::size_t duty = station.duty_pump();
-    const bool other_healthy = std::any_of(
-        station.pumps().begin(), station.pumps().end(),
-        [&](const control::PumpRecord& p) { return &p != &station.pumps()[duty] && !p.faulted; });
-    if (other_healthy) {
+    if (station.next_healthy(duty)) {
       station.set_pump_fault(t, duty, true);
       fault_messages_.push_back("pump " + params_.station->pumps[duty].name +
                                 " out of the station until clear-fault: no progress with it");

@@ -134,6 +134,8 @@ class PumpStation final : public Controller {
   // Bit i: pump i runs at output().
   [[nodiscard]] std::uint32_t running() const;
   [[nodiscard]] std::size_t duty_pump() const { return duty_; }
+  // The first pump after `after`, in the duty's order, that is not faulted.
+  [[nodiscard]] std::optional<std::size_t> next_healthy(std::size_t after) const;
   // Some pump is not faulted.
   [[nodiscard]] bool any_healthy() const {
     return !pumps_[duty_].faulted || next_healthy(duty_).has_value();
@@ -174,7 +176,6 @@ class PumpStation final : public Controller {
   void tell_assisted(Seconds t);
   [[nodiscard]] bool alternation_due(Seconds t) const;
   [[nodiscard]] bool may_change_now() const;
-  [[nodiscard]] std::optional<std::size_t> next_healthy(std::size_t after) const;
   void give_duty(Seconds t, std::size_t pump);
   [[nodiscard]] bool pump_on() const { return output() > range_.min; }
 
