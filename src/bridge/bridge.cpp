@@ -84,6 +84,24 @@ BridgeLoop parse_loop(config::YamlMap& loop, const std::vector<BridgeLoop>& befo
     l.node_id = static_cast<std::uint8_t>(loop.integer_or("node_id", 1, 1, 127));
   }
   l.drive = loop.boolean_or("drive", false);
+  if (loop.has("pumps")) {
+    l.pumps = loop.strings("pumps");
+    if (l.pumps.size() < 2 || l.pumps.size() > protocol::kStationPumpPages) {
+      throw loop.error("pumps", "names " + std::to_string(l.pumps.size()) +
+                                    " pumps; a station has 2 to " +
+                                    std::to_string(protocol::kStationPumpPages));
+    }
+    for (auto pump = l.pumps.begin(); pump != l.pumps.end(); ++pump) {
+      if (!valid_name(*pump)) {
+        throw loop.error("pumps", "'" + *pump +
+                                      "' must be 1-64 letters, digits, '-' or '_' (it is part "
+                                      "of Home Assistant's entity ids)");
+      }
+      if (std::find(l.pumps.begin(), pump, *pump) != pump) {
+        throw loop.error("pumps", "'" + *pump + "' is given twice");
+      }
+    }
+  }
   loop.finish();
   return l;
 }
@@ -130,6 +148,16 @@ class RegisterSheet {
     const bool dry = (f.flags.value_or(0) & flag::kTowardDry) != 0;
     put_or_unknown(registers::kTimeToSpill, spill ? f.time_to_limit : std::nullopt, 1.0);
     put_or_unknown(registers::kTimeToDry, dry ? f.time_to_limit : std::nullopt, 1.0);
+  }
+  void put_station_pump(std::size_t base, const std::optional<StationPumpCounters>& pump) {
+    if (!pump) {
+      for (std::uint16_t r = 0; r < 5; ++r) put(base + r, 65535.0);
+      return;
+    }
+    put(base + registers::kPumpState,
+        (pump->duty ? 1.0 : 0.0) + (pump->assist ? 2.0 : 0.0) + (pump->faulted ? 4.0 : 0.0));
+    put32(base + registers::kPumpRunMinutesOfPump, pump->run_s / 60.0);
+    put32(base + registers::kPumpStartsOfPump, pump->starts);
   }
   [[nodiscard]] std::vector<std::uint16_t> take() { return std::move(values_); }
 
@@ -716,6 +744,32 @@ void counter_entities(DiscoveryWriter& entity, const std::string& counters) {
   entity.add("sensor", "learned_s_ago", "Learned, seconds ago", learned);
 }
 
+// A station's pumps, in the loop's device: each pump's run time and starts, and whether it
+// is on duty, assisting or faulted (the counters' `pumps` list, in the station's order).
+void pump_entities(DiscoveryWriter& entity, const std::string& counters,
+                   const std::vector<std::string>& pumps) {
+  for (std::size_t p = 0; p < pumps.size(); ++p) {
+    const std::string field = "pumps[" + std::to_string(p) + "].";
+    const std::string key = "pump_" + pumps[p] + "_";
+    const std::string name = "Pump " + pumps[p] + " ";
+    for (const auto& [what, label, unit] :
+         {std::tuple{"run_h", "run time", "h"}, std::tuple{"starts", "starts", ""}}) {
+      json extra = reading(counters, field + what);
+      extra["state_class"] = "total_increasing";
+      with_unit(extra, unit);
+      entity.add("sensor", key + what, name + label, extra);
+    }
+    for (const auto& [what, label, device_class] :
+         {std::tuple{"duty", "on duty", ""}, std::tuple{"assist", "assisting", "running"},
+          std::tuple{"faulted", "faulted", "problem"}}) {
+      json extra = {{"state_topic", counters},
+                    {"value_template", "{{ 'ON' if value_json." + field + what + " else 'OFF' }}"}};
+      if (*device_class != '\0') extra["device_class"] = device_class;
+      entity.add("binary_sensor", key + what, name + label, extra);
+    }
+  }
+}
+
 // What HA knows: volume_flow_rate in m³/h, volume in m³ (a meter: total_increasing), no
 // device class for energy per volume.
 void flow_entities(DiscoveryWriter& entity, const std::string& flows) {
@@ -781,6 +835,7 @@ std::vector<MqttMessage> Bridge::discovery() const {
     state_entities(entity, base + "/state", config_.loops[i].node_id.has_value());
     if (config_.loops[i].drive) drive_entities(entity, base + "/state");
     counter_entities(entity, base + "/counters");
+    pump_entities(entity, base + "/counters", config_.loops[i].pumps);
     flow_entities(entity, base + "/flows");
     if (config_.mqtt.commands) {
       command_entities(entity, base, base + "/state", config_.loops[i].max_output);
@@ -917,7 +972,21 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
     sheet.put_counters(b, counters_[i]);
     sheet.put_flows(b, flows_[i]);
   }
+  for (std::size_t i = 0; i < reports_.size(); ++i) {
+    for (std::size_t p = 0; p < config_.loops[i].pumps.size(); ++p) {
+      sheet.put_station_pump(registers::station_base(i) + registers::kPerPump * p,
+                             counters_[i].pumps.at(p));
+    }
+  }
   return sheet.take();
+}
+
+std::size_t Bridge::register_count() const {
+  std::size_t count = registers::base(reports_.size());
+  for (std::size_t i = 0; i < config_.loops.size(); ++i) {
+    if (!config_.loops[i].pumps.empty()) count = registers::station_base(i + 1);
+  }
+  return count;
 }
 
 std::optional<RefusedWrite> Bridge::refuses_write(std::uint16_t address,
@@ -927,7 +996,7 @@ std::optional<RefusedWrite> Bridge::refuses_write(std::uint16_t address,
                         "commands are off (modbus.commands: false)"};
   }
   const auto offset = registers::offset_in_loop(address);
-  if (!offset || address >= register_count()) {
+  if (!offset || address >= registers::base(reports_.size())) {
     return RefusedWrite{WriteRefusal::kIllegalAddress,
                         "holding register " + std::to_string(address) + " is no loop's"};
   }

@@ -209,6 +209,24 @@ std::string YamlMap::string_or(std::string_view key, std::string fallback) {
   return node.Scalar();
 }
 
+std::vector<std::string> YamlMap::strings(std::string_view key) {
+  const YAML::Node node = value(key);
+  std::vector<std::string> result;
+  if (!node.IsDefined() || node.IsNull()) return result;
+  if (!node.IsSequence()) throw error(key, "must be a list of strings");
+  for (std::size_t i = 0; i < node.size(); ++i) {
+    const std::string element = key_path(key) + "[" + std::to_string(i) + "]";
+    if (!node[i].IsScalar()) {
+      throw ConfigError(source_, node[i].Mark().line + 1, element, "expected a string");
+    }
+    if (!valid_utf8(node[i].Scalar())) {
+      throw ConfigError(source_, node[i].Mark().line + 1, element, "is not valid UTF-8");
+    }
+    result.push_back(node[i].Scalar());
+  }
+  return result;
+}
+
 YamlMap YamlMap::map(std::string_view key) {
   if (!has(key)) throw error_here("missing required key '" + std::string(key) + "'");
   return map_or_empty(key);

@@ -795,5 +795,77 @@ TEST(Bridge, AStationsPumpsArriveInTheCountersTopicWithTheirDutyAndFault) {
   EXPECT_EQ(pumps[1]["run_h"], 0.0);
 }
 
+// With the station's pump names in its configuration, the bridge gives each pump Home
+// Assistant entities that read the counters topic's `pumps`, and Modbus a block of its own.
+TEST(Bridge, AStationsPumpsHaveEntitiesAndRegistersOfTheirOwn) {
+  daemon::LoopSet service(daemon::parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: tank, node_id: 1}\n  - {name: sump, node_id: 2, "
+      "station: {pumps: [{name: P1}, {name: P2}]}}\n",
+      "abcd.yaml"));
+  Bridge bridge(
+      parse_bridge_config("interface: vcan0\nloops: [{name: tank}, {name: sump, pumps: [P1, P2]}]\n"
+                          "mqtt: {host: broker}\nmodbus: {port: 1502}\n",
+                          "test.yaml"));
+  service.start(0.0);
+  const std::vector<json> published = sump_counters(service, bridge, manual_command(1, 5.0), 800);
+  ASSERT_FALSE(published.empty());
+  const json& counters = published.back();
+
+  std::set<std::string> keys;
+  for (const auto& m : bridge.everything(80.0)) {
+    if (m.topic.rfind("homeassistant/", 0) != 0) continue;
+    const json c = json::parse(m.payload);
+    const std::string id = c["unique_id"];
+    if (id.rfind("abcd_sump_pump_P", 0) != 0) continue;  // not the loop's pump_run_h
+    keys.insert(id.substr(15));
+    EXPECT_EQ(c["state_topic"], "abcd/sump/counters") << id;
+    // The template's path into the counters topic exists there.
+    const std::string tmpl = c["value_template"];
+    const std::size_t at = tmpl.find("pumps[");
+    ASSERT_NE(at, std::string::npos) << tmpl;
+    const auto pump = static_cast<std::size_t>(tmpl[at + 6] - '0');
+    const std::size_t field_at = tmpl.find(']', at) + 2;
+    const std::string field = tmpl.substr(field_at, tmpl.find_first_of(" }", field_at) - field_at);
+    EXPECT_TRUE(counters["pumps"].at(pump).contains(field)) << tmpl;
+    EXPECT_NE(id.find(pump == 0 ? "P1" : "P2"), std::string::npos) << id;
+  }
+  EXPECT_EQ(keys,
+            (std::set<std::string>{"P1_run_h", "P1_starts", "P1_duty", "P1_assist", "P1_faulted",
+                                   "P2_run_h", "P2_starts", "P2_duty", "P2_assist", "P2_faulted"}));
+
+  ASSERT_EQ(bridge.register_count(), registers::station_base(2));
+  const auto r = bridge.input_registers(80.0, bridge.register_count());
+  const std::size_t p1 = registers::station_base(1);
+  const std::size_t p2 = p1 + registers::kPerPump;
+  EXPECT_EQ(r[p1 + registers::kPumpState], 1);  // on duty
+  EXPECT_EQ(r[p2 + registers::kPumpState], 0);
+  EXPECT_EQ(r[p1 + registers::kPumpStartsOfPump], 0);
+  EXPECT_EQ(r[p1 + registers::kPumpStartsOfPump + 1], 1);
+  const double minutes = 3600.0 * counters["pumps"][0]["run_h"].get<double>() / 60.0;
+  EXPECT_EQ(r[p1 + registers::kPumpRunMinutesOfPump + 1], static_cast<std::uint16_t>(minutes));
+  // The tank has no station: its block reads nothing, and the third and fourth pump of the
+  // sump's read "not yet" like a pump whose page has not arrived.
+  EXPECT_EQ(r[registers::station_base(0) + registers::kPumpState], 0);
+  EXPECT_EQ(r[p1 + std::size_t{2} * registers::kPerPump + registers::kPumpState], 0);
+  // The station's registers take no command.
+  EXPECT_TRUE(std::holds_alternative<RefusedWrite>(
+      bridge.holding_write(static_cast<std::uint16_t>(p1), 0)));
+}
+
+TEST(BridgeConfig, AStationsPumpsAreTwoToFourNamesEachOnce) {
+  for (const char* pumps : {"[P1]", "[P1, P2, P3, P4, P5]", "[P1, P1]", "[P1, 'a b']", "P1"}) {
+    EXPECT_THROW(
+        (void)parse_bridge_config(std::string("interface: vcan0\nloops: [{name: sump, pumps: ") +
+                                      pumps + "}]\nmqtt: {host: broker}\n",
+                                  "test.yaml"),
+        config::ConfigError)
+        << pumps;
+  }
+  const BridgeConfig four = parse_bridge_config(
+      "interface: vcan0\nloops: [{name: sump, pumps: [a, b, c, d]}]\nmqtt: {host: broker}\n",
+      "test.yaml");
+  EXPECT_EQ(four.loops[0].pumps.size(), 4U);
+}
+
 }  // namespace
 }  // namespace abcd::bridge

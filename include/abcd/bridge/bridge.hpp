@@ -27,6 +27,9 @@ struct BridgeLoop {
   // The loop has a run-enable or drive contacts (abcd's `drive`): Home Assistant gets their
   // entities.
   bool drive = false;
+  // The loop's station pumps, as abcd's `station.pumps` names them, in its order: Home
+  // Assistant gets entities and Modbus a block per pump. Empty: one pump, no station.
+  std::vector<std::string> pumps;
   friend bool operator==(const BridgeLoop&, const BridgeLoop&) = default;
 };
 
@@ -99,6 +102,19 @@ inline constexpr std::uint16_t kTimeToDry = 28;       // s, likewise
 // AbcdAlarm.Drive bits (protocol::drive: run-enable, running, fault contact, tripped, no run
 // feedback); kNoNode before an AbcdAlarm that carries them.
 inline constexpr std::uint16_t kDrive = 29;
+// A station's pumps (a loop with `pumps`): pump p of loop i has kPerPump registers at
+// station_base(i) + kPerPump·p, from AbcdCounters' pump pages, each 65535 (32-bit: both
+// words) before its page has arrived. Fixed addresses, above every loop's block, so that
+// a loop added to the configuration moves no station's registers.
+inline constexpr std::uint16_t kFirstStation = 10000;
+inline constexpr std::uint16_t kPerPump = 8;
+inline constexpr std::uint16_t kPerStation = kPerPump * protocol::kStationPumpPages;
+inline constexpr std::uint16_t kPumpState = 0;  // bit 0 duty, 1 assisting, 2 faulted (latched)
+inline constexpr std::uint16_t kPumpRunMinutesOfPump = 1;  // and 2
+inline constexpr std::uint16_t kPumpStartsOfPump = 3;      // and 4
+[[nodiscard]] constexpr std::uint16_t station_base(std::size_t loop) {
+  return static_cast<std::uint16_t>(kFirstStation + kPerStation * loop);
+}
 // Holding registers of loop i, at the same base: writing the command register sends
 // AbcdCommand with that code (0 auto, 1 off, 2 manual at the manual output, 3 relearn,
 // 4 clear fault); the manual output register (·1000) is written first.
@@ -240,7 +256,8 @@ class Bridge {
 
   // The input registers as they are at time t (registers::*), `count` of them from 0.
   [[nodiscard]] std::vector<std::uint16_t> input_registers(Seconds t, std::size_t count) const;
-  [[nodiscard]] std::size_t register_count() const { return registers::base(reports_.size()); }
+  // Every loop's block, and with a station the station blocks up to the last one's.
+  [[nodiscard]] std::size_t register_count() const;
   // Why a write of `value` to holding register `address` would be refused; empty when not.
   [[nodiscard]] std::optional<RefusedWrite> refuses_write(std::uint16_t address,
                                                           std::uint16_t value) const;

@@ -68,6 +68,8 @@ class YamlMap {
   }
   [[nodiscard]] YamlMap map(std::string_view key);
   [[nodiscard]] YamlMap map_or_empty(std::string_view key);
+  // A sequence of strings; absent or null: none.
+  [[nodiscard]] std::vector<std::string> strings(std::string_view key);
   // Each element of a sequence, which must be a mapping.
   [[nodiscard]] std::vector<YamlMap> sequence_of_maps(std::string_view key);
 
