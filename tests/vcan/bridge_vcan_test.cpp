@@ -20,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "abcd/bridge/bridge.hpp"
 #include "abcd/can/signal.hpp"
 #include "abcd/daemon/frames.hpp"
 #include "bus_record.hpp"
@@ -407,6 +408,81 @@ bool keeps_growing_to(const std::string& file, const std::string& what, std::siz
     std::this_thread::sleep_for(100ms);
   }
   return false;
+}
+
+// A two-pump pit whose duty pump trips: the pumps' duty and fault reach the broker (read
+// with mosquitto's client) and their Modbus blocks (read with mbpoll), and Home Assistant
+// has each pump's entities.
+TEST_F(BridgeOnVcan, AStationsPumpsReachTheBrokerAndModbusWithTheirDutyAndFault) {
+  const std::string broker_conf = broker_config("allow_anonymous true\n");
+  Child broker({"mosquitto", "-c", broker_conf}, path("broker.log"));
+  ASSERT_TRUE(broker_up()) << "mosquitto did not start on port " << port();
+  const int modbus_port = port() + 1;
+  const auto scenario =
+      write("pit.yaml",
+            "name: two-pump pit\nduration: 600\nduty: empty\nactuator: {min: 0, max: 10}\n"
+            "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+            "plant: {model: first-order, T: 2.7, k: 8.09, z: 265, y0: 240}\n"
+            "station: {pumps: [{name: P1}, {name: P2, capacity: 0.8}]}\n"
+            "events: [{t: 15, pump_fault: P1}]\n");
+  const auto daemon_conf = write(
+      "abcd.yaml", "interface: " + bus() +
+                       "\nstate: {enabled: false}\nloops:\n  - name: pit\n    node_id: 1\n"
+                       "    duty: empty\n    station:\n      alternation: none\n      pumps:\n"
+                       "        - {name: P1, fault: {bit: 4}}\n        - {name: P2, fault: {bit: "
+                       "5}}\n");
+  const auto bridge_conf = write(
+      "bridge.yaml",
+      "interface: " + bus() + "\nloops: [{name: pit, node_id: 1, pumps: [P1, P2]}]\nmqtt: {port: " +
+          std::to_string(port()) +
+          ", host: 127.0.0.1}\nmodbus: {port: " + std::to_string(modbus_port) + "}\n");
+  auto sub = subscriber("sub.txt");
+  Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
+  Child abcd({ABCD_DAEMON, "-c", daemon_conf}, path("abcd.log"));
+  Child bridge({ABCD_BRIDGE, "-c", bridge_conf}, path("bridge.log"));
+  // The trip at 15 s, then a whole round of AbcdCounters pages (17 at 1 Hz) after it.
+  const auto tripped = [](const std::string& p) {
+    const json c = json::parse(p, nullptr, false);
+    return c.is_object() && c.contains("pumps") && c["pumps"].size() == 2 &&
+           c["pumps"][0].value("faulted", false) && c["pumps"][1].value("duty", false);
+  };
+  std::optional<Received> counters;
+  for (int i = 0; i < 60 && !counters; ++i) {
+    std::this_thread::sleep_for(1s);
+    counters = first("sub.txt", "abcd/pit/counters", tripped);
+  }
+  ASSERT_TRUE(counters.has_value()) << "no counters with P1 faulted and P2 on duty\n"
+                                    << testing::slurp(path("abcd.log"));
+  const json pumps = json::parse(counters->payload)["pumps"];
+  EXPECT_FALSE(pumps[0].value("duty", true)) << pumps.dump();
+  EXPECT_GE(pumps[0]["starts"].get<double>(), 1.0) << pumps.dump();
+  EXPECT_GE(pumps[1]["starts"].get<double>(), 1.0) << pumps.dump();
+  for (const char* entity :
+       {"sensor/abcd_pit/pump_P1_run_h", "sensor/abcd_pit/pump_P2_starts",
+        "binary_sensor/abcd_pit/pump_P1_faulted", "binary_sensor/abcd_pit/pump_P2_duty"}) {
+    const std::string topic = std::string("homeassistant/") + entity + "/config";
+    const auto config = first("sub.txt", topic);
+    ASSERT_TRUE(config.has_value()) << "no " << topic;
+    EXPECT_EQ(json::parse(config->payload).value("state_topic", ""), "abcd/pit/counters");
+  }
+
+  const std::string out = path("pumps.txt");
+  Child mbpoll(
+      {"mbpoll", "-m", "tcp", "-p", std::to_string(modbus_port), "-a", "1", "-0", "-1", "-t", "3",
+       "-r", std::to_string(abcd::bridge::registers::station_base(0)), "-c", "16", "127.0.0.1"},
+      out);
+  ASSERT_EQ(mbpoll.wait(), 0) << testing::slurp(out);
+  const auto r = polled(testing::slurp(out));
+  const int p1 = abcd::bridge::registers::station_base(0);
+  const int p2 = p1 + abcd::bridge::registers::kPerPump;
+  ASSERT_EQ(r.size(), 16U) << testing::slurp(out);
+  EXPECT_EQ(r.at(p1), 4) << "P1: faulted, not on duty";
+  EXPECT_EQ(r.at(p2), 1) << "P2: on duty";
+  EXPECT_GE(r.at(p1 + 4), 1) << "P1's starts";
+  EXPECT_GE(r.at(p2 + 4), 1) << "P2's starts";
+  EXPECT_EQ(r.at(p1 + 3), 0);
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  EXPECT_EQ(bridge.stop(SIGTERM), 0);
 }
 
 TEST_F(BridgeOnVcan, GarbageLeavesMemoryFlatCommandsOffReachNothingAndDroppedEntitiesGo) {
