@@ -577,6 +577,11 @@ can::Signal input_byte(const LoopConfig& loop) {
   return inputs;
 }
 
+// The identifier of the module's inputs: its EDS's TPDO, else CiA 401's TPDO1.
+std::uint32_t node_tpdo_id(const CanopenConfig& c) {
+  return c.module ? c.module->tpdo_id : can::layout::lower_switch(c.node).id;
+}
+
 // The loop's module as a station pump on analog output `output` sees it: the output placed
 // and scaled as the module's EDS says, unless the loop gives output_counts for all.
 CanopenConfig pump_node(const CanopenConfig& loop_node, unsigned output, bool counts_given,
@@ -608,9 +613,30 @@ CanopenConfig pump_node(const CanopenConfig& loop_node, unsigned output, bool co
 
 // One `station.pumps` entry's wiring: on the loop's module its analog output (the loop's
 // signal rules for it), else its own `signal`; and its fault contact.
-// A station pump's analog output on the loop's module: given, or the first pump's plus the
-// pump's place; 0 without a module.
-unsigned read_pump_output(YamlMap& entry, const LoopConfig& loop, std::size_t index) {
+// A station pump's module of its own (`node`), a node-ID other than the loop's; none: on
+// the loop's module, as the first pump always is (its module reads the switches).
+std::optional<unsigned> read_pump_node(YamlMap& entry, const LoopConfig& loop, std::size_t index) {
+  if (!entry.has("node")) return std::nullopt;
+  if (!loop.canopen) {
+    throw entry.error("node",
+                      "needs the loop's module (node_id or canopen): a pump's own "
+                      "module is of the loop's module's kind");
+  }
+  const auto node = static_cast<unsigned>(
+      entry.integer_or("node", 1, protocol::kFirstNodeId, protocol::kLastNodeId));
+  if (node == loop.canopen->node) return std::nullopt;
+  if (index == 0) {
+    throw entry.error("node", "the first pump is on the loop's module (node " +
+                                  std::to_string(loop.canopen->node) +
+                                  "), which reads the switches; give the others a node");
+  }
+  return node;
+}
+
+// A station pump's analog output on its module: given, or on the loop's module the first
+// pump's plus the pump's place, on a module of its own the first pump's; 0 without a module.
+unsigned read_pump_output(YamlMap& entry, const LoopConfig& loop, std::size_t index,
+                          bool own_module) {
   if (!loop.canopen) {
     if (entry.has("analog_output")) {
       throw entry.error("analog_output", "needs the loop's module (node_id or canopen)");
@@ -618,8 +644,9 @@ unsigned read_pump_output(YamlMap& entry, const LoopConfig& loop, std::size_t in
     return 0;
   }
   const auto top = static_cast<long>(loop.canopen->eds.empty() ? 4 : 254);
+  const std::size_t place = own_module ? 0 : index;
   const auto output = static_cast<unsigned>(entry.integer_or(
-      "analog_output", static_cast<long>(loop.canopen->analog_output + index), 1, top));
+      "analog_output", static_cast<long>(loop.canopen->analog_output + place), 1, top));
   if (output > static_cast<unsigned>(top)) {
     throw entry.error("analog_output",
                       "is past the module's outputs by default (the first "
@@ -636,18 +663,31 @@ struct PumpEntry {
   bool counts_given = false;  // canopen.output_counts, for every pump
 };
 
+// A station pump's analog output; `as_pump` gets the module it is on as `canopen` (the
+// loop's or, with `node`, one of its own, which `own` then holds too).
+unsigned read_pump_module(YamlMap& entry, const LoopConfig& loop, const PumpEntry& pump,
+                          LoopConfig& as_pump, std::optional<CanopenConfig>& own) {
+  const std::optional<unsigned> own_node = read_pump_node(entry, loop, pump.index);
+  const unsigned output = read_pump_output(entry, loop, pump.index, own_node.has_value());
+  if (!loop.canopen) return output;
+  CanopenConfig module = *loop.canopen;
+  if (own_node) module.node = *own_node;
+  // The RPDO that a module of its own receives is its own.
+  const bool shares_rpdo = pump.index > 0 && !own_node;
+  *as_pump.canopen =
+      pump_node(module, output, pump.counts_given, shares_rpdo ? &*loop.canopen : nullptr, entry);
+  if (own_node) own = *as_pump.canopen;
+  return output;
+}
+
 PumpWiring read_pump_wiring(YamlMap& entry, const LoopConfig& loop, const PumpEntry& pump,
                             const YamlMap& loop_map) {
   PumpWiring w;
   const bool node_form = pump.node_form;
   const bool counts_given = pump.counts_given;
   const std::string name = "PumpSetpoint." + pump.name;
-  w.analog_output = read_pump_output(entry, loop, pump.index);
   LoopConfig as_pump = loop;  // the loop's checks, for this pump's output
-  if (loop.canopen) {
-    *as_pump.canopen = pump_node(*loop.canopen, w.analog_output, counts_given,
-                                 pump.index == 0 ? nullptr : &*loop.canopen, entry);
-  }
+  w.analog_output = read_pump_module(entry, loop, pump, as_pump, w.module);
   if (node_form) {
     if (entry.has("signal")) {
       throw entry.error("signal", "a pump on the loop's node is named by its analog_output");
@@ -674,7 +714,9 @@ PumpWiring read_pump_wiring(YamlMap& entry, const LoopConfig& loop, const PumpEn
   }
   if (entry.has("fault")) {
     const std::string fault = "PumpFault." + pump.name;
-    w.fault = node_form ? read_contact(entry.map("fault"), fault, input_byte(loop))
+    can::Signal inputs = input_byte(loop);
+    if (w.module) inputs.id = node_tpdo_id(*w.module);  // its own module's inputs
+    w.fault = node_form ? read_contact(entry.map("fault"), fault, inputs)
                         : read_switch(entry.map("fault"), fault);
   }
   return w;
@@ -957,6 +999,7 @@ void emit_station(YAML::Emitter& out, const LoopConfig& l) {
     out << YAML::BeginMap;
     out << YAML::Key << "name" << YAML::Value << s.pumps[i].name;
     out << YAML::Key << "min_effective" << YAML::Value << exact(s.pumps[i].min_effective);
+    if (w.module) out << YAML::Key << "node" << YAML::Value << w.module->node;
     if (w.analog_output > 0) out << YAML::Key << "analog_output" << YAML::Value << w.analog_output;
     out << YAML::Key << "signal" << YAML::Value;
     emit_signal(out, w.output);
@@ -1071,7 +1114,9 @@ std::vector<unsigned> analog_outputs(const LoopConfig& loop) {
   if (!loop.canopen) return {};
   if (loop.pumps.empty()) return {loop.canopen->analog_output};
   std::vector<unsigned> outputs;
-  for (const PumpWiring& pump : loop.pumps) outputs.push_back(pump.analog_output);
+  for (const PumpWiring& pump : loop.pumps) {
+    if (!pump.module) outputs.push_back(pump.analog_output);
+  }
   return outputs;
 }
 
@@ -1113,6 +1158,41 @@ void check_station_wiring(const LoopConfig& loop, const MakeError& make_error) {
       }
     }
     inputs.emplace_back(std::move(contact), &pump.fault->signal);
+  }
+}
+
+// The node-IDs of a loop's station pumps on modules of their own.
+std::vector<unsigned> pump_modules(const LoopConfig& loop) {
+  std::vector<unsigned> nodes;
+  for (const PumpWiring& pump : loop.pumps) {
+    if (pump.module) nodes.push_back(pump.module->node);
+  }
+  return nodes;
+}
+
+// A pump's module of its own is that loop's alone: no other loop's, and no other loop's
+// pump's.
+template <typename MakeError>
+void check_pump_modules(const LoopConfig& loop, const std::vector<LoopConfig>& before,
+                        const MakeError& make_error) {
+  if (!loop.canopen) return;
+  const std::vector<unsigned> mine = pump_modules(loop);
+  for (const LoopConfig& other : before) {
+    if (!other.canopen) continue;
+    const std::vector<unsigned> theirs = pump_modules(other);
+    const auto in = [](const std::vector<unsigned>& nodes, unsigned node) {
+      return std::find(nodes.begin(), nodes.end(), node) != nodes.end();
+    };
+    for (const unsigned node : mine) {
+      if (node == other.canopen->node || in(theirs, node)) {
+        throw make_error("a pump's module, node " + std::to_string(node) + ", is loop '" +
+                         other.params.name + "''s too: a pump's own module serves its loop only");
+      }
+    }
+    if (in(theirs, loop.canopen->node)) {
+      throw make_error("node " + std::to_string(loop.canopen->node) +
+                       " is a pump's module of loop '" + other.params.name + "'");
+    }
   }
 }
 
@@ -1265,6 +1345,9 @@ DaemonConfig parse_daemon_config(const std::string& text, const std::string& sou
     });
     check_shared_node(loop, c.loops, [&](const std::string& message) {
       return config::ConfigError(source, line, path + ".canopen", message);
+    });
+    check_pump_modules(loop, c.loops, [&](const std::string& message) {
+      return config::ConfigError(source, line, path + ".station", message);
     });
     if (overlap(loop.lower.signal, loop.upper.signal)) {
       throw config::ConfigError(source, line, path, "lower and upper switch share bits");

@@ -156,17 +156,31 @@ double Loop::safe_pump_output(std::size_t pump) const {
 
 void Loop::on_pump_fault(Seconds t, std::size_t pump, bool faulted) {
   if (!control_.station || pump >= control_.station->pumps().size()) return;
-  pump_fault_inputs_.resize(control_.station->pumps().size(), false);
-  pump_fault_inputs_[pump] = faulted;
-  // An open contact clears nothing: the fault is latched until clear-fault. Before the
-  // controller runs, the station takes the fault at its start, where a failover translates
-  // the model the controller starts from.
-  if (!faulted || control_.station->pumps()[pump].faulted || !controller_started_) return;
+  pump_fault_inputs_.resize(control_.station->pumps().size());
+  pump_fault_inputs_[pump].contact = faulted;
+  // An open contact clears nothing: the fault is latched until clear-fault.
+  if (faulted) take_pump_out(t, pump, "");
+}
+
+void Loop::on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_view cause) {
+  if (!control_.station || pump >= control_.station->pumps().size()) return;
+  pump_fault_inputs_.resize(control_.station->pumps().size());
+  pump_fault_inputs_[pump].module = failed;
+  pump_fault_inputs_[pump].module_cause = failed ? std::string(cause) : std::string();
+  if (failed) take_pump_out(t, pump, cause);
+}
+
+void Loop::take_pump_out(Seconds t, std::size_t pump, std::string_view cause) {
+  // Before the controller runs, the station takes the fault at its start, where a failover
+  // translates the model the controller starts from.
+  if (control_.station->pumps()[pump].faulted || !controller_started_) return;
   const std::size_t duty = control_.station->duty_pump();
   control_.station->set_pump_fault(t, pump, true);
-  fault_messages_.push_back("pump " + params_.station->pumps[pump].name +
-                            " faulted: out of the station until clear-fault" +
-                            (pump == duty ? ", the duty passes on" : ""));
+  std::string message = "pump " + params_.station->pumps[pump].name + " faulted";
+  if (!cause.empty()) message.append(" (its module: ").append(cause).append(")");
+  message.append(": out of the station until clear-fault");
+  if (pump == duty) message.append(", the duty passes on");
+  fault_messages_.push_back(std::move(message));
   if (!control_.station->any_healthy()) {
     fault_messages_.emplace_back("no healthy pump left: nothing runs until clear-fault");
   }
@@ -176,8 +190,8 @@ void Loop::on_pump_fault(Seconds t, std::size_t pump, bool faulted) {
 void Loop::clear_pump_faults(Seconds t) {
   if (!control_.station) return;
   for (std::size_t i = 0; i < control_.station->pumps().size(); ++i) {
-    const bool contact_closed = i < pump_fault_inputs_.size() && pump_fault_inputs_[i];
-    if (!control_.station->pumps()[i].faulted || contact_closed) continue;
+    const bool held = i < pump_fault_inputs_.size() && pump_fault_inputs_[i].any();
+    if (!control_.station->pumps()[i].faulted || held) continue;
     control_.station->set_pump_fault(t, i, false);
     fault_messages_.push_back("cleared: pump " + params_.station->pumps[i].name +
                               " back in the station");
@@ -234,7 +248,7 @@ void Loop::start_controller(Seconds t, SwitchState switches) {
   }
   controller_started_ = true;
   for (std::size_t i = 0; i < pump_fault_inputs_.size(); ++i) {
-    if (pump_fault_inputs_[i]) on_pump_fault(t, i, true);
+    if (pump_fault_inputs_[i].any()) take_pump_out(t, i, pump_fault_inputs_[i].module_cause);
   }
 }
 

@@ -53,10 +53,20 @@ std::string constant_phase_message(const control::LearnedModel& model) {
 LoopSet::LoopSet(const DaemonConfig& config) {
   loops_.reserve(config.loops.size());
   for (const LoopConfig& c : config.loops)
-    loops_.push_back({c, Loop(c.params), {}, {}, {}, {}, std::nullopt, std::nullopt});
+    loops_.push_back({c, Loop(c.params), {}, {}, {}, {}, std::nullopt, std::nullopt, {}});
+  for (RunningLoop& loop : loops_) loop.pump_nodes.resize(loop.config.pumps.size());
   for (NodePlan& plan : node_plans(config)) {
-    for (const std::size_t i : plan.loops) loops_[i].node = nodes_.size();
-    nodes_.push_back({canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)});
+    for (const std::size_t i : plan.loops) {
+      loops_[i].node = nodes_.size();
+      for (std::size_t p = 0; p < loops_[i].config.pumps.size(); ++p) {
+        if (!loops_[i].config.pumps[p].module) loops_[i].pump_nodes[p] = nodes_.size();
+      }
+    }
+    for (const StationPump& on : plan.pumps) loops_[on.loop].pump_nodes[on.pump] = nodes_.size();
+    ManagedNode node{canopen::NodeManager(std::move(plan.manager)), std::move(plan.loops)};
+    node.settings = std::move(plan.settings);
+    node.pumps = std::move(plan.pumps);
+    nodes_.push_back(std::move(node));
   }
   build_pump_frames();
   const bool masters_a_node =
@@ -203,13 +213,13 @@ std::string LoopSet::label(const ManagedNode& node) {
   return "node " + std::to_string(node.manager.config().node);
 }
 
-bool LoopSet::without_event_timer(const ManagedNode& node) const {
-  const auto& module = loops_[node.loops.front()].config.canopen->module;
+bool LoopSet::without_event_timer(const ManagedNode& node) {
+  const auto& module = node.settings.module;
   return module && !module->objects.tpdo_event_timer;
 }
 
 bool LoopSet::fails_safe(const ManagedNode& node) const {
-  const CanopenConfig& c = *loops_[node.loops.front()].config.canopen;
+  const CanopenConfig& c = node.settings;
   // Watching only, the other master's configuration decides: abcd cannot tell.
   if (!c.nmt_master) return true;
   const bool has_deadline = !c.module || c.module->objects.rpdo_deadline;
@@ -279,6 +289,35 @@ StateFile LoopSet::snapshot(Seconds t, std::int64_t now_unix) {
   return state;
 }
 
+void LoopSet::take_over_node(ManagedNode& node, const LoopSet& previous, Seconds t) {
+  const auto old = std::find_if(
+      previous.nodes_.begin(), previous.nodes_.end(),
+      [&node](const ManagedNode& o) { return o.manager.config() == node.manager.config(); });
+  if (old == previous.nodes_.end()) {
+    start_node(node, t);
+    // A new manager boots the node from the configuration: what the loops gave the old
+    // one (safe_output: learned) is given again.
+    for (const std::size_t i : node.loops) {
+      loops_[i].fault_value.reset();
+      loops_[i].next_fault_value = t;
+      loops_[i].fault_duty = 0;  // the configuration's: the first pump's
+    }
+    for (const StationPump& on : node.pumps) loops_[on.loop].fault_duty = 0;
+    return;
+  }
+  node.was_usable = old->was_usable;
+  node.manager = old->manager;
+  node.inputs_on_change_only = old->inputs_on_change_only;
+  node.deadline_refused = old->deadline_refused;
+  node.consumer_refused = old->consumer_refused;
+  node.guarding_refused = old->guarding_refused;
+  const bool operational = usable(node);
+  for (const std::size_t i : node.loops) {
+    loops_[i].logic.on_node(t, operational,
+                            label(node) + " " + std::string(to_string(node.manager.state())));
+  }
+}
+
 void LoopSet::take_over(const LoopSet& previous, Seconds t) {
   // A write that failed before the reload is still owed.
   unsaved_ = previous.unsaved_;
@@ -329,32 +368,7 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     }
     restart_schedule(loop, t);
   }
-  for (ManagedNode& node : nodes_) {
-    const auto old = std::find_if(
-        previous.nodes_.begin(), previous.nodes_.end(),
-        [&node](const ManagedNode& o) { return o.manager.config() == node.manager.config(); });
-    if (old == previous.nodes_.end()) {
-      start_node(node, t);
-      // A new manager boots the node from the configuration: what the loops gave the old
-      // one (safe_output: learned) is given again.
-      for (const std::size_t i : node.loops) {
-        loops_[i].fault_value.reset();
-        loops_[i].next_fault_value = t;
-        loops_[i].fault_duty = 0;  // the configuration's: the first pump's
-      }
-      continue;
-    }
-    node.manager = old->manager;
-    node.inputs_on_change_only = old->inputs_on_change_only;
-    node.deadline_refused = old->deadline_refused;
-    node.consumer_refused = old->consumer_refused;
-    node.guarding_refused = old->guarding_refused;
-    const bool operational = usable(node);
-    for (const std::size_t i : node.loops) {
-      loops_[i].logic.on_node(t, operational,
-                              label(node) + " " + std::string(to_string(node.manager.state())));
-    }
-  }
+  for (ManagedNode& node : nodes_) take_over_node(node, previous, t);
   publish(t);
 }
 
@@ -516,9 +530,63 @@ void LoopSet::on_object_refused(ManagedNode& node, Seconds t, const canopen::Nod
   }
 }
 
+can::Frame LoopSet::inputs_frame(const ManagedNode& node, const canopen::NodeEvent& event) {
+  // As if the node had sent them in its TPDO: its first one may have gone out before abcd
+  // listened. In the TPDO and at the place the module's EDS gives, or CiA 401's TPDO1.
+  const auto& module = node.settings.module;
+  can::Frame inputs;
+  inputs.id = module ? module->tpdo_id : canopen::kTpdo1Base + node.manager.config().node;
+  const std::size_t byte = module ? module->inputs_bit / 8 : 0;
+  inputs.length = static_cast<std::uint8_t>(byte + 1);
+  inputs.data.at(byte) = event.inputs.value_or(0);
+  return inputs;
+}
+
+void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
+  using Kind = canopen::NodeEvent::Kind;
+  const auto each_pump = [&](bool failed, std::string_view cause) {
+    for (const StationPump& on : node.pumps) {
+      loops_[on.loop].logic.on_pump_module(t, on.pump, failed, cause);
+    }
+  };
+  switch (event.kind) {
+    case Kind::kStateChanged:
+    case Kind::kNotAnswering:
+    case Kind::kHeartbeatLost:
+    case Kind::kIdentityMismatch: {
+      const bool now = usable(node);
+      // Booting for the first time is not failing: a module gone, rebooted, refused or
+      // stopped after it was up, or one that does not answer its boot, is.
+      if (now || node.was_usable || event.kind != Kind::kStateChanged) {
+        each_pump(!now, event.message);
+      }
+      node.was_usable = now;
+      break;
+    }
+    case Kind::kInputsRead: {
+      const can::Frame inputs = inputs_frame(node, event);
+      for (const StationPump& on : node.pumps) (void)take_pump_faults(loops_[on.loop], t, inputs);
+      break;
+    }
+    case Kind::kEmcy:
+      if (event.emcy && !(event.emcy->is_reset() && event.emcy->error_register == 0)) {
+        each_pump(true, event.message);
+      }
+      break;
+    case Kind::kBootDone:
+    case Kind::kObjectRefused:
+    case Kind::kMalformed:
+    case Kind::kInputsUnread:
+    case Kind::kHeartbeatBack:
+    case Kind::kObjectWritten:
+      break;
+  }
+}
+
 void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
   using Kind = canopen::NodeEvent::Kind;
   log_.push_back({"", "", event.message, event.warning});
+  if (!node.pumps.empty()) apply_to_pumps(node, t, event);
   const auto each_loop = [&](const auto& action) {
     for (const std::size_t i : node.loops) action(loops_[i]);
   };
@@ -549,15 +617,7 @@ void LoopSet::apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& even
       on_object_refused(node, t, event);
       break;
     case Kind::kInputsRead: {
-      // As if the node had sent them in its TPDO1: its first one may have gone out before
-      // abcd listened.
-      // In the TPDO and at the place the module's EDS gives, or CiA 401's TPDO1.
-      const auto& module = loops_[node.loops.front()].config.canopen->module;
-      can::Frame inputs;
-      inputs.id = module ? module->tpdo_id : canopen::kTpdo1Base + node.manager.config().node;
-      const std::size_t byte = module ? module->inputs_bit / 8 : 0;
-      inputs.length = static_cast<std::uint8_t>(byte + 1);
-      inputs.data.at(byte) = event.inputs.value_or(0);
+      const can::Frame inputs = inputs_frame(node, event);
       each_loop([&](RunningLoop& loop) { (void)take_switch_frame(loop, t, inputs); });
       break;
     }
@@ -736,28 +796,32 @@ std::optional<std::int32_t> LoopSet::wanted_fault_value(const RunningLoop& loop)
 void LoopSet::update_station_fault_values(RunningLoop& loop, Seconds t) {
   const std::size_t duty = duty_of(loop);
   if (!loop.node || loop.config.pumps.empty() || duty == loop.fault_duty) return;
-  ManagedNode& node = nodes_[*loop.node];
   const auto& module = loop.config.canopen->module;
   const canopen::Cia401Objects objects = module ? module->objects : canopen::Cia401Objects{};
-  for (const auto& [pump, value] : {std::pair{loop.fault_duty, loop.config.params.actuator.min},
+  const std::size_t before = loop.fault_duty;
+  loop.fault_duty = duty;
+  loop.fault_value = wanted_fault_value(loop);
+  for (const auto& [pump, value] : {std::pair{before, loop.config.params.actuator.min},
                                     std::pair{duty, loop.logic.safe_output()}}) {
     const PumpWiring& wiring = loop.config.pumps[pump];
-    if (wiring.analog_output == 0) continue;
+    if (wiring.analog_output == 0 || !loop.pump_nodes[pump]) continue;
+    ManagedNode& node = nodes_[*loop.pump_nodes[pump]];
     (void)node.manager.update_object(
         t, canopen::analog_error_value(static_cast<std::uint8_t>(wiring.analog_output),
                                        raw_output(wiring.output, value), objects));
+    drain(node, t);
   }
-  loop.fault_duty = duty;
-  loop.fault_value = wanted_fault_value(loop);
-  drain(node, t);
 }
 
 void LoopSet::update_fault_value(RunningLoop& loop, Seconds t) {
   update_station_fault_values(loop, t);
   const std::optional<std::int32_t> wanted = wanted_fault_value(loop);
   if (!wanted || wanted == loop.fault_value || t < loop.next_fault_value) return;
-  ManagedNode& node = nodes_[*loop.node];
   const std::size_t duty = duty_of(loop);
+  const std::optional<std::size_t> on =
+      loop.config.pumps.empty() ? loop.node : loop.pump_nodes.at(duty);
+  if (!on) return;
+  ManagedNode& node = nodes_[*on];
   const auto channel =
       static_cast<std::uint8_t>(loop.config.pumps.empty() ? loop.config.canopen->analog_output
                                                           : loop.config.pumps[duty].analog_output);

@@ -13,10 +13,11 @@ std::optional<std::uint8_t> communication_error(CommunicationErrorBehaviour beha
   return static_cast<std::uint8_t>(behaviour);
 }
 
-canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
-                                          const std::vector<std::size_t>& loops) {
-  const LoopConfig& first = config.loops[loops.front()];
-  const CanopenConfig& c = *first.canopen;
+// What the node's boot writes, for the loops and pumps on it.
+canopen::NodeManagerConfig manager_config(const DaemonConfig& config, const NodePlan& plan) {
+  const LoopConfig& first =
+      config.loops[plan.loops.empty() ? plan.pumps.front().loop : plan.loops.front()];
+  const CanopenConfig& c = plan.settings;
   canopen::Cia401Setup setup;
   if (c.module) {
     setup.tpdo = c.module->tpdo;
@@ -26,17 +27,22 @@ canopen::NodeManagerConfig manager_config(const DaemonConfig& config,
   setup.switch_cycle = first.switch_cycle;
   setup.rpdo_deadline = c.rpdo_deadline;
   setup.communication_error = communication_error(c.communication_error);
-  for (const std::size_t i : loops) {
+  // A station's other pumps stand still while abcd is gone: its first pump holds the level.
+  const auto stand_still = [&setup](const LoopConfig& loop, const PumpWiring& pump) {
+    setup.analog_faults.push_back({static_cast<std::uint8_t>(pump.analog_output),
+                                   raw_output(pump.output, loop.params.actuator.min)});
+  };
+  for (const std::size_t i : plan.loops) {
     const LoopConfig& loop = config.loops[i];
     setup.analog_faults.push_back({static_cast<std::uint8_t>(loop.canopen->analog_output),
                                    raw_output(loop.pump, loop.params.safe_output)});
-    // A station's other pumps stand still while abcd is gone: its first pump holds the level.
     for (std::size_t p = 1; p < loop.pumps.size(); ++p) {
       const PumpWiring& pump = loop.pumps[p];
-      if (pump.analog_output == 0) continue;
-      setup.analog_faults.push_back({static_cast<std::uint8_t>(pump.analog_output),
-                                     raw_output(pump.output, loop.params.actuator.min)});
+      if (pump.analog_output != 0 && !pump.module) stand_still(loop, pump);
     }
+  }
+  for (const StationPump& on : plan.pumps) {
+    stand_still(config.loops[on.loop], config.loops[on.loop].pumps[on.pump]);
   }
   // Watching only, abcd writes nothing: the heartbeat time is the other master's choice, and
   // one derived from abcd's setting would take every heartbeat for a late one.
@@ -75,21 +81,24 @@ std::int32_t raw_output(const can::Signal& pump, double value) {
 
 std::vector<NodePlan> node_plans(const DaemonConfig& config) {
   std::vector<NodePlan> plans;
-  std::vector<std::vector<std::size_t>> loops_of;
-  std::vector<unsigned> nodes;
+  const auto plan_of = [&plans](const CanopenConfig& settings) -> NodePlan& {
+    const auto known = std::find_if(plans.begin(), plans.end(), [&](const NodePlan& plan) {
+      return plan.settings.node == settings.node;
+    });
+    if (known != plans.end()) return *known;
+    return plans.emplace_back(NodePlan{{}, settings, {}, {}});
+  };
   for (std::size_t i = 0; i < config.loops.size(); ++i) {
     const auto& canopen = config.loops[i].canopen;
-    if (!canopen) continue;
-    const auto known = std::find(nodes.begin(), nodes.end(), canopen->node);
-    if (known == nodes.end()) {
-      nodes.push_back(canopen->node);
-      loops_of.push_back({i});
-    } else {
-      loops_of[static_cast<std::size_t>(known - nodes.begin())].push_back(i);
+    if (canopen) plan_of(*canopen).loops.push_back(i);
+  }
+  for (std::size_t i = 0; i < config.loops.size(); ++i) {
+    const auto& pumps = config.loops[i].pumps;
+    for (std::size_t p = 0; p < pumps.size(); ++p) {
+      if (pumps[p].module) plan_of(*pumps[p].module).pumps.push_back({i, p});
     }
   }
-  plans.reserve(loops_of.size());
-  for (auto& loops : loops_of) plans.push_back({manager_config(config, loops), std::move(loops)});
+  for (NodePlan& plan : plans) plan.manager = manager_config(config, plan);
   return plans;
 }
 
@@ -97,10 +106,14 @@ std::string describe_node_plans(const std::vector<NodePlan>& plans, const Daemon
   std::string text;
   for (const NodePlan& plan : plans) {
     const canopen::NodeManagerConfig& m = plan.manager;
-    const auto& module = config.loops[plan.loops.front()].canopen->module;
-    if (module) text += canopen::describe(*module);
-    text += "# node " + std::to_string(m.node) + " (loops";
+    if (plan.settings.module) text += canopen::describe(*plan.settings.module);
+    text += "# node " + std::to_string(m.node) + " (";
+    text += plan.loops.empty() ? "pumps" : "loops";
     for (const std::size_t i : plan.loops) text += " " + config.loops[i].params.name;
+    for (const StationPump& on : plan.pumps) {
+      text += " " + config.loops[on.loop].params.station->pumps[on.pump].name + " of " +
+              config.loops[on.loop].params.name;
+    }
     text += m.nmt_commands ? "): abcd is its NMT master; at every boot it\n"
                            : "): watched only; another NMT master configures and starts it\n";
     if (!m.nmt_commands) continue;

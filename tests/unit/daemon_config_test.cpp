@@ -243,6 +243,7 @@ loops:
       pumps:
         - {name: P1, analog_output: 2, min_effective: 1.5, fault: {bit: 6, invert: true}}
         - {name: P2, analog_output: 4, fault: {bit: 7}}
+        - {name: P3, node: 9, analog_output: 3, fault: {bit: 6}}
   - name: booster
     signals:
       lower: {id: 0x190}
@@ -562,6 +563,56 @@ TEST(DaemonConfig, AStationsPumpsFollowTheFirstOnTheModulesOutputs) {
   ASSERT_TRUE(loop.params.station.has_value());
   EXPECT_EQ(loop.params.station->pumps[2].name, "c");
   expect_round_trip(c);
+}
+
+TEST(DaemonConfig, AStationPumpOnAModuleOfItsOwnGetsThatModulesOutputContactAndBoot) {
+  const auto c = parse_daemon_config(
+      "interface: can0\nloops:\n  - {name: pit, node_id: 3, safe_output: 4, station: {pumps: "
+      "[{name: a, fault: {bit: 6}}, {name: b, node: 5, fault: {bit: 6}}, {name: c, node: 3}]}}\n",
+      "abcd.yaml");
+  const LoopConfig& loop = c.loops[0];
+  ASSERT_TRUE(loop.pumps[1].module.has_value());
+  EXPECT_EQ(loop.pumps[1].module->node, 5U);
+  EXPECT_EQ(loop.pumps[1].analog_output, 1U);  // the first pump's, on a module of its own
+  EXPECT_EQ(loop.pumps[1].output.id, 0x305U);
+  EXPECT_EQ(loop.pumps[1].fault->signal.id, 0x185U) << "its contact is on its own module";
+  EXPECT_FALSE(loop.pumps[2].module.has_value()) << "the loop's own node is no module of its own";
+  EXPECT_EQ(loop.pumps[2].analog_output, 3U);
+  const auto plans = node_plans(c);
+  ASSERT_EQ(plans.size(), 2U);
+  EXPECT_EQ(plans[1].manager.node, 5U);
+  EXPECT_TRUE(plans[1].loops.empty());
+  ASSERT_EQ(plans[1].pumps.size(), 1U);
+  EXPECT_EQ(plans[1].pumps[0], (StationPump{0, 1}));
+  // Its boot stands its pump still; the loop's module holds the first pump at the safe output.
+  const std::string text = describe_node_plans(plans, c);
+  const std::size_t own = text.find("node 5 (pumps b of pit)");
+  ASSERT_NE(own, std::string::npos) << text;
+  EXPECT_LT(text.find("writes 0x6444 sub 1 = 4000 (i32)"), own) << text;
+  EXPECT_GT(text.find("writes 0x6444 sub 1 = 0 (i32)", own), own) << text;
+  expect_round_trip(c);
+
+  for (const char* wrong : {"[{name: a, node: 5}, {name: b}]",  // the first pump is the loop's
+                            "[{name: a}, {name: b, node: 1}]",  // the other loop's node
+                            "[{name: a}, {name: b, node: 0}]"}) {
+    EXPECT_THROW((void)parse_daemon_config(
+                     std::string("interface: can0\nloops:\n  - {name: other, node_id: 1}\n"
+                                 "  - {name: pit, node_id: 3, station: {pumps: ") +
+                         wrong + "}}\n",
+                     "abcd.yaml"),
+                 config::ConfigError)
+        << wrong;
+  }
+  // A pump's module is its loop's alone: a later loop may not use it.
+  try {
+    (void)parse_daemon_config(
+        "interface: can0\nloops:\n  - {name: pit, node_id: 3, station: {pumps: [{name: a}, "
+        "{name: b, node: 5}]}}\n  - {name: tank, node_id: 5, canopen: {analog_output: 2}}\n",
+        "abcd.yaml");
+    ADD_FAILURE() << "node 5 taken twice";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("node 5"), std::string::npos) << e.what();
+  }
 }
 
 TEST(DaemonConfig, TheEmulatorsEdsGivesTheTextbookModulesSignalsAndPlanWithItsIdentity) {

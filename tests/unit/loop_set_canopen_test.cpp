@@ -376,6 +376,99 @@ TEST(LoopSetCanopen, AStationDrivesTheDutyPumpsOutputAndFailsOverOnItsFaultConta
   EXPECT_EQ(safe[0].data[2] | (safe[0].data[3] << 8U), 3000);
 }
 
+// The pit's second pump on a module of its own (node 2), its fault contact on that
+// module's input bit 7.
+const std::string kTwoModulePit =
+    "interface: can0\nloops:\n  - name: pit\n    node_id: 1\n    duty: empty\n"
+    "    safe_output: 3\n    station:\n      alternation: none\n      pumps:\n"
+    "        - {name: P1, fault: {bit: 6}}\n        - {name: P2, node: 2, fault: {bit: 7}}\n";
+
+can::Frame clear_fault_command() {
+  can::Frame f;
+  f.id = frames::command(0).id;
+  f.extended = true;
+  f.length = protocol::kAbcdCommand.length;
+  can::encode(frames::command(0), static_cast<double>(Command::kClearFault), f.data);
+  return f;
+}
+
+TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone) {
+  Bus bus(kTwoModulePit, {1, 2});
+  plant::StationPlant pit(
+      std::make_unique<plant::FirstOrderPlant>(5.0, 8.09, 265.0, 255.0, Duty::kEmpty),
+      {{"P1", 1.0, 0.0}, {"P2", 1.0, 0.0}}, 10.0);
+  std::uint8_t p1_contact = 0;
+  bus.each_step = [&, state = SwitchState{true, false}](Seconds t) mutable {
+    const double p1 = bus.device(0).analog_output(0) / 1000.0;
+    const double p2 = bus.device(1).analog_output(0) / 1000.0;
+    pit.set_running((p1 > 0.0 ? 1U : 0U) | (p2 > 0.0 ? 2U : 0U));
+    pit.advance(0.01, std::max(p1, p2));
+    const double y = pit.level();
+    if (!state.lower && y > 220.0) state.lower = true;
+    if (state.lower && y < 215.0) state.lower = false;
+    if (!state.upper && y > 250.0) state.upper = true;
+    if (state.upper && y < 245.0) state.upper = false;
+    bus.device(0).set_digital_inputs(
+        t, static_cast<std::uint8_t>(p1_contact |
+                                     (state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
+                                     (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
+  };
+  bus.start();
+  bus.device(1).set_digital_inputs(0.0, 0);
+  bus.run_until(400.0);
+  const Loop& loop = bus.set().loop(0);
+  ASSERT_NE(loop.station(), nullptr);
+  EXPECT_EQ(bus.set().node_count(), 2U);
+  EXPECT_EQ(bus.device(1).state(), NmtState::kOperational) << "abcd brought P2's module up too";
+  EXPECT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  EXPECT_GT(bus.device(0).analog_output(0), 0);
+  EXPECT_EQ(bus.device(1).analog_output(0), 0);
+  EXPECT_EQ(object(bus.device(0), 0x6444, 1), 3000);
+  EXPECT_EQ(object(bus.device(1), 0x6444, 1), 0) << "P2 stands still without abcd";
+
+  p1_contact = 0x40;  // P1 trips: P2, on the other module, takes the duty
+  bus.run_until(400.5);
+  p1_contact = 0;
+  const auto raw = [](double v) { return static_cast<std::int16_t>(std::lround(v * 1000.0)); };
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);
+  EXPECT_EQ(bus.device(0).analog_output(0), 0);
+  EXPECT_EQ(bus.device(1).analog_output(0), raw(loop.output()));
+  EXPECT_EQ(object(bus.device(0), 0x6444, 1), 0);
+  EXPECT_EQ(object(bus.device(1), 0x6444, 1), 3000) << "P2's module holds the level without abcd";
+  bus.run_until(401.0);  // the contact is open again
+  bus.inject(clear_fault_command());
+  EXPECT_FALSE(loop.station()->pumps()[0].faulted);
+  bus.run_until(600.0);
+
+  // P2's module falls silent: its pump is out, P1 takes the duty back.
+  bus.lost_on_the_way = [](const can::Frame& f) { return (f.id & 0x7FU) == 2U; };
+  bus.run_until(601.5);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+  EXPECT_EQ(loop.station()->duty_pump(), 0U);
+  EXPECT_TRUE(bus.logged("pump P2 faulted (its module: node 2")) << "the journal says why";
+  EXPECT_GT(bus.device(0).analog_output(0), 0);
+  bus.inject(clear_fault_command());
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted) << "cleared while its module is still gone";
+  // Back after a power cycle: configured and started again, the pump latched until
+  // clear-fault, which a module still gone would not clear.
+  bus.lost_on_the_way = nullptr;
+  bus.device(1).power_on(bus.now());
+  bus.run_until(603.0);
+  EXPECT_EQ(bus.device(1).state(), NmtState::kOperational);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+  EXPECT_EQ(bus.device(1).analog_output(0), 0);
+  bus.inject(clear_fault_command());
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted);
+  bus.run_until(900.0);
+  EXPECT_GT(pit.level(), 215.0);
+  EXPECT_LT(pit.level(), 250.0);
+
+  // P2's contact, on its own module's inputs, trips it.
+  bus.device(1).set_digital_inputs(bus.now(), 0x80);
+  bus.run_until(900.5);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+}
+
 TEST(LoopSetCanopen, WatchingOnlySendsTheNodeNothingAndFollowsItsHeartbeat) {
   Bus bus(kOneTank + "    canopen: {nmt_master: false}\n", {1});
   bus.start();

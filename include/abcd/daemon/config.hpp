@@ -94,9 +94,12 @@ struct CanopenConfig {
 // One pump of a station as wired: its speed output and its fault contact.
 struct PumpWiring {
   can::Signal output;
-  // The analog output (0x6411 sub) of the loop's module it is on; 0: no managed module.
+  // The analog output (0x6411 sub) of the module it is on; 0: no managed module.
   unsigned analog_output = 0;
   std::optional<SwitchSignal> fault;  // 1 = tripped, after inversion
+  // A CiA 401 module of its own (a station pump's `node`), of the loop's module's kind and
+  // settings, on its node-ID and with this analog output; none: on the loop's module.
+  std::optional<CanopenConfig> module;
   friend bool operator==(const PumpWiring&, const PumpWiring&) = default;
 };
 

@@ -277,6 +277,10 @@ class Loop {
   // A pump's fault input (its drive's fault contact): the station takes it out at once, the
   // next healthy pump takes the duty; false clears it (latched in the station until then).
   void on_pump_fault(Seconds t, std::size_t pump, bool faulted);
+  // A pump's module of its own failed (gone, rebooted, refused, in error: `cause` says
+  // which), or is up again: a fault like its contact's, latched until clear-fault, which
+  // clears it only while the module is up.
+  void on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_view cause);
   // What the pump gets while the switches cannot be trusted: the configured safe_output or,
   // with safe_output: learned, the output that last held the level at constant (after a warm
   // start, the kept model's μ*) once there is one. What the loop's module holds as its fault
@@ -365,7 +369,16 @@ class Loop {
 
   LoopParams params_;
   Controllers control_;
-  std::vector<bool> pump_fault_inputs_;  // the pumps' fault contacts as last heard
+  // What holds each pump faulted: its contact as last heard, its own module's failure.
+  struct PumpFaultInputs {
+    bool contact = false;
+    bool module = false;
+    std::string module_cause;
+    [[nodiscard]] bool any() const { return contact || module; }
+  };
+  std::vector<PumpFaultInputs> pump_fault_inputs_;
+  // Takes a pump out on a new fault input, `cause` saying which (empty: its contact).
+  void take_pump_out(Seconds t, std::size_t pump, std::string_view cause);
   // What the journal was last told of the station.
   std::size_t said_duty_ = 0;
   std::optional<std::size_t> said_assist_;

@@ -149,6 +149,8 @@ class LoopSet {
     // The frame with the run-enable (the pump's, or one of its own); none without one.
     std::optional<std::size_t> run_enable_frame;
     std::optional<std::size_t> node;  // into nodes_
+    // Each station pump's module, into nodes_: the loop's `node` but for a module of its own.
+    std::vector<std::optional<std::size_t>> pump_nodes;
     // safe_output: learned: the error value (raw) last given to the node, and when the next
     // may go (the node's flash or EEPROM is not written at every small correction).
     std::optional<std::int32_t> fault_value = std::nullopt;
@@ -182,12 +184,19 @@ class LoopSet {
     bool deadline_refused = false;
     bool consumer_refused = false;
     bool guarding_refused = false;
+    CanopenConfig settings{};
+    // A station pump's module of its own drives these pumps and reads their fault contacts;
+    // it is their failure (gone, in error) that it reports, not its loops'.
+    std::vector<StationPump> pumps{};
+    bool was_usable = false;  // since its last boot: a module not up yet has not failed
   };
 
   // The switches as last heard, to the loop, once both control switches have been.
   static void feed_switches(RunningLoop& loop, Seconds t);
   // A loop whose configuration is unchanged by a reload goes on as `old` was.
   static void continue_as(RunningLoop& loop, const RunningLoop& old);
+  // A node after a reload: as it was, if its configuration did not change; else booted anew.
+  void take_over_node(ManagedNode& node, const LoopSet& previous, Seconds t);
   // Queues the pump frames that are due or whose value changed and records model changes;
   // the reports (AbcdStatus, AbcdCounters, AbcdAlarm, log lines) wait for flush_reports().
   void publish(Seconds t);
@@ -216,6 +225,12 @@ class LoopSet {
   // Moves a manager's frames out and applies what it reports to the node's loops.
   void drain(ManagedNode& node, Seconds t);
   void apply(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
+  // The same for the station pumps on a module of their own: a module that is gone, fails its
+  // boot or reports an error faults them; its inputs carry their fault contacts.
+  void apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
+  // The frame of inputs a node's boot read (kInputsRead), as its TPDO would carry them.
+  [[nodiscard]] static can::Frame inputs_frame(const ManagedNode& node,
+                                               const canopen::NodeEvent& event);
   void on_object_refused(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
   void start_node(ManagedNode& node, Seconds t);
   // Whether the node puts the pump at its fault value by itself when abcd's frames stop:
@@ -224,7 +239,7 @@ class LoopSet {
   // Whether the node's boot writes `index` sub 0 or 1 (an object of CiA 301's supervision).
   [[nodiscard]] static bool plan_writes(const ManagedNode& node, std::uint16_t index);
   // The node's EDS has no writable TPDO event timer: its switches come on change only.
-  [[nodiscard]] bool without_event_timer(const ManagedNode& node) const;
+  [[nodiscard]] static bool without_event_timer(const ManagedNode& node);
   // safe_output: learned: gives the loop's node the loop's safe output as its error value,
   // when it changed and the last one is old enough.
   void update_fault_value(RunningLoop& loop, Seconds t);
