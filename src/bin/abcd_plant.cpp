@@ -37,6 +37,7 @@ struct Options {
   abcd::canopen::Cia401Profile profile = abcd::canopen::Cia401Profile::kFull;
   bool run_enable = false;
   bool drive_feedback = false;
+  std::vector<unsigned> pump_nodes;
 };
 
 // Writes the emulator's samples to `path` as CSV (--log).
@@ -83,24 +84,33 @@ abcd::sim::EmulatorOptions emulator_options(const Options& o) {
   options.profile = o.profile;
   options.run_enable = o.run_enable;
   options.drive_feedback = o.drive_feedback;
+  options.pump_modules = o.pump_nodes;
   return options;
 }
 
 abcd::can::SocketOptions socket_options(const Options& o) {
   namespace canopen = abcd::canopen;
-  const auto n = static_cast<canopen::NodeId>(o.node_id);
   // What the CiA 401 module takes: NMT, its SDO requests, its RPDOs, remote requests of its
   // TPDO1, every node's heartbeat (its consumer's entries may name any), the master's node
   // guarding requests; and the emulator's PlantCommand.
   abcd::can::SocketOptions options;
   options.filters = {{canopen::kNmtId, false},
-                     {canopen::sdo_request_id(n), false},
-                     {canopen::kRpdo1Base + n, false},
-                     {canopen::kRpdo2Base + n, false},
-                     {canopen::kTpdo1Base + n, false, 0, true},
-                     {canopen::kHeartbeatBase, false, abcd::protocol::kFunctionCodeMask},
-                     {canopen::heartbeat_id(n), false, 0, true},
-                     {abcd::can::layout::plant_fault(o.node_id).id, true}};
+                     {canopen::kHeartbeatBase, false, abcd::protocol::kFunctionCodeMask}};
+  // The same for each station pump's module of its own.
+  std::vector<unsigned> nodes{o.node_id};
+  nodes.insert(nodes.end(), o.pump_nodes.begin(), o.pump_nodes.end());
+  for (const unsigned node : nodes) {
+    const auto n = static_cast<canopen::NodeId>(node);
+    for (const abcd::can::Filter& f :
+         {abcd::can::Filter{canopen::sdo_request_id(n), false},
+          abcd::can::Filter{canopen::kRpdo1Base + n, false},
+          abcd::can::Filter{canopen::kRpdo2Base + n, false},
+          abcd::can::Filter{canopen::kTpdo1Base + n, false, 0, true},
+          abcd::can::Filter{canopen::heartbeat_id(n), false, 0, true},
+          abcd::can::Filter{abcd::can::layout::plant_fault(node).id, true}}) {
+      options.filters.push_back(f);
+    }
+  }
   options.error_frames = false;
   return options;
 }
@@ -226,6 +236,12 @@ int main(int argc, char** argv) {
                  "a second tank on the same module: its pump at the next analog output, its "
                  "switches digital inputs 4 and 5")
       ->check(CLI::ExistingFile);
+  app.add_option("--pump-node", o.pump_nodes,
+                 "a station scenario's pumps after the first on modules of their own, with "
+                 "these node-IDs (repeat): each on its analog output 1, its fault contact on "
+                 "its input bit 4 + its place; PlantCommand to that node-ID reboots (5) or "
+                 "silences (4) it")
+      ->check(CLI::Range(abcd::protocol::kFirstNodeId, abcd::protocol::kLastNodeId));
   app.add_option("--analog-output", o.analog_output,
                  "the module's analog output (0x6411 sub) that drives the pump")
       ->check(CLI::Range(1, 4));

@@ -62,7 +62,7 @@ PlantEmulator::Tank::Tank(Scenario s, std::size_t output_channel, std::uint8_t l
 
 PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
                              std::optional<Scenario> second_tank)
-    : options_(validated(options)),
+    : options_(validated(std::move(options))),
       device_(device_options(options_)),
       lower_(can::layout::lower_switch(options_.node_id)),
       level_signal_(can::layout::plant_level(options_.node_id)),
@@ -73,7 +73,9 @@ PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
   tanks_.emplace_back(std::move(scenario), first, canopen::cia401_input::kLowerSwitch,
                       canopen::cia401_input::kUpperSwitch);
   if (const auto& station = tanks_.front().scenario.station) {
-    const std::size_t pumps = station->pumps.size();
+    // The pumps on modules of their own take none of this module's outputs.
+    const std::size_t pumps =
+        station->pumps.size() - std::min(options_.pump_modules.size(), station->pumps.size() - 1);
     if (first + pumps > canopen::kAnalogOutputs) {
       throw std::invalid_argument("a station of " + std::to_string(pumps) +
                                   " pumps from analog output " + std::to_string(first + 1) +
@@ -83,6 +85,24 @@ PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
     if (second_tank || options_.drive_feedback || options_.run_enable) {
       throw std::invalid_argument(
           "a station's fault contacts take the second tank's and the drive's inputs");
+    }
+  }
+  if (!options_.pump_modules.empty()) {
+    const auto& station = tanks_.front().scenario.station;
+    if (!station || options_.pump_modules.size() >= station->pumps.size()) {
+      throw std::invalid_argument(
+          "pump modules need a station with a pump after the first for "
+          "each (the first pump is on the module of the switches)");
+    }
+    for (const unsigned node : options_.pump_modules) {
+      if (node < 1 || node > 127 || node == options_.node_id ||
+          std::count(options_.pump_modules.begin(), options_.pump_modules.end(), node) > 1) {
+        throw std::invalid_argument("pump module node-ID " + std::to_string(node) +
+                                    " is not 1..127, or is taken");
+      }
+      EmulatorOptions module = options_;
+      module.node_id = node;
+      pump_modules_.emplace_back(device_options(module), can::layout::plant_fault(node));
     }
   }
   if (second_tank) {
@@ -103,6 +123,7 @@ void PlantEmulator::start(Seconds t) {
   // The inputs are wired before the power comes: the module boots with them.
   sync_inputs();
   device_.power_on(bus_time(t));
+  for (auto& module : pump_modules_) module.device.power_on(bus_time(t));
   collect_device_frames();
   sync_output();
   next_level_ = options_.level_frame ? t : kNever;
@@ -130,7 +151,8 @@ std::uint8_t PlantEmulator::inputs() const {
   }
   const Tank& first = tanks_.front();
   for (std::size_t i = 0; first.station != nullptr && i < first.station->pumps().size(); ++i) {
-    if ((first.tripped & (1U << i)) != 0) {
+    const bool on_its_module = i >= 1 && i <= pump_modules_.size();
+    if (!on_its_module && (first.tripped & (1U << i)) != 0) {
       bits |=
           static_cast<std::uint8_t>(1U << (canopen::cia401_input::kStationPumpFaultFirstBit + i));
     }
@@ -140,6 +162,54 @@ std::uint8_t PlantEmulator::inputs() const {
     if (drive_tripped()) bits |= canopen::cia401_input::kDriveFault;
   }
   return bits;
+}
+
+std::uint8_t PlantEmulator::module_inputs(std::size_t m) const {
+  const std::size_t pump = m + 1;
+  if ((tanks_.front().tripped & (1U << pump)) == 0) return 0;
+  return static_cast<std::uint8_t>(1U << (canopen::cia401_input::kStationPumpFaultFirstBit + pump));
+}
+
+double PlantEmulator::pump_counts(const Tank& tank, std::size_t pump) const {
+  const std::size_t own = pump_modules_.size();
+  if (&tank == &tanks_.front() && pump >= 1 && pump <= own) {
+    return pump_modules_[pump - 1].device.analog_output(0);
+  }
+  return device_.analog_output(tank.output + (pump > own ? pump - own : 0));
+}
+
+bool PlantEmulator::inputs_changed() const {
+  if (inputs() != device_.digital_inputs()) return true;
+  for (std::size_t m = 0; m < pump_modules_.size(); ++m) {
+    if (module_inputs(m) != pump_modules_[m].device.digital_inputs()) return true;
+  }
+  return false;
+}
+
+Seconds PlantEmulator::next_module_wakeup() const {
+  Seconds next = kNever;
+  for (const auto& module : pump_modules_) {
+    next = std::min(next, plant_time(module.device.next_wakeup()));
+  }
+  return next;
+}
+
+bool PlantEmulator::on_module_command(const can::Frame& frame) {
+  for (auto& module : pump_modules_) {
+    if (!module.command.matches(frame)) continue;
+    const auto code = can::decode(module.command, frame.payload());
+    if (code && *code == static_cast<double>(PlantFault::kReboot)) {
+      module.device.power_on(bus_time(now_));
+    } else if (code && *code == static_cast<double>(PlantFault::kSilentFor)) {
+      module.silent_until = now_ + can::decode(fault_duration_, frame.payload()).value_or(0.0);
+    } else {
+      ++rejected_;
+    }
+    collect_device_frames();
+    sync_output();
+    return true;
+  }
+  return false;
 }
 
 Seconds PlantEmulator::Due::next() const {
@@ -232,8 +302,7 @@ PlantEmulator::StationOutputs PlantEmulator::read_station_outputs(Tank& tank) co
   std::uint32_t running = 0;
   double speed = tank.scenario.actuator.min;
   for (std::size_t i = 0; i < tank.station->pumps().size(); ++i) {
-    const double u =
-        tank.scenario.actuator.clamp(device_.analog_output(tank.output + i) / kStepsPerUnit);
+    const double u = tank.scenario.actuator.clamp(pump_counts(tank, i) / kStepsPerUnit);
     if (u > tank.scenario.actuator.min) running |= 1U << i;
     speed = std::max(speed, u);
   }
@@ -247,7 +316,8 @@ void PlantEmulator::advance_to(Seconds t) {
   for (;;) {
     std::array<Due, kMaxTanks> dues{};
     const Seconds device_at = plant_time(device_.next_wakeup());
-    Seconds next = device_at;
+    const Seconds modules_at = next_module_wakeup();
+    Seconds next = std::min(device_at, modules_at);
     for (std::size_t i = 0; i < tanks_.size(); ++i) {
       dues.at(i) = next_due(tanks_[i]);
       next = std::min(next, dues.at(i).next());
@@ -261,7 +331,6 @@ void PlantEmulator::advance_to(Seconds t) {
     }
     step(std::max(0.0, next - now_));
     now_ = std::max(now_, next);
-    const std::uint8_t before = inputs();
     for (std::size_t i = 0; i < tanks_.size(); ++i) {
       if (dues.at(i).next() <= next) apply_due(tanks_[i], dues.at(i));
     }
@@ -271,7 +340,16 @@ void PlantEmulator::advance_to(Seconds t) {
       collect_device_frames();
       sync_output();
     }
-    if (inputs() != before) {
+    if (modules_at <= next) {
+      for (auto& module : pump_modules_) {
+        if (plant_time(module.device.next_wakeup()) <= next) {
+          module.device.on_timer(module.device.next_wakeup());
+        }
+      }
+      collect_device_frames();
+      sync_output();
+    }
+    if (inputs_changed()) {
       sync_inputs();
       notify();
     }
@@ -284,7 +362,9 @@ void PlantEmulator::on_frame(Seconds t, const can::Frame& frame) {
     on_command(frame);
     return;
   }
+  if (on_module_command(frame)) return;
   device_.on_frame(bus_time(now_), frame);
+  for (auto& module : pump_modules_) module.device.on_frame(bus_time(now_), frame);
   collect_device_frames();
   sync_output();
 }
@@ -373,7 +453,7 @@ void PlantEmulator::on_timer(Seconds t) {
 }
 
 Seconds PlantEmulator::next_wakeup() const {
-  Seconds next = std::min(next_level_, plant_time(device_.next_wakeup()));
+  Seconds next = std::min({next_level_, plant_time(device_.next_wakeup()), next_module_wakeup()});
   for (const auto& tank : tanks_) next = std::min(next, next_due(tank).next());
   return next;
 }
@@ -384,6 +464,9 @@ std::vector<can::Frame> PlantEmulator::take_outgoing() {
 
 void PlantEmulator::sync_inputs() {
   device_.set_digital_inputs(bus_time(now_), inputs());
+  for (std::size_t m = 0; m < pump_modules_.size(); ++m) {
+    pump_modules_[m].device.set_digital_inputs(bus_time(now_), module_inputs(m));
+  }
   collect_device_frames();
 }
 
@@ -410,13 +493,19 @@ void PlantEmulator::sync_output() {
   }
   // The switches the column passed, and the drive's run contact, go out with the frames of
   // this instant.
-  const bool contacts_changed = inputs() != device_.digital_inputs();
+  const bool contacts_changed = inputs_changed();
   if (ran_back || contacts_changed) sync_inputs();
   changed = changed || contacts_changed;
   if (changed) notify();
 }
 
 void PlantEmulator::collect_device_frames() {
+  for (auto& module : pump_modules_) {
+    if (!module.device.powered()) continue;
+    for (const auto& frame : module.device.take_outgoing()) {
+      if (now_ >= module.silent_until) outgoing_.push_back(frame);
+    }
+  }
   if (!device_.powered()) return;  // silent, and without a dictionary yet
   const auto tpdo1 =
       static_cast<std::uint32_t>(device_.dictionary().value(protocol::object::kTpdoCommunication,

@@ -654,5 +654,50 @@ TEST(PlantEmulator, AStationsPumpsRunFromTheirOwnOutputsAndATripClosesTheirConta
   EXPECT_THROW(PlantEmulator(s, {.analog_output = 4}), std::invalid_argument);
 }
 
+// The second pump on a module of its own (node 2): its output runs it, its trip closes that
+// module's contact, and a PlantCommand to node 2 reboots that module alone.
+TEST(PlantEmulator, AStationPumpOnAModuleOfItsOwnRunsFromThatModuleWhichRebootsAlone) {
+  const Scenario s = parse_scenario(
+      "name: two modules\nduration: 100\nduty: empty\nactuator: {min: 0, max: 10}\n"
+      "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+      "plant: {model: first-order, T: 2, k: 8.09, z: 265, y0: 255}\n"
+      "station: {pumps: [{name: P1}, {name: P2, capacity: 0.5}]}\n"
+      "events: [{t: 50, pump_fault: P2}]\n",
+      "two-modules.yaml");
+  EmulatorOptions options;
+  options.pump_modules = {2};
+  PlantEmulator e(s, options);
+  e.start(0.0);
+  const auto boot = e.take_outgoing();
+  ASSERT_EQ(boot.size(), 2U);
+  EXPECT_EQ(boot[0].id, 0x702U);  // each module's boot-up
+  EXPECT_EQ(boot[1].id, 0x701U);
+  (void)send(e, 0.0, frame(0x000, {0x01, 0x00}));  // NMT start, every node
+  (void)send(e, 0.0, rpdo2({0, 10000, 0, 0}));      // node 1's second output: no pump now
+  (void)run_until(e, 5.0);
+  EXPECT_EQ(e.input(), 0.0);
+  Frame p2 = rpdo2({10000, 0, 0, 0});
+  p2.id = 0x302;  // node 2's first output: P2
+  (void)send(e, 5.0, p2);
+  (void)run_until(e, 25.0);
+  EXPECT_EQ(e.input(), 10.0);
+  EXPECT_NEAR(e.level(), 265.0 - 8.09 * 0.5 * 10.0, 0.01);
+  EXPECT_EQ(e.pump_module(0).digital_inputs(), 0);
+  (void)run_until(e, 51.0);
+  EXPECT_EQ(e.pump_module(0).digital_inputs(), 0x20) << "P2's contact, on its module";
+  EXPECT_EQ(e.device().digital_inputs() & 0x30, 0);
+  Frame reboot = command(PlantFault::kReboot);
+  reboot.id = protocol::kPlantCommandBase + 2;
+  const auto after = send(e, 51.0, reboot);
+  ASSERT_FALSE(after.empty());
+  EXPECT_EQ(after.front().id, 0x702U) << "node 2 boots again";
+  EXPECT_EQ(e.pump_module(0).state(), canopen::NmtState::kPreOperational);
+  EXPECT_EQ(e.device().state(), canopen::NmtState::kOperational) << "node 1 runs on";
+  options.pump_modules = {1};
+  EXPECT_THROW(PlantEmulator(s, options), std::invalid_argument) << "node 1 is the first's";
+  options.pump_modules = {2, 3};
+  EXPECT_THROW(PlantEmulator(s, options), std::invalid_argument) << "more modules than pumps";
+}
+
 }  // namespace
 }  // namespace abcd::sim

@@ -669,6 +669,114 @@ TEST_F(DaemonCanopenOnVcan, AStationsDutyPumpThatTripsHandsOverToTheOtherWithinA
   (void)expect_valid_canopen(bus_frames, 1);
 }
 
+// What the bus says of a two-module station: P1 on node 1 (with the switches), P2 on
+// node 2's output 1.
+struct TwoModules {
+  std::optional<double> rebooted_at;  // node 2's boot-up after the start
+  std::optional<double> back_at;      // node 2 operational again (its heartbeat)
+  int sdo_after_reboot = 0;           // abcd configuring it again
+  double longest_p1_gap = 0.0;        // between P1's frames, around the reboot
+  std::optional<double> tripped_at;   // P1's contact closing
+  std::optional<double> handed_over_at;
+  int p2_before_trip = 0;
+};
+
+TwoModules two_modules_on_the_bus(const std::vector<Seen>& frames) {
+  const auto channel0 = [](const can::Frame& f) {
+    return (f.data[0] | (f.data[1] << 8U)) / 1000.0;
+  };
+  TwoModules r;
+  std::optional<double> last_p1;
+  bool p1_stopped = false;
+  for (const Seen& s : frames) {
+    const can::Frame& f = s.frame;
+    if (f.extended) continue;
+    if (f.id == 0x702 && f.length == 1 && f.data[0] == 0x00 && !r.rebooted_at &&
+        s.t > frames.front().t + 5.0) {
+      r.rebooted_at = s.t;
+    }
+    if (r.rebooted_at && !r.back_at && f.id == 0x702 && f.length == 1 && f.data[0] == 0x05)
+      r.back_at = s.t;
+    if (r.rebooted_at && !r.back_at && f.id == 0x602) ++r.sdo_after_reboot;
+    if (f.id == 0x181 && (f.data[0] & 0x10U) != 0 && !r.tripped_at) r.tripped_at = s.t;
+    if (f.id == 0x301) {
+      if (last_p1 && r.rebooted_at && s.t < *r.rebooted_at + 5.0) {
+        r.longest_p1_gap = std::max(r.longest_p1_gap, s.t - *last_p1);
+      }
+      last_p1 = s.t;
+      p1_stopped = channel0(f) == 0.0;
+    }
+    if (f.id == 0x302 && channel0(f) > 0.0) {
+      if (!r.tripped_at) ++r.p2_before_trip;
+      if (r.tripped_at && !r.handed_over_at && p1_stopped) r.handed_over_at = s.t;
+    }
+  }
+  return r;
+}
+
+// The pit's second pump on a module of its own: that module reboots while P1 runs (abcd
+// brings it back, P1 runs on), and when P1 trips the pump on the other module has the duty
+// within a second.
+TEST_F(DaemonCanopenOnVcan, AStationOnTwoModulesRidesOutOneModulesRebootAndFailsOverAcrossThem) {
+  const auto scenario =
+      write("pit.yaml",
+            "name: two-module pit\nduration: 600\nduty: empty\nactuator: {min: 0, max: 10}\n"
+            "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
+            "plant: {model: first-order, T: 2.7, k: 8.09, z: 265, y0: 240}\n"
+            "station: {pumps: [{name: P1}, {name: P2, capacity: 0.8}]}\n"
+            "events: [{t: 30, pump_fault: P1}]\n");
+  const auto config =
+      write("abcd.yaml", "interface: " + bus() +
+                             "\nstate: {enabled: false}\nloops:\n  - name: pit\n    node_id: 1\n"
+                             "    duty: empty\n    safe_output: 5\n    station:\n"
+                             "      alternation: none\n      pumps:\n"
+                             "        - {name: P1, fault: {bit: 4}}\n"
+                             "        - {name: P2, node: 2, fault: {bit: 5}}\n");
+  const std::string log = path("abcd.log");
+  Recorder bus_frames(bus(), path("two-modules.pcap"));
+  Child plant({ABCD_PLANT, scenario, "-i", bus(), "--pump-node", "2"}, "/dev/null");
+  Child abcd(daemon(config, log));
+  (void)bus_frames.run(12s);
+  can::CanSocket injector(bus(), {});
+  const auto sent = [&injector](const can::Signal& signal, double value) {
+    can::Frame f;
+    f.id = signal.id;
+    f.extended = signal.extended;
+    f.length = 3;
+    can::encode(signal, value, f.payload());
+    return injector.send(f) == can::SendStatus::kSent;
+  };
+  ASSERT_TRUE(
+      sent(can::layout::plant_fault(2), static_cast<double>(can::layout::PlantFault::kReboot)));
+  (void)bus_frames.run(4s);
+  // P2's module is back; its pump is latched out until the clear-fault.
+  ASSERT_TRUE(sent(daemon::frames::command(0), static_cast<double>(protocol::Command::kClearFault)));
+  (void)bus_frames.run(24s);
+  EXPECT_EQ(abcd.stop(SIGTERM), 0);
+  const TwoModules seen = two_modules_on_the_bus(bus_frames.frames());
+  const std::string journal = slurp(log);
+  ASSERT_TRUE(seen.rebooted_at.has_value()) << "node 2 never rebooted\n" << journal;
+  ASSERT_TRUE(seen.back_at.has_value()) << "node 2 never came back\n" << journal;
+  ASSERT_TRUE(seen.tripped_at.has_value()) << journal;
+  ASSERT_TRUE(seen.handed_over_at.has_value()) << journal;
+  std::printf(
+      "two-module pit: node 2 operational %.3f s after its boot-up (%d SDO requests), P1's "
+      "frames at most %.3f s apart meanwhile; P2 had the duty %.3f s after P1's contact closed\n",
+      *seen.back_at - *seen.rebooted_at, seen.sdo_after_reboot, seen.longest_p1_gap,
+      *seen.handed_over_at - *seen.tripped_at);
+  EXPECT_LT(*seen.back_at - *seen.rebooted_at, 2.0);
+  EXPECT_GE(seen.sdo_after_reboot, 8) << "configured again";
+  EXPECT_LT(seen.longest_p1_gap, 0.25) << "P1's frames went on through the other's reboot";
+  EXPECT_EQ(seen.p2_before_trip, 0) << "the standby pump stood by";
+  EXPECT_LT(*seen.handed_over_at - *seen.tripped_at, 1.0);
+  EXPECT_NE(journal.find("pump P2 faulted (its module: node 2"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("cleared: pump P2 back in the station"), std::string::npos) << journal;
+  EXPECT_NE(journal.find("pump P2 takes the duty from P1 (failover)"), std::string::npos)
+      << journal;
+  (void)expect_valid_canopen(bus_frames, 1);
+  (void)expect_valid_canopen(bus_frames, 2);
+}
+
 }  // namespace
 }  // namespace abcd
 

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -42,6 +43,12 @@ struct EmulatorOptions {
   // The drive's run and fault contacts are digital inputs bits 6 and 7
   // (cia401_input::kDriveRunning, kDriveFault; abcd-plant --drive-feedback).
   bool drive_feedback = false;
+  // A station's pumps after the first on CiA 401 modules of their own, these node-IDs in
+  // order (abcd-plant --pump-node): each pump on its module's analog output 1, its fault
+  // contact on that module's input bit 4 + its place, as on the first module. The pumps
+  // after them stay on the first module's outputs after the first pump's. PlantCommand with
+  // a pump module's node-ID reboots it (PlantFault 5) or silences it (4, for its DurationS).
+  std::vector<unsigned> pump_modules{};
 };
 
 struct TankSample {
@@ -107,6 +114,10 @@ class PlantEmulator {
   [[nodiscard]] std::uint64_t rejected_commands() const { return rejected_; }
   [[nodiscard]] can::layout::PlantFault fault() const { return fault_; }
   [[nodiscard]] const canopen::Cia401Device& device() const { return device_; }
+  // The station's pump modules (options.pump_modules), in order.
+  [[nodiscard]] const canopen::Cia401Device& pump_module(std::size_t i) const {
+    return pump_modules_.at(i).device;
+  }
   [[nodiscard]] Seconds now() const { return now_; }
   // Called with a sample after every event that changed something.
   void set_observer(std::function<void(const EmulatorSample&)> observer) {
@@ -139,7 +150,24 @@ class PlantEmulator {
     Seconds event_at = kNever;
     [[nodiscard]] Seconds next() const;
   };
+  struct PumpModule {
+    PumpModule(const canopen::Cia401Options& options, can::Signal plant_command)
+        : device(options), command(std::move(plant_command)) {}
+    canopen::Cia401Device device;
+    can::Signal command;  // PlantCommand with its node-ID
+    Seconds silent_until = -kNever;
+  };
   static constexpr std::size_t kMaxTanks = 2;
+  // Station pump i's output, in counts: on its module's first output, or on the first
+  // module's.
+  [[nodiscard]] double pump_counts(const Tank& tank, std::size_t pump) const;
+  // The inputs of pump module m: its pump's fault contact.
+  [[nodiscard]] std::uint8_t module_inputs(std::size_t m) const;
+  // Whether a module's inputs are not yet what the tanks and pumps say.
+  [[nodiscard]] bool inputs_changed() const;
+  // A PlantCommand to a pump module: whether it was one.
+  bool on_module_command(const can::Frame& frame);
+  [[nodiscard]] Seconds next_module_wakeup() const;
   [[nodiscard]] Due next_due(const Tank& tank) const;
   // What the tank's pump is driven with: its input, or the actuator's minimum while its drive
   // is not enabled or tripped (the first tank's).
@@ -183,6 +211,7 @@ class PlantEmulator {
   EmulatorOptions options_;
   std::vector<Tank> tanks_;
   canopen::Cia401Device device_;
+  std::deque<PumpModule> pump_modules_;  // a module cannot move
   can::Signal lower_;
   can::Signal level_signal_;
   can::Signal fault_signal_;
