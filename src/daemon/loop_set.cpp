@@ -555,12 +555,13 @@ void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEv
     case Kind::kHeartbeatLost:
     case Kind::kIdentityMismatch: {
       const bool now = usable(node);
-      // Booting for the first time is not failing: a module gone, rebooted, refused or
-      // stopped after it was up, or one that does not answer its boot, is.
-      if (now || node.was_usable || event.kind != Kind::kStateChanged) {
-        each_pump(!now, event.message);
-      }
-      node.was_usable = now;
+      // Booting for the first time is not failing, nor falling silent while abcd's own bus
+      // is gone: a module gone, rebooted, refused or stopped after it was up, or one that
+      // does not answer its boot or is another, is.
+      const bool refused =
+          event.kind == Kind::kNotAnswering || event.kind == Kind::kIdentityMismatch;
+      if (now || refused || (node.was_usable && !bus_problem_)) each_pump(!now, event.message);
+      node.was_usable = now && !bus_problem_;
       break;
     }
     case Kind::kInputsRead: {
@@ -569,8 +570,13 @@ void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEv
       break;
     }
     case Kind::kEmcy:
-      if (event.emcy && !(event.emcy->is_reset() && event.emcy->error_register == 0)) {
+      // The module's own error (its outputs, supply, hardware), not CiA 301's monitoring
+      // (0x8xxx: abcd's frames late or lost, which its absence explains) nor a reset.
+      if (event.emcy && event.emcy->error_code >= 0x1000U &&
+          (event.emcy->error_code & 0xF000U) != 0x8000U) {
         each_pump(true, event.message);
+      } else if (event.emcy && event.emcy->is_reset() && event.emcy->error_register == 0) {
+        each_pump(false, event.message);  // no error left: clear-fault may bring it back
       }
       break;
     case Kind::kBootDone:
@@ -662,6 +668,7 @@ void LoopSet::on_bus_error(Seconds t, const can::BusError& error) {
   const bool problem = error.bus_off || error.error_passive;
   if (error.restarted || problem) {
     bus_problem_ = problem;
+    forget_usable_pump_modules();
     for (RunningLoop& loop : loops_) loop.logic.on_bus_problem(t, problem);
   }
   if (error.restarted) read_inputs_again(t);
@@ -677,9 +684,16 @@ void LoopSet::on_drops(Seconds t) {
 void LoopSet::on_interface(Seconds t, bool up) {
   flush_reports();
   bus_problem_ = !up;
+  forget_usable_pump_modules();
   for (RunningLoop& loop : loops_) loop.logic.on_bus_problem(t, !up);
   if (up) read_inputs_again(t);
   publish(t);
+}
+
+void LoopSet::forget_usable_pump_modules() {
+  // What the bus problem hides is abcd's, not the modules': they are judged again once up.
+  if (!bus_problem_) return;
+  for (ManagedNode& node : nodes_) node.was_usable = false;
 }
 
 void LoopSet::read_inputs_again(Seconds t) {

@@ -16,6 +16,7 @@
 #include "abcd/daemon/loop_set.hpp"
 #include "abcd/plant/plant.hpp"
 #include "abcd/plant/station.hpp"
+#include "canopen_frames.hpp"
 
 namespace abcd::daemon {
 namespace {
@@ -463,9 +464,31 @@ TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone)
   EXPECT_GT(pit.level(), 215.0);
   EXPECT_LT(pit.level(), 250.0);
 
+  // abcd's own interface down for two seconds: every module is silent, none has failed.
+  bus.set().on_interface(bus.now(), false);
+  bus.cut(true);
+  bus.lost_on_the_way = [](const can::Frame&) { return true; };
+  bus.run_until(902.0);
+  bus.cut(false);
+  bus.lost_on_the_way = nullptr;
+  bus.set().on_interface(bus.now(), true);
+  bus.run_until(905.0);
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted) << "the interface's outage is no pump fault";
+
+  // An error of P2's module itself (EMCY 0x2310, output overcurrent) faults P2 until the
+  // module's error reset and a clear-fault.
+  bus.inject(canopen::testing::frame(0x082, {0x10, 0x23, 0x02, 0, 0, 0, 0, 0}));
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+  EXPECT_TRUE(bus.logged("pump P2 faulted (its module: node 2: EMCY 0x2310"));
+  bus.inject(clear_fault_command());
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted) << "its error is not reset yet";
+  bus.inject(canopen::testing::frame(0x082, {0, 0, 0, 0, 0, 0, 0, 0}));
+  bus.inject(clear_fault_command());
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted);
+
   // P2's contact, on its own module's inputs, trips it.
   bus.device(1).set_digital_inputs(bus.now(), 0x80);
-  bus.run_until(900.5);
+  bus.run_until(905.5);
   EXPECT_TRUE(loop.station()->pumps()[1].faulted);
 }
 

@@ -247,6 +247,9 @@ class LoopSet {
   [[nodiscard]] static std::size_t duty_of(const RunningLoop& loop);
   // The raw error value the loop wants its node to hold; nullopt: not safe_output: learned.
   [[nodiscard]] static std::optional<std::int32_t> wanted_fault_value(const RunningLoop& loop);
+  // While abcd's own bus is gone (its interface down, bus-off), a pump module's silence is
+  // no failure of the module.
+  void forget_usable_pump_modules();
   // The bus is back: what the nodes sent while it was away is lost, their inputs are read.
   void read_inputs_again(Seconds t);
   // Configured and running: a node whose identity check failed is not, whatever it reports.
