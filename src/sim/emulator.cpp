@@ -202,6 +202,11 @@ bool PlantEmulator::on_module_command(const can::Frame& frame) {
       module.device.power_on(bus_time(now_));
     } else if (code && *code == static_cast<double>(PlantFault::kSilentFor)) {
       module.silent_until = now_ + can::decode(fault_duration_, frame.payload()).value_or(0.0);
+    } else if (code && (*code == static_cast<double>(PlantFault::kDriveTrip) ||
+                        *code == static_cast<double>(PlantFault::kNone))) {
+      const auto m = static_cast<std::size_t>(&module - &pump_modules_.front());
+      set_pump_trip(tanks_.front(), m + 1, *code != 0.0);
+      sync_inputs();
     } else {
       ++rejected_;
     }
@@ -246,7 +251,9 @@ bool PlantEmulator::drive_running() const {
 }
 
 double PlantEmulator::driven_input(const Tank& tank) const {
-  const bool stopped = &tank == &tanks_.front() && (!drive_enabled() || drive_tripped());
+  // A station's drive trip is its first pump's alone (set_pump_trip).
+  const bool stopped = &tank == &tanks_.front() && tank.station == nullptr &&
+                       (!drive_enabled() || drive_tripped());
   return stopped ? tank.scenario.actuator.min : tank.input;
 }
 
@@ -291,11 +298,16 @@ void PlantEmulator::apply_pump_event(Tank& tank, const ScheduledChange& change) 
        {std::pair{change.pump_fault, true}, std::pair{change.pump_repaired, false}}) {
     if (name.empty()) continue;
     const auto index = spec.index_of(name);
-    if (!index) continue;
-    const std::uint32_t bit = 1U << *index;
-    tank.tripped = faulted ? (tank.tripped | bit) : (tank.tripped & ~bit);
-    tank.plant->set_parameter(name + ".capacity", faulted ? 0.0 : spec.pumps[*index].capacity);
+    if (index) set_pump_trip(tank, *index, faulted);
   }
+}
+
+void PlantEmulator::set_pump_trip(Tank& tank, std::size_t pump, bool tripped) {
+  if (tank.station == nullptr || !tank.scenario.station) return;
+  const plant::StationPump& spec = tank.scenario.station->pumps.at(pump);
+  const std::uint32_t bit = 1U << pump;
+  tank.tripped = tripped ? (tank.tripped | bit) : (tank.tripped & ~bit);
+  tank.plant->set_parameter(spec.name + ".capacity", tripped ? 0.0 : spec.capacity);
 }
 
 PlantEmulator::StationOutputs PlantEmulator::read_station_outputs(Tank& tank) const {
@@ -379,7 +391,9 @@ void PlantEmulator::on_command(const can::Frame& frame) {
   Tank& first = tanks_.front();
   if (fault_ == PlantFault::kStuckLower) first.switches.release(plant::FloatSwitches::kLower);
   if (fault_ == PlantFault::kStuckUpper) first.switches.release(plant::FloatSwitches::kUpper);
+  if (fault_ == PlantFault::kDriveTrip) set_pump_trip(first, 0, false);
   fault_ = static_cast<PlantFault>(static_cast<int>(*code));
+  if (fault_ == PlantFault::kDriveTrip) set_pump_trip(first, 0, true);
   switch (fault_) {
     case PlantFault::kStuckLower:
       first.switches.stick(plant::FloatSwitches::kLower);

@@ -8,23 +8,16 @@
 namespace abcd::soak {
 
 std::string_view to_string(Fault fault) {
-  static constexpr std::array<std::string_view, kFaultCount> kNames{"module-reboot",
-                                                                    "nmt-reset",
-                                                                    "emcy-burst",
-                                                                    "bus-off",
-                                                                    "interface-down",
-                                                                    "interface-recreate",
-                                                                    "kill",
-                                                                    "clean-restart",
-                                                                    "reload-changed",
-                                                                    "reload-invalid",
-                                                                    "state-dir-full",
-                                                                    "state-dir-read-only",
-                                                                    "state-corrupt",
-                                                                    "garbage",
-                                                                    "clock-jump",
-                                                                    "second-controller",
-                                                                    "plant-disturbance"};
+  static constexpr std::array<std::string_view, kFaultCount> kNames{
+      "module-reboot",  "nmt-reset",
+      "emcy-burst",     "bus-off",
+      "interface-down", "interface-recreate",
+      "kill",           "clean-restart",
+      "reload-changed", "reload-invalid",
+      "state-dir-full", "state-dir-read-only",
+      "state-corrupt",  "garbage",
+      "clock-jump",     "second-controller",
+      "pump-trip",      "plant-disturbance"};
   return kNames.at(static_cast<std::size_t>(fault));
 }
 
@@ -47,8 +40,10 @@ Plan make_plan(std::uint64_t seed, const PlanShape& shape) {
   while (plan.steps.size() < steps) {
     for (std::size_t i = round.size(); i > 1; --i) std::swap(round[i - 1], round[below(i)]);
     for (const Fault fault : round) {
-      plan.steps.push_back({fault, below(shape.loops), exponential(shape.mean_pause_s),
-                            static_cast<std::uint32_t>(random())});
+      // The last loop is the station: a pump trip is its.
+      const unsigned loop = below(shape.loops);
+      plan.steps.push_back({fault, fault == Fault::kPumpTrip ? shape.loops - 1 : loop,
+                            exponential(shape.mean_pause_s), static_cast<std::uint32_t>(random())});
     }
   }
   unsigned loop = 0;

@@ -28,9 +28,10 @@ enum class Fault : std::uint8_t {
   kGarbage,            // malformed frames at the identifiers abcd reads
   kClockJump,          // the wall clock set days ahead, then back
   kSecondController,   // another controller's AbcdStatus frames for a loop, for a while
+  kPumpTrip,           // a station pump's drive trips, is reset a while later, clear-fault
   kPlantDisturbance,   // the plant's offset steps (an outflow change): only at planned times
 };
-inline constexpr std::size_t kFaultCount = 17;
+inline constexpr std::size_t kFaultCount = 18;
 
 [[nodiscard]] std::string_view to_string(Fault fault);
 

@@ -25,6 +25,11 @@ TEST(SoakPlan, EveryRoundHoldsEveryFaultClassOnceButThePlantDisturbance) {
     }
     EXPECT_EQ(seen.size(), round) << "round at step " << start;
   }
+  for (const Step& s : plan.steps) {
+    if (s.fault == Fault::kPumpTrip) {
+      EXPECT_EQ(s.loop, 1U) << "the station is the last loop";
+    }
+  }
 }
 
 TEST(SoakPlan, DisturbancesComeAfterTheFirstLearningAlternateLoopsAndEndWithTheRun) {

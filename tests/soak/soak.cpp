@@ -1,6 +1,7 @@
-// abcd-soak: abcd against two CiA 401 modules (abcd-plant, a tank on node 1 and a sump on
-// node 2) on a vcan bus for a given time, with faults from a seeded random schedule, and the
-// invariants of docs/testbed.md, "Soak test" judged all along from the bus and the files.
+// abcd-soak: abcd against three CiA 401 modules (abcd-plant, a tank on node 1 and a sump with
+// a two-pump station on node 2, its second pump on node 3's module) on a vcan bus for a given time,
+// with faults from a seeded random schedule, and the invariants of docs/testbed.md, "Soak test"
+// judged all along from the bus and the files.
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <sys/socket.h>
@@ -34,12 +35,14 @@ namespace abcd::soak {
 namespace {
 
 namespace fs = std::filesystem;
+using protocol::PlantFault;
 
 constexpr unsigned kLoops = 2;
 constexpr double kRpdoDeadlineS = 0.5;  // the configuration's canopen.rpdo_deadline_s
 constexpr double kRestartAfterS = 2.0;  // systemd's RestartSec= in abcd@.service
 constexpr double kSettledForS = 3.0;    // constant this long: back
 constexpr double kFirstFrameWithinS = 15.0;
+constexpr unsigned kPumpModuleNode = 3;  // the sump station's second pump
 
 struct Options {
   double seconds = 600.0;
@@ -98,6 +101,8 @@ std::string scenario(unsigned loop, const Plan& plan, double speed, double secon
        "switches: {lower: {w: 217.5, h: 2.5}, upper: {w: 247.5, h: 2.5}}\n"
        "plant: {model: first-order, T: 54, k: 8.09, z: "
     << (tank ? "192.05, y0: 200}\n" : "265, y0: 260}\n");
+  // The sump's two pumps, of one type: a failover needs no learning.
+  if (!tank) s << "station: {pumps: [{name: P1}, {name: P2}]}\n";
   // Each disturbance steps the offset between its two values (paper-tank.yaml, paper-sump.yaml).
   bool stepped = false;
   std::string events;
@@ -122,8 +127,12 @@ std::string config(const std::string& interface, const std::string& state_file,
   // applies it while abcd is away, and the level stays in the band.
   c << "  - {name: tank, node_id: 1, safe_output: 5, setpoint_period_s: " << setpoint_period_s
     << "}\n";
-  c << "  - {name: sump, node_id: 2, duty: empty, safe_output: 4, setpoint_period_s: "
-    << setpoint_period_s << "}\n";
+  c << "  - name: sump\n    node_id: 2\n    duty: empty\n    safe_output: 4\n"
+    << "    setpoint_period_s: " << setpoint_period_s
+    << "\n    station:\n      alternation: none\n      pumps:\n"
+       "        - {name: P1, fault: {bit: 4}}\n"
+       "        - {name: P2, node: "
+    << kPumpModuleNode << ", fault: {bit: 5}}\n";
   return c.str();
 }
 
@@ -157,6 +166,8 @@ class Soak {
   void stop_abcd(int signal);
   void restart_abcd();
   void send(const can::Frame& frame);
+  [[nodiscard]] static can::Frame plant_command(unsigned node, PlantFault code);
+  [[nodiscard]] static can::Frame clear_fault(unsigned loop);
   void send_error(std::uint32_t error_class);
   void judge_logs();
   [[nodiscard]] std::string summary() const;
@@ -174,6 +185,7 @@ class Soak {
   void set_wall_clock(std::chrono::nanoseconds realtime);
   void second_controller(const Step& step);
   void emcy_burst(const Step& step);
+  void pump_trip(const Step& step);
 
   Options o_;
   Plan plan_;
@@ -208,9 +220,14 @@ void Soak::set_up() {
     std::ofstream(file) << scenario(loop, plan_, o_.speed, o_.seconds);
     std::ostringstream speed;
     speed << o_.speed;
-    plants_[loop].start({o_.plant, file, "-i", o_.interface, "--node-id", std::to_string(loop + 1),
-                         "--speed", speed.str()},
-                        o_.work + "/plant" + std::to_string(loop + 1) + ".log");
+    std::vector<std::string> argv{o_.plant,     file,        "-i",
+                                  o_.interface, "--node-id", std::to_string(loop + 1),
+                                  "--speed",    speed.str()};
+    if (loop == 1) {
+      argv.emplace_back("--pump-node");
+      argv.push_back(std::to_string(kPumpModuleNode));
+    }
+    plants_[loop].start(argv, o_.work + "/plant" + std::to_string(loop + 1) + ".log");
   }
   plants_started_ = now_s();
   bus_.emplace(o_.interface, kLoops, kRpdoDeadlineS, verdicts_);
@@ -266,6 +283,26 @@ bool Soak::wait_settled(double within_s) {
   return bus_->all_settled(kSettledForS);
 }
 
+can::Frame Soak::plant_command(unsigned node, PlantFault code) {
+  const can::Signal signal = can::layout::plant_fault(node);
+  can::Frame f;
+  f.id = signal.id;
+  f.extended = signal.extended;
+  f.length = 3;
+  can::encode(signal, static_cast<double>(code), f.payload());
+  return f;
+}
+
+can::Frame Soak::clear_fault(unsigned loop) {
+  const can::Signal signal = daemon::frames::command(loop);
+  can::Frame f;
+  f.id = signal.id;
+  f.extended = signal.extended;
+  f.length = protocol::kAbcdCommand.length;
+  can::encode(signal, static_cast<double>(protocol::Command::kClearFault), f.payload());
+  return f;
+}
+
 void Soak::send(const can::Frame& frame) {
   try {
     can::CanSocket socket(o_.interface, {});
@@ -310,6 +347,14 @@ void Soak::restart_abcd() {
 // Every other one blips again 50-350 ms after the first boot-up: while abcd configures the
 // module over SDO.
 void Soak::module_reboot(const Step& step) {
+  // Every fourth one at the sump is its second pump's module: that pump is out until the
+  // clear-fault, the first pump runs on.
+  if (step.loop == 1 && (step.variant >> 2U) % 4 == 0) {
+    send(plant_command(kPumpModuleNode, PlantFault::kReboot));
+    pause(3.0);
+    send(clear_fault(1));
+    return;
+  }
   plants_.at(step.loop).signal(SIGUSR1);
   if (step.variant % 2 == 1) {
     sleep_s(0.05 + 0.001 * static_cast<double>((step.variant >> 1U) % 300));
@@ -552,9 +597,23 @@ void Soak::run_step(const Step& step) {
     case Fault::kSecondController:
       second_controller(step);
       break;
+    case Fault::kPumpTrip:
+      pump_trip(step);
+      break;
     case Fault::kPlantDisturbance:
       break;
   }
+}
+
+// The sump's duty pump or its standby trips (PlantCommand 11 to its module), its drive is reset
+// a few seconds later, and the operator clears the fault.
+void Soak::pump_trip(const Step& step) {
+  const unsigned node = step.variant % 2 == 0 ? 2 : kPumpModuleNode;
+  send(plant_command(node, PlantFault::kDriveTrip));
+  pause(1.0 + static_cast<double>((step.variant >> 1U) % 4));
+  send(plant_command(node, PlantFault::kNone));
+  pause(1.0);
+  send(clear_fault(step.loop));
 }
 
 // A fault bit abcd must have shown during the fault and cleared after it: within 5 s (the

@@ -683,6 +683,18 @@ TEST(PlantEmulator, AStationPumpOnAModuleOfItsOwnRunsFromThatModuleWhichRebootsA
   EXPECT_EQ(e.input(), 10.0);
   EXPECT_NEAR(e.level(), 265.0 - 8.09 * 0.5 * 10.0, 0.01);
   EXPECT_EQ(e.pump_module(0).digital_inputs(), 0);
+  // PlantCommand 11 to node 2 trips its pump, 0 resets it.
+  Frame trip = command(PlantFault::kDriveTrip);
+  trip.id = protocol::kPlantCommandBase + 2;
+  (void)send(e, 25.0, trip);
+  EXPECT_EQ(e.pump_module(0).digital_inputs(), 0x20);
+  const double tripped_at = e.level();
+  (void)run_until(e, 30.0);
+  EXPECT_GT(e.level(), tripped_at) << "P2 moves nothing: the pit fills";
+  Frame reset = command(PlantFault::kNone);
+  reset.id = protocol::kPlantCommandBase + 2;
+  (void)send(e, 30.0, reset);
+  EXPECT_EQ(e.pump_module(0).digital_inputs(), 0);
   (void)run_until(e, 51.0);
   EXPECT_EQ(e.pump_module(0).digital_inputs(), 0x20) << "P2's contact, on its module";
   EXPECT_EQ(e.device().digital_inputs() & 0x30, 0);

@@ -47,7 +47,9 @@ struct EmulatorOptions {
   // order (abcd-plant --pump-node): each pump on its module's analog output 1, its fault
   // contact on that module's input bit 4 + its place, as on the first module. The pumps
   // after them stay on the first module's outputs after the first pump's. PlantCommand with
-  // a pump module's node-ID reboots it (PlantFault 5) or silences it (4, for its DurationS).
+  // a pump module's node-ID reboots it (PlantFault 5), silences it (4, for its DurationS),
+  // trips its pump (11) or resets that trip (0); PlantFault 11 to the first module trips
+  // the station's first pump.
   std::vector<unsigned> pump_modules{};
 };
 
@@ -179,6 +181,8 @@ class PlantEmulator {
   // A scenario event's pump_fault or pump_repaired: the pump moves nothing and its fault
   // contact closes, or both are undone.
   static void apply_pump_event(Tank& tank, const ScheduledChange& change);
+  // A station pump trips (it moves nothing, its fault contact closes) or is reset.
+  static void set_pump_trip(Tank& tank, std::size_t pump, bool tripped);
   // The station tank's pumps from their outputs: which run, and the speed they share (the
   // highest output); whether which run changed.
   struct StationOutputs {
