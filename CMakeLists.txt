@@ -89,7 +89,7 @@ install(CODE "
   set(ABCD_SYSTEMD_UNIT_DIR [[${ABCD_SYSTEMD_UNIT_DIR}]])
   set(ABCD_WITH_BRIDGE $<TARGET_EXISTS:abcd-bridge>)
   include([[${PROJECT_SOURCE_DIR}/cmake/install-config-and-units.cmake]])")
-install(FILES systemd/80-can0.network config/lift-station.yaml
+install(FILES systemd/80-can0.network config/lift-station.yaml config/pump-station.yaml
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
 
 # A Debian package: cpack -G DEB in the build tree (docs/development.md, "Packaging"). It

@@ -411,6 +411,10 @@ TEST(DaemonConfig, EffectiveConfigurationParsesToAnEqualOne) {
   expect_round_trip(parse_daemon_config(kEveryKey, "abcd.yaml"));
   expect_round_trip(load_daemon_config(ABCD_SOURCE_DIR "/config/abcd.yaml"));
   expect_round_trip(load_daemon_config(ABCD_SOURCE_DIR "/config/lift-station.yaml"));
+  const auto station = load_daemon_config(ABCD_SOURCE_DIR "/config/pump-station.yaml");
+  ASSERT_EQ(station.loops[0].pumps.size(), 2U);
+  EXPECT_EQ(station.loops[0].pumps[1].module->node, 4U);
+  expect_round_trip(station);
   expect_round_trip(parse_daemon_config("interface: can0\nloops:\n  - {node_id: 1}\n", "d.yaml"));
 }
 
