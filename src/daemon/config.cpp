@@ -728,12 +728,14 @@ void read_station(YamlMap& loop_map, LoopConfig& loop) {
   const bool node_form = loop_map.has("node_id");
   const YamlMap canopen = loop_map.map_or_empty("canopen");
   const bool counts_given = canopen.has("output_counts");
-  YamlMap drive = loop_map.map_or_empty("drive");
+  const YamlMap drive = loop_map.map_or_empty("drive");
+  const YamlMap signals = loop_map.map_or_empty("signals");
   for (const char* key : {"run_enable", "running", "drive_fault"}) {
-    if (drive.has(key) || loop_map.map_or_empty("signals").has(key)) {
-      throw map.error_here(std::string("a station wires each pump's fault under its pumps "
-                                       "entry; the loop's own ") +
-                           key + " is for one pump");
+    const YamlMap* given = drive.has(key) ? &drive : signals.has(key) ? &signals : nullptr;
+    if (given != nullptr) {
+      throw given->error(key,
+                         "is for one pump: a station wires each pump's fault under its "
+                         "station.pumps entry");
     }
   }
   control::StationParams station = config::read_station_rules(map);

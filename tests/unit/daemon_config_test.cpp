@@ -541,8 +541,8 @@ TEST(DaemonConfig, AStationNamesWhatIsWrongWithAPump) {
             "abcd.yaml:4: loops[1]: writes the same pump signal as loop 'loop0'");
   EXPECT_EQ(error_of("interface: can0\nloops:\n  - {node_id: 1, drive: {drive_fault: {bit: 7}}, "
                      "station: {pumps: [{name: a}, {name: b}]}}\n"),
-            "abcd.yaml:3: loops[0].station: a station wires each pump's fault under its pumps "
-            "entry; the loop's own drive_fault is for one pump");
+            "abcd.yaml:3: loops[0].drive.drive_fault: is for one pump: a station wires each "
+            "pump's fault under its station.pumps entry");
   EXPECT_EQ(error_of("interface: can0\nloops:\n  - {signals: {lower: {id: 0x181}, upper: {id: "
                      "0x181, start_bit: 1}}, station: {pumps: [{name: a, signal: {id: 0x302, "
                      "length: 16}}, {name: b, analog_output: 2, signal: {id: 0x303, length: "
