@@ -239,8 +239,8 @@ int main(int argc, char** argv) {
   app.add_option("--pump-node", o.pump_nodes,
                  "a station scenario's pumps after the first on modules of their own, with "
                  "these node-IDs (repeat): each on its analog output 1, its fault contact on "
-                 "its input bit 4 + its place; PlantCommand to that node-ID reboots (5) or "
-                 "silences (4) it")
+                 "its input bit 4 + its place; PlantCommand to that node-ID reboots (5), "
+                 "silences (4), trips its pump (11) or resets it (0)")
       ->check(CLI::Range(abcd::protocol::kFirstNodeId, abcd::protocol::kLastNodeId));
   app.add_option("--analog-output", o.analog_output,
                  "the module's analog output (0x6411 sub) that drives the pump")

@@ -51,7 +51,9 @@ nlohmann::json field_sweeps(const std::vector<std::string>& names, std::size_t c
     if (table != nullptr) {
       *table << name << ": " << r["runs"] << " runs, " << r["met"] << " met every figure; missed "
              << r["missed"].dump() << "; recovery/first learning "
-             << r["recovery_over_first_learning"].dump() << "; worst " << r["worst"].dump() << '\n';
+             << r["recovery_over_first_learning"].dump() << "; worst " << r["worst"].dump();
+      if (r.contains("by_pumps")) *table << "; by pumps " << r["by_pumps"].dump();
+      *table << '\n';
     }
     out[name] = std::move(r);
   }

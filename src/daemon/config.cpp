@@ -1290,10 +1290,13 @@ CanopenMasterConfig read_canopen_master(YamlMap map) {
 
 void check_master_node_id(const DaemonConfig& c, const YamlMap& master) {
   for (const LoopConfig& loop : c.loops) {
-    if (loop.canopen && loop.canopen->node == c.canopen.node_id) {
+    std::vector<unsigned> nodes = pump_modules(loop);
+    if (loop.canopen) nodes.push_back(loop.canopen->node);
+    if (std::find(nodes.begin(), nodes.end(), c.canopen.node_id) != nodes.end()) {
       throw master.error("master_node_id", std::to_string(c.canopen.node_id) +
-                                               " is the node-ID of loop '" + loop.params.name +
-                                               "''s module: abcd's heartbeat needs its own");
+                                               " is the node-ID of a module of loop '" +
+                                               loop.params.name +
+                                               "': abcd's heartbeat needs its own");
     }
   }
 }

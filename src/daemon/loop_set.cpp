@@ -107,9 +107,12 @@ void LoopSet::build_pump_frames() {
     for (std::size_t p = 0; p < loop.config.params.pump_count(); ++p) {
       const can::Signal& pump = loop.config.pump_signal(p);
       std::size_t length = std::max<std::size_t>(pump.bytes_needed(), 1);
-      // A module takes only an RPDO of its mapping's whole length.
+      // A module takes only an RPDO of its mapping's whole length: the pump's own module's,
+      // else the loop's.
       if (canopen && (p == 0 || loop.config.pumps[p].analog_output > 0)) {
-        length = canopen->module ? canopen->module->rpdo_bytes : kCia401OutputFrameLength;
+        const auto& own = p == 0 ? std::nullopt : loop.config.pumps[p].module;
+        const auto& module = own ? own->module : canopen->module;
+        length = module ? module->rpdo_bytes : kCia401OutputFrameLength;
       }
       loop.pump_frames.push_back(pump_frame_for(pump, length));
       pump_frames_[loop.pump_frames.back()].outputs.push_back({i, p});
@@ -307,6 +310,16 @@ void LoopSet::take_over_node(ManagedNode& node, const LoopSet& previous, Seconds
   }
   node.was_usable = old->was_usable;
   node.manager = old->manager;
+  // A loop that started anew kept its pumps' latched faults but not what holds them: a
+  // faulted pump whose module is still down stays held.
+  if (!usable(node)) {
+    for (const StationPump& on : node.pumps) {
+      const control::PumpStation* station = loops_[on.loop].logic.station();
+      if (station != nullptr && station->pumps().at(on.pump).faulted) {
+        loops_[on.loop].logic.on_pump_module(t, on.pump, true, label(node) + " still down");
+      }
+    }
+  }
   node.inputs_on_change_only = old->inputs_on_change_only;
   node.deadline_refused = old->deadline_refused;
   node.consumer_refused = old->consumer_refused;
@@ -377,10 +390,12 @@ void LoopSet::continue_as(RunningLoop& loop, const RunningLoop& old) {
   const std::vector<std::size_t> pump_frames = loop.pump_frames;
   const std::optional<std::size_t> run_enable_frame = loop.run_enable_frame;
   const std::optional<std::size_t> node = loop.node;
+  const std::vector<std::optional<std::size_t>> pump_nodes = loop.pump_nodes;
   loop = old;
   loop.pump_frames = pump_frames;
   loop.run_enable_frame = run_enable_frame;
   loop.node = node;
+  loop.pump_nodes = pump_nodes;
 }
 
 void LoopSet::feed_switches(RunningLoop& loop, Seconds t) {
@@ -558,8 +573,8 @@ void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEv
       // Booting for the first time is not failing, nor falling silent while abcd's own bus
       // is gone: a module gone, rebooted, refused or stopped after it was up, or one that
       // does not answer its boot or is another, is.
-      const bool refused =
-          event.kind == Kind::kNotAnswering || event.kind == Kind::kIdentityMismatch;
+      const bool refused = (event.kind == Kind::kNotAnswering && !bus_problem_) ||
+                           event.kind == Kind::kIdentityMismatch;
       if (now || refused || (node.was_usable && !bus_problem_)) each_pump(!now, event.message);
       node.was_usable = now && !bus_problem_;
       break;
@@ -575,7 +590,8 @@ void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEv
       if (event.emcy && event.emcy->error_code >= 0x1000U &&
           (event.emcy->error_code & 0xF000U) != 0x8000U) {
         each_pump(true, event.message);
-      } else if (event.emcy && event.emcy->is_reset() && event.emcy->error_register == 0) {
+      } else if (event.emcy && event.emcy->is_reset() && event.emcy->error_register == 0 &&
+                 usable(node)) {
         each_pump(false, event.message);  // no error left: clear-fault may bring it back
       }
       break;
@@ -691,9 +707,9 @@ void LoopSet::on_interface(Seconds t, bool up) {
 }
 
 void LoopSet::forget_usable_pump_modules() {
-  // What the bus problem hides is abcd's, not the modules': they are judged again once up.
-  if (!bus_problem_) return;
-  for (ManagedNode& node : nodes_) node.was_usable = false;
+  // What the bus problem hides is abcd's, not the modules': they are judged again from what
+  // they are once it is over (a module the outage was too short to lose is still up).
+  for (ManagedNode& node : nodes_) node.was_usable = !bus_problem_ && usable(node);
 }
 
 void LoopSet::read_inputs_again(Seconds t) {

@@ -73,9 +73,10 @@ PlantEmulator::PlantEmulator(Scenario scenario, EmulatorOptions options,
   tanks_.emplace_back(std::move(scenario), first, canopen::cia401_input::kLowerSwitch,
                       canopen::cia401_input::kUpperSwitch);
   if (const auto& station = tanks_.front().scenario.station) {
-    // The pumps on modules of their own take none of this module's outputs.
+    // The pumps on modules of their own take none of this module's outputs; the others
+    // are at the first pump's output plus their place.
     const std::size_t pumps =
-        station->pumps.size() - std::min(options_.pump_modules.size(), station->pumps.size() - 1);
+        station->pumps.size() > options_.pump_modules.size() + 1 ? station->pumps.size() : 1;
     if (first + pumps > canopen::kAnalogOutputs) {
       throw std::invalid_argument("a station of " + std::to_string(pumps) +
                                   " pumps from analog output " + std::to_string(first + 1) +
@@ -175,7 +176,8 @@ double PlantEmulator::pump_counts(const Tank& tank, std::size_t pump) const {
   if (&tank == &tanks_.front() && pump >= 1 && pump <= own) {
     return pump_modules_[pump - 1].device.analog_output(0);
   }
-  return device_.analog_output(tank.output + (pump > own ? pump - own : 0));
+  // As abcd's default places them: the first pump's output plus the pump's place.
+  return device_.analog_output(tank.output + pump);
 }
 
 bool PlantEmulator::inputs_changed() const {
@@ -252,8 +254,8 @@ bool PlantEmulator::drive_running() const {
 
 double PlantEmulator::driven_input(const Tank& tank) const {
   // A station's drive trip is its first pump's alone (set_pump_trip).
-  const bool stopped = &tank == &tanks_.front() && tank.station == nullptr &&
-                       (!drive_enabled() || drive_tripped());
+  const bool stopped =
+      &tank == &tanks_.front() && tank.station == nullptr && (!drive_enabled() || drive_tripped());
   return stopped ? tank.scenario.actuator.min : tank.input;
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <string>
 #include <utility>
 
@@ -378,6 +379,7 @@ FieldSummary run_field_sweep(FieldClass field_class, std::size_t count, std::uin
       c.relearns_after_pump_change = station.relearns_after_pump_change;
       c.alternations = station.alternations;
       c.failovers = station.failovers;
+      c.pumps = s.station ? s.station->pumps.size() : 1;
       for (const Seconds at : station.assist_starts) {
         c.assists_outside_storm += at >= draw.storm_from && at <= draw.storm_to ? 0U : 1U;
       }
@@ -425,6 +427,39 @@ nlohmann::json failure(const FieldCase& c) {
           {"energy_ratio", c.energy_ratio},
           {"relearns_after_pump_change", c.relearns_after_pump_change},
           {"assists_outside_storm", c.assists_outside_storm}};
+}
+
+nlohmann::json to_json(const Misses& m) {
+  return {{"out_of_band", m.out_of_band},
+          {"excursion", m.excursion},
+          {"ended_constant_in_band", m.ended},
+          {"spurious_exits", m.spurious},
+          {"energy", m.energy},
+          {"relearn_after_pump_change", m.pump_change_relearns},
+          {"assist_outside_storm", m.assists_outside_storm}};
+}
+
+// A class with stations: each station size's runs, draws that met every figure, and misses.
+nlohmann::json by_pumps(const FieldSummary& summary) {
+  struct Size {
+    std::size_t runs = 0;
+    std::size_t met = 0;
+    Misses missed;
+  };
+  std::map<std::size_t, Size> sizes;
+  for (const auto& c : summary.cases) {
+    if (c.pumps < 2) continue;
+    Size& size = sizes[c.pumps];
+    ++size.runs;
+    size.met += c.met() ? 1U : 0U;
+    size.missed.add(c);
+  }
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [pumps, size] : sizes) {
+    out[std::to_string(pumps)] = {
+        {"runs", size.runs}, {"met", size.met}, {"missed", to_json(size.missed)}};
+  }
+  return out;
 }
 
 double badness(const FieldCase& c) {
@@ -481,13 +516,8 @@ nlohmann::json to_json(const FieldSummary& summary) {
   out["met_fraction"] = summary.cases.empty()
                             ? 0.0
                             : static_cast<double>(met) / static_cast<double>(summary.cases.size());
-  out["missed"] = {{"out_of_band", missed.out_of_band},
-                   {"excursion", missed.excursion},
-                   {"ended_constant_in_band", missed.ended},
-                   {"spurious_exits", missed.spurious},
-                   {"energy", missed.energy},
-                   {"relearn_after_pump_change", missed.pump_change_relearns},
-                   {"assist_outside_storm", missed.assists_outside_storm}};
+  out["missed"] = to_json(missed);
+  if (auto sizes = by_pumps(summary); !sizes.empty()) out["by_pumps"] = std::move(sizes);
   out["missed_without_envelope"] = {{"out_of_band", missed_without.out_of_band},
                                     {"excursion", missed_without.excursion}};
   out["recovery_over_first_learning"] =

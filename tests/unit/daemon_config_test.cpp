@@ -840,7 +840,12 @@ TEST(DaemonConfig, AbcdsOwnHeartbeatIsOnByDefaultAndItsKeysAreChecked) {
 
   EXPECT_EQ(error_of("interface: can0\ncanopen:\n  master_node_id: 5\nloops:\n"
                      "  - {name: pit, node_id: 5}\n"),
-            "abcd.yaml:3: canopen.master_node_id: 5 is the node-ID of loop 'pit''s module: "
+            "abcd.yaml:3: canopen.master_node_id: 5 is the node-ID of a module of loop 'pit': "
+            "abcd's heartbeat needs its own");
+  EXPECT_EQ(error_of("interface: can0\ncanopen:\n  master_node_id: 6\nloops:\n"
+                     "  - {name: pit, node_id: 5, station: {pumps: [{name: a}, {name: b, node: "
+                     "6}]}}\n"),
+            "abcd.yaml:3: canopen.master_node_id: 6 is the node-ID of a module of loop 'pit': "
             "abcd's heartbeat needs its own");
   EXPECT_EQ(error_of("interface: can0\ncanopen:\n  consumer_time_ms: 150\nloops:\n"
                      "  - {node_id: 1}\n"),

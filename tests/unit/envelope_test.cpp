@@ -161,5 +161,22 @@ TEST(FieldClasses, TowersAndPitsMeetTheOutOfBandBudgetInAlmostEveryDrawAndTheDep
   }
 }
 
+// The stations' summary gives the two- and three-pump draws apart, each counted once.
+TEST(FieldClasses, TheStationsSummaryCountsTwoAndThreePumpDrawsApart) {
+  const auto summary = sim::run_field_sweep(FieldClass::kStations, 40, 1);
+  const auto json = sim::to_json(summary);
+  ASSERT_TRUE(json.contains("by_pumps")) << json.dump();
+  std::size_t runs = 0;
+  std::size_t met = 0;
+  for (const auto& [pumps, entry] : json["by_pumps"].items()) {
+    EXPECT_TRUE(pumps == "2" || pumps == "3") << pumps;
+    runs += entry["runs"].get<std::size_t>();
+    met += entry["met"].get<std::size_t>();
+  }
+  EXPECT_EQ(runs, summary.cases.size());
+  EXPECT_EQ(met, json["met"].get<std::size_t>());
+  EXPECT_EQ(json["by_pumps"].size(), 2U) << "both sizes drawn";
+}
+
 }  // namespace
 }  // namespace abcd

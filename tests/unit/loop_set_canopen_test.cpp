@@ -474,6 +474,17 @@ TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone)
   bus.set().on_interface(bus.now(), true);
   bus.run_until(905.0);
   EXPECT_FALSE(loop.station()->pumps()[1].faulted) << "the interface's outage is no pump fault";
+  // One too short to lose any module: P2's module falling silent after it is still a failure.
+  bus.set().on_interface(bus.now(), false);
+  bus.run_until(905.05);
+  bus.set().on_interface(bus.now(), true);
+  bus.lost_on_the_way = [](const can::Frame& f) { return (f.id & 0x7FU) == 2U; };
+  bus.run_until(907.0);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted) << "lost after a short outage";
+  bus.lost_on_the_way = nullptr;
+  bus.run_until(910.0);
+  bus.inject(clear_fault_command());
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted);
 
   // An error of P2's module itself (EMCY 0x2310, output overcurrent) faults P2 until the
   // module's error reset and a clear-fault.
@@ -488,7 +499,7 @@ TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone)
 
   // P2's contact, on its own module's inputs, trips it.
   bus.device(1).set_digital_inputs(bus.now(), 0x80);
-  bus.run_until(905.5);
+  bus.run_until(bus.now() + 0.5);
   EXPECT_TRUE(loop.station()->pumps()[1].faulted);
 }
 

@@ -248,7 +248,7 @@ class LoopSet {
   // The raw error value the loop wants its node to hold; nullopt: not safe_output: learned.
   [[nodiscard]] static std::optional<std::int32_t> wanted_fault_value(const RunningLoop& loop);
   // While abcd's own bus is gone (its interface down, bus-off), a pump module's silence is
-  // no failure of the module.
+  // no failure of the module; after it, each module is judged from what it is then.
   void forget_usable_pump_modules();
   // The bus is back: what the nodes sent while it was away is lost, their inputs are read.
   void read_inputs_again(Seconds t);

@@ -46,8 +46,8 @@ struct EmulatorOptions {
   // A station's pumps after the first on CiA 401 modules of their own, these node-IDs in
   // order (abcd-plant --pump-node): each pump on its module's analog output 1, its fault
   // contact on that module's input bit 4 + its place, as on the first module. The pumps
-  // after them stay on the first module's outputs after the first pump's. PlantCommand with
-  // a pump module's node-ID reboots it (PlantFault 5), silences it (4, for its DurationS),
+  // after them stay on the first module, at the first pump's output plus their place. PlantCommand
+  // with a pump module's node-ID reboots it (PlantFault 5), silences it (4, for its DurationS),
   // trips its pump (11) or resets that trip (0); PlantFault 11 to the first module trips
   // the station's first pump.
   std::vector<unsigned> pump_modules{};

@@ -70,6 +70,7 @@ struct FieldCase {
   std::uint64_t assists_outside_storm = 0;
   std::uint64_t alternations = 0;
   std::uint64_t failovers = 0;
+  std::size_t pumps = 1;  // a station's, else 1
 
   [[nodiscard]] bool out_of_band_met() const;
   [[nodiscard]] bool excursion_met() const;
