@@ -673,7 +673,7 @@ TEST(PlantEmulator, AStationPumpOnAModuleOfItsOwnRunsFromThatModuleWhichRebootsA
   EXPECT_EQ(boot[0].id, 0x702U);  // each module's boot-up
   EXPECT_EQ(boot[1].id, 0x701U);
   (void)send(e, 0.0, frame(0x000, {0x01, 0x00}));  // NMT start, every node
-  (void)send(e, 0.0, rpdo2({0, 10000, 0, 0}));      // node 1's second output: no pump now
+  (void)send(e, 0.0, rpdo2({0, 10000, 0, 0}));     // node 1's second output: no pump now
   (void)run_until(e, 5.0);
   EXPECT_EQ(e.input(), 0.0);
   Frame p2 = rpdo2({10000, 0, 0, 0});

@@ -681,35 +681,38 @@ struct TwoModules {
   int p2_before_trip = 0;
 };
 
+double channel0(const can::Frame& f) {
+  return (f.data[0] | (f.data[1] << 8U)) / 1000.0;
+}
+
+// Node 2's reboot, its return and its configuration again.
+void note_pump_module(TwoModules& r, const Seen& s, double started) {
+  const can::Frame& f = s.frame;
+  const bool state = f.id == 0x702 && f.length == 1;
+  if (state && f.data[0] == 0x00 && !r.rebooted_at && s.t > started + 5.0) r.rebooted_at = s.t;
+  if (!r.rebooted_at || r.back_at) return;
+  if (state && f.data[0] == 0x05) r.back_at = s.t;
+  if (f.id == 0x602) ++r.sdo_after_reboot;
+}
+
 TwoModules two_modules_on_the_bus(const std::vector<Seen>& frames) {
-  const auto channel0 = [](const can::Frame& f) {
-    return (f.data[0] | (f.data[1] << 8U)) / 1000.0;
-  };
   TwoModules r;
   std::optional<double> last_p1;
   bool p1_stopped = false;
   for (const Seen& s : frames) {
     const can::Frame& f = s.frame;
     if (f.extended) continue;
-    if (f.id == 0x702 && f.length == 1 && f.data[0] == 0x00 && !r.rebooted_at &&
-        s.t > frames.front().t + 5.0) {
-      r.rebooted_at = s.t;
-    }
-    if (r.rebooted_at && !r.back_at && f.id == 0x702 && f.length == 1 && f.data[0] == 0x05)
-      r.back_at = s.t;
-    if (r.rebooted_at && !r.back_at && f.id == 0x602) ++r.sdo_after_reboot;
+    note_pump_module(r, s, frames.front().t);
     if (f.id == 0x181 && (f.data[0] & 0x10U) != 0 && !r.tripped_at) r.tripped_at = s.t;
     if (f.id == 0x301) {
-      if (last_p1 && r.rebooted_at && s.t < *r.rebooted_at + 5.0) {
-        r.longest_p1_gap = std::max(r.longest_p1_gap, s.t - *last_p1);
-      }
+      const bool around_reboot = r.rebooted_at && s.t < *r.rebooted_at + 5.0;
+      if (last_p1 && around_reboot) r.longest_p1_gap = std::max(r.longest_p1_gap, s.t - *last_p1);
       last_p1 = s.t;
       p1_stopped = channel0(f) == 0.0;
     }
-    if (f.id == 0x302 && channel0(f) > 0.0) {
-      if (!r.tripped_at) ++r.p2_before_trip;
-      if (r.tripped_at && !r.handed_over_at && p1_stopped) r.handed_over_at = s.t;
-    }
+    if (f.id != 0x302 || channel0(f) <= 0.0) continue;
+    if (!r.tripped_at) ++r.p2_before_trip;
+    if (r.tripped_at && !r.handed_over_at && p1_stopped) r.handed_over_at = s.t;
   }
   return r;
 }
@@ -750,7 +753,8 @@ TEST_F(DaemonCanopenOnVcan, AStationOnTwoModulesRidesOutOneModulesRebootAndFails
       sent(can::layout::plant_fault(2), static_cast<double>(can::layout::PlantFault::kReboot)));
   (void)bus_frames.run(4s);
   // P2's module is back; its pump is latched out until the clear-fault.
-  ASSERT_TRUE(sent(daemon::frames::command(0), static_cast<double>(protocol::Command::kClearFault)));
+  ASSERT_TRUE(
+      sent(daemon::frames::command(0), static_cast<double>(protocol::Command::kClearFault)));
   (void)bus_frames.run(24s);
   EXPECT_EQ(abcd.stop(SIGTERM), 0);
   const TwoModules seen = two_modules_on_the_bus(bus_frames.frames());
