@@ -189,12 +189,18 @@ TEST_F(BridgeOnVcan, StateFollowsTheDaemonCommandsReachTheBusAndTheBrokerCanCome
   EXPECT_TRUE(node.has_value()) << "the node's operational state never reached abcd/tank/state";
   // The flows topic, from AbcdFlows, checked with mosquitto's own client: a model stands
   // behind it at constant output, in band volumes (no geometry in this configuration). The
-  // rates page of the round in which the model came may predate it: the next round has them.
-  const auto flows = first("sub.txt", "abcd/tank/flows", [](const std::string& p) {
+  // rates page of the round in which the model came may predate it: the next round has them,
+  // up to two rounds of kFlowPages pages at 1 Hz after the model.
+  const auto estimated = [](const std::string& p) {
     const json f = json::parse(p, nullptr, false);
     return f.is_object() && f.value("estimated", "") == "ON" && f.contains("band_volumes") &&
            f["band_volumes"]["external_flow"].is_number();
-  });
+  };
+  std::optional<Received> flows = first("sub.txt", "abcd/tank/flows", estimated);
+  for (int i = 0; i < 20 && !flows; ++i) {
+    std::this_thread::sleep_for(500ms);
+    flows = first("sub.txt", "abcd/tank/flows", estimated);
+  }
   ASSERT_TRUE(flows.has_value()) << "no estimated flows in abcd/tank/flows";
   const json flows_now = json::parse(flows->payload);
   EXPECT_TRUE(flows_now["external_flow"].is_null()) << flows->payload;
