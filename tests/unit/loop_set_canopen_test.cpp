@@ -314,6 +314,20 @@ TEST(LoopSetCanopen, TwoLoopsOnOneModulesTwoOutputsShareOneEightByteFrame) {
   EXPECT_EQ(safe[0].data[2] | (safe[0].data[3] << 8U), 2000);
 }
 
+// 10 ms of a two-pump pit with pumps P1 and P2 at these outputs; the control floats (with
+// 5 mm of hysteresis) as the module's input bits.
+std::uint8_t pit_step(plant::StationPlant& pit, SwitchState& state, double p1, double p2) {
+  pit.set_running((p1 > 0.0 ? 1U : 0U) | (p2 > 0.0 ? 2U : 0U));
+  pit.advance(0.01, std::max(p1, p2));
+  const double y = pit.level();
+  if (!state.lower && y > 220.0) state.lower = true;
+  if (state.lower && y < 215.0) state.lower = false;
+  if (!state.upper && y > 250.0) state.upper = true;
+  if (state.upper && y < 245.0) state.upper = false;
+  return static_cast<std::uint8_t>((state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
+                                   (state.upper ? canopen::cia401_input::kUpperSwitch : 0U));
+}
+
 // A lift-station pit with two pumps on one module's analog outputs 1 and 2, each pump's fault
 // contact on an input bit (6 and 7).
 const std::string kStationPit =
@@ -330,17 +344,8 @@ TEST(LoopSetCanopen, AStationDrivesTheDutyPumpsOutputAndFailsOverOnItsFaultConta
   bus.each_step = [&, state = SwitchState{true, false}](Seconds t) mutable {
     const double p1 = bus.device().analog_output(0) / 1000.0;
     const double p2 = bus.device().analog_output(1) / 1000.0;
-    pit.set_running((p1 > 0.0 ? 1U : 0U) | (p2 > 0.0 ? 2U : 0U));
-    pit.advance(0.01, std::max(p1, p2));
-    const double y = pit.level();
-    if (!state.lower && y > 220.0) state.lower = true;
-    if (state.lower && y < 215.0) state.lower = false;
-    if (!state.upper && y > 250.0) state.upper = true;
-    if (state.upper && y < 245.0) state.upper = false;
     bus.device().set_digital_inputs(
-        t, static_cast<std::uint8_t>(faults |
-                                     (state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
-                                     (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
+        t, static_cast<std::uint8_t>(faults | pit_step(pit, state, p1, p2)));
   };
   bus.start();
   bus.run_until(400.0);
@@ -402,17 +407,8 @@ TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone)
   bus.each_step = [&, state = SwitchState{true, false}](Seconds t) mutable {
     const double p1 = bus.device(0).analog_output(0) / 1000.0;
     const double p2 = bus.device(1).analog_output(0) / 1000.0;
-    pit.set_running((p1 > 0.0 ? 1U : 0U) | (p2 > 0.0 ? 2U : 0U));
-    pit.advance(0.01, std::max(p1, p2));
-    const double y = pit.level();
-    if (!state.lower && y > 220.0) state.lower = true;
-    if (state.lower && y < 215.0) state.lower = false;
-    if (!state.upper && y > 250.0) state.upper = true;
-    if (state.upper && y < 245.0) state.upper = false;
     bus.device(0).set_digital_inputs(
-        t, static_cast<std::uint8_t>(p1_contact |
-                                     (state.lower ? canopen::cia401_input::kLowerSwitch : 0U) |
-                                     (state.upper ? canopen::cia401_input::kUpperSwitch : 0U)));
+        t, static_cast<std::uint8_t>(p1_contact | pit_step(pit, state, p1, p2)));
   };
   bus.start();
   bus.device(1).set_digital_inputs(0.0, 0);
