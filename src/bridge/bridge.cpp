@@ -149,9 +149,14 @@ class RegisterSheet {
     put_or_unknown(registers::kTimeToSpill, spill ? f.time_to_limit : std::nullopt, 1.0);
     put_or_unknown(registers::kTimeToDry, dry ? f.time_to_limit : std::nullopt, 1.0);
   }
-  void put_station_pump(std::size_t base, const std::optional<StationPumpCounters>& pump) {
+  void put_station_pump(std::size_t base, const std::optional<StationPumpCounters>& pump,
+                        const std::optional<double>& full_speed_s) {
+    put(base + registers::kPumpFullSpeedHoursOfPump,
+        full_speed_s ? std::min(std::floor(*full_speed_s / 3600.0), 65534.0) : 65535.0);
     if (!pump) {
-      for (std::uint16_t r = 0; r < 5; ++r) put(base + r, 65535.0);
+      for (std::uint16_t r = 0; r < registers::kPumpFullSpeedHoursOfPump; ++r) {
+        put(base + r, 65535.0);
+      }
       return;
     }
     put(base + registers::kPumpState,
@@ -373,6 +378,11 @@ bool Bridge::take_counters(std::size_t i, Seconds t, const can::Frame& frame) {
     if (c.station_pumps >= c.station_pumps_last_round) counters_dirty_[i] = true;
     return false;
   }
+  if (page >= frames::page::kStationPumpEnergyBase &&
+      page < frames::page::kStationPumpEnergyBase + protocol::kStationPumpPages) {
+    c.pump_full_speed_s.at(page - frames::page::kStationPumpEnergyBase) = *seconds;
+    return false;
+  }
   if (page < frames::page::kPhaseBase ||
       page >= frames::page::kPhaseBase + daemon::kStatusPhaseCount) {
     return false;  // a page this bridge does not know (a later abcd's)
@@ -581,6 +591,7 @@ MqttMessage Bridge::counters_message(std::size_t loop, Seconds t) const {
     if (!pump) break;
     pumps.push_back({{"run_h", pump->run_s / 3600.0},
                      {"starts", pump->starts},
+                     {"full_speed_equivalent_h", hours(c.pump_full_speed_s.at(p))},
                      {"duty", pump->duty},
                      {"assist", pump->assist},
                      {"faulted", pump->faulted}});
@@ -753,7 +764,8 @@ void pump_entities(DiscoveryWriter& entity, const std::string& counters,
     const std::string key = "pump_" + pumps[p] + "_";
     const std::string name = "Pump " + pumps[p] + " ";
     for (const auto& [what, label, unit] :
-         {std::tuple{"run_h", "run time", "h"}, std::tuple{"starts", "starts", ""}}) {
+         {std::tuple{"run_h", "run time", "h"}, std::tuple{"starts", "starts", ""},
+          std::tuple{"full_speed_equivalent_h", "energy estimate (hours at full speed)", "h"}}) {
       json extra = reading(counters, field + what);
       extra["state_class"] = "total_increasing";
       with_unit(extra, unit);
@@ -975,7 +987,7 @@ std::vector<std::uint16_t> Bridge::input_registers(Seconds t, std::size_t count)
   for (std::size_t i = 0; i < reports_.size(); ++i) {
     for (std::size_t p = 0; p < config_.loops[i].pumps.size(); ++p) {
       sheet.put_station_pump(registers::station_base(i) + registers::kPerPump * p,
-                             counters_[i].pumps.at(p));
+                             counters_[i].pumps.at(p), counters_[i].pump_full_speed_s.at(p));
     }
   }
   return sheet.take();

@@ -103,6 +103,7 @@ AdaptiveController::AdaptiveController(ActuatorRange range, AdaptiveParams param
       mu_(mu0_),
       delta_(delta0_),
       rho_effective_(params.rho) {
+  floor_bound_ = floor_;
   range_.validate();
   params_.validate(range_);
 }
@@ -244,6 +245,8 @@ void AdaptiveController::after_envelope(Seconds t, Edge side) {
 
 void AdaptiveController::reset_for_start(SwitchState switches) {
   floor_ = range_.effective_floor();
+  floor_bound_ = floor_;
+  dead_input_assumed_ = false;
   provisional_model_.reset();
   narrowest_delta_ = kNever;
   rho_effective_ = params_.rho;
@@ -302,12 +305,14 @@ void AdaptiveController::resume(Seconds t, SwitchState switches, const LearnedMo
   enter_constant(t);
 }
 
-void AdaptiveController::change_pump(Seconds t, const LearnedModel& model) {
+void AdaptiveController::change_pump(Seconds t, const LearnedModel& model,
+                                     bool dead_input_assumed) {
   account_input(t);
   const bool holding =
       phase_ == Phase::kConstant || phase_ == Phase::kSettling || phase_ == Phase::kCorrecting;
   if (!model_ || !holding || !switches_.in_band() || model.integrating() != model_->integrating()) {
     resume(t, as_filling(switches_, duty_), model);  // as_filling is its own inverse
+    dead_input_assumed_ = dead_input_assumed;
     return;
   }
   // The range's min_effective is the first pump's; the model's dead input is this one's.
@@ -332,10 +337,13 @@ void AdaptiveController::change_pump(Seconds t, const LearnedModel& model) {
   last_exit_.reset();
   mu_bracket_.reset();
   doubted_.reset();
+  doubted_dead_.reset();
   correction_drift_.reset();
   if (excursion_) excursion_->judged = false;
   half_.valid = false;
   floor_ = floor;
+  floor_bound_ = range_.min;
+  dead_input_assumed_ = dead_input_assumed;
   model_ = model;
   model_->dead_input = floor_;
   // A pump that cannot hold the plant alone holds all it has; the exit corrects from there.
@@ -347,6 +355,7 @@ void AdaptiveController::change_pump(Seconds t, const LearnedModel& model) {
 void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
   drift_.reset();
   doubted_.reset();
+  doubted_dead_.reset();
   // A learning of many cycles supersedes what constant phases showed, and what failed.
   if (phase == Phase::kInitializing) {
     forget_constant_exits();
@@ -367,6 +376,8 @@ void AdaptiveController::begin_learning(Phase phase, double mu, double delta) {
 }
 
 void AdaptiveController::adopt(const LearnedModel& model) {
+  // A learning that identified a dead input of its own has measured it.
+  if (model.dead_input > floor_) dead_input_assumed_ = false;
   floor_ = std::max(floor_, model.dead_input);
   model_ = model;
   model_->dead_input = floor_;
@@ -464,7 +475,9 @@ void AdaptiveController::finish_half(Seconds t) {
 
 void AdaptiveController::account_input(Seconds t) {
   if (drift_ && model_ && t > last_event_) {
-    drift_->input_seconds += model_->effective(applied_.value_or(output())) * (t - last_event_);
+    const double u = applied_.value_or(output());
+    drift_->input_seconds += model_->effective(u) * (t - last_event_);
+    if (u <= model_->dead_input) drift_->off_seconds += t - last_event_;
   }
   last_event_ = t;
 }
@@ -878,8 +891,8 @@ bool AdaptiveController::correct_integrating(Seconds t, Edge crossed) {
   LearnedModel& model = *model_;
   model.mu_star = *balancing;
   correction_drift_ = DriftBalance{t - drift_->since, drift_->input_seconds,
-                                   upward_crossings(drift_->side, crossed)};
-  drift_ = DriftReference{t, crossed, 0.0};
+                                   upward_crossings(drift_->side, crossed), drift_->off_seconds};
+  drift_ = DriftReference{t, crossed, 0.0, 0.0};
   last_event_ = t;
   phase_ = Phase::kCorrecting;
   correcting_from_ = crossed;
@@ -910,13 +923,19 @@ bool AdaptiveController::correct_integrating(Seconds t, Edge crossed) {
 // is off and the level is out again within a few crossings, where the next correction's pair
 // finds the same new E again (to 10 %): then it is taken. An inflow change holds its μ* until
 // the next change, and two changes do not agree like that.
+//
+// A crossing with the pump still throughout (the push below the dead input) counts the
+// dead input as the pump's input, and that d may be another pump's, taken over at a change
+// of duty: then E solved from it is off by (d − d_true)·Δt, the other way from a crossing
+// with the pump running. Such a crossing doubts d, not E: with μ* from the drift and E, it
+// implies d = μ* + sign·E/Δt, taken when the next such crossing implies it again.
 void AdaptiveController::remeasure_at_far_switch(Seconds t, Edge reached) {
   if (!drift_ || !correction_drift_ || !(t > drift_->since)) return;
   LearnedModel& model = *model_;
   const double crossing_sign = reached == Edge::kUpper ? 1.0 : -1.0;
   const double crossing_time = t - drift_->since;
   const double crossing_input = drift_->input_seconds;
-  const auto [drift_time, drift_input, drift_crossings] = *correction_drift_;
+  const auto [drift_time, drift_input, drift_crossings, drift_off] = *correction_drift_;
   // drift_crossings is 0 or −crossing_sign: det = crossing_sign·(drift_time + crossing_time).
   const double det = drift_time * crossing_sign - crossing_time * drift_crossings;
   const double mu = (drift_input * crossing_sign - crossing_input * drift_crossings) / det;
@@ -926,19 +945,46 @@ void AdaptiveController::remeasure_at_far_switch(Seconds t, Edge reached) {
   const bool plausible =
       solved && std::abs(effort / model.crossing_effort - 1.0) <= kPlausibleEffortChange;
   constexpr double kSameEffort = 0.03;
-  const bool confirmed = solved && doubted_ && drift_->since <= doubted_->until &&
-                         std::abs(effort / doubted_->effort - 1.0) <= kSameEffort;
-  doubted_.reset();
-  if (plausible || confirmed) {
-    model.mu_star = clamp_working(mu);
-    model.crossing_effort = effort;
-    return;
-  }
-  // A μ* from the crossing with a stale E takes the level out again within a few crossings.
   constexpr double kDoubtCrossings = 4.0;
-  if (solved) doubted_ = DoubtedEffort{effort, t + kDoubtCrossings * crossing_time};
+  constexpr double kStillShare = 0.95;
+  const bool pump_still = drift_->off_seconds >= kStillShare * crossing_time &&
+                          drift_off <= (1.0 - kStillShare) * drift_time;
+  if (pump_still && !plausible && dead_input_assumed_) {
+    if (remeasure_dead_input(crossing_sign, crossing_time, kSameEffort)) return;
+    doubted_dead_ =
+        DoubtedDeadInput{model.mu_star + crossing_sign * model.crossing_effort / crossing_time,
+                         t + kDoubtCrossings * crossing_time};
+  } else {
+    const bool confirmed = solved && doubted_ && drift_->since <= doubted_->until &&
+                           std::abs(effort / doubted_->effort - 1.0) <= kSameEffort;
+    doubted_.reset();
+    if (plausible || confirmed) {
+      model.mu_star = clamp_working(mu);
+      model.crossing_effort = effort;
+      return;
+    }
+    // A μ* from the crossing with a stale E takes the level out again within a few crossings.
+    if (solved) doubted_ = DoubtedEffort{effort, t + kDoubtCrossings * crossing_time};
+  }
   model.mu_star =
       clamp_working((crossing_input - crossing_sign * model.crossing_effort) / crossing_time);
+}
+
+// The crossing with the pump still, μ* being the drift's: the d it implies, taken (true) when
+// the doubted one agrees with it and it lies between the floor's bound and μ*.
+bool AdaptiveController::remeasure_dead_input(double crossing_sign, Seconds crossing_time,
+                                              double tolerance) {
+  LearnedModel& model = *model_;
+  const double implied = model.mu_star + crossing_sign * model.crossing_effort / crossing_time;
+  const bool confirmed =
+      doubted_dead_ && drift_->since <= doubted_dead_->until &&
+      std::abs((model.mu_star - implied) / (model.mu_star - doubted_dead_->dead_input) - 1.0) <=
+          tolerance;
+  if (!confirmed || !(implied >= floor_bound_) || !(implied < model.mu_star)) return false;
+  doubted_dead_.reset();
+  floor_ = implied;
+  model.dead_input = implied;
+  return true;
 }
 
 void AdaptiveController::fall_back(Seconds t) {

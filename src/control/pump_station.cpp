@@ -104,6 +104,7 @@ void PumpStation::attach(Seconds t, SwitchState switches) {
   assist_.reset();
   forced_full_ = false;
   beyond_since_ = full_since_ = kNever;
+  if (adaptive_ != nullptr && pumps_[duty_].dead_input_assumed) adaptive_->assume_dead_input();
   // A duty pump latched faulted hands over as in a failover, with what the lead holds.
   if (pumps_[duty_].faulted) {
     if (const auto healthy = next_healthy(duty_)) give_duty(t, *healthy);
@@ -248,6 +249,12 @@ void PumpStation::pumps_ran(Seconds t, std::uint32_t running) {
   count_running(t, running);
 }
 
+void PumpStation::count_full_speed(Seconds seconds) {
+  for (PumpRecord& pump : pumps_) {
+    if (pump.running) pump.full_speed_equivalent += seconds;
+  }
+}
+
 // A standby pump, healthy and standing.
 bool PumpStation::may_exercise(std::size_t pump) const {
   return pump != duty_ && !pumps_[pump].faulted && !pumps_[pump].running;
@@ -297,6 +304,7 @@ void PumpStation::record_learned() {
   pump.scale = pump_scale(model);
   pump.integrating = model.integrating();
   pump.dead_input = model.dead_input;
+  pump.dead_input_assumed = adaptive_->dead_input_assumed();
 }
 
 // How long the level may be beyond the switch the pumps work against before the duty pump
@@ -462,9 +470,12 @@ void PumpStation::give_duty(Seconds t, std::size_t pump) {
     new_pump.integrating = old_pump.integrating;
     const double configured = params_.pumps[pump].min_effective;
     new_pump.dead_input = configured > 0.0 ? configured : old_pump.dead_input;
+    new_pump.dead_input_assumed = !(configured > 0.0);
   }
-  adaptive_->change_pump(t, for_pump(*model, *old_pump.scale, old_pump.dead_input, *new_pump.scale,
-                                     new_pump.dead_input));
+  adaptive_->change_pump(
+      t,
+      for_pump(*model, *old_pump.scale, old_pump.dead_input, *new_pump.scale, new_pump.dead_input),
+      new_pump.dead_input_assumed);
 }
 
 }  // namespace abcd::control

@@ -66,10 +66,13 @@ can::Signal drive(unsigned i) {
 }
 std::uint8_t counters_page_at(std::size_t n, std::size_t station_pumps) {
   const std::size_t pumps = std::min(station_pumps, protocol::kStationPumpPages);
-  const std::size_t k = n % (kCounterPages + pumps);
+  const std::size_t k = n % (kCounterPages + 2 * pumps);
   if (k < 3) return static_cast<std::uint8_t>(k);
   if (k < kCounterPages) return static_cast<std::uint8_t>(page::kPhaseBase + k - 3);
-  return static_cast<std::uint8_t>(page::kStationPumpBase + k - kCounterPages);
+  if (k < kCounterPages + pumps) {
+    return static_cast<std::uint8_t>(page::kStationPumpEnergyBase + k - kCounterPages);
+  }
+  return static_cast<std::uint8_t>(page::kStationPumpBase + k - kCounterPages - pumps);
 }
 can::Signal counters_pump_bit(unsigned i, const protocol::Field& field) {
   return counters(field, i);

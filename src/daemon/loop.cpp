@@ -128,6 +128,10 @@ std::vector<PumpState> Loop::pump_states() const {
   for (std::size_t i = 0; i < station.pumps().size(); ++i) {
     states.push_back(
         {params_.station->pumps[i].name, station.pumps()[i], i == station.duty_pump()});
+    // Out only until its module is up: no latched fault for a restart or a reload to keep.
+    const bool waiting = i < pump_fault_inputs_.size() && pump_fault_inputs_[i].until_module_up &&
+                         !pump_fault_inputs_[i].latched;
+    if (waiting) states.back().record.faulted = false;
   }
   return states;
 }
@@ -162,15 +166,36 @@ void Loop::on_pump_fault(Seconds t, std::size_t pump, bool faulted) {
   if (faulted) take_pump_out(t, pump, "");
 }
 
-void Loop::on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_view cause) {
+void Loop::on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_view cause,
+                          bool latch) {
   if (!control_.station || pump >= control_.station->pumps().size()) return;
   pump_fault_inputs_.resize(control_.station->pumps().size());
-  pump_fault_inputs_[pump].module = failed;
-  pump_fault_inputs_[pump].module_cause = failed ? std::string(cause) : std::string();
-  if (failed) take_pump_out(t, pump, cause);
+  PumpFaultInputs& inputs = pump_fault_inputs_[pump];
+  inputs.module = failed;
+  inputs.module_cause = failed ? std::string(cause) : std::string();
+  if (failed) {
+    take_pump_out(t, pump, cause, latch);
+    return;
+  }
+  if (!inputs.until_module_up) return;
+  inputs.until_module_up = false;
+  if (control_.station->pumps()[pump].faulted && !inputs.any() && !inputs.latched) {
+    control_.station->set_pump_fault(t, pump, false);
+    fault_messages_.push_back("pump " + params_.station->pumps[pump].name +
+                              " back in the station: its module is up");
+    update_output(t);
+  }
 }
 
-void Loop::take_pump_out(Seconds t, std::size_t pump, std::string_view cause) {
+void Loop::take_pump_out(Seconds t, std::size_t pump, std::string_view cause, bool latch) {
+  // A latched fault stays latched (one restored faulted, after a reload, is), and one that
+  // waits for its module becomes latched by a latching cause.
+  if (pump < pump_fault_inputs_.size()) {
+    PumpFaultInputs& inputs = pump_fault_inputs_[pump];
+    const bool faulted = control_.station->pumps()[pump].faulted;
+    if (latch || (faulted && !inputs.until_module_up)) inputs.latched = true;
+    inputs.until_module_up = !inputs.latched;
+  }
   // Before the controller runs, the station takes the fault at its start, where a failover
   // translates the model the controller starts from.
   if (control_.station->pumps()[pump].faulted || !controller_started_) return;
@@ -178,11 +203,17 @@ void Loop::take_pump_out(Seconds t, std::size_t pump, std::string_view cause) {
   control_.station->set_pump_fault(t, pump, true);
   std::string message = "pump " + params_.station->pumps[pump].name + " faulted";
   if (!cause.empty()) message.append(" (its module: ").append(cause).append(")");
-  message.append(": out of the station until clear-fault");
+  const bool waits = pump < pump_fault_inputs_.size() && pump_fault_inputs_[pump].until_module_up;
+  message.append(waits ? ": out of the station until its module is up"
+                       : ": out of the station until clear-fault");
   if (pump == duty) message.append(", the duty passes on");
   fault_messages_.push_back(std::move(message));
   if (!control_.station->any_healthy()) {
-    fault_messages_.emplace_back("no healthy pump left: nothing runs until clear-fault");
+    const bool waiting = std::any_of(pump_fault_inputs_.begin(), pump_fault_inputs_.end(),
+                                     [](const PumpFaultInputs& in) { return in.until_module_up; });
+    fault_messages_.emplace_back(waiting ? "no healthy pump left: nothing runs until a pump's "
+                                           "module is up or clear-fault"
+                                         : "no healthy pump left: nothing runs until clear-fault");
   }
   update_output(t);
 }
@@ -192,6 +223,10 @@ void Loop::clear_pump_faults(Seconds t) {
   for (std::size_t i = 0; i < control_.station->pumps().size(); ++i) {
     const bool held = i < pump_fault_inputs_.size() && pump_fault_inputs_[i].any();
     if (!control_.station->pumps()[i].faulted || held) continue;
+    if (i < pump_fault_inputs_.size()) {
+      pump_fault_inputs_[i].latched = false;
+      pump_fault_inputs_[i].until_module_up = false;
+    }
     control_.station->set_pump_fault(t, i, false);
     fault_messages_.push_back("cleared: pump " + params_.station->pumps[i].name +
                               " back in the station");
@@ -248,7 +283,8 @@ void Loop::start_controller(Seconds t, SwitchState switches) {
   }
   controller_started_ = true;
   for (std::size_t i = 0; i < pump_fault_inputs_.size(); ++i) {
-    if (pump_fault_inputs_[i].any()) take_pump_out(t, i, pump_fault_inputs_[i].module_cause);
+    const PumpFaultInputs& inputs = pump_fault_inputs_[i];
+    if (inputs.any()) take_pump_out(t, i, inputs.module_cause, !inputs.until_module_up);
   }
 }
 
@@ -677,7 +713,9 @@ void Loop::count_until(Seconds t) {
   if (applied_ > range.min) {
     counters_.pump_run += dt;
     const double speed = (applied_ - range.min) / (range.max - range.min);
-    counters_.full_speed_equivalent += dt * speed * speed * speed;
+    const Seconds at_full_speed = dt * speed * speed * speed;
+    counters_.full_speed_equivalent += at_full_speed;
+    if (control_.station) control_.station->count_full_speed(at_full_speed);
   }
 }
 

@@ -309,14 +309,17 @@ void LoopSet::take_over_node(ManagedNode& node, const LoopSet& previous, Seconds
     return;
   }
   node.was_usable = old->was_usable;
+  node.ever_usable = old->ever_usable;
   node.manager = old->manager;
   // A loop that started anew kept its pumps' latched faults but not what holds them: a
-  // faulted pump whose module is still down stays held.
+  // faulted pump whose module is still down stays held, and one whose module has not been
+  // up yet is out until it is.
   if (!usable(node)) {
     for (const StationPump& on : node.pumps) {
       const control::PumpStation* station = loops_[on.loop].logic.station();
-      if (station != nullptr && station->pumps().at(on.pump).faulted) {
-        loops_[on.loop].logic.on_pump_module(t, on.pump, true, label(node) + " still down");
+      if (station != nullptr && (station->pumps().at(on.pump).faulted || !node.ever_usable)) {
+        loops_[on.loop].logic.on_pump_module(t, on.pump, true, label(node) + " still down",
+                                             node.ever_usable);
       }
     }
   }
@@ -509,6 +512,16 @@ void LoopSet::drain(ManagedNode& node, Seconds t) {
   for (const canopen::NodeEvent& event : node.manager.take_events()) apply(node, t, event);
 }
 
+// The duty pump's error value refused on `node` at `channel`: written again after a while.
+void LoopSet::retry_error_value(const ManagedNode& node, Seconds t, unsigned channel) {
+  for (RunningLoop& loop : loops_) {
+    const auto at = duty_error_value_at(loop);
+    if (!at || &nodes_[at->node] != &node || at->channel != channel) continue;
+    loop.fault_value.reset();
+    loop.next_fault_value = t + kFaultValueInterval;
+  }
+}
+
 void LoopSet::on_object_refused(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
   if (event.index >= canopen::object::kTpdoCommunication &&
       event.index < canopen::object::kTpdoMapping &&
@@ -522,12 +535,7 @@ void LoopSet::on_object_refused(ManagedNode& node, Seconds t, const canopen::Nod
   // safe_output: learned's update, refused or unanswered while running: tried again.
   if (event.index == canopen::object::kAnalogOutputErrorValue &&
       node.manager.state() == canopen::NodeState::kOperational) {
-    for (const std::size_t i : node.loops) {
-      RunningLoop& loop = loops_[i];
-      if (loop.config.canopen->analog_output != event.subindex) continue;
-      loop.fault_value.reset();
-      loop.next_fault_value = t + kFaultValueInterval;
-    }
+    retry_error_value(node, t, event.subindex);
   }
   const bool could_fail_safe = fails_safe(node);
   if (event.index >= canopen::object::kRpdoCommunication &&
@@ -559,9 +567,9 @@ can::Frame LoopSet::inputs_frame(const ManagedNode& node, const canopen::NodeEve
 
 void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEvent& event) {
   using Kind = canopen::NodeEvent::Kind;
-  const auto each_pump = [&](bool failed, std::string_view cause) {
+  const auto each_pump = [&](bool failed, std::string_view cause, bool latch = true) {
     for (const StationPump& on : node.pumps) {
-      loops_[on.loop].logic.on_pump_module(t, on.pump, failed, cause);
+      loops_[on.loop].logic.on_pump_module(t, on.pump, failed, cause, latch);
     }
   };
   switch (event.kind) {
@@ -575,8 +583,12 @@ void LoopSet::apply_to_pumps(ManagedNode& node, Seconds t, const canopen::NodeEv
       // does not answer its boot or is another, is.
       const bool refused = (event.kind == Kind::kNotAnswering && !bus_problem_) ||
                            event.kind == Kind::kIdentityMismatch;
-      if (now || refused || (node.was_usable && !bus_problem_)) each_pump(!now, event.message);
+      const bool never_up = event.kind == Kind::kNotAnswering && !node.ever_usable;
+      if (now || refused || (node.was_usable && !bus_problem_)) {
+        each_pump(!now, event.message, !never_up);
+      }
       node.was_usable = now && !bus_problem_;
+      node.ever_usable = node.ever_usable || node.was_usable;
       break;
     }
     case Kind::kInputsRead: {
@@ -843,18 +855,23 @@ void LoopSet::update_station_fault_values(RunningLoop& loop, Seconds t) {
   }
 }
 
+std::optional<LoopSet::ErrorValuePlace> LoopSet::duty_error_value_at(const RunningLoop& loop) {
+  const std::size_t duty = duty_of(loop);
+  const bool single = loop.config.pumps.empty();
+  const std::optional<std::size_t> on = single ? loop.node : loop.pump_nodes.at(duty);
+  if (!on) return std::nullopt;
+  return ErrorValuePlace{
+      *on, single ? loop.config.canopen->analog_output : loop.config.pumps[duty].analog_output};
+}
+
 void LoopSet::update_fault_value(RunningLoop& loop, Seconds t) {
   update_station_fault_values(loop, t);
   const std::optional<std::int32_t> wanted = wanted_fault_value(loop);
   if (!wanted || wanted == loop.fault_value || t < loop.next_fault_value) return;
-  const std::size_t duty = duty_of(loop);
-  const std::optional<std::size_t> on =
-      loop.config.pumps.empty() ? loop.node : loop.pump_nodes.at(duty);
-  if (!on) return;
-  ManagedNode& node = nodes_[*on];
-  const auto channel =
-      static_cast<std::uint8_t>(loop.config.pumps.empty() ? loop.config.canopen->analog_output
-                                                          : loop.config.pumps[duty].analog_output);
+  const auto at = duty_error_value_at(loop);
+  if (!at) return;
+  ManagedNode& node = nodes_[at->node];
+  const auto channel = static_cast<std::uint8_t>(at->channel);
   const auto& module = loop.config.canopen->module;
   const canopen::Cia401Objects objects = module ? module->objects : canopen::Cia401Objects{};
   if (node.manager.update_object(t, canopen::analog_error_value(channel, *wanted, objects))) {
@@ -985,8 +1002,14 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
       value = static_cast<double>(c.starts_refused);
       break;
     default:
-      if (page < frames::page::kStationPumpBase)
+      if (page < frames::page::kStationPumpBase) {
         seconds = c.in_phase[page - frames::page::kPhaseBase];
+      } else if (page >= frames::page::kStationPumpEnergyBase) {
+        seconds = loop.logic.station()
+                      ->pumps()
+                      .at(page - frames::page::kStationPumpEnergyBase)
+                      .full_speed_equivalent;
+      }
       break;
   }
   can::Frame f;
@@ -994,7 +1017,7 @@ can::Frame LoopSet::counters_frame(const RunningLoop& loop, Seconds t) {
   f.extended = true;
   f.length = 8;
   can::encode(frames::counters_page(index), page, f.payload());
-  if (page >= frames::page::kStationPumpBase) {
+  if (page >= frames::page::kStationPumpBase && page < frames::page::kStationPumpEnergyBase) {
     const std::size_t pump = page - frames::page::kStationPumpBase;
     const control::PumpStation& station = *loop.logic.station();
     const control::PumpRecord& record = station.pumps().at(pump);

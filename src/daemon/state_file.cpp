@@ -99,9 +99,11 @@ void write_pumps(YAML::Emitter& out, const std::vector<PumpState>& pumps) {
           << *r.scale;
     }
     if (r.dead_input > 0.0) out << YAML::Key << "dead_input" << YAML::Value << r.dead_input;
+    if (r.dead_input_assumed) out << YAML::Key << "dead_input_assumed" << YAML::Value << true;
     if (r.faulted) out << YAML::Key << "faulted" << YAML::Value << true;
     out << YAML::Key << "starts" << YAML::Value << r.starts;
     out << YAML::Key << "run_s" << YAML::Value << r.run_time;
+    out << YAML::Key << "full_speed_equivalent_s" << YAML::Value << r.full_speed_equivalent;
     out << YAML::EndMap;
   }
   out << YAML::EndSeq;
@@ -123,9 +125,11 @@ std::vector<PumpState> read_pumps(config::YamlMap& m) {
     r.scale = p.optional_number(r.integrating ? "crossing_effort" : "delta_star",
                                 config::Range::positive());
     r.dead_input = p.number_or("dead_input", 0.0, config::Range::non_negative());
+    r.dead_input_assumed = p.boolean_or("dead_input_assumed", false);
     r.faulted = p.boolean_or("faulted", false);
     r.starts = static_cast<std::uint64_t>(p.integer_or("starts", 0, 0, 1L << 50));
     r.run_time = p.number_or("run_s", 0.0, count);
+    r.full_speed_equivalent = p.number_or("full_speed_equivalent_s", 0.0, count);
     p.finish();
     pumps.push_back(std::move(s));
   }
@@ -435,6 +439,12 @@ void describe_pumps(std::ostringstream& out, const std::vector<PumpState>& pumps
     }
     if (r.dead_input > 0.0) {
       (void)std::snprintf(line, sizeof line, ", dead %.3f", r.dead_input);
+      out << line;
+      if (r.dead_input_assumed) out << " (not configured: taken over or measured)";
+    }
+    if (r.full_speed_equivalent > 0.0) {
+      (void)std::snprintf(line, sizeof line, ", %.2f h at full speed",
+                          r.full_speed_equivalent / 3600.0);
       out << line;
     }
     out << (r.faulted ? ", FAULTED (latched until clear-fault)\n" : "\n");

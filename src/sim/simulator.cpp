@@ -371,8 +371,8 @@ class Recorder {
     StationResult& r = station_result_;
     for (std::size_t i = 0; i < station_->pumps().size(); ++i) {
       const control::PumpRecord& pump = station_->pumps()[i];
-      r.pumps.push_back(
-          {station_->params().pumps[i].name, pump.starts, pump.run_time, pump.faulted});
+      r.pumps.push_back({station_->params().pumps[i].name, pump.starts, pump.run_time, pump.faulted,
+                         pump.dead_input, pump.dead_input_assumed});
     }
     r.alternations = station_->alternations();
     r.failovers = station_->failovers();

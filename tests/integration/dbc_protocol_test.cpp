@@ -192,6 +192,8 @@ std::vector<ExpectedSignal> counter_signals() {
                                counters::kPumpFaulted}) {
       signals.push_back({name + std::string(field.name), mux, field});
     }
+    signals.push_back({name + std::string(counters::kStationPumpFullSpeedEquivalent),
+                       "m" + std::to_string(page::kStationPumpEnergyBase + p), counters::kSeconds});
   }
   return signals;
 }
@@ -353,7 +355,7 @@ std::vector<std::vector<Encoding>> codec_of(const ExpectedMessage& e) {
   }
   // AbcdCounters: one encoding per page, each with the signals its multiplexor value selects.
   std::vector<std::vector<Encoding>> pages;
-  for (std::size_t k = 0; k < kCounterPages + kStationPumpPages; ++k) {
+  for (std::size_t k = 0; k < kCounterPages + 2 * kStationPumpPages; ++k) {
     const std::uint8_t page = frames::counters_page_at(k, kStationPumpPages);
     std::vector<Encoding> signals = {{"Page", frames::counters_page(n), page}};
     const std::string mux = "m" + std::to_string(page);

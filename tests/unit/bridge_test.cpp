@@ -778,7 +778,7 @@ TEST(Bridge, AStationsPumpsArriveInTheCountersTopicWithTheirDutyAndFault) {
   service.start(0.0);
   const can::Frame manual = manual_command(1, 5.0);
   const std::vector<json> published = sump_counters(service, bridge, manual, 800);
-  // 17 pages a round: the station's two after the phases.
+  // 19 pages a round: the station's two energy pages and two pump pages after the phases.
   ASSERT_GE(published.size(), 3U);
   const json& pumps = published.back()["pumps"];
   ASSERT_EQ(pumps.size(), 2U) << published.back().dump();
@@ -790,9 +790,15 @@ TEST(Bridge, AStationsPumpsArriveInTheCountersTopicWithTheirDutyAndFault) {
   const double run_s = 3600.0 * pumps[0]["run_h"].get<double>();
   const control::PumpRecord& p1 = service.loop(1).station()->pumps()[0];
   EXPECT_LE(run_s, p1.run_time);
-  EXPECT_GE(run_s, p1.run_time - 18.0);  // sent at most a round (17 s) before the end
+  EXPECT_GE(run_s, p1.run_time - 20.0);  // sent at most a round (19 s) before the end
   EXPECT_GT(run_s, 40.0);
   EXPECT_EQ(pumps[1]["run_h"], 0.0);
+  // Its energy estimate: at 5 V of 0..10 V a second counts 0.5³, for P1 alone.
+  const double full_speed_s = 3600.0 * pumps[0]["full_speed_equivalent_h"].get<double>();
+  EXPECT_NEAR(p1.full_speed_equivalent, 0.125 * p1.run_time, 1e-6 * p1.run_time);
+  EXPECT_LE(full_speed_s, p1.full_speed_equivalent);
+  EXPECT_GE(full_speed_s, p1.full_speed_equivalent - 0.125 * 20.0);
+  EXPECT_EQ(pumps[1]["full_speed_equivalent_h"], 0.0);
 }
 
 // With the station's pump names in its configuration, the bridge gives each pump Home
@@ -831,7 +837,8 @@ TEST(Bridge, AStationsPumpsHaveEntitiesAndRegistersOfTheirOwn) {
   }
   EXPECT_EQ(keys,
             (std::set<std::string>{"P1_run_h", "P1_starts", "P1_duty", "P1_assist", "P1_faulted",
-                                   "P2_run_h", "P2_starts", "P2_duty", "P2_assist", "P2_faulted"}));
+                                   "P1_full_speed_equivalent_h", "P2_run_h", "P2_starts", "P2_duty",
+                                   "P2_assist", "P2_faulted", "P2_full_speed_equivalent_h"}));
 
   ASSERT_EQ(bridge.register_count(), registers::station_base(2));
   const auto r = bridge.input_registers(80.0, bridge.register_count());
@@ -843,6 +850,8 @@ TEST(Bridge, AStationsPumpsHaveEntitiesAndRegistersOfTheirOwn) {
   EXPECT_EQ(r[p1 + registers::kPumpStartsOfPump + 1], 1);
   const double minutes = 3600.0 * counters["pumps"][0]["run_h"].get<double>() / 60.0;
   EXPECT_EQ(r[p1 + registers::kPumpRunMinutesOfPump + 1], static_cast<std::uint16_t>(minutes));
+  EXPECT_EQ(r[p1 + registers::kPumpFullSpeedHoursOfPump], 0);  // seconds so far
+  EXPECT_EQ(r[p2 + registers::kPumpFullSpeedHoursOfPump], 0);
   // The tank has no station: its block reads nothing, and the third and fourth pump of the
   // sump's read "not yet" like a pump whose page has not arrived.
   EXPECT_EQ(r[registers::station_base(0) + registers::kPumpState], 0);

@@ -389,6 +389,30 @@ const std::string kTwoModulePit =
     "    safe_output: 3\n    station:\n      alternation: none\n      pumps:\n"
     "        - {name: P1, fault: {bit: 6}}\n        - {name: P2, node: 2, fault: {bit: 7}}\n";
 
+// kTwoModulePit's pit: P1 on node 1's first output, P2 on node 2's, the switches and P1's
+// contact (bit 6, `p1_contact`) on node 1's inputs.
+struct TwoModulePit {
+  plant::StationPlant plant{
+      std::make_unique<plant::FirstOrderPlant>(5.0, 8.09, 265.0, 255.0, Duty::kEmpty),
+      {{"P1", 1.0, 0.0}, {"P2", 1.0, 0.0}},
+      10.0};
+  std::uint8_t p1_contact = 0;
+  // Drives the pit from the bus's steps and starts the bus, P2's contact closed.
+  void start(Bus& bus) {
+    drive(bus);
+    bus.start();
+    bus.device(1).set_digital_inputs(0.0, 0);
+  }
+  void drive(Bus& bus) {
+    bus.each_step = [this, &bus, state = SwitchState{true, false}](Seconds t) mutable {
+      const double p1 = bus.device(0).analog_output(0) / 1000.0;
+      const double p2 = bus.device(1).analog_output(0) / 1000.0;
+      bus.device(0).set_digital_inputs(
+          t, static_cast<std::uint8_t>(p1_contact | pit_step(plant, state, p1, p2)));
+    };
+  }
+};
+
 can::Frame clear_fault_command() {
   can::Frame f;
   f.id = frames::command(0).id;
@@ -400,18 +424,9 @@ can::Frame clear_fault_command() {
 
 TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone) {
   Bus bus(kTwoModulePit, {1, 2});
-  plant::StationPlant pit(
-      std::make_unique<plant::FirstOrderPlant>(5.0, 8.09, 265.0, 255.0, Duty::kEmpty),
-      {{"P1", 1.0, 0.0}, {"P2", 1.0, 0.0}}, 10.0);
-  std::uint8_t p1_contact = 0;
-  bus.each_step = [&, state = SwitchState{true, false}](Seconds t) mutable {
-    const double p1 = bus.device(0).analog_output(0) / 1000.0;
-    const double p2 = bus.device(1).analog_output(0) / 1000.0;
-    bus.device(0).set_digital_inputs(
-        t, static_cast<std::uint8_t>(p1_contact | pit_step(pit, state, p1, p2)));
-  };
-  bus.start();
-  bus.device(1).set_digital_inputs(0.0, 0);
+  TwoModulePit pit;
+  std::uint8_t& p1_contact = pit.p1_contact;
+  pit.start(bus);
   bus.run_until(400.0);
   const Loop& loop = bus.set().loop(0);
   ASSERT_NE(loop.station(), nullptr);
@@ -457,8 +472,8 @@ TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone)
   bus.inject(clear_fault_command());
   EXPECT_FALSE(loop.station()->pumps()[1].faulted);
   bus.run_until(900.0);
-  EXPECT_GT(pit.level(), 215.0);
-  EXPECT_LT(pit.level(), 250.0);
+  EXPECT_GT(pit.plant.level(), 215.0);
+  EXPECT_LT(pit.plant.level(), 250.0);
 
   // abcd's own interface down for two seconds: every module is silent, none has failed.
   bus.set().on_interface(bus.now(), false);
@@ -497,6 +512,89 @@ TEST(LoopSetCanopen, AStationPumpOnAModuleOfItsOwnFailsOverWhenThatModuleIsGone)
   bus.device(1).set_digital_inputs(bus.now(), 0x80);
   bus.run_until(bus.now() + 0.5);
   EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+}
+
+// With safe_output: learned, the duty pump's module of its own holds the learned output as its
+// error value; one it refused (busy, a full EEPROM) is written again a while later, as on the
+// loop's own module.
+TEST(LoopSetCanopen, AnErrorValueRefusedByTheDutyPumpsOwnModuleIsWrittenAgain) {
+  std::string config = kTwoModulePit;
+  config.replace(config.find("safe_output: 3"), 14, "safe_output: learned");
+  Bus bus(config, {1, 2});
+  TwoModulePit pit;
+  std::uint8_t& p1_contact = pit.p1_contact;
+  pit.start(bus);
+  bus.run_until(400.0);
+  const Loop& loop = bus.set().loop(0);
+  ASSERT_EQ(loop.controller().phase(), control::Phase::kConstant);
+  // P2's module refuses the next write of its error value once.
+  int refused = 0;
+  int written = 0;
+  bus.intercept = [&](const can::Frame& f) {
+    const bool error_value_write = f.id == 0x602 && (f.data[0] & 0xE0U) == 0x20U &&
+                                   f.data[1] == 0x44 && f.data[2] == 0x64 && f.data[3] == 0x01;
+    if (!error_value_write) return false;
+    ++written;
+    if (refused > 0) return false;
+    ++refused;
+    bus.inject(can::Frame{
+        0x582, false, false, false, 8, {0x80, 0x44, 0x64, 0x01, 0x00, 0x00, 0x06, 0x08}});
+    return true;
+  };
+  p1_contact = 0x40;  // P1 trips: P2 takes the duty and should hold the learned output
+  bus.run_until(400.5);
+  p1_contact = 0;
+  ASSERT_EQ(loop.station()->duty_pump(), 1U);
+  EXPECT_EQ(refused, 1);
+  EXPECT_EQ(object(bus.device(1), 0x6444, 1), 0) << "refused";
+  bus.run_until(470.0);
+  EXPECT_GE(written, 2) << "written again";
+  const auto learned = static_cast<std::int64_t>(std::lround(loop.safe_output() * 1000.0));
+  EXPECT_NEAR(static_cast<double>(object(bus.device(1), 0x6444, 1)), static_cast<double>(learned),
+              100.0);
+  EXPECT_GT(object(bus.device(1), 0x6444, 1), 0);
+}
+
+// After a power return abcd may be up before a pump's module is: the module that has not
+// answered yet keeps its pump out, but only until it is up, with no clear-fault needed. A
+// module that was up and is then gone still latches its pump (the test above).
+TEST(LoopSetCanopen, APumpModuleSlowerToBootThanAbcdHoldsItsPumpOutOnlyUntilItIsUp) {
+  Bus bus(kTwoModulePit, {1, 2});
+  TwoModulePit pit;
+  bus.lost_on_the_way = [](const can::Frame& f) { return (f.id & 0x7FU) == 2U; };
+  pit.start(bus);
+  bus.run_until(60.0);
+  const Loop& loop = bus.set().loop(0);
+  ASSERT_NE(loop.station(), nullptr);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+  EXPECT_EQ(loop.station()->duty_pump(), 0U);
+  EXPECT_TRUE(bus.logged("out of the station until its module is up")) << "the journal says so";
+  // Neither a restart nor a reload keeps it as a latched fault: the state says not faulted.
+  ASSERT_EQ(loop.pump_states().size(), 2U);
+  EXPECT_FALSE(loop.pump_states()[1].record.faulted);
+  EXPECT_TRUE(loop.pump_states()[0].duty);
+  EXPECT_FALSE(
+      bus.logged("pump P2 faulted (its module: node 2: no answer)"
+                 ": out of the station until clear-fault"));
+
+  bus.lost_on_the_way = nullptr;
+  bus.device(1).power_on(bus.now());
+  bus.run_until(65.0);
+  EXPECT_EQ(bus.device(1).state(), NmtState::kOperational);
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted) << "back without clear-fault";
+  EXPECT_TRUE(bus.logged("pump P2 back in the station: its module is up"));
+
+  // Up once, the module gone is a fault again, latched.
+  bus.lost_on_the_way = [](const can::Frame& f) { return (f.id & 0x7FU) == 2U; };
+  bus.run_until(67.0);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+  bus.lost_on_the_way = nullptr;
+  bus.device(1).power_on(bus.now());
+  bus.run_until(70.0);
+  EXPECT_EQ(bus.device(1).state(), NmtState::kOperational);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted) << "latched until clear-fault";
+  bus.inject(clear_fault_command());
+  EXPECT_FALSE(loop.station()->pumps()[1].faulted);
 }
 
 TEST(LoopSetCanopen, WatchingOnlySendsTheNodeNothingAndFollowsItsHeartbeat) {

@@ -439,3 +439,27 @@ TEST(TwoPumpLiftStation, ATrippedDutyPumpHandsOverAndTheLevelStaysAsLeadLagKeeps
 }
 
 }  // namespace
+
+// A pump taken over at its first duty holds the previous pump's dead input. A correction whose
+// push sits below it, with that pump still, counts the wrong d as its input, and E solved from
+// that crossing is off the other way from a running one's: the two kinds of crossing
+// alternated and μ* swung between two wrong values for hours (station draw 30 of seed 1, p3:
+// true d 1.32 V, held 2.40 V; 304 output changes, 51 spurious exits). Such a crossing now
+// doubts d instead, and the d it implies twice is taken, still open to the next measurement.
+TEST(LiftStations, APumpsTakenOverDeadInputIsMeasuredByItsCorrections) {
+  const auto s = abcd::sim::field_scenario_of(abcd::sim::FieldClass::kStations, 1, 30);
+  ASSERT_TRUE(s.station);
+  ASSERT_EQ(s.station->pumps.size(), 3U);
+  ASSERT_EQ(s.station->params.pumps[2].min_effective, 0.0);  // nobody configured it
+  const auto adaptive = abcd::sim::run(s, abcd::sim::ControllerKind::kAdaptive);
+  const auto onoff = abcd::sim::run(s, abcd::sim::ControllerKind::kOnOff);
+  ASSERT_TRUE(adaptive.station);
+  const auto& p3 = adaptive.station->pumps[2];
+  EXPECT_TRUE(p3.dead_input_assumed) << "not configured: the next correction may measure it";
+  EXPECT_NEAR(p3.dead_input, s.station->pumps[2].dead_input, 0.15);
+  EXPECT_LE(adaptive.output_changes, 220U);
+  EXPECT_LE(adaptive.spurious_exits, 25U);
+  EXPECT_LE(adaptive.out_of_band, onoff.out_of_band);
+  EXPECT_TRUE(adaptive.ended_in_band);
+  EXPECT_LT(adaptive.energy_J, onoff.energy_J);
+}

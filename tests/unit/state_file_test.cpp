@@ -169,9 +169,9 @@ std::string resealed(const std::string& text, const std::string& from, const std
 TEST(StateFile, AnotherSchemaVersion) {
   // A file a later abcd wrote: its checksum is right, its schema is not ours.
   const auto r =
-      parse_state(resealed(serialize_state(learned(two_loops())), "schema: 3", "schema: 4"));
+      parse_state(resealed(serialize_state(learned(two_loops())), "schema: 4", "schema: 5"));
   EXPECT_FALSE(r.state);
-  EXPECT_EQ(r.problem, "schema 4, this abcd reads schemas 1 to 3");
+  EXPECT_EQ(r.problem, "schema 5, this abcd reads schemas 1 to 4");
 }
 
 TEST(StateFile, AStationsPumpsRoundTripAndAWarmStartContinuesWithThemAndTheDuty) {
@@ -191,8 +191,11 @@ TEST(StateFile, AStationsPumpsRoundTripAndAWarmStartContinuesWithThemAndTheDuty)
   p1.faulted = true;
   p1.starts = 10;
   p1.run_time = 3600.5;
+  p1.full_speed_equivalent = 900.0;
   control::PumpRecord p2;
   p2.scale = 2.5;
+  p2.dead_input = 1.25;
+  p2.dead_input_assumed = true;
   p2.starts = 4;
   p2.run_time = 120.0;
   entry.pumps = {{"P1", p1, false}, {"P2", p2, true}, {"P3", {}, false}};
@@ -201,7 +204,7 @@ TEST(StateFile, AStationsPumpsRoundTripAndAWarmStartContinuesWithThemAndTheDuty)
   s.loops.emplace("pit", entry);
 
   const std::string text = serialize_state(s);
-  EXPECT_NE(text.find("schema: 3"), std::string::npos);
+  EXPECT_NE(text.find("schema: 4"), std::string::npos);
   const auto read = parse_state(text);
   ASSERT_TRUE(read.state.has_value()) << read.problem;
   const auto& pumps = read.state->loops.at("pit").pumps;
@@ -211,13 +214,20 @@ TEST(StateFile, AStationsPumpsRoundTripAndAWarmStartContinuesWithThemAndTheDuty)
   EXPECT_TRUE(pumps[0].record.faulted);
   EXPECT_EQ(pumps[0].record.starts, 10U);
   EXPECT_EQ(pumps[0].record.run_time, 3600.5);
+  EXPECT_EQ(pumps[0].record.full_speed_equivalent, 900.0);
+  EXPECT_EQ(pumps[1].record.full_speed_equivalent, 0.0);
+  EXPECT_FALSE(pumps[0].record.dead_input_assumed);
   EXPECT_TRUE(pumps[1].duty);
+  EXPECT_TRUE(pumps[1].record.dead_input_assumed);
   EXPECT_FALSE(pumps[2].record.scale.has_value());
   const std::string described = describe_state(*read.state);
-  for (const char* part : {"pump P1: 1.00 h run, 10 starts, delta* 2.000, dead 1.250, FAULTED",
-                           "pump P2 (duty): 0.03 h run, 4 starts",
-                           "pump P3: 0.00 h run, 0 "
-                           "starts, not run alone yet"}) {
+  for (const char* part :
+       {"pump P1: 1.00 h run, 10 starts, delta* 2.000, dead 1.250, 0.25 h at full "
+        "speed, FAULTED",
+        "pump P2 (duty): 0.03 h run, 4 starts, delta* 2.500, dead 1.250 "
+        "(not configured: taken over or measured)",
+        "pump P3: 0.00 h run, 0 "
+        "starts, not run alone yet"}) {
     EXPECT_NE(described.find(part), std::string::npos) << part << " in\n" << described;
   }
 

@@ -446,23 +446,40 @@ TEST_F(BridgeOnVcan, AStationsPumpsReachTheBrokerAndModbusWithTheirDutyAndFault)
   Child plant({ABCD_PLANT, scenario, "-i", bus()}, "/dev/null");
   Child abcd({ABCD_DAEMON, "-c", daemon_conf}, path("abcd.log"));
   Child bridge({ABCD_BRIDGE, "-c", bridge_conf}, path("bridge.log"));
-  // The trip at 15 s, then a whole round of AbcdCounters pages (17 at 1 Hz) after it.
+  // The trip at 15 s, P2's first start after it, then a whole round of AbcdCounters pages
+  // (19 at 1 Hz) after that.
   const auto tripped = [](const std::string& p) {
     const json c = json::parse(p, nullptr, false);
     return c.is_object() && c.contains("pumps") && c["pumps"].size() == 2 &&
-           c["pumps"][0].value("faulted", false) && c["pumps"][1].value("duty", false);
+           c["pumps"][0].value("faulted", false) && c["pumps"][1].value("duty", false) &&
+           c["pumps"][1].value("starts", 0.0) >= 1.0;
   };
   std::optional<Received> counters;
   for (int i = 0; i < 60 && !counters; ++i) {
     std::this_thread::sleep_for(1s);
     counters = first("sub.txt", "abcd/pit/counters", tripped);
   }
-  ASSERT_TRUE(counters.has_value()) << "no counters with P1 faulted and P2 on duty\n"
+  ASSERT_TRUE(counters.has_value()) << "no counters with P1 faulted and P2 on duty, started\n"
                                     << testing::slurp(path("abcd.log"));
   const json pumps = json::parse(counters->payload)["pumps"];
   EXPECT_FALSE(pumps[0].value("duty", true)) << pumps.dump();
   EXPECT_GE(pumps[0]["starts"].get<double>(), 1.0) << pumps.dump();
   EXPECT_GE(pumps[1]["starts"].get<double>(), 1.0) << pumps.dump();
+  // Each pump's own energy estimate: P1 ran before its trip (its page may come a round later
+  // than the first counters after the trip).
+  const auto energy_of_both = [](const std::string& p) {
+    const json c = json::parse(p, nullptr, false);
+    return c.is_object() && c.contains("pumps") && c["pumps"].size() == 2 &&
+           c["pumps"][0]["full_speed_equivalent_h"].is_number() &&
+           c["pumps"][0]["full_speed_equivalent_h"].get<double>() > 0.0 &&
+           c["pumps"][1]["full_speed_equivalent_h"].is_number();
+  };
+  std::optional<Received> energy;
+  for (int i = 0; i < 45 && !energy; ++i) {
+    energy = first("sub.txt", "abcd/pit/counters", energy_of_both);
+    if (!energy) std::this_thread::sleep_for(1s);
+  }
+  EXPECT_TRUE(energy.has_value()) << "no counters with both pumps' energy estimates";
   for (const char* entity :
        {"sensor/abcd_pit/pump_P1_run_h", "sensor/abcd_pit/pump_P2_starts",
         "binary_sensor/abcd_pit/pump_P1_faulted", "binary_sensor/abcd_pit/pump_P2_duty"}) {
@@ -487,6 +504,7 @@ TEST_F(BridgeOnVcan, AStationsPumpsReachTheBrokerAndModbusWithTheirDutyAndFault)
   EXPECT_GE(r.at(p1 + 4), 1) << "P1's starts";
   EXPECT_GE(r.at(p2 + 4), 1) << "P2's starts";
   EXPECT_EQ(r.at(p1 + 3), 0);
+  EXPECT_EQ(r.at(p1 + abcd::bridge::registers::kPumpFullSpeedHoursOfPump), 0) << "under an hour";
   EXPECT_EQ(abcd.stop(SIGTERM), 0);
   EXPECT_EQ(bridge.stop(SIGTERM), 0);
 }

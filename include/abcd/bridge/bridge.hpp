@@ -110,8 +110,9 @@ inline constexpr std::uint16_t kFirstStation = 10000;
 inline constexpr std::uint16_t kPerPump = 8;
 inline constexpr std::uint16_t kPerStation = kPerPump * protocol::kStationPumpPages;
 inline constexpr std::uint16_t kPumpState = 0;  // bit 0 duty, 1 assisting, 2 faulted (latched)
-inline constexpr std::uint16_t kPumpRunMinutesOfPump = 1;  // and 2
-inline constexpr std::uint16_t kPumpStartsOfPump = 3;      // and 4
+inline constexpr std::uint16_t kPumpRunMinutesOfPump = 1;      // and 2
+inline constexpr std::uint16_t kPumpStartsOfPump = 3;          // and 4
+inline constexpr std::uint16_t kPumpFullSpeedHoursOfPump = 5;  // its energy estimate, whole h
 [[nodiscard]] constexpr std::uint16_t station_base(std::size_t loop) {
   return static_cast<std::uint16_t>(kFirstStation + kPerStation * loop);
 }
@@ -199,6 +200,8 @@ struct LoopCounters {
   Seconds learned_page_at = 0.0;
   std::array<std::optional<double>, daemon::kStatusPhaseCount> in_phase_s;
   std::array<std::optional<StationPumpCounters>, protocol::kStationPumpPages> pumps;
+  // From each pump's energy page, which comes before the pump pages.
+  std::array<std::optional<double>, protocol::kStationPumpPages> pump_full_speed_s;
   // The pump pages seen in this round and in the last: a round ends with the last pump's.
   std::size_t station_pumps = 0;
   std::size_t station_pumps_last_round = 0;

@@ -123,8 +123,9 @@ class AdaptiveController final : public Controller {
   // Another pump takes over the same plant, `model` being the plant as that pump sees it
   // (control::for_pump). Holding with the level in the band, its μ* is held at once and an
   // integrating model's drift goes on in the new pump's units, so the next exit is corrected
-  // as before; otherwise as resume().
-  void change_pump(Seconds t, const LearnedModel& model);
+  // as before; otherwise as resume(). `dead_input_assumed`: the model's dead input is another
+  // pump's, neither configured nor measured with this one, and a correction may measure it.
+  void change_pump(Seconds t, const LearnedModel& model, bool dead_input_assumed = false);
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
   // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a
@@ -175,6 +176,10 @@ class AdaptiveController final : public Controller {
   [[nodiscard]] Duty duty() const { return duty_; }
   // The highest output known to move nothing (see ActuatorRange::min_effective).
   [[nodiscard]] double dead_input() const { return floor_; }
+  // The dead input is one change_pump() was told was assumed, or one measured since.
+  [[nodiscard]] bool dead_input_assumed() const { return dead_input_assumed_; }
+  // After a resume() with such a model (a restart): as change_pump() was told.
+  void assume_dead_input() { dead_input_assumed_ = model_.has_value(); }
 
  private:
   enum class Direction : std::uint8_t { kFalling, kRising, kHolding };
@@ -209,6 +214,8 @@ class AdaptiveController final : public Controller {
   [[nodiscard]] std::optional<double> balancing_input(Seconds t, Edge crossed) const;
   [[nodiscard]] bool correct_integrating(Seconds t, Edge crossed);
   void remeasure_at_far_switch(Seconds t, Edge reached);
+  [[nodiscard]] bool remeasure_dead_input(double crossing_sign, Seconds crossing_time,
+                                          double tolerance);
   // Adds what the output applied since the last event did to the drift reference.
   void account_input(Seconds t);
   // The envelope: an exit starts its clock, a confirmed band stops it.
@@ -306,6 +313,7 @@ class AdaptiveController final : public Controller {
     Seconds since = 0.0;
     Edge side = Edge::kLower;
     double input_seconds = 0.0;
+    Seconds off_seconds = 0.0;  // with the output at or below the dead input: the pump still
   };
   std::optional<DriftReference> drift_;
   // The drift that the correction under way was computed from: its time, ∫u dt, crossings.
@@ -313,6 +321,7 @@ class AdaptiveController final : public Controller {
     Seconds time = 0.0;
     double input_seconds = 0.0;
     double crossings = 0.0;
+    Seconds off_seconds = 0.0;
   };
   std::optional<DriftBalance> correction_drift_;
   // The E of the last correction's pair when it was further off than wear moves E: not taken
@@ -322,6 +331,18 @@ class AdaptiveController final : public Controller {
     Seconds until = 0.0;
   };
   std::optional<DoubtedEffort> doubted_;
+  // Likewise the dead input that a crossing with the pump still implied, when its pair's E
+  // was implausible: taken if the next such crossing, from an exit before `until`, implies
+  // it again (a pump whose dead input was taken over from another pump).
+  struct DoubtedDeadInput {
+    double dead_input = 0.0;
+    Seconds until = 0.0;
+  };
+  std::optional<DoubtedDeadInput> doubted_dead_;
+  // The lowest floor a measured dead input may set: the configured one, or the range's
+  // minimum for a pump taken over in a station.
+  double floor_bound_ = 0.0;
+  bool dead_input_assumed_ = false;
   Seconds last_event_ = 0.0;
   std::optional<double> applied_;  // what the pump gets, when the daemon says so
 

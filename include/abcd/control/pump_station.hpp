@@ -82,10 +82,16 @@ struct PumpRecord {
   std::optional<double> scale;
   bool integrating = false;  // the scale is E, not δ*
   double dead_input = 0.0;
+  // dead_input is not configured: the previous pump's, taken over at a first duty, or what a
+  // correction measured since, which the next one may measure again.
+  bool dead_input_assumed = false;
   bool faulted = false;  // latched until cleared
   bool running = false;
   std::uint64_t starts = 0;
   Seconds run_time = 0.0;
+  // Its energy as seconds at full speed (daemon::RunCounters' law: a second at speed s counts
+  // s³), as counted by count_full_speed().
+  Seconds full_speed_equivalent = 0.0;
   Seconds idle_since = 0.0;           // when it last stopped (or the start)
   std::deque<Seconds> recent_starts;  // within the last hour, for max_starts_per_hour
 };
@@ -130,6 +136,8 @@ class PumpStation final : public Controller {
   // output() (a daemon's pump protection, manual and fail-safe outputs): their run times,
   // starts and idle times count it from the first call on, instead of running().
   void pumps_ran(Seconds t, std::uint32_t running);
+  // `seconds` at full speed to each pump running now (the caller knows the speed they got).
+  void count_full_speed(Seconds seconds);
 
   // Bit i: pump i runs at output().
   [[nodiscard]] std::uint32_t running() const;

@@ -279,8 +279,10 @@ class Loop {
   void on_pump_fault(Seconds t, std::size_t pump, bool faulted);
   // A pump's module of its own failed (gone, rebooted, refused, in error: `cause` says
   // which), or is up again: a fault like its contact's, latched until clear-fault, which
-  // clears it only while the module is up.
-  void on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_view cause);
+  // clears it only while the module is up. Not `latch`ed (a module that has not been up yet),
+  // the pump is out only until its module is up.
+  void on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_view cause,
+                      bool latch = true);
   // What the pump gets while the switches cannot be trusted: the configured safe_output or,
   // with safe_output: learned, the output that last held the level at constant (after a warm
   // start, the kept model's μ*) once there is one. What the loop's module holds as its fault
@@ -374,11 +376,14 @@ class Loop {
     bool contact = false;
     bool module = false;
     std::string module_cause;
+    bool until_module_up = false;  // out, not latched: back when the module is up
+    bool latched = false;          // a latching cause since the last clear-fault
     [[nodiscard]] bool any() const { return contact || module; }
   };
   std::vector<PumpFaultInputs> pump_fault_inputs_;
-  // Takes a pump out on a new fault input, `cause` saying which (empty: its contact).
-  void take_pump_out(Seconds t, std::size_t pump, std::string_view cause);
+  // Takes a pump out on a new fault input, `cause` saying which (empty: its contact), latched
+  // until clear-fault or (not `latch`ed) until its module is up.
+  void take_pump_out(Seconds t, std::size_t pump, std::string_view cause, bool latch = true);
   // What the journal was last told of the station.
   std::size_t said_duty_ = 0;
   std::optional<std::size_t> said_assist_;

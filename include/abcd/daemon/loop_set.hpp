@@ -189,6 +189,9 @@ class LoopSet {
     // it is their failure (gone, in error) that it reports, not its loops'.
     std::vector<StationPump> pumps{};
     bool was_usable = false;  // since its last boot: a module not up yet has not failed
+    // Up at least once since abcd started: one that does not answer before (slower to boot
+    // after a power return than abcd) keeps its pumps out only until it is up.
+    bool ever_usable = false;
   };
 
   // The switches as last heard, to the loop, once both control switches have been.
@@ -232,6 +235,7 @@ class LoopSet {
   [[nodiscard]] static can::Frame inputs_frame(const ManagedNode& node,
                                                const canopen::NodeEvent& event);
   void on_object_refused(ManagedNode& node, Seconds t, const canopen::NodeEvent& event);
+  void retry_error_value(const ManagedNode& node, Seconds t, unsigned channel);
   void start_node(ManagedNode& node, Seconds t);
   // Whether the node puts the pump at its fault value by itself when abcd's frames stop:
   // an RPDO deadline, a heartbeat consumer of abcd's heartbeat, or life guarding.
@@ -245,6 +249,12 @@ class LoopSet {
   void update_fault_value(RunningLoop& loop, Seconds t);
   void update_station_fault_values(RunningLoop& loop, Seconds t);
   [[nodiscard]] static std::size_t duty_of(const RunningLoop& loop);
+  // Where the duty pump's error value lives: its node (into nodes_) and analog output.
+  struct ErrorValuePlace {
+    std::size_t node = 0;
+    unsigned channel = 0;
+  };
+  [[nodiscard]] static std::optional<ErrorValuePlace> duty_error_value_at(const RunningLoop& loop);
   // The raw error value the loop wants its node to hold; nullopt: not safe_output: learned.
   [[nodiscard]] static std::optional<std::int32_t> wanted_fault_value(const RunningLoop& loop);
   // While abcd's own bus is gone (its interface down, bus-off), a pump module's silence is

@@ -20,7 +20,7 @@ namespace abcd::daemon {
 
 // 2 added the run counters, 3 a station's pumps; older files are still read (their counters
 // start at zero, a station's pumps as new).
-inline constexpr int kStateSchema = 3;
+inline constexpr int kStateSchema = 4;
 
 struct LoopState {
   std::string fingerprint;

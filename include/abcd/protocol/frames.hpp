@@ -126,6 +126,8 @@ inline constexpr std::string_view kTimeInPrefix = "TimeIn";
 // "RunTime").
 inline constexpr std::string_view kStationPumpPrefix = "Pump";
 inline constexpr std::string_view kStationPumpRunTime = "RunTime";
+// On page kStationPumpEnergyBase + p: "Pump" p + 1 "FullSpeedEquivalent", and bytes 5-7 unused.
+inline constexpr std::string_view kStationPumpFullSpeedEquivalent = kFullSpeedEquivalent;
 }  // namespace counters
 
 // One page per AbcdStatus: the page in byte 0 (protocol::flow_page), the flags in byte 1

@@ -187,9 +187,13 @@ inline constexpr std::uint8_t kLearning = 2;    // since the model was learned; 
 inline constexpr std::uint8_t kPhaseBase = 16;  // + AbcdStatus.Phase: time in that phase
 // + a station's pump (0..kStationPumpPages - 1): its run time; its starts, duty, assist, fault
 inline constexpr std::uint8_t kStationPumpBase = 32;
+// + a station's pump: its full-speed equivalent (as kEnergy's, for that pump alone); sent
+// before the pump pages, so that a station's round still ends with its last pump's page
+inline constexpr std::uint8_t kStationPumpEnergyBase = 40;
 }  // namespace page
 inline constexpr std::size_t kCounterPages = 3 + kStatusPhaseCount;  // a loop of one pump
-// A station's pumps each have a page after the phase pages, so a station has at most this many.
+// A station's pumps each have two pages after the phase pages (energy, then run time, starts
+// and state), so a station has at most this many.
 inline constexpr std::size_t kStationPumpPages = 4;
 
 // AbcdFlows.Page: which two figures bytes 2-7 of the frame hold.

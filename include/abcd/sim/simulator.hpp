@@ -68,6 +68,10 @@ struct PumpRun {
   std::uint64_t starts = 0;
   Seconds run_time = 0.0;
   bool faulted = false;  // latched at the end
+  // What the station held of the pump's dead input at the end (0: none), and whether it was
+  // still the one taken over from another pump.
+  double dead_input = 0.0;
+  bool dead_input_assumed = false;
 };
 
 // What a station did over the run (docs/simulator.md, "Pump stations").
