@@ -243,8 +243,19 @@ void AdaptiveController::after_envelope(Seconds t, Edge side) {
   }
 }
 
+void AdaptiveController::set_pump_dead_input(double configured) {
+  if (!(configured >= 0.0) || !(configured < range_.max)) {
+    throw std::invalid_argument("a pump's min_effective needs 0 <= min_effective < max");
+  }
+  pump_dead_input_ = configured;
+}
+
+double AdaptiveController::configured_floor() const {
+  return std::max(range_.effective_floor(), pump_dead_input_);
+}
+
 void AdaptiveController::reset_for_start(SwitchState switches) {
-  floor_ = range_.effective_floor();
+  floor_ = configured_floor();
   floor_bound_ = floor_;
   dead_input_assumed_ = false;
   provisional_model_.reset();
@@ -315,8 +326,7 @@ void AdaptiveController::change_pump(Seconds t, const LearnedModel& model,
     dead_input_assumed_ = dead_input_assumed;
     return;
   }
-  // The range's min_effective is the first pump's; the model's dead input is this one's.
-  const double floor = std::max(range_.min, model.dead_input);
+  const double floor = std::max(configured_floor(), model.dead_input);
   // What the old pump moved above its dead input (its floor, as the drift counted it), the new
   // one moves in proportion to its scale: ∫(u − d) dt goes as E.
   if (drift_ && model_->crossing_effort > 0.0 && model.crossing_effort > 0.0) {
@@ -342,7 +352,7 @@ void AdaptiveController::change_pump(Seconds t, const LearnedModel& model,
   if (excursion_) excursion_->judged = false;
   half_.valid = false;
   floor_ = floor;
-  floor_bound_ = range_.min;
+  floor_bound_ = configured_floor();
   dead_input_assumed_ = dead_input_assumed;
   model_ = model;
   model_->dead_input = floor_;

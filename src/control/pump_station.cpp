@@ -68,6 +68,11 @@ PumpStation::PumpStation(StationParams params, Controller& lead, ActuatorRange r
       duty_kind_(duty) {
   params_.validate();
   pumps_.resize(params_.pumps.size());
+  tell_duty_dead_input();
+}
+
+void PumpStation::tell_duty_dead_input() {
+  if (adaptive_ != nullptr) adaptive_->set_pump_dead_input(params_.pumps[duty_].min_effective);
 }
 
 void PumpStation::restore(const std::vector<PumpRecord>& pumps, std::size_t duty) {
@@ -77,11 +82,13 @@ void PumpStation::restore(const std::vector<PumpRecord>& pumps, std::size_t duty
   pumps_ = pumps;
   for (PumpRecord& pump : pumps_) pump.running = false;
   duty_ = duty;
+  tell_duty_dead_input();
 }
 
 void PumpStation::rebind(Controller& lead) {
   lead_ = &lead;
   adaptive_ = dynamic_cast<AdaptiveController*>(&lead);
+  tell_duty_dead_input();
 }
 
 void PumpStation::start(Seconds t, SwitchState switches) {
@@ -449,6 +456,7 @@ void PumpStation::give_duty(Seconds t, std::size_t pump) {
   duty_starts_ = 0;
   duty_run_ = 0.0;
   if (adaptive_ == nullptr) return;
+  tell_duty_dead_input();
   const auto& model = adaptive_->model();
   const PumpRecord& old_pump = pumps_[from];
   PumpRecord& new_pump = pumps_[pump];

@@ -7,6 +7,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "abcd/control/adaptive_controller.hpp"
 #include "abcd/control/baselines.hpp"
@@ -21,6 +22,8 @@ using abcd::ActuatorRange;
 using abcd::Duty;
 using abcd::Seconds;
 using abcd::SwitchState;
+using abcd::control::AdaptiveController;
+using abcd::control::AdaptiveParams;
 using abcd::control::Alternation;
 using abcd::control::LearnedModel;
 using abcd::control::PumpStation;
@@ -251,6 +254,46 @@ TEST(PumpStation, AFaultedDutyPumpHandsOverAtOnceAndStaysOutUntilCleared) {
   EXPECT_EQ(station.duty_pump(), 1U);
   EXPECT_EQ(station.running(), 0b10U);
   EXPECT_EQ(station.failovers(), failovers + 1);
+}
+
+// The controller floored its inputs at the loop's actuator.min_effective alone, so a first
+// pump's configured dead input went unused until a learning found it from the full range
+// (half of the station draws configure every pump's). Each pump's own floors the controller
+// while it has the duty: from the start, after a failover, and after a restart on another.
+TEST(PumpStation, EachPumpsConfiguredDeadInputFloorsTheControllerWhileItHasTheDuty) {
+  StationParams params = two_pumps(Alternation::kNone, 1.0);
+  params.pumps[0].min_effective = 2.0;
+  params.pumps[1].min_effective = 1.0;
+  const ActuatorRange range{0.0, 10.0};
+  const auto station_of = [&](PumpStation*& station, AdaptiveController*& adaptive) {
+    auto lead = std::make_unique<AdaptiveController>(range, AdaptiveParams{}, Duty::kEmpty);
+    adaptive = lead.get();
+    auto owned = std::make_unique<abcd::control::OwningStation>(params, std::move(lead), range,
+                                                                Duty::kEmpty);
+    station = &owned->station();
+    return owned;
+  };
+  PumpStation* station = nullptr;
+  AdaptiveController* adaptive = nullptr;
+  const auto first = station_of(station, adaptive);
+  station->start(0.0, kInBand);
+  EXPECT_EQ(adaptive->dead_input(), 2.0);
+  station->set_pump_fault(10.0, 0, true);
+  ASSERT_EQ(station->duty_pump(), 1U);
+  EXPECT_EQ(adaptive->dead_input(), 1.0);
+
+  // Restarted with p2 on duty and a model whose dead input lies below p2's configured one.
+  const auto second = station_of(station, adaptive);
+  std::vector<abcd::control::PumpRecord> records(2);
+  station->restore(records, 1);
+  LearnedModel pit;
+  pit.mu_star = 4.0;
+  pit.crossing_effort = 6000.0;
+  pit.dead_input = 0.5;
+  adaptive->resume(20.0, kInBand, pit);
+  station->attach(20.0, kInBand);
+  EXPECT_EQ(adaptive->dead_input(), 1.0);
+  EXPECT_EQ(adaptive->phase(), abcd::control::Phase::kConstant);
 }
 
 TEST(PumpStation, AnAssistPumpThatTripsHandsTheAssistToTheNextAtFullSpeed) {

@@ -126,6 +126,10 @@ class AdaptiveController final : public Controller {
   // as before; otherwise as resume(). `dead_input_assumed`: the model's dead input is another
   // pump's, neither configured nor measured with this one, and a correction may measure it.
   void change_pump(Seconds t, const LearnedModel& model, bool dead_input_assumed = false);
+  // The configured dead input (min_effective) of the pump on duty in a station, above the
+  // range's: every start and every change_pump() floors the inputs at it. A station sets it
+  // before the controller starts, and before each change of pump.
+  void set_pump_dead_input(double configured);
   void on_switches(Seconds t, SwitchState switches) override;
   void on_deadline(Seconds t) override;
   // The half-cycle in progress (and the cycle it belongs to) spans a measurement gap: a
@@ -238,6 +242,7 @@ class AdaptiveController final : public Controller {
   // A learned model becomes the controller's, with the dead input it knows.
   void adopt(const LearnedModel& model);
   [[nodiscard]] double clamp_working(double u) const;
+  [[nodiscard]] double configured_floor() const;
   [[nodiscard]] bool falling_at_floor(const CycleMeasurement& wide,
                                       const CycleMeasurement& narrow) const;
   [[nodiscard]] std::optional<LearnedModel> find_dead_band(const CycleMeasurement& wide,
@@ -256,6 +261,7 @@ class AdaptiveController final : public Controller {
   // The highest input known to move nothing: configured (min_effective) or identified.
   // Inputs are applied, and measured, as at least this; wanting it or less stops the pump.
   double floor_;
+  double pump_dead_input_ = 0.0;
 
   Phase phase_ = Phase::kInitializing;
   Direction direction_ = Direction::kHolding;
@@ -339,8 +345,8 @@ class AdaptiveController final : public Controller {
     Seconds until = 0.0;
   };
   std::optional<DoubtedDeadInput> doubted_dead_;
-  // The lowest floor a measured dead input may set: the configured one, or the range's
-  // minimum for a pump taken over in a station.
+  // The lowest floor a measured dead input may set: the configured one (the range's, the
+  // pump's).
   double floor_bound_ = 0.0;
   bool dead_input_assumed_ = false;
   Seconds last_event_ = 0.0;

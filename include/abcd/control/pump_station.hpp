@@ -185,6 +185,8 @@ class PumpStation final : public Controller {
   [[nodiscard]] bool alternation_due(Seconds t) const;
   [[nodiscard]] bool may_change_now() const;
   void give_duty(Seconds t, std::size_t pump);
+  // The controller floors its inputs at the duty pump's configured dead input.
+  void tell_duty_dead_input();
   [[nodiscard]] bool pump_on() const { return output() > range_.min; }
 
   StationParams params_;
