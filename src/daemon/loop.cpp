@@ -152,6 +152,19 @@ void Loop::restore_pumps(const std::vector<PumpState>& pumps) {
   said_duty_ = duty;
 }
 
+void Loop::restore_pump_counters(const std::vector<PumpState>& pumps) {
+  std::vector<PumpState> counted;
+  for (const PumpState& kept : pumps) {
+    PumpState pump{kept.name, {}, kept.duty};
+    pump.record.starts = kept.record.starts;
+    pump.record.run_time = kept.record.run_time;
+    pump.record.full_speed_equivalent = kept.record.full_speed_equivalent;
+    pump.record.faulted = kept.record.faulted;
+    counted.push_back(std::move(pump));
+  }
+  restore_pumps(counted);
+}
+
 double Loop::safe_pump_output(std::size_t pump) const {
   const std::size_t duty = control_.station ? control_.station->duty_pump() : 0;
   const bool faulted = control_.station && control_.station->pumps().at(pump).faulted;

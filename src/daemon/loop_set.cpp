@@ -172,15 +172,16 @@ void LoopSet::restart_schedule(RunningLoop& loop, Seconds t) {
 }
 
 void LoopSet::start(Seconds t, const std::map<std::string, LoopState>& warm,
-                    const std::map<std::string, RunCounters>& counters, std::int64_t now_unix) {
+                    const std::map<std::string, LoopState>& counted, std::int64_t now_unix) {
   std::mt19937_64 random(restart_seed_);
   std::uniform_real_distribution<double> share(0.0, 1.0);
   for (RunningLoop& loop : loops_) {
-    const auto kept = counters.find(loop.config.params.name);
-    if (kept != counters.end()) loop.logic.restore_counters(kept->second);
+    const auto kept = counted.find(loop.config.params.name);
+    if (kept != counted.end()) loop.logic.restore_counters(kept->second.counters);
     const auto entry = warm.find(loop.config.params.name);
     if (entry == warm.end()) {
       loop.logic.start(t);
+      if (kept != counted.end()) loop.logic.restore_pump_counters(kept->second.pumps);
     } else {
       loop.logic.start_warm(t, entry->second.model);
       loop.logic.restore_pumps(entry->second.pumps);
@@ -360,6 +361,9 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
     }
     if (old == previous.loops_.end()) {
       loop.logic.start(t);
+      if (same_name != previous.loops_.end()) {
+        loop.logic.restore_pump_counters(same_name->logic.pump_states());
+      }
       restart_schedule(loop, t);
       log_.push_back({c.params.name, "", "new or changed plant: learning from scratch", false});
       continue;
@@ -381,6 +385,7 @@ void LoopSet::take_over(const LoopSet& previous, Seconds t) {
           {c.params.name, "", "settings changed: starting from what was learned", false});
     } else {
       loop.logic.start(t);
+      loop.logic.restore_pump_counters(old->logic.pump_states());
     }
     restart_schedule(loop, t);
   }

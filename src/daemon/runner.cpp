@@ -63,7 +63,7 @@ can::SocketOptions Runner::socket_options(const LoopSet& loops) const {
 
 void Runner::read_state() {
   std::map<std::string, LoopState> warm;
-  std::map<std::string, RunCounters> counters;
+  std::map<std::string, LoopState> counted;
   StateStore* store = seams_.state;
   if (store != nullptr && store->other_holder()) {
     spdlog::warn(
@@ -90,12 +90,12 @@ void Runner::read_state() {
     for (const auto& loop : config_.loops) {
       const auto entry = read.state->loops.find(loop.params.name);
       if (entry == read.state->loops.end()) continue;
-      // The pump's counters go on whatever became of the model: it is still the same pump.
-      counters.emplace(entry->first, entry->second.counters);
+      // The pumps' counters go on whatever became of the model: they are still the same pumps.
+      counted.emplace(entry->first, entry->second);
       const std::string problem =
           entry_problem(entry->second, loop, now, config_.state.max_age_s());
       if (!problem.empty()) {
-        counters.at(entry->first).forget_commissioning();
+        counted.at(entry->first).counters.forget_commissioning();
         spdlog::warn("{}: stored state not used ({}): starting cold", loop.params.name, problem);
         rejected = true;
         continue;
@@ -120,7 +120,7 @@ void Runner::read_state() {
       spdlog::warn("state file {}: kept aside as {}", store->path(), aside);
     }
   }
-  loops_->start(seams_.clock.now(), warm, counters, seams_.clock.unix_now());
+  loops_->start(seams_.clock.now(), warm, counted, seams_.clock.unix_now());
 }
 
 void Runner::start() {

@@ -335,6 +335,43 @@ const std::string kStationPit =
     "    safe_output: 3\n    station:\n      alternation: none\n      pumps:\n"
     "        - {name: P1, fault: {bit: 6}}\n        - {name: P2, fault: {bit: 7}}\n";
 
+// A stored entry whose model is not used (too old, another plant) started the station with
+// new pumps: run hours, starts and energy counted from zero and a latched fault was gone. The
+// pumps are the same pumps: their counters, latched faults and duty go on, what they learned
+// of the old model does not.
+TEST(LoopSetCanopen, AStationStartingColdKeepsItsPumpsCountersLatchedFaultsAndDuty) {
+  LoopSet set(parse_daemon_config(kStationPit, "abcd.yaml"));
+  LoopState stored;
+  stored.model.mu_star = 4.0;
+  stored.model.crossing_effort = 6000.0;
+  control::PumpRecord p1;
+  p1.scale = 6000.0;
+  p1.integrating = true;
+  p1.dead_input = 1.5;
+  p1.faulted = true;
+  p1.starts = 41;
+  p1.run_time = 7200.0;
+  p1.full_speed_equivalent = 3000.0;
+  control::PumpRecord p2 = p1;
+  p2.faulted = false;
+  p2.starts = 40;
+  stored.pumps = {{"P1", p1, false}, {"P2", p2, true}};
+  set.start(0.0, {}, {{"pit", stored}});
+  const Loop& loop = set.loop(0);
+  ASSERT_NE(loop.station(), nullptr);
+  EXPECT_EQ(loop.station()->duty_pump(), 1U);
+  const auto& pumps = loop.station()->pumps();
+  EXPECT_TRUE(pumps[0].faulted);
+  EXPECT_EQ(pumps[0].starts, 41U);
+  EXPECT_EQ(pumps[1].starts, 41U) << "40 kept, and the duty pump's start at the safe output";
+  EXPECT_EQ(pumps[0].run_time, 7200.0);
+  EXPECT_EQ(pumps[1].full_speed_equivalent, 3000.0);
+  EXPECT_FALSE(pumps[0].scale) << "of a model that is not used";
+  EXPECT_FALSE(pumps[1].scale);
+  EXPECT_EQ(pumps[1].dead_input, 0.0);
+  EXPECT_FALSE(loop.learned_model());
+}
+
 TEST(LoopSetCanopen, AStationDrivesTheDutyPumpsOutputAndFailsOverOnItsFaultContact) {
   Bus bus(kStationPit, {1});
   plant::StationPlant pit(

@@ -313,6 +313,10 @@ class Loop {
   // duty stays with the first pump unless a named one had it. The warm model must be the
   // duty pump's.
   void restore_pumps(const std::vector<PumpState>& pumps);
+  // A cold start of a station: what the pumps learned is of another model and goes, but
+  // their counters and latched faults go on (they are still the same pumps), and so does
+  // the duty.
+  void restore_pump_counters(const std::vector<PumpState>& pumps);
   // A reload: the float diagnosis's findings go on under unchanged diagnosis settings.
   void carry_diagnosis(const Loop& previous);
   // The flows, the pumped volume and the pump's health from the learned model.

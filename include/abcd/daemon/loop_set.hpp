@@ -40,10 +40,11 @@ class LoopSet {
 
   // Starts every loop; one that has an entry in `warm` (by name; checked with
   // entry_problem() beforehand) begins from what it learned before the restart, and one that
-  // has an entry in `counters` continues counting from it.
+  // has an entry in `counted` continues counting from its counters and its pumps' (a station
+  // that starts cold keeps its pumps' counters and latched faults).
   // `now_unix` dates the entries, for AbcdCounters (0: unknown).
   void start(Seconds t, const std::map<std::string, LoopState>& warm = {},
-             const std::map<std::string, RunCounters>& counters = {}, std::int64_t now_unix = 0);
+             const std::map<std::string, LoopState>& counted = {}, std::int64_t now_unix = 0);
   // The random draws of the loops' restart delays (LoopParams::restart_delay) at start():
   // the runner's from the system's entropy, a test's fixed.
   void set_restart_seed(std::uint64_t seed) { restart_seed_ = seed; }
