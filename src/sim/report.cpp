@@ -47,10 +47,11 @@ void print_station(std::ostream& out, const StationResult& station) {
       static_cast<unsigned long long>(station.first_duties),
       static_cast<unsigned long long>(station.relearns_after_pump_change));
   for (const PumpRun& pump : station.pumps) {
-    const std::string dead = pump.dead_input > 0.0
-                                 ? formatted(", dead input %.3f%s", pump.dead_input,
-                                             pump.dead_input_assumed ? " (assumed)" : "")
-                                 : std::string();
+    const std::string dead =
+        station.learns_pumps
+            ? formatted(", dead input %.3f (%struth %.3f)", pump.dead_input,
+                        pump.dead_input_assumed ? "assumed; " : "", pump.dead_input_truth)
+            : std::string();
     out << formatted("%-10s   %s: %llu starts, %.0f s run%s%s\n", "", pump.name.c_str(),
                      static_cast<unsigned long long>(pump.starts), pump.run_time, dead.c_str(),
                      pump.faulted ? ", faulted" : "");
@@ -67,6 +68,7 @@ nlohmann::json to_json(const StationResult& station) {
                      {"run_s", pump.run_time},
                      {"dead_input", pump.dead_input},
                      {"dead_input_assumed", pump.dead_input_assumed},
+                     {"dead_input_truth", pump.dead_input_truth},
                      {"faulted", pump.faulted}});
   }
   nlohmann::json duty = nlohmann::json::array();

@@ -172,6 +172,9 @@ class Recorder {
         centre_(0.5 * (low_ + high_)) {
     result_.controller = std::string(enum_name(kind));
     result_.duration = scenario.duration;
+    if (scenario.station) {
+      for (const auto& pump : scenario.station->pumps) true_dead_inputs_.push_back(pump.dead_input);
+    }
     // A station's flows are per pump, which FlowCheck does not split yet: none rather than
     // wrong ones.
     if (adaptive_ != nullptr && station_ == nullptr) {
@@ -369,10 +372,12 @@ class Recorder {
   }
   void finish_station() {
     StationResult& r = station_result_;
+    r.learns_pumps = adaptive_ != nullptr;
     for (std::size_t i = 0; i < station_->pumps().size(); ++i) {
       const control::PumpRecord& pump = station_->pumps()[i];
       r.pumps.push_back({station_->params().pumps[i].name, pump.starts, pump.run_time, pump.faulted,
-                         pump.dead_input, pump.dead_input_assumed});
+                         pump.dead_input, pump.dead_input_assumed,
+                         i < true_dead_inputs_.size() ? true_dead_inputs_[i] : 0.0});
     }
     r.alternations = station_->alternations();
     r.failovers = station_->failovers();
@@ -450,6 +455,7 @@ class Recorder {
   const daemon::Loop* loop_;
   const control::PumpStation* station_;
   StationResult station_result_;
+  std::vector<double> true_dead_inputs_;
   std::size_t duty_ = 0;
   std::uint64_t first_duties_ = 0;
   bool assisting_ = false;

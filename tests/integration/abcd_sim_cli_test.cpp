@@ -63,6 +63,26 @@ TEST(AbcdSim, PaperTankConstantAfterAtMostFiveCyclesAndAgainAfterTheDisturbance)
   EXPECT_FALSE(report["controllers"].contains("pi"));
 }
 
+// Each pump's dead input as the adaptive controller ended with it, beside the plant's truth:
+// p2 moves nothing at or below 2 V and is configured so; on-off holds no estimate to show.
+TEST(AbcdSim, AStationsPumpsShowTheirDeadInputBesideThePlantsTruth) {
+  const std::string scenario =
+      std::string(ABCD_SOURCE_DIR) + "/config/scenarios/two-pump-lift-station.yaml";
+  const auto report = run_json(scenario);
+  const auto& adaptive = report["controllers"]["adaptive"]["station"]["pumps"];
+  ASSERT_EQ(adaptive.size(), 2U);
+  EXPECT_EQ(adaptive[1]["name"], "p2");
+  EXPECT_EQ(adaptive[1]["dead_input_truth"].get<double>(), 2.0);
+  EXPECT_NEAR(adaptive[1]["dead_input"].get<double>(), 2.0, 0.1);
+  EXPECT_EQ(adaptive[0]["dead_input_truth"].get<double>(), 0.0);
+  const Outcome table = run(scenario + " --controller all");
+  EXPECT_EQ(table.status, 0) << table.output;
+  EXPECT_NE(table.output.find("s run, dead input 2.000 (truth 2.000)"), std::string::npos)
+      << table.output;
+  EXPECT_EQ(table.output.find("dead input", table.output.find("onoff")), std::string::npos)
+      << "on-off holds no estimate: " << table.output;
+}
+
 TEST(AbcdSim, TankWithModelMismatchReachesConstantOutputBeforeAndAfterTheDisturbance) {
   const auto report = run_json(std::string(ABCD_SOURCE_DIR) +
                                "/config/scenarios/paper-tank-sqrt.yaml --controller adaptive");

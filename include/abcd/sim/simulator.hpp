@@ -72,11 +72,13 @@ struct PumpRun {
   // still the one taken over from another pump.
   double dead_input = 0.0;
   bool dead_input_assumed = false;
+  double dead_input_truth = 0.0;  // the plant's, to judge the estimate by
 };
 
 // What a station did over the run (docs/simulator.md, "Pump stations").
 struct StationResult {
   std::vector<PumpRun> pumps;
+  bool learns_pumps = false;  // the lead is the adaptive controller: dead_input is its estimate
   std::uint64_t alternations = 0;
   std::uint64_t failovers = 0;
   std::uint64_t assists = 0;
