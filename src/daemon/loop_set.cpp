@@ -298,6 +298,12 @@ void LoopSet::take_over_node(ManagedNode& node, const LoopSet& previous, Seconds
       previous.nodes_.begin(), previous.nodes_.end(),
       [&node](const ManagedNode& o) { return o.manager.config() == node.manager.config(); });
   if (old == previous.nodes_.end()) {
+    // Other settings, the same module: one that was up and is gone now is gone, not slow.
+    const auto same_module =
+        std::find_if(previous.nodes_.begin(), previous.nodes_.end(), [&node](const ManagedNode& o) {
+          return o.manager.config().node == node.manager.config().node;
+        });
+    if (same_module != previous.nodes_.end()) node.ever_usable = same_module->ever_usable;
     start_node(node, t);
     // A new manager boots the node from the configuration: what the loops gave the old
     // one (safe_output: learned) is given again.

@@ -29,7 +29,7 @@ using canopen::NodeState;
 class Bus {
  public:
   explicit Bus(const std::string& yaml, std::initializer_list<canopen::NodeId> nodes)
-      : set_(parse_daemon_config(yaml, "abcd.yaml")) {
+      : set_(std::make_unique<LoopSet>(parse_daemon_config(yaml, "abcd.yaml"))) {
     for (const canopen::NodeId node : nodes) {
       devices_.emplace_back(canopen::Cia401Options{node});
       devices_.back().power_on(0.0);
@@ -40,7 +40,7 @@ class Bus {
   void start(std::uint8_t inputs = canopen::cia401_input::kLowerSwitch,
              const std::map<std::string, LoopState>& warm = {}) {
     for (auto& device : devices_) device.set_digital_inputs(0.0, inputs);
-    set_.start(0.0, warm);
+    set_->start(0.0, warm);
     settle();
   }
 
@@ -52,7 +52,7 @@ class Bus {
       for (auto& device : devices_) {
         if (device.next_wakeup() <= t_) device.on_timer(t_);
       }
-      if (set_.next_wakeup() <= t_) set_.on_tick(t_);
+      if (set_->next_wakeup() <= t_) set_->on_tick(t_);
       settle();
     }
   }
@@ -61,12 +61,12 @@ class Bus {
   void settle() {
     for (int round = 0; round < 100; ++round) {
       std::vector<can::Frame> from_set;
-      set_.take_outgoing(from_set);
+      set_->take_outgoing(from_set);
       std::vector<can::Frame> from_devices;
       for (auto& device : devices_) {
         for (const can::Frame& f : device.take_outgoing()) from_devices.push_back(f);
       }
-      for (auto& e : set_.take_log()) log_.push_back(std::move(e));
+      for (auto& e : set_->take_log()) log_.push_back(std::move(e));
       if (from_set.empty() && from_devices.empty()) return;
       to_devices(from_set);
       to_set(from_devices);
@@ -86,7 +86,7 @@ class Bus {
     for (const can::Frame& f : frames) {
       from_devices_.push_back({t_, f});
       if (lost_on_the_way && lost_on_the_way(f)) continue;
-      set_.on_frame(t_, f);
+      set_->on_frame(t_, f);
     }
   }
 
@@ -101,7 +101,7 @@ class Bus {
   // Puts a frame on the bus as a module would.
   void inject(const can::Frame& f) {
     from_devices_.push_back({t_, f});
-    set_.on_frame(t_, f);
+    set_->on_frame(t_, f);
     settle();
   }
 
@@ -122,14 +122,21 @@ class Bus {
     return out;
   }
 
-  LoopSet& set() { return set_; }
+  LoopSet& set() { return *set_; }
+  // A reload (SIGHUP) to `yaml`: a new set takes over from the running one.
+  void reload(const std::string& yaml) {
+    auto next = std::make_unique<LoopSet>(parse_daemon_config(yaml, "abcd.yaml"));
+    next->take_over(*set_, t_);
+    set_ = std::move(next);
+    settle();
+  }
   Cia401Device& device(std::size_t i = 0) { return devices_[i]; }
   [[nodiscard]] Seconds now() const { return t_; }
   [[nodiscard]] const std::vector<LogEvent>& log() const { return log_; }
   [[nodiscard]] const std::vector<Timed>& from_devices() const { return from_devices_; }
 
  private:
-  LoopSet set_;
+  std::unique_ptr<LoopSet> set_;
   std::deque<Cia401Device> devices_;
   Seconds t_ = 0.0;
   bool cut_ = false;
@@ -632,6 +639,31 @@ TEST(LoopSetCanopen, APumpModuleSlowerToBootThanAbcdHoldsItsPumpOutOnlyUntilItIs
   EXPECT_TRUE(loop.station()->pumps()[1].faulted) << "latched until clear-fault";
   bus.inject(clear_fault_command());
   EXPECT_FALSE(loop.station()->pumps()[1].faulted);
+}
+
+// A reload that changes a pump module's settings gives it a new manager, which knew nothing
+// of the module having been up: gone at that moment, the module held its pump out only
+// "until up" and let it back without a clear-fault. The module is the same (its node-ID):
+// having been up is carried over, and the pump is latched as any pump whose module went.
+TEST(LoopSetCanopen, APumpModuleGoneAcrossAReloadThatChangesItsSettingsStillLatchesItsPump) {
+  Bus bus(kTwoModulePit, {1, 2});
+  TwoModulePit pit;
+  pit.start(bus);
+  bus.run_until(10.0);
+  ASSERT_EQ(bus.device(1).state(), NmtState::kOperational);
+  bus.lost_on_the_way = [](const can::Frame& f) { return (f.id & 0x7FU) == 2U; };
+  bus.reload(kTwoModulePit + "    canopen: {sdo_timeout_s: 0.4}\n");
+  bus.run_until(20.0);
+  const Loop& loop = bus.set().loop(0);
+  ASSERT_NE(loop.station(), nullptr);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted);
+  EXPECT_TRUE(loop.pump_states()[1].record.faulted) << "latched: a restart keeps it";
+  EXPECT_FALSE(bus.logged("out of the station until its module is up"));
+  bus.lost_on_the_way = nullptr;
+  bus.device(1).power_on(bus.now());
+  bus.run_until(25.0);
+  EXPECT_EQ(bus.device(1).state(), NmtState::kOperational);
+  EXPECT_TRUE(loop.station()->pumps()[1].faulted) << "latched until clear-fault";
 }
 
 TEST(LoopSetCanopen, WatchingOnlySendsTheNodeNothingAndFollowsItsHeartbeat) {
