@@ -129,8 +129,7 @@ std::vector<PumpState> Loop::pump_states() const {
     states.push_back(
         {params_.station->pumps[i].name, station.pumps()[i], i == station.duty_pump()});
     // Out only until its module is up: no latched fault for a restart or a reload to keep.
-    const bool waiting = i < pump_fault_inputs_.size() && pump_fault_inputs_[i].until_module_up &&
-                         !pump_fault_inputs_[i].latched;
+    const bool waiting = i < pump_fault_inputs_.size() && pump_fault_inputs_[i].until_module_up;
     if (waiting) states.back().record.faulted = false;
   }
   return states;
@@ -192,7 +191,7 @@ void Loop::on_pump_module(Seconds t, std::size_t pump, bool failed, std::string_
   }
   if (!inputs.until_module_up) return;
   inputs.until_module_up = false;
-  if (control_.station->pumps()[pump].faulted && !inputs.any() && !inputs.latched) {
+  if (control_.station->pumps()[pump].faulted && !inputs.any()) {
     control_.station->set_pump_fault(t, pump, false);
     fault_messages_.push_back("pump " + params_.station->pumps[pump].name +
                               " back in the station: its module is up");

@@ -380,7 +380,7 @@ class Loop {
     bool contact = false;
     bool module = false;
     std::string module_cause;
-    bool until_module_up = false;  // out, not latched: back when the module is up
+    bool until_module_up = false;  // out, not latched: back when the module is up (never both)
     bool latched = false;          // a latching cause since the last clear-fault
     [[nodiscard]] bool any() const { return contact || module; }
   };
